@@ -1,0 +1,30 @@
+//! `mad envs`: every registered environment with its spaces and time limit.
+
+use mad_envs::{Env, EnvId};
+
+pub fn run() -> anyhow::Result<()> {
+    println!(
+        "{:<20} {:<10} {:<8} {:<22} observation space",
+        "id", "limit", "obs dim", "action space"
+    );
+    for id in EnvId::BUILTIN {
+        let env = id.make()?;
+        let spec = env.spec();
+        let limit = spec
+            .max_episode_steps
+            .map_or_else(|| "none".to_string(), |m| m.to_string());
+        println!(
+            "{:<20} {:<10} {:<8} {:<36} {}",
+            spec.id,
+            limit,
+            spec.observation_space.flat_dim(),
+            spec.action_space.to_string(),
+            spec.observation_space
+        );
+    }
+    println!(
+        "{:<20} {:<10} {:<8} {:<36} Box(cell coordinates of the map)",
+        "grid:PATH", "50", "2", "Discrete(4)"
+    );
+    Ok(())
+}

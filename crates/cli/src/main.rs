@@ -1,0 +1,50 @@
+//! `mad`: the command-line front end of the toolkit.
+//!
+//! Every subcommand lives in its own module; this file only parses arguments, dispatches,
+//! and turns errors into a message and a non-zero exit code.
+
+mod bench;
+mod envs_cmd;
+mod progress;
+mod rollout;
+
+use clap::{Parser, Subcommand};
+use std::process::ExitCode;
+
+/// Minimum Action Distance representations for goal-conditioned RL.
+#[derive(Debug, Parser)]
+#[command(name = "mad", version, about)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// List every environment with its spaces and time limit.
+    Envs,
+    /// Run a policy for some episodes and print each episode's return and length.
+    Rollout(rollout::RolloutArgs),
+    /// The end-to-end demo on the default environment (GridWorld-v0).
+    Demo(rollout::DemoArgs),
+    /// Benchmarks that print their figures.
+    #[command(subcommand)]
+    Bench(bench::BenchCommand),
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Envs => envs_cmd::run(),
+        Command::Rollout(args) => rollout::run(&args),
+        Command::Demo(args) => rollout::demo(&args),
+        Command::Bench(cmd) => bench::run(&cmd),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(err) => {
+            eprintln!("error: {err:#}");
+            ExitCode::FAILURE
+        }
+    }
+}

@@ -1,0 +1,122 @@
+//! The typed registry: Gymnasium-style ids to environments wrapped in their time limit.
+
+use crate::classic::{Acrobot, CartPole, MountainCar, Pendulum, PendulumVersion};
+use crate::{EnvError, GoalEnv, GridWorld, KeyDoor, SawyerReachXyz, TimeLimit};
+use std::fmt;
+use std::path::PathBuf;
+use std::str::FromStr;
+
+/// A registered environment, boxed and wrapped in its registered [`TimeLimit`].
+pub type RegisteredEnv = TimeLimit<Box<dyn GoalEnv + Send>>;
+
+/// Every environment `mad` knows, by id.
+#[derive(Debug, Clone, PartialEq, Eq, Hash)]
+pub enum EnvId {
+    /// `MountainCar-v0`.
+    MountainCarV0,
+    /// `CartPole-v0`.
+    CartPoleV0,
+    /// `CartPole-v1`.
+    CartPoleV1,
+    /// `Acrobot-v1`.
+    AcrobotV1,
+    /// `Pendulum-v0` (gym 0.20; the paper's).
+    PendulumV0,
+    /// `Pendulum-v1` (Gymnasium).
+    PendulumV1,
+    /// `GridWorld-v0`: the paper's 40×40 open grid.
+    GridWorldV0,
+    /// `KeyDoor-v0`: the paper's Fig. 1 domain.
+    KeyDoorV0,
+    /// `SawyerReachXYZ-v0`: the kinematic Sawyer reach surrogate.
+    SawyerReachXyzV0,
+    /// `grid:PATH`: a grid world over a map file.
+    GridMap(PathBuf),
+}
+
+impl EnvId {
+    /// Every built-in id (grid maps excluded: they need a path).
+    pub const BUILTIN: [EnvId; 9] = [
+        EnvId::MountainCarV0,
+        EnvId::CartPoleV0,
+        EnvId::CartPoleV1,
+        EnvId::AcrobotV1,
+        EnvId::PendulumV0,
+        EnvId::PendulumV1,
+        EnvId::GridWorldV0,
+        EnvId::KeyDoorV0,
+        EnvId::SawyerReachXyzV0,
+    ];
+
+    /// The id string (`grid:PATH` for maps).
+    pub fn name(&self) -> String {
+        match self {
+            EnvId::MountainCarV0 => "MountainCar-v0".into(),
+            EnvId::CartPoleV0 => "CartPole-v0".into(),
+            EnvId::CartPoleV1 => "CartPole-v1".into(),
+            EnvId::AcrobotV1 => "Acrobot-v1".into(),
+            EnvId::PendulumV0 => "Pendulum-v0".into(),
+            EnvId::PendulumV1 => "Pendulum-v1".into(),
+            EnvId::GridWorldV0 => "GridWorld-v0".into(),
+            EnvId::KeyDoorV0 => "KeyDoor-v0".into(),
+            EnvId::SawyerReachXyzV0 => "SawyerReachXYZ-v0".into(),
+            EnvId::GridMap(p) => format!("grid:{}", p.display()),
+        }
+    }
+
+    /// Build the environment, wrapped in its registered time limit.
+    pub fn make(&self) -> Result<RegisteredEnv, EnvError> {
+        let env: Box<dyn GoalEnv + Send> = match self {
+            EnvId::MountainCarV0 => Box::new(MountainCar::new()),
+            EnvId::CartPoleV0 => Box::new(CartPole::v0()),
+            EnvId::CartPoleV1 => Box::new(CartPole::v1()),
+            EnvId::AcrobotV1 => Box::new(Acrobot::new()),
+            EnvId::PendulumV0 => Box::new(Pendulum::new(PendulumVersion::V0)),
+            EnvId::PendulumV1 => Box::new(Pendulum::new(PendulumVersion::V1)),
+            EnvId::GridWorldV0 => Box::new(GridWorld::paper()),
+            EnvId::KeyDoorV0 => Box::new(KeyDoor::new()),
+            EnvId::SawyerReachXyzV0 => Box::new(SawyerReachXyz::new()),
+            EnvId::GridMap(p) => Box::new(GridWorld::from_file(p)?),
+        };
+        Ok(TimeLimit::new(env))
+    }
+}
+
+impl fmt::Display for EnvId {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(&self.name())
+    }
+}
+
+impl FromStr for EnvId {
+    type Err = EnvError;
+
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        if let Some(path) = s.strip_prefix("grid:") {
+            if path.is_empty() {
+                return Err(EnvError::InvalidSetting(
+                    "`grid:` needs a map path, e.g. `grid:maps/four_rooms.txt`".into(),
+                ));
+            }
+            return Ok(EnvId::GridMap(PathBuf::from(path)));
+        }
+        EnvId::BUILTIN
+            .iter()
+            .find(|id| id.name() == s)
+            .cloned()
+            .ok_or_else(|| EnvError::UnknownId {
+                id: s.to_string(),
+                valid: EnvId::BUILTIN
+                    .iter()
+                    .map(EnvId::name)
+                    .chain(["grid:PATH".to_string()])
+                    .collect::<Vec<_>>()
+                    .join(", "),
+            })
+    }
+}
+
+/// Build an env from its id string.
+pub fn make(id: &str) -> Result<RegisteredEnv, EnvError> {
+    id.parse::<EnvId>()?.make()
+}

@@ -1,0 +1,308 @@
+//! The env checker over every env, and the behaviour of the registry, wrappers and grids.
+
+use mad_envs::discretize::{PENDULUM_DEFAULT_BINS, SAWYER_DEFAULT_BINS};
+use mad_envs::{
+    check_env, make, Action, Discretized, Env, EnvError, EnvId, GoalEnv, GridWorld, KeyDoor, Rng,
+    SawyerReachXyz, Space,
+};
+use rand::SeedableRng;
+use std::io::Write;
+
+#[test]
+fn env_checker_passes_for_every_builtin_env() {
+    for id in EnvId::BUILTIN {
+        // The raw env: the checker replays steps, which would advance a time limit.
+        let mut env = id.make().unwrap().into_inner();
+        check_env(&mut env, 3, 2000).unwrap_or_else(|e| panic!("{e}"));
+    }
+}
+
+#[test]
+fn env_checker_passes_for_discretized_and_map_envs() {
+    let mut pendulum = Discretized::new(
+        make("Pendulum-v1").unwrap().into_inner(),
+        PENDULUM_DEFAULT_BINS,
+    )
+    .unwrap();
+    check_env(&mut pendulum, 1, 500).unwrap();
+    let mut sawyer = Discretized::new(
+        make("SawyerReachXYZ-v0").unwrap().into_inner(),
+        SAWYER_DEFAULT_BINS,
+    )
+    .unwrap();
+    assert_eq!(sawyer.spec().action_space, Space::Discrete { n: 125 });
+    check_env(&mut sawyer, 1, 500).unwrap();
+    let dir = tempdir();
+    let path = dir.join("rooms.txt");
+    std::fs::write(&path, "#####\n#..##\n#...#\n#####\n").unwrap();
+    let mut grid = make(&format!("grid:{}", path.display()))
+        .unwrap()
+        .into_inner();
+    check_env(&mut grid, 1, 500).unwrap();
+}
+
+#[test]
+fn env_checker_catches_a_nondeterministic_env() {
+    /// A broken env whose step depends on a hidden counter.
+    struct Drifting {
+        spec: mad_envs::EnvSpec,
+        calls: u32,
+    }
+    impl Env for Drifting {
+        fn spec(&self) -> &mad_envs::EnvSpec {
+            &self.spec
+        }
+        fn reset(&mut self, _rng: &mut Rng) -> Vec<f32> {
+            vec![0.0]
+        }
+        fn step(&mut self, _a: Action<'_>) -> mad_envs::Step {
+            self.calls += 1;
+            mad_envs::Step {
+                obs: vec![0.0],
+                reward: f64::from(self.calls),
+                terminated: false,
+                truncated: false,
+            }
+        }
+        fn state(&self) -> Vec<f64> {
+            vec![0.0]
+        }
+        fn set_state(&mut self, _s: &[f64]) -> Result<(), EnvError> {
+            Ok(())
+        }
+        fn observe(&self) -> Vec<f32> {
+            vec![0.0]
+        }
+    }
+    let mut env = Drifting {
+        spec: mad_envs::EnvSpec {
+            id: "Drifting".into(),
+            observation_space: Space::box1(vec![-1.0], vec![1.0]),
+            action_space: Space::Discrete { n: 2 },
+            max_episode_steps: None,
+        },
+        calls: 0,
+    };
+    let err = check_env(&mut env, 0, 10).unwrap_err();
+    assert_eq!(err.check, "step determinism");
+}
+
+#[test]
+fn unknown_id_lists_the_valid_ones() {
+    let err = make_err("MountainCar-v9");
+    assert!(
+        err.contains("unknown environment id `MountainCar-v9`"),
+        "{err}"
+    );
+    for id in EnvId::BUILTIN {
+        assert!(err.contains(&id.name()), "{err} lacks {id}");
+    }
+    assert!(err.contains("grid:PATH"));
+}
+
+#[test]
+fn ids_round_trip_through_their_names() {
+    for id in EnvId::BUILTIN {
+        assert_eq!(id.name().parse::<EnvId>().unwrap(), id);
+        assert_eq!(id.make().unwrap().spec().id, id.name());
+    }
+}
+
+#[test]
+fn time_limit_truncates_on_the_last_step_independently_of_termination() {
+    let mut env = make("Pendulum-v1").unwrap();
+    env.reset(&mut Rng::seed_from_u64(0));
+    for t in 0..200 {
+        let step = env.step(Action::Continuous(&[0.0]));
+        assert_eq!(step.truncated, t == 199, "step {t}");
+        assert!(!step.terminated);
+    }
+    // MountainCar started at the goal's edge terminates and truncates on one step.
+    let mut car = make("MountainCar-v0").unwrap();
+    car.set_state(&[0.499, 0.02]).unwrap();
+    car.set_elapsed_steps(199);
+    let step = car.step(Action::Discrete(2));
+    assert!(step.terminated && step.truncated);
+}
+
+#[test]
+#[should_panic(expected = "step() called before reset()")]
+fn stepping_before_reset_is_a_bug() {
+    let mut env = make("CartPole-v1").unwrap();
+    env.step(Action::Discrete(0));
+}
+
+#[test]
+fn paper_goals_are_the_papers() {
+    let goal = |id: &str| make(id).unwrap().fixed_goal().unwrap();
+    assert_eq!(goal("MountainCar-v0"), vec![0.504_278_65, 0.027_129_02]);
+    assert_eq!(goal("CartPole-v0"), vec![0.0; 4]);
+    assert_eq!(
+        goal("Acrobot-v1"),
+        vec![-0.9661, 0.2581, 0.8875, 0.4607, -1.8354, -5.0]
+    );
+    assert_eq!(goal("Pendulum-v0"), vec![1.0, 0.0, 0.0]);
+    assert!(make("GridWorld-v0").unwrap().fixed_goal().is_none());
+}
+
+#[test]
+fn goal_interface_on_multi_goal_envs() {
+    let mut rng = Rng::seed_from_u64(5);
+    let grid = GridWorld::paper();
+    let goal = grid.sample_goal(&mut rng);
+    assert!(grid.spec().observation_space.contains(&goal));
+    assert!(grid.is_success(&goal, &goal));
+    assert_eq!(grid.compute_reward(&goal, &goal), 0.0);
+    assert_eq!(grid.compute_reward(&[0.0, 0.0], &[1.0, 0.0]), -1.0);
+
+    let sawyer = SawyerReachXyz::new();
+    let g = sawyer.sample_goal(&mut rng);
+    assert!(sawyer.spec().observation_space.contains(&g));
+    let near = [g[0] + 0.05, g[1], g[2]];
+    assert!(sawyer.is_success(&near, &g));
+    assert!(!sawyer.is_success(&[g[0] + 0.07, g[1], g[2]], &g));
+    assert!((sawyer.compute_reward(&near, &g) + 0.05).abs() < 1e-6);
+}
+
+#[test]
+fn sawyer_moves_by_scaled_clipped_actions_inside_the_box() {
+    let mut env = SawyerReachXyz::new();
+    env.reset(&mut Rng::seed_from_u64(0));
+    let step = env.step(Action::Continuous(&[5.0, -0.5, 0.0]));
+    // x: +1 (clipped) * 0.02; y: -0.5 * 0.02.
+    assert!((step.obs[0] - 0.02).abs() < 1e-7);
+    assert!((step.obs[1] - 0.59).abs() < 1e-7);
+    for _ in 0..100 {
+        env.step(Action::Continuous(&[1.0, 1.0, 1.0]));
+    }
+    assert_eq!(env.observe(), vec![0.2, 0.75, 0.3]);
+}
+
+#[test]
+fn discretization_covers_the_box_and_rejects_bad_settings() {
+    let env = Discretized::new(make("Pendulum-v1").unwrap(), 5).unwrap();
+    let torques: Vec<f32> = (0..5).map(|a| env.continuous_action(a)[0]).collect();
+    assert_eq!(torques, vec![-2.0, -1.0, 0.0, 1.0, 2.0]);
+    let sawyer = Discretized::new(SawyerReachXyz::new(), 5).unwrap();
+    assert_eq!(sawyer.continuous_action(0), &[-1.0, -1.0, -1.0]);
+    assert_eq!(sawyer.continuous_action(124), &[1.0, 1.0, 1.0]);
+    // The first dimension varies slowest.
+    assert_eq!(sawyer.continuous_action(25), &[-0.5, -1.0, -1.0]);
+    assert!(Discretized::new(make("Pendulum-v1").unwrap(), 1).is_err());
+    let err = Discretized::new(make("CartPole-v1").unwrap(), 5)
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(err.contains("already has a discrete action space"), "{err}");
+}
+
+#[test]
+fn key_door_needs_the_key_to_pass_the_door() {
+    let mut env = KeyDoor::new();
+    let ((kx, ky), (dx, dy)) = env.key_and_door();
+    // Walk right towards the door without the key: blocked in front of it.
+    env.set_state(&[(dx - 1) as f64, dy as f64, 0.0]).unwrap();
+    let step = env.step(Action::Discrete(1));
+    assert_eq!(step.obs, vec![(dx - 1) as f32, dy as f32, 0.0]);
+    // Step onto the key: picked up.
+    env.set_state(&[(kx - 1) as f64, ky as f64, 0.0]).unwrap();
+    let step = env.step(Action::Discrete(1));
+    assert_eq!(step.obs, vec![kx as f32, ky as f32, 1.0]);
+    // With the key the door opens.
+    env.set_state(&[(dx - 1) as f64, dy as f64, 1.0]).unwrap();
+    assert_eq!(
+        env.step(Action::Discrete(1)).obs,
+        vec![dx as f32, dy as f32, 1.0]
+    );
+    // Right-room states are only reachable with the key.
+    assert!(env.reachable_states().iter().all(|s| s.x < dx || s.has_key));
+    assert!(env
+        .set_state(&[0.0, 0.0, 0.0])
+        .unwrap_err()
+        .to_string()
+        .contains("wall"));
+    assert!(env
+        .set_state(&[1.0, 1.0, 0.5])
+        .unwrap_err()
+        .to_string()
+        .contains("has_key"));
+}
+
+#[test]
+fn grid_set_state_rejects_invalid_cells() {
+    let mut env = GridWorld::paper();
+    for (bad, what) in [
+        (vec![40.0, 0.0], "x = 40"),
+        (vec![0.5, 0.0], "x = 0.5"),
+        (vec![f64::NAN, 0.0], "NaN"),
+        (vec![1.0], "expected 2 components"),
+    ] {
+        let err = env.set_state(&bad).unwrap_err().to_string();
+        assert!(err.contains(what), "{err}");
+    }
+}
+
+/// The error message of a `make` that must fail.
+fn make_err(id: &str) -> String {
+    match make(id) {
+        Ok(_) => panic!("make({id}) unexpectedly succeeded"),
+        Err(e) => e.to_string(),
+    }
+}
+
+fn tempdir() -> std::path::PathBuf {
+    let dir = std::env::temp_dir().join(format!("mad-envs-test-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+#[test]
+fn malformed_maps_name_line_and_column() {
+    let dir = tempdir();
+    for (name, text, want) in [
+        ("ragged", "####\n#..#\n#.#\n####\n", "line 3, column 4"),
+        (
+            "unknown",
+            "####\n#.x#\n####\n",
+            "line 2, column 3: unknown character 'x'",
+        ),
+        ("walls", "###\n###\n", "no free cell"),
+        ("empty", "\n\n", "the map is empty"),
+    ] {
+        let path = dir.join(format!("{name}.txt"));
+        std::fs::File::create(&path)
+            .unwrap()
+            .write_all(text.as_bytes())
+            .unwrap();
+        let err = make_err(&format!("grid:{}", path.display()));
+        assert!(err.contains(want), "{name}: {err}");
+        assert!(err.contains(&path.display().to_string()), "{name}: {err}");
+    }
+    let err = make_err("grid:/definitely/not/here.txt");
+    assert!(
+        err.contains("cannot read grid map `/definitely/not/here.txt`"),
+        "{err}"
+    );
+    assert!(make_err("grid:").contains("needs a map path"));
+}
+
+#[test]
+fn a_map_file_gives_its_cells_and_walls() {
+    let dir = tempdir();
+    let path = dir.join("corridor.txt");
+    std::fs::write(&path, "#####\r\n#...#\r\n#####\r\n\r\n").unwrap();
+    let mut env = make(&format!("grid:{}", path.display())).unwrap();
+    env.set_state(&[1.0, 1.0]).unwrap();
+    assert_eq!(
+        env.step(Action::Discrete(0)).obs,
+        vec![1.0, 1.0],
+        "wall above"
+    );
+    assert_eq!(env.step(Action::Discrete(1)).obs, vec![2.0, 1.0]);
+    let mut rng = Rng::seed_from_u64(0);
+    for _ in 0..50 {
+        let obs = env.reset(&mut rng);
+        assert_eq!(obs[1], 1.0);
+        assert!((1.0..=3.0).contains(&obs[0]));
+    }
+}
