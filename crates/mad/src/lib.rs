@@ -4,9 +4,14 @@
 //! for goal-conditioned RL, after Steccanella & Jonsson, *State Representation Learning for
 //! Goal-Conditioned Reinforcement Learning* (ECML-PKDD 2022, arXiv 2205.01965).
 //!
-//! This crate grows module by module (datasets, the nn engine, the embedding, latent
-//! dynamics and the planner); today it holds the seeding helpers every later module uses.
+//! * [`nn`]: the dense-network engine (MLPs, losses, Adam/AdamW, safetensors).
+//! * [`seed`]: one master seed split into named RNG streams.
+//! * [`io`]: atomic file writes.
 
+pub mod error;
+pub mod io;
+pub mod nn;
 pub mod seed;
 
+pub use error::{MadError, Result};
 pub use mad_envs as envs;

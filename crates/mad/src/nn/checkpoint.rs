@@ -1,0 +1,89 @@
+//! Weights as safetensors with PyTorch's names and layout, so that
+//! `model.load_state_dict(safetensors.torch.load_file(path))` works on the PyTorch side.
+
+use super::param::Parameters;
+use super::scalar::Scalar;
+use crate::error::{MadError, Result};
+use crate::io;
+use safetensors::tensor::{SafeTensors, TensorView};
+use std::collections::HashMap;
+use std::path::Path;
+
+/// Save every named tensor of `net` (atomically), with `metadata` in the header.
+pub fn save_weights<T: Scalar>(
+    path: &Path,
+    net: &impl Parameters<T>,
+    metadata: Option<HashMap<String, String>>,
+) -> Result<()> {
+    let buffers = net.param_buffers();
+    let mut bytes = Vec::new();
+    let mut entries = Vec::new();
+    for (buffer, layouts) in buffers.iter().zip(net.layouts()) {
+        for l in layouts {
+            bytes.push((
+                l.clone(),
+                T::to_le_bytes(&buffer[l.offset..l.offset + l.numel()]),
+            ));
+        }
+    }
+    for (l, data) in &bytes {
+        let view = TensorView::new(T::DTYPE, l.shape.clone(), data)
+            .map_err(|e| MadError::InvalidConfig(format!("tensor {}: {e}", l.name)))?;
+        entries.push((l.name.clone(), view));
+    }
+    let out = safetensors::tensor::serialize(entries, metadata)
+        .map_err(|e| MadError::InvalidConfig(format!("serializing {}: {e}", path.display())))?;
+    io::write_atomic(path, &out)
+}
+
+/// Load weights saved by [`save_weights`] (or by PyTorch with the same names) into `net`,
+/// checking that every tensor is present with the right dtype and shape.
+pub fn load_weights<T: Scalar>(path: &Path, net: &mut impl Parameters<T>) -> Result<()> {
+    let bytes = io::read(path)?;
+    let bad = |reason: String| MadError::BadFile {
+        path: path.to_path_buf(),
+        reason,
+    };
+    let st = SafeTensors::deserialize(&bytes)
+        .map_err(|e| bad(format!("not a safetensors file ({e})")))?;
+    let layouts = net.layouts();
+    let expected: usize = layouts.iter().map(Vec::len).sum();
+    if st.len() != expected {
+        return Err(bad(format!(
+            "holds {} tensors but the network has {expected}; was it saved from another architecture?",
+            st.len()
+        )));
+    }
+    for (group, layouts) in net.groups_mut().into_iter().zip(layouts) {
+        for l in layouts {
+            let t = st
+                .tensor(&l.name)
+                .map_err(|_| bad(format!("tensor `{}` is missing", l.name)))?;
+            if t.dtype() != T::DTYPE {
+                return Err(bad(format!(
+                    "tensor `{}` is {:?}, expected {:?}",
+                    l.name,
+                    t.dtype(),
+                    T::DTYPE
+                )));
+            }
+            if t.shape() != l.shape.as_slice() {
+                return Err(bad(format!(
+                    "tensor `{}` has shape {:?}, expected {:?}",
+                    l.name,
+                    t.shape(),
+                    l.shape
+                )));
+            }
+            let values = T::from_le_bytes(t.data());
+            if let Some(i) = values.iter().position(|v| !v.is_finite()) {
+                return Err(bad(format!(
+                    "tensor `{}` element {i} is not finite",
+                    l.name
+                )));
+            }
+            group.params[l.offset..l.offset + l.numel()].copy_from_slice(&values);
+        }
+    }
+    Ok(())
+}

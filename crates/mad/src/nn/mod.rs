@@ -1,0 +1,47 @@
+//! The neural-network engine: dense MLPs with explicit batched forward and backward
+//! passes, losses, Adam/AdamW, and safetensors IO — the only module that knows how
+//! tensors are stored.
+//!
+//! Small dense networks (the paper's are 128 units wide, batches up to ~1024) spend most
+//! of a framework's time in per-operation overhead; here a training step is a handful of
+//! GEMM calls (the `gemm` crate, with AVX-512/AVX2 kernels chosen at run time) and fused
+//! elementwise passes over preallocated workspaces.
+//!
+//! Everything is generic over [`Scalar`] (`f32` for training, `f64` for reference checks
+//! against PyTorch at 1e-10).
+//!
+//! ```
+//! use mad::nn::{Activation, Init, Matrix, Mlp, MlpConfig};
+//! use rand::SeedableRng;
+//!
+//! let config = MlpConfig {
+//!     sizes: vec![4, 128, 128, 64],
+//!     hidden_activation: Activation::Selu,
+//!     output_activation: Activation::Identity,
+//!     bias: true,
+//!     init: Init::LecunNormal,
+//!     name_prefix: String::new(),
+//! };
+//! let mut rng = mad::envs::Rng::seed_from_u64(0);
+//! let mut phi = Mlp::<f32>::new(&config, &mut rng);
+//! let z = phi.forward(&Matrix::zeros(8, 4));
+//! assert_eq!((z.rows(), z.cols()), (8, 64));
+//! ```
+
+pub mod activation;
+pub mod branch;
+pub mod checkpoint;
+pub mod loss;
+pub mod matrix;
+pub mod mlp;
+pub mod optim;
+pub mod param;
+pub mod scalar;
+
+pub use activation::Activation;
+pub use branch::{BranchNet, BranchNetConfig, RightTable};
+pub use matrix::{num_threads, set_num_threads, Matrix};
+pub use mlp::{InputGrad, Mlp, MlpConfig};
+pub use optim::{clip_grad_norm, polyak_update, soft_update, Adam, AdamConfig, AdamKind};
+pub use param::{Init, ParamGroup, Parameters, TensorLayout};
+pub use scalar::Scalar;

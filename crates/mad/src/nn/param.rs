@@ -1,0 +1,98 @@
+//! Parameter initialization, optimizer groups and tensor names.
+
+use super::scalar::Scalar;
+use crate::envs::Rng;
+use rand::Rng as _;
+use rand_distr::{Distribution, StandardNormal};
+use serde::{Deserialize, Serialize};
+
+/// How linear layers are initialized (all drawn from the caller's RNG).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Init {
+    /// PyTorch's `nn.Linear` default: weight and bias ~ U(−1/√fan_in, 1/√fan_in).
+    PytorchDefault,
+    /// He/Kaiming normal for ReLU (fan_in): weight ~ N(0, 2/fan_in), bias 0.
+    KaimingNormal,
+    /// LeCun normal, the initialization SELU's self-normalization assumes:
+    /// weight ~ N(0, 1/fan_in), bias 0.
+    LecunNormal,
+}
+
+impl Init {
+    /// Fill a weight (or, with `is_bias`, a bias) of a layer with `fan_in` inputs.
+    pub fn fill_linear<T: Scalar>(self, xs: &mut [T], fan_in: usize, is_bias: bool, rng: &mut Rng) {
+        let fan_in = fan_in as f64;
+        match (self, is_bias) {
+            (Init::PytorchDefault, _) => {
+                let bound = 1.0 / fan_in.sqrt();
+                xs.iter_mut()
+                    .for_each(|x| *x = T::of(rng.random_range(-bound..bound)));
+            }
+            (Init::KaimingNormal | Init::LecunNormal, true) => xs.fill(T::zero()),
+            (Init::KaimingNormal, false) => normal(xs, (2.0 / fan_in).sqrt(), rng),
+            (Init::LecunNormal, false) => normal(xs, (1.0 / fan_in).sqrt(), rng),
+        }
+    }
+}
+
+fn normal<T: Scalar>(xs: &mut [T], std: f64, rng: &mut Rng) {
+    for x in xs {
+        let z: f64 = StandardNormal.sample(rng);
+        *x = T::of(z * std);
+    }
+}
+
+/// Parameters and their gradients, as one optimizer sees them.
+#[derive(Debug)]
+pub struct ParamGroup<'a, T> {
+    /// The parameter values.
+    pub params: &'a mut [T],
+    /// Their gradients, same length.
+    pub grads: &'a mut [T],
+}
+
+/// Where one named tensor sits in a network's flat buffer.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct TensorLayout {
+    /// PyTorch `state_dict` name, e.g. `fc1.weight`.
+    pub name: String,
+    /// PyTorch shape (`[out, in]` for a linear weight).
+    pub shape: Vec<usize>,
+    /// Offset in the flat buffer.
+    pub offset: usize,
+}
+
+impl TensorLayout {
+    /// Number of elements.
+    pub fn numel(&self) -> usize {
+        self.shape.iter().product()
+    }
+}
+
+/// Up to four groups without a heap allocation (an MLP has one, a [`super::BranchNet`] three).
+pub type Groups<'a, T> = smallvec::SmallVec<[ParamGroup<'a, T>; 4]>;
+/// Up to four parameter buffers without a heap allocation.
+pub type Buffers<'a, T> = smallvec::SmallVec<[&'a [T]; 4]>;
+
+/// A network whose parameters can be optimized, copied and saved.
+pub trait Parameters<T: Scalar> {
+    /// Parameter buffers with their gradients, one group per flat buffer.
+    fn groups_mut(&mut self) -> Groups<'_, T>;
+    /// Parameter buffers, in the same order as [`Parameters::groups_mut`].
+    fn param_buffers(&self) -> Buffers<'_, T>;
+    /// Named tensors per buffer: `layouts()[g]` describes buffer `g`.
+    fn layouts(&self) -> Vec<Vec<TensorLayout>>;
+
+    /// Set every gradient to zero.
+    fn zero_grad(&mut self) {
+        for g in self.groups_mut() {
+            g.grads.fill(T::zero());
+        }
+    }
+
+    /// Total number of parameters.
+    fn n_params(&self) -> usize {
+        self.param_buffers().iter().map(|b| b.len()).sum()
+    }
+}

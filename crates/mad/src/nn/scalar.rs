@@ -1,0 +1,166 @@
+//! The element types the engine runs in: `f32` for training, `f64` for reference checks.
+//!
+//! Elementwise kernels (activations) are specialised per type: `f32` gets a vectorizable
+//! `expm1` compiled for AVX-512 and AVX2 with runtime dispatch; `f64` uses libm.
+
+use super::activation::Activation;
+use num_traits::Float;
+use std::fmt::Debug;
+use std::iter::Sum;
+
+/// A floating-point element type of the engine.
+pub trait Scalar: Float + Default + Debug + Sum + Send + Sync + 'static {
+    /// The safetensors dtype of this type.
+    const DTYPE: safetensors::Dtype;
+    /// Convert from `f64` (rounding to nearest for `f32`).
+    fn of(v: f64) -> Self;
+    /// Widen to `f64`.
+    fn f64(self) -> f64;
+    /// Apply `act` in place.
+    fn activate(act: Activation, xs: &mut [Self]);
+    /// Multiply `grad` in place by the activation's derivative, computed from its output `ys`.
+    fn activation_backward(act: Activation, ys: &[Self], grad: &mut [Self]);
+    /// Little-endian bytes of a slice (for safetensors).
+    fn to_le_bytes(xs: &[Self]) -> Vec<u8>;
+    /// Parse little-endian bytes (length already checked to be a multiple of the size).
+    fn from_le_bytes(bytes: &[u8]) -> Vec<Self>;
+}
+
+/// PyTorch's SELU constants (also in `shared/conformance/nn/activations.json`).
+pub const SELU_ALPHA: f64 = 1.673_263_242_354_377_284_817_042_991_671_7;
+/// PyTorch's SELU scale.
+pub const SELU_SCALE: f64 = 1.050_700_987_355_480_493_419_334_985_294_6;
+/// ELU's α (PyTorch's default).
+pub const ELU_ALPHA: f64 = 1.0;
+
+/// `e^x − 1` for `f32`, branch-free so that loops over it vectorize.
+///
+/// Range reduction `x = n ln2 + r` (|r| ≤ ln2/2, `n` rounded with the 1.5·2²³ trick so no
+/// float→int cast is needed), a degree-6 polynomial for `e^r`, and a Taylor series for
+/// |x| < 0.25 where `e^x − 1` would cancel. Within 2 ulp of libm's `expm1f` on [−87, 0].
+#[inline(always)]
+pub fn expm1_f32(x: f32) -> f32 {
+    const MAGIC: f32 = 12_582_912.0;
+    const LN2_HI: f32 = 0.693_145_75;
+    const LN2_LO: f32 = 1.428_606_8e-6;
+    let x = x.max(-87.0);
+    let shifted = x * std::f32::consts::LOG2_E + MAGIC;
+    let n = shifted - MAGIC;
+    let r = x - n * LN2_HI - n * LN2_LO;
+    let p = 1.0
+        + r * (1.0
+            + r * (0.5
+                + r * (1.0 / 6.0 + r * (1.0 / 24.0 + r * (1.0 / 120.0 + r * (1.0 / 720.0))))));
+    let two_n = f32::from_bits(shifted.to_bits().wrapping_sub(0x4B40_0000 - 127) << 23);
+    let small =
+        x * (1.0 + x * (0.5 + x * (1.0 / 6.0 + x * (1.0 / 24.0 + x * (1.0 / 120.0 + x / 720.0)))));
+    if x.abs() < 0.25 {
+        small
+    } else {
+        p * two_n - 1.0
+    }
+}
+
+#[multiversion::multiversion(targets(
+    "x86_64+avx512f+avx512vl+avx512dq+avx512bw",
+    "x86_64+avx2+fma"
+))]
+fn activate_f32(act: Activation, xs: &mut [f32]) {
+    let (sa, s) = ((SELU_SCALE * SELU_ALPHA) as f32, SELU_SCALE as f32);
+    match act {
+        Activation::Identity => {}
+        Activation::Selu => xs.iter_mut().for_each(|x| {
+            let v = *x;
+            *x = if v > 0.0 { s * v } else { sa * expm1_f32(v) };
+        }),
+        Activation::Elu => xs.iter_mut().for_each(|x| {
+            let v = *x;
+            *x = if v > 0.0 { v } else { expm1_f32(v) };
+        }),
+        Activation::Relu => xs
+            .iter_mut()
+            .for_each(|x| *x = if *x > 0.0 { *x } else { 0.0 }),
+        Activation::Tanh => xs.iter_mut().for_each(|x| {
+            // tanh(x) = (e^{2x} − 1)/(e^{2x} + 1) = expm1(2x)/(expm1(2x) + 2), for x ≤ 0 by symmetry.
+            let v = *x;
+            let e = expm1_f32(-2.0 * v.abs());
+            let t = -e / (e + 2.0);
+            *x = if v < 0.0 { -t } else { t };
+        }),
+    }
+}
+
+#[multiversion::multiversion(targets(
+    "x86_64+avx512f+avx512vl+avx512dq+avx512bw",
+    "x86_64+avx2+fma"
+))]
+fn backward_f32(act: Activation, ys: &[f32], grad: &mut [f32]) {
+    let (sa, s) = ((SELU_SCALE * SELU_ALPHA) as f32, SELU_SCALE as f32);
+    let it = grad.iter_mut().zip(ys);
+    match act {
+        Activation::Identity => {}
+        // For x ≤ 0, y = sa·(e^x − 1), so y' = sa·e^x = y + sa (and the kink takes this branch).
+        Activation::Selu => it.for_each(|(g, &y)| *g *= if y > 0.0 { s } else { y + sa }),
+        Activation::Elu => it.for_each(|(g, &y)| *g *= if y > 0.0 { 1.0 } else { y + 1.0 }),
+        Activation::Relu => it.for_each(|(g, &y)| *g = if y > 0.0 { *g } else { 0.0 }),
+        Activation::Tanh => it.for_each(|(g, &y)| *g *= 1.0 - y * y),
+    }
+}
+
+impl Scalar for f32 {
+    const DTYPE: safetensors::Dtype = safetensors::Dtype::F32;
+    fn of(v: f64) -> Self {
+        v as f32
+    }
+    fn f64(self) -> f64 {
+        f64::from(self)
+    }
+    fn activate(act: Activation, xs: &mut [Self]) {
+        activate_f32(act, xs);
+    }
+    fn activation_backward(act: Activation, ys: &[Self], grad: &mut [Self]) {
+        backward_f32(act, ys, grad);
+    }
+    fn to_le_bytes(xs: &[Self]) -> Vec<u8> {
+        xs.iter().flat_map(|x| x.to_le_bytes()).collect()
+    }
+    fn from_le_bytes(bytes: &[u8]) -> Vec<Self> {
+        bytes
+            .chunks_exact(4)
+            .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
+            .collect()
+    }
+}
+
+impl Scalar for f64 {
+    const DTYPE: safetensors::Dtype = safetensors::Dtype::F64;
+    fn of(v: f64) -> Self {
+        v
+    }
+    fn f64(self) -> f64 {
+        self
+    }
+    fn activate(act: Activation, xs: &mut [Self]) {
+        xs.iter_mut().for_each(|x| *x = act.value(*x));
+    }
+    fn activation_backward(act: Activation, ys: &[Self], grad: &mut [Self]) {
+        let (sa, s) = (SELU_SCALE * SELU_ALPHA, SELU_SCALE);
+        let it = grad.iter_mut().zip(ys);
+        match act {
+            Activation::Identity => {}
+            Activation::Selu => it.for_each(|(g, &y)| *g *= if y > 0.0 { s } else { y + sa }),
+            Activation::Elu => it.for_each(|(g, &y)| *g *= if y > 0.0 { 1.0 } else { y + 1.0 }),
+            Activation::Relu => it.for_each(|(g, &y)| *g = if y > 0.0 { *g } else { 0.0 }),
+            Activation::Tanh => it.for_each(|(g, &y)| *g *= 1.0 - y * y),
+        }
+    }
+    fn to_le_bytes(xs: &[Self]) -> Vec<u8> {
+        xs.iter().flat_map(|x| x.to_le_bytes()).collect()
+    }
+    fn from_le_bytes(bytes: &[u8]) -> Vec<Self> {
+        bytes
+            .chunks_exact(8)
+            .map(|c| f64::from_le_bytes(c.try_into().expect("8-byte chunk")))
+            .collect()
+    }
+}

@@ -1,0 +1,911 @@
+//! Conformance of the nn engine with PyTorch over every case of a reference set.
+//!
+//! The set is read from `MAD_NN_CONFORMANCE_DIR` (default: `shared/conformance/nn` beside the
+//! project root); its README defines the schema and the tolerances used here. Every file
+//! must be present, and every case in it is checked in both `f64` (tight tolerances) and
+//! `f32` (the training precision).
+
+use mad::nn::loss::{self, PairDistance, Reduction, TdLoss};
+use mad::nn::{
+    clip_grad_norm, polyak_update, Activation, Adam, AdamConfig, AdamKind, BranchNet,
+    BranchNetConfig, Init, InputGrad, Matrix, Mlp, MlpConfig, ParamGroup, Parameters, Scalar,
+};
+use rand::SeedableRng;
+use serde_json::Value;
+use std::path::{Path, PathBuf};
+
+fn dir() -> PathBuf {
+    std::env::var_os("MAD_NN_CONFORMANCE_DIR").map_or_else(
+        || Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/conformance/nn"),
+        PathBuf::from,
+    )
+}
+
+fn load(name: &str) -> Value {
+    let path = dir().join(name);
+    let text = std::fs::read_to_string(&path).unwrap_or_else(|e| {
+        panic!(
+            "{} is missing or unreadable ({e}); set MAD_NN_CONFORMANCE_DIR",
+            path.display()
+        )
+    });
+    serde_json::from_str(&text).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}
+
+/// (atol, rtol)
+#[derive(Clone, Copy)]
+struct Tol(f64, f64);
+const F64: Tol = Tol(1e-10, 1e-9);
+const F32_VS_F32: Tol = Tol(1e-6, 1e-5);
+const F32_VS_F64: Tol = Tol(1e-4, 1e-4);
+const OPT_F32: Tol = Tol(1e-6, 1e-6);
+const E2E_PARAMS: Tol = Tol(1e-6, 1e-5);
+const E2E_LOSS: Tol = Tol(1e-4, 1e-4);
+
+/// A tensor's values, flattened row-major, with its shape (the leaf count is checked).
+fn tensor(v: &Value) -> (Vec<usize>, Vec<f64>) {
+    if let Some(x) = v.as_f64() {
+        return (vec![], vec![x]);
+    }
+    let shape: Vec<usize> = v["shape"]
+        .as_array()
+        .unwrap_or_else(|| panic!("not a tensor: {v}"))
+        .iter()
+        .map(|s| s.as_u64().unwrap() as usize)
+        .collect();
+    let mut out = Vec::new();
+    fn flatten(v: &Value, out: &mut Vec<f64>) {
+        match v {
+            Value::Array(a) => a.iter().for_each(|x| flatten(x, out)),
+            Value::Bool(b) => out.push(f64::from(u8::from(*b))),
+            x => out.push(x.as_f64().unwrap()),
+        }
+    }
+    flatten(&v["data"], &mut out);
+    assert_eq!(
+        out.len(),
+        shape.iter().product::<usize>(),
+        "tensor leaf count vs shape"
+    );
+    (shape, out)
+}
+
+fn values(v: &Value) -> Vec<f64> {
+    tensor(v).1
+}
+
+fn matrix<T: Scalar>(v: &Value) -> Matrix<T> {
+    let (shape, data) = tensor(v);
+    let (rows, cols) = match shape.as_slice() {
+        [r, c] => (*r, *c),
+        [n] => (*n, 1),
+        s => panic!("expected a matrix, got shape {s:?}"),
+    };
+    Matrix::from_vec(rows, cols, data.into_iter().map(T::of).collect())
+}
+
+fn of<T: Scalar>(xs: &[f64]) -> Vec<T> {
+    xs.iter().map(|&x| T::of(x)).collect()
+}
+
+fn indices(v: &Value) -> Vec<usize> {
+    values(v).into_iter().map(|x| x as usize).collect()
+}
+
+#[track_caller]
+fn close<T: Scalar>(what: &str, got: &[T], want: &[f64], tol: Tol) {
+    assert_eq!(got.len(), want.len(), "{what}: length");
+    for (i, (g, w)) in got.iter().zip(want).enumerate() {
+        let g = g.f64();
+        assert!(
+            (g - w).abs() <= tol.0 + tol.1 * w.abs(),
+            "{what}[{i}]: got {g:e}, PyTorch {w:e} (|diff| {:e})",
+            (g - w).abs()
+        );
+    }
+}
+
+/// Load `params` into `net`, checking that our tensor names come in `param_order`.
+fn load_params<T: Scalar>(net: &mut impl Parameters<T>, block: &Value) {
+    let order: Vec<&str> = block["param_order"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|s| s.as_str().unwrap())
+        .collect();
+    let layouts = net.layouts();
+    let ours: Vec<String> = layouts.iter().flatten().map(|l| l.name.clone()).collect();
+    assert_eq!(
+        ours, order,
+        "parameter names and order differ from PyTorch's"
+    );
+    for (group, layouts) in net.groups_mut().into_iter().zip(layouts) {
+        for l in layouts {
+            let (shape, data) = tensor(&block["params"][&l.name]);
+            assert_eq!(shape, l.shape, "{}: shape", l.name);
+            group.params[l.offset..l.offset + l.numel()].copy_from_slice(&of::<T>(&data));
+        }
+    }
+}
+
+/// Compare every gradient of `net` with `grads` (a name → tensor map).
+fn check_grads<T: Scalar>(what: &str, net: &mut impl Parameters<T>, grads: &Value, tol: Tol) {
+    let layouts = net.layouts();
+    for (group, layouts) in net.groups_mut().into_iter().zip(layouts) {
+        for l in layouts {
+            let want = values(&grads[&l.name]);
+            close(
+                &format!("{what} grad {}", l.name),
+                &group.grads[l.offset..l.offset + l.numel()],
+                &want,
+                tol,
+            );
+        }
+    }
+}
+
+fn check_params<T: Scalar>(what: &str, net: &impl Parameters<T>, params: &Value, tol: Tol) {
+    for (buffer, layouts) in net.param_buffers().into_iter().zip(net.layouts()) {
+        for l in layouts {
+            let want = values(&params[&l.name]);
+            close(
+                &format!("{what} param {}", l.name),
+                &buffer[l.offset..l.offset + l.numel()],
+                &want,
+                tol,
+            );
+        }
+    }
+}
+
+fn mlp_config(sizes: &[usize], out_act: Activation, bias: bool, prefix: &str) -> MlpConfig {
+    MlpConfig {
+        sizes: sizes.to_vec(),
+        hidden_activation: Activation::Selu,
+        output_activation: out_act,
+        bias,
+        init: Init::PytorchDefault,
+        name_prefix: prefix.into(),
+    }
+}
+
+fn rng() -> mad::envs::Rng {
+    mad::envs::Rng::seed_from_u64(0)
+}
+
+// ---------------------------------------------------------------- activations
+
+fn activations_section<T: Scalar>(section: &Value, tol: Tol) {
+    let x = values(&section["x"]);
+    for (name, act) in [
+        ("selu", Activation::Selu),
+        ("relu", Activation::Relu),
+        ("tanh", Activation::Tanh),
+        ("elu", Activation::Elu),
+    ] {
+        let want_v = values(&section[name]["value"]);
+        let want_g = values(&section[name]["grad"]);
+        // The reference scalar path.
+        let v: Vec<T> = x.iter().map(|&xi| act.value(T::of(xi))).collect();
+        let g: Vec<T> = x.iter().map(|&xi| act.derivative(T::of(xi))).collect();
+        close(&format!("{name} value (scalar)"), &v, &want_v, tol);
+        close(&format!("{name} grad (scalar)"), &g, &want_g, tol);
+        // The batched kernels the networks use: forward in place, derivative from the output.
+        let mut y: Vec<T> = of(&x);
+        T::activate(act, &mut y);
+        let mut d = vec![T::one(); y.len()];
+        T::activation_backward(act, &y, &mut d);
+        close(&format!("{name} value (kernel)"), &y, &want_v, tol);
+        close(&format!("{name} grad (kernel)"), &d, &want_g, tol);
+    }
+}
+
+#[test]
+fn activations() {
+    let f = load("activations.json");
+    activations_section::<f64>(&f["float64"], F64);
+    activations_section::<f32>(&f["float32"], F32_VS_F32);
+    activations_section::<f32>(&f["float64"], F32_VS_F64);
+}
+
+// ---------------------------------------------------------------- MAD embedding
+
+/// φ over the stacked pair batch [s; s′], as the training step runs it.
+fn embedding_net<T: Scalar>(file: &Value, variant: &Value, bias: bool) -> (Mlp<T>, Matrix<T>) {
+    let a = &file["architecture"];
+    let (k, h, out) = (
+        a["k"].as_u64().unwrap() as usize,
+        a["hidden"].as_u64().unwrap() as usize,
+        a["out"].as_u64().unwrap() as usize,
+    );
+    let mut net = Mlp::<T>::new(
+        &mlp_config(&[k, h, h, out], Activation::Identity, bias, ""),
+        &mut rng(),
+    );
+    load_params(&mut net, variant);
+    let s = matrix::<T>(&file["batch"]["s"]);
+    let sp = matrix::<T>(&file["batch"]["s_prime"]);
+    let b = s.rows();
+    let mut x = Matrix::zeros(2 * b, k);
+    x.as_mut_slice()[..b * k].copy_from_slice(s.as_slice());
+    x.as_mut_slice()[b * k..].copy_from_slice(sp.as_slice());
+    (net, x)
+}
+
+fn embedding_case<T: Scalar>(tol: Tol) {
+    let file = load("mlp_embedding.json");
+    let batch = &file["batch"];
+    let d: Vec<T> = of(&values(&batch["d"]));
+    let w: Vec<T> = of(&values(&batch["w"]));
+    let c = T::of(file["loss_definition"]["c"].as_f64().unwrap());
+    for (vname, bias) in [("bias", true), ("no_bias", false)] {
+        let variant = &file["variants"][vname];
+        let (mut net, x) = embedding_net::<T>(&file, variant, bias);
+        let b = d.len();
+        let phi = net.forward(&x).clone();
+        let k = phi.cols();
+        close(
+            &format!("{vname} phi_s"),
+            &phi.as_slice()[..b * k],
+            &values(&variant["phi_s"]),
+            tol,
+        );
+        close(
+            &format!("{vname} phi_s_prime"),
+            &phi.as_slice()[b * k..],
+            &values(&variant["phi_s_prime"]),
+            tol,
+        );
+        for (dname, distance) in [("l1", PairDistance::L1), ("l2", PairDistance::L2)] {
+            let block = &variant[dname];
+            for (wname, weights) in [("unweighted", None), ("weighted", Some(w.as_slice()))] {
+                let what = format!("{vname}/{dname}/{wname}");
+                let mut dist = vec![T::zero(); b];
+                let mut grad = Matrix::zeros(0, 0);
+                let value = loss::mad_loss(
+                    &phi,
+                    &d,
+                    weights,
+                    c,
+                    distance,
+                    Reduction::Mean,
+                    &mut dist,
+                    &mut grad,
+                );
+                close(&format!("{what} dist"), &dist, &values(&block["dist"]), tol);
+                let prio: Vec<T> = dist
+                    .iter()
+                    .zip(&d)
+                    .map(|(&x, &y)| loss::upper_bound_violation(x, y))
+                    .collect();
+                close(
+                    &format!("{what} priority"),
+                    &prio,
+                    &values(&block["priority"]),
+                    tol,
+                );
+                let case = &block[wname];
+                close(
+                    &format!("{what} loss"),
+                    &[value.loss],
+                    &values(&case["loss"]),
+                    tol,
+                );
+                close(
+                    &format!("{what} grad_phi_s"),
+                    &grad.as_slice()[..b * k],
+                    &values(&case["grad_phi_s"]),
+                    tol,
+                );
+                close(
+                    &format!("{what} grad_phi_s_prime"),
+                    &grad.as_slice()[b * k..],
+                    &values(&case["grad_phi_s_prime"]),
+                    tol,
+                );
+                net.zero_grad();
+                net.backward(&grad, InputGrad::Skip);
+                check_grads(&what, &mut net, &case["grads"], tol);
+                // The authors' sum reduction is exactly B times the mean.
+                let sum = loss::mad_loss(
+                    &phi,
+                    &d,
+                    weights,
+                    c,
+                    distance,
+                    Reduction::Sum,
+                    &mut dist,
+                    &mut grad,
+                );
+                close(
+                    &format!("{what} sum reduction"),
+                    &[sum.loss / T::of(b as f64)],
+                    &values(&case["loss"]),
+                    tol,
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn mad_embedding_forward_loss_and_gradients() {
+    embedding_case::<f64>(F64);
+    embedding_case::<f32>(F32_VS_F64);
+}
+
+// ---------------------------------------------------------------- latent dynamics
+
+fn dynamics_case<T: Scalar>(tol: Tol, fast_tol: Tol) {
+    let file = load("mlp_dynamics.json");
+    let batch = &file["batch"];
+    let z = matrix::<T>(&batch["z"]);
+    let onehot = matrix::<T>(&batch["a_onehot"]);
+    let actions = indices(&batch["a"]);
+    let n_actions = file["architecture"]["n_actions"].as_u64().unwrap() as usize;
+    for (r, &a) in actions.iter().enumerate() {
+        let expect: Vec<f64> = (0..n_actions)
+            .map(|j| f64::from(u8::from(j == a)))
+            .collect();
+        assert_eq!(
+            onehot.row(r).iter().map(|v| v.f64()).collect::<Vec<_>>(),
+            expect,
+            "one-hot row {r}"
+        );
+    }
+    let target = matrix::<T>(&batch["target"]);
+    let (zd, h) = (z.cols(), 16);
+    let config = BranchNetConfig {
+        left: mlp_config(&[zd, h, h], Activation::Selu, true, "z_"),
+        right: mlp_config(&[n_actions, h, h], Activation::Selu, true, "a_"),
+        head: mlp_config(&[2 * h, h, zd], Activation::Identity, true, "out_"),
+    };
+    for (vname, residual) in [("direct", false), ("residual", true)] {
+        let variant = &file["variants"][vname];
+        let mut net = BranchNet::<T>::new(&config, &mut rng());
+        load_params(&mut net, &file);
+        let mut pred = net.forward(&z, &onehot).clone();
+        if residual {
+            for (p, &zi) in pred.as_mut_slice().iter_mut().zip(z.as_slice()) {
+                *p = *p + zi;
+            }
+        }
+        close(
+            &format!("{vname} pred"),
+            pred.as_slice(),
+            &values(&variant["pred"]),
+            tol,
+        );
+        let mut grad = Matrix::zeros(0, 0);
+        let l = loss::mse(&pred, &target, &mut grad);
+        close(
+            &format!("{vname} loss"),
+            &[l],
+            &values(&variant["loss"]),
+            tol,
+        );
+        net.zero_grad();
+        let (gz, _) = net.backward(&grad, InputGrad::Compute);
+        let mut gz = gz.unwrap().clone();
+        if residual {
+            for (g, &d) in gz.as_mut_slice().iter_mut().zip(grad.as_slice()) {
+                *g = *g + d;
+            }
+        }
+        close(
+            &format!("{vname} grad_z"),
+            gz.as_slice(),
+            &values(&variant["grad_z"]),
+            tol,
+        );
+        check_grads(vname, &mut net, &variant["grads"], tol);
+
+        // The planner's fast path (cached action branch) gives the same prediction.
+        let mut table_net = BranchNet::<T>::new(&config, &mut rng());
+        load_params(&mut table_net, &file);
+        let eye = Matrix::from_vec(
+            n_actions,
+            n_actions,
+            (0..n_actions * n_actions)
+                .map(|i| {
+                    if i % (n_actions + 1) == 0 {
+                        T::one()
+                    } else {
+                        T::zero()
+                    }
+                })
+                .collect(),
+        );
+        let table = table_net.right_table(&eye);
+        let fast = table_net.forward_with_table(&z, &actions, &table).clone();
+        let direct = net.forward(&z, &onehot).clone();
+        let want: Vec<f64> = direct.as_slice().iter().map(|v| v.f64()).collect();
+        close(
+            &format!("{vname} cached action branch"),
+            fast.as_slice(),
+            &want,
+            fast_tol,
+        );
+    }
+}
+
+#[test]
+fn latent_dynamics_direct_and_residual() {
+    dynamics_case::<f64>(F64, F64);
+    dynamics_case::<f32>(F32_VS_F64, F32_VS_F32);
+}
+
+// ---------------------------------------------------------------- DDPG
+
+fn ddpg_case<T: Scalar>(tol: Tol) {
+    let file = load("ddpg_actor_grad.json");
+    let batch = &file["batch"];
+    let s = matrix::<T>(&batch["s"]);
+    let a = matrix::<T>(&batch["a"]);
+    let y = matrix::<T>(&batch["y"]);
+    let b = s.rows();
+    let mut actor = Mlp::<T>::new(
+        &mlp_config(&[3, 16, 16, 1], Activation::Tanh, true, ""),
+        &mut rng(),
+    );
+    let mut critic = Mlp::<T>::new(
+        &mlp_config(&[4, 16, 16, 1], Activation::Identity, true, ""),
+        &mut rng(),
+    );
+    load_params(&mut actor, &file["actor"]);
+    load_params(&mut critic, &file["critic"]);
+    let cat = |act: &Matrix<T>| {
+        let mut x = Matrix::zeros(b, 4);
+        for r in 0..b {
+            x.row_mut(r)[..3].copy_from_slice(s.row(r));
+            x.row_mut(r)[3] = act.row(r)[0];
+        }
+        x
+    };
+
+    // Actor step: loss = −mean Q(s, μ(s)), gradients through the critic's action input.
+    let step = &file["actor_step"];
+    let mu = actor.forward(&s).clone();
+    close("mu", mu.as_slice(), &values(&step["mu"]), tol);
+    let q_mu = critic.forward(&cat(&mu)).clone();
+    close("q_mu", q_mu.as_slice(), &values(&step["q_mu"]), tol);
+    let loss = -q_mu.as_slice().iter().copied().sum::<T>() / T::of(b as f64);
+    close("actor loss", &[loss], &values(&step["loss"]), tol);
+    critic.zero_grad();
+    let dq = Matrix::from_vec(b, 1, vec![-T::one() / T::of(b as f64); b]);
+    let dx = critic.backward(&dq, InputGrad::Compute).unwrap().clone();
+    let grad_mu = Matrix::from_vec(b, 1, (0..b).map(|r| dx.row(r)[3]).collect());
+    close(
+        "grad_mu",
+        grad_mu.as_slice(),
+        &values(&step["grad_mu"]),
+        tol,
+    );
+    let dq_da: Vec<T> = grad_mu
+        .as_slice()
+        .iter()
+        .map(|&g| -g * T::of(b as f64))
+        .collect();
+    close("dq_da", &dq_da, &values(&step["dq_da"]), tol);
+    actor.zero_grad();
+    actor.backward(&grad_mu, InputGrad::Skip);
+    check_grads("actor", &mut actor, &step["grads"], tol);
+
+    // Critic step: mean (Q(s, a) − y)².
+    let step = &file["critic_step"];
+    let q = critic.forward(&cat(&a)).clone();
+    close("q", q.as_slice(), &values(&step["q"]), tol);
+    let mut g = Matrix::zeros(0, 0);
+    let l = loss::mse(&q, &y, &mut g);
+    close("critic loss", &[l], &values(&step["loss"]), tol);
+    critic.zero_grad();
+    critic.backward(&g, InputGrad::Skip);
+    check_grads("critic", &mut critic, &step["grads"], tol);
+}
+
+#[test]
+fn ddpg_actor_gradient_through_the_critic() {
+    ddpg_case::<f64>(F64);
+    ddpg_case::<f32>(F32_VS_F64);
+}
+
+// ---------------------------------------------------------------- losses
+
+fn losses_section<T: Scalar>(sec: &Value, tol: Tol) {
+    let mut g = Matrix::<T>::zeros(0, 0);
+    let m = &sec["mse"];
+    let l = loss::mse(&matrix(&m["input"]), &matrix(&m["target"]), &mut g);
+    close("mse loss", &[l], &values(&m["loss"]), tol);
+    close("mse grad", g.as_slice(), &values(&m["grad_input"]), tol);
+
+    let m = &sec["smooth_l1"];
+    let beta = T::of(m["beta"].as_f64().unwrap());
+    let (input, target) = (matrix::<T>(&m["input"]), matrix::<T>(&m["target"]));
+    let l = loss::smooth_l1(&input, &target, beta, &mut g);
+    close("smooth_l1 loss", &[l], &values(&m["loss"]), tol);
+    close(
+        "smooth_l1 grad",
+        g.as_slice(),
+        &values(&m["grad_input"]),
+        tol,
+    );
+    let n = input.as_slice().len();
+    let elementwise: Vec<T> = (0..n)
+        .map(|i| {
+            let one_in = Matrix::from_vec(1, 1, vec![input.as_slice()[i]]);
+            let one_t = Matrix::from_vec(1, 1, vec![target.as_slice()[i]]);
+            loss::smooth_l1(&one_in, &one_t, beta, &mut Matrix::zeros(1, 1))
+        })
+        .collect();
+    close(
+        "smooth_l1 elementwise",
+        &elementwise,
+        &values(&m["elementwise"]),
+        tol,
+    );
+
+    let m = &sec["cross_entropy"];
+    let l = loss::cross_entropy(&matrix(&m["logits"]), &indices(&m["target"]), &mut g);
+    close("cross_entropy loss", &[l], &values(&m["loss"]), tol);
+    close(
+        "cross_entropy grad",
+        g.as_slice(),
+        &values(&m["grad_logits"]),
+        tol,
+    );
+
+    let mut y = Matrix::<T>::zeros(0, 0);
+    let m = &sec["log_softmax"];
+    loss::log_softmax(&matrix(&m["input"]), &mut y);
+    close("log_softmax value", y.as_slice(), &values(&m["value"]), tol);
+    loss::log_softmax_backward(&y, &matrix(&m["grad_output"]), &mut g);
+    close(
+        "log_softmax grad",
+        g.as_slice(),
+        &values(&m["grad_input"]),
+        tol,
+    );
+    let m = &sec["softmax"];
+    loss::softmax(&matrix(&m["input"]), &mut y);
+    close("softmax value", y.as_slice(), &values(&m["value"]), tol);
+    loss::softmax_backward(&y, &matrix(&m["grad_output"]), &mut g);
+    close("softmax grad", g.as_slice(), &values(&m["grad_input"]), tol);
+
+    let m = &sec["ddqn_target"];
+    let reward: Vec<T> = of(&values(&m["reward"]));
+    let terminated: Vec<bool> = values(&m["terminated"]).iter().map(|&v| v != 0.0).collect();
+    let mut target = vec![T::zero(); reward.len()];
+    let argmax = loss::ddqn_target(
+        &matrix(&m["q_online_next"]),
+        &matrix(&m["q_target_next"]),
+        &reward,
+        &terminated,
+        T::of(m["gamma"].as_f64().unwrap()),
+        &mut target,
+    );
+    assert_eq!(
+        argmax,
+        indices(&m["argmax"]),
+        "ddqn argmax (ties to the first index)"
+    );
+    close("ddqn target", &target, &values(&m["target"]), tol);
+
+    let m = &sec["dqn_td"];
+    let (q, action, tgt) = (
+        matrix::<T>(&m["q_online"]),
+        indices(&m["action"]),
+        of::<T>(&values(&m["target"])),
+    );
+    let l = loss::td_loss(&q, &action, &tgt, TdLoss::SmoothL1, &mut g);
+    close(
+        "td smooth_l1 loss",
+        &[l],
+        &values(&m["loss_smooth_l1"]),
+        tol,
+    );
+    close(
+        "td smooth_l1 grad",
+        g.as_slice(),
+        &values(&m["grad_q_online_smooth_l1"]),
+        tol,
+    );
+    let l = loss::td_loss(&q, &action, &tgt, TdLoss::Mse, &mut g);
+    close("td mse loss", &[l], &values(&m["loss_mse"]), tol);
+    close(
+        "td mse grad",
+        g.as_slice(),
+        &values(&m["grad_q_online_mse"]),
+        tol,
+    );
+}
+
+#[test]
+fn losses() {
+    let f = load("losses.json");
+    losses_section::<f64>(&f["float64"], F64);
+    losses_section::<f32>(&f["float32"], F32_VS_F32);
+    losses_section::<f32>(&f["float64"], F32_VS_F64);
+}
+
+// ---------------------------------------------------------------- polyak, clipping
+
+#[test]
+fn polyak_update_matches() {
+    let f = load("polyak.json");
+    let tau = f["tau"].as_f64().unwrap();
+    fn case<T: Scalar>(sec: &Value, tau: f64, tol: Tol) {
+        let mut target: Vec<T> = of(&values(&sec["target"]));
+        polyak_update(&mut target, &of::<T>(&values(&sec["online"])), tau);
+        close("polyak", &target, &values(&sec["new_target"]), tol);
+    }
+    case::<f64>(&f["float64"], tau, F64);
+    case::<f32>(&f["float32"], tau, F32_VS_F32);
+}
+
+#[test]
+fn gradient_clipping_by_global_norm() {
+    let f = load("grad_clip.json");
+    let order: Vec<String> = f["param_order"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|s| s.as_str().unwrap().to_string())
+        .collect();
+    fn case<T: Scalar>(sec: &Value, order: &[String], tol: Tol) {
+        for c in sec["cases"].as_array().unwrap() {
+            let mut grads: Vec<Vec<T>> = order
+                .iter()
+                .map(|n| of(&values(&sec["grads"][n])))
+                .collect();
+            let mut params: Vec<Vec<T>> = grads.iter().map(|g| vec![T::zero(); g.len()]).collect();
+            let mut groups: Vec<ParamGroup<'_, T>> = params
+                .iter_mut()
+                .zip(grads.iter_mut())
+                .map(|(p, g)| ParamGroup {
+                    params: p,
+                    grads: g,
+                })
+                .collect();
+            let name = c["name"].as_str().unwrap();
+            let total = clip_grad_norm(&mut groups, c["max_norm"].as_f64().unwrap());
+            close(
+                &format!("{name} total_norm"),
+                &[total],
+                &values(&c["total_norm"]),
+                tol,
+            );
+            for (g, n) in grads.iter().zip(order) {
+                close(
+                    &format!("{name} {n}"),
+                    g,
+                    &values(&c["clipped_grads"][n]),
+                    tol,
+                );
+            }
+        }
+    }
+    case::<f64>(&f["float64"], &order, F64);
+    case::<f32>(&f["float32"], &order, F32_VS_F32);
+}
+
+// ---------------------------------------------------------------- optimizers
+
+fn adam_config(run: &Value) -> AdamConfig {
+    let h = &run["hyper"];
+    assert_eq!(h["maximize"].as_bool(), Some(false));
+    AdamConfig {
+        kind: match run["optimizer"].as_str().unwrap() {
+            "Adam" => AdamKind::Adam,
+            "AdamW" => AdamKind::AdamW,
+            o => panic!("unknown optimizer {o}"),
+        },
+        lr: h["lr"].as_f64().unwrap(),
+        betas: (
+            h["betas"][0].as_f64().unwrap(),
+            h["betas"][1].as_f64().unwrap(),
+        ),
+        eps: h["eps"].as_f64().unwrap(),
+        weight_decay: h["weight_decay"].as_f64().unwrap(),
+        amsgrad: h["amsgrad"].as_bool().unwrap(),
+    }
+}
+
+fn check_moments<T: Scalar>(
+    what: &str,
+    opt: &Adam<T>,
+    net: &impl Parameters<T>,
+    state: &Value,
+    tol: Tol,
+) {
+    let s = opt.state();
+    let keys: &[(&str, &Vec<Vec<T>>)] = &[
+        ("exp_avg", &s.exp_avg),
+        ("exp_avg_sq", &s.exp_avg_sq),
+        ("max_exp_avg_sq", &s.max_exp_avg_sq),
+    ];
+    for (key, ours) in keys {
+        if state.get(*key).is_none() {
+            continue;
+        }
+        for (buffer, layouts) in ours.iter().zip(net.layouts()) {
+            for l in layouts {
+                let want = values(&state[*key][&l.name]);
+                close(
+                    &format!("{what} {key} {}", l.name),
+                    &buffer[l.offset..l.offset + l.numel()],
+                    &want,
+                    tol,
+                );
+            }
+        }
+    }
+}
+
+fn optimizer_file(name: &str) {
+    let f = load(name);
+    let file = load("mlp_embedding.json");
+    let batch = &f["batch"];
+    let d: Vec<f32> = of(&values(&batch["d"]));
+    let w: Vec<f32> = of(&values(&batch["w"]));
+    let c = f["problem"]["c"].as_f64().unwrap() as f32;
+    assert_eq!(f["problem"]["distance"], "l1");
+    assert_eq!(f["problem"]["weighting"], "weighted");
+    let runs = f["runs"].as_array().unwrap();
+    assert!(!runs.is_empty());
+    for run in runs {
+        let rname = run["name"].as_str().unwrap();
+        let config = adam_config(run);
+        let fresh = || {
+            let (mut net, x) = embedding_net::<f32>(&file, &f["initial"], true);
+            load_params(&mut net, &f["initial"]);
+            let s = matrix::<f32>(&batch["s"]);
+            let sp = matrix::<f32>(&batch["s_prime"]);
+            let mut x2 = x;
+            let n = s.as_slice().len();
+            x2.as_mut_slice()[..n].copy_from_slice(s.as_slice());
+            x2.as_mut_slice()[n..].copy_from_slice(sp.as_slice());
+            (net, x2)
+        };
+
+        // 1. The update in isolation: feed the stored gradients.
+        let (mut net, _) = fresh();
+        let mut opt = Adam::<f32>::new(config);
+        for step in run["steps"].as_array().unwrap() {
+            let layouts = net.layouts();
+            for (group, layouts) in net.groups_mut().into_iter().zip(layouts) {
+                for l in layouts {
+                    let g = of::<f32>(&values(&step["grads"][&l.name]));
+                    group.grads[l.offset..l.offset + l.numel()].copy_from_slice(&g);
+                }
+            }
+            opt.step(&mut net);
+            check_params(
+                &format!("{rname} isolated step {}", step["step"]),
+                &net,
+                &step["params"],
+                OPT_F32,
+            );
+        }
+        check_moments(
+            &format!("{rname} isolated"),
+            &opt,
+            &net,
+            &run["final_state"],
+            OPT_F32,
+        );
+
+        // 2. End to end: our forward, loss, backward and step.
+        let (mut net, x) = fresh();
+        let mut opt = Adam::<f32>::new(config);
+        let mut dist = vec![0.0f32; d.len()];
+        let mut grad = Matrix::zeros(0, 0);
+        let mut loss_of = |net: &mut Mlp<f32>| {
+            let phi = net.forward(&x).clone();
+            let v = loss::mad_loss(
+                &phi,
+                &d,
+                Some(&w),
+                c,
+                PairDistance::L1,
+                Reduction::Mean,
+                &mut dist,
+                &mut grad,
+            );
+            net.zero_grad();
+            net.backward(&grad, InputGrad::Skip);
+            v.loss
+        };
+        for step in run["steps"].as_array().unwrap() {
+            let what = format!("{rname} end-to-end step {}", step["step"]);
+            let l = loss_of(&mut net);
+            close(
+                &format!("{what} loss"),
+                &[l],
+                &values(&step["loss"]),
+                E2E_LOSS,
+            );
+            check_grads(&what, &mut net, &step["grads"], E2E_LOSS);
+            opt.step(&mut net);
+            check_params(&what, &net, &step["params"], E2E_PARAMS);
+        }
+        let l = loss_of(&mut net);
+        close(
+            &format!("{rname} final_loss"),
+            &[l],
+            &values(&run["final_loss"]),
+            E2E_LOSS,
+        );
+    }
+
+    // 3. Prescribed gradients (ε-sized, alternating, zero, large) in both precisions.
+    let p = &f["prescribed"];
+    for run in p["runs"].as_array().unwrap() {
+        let config = adam_config(run);
+        fn prescribed<T: Scalar>(
+            config: AdamConfig,
+            p0: &Value,
+            grads: &Value,
+            rec: &Value,
+            what: &str,
+            tol: Tol,
+        ) {
+            let (shape, p0) = tensor(p0);
+            let (gshape, g) = tensor(grads);
+            let numel: usize = shape.iter().product();
+            assert_eq!(&gshape[1..], shape.as_slice());
+            let (_, after) = tensor(&rec["params_after"]);
+            let mut params: Vec<T> = of(&p0);
+            let mut opt = Adam::<T>::new(config);
+            for t in 0..gshape[0] {
+                let mut gt: Vec<T> = of(&g[t * numel..(t + 1) * numel]);
+                opt.step_groups(&mut [ParamGroup {
+                    params: &mut params,
+                    grads: &mut gt,
+                }]);
+                close(
+                    &format!("{what} step {}", t + 1),
+                    &params,
+                    &after[t * numel..(t + 1) * numel],
+                    tol,
+                );
+            }
+            let s = opt.state();
+            for (key, ours) in [
+                ("exp_avg", &s.exp_avg),
+                ("exp_avg_sq", &s.exp_avg_sq),
+                ("max_exp_avg_sq", &s.max_exp_avg_sq),
+            ] {
+                if let Some(want) = rec["final_state"].get(key) {
+                    close(&format!("{what} {key}"), &ours[0], &values(want), tol);
+                }
+            }
+        }
+        let rname = run["name"].as_str().unwrap();
+        prescribed::<f32>(
+            config,
+            &p["p0_float32"],
+            &p["grads_float32"],
+            &run["float32"],
+            &format!("{rname} f32"),
+            OPT_F32,
+        );
+        prescribed::<f64>(
+            config,
+            &p["p0_float64"],
+            &p["grads_float64"],
+            &run["float64"],
+            &format!("{rname} f64"),
+            F64,
+        );
+    }
+}
+
+#[test]
+fn adamw_matches_torch() {
+    optimizer_file("optim_adamw.json");
+}
+
+#[test]
+fn adam_matches_torch() {
+    optimizer_file("optim_adam.json");
+}
