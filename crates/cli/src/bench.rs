@@ -3,6 +3,11 @@
 //! `mad bench envs` times single-thread env steps for every env; with `--gymnasium` it also
 //! runs `bench/gymnasium_envs.py` (needs `pip install gymnasium`) in the same invocation and
 //! prints the ratio, so both sides are measured on the same machine minutes apart.
+//!
+//! `mad bench nn` times the paper's three network workloads (embedding step, dynamics
+//! step, one Plan-Dist decision); with `--pytorch` it runs
+//! `../shared/bench/pytorch_reference.py` (needs `pip install torch`) at each thread count
+//! in the same invocation and prints the speed-ups.
 
 use anyhow::Context;
 use clap::{Args, Subcommand};
@@ -16,6 +21,8 @@ use std::time::Instant;
 pub enum BenchCommand {
     /// Env steps per second, single thread, for every env.
     Envs(EnvBenchArgs),
+    /// The nn engine on the paper's workloads (ms per step, GFLOP/s), optionally beside PyTorch.
+    Nn(crate::bench_nn::NnBenchArgs),
 }
 
 #[derive(Debug, Args)]
@@ -40,6 +47,7 @@ pub struct EnvBenchArgs {
 pub fn run(cmd: &BenchCommand) -> anyhow::Result<()> {
     match cmd {
         BenchCommand::Envs(args) => envs(args),
+        BenchCommand::Nn(args) => crate::bench_nn::run(args),
     }
 }
 

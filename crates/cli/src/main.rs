@@ -4,6 +4,7 @@
 //! and turns errors into a message and a non-zero exit code.
 
 mod bench;
+mod bench_nn;
 mod envs_cmd;
 mod progress;
 mod rollout;

@@ -8,7 +8,8 @@
 use mad::nn::loss::{self, PairDistance, Reduction, TdLoss};
 use mad::nn::{
     clip_grad_norm, polyak_update, Activation, Adam, AdamConfig, AdamKind, BranchNet,
-    BranchNetConfig, Init, InputGrad, Matrix, Mlp, MlpConfig, ParamGroup, Parameters, Scalar,
+    BranchNetConfig, FrozenBranchNet, Init, InputGrad, Matrix, Mlp, MlpConfig, ParamGroup,
+    Parameters, Scalar,
 };
 use rand::SeedableRng;
 use serde_json::Value;
@@ -400,9 +401,7 @@ fn dynamics_case<T: Scalar>(tol: Tol, fast_tol: Tol) {
         );
         check_grads(vname, &mut net, &variant["grads"], tol);
 
-        // The planner's fast path (cached action branch) gives the same prediction.
-        let mut table_net = BranchNet::<T>::new(&config, &mut rng());
-        load_params(&mut table_net, &file);
+        // The planner's frozen copy (transposed weights, cached action branch) agrees.
         let eye = Matrix::from_vec(
             n_actions,
             n_actions,
@@ -416,13 +415,25 @@ fn dynamics_case<T: Scalar>(tol: Tol, fast_tol: Tol) {
                 })
                 .collect(),
         );
-        let table = table_net.right_table(&eye);
-        let fast = table_net.forward_with_table(&z, &actions, &table).clone();
-        let direct = net.forward(&z, &onehot).clone();
+        let mut frozen = FrozenBranchNet::new(&net, &eye);
+        let mut fast = frozen.forward(&z, &actions).clone();
+        if residual {
+            for (p, &zi) in fast.as_mut_slice().iter_mut().zip(z.as_slice()) {
+                *p = *p + zi;
+            }
+        }
+        close(
+            &format!("{vname} frozen"),
+            fast.as_slice(),
+            &values(&variant["pred"]),
+            tol,
+        );
+        let mut phi = net.left.freeze();
+        let direct = net.left.forward(&z).clone();
         let want: Vec<f64> = direct.as_slice().iter().map(|v| v.f64()).collect();
         close(
-            &format!("{vname} cached action branch"),
-            fast.as_slice(),
+            &format!("{vname} frozen z-branch"),
+            phi.forward(&z).as_slice(),
             &want,
             fast_tol,
         );

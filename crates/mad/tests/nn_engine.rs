@@ -308,3 +308,63 @@ fn loading_mismatched_or_corrupt_weights_is_a_clear_error() {
         "{err}"
     );
 }
+
+#[test]
+fn data_parallel_gradients_match_the_serial_ones() {
+    use mad::nn::{split_even, DataParallel};
+    let mut rng = Rng::seed_from_u64(7);
+    let net = Mlp::<f64>::new(
+        &MlpConfig {
+            sizes: vec![4, 32, 32, 8],
+            ..embedding_config()
+        },
+        &mut rng,
+    );
+    let batch = 40;
+    let x: Vec<f64> = (0..batch * 4)
+        .map(|_| rng.random_range(-1.0..1.0))
+        .collect();
+    let r: Vec<f64> = (0..batch * 8)
+        .map(|_| rng.random_range(-1.0..1.0))
+        .collect();
+    // Loss = Σ r ⊙ net(x); each worker takes a block of rows.
+    let run = |workers: usize| {
+        let mut dp = DataParallel::new(net.clone(), workers);
+        let mut blocks: Vec<(Matrix<f64>, Matrix<f64>)> = split_even(batch, workers)
+            .into_iter()
+            .map(|rows| {
+                (
+                    Matrix::from_vec(rows.len(), 4, x[rows.start * 4..rows.end * 4].to_vec()),
+                    Matrix::from_vec(rows.len(), 8, r[rows.start * 8..rows.end * 8].to_vec()),
+                )
+            })
+            .collect();
+        let parts = dp.gradients(&mut blocks, |net, (xb, rb)| {
+            let y = net.forward(xb);
+            let v: f64 = y
+                .as_slice()
+                .iter()
+                .zip(rb.as_slice())
+                .map(|(a, b)| a * b)
+                .sum();
+            net.backward(rb, InputGrad::Skip);
+            v
+        });
+        (parts.iter().sum::<f64>(), dp.master.grads().to_vec())
+    };
+    let (v1, g1) = run(1);
+    for workers in [2, 3] {
+        let (v, g) = run(workers);
+        assert!(
+            (v - v1).abs() < 1e-12,
+            "{workers} workers: loss {v} vs {v1}"
+        );
+        for (a, b) in g.iter().zip(&g1) {
+            assert!(
+                (a - b).abs() < 1e-12,
+                "{workers} workers: gradient {a} vs {b}"
+            );
+        }
+        assert_eq!(run(workers).1, g, "{workers} workers: deterministic");
+    }
+}

@@ -45,7 +45,13 @@ impl Activation {
                     T::of(ELU_ALPHA) * x.exp_m1()
                 }
             }
-            Activation::Relu => x.max(zero),
+            Activation::Relu => {
+                if x < zero {
+                    zero
+                } else {
+                    x
+                }
+            }
             Activation::Tanh => x.tanh(),
         }
     }

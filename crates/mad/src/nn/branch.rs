@@ -2,7 +2,7 @@
 //! latent dynamics model ρ(z, a) (appendix: a z-branch, an action branch, a joint head)
 //! and of a critic Q(s, a).
 
-use super::matrix::{gemm, Matrix, View};
+use super::matrix::Matrix;
 use super::mlp::{InputGrad, Mlp, MlpConfig};
 use super::param::{Buffers, Groups, Parameters, TensorLayout};
 use super::scalar::Scalar;
@@ -47,13 +47,6 @@ pub struct BranchNet<T> {
     pub right: Mlp<T>,
     /// The joint head.
     pub head: Mlp<T>,
-}
-
-/// The right branch's contribution to the head's first layer, precomputed for a fixed set
-/// of right inputs (e.g. every one-hot action): `row i = right(x_r[i]) · W_rᵀ + b`.
-#[derive(Debug, Clone)]
-pub struct RightTable<T> {
-    rows: Matrix<T>,
 }
 
 impl<T: Scalar> BranchNet<T> {
@@ -124,73 +117,6 @@ impl<T: Scalar> BranchNet<T> {
             }
         });
         (gl, gr)
-    }
-
-    /// Precompute the right branch's term of the head's first layer for `x_right`.
-    pub fn right_table(&mut self, x_right: &Matrix<T>) -> RightTable<T> {
-        let hr = self.right.forward(x_right);
-        let (w, b) = self.head.layer_params(0);
-        let (fan_in, fan_out) = (self.head.input_dim(), self.head.config().sizes[1]);
-        let wl = self.left.output_dim();
-        let mut rows = Matrix::zeros(hr.rows(), fan_out);
-        if let Some(b) = b {
-            for r in 0..rows.rows() {
-                rows.row_mut(r).copy_from_slice(b);
-            }
-        }
-        // rows += hr · W[:, wl..]ᵀ (W is [fan_out, fan_in] row-major).
-        gemm(
-            hr.rows(),
-            fan_out,
-            hr.cols(),
-            rows.as_mut_slice(),
-            fan_out,
-            true,
-            View::rows(hr.as_slice(), hr.cols()),
-            View {
-                data: &w[wl..],
-                row_stride: 1,
-                col_stride: fan_in,
-            },
-        );
-        RightTable { rows }
-    }
-
-    /// Inference with the right branch taken from a table: row `r` of the batch uses
-    /// `table` row `right_idx[r]`. Equals `forward(x_left, x_right[right_idx])`.
-    pub fn forward_with_table(
-        &mut self,
-        x_left: &Matrix<T>,
-        right_idx: &[usize],
-        table: &RightTable<T>,
-    ) -> &Matrix<T> {
-        assert_eq!(x_left.rows(), right_idx.len(), "one table index per row");
-        let hl = self.left.forward(x_left);
-        let fan_in = self.head.input_dim();
-        let fan_out = self.head.config().sizes[1];
-        let wl = hl.cols();
-        let batch = x_left.rows();
-        let left = &self.left;
-        self.head.forward_from_first_preactivation(batch, |pre, w| {
-            for (r, &i) in right_idx.iter().enumerate() {
-                pre.row_mut(r).copy_from_slice(table.rows.row(i));
-            }
-            // pre += hl · W[:, ..wl]ᵀ
-            gemm(
-                batch,
-                fan_out,
-                wl,
-                pre.as_mut_slice(),
-                fan_out,
-                true,
-                View::rows(left.output().as_slice(), wl),
-                View {
-                    data: w,
-                    row_stride: 1,
-                    col_stride: fan_in,
-                },
-            );
-        })
     }
 }
 

@@ -59,8 +59,6 @@ pub struct Mlp<T> {
     acts: Vec<Matrix<T>>,
     /// `deltas[l]`: ∂loss/∂(input of layer l), and the top one ∂loss/∂output.
     deltas: Vec<Matrix<T>>,
-    /// Whether `acts` hold a complete forward pass (backward may follow).
-    backward_ready: bool,
 }
 
 impl<T: Scalar> Mlp<T> {
@@ -111,7 +109,6 @@ impl<T: Scalar> Mlp<T> {
             params,
             acts: vec![Matrix::default(); n_layers + 1],
             deltas: vec![Matrix::default(); n_layers + 1],
-            backward_ready: false,
         }
     }
 
@@ -151,37 +148,9 @@ impl<T: Scalar> Mlp<T> {
     }
 
     fn forward_from_acts0(&mut self) -> &Matrix<T> {
-        self.backward_ready = true;
-        self.run_layers(0)
-    }
-
-    /// Inference from a pre-activation of the first layer that the caller computes into
-    /// the `[batch, sizes[1]]` buffer `fill` receives, along with the first layer's weight
-    /// `[sizes[1], sizes[0]]` (the dynamics planner adds a cached action term this way).
-    /// A backward pass may not follow.
-    pub(crate) fn forward_from_first_preactivation(
-        &mut self,
-        batch: usize,
-        fill: impl FnOnce(&mut Matrix<T>, &[T]),
-    ) -> &Matrix<T> {
-        self.backward_ready = false;
-        let first = &self.layers[0];
-        self.acts[1].reshape(batch, first.fan_out);
-        let w = &self.params[first.weight..first.weight + first.fan_in * first.fan_out];
-        fill(&mut self.acts[1], w);
-        let act = if self.layers.len() == 1 {
-            self.config.output_activation
-        } else {
-            self.config.hidden_activation
-        };
-        T::activate(act, self.acts[1].as_mut_slice());
-        self.run_layers(1)
-    }
-
-    fn run_layers(&mut self, start: usize) -> &Matrix<T> {
-        let batch = self.acts[start].rows();
+        let batch = self.acts[0].rows();
         let n = self.layers.len();
-        for (l, layer) in self.layers.iter().enumerate().skip(start) {
+        for (l, layer) in self.layers.iter().enumerate() {
             let (inputs, outputs) = self.acts.split_at_mut(l + 1);
             let (x, y) = (&inputs[l], &mut outputs[0]);
             y.reshape(batch, layer.fan_out);
@@ -244,10 +213,6 @@ impl<T: Scalar> Mlp<T> {
     }
 
     fn backward_from_top(&mut self, input_grad: InputGrad) -> Option<&Matrix<T>> {
-        assert!(
-            self.backward_ready,
-            "Mlp::backward needs a training forward pass first"
-        );
         let n = self.layers.len();
         let batch = self.acts[0].rows();
         assert_eq!(
@@ -326,6 +291,11 @@ impl<T: Scalar> Mlp<T> {
         &self.grads
     }
 
+    /// The flat gradient buffer, mutably.
+    pub fn grads_mut(&mut self) -> &mut [T] {
+        &mut self.grads
+    }
+
     /// Name, shape and offset of every tensor, in PyTorch's `named_parameters()` order.
     pub fn layout(&self) -> Vec<TensorLayout> {
         let p = &self.config.name_prefix;
@@ -345,6 +315,11 @@ impl<T: Scalar> Mlp<T> {
             }
         }
         out
+    }
+
+    /// An inference-only copy with the weights transposed for small batches.
+    pub fn freeze(&self) -> super::frozen::FrozenMlp<T> {
+        super::frozen::FrozenMlp::new(self)
     }
 
     /// Weight `[out, in]` of layer `l` (0-based) and its bias.

@@ -31,17 +31,21 @@
 pub mod activation;
 pub mod branch;
 pub mod checkpoint;
+pub mod frozen;
 pub mod loss;
 pub mod matrix;
 pub mod mlp;
 pub mod optim;
+pub mod parallel;
 pub mod param;
 pub mod scalar;
 
 pub use activation::Activation;
-pub use branch::{BranchNet, BranchNetConfig, RightTable};
+pub use branch::{BranchNet, BranchNetConfig};
+pub use frozen::{FrozenBranchNet, FrozenMlp};
 pub use matrix::{num_threads, set_num_threads, Matrix};
 pub use mlp::{InputGrad, Mlp, MlpConfig};
 pub use optim::{clip_grad_norm, polyak_update, soft_update, Adam, AdamConfig, AdamKind};
+pub use parallel::{split_even, DataParallel};
 pub use param::{Init, ParamGroup, Parameters, TensorLayout};
 pub use scalar::Scalar;

@@ -144,36 +144,36 @@ impl<T: Scalar> Adam<T> {
         let one_minus_b1 = T::of(1.0 - b1);
         let (b2t, one_minus_b2) = (T::of(b2), T::of(1.0 - b2));
         let eps = T::of(c.eps);
+        let scalars = AdamScalars {
+            step_size,
+            bc2_sqrt,
+            one_minus_b1,
+            b2: b2t,
+            one_minus_b2,
+            eps,
+        };
+        // Adam's coupled L2 enters the gradient the moments see (out of place, as torch
+        // does: the caller's gradient buffer is left as it is).
+        let l2 = (c.kind == AdamKind::Adam && c.weight_decay != 0.0).then_some(wd);
+        let decoupled = c.kind == AdamKind::AdamW && c.weight_decay != 0.0;
         for (gi, group) in groups.iter_mut().enumerate() {
             assert_eq!(
                 group.params.len(),
                 self.exp_avg[gi].len(),
                 "Adam: a group changed size"
             );
-            let m = &mut self.exp_avg[gi];
-            let v = &mut self.exp_avg_sq[gi];
-            let mut vmax = self.max_exp_avg_sq.get_mut(gi);
-            for j in 0..group.params.len() {
-                let mut p = group.params[j];
-                let mut g = group.grads[j];
-                if c.weight_decay != 0.0 {
-                    match c.kind {
-                        AdamKind::AdamW => p = p * decay,
-                        AdamKind::Adam => g = g + wd * p,
-                    }
-                }
-                m[j] = m[j] + one_minus_b1 * (g - m[j]);
-                v[j] = v[j] * b2t + one_minus_b2 * g * g;
-                let second = match vmax.as_deref_mut() {
-                    Some(vmax) => {
-                        vmax[j] = vmax[j].max(v[j]);
-                        vmax[j]
-                    }
-                    None => v[j],
-                };
-                let denom = second.sqrt() / bc2_sqrt + eps;
-                group.params[j] = p - step_size * (m[j] / denom);
+            if decoupled {
+                group.params.iter_mut().for_each(|x| *x = *x * decay);
             }
+            adam_update(
+                group.params,
+                group.grads,
+                &mut self.exp_avg[gi],
+                &mut self.exp_avg_sq[gi],
+                self.max_exp_avg_sq.get_mut(gi).map(Vec::as_mut_slice),
+                scalars,
+                l2,
+            );
         }
     }
 
@@ -193,6 +193,54 @@ impl<T: Scalar> Adam<T> {
         self.exp_avg = state.exp_avg;
         self.exp_avg_sq = state.exp_avg_sq;
         self.max_exp_avg_sq = state.max_exp_avg_sq;
+    }
+}
+
+/// The per-step scalars of the update, already cast to the element type.
+#[derive(Debug, Clone, Copy)]
+struct AdamScalars<T> {
+    step_size: T,
+    bc2_sqrt: T,
+    one_minus_b1: T,
+    b2: T,
+    one_minus_b2: T,
+    eps: T,
+}
+
+/// The moment and parameter update over one buffer, in loops without per-element
+/// branches so that they vectorize. `l2` is Adam's coupled weight decay.
+fn adam_update<T: Scalar>(
+    p: &mut [T],
+    g: &[T],
+    m: &mut [T],
+    v: &mut [T],
+    vmax: Option<&mut [T]>,
+    s: AdamScalars<T>,
+    l2: Option<T>,
+) {
+    let n = p.len();
+    let (p, g, m, v) = (&mut p[..n], &g[..n], &mut m[..n], &mut v[..n]);
+    for j in 0..n {
+        let gj = match l2 {
+            Some(wd) => g[j] + wd * p[j],
+            None => g[j],
+        };
+        m[j] = m[j] + s.one_minus_b1 * (gj - m[j]);
+        v[j] = v[j] * s.b2 + s.one_minus_b2 * gj * gj;
+    }
+    let second: &[T] = match vmax {
+        Some(vmax) => {
+            let vmax = &mut vmax[..n];
+            for j in 0..n {
+                vmax[j] = vmax[j].max(v[j]);
+            }
+            vmax
+        }
+        None => v,
+    };
+    for j in 0..n {
+        let denom = second[j].sqrt() / s.bc2_sqrt + s.eps;
+        p[j] = p[j] - s.step_size * (m[j] / denom);
     }
 }
 

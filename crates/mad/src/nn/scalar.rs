@@ -33,39 +33,46 @@ pub const SELU_SCALE: f64 = 1.050_700_987_355_480_493_419_334_985_294_6;
 /// ELU's α (PyTorch's default).
 pub const ELU_ALPHA: f64 = 1.0;
 
-/// `e^x − 1` for `f32`, branch-free so that loops over it vectorize.
+/// `e^x − 1` for `f32` and x ≤ 0 (what SELU, ELU and our Tanh need), branch-free so that
+/// loops over it vectorize; NaN propagates.
 ///
-/// Range reduction `x = n ln2 + r` (|r| ≤ ln2/2, `n` rounded with the 1.5·2²³ trick so no
-/// float→int cast is needed), a degree-6 polynomial for `e^r`, and a Taylor series for
-/// |x| < 0.25 where `e^x − 1` would cancel. Within 2 ulp of libm's `expm1f` on [−87, 0].
+/// With `x = n·ln2 + r`, |r| ≤ ln2/2 (`n` rounded with the 1.5·2²³ trick, so no float→int
+/// conversion), `e^x − 1 = 2ⁿ·(e^r − 1) + (2ⁿ − 1)`, and `e^r − 1` is a degree-7 Taylor
+/// polynomial (truncation below 2e-8 relative). For |x| < ln2/2, n = 0 and the result is the
+/// polynomial itself, so small arguments keep full relative precision.
+///
+/// With `FMA` the polynomial uses fused multiply-adds (only where the compiled target has
+/// them: elsewhere `mul_add` would be a slow library call).
 #[inline(always)]
-pub fn expm1_f32(x: f32) -> f32 {
+pub fn expm1_f32<const FMA: bool>(x: f32) -> f32 {
+    let fma = |a: f32, b: f32, c: f32| if FMA { a.mul_add(b, c) } else { a * b + c };
     const MAGIC: f32 = 12_582_912.0;
     const LN2_HI: f32 = 0.693_145_75;
     const LN2_LO: f32 = 1.428_606_8e-6;
-    let x = x.max(-87.0);
+    // Below −87, e^x underflows f32's normal range; the result is −1 either way.
+    let x = if x < -87.0 { -87.0 } else { x };
     let shifted = x * std::f32::consts::LOG2_E + MAGIC;
     let n = shifted - MAGIC;
-    let r = x - n * LN2_HI - n * LN2_LO;
-    let p = 1.0
-        + r * (1.0
-            + r * (0.5
-                + r * (1.0 / 6.0 + r * (1.0 / 24.0 + r * (1.0 / 120.0 + r * (1.0 / 720.0))))));
-    let two_n = f32::from_bits(shifted.to_bits().wrapping_sub(0x4B40_0000 - 127) << 23);
-    let small =
-        x * (1.0 + x * (0.5 + x * (1.0 / 6.0 + x * (1.0 / 24.0 + x * (1.0 / 120.0 + x / 720.0)))));
-    if x.abs() < 0.25 {
-        small
-    } else {
-        p * two_n - 1.0
+    let r = fma(-n, LN2_LO, fma(-n, LN2_HI, x));
+    let mut q = 1.0 / 5040.0;
+    for c in [1.0 / 720.0, 1.0 / 120.0, 1.0 / 24.0, 1.0 / 6.0, 0.5, 1.0] {
+        q = fma(q, r, c);
     }
+    let q = q * r;
+    let two_n = f32::from_bits(shifted.to_bits().wrapping_sub(0x4B40_0000 - 127) << 23);
+    fma(two_n, q, two_n - 1.0)
 }
 
 #[multiversion::multiversion(targets(
-    "x86_64+avx512f+avx512vl+avx512dq+avx512bw",
+    "x86_64+avx512f+avx512vl+avx512dq+avx512bw+avx2+fma",
     "x86_64+avx2+fma"
 ))]
 fn activate_f32(act: Activation, xs: &mut [f32]) {
+    #[multiversion::target::target_cfg(target_feature = "fma")]
+    const FMA: bool = true;
+    #[multiversion::target::target_cfg(not(target_feature = "fma"))]
+    const FMA: bool = false;
+    let expm1_f32 = expm1_f32::<FMA>;
     let (sa, s) = ((SELU_SCALE * SELU_ALPHA) as f32, SELU_SCALE as f32);
     match act {
         Activation::Identity => {}
@@ -77,9 +84,10 @@ fn activate_f32(act: Activation, xs: &mut [f32]) {
             let v = *x;
             *x = if v > 0.0 { v } else { expm1_f32(v) };
         }),
+        // `x < 0` rather than `x > 0` so that NaN propagates, as torch.relu does.
         Activation::Relu => xs
             .iter_mut()
-            .for_each(|x| *x = if *x > 0.0 { *x } else { 0.0 }),
+            .for_each(|x| *x = if *x < 0.0 { 0.0 } else { *x }),
         Activation::Tanh => xs.iter_mut().for_each(|x| {
             // tanh(x) = (e^{2x} − 1)/(e^{2x} + 1) = expm1(2x)/(expm1(2x) + 2), for x ≤ 0 by symmetry.
             let v = *x;
@@ -91,7 +99,7 @@ fn activate_f32(act: Activation, xs: &mut [f32]) {
 }
 
 #[multiversion::multiversion(targets(
-    "x86_64+avx512f+avx512vl+avx512dq+avx512bw",
+    "x86_64+avx512f+avx512vl+avx512dq+avx512bw+avx2+fma",
     "x86_64+avx2+fma"
 ))]
 fn backward_f32(act: Activation, ys: &[f32], grad: &mut [f32]) {
@@ -162,5 +170,50 @@ impl Scalar for f64 {
             .chunks_exact(8)
             .map(|c| f64::from_le_bytes(c.try_into().expect("8-byte chunk")))
             .collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn check_expm1<const FMA: bool>() {
+        // Dense sweep of [-90, 0] plus the tiny arguments where e^x − 1 would cancel.
+        let mut xs: Vec<f32> = (0..=200_000)
+            .map(|i| -90.0 * i as f32 / 200_000.0)
+            .collect();
+        xs.extend([-1e-30, -1e-8, -1e-6, -3e-4, -0.0, 0.0]);
+        for x in xs {
+            let got = f64::from(expm1_f32::<FMA>(x));
+            let want = f64::from(x).exp_m1();
+            let err = (got - want).abs();
+            assert!(
+                err <= 4.0 * f64::from(f32::EPSILON) * want.abs().max(f64::from(f32::MIN_POSITIVE)),
+                "expm1({x:e}) = {got:e}, want {want:e}"
+            );
+        }
+        assert!(expm1_f32::<FMA>(f32::NAN).is_nan(), "NaN must propagate");
+        assert_eq!(expm1_f32::<FMA>(f32::NEG_INFINITY), -1.0);
+    }
+
+    #[test]
+    fn fast_expm1_is_within_4_ulp_and_propagates_nan() {
+        check_expm1::<false>();
+        check_expm1::<true>();
+    }
+
+    #[test]
+    fn f32_kernels_propagate_nan() {
+        for act in [
+            Activation::Selu,
+            Activation::Elu,
+            Activation::Tanh,
+            Activation::Relu,
+        ] {
+            let mut xs = [f32::NAN, -1.0, 1.0];
+            <f32 as Scalar>::activate(act, &mut xs);
+            assert!(xs[0].is_nan(), "{act:?}");
+            assert!(xs[1].is_finite() && xs[2].is_finite());
+        }
     }
 }
