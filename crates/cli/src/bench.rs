@@ -23,6 +23,21 @@ pub enum BenchCommand {
     Envs(EnvBenchArgs),
     /// The nn engine on the paper's workloads (ms per step, GFLOP/s), optionally beside PyTorch.
     Nn(crate::bench_nn::NnBenchArgs),
+    /// Dataset collection and loading: transitions/s and the loader's peak memory.
+    Data(DataBenchArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct DataBenchArgs {
+    /// Environment to collect from.
+    #[arg(long, default_value = "MountainCar-v0")]
+    env: String,
+    /// Transitions to collect (at least; whole episodes).
+    #[arg(long, default_value_t = 1_000_000)]
+    transitions: usize,
+    /// Where to write the dataset (deleted afterwards).
+    #[arg(long, default_value = "target/bench-data.npz")]
+    out: PathBuf,
 }
 
 #[derive(Debug, Args)]
@@ -48,6 +63,7 @@ pub fn run(cmd: &BenchCommand) -> anyhow::Result<()> {
     match cmd {
         BenchCommand::Envs(args) => envs(args),
         BenchCommand::Nn(args) => crate::bench_nn::run(args),
+        BenchCommand::Data(args) => data(args),
     }
 }
 
@@ -128,5 +144,69 @@ fn envs(args: &EnvBenchArgs) -> anyhow::Result<()> {
         }
         println!();
     }
+    Ok(())
+}
+
+/// Collect, write, then load in a fresh `mad data info` process that reports its peak RSS.
+fn data(args: &DataBenchArgs) -> anyhow::Result<()> {
+    use mad::data::collect::{collect, CollectConfig, RandomPolicy};
+    let id: EnvId = args.env.parse()?;
+    let mut env = id.make()?;
+    let limit = env.spec().max_episode_steps.unwrap_or(1000);
+    let episodes = args.transitions.div_ceil(limit);
+    let mut policy = RandomPolicy::new(env.spec().action_space.clone());
+    let start = Instant::now();
+    let config = CollectConfig {
+        n_episodes: episodes,
+        max_steps: None,
+        seed: 0,
+    };
+    let dataset = collect(&mut env, &id.name(), &mut policy, config, |_, _| {})?;
+    let collect_secs = start.elapsed().as_secs_f64();
+    let start = Instant::now();
+    mad::data::npz::write_npz(&args.out, &dataset)?;
+    let write_secs = start.elapsed().as_secs_f64();
+    let n = dataset.n_transitions();
+    let raw = dataset.array_bytes();
+    drop(dataset);
+    let exe = std::env::current_exe().context("locating the mad binary")?;
+    let start = Instant::now();
+    let out = std::process::Command::new(exe)
+        .args(["data", "info", "--json", "--report-peak-memory"])
+        .arg(&args.out)
+        .output()
+        .context("running mad data info")?;
+    let wall = start.elapsed().as_secs_f64();
+    if !out.status.success() {
+        anyhow::bail!(
+            "mad data info failed: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+    }
+    let report: serde_json::Value = serde_json::from_slice(&out.stdout)?;
+    let load_secs = report["load_seconds"].as_f64().unwrap_or(f64::NAN);
+    let peak = report["peak_rss_bytes"].as_f64().unwrap_or(f64::NAN);
+    let file_bytes = std::fs::metadata(&args.out)?.len();
+    std::fs::remove_file(&args.out).ok();
+    println!(
+        "dataset: {id}, {n} transitions, {episodes} episodes, arrays {:.1} MB, file {:.1} MB",
+        raw as f64 / 1e6,
+        file_bytes as f64 / 1e6
+    );
+    println!(
+        "collect      {:>12.0} transitions/s  ({collect_secs:.2} s, random policy, one thread)",
+        n as f64 / collect_secs
+    );
+    println!(
+        "write npz    {:>12.0} transitions/s  ({write_secs:.2} s)",
+        n as f64 / write_secs
+    );
+    println!("load npz     {:>12.0} transitions/s  ({load_secs:.2} s read + validate; process {wall:.2} s)", n as f64 / load_secs);
+    println!(
+        "peak RSS of the loading process: {:.1} MB = {:.2}x the arrays as stored in the file, {:.2}x as held in memory (target: <= 2x)",
+        peak / 1e6,
+        peak / file_bytes as f64,
+        peak / raw as f64
+    );
     Ok(())
 }

@@ -5,6 +5,7 @@
 
 mod bench;
 mod bench_nn;
+mod data_cmd;
 mod envs_cmd;
 mod progress;
 mod rollout;
@@ -24,6 +25,11 @@ struct Cli {
 enum Command {
     /// List every environment with its spaces and time limit.
     Envs,
+    /// Collect trajectories with a policy into a dataset (`.npz`).
+    Collect(data_cmd::CollectArgs),
+    /// Inspect and import datasets.
+    #[command(subcommand)]
+    Data(data_cmd::DataCommand),
     /// Run a policy for some episodes and print each episode's return and length.
     Rollout(rollout::RolloutArgs),
     /// The end-to-end demo on the default environment (GridWorld-v0).
@@ -37,6 +43,8 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Envs => envs_cmd::run(),
+        Command::Collect(args) => data_cmd::collect_cmd(&args),
+        Command::Data(cmd) => data_cmd::run(&cmd),
         Command::Rollout(args) => rollout::run(&args),
         Command::Demo(args) => rollout::demo(&args),
         Command::Bench(cmd) => bench::run(&cmd),

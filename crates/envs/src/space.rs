@@ -17,8 +17,10 @@ pub enum Space {
     /// A box of `f32` vectors, `low[i] <= x[i] <= high[i]` (bounds may be infinite).
     Box {
         /// Lower bounds, one per element (flattened, row-major).
+        #[serde(with = "bounds")]
         low: Vec<f32>,
         /// Upper bounds, one per element.
+        #[serde(with = "bounds")]
         high: Vec<f32>,
         /// Shape of a point; its product equals `low.len()`.
         shape: Vec<usize>,
@@ -138,5 +140,45 @@ impl SpaceSample {
             SpaceSample::Discrete(a) => Action::Discrete(*a),
             SpaceSample::Continuous(x) => Action::Continuous(x),
         }
+    }
+}
+
+/// JSON has no infinities: bounds serialize as numbers, with `"inf"` and `"-inf"` strings
+/// for unbounded components (NaN is never a valid bound).
+mod bounds {
+    use serde::de::Error as _;
+    use serde::{Deserialize, Deserializer, Serialize, Serializer};
+
+    #[derive(Serialize, Deserialize)]
+    #[serde(untagged)]
+    enum Bound {
+        Finite(f32),
+        Named(String),
+    }
+
+    pub fn serialize<S: Serializer>(v: &[f32], s: S) -> Result<S::Ok, S::Error> {
+        let items: Vec<Bound> = v
+            .iter()
+            .map(|&x| match x {
+                f32::INFINITY => Bound::Named("inf".into()),
+                f32::NEG_INFINITY => Bound::Named("-inf".into()),
+                x => Bound::Finite(x),
+            })
+            .collect();
+        items.serialize(s)
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Vec<f32>, D::Error> {
+        Vec::<Bound>::deserialize(d)?
+            .into_iter()
+            .map(|b| match b {
+                Bound::Finite(x) => Ok(x),
+                Bound::Named(s) if s == "inf" => Ok(f32::INFINITY),
+                Bound::Named(s) if s == "-inf" => Ok(f32::NEG_INFINITY),
+                Bound::Named(s) => Err(D::Error::custom(format!(
+                    "bad bound {s:?}: use a number, \"inf\" or \"-inf\""
+                ))),
+            })
+            .collect()
     }
 }

@@ -4,10 +4,12 @@
 //! for goal-conditioned RL, after Steccanella & Jonsson, *State Representation Learning for
 //! Goal-Conditioned Reinforcement Learning* (ECML-PKDD 2022, arXiv 2205.01965).
 //!
+//! * [`data`]: offline trajectory datasets (collection, the `.npz` format, OGBench import, statistics).
 //! * [`nn`]: the dense-network engine (MLPs, losses, Adam/AdamW, safetensors).
 //! * [`seed`]: one master seed split into named RNG streams.
 //! * [`io`]: atomic file writes.
 
+pub mod data;
 pub mod error;
 pub mod io;
 pub mod nn;

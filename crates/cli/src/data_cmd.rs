@@ -1,0 +1,224 @@
+//! `mad collect`, `mad data info` and `mad data import`: making, inspecting and bringing in
+//! offline datasets.
+
+use crate::progress;
+use anyhow::Context;
+use clap::{Args, Subcommand, ValueEnum};
+use mad::data::collect::{collect, CollectConfig, RandomPolicy};
+use mad::data::npz::{import_ogbench, read_npz, write_npz};
+use mad::data::stats::{stats, DatasetStats};
+use mad::data::Dataset;
+use mad_envs::{Env, EnvId, GridWorld, KeyDoor};
+use std::path::{Path, PathBuf};
+
+/// Policies `mad collect` can run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum CollectPolicy {
+    /// Uniform random actions.
+    Random,
+}
+
+#[derive(Debug, Args)]
+pub struct CollectArgs {
+    /// Environment id (see `mad envs`), or `grid:PATH`.
+    #[arg(long)]
+    pub env: String,
+    /// The behaviour policy.
+    #[arg(long, value_enum, default_value_t = CollectPolicy::Random)]
+    pub policy: CollectPolicy,
+    /// Number of episodes (trajectories).
+    #[arg(long)]
+    pub episodes: usize,
+    /// Cut each episode after this many steps (the env's own limit applies too).
+    #[arg(long)]
+    pub max_steps: Option<usize>,
+    /// Master seed.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Output `.npz` file (written atomically).
+    #[arg(long)]
+    pub out: PathBuf,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum DataCommand {
+    /// Print a dataset's statistics (the paper's Table 1 columns).
+    Info(InfoArgs),
+    /// Convert a public dataset into mad's format.
+    Import(ImportArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct InfoArgs {
+    /// The dataset (`.npz` written by `mad collect` or `mad data import`).
+    pub file: PathBuf,
+    /// Print JSON instead of a table.
+    #[arg(long)]
+    pub json: bool,
+    /// Also print this process's peak resident memory (for `mad bench data`).
+    #[arg(long, hide = true)]
+    pub report_peak_memory: bool,
+}
+
+/// Public layouts `mad data import` reads.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum ImportFormat {
+    /// OGBench's `.npz`: observations, actions, terminals (+ rewards, timeouts if present).
+    Ogbench,
+}
+
+#[derive(Debug, Args)]
+pub struct ImportArgs {
+    /// The source file.
+    pub input: PathBuf,
+    /// Its layout.
+    #[arg(long, value_enum, default_value_t = ImportFormat::Ogbench)]
+    pub format: ImportFormat,
+    /// The environment the data was recorded in (its spaces validate the arrays).
+    #[arg(long)]
+    pub env: String,
+    /// Output `.npz` in mad's format.
+    #[arg(long)]
+    pub out: PathBuf,
+}
+
+/// The free cells of a grid env (for coverage), `None` for other envs.
+pub fn grid_free_cells(id: &EnvId) -> anyhow::Result<Option<Vec<(usize, usize)>>> {
+    Ok(match id {
+        EnvId::GridWorldV0 => Some(GridWorld::paper().map().free_cells()),
+        EnvId::GridMap(p) => Some(GridWorld::from_file(p)?.map().free_cells()),
+        EnvId::KeyDoorV0 => Some(KeyDoor::new().map().free_cells()),
+        _ => None,
+    })
+}
+
+pub fn collect_cmd(args: &CollectArgs) -> anyhow::Result<()> {
+    if args.episodes == 0 {
+        anyhow::bail!("--episodes must be at least 1");
+    }
+    if args.max_steps == Some(0) {
+        anyhow::bail!("--max-steps must be at least 1");
+    }
+    let id: EnvId = args.env.parse()?;
+    let mut env = id.make()?;
+    let mut policy = match args.policy {
+        CollectPolicy::Random => RandomPolicy::new(env.spec().action_space.clone()),
+    };
+    let pb = progress::bar(args.episodes as u64, "episodes");
+    let start = std::time::Instant::now();
+    let config = CollectConfig {
+        n_episodes: args.episodes,
+        max_steps: args.max_steps,
+        seed: args.seed,
+    };
+    let dataset = collect(&mut env, &id.name(), &mut policy, config, |_, _| pb.inc(1))?;
+    pb.finish_and_clear();
+    let collect_secs = start.elapsed().as_secs_f64();
+    write_npz(&args.out, &dataset)?;
+    println!(
+        "collected {} trajectories, {} transitions from {} in {collect_secs:.2} s ({:.0} transitions/s) -> {}",
+        dataset.n_trajectories(),
+        dataset.n_transitions(),
+        id,
+        dataset.n_transitions() as f64 / collect_secs.max(1e-9),
+        args.out.display()
+    );
+    Ok(())
+}
+
+fn load(path: &Path) -> anyhow::Result<Dataset> {
+    let dataset = read_npz(path)?;
+    let id: EnvId = dataset
+        .meta
+        .env_id
+        .parse()
+        .with_context(|| format!("{}: metadata names an unknown env", path.display()))?;
+    Ok(dataset).and_then(|d| {
+        // The observation width must still match the env's current space.
+        let env = id.make()?;
+        let want = env.spec().observation_space.flat_dim();
+        if d.obs_dim() != want {
+            anyhow::bail!(
+                "{}: observations have width {} but {} observations have width {want}",
+                path.display(),
+                d.obs_dim(),
+                id
+            );
+        }
+        Ok(d)
+    })
+}
+
+fn peak_rss_bytes() -> Option<u64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
+    let kb: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kb * 1024)
+}
+
+pub fn info(args: &InfoArgs) -> anyhow::Result<()> {
+    let start = std::time::Instant::now();
+    let dataset = load(&args.file)?;
+    let load_secs = start.elapsed().as_secs_f64();
+    let id: EnvId = dataset.meta.env_id.parse()?;
+    let cells = grid_free_cells(&id)?;
+    let s = stats(&dataset, cells.as_deref());
+    if args.json {
+        let mut v = serde_json::to_value(&s)?;
+        if args.report_peak_memory {
+            v["load_seconds"] = load_secs.into();
+            v["array_bytes"] = dataset.array_bytes().into();
+            v["peak_rss_bytes"] = peak_rss_bytes().into();
+        }
+        println!("{}", serde_json::to_string_pretty(&v)?);
+    } else {
+        print_stats(&s, &dataset);
+    }
+    Ok(())
+}
+
+fn print_stats(s: &DatasetStats, d: &Dataset) {
+    println!("env                      {}", s.env_id);
+    println!("collector                {}", d.meta.provenance.collector);
+    println!("trajectories             {}", s.n_trajectories);
+    println!("transitions              {}", s.n_transitions);
+    println!("avg trajectory reward    {:.3}", s.mean_trajectory_reward);
+    println!("max trajectory reward    {:.3}", s.max_trajectory_reward);
+    println!(
+        "avg / max length         {:.1} / {}",
+        s.mean_length, s.max_length
+    );
+    println!("terminated trajectories  {}", s.n_terminated);
+    if let Some(c) = s.free_cells_visited {
+        println!("free cells visited       {:.1}%", 100.0 * c);
+    }
+}
+
+pub fn import(args: &ImportArgs) -> anyhow::Result<()> {
+    let id: EnvId = args.env.parse()?;
+    let env = id.make()?;
+    let spec = env.spec();
+    let dataset = match args.format {
+        ImportFormat::Ogbench => import_ogbench(
+            &args.input,
+            &id.name(),
+            spec.observation_space.clone(),
+            spec.action_space.clone(),
+        )?,
+    };
+    write_npz(&args.out, &dataset)?;
+    println!(
+        "imported {} trajectories, {} transitions -> {}",
+        dataset.n_trajectories(),
+        dataset.n_transitions(),
+        args.out.display()
+    );
+    Ok(())
+}
+
+pub fn run(cmd: &DataCommand) -> anyhow::Result<()> {
+    match cmd {
+        DataCommand::Info(a) => info(a),
+        DataCommand::Import(a) => import(a),
+    }
+}

@@ -1,0 +1,185 @@
+//! The `mad` binary end to end: real processes, real files, exit codes and messages.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn mad(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_mad"))
+        .args(args)
+        .output()
+        .expect("the mad binary runs")
+}
+
+fn ok(args: &[&str]) -> String {
+    let out = mad(args);
+    assert!(
+        out.status.success(),
+        "mad {args:?} failed:\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8(out.stdout).unwrap()
+}
+
+fn fails(args: &[&str]) -> String {
+    let out = mad(args);
+    assert!(!out.status.success(), "mad {args:?} should fail");
+    String::from_utf8(out.stderr).unwrap()
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("mad-cli-test-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir.join(name)
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+#[test]
+fn envs_lists_every_env_with_spaces_and_limits() {
+    let out = ok(&["envs"]);
+    for id in mad_envs::EnvId::BUILTIN {
+        assert!(out.contains(&id.name()), "{out}");
+    }
+    assert!(out.contains("Discrete(3)") && out.contains("Box([-2], [2], [1])"));
+}
+
+#[test]
+fn unknown_env_ids_and_malformed_maps_fail_clearly() {
+    let err = fails(&["rollout", "--env", "CartPole-v9", "--episodes", "1"]);
+    assert!(
+        err.contains("unknown environment id `CartPole-v9`") && err.contains("CartPole-v1"),
+        "{err}"
+    );
+    let map = tmp("ragged.txt");
+    std::fs::write(&map, "###\n#.\n###\n").unwrap();
+    let err = fails(&["rollout", "--env", &format!("grid:{}", s(&map))]);
+    assert!(err.contains("line 2, column 3"), "{err}");
+}
+
+#[test]
+fn rollout_prints_per_episode_return_and_length() {
+    let out = ok(&[
+        "rollout",
+        "--env",
+        "CartPole-v1",
+        "--policy",
+        "random",
+        "--episodes",
+        "3",
+        "--seed",
+        "4",
+    ]);
+    assert_eq!(
+        out.lines().filter(|l| l.contains("terminated")).count(),
+        3,
+        "{out}"
+    );
+    assert!(out.contains("3 episodes, return"));
+    assert_eq!(
+        out,
+        ok(&[
+            "rollout",
+            "--env",
+            "CartPole-v1",
+            "--episodes",
+            "3",
+            "--seed",
+            "4"
+        ]),
+        "seeded"
+    );
+}
+
+#[test]
+fn collect_then_info_works_for_every_env() {
+    for id in mad_envs::EnvId::BUILTIN {
+        let name = id.name();
+        let file = tmp(&format!("{name}.npz"));
+        ok(&[
+            "collect",
+            "--env",
+            &name,
+            "--episodes",
+            "3",
+            "--max-steps",
+            "20",
+            "--seed",
+            "1",
+            "--out",
+            s(&file),
+        ]);
+        let json: serde_json::Value =
+            serde_json::from_str(&ok(&["data", "info", s(&file), "--json"])).unwrap();
+        assert_eq!(json["env_id"], name.as_str());
+        assert_eq!(json["n_trajectories"], 3);
+        let grid = matches!(name.as_str(), "GridWorld-v0" | "KeyDoor-v0");
+        assert_eq!(
+            json["free_cells_visited"].is_number(),
+            grid,
+            "{name}: {json}"
+        );
+        let table = ok(&["data", "info", s(&file)]);
+        assert!(table.contains("avg trajectory reward"), "{table}");
+    }
+}
+
+#[test]
+fn bad_dataset_files_fail_with_the_file_named() {
+    let bad = tmp("corrupt.npz");
+    std::fs::write(&bad, b"PK\x03\x04 not really a zip").unwrap();
+    let err = fails(&["data", "info", s(&bad)]);
+    assert!(
+        err.contains("corrupt.npz") && err.contains("not a readable .npz"),
+        "{err}"
+    );
+    let err = fails(&[
+        "collect",
+        "--env",
+        "GridWorld-v0",
+        "--episodes",
+        "0",
+        "--out",
+        s(&tmp("x.npz")),
+    ]);
+    assert!(err.contains("--episodes must be at least 1"), "{err}");
+}
+
+#[test]
+fn ogbench_import_from_a_numpy_file() {
+    let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("../mad/tests/fixtures/ogbench_grid.npz");
+    let out = tmp("imported.npz");
+    let msg = ok(&[
+        "data",
+        "import",
+        s(&src),
+        "--format",
+        "ogbench",
+        "--env",
+        "GridWorld-v0",
+        "--out",
+        s(&out),
+    ]);
+    assert!(
+        msg.contains("imported 3 trajectories, 12 transitions"),
+        "{msg}"
+    );
+    let json: serde_json::Value =
+        serde_json::from_str(&ok(&["data", "info", s(&out), "--json"])).unwrap();
+    assert_eq!(json["n_transitions"], 12);
+    // The same file against an env with another observation width is refused.
+    let err = fails(&[
+        "data",
+        "import",
+        s(&src),
+        "--env",
+        "KeyDoor-v0",
+        "--out",
+        s(&tmp("kd.npz")),
+    ]);
+    assert!(
+        err.contains("`observations` has shape [15, 2]") && err.contains("[N, 3]"),
+        "{err}"
+    );
+}
