@@ -29,7 +29,7 @@ pub struct CollectArgs {
     /// Number of episodes (trajectories).
     #[arg(long)]
     pub episodes: usize,
-    /// Cut each episode after this many steps (the env's own limit applies too).
+    /// Episode length limit, replacing the env's registered time limit.
     #[arg(long)]
     pub max_steps: Option<usize>,
     /// Master seed.
@@ -96,11 +96,8 @@ pub fn collect_cmd(args: &CollectArgs) -> anyhow::Result<()> {
     if args.episodes == 0 {
         anyhow::bail!("--episodes must be at least 1");
     }
-    if args.max_steps == Some(0) {
-        anyhow::bail!("--max-steps must be at least 1");
-    }
     let id: EnvId = args.env.parse()?;
-    let mut env = id.make()?;
+    let mut env = crate::envs_cmd::make_env(&args.env, args.max_steps)?;
     let mut policy = match args.policy {
         CollectPolicy::Random => RandomPolicy::new(env.spec().action_space.clone()),
     };
@@ -108,7 +105,7 @@ pub fn collect_cmd(args: &CollectArgs) -> anyhow::Result<()> {
     let start = std::time::Instant::now();
     let config = CollectConfig {
         n_episodes: args.episodes,
-        max_steps: args.max_steps,
+        max_steps: None,
         seed: args.seed,
     };
     let dataset = collect(&mut env, &id.name(), &mut policy, config, |_, _| pb.inc(1))?;

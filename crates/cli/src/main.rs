@@ -6,6 +6,8 @@
 mod bench;
 mod bench_nn;
 mod data_cmd;
+mod embed_cmd;
+mod plot;
 mod envs_cmd;
 mod progress;
 mod rollout;
@@ -30,6 +32,9 @@ enum Command {
     /// Inspect and import datasets.
     #[command(subcommand)]
     Data(data_cmd::DataCommand),
+    /// The MAD embedding: train, encode, distance, eval, plot.
+    #[command(subcommand)]
+    Embed(embed_cmd::EmbedCommand),
     /// Run a policy for some episodes and print each episode's return and length.
     Rollout(rollout::RolloutArgs),
     /// The end-to-end demo on the default environment (GridWorld-v0).
@@ -45,6 +50,7 @@ fn main() -> ExitCode {
         Command::Envs => envs_cmd::run(),
         Command::Collect(args) => data_cmd::collect_cmd(&args),
         Command::Data(cmd) => data_cmd::run(&cmd),
+        Command::Embed(cmd) => embed_cmd::run(&cmd),
         Command::Rollout(args) => rollout::run(&args),
         Command::Demo(args) => rollout::demo(&args),
         Command::Bench(cmd) => bench::run(&cmd),

@@ -1,10 +1,9 @@
 //! `mad rollout` and (for now) `mad demo`: run a policy and report per-episode figures.
 
 use crate::progress;
-use anyhow::Context;
 use clap::{Args, ValueEnum};
 use mad::seed::{stream, Stream};
-use mad_envs::{Env, EnvId, RegisteredEnv};
+use mad_envs::{Env, RegisteredEnv};
 
 /// Which policy drives the rollout.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -54,18 +53,6 @@ pub struct EpisodeResult {
     pub length: usize,
     /// Whether it ended by termination (rather than truncation).
     pub terminated: bool,
-}
-
-fn make_env(id: &str, max_steps: Option<usize>) -> anyhow::Result<RegisteredEnv> {
-    let id: EnvId = id.parse()?;
-    let env = id
-        .make()
-        .with_context(|| format!("building environment {id}"))?;
-    Ok(match max_steps {
-        Some(0) => anyhow::bail!("--max-steps must be at least 1"),
-        Some(m) => mad_envs::TimeLimit::with_limit(env.into_inner(), m),
-        None => env,
-    })
 }
 
 /// Run `n_episodes` episodes of the random policy.
@@ -138,7 +125,7 @@ pub fn run(args: &RolloutArgs) -> anyhow::Result<()> {
     if args.episodes == 0 {
         anyhow::bail!("--episodes must be at least 1");
     }
-    let mut env = make_env(&args.env, args.max_steps)?;
+    let mut env = crate::envs_cmd::make_env(&args.env, args.max_steps)?;
     let results = match args.policy {
         PolicyKind::Random => random_rollouts(&mut env, args.episodes, args.seed),
     };

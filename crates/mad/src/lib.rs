@@ -5,11 +5,13 @@
 //! Goal-Conditioned Reinforcement Learning* (ECML-PKDD 2022, arXiv 2205.01965).
 //!
 //! * [`data`]: offline trajectory datasets (collection, the `.npz` format, OGBench import, statistics).
+//! * [`embedding`]: the MAD embedding φ — pairs, prioritized replay, training, ground-truth evaluation.
 //! * [`nn`]: the dense-network engine (MLPs, losses, Adam/AdamW, safetensors).
 //! * [`seed`]: one master seed split into named RNG streams.
 //! * [`io`]: atomic file writes.
 
 pub mod data;
+pub mod embedding;
 pub mod error;
 pub mod io;
 pub mod nn;

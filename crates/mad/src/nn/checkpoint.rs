@@ -87,3 +87,56 @@ pub fn load_weights<T: Scalar>(path: &Path, net: &mut impl Parameters<T>) -> Res
     }
     Ok(())
 }
+
+/// Save flat f32/f64 buffers by name (optimizer moments, replay priorities), atomically.
+pub fn save_buffers<T: Scalar>(
+    path: &Path,
+    buffers: &[(String, &[T])],
+    metadata: HashMap<String, String>,
+) -> Result<()> {
+    let bytes: Vec<(String, Vec<usize>, Vec<u8>)> = buffers
+        .iter()
+        .map(|(n, b)| (n.clone(), vec![b.len()], T::to_le_bytes(b)))
+        .collect();
+    let mut entries = Vec::new();
+    for (name, shape, data) in &bytes {
+        let view = TensorView::new(T::DTYPE, shape.clone(), data)
+            .map_err(|e| MadError::InvalidConfig(format!("buffer {name}: {e}")))?;
+        entries.push((name.clone(), view));
+    }
+    let out = safetensors::tensor::serialize(entries, Some(metadata))
+        .map_err(|e| MadError::InvalidConfig(format!("serializing {}: {e}", path.display())))?;
+    io::write_atomic(path, &out)
+}
+
+/// Buffers and header metadata read by [`load_buffers`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct NamedBuffers<T> {
+    /// The buffers by name.
+    pub tensors: HashMap<String, Vec<T>>,
+    /// The header's metadata.
+    pub metadata: HashMap<String, String>,
+}
+
+/// Load buffers saved by [`save_buffers`], with the header's metadata.
+pub fn load_buffers<T: Scalar>(path: &Path) -> Result<NamedBuffers<T>> {
+    let bytes = io::read(path)?;
+    let bad = |reason: String| MadError::BadFile {
+        path: path.to_path_buf(),
+        reason,
+    };
+    let (_, header) = SafeTensors::read_metadata(&bytes).map_err(|e| bad(format!("not a safetensors file ({e})")))?;
+    let metadata = header.metadata().clone().unwrap_or_default();
+    let st = SafeTensors::deserialize(&bytes).map_err(|e| bad(format!("not a safetensors file ({e})")))?;
+    let mut out = HashMap::new();
+    for (name, t) in st.tensors() {
+        if t.dtype() != T::DTYPE {
+            return Err(bad(format!("buffer `{name}` is {:?}, expected {:?}", t.dtype(), T::DTYPE)));
+        }
+        out.insert(name, T::from_le_bytes(t.data()));
+    }
+    Ok(NamedBuffers {
+        tensors: out,
+        metadata,
+    })
+}

@@ -1,0 +1,274 @@
+//! `mad embed ...`: train the MAD embedding, use it, and measure it against the true MAD.
+
+use crate::progress;
+use anyhow::Context;
+use clap::{Args, Subcommand, ValueEnum};
+use mad::data::npy::{read_npy, write_npy, NpyData, NpyDataRef};
+use mad::data::npz::read_npz;
+use mad::embedding::eval::{evaluate, DistanceQuality, EvalReport};
+use mad::embedding::train::train;
+use mad::embedding::{Embedding, EmbeddingConfig, Preset};
+use mad::seed::{stream, Stream};
+use mad_envs::EnvId;
+use std::path::{Path, PathBuf};
+
+#[derive(Debug, Subcommand)]
+pub enum EmbedCommand {
+    /// Train φ on a dataset (reward-free trajectories).
+    Train(TrainArgs),
+    /// Embed observations: float32 [n, obs_dim] → [n, d].
+    Encode(EncodeArgs),
+    /// The model's distance for pairs of states: float32 [n, 2, obs_dim] → [n].
+    Distance(DistanceArgs),
+    /// Compare the learned distance with the exact MAD (grid envs and KeyDoor).
+    Eval(EvalArgs),
+    /// Plots: KeyDoor's 2-D embedding (Fig. 1) and a heatmap of d̂ to a goal.
+    Plot(crate::plot::PlotArgs),
+}
+
+/// Named settings.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum PresetArg {
+    /// The paper's recipe (100 000 steps of 512 pairs).
+    Paper,
+    /// 3 000 steps of 256 pairs, for the demo and tests.
+    Quick,
+}
+
+impl From<PresetArg> for Preset {
+    fn from(p: PresetArg) -> Preset {
+        match p {
+            PresetArg::Paper => Preset::Paper,
+            PresetArg::Quick => Preset::Quick,
+        }
+    }
+}
+
+#[derive(Debug, Args)]
+pub struct TrainArgs {
+    /// The dataset (`mad collect` or `mad data import`).
+    #[arg(long)]
+    pub data: PathBuf,
+    /// The model directory to write.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Starting settings.
+    #[arg(long, value_enum, default_value_t = PresetArg::Paper)]
+    pub preset: PresetArg,
+    /// A JSON file whose fields override the preset's (see `config.json` of any run).
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Master seed.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Continue from the latest checkpoint in --out.
+    #[arg(long)]
+    pub resume: bool,
+    /// Override the number of training steps.
+    #[arg(long)]
+    pub steps: Option<usize>,
+    /// Override the worker threads.
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Only pairs with trajectory distance ≤ this.
+    #[arg(long)]
+    pub window: Option<usize>,
+}
+
+#[derive(Debug, Args)]
+pub struct EncodeArgs {
+    /// A model directory.
+    #[arg(long)]
+    pub model: PathBuf,
+    /// float32 [n, obs_dim] observations (.npy).
+    #[arg(long)]
+    pub obs: PathBuf,
+    /// Where to write float32 [n, d] embeddings (.npy).
+    #[arg(long)]
+    pub out: PathBuf,
+}
+
+#[derive(Debug, Args)]
+pub struct DistanceArgs {
+    /// A model directory.
+    #[arg(long)]
+    pub model: PathBuf,
+    /// float32 [n, 2, obs_dim]: the two states of each pair (.npy).
+    #[arg(long)]
+    pub pairs: PathBuf,
+    /// Where to write float32 [n] distances (.npy).
+    #[arg(long)]
+    pub out: PathBuf,
+}
+
+#[derive(Debug, Args)]
+pub struct EvalArgs {
+    /// A model directory.
+    #[arg(long)]
+    pub model: PathBuf,
+    /// The env to evaluate on (GridWorld-v0, KeyDoor-v0 or grid:PATH).
+    #[arg(long)]
+    pub env: String,
+    /// Print JSON.
+    #[arg(long)]
+    pub json: bool,
+    /// Seed for sampling source states on large maps.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+}
+
+/// The preset, overridden by the config file's fields, then by flags.
+pub fn resolve_config(args: &TrainArgs) -> anyhow::Result<EmbeddingConfig> {
+    let mut value = serde_json::to_value(EmbeddingConfig::preset(args.preset.into()))?;
+    if let Some(path) = &args.config {
+        let text = std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+        let overrides: serde_json::Value =
+            serde_json::from_str(&text).with_context(|| format!("{} is not valid JSON", path.display()))?;
+        let (serde_json::Value::Object(base), serde_json::Value::Object(over)) = (&mut value, overrides) else {
+            anyhow::bail!("{} must hold a JSON object of settings", path.display());
+        };
+        for (k, v) in over {
+            base.insert(k, v);
+        }
+    }
+    let mut config: EmbeddingConfig = serde_json::from_value(value)
+        .with_context(|| format!("invalid settings in {}", args.config.as_deref().unwrap_or(Path::new("the preset")).display()))?;
+    if let Some(s) = args.steps {
+        config.steps = s;
+    }
+    if let Some(t) = args.threads {
+        config.threads = t;
+    }
+    if let Some(w) = args.window {
+        config.window = Some(w);
+    }
+    config.validate()?;
+    Ok(config)
+}
+
+pub fn train_cmd(args: &TrainArgs) -> anyhow::Result<()> {
+    let config = resolve_config(args)?;
+    let dataset = read_npz(&args.data)?;
+    let pb = progress::bar(config.steps as u64, "steps");
+    let start = std::time::Instant::now();
+    let summary = train(&dataset, &config, args.seed, &args.out, args.resume, |p| {
+        pb.set_position(p.step as u64);
+        pb.set_message(format!("loss {:.4}", p.loss));
+    })?;
+    pb.finish_and_clear();
+    let secs = start.elapsed().as_secs_f64();
+    let done = config.steps - summary.resumed_from;
+    println!(
+        "trained φ on {} ({} pairs{}) for {} steps{} in {secs:.1} s ({:.0} steps/s); final loss {:.4} -> {}",
+        dataset.meta.env_id,
+        summary.n_pairs,
+        if summary.anchor_priorities { ", anchor priorities" } else { "" },
+        config.steps,
+        if summary.resumed_from > 0 { format!(" (resumed at {})", summary.resumed_from) } else { String::new() },
+        done as f64 / secs,
+        summary.final_loss,
+        args.out.display()
+    );
+    Ok(())
+}
+
+fn read_npy_file(path: &Path) -> anyhow::Result<(Vec<usize>, Vec<f32>)> {
+    let mut f = std::fs::File::open(path).with_context(|| format!("opening {}", path.display()))?;
+    let len = f.metadata()?.len();
+    let a = read_npy(&mut f, len).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+    match a.data {
+        NpyData::F32(v) => Ok((a.shape, v)),
+        NpyData::F64(v) => Ok((a.shape, v.into_iter().map(|x| x as f32).collect())),
+        _ => anyhow::bail!("{}: expected a float32 array, got {}", path.display(), a.dtype().name()),
+    }
+}
+
+fn write_npy_file(path: &Path, shape: &[usize], data: &[f32]) -> anyhow::Result<()> {
+    let mut bytes = Vec::new();
+    write_npy(&mut bytes, shape, NpyDataRef::F32(data))?;
+    mad::io::write_atomic(path, &bytes)?;
+    Ok(())
+}
+
+pub fn encode_cmd(args: &EncodeArgs) -> anyhow::Result<()> {
+    let mut emb = Embedding::load(&args.model)?;
+    let (shape, obs) = read_npy_file(&args.obs)?;
+    let w = emb.spec.obs_dim;
+    if shape.len() != 2 || shape[1] != w {
+        anyhow::bail!(
+            "{}: shape {shape:?}, but the model ({} observations) needs [n, {w}]",
+            args.obs.display(),
+            emb.spec.env_id
+        );
+    }
+    let z = emb.encode(&obs).with_context(|| args.obs.display().to_string())?;
+    write_npy_file(&args.out, &[z.rows(), z.cols()], z.as_slice())?;
+    println!("encoded {} observations -> {} ({} x {})", z.rows(), args.out.display(), z.rows(), z.cols());
+    Ok(())
+}
+
+pub fn distance_cmd(args: &DistanceArgs) -> anyhow::Result<()> {
+    let mut emb = Embedding::load(&args.model)?;
+    let (shape, pairs) = read_npy_file(&args.pairs)?;
+    let w = emb.spec.obs_dim;
+    if shape.len() != 3 || shape[1] != 2 || shape[2] != w {
+        anyhow::bail!(
+            "{}: shape {shape:?}, but pairs for this model ({} observations) need [n, 2, {w}]",
+            args.pairs.display(),
+            emb.spec.env_id
+        );
+    }
+    let z = emb.encode(&pairs).with_context(|| args.pairs.display().to_string())?;
+    let d: Vec<f32> = (0..shape[0]).map(|i| emb.distance(z.row(2 * i), z.row(2 * i + 1))).collect();
+    write_npy_file(&args.out, &[d.len()], &d)?;
+    println!("{} distances -> {}", d.len(), args.out.display());
+    Ok(())
+}
+
+fn print_quality(name: &str, q: &DistanceQuality) {
+    println!(
+        "{name:<10} spearman {:.3}  pearson {:.3}  ratio mean {:.3}  ratio CV {:.3}  MAE {:.2}",
+        q.spearman, q.pearson, q.ratio_mean, q.ratio_cv, q.mean_abs_error
+    );
+}
+
+pub fn print_report(r: &EvalReport) {
+    println!(
+        "{}: {} states, {} pairs{}",
+        r.env_id,
+        r.n_states,
+        r.learned.n_pairs,
+        if r.sampled_sources { " (sampled sources)" } else { "" }
+    );
+    print_quality("learned", &r.learned);
+    print_quality("manhattan", &r.manhattan);
+    println!("{:>12} {:>9} {:>10} {:>10} {:>9}", "true MAD", "pairs", "mean MAD", "mean d̂", "std d̂");
+    for b in &r.learned.bins {
+        println!(
+            "{:>5}..{:<5} {:>9} {:>10.2} {:>10.2} {:>9.2}",
+            b.min_true, b.max_true, b.n_pairs, b.mean_true, b.mean_pred, b.std_pred
+        );
+    }
+}
+
+pub fn eval_cmd(args: &EvalArgs) -> anyhow::Result<()> {
+    let mut emb = Embedding::load(&args.model)?;
+    let env: EnvId = args.env.parse()?;
+    let report = evaluate(&mut emb, &env, &mut stream(args.seed, Stream::Eval))?;
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&report)?);
+    } else {
+        print_report(&report);
+    }
+    Ok(())
+}
+
+pub fn run(cmd: &EmbedCommand) -> anyhow::Result<()> {
+    match cmd {
+        EmbedCommand::Train(a) => train_cmd(a),
+        EmbedCommand::Encode(a) => encode_cmd(a),
+        EmbedCommand::Distance(a) => distance_cmd(a),
+        EmbedCommand::Eval(a) => eval_cmd(a),
+        EmbedCommand::Plot(a) => crate::plot::run(a),
+    }
+}

@@ -1,0 +1,441 @@
+//! Training φ: the paper's loop, top to bottom, with checkpoints and exact resume.
+//!
+//! Each step draws a batch of pairs by prioritized replay, computes
+//! `L = Σ w (d̂ − d)²/d² + c Σ max(0, d̂ − d)²/d²` (eq. relaxed_pf, IS weights on the first
+//! term, reduced by the batch mean unless configured otherwise), takes one AdamW step, and
+//! refreshes the sampled pairs' priorities from their upper-bound violations.
+//!
+//! Checkpoints (`DIR/checkpoints/step-NNNNNNNN/`, written under a temporary name and
+//! renamed, then pointed to by `DIR/checkpoints/latest`) hold the weights, the optimizer
+//! moments, the replay priorities, the RNG and the step, so a resumed run ends with
+//! bit-identical weights to an uninterrupted one of the same seed and thread count.
+
+use super::pairs::PairIndex;
+use super::sampler::{PairBatch, PairSampler};
+use super::{normalize, Embedding, EmbeddingConfig, EmbeddingSpec, InputNormalization, CONFIG_FILE};
+use crate::data::Dataset;
+use crate::error::{MadError, Result};
+use crate::nn::checkpoint::{load_buffers, load_weights, save_buffers, save_weights};
+use crate::nn::loss::{mad_loss, upper_bound_violation, Reduction};
+use crate::nn::optim::AdamState;
+use crate::nn::{split_even, Adam, DataParallel, InputGrad, Matrix, Mlp};
+use crate::seed::{stream, Stream};
+use mad_envs::Rng;
+use serde::{Deserialize, Serialize};
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+
+/// The columns of `metrics.csv`, defined once.
+pub const METRICS_HEADER: &str = "step,train/loss,train/objective,train/penalty,train/violation_rate,train/mean_priority";
+
+/// What the loop reports to its caller (for a progress bar).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Progress {
+    /// Steps done.
+    pub step: usize,
+    /// Of how many.
+    pub total: usize,
+    /// Mean loss over the last logging interval.
+    pub loss: f64,
+}
+
+/// What a finished run produced.
+#[derive(Debug, Clone)]
+pub struct TrainSummary {
+    /// The trained embedding.
+    pub embedding: Embedding,
+    /// Loss over the last logging interval.
+    pub final_loss: f64,
+    /// The step training resumed from (0 for a fresh run).
+    pub resumed_from: usize,
+    /// Number of pairs available.
+    pub n_pairs: u64,
+    /// Whether the O(transitions) anchor approximation was used for priorities.
+    pub anchor_priorities: bool,
+}
+
+/// The state saved with a checkpoint besides the tensors.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct CheckpointState {
+    step: usize,
+    rng: Rng,
+    seed: u64,
+    config: EmbeddingConfig,
+}
+
+/// One worker's share of a batch: pairs laid out as `[s_i; s′_i]` rows of its block.
+struct Worker {
+    x: Matrix<f32>,
+    d: Vec<f32>,
+    w: Vec<f32>,
+    dist: Vec<f32>,
+    grad: Matrix<f32>,
+}
+
+/// Sums over one worker's pairs.
+#[derive(Debug, Clone, Copy, Default)]
+struct Sums {
+    objective: f64,
+    penalty: f64,
+    violations: f64,
+}
+
+/// Train an embedding of `dataset` into `out_dir`. With `resume`, continue from the
+/// latest checkpoint in `out_dir` (which must exist and match `config` and `seed`).
+pub fn train(
+    dataset: &Dataset,
+    config: &EmbeddingConfig,
+    seed: u64,
+    out_dir: &Path,
+    resume: bool,
+    mut on_progress: impl FnMut(Progress),
+) -> Result<TrainSummary> {
+    config.validate()?;
+    let obs_dim = dataset.obs_dim();
+    let index = PairIndex::new(dataset, config.window);
+    if index.is_empty() {
+        return Err(MadError::InvalidConfig("the dataset has no pairs to train on".into()));
+    }
+    let n_pairs = index.len();
+    let mut sampler = PairSampler::new(index, config.sampler);
+    let anchor_priorities = sampler.uses_anchor_priorities();
+
+    // Inputs: raw, or standardized with the dataset's statistics.
+    let (input_mean, input_std) = match config.input_normalization {
+        InputNormalization::None => (Vec::new(), Vec::new()),
+        InputNormalization::Standardize => standardization(dataset),
+    };
+    let mut spec = EmbeddingSpec {
+        env_id: dataset.meta.env_id.clone(),
+        obs_dim,
+        network: config.network(obs_dim),
+        distance: config.distance,
+        input_mean,
+        input_std,
+        steps: config.steps,
+    };
+    let observations = {
+        let mut x = dataset.observations().to_vec();
+        normalize(&spec, &mut x);
+        x
+    };
+
+    let mut init_rng = stream(seed, Stream::Init);
+    let mut rng = stream(seed, Stream::Buffer);
+    let mut phi = DataParallel::new(Mlp::<f32>::new(&spec.network, &mut init_rng), config.threads);
+    let mut optimizer = Adam::<f32>::new(config.optimizer);
+    let mut start_step = 0;
+
+    std::fs::create_dir_all(out_dir).map_err(|source| MadError::Io {
+        action: "creating",
+        path: out_dir.to_path_buf(),
+        source,
+    })?;
+    let metrics_path = out_dir.join("metrics.csv");
+    let mut metrics = vec![METRICS_HEADER.to_string()];
+    if resume {
+        let ckpt = latest_checkpoint(out_dir)?.ok_or_else(|| {
+            MadError::InvalidConfig(format!(
+                "--resume: `{}` holds no checkpoint; start without --resume",
+                out_dir.display()
+            ))
+        })?;
+        let state = load_checkpoint(&ckpt, &mut phi.master, &mut optimizer, &mut sampler)?;
+        if state.config != *config || state.seed != seed {
+            return Err(MadError::InvalidConfig(format!(
+                "--resume: the checkpoint in `{}` was made with another config or seed (seed {}); resume with the same settings",
+                ckpt.display(),
+                state.seed
+            )));
+        }
+        rng = state.rng;
+        start_step = state.step;
+        metrics = read_metrics_until(&metrics_path, start_step)?;
+    }
+    crate::io::write_json(&out_dir.join(CONFIG_FILE), &ResolvedConfig { seed, config: config.clone() })?;
+
+    let batch_size = config.batch_size;
+    let blocks = split_even(batch_size, config.threads);
+    let mut workers: Vec<Worker> = blocks
+        .iter()
+        .map(|b| Worker {
+            x: Matrix::zeros(2 * b.len(), obs_dim),
+            d: vec![0.0; b.len()],
+            w: vec![0.0; b.len()],
+            dist: vec![0.0; b.len()],
+            grad: Matrix::zeros(0, 0),
+        })
+        .collect();
+    let mut batch = PairBatch::default();
+    let mut violations = vec![0.0f32; batch_size];
+    let grad_scale = match config.reduction {
+        Reduction::Mean => 1.0 / batch_size as f32,
+        Reduction::Sum => 1.0,
+    };
+    let (c, distance) = (config.penalty_weight as f32, config.distance);
+    let mut interval = Sums::default();
+    let mut last_loss = f64::NAN;
+
+    for step in start_step..config.steps {
+        // Sample pairs (prioritized replay) and lay each worker's block out as [s; s′].
+        sampler.sample(&mut rng, batch_size, &mut batch);
+        for (wk, block) in workers.iter_mut().zip(&blocks) {
+            let n = block.len();
+            for (j, b) in block.clone().enumerate() {
+                let p = batch.pairs[b];
+                wk.x.row_mut(j).copy_from_slice(&observations[p.row_i * obs_dim..(p.row_i + 1) * obs_dim]);
+                wk.x.row_mut(n + j).copy_from_slice(&observations[p.row_j * obs_dim..(p.row_j + 1) * obs_dim]);
+                wk.d[j] = p.trajectory_distance as f32;
+                wk.w[j] = batch.weights[b];
+            }
+        }
+
+        // Learn: eq. (relaxed_pf) on each block, gradients summed, one AdamW step.
+        let sums = phi.gradients(&mut workers, |net, wk| {
+            let z = net.forward(&wk.x);
+            let v = mad_loss(z, &wk.d, Some(&wk.w), c, distance, Reduction::Sum, &mut wk.dist, &mut wk.grad);
+            net.backward_with(InputGrad::Skip, |g| {
+                for (o, &x) in g.as_mut_slice().iter_mut().zip(wk.grad.as_slice()) {
+                    *o = x * grad_scale;
+                }
+            });
+            Sums {
+                objective: f64::from(v.objective),
+                penalty: f64::from(v.penalty),
+                violations: v.violation_rate * wk.d.len() as f64,
+            }
+        });
+        optimizer.step(&mut phi.master);
+
+        // Refresh the sampled pairs' priorities from how much they violate the bound.
+        for (wk, block) in workers.iter().zip(&blocks) {
+            for (j, b) in block.clone().enumerate() {
+                violations[b] = upper_bound_violation(wk.dist[j], wk.d[j]);
+            }
+        }
+        sampler.update(&mut batch, &violations);
+
+        // Log.
+        for s in &sums {
+            interval.objective += s.objective;
+            interval.penalty += s.penalty;
+            interval.violations += s.violations;
+        }
+        let done = step + 1;
+        if done % config.log_every == 0 || done == config.steps {
+            let pairs = (batch_size * (done - (done - 1) / config.log_every * config.log_every)) as f64;
+            let norm = match config.reduction {
+                Reduction::Mean => 1.0 / pairs,
+                Reduction::Sum => 1.0 / (pairs / batch_size as f64),
+            };
+            let (objective, penalty) = (interval.objective * norm, interval.penalty * norm);
+            last_loss = objective + penalty;
+            metrics.push(format!(
+                "{done},{last_loss},{objective},{penalty},{},{}",
+                interval.violations / pairs,
+                sampler.mean_priority()
+            ));
+            interval = Sums::default();
+            on_progress(Progress {
+                step: done,
+                total: config.steps,
+                loss: last_loss,
+            });
+        }
+        if done % config.checkpoint_every == 0 && done < config.steps {
+            write_metrics(&metrics_path, &metrics)?;
+            save_checkpoint(out_dir, done, &rng, seed, config, &phi.master, &optimizer, &sampler)?;
+        }
+    }
+
+    // Save the model.
+    write_metrics(&metrics_path, &metrics)?;
+    spec.steps = config.steps;
+    Embedding::save(out_dir, &spec, &phi.master)?;
+    Ok(TrainSummary {
+        embedding: Embedding::new(spec, &phi.master),
+        final_loss: last_loss,
+        resumed_from: start_step,
+        n_pairs,
+        anchor_priorities,
+    })
+}
+
+/// `config.json`: the seed and the fully resolved settings of the run.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ResolvedConfig {
+    /// Master seed.
+    pub seed: u64,
+    /// Settings.
+    pub config: EmbeddingConfig,
+}
+
+/// Per-dimension mean and standard deviation of the dataset's observations (a constant
+/// dimension gets scale 1).
+fn standardization(dataset: &Dataset) -> (Vec<f32>, Vec<f32>) {
+    let w = dataset.obs_dim();
+    let n = dataset.n_rows() as f64;
+    let mut mean = vec![0.0f64; w];
+    let mut sq = vec![0.0f64; w];
+    for row in dataset.observations().chunks(w) {
+        for (k, &v) in row.iter().enumerate() {
+            mean[k] += f64::from(v);
+            sq[k] += f64::from(v) * f64::from(v);
+        }
+    }
+    let mean: Vec<f64> = mean.iter().map(|m| m / n).collect();
+    let std: Vec<f32> = sq
+        .iter()
+        .zip(&mean)
+        .map(|(s, m)| {
+            let v = (s / n - m * m).max(0.0).sqrt();
+            if v > 1e-8 {
+                v as f32
+            } else {
+                1.0
+            }
+        })
+        .collect();
+    (mean.into_iter().map(|m| m as f32).collect(), std)
+}
+
+fn write_metrics(path: &Path, rows: &[String]) -> Result<()> {
+    let mut text = rows.join("\n");
+    text.push('\n');
+    crate::io::write_atomic(path, text.as_bytes())
+}
+
+/// The metrics rows (header first) up to and including `step`.
+fn read_metrics_until(path: &Path, step: usize) -> Result<Vec<String>> {
+    let text = String::from_utf8(crate::io::read(path)?).map_err(|_| MadError::BadFile {
+        path: path.to_path_buf(),
+        reason: "not UTF-8 text".into(),
+    })?;
+    let mut rows = vec![METRICS_HEADER.to_string()];
+    for line in text.lines().skip(1) {
+        let s: usize = line.split(',').next().and_then(|v| v.parse().ok()).ok_or_else(|| MadError::BadFile {
+            path: path.to_path_buf(),
+            reason: format!("malformed metrics row {line:?}"),
+        })?;
+        if s <= step {
+            rows.push(line.to_string());
+        }
+    }
+    Ok(rows)
+}
+
+fn checkpoints_dir(out_dir: &Path) -> PathBuf {
+    out_dir.join("checkpoints")
+}
+
+/// The checkpoint `checkpoints/latest` points to, if any.
+pub fn latest_checkpoint(out_dir: &Path) -> Result<Option<PathBuf>> {
+    let latest = checkpoints_dir(out_dir).join("latest");
+    if !latest.exists() {
+        return Ok(None);
+    }
+    let name = String::from_utf8(crate::io::read(&latest)?).map_err(|_| MadError::BadFile {
+        path: latest.clone(),
+        reason: "not a checkpoint name".into(),
+    })?;
+    let dir = checkpoints_dir(out_dir).join(name.trim());
+    if !dir.is_dir() {
+        return Err(MadError::BadFile {
+            path: latest,
+            reason: format!("points to `{}`, which does not exist", dir.display()),
+        });
+    }
+    Ok(Some(dir))
+}
+
+#[allow(clippy::too_many_arguments)]
+fn save_checkpoint(
+    out_dir: &Path,
+    step: usize,
+    rng: &Rng,
+    seed: u64,
+    config: &EmbeddingConfig,
+    net: &Mlp<f32>,
+    optimizer: &Adam<f32>,
+    sampler: &PairSampler,
+) -> Result<()> {
+    let root = checkpoints_dir(out_dir);
+    let name = format!("step-{step:08}");
+    let tmp = root.join(format!("{name}.tmp"));
+    let io_err = |action, path: &Path, source| MadError::Io {
+        action,
+        path: path.to_path_buf(),
+        source,
+    };
+    if tmp.exists() {
+        std::fs::remove_dir_all(&tmp).map_err(|e| io_err("removing", &tmp, e))?;
+    }
+    std::fs::create_dir_all(&tmp).map_err(|e| io_err("creating", &tmp, e))?;
+    save_weights(&tmp.join("weights.safetensors"), net, None)?;
+    let s = optimizer.state();
+    let mut buffers: Vec<(String, &[f32])> = Vec::new();
+    for (kind, groups) in [("exp_avg", &s.exp_avg), ("exp_avg_sq", &s.exp_avg_sq), ("max_exp_avg_sq", &s.max_exp_avg_sq)] {
+        for (g, b) in groups.iter().enumerate() {
+            buffers.push((format!("{kind}.{g}"), b));
+        }
+    }
+    buffers.push(("priorities".into(), sampler.priorities()));
+    let meta = HashMap::from([("optimizer_step".to_string(), s.step.to_string())]);
+    save_buffers(&tmp.join("state.safetensors"), &buffers, meta)?;
+    crate::io::write_json(
+        &tmp.join("state.json"),
+        &CheckpointState {
+            step,
+            rng: rng.clone(),
+            seed,
+            config: config.clone(),
+        },
+    )?;
+    let dir = root.join(&name);
+    if dir.exists() {
+        std::fs::remove_dir_all(&dir).map_err(|e| io_err("removing", &dir, e))?;
+    }
+    std::fs::rename(&tmp, &dir).map_err(|e| io_err("renaming", &tmp, e))?;
+    let previous = latest_checkpoint(out_dir).ok().flatten();
+    crate::io::write_atomic(&root.join("latest"), name.as_bytes())?;
+    if let Some(prev) = previous.filter(|p| *p != dir) {
+        let _ = std::fs::remove_dir_all(prev);
+    }
+    Ok(())
+}
+
+fn load_checkpoint(dir: &Path, net: &mut Mlp<f32>, optimizer: &mut Adam<f32>, sampler: &mut PairSampler) -> Result<CheckpointState> {
+    let state: CheckpointState = crate::io::read_json(&dir.join("state.json"))?;
+    load_weights(&dir.join("weights.safetensors"), net)?;
+    let path = dir.join("state.safetensors");
+    let loaded = load_buffers::<f32>(&path)?;
+    let (mut buffers, meta) = (loaded.tensors, loaded.metadata);
+    let bad = |reason: String| MadError::BadFile {
+        path: path.clone(),
+        reason,
+    };
+    let step: u64 = meta
+        .get("optimizer_step")
+        .and_then(|s| s.parse().ok())
+        .ok_or_else(|| bad("no optimizer_step in the metadata".into()))?;
+    let mut take = |kind: &str| -> Vec<Vec<f32>> {
+        (0..)
+            .map_while(|g| buffers.remove(&format!("{kind}.{g}")))
+            .collect()
+    };
+    let adam = AdamState {
+        step,
+        exp_avg: take("exp_avg"),
+        exp_avg_sq: take("exp_avg_sq"),
+        max_exp_avg_sq: take("max_exp_avg_sq"),
+    };
+    if adam.exp_avg.len() != 1 || adam.exp_avg[0].len() != net.params().len() {
+        return Err(bad("optimizer moments do not match the network".into()));
+    }
+    optimizer.set_state(adam);
+    let priorities = buffers.remove("priorities").ok_or_else(|| bad("no replay priorities".into()))?;
+    sampler.set_priorities(&priorities).map_err(bad)?;
+    Ok(state)
+}
