@@ -121,18 +121,28 @@ pub struct EvalArgs {
 pub fn resolve_config(args: &TrainArgs) -> anyhow::Result<EmbeddingConfig> {
     let mut value = serde_json::to_value(EmbeddingConfig::preset(args.preset.into()))?;
     if let Some(path) = &args.config {
-        let text = std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
-        let overrides: serde_json::Value =
-            serde_json::from_str(&text).with_context(|| format!("{} is not valid JSON", path.display()))?;
-        let (serde_json::Value::Object(base), serde_json::Value::Object(over)) = (&mut value, overrides) else {
+        let text =
+            std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+        let overrides: serde_json::Value = serde_json::from_str(&text)
+            .with_context(|| format!("{} is not valid JSON", path.display()))?;
+        let (serde_json::Value::Object(base), serde_json::Value::Object(over)) =
+            (&mut value, overrides)
+        else {
             anyhow::bail!("{} must hold a JSON object of settings", path.display());
         };
         for (k, v) in over {
             base.insert(k, v);
         }
     }
-    let mut config: EmbeddingConfig = serde_json::from_value(value)
-        .with_context(|| format!("invalid settings in {}", args.config.as_deref().unwrap_or(Path::new("the preset")).display()))?;
+    let mut config: EmbeddingConfig = serde_json::from_value(value).with_context(|| {
+        format!(
+            "invalid settings in {}",
+            args.config
+                .as_deref()
+                .unwrap_or(Path::new("the preset"))
+                .display()
+        )
+    })?;
     if let Some(s) = args.steps {
         config.steps = s;
     }
@@ -179,7 +189,11 @@ fn read_npy_file(path: &Path) -> anyhow::Result<(Vec<usize>, Vec<f32>)> {
     match a.data {
         NpyData::F32(v) => Ok((a.shape, v)),
         NpyData::F64(v) => Ok((a.shape, v.into_iter().map(|x| x as f32).collect())),
-        _ => anyhow::bail!("{}: expected a float32 array, got {}", path.display(), a.dtype().name()),
+        _ => anyhow::bail!(
+            "{}: expected a float32 array, got {}",
+            path.display(),
+            a.dtype().name()
+        ),
     }
 }
 
@@ -201,9 +215,17 @@ pub fn encode_cmd(args: &EncodeArgs) -> anyhow::Result<()> {
             emb.spec.env_id
         );
     }
-    let z = emb.encode(&obs).with_context(|| args.obs.display().to_string())?;
+    let z = emb
+        .encode(&obs)
+        .with_context(|| args.obs.display().to_string())?;
     write_npy_file(&args.out, &[z.rows(), z.cols()], z.as_slice())?;
-    println!("encoded {} observations -> {} ({} x {})", z.rows(), args.out.display(), z.rows(), z.cols());
+    println!(
+        "encoded {} observations -> {} ({} x {})",
+        z.rows(),
+        args.out.display(),
+        z.rows(),
+        z.cols()
+    );
     Ok(())
 }
 
@@ -218,8 +240,12 @@ pub fn distance_cmd(args: &DistanceArgs) -> anyhow::Result<()> {
             emb.spec.env_id
         );
     }
-    let z = emb.encode(&pairs).with_context(|| args.pairs.display().to_string())?;
-    let d: Vec<f32> = (0..shape[0]).map(|i| emb.distance(z.row(2 * i), z.row(2 * i + 1))).collect();
+    let z = emb
+        .encode(&pairs)
+        .with_context(|| args.pairs.display().to_string())?;
+    let d: Vec<f32> = (0..shape[0])
+        .map(|i| emb.distance(z.row(2 * i), z.row(2 * i + 1)))
+        .collect();
     write_npy_file(&args.out, &[d.len()], &d)?;
     println!("{} distances -> {}", d.len(), args.out.display());
     Ok(())
@@ -238,11 +264,18 @@ pub fn print_report(r: &EvalReport) {
         r.env_id,
         r.n_states,
         r.learned.n_pairs,
-        if r.sampled_sources { " (sampled sources)" } else { "" }
+        if r.sampled_sources {
+            " (sampled sources)"
+        } else {
+            ""
+        }
     );
     print_quality("learned", &r.learned);
     print_quality("manhattan", &r.manhattan);
-    println!("{:>12} {:>9} {:>10} {:>10} {:>9}", "true MAD", "pairs", "mean MAD", "mean d̂", "std d̂");
+    println!(
+        "{:>12} {:>9} {:>10} {:>10} {:>9}",
+        "true MAD", "pairs", "mean MAD", "mean d̂", "std d̂"
+    );
     for b in &r.learned.bins {
         println!(
             "{:>5}..{:<5} {:>9} {:>10.2} {:>10.2} {:>9.2}",

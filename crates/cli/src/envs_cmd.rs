@@ -6,7 +6,9 @@ use mad_envs::{Env, EnvId, RegisteredEnv, TimeLimit};
 /// Build `id`, with `max_steps` (if given) replacing its registered time limit.
 pub fn make_env(id: &str, max_steps: Option<usize>) -> anyhow::Result<RegisteredEnv> {
     let id: EnvId = id.parse()?;
-    let env = id.make().with_context(|| format!("building environment {id}"))?;
+    let env = id
+        .make()
+        .with_context(|| format!("building environment {id}"))?;
     Ok(match max_steps {
         Some(0) => anyhow::bail!("--max-steps must be at least 1"),
         Some(m) => TimeLimit::with_limit(env.into_inner(), m),

@@ -7,8 +7,8 @@ mod bench;
 mod bench_nn;
 mod data_cmd;
 mod embed_cmd;
-mod plot;
 mod envs_cmd;
+mod plot;
 mod progress;
 mod rollout;
 

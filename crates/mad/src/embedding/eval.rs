@@ -51,13 +51,17 @@ impl GroundTruth {
 
     fn grid(map: &GridMap) -> Self {
         let cells = map.free_cells();
-        let id: HashMap<(usize, usize), usize> = cells.iter().enumerate().map(|(i, &c)| (c, i)).collect();
+        let id: HashMap<(usize, usize), usize> =
+            cells.iter().enumerate().map(|(i, &c)| (c, i)).collect();
         let successors = cells
             .iter()
             .map(|&(x, y)| (0..4).map(|a| id[&map.moved(x, y, a)]).collect())
             .collect();
         GroundTruth {
-            observations: cells.iter().map(|&(x, y)| vec![x as f32, y as f32]).collect(),
+            observations: cells
+                .iter()
+                .map(|&(x, y)| vec![x as f32, y as f32])
+                .collect(),
             successors,
             symmetric: true,
         }
@@ -65,7 +69,8 @@ impl GroundTruth {
 
     fn key_door(env: &KeyDoor) -> Self {
         let states = env.reachable_states();
-        let id: HashMap<KeyDoorState, usize> = states.iter().enumerate().map(|(i, &s)| (s, i)).collect();
+        let id: HashMap<KeyDoorState, usize> =
+            states.iter().enumerate().map(|(i, &s)| (s, i)).collect();
         let successors = states
             .iter()
             .map(|&s| (0..4).map(|a| id[&env.transition(s, a)]).collect())
@@ -184,7 +189,9 @@ pub fn quality(pred: &[f64], truth: &[u32], n_bins: usize) -> DistanceQuality {
     let t: Vec<f64> = truth.iter().map(|&d| f64::from(d)).collect();
     let ratios: Vec<f64> = pred.iter().zip(&t).map(|(p, d)| p / d).collect();
     let ratio_mean = mean(&ratios);
-    let ratio_std = (ratios.iter().map(|r| (r - ratio_mean).powi(2)).sum::<f64>() / ratios.len().max(1) as f64).sqrt();
+    let ratio_std = (ratios.iter().map(|r| (r - ratio_mean).powi(2)).sum::<f64>()
+        / ratios.len().max(1) as f64)
+        .sqrt();
     let max_true = truth.iter().copied().max().unwrap_or(1);
     let width = (max_true as usize).div_ceil(n_bins.max(1)).max(1) as u32;
     let mut bins: Vec<(Vec<f64>, Vec<f64>)> = vec![(Vec::new(), Vec::new()); n_bins.max(1)];
@@ -215,7 +222,8 @@ pub fn quality(pred: &[f64], truth: &[u32], n_bins: usize) -> DistanceQuality {
         pearson: pearson(pred, &t),
         ratio_mean,
         ratio_cv: ratio_std / ratio_mean,
-        mean_abs_error: pred.iter().zip(&t).map(|(p, d)| (p - d).abs()).sum::<f64>() / t.len().max(1) as f64,
+        mean_abs_error: pred.iter().zip(&t).map(|(p, d)| (p - d).abs()).sum::<f64>()
+            / t.len().max(1) as f64,
         bins,
     }
 }
@@ -267,7 +275,11 @@ pub fn evaluate(embedding: &mut Embedding, env: &EnvId, rng: &mut Rng) -> Result
             if b == a || (!sampled && b < a) {
                 continue;
             }
-            let d = if truth.symmetric { from_a[b] } else { from_a[b].min(reverse[b][a]) };
+            let d = if truth.symmetric {
+                from_a[b]
+            } else {
+                from_a[b].min(reverse[b][a])
+            };
             if d == UNREACHABLE {
                 continue;
             }

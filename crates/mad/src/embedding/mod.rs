@@ -133,7 +133,10 @@ impl EmbeddingConfig {
     pub fn validate(&self) -> Result<()> {
         let bad = |m: String| Err(MadError::InvalidConfig(m));
         if self.hidden.contains(&0) || self.embedding_dim == 0 {
-            return bad(format!("layer widths must be positive: hidden {:?}, embedding_dim {}", self.hidden, self.embedding_dim));
+            return bad(format!(
+                "layer widths must be positive: hidden {:?}, embedding_dim {}",
+                self.hidden, self.embedding_dim
+            ));
         }
         if let PairDistance::Lp { p } = self.distance {
             if !(p.is_finite() && p >= 1.0) {
@@ -141,7 +144,10 @@ impl EmbeddingConfig {
             }
         }
         if !(self.penalty_weight.is_finite() && self.penalty_weight >= 0.0) {
-            return bad(format!("penalty_weight must be ≥ 0, got {}", self.penalty_weight));
+            return bad(format!(
+                "penalty_weight must be ≥ 0, got {}",
+                self.penalty_weight
+            ));
         }
         if self.window == Some(0) {
             return bad("window must be at least 1 (pairs with d = 0 carry no signal)".into());
@@ -149,14 +155,20 @@ impl EmbeddingConfig {
         if self.batch_size == 0 || self.steps == 0 || self.threads == 0 {
             return bad("batch_size, steps and threads must be at least 1".into());
         }
-        if self.log_every == 0 || self.checkpoint_every == 0 || self.checkpoint_every % self.log_every != 0 {
+        if self.log_every == 0
+            || self.checkpoint_every == 0
+            || self.checkpoint_every % self.log_every != 0
+        {
             return bad(format!(
                 "checkpoint_every ({}) must be a positive multiple of log_every ({})",
                 self.checkpoint_every, self.log_every
             ));
         }
         if self.batch_size < self.threads {
-            return bad(format!("batch_size {} is smaller than threads {}", self.batch_size, self.threads));
+            return bad(format!(
+                "batch_size {} is smaller than threads {}",
+                self.batch_size, self.threads
+            ));
         }
         self.sampler.validate().map_err(MadError::InvalidConfig)?;
         self.optimizer.validate().map_err(MadError::InvalidConfig)?;
@@ -239,7 +251,10 @@ impl Embedding {
             path: dir.join(SPEC_FILE),
             reason: e,
         })?;
-        let mut net = Mlp::<f32>::new(&spec.network, &mut <mad_envs::Rng as rand::SeedableRng>::seed_from_u64(0));
+        let mut net = Mlp::<f32>::new(
+            &spec.network,
+            &mut <mad_envs::Rng as rand::SeedableRng>::seed_from_u64(0),
+        );
         load_weights(&dir.join(WEIGHTS_FILE), &mut net)?;
         Ok(Embedding::new(spec, &net))
     }

@@ -188,7 +188,9 @@ mod tests {
             for (n, want) in expected.iter().enumerate() {
                 let got = index.pair(n as u64);
                 assert_eq!(&got, want, "{window:?} pair {n}");
-                let k = (0..d.n_trajectories()).find(|&k| d.rows(k).contains(&got.row_i)).unwrap();
+                let k = (0..d.n_trajectories())
+                    .find(|&k| d.rows(k).contains(&got.row_i))
+                    .unwrap();
                 let i = got.row_i - d.rows(k).start;
                 assert_eq!(index.number(k, i, got.trajectory_distance), n as u64);
             }

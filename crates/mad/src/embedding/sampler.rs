@@ -56,12 +56,20 @@ impl SamplerConfig {
 
     /// Check the settings, naming what is wrong.
     pub fn validate(&self) -> Result<(), String> {
-        if let SamplerConfig::Prioritized { alpha, epsilon, beta, .. } = *self {
+        if let SamplerConfig::Prioritized {
+            alpha,
+            epsilon,
+            beta,
+            ..
+        } = *self
+        {
             if !(alpha.is_finite() && alpha >= 0.0) {
                 return Err(format!("sampler.alpha must be ≥ 0, got {alpha}"));
             }
             if !(epsilon.is_finite() && epsilon > 0.0) {
-                return Err(format!("sampler.epsilon must be > 0 (priorities must stay positive), got {epsilon}"));
+                return Err(format!(
+                    "sampler.epsilon must be > 0 (priorities must stay positive), got {epsilon}"
+                ));
             }
             if !(beta.is_finite() && beta >= 0.0) {
                 return Err(format!("sampler.beta must be ≥ 0, got {beta}"));
@@ -292,7 +300,11 @@ impl PairSampler {
                 }
             }
         };
-        PairSampler { index, config, mode }
+        PairSampler {
+            index,
+            config,
+            mode,
+        }
     }
 
     /// Whether the O(transitions) anchor approximation is in use.
@@ -361,7 +373,11 @@ impl PairSampler {
 
     /// Refresh the priorities of the last batch from each pair's upper-bound violation δ.
     pub fn update(&mut self, batch: &mut PairBatch, violations: &[f32]) {
-        assert_eq!(violations.len(), batch.leaves.len(), "one violation per sampled pair");
+        assert_eq!(
+            violations.len(),
+            batch.leaves.len(),
+            "one violation per sampled pair"
+        );
         let (alpha, epsilon) = match self.config {
             SamplerConfig::Prioritized { alpha, epsilon, .. } => (alpha, epsilon),
             SamplerConfig::Uniform => return,
@@ -372,9 +388,11 @@ impl PairSampler {
             Mode::PerAnchor { tree, .. } => tree,
         };
         batch.priorities.clear();
-        batch
-            .priorities
-            .extend(violations.iter().map(|&v| (f64::from(v) + epsilon).powf(alpha) as f32));
+        batch.priorities.extend(
+            violations
+                .iter()
+                .map(|&v| (f64::from(v) + epsilon).powf(alpha) as f32),
+        );
         tree.set_many(&batch.leaves, &batch.priorities, &mut batch.nodes);
     }
 
@@ -382,7 +400,9 @@ impl PairSampler {
     pub fn mean_priority(&self) -> f64 {
         match &self.mode {
             Mode::Uniform => 1.0,
-            Mode::PerPair(t) | Mode::PerAnchor { tree: t, .. } => f64::from(t.total()) / t.len() as f64,
+            Mode::PerPair(t) | Mode::PerAnchor { tree: t, .. } => {
+                f64::from(t.total()) / t.len() as f64
+            }
         }
     }
 
@@ -405,17 +425,30 @@ impl PairSampler {
                 t.set_leaves(p);
                 Ok(())
             }
-            _ => Err(format!("checkpoint holds {} priorities, the sampler needs {}", p.len(), self.priorities().len())),
+            _ => Err(format!(
+                "checkpoint holds {} priorities, the sampler needs {}",
+                p.len(),
+                self.priorities().len()
+            )),
         }
     }
 }
 
 /// `n` stratified draws: draw `b` is uniform in slice `b` of `n` equal slices of the mass.
-fn stratified_many(tree: &SumTree, rng: &mut Rng, n: usize, masses: &mut Vec<f32>, leaves: &mut Vec<usize>) {
+fn stratified_many(
+    tree: &SumTree,
+    rng: &mut Rng,
+    n: usize,
+    masses: &mut Vec<f32>,
+    leaves: &mut Vec<usize>,
+) {
     let total = tree.total();
     let slice = total / n as f32;
     masses.clear();
-    masses.extend((0..n).map(|b| (slice * (b as f32 + rng.random::<f32>())).min(total * (1.0 - f32::EPSILON))));
+    masses.extend(
+        (0..n)
+            .map(|b| (slice * (b as f32 + rng.random::<f32>())).min(total * (1.0 - f32::EPSILON))),
+    );
     leaves.resize(n, 0);
     tree.find_many(masses, leaves);
 }

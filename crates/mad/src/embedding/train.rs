@@ -12,7 +12,9 @@
 
 use super::pairs::PairIndex;
 use super::sampler::{PairBatch, PairSampler};
-use super::{normalize, Embedding, EmbeddingConfig, EmbeddingSpec, InputNormalization, CONFIG_FILE};
+use super::{
+    normalize, Embedding, EmbeddingConfig, EmbeddingSpec, InputNormalization, CONFIG_FILE,
+};
 use crate::data::Dataset;
 use crate::error::{MadError, Result};
 use crate::nn::checkpoint::{load_buffers, load_weights, save_buffers, save_weights};
@@ -26,7 +28,8 @@ use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
 /// The columns of `metrics.csv`, defined once.
-pub const METRICS_HEADER: &str = "step,train/loss,train/objective,train/penalty,train/violation_rate,train/mean_priority";
+pub const METRICS_HEADER: &str =
+    "step,train/loss,train/objective,train/penalty,train/violation_rate,train/mean_priority";
 
 /// What the loop reports to its caller (for a progress bar).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -95,7 +98,9 @@ pub fn train(
     let obs_dim = dataset.obs_dim();
     let index = PairIndex::new(dataset, config.window);
     if index.is_empty() {
-        return Err(MadError::InvalidConfig("the dataset has no pairs to train on".into()));
+        return Err(MadError::InvalidConfig(
+            "the dataset has no pairs to train on".into(),
+        ));
     }
     let n_pairs = index.len();
     let mut sampler = PairSampler::new(index, config.sampler);
@@ -123,7 +128,10 @@ pub fn train(
 
     let mut init_rng = stream(seed, Stream::Init);
     let mut rng = stream(seed, Stream::Buffer);
-    let mut phi = DataParallel::new(Mlp::<f32>::new(&spec.network, &mut init_rng), config.threads);
+    let mut phi = DataParallel::new(
+        Mlp::<f32>::new(&spec.network, &mut init_rng),
+        config.threads,
+    );
     let mut optimizer = Adam::<f32>::new(config.optimizer);
     let mut start_step = 0;
 
@@ -153,7 +161,13 @@ pub fn train(
         start_step = state.step;
         metrics = read_metrics_until(&metrics_path, start_step)?;
     }
-    crate::io::write_json(&out_dir.join(CONFIG_FILE), &ResolvedConfig { seed, config: config.clone() })?;
+    crate::io::write_json(
+        &out_dir.join(CONFIG_FILE),
+        &ResolvedConfig {
+            seed,
+            config: config.clone(),
+        },
+    )?;
 
     let batch_size = config.batch_size;
     let blocks = split_even(batch_size, config.threads);
@@ -184,8 +198,10 @@ pub fn train(
             let n = block.len();
             for (j, b) in block.clone().enumerate() {
                 let p = batch.pairs[b];
-                wk.x.row_mut(j).copy_from_slice(&observations[p.row_i * obs_dim..(p.row_i + 1) * obs_dim]);
-                wk.x.row_mut(n + j).copy_from_slice(&observations[p.row_j * obs_dim..(p.row_j + 1) * obs_dim]);
+                wk.x.row_mut(j)
+                    .copy_from_slice(&observations[p.row_i * obs_dim..(p.row_i + 1) * obs_dim]);
+                wk.x.row_mut(n + j)
+                    .copy_from_slice(&observations[p.row_j * obs_dim..(p.row_j + 1) * obs_dim]);
                 wk.d[j] = p.trajectory_distance as f32;
                 wk.w[j] = batch.weights[b];
             }
@@ -194,7 +210,16 @@ pub fn train(
         // Learn: eq. (relaxed_pf) on each block, gradients summed, one AdamW step.
         let sums = phi.gradients(&mut workers, |net, wk| {
             let z = net.forward(&wk.x);
-            let v = mad_loss(z, &wk.d, Some(&wk.w), c, distance, Reduction::Sum, &mut wk.dist, &mut wk.grad);
+            let v = mad_loss(
+                z,
+                &wk.d,
+                Some(&wk.w),
+                c,
+                distance,
+                Reduction::Sum,
+                &mut wk.dist,
+                &mut wk.grad,
+            );
             net.backward_with(InputGrad::Skip, |g| {
                 for (o, &x) in g.as_mut_slice().iter_mut().zip(wk.grad.as_slice()) {
                     *o = x * grad_scale;
@@ -224,7 +249,8 @@ pub fn train(
         }
         let done = step + 1;
         if done % config.log_every == 0 || done == config.steps {
-            let pairs = (batch_size * (done - (done - 1) / config.log_every * config.log_every)) as f64;
+            let pairs =
+                (batch_size * (done - (done - 1) / config.log_every * config.log_every)) as f64;
             let norm = match config.reduction {
                 Reduction::Mean => 1.0 / pairs,
                 Reduction::Sum => 1.0 / (pairs / batch_size as f64),
@@ -245,7 +271,16 @@ pub fn train(
         }
         if done % config.checkpoint_every == 0 && done < config.steps {
             write_metrics(&metrics_path, &metrics)?;
-            save_checkpoint(out_dir, done, &rng, seed, config, &phi.master, &optimizer, &sampler)?;
+            save_checkpoint(
+                out_dir,
+                done,
+                &rng,
+                seed,
+                config,
+                &phi.master,
+                &optimizer,
+                &sampler,
+            )?;
         }
     }
 
@@ -315,10 +350,14 @@ fn read_metrics_until(path: &Path, step: usize) -> Result<Vec<String>> {
     })?;
     let mut rows = vec![METRICS_HEADER.to_string()];
     for line in text.lines().skip(1) {
-        let s: usize = line.split(',').next().and_then(|v| v.parse().ok()).ok_or_else(|| MadError::BadFile {
-            path: path.to_path_buf(),
-            reason: format!("malformed metrics row {line:?}"),
-        })?;
+        let s: usize = line
+            .split(',')
+            .next()
+            .and_then(|v| v.parse().ok())
+            .ok_or_else(|| MadError::BadFile {
+                path: path.to_path_buf(),
+                reason: format!("malformed metrics row {line:?}"),
+            })?;
         if s <= step {
             rows.push(line.to_string());
         }
@@ -376,7 +415,11 @@ fn save_checkpoint(
     save_weights(&tmp.join("weights.safetensors"), net, None)?;
     let s = optimizer.state();
     let mut buffers: Vec<(String, &[f32])> = Vec::new();
-    for (kind, groups) in [("exp_avg", &s.exp_avg), ("exp_avg_sq", &s.exp_avg_sq), ("max_exp_avg_sq", &s.max_exp_avg_sq)] {
+    for (kind, groups) in [
+        ("exp_avg", &s.exp_avg),
+        ("exp_avg_sq", &s.exp_avg_sq),
+        ("max_exp_avg_sq", &s.max_exp_avg_sq),
+    ] {
         for (g, b) in groups.iter().enumerate() {
             buffers.push((format!("{kind}.{g}"), b));
         }
@@ -406,7 +449,12 @@ fn save_checkpoint(
     Ok(())
 }
 
-fn load_checkpoint(dir: &Path, net: &mut Mlp<f32>, optimizer: &mut Adam<f32>, sampler: &mut PairSampler) -> Result<CheckpointState> {
+fn load_checkpoint(
+    dir: &Path,
+    net: &mut Mlp<f32>,
+    optimizer: &mut Adam<f32>,
+    sampler: &mut PairSampler,
+) -> Result<CheckpointState> {
     let state: CheckpointState = crate::io::read_json(&dir.join("state.json"))?;
     load_weights(&dir.join("weights.safetensors"), net)?;
     let path = dir.join("state.safetensors");
@@ -435,7 +483,9 @@ fn load_checkpoint(dir: &Path, net: &mut Mlp<f32>, optimizer: &mut Adam<f32>, sa
         return Err(bad("optimizer moments do not match the network".into()));
     }
     optimizer.set_state(adam);
-    let priorities = buffers.remove("priorities").ok_or_else(|| bad("no replay priorities".into()))?;
+    let priorities = buffers
+        .remove("priorities")
+        .ok_or_else(|| bad("no replay priorities".into()))?;
     sampler.set_priorities(&priorities).map_err(bad)?;
     Ok(state)
 }

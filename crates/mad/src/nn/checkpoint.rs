@@ -125,13 +125,19 @@ pub fn load_buffers<T: Scalar>(path: &Path) -> Result<NamedBuffers<T>> {
         path: path.to_path_buf(),
         reason,
     };
-    let (_, header) = SafeTensors::read_metadata(&bytes).map_err(|e| bad(format!("not a safetensors file ({e})")))?;
+    let (_, header) = SafeTensors::read_metadata(&bytes)
+        .map_err(|e| bad(format!("not a safetensors file ({e})")))?;
     let metadata = header.metadata().clone().unwrap_or_default();
-    let st = SafeTensors::deserialize(&bytes).map_err(|e| bad(format!("not a safetensors file ({e})")))?;
+    let st = SafeTensors::deserialize(&bytes)
+        .map_err(|e| bad(format!("not a safetensors file ({e})")))?;
     let mut out = HashMap::new();
     for (name, t) in st.tensors() {
         if t.dtype() != T::DTYPE {
-            return Err(bad(format!("buffer `{name}` is {:?}, expected {:?}", t.dtype(), T::DTYPE)));
+            return Err(bad(format!(
+                "buffer `{name}` is {:?}, expected {:?}",
+                t.dtype(),
+                T::DTYPE
+            )));
         }
         out.insert(name, T::from_le_bytes(t.data()));
     }

@@ -1,0 +1,337 @@
+//! `mad embed ...` as a user runs it: train on `mad collect` data, encode, distance, eval,
+//! a real SIGKILL followed by `--resume`, and the bad inputs.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+fn mad(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_mad"))
+        .args(args)
+        .output()
+        .expect("mad runs")
+}
+
+fn ok(args: &[&str]) -> String {
+    let out = mad(args);
+    assert!(
+        out.status.success(),
+        "mad {args:?} failed:\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8(out.stdout).unwrap()
+}
+
+fn fails(args: &[&str]) -> String {
+    let out = mad(args);
+    assert!(!out.status.success(), "mad {args:?} should fail");
+    String::from_utf8(out.stderr).unwrap()
+}
+
+fn dir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir()
+        .join(format!("mad-cli-embed-{}", std::process::id()))
+        .join(name);
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+/// A float32 .npy written by hand (the independent writer of these tests).
+fn write_f32_npy(path: &Path, shape: &[usize], data: &[f32]) {
+    let dims: Vec<String> = shape.iter().map(|d| d.to_string()).collect();
+    let shape_txt = if shape.len() == 1 {
+        format!("({},)", dims[0])
+    } else {
+        format!("({})", dims.join(", "))
+    };
+    let mut header = format!("{{'descr': '<f4', 'fortran_order': False, 'shape': {shape_txt}, }}");
+    while (10 + header.len() + 1) % 64 != 0 {
+        header.push(' ');
+    }
+    header.push('\n');
+    let mut bytes = b"\x93NUMPY\x01\x00".to_vec();
+    bytes.extend_from_slice(&(header.len() as u16).to_le_bytes());
+    bytes.extend_from_slice(header.as_bytes());
+    for v in data {
+        bytes.extend_from_slice(&v.to_le_bytes());
+    }
+    std::fs::write(path, bytes).unwrap();
+}
+
+fn read_f32_npy(path: &Path) -> Vec<f32> {
+    let bytes = std::fs::read(path).unwrap();
+    let header_len = u16::from_le_bytes([bytes[8], bytes[9]]) as usize;
+    bytes[10 + header_len..]
+        .chunks(4)
+        .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
+        .collect()
+}
+
+fn quick_model(d: &Path) -> (PathBuf, PathBuf) {
+    let data = d.join("grid.npz");
+    ok(&[
+        "collect",
+        "--env",
+        "KeyDoor-v0",
+        "--episodes",
+        "20",
+        "--max-steps",
+        "60",
+        "--seed",
+        "0",
+        "--out",
+        s(&data),
+    ]);
+    let model = d.join("model");
+    ok(&[
+        "embed",
+        "train",
+        "--data",
+        s(&data),
+        "--out",
+        s(&model),
+        "--preset",
+        "quick",
+        "--steps",
+        "400",
+    ]);
+    (data, model)
+}
+
+#[test]
+fn train_encode_distance_eval_end_to_end() {
+    let d = dir("e2e");
+    let (_, model) = quick_model(&d);
+    for f in [
+        "weights.safetensors",
+        "embedding.json",
+        "config.json",
+        "metrics.csv",
+    ] {
+        assert!(model.join(f).exists(), "{f} missing");
+    }
+    // Encode three states, then ask for the distance of pairs of them.
+    let obs = d.join("obs.npy");
+    write_f32_npy(
+        &obs,
+        &[3, 3],
+        &[1.0, 1.0, 0.0, 2.0, 1.0, 0.0, 9.0, 3.0, 1.0],
+    );
+    let z_path = d.join("z.npy");
+    ok(&[
+        "embed",
+        "encode",
+        "--model",
+        s(&model),
+        "--obs",
+        s(&obs),
+        "--out",
+        s(&z_path),
+    ]);
+    let z = read_f32_npy(&z_path);
+    assert_eq!(z.len(), 3 * 64);
+    let pairs = d.join("pairs.npy");
+    write_f32_npy(
+        &pairs,
+        &[2, 2, 3],
+        &[1.0, 1.0, 0.0, 2.0, 1.0, 0.0, 1.0, 1.0, 0.0, 9.0, 3.0, 1.0],
+    );
+    let dist_path = d.join("dist.npy");
+    ok(&[
+        "embed",
+        "distance",
+        "--model",
+        s(&model),
+        "--pairs",
+        s(&pairs),
+        "--out",
+        s(&dist_path),
+    ]);
+    let dist = read_f32_npy(&dist_path);
+    let l1 = |a: &[f32], b: &[f32]| a.iter().zip(b).map(|(x, y)| (x - y).abs()).sum::<f32>();
+    assert!((dist[0] - l1(&z[..64], &z[64..128])).abs() < 1e-4);
+    assert!((dist[1] - l1(&z[..64], &z[128..])).abs() < 1e-4);
+    assert!(
+        dist[1] > dist[0],
+        "a far state embeds farther than a neighbour: {dist:?}"
+    );
+
+    let report = ok(&["embed", "eval", "--model", s(&model), "--env", "KeyDoor-v0"]);
+    assert!(
+        report.contains("spearman") && report.contains("manhattan"),
+        "{report}"
+    );
+    let json: serde_json::Value = serde_json::from_str(&ok(&[
+        "embed",
+        "eval",
+        "--model",
+        s(&model),
+        "--env",
+        "KeyDoor-v0",
+        "--json",
+    ]))
+    .unwrap();
+    assert!(
+        json["learned"]["spearman"].as_f64().unwrap() > 0.3,
+        "{json}"
+    );
+
+    // Bad inputs.
+    let err = fails(&[
+        "embed",
+        "eval",
+        "--model",
+        s(&model),
+        "--env",
+        "GridWorld-v0",
+    ]);
+    assert!(
+        err.contains("trained on KeyDoor-v0 data, not GridWorld-v0"),
+        "{err}"
+    );
+    let err = fails(&[
+        "embed",
+        "encode",
+        "--model",
+        s(&d.join("nope")),
+        "--obs",
+        s(&obs),
+        "--out",
+        s(&z_path),
+    ]);
+    assert!(err.contains("does not exist"), "{err}");
+    let wide = d.join("wide.npy");
+    write_f32_npy(&wide, &[1, 4], &[0.0; 4]);
+    let err = fails(&[
+        "embed",
+        "encode",
+        "--model",
+        s(&model),
+        "--obs",
+        s(&wide),
+        "--out",
+        s(&z_path),
+    ]);
+    assert!(
+        err.contains("shape [1, 4]") && err.contains("needs [n, 3]"),
+        "{err}"
+    );
+    let err = fails(&[
+        "embed",
+        "distance",
+        "--model",
+        s(&model),
+        "--pairs",
+        s(&obs),
+        "--out",
+        s(&dist_path),
+    ]);
+    assert!(err.contains("need [n, 2, 3]"), "{err}");
+    let nan = d.join("nan.npy");
+    write_f32_npy(&nan, &[1, 3], &[0.0, f32::NAN, 0.0]);
+    let err = fails(&[
+        "embed",
+        "encode",
+        "--model",
+        s(&model),
+        "--obs",
+        s(&nan),
+        "--out",
+        s(&z_path),
+    ]);
+    assert!(err.contains("observation 0 component 1 is NaN"), "{err}");
+    let cfg = d.join("bad.json");
+    std::fs::write(&cfg, r#"{"penalty_wieght": 2}"#).unwrap();
+    let err = fails(&[
+        "embed",
+        "train",
+        "--data",
+        s(&d.join("grid.npz")),
+        "--out",
+        s(&d.join("m2")),
+        "--config",
+        s(&cfg),
+    ]);
+    assert!(err.contains("penalty_wieght"), "{err}");
+}
+
+#[test]
+fn a_killed_training_run_resumes_to_identical_weights() {
+    let d = dir("kill");
+    let data = d.join("grid.npz");
+    ok(&[
+        "collect",
+        "--env",
+        "GridWorld-v0",
+        "--episodes",
+        "20",
+        "--max-steps",
+        "100",
+        "--seed",
+        "3",
+        "--out",
+        s(&data),
+    ]);
+    let cfg = d.join("cfg.json");
+    std::fs::write(&cfg, r#"{"checkpoint_every": 500, "log_every": 50}"#).unwrap();
+    let common = [
+        "--data",
+        s(&data),
+        "--preset",
+        "quick",
+        "--config",
+        s(&cfg),
+        "--steps",
+        "6000",
+        "--seed",
+        "11",
+    ];
+
+    let straight = d.join("straight");
+    let mut args = vec!["embed", "train", "--out", s(&straight)];
+    args.extend(common);
+    ok(&args);
+
+    let killed = d.join("killed");
+    let mut args = vec!["embed", "train", "--out", s(&killed)];
+    args.extend(common);
+    let mut child = Command::new(env!("CARGO_BIN_EXE_mad"))
+        .args(&args)
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let latest = killed.join("checkpoints/latest");
+    let start = Instant::now();
+    while !latest.exists() {
+        assert!(
+            start.elapsed() < Duration::from_secs(60),
+            "no checkpoint appeared"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    child.kill().unwrap(); // SIGKILL
+    let status = child.wait().unwrap();
+    assert!(
+        !status.success(),
+        "the run finished before it could be killed"
+    );
+    assert!(
+        !killed.join("weights.safetensors").exists(),
+        "a killed run wrote no final weights"
+    );
+
+    args.push("--resume");
+    let out = ok(&args);
+    assert!(out.contains("resumed at"), "{out}");
+    assert_eq!(
+        std::fs::read(straight.join("weights.safetensors")).unwrap(),
+        std::fs::read(killed.join("weights.safetensors")).unwrap(),
+        "resumed weights differ from the uninterrupted run's"
+    );
+}

@@ -1,0 +1,253 @@
+//! The MAD embedding end to end: training lowers the loss and learns the grid's MAD,
+//! checkpoints resume to identical weights, the anchor-priority fallback works, and bad
+//! settings are refused.
+
+use mad::data::collect::{collect, CollectConfig, RandomPolicy};
+use mad::data::Dataset;
+use mad::embedding::eval::evaluate;
+use mad::embedding::pairs::PairIndex;
+use mad::embedding::sampler::{PairBatch, PairSampler, SamplerConfig};
+use mad::embedding::train::{latest_checkpoint, train};
+use mad::embedding::{Embedding, EmbeddingConfig, Preset};
+use mad::envs::{Env, EnvId, GridMap, GridWorld, Rng, TimeLimit};
+use rand::SeedableRng;
+use std::path::PathBuf;
+
+fn tmp(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir()
+        .join(format!("mad-embed-test-{}", std::process::id()))
+        .join(name);
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+/// Random-policy data on a small open grid written as a map file (so `grid:PATH` works).
+fn small_grid(side: usize, episodes: usize, steps: usize) -> (EnvId, Dataset) {
+    let dir = tmp(&format!("map-{side}"));
+    let path = dir.join("open.txt");
+    std::fs::write(
+        &path,
+        (0..side)
+            .map(|_| ".".repeat(side) + "\n")
+            .collect::<String>(),
+    )
+    .unwrap();
+    let id: EnvId = format!("grid:{}", path.display()).parse().unwrap();
+    let map = GridMap::from_file(&path).unwrap();
+    let mut env = TimeLimit::with_limit(GridWorld::from_map(id.name(), map), steps);
+    let mut policy = RandomPolicy::new(env.spec().action_space.clone());
+    let config = CollectConfig {
+        n_episodes: episodes,
+        max_steps: None,
+        seed: 0,
+    };
+    let data = collect(&mut env, &id.name(), &mut policy, config, |_, _| {}).unwrap();
+    (id, data)
+}
+
+fn small_config(steps: usize) -> EmbeddingConfig {
+    EmbeddingConfig {
+        hidden: vec![32, 32],
+        embedding_dim: 16,
+        batch_size: 128,
+        steps,
+        checkpoint_every: 100,
+        log_every: 50,
+        threads: 2,
+        ..EmbeddingConfig::preset(Preset::Quick)
+    }
+}
+
+#[test]
+fn training_learns_the_grid_mad() {
+    let (id, data) = small_grid(8, 30, 60);
+    // Under uniform sampling the batch loss estimates the dataset loss, and it falls.
+    // (Prioritized replay moves the batches onto the pairs that violate their bounds, so
+    // its batch loss can rise while the embedding improves.)
+    let uniform = EmbeddingConfig {
+        sampler: SamplerConfig::Uniform,
+        log_every: 1,
+        checkpoint_every: 600,
+        ..small_config(600)
+    };
+    let mut losses = Vec::new();
+    train(&data, &uniform, 1, &tmp("uniform"), false, |p| {
+        losses.push(p.loss)
+    })
+    .unwrap();
+    // The loss cannot reach 0: random-walk pairs give many different upper bounds d for
+    // the same true MAD, and one d̂ fits them only on average.
+    let late = losses[550..].iter().sum::<f64>() / 50.0;
+    assert!(
+        late < 0.9 * losses[0],
+        "loss did not fall: first {}, last 50 steps {late}",
+        losses[0]
+    );
+
+    let out = tmp("learn");
+    let summary = train(&data, &small_config(1500), 1, &out, false, |_| {}).unwrap();
+    let mut emb = Embedding::load(&out).unwrap();
+    let report = evaluate(&mut emb, &id, &mut Rng::seed_from_u64(0)).unwrap();
+    assert!(
+        report.learned.spearman > 0.95,
+        "spearman {}",
+        report.learned.spearman
+    );
+    // The trained distance stays near the upper bounds it was fitted to: a scaled MAD.
+    assert!(
+        report.learned.ratio_mean > 0.8 && report.learned.ratio_cv < 0.3,
+        "{:?}",
+        report.learned
+    );
+    assert_eq!(summary.resumed_from, 0);
+    let metrics = std::fs::read_to_string(out.join("metrics.csv")).unwrap();
+    assert_eq!(metrics.lines().count(), 1 + 1500 / 50);
+    assert!(metrics.starts_with(
+        "step,train/loss,train/objective,train/penalty,train/violation_rate,train/mean_priority"
+    ));
+}
+
+#[test]
+fn a_resumed_run_ends_with_identical_weights() {
+    let (_, data) = small_grid(6, 10, 40);
+    let config = small_config(400);
+    let straight = tmp("straight");
+    train(&data, &config, 5, &straight, false, |_| {}).unwrap();
+
+    // Kill the run mid-way (a panic from the progress callback stands in for the signal;
+    // the CLI test kills a real process), then resume.
+    let resumed = tmp("resumed");
+    let killed = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        train(&data, &config, 5, &resumed, false, |p| {
+            if p.step == 250 {
+                panic!("killed");
+            }
+        })
+    }));
+    assert!(killed.is_err());
+    let ckpt = latest_checkpoint(&resumed).unwrap().unwrap();
+    assert!(ckpt.ends_with("step-00000200"), "{}", ckpt.display());
+    let summary = train(&data, &config, 5, &resumed, true, |_| {}).unwrap();
+    assert_eq!(summary.resumed_from, 200);
+    let a = std::fs::read(straight.join("weights.safetensors")).unwrap();
+    let b = std::fs::read(resumed.join("weights.safetensors")).unwrap();
+    assert_eq!(a, b, "resumed weights differ from the uninterrupted run's");
+    assert_eq!(
+        std::fs::read_to_string(straight.join("metrics.csv")).unwrap(),
+        std::fs::read_to_string(resumed.join("metrics.csv")).unwrap()
+    );
+    // Resuming with other settings is refused.
+    let other = EmbeddingConfig {
+        penalty_weight: 2.0,
+        ..config.clone()
+    };
+    let err = train(&data, &other, 5, &resumed, true, |_| {})
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("another config or seed"), "{err}");
+    let err = train(&data, &config, 5, &tmp("empty"), true, |_| {})
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("holds no checkpoint"), "{err}");
+}
+
+#[test]
+fn anchor_priorities_keep_memory_linear_and_still_learn() {
+    let (id, data) = small_grid(6, 20, 50);
+    let mut config = small_config(800);
+    config.sampler = SamplerConfig::Prioritized {
+        alpha: 0.6,
+        epsilon: 0.1,
+        beta: 1.0,
+        memory_budget_mib: 0,
+    };
+    let out = tmp("anchor");
+    let summary = train(&data, &config, 2, &out, false, |_| {}).unwrap();
+    assert!(summary.anchor_priorities);
+    let report = evaluate(
+        &mut Embedding::load(&out).unwrap(),
+        &id,
+        &mut Rng::seed_from_u64(0),
+    )
+    .unwrap();
+    assert!(report.learned.spearman > 0.9, "{}", report.learned.spearman);
+}
+
+#[test]
+fn sampled_pairs_are_valid_and_weights_are_normalized() {
+    let (_, data) = small_grid(5, 5, 30);
+    for config in [SamplerConfig::paper(), SamplerConfig::Uniform] {
+        let index = PairIndex::new(&data, Some(10));
+        let mut sampler = PairSampler::new(index, config);
+        let mut rng = Rng::seed_from_u64(1);
+        let mut batch = PairBatch::default();
+        for _ in 0..20 {
+            sampler.sample(&mut rng, 64, &mut batch);
+            assert_eq!(batch.pairs.len(), 64);
+            for p in &batch.pairs {
+                assert!(p.trajectory_distance >= 1 && p.trajectory_distance <= 10);
+                let k = (0..data.n_trajectories())
+                    .find(|&k| data.rows(k).contains(&p.row_i))
+                    .unwrap();
+                assert!(
+                    data.rows(k).contains(&p.row_j),
+                    "a pair crosses trajectories"
+                );
+            }
+            let max = batch.weights.iter().copied().fold(0.0f32, f32::max);
+            assert!((max - 1.0).abs() < 1e-6 && batch.weights.iter().all(|&w| w > 0.0 && w <= 1.0));
+            let violations: Vec<f32> = (0..64).map(|i| (i % 3) as f32 / 2.0).collect();
+            sampler.update(&mut batch, &violations);
+        }
+    }
+}
+
+#[test]
+fn impossible_settings_are_refused() {
+    let (_, data) = small_grid(5, 3, 20);
+    for (config, want) in [
+        (
+            EmbeddingConfig {
+                window: Some(0),
+                ..small_config(10)
+            },
+            "window must be at least 1",
+        ),
+        (
+            EmbeddingConfig {
+                log_every: 30,
+                ..small_config(10)
+            },
+            "multiple of log_every",
+        ),
+        (
+            EmbeddingConfig {
+                batch_size: 0,
+                ..small_config(10)
+            },
+            "at least 1",
+        ),
+        (
+            EmbeddingConfig {
+                sampler: SamplerConfig::Prioritized {
+                    alpha: 0.6,
+                    epsilon: 0.0,
+                    beta: 1.0,
+                    memory_budget_mib: 1,
+                },
+                ..small_config(10)
+            },
+            "epsilon must be > 0",
+        ),
+    ] {
+        let err = train(&data, &config, 0, &tmp("bad"), false, |_| {})
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains(want), "{err}");
+    }
+    let err = Embedding::load(&tmp("nothing-here").join("model"))
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("does not exist"), "{err}");
+}
