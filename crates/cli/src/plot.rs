@@ -1,10 +1,231 @@
-//! `mad embed plot` (filled in below).
+//! Figures as PNG and SVG, drawn with `plotters` and a font shipped in `assets/`
+//! (DejaVu Sans), so nothing depends on the system's font libraries.
+//!
+//! * `mad embed plot --kind key-door-2d`: the paper's Fig. 1 — every reachable KeyDoor
+//!   state embedded in 2-D (train with `embedding_dim` 2), coloured by has_key;
+//! * `mad embed plot --kind heatmap --goal x,y[,has_key]`: d̂(s, goal) over the cells of a
+//!   grid env (walls left blank).
 
-use clap::Args;
+use anyhow::Context;
+use clap::{Args, ValueEnum};
+use mad::embedding::eval::GroundTruth;
+use mad::embedding::Embedding;
+use mad_envs::EnvId;
+use plotters::coord::Shift;
+use plotters::prelude::*;
+use std::path::{Path, PathBuf};
+
+/// Which figure.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum PlotKind {
+    /// KeyDoor states in a 2-D embedding, coloured by has_key (Fig. 1).
+    KeyDoor2d,
+    /// d̂(s, goal) over a grid's cells.
+    Heatmap,
+}
 
 #[derive(Debug, Args)]
-pub struct PlotArgs {}
+pub struct PlotArgs {
+    /// A model directory.
+    #[arg(long)]
+    pub model: PathBuf,
+    /// The figure.
+    #[arg(long, value_enum)]
+    pub kind: PlotKind,
+    /// The goal observation for a heatmap, comma separated (e.g. `20,20` or `9,3,1`).
+    #[arg(long, value_delimiter = ',')]
+    pub goal: Vec<f32>,
+    /// Output file: `.png` or `.svg`.
+    #[arg(long)]
+    pub out: PathBuf,
+}
 
-pub fn run(_args: &PlotArgs) -> anyhow::Result<()> {
-    anyhow::bail!("not yet")
+/// Register the shipped font once.
+fn register_font() {
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    ONCE.call_once(|| {
+        let font: &'static [u8] = include_bytes!("../assets/DejaVuSans.ttf");
+        if plotters::style::register_font("sans-serif", FontStyle::Normal, font).is_err() {
+            panic!("the shipped font failed to load");
+        }
+    });
+}
+
+/// The figures draw through one generic function per kind, instantiated per backend.
+pub trait Figure {
+    fn draw<DB: DrawingBackend>(&self, area: &DrawingArea<DB, Shift>) -> anyhow::Result<()>
+    where
+        DB::ErrorType: 'static;
+}
+
+/// Render `fig` into a PNG or SVG chosen by the extension of `out`, atomically.
+pub fn render_figure(out: &Path, size: (u32, u32), fig: &impl Figure) -> anyhow::Result<()> {
+    register_font();
+    let ext = out.extension().and_then(|e| e.to_str()).unwrap_or("");
+    let dir = out.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    let name = out.file_name().unwrap_or_default().to_string_lossy().to_string();
+    let tmp = dir.join(format!(".{name}.{}.tmp.{ext}", std::process::id()));
+    match ext {
+        "png" => {
+            let area = BitMapBackend::new(&tmp, size).into_drawing_area();
+            area.fill(&WHITE)?;
+            fig.draw(&area)?;
+            area.present().context("writing the PNG")?;
+        }
+        "svg" => {
+            let area = SVGBackend::new(&tmp, size).into_drawing_area();
+            area.fill(&WHITE)?;
+            fig.draw(&area)?;
+            area.present().context("writing the SVG")?;
+        }
+        other => anyhow::bail!("--out must end in .png or .svg, not {other:?}"),
+    }
+    std::fs::rename(&tmp, out).with_context(|| format!("writing {}", out.display()))?;
+    Ok(())
+}
+
+struct KeyDoorScatter {
+    points: Vec<(f32, f32, bool)>,
+}
+
+impl Figure for KeyDoorScatter {
+    fn draw<DB: DrawingBackend>(&self, area: &DrawingArea<DB, Shift>) -> anyhow::Result<()>
+    where
+        DB::ErrorType: 'static,
+    {
+        let (mut x0, mut x1, mut y0, mut y1) = (f32::MAX, f32::MIN, f32::MAX, f32::MIN);
+        for &(x, y, _) in &self.points {
+            x0 = x0.min(x);
+            x1 = x1.max(x);
+            y0 = y0.min(y);
+            y1 = y1.max(y);
+        }
+        let pad = 0.05 * (x1 - x0).max(y1 - y0).max(1e-3);
+        let mut chart = ChartBuilder::on(area)
+            .caption("KeyDoor-v0: 2-D MAD embedding", ("sans-serif", 22))
+            .margin(15)
+            .x_label_area_size(35)
+            .y_label_area_size(45)
+            .build_cartesian_2d((x0 - pad)..(x1 + pad), (y0 - pad)..(y1 + pad))?;
+        chart.configure_mesh().x_desc("φ₁").y_desc("φ₂").label_style(("sans-serif", 13)).draw()?;
+        for (has_key, color, label) in [(false, RGBColor(31, 119, 180), "no key"), (true, RGBColor(214, 39, 40), "has key")] {
+            chart
+                .draw_series(
+                    self.points
+                        .iter()
+                        .filter(|p| p.2 == has_key)
+                        .map(|&(x, y, _)| Circle::new((x, y), 4, color.filled())),
+                )?
+                .label(label)
+                .legend(move |(x, y)| Circle::new((x, y), 4, color.filled()));
+        }
+        chart
+            .configure_series_labels()
+            .label_font(("sans-serif", 14))
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .draw()?;
+        Ok(())
+    }
+}
+
+struct Heatmap {
+    /// (x, y, d̂) per free cell.
+    cells: Vec<(usize, usize, f32)>,
+    width: usize,
+    height: usize,
+    goal: (f32, f32),
+    title: String,
+}
+
+/// A perceptual ramp from dark blue (near) to yellow (far).
+fn ramp(t: f32) -> RGBColor {
+    let t = t.clamp(0.0, 1.0);
+    let stops = [(68.0, 1.0, 84.0), (59.0, 82.0, 139.0), (33.0, 145.0, 140.0), (94.0, 201.0, 98.0), (253.0, 231.0, 37.0)];
+    let s = t * (stops.len() - 1) as f32;
+    let i = (s.floor() as usize).min(stops.len() - 2);
+    let f = s - i as f32;
+    let lerp = |a: f32, b: f32| (a + f * (b - a)) as u8;
+    RGBColor(lerp(stops[i].0, stops[i + 1].0), lerp(stops[i].1, stops[i + 1].1), lerp(stops[i].2, stops[i + 1].2))
+}
+
+impl Figure for Heatmap {
+    fn draw<DB: DrawingBackend>(&self, area: &DrawingArea<DB, Shift>) -> anyhow::Result<()>
+    where
+        DB::ErrorType: 'static,
+    {
+        let max = self.cells.iter().map(|c| c.2).fold(0.0f32, f32::max).max(1e-6);
+        let mut chart = ChartBuilder::on(area)
+            .caption(&self.title, ("sans-serif", 20))
+            .margin(15)
+            .x_label_area_size(30)
+            .y_label_area_size(35)
+            .build_cartesian_2d(0f32..self.width as f32, self.height as f32..0f32)?;
+        chart.configure_mesh().disable_mesh().label_style(("sans-serif", 12)).draw()?;
+        chart.draw_series(self.cells.iter().map(|&(x, y, d)| {
+            Rectangle::new([(x as f32, y as f32), (x as f32 + 1.0, y as f32 + 1.0)], ramp(d / max).filled())
+        }))?;
+        let (gx, gy) = self.goal;
+        chart.draw_series(std::iter::once(Cross::new((gx + 0.5, gy + 0.5), 6, RED.stroke_width(2))))?;
+        Ok(())
+    }
+}
+
+pub fn run(args: &PlotArgs) -> anyhow::Result<()> {
+    let mut emb = Embedding::load(&args.model)?;
+    let env: EnvId = emb.spec.env_id.parse()?;
+    let truth = GroundTruth::new(&env)?;
+    match args.kind {
+        PlotKind::KeyDoor2d => {
+            if env != EnvId::KeyDoorV0 {
+                anyhow::bail!("key-door-2d needs a KeyDoor-v0 model, this one is for {env}");
+            }
+            if emb.dim() != 2 {
+                anyhow::bail!(
+                    "the model embeds into {} dimensions; train one with \"embedding_dim\": 2 in --config for this figure",
+                    emb.dim()
+                );
+            }
+            let flat: Vec<f32> = truth.observations.iter().flatten().copied().collect();
+            let z = emb.encode(&flat)?;
+            let points = (0..truth.len())
+                .map(|i| (z.row(i)[0], z.row(i)[1], truth.observations[i][2] == 1.0))
+                .collect();
+            render_figure(&args.out, (720, 640), &KeyDoorScatter { points })?;
+        }
+        PlotKind::Heatmap => {
+            let w = emb.spec.obs_dim;
+            if args.goal.len() != w {
+                anyhow::bail!("--goal needs {w} comma-separated values for {env} (e.g. {})", if w == 3 { "9,3,1" } else { "20,20" });
+            }
+            // Cells with the goal's extra components (KeyDoor: its has_key).
+            let states: Vec<&Vec<f32>> = truth.observations.iter().filter(|o| o[2..] == args.goal[2..]).collect();
+            let mut flat: Vec<f32> = states.iter().flat_map(|o| o.iter().copied()).collect();
+            flat.extend_from_slice(&args.goal);
+            let z = emb.encode(&flat)?;
+            let g = z.row(states.len());
+            let cells: Vec<(usize, usize, f32)> = states
+                .iter()
+                .enumerate()
+                .map(|(i, o)| (o[0] as usize, o[1] as usize, emb.distance(z.row(i), g)))
+                .collect();
+            let width = cells.iter().map(|c| c.0).max().unwrap_or(0) + 2;
+            let height = cells.iter().map(|c| c.1).max().unwrap_or(0) + 2;
+            let goal: Vec<String> = args.goal.iter().map(|v| format!("{v}")).collect();
+            let title = format!("{env}: learned distance to the goal ({})", goal.join(", "));
+            render_figure(
+                &args.out,
+                (720, 680),
+                &Heatmap {
+                    cells,
+                    width,
+                    height,
+                    goal: (args.goal[0], args.goal[1]),
+                    title,
+                },
+            )?;
+        }
+    }
+    println!("wrote {}", args.out.display());
+    Ok(())
 }

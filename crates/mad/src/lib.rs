@@ -10,6 +10,7 @@
 //! * [`seed`]: one master seed split into named RNG streams.
 //! * [`io`]: atomic file writes.
 
+pub mod checkpoint;
 pub mod data;
 pub mod embedding;
 pub mod error;

@@ -17,15 +17,13 @@ use super::{
 };
 use crate::data::Dataset;
 use crate::error::{MadError, Result};
-use crate::nn::checkpoint::{load_buffers, load_weights, save_buffers, save_weights};
+use crate::checkpoint;
 use crate::nn::loss::{mad_loss, upper_bound_violation, Reduction};
-use crate::nn::optim::AdamState;
 use crate::nn::{split_even, Adam, DataParallel, InputGrad, Matrix, Mlp};
 use crate::seed::{stream, Stream};
 use mad_envs::Rng;
 use serde::{Deserialize, Serialize};
-use std::collections::HashMap;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 /// The columns of `metrics.csv`, defined once.
 pub const METRICS_HEADER: &str =
@@ -143,13 +141,21 @@ pub fn train(
     let metrics_path = out_dir.join("metrics.csv");
     let mut metrics = vec![METRICS_HEADER.to_string()];
     if resume {
-        let ckpt = latest_checkpoint(out_dir)?.ok_or_else(|| {
+        let ckpt = checkpoint::latest(out_dir)?.ok_or_else(|| {
             MadError::InvalidConfig(format!(
                 "--resume: `{}` holds no checkpoint; start without --resume",
                 out_dir.display()
             ))
         })?;
-        let state = load_checkpoint(&ckpt, &mut phi.master, &mut optimizer, &mut sampler)?;
+        let (state, extra): (CheckpointState, _) = checkpoint::load(&ckpt, &mut phi.master, &mut optimizer)?;
+        let priorities = extra.get("priorities").ok_or_else(|| MadError::BadFile {
+            path: ckpt.clone(),
+            reason: "no replay priorities in the checkpoint".into(),
+        })?;
+        sampler.set_priorities(priorities).map_err(|reason| MadError::BadFile {
+            path: ckpt.clone(),
+            reason,
+        })?;
         if state.config != *config || state.seed != seed {
             return Err(MadError::InvalidConfig(format!(
                 "--resume: the checkpoint in `{}` was made with another config or seed (seed {}); resume with the same settings",
@@ -159,7 +165,7 @@ pub fn train(
         }
         rng = state.rng;
         start_step = state.step;
-        metrics = read_metrics_until(&metrics_path, start_step)?;
+        metrics = checkpoint::metrics_until(&metrics_path, METRICS_HEADER, start_step)?;
     }
     crate::io::write_json(
         &out_dir.join(CONFIG_FILE),
@@ -270,22 +276,20 @@ pub fn train(
             });
         }
         if done % config.checkpoint_every == 0 && done < config.steps {
-            write_metrics(&metrics_path, &metrics)?;
-            save_checkpoint(
-                out_dir,
-                done,
-                &rng,
+            checkpoint::write_metrics(&metrics_path, &metrics)?;
+            let state = CheckpointState {
+                step: done,
+                rng: rng.clone(),
                 seed,
-                config,
-                &phi.master,
-                &optimizer,
-                &sampler,
-            )?;
+                config: config.clone(),
+            };
+            let extra = [("priorities", sampler.priorities())];
+            checkpoint::save(out_dir, done, &phi.master, &optimizer, &extra, &state)?;
         }
     }
 
     // Save the model.
-    write_metrics(&metrics_path, &metrics)?;
+    checkpoint::write_metrics(&metrics_path, &metrics)?;
     spec.steps = config.steps;
     Embedding::save(out_dir, &spec, &phi.master)?;
     Ok(TrainSummary {
@@ -336,156 +340,7 @@ fn standardization(dataset: &Dataset) -> (Vec<f32>, Vec<f32>) {
     (mean.into_iter().map(|m| m as f32).collect(), std)
 }
 
-fn write_metrics(path: &Path, rows: &[String]) -> Result<()> {
-    let mut text = rows.join("\n");
-    text.push('\n');
-    crate::io::write_atomic(path, text.as_bytes())
-}
-
-/// The metrics rows (header first) up to and including `step`.
-fn read_metrics_until(path: &Path, step: usize) -> Result<Vec<String>> {
-    let text = String::from_utf8(crate::io::read(path)?).map_err(|_| MadError::BadFile {
-        path: path.to_path_buf(),
-        reason: "not UTF-8 text".into(),
-    })?;
-    let mut rows = vec![METRICS_HEADER.to_string()];
-    for line in text.lines().skip(1) {
-        let s: usize = line
-            .split(',')
-            .next()
-            .and_then(|v| v.parse().ok())
-            .ok_or_else(|| MadError::BadFile {
-                path: path.to_path_buf(),
-                reason: format!("malformed metrics row {line:?}"),
-            })?;
-        if s <= step {
-            rows.push(line.to_string());
-        }
-    }
-    Ok(rows)
-}
-
-fn checkpoints_dir(out_dir: &Path) -> PathBuf {
-    out_dir.join("checkpoints")
-}
-
-/// The checkpoint `checkpoints/latest` points to, if any.
-pub fn latest_checkpoint(out_dir: &Path) -> Result<Option<PathBuf>> {
-    let latest = checkpoints_dir(out_dir).join("latest");
-    if !latest.exists() {
-        return Ok(None);
-    }
-    let name = String::from_utf8(crate::io::read(&latest)?).map_err(|_| MadError::BadFile {
-        path: latest.clone(),
-        reason: "not a checkpoint name".into(),
-    })?;
-    let dir = checkpoints_dir(out_dir).join(name.trim());
-    if !dir.is_dir() {
-        return Err(MadError::BadFile {
-            path: latest,
-            reason: format!("points to `{}`, which does not exist", dir.display()),
-        });
-    }
-    Ok(Some(dir))
-}
-
-#[allow(clippy::too_many_arguments)]
-fn save_checkpoint(
-    out_dir: &Path,
-    step: usize,
-    rng: &Rng,
-    seed: u64,
-    config: &EmbeddingConfig,
-    net: &Mlp<f32>,
-    optimizer: &Adam<f32>,
-    sampler: &PairSampler,
-) -> Result<()> {
-    let root = checkpoints_dir(out_dir);
-    let name = format!("step-{step:08}");
-    let tmp = root.join(format!("{name}.tmp"));
-    let io_err = |action, path: &Path, source| MadError::Io {
-        action,
-        path: path.to_path_buf(),
-        source,
-    };
-    if tmp.exists() {
-        std::fs::remove_dir_all(&tmp).map_err(|e| io_err("removing", &tmp, e))?;
-    }
-    std::fs::create_dir_all(&tmp).map_err(|e| io_err("creating", &tmp, e))?;
-    save_weights(&tmp.join("weights.safetensors"), net, None)?;
-    let s = optimizer.state();
-    let mut buffers: Vec<(String, &[f32])> = Vec::new();
-    for (kind, groups) in [
-        ("exp_avg", &s.exp_avg),
-        ("exp_avg_sq", &s.exp_avg_sq),
-        ("max_exp_avg_sq", &s.max_exp_avg_sq),
-    ] {
-        for (g, b) in groups.iter().enumerate() {
-            buffers.push((format!("{kind}.{g}"), b));
-        }
-    }
-    buffers.push(("priorities".into(), sampler.priorities()));
-    let meta = HashMap::from([("optimizer_step".to_string(), s.step.to_string())]);
-    save_buffers(&tmp.join("state.safetensors"), &buffers, meta)?;
-    crate::io::write_json(
-        &tmp.join("state.json"),
-        &CheckpointState {
-            step,
-            rng: rng.clone(),
-            seed,
-            config: config.clone(),
-        },
-    )?;
-    let dir = root.join(&name);
-    if dir.exists() {
-        std::fs::remove_dir_all(&dir).map_err(|e| io_err("removing", &dir, e))?;
-    }
-    std::fs::rename(&tmp, &dir).map_err(|e| io_err("renaming", &tmp, e))?;
-    let previous = latest_checkpoint(out_dir).ok().flatten();
-    crate::io::write_atomic(&root.join("latest"), name.as_bytes())?;
-    if let Some(prev) = previous.filter(|p| *p != dir) {
-        let _ = std::fs::remove_dir_all(prev);
-    }
-    Ok(())
-}
-
-fn load_checkpoint(
-    dir: &Path,
-    net: &mut Mlp<f32>,
-    optimizer: &mut Adam<f32>,
-    sampler: &mut PairSampler,
-) -> Result<CheckpointState> {
-    let state: CheckpointState = crate::io::read_json(&dir.join("state.json"))?;
-    load_weights(&dir.join("weights.safetensors"), net)?;
-    let path = dir.join("state.safetensors");
-    let loaded = load_buffers::<f32>(&path)?;
-    let (mut buffers, meta) = (loaded.tensors, loaded.metadata);
-    let bad = |reason: String| MadError::BadFile {
-        path: path.clone(),
-        reason,
-    };
-    let step: u64 = meta
-        .get("optimizer_step")
-        .and_then(|s| s.parse().ok())
-        .ok_or_else(|| bad("no optimizer_step in the metadata".into()))?;
-    let mut take = |kind: &str| -> Vec<Vec<f32>> {
-        (0..)
-            .map_while(|g| buffers.remove(&format!("{kind}.{g}")))
-            .collect()
-    };
-    let adam = AdamState {
-        step,
-        exp_avg: take("exp_avg"),
-        exp_avg_sq: take("exp_avg_sq"),
-        max_exp_avg_sq: take("max_exp_avg_sq"),
-    };
-    if adam.exp_avg.len() != 1 || adam.exp_avg[0].len() != net.params().len() {
-        return Err(bad("optimizer moments do not match the network".into()));
-    }
-    optimizer.set_state(adam);
-    let priorities = buffers
-        .remove("priorities")
-        .ok_or_else(|| bad("no replay priorities".into()))?;
-    sampler.set_priorities(&priorities).map_err(bad)?;
-    Ok(state)
+/// The checkpoint `DIR/checkpoints/latest` points to, if any.
+pub fn latest_checkpoint(out_dir: &Path) -> Result<Option<std::path::PathBuf>> {
+    checkpoint::latest(out_dir)
 }
