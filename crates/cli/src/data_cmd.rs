@@ -35,6 +35,10 @@ pub struct CollectArgs {
     /// Master seed.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
+    /// Discretize a Box action space into this many values per dimension (what planning
+    /// on Pendulum or Sawyer needs: 5 per axis for Sawyer, as the authors ran it).
+    #[arg(long)]
+    pub discretize: Option<usize>,
     /// Output `.npz` file (written atomically).
     #[arg(long)]
     pub out: PathBuf,
@@ -97,7 +101,11 @@ pub fn collect_cmd(args: &CollectArgs) -> anyhow::Result<()> {
         anyhow::bail!("--episodes must be at least 1");
     }
     let id: EnvId = args.env.parse()?;
-    let mut env = crate::envs_cmd::make_env(&args.env, args.max_steps)?;
+    let env = crate::envs_cmd::make_env(&args.env, args.max_steps)?;
+    let mut env: Box<dyn Env> = match args.discretize {
+        Some(bins) => Box::new(mad_envs::Discretized::new(env, bins)?),
+        None => Box::new(env),
+    };
     let mut policy = match args.policy {
         CollectPolicy::Random => RandomPolicy::new(env.spec().action_space.clone()),
     };
@@ -108,7 +116,8 @@ pub fn collect_cmd(args: &CollectArgs) -> anyhow::Result<()> {
         max_steps: None,
         seed: args.seed,
     };
-    let dataset = collect(&mut env, &id.name(), &mut policy, config, |_, _| pb.inc(1))?;
+    let mut dataset = collect(&mut env, &id.name(), &mut policy, config, |_, _| pb.inc(1))?;
+    dataset.meta.action_bins = args.discretize;
     pb.finish_and_clear();
     let collect_secs = start.elapsed().as_secs_f64();
     write_npz(&args.out, &dataset)?;

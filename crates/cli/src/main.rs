@@ -6,8 +6,10 @@
 mod bench;
 mod bench_nn;
 mod data_cmd;
+mod dynamics_cmd;
 mod embed_cmd;
 mod envs_cmd;
+mod plan_cmd;
 mod plot;
 mod progress;
 mod rollout;
@@ -35,6 +37,12 @@ enum Command {
     /// The MAD embedding: train, encode, distance, eval, plot.
     #[command(subcommand)]
     Embed(embed_cmd::EmbedCommand),
+    /// The latent dynamics model ρ.
+    #[command(subcommand)]
+    Dynamics(dynamics_cmd::DynamicsCommand),
+    /// Plan-Dist: goal-reaching evaluation.
+    #[command(subcommand)]
+    Plan(plan_cmd::PlanCommand),
     /// Run a policy for some episodes and print each episode's return and length.
     Rollout(rollout::RolloutArgs),
     /// The end-to-end demo on the default environment (GridWorld-v0).
@@ -51,6 +59,8 @@ fn main() -> ExitCode {
         Command::Collect(args) => data_cmd::collect_cmd(&args),
         Command::Data(cmd) => data_cmd::run(&cmd),
         Command::Embed(cmd) => embed_cmd::run(&cmd),
+        Command::Dynamics(cmd) => dynamics_cmd::run(&cmd),
+        Command::Plan(cmd) => plan_cmd::run(&cmd),
         Command::Rollout(args) => rollout::run(&args),
         Command::Demo(args) => rollout::demo(&args),
         Command::Bench(cmd) => bench::run(&cmd),

@@ -62,8 +62,15 @@ pub trait Figure {
 pub fn render_figure(out: &Path, size: (u32, u32), fig: &impl Figure) -> anyhow::Result<()> {
     register_font();
     let ext = out.extension().and_then(|e| e.to_str()).unwrap_or("");
-    let dir = out.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
-    let name = out.file_name().unwrap_or_default().to_string_lossy().to_string();
+    let dir = out
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    let name = out
+        .file_name()
+        .unwrap_or_default()
+        .to_string_lossy()
+        .to_string();
     let tmp = dir.join(format!(".{name}.{}.tmp.{ext}", std::process::id()));
     match ext {
         "png" => {
@@ -107,8 +114,16 @@ impl Figure for KeyDoorScatter {
             .x_label_area_size(35)
             .y_label_area_size(45)
             .build_cartesian_2d((x0 - pad)..(x1 + pad), (y0 - pad)..(y1 + pad))?;
-        chart.configure_mesh().x_desc("φ₁").y_desc("φ₂").label_style(("sans-serif", 13)).draw()?;
-        for (has_key, color, label) in [(false, RGBColor(31, 119, 180), "no key"), (true, RGBColor(214, 39, 40), "has key")] {
+        chart
+            .configure_mesh()
+            .x_desc("φ₁")
+            .y_desc("φ₂")
+            .label_style(("sans-serif", 13))
+            .draw()?;
+        for (has_key, color, label) in [
+            (false, RGBColor(31, 119, 180), "no key"),
+            (true, RGBColor(214, 39, 40), "has key"),
+        ] {
             chart
                 .draw_series(
                     self.points
@@ -141,12 +156,22 @@ struct Heatmap {
 /// A perceptual ramp from dark blue (near) to yellow (far).
 fn ramp(t: f32) -> RGBColor {
     let t = t.clamp(0.0, 1.0);
-    let stops = [(68.0, 1.0, 84.0), (59.0, 82.0, 139.0), (33.0, 145.0, 140.0), (94.0, 201.0, 98.0), (253.0, 231.0, 37.0)];
+    let stops = [
+        (68.0, 1.0, 84.0),
+        (59.0, 82.0, 139.0),
+        (33.0, 145.0, 140.0),
+        (94.0, 201.0, 98.0),
+        (253.0, 231.0, 37.0),
+    ];
     let s = t * (stops.len() - 1) as f32;
     let i = (s.floor() as usize).min(stops.len() - 2);
     let f = s - i as f32;
     let lerp = |a: f32, b: f32| (a + f * (b - a)) as u8;
-    RGBColor(lerp(stops[i].0, stops[i + 1].0), lerp(stops[i].1, stops[i + 1].1), lerp(stops[i].2, stops[i + 1].2))
+    RGBColor(
+        lerp(stops[i].0, stops[i + 1].0),
+        lerp(stops[i].1, stops[i + 1].1),
+        lerp(stops[i].2, stops[i + 1].2),
+    )
 }
 
 impl Figure for Heatmap {
@@ -154,19 +179,35 @@ impl Figure for Heatmap {
     where
         DB::ErrorType: 'static,
     {
-        let max = self.cells.iter().map(|c| c.2).fold(0.0f32, f32::max).max(1e-6);
+        let max = self
+            .cells
+            .iter()
+            .map(|c| c.2)
+            .fold(0.0f32, f32::max)
+            .max(1e-6);
         let mut chart = ChartBuilder::on(area)
             .caption(&self.title, ("sans-serif", 20))
             .margin(15)
             .x_label_area_size(30)
             .y_label_area_size(35)
             .build_cartesian_2d(0f32..self.width as f32, self.height as f32..0f32)?;
-        chart.configure_mesh().disable_mesh().label_style(("sans-serif", 12)).draw()?;
+        chart
+            .configure_mesh()
+            .disable_mesh()
+            .label_style(("sans-serif", 12))
+            .draw()?;
         chart.draw_series(self.cells.iter().map(|&(x, y, d)| {
-            Rectangle::new([(x as f32, y as f32), (x as f32 + 1.0, y as f32 + 1.0)], ramp(d / max).filled())
+            Rectangle::new(
+                [(x as f32, y as f32), (x as f32 + 1.0, y as f32 + 1.0)],
+                ramp(d / max).filled(),
+            )
         }))?;
         let (gx, gy) = self.goal;
-        chart.draw_series(std::iter::once(Cross::new((gx + 0.5, gy + 0.5), 6, RED.stroke_width(2))))?;
+        chart.draw_series(std::iter::once(Cross::new(
+            (gx + 0.5, gy + 0.5),
+            6,
+            RED.stroke_width(2),
+        )))?;
         Ok(())
     }
 }
@@ -196,10 +237,17 @@ pub fn run(args: &PlotArgs) -> anyhow::Result<()> {
         PlotKind::Heatmap => {
             let w = emb.spec.obs_dim;
             if args.goal.len() != w {
-                anyhow::bail!("--goal needs {w} comma-separated values for {env} (e.g. {})", if w == 3 { "9,3,1" } else { "20,20" });
+                anyhow::bail!(
+                    "--goal needs {w} comma-separated values for {env} (e.g. {})",
+                    if w == 3 { "9,3,1" } else { "20,20" }
+                );
             }
             // Cells with the goal's extra components (KeyDoor: its has_key).
-            let states: Vec<&Vec<f32>> = truth.observations.iter().filter(|o| o[2..] == args.goal[2..]).collect();
+            let states: Vec<&Vec<f32>> = truth
+                .observations
+                .iter()
+                .filter(|o| o[2..] == args.goal[2..])
+                .collect();
             let mut flat: Vec<f32> = states.iter().flat_map(|o| o.iter().copied()).collect();
             flat.extend_from_slice(&args.goal);
             let z = emb.encode(&flat)?;

@@ -64,7 +64,11 @@ pub fn save<N: Parameters<f32>, S: Serialize>(
     save_weights(&tmp.join("weights.safetensors"), net, None)?;
     let s = optimizer.state();
     let mut buffers: Vec<(String, &[f32])> = Vec::new();
-    for (kind, groups) in [("exp_avg", &s.exp_avg), ("exp_avg_sq", &s.exp_avg_sq), ("max_exp_avg_sq", &s.max_exp_avg_sq)] {
+    for (kind, groups) in [
+        ("exp_avg", &s.exp_avg),
+        ("exp_avg_sq", &s.exp_avg_sq),
+        ("max_exp_avg_sq", &s.max_exp_avg_sq),
+    ] {
         for (g, b) in groups.iter().enumerate() {
             buffers.push((format!("{kind}.{g}"), b));
         }
@@ -108,7 +112,11 @@ pub fn load<N: Parameters<f32>, S: DeserializeOwned>(
         .get("optimizer_step")
         .and_then(|s| s.parse().ok())
         .ok_or_else(|| bad("no optimizer_step in the metadata".into()))?;
-    let mut take = |kind: &str| -> Vec<Vec<f32>> { (0..).map_while(|g| buffers.remove(&format!("{kind}.{g}"))).collect() };
+    let mut take = |kind: &str| -> Vec<Vec<f32>> {
+        (0..)
+            .map_while(|g| buffers.remove(&format!("{kind}.{g}")))
+            .collect()
+    };
     let adam = AdamState {
         step,
         exp_avg: take("exp_avg"),
@@ -118,7 +126,9 @@ pub fn load<N: Parameters<f32>, S: DeserializeOwned>(
     let sizes: Vec<usize> = net.param_buffers().iter().map(|b| b.len()).collect();
     let got: Vec<usize> = adam.exp_avg.iter().map(Vec::len).collect();
     if sizes != got {
-        return Err(bad(format!("optimizer moments {got:?} do not match the network's buffers {sizes:?}")));
+        return Err(bad(format!(
+            "optimizer moments {got:?} do not match the network's buffers {sizes:?}"
+        )));
     }
     optimizer.set_state(adam);
     let extra = buffers
@@ -137,10 +147,14 @@ pub fn metrics_until(path: &Path, header: &str, step: usize) -> Result<Vec<Strin
     })?;
     let mut rows = vec![header.to_string()];
     for line in text.lines().skip(1) {
-        let s: usize = line.split(',').next().and_then(|v| v.parse().ok()).ok_or_else(|| MadError::BadFile {
-            path: path.to_path_buf(),
-            reason: format!("malformed metrics row {line:?}"),
-        })?;
+        let s: usize = line
+            .split(',')
+            .next()
+            .and_then(|v| v.parse().ok())
+            .ok_or_else(|| MadError::BadFile {
+                path: path.to_path_buf(),
+                reason: format!("malformed metrics row {line:?}"),
+            })?;
         if s <= step {
             rows.push(line.to_string());
         }

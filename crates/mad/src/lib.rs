@@ -6,16 +6,22 @@
 //!
 //! * [`data`]: offline trajectory datasets (collection, the `.npz` format, OGBench import, statistics).
 //! * [`embedding`]: the MAD embedding φ — pairs, prioritized replay, training, ground-truth evaluation.
+//! * [`dynamics`]: the latent transition model ρ(φ(s), a) ≈ φ(s′).
+//! * [`goal_eval`]: the paper's goal-reaching protocol (episodes, success, final distance).
 //! * [`nn`]: the dense-network engine (MLPs, losses, Adam/AdamW, safetensors).
+//! * [`planner`]: Plan-Dist, model-predictive control in latent space (Algorithm 1).
 //! * [`seed`]: one master seed split into named RNG streams.
 //! * [`io`]: atomic file writes.
 
 pub mod checkpoint;
 pub mod data;
+pub mod dynamics;
 pub mod embedding;
 pub mod error;
+pub mod goal_eval;
 pub mod io;
 pub mod nn;
+pub mod planner;
 pub mod seed;
 
 pub use error::{MadError, Result};

@@ -121,6 +121,10 @@ pub struct DatasetMeta {
     pub action_space: Space,
     /// Who made it.
     pub provenance: Provenance,
+    /// When the env's Box actions were discretized for collection (`--discretize`): the
+    /// bins per dimension; the action space above is then the discrete one.
+    #[serde(default)]
+    pub action_bins: Option<usize>,
 }
 
 impl DatasetMeta {
@@ -138,6 +142,7 @@ impl DatasetMeta {
             observation_space,
             action_space,
             provenance,
+            action_bins: None,
         }
     }
 }

@@ -15,9 +15,9 @@ use super::sampler::{PairBatch, PairSampler};
 use super::{
     normalize, Embedding, EmbeddingConfig, EmbeddingSpec, InputNormalization, CONFIG_FILE,
 };
+use crate::checkpoint;
 use crate::data::Dataset;
 use crate::error::{MadError, Result};
-use crate::checkpoint;
 use crate::nn::loss::{mad_loss, upper_bound_violation, Reduction};
 use crate::nn::{split_even, Adam, DataParallel, InputGrad, Matrix, Mlp};
 use crate::seed::{stream, Stream};
@@ -147,15 +147,18 @@ pub fn train(
                 out_dir.display()
             ))
         })?;
-        let (state, extra): (CheckpointState, _) = checkpoint::load(&ckpt, &mut phi.master, &mut optimizer)?;
+        let (state, extra): (CheckpointState, _) =
+            checkpoint::load(&ckpt, &mut phi.master, &mut optimizer)?;
         let priorities = extra.get("priorities").ok_or_else(|| MadError::BadFile {
             path: ckpt.clone(),
             reason: "no replay priorities in the checkpoint".into(),
         })?;
-        sampler.set_priorities(priorities).map_err(|reason| MadError::BadFile {
-            path: ckpt.clone(),
-            reason,
-        })?;
+        sampler
+            .set_priorities(priorities)
+            .map_err(|reason| MadError::BadFile {
+                path: ckpt.clone(),
+                reason,
+            })?;
         if state.config != *config || state.seed != seed {
             return Err(MadError::InvalidConfig(format!(
                 "--resume: the checkpoint in `{}` was made with another config or seed (seed {}); resume with the same settings",

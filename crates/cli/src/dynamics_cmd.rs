@@ -1,0 +1,113 @@
+//! `mad dynamics train`: the latent transition model ρ on a dataset with a frozen φ.
+
+use crate::progress;
+use anyhow::Context;
+use clap::{Args, Subcommand, ValueEnum};
+use mad::data::npz::read_npz;
+use mad::dynamics::{train, DynamicsConfig, DynamicsPreset};
+use mad::embedding::Embedding;
+use std::path::PathBuf;
+
+#[derive(Debug, Subcommand)]
+pub enum DynamicsCommand {
+    /// Train ρ(φ(s), a) ≈ φ(s′).
+    Train(TrainArgs),
+}
+
+/// Named settings.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum PresetArg {
+    /// 10 000 steps of 512 (the paper).
+    Paper,
+    /// 1 000 steps of 256.
+    Quick,
+}
+
+#[derive(Debug, Args)]
+pub struct TrainArgs {
+    /// The dataset φ was trained on (or another of the same env).
+    #[arg(long)]
+    pub data: PathBuf,
+    /// The embedding's model directory.
+    #[arg(long)]
+    pub embedding: PathBuf,
+    /// Output directory.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Starting settings.
+    #[arg(long, value_enum, default_value_t = PresetArg::Paper)]
+    pub preset: PresetArg,
+    /// A JSON file whose fields override the preset's.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Master seed.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Continue from the latest checkpoint in --out.
+    #[arg(long)]
+    pub resume: bool,
+    /// Override the number of steps.
+    #[arg(long)]
+    pub steps: Option<usize>,
+}
+
+/// The preset, overridden by the config file's fields.
+pub fn resolve(args: &TrainArgs) -> anyhow::Result<DynamicsConfig> {
+    let preset = match args.preset {
+        PresetArg::Paper => DynamicsPreset::Paper,
+        PresetArg::Quick => DynamicsPreset::Quick,
+    };
+    let mut value = serde_json::to_value(DynamicsConfig::preset(preset))?;
+    if let Some(path) = &args.config {
+        let text =
+            std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+        let over: serde_json::Value = serde_json::from_str(&text)
+            .with_context(|| format!("{} is not JSON", path.display()))?;
+        let (serde_json::Value::Object(base), serde_json::Value::Object(over)) = (&mut value, over)
+        else {
+            anyhow::bail!("{} must hold a JSON object of settings", path.display());
+        };
+        base.extend(over);
+    }
+    let mut config: DynamicsConfig =
+        serde_json::from_value(value).context("invalid dynamics settings")?;
+    if let Some(s) = args.steps {
+        config.steps = s;
+    }
+    config.validate()?;
+    Ok(config)
+}
+
+pub fn run(cmd: &DynamicsCommand) -> anyhow::Result<()> {
+    let DynamicsCommand::Train(args) = cmd;
+    let config = resolve(args)?;
+    let dataset = read_npz(&args.data)?;
+    let mut embedding = Embedding::load(&args.embedding)?;
+    let pb = progress::bar(config.steps as u64, "steps");
+    let start = std::time::Instant::now();
+    let s = train(
+        &dataset,
+        &mut embedding,
+        &config,
+        args.seed,
+        &args.out,
+        args.resume,
+        |step, loss| {
+            pb.set_position(step as u64);
+            pb.set_message(format!("loss {loss:.5}"));
+        },
+    )?;
+    pb.finish_and_clear();
+    println!(
+        "trained ρ on {} for {} steps in {:.1} s: train MSE {:.5}, held-out one-step MSE {:.5}, {}-step MSE {:.5} -> {}",
+        dataset.meta.env_id,
+        config.steps,
+        start.elapsed().as_secs_f64(),
+        s.final_loss,
+        s.one_step_mse,
+        config.eval_horizon,
+        s.h_step_mse,
+        args.out.display()
+    );
+    Ok(())
+}

@@ -1,0 +1,379 @@
+//! `mad plan eval`: Plan-Dist on the paper's goal-reaching protocol, beside a random policy.
+
+use crate::plot::{render_figure, Figure};
+use crate::progress;
+use anyhow::Context;
+use clap::{Args, Subcommand};
+use mad::dynamics::LatentDynamics;
+use mad::embedding::Embedding;
+use mad::goal_eval::{
+    run_episodes, summarize, Budget, EpisodeRecord, GoalSummary, RandomGoalPolicy,
+};
+use mad::planner::{PlanDistPolicy, PlannerConfig, Selection};
+use mad::seed::{stream, Stream};
+use mad_envs::{Env, EnvId, GoalEnv, Space};
+use plotters::coord::Shift;
+use plotters::prelude::*;
+use serde::Serialize;
+use std::path::{Path, PathBuf};
+
+#[derive(Debug, Subcommand)]
+pub enum PlanCommand {
+    /// Goal-reaching evaluation of Plan-Dist (and a random policy on the same budget).
+    Eval(EvalArgs),
+}
+
+#[derive(Debug, Args, Clone)]
+pub struct PlannerArgs {
+    /// Sampled action sequences per decision (N).
+    #[arg(long, default_value_t = 20)]
+    pub n_sequences: usize,
+    /// Planning horizon (H).
+    #[arg(long, default_value_t = 5)]
+    pub horizon: usize,
+    /// Choose by softmin with this temperature instead of argmin (the authors used 0.01).
+    #[arg(long)]
+    pub softmin: Option<f64>,
+    /// Sample distinct sequences.
+    #[arg(long)]
+    pub without_replacement: bool,
+}
+
+impl PlannerArgs {
+    pub fn config(&self) -> PlannerConfig {
+        PlannerConfig {
+            n_sequences: self.n_sequences,
+            horizon: self.horizon,
+            selection: match self.softmin {
+                Some(t) => Selection::Softmin { temperature: t },
+                None => Selection::Argmin,
+            },
+            without_replacement: self.without_replacement,
+        }
+    }
+}
+
+#[derive(Debug, Args)]
+pub struct EvalArgs {
+    /// Environment id.
+    #[arg(long)]
+    pub env: String,
+    /// φ's model directory.
+    #[arg(long)]
+    pub embedding: PathBuf,
+    /// ρ's directory.
+    #[arg(long)]
+    pub dynamics: PathBuf,
+    /// Number of episodes.
+    #[arg(long, conflicts_with = "env_steps")]
+    pub episodes: Option<usize>,
+    /// Budget of environment steps (the paper: 100 000).
+    #[arg(long)]
+    pub env_steps: Option<usize>,
+    /// Master seed.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Print JSON.
+    #[arg(long)]
+    pub json: bool,
+    /// Write episodes.csv, summary.json and curves.png/.svg here.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    #[command(flatten)]
+    pub planner: PlannerArgs,
+}
+
+/// Both policies' results.
+#[derive(Debug, Clone, Serialize)]
+pub struct PlanReport {
+    /// The env.
+    pub env_id: String,
+    /// Planner settings.
+    pub planner: PlannerConfig,
+    /// Plan-Dist.
+    pub plan_dist: GoalSummary,
+    /// Uniform random actions.
+    pub random: GoalSummary,
+    /// Wall-clock seconds of Plan-Dist's episodes.
+    pub plan_seconds: f64,
+}
+
+/// Run Plan-Dist and the random baseline on `env` for `budget`; optionally write artifacts.
+#[allow(clippy::too_many_arguments)]
+pub fn evaluate(
+    env_name: &str,
+    embedding: Embedding,
+    dynamics: LatentDynamics,
+    planner: PlannerConfig,
+    budget: Budget,
+    seed: u64,
+    out: Option<&Path>,
+) -> anyhow::Result<PlanReport> {
+    let id: EnvId = env_name.parse()?;
+    if embedding.spec.env_id != id.name() {
+        anyhow::bail!(
+            "the embedding was trained on {} data, not {}",
+            embedding.spec.env_id,
+            id
+        );
+    }
+    let base = crate::envs_cmd::make_env(env_name, None)?;
+    let mut env: Box<dyn GoalEnv> = match dynamics.spec.action_bins {
+        Some(bins) => Box::new(mad_envs::Discretized::new(base, bins)?),
+        None => Box::new(base),
+    };
+    let n_actions = match env.spec().action_space {
+        Space::Discrete { n } => n,
+        Space::Box { .. } => anyhow::bail!(
+            "{id} has continuous actions and the dynamics model was trained without --discretize; collect with `mad collect --discretize 5`"
+        ),
+    };
+    if n_actions != dynamics.spec.n_actions {
+        anyhow::bail!(
+            "the dynamics model knows {} actions but {id} has {n_actions}",
+            dynamics.spec.n_actions
+        );
+    }
+    let mut policy = PlanDistPolicy::new(planner, embedding, dynamics)?;
+    let total = match budget {
+        Budget::Episodes(n) => n as u64,
+        Budget::EnvSteps(t) => t as u64,
+    };
+    let pb = progress::bar(
+        total,
+        if matches!(budget, Budget::Episodes(_)) {
+            "episodes"
+        } else {
+            "env steps"
+        },
+    );
+    let tick = |r: &EpisodeRecord| match budget {
+        Budget::Episodes(_) => pb.inc(1),
+        Budget::EnvSteps(_) => pb.set_position(r.env_steps as u64),
+    };
+    let start = std::time::Instant::now();
+    let plan = run_episodes(
+        &mut env,
+        &id,
+        &mut policy,
+        budget,
+        &mut stream(seed, Stream::Eval),
+        tick,
+    )?;
+    let plan_seconds = start.elapsed().as_secs_f64();
+    pb.finish_and_clear();
+    let mut random_policy = RandomGoalPolicy { n_actions };
+    let random = run_episodes(
+        &mut env,
+        &id,
+        &mut random_policy,
+        budget,
+        &mut stream(seed, Stream::Eval),
+        |_| {},
+    )?;
+    let report = PlanReport {
+        env_id: id.name(),
+        planner,
+        plan_dist: summarize(&plan),
+        random: summarize(&random),
+        plan_seconds,
+    };
+    if let Some(dir) = out {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+        write_csv(&dir.join("episodes.csv"), &plan, &random)?;
+        mad::io::write_json(&dir.join("summary.json"), &report)?;
+        let curves = Curves::new(&plan, &random, id.name());
+        render_figure(&dir.join("curves.png"), (900, 520), &curves)?;
+        render_figure(&dir.join("curves.svg"), (900, 520), &curves)?;
+    }
+    Ok(report)
+}
+
+fn write_csv(path: &Path, plan: &[EpisodeRecord], random: &[EpisodeRecord]) -> anyhow::Result<()> {
+    let mut text = String::from(
+        "policy,episode,env_steps,length,success,final_distance,env_return,optimal_length\n",
+    );
+    for (name, records) in [("plan_dist", plan), ("random", random)] {
+        for r in records {
+            text.push_str(&format!(
+                "{name},{},{},{},{},{},{},{}\n",
+                r.episode,
+                r.env_steps,
+                r.length,
+                u8::from(r.success),
+                r.final_distance,
+                r.env_return,
+                r.optimal_length.map_or(String::new(), |v| v.to_string())
+            ));
+        }
+    }
+    mad::io::write_atomic(path, text.as_bytes())?;
+    Ok(())
+}
+
+/// Rolling success rate and final distance against environment steps.
+struct Curves {
+    series: Vec<(&'static str, RGBColor, Vec<(f64, f64)>, Vec<(f64, f64)>)>,
+    title: String,
+}
+
+impl Curves {
+    fn new(plan: &[EpisodeRecord], random: &[EpisodeRecord], env: String) -> Self {
+        let roll = |rs: &[EpisodeRecord], f: &dyn Fn(&EpisodeRecord) -> f64| -> Vec<(f64, f64)> {
+            let w = (rs.len() / 20).clamp(1, 100);
+            (0..rs.len())
+                .map(|i| {
+                    let lo = i.saturating_sub(w - 1);
+                    let vals: Vec<f64> =
+                        rs[lo..=i].iter().map(f).filter(|v| v.is_finite()).collect();
+                    (
+                        rs[i].env_steps as f64,
+                        vals.iter().sum::<f64>() / vals.len().max(1) as f64,
+                    )
+                })
+                .collect()
+        };
+        let success = |r: &EpisodeRecord| f64::from(u8::from(r.success));
+        let dist = |r: &EpisodeRecord| r.final_distance;
+        Curves {
+            series: vec![
+                (
+                    "Plan-Dist",
+                    RGBColor(214, 39, 40),
+                    roll(plan, &success),
+                    roll(plan, &dist),
+                ),
+                (
+                    "random",
+                    RGBColor(127, 127, 127),
+                    roll(random, &success),
+                    roll(random, &dist),
+                ),
+            ],
+            title: env,
+        }
+    }
+}
+
+impl Figure for Curves {
+    fn draw<DB: DrawingBackend>(&self, area: &DrawingArea<DB, Shift>) -> anyhow::Result<()>
+    where
+        DB::ErrorType: 'static,
+    {
+        let (left, right) = area.split_horizontally(450);
+        let x_max = self
+            .series
+            .iter()
+            .flat_map(|s| s.2.last().map(|p| p.0))
+            .fold(1.0, f64::max);
+        for (panel, is_success) in [(&left, true), (&right, false)] {
+            let y_max = if is_success {
+                1.0
+            } else {
+                self.series
+                    .iter()
+                    .flat_map(|s| s.3.iter().map(|p| p.1))
+                    .fold(1.0, f64::max)
+                    * 1.05
+            };
+            let mut chart = ChartBuilder::on(panel)
+                .caption(
+                    format!(
+                        "{}: {}",
+                        self.title,
+                        if is_success {
+                            "success rate"
+                        } else {
+                            "final distance to goal"
+                        }
+                    ),
+                    ("sans-serif", 16),
+                )
+                .margin(12)
+                .x_label_area_size(35)
+                .y_label_area_size(45)
+                .build_cartesian_2d(0.0..x_max, 0.0..y_max)?;
+            chart
+                .configure_mesh()
+                .x_desc("environment steps")
+                .label_style(("sans-serif", 12))
+                .draw()?;
+            for (name, color, succ, dist) in &self.series {
+                let pts = if is_success { succ } else { dist };
+                chart
+                    .draw_series(LineSeries::new(pts.iter().copied(), color.stroke_width(2)))?
+                    .label(*name)
+                    .legend(move |(x, y)| {
+                        PathElement::new(vec![(x, y), (x + 18, y)], color.stroke_width(2))
+                    });
+            }
+            chart
+                .configure_series_labels()
+                .label_font(("sans-serif", 12))
+                .background_style(WHITE.mix(0.8))
+                .border_style(BLACK)
+                .draw()?;
+        }
+        Ok(())
+    }
+}
+
+pub fn print_report(r: &PlanReport) {
+    let row = |name: &str, s: &GoalSummary| {
+        println!(
+            "{name:<10} success {:>6.1}%  final distance {:>6.2} ± {:<6.2} length {:>6.2} ± {:<6.2} return {:>8.2} ± {:.2}  ({} episodes, {} steps)",
+            100.0 * s.success_rate,
+            s.final_distance.mean,
+            s.final_distance.std,
+            s.length.mean,
+            s.length.std,
+            s.env_return.mean,
+            s.env_return.std,
+            s.episodes,
+            s.env_steps
+        );
+    };
+    println!(
+        "{}: Plan-Dist N = {}, H = {}, {:?}",
+        r.env_id, r.planner.n_sequences, r.planner.horizon, r.planner.selection
+    );
+    row("plan-dist", &r.plan_dist);
+    row("random", &r.random);
+    if let Some(opt) = r.plan_dist.success_optimal_length {
+        println!(
+            "successful Plan-Dist episodes: {:.2} steps on average, the BFS optimum for the same start-goal pairs {:.2}",
+            r.plan_dist.success_length.mean, opt.mean
+        );
+    }
+    println!("Plan-Dist evaluation took {:.1} s", r.plan_seconds);
+}
+
+pub fn run(cmd: &PlanCommand) -> anyhow::Result<()> {
+    let PlanCommand::Eval(args) = cmd;
+    let budget = match (args.episodes, args.env_steps) {
+        (Some(0), _) | (_, Some(0)) => {
+            anyhow::bail!("--episodes and --env-steps must be at least 1")
+        }
+        (Some(n), None) => Budget::Episodes(n),
+        (None, Some(t)) => Budget::EnvSteps(t),
+        (None, None) => Budget::Episodes(100),
+        (Some(_), Some(_)) => unreachable!("clap rejects both"),
+    };
+    let embedding = Embedding::load(&args.embedding)?;
+    let dynamics = LatentDynamics::load(&args.dynamics)?;
+    let report = evaluate(
+        &args.env,
+        embedding,
+        dynamics,
+        args.planner.config(),
+        budget,
+        args.seed,
+        args.out.as_deref(),
+    )?;
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&report)?);
+    } else {
+        print_report(&report);
+    }
+    Ok(())
+}
