@@ -12,7 +12,7 @@
 use anyhow::Context;
 use clap::{Args, Subcommand};
 use mad::seed::{stream, Stream};
-use mad_envs::{Env, EnvId, SpaceSample};
+use mad_envs::{Env, EnvId, GoalEnv, SpaceSample};
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 use std::time::Instant;
@@ -25,6 +25,21 @@ pub enum BenchCommand {
     Nn(crate::bench_nn::NnBenchArgs),
     /// Dataset collection and loading: transitions/s and the loader's peak memory.
     Data(DataBenchArgs),
+    /// One Plan-Dist decision, and 100 000 env steps of goal-reaching evaluation.
+    Plan(PlanBenchArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct PlanBenchArgs {
+    /// Environment (its observation width and action count shape the networks).
+    #[arg(long, default_value = "GridWorld-v0")]
+    env: String,
+    /// Timed decisions (the median is reported).
+    #[arg(long, default_value_t = 5000)]
+    decisions: usize,
+    /// Environment steps of the evaluation run.
+    #[arg(long, default_value_t = 100_000)]
+    env_steps: usize,
 }
 
 #[derive(Debug, Args)]
@@ -64,6 +79,7 @@ pub fn run(cmd: &BenchCommand) -> anyhow::Result<()> {
         BenchCommand::Envs(args) => envs(args),
         BenchCommand::Nn(args) => crate::bench_nn::run(args),
         BenchCommand::Data(args) => data(args),
+        BenchCommand::Plan(args) => plan(args),
     }
 }
 
@@ -207,6 +223,91 @@ fn data(args: &DataBenchArgs) -> anyhow::Result<()> {
         peak / 1e6,
         peak / file_bytes as f64,
         peak / raw as f64
+    );
+    Ok(())
+}
+
+/// Plan-Dist with the paper's networks (φ: obs → 128 → 128 → 64; ρ: 128-128 branches and a
+/// 128-128 head), freshly initialized: the cost of a decision does not depend on training.
+fn plan(args: &PlanBenchArgs) -> anyhow::Result<()> {
+    use mad::dynamics::{DynamicsConfig, DynamicsPreset, DynamicsSpec, LatentDynamics};
+    use mad::embedding::{Embedding, EmbeddingConfig, EmbeddingSpec, Preset};
+    use mad::goal_eval::{run_episodes, Budget, GoalPolicy};
+    use mad::nn::{BranchNet, Mlp};
+    use mad::planner::{PlanDistPolicy, PlannerConfig};
+    mad::nn::set_num_threads(1);
+    let id: EnvId = args.env.parse()?;
+    let mut env = id.make()?;
+    let n_actions = match env.spec().action_space {
+        mad_envs::Space::Discrete { n } => n,
+        _ => anyhow::bail!("mad bench plan needs a discrete-action env"),
+    };
+    let obs_dim = env.spec().observation_space.flat_dim();
+    let mut rng = stream(0, Stream::Init);
+    let ecfg = EmbeddingConfig::preset(Preset::Paper);
+    let espec = EmbeddingSpec {
+        env_id: id.name(),
+        obs_dim,
+        network: ecfg.network(obs_dim),
+        distance: ecfg.distance,
+        input_mean: Vec::new(),
+        input_std: Vec::new(),
+        steps: 0,
+    };
+    let phi = Mlp::<f32>::new(&espec.network, &mut rng);
+    let dcfg = DynamicsConfig::preset(DynamicsPreset::Paper);
+    let dspec = DynamicsSpec {
+        env_id: id.name(),
+        latent_dim: ecfg.embedding_dim,
+        n_actions,
+        action_bins: None,
+        network: dcfg.network(ecfg.embedding_dim, n_actions),
+        output: dcfg.output,
+    };
+    let rho = BranchNet::<f32>::new(&dspec.network, &mut rng);
+    let config = PlannerConfig::default();
+    let mut policy = PlanDistPolicy::new(
+        config,
+        Embedding::new(espec, &phi),
+        LatentDynamics::new(dspec, &rho),
+    )?;
+    let mut env_rng = stream(0, Stream::Eval);
+    let obs = env.reset(&mut env_rng);
+    let goal = env.sample_goal(&mut env_rng);
+    policy.set_goal(&goal)?;
+    let mut times = Vec::with_capacity(args.decisions);
+    for i in 0..args.decisions + 500 {
+        let t = Instant::now();
+        std::hint::black_box(policy.act(&obs, &mut env_rng)?);
+        if i >= 500 {
+            times.push(t.elapsed().as_secs_f64());
+        }
+    }
+    times.sort_by(f64::total_cmp);
+    let median = times[times.len() / 2];
+    println!(
+        "Plan-Dist decision on {id} (N = {}, H = {}, {n_actions} actions, one thread): median {:.1} µs, p90 {:.1} µs over {} decisions (target ≤ 100 µs)",
+        config.n_sequences,
+        config.horizon,
+        median * 1e6,
+        times[times.len() * 9 / 10] * 1e6,
+        times.len()
+    );
+    let t = Instant::now();
+    let records = run_episodes(
+        &mut env,
+        &id,
+        &mut policy,
+        Budget::EnvSteps(args.env_steps),
+        &mut env_rng,
+        |_| {},
+    )?;
+    let secs = t.elapsed().as_secs_f64();
+    let steps = records.last().map_or(0, |r| r.env_steps);
+    println!(
+        "goal-reaching evaluation: {steps} env steps ({} episodes) in {secs:.2} s ({:.0} steps/s)",
+        records.len(),
+        steps as f64 / secs
     );
     Ok(())
 }

@@ -6,6 +6,7 @@
 mod bench;
 mod bench_nn;
 mod data_cmd;
+mod demo;
 mod dynamics_cmd;
 mod embed_cmd;
 mod envs_cmd;
@@ -45,8 +46,8 @@ enum Command {
     Plan(plan_cmd::PlanCommand),
     /// Run a policy for some episodes and print each episode's return and length.
     Rollout(rollout::RolloutArgs),
-    /// The end-to-end demo on the default environment (GridWorld-v0).
-    Demo(rollout::DemoArgs),
+    /// The end-to-end demo: collect, train φ and ρ, evaluate Plan-Dist (default: GridWorld-v0).
+    Demo(demo::DemoArgs),
     /// Benchmarks that print their figures.
     #[command(subcommand)]
     Bench(bench::BenchCommand),
@@ -62,7 +63,7 @@ fn main() -> ExitCode {
         Command::Dynamics(cmd) => dynamics_cmd::run(&cmd),
         Command::Plan(cmd) => plan_cmd::run(&cmd),
         Command::Rollout(args) => rollout::run(&args),
-        Command::Demo(args) => rollout::demo(&args),
+        Command::Demo(args) => demo::run(&args),
         Command::Bench(cmd) => bench::run(&cmd),
     };
     match result {

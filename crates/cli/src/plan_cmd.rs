@@ -211,9 +211,17 @@ fn write_csv(path: &Path, plan: &[EpisodeRecord], random: &[EpisodeRecord]) -> a
     Ok(())
 }
 
+/// One policy's curves: (env steps, rolling value) points.
+struct Series {
+    name: &'static str,
+    color: RGBColor,
+    success: Vec<(f64, f64)>,
+    distance: Vec<(f64, f64)>,
+}
+
 /// Rolling success rate and final distance against environment steps.
 struct Curves {
-    series: Vec<(&'static str, RGBColor, Vec<(f64, f64)>, Vec<(f64, f64)>)>,
+    series: Vec<Series>,
     title: String,
 }
 
@@ -237,18 +245,18 @@ impl Curves {
         let dist = |r: &EpisodeRecord| r.final_distance;
         Curves {
             series: vec![
-                (
-                    "Plan-Dist",
-                    RGBColor(214, 39, 40),
-                    roll(plan, &success),
-                    roll(plan, &dist),
-                ),
-                (
-                    "random",
-                    RGBColor(127, 127, 127),
-                    roll(random, &success),
-                    roll(random, &dist),
-                ),
+                Series {
+                    name: "Plan-Dist",
+                    color: RGBColor(214, 39, 40),
+                    success: roll(plan, &success),
+                    distance: roll(plan, &dist),
+                },
+                Series {
+                    name: "random",
+                    color: RGBColor(127, 127, 127),
+                    success: roll(random, &success),
+                    distance: roll(random, &dist),
+                },
             ],
             title: env,
         }
@@ -264,7 +272,7 @@ impl Figure for Curves {
         let x_max = self
             .series
             .iter()
-            .flat_map(|s| s.2.last().map(|p| p.0))
+            .flat_map(|s| s.success.last().map(|p| p.0))
             .fold(1.0, f64::max);
         for (panel, is_success) in [(&left, true), (&right, false)] {
             let y_max = if is_success {
@@ -272,7 +280,7 @@ impl Figure for Curves {
             } else {
                 self.series
                     .iter()
-                    .flat_map(|s| s.3.iter().map(|p| p.1))
+                    .flat_map(|s| s.distance.iter().map(|p| p.1))
                     .fold(1.0, f64::max)
                     * 1.05
             };
@@ -298,11 +306,11 @@ impl Figure for Curves {
                 .x_desc("environment steps")
                 .label_style(("sans-serif", 12))
                 .draw()?;
-            for (name, color, succ, dist) in &self.series {
-                let pts = if is_success { succ } else { dist };
+            for s in &self.series {
+                let (pts, color) = (if is_success { &s.success } else { &s.distance }, s.color);
                 chart
                     .draw_series(LineSeries::new(pts.iter().copied(), color.stroke_width(2)))?
-                    .label(*name)
+                    .label(s.name)
                     .legend(move |(x, y)| {
                         PathElement::new(vec![(x, y), (x + 18, y)], color.stroke_width(2))
                     });

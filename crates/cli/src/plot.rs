@@ -24,7 +24,7 @@ pub enum PlotKind {
     Heatmap,
 }
 
-#[derive(Debug, Args)]
+#[derive(Debug, Clone, Args)]
 pub struct PlotArgs {
     /// A model directory.
     #[arg(long)]

@@ -31,19 +31,6 @@ pub struct RolloutArgs {
     max_steps: Option<usize>,
 }
 
-#[derive(Debug, Args)]
-pub struct DemoArgs {
-    /// Environment id to run the demo on.
-    #[arg(long, default_value = "GridWorld-v0")]
-    env: String,
-    /// Number of episodes.
-    #[arg(long, default_value_t = 20)]
-    episodes: usize,
-    /// Master seed.
-    #[arg(long, default_value_t = 0)]
-    seed: u64,
-}
-
 /// What one episode produced.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct EpisodeResult {
@@ -131,21 +118,4 @@ pub fn run(args: &RolloutArgs) -> anyhow::Result<()> {
     };
     report(&env.spec().id, &results);
     Ok(())
-}
-
-/// The demo: for now random-policy rollouts on the default env; later stages (embedding,
-/// dynamics, planning) extend it into the full pipeline.
-pub fn demo(args: &DemoArgs) -> anyhow::Result<()> {
-    println!(
-        "mad demo: random-policy rollouts on {} (seed {})",
-        args.env, args.seed
-    );
-    let rollout = RolloutArgs {
-        env: args.env.clone(),
-        policy: PolicyKind::Random,
-        episodes: args.episodes,
-        seed: args.seed,
-        max_steps: None,
-    };
-    run(&rollout)
 }

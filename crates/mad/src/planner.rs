@@ -23,7 +23,6 @@ use crate::nn::Matrix;
 use mad_envs::Rng;
 use rand::Rng as _;
 use serde::{Deserialize, Serialize};
-use std::collections::HashMap;
 
 /// How the executed sequence is chosen from the scores.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -95,8 +94,10 @@ pub struct PlanDist {
     n_actions: usize,
     /// `sequences[n * H + h]`.
     sequences: Vec<usize>,
-    /// Distinct prefixes of the current depth: (parent row, action) → row.
-    prefix_rows: HashMap<(usize, usize), usize>,
+    /// Distinct prefixes of the current depth: `prefix_rows[parent * n_actions + action]`
+    /// is the new row of that prefix (or `usize::MAX`); parents are rows of the previous
+    /// depth, so fewer than `n_sequences`.
+    prefix_rows: Vec<usize>,
     parents: Vec<usize>,
     parent_actions: Vec<usize>,
     /// Row of each sequence at the current depth.
@@ -116,7 +117,7 @@ impl PlanDist {
             config,
             n_actions,
             sequences: vec![0; config.n_sequences * config.horizon],
-            prefix_rows: HashMap::with_capacity(config.n_sequences),
+            prefix_rows: vec![usize::MAX; config.n_sequences * n_actions],
             parents: Vec::new(),
             parent_actions: Vec::new(),
             seq_row: vec![0; config.n_sequences],
@@ -193,18 +194,18 @@ impl PlanDist {
         self.seq_row.fill(0);
         for depth in 0..h {
             // Distinct (parent row, action) pairs at this depth, in first-seen order.
-            self.prefix_rows.clear();
+            self.prefix_rows.fill(usize::MAX);
             self.parents.clear();
             self.parent_actions.clear();
             for s in 0..n {
-                let key = (self.seq_row[s], self.sequences[s * h + depth]);
-                let next = self.parents.len();
-                let row = *self.prefix_rows.entry(key).or_insert(next);
-                if row == next {
-                    self.parents.push(key.0);
-                    self.parent_actions.push(key.1);
+                let (parent, action) = (self.seq_row[s], self.sequences[s * h + depth]);
+                let slot = &mut self.prefix_rows[parent * self.n_actions + action];
+                if *slot == usize::MAX {
+                    *slot = self.parents.len();
+                    self.parents.push(parent);
+                    self.parent_actions.push(action);
                 }
-                self.seq_row[s] = row;
+                self.seq_row[s] = *slot;
             }
             // One batched step of ρ over the distinct prefixes.
             let width = self.z.cols();

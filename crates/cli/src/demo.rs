@@ -1,0 +1,230 @@
+//! `mad demo`: the whole chain on one env — collect random-policy trajectories, train φ,
+//! measure it against the exact MAD, train ρ, evaluate Plan-Dist on random goals beside a
+//! random policy and the BFS optimum — with every artifact in one run directory.
+
+use crate::progress;
+use clap::Args;
+use mad::data::collect::{collect, CollectConfig, RandomPolicy};
+use mad::data::npz::write_npz;
+use mad::dynamics::{DynamicsConfig, DynamicsPreset};
+use mad::embedding::eval::{evaluate as eval_embedding, EvalReport};
+use mad::embedding::{EmbeddingConfig, Preset};
+use mad::goal_eval::Budget;
+use mad::planner::PlannerConfig;
+use mad::seed::{stream, Stream};
+use mad_envs::{Env, EnvId, Space};
+use serde::Serialize;
+use std::path::PathBuf;
+use std::time::Instant;
+
+#[derive(Debug, Args)]
+pub struct DemoArgs {
+    /// Environment id.
+    #[arg(long, default_value = "GridWorld-v0")]
+    pub env: String,
+    /// Master seed.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Run directory (default: runs/demo-<env>-seed<S>).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Random-policy trajectories to collect.
+    #[arg(long, default_value_t = 100)]
+    pub episodes: usize,
+    /// Their length (grid envs; other envs keep their own limits).
+    #[arg(long, default_value_t = 200)]
+    pub max_steps: usize,
+    /// φ's training steps (the quick preset's recipe otherwise).
+    #[arg(long, default_value_t = 3000)]
+    pub embed_steps: usize,
+    /// ρ's training steps.
+    #[arg(long, default_value_t = 1000)]
+    pub dynamics_steps: usize,
+    /// Goal-reaching episodes to evaluate.
+    #[arg(long, default_value_t = 200)]
+    pub eval_episodes: usize,
+}
+
+#[derive(Debug, Serialize)]
+struct DemoReport {
+    env_id: String,
+    seed: u64,
+    n_trajectories: usize,
+    n_transitions: usize,
+    embedding_quality: Option<EvalReport>,
+    plan: crate::plan_cmd::PlanReport,
+    seconds: Vec<(String, f64)>,
+}
+
+pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
+    let id: EnvId = args.env.parse()?;
+    let out = args.out.clone().unwrap_or_else(|| {
+        PathBuf::from(format!(
+            "runs/demo-{}-seed{}",
+            id.name().replace([':', '/'], "_"),
+            args.seed
+        ))
+    });
+    std::fs::create_dir_all(&out)?;
+    println!(
+        "mad demo on {id} (seed {}), artifacts in {}",
+        args.seed,
+        out.display()
+    );
+    let mut seconds = Vec::new();
+    let grid = matches!(
+        id,
+        EnvId::GridWorldV0 | EnvId::KeyDoorV0 | EnvId::GridMap(_)
+    );
+
+    // 1. Collect reward-free trajectories with a random policy.
+    let t = Instant::now();
+    let base = crate::envs_cmd::make_env(&args.env, grid.then_some(args.max_steps))?;
+    let bins = matches!(base.spec().action_space, Space::Box { .. })
+        .then_some(mad_envs::discretize::SAWYER_DEFAULT_BINS);
+    let mut env: Box<dyn Env> = match bins {
+        Some(b) => Box::new(mad_envs::Discretized::new(base, b)?),
+        None => Box::new(base),
+    };
+    let mut policy = RandomPolicy::new(env.spec().action_space.clone());
+    let pb = progress::bar(args.episodes as u64, "episodes collected");
+    let config = CollectConfig {
+        n_episodes: args.episodes,
+        max_steps: None,
+        seed: args.seed,
+    };
+    let mut data = collect(&mut env, &id.name(), &mut policy, config, |_, _| pb.inc(1))?;
+    data.meta.action_bins = bins;
+    pb.finish_and_clear();
+    write_npz(&out.join("data.npz"), &data)?;
+    println!(
+        "[1/4] collected {} trajectories, {} transitions",
+        data.n_trajectories(),
+        data.n_transitions()
+    );
+    seconds.push(("collect".to_string(), t.elapsed().as_secs_f64()));
+
+    // 2. Train φ and measure it against the exact MAD where that exists.
+    let t = Instant::now();
+    let mut config = EmbeddingConfig::preset(Preset::Quick);
+    config.steps = args.embed_steps;
+    config.checkpoint_every = config.steps.div_ceil(config.log_every).max(1) * config.log_every;
+    let pb = progress::bar(config.steps as u64, "φ steps");
+    let summary = mad::embedding::train::train(
+        &data,
+        &config,
+        args.seed,
+        &out.join("embedding"),
+        false,
+        |p| {
+            pb.set_position(p.step as u64);
+            pb.set_message(format!("loss {:.4}", p.loss));
+        },
+    )?;
+    pb.finish_and_clear();
+    let mut embedding = summary.embedding;
+    let quality = if grid {
+        Some(eval_embedding(
+            &mut embedding,
+            &id,
+            &mut stream(args.seed, Stream::Eval),
+        )?)
+    } else {
+        None
+    };
+    println!(
+        "[2/4] trained φ ({} steps, final loss {:.4})",
+        config.steps, summary.final_loss
+    );
+    seconds.push(("embedding".to_string(), t.elapsed().as_secs_f64()));
+    if grid {
+        let heat_goal: Vec<f32> = data.observation(0).to_vec();
+        let args_plot = crate::plot::PlotArgs {
+            model: out.join("embedding"),
+            kind: crate::plot::PlotKind::Heatmap,
+            goal: heat_goal,
+            out: out.join("embedding/heatmap.png"),
+        };
+        crate::plot::run(&args_plot)?;
+        crate::plot::run(&crate::plot::PlotArgs {
+            out: out.join("embedding/heatmap.svg"),
+            ..args_plot
+        })?;
+    }
+
+    // 3. Train ρ with φ frozen.
+    let t = Instant::now();
+    let mut dconfig = DynamicsConfig::preset(DynamicsPreset::Quick);
+    dconfig.steps = args.dynamics_steps;
+    dconfig.checkpoint_every = dconfig.steps.div_ceil(dconfig.log_every).max(1) * dconfig.log_every;
+    let pb = progress::bar(dconfig.steps as u64, "ρ steps");
+    let dynamics = mad::dynamics::train(
+        &data,
+        &mut embedding,
+        &dconfig,
+        args.seed,
+        &out.join("dynamics"),
+        false,
+        |s, l| {
+            pb.set_position(s as u64);
+            pb.set_message(format!("loss {l:.5}"));
+        },
+    )?;
+    pb.finish_and_clear();
+    println!(
+        "[3/4] trained ρ ({} steps): held-out one-step MSE {:.5}, {}-step MSE {:.5}",
+        dconfig.steps, dynamics.one_step_mse, dconfig.eval_horizon, dynamics.h_step_mse
+    );
+    seconds.push(("dynamics".to_string(), t.elapsed().as_secs_f64()));
+
+    // 4. Plan-Dist on random goals, beside a random policy.
+    let t = Instant::now();
+    let plan = crate::plan_cmd::evaluate(
+        &args.env,
+        embedding,
+        dynamics.model,
+        PlannerConfig::default(),
+        Budget::Episodes(args.eval_episodes),
+        args.seed,
+        Some(&out.join("plan")),
+    )?;
+    seconds.push(("plan".to_string(), t.elapsed().as_secs_f64()));
+    println!(
+        "[4/4] evaluated Plan-Dist on {} episodes",
+        args.eval_episodes
+    );
+
+    // Report.
+    println!();
+    if let Some(q) = &quality {
+        println!(
+            "embedding vs exact MAD ({} state pairs):",
+            q.learned.n_pairs
+        );
+        println!(
+            "  learned    spearman {:.3}  pearson {:.3}  d̂/MAD {:.2} (CV {:.3})",
+            q.learned.spearman, q.learned.pearson, q.learned.ratio_mean, q.learned.ratio_cv
+        );
+        println!(
+            "  manhattan  spearman {:.3}  pearson {:.3}  (coordinates alone)",
+            q.manhattan.spearman, q.manhattan.pearson
+        );
+    }
+    crate::plan_cmd::print_report(&plan);
+    let report = DemoReport {
+        env_id: id.name(),
+        seed: args.seed,
+        n_trajectories: data.n_trajectories(),
+        n_transitions: data.n_transitions(),
+        embedding_quality: quality,
+        plan,
+        seconds,
+    };
+    mad::io::write_json(&out.join("report.json"), &report)?;
+    let total: f64 = report.seconds.iter().map(|s| s.1).sum();
+    println!(
+        "done in {total:.1} s; report, data, models, CSVs and plots in {}",
+        out.display()
+    );
+    Ok(())
+}
