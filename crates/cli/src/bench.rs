@@ -27,6 +27,21 @@ pub enum BenchCommand {
     Data(DataBenchArgs),
     /// One Plan-Dist decision, and 100 000 env steps of goal-reaching evaluation.
     Plan(PlanBenchArgs),
+    /// Embedding training steps/s with the paper's preset (sampling included).
+    Embed(EmbedBenchArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct EmbedBenchArgs {
+    /// Training steps to time.
+    #[arg(long, default_value_t = 3000)]
+    steps: usize,
+    /// Worker threads.
+    #[arg(long, default_value_t = 2)]
+    threads: usize,
+    /// Also time PyTorch's embedding step (network only, no sampling) at the same thread count.
+    #[arg(long)]
+    pytorch: bool,
 }
 
 #[derive(Debug, Args)]
@@ -80,6 +95,7 @@ pub fn run(cmd: &BenchCommand) -> anyhow::Result<()> {
         BenchCommand::Nn(args) => crate::bench_nn::run(args),
         BenchCommand::Data(args) => data(args),
         BenchCommand::Plan(args) => plan(args),
+        BenchCommand::Embed(args) => embed(args),
     }
 }
 
@@ -309,5 +325,47 @@ fn plan(args: &PlanBenchArgs) -> anyhow::Result<()> {
         records.len(),
         steps as f64 / secs
     );
+    Ok(())
+}
+
+/// The paper preset on 100 random-policy GridWorld trajectories of 200 steps.
+fn embed(args: &EmbedBenchArgs) -> anyhow::Result<()> {
+    use mad::data::collect::{collect, CollectConfig, RandomPolicy};
+    use mad::embedding::{EmbeddingConfig, Preset};
+    let mut env = crate::envs_cmd::make_env("GridWorld-v0", Some(200))?;
+    let mut policy = RandomPolicy::new(env.spec().action_space.clone());
+    let config = CollectConfig {
+        n_episodes: 100,
+        max_steps: None,
+        seed: 0,
+    };
+    let data = collect(&mut env, "GridWorld-v0", &mut policy, config, |_, _| {})?;
+    let mut cfg = EmbeddingConfig::preset(Preset::Paper);
+    cfg.steps = args.steps;
+    cfg.threads = args.threads;
+    cfg.checkpoint_every = cfg.steps.div_ceil(cfg.log_every) * cfg.log_every;
+    let dir = std::env::temp_dir().join(format!("mad-bench-embed-{}", std::process::id()));
+    mad::nn::set_num_threads(1);
+    let t = Instant::now();
+    mad::embedding::train::train(&data, &cfg, 0, &dir, false, |_| {})?;
+    let secs = t.elapsed().as_secs_f64();
+    std::fs::remove_dir_all(&dir).ok();
+    let ms = secs / args.steps as f64 * 1e3;
+    println!(
+        "embedding training (paper preset: 512 pairs, 2 → 128 → 128 → 64, PER over 2.0 M pairs), {} threads: {:.0} steps/s, {ms:.3} ms/step with sampling and priority updates; 100 000 steps ≈ {:.0} s",
+        args.threads,
+        args.steps as f64 / secs,
+        ms * 100.0
+    );
+    if args.pytorch {
+        let nn_args = crate::bench_nn::NnBenchArgs::for_reference(args.threads, 2);
+        let torch = crate::bench_nn::pytorch(&nn_args, args.threads)?;
+        println!(
+            "PyTorch embedding step (network only, k = 2, no sampling), {} threads: {:.3} ms/step -> {:.2}x",
+            args.threads,
+            torch[0] * 1e3,
+            torch[0] * 1e3 / ms
+        );
+    }
     Ok(())
 }

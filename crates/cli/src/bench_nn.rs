@@ -54,6 +54,21 @@ pub struct NnBenchArgs {
     pytorch_script: PathBuf,
 }
 
+impl NnBenchArgs {
+    /// Settings for calling the PyTorch reference from another benchmark.
+    pub fn for_reference(threads: usize, k: usize) -> Self {
+        NnBenchArgs {
+            threads: vec![threads],
+            steps: 1000,
+            warmup: 100,
+            k,
+            plan_only: false,
+            pytorch: true,
+            pytorch_script: PathBuf::from("../shared/bench/pytorch_reference.py"),
+        }
+    }
+}
+
 const B: usize = 512;
 const N_SEQ: usize = 20;
 const HORIZON: usize = 5;
@@ -335,7 +350,7 @@ fn measure(args: &NnBenchArgs, threads: usize) -> [f64; 3] {
 }
 
 /// The PyTorch script's three timings (seconds) at `threads`.
-fn pytorch(args: &NnBenchArgs, threads: usize) -> anyhow::Result<[f64; 3]> {
+pub fn pytorch(args: &NnBenchArgs, threads: usize) -> anyhow::Result<[f64; 3]> {
     let out = std::process::Command::new("python3")
         .arg(&args.pytorch_script)
         .args([

@@ -24,7 +24,10 @@ fn tmp(name: &str) -> PathBuf {
 
 /// Random-policy data on a small open grid written as a map file (so `grid:PATH` works).
 fn small_grid(side: usize, episodes: usize, steps: usize) -> (EnvId, Dataset) {
-    let dir = tmp(&format!("map-{side}"));
+    // A directory per call: tests run in parallel and several use the same side.
+    static CALLS: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+    let n = CALLS.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    let dir = tmp(&format!("map-{side}-{n}"));
     let path = dir.join("open.txt");
     std::fs::write(
         &path,
