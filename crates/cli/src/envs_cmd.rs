@@ -28,7 +28,7 @@ pub fn run() -> anyhow::Result<()> {
             .max_episode_steps
             .map_or_else(|| "none".to_string(), |m| m.to_string());
         println!(
-            "{:<20} {:<10} {:<8} {:<36} {}",
+            "{:<20} {:<10} {:<8} {:<22} {}",
             spec.id,
             limit,
             spec.observation_space.flat_dim(),
@@ -37,7 +37,7 @@ pub fn run() -> anyhow::Result<()> {
         );
     }
     println!(
-        "{:<20} {:<10} {:<8} {:<36} Box(cell coordinates of the map)",
+        "{:<20} {:<10} {:<8} {:<22} Box(cell coordinates of the map)",
         "grid:PATH", "50", "2", "Discrete(4)"
     );
     Ok(())
