@@ -265,6 +265,26 @@ impl LatentDynamics {
         Ok(LatentDynamics::new(spec, &net))
     }
 
+    /// Next embeddings of `parents[parent_idx[r]]` under `actions[r]`, computing the
+    /// action-independent part once per parent row.
+    pub fn step_tree(
+        &mut self,
+        parents: &Matrix<f32>,
+        parent_idx: &[usize],
+        actions: &[usize],
+    ) -> &Matrix<f32> {
+        let f = self.net.forward_tree(parents, parent_idx, actions);
+        self.out.copy_from(f);
+        if self.spec.output == DynamicsOutput::Residual {
+            for (r, &p) in parent_idx.iter().enumerate() {
+                for (o, &z) in self.out.row_mut(r).iter_mut().zip(parents.row(p)) {
+                    *o += z;
+                }
+            }
+        }
+        &self.out
+    }
+
     /// Next embeddings for rows `z` under actions `actions` (one per row).
     pub fn step(&mut self, z: &Matrix<f32>, actions: &[usize]) -> &Matrix<f32> {
         let f = self.net.forward(z, actions);

@@ -13,8 +13,10 @@
 //!
 //! **Prefix sharing.** Sequences that begin with the same actions reach the same latent
 //! states, so each horizon step runs ρ once per distinct prefix rather than once per
-//! sequence (all distinct prefixes of a step in one batch). With 3 actions, N = 20, H = 5
-//! that is at most 1 + 3 + 9 + 20 + 20 rows instead of 100. The scores are the same.
+//! sequence (all distinct prefixes of a step in one batch), and the action-independent
+//! half of ρ (its z-branch and that branch's share of the head) once per parent state. With
+//! 4 actions, N = 20, H = 5 that is at most 4 + 16 + 20 + 20 + 20 head rows and 1 + 4 + 16 +
+//! 20 + 20 z-branch rows instead of 100 of each. The scores are the same.
 
 use crate::dynamics::LatentDynamics;
 use crate::embedding::Embedding;
@@ -207,15 +209,11 @@ impl PlanDist {
                 }
                 self.seq_row[s] = *slot;
             }
-            // One batched step of ρ over the distinct prefixes.
-            let width = self.z.cols();
-            self.z_next.reshape(self.parents.len(), width);
-            let (z, z_next) = (&self.z, &mut self.z_next);
-            for (r, &p) in self.parents.iter().enumerate() {
-                z_next.row_mut(r).copy_from_slice(z.row(p));
-            }
-            let stepped = dynamics.step(&self.z_next, &self.parent_actions);
-            self.z.copy_from(stepped);
+            // One batched step of ρ over the distinct prefixes; the z-branch runs once per
+            // parent (a row of the previous depth), the head once per child.
+            let stepped = dynamics.step_tree(&self.z, &self.parents, &self.parent_actions);
+            self.z_next.copy_from(stepped);
+            std::mem::swap(&mut self.z, &mut self.z_next);
             self.row_cost.clear();
             for r in 0..self.z.rows() {
                 let c = self.goal_distance(embedding, self.z.row(r));

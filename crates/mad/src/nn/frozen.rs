@@ -151,6 +151,8 @@ fn linear_t<T: Scalar>(
 pub struct FrozenBranchNet<T> {
     left: FrozenMlp<T>,
     head: FrozenMlp<T>,
+    /// `left(x) · W_lᵀ` of the last [`FrozenBranchNet::forward_tree`] parents.
+    parent_pre: Matrix<T>,
     /// `table[i] = right(x_right[i]) · W_rᵀ + b`: the right branch's share of the head's
     /// first pre-activation.
     table: Matrix<T>,
@@ -181,6 +183,7 @@ impl<T: Scalar> FrozenBranchNet<T> {
         FrozenBranchNet {
             left: net.left.freeze(),
             head,
+            parent_pre: Matrix::default(),
             table,
             left_dim,
         }
@@ -189,6 +192,44 @@ impl<T: Scalar> FrozenBranchNet<T> {
     /// Output width.
     pub fn output_dim(&self) -> usize {
         self.head.output_dim()
+    }
+
+    /// Row `r` of the result is `net.forward(parents[parent_idx[r]], x_right[right_idx[r]])`.
+    ///
+    /// The left branch and its share of the head's first layer depend on the parent only,
+    /// so they run once per parent row however many children it has (a planner's search
+    /// tree expands each latent state under several actions).
+    pub fn forward_tree(
+        &mut self,
+        parents: &Matrix<T>,
+        parent_idx: &[usize],
+        right_idx: &[usize],
+    ) -> &Matrix<T> {
+        assert_eq!(
+            parent_idx.len(),
+            right_idx.len(),
+            "one parent and one table index per row"
+        );
+        let hl = self.left.forward(parents);
+        let first = &self.head.layers[0];
+        self.parent_pre.reshape(parents.rows(), first.fan_out);
+        linear_t(
+            &mut self.parent_pre,
+            false,
+            hl.as_slice(),
+            self.left_dim,
+            &first.weight_t[..self.left_dim * first.fan_out],
+            first.fan_out,
+        );
+        let pre = &mut self.head.acts[0];
+        pre.reshape(parent_idx.len(), first.fan_out);
+        for (r, (&p, &i)) in parent_idx.iter().zip(right_idx).enumerate() {
+            let (row, a, b) = (pre.row_mut(r), self.parent_pre.row(p), self.table.row(i));
+            for ((o, x), y) in row.iter_mut().zip(a).zip(b) {
+                *o = *x + *y;
+            }
+        }
+        self.head.run_from(0)
     }
 
     /// Row `r` of the result is `net.forward(x_left[r], x_right[right_idx[r]])`.
