@@ -1,7 +1,6 @@
 //! `mad dynamics train`: the latent transition model ρ on a dataset with a frozen φ.
 
 use crate::progress;
-use anyhow::Context;
 use clap::{Args, Subcommand, ValueEnum};
 use mad::data::npz::read_npz;
 use mad::dynamics::{train, DynamicsConfig, DynamicsPreset};
@@ -57,20 +56,10 @@ pub fn resolve(args: &TrainArgs) -> anyhow::Result<DynamicsConfig> {
         PresetArg::Paper => DynamicsPreset::Paper,
         PresetArg::Quick => DynamicsPreset::Quick,
     };
-    let mut value = serde_json::to_value(DynamicsConfig::preset(preset))?;
-    if let Some(path) = &args.config {
-        let text =
-            std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
-        let over: serde_json::Value = serde_json::from_str(&text)
-            .with_context(|| format!("{} is not JSON", path.display()))?;
-        let (serde_json::Value::Object(base), serde_json::Value::Object(over)) = (&mut value, over)
-        else {
-            anyhow::bail!("{} must hold a JSON object of settings", path.display());
-        };
-        base.extend(over);
-    }
-    let mut config: DynamicsConfig =
-        serde_json::from_value(value).context("invalid dynamics settings")?;
+    let mut config = crate::config_file::with_overrides(
+        &DynamicsConfig::preset(preset),
+        args.config.as_deref(),
+    )?;
     if let Some(s) = args.steps {
         config.steps = s;
     }

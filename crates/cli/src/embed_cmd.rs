@@ -119,30 +119,10 @@ pub struct EvalArgs {
 
 /// The preset, overridden by the config file's fields, then by flags.
 pub fn resolve_config(args: &TrainArgs) -> anyhow::Result<EmbeddingConfig> {
-    let mut value = serde_json::to_value(EmbeddingConfig::preset(args.preset.into()))?;
-    if let Some(path) = &args.config {
-        let text =
-            std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
-        let overrides: serde_json::Value = serde_json::from_str(&text)
-            .with_context(|| format!("{} is not valid JSON", path.display()))?;
-        let (serde_json::Value::Object(base), serde_json::Value::Object(over)) =
-            (&mut value, overrides)
-        else {
-            anyhow::bail!("{} must hold a JSON object of settings", path.display());
-        };
-        for (k, v) in over {
-            base.insert(k, v);
-        }
-    }
-    let mut config: EmbeddingConfig = serde_json::from_value(value).with_context(|| {
-        format!(
-            "invalid settings in {}",
-            args.config
-                .as_deref()
-                .unwrap_or(Path::new("the preset"))
-                .display()
-        )
-    })?;
+    let mut config = crate::config_file::with_overrides(
+        &EmbeddingConfig::preset(args.preset.into()),
+        args.config.as_deref(),
+    )?;
     if let Some(s) = args.steps {
         config.steps = s;
     }

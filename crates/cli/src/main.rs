@@ -5,6 +5,7 @@
 
 mod bench;
 mod bench_nn;
+mod config_file;
 mod data_cmd;
 mod demo;
 mod dynamics_cmd;

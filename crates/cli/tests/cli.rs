@@ -1,39 +1,14 @@
 //! The `mad` binary end to end: real processes, real files, exit codes and messages.
 
+mod common;
+use common::{fails, ok, s};
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
 
-fn mad(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_mad"))
-        .args(args)
-        .output()
-        .expect("the mad binary runs")
-}
-
-fn ok(args: &[&str]) -> String {
-    let out = mad(args);
-    assert!(
-        out.status.success(),
-        "mad {args:?} failed:\n{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    String::from_utf8(out.stdout).unwrap()
-}
-
-fn fails(args: &[&str]) -> String {
-    let out = mad(args);
-    assert!(!out.status.success(), "mad {args:?} should fail");
-    String::from_utf8(out.stderr).unwrap()
-}
-
+/// A file path in this process's scratch folder (names are distinct per test).
 fn tmp(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("mad-cli-test-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    dir.join(name)
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
+    let d = std::env::temp_dir().join(format!("mad-cli-files-{}", std::process::id()));
+    std::fs::create_dir_all(&d).unwrap();
+    d.join(name)
 }
 
 #[test]

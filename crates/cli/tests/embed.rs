@@ -1,45 +1,11 @@
 //! `mad embed ...` as a user runs it: train on `mad collect` data, encode, distance, eval,
 //! a real SIGKILL followed by `--resume`, and the bad inputs.
 
+mod common;
+use common::{dir, fails, ok, s};
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output, Stdio};
+use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
-
-fn mad(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_mad"))
-        .args(args)
-        .output()
-        .expect("mad runs")
-}
-
-fn ok(args: &[&str]) -> String {
-    let out = mad(args);
-    assert!(
-        out.status.success(),
-        "mad {args:?} failed:\n{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    String::from_utf8(out.stdout).unwrap()
-}
-
-fn fails(args: &[&str]) -> String {
-    let out = mad(args);
-    assert!(!out.status.success(), "mad {args:?} should fail");
-    String::from_utf8(out.stderr).unwrap()
-}
-
-fn dir(name: &str) -> PathBuf {
-    let d = std::env::temp_dir()
-        .join(format!("mad-cli-embed-{}", std::process::id()))
-        .join(name);
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
-}
 
 /// A float32 .npy written by hand (the independent writer of these tests).
 fn write_f32_npy(path: &Path, shape: &[usize], data: &[f32]) {

@@ -1,44 +1,8 @@
 //! The main job as a user runs it: `mad demo` end to end (small settings), and
 //! `mad dynamics train` / `mad plan eval` with their bad inputs.
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
-
-fn mad(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_mad"))
-        .args(args)
-        .output()
-        .expect("mad runs")
-}
-
-fn ok(args: &[&str]) -> String {
-    let out = mad(args);
-    assert!(
-        out.status.success(),
-        "mad {args:?} failed:\n{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    String::from_utf8(out.stdout).unwrap()
-}
-
-fn fails(args: &[&str]) -> String {
-    let out = mad(args);
-    assert!(!out.status.success(), "mad {args:?} should fail");
-    String::from_utf8(out.stderr).unwrap()
-}
-
-fn dir(name: &str) -> PathBuf {
-    let d = std::env::temp_dir()
-        .join(format!("mad-cli-pipeline-{}", std::process::id()))
-        .join(name);
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
-}
+mod common;
+use common::{dir, fails, mad, ok, s};
 
 #[test]
 fn demo_runs_the_whole_chain_and_writes_every_artifact() {

@@ -248,14 +248,7 @@ impl LatentDynamics {
 
     /// Load a directory written by [`train`].
     pub fn load(dir: &Path) -> Result<Self> {
-        if !dir.is_dir() {
-            return Err(MadError::InvalidConfig(format!(
-                "dynamics directory `{}` does not exist; train one with `mad dynamics train --out {}`",
-                dir.display(),
-                dir.display()
-            )));
-        }
-        let spec: DynamicsSpec = crate::io::read_json(&dir.join(SPEC_FILE))?;
+        let spec: DynamicsSpec = crate::io::read_model_spec(dir, SPEC_FILE, "mad dynamics train")?;
         spec.network.validate().map_err(|e| MadError::BadFile {
             path: dir.join(SPEC_FILE),
             reason: e,
@@ -404,11 +397,7 @@ pub fn train(
     let net = BranchNet::<f32>::new(&spec.network, &mut stream(seed, Stream::Init));
     let mut rho = DataParallel::new(net, config.threads);
     let mut optimizer = Adam::<f32>::new(config.optimizer);
-    std::fs::create_dir_all(out_dir).map_err(|source| MadError::Io {
-        action: "creating",
-        path: out_dir.to_path_buf(),
-        source,
-    })?;
+    crate::io::create_dir(out_dir)?;
     let metrics_path = out_dir.join("metrics.csv");
     let mut metrics = vec![METRICS_HEADER.to_string()];
     let mut start = 0;

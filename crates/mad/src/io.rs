@@ -63,3 +63,29 @@ pub fn read_json<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T> {
         reason: format!("not valid JSON for this file: {e}"),
     })
 }
+
+/// Create `dir` and its parents, naming it in the error.
+pub fn create_dir(dir: &Path) -> Result<()> {
+    std::fs::create_dir_all(dir).map_err(|source| MadError::Io {
+        action: "creating",
+        path: dir.to_path_buf(),
+        source,
+    })
+}
+
+/// Read a JSON spec from a model directory written by `command`, failing clearly when the
+/// directory does not exist.
+pub fn read_model_spec<T: serde::de::DeserializeOwned>(
+    dir: &Path,
+    file: &str,
+    command: &str,
+) -> Result<T> {
+    if !dir.is_dir() {
+        return Err(MadError::InvalidConfig(format!(
+            "model directory `{}` does not exist; train one with `{command} --out {}`",
+            dir.display(),
+            dir.display()
+        )));
+    }
+    read_json(&dir.join(file))
+}

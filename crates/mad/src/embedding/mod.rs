@@ -239,14 +239,7 @@ impl Embedding {
 
     /// Load a model directory written by training.
     pub fn load(dir: &Path) -> Result<Self> {
-        if !dir.is_dir() {
-            return Err(MadError::InvalidConfig(format!(
-                "model directory `{}` does not exist; train one with `mad embed train --out {}`",
-                dir.display(),
-                dir.display()
-            )));
-        }
-        let spec: EmbeddingSpec = crate::io::read_json(&dir.join(SPEC_FILE))?;
+        let spec: EmbeddingSpec = crate::io::read_model_spec(dir, SPEC_FILE, "mad embed train")?;
         spec.network.validate().map_err(|e| MadError::BadFile {
             path: dir.join(SPEC_FILE),
             reason: e,
@@ -261,11 +254,7 @@ impl Embedding {
 
     /// Save `spec` and the network's weights into `dir` (created if needed).
     pub fn save(dir: &Path, spec: &EmbeddingSpec, net: &Mlp<f32>) -> Result<()> {
-        std::fs::create_dir_all(dir).map_err(|source| MadError::Io {
-            action: "creating",
-            path: dir.to_path_buf(),
-            source,
-        })?;
+        crate::io::create_dir(dir)?;
         save_weights(&dir.join(WEIGHTS_FILE), net, None)?;
         crate::io::write_json(&dir.join(SPEC_FILE), spec)
     }

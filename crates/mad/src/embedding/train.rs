@@ -133,11 +133,7 @@ pub fn train(
     let mut optimizer = Adam::<f32>::new(config.optimizer);
     let mut start_step = 0;
 
-    std::fs::create_dir_all(out_dir).map_err(|source| MadError::Io {
-        action: "creating",
-        path: out_dir.to_path_buf(),
-        source,
-    })?;
+    crate::io::create_dir(out_dir)?;
     let metrics_path = out_dir.join("metrics.csv");
     let mut metrics = vec![METRICS_HEADER.to_string()];
     if resume {

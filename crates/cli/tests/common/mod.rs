@@ -1,0 +1,46 @@
+//! Helpers shared by the CLI tests: run the real `mad` binary and make scratch space.
+#![allow(dead_code)] // each test binary uses its own subset
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+/// Run `mad` with `args`.
+pub fn mad(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_mad"))
+        .args(args)
+        .output()
+        .expect("the mad binary runs")
+}
+
+/// Run `mad`, require success, return its stdout.
+pub fn ok(args: &[&str]) -> String {
+    let out = mad(args);
+    assert!(
+        out.status.success(),
+        "mad {args:?} failed:\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8(out.stdout).unwrap()
+}
+
+/// Run `mad`, require failure, return its stderr.
+pub fn fails(args: &[&str]) -> String {
+    let out = mad(args);
+    assert!(!out.status.success(), "mad {args:?} should fail");
+    String::from_utf8(out.stderr).unwrap()
+}
+
+/// A fresh, empty directory for one test (per process and name).
+pub fn dir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir()
+        .join(format!("mad-cli-test-{}", std::process::id()))
+        .join(name);
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// A path as `&str` for an argument list.
+pub fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
