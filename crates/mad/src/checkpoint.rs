@@ -45,6 +45,16 @@ pub fn latest(out_dir: &Path) -> Result<Option<PathBuf>> {
     Ok(Some(dir))
 }
 
+/// The latest checkpoint for `--resume`, or an error saying there is none.
+pub fn require_latest(out_dir: &Path) -> Result<PathBuf> {
+    latest(out_dir)?.ok_or_else(|| {
+        MadError::InvalidConfig(format!(
+            "--resume: `{}` holds no checkpoint; start without --resume",
+            out_dir.display()
+        ))
+    })
+}
+
 /// Save a checkpoint for `step`.
 pub fn save<N: Parameters<f32>, S: Serialize>(
     out_dir: &Path,

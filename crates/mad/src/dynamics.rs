@@ -402,12 +402,7 @@ pub fn train(
     let mut metrics = vec![METRICS_HEADER.to_string()];
     let mut start = 0;
     if resume {
-        let ckpt = checkpoint::latest(out_dir)?.ok_or_else(|| {
-            MadError::InvalidConfig(format!(
-                "--resume: `{}` holds no checkpoint; start without --resume",
-                out_dir.display()
-            ))
-        })?;
+        let ckpt = checkpoint::require_latest(out_dir)?;
         let (state, _): (CheckpointState, _) =
             checkpoint::load(&ckpt, &mut rho.master, &mut optimizer)?;
         if state.config != *config || state.seed != seed {

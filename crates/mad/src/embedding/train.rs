@@ -137,12 +137,7 @@ pub fn train(
     let metrics_path = out_dir.join("metrics.csv");
     let mut metrics = vec![METRICS_HEADER.to_string()];
     if resume {
-        let ckpt = checkpoint::latest(out_dir)?.ok_or_else(|| {
-            MadError::InvalidConfig(format!(
-                "--resume: `{}` holds no checkpoint; start without --resume",
-                out_dir.display()
-            ))
-        })?;
+        let ckpt = checkpoint::require_latest(out_dir)?;
         let (state, extra): (CheckpointState, _) =
             checkpoint::load(&ckpt, &mut phi.master, &mut optimizer)?;
         let priorities = extra.get("priorities").ok_or_else(|| MadError::BadFile {
