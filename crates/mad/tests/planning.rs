@@ -260,3 +260,43 @@ fn bad_settings_and_pairings_are_refused() {
         .to_string();
     assert!(err.contains("does not exist"), "{err}");
 }
+
+#[test]
+fn a_resumed_dynamics_run_ends_with_identical_weights() {
+    let (_, data, mut emb, _) = trained("dyn-resume", DynamicsOutput::Residual);
+    let config = DynamicsConfig {
+        steps: 400,
+        checkpoint_every: 100,
+        log_every: 50,
+        ..DynamicsConfig::preset(DynamicsPreset::Quick)
+    };
+    let straight = tmp("dyn-straight");
+    train_dynamics(&data, &mut emb, &config, 3, &straight, false, |_, _| {}).unwrap();
+    let resumed = tmp("dyn-resumed");
+    let killed = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        train_dynamics(
+            &data,
+            &mut emb.clone(),
+            &config,
+            3,
+            &resumed,
+            false,
+            |step, _| {
+                if step == 250 {
+                    panic!("killed");
+                }
+            },
+        )
+    }));
+    assert!(killed.is_err());
+    let s = train_dynamics(&data, &mut emb, &config, 3, &resumed, true, |_, _| {}).unwrap();
+    assert_eq!(s.resumed_from, 200);
+    assert_eq!(
+        std::fs::read(straight.join("weights.safetensors")).unwrap(),
+        std::fs::read(resumed.join("weights.safetensors")).unwrap()
+    );
+    assert_eq!(
+        std::fs::read_to_string(straight.join("metrics.csv")).unwrap(),
+        std::fs::read_to_string(resumed.join("metrics.csv")).unwrap()
+    );
+}
