@@ -182,8 +182,8 @@ impl PairDistance {
     pub fn distance<T: Scalar>(self, a: &[T], b: &[T]) -> T {
         let diffs = a.iter().zip(b).map(|(&x, &y)| (x - y).abs());
         match self {
-            PairDistance::L1 => diffs.sum(),
-            PairDistance::L2 => diffs.map(|d| d * d).sum::<T>().sqrt(),
+            PairDistance::L1 => lane_sum(a, b, |d| d),
+            PairDistance::L2 => lane_sum(a, b, |d| d * d).sqrt(),
             PairDistance::Lp { p } => diffs
                 .map(|d| d.powf(T::of(p)))
                 .sum::<T>()
@@ -225,6 +225,26 @@ impl PairDistance {
             *gb = *gb - scale * g;
         }
     }
+}
+
+/// `Σ f(|a_i − b_i|)` accumulated in 8 independent lanes, which the compiler can keep in
+/// one vector register (a single running sum cannot be vectorized without reordering).
+fn lane_sum<T: Scalar>(a: &[T], b: &[T], f: impl Fn(T) -> T) -> T {
+    assert_eq!(a.len(), b.len(), "distance: vectors differ in length");
+    let mut acc = [T::zero(); 8];
+    let (ca, cb) = (a.chunks_exact(8), b.chunks_exact(8));
+    let (ra, rb) = (ca.remainder(), cb.remainder());
+    for (x, y) in ca.zip(cb) {
+        for l in 0..8 {
+            acc[l] = acc[l] + f((x[l] - y[l]).abs());
+        }
+    }
+    let mut total =
+        ((acc[0] + acc[4]) + (acc[1] + acc[5])) + ((acc[2] + acc[6]) + (acc[3] + acc[7]));
+    for (&x, &y) in ra.iter().zip(rb) {
+        total = total + f((x - y).abs());
+    }
+    total
 }
 
 /// How per-pair losses are combined.
