@@ -8,8 +8,9 @@ use crate::error::{MadError, Result};
 use crate::nn::checkpoint::{load_buffers, load_weights, save_buffers, save_weights};
 use crate::nn::optim::AdamState;
 use crate::nn::{Adam, Parameters};
+use mad_envs::Rng;
 use serde::de::DeserializeOwned;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
@@ -43,6 +44,70 @@ pub fn latest(out_dir: &Path) -> Result<Option<PathBuf>> {
         });
     }
     Ok(Some(dir))
+}
+
+/// The loop's own state, saved as `state.json` beside a checkpoint's tensors.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LoopState<C> {
+    /// Steps done.
+    pub step: usize,
+    /// The training RNG at that step.
+    pub rng: Rng,
+    /// The run's master seed.
+    pub seed: u64,
+    /// The run's settings.
+    pub config: C,
+}
+
+/// `config.json` beside every result: the seed and the fully resolved settings of the run.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ResolvedConfig<C> {
+    /// Master seed.
+    pub seed: u64,
+    /// Settings.
+    pub config: C,
+}
+
+/// The file every trainer writes its [`ResolvedConfig`] to.
+pub const CONFIG_FILE: &str = "config.json";
+
+/// Write `DIR/config.json`.
+pub fn write_resolved_config<C: Serialize>(out_dir: &Path, seed: u64, config: &C) -> Result<()> {
+    crate::io::write_json(&out_dir.join(CONFIG_FILE), &ResolvedConfig { seed, config })
+}
+
+/// What [`resume`] restored besides the network and optimizer.
+#[derive(Debug)]
+pub struct Resumed<C> {
+    /// The loop state.
+    pub state: LoopState<C>,
+    /// The extra buffers by name.
+    pub extra: HashMap<String, Vec<f32>>,
+    /// The checkpoint's directory (for messages).
+    pub dir: PathBuf,
+}
+
+/// For `--resume`: restore the latest checkpoint in `out_dir` into `net` and `optimizer`,
+/// refusing one made with other settings or another seed.
+pub fn resume<N: Parameters<f32>, C: PartialEq + DeserializeOwned>(
+    out_dir: &Path,
+    net: &mut N,
+    optimizer: &mut Adam<f32>,
+    seed: u64,
+    config: &C,
+) -> Result<Resumed<C>> {
+    let dir = require_latest(out_dir)?;
+    let (state, extra): (LoopState<C>, _) = load(&dir, net, optimizer)?;
+    if state.config != *config || state.seed != seed {
+        return Err(MadError::InvalidConfig(format!(
+            "--resume: the checkpoint in `{}` was made with another config or seed (seed {}); resume with the same settings",
+            dir.display(),
+            state.seed
+        )));
+    }
+    Ok(Resumed { state, extra, dir })
 }
 
 /// The latest checkpoint for `--resume`, or an error saying there is none.

@@ -306,15 +306,6 @@ pub struct DynamicsSummary {
     pub resumed_from: usize,
 }
 
-#[derive(Debug, Clone, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-struct CheckpointState {
-    step: usize,
-    rng: Rng,
-    seed: u64,
-    config: DynamicsConfig,
-}
-
 /// Transitions (row t → t + 1) of the given trajectories.
 fn transitions(dataset: &Dataset, trajectories: &[usize]) -> Vec<usize> {
     trajectories
@@ -330,6 +321,8 @@ struct Worker {
     z: Matrix<f32>,
     a: Matrix<f32>,
     target: Matrix<f32>,
+    /// ρ's prediction (reused across steps).
+    pred: Matrix<f32>,
     grad: Matrix<f32>,
     scale: f32,
 }
@@ -402,23 +395,13 @@ pub fn train(
     let mut metrics = vec![METRICS_HEADER.to_string()];
     let mut start = 0;
     if resume {
-        let ckpt = checkpoint::require_latest(out_dir)?;
-        let (state, _): (CheckpointState, _) =
-            checkpoint::load(&ckpt, &mut rho.master, &mut optimizer)?;
-        if state.config != *config || state.seed != seed {
-            return Err(MadError::InvalidConfig(format!(
-                "--resume: the checkpoint in `{}` was made with another config or seed; resume with the same settings",
-                ckpt.display()
-            )));
-        }
+        let state =
+            checkpoint::resume(out_dir, &mut rho.master, &mut optimizer, seed, config)?.state;
         rng = state.rng;
         start = state.step;
         metrics = checkpoint::metrics_until(&metrics_path, METRICS_HEADER, start)?;
     }
-    crate::io::write_json(
-        &out_dir.join("config.json"),
-        &serde_json::json!({ "seed": seed, "config": config }),
-    )?;
+    checkpoint::write_resolved_config(out_dir, seed, config)?;
 
     let blocks = split_even(config.batch_size, config.threads);
     let mut workers: Vec<Worker> = blocks
@@ -427,12 +410,13 @@ pub fn train(
             z: Matrix::zeros(b.len(), d),
             a: Matrix::zeros(b.len(), n_actions),
             target: Matrix::zeros(b.len(), d),
+            pred: Matrix::default(),
             grad: Matrix::zeros(0, 0),
             scale: b.len() as f32 / config.batch_size as f32,
         })
         .collect();
     let residual = config.output == DynamicsOutput::Residual;
-    let mut interval_loss = 0.0;
+    let (mut interval_loss, mut interval_steps) = (0.0, 0usize);
     let (mut last_loss, mut one_step, mut h_step) = (f64::NAN, f64::NAN, f64::NAN);
     let mut batch_rows = vec![0usize; config.batch_size];
 
@@ -453,14 +437,13 @@ pub fn train(
 
         // Learn: MSE(ρ(z, a), z′), gradients summed over workers, one AdamW step.
         let losses = rho.gradients(&mut workers, |net, wk| {
-            let f = net.forward(&wk.z, &wk.a);
-            let mut pred = f.clone();
+            wk.pred.copy_from(net.forward(&wk.z, &wk.a));
             if residual {
-                for (p, &z) in pred.as_mut_slice().iter_mut().zip(wk.z.as_slice()) {
+                for (p, &z) in wk.pred.as_mut_slice().iter_mut().zip(wk.z.as_slice()) {
                     *p += z;
                 }
             }
-            let l = mse(&pred, &wk.target, &mut wk.grad);
+            let l = mse(&wk.pred, &wk.target, &mut wk.grad);
             let scale = wk.scale;
             wk.grad.as_mut_slice().iter_mut().for_each(|g| *g *= scale);
             net.backward(&wk.grad, InputGrad::Skip);
@@ -468,13 +451,13 @@ pub fn train(
         });
         optimizer.step(&mut rho.master);
         interval_loss += losses.iter().sum::<f64>();
+        interval_steps += 1;
 
         // Log, with held-out prediction errors.
         let done = step + 1;
         if done % config.log_every == 0 || done == config.steps {
-            let since = done - (done - 1) / config.log_every * config.log_every;
-            last_loss = interval_loss / since as f64;
-            interval_loss = 0.0;
+            last_loss = interval_loss / interval_steps as f64;
+            (interval_loss, interval_steps) = (0.0, 0);
             let mut model = LatentDynamics::new(spec.clone(), &rho.master);
             (one_step, h_step) = held_out_errors(
                 dataset,
@@ -489,7 +472,7 @@ pub fn train(
         }
         if done % config.checkpoint_every == 0 && done < config.steps {
             checkpoint::write_metrics(&metrics_path, &metrics)?;
-            let state = CheckpointState {
+            let state = checkpoint::LoopState {
                 step: done,
                 rng: rng.clone(),
                 seed,

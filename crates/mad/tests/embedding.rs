@@ -2,12 +2,13 @@
 //! checkpoints resume to identical weights, the anchor-priority fallback works, and bad
 //! settings are refused.
 
+use mad::checkpoint::latest as latest_checkpoint;
 use mad::data::collect::{collect, CollectConfig, RandomPolicy};
 use mad::data::Dataset;
 use mad::embedding::eval::evaluate;
 use mad::embedding::pairs::PairIndex;
 use mad::embedding::sampler::{PairBatch, PairSampler, SamplerConfig};
-use mad::embedding::train::{latest_checkpoint, train};
+use mad::embedding::train::train;
 use mad::embedding::{Embedding, EmbeddingConfig, Preset};
 use mad::envs::{Env, EnvId, GridMap, GridWorld, Rng, TimeLimit};
 use rand::SeedableRng;

@@ -16,7 +16,7 @@
 //! form one more trajectory, treated as truncated. Members are stored uncompressed (like
 //! `numpy.savez`); compressed members (`numpy.savez_compressed`) are read too.
 
-use super::npy::{read_npy, write_npy, Dtype, NpyArray, NpyData, NpyDataRef};
+use super::npy::{read_npy, write_npy, NpyArray, NpyData, NpyDataRef};
 use super::{Actions, Dataset, DatasetMeta, Provenance};
 use crate::error::{MadError, Result};
 use mad_envs::Space;
@@ -498,15 +498,4 @@ fn read_arrays<R: Read + Seek>(
         terminated,
         truncated,
     ))
-}
-
-/// Convenience for tests and tools: the dtype names of every array in an archive.
-pub fn describe(path: &Path) -> Result<Vec<(String, Dtype, Vec<usize>)>> {
-    let mut npz = Npz::open(path)?;
-    let mut out = Vec::new();
-    for name in npz.names() {
-        let a = npz.array(&name)?;
-        out.push((name, a.dtype(), a.shape));
-    }
-    Ok(out)
 }

@@ -215,8 +215,6 @@ pub struct EmbeddingSpec {
 pub const SPEC_FILE: &str = "embedding.json";
 /// The weights.
 pub const WEIGHTS_FILE: &str = "weights.safetensors";
-/// The resolved training config.
-pub const CONFIG_FILE: &str = "config.json";
 
 /// A trained embedding, ready to encode observations.
 #[derive(Debug, Clone)]

@@ -12,17 +12,13 @@
 
 use super::pairs::PairIndex;
 use super::sampler::{PairBatch, PairSampler};
-use super::{
-    normalize, Embedding, EmbeddingConfig, EmbeddingSpec, InputNormalization, CONFIG_FILE,
-};
+use super::{normalize, Embedding, EmbeddingConfig, EmbeddingSpec, InputNormalization};
 use crate::checkpoint;
 use crate::data::Dataset;
 use crate::error::{MadError, Result};
 use crate::nn::loss::{mad_loss, upper_bound_violation, Reduction};
 use crate::nn::{split_even, Adam, DataParallel, InputGrad, Matrix, Mlp};
 use crate::seed::{stream, Stream};
-use mad_envs::Rng;
-use serde::{Deserialize, Serialize};
 use std::path::Path;
 
 /// The columns of `metrics.csv`, defined once.
@@ -53,16 +49,6 @@ pub struct TrainSummary {
     pub n_pairs: u64,
     /// Whether the O(transitions) anchor approximation was used for priorities.
     pub anchor_priorities: bool,
-}
-
-/// The state saved with a checkpoint besides the tensors.
-#[derive(Debug, Clone, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-struct CheckpointState {
-    step: usize,
-    rng: Rng,
-    seed: u64,
-    config: EmbeddingConfig,
 }
 
 /// One worker's share of a batch: pairs laid out as `[s_i; s′_i]` rows of its block.
@@ -137,37 +123,23 @@ pub fn train(
     let metrics_path = out_dir.join("metrics.csv");
     let mut metrics = vec![METRICS_HEADER.to_string()];
     if resume {
-        let ckpt = checkpoint::require_latest(out_dir)?;
-        let (state, extra): (CheckpointState, _) =
-            checkpoint::load(&ckpt, &mut phi.master, &mut optimizer)?;
+        let checkpoint::Resumed {
+            state,
+            extra,
+            dir: ckpt,
+        } = checkpoint::resume(out_dir, &mut phi.master, &mut optimizer, seed, config)?;
         let priorities = extra.get("priorities").ok_or_else(|| MadError::BadFile {
             path: ckpt.clone(),
             reason: "no replay priorities in the checkpoint".into(),
         })?;
         sampler
             .set_priorities(priorities)
-            .map_err(|reason| MadError::BadFile {
-                path: ckpt.clone(),
-                reason,
-            })?;
-        if state.config != *config || state.seed != seed {
-            return Err(MadError::InvalidConfig(format!(
-                "--resume: the checkpoint in `{}` was made with another config or seed (seed {}); resume with the same settings",
-                ckpt.display(),
-                state.seed
-            )));
-        }
+            .map_err(|reason| MadError::BadFile { path: ckpt, reason })?;
         rng = state.rng;
         start_step = state.step;
         metrics = checkpoint::metrics_until(&metrics_path, METRICS_HEADER, start_step)?;
     }
-    crate::io::write_json(
-        &out_dir.join(CONFIG_FILE),
-        &ResolvedConfig {
-            seed,
-            config: config.clone(),
-        },
-    )?;
+    checkpoint::write_resolved_config(out_dir, seed, config)?;
 
     let batch_size = config.batch_size;
     let blocks = split_even(batch_size, config.threads);
@@ -189,6 +161,7 @@ pub fn train(
     };
     let (c, distance) = (config.penalty_weight as f32, config.distance);
     let mut interval = Sums::default();
+    let mut interval_steps = 0usize;
     let mut last_loss = f64::NAN;
 
     for step in start_step..config.steps {
@@ -247,13 +220,13 @@ pub fn train(
             interval.penalty += s.penalty;
             interval.violations += s.violations;
         }
+        interval_steps += 1;
         let done = step + 1;
         if done % config.log_every == 0 || done == config.steps {
-            let pairs =
-                (batch_size * (done - (done - 1) / config.log_every * config.log_every)) as f64;
+            let pairs = (batch_size * interval_steps) as f64;
             let norm = match config.reduction {
                 Reduction::Mean => 1.0 / pairs,
-                Reduction::Sum => 1.0 / (pairs / batch_size as f64),
+                Reduction::Sum => 1.0 / interval_steps as f64,
             };
             let (objective, penalty) = (interval.objective * norm, interval.penalty * norm);
             last_loss = objective + penalty;
@@ -262,7 +235,7 @@ pub fn train(
                 interval.violations / pairs,
                 sampler.mean_priority()
             ));
-            interval = Sums::default();
+            (interval, interval_steps) = (Sums::default(), 0);
             on_progress(Progress {
                 step: done,
                 total: config.steps,
@@ -271,7 +244,7 @@ pub fn train(
         }
         if done % config.checkpoint_every == 0 && done < config.steps {
             checkpoint::write_metrics(&metrics_path, &metrics)?;
-            let state = CheckpointState {
+            let state = checkpoint::LoopState {
                 step: done,
                 rng: rng.clone(),
                 seed,
@@ -293,16 +266,6 @@ pub fn train(
         n_pairs,
         anchor_priorities,
     })
-}
-
-/// `config.json`: the seed and the fully resolved settings of the run.
-#[derive(Debug, Clone, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct ResolvedConfig {
-    /// Master seed.
-    pub seed: u64,
-    /// Settings.
-    pub config: EmbeddingConfig,
 }
 
 /// Per-dimension mean and standard deviation of the dataset's observations (a constant
@@ -332,9 +295,4 @@ fn standardization(dataset: &Dataset) -> (Vec<f32>, Vec<f32>) {
         })
         .collect();
     (mean.into_iter().map(|m| m as f32).collect(), std)
-}
-
-/// The checkpoint `DIR/checkpoints/latest` points to, if any.
-pub fn latest_checkpoint(out_dir: &Path) -> Result<Option<std::path::PathBuf>> {
-    checkpoint::latest(out_dir)
 }
