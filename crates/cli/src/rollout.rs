@@ -1,4 +1,4 @@
-//! `mad rollout` and (for now) `mad demo`: run a policy and report per-episode figures.
+//! `mad rollout`: run a policy and report per-episode figures.
 
 use crate::progress;
 use clap::{Args, ValueEnum};

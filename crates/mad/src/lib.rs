@@ -11,6 +11,7 @@
 //! * [`nn`]: the dense-network engine (MLPs, losses, Adam/AdamW, safetensors).
 //! * [`planner`]: Plan-Dist, model-predictive control in latent space (Algorithm 1).
 //! * [`seed`]: one master seed split into named RNG streams.
+//! * [`checkpoint`]: trainer checkpoints and exact resume.
 //! * [`io`]: atomic file writes.
 
 pub mod checkpoint;
