@@ -12,6 +12,7 @@
 //! ```
 //! Scalars are computed in f64 and cast to the element type, as torch does.
 
+use super::error::NnError;
 use super::param::{ParamGroup, Parameters};
 use super::scalar::Scalar;
 use serde::{Deserialize, Serialize};
@@ -46,21 +47,30 @@ pub struct AdamConfig {
 
 impl AdamConfig {
     /// Check the settings, naming what is wrong.
-    pub fn validate(&self) -> Result<(), String> {
+    pub fn validate(&self) -> Result<(), NnError> {
         let (b1, b2) = self.betas;
         if !(self.lr.is_finite() && self.lr > 0.0) {
-            return Err(format!("learning rate must be positive, got {}", self.lr));
+            return Err(NnError::setting(
+                "lr",
+                format!("the learning rate must be positive, got {}", self.lr),
+            ));
         }
         if !((0.0..1.0).contains(&b1) && (0.0..1.0).contains(&b2)) {
-            return Err(format!("betas must lie in [0, 1), got ({b1}, {b2})"));
+            return Err(NnError::setting(
+                "betas",
+                format!("must lie in [0, 1), got ({b1}, {b2})"),
+            ));
         }
         if !(self.eps.is_finite() && self.eps >= 0.0) {
-            return Err(format!("eps must be non-negative, got {}", self.eps));
+            return Err(NnError::setting(
+                "eps",
+                format!("must be non-negative, got {}", self.eps),
+            ));
         }
         if !(self.weight_decay.is_finite() && self.weight_decay >= 0.0) {
-            return Err(format!(
-                "weight decay must be non-negative, got {}",
-                self.weight_decay
+            return Err(NnError::setting(
+                "weight_decay",
+                format!("must be non-negative, got {}", self.weight_decay),
             ));
         }
         Ok(())

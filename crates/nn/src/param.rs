@@ -1,7 +1,7 @@
 //! Parameter initialization, optimizer groups and tensor names.
 
 use super::scalar::Scalar;
-use crate::envs::Rng;
+use crate::Rng;
 use rand::Rng as _;
 use rand_distr::{Distribution, StandardNormal};
 use serde::{Deserialize, Serialize};
@@ -14,6 +14,9 @@ pub enum Init {
     PytorchDefault,
     /// He/Kaiming normal for ReLU (fan_in): weight ~ N(0, 2/fan_in), bias 0.
     KaimingNormal,
+    /// `torch.nn.init.kaiming_normal_(w, nonlinearity="selu")`, the authors' encoder
+    /// initialization: weight ~ N(0, (3/4)²/fan_in) (PyTorch's SELU gain is 3/4), bias 0.
+    KaimingNormalSelu,
     /// LeCun normal, the initialization SELU's self-normalization assumes:
     /// weight ~ N(0, 1/fan_in), bias 0.
     LecunNormal,
@@ -29,8 +32,11 @@ impl Init {
                 xs.iter_mut()
                     .for_each(|x| *x = T::of(rng.random_range(-bound..bound)));
             }
-            (Init::KaimingNormal | Init::LecunNormal, true) => xs.fill(T::zero()),
+            (Init::KaimingNormal | Init::KaimingNormalSelu | Init::LecunNormal, true) => {
+                xs.fill(T::zero())
+            }
             (Init::KaimingNormal, false) => normal(xs, (2.0 / fan_in).sqrt(), rng),
+            (Init::KaimingNormalSelu, false) => normal(xs, 0.75 / fan_in.sqrt(), rng),
             (Init::LecunNormal, false) => normal(xs, (1.0 / fan_in).sqrt(), rng),
         }
     }

@@ -9,7 +9,8 @@ use super::activation::Activation;
 use super::matrix::{gemm, Matrix, View};
 use super::param::{Buffers, Groups, Init, ParamGroup, Parameters, TensorLayout};
 use super::scalar::Scalar;
-use crate::envs::Rng;
+use crate::error::NnError;
+use crate::Rng;
 use serde::{Deserialize, Serialize};
 
 /// The settings that build an [`Mlp`].
@@ -377,15 +378,21 @@ impl<T: Scalar> Parameters<T> for Mlp<T> {
 
 impl MlpConfig {
     /// Check the config, naming what is wrong.
-    pub fn validate(&self) -> Result<(), String> {
+    pub fn validate(&self) -> Result<(), NnError> {
         if self.sizes.len() < 2 {
-            return Err(format!(
-                "an MLP needs at least an input and an output size, got sizes {:?}",
-                self.sizes
+            return Err(NnError::setting(
+                format!("{}sizes", self.name_prefix),
+                format!(
+                    "an MLP needs at least an input and an output size, got {:?}",
+                    self.sizes
+                ),
             ));
         }
         if let Some(i) = self.sizes.iter().position(|&s| s == 0) {
-            return Err(format!("layer size {i} is 0 in sizes {:?}", self.sizes));
+            return Err(NnError::setting(
+                format!("{}sizes", self.name_prefix),
+                format!("layer size {i} is 0 in {:?}", self.sizes),
+            ));
         }
         Ok(())
     }

@@ -1,7 +1,6 @@
 //! Row-major matrices and the one place that calls the GEMM crate.
 
 use super::scalar::Scalar;
-use std::sync::atomic::{AtomicUsize, Ordering};
 
 /// A dense row-major matrix: element `(r, c)` is `data[r * cols + c]`.
 #[derive(Debug, Clone, PartialEq, Default)]
@@ -75,22 +74,6 @@ impl<T: Scalar> Matrix<T> {
     }
 }
 
-static THREADS: AtomicUsize = AtomicUsize::new(1);
-
-/// Set the number of threads matrix products may use (like `torch.set_num_threads`).
-/// Results do not depend on it: every output element is summed in the same order.
-pub fn set_num_threads(n: usize) {
-    THREADS.store(n.max(1), Ordering::Relaxed);
-}
-
-/// The thread count set by [`set_num_threads`] (default 1).
-pub fn num_threads() -> usize {
-    THREADS.load(Ordering::Relaxed)
-}
-
-/// Below this many multiply-adds a product runs on one thread: splitting costs more.
-const PARALLEL_MIN_MACS: usize = 1 << 20;
-
 /// A strided view of a matrix operand: element `(i, j)` is `data[i * row_stride + j * col_stride]`.
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct View<'a, T> {
@@ -156,12 +139,6 @@ pub(crate) fn gemm<T: Scalar>(
     );
     assert!(lhs.data.len() > lhs.max_index(m, k), "gemm: lhs too short");
     assert!(rhs.data.len() > rhs.max_index(k, n), "gemm: rhs too short");
-    let threads = num_threads();
-    let parallelism = if threads > 1 && m * n * k >= PARALLEL_MIN_MACS {
-        gemm::Parallelism::Rayon(threads)
-    } else {
-        gemm::Parallelism::None
-    };
     // The strides are below the slice lengths (asserted above), so they fit in isize.
     let s = |x: usize| x as isize;
     // SAFETY: the asserts above guarantee that every index gemm touches,
@@ -188,7 +165,9 @@ pub(crate) fn gemm<T: Scalar>(
             false,
             false,
             false,
-            parallelism,
+            // One thread per product: training parallelizes over the batch instead
+            // (`DataParallel`), with thread counts passed by the caller, never global.
+            gemm::Parallelism::None,
         );
     }
 }

@@ -6,7 +6,7 @@ use super::matrix::Matrix;
 use super::mlp::{InputGrad, Mlp, MlpConfig};
 use super::param::{Buffers, Groups, Parameters, TensorLayout};
 use super::scalar::Scalar;
-use crate::envs::Rng;
+use crate::Rng;
 use serde::{Deserialize, Serialize};
 
 /// The settings of a [`BranchNet`]; `head.sizes[0]` must equal the two branch outputs' sum.
@@ -23,15 +23,18 @@ pub struct BranchNetConfig {
 
 impl BranchNetConfig {
     /// Check the config, naming what is wrong.
-    pub fn validate(&self) -> Result<(), String> {
+    pub fn validate(&self) -> Result<(), crate::NnError> {
         self.left.validate()?;
         self.right.validate()?;
         self.head.validate()?;
         let cat = self.left.sizes.last().unwrap_or(&0) + self.right.sizes.last().unwrap_or(&0);
         if self.head.sizes[0] != cat {
-            return Err(format!(
-                "the head's input size {} must equal the branches' output sizes added ({cat})",
-                self.head.sizes[0]
+            return Err(crate::NnError::setting(
+                format!("{}sizes", self.head.name_prefix),
+                format!(
+                    "the head's input size {} must equal the branches' output sizes added ({cat})",
+                    self.head.sizes[0]
+                ),
             ));
         }
         Ok(())
