@@ -181,7 +181,8 @@ fn envs(args: &EnvBenchArgs) -> anyhow::Result<()> {
 
 /// Collect, write, then load in a fresh `mad data info` process that reports its peak RSS.
 fn data(args: &DataBenchArgs) -> anyhow::Result<()> {
-    use mad::data::collect::{collect, CollectConfig, RandomPolicy};
+    use mad::data::collect::{collect, CollectConfig};
+    use mad::policy::RandomPolicy;
     let id: EnvId = args.env.parse()?;
     let mut env = id.make()?;
     let limit = env.spec().max_episode_steps.unwrap_or(1000);
@@ -248,10 +249,10 @@ fn data(args: &DataBenchArgs) -> anyhow::Result<()> {
 fn plan(args: &PlanBenchArgs) -> anyhow::Result<()> {
     use mad::dynamics::{DynamicsConfig, DynamicsPreset, DynamicsSpec, LatentDynamics};
     use mad::embedding::{Embedding, EmbeddingConfig, EmbeddingSpec, Preset};
-    use mad::goal_eval::{run_episodes, Budget, GoalPolicy};
+    use mad::eval::{run_episodes, Budget};
     use mad::nn::{BranchNet, Mlp};
     use mad::planner::{PlanDistPolicy, PlannerConfig};
-    mad::nn::set_num_threads(1);
+    use mad::policy::{EpisodeStart, Policy};
     let id: EnvId = args.env.parse()?;
     let mut env = id.make()?;
     let n_actions = match env.spec().action_space {
@@ -290,7 +291,10 @@ fn plan(args: &PlanBenchArgs) -> anyhow::Result<()> {
     let mut env_rng = stream(0, Stream::Eval);
     let obs = env.reset(&mut env_rng);
     let goal = env.sample_goal(&mut env_rng);
-    policy.set_goal(&goal)?;
+    policy.start_episode(&EpisodeStart {
+        goal: Some(&goal),
+        max_steps: None,
+    })?;
     let mut times = Vec::with_capacity(args.decisions);
     for i in 0..args.decisions + 500 {
         let t = Instant::now();
@@ -330,8 +334,9 @@ fn plan(args: &PlanBenchArgs) -> anyhow::Result<()> {
 
 /// The paper preset on 100 random-policy GridWorld trajectories of 200 steps.
 fn embed(args: &EmbedBenchArgs) -> anyhow::Result<()> {
-    use mad::data::collect::{collect, CollectConfig, RandomPolicy};
+    use mad::data::collect::{collect, CollectConfig};
     use mad::embedding::{EmbeddingConfig, Preset};
+    use mad::policy::RandomPolicy;
     let mut env = crate::envs_cmd::make_env("GridWorld-v0", Some(200))?;
     let mut policy = RandomPolicy::new(env.spec().action_space.clone());
     let config = CollectConfig {
@@ -341,13 +346,13 @@ fn embed(args: &EmbedBenchArgs) -> anyhow::Result<()> {
     };
     let data = collect(&mut env, "GridWorld-v0", &mut policy, config, |_, _| {})?;
     let mut cfg = EmbeddingConfig::preset(Preset::Paper);
-    cfg.steps = args.steps;
-    cfg.threads = args.threads;
-    cfg.checkpoint_every = cfg.steps.div_ceil(cfg.log_every) * cfg.log_every;
+    cfg.schedule.steps = args.steps;
+    cfg.schedule.threads = args.threads;
+    cfg.schedule.checkpoint_every = None;
     let dir = std::env::temp_dir().join(format!("mad-bench-embed-{}", std::process::id()));
-    mad::nn::set_num_threads(1);
+    std::fs::remove_dir_all(&dir).ok();
     let t = Instant::now();
-    mad::embedding::train::train(&data, &cfg, 0, &dir, false, |_| {})?;
+    mad::embedding::train::train(&data, &cfg, 0, mad::run::RunDir::fresh(&dir)?, |_| {})?;
     let secs = t.elapsed().as_secs_f64();
     std::fs::remove_dir_all(&dir).ok();
     let ms = secs / args.steps as f64 * 1e3;

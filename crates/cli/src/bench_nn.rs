@@ -17,12 +17,13 @@
 
 use anyhow::Context;
 use clap::Args;
+use mad::embedding::loss::{mad_loss, Reduction};
+use mad::embedding::Distance;
 use mad::envs::Rng;
-use mad::nn::loss::{self, PairDistance, Reduction};
+use mad::nn::loss;
 use mad::nn::{
-    set_num_threads, split_even, Activation, Adam, AdamConfig, AdamKind, BranchNet,
-    BranchNetConfig, DataParallel, FrozenBranchNet, FrozenMlp, Init, InputGrad, Matrix, Mlp,
-    MlpConfig,
+    split_even, Activation, Adam, AdamConfig, AdamKind, BranchNet, BranchNetConfig, DataParallel,
+    FrozenBranchNet, FrozenMlp, Init, InputGrad, Matrix, Mlp, MlpConfig,
 };
 use rand::{Rng as _, SeedableRng};
 use rand_distr::{Distribution, StandardNormal};
@@ -226,12 +227,12 @@ impl PairWorker {
 
     fn run(net: &mut Mlp<f32>, w: &mut PairWorker) -> f32 {
         let z = net.forward(&w.x);
-        let v = loss::mad_loss(
+        let v = mad_loss(
             z,
             &w.d,
             None,
             1.0,
-            PairDistance::L1,
+            Distance::L1,
             Reduction::Mean,
             &mut w.dist,
             &mut w.grad,
@@ -412,8 +413,7 @@ pub fn run(args: &NnBenchArgs) -> anyhow::Result<()> {
     }
     println!();
     for &threads in &args.threads {
-        // Products stay single-threaded; the workers provide the parallelism.
-        set_num_threads(1);
+        // Products are single-threaded; the workers provide the parallelism.
         let ours = measure(args, threads);
         let theirs = if args.pytorch {
             Some(pytorch(args, threads)?)
@@ -439,6 +439,5 @@ pub fn run(args: &NnBenchArgs) -> anyhow::Result<()> {
             println!();
         }
     }
-    set_num_threads(1);
     Ok(())
 }

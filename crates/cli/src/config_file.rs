@@ -1,12 +1,39 @@
-//! `--config FILE`: a JSON object whose fields override a preset's, checked by the
-//! settings type itself (unknown fields are refused).
+//! `--config FILE`: a JSON object whose fields override a preset's, merged deeply (a
+//! nested object overrides only the fields it names: `{"optimizer": {"lr": 1e-3}}` keeps
+//! the preset's other optimizer settings), then checked by the settings type itself
+//! (unknown fields are refused). A tagged choice (`{"kind": ...}`) that changes its kind
+//! replaces the preset's object whole, since the old kind's fields do not apply.
 
 use anyhow::Context;
 use serde::de::DeserializeOwned;
 use serde::Serialize;
 use std::path::Path;
 
-/// `preset` with the top-level fields of the JSON object in `path` replaced.
+/// Merge `over` into `base`: objects field by field, anything else replaced.
+fn merge(base: &mut serde_json::Value, over: serde_json::Value) {
+    use serde_json::Value;
+    match (base, over) {
+        (Value::Object(b), Value::Object(o)) => {
+            let kind_changes =
+                matches!((b.get("kind"), o.get("kind")), (Some(x), Some(y)) if x != y);
+            if kind_changes {
+                *b = o;
+                return;
+            }
+            for (k, v) in o {
+                match b.get_mut(&k) {
+                    Some(slot) => merge(slot, v),
+                    None => {
+                        b.insert(k, v);
+                    }
+                }
+            }
+        }
+        (slot, v) => *slot = v,
+    }
+}
+
+/// `preset` with the JSON object in `path` merged over it.
 pub fn with_overrides<T: Serialize + DeserializeOwned>(
     preset: &T,
     path: Option<&Path>,
@@ -17,13 +44,35 @@ pub fn with_overrides<T: Serialize + DeserializeOwned>(
             std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
         let overrides: serde_json::Value = serde_json::from_str(&text)
             .with_context(|| format!("{} is not valid JSON", path.display()))?;
-        let (serde_json::Value::Object(base), serde_json::Value::Object(over)) =
-            (&mut value, overrides)
-        else {
+        if !overrides.is_object() {
             anyhow::bail!("{} must hold a JSON object of settings", path.display());
-        };
-        base.extend(over);
+        }
+        merge(&mut value, overrides);
     }
     let what = path.map_or_else(|| "the preset".to_string(), |p| p.display().to_string());
     serde_json::from_value(value).with_context(|| format!("invalid settings in {what}"))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use serde_json::json;
+
+    #[test]
+    fn nested_objects_merge_field_by_field() {
+        let mut base =
+            json!({"optimizer": {"kind": "adam_w", "lr": 5e-4, "eps": 1e-8}, "steps": 10});
+        merge(&mut base, json!({"optimizer": {"lr": 1e-3}, "window": 5}));
+        assert_eq!(
+            base,
+            json!({"optimizer": {"kind": "adam_w", "lr": 1e-3, "eps": 1e-8}, "steps": 10, "window": 5})
+        );
+    }
+
+    #[test]
+    fn a_new_kind_replaces_the_whole_choice() {
+        let mut base = json!({"sampler": {"kind": "prioritized", "alpha": 0.6}});
+        merge(&mut base, json!({"sampler": {"kind": "uniform"}}));
+        assert_eq!(base, json!({"sampler": {"kind": "uniform"}}));
+    }
 }

@@ -4,11 +4,12 @@
 use crate::progress;
 use anyhow::Context;
 use clap::{Args, Subcommand, ValueEnum};
-use mad::data::collect::{collect, CollectConfig, RandomPolicy};
+use mad::data::collect::{collect, CollectConfig};
 use mad::data::npz::{import_ogbench, read_npz, write_npz};
 use mad::data::stats::{stats, DatasetStats};
 use mad::data::Dataset;
-use mad_envs::{Env, EnvId, GridWorld, KeyDoor};
+use mad::policy::RandomPolicy;
+use mad_envs::{Env, EnvId, GoalEnv, GridWorld, KeyDoor};
 use std::path::{Path, PathBuf};
 
 /// Policies `mad collect` can run.
@@ -102,7 +103,7 @@ pub fn collect_cmd(args: &CollectArgs) -> anyhow::Result<()> {
     }
     let id: EnvId = args.env.parse()?;
     let env = crate::envs_cmd::make_env(&args.env, args.max_steps)?;
-    let mut env: Box<dyn Env> = match args.discretize {
+    let mut env: Box<dyn GoalEnv> = match args.discretize {
         Some(bins) => Box::new(mad_envs::Discretized::new(env, bins)?),
         None => Box::new(env),
     };
@@ -116,8 +117,7 @@ pub fn collect_cmd(args: &CollectArgs) -> anyhow::Result<()> {
         max_steps: None,
         seed: args.seed,
     };
-    let mut dataset = collect(&mut env, &id.name(), &mut policy, config, |_, _| pb.inc(1))?;
-    dataset.meta.action_bins = args.discretize;
+    let dataset = collect(&mut env, &id.name(), &mut policy, config, |_, _| pb.inc(1))?;
     pb.finish_and_clear();
     let collect_secs = start.elapsed().as_secs_f64();
     write_npz(&args.out, &dataset)?;

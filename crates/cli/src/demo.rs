@@ -4,15 +4,17 @@
 
 use crate::progress;
 use clap::Args;
-use mad::data::collect::{collect, CollectConfig, RandomPolicy};
+use mad::data::collect::{collect, CollectConfig};
 use mad::data::npz::write_npz;
 use mad::dynamics::{DynamicsConfig, DynamicsPreset};
 use mad::embedding::eval::{evaluate as eval_embedding, EvalReport};
 use mad::embedding::{EmbeddingConfig, Preset};
-use mad::goal_eval::Budget;
+use mad::eval::Budget;
 use mad::planner::PlannerConfig;
+use mad::policy::RandomPolicy;
+use mad::run::RunDir;
 use mad::seed::{stream, Stream};
-use mad_envs::{Env, EnvId, Space};
+use mad_envs::{Env, EnvId, GoalEnv, Space};
 use serde::Serialize;
 use std::path::PathBuf;
 use std::time::Instant;
@@ -43,6 +45,9 @@ pub struct DemoArgs {
     /// Goal-reaching episodes to evaluate.
     #[arg(long, default_value_t = 200)]
     pub eval_episodes: usize,
+    /// Replace what the run directory holds (once the demo finishes).
+    #[arg(long)]
+    pub overwrite: bool,
 }
 
 #[derive(Debug, Serialize)]
@@ -65,7 +70,8 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
             args.seed
         ))
     });
-    std::fs::create_dir_all(&out)?;
+    let run = crate::run_args::output_dir(&out, false, args.overwrite)?;
+    let work = run.path().to_path_buf();
     println!(
         "mad demo on {id} (seed {}), artifacts in {}",
         args.seed,
@@ -82,7 +88,7 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
     let base = crate::envs_cmd::make_env(&args.env, grid.then_some(args.max_steps))?;
     let bins = matches!(base.spec().action_space, Space::Box { .. })
         .then_some(mad_envs::discretize::SAWYER_DEFAULT_BINS);
-    let mut env: Box<dyn Env> = match bins {
+    let mut env: Box<dyn GoalEnv> = match bins {
         Some(b) => Box::new(mad_envs::Discretized::new(base, b)?),
         None => Box::new(base),
     };
@@ -93,10 +99,9 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
         max_steps: None,
         seed: args.seed,
     };
-    let mut data = collect(&mut env, &id.name(), &mut policy, config, |_, _| pb.inc(1))?;
-    data.meta.action_bins = bins;
+    let data = collect(&mut env, &id.name(), &mut policy, config, |_, _| pb.inc(1))?;
     pb.finish_and_clear();
-    write_npz(&out.join("data.npz"), &data)?;
+    write_npz(&work.join("data.npz"), &data)?;
     println!(
         "[1/4] collected {} trajectories, {} transitions",
         data.n_trajectories(),
@@ -107,15 +112,14 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
     // 2. Train φ and measure it against the exact MAD where that exists.
     let t = Instant::now();
     let mut config = EmbeddingConfig::preset(Preset::Quick);
-    config.steps = args.embed_steps;
-    config.checkpoint_every = config.steps.div_ceil(config.log_every).max(1) * config.log_every;
-    let pb = progress::bar(config.steps as u64, "φ steps");
+    config.schedule.steps = args.embed_steps;
+    config.schedule.checkpoint_every = None;
+    let pb = progress::bar(config.schedule.steps as u64, "φ steps");
     let summary = mad::embedding::train::train(
         &data,
         &config,
         args.seed,
-        &out.join("embedding"),
-        false,
+        RunDir::fresh(&work.join("embedding"))?,
         |p| {
             pb.set_position(p.step as u64);
             pb.set_message(format!("loss {:.4}", p.loss));
@@ -134,20 +138,20 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
     };
     println!(
         "[2/4] trained φ ({} steps, final loss {:.4})",
-        config.steps, summary.final_loss
+        config.schedule.steps, summary.final_loss
     );
     seconds.push(("embedding".to_string(), t.elapsed().as_secs_f64()));
     if grid {
         let heat_goal: Vec<f32> = data.observation(0).to_vec();
         let args_plot = crate::plot::PlotArgs {
-            model: out.join("embedding"),
+            model: work.join("embedding"),
             kind: crate::plot::PlotKind::Heatmap,
             goal: heat_goal,
-            out: out.join("embedding/heatmap.png"),
+            out: work.join("embedding/heatmap.png"),
         };
         crate::plot::run(&args_plot)?;
         crate::plot::run(&crate::plot::PlotArgs {
-            out: out.join("embedding/heatmap.svg"),
+            out: work.join("embedding/heatmap.svg"),
             ..args_plot
         })?;
     }
@@ -155,16 +159,15 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
     // 3. Train ρ with φ frozen.
     let t = Instant::now();
     let mut dconfig = DynamicsConfig::preset(DynamicsPreset::Quick);
-    dconfig.steps = args.dynamics_steps;
-    dconfig.checkpoint_every = dconfig.steps.div_ceil(dconfig.log_every).max(1) * dconfig.log_every;
-    let pb = progress::bar(dconfig.steps as u64, "ρ steps");
+    dconfig.schedule.steps = args.dynamics_steps;
+    dconfig.schedule.checkpoint_every = None;
+    let pb = progress::bar(dconfig.schedule.steps as u64, "ρ steps");
     let dynamics = mad::dynamics::train(
         &data,
         &mut embedding,
         &dconfig,
         args.seed,
-        &out.join("dynamics"),
-        false,
+        RunDir::fresh(&work.join("dynamics"))?,
         |s, l| {
             pb.set_position(s as u64);
             pb.set_message(format!("loss {l:.5}"));
@@ -172,8 +175,9 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
     )?;
     pb.finish_and_clear();
     println!(
-        "[3/4] trained ρ ({} steps): held-out one-step MSE {:.5}, {}-step MSE {:.5}",
-        dconfig.steps, dynamics.one_step_mse, dconfig.eval_horizon, dynamics.h_step_mse
+        "[3/4] trained ρ ({} steps): {}",
+        dconfig.schedule.steps,
+        crate::dynamics_cmd::held_out(&dynamics, dconfig.eval_horizon)
     );
     seconds.push(("dynamics".to_string(), t.elapsed().as_secs_f64()));
 
@@ -186,7 +190,7 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
         PlannerConfig::default(),
         Budget::Episodes(args.eval_episodes),
         args.seed,
-        Some(&out.join("plan")),
+        Some(RunDir::fresh(&work.join("plan"))?),
     )?;
     seconds.push(("plan".to_string(), t.elapsed().as_secs_f64()));
     println!(
@@ -220,7 +224,8 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
         plan,
         seconds,
     };
-    mad::io::write_json(&out.join("report.json"), &report)?;
+    mad::io::write_json(&work.join("report.json"), &report)?;
+    let out = run.finish()?;
     let total: f64 = report.seconds.iter().map(|s| s.1).sum();
     println!(
         "done in {total:.1} s; report, data, models, CSVs and plots in {}",

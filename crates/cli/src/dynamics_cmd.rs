@@ -42,9 +42,8 @@ pub struct TrainArgs {
     /// Master seed.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
-    /// Continue from the latest checkpoint in --out.
-    #[arg(long)]
-    pub resume: bool,
+    #[command(flatten)]
+    pub existing: crate::run_args::ExistingArgs,
     /// Override the number of steps.
     #[arg(long)]
     pub steps: Option<usize>,
@@ -61,7 +60,7 @@ pub fn resolve(args: &TrainArgs) -> anyhow::Result<DynamicsConfig> {
         args.config.as_deref(),
     )?;
     if let Some(s) = args.steps {
-        config.steps = s;
+        config.schedule.steps = s;
     }
     config.validate()?;
     Ok(config)
@@ -72,15 +71,15 @@ pub fn run(cmd: &DynamicsCommand) -> anyhow::Result<()> {
     let config = resolve(args)?;
     let dataset = read_npz(&args.data)?;
     let mut embedding = Embedding::load(&args.embedding)?;
-    let pb = progress::bar(config.steps as u64, "steps");
+    let run = args.existing.open(&args.out)?;
+    let pb = progress::bar(config.schedule.steps as u64, "steps");
     let start = std::time::Instant::now();
     let s = train(
         &dataset,
         &mut embedding,
         &config,
         args.seed,
-        &args.out,
-        args.resume,
+        run,
         |step, loss| {
             pb.set_position(step as u64);
             pb.set_message(format!("loss {loss:.5}"));
@@ -88,15 +87,26 @@ pub fn run(cmd: &DynamicsCommand) -> anyhow::Result<()> {
     )?;
     pb.finish_and_clear();
     println!(
-        "trained ρ on {} for {} steps in {:.1} s: train MSE {:.5}, held-out one-step MSE {:.5}, {}-step MSE {:.5} -> {}",
+        "trained ρ on {} for {} steps in {:.1} s: train MSE {:.5}, {} -> {}",
         dataset.meta.env_id,
-        config.steps,
+        config.schedule.steps,
         start.elapsed().as_secs_f64(),
         s.final_loss,
-        s.one_step_mse,
-        config.eval_horizon,
-        s.h_step_mse,
+        held_out(&s, config.eval_horizon),
         args.out.display()
     );
     Ok(())
+}
+
+/// The held-out errors as a phrase ("no held-out trajectories" without a holdout).
+pub fn held_out(s: &mad::dynamics::DynamicsSummary, horizon: usize) -> String {
+    let fmt = |v: Option<f64>| v.map_or("n/a".to_string(), |v| format!("{v:.5}"));
+    match s.one_step_mse {
+        None => "no held-out trajectories (holdout_fraction 0, as the paper)".into(),
+        Some(_) => format!(
+            "held-out one-step MSE {}, {horizon}-step MSE {}",
+            fmt(s.one_step_mse),
+            fmt(s.h_step_mse)
+        ),
+    }
 }

@@ -61,9 +61,8 @@ pub struct TrainArgs {
     /// Master seed.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
-    /// Continue from the latest checkpoint in --out.
-    #[arg(long)]
-    pub resume: bool,
+    #[command(flatten)]
+    pub existing: crate::run_args::ExistingArgs,
     /// Override the number of training steps.
     #[arg(long)]
     pub steps: Option<usize>,
@@ -124,10 +123,10 @@ pub fn resolve_config(args: &TrainArgs) -> anyhow::Result<EmbeddingConfig> {
         args.config.as_deref(),
     )?;
     if let Some(s) = args.steps {
-        config.steps = s;
+        config.schedule.steps = s;
     }
     if let Some(t) = args.threads {
-        config.threads = t;
+        config.schedule.threads = t;
     }
     if let Some(w) = args.window {
         config.window = Some(w);
@@ -139,21 +138,23 @@ pub fn resolve_config(args: &TrainArgs) -> anyhow::Result<EmbeddingConfig> {
 pub fn train_cmd(args: &TrainArgs) -> anyhow::Result<()> {
     let config = resolve_config(args)?;
     let dataset = read_npz(&args.data)?;
-    let pb = progress::bar(config.steps as u64, "steps");
+    let run = args.existing.open(&args.out)?;
+    let steps = config.schedule.steps;
+    let pb = progress::bar(steps as u64, "steps");
     let start = std::time::Instant::now();
-    let summary = train(&dataset, &config, args.seed, &args.out, args.resume, |p| {
+    let summary = train(&dataset, &config, args.seed, run, |p| {
         pb.set_position(p.step as u64);
         pb.set_message(format!("loss {:.4}", p.loss));
     })?;
     pb.finish_and_clear();
     let secs = start.elapsed().as_secs_f64();
-    let done = config.steps - summary.resumed_from;
+    let done = steps - summary.resumed_from;
     println!(
         "trained φ on {} ({} pairs{}) for {} steps{} in {secs:.1} s ({:.0} steps/s); final loss {:.4} -> {}",
         dataset.meta.env_id,
         summary.n_pairs,
         if summary.anchor_priorities { ", anchor priorities" } else { "" },
-        config.steps,
+        steps,
         if summary.resumed_from > 0 { format!(" (resumed at {})", summary.resumed_from) } else { String::new() },
         done as f64 / secs,
         summary.final_loss,

@@ -2,15 +2,13 @@
 
 use crate::plot::{render_figure, Figure};
 use crate::progress;
-use anyhow::Context;
 use clap::{Args, Subcommand};
 use mad::dynamics::LatentDynamics;
 use mad::embedding::Embedding;
-use mad::goal_eval::{
-    run_episodes, summarize, Budget, EpisodeRecord, GoalSummary, RandomGoalPolicy,
-};
+use mad::eval::{evaluate as evaluate_policies, Budget, EpisodeRecord, GoalSummary, NamedPolicy};
 use mad::planner::{PlanDistPolicy, PlannerConfig, Selection};
-use mad::seed::{stream, Stream};
+use mad::policy::RandomPolicy;
+use mad::run::RunDir;
 use mad_envs::{Env, EnvId, GoalEnv, Space};
 use plotters::coord::Shift;
 use plotters::prelude::*;
@@ -79,6 +77,9 @@ pub struct EvalArgs {
     /// Write episodes.csv, summary.json and curves.png/.svg here.
     #[arg(long)]
     pub out: Option<PathBuf>,
+    /// Replace what --out already holds (once this evaluation finishes).
+    #[arg(long, requires = "out")]
+    pub overwrite: bool,
     #[command(flatten)]
     pub planner: PlannerArgs,
 }
@@ -98,7 +99,8 @@ pub struct PlanReport {
     pub plan_seconds: f64,
 }
 
-/// Run Plan-Dist and the random baseline on `env` for `budget`; optionally write artifacts.
+/// Run Plan-Dist and the random baseline on `env` for `budget`, on the library's
+/// evaluation; with `out`, write the artifacts there.
 #[allow(clippy::too_many_arguments)]
 pub fn evaluate(
     env_name: &str,
@@ -107,7 +109,7 @@ pub fn evaluate(
     planner: PlannerConfig,
     budget: Budget,
     seed: u64,
-    out: Option<&Path>,
+    out: Option<RunDir>,
 ) -> anyhow::Result<PlanReport> {
     let id: EnvId = env_name.parse()?;
     if embedding.spec.env_id != id.name() {
@@ -134,57 +136,61 @@ pub fn evaluate(
             dynamics.spec.n_actions
         );
     }
-    let mut policy = PlanDistPolicy::new(planner, embedding, dynamics)?;
+    let mut plan_dist = PlanDistPolicy::new(planner, embedding, dynamics)?;
+    let mut random = RandomPolicy::new(env.spec().action_space.clone());
+    let mut policies = [
+        NamedPolicy {
+            label: "plan_dist".into(),
+            policy: &mut plan_dist,
+        },
+        NamedPolicy {
+            label: "random".into(),
+            policy: &mut random,
+        },
+    ];
     let total = match budget {
         Budget::Episodes(n) => n as u64,
         Budget::EnvSteps(t) => t as u64,
     };
-    let pb = progress::bar(
-        total,
-        if matches!(budget, Budget::Episodes(_)) {
-            "episodes"
-        } else {
-            "env steps"
-        },
-    );
-    let tick = |r: &EpisodeRecord| match budget {
-        Budget::Episodes(_) => pb.inc(1),
-        Budget::EnvSteps(_) => pb.set_position(r.env_steps as u64),
+    let unit = match budget {
+        Budget::Episodes(_) => "episodes",
+        Budget::EnvSteps(_) => "env steps",
     };
-    let start = std::time::Instant::now();
-    let plan = run_episodes(
-        &mut env,
-        &id,
-        &mut policy,
-        budget,
-        &mut stream(seed, Stream::Eval),
-        tick,
-    )?;
-    let plan_seconds = start.elapsed().as_secs_f64();
+    let pb = progress::bar(total, &format!("{unit} (plan_dist)"));
+    let mut timer: Option<std::time::Instant> = Some(std::time::Instant::now());
+    let mut plan_seconds = 0.0;
+    let results = evaluate_policies(&mut env, &id, &mut policies, budget, seed, |label, r| {
+        if label != "plan_dist" {
+            if let Some(t) = timer.take() {
+                plan_seconds = t.elapsed().as_secs_f64();
+                pb.finish_and_clear();
+            }
+            return;
+        }
+        match budget {
+            Budget::Episodes(_) => pb.inc(1),
+            Budget::EnvSteps(_) => pb.set_position(r.env_steps as u64),
+        }
+    })?;
     pb.finish_and_clear();
-    let mut random_policy = RandomGoalPolicy { n_actions };
-    let random = run_episodes(
-        &mut env,
-        &id,
-        &mut random_policy,
-        budget,
-        &mut stream(seed, Stream::Eval),
-        |_| {},
-    )?;
+    let [plan, random] = &results[..] else {
+        unreachable!("two policies were evaluated")
+    };
     let report = PlanReport {
         env_id: id.name(),
         planner,
-        plan_dist: summarize(&plan),
-        random: summarize(&random),
+        plan_dist: plan.summary.clone(),
+        random: random.summary.clone(),
         plan_seconds,
     };
-    if let Some(dir) = out {
-        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-        write_csv(&dir.join("episodes.csv"), &plan, &random)?;
+    if let Some(run) = out {
+        let dir = run.path();
+        write_csv(&dir.join("episodes.csv"), &plan.episodes, &random.episodes)?;
         mad::io::write_json(&dir.join("summary.json"), &report)?;
-        let curves = Curves::new(&plan, &random, id.name());
+        let curves = Curves::new(&plan.episodes, &random.episodes, id.name());
         render_figure(&dir.join("curves.png"), (900, 520), &curves)?;
         render_figure(&dir.join("curves.svg"), (900, 520), &curves)?;
+        run.finish()?;
     }
     Ok(report)
 }
@@ -201,7 +207,7 @@ fn write_csv(path: &Path, plan: &[EpisodeRecord], random: &[EpisodeRecord]) -> a
                 r.env_steps,
                 r.length,
                 u8::from(r.success),
-                r.final_distance,
+                r.final_distance.map_or(String::new(), |v| v.to_string()),
                 r.env_return,
                 r.optimal_length.map_or(String::new(), |v| v.to_string())
             ));
@@ -242,7 +248,7 @@ impl Curves {
                 .collect()
         };
         let success = |r: &EpisodeRecord| f64::from(u8::from(r.success));
-        let dist = |r: &EpisodeRecord| r.final_distance;
+        let dist = |r: &EpisodeRecord| r.final_distance.unwrap_or(f64::NAN);
         Curves {
             series: vec![
                 Series {
@@ -326,17 +332,24 @@ impl Figure for Curves {
     }
 }
 
+/// `mean ± std` of a figure in columns of `mean_width` and `std_width`, or `n/a` where
+/// it is absent (no episode to average).
+fn figure(m: Option<mad::eval::MeanStd>, mean_width: usize, std_width: usize) -> String {
+    match m {
+        Some(m) => format!("{:>mean_width$.2} ± {:<std_width$.2}", m.mean, m.std),
+        None => format!("{:>mean_width$}   {:<std_width$}", "n/a", ""),
+    }
+}
+
 pub fn print_report(r: &PlanReport) {
     let row = |name: &str, s: &GoalSummary| {
         println!(
-            "{name:<10} success {:>6.1}%  final distance {:>6.2} ± {:<6.2} length {:>6.2} ± {:<6.2} return {:>8.2} ± {:.2}  ({} episodes, {} steps)",
-            100.0 * s.success_rate,
-            s.final_distance.mean,
-            s.final_distance.std,
-            s.length.mean,
-            s.length.std,
-            s.env_return.mean,
-            s.env_return.std,
+            "{name:<10} success {:>7}  final distance {} length {} return {}  ({} episodes, {} steps)",
+            s.success_rate
+                .map_or("n/a".to_string(), |v| format!("{:.1}%", 100.0 * v)),
+            figure(s.final_distance, 6, 6),
+            figure(s.length, 6, 6),
+            figure(s.env_return, 8, 0),
             s.episodes,
             s.env_steps
         );
@@ -347,10 +360,13 @@ pub fn print_report(r: &PlanReport) {
     );
     row("plan-dist", &r.plan_dist);
     row("random", &r.random);
-    if let Some(opt) = r.plan_dist.success_optimal_length {
+    if let (Some(len), Some(opt)) = (
+        r.plan_dist.success_length,
+        r.plan_dist.success_optimal_length,
+    ) {
         println!(
             "successful Plan-Dist episodes: {:.2} steps on average, the BFS optimum for the same start-goal pairs {:.2}",
-            r.plan_dist.success_length.mean, opt.mean
+            len.mean, opt.mean
         );
     }
     println!("Plan-Dist evaluation took {:.1} s", r.plan_seconds);
@@ -359,14 +375,17 @@ pub fn print_report(r: &PlanReport) {
 pub fn run(cmd: &PlanCommand) -> anyhow::Result<()> {
     let PlanCommand::Eval(args) = cmd;
     let budget = match (args.episodes, args.env_steps) {
-        (Some(0), _) | (_, Some(0)) => {
-            anyhow::bail!("--episodes and --env-steps must be at least 1")
-        }
         (Some(n), None) => Budget::Episodes(n),
         (None, Some(t)) => Budget::EnvSteps(t),
         (None, None) => Budget::Episodes(100),
         (Some(_), Some(_)) => unreachable!("clap rejects both"),
     };
+    budget.validate()?;
+    let out = args
+        .out
+        .as_deref()
+        .map(|dir| crate::run_args::output_dir(dir, false, args.overwrite))
+        .transpose()?;
     let embedding = Embedding::load(&args.embedding)?;
     let dynamics = LatentDynamics::load(&args.dynamics)?;
     let report = evaluate(
@@ -376,7 +395,7 @@ pub fn run(cmd: &PlanCommand) -> anyhow::Result<()> {
         args.planner.config(),
         budget,
         args.seed,
-        args.out.as_deref(),
+        out,
     )?;
     if args.json {
         println!("{}", serde_json::to_string_pretty(&report)?);

@@ -8,8 +8,8 @@
 
 use anyhow::Context;
 use clap::{Args, ValueEnum};
-use mad::embedding::eval::GroundTruth;
 use mad::embedding::Embedding;
+use mad_envs::oracle::GroundTruth;
 use mad_envs::EnvId;
 use plotters::coord::Shift;
 use plotters::prelude::*;

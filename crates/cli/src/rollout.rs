@@ -2,6 +2,7 @@
 
 use crate::progress;
 use clap::{Args, ValueEnum};
+use mad::policy::{play_episode, EpisodeRules, Policy, RandomPolicy};
 use mad::seed::{stream, Stream};
 use mad_envs::{Env, RegisteredEnv};
 
@@ -42,39 +43,35 @@ pub struct EpisodeResult {
     pub terminated: bool,
 }
 
-/// Run `n_episodes` episodes of the random policy.
-pub fn random_rollouts(
+/// Run `n_episodes` episodes of `policy` (resets from the seed's env stream, actions
+/// from its policy stream) through the library's episode loop.
+pub fn rollouts(
     env: &mut RegisteredEnv,
+    policy: &mut dyn Policy,
     n_episodes: usize,
     seed: u64,
-) -> Vec<EpisodeResult> {
+) -> anyhow::Result<Vec<EpisodeResult>> {
     let mut env_rng = stream(seed, Stream::Env);
     let mut policy_rng = stream(seed, Stream::Policy);
-    let action_space = env.spec().action_space.clone();
+    let rules = EpisodeRules {
+        goal: None,
+        stop_at_goal: false,
+        max_steps: None,
+    };
     let pb = progress::bar(n_episodes as u64, "episodes");
     let mut results = Vec::with_capacity(n_episodes);
     for _ in 0..n_episodes {
-        env.reset(&mut env_rng);
-        let mut result = EpisodeResult {
-            episode_return: 0.0,
-            length: 0,
-            terminated: false,
-        };
-        loop {
-            let action = action_space.sample(&mut policy_rng);
-            let step = env.step(action.as_action());
-            result.episode_return += step.reward;
-            result.length += 1;
-            if step.done() {
-                result.terminated = step.terminated;
-                break;
-            }
-        }
-        results.push(result);
+        let obs = env.reset(&mut env_rng);
+        let end = play_episode(env, obs, policy, rules, &mut policy_rng, |_, _, _| Ok(()))?;
+        results.push(EpisodeResult {
+            episode_return: end.env_return,
+            length: end.length,
+            terminated: end.terminated,
+        });
         pb.inc(1);
     }
     pb.finish_and_clear();
-    results
+    Ok(results)
 }
 
 fn report(id: &str, results: &[EpisodeResult]) {
@@ -113,9 +110,10 @@ pub fn run(args: &RolloutArgs) -> anyhow::Result<()> {
         anyhow::bail!("--episodes must be at least 1");
     }
     let mut env = crate::envs_cmd::make_env(&args.env, args.max_steps)?;
-    let results = match args.policy {
-        PolicyKind::Random => random_rollouts(&mut env, args.episodes, args.seed),
+    let mut policy = match args.policy {
+        PolicyKind::Random => RandomPolicy::new(env.spec().action_space.clone()),
     };
+    let results = rollouts(&mut env, &mut policy, args.episodes, args.seed)?;
     report(&env.spec().id, &results);
     Ok(())
 }

@@ -244,7 +244,11 @@ fn a_killed_training_run_resumes_to_identical_weights() {
         s(&data),
     ]);
     let cfg = d.join("cfg.json");
-    std::fs::write(&cfg, r#"{"checkpoint_every": 500, "log_every": 50}"#).unwrap();
+    std::fs::write(
+        &cfg,
+        r#"{"schedule": {"checkpoint_every": 500, "log_every": 50}}"#,
+    )
+    .unwrap();
     let common = [
         "--data",
         s(&data),

@@ -70,6 +70,7 @@ impl<E: Env> Discretized<E> {
         }
         let mut spec = env.spec().clone();
         spec.action_space = Space::Discrete { n };
+        spec.action_bins = Some(bins);
         Ok(Discretized {
             env,
             spec,

@@ -34,6 +34,9 @@ pub struct EnvSpec {
     pub action_space: Space,
     /// The registered time limit; `None` means no limit.
     pub max_episode_steps: Option<usize>,
+    /// Bins per dimension when a Box action space is presented as discrete
+    /// ([`crate::Discretized`]); `None` for the env's own action space.
+    pub action_bins: Option<usize>,
 }
 
 /// A Markov decision process with Gymnasium's semantics.

@@ -221,6 +221,7 @@ impl GridWorld {
             ),
             action_space: Space::Discrete { n: 4 },
             max_episode_steps: Some(GRID_EPISODE_STEPS),
+            action_bins: None,
         };
         let free_cells = map.free_cells();
         let (x, y) = free_cells[0];

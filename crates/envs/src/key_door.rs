@@ -114,6 +114,7 @@ impl KeyDoor {
                 ),
                 action_space: Space::Discrete { n: 4 },
                 max_episode_steps: Some(GRID_EPISODE_STEPS),
+                action_bins: None,
             },
             state: starts[0],
             reachable: Vec::new(),

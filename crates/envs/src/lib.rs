@@ -30,6 +30,7 @@ pub mod env;
 mod error;
 pub mod grid;
 pub mod key_door;
+pub mod oracle;
 pub mod registry;
 pub mod sawyer;
 mod space;

@@ -71,6 +71,7 @@ impl SawyerReachXyz {
                 observation_space: Space::box1(to_f32(HAND_LOW), to_f32(HAND_HIGH)),
                 action_space: Space::box1(vec![-1.0; 3], vec![1.0; 3]),
                 max_episode_steps: Some(200),
+                action_bins: None,
             },
             hand: HAND_RESET,
             goal: HAND_RESET,

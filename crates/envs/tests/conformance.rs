@@ -1,8 +1,9 @@
 //! Step-by-step conformance with Gymnasium / gym over every file of a reference set.
 //!
-//! The set is read from `MAD_CONFORMANCE_DIR` (default: `shared/conformance/classic_control`
-//! beside the project root); every `<env_id>.jsonl` and `resets_<env_id>.json` found there
-//! is checked, so the same test runs over any set in that schema (its README describes it).
+//! The set is `conformance/classic_control` at the workspace root (shipped with the
+//! repository), or the folder `MAD_CONFORMANCE_DIR` names; every `<env_id>.jsonl` and
+//! `resets_<env_id>.json` found there is checked, so the same test runs over any set in
+//! that schema (`conformance/README.md` describes it).
 //! Tolerance: |got − ref| ≤ 1e-6 + 1e-6·|ref| on every field of every record.
 
 use mad_envs::{make, Action, Env, Rng};
@@ -13,20 +14,42 @@ use std::path::{Path, PathBuf};
 const ATOL: f64 = 1e-6;
 const RTOL: f64 = 1e-6;
 
+/// The reference set that ships with the repository.
+fn default_dir() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../conformance/classic_control")
+}
+
 fn conformance_dir() -> PathBuf {
-    std::env::var_os("MAD_CONFORMANCE_DIR").map_or_else(
-        || {
-            Path::new(env!("CARGO_MANIFEST_DIR"))
-                .join("../../../shared/conformance/classic_control")
-        },
-        PathBuf::from,
-    )
+    std::env::var_os("MAD_CONFORMANCE_DIR").map_or_else(default_dir, PathBuf::from)
+}
+
+#[test]
+fn the_reference_set_ships_with_the_repository() {
+    // Whatever MAD_CONFORMANCE_DIR says, the default must work in a bare checkout: every
+    // registered classic-control env has its records there.
+    let dir = default_dir();
+    for id in [
+        "MountainCar-v0",
+        "CartPole-v0",
+        "CartPole-v1",
+        "Acrobot-v1",
+        "Pendulum-v1",
+        "Pendulum-v0",
+    ] {
+        for name in [format!("{id}.jsonl"), format!("resets_{id}.json")] {
+            assert!(
+                dir.join(&name).is_file(),
+                "{} is missing from the repository",
+                dir.join(&name).display()
+            );
+        }
+    }
 }
 
 fn files_with(dir: &Path, pred: impl Fn(&str) -> bool) -> Vec<PathBuf> {
     let entries = std::fs::read_dir(dir).unwrap_or_else(|e| {
         panic!(
-            "conformance set {} is unreadable ({e}); set MAD_CONFORMANCE_DIR to the folder",
+            "conformance set {} is unreadable ({e}); set MAD_CONFORMANCE_DIR to another copy of the set",
             dir.display()
         )
     });

@@ -80,6 +80,7 @@ fn env_checker_catches_a_nondeterministic_env() {
             observation_space: Space::box1(vec![-1.0], vec![1.0]),
             action_space: Space::Discrete { n: 2 },
             max_episode_steps: None,
+            action_bins: None,
         },
         calls: 0,
     };

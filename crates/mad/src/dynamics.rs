@@ -9,25 +9,28 @@
 //! a small, well-scaled target, while the direct form must reproduce all of z through
 //! the network. Loss: mean squared error; AdamW, lr 5e-4, batch 512, 10 000 steps.
 //!
-//! Metrics: training loss, and on held-out trajectories (a seeded 10 %) the one-step error
-//! and the error after an open-loop rollout of [`DynamicsConfig::eval_horizon`] steps, both
-//! as the mean squared error per latent dimension.
+//! Metrics: training loss, and on held-out trajectories the one-step error and the error
+//! after an open-loop rollout of [`DynamicsConfig::eval_horizon`] steps, both as the mean
+//! squared error per latent dimension. The paper trains on all samples, so the `paper`
+//! preset holds nothing out (and reports no held-out error); the `quick` preset holds out
+//! a seeded 10 % of the trajectories (`docs/deviations.md`).
 
-use crate::checkpoint;
 use crate::data::{Actions, Dataset};
 use crate::embedding::Embedding;
 use crate::error::{MadError, Result};
-use crate::nn::checkpoint::{load_weights, save_weights};
 use crate::nn::loss::mse;
 use crate::nn::{
     split_even, Activation, Adam, AdamConfig, AdamKind, BranchNet, BranchNetConfig, DataParallel,
     FrozenBranchNet, Init, InputGrad, Matrix, MlpConfig,
 };
+use crate::run::checkpoint::{self, take_rng, write_config, Checkpoint, LoopState};
+use crate::run::{MetricsLog, MetricsRow, RunDir, Schedule};
 use crate::seed::{stream, Stream};
 use mad_envs::Rng;
 use rand::seq::SliceRandom;
 use rand::{Rng as _, SeedableRng};
 use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
 use std::path::Path;
 
 /// How ρ's output becomes the next embedding.
@@ -68,18 +71,13 @@ pub struct DynamicsConfig {
     pub optimizer: AdamConfig,
     /// Transitions per step (paper: 512).
     pub batch_size: usize,
-    /// Steps (paper: 10 000).
-    pub steps: usize,
-    /// Fraction of trajectories held out for the prediction metrics.
+    /// Fraction of trajectories held out for the prediction metrics (paper: 0, every
+    /// sample is trained on).
     pub holdout_fraction: f64,
     /// Rollout length of the H-step metric.
     pub eval_horizon: usize,
-    /// Checkpoint period in steps.
-    pub checkpoint_every: usize,
-    /// Metrics period in steps (divides `checkpoint_every`).
-    pub log_every: usize,
-    /// Worker threads (results are identical for the same count).
-    pub threads: usize,
+    /// Steps (paper: 10 000), logging, checkpoints, threads.
+    pub schedule: Schedule,
 }
 
 impl DynamicsConfig {
@@ -100,20 +98,26 @@ impl DynamicsConfig {
                 amsgrad: false,
             },
             batch_size: 512,
-            steps: 10_000,
-            holdout_fraction: 0.1,
+            holdout_fraction: 0.0,
             eval_horizon: 5,
-            checkpoint_every: 1_000,
-            log_every: 100,
-            threads: 2,
+            schedule: Schedule {
+                steps: 10_000,
+                log_every: 100,
+                checkpoint_every: Some(1_000),
+                threads: 2,
+            },
         };
         match preset {
             DynamicsPreset::Paper => paper,
             DynamicsPreset::Quick => DynamicsConfig {
                 batch_size: 256,
-                steps: 1_000,
-                checkpoint_every: 500,
-                log_every: 50,
+                holdout_fraction: 0.1,
+                schedule: Schedule {
+                    steps: 1_000,
+                    log_every: 50,
+                    checkpoint_every: Some(500),
+                    threads: 2,
+                },
                 ..paper
             },
         }
@@ -121,38 +125,35 @@ impl DynamicsConfig {
 
     /// Check every setting, naming what is wrong.
     pub fn validate(&self) -> Result<()> {
-        let bad = |m: String| Err(MadError::InvalidConfig(m));
-        if [&self.z_hidden, &self.action_hidden, &self.head_hidden]
-            .iter()
-            .any(|h| h.is_empty() || h.contains(&0))
-        {
-            return bad("every branch needs at least one hidden layer of positive width".into());
+        for (name, hidden) in [
+            ("z_hidden", &self.z_hidden),
+            ("action_hidden", &self.action_hidden),
+            ("head_hidden", &self.head_hidden),
+        ] {
+            if hidden.is_empty() || hidden.contains(&0) {
+                return Err(MadError::setting(
+                    name,
+                    format!(
+                        "needs at least one hidden layer, all of positive width; got {hidden:?}"
+                    ),
+                ));
+            }
         }
-        if self.batch_size == 0 || self.steps == 0 || self.threads == 0 || self.eval_horizon == 0 {
-            return bad("batch_size, steps, threads and eval_horizon must be at least 1".into());
+        if self.eval_horizon == 0 {
+            return Err(MadError::setting("eval_horizon", "must be at least 1"));
         }
         if !(0.0..1.0).contains(&self.holdout_fraction) {
-            return bad(format!(
-                "holdout_fraction must lie in [0, 1), got {}",
-                self.holdout_fraction
+            return Err(MadError::setting(
+                "holdout_fraction",
+                format!("must lie in [0, 1), got {}", self.holdout_fraction),
             ));
         }
-        if self.log_every == 0
-            || self.checkpoint_every == 0
-            || self.checkpoint_every % self.log_every != 0
-        {
-            return bad(format!(
-                "checkpoint_every ({}) must be a positive multiple of log_every ({})",
-                self.checkpoint_every, self.log_every
-            ));
-        }
-        if self.batch_size < self.threads {
-            return bad(format!(
-                "batch_size {} is smaller than threads {}",
-                self.batch_size, self.threads
-            ));
-        }
-        self.optimizer.validate().map_err(MadError::InvalidConfig)
+        self.schedule.validate()?;
+        self.schedule
+            .validate_batch("batch_size", self.batch_size)?;
+        self.optimizer
+            .validate()
+            .map_err(|e| MadError::from_nn("optimizer", e))
     }
 
     /// The network for embeddings of width `d` and `n_actions` discrete actions.
@@ -209,12 +210,59 @@ pub struct DynamicsSpec {
     pub output: DynamicsOutput,
 }
 
+impl DynamicsSpec {
+    /// Check that the spec describes one usable network, naming the field that does not.
+    pub fn validate(&self) -> std::result::Result<(), String> {
+        self.network
+            .validate()
+            .map_err(|e| format!("network: {e}"))?;
+        let (z_in, a_in) = (self.network.left.sizes[0], self.network.right.sizes[0]);
+        let out = *self.network.head.sizes.last().expect("validated sizes");
+        if z_in != self.latent_dim || out != self.latent_dim {
+            return Err(format!(
+                "latent_dim is {} but the network maps {z_in} to {out} dimensions",
+                self.latent_dim
+            ));
+        }
+        if a_in != self.n_actions || self.n_actions == 0 {
+            return Err(format!(
+                "n_actions is {} but the action branch takes {a_in} inputs",
+                self.n_actions
+            ));
+        }
+        if self.action_bins == Some(0) || self.action_bins == Some(1) {
+            return Err("action_bins must be at least 2 (or null)".into());
+        }
+        Ok(())
+    }
+}
+
 /// File names of a dynamics directory.
 pub const SPEC_FILE: &str = "dynamics.json";
 /// The weights.
 pub const WEIGHTS_FILE: &str = "weights.safetensors";
-/// Metrics columns, defined once.
-pub const METRICS_HEADER: &str = "step,train/loss,eval/one_step_mse,eval/h_step_mse";
+
+/// One row of `metrics.csv`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct DynamicsMetrics {
+    /// Steps done.
+    pub step: usize,
+    /// Mean training MSE over the logging interval.
+    #[serde(rename = "train/loss")]
+    pub loss: f64,
+    /// Held-out one-step MSE per latent dimension (absent without a holdout).
+    #[serde(rename = "eval/one_step_mse")]
+    pub one_step_mse: Option<f64>,
+    /// Held-out H-step MSE per latent dimension (absent without a holdout).
+    #[serde(rename = "eval/h_step_mse")]
+    pub h_step_mse: Option<f64>,
+}
+
+impl MetricsRow for DynamicsMetrics {
+    fn step(&self) -> usize {
+        self.step
+    }
+}
 
 /// A trained latent dynamics model, frozen for planning.
 #[derive(Debug, Clone)]
@@ -248,13 +296,11 @@ impl LatentDynamics {
 
     /// Load a directory written by [`train`].
     pub fn load(dir: &Path) -> Result<Self> {
-        let spec: DynamicsSpec = crate::io::read_model_spec(dir, SPEC_FILE, "mad dynamics train")?;
-        spec.network.validate().map_err(|e| MadError::BadFile {
-            path: dir.join(SPEC_FILE),
-            reason: e,
-        })?;
+        let spec: DynamicsSpec = crate::io::read_model_spec(dir, SPEC_FILE, "dynamics")?;
+        spec.validate()
+            .map_err(|reason| MadError::bad_file(dir.join(SPEC_FILE), reason))?;
         let mut net = BranchNet::<f32>::new(&spec.network, &mut Rng::seed_from_u64(0));
-        load_weights(&dir.join(WEIGHTS_FILE), &mut net)?;
+        crate::io::load_weights(&dir.join(WEIGHTS_FILE), &mut net)?;
         Ok(LatentDynamics::new(spec, &net))
     }
 
@@ -298,10 +344,10 @@ pub struct DynamicsSummary {
     pub model: LatentDynamics,
     /// Last logged training loss.
     pub final_loss: f64,
-    /// Held-out one-step error.
-    pub one_step_mse: f64,
-    /// Held-out H-step error.
-    pub h_step_mse: f64,
+    /// Held-out one-step error (absent without a holdout).
+    pub one_step_mse: Option<f64>,
+    /// Held-out H-step error (absent without a holdout or long enough trajectories).
+    pub h_step_mse: Option<f64>,
     /// Step resumed from.
     pub resumed_from: usize,
 }
@@ -327,31 +373,34 @@ struct Worker {
     scale: f32,
 }
 
-/// Train ρ on `dataset` with the frozen `embedding`, into `out_dir`.
+/// Train ρ on `dataset` with the frozen `embedding`, into `run`.
 #[allow(clippy::too_many_lines)]
 pub fn train(
     dataset: &Dataset,
     embedding: &mut Embedding,
     config: &DynamicsConfig,
     seed: u64,
-    out_dir: &Path,
-    resume: bool,
+    run: RunDir,
     mut on_progress: impl FnMut(usize, f64),
 ) -> Result<DynamicsSummary> {
     config.validate()?;
+    let schedule = config.schedule;
     if embedding.spec.env_id != dataset.meta.env_id {
-        return Err(MadError::InvalidConfig(format!(
-            "the embedding was trained on {} data but the dataset is {}; use an embedding of the same env",
-            embedding.spec.env_id, dataset.meta.env_id
-        )));
+        return Err(MadError::mismatch(
+            "the embedding and the dataset",
+            format!(
+                "the embedding was trained on {} data but the dataset is {}; use an embedding of the same env",
+                embedding.spec.env_id, dataset.meta.env_id
+            ),
+        ));
     }
     let actions = match dataset.actions() {
         Actions::Discrete(a) => a,
         Actions::Continuous { .. } => {
-            return Err(MadError::InvalidConfig(format!(
-                "{} has continuous actions; the dynamics model takes discrete ones: collect with `mad collect --discretize 5`",
-                dataset.meta.env_id
-            )))
+            return Err(MadError::input(
+                format!("the {} dataset", dataset.meta.env_id),
+                "has continuous actions; the dynamics model takes discrete ones (collect with discretized actions)",
+            ))
         }
     };
     let n_actions = match dataset.meta.action_space {
@@ -373,8 +422,9 @@ pub fn train(
     let train_rows = transitions(dataset, trained);
     let held_rows = transitions(dataset, held);
     if train_rows.is_empty() {
-        return Err(MadError::InvalidConfig(
-            "the dataset has no transitions to train on".into(),
+        return Err(MadError::input(
+            "the dataset",
+            "has no transitions to train on",
         ));
     }
 
@@ -388,22 +438,23 @@ pub fn train(
     };
     let mut rng = stream(seed, Stream::Buffer);
     let net = BranchNet::<f32>::new(&spec.network, &mut stream(seed, Stream::Init));
-    let mut rho = DataParallel::new(net, config.threads);
+    let mut rho = DataParallel::new(net, schedule.threads);
     let mut optimizer = Adam::<f32>::new(config.optimizer);
-    crate::io::create_dir(out_dir)?;
+    let out_dir = run.path();
     let metrics_path = out_dir.join("metrics.csv");
-    let mut metrics = vec![METRICS_HEADER.to_string()];
+    let mut metrics = MetricsLog::<DynamicsMetrics>::new(&metrics_path);
     let mut start = 0;
-    if resume {
-        let state =
-            checkpoint::resume(out_dir, &mut rho.master, &mut optimizer, seed, config)?.state;
-        rng = state.rng;
+    if run.resuming() {
+        let (saved, mut state) = checkpoint::resume(out_dir, seed, config)?;
+        saved.load_module("rho", &mut rho.master)?;
+        saved.load_optimizer("rho", &mut optimizer, &rho.master)?;
+        rng = take_rng(&mut state, saved.dir(), "buffer")?;
         start = state.step;
-        metrics = checkpoint::metrics_until(&metrics_path, METRICS_HEADER, start)?;
+        metrics = MetricsLog::resume(&metrics_path, start)?;
     }
-    checkpoint::write_resolved_config(out_dir, seed, config)?;
+    write_config(out_dir, seed, config)?;
 
-    let blocks = split_even(config.batch_size, config.threads);
+    let blocks = split_even(config.batch_size, schedule.threads);
     let mut workers: Vec<Worker> = blocks
         .iter()
         .map(|b| Worker {
@@ -417,10 +468,10 @@ pub fn train(
         .collect();
     let residual = config.output == DynamicsOutput::Residual;
     let (mut interval_loss, mut interval_steps) = (0.0, 0usize);
-    let (mut last_loss, mut one_step, mut h_step) = (f64::NAN, f64::NAN, f64::NAN);
+    let (mut last_loss, mut one_step, mut h_step) = (f64::NAN, None, None);
     let mut batch_rows = vec![0usize; config.batch_size];
 
-    for step in start..config.steps {
+    for step in start..schedule.steps {
         // Sample transitions uniformly.
         for r in batch_rows.iter_mut() {
             *r = train_rows[rng.random_range(0..train_rows.len())];
@@ -455,7 +506,7 @@ pub fn train(
 
         // Log, with held-out prediction errors.
         let done = step + 1;
-        if done % config.log_every == 0 || done == config.steps {
+        if schedule.log_due(done) {
             last_loss = interval_loss / interval_steps as f64;
             (interval_loss, interval_steps) = (0.0, 0);
             let mut model = LatentDynamics::new(spec.clone(), &rho.master);
@@ -467,24 +518,33 @@ pub fn train(
                 &mut model,
                 config.eval_horizon,
             );
-            metrics.push(format!("{done},{last_loss},{one_step},{h_step}"));
+            metrics.push(DynamicsMetrics {
+                step: done,
+                loss: last_loss,
+                one_step_mse: one_step,
+                h_step_mse: h_step,
+            });
             on_progress(done, last_loss);
         }
-        if done % config.checkpoint_every == 0 && done < config.steps {
-            checkpoint::write_metrics(&metrics_path, &metrics)?;
-            let state = checkpoint::LoopState {
+        if schedule.checkpoint_due(done) {
+            metrics.save()?;
+            let state = LoopState {
                 step: done,
-                rng: rng.clone(),
                 seed,
                 config: config.clone(),
+                rngs: BTreeMap::from([("buffer".to_string(), rng.clone())]),
             };
-            checkpoint::save(out_dir, done, &rho.master, &optimizer, &[], &state)?;
+            Checkpoint::new()
+                .module("rho", &rho.master)
+                .optimizer("rho", &optimizer)
+                .save(out_dir, done, &state)?;
         }
     }
 
-    checkpoint::write_metrics(&metrics_path, &metrics)?;
-    save_weights(&out_dir.join(WEIGHTS_FILE), &rho.master, None)?;
+    metrics.save()?;
+    crate::io::save_weights(&out_dir.join(WEIGHTS_FILE), &rho.master)?;
     crate::io::write_json(&out_dir.join(SPEC_FILE), &spec)?;
+    run.finish()?;
     Ok(DynamicsSummary {
         model: LatentDynamics::new(spec, &rho.master),
         final_loss: last_loss,
@@ -504,9 +564,9 @@ fn held_out_errors(
     rows: &[usize],
     model: &mut LatentDynamics,
     horizon: usize,
-) -> (f64, f64) {
+) -> (Option<f64>, Option<f64>) {
     if rows.is_empty() {
-        return (f64::NAN, f64::NAN);
+        return (None, None);
     }
     let d = codes.cols();
     let take: Vec<usize> = rows
@@ -543,7 +603,7 @@ fn held_out_errors(
         .filter(|&r| r + horizon <= end_of(r))
         .collect();
     if starts.is_empty() {
-        return (one, f64::NAN);
+        return (Some(one), None);
     }
     let mut z = gather(&starts);
     for h in 0..horizon {
@@ -551,5 +611,5 @@ fn held_out_errors(
         let next = model.step(&z, &a).clone();
         z = next;
     }
-    (one, mse_rows(&z, &starts, horizon))
+    (Some(one), Some(mse_rows(&z, &starts, horizon)))
 }

@@ -1,35 +1,144 @@
 //! The one error type of the `mad` library.
+//!
+//! Every variant carries what is wrong in named fields, so that a front end (the CLI,
+//! the Python bindings) can add its own hints: messages here never name a command or a
+//! flag.
 
 use std::path::PathBuf;
 
-/// Errors from bad input to the library: files, shapes, settings.
+/// Errors from bad input to the library: files, shapes, settings, directories.
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
 pub enum MadError {
     /// Reading or writing a file failed.
-    #[error("{action} `{path}`: {source}")]
+    #[error("{action} `{}`", path.display())]
     Io {
         /// What was being done ("reading", "writing", ...).
         action: &'static str,
         /// The file.
         path: PathBuf,
-        /// The IO error.
+        /// The IO error (the message's cause).
         source: std::io::Error,
     },
     /// A file exists but its contents are not what they must be.
-    #[error("`{path}`: {reason}")]
+    #[error("`{}`: {reason}", path.display())]
     BadFile {
         /// The file.
         path: PathBuf,
         /// What is wrong, naming the field or array and how to fix it.
         reason: String,
     },
-    /// An impossible setting.
-    #[error("invalid setting: {0}")]
-    InvalidConfig(String),
+    /// A setting is out of range or contradicts another.
+    #[error("invalid setting `{setting}`: {reason}")]
+    InvalidSetting {
+        /// The setting's name, as it appears in the config (`optimizer.lr`).
+        setting: String,
+        /// What is wrong and what is allowed.
+        reason: String,
+    },
+    /// Data of the wrong shape.
+    #[error("{what}: expected {expected}, found {found}")]
+    Shape {
+        /// The data.
+        what: String,
+        /// The shape it must have.
+        expected: String,
+        /// The shape it has.
+        found: String,
+    },
+    /// A value that is not allowed (a NaN observation, an out-of-range index).
+    #[error("{what} {reason}")]
+    InvalidInput {
+        /// The value.
+        what: String,
+        /// What is wrong with it.
+        reason: String,
+    },
+    /// Two inputs that must belong together do not (an embedding and a dataset of
+    /// different envs, a dynamics model trained on another embedding).
+    #[error("{what}: {reason}")]
+    Mismatch {
+        /// What was combined.
+        what: String,
+        /// How they differ.
+        reason: String,
+    },
+    /// A model directory that does not exist.
+    #[error("model directory `{}` does not exist (expected a {kind} model)", path.display())]
+    NoModel {
+        /// The directory.
+        path: PathBuf,
+        /// What kind of model was expected (`embedding`, `dynamics`).
+        kind: &'static str,
+    },
+    /// An output directory already holds a run or a model, and nothing said what to do
+    /// with it.
+    #[error("`{}` already holds a run; continue it or replace it, or write elsewhere", path.display())]
+    OutputExists {
+        /// The directory.
+        path: PathBuf,
+    },
+    /// Resuming was asked for but the directory holds no checkpoint.
+    #[error("`{}` holds no checkpoint to resume from", path.display())]
+    NoCheckpoint {
+        /// The run directory.
+        path: PathBuf,
+    },
+    /// The checkpoint was made by a run with other settings or another seed.
+    #[error("the checkpoint `{}` does not match this run: {reason}", path.display())]
+    CheckpointMismatch {
+        /// The checkpoint directory.
+        path: PathBuf,
+        /// What differs.
+        reason: String,
+    },
     /// An environment error.
     #[error(transparent)]
     Env(#[from] mad_envs::EnvError),
+}
+
+impl MadError {
+    /// A [`MadError::InvalidSetting`].
+    pub fn setting(setting: impl Into<String>, reason: impl Into<String>) -> Self {
+        MadError::InvalidSetting {
+            setting: setting.into(),
+            reason: reason.into(),
+        }
+    }
+
+    /// A [`MadError::InvalidInput`].
+    pub fn input(what: impl Into<String>, reason: impl Into<String>) -> Self {
+        MadError::InvalidInput {
+            what: what.into(),
+            reason: reason.into(),
+        }
+    }
+
+    /// A [`MadError::Mismatch`].
+    pub fn mismatch(what: impl Into<String>, reason: impl Into<String>) -> Self {
+        MadError::Mismatch {
+            what: what.into(),
+            reason: reason.into(),
+        }
+    }
+
+    /// A [`MadError::BadFile`].
+    pub fn bad_file(path: impl Into<PathBuf>, reason: impl Into<String>) -> Self {
+        MadError::BadFile {
+            path: path.into(),
+            reason: reason.into(),
+        }
+    }
+
+    /// An engine error about a setting nested under `prefix` (`optimizer`, `network`).
+    pub fn from_nn(prefix: &str, e: mad_nn::NnError) -> Self {
+        match e {
+            mad_nn::NnError::InvalidSetting { setting, reason } => {
+                MadError::setting(format!("{prefix}.{setting}"), reason)
+            }
+            other => MadError::setting(prefix, other.to_string()),
+        }
+    }
 }
 
 /// Shorthand for library results.

@@ -1,45 +1,26 @@
-//! Goal-reaching evaluation, the paper's protocol ("Experiments").
+//! Goal-reaching evaluation, the paper's protocol ("Experiments"), for any number of named
+//! policies.
 //!
 //! * Multi-goal envs (GridWorld and maps: 50-step episodes; KeyDoor: 50; SawyerReachXYZ:
 //!   200): each episode resets the env and draws a new goal uniformly; it ends at success
 //!   or at the limit. Per episode: the distance from the final state to the goal (the exact
-//!   MAD on grids, Euclidean on Sawyer), the length, success, and on grids the optimal
-//!   (BFS) length from the start.
+//!   MAD where [`GroundTruth`] knows the env, Euclidean otherwise), the length, success,
+//!   the goal-conditioned return `Σ compute_reward(achieved(s′), g)` (so Sawyer's is
+//!   measured against the drawn goal, not the env's own), and on grids the optimal (BFS)
+//!   length from the start.
 //! * Classic-control envs run with the paper's fixed goal and their own termination and
 //!   time limit; the figure that matters is the env's total reward per episode.
 //!
 //! A run spends a budget of episodes or of environment steps (the paper: 100 000 steps).
+//! A summary over no episodes (say, the length of the successful ones when none
+//! succeeded) is absent, never 0.
 
-use crate::embedding::eval::GroundTruth;
-use crate::error::Result;
-use mad_envs::{Action, EnvId, GoalEnv, Rng};
+use crate::error::{MadError, Result};
+use crate::policy::{play_episode, EpisodeRules, Policy};
+use crate::seed::{stream, Stream};
+use mad_envs::oracle::GroundTruth;
+use mad_envs::{EnvId, GoalEnv, Rng};
 use serde::Serialize;
-use std::collections::HashMap;
-
-/// Chooses discrete actions toward a goal.
-pub trait GoalPolicy {
-    /// Called at the start of each episode with its goal.
-    fn set_goal(&mut self, goal: &[f32]) -> Result<()>;
-    /// The action for `obs`.
-    fn act(&mut self, obs: &[f32], rng: &mut Rng) -> Result<usize>;
-}
-
-/// Uniformly random actions (the baseline).
-#[derive(Debug, Clone)]
-pub struct RandomGoalPolicy {
-    /// Number of actions.
-    pub n_actions: usize,
-}
-
-impl GoalPolicy for RandomGoalPolicy {
-    fn set_goal(&mut self, _goal: &[f32]) -> Result<()> {
-        Ok(())
-    }
-    fn act(&mut self, _obs: &[f32], rng: &mut Rng) -> Result<usize> {
-        use rand::Rng as _;
-        Ok(rng.random_range(0..self.n_actions))
-    }
-}
 
 /// How much to run.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -48,6 +29,24 @@ pub enum Budget {
     Episodes(usize),
     /// Episodes until this many environment steps have been taken (the last one finishes).
     EnvSteps(usize),
+}
+
+impl Budget {
+    /// Check that the budget runs at least one episode.
+    pub fn validate(self) -> Result<()> {
+        match self {
+            Budget::Episodes(0) => Err(MadError::setting("episodes", "must be at least 1")),
+            Budget::EnvSteps(0) => Err(MadError::setting("env_steps", "must be at least 1")),
+            _ => Ok(()),
+        }
+    }
+
+    fn spent(self, episodes: usize, env_steps: usize) -> bool {
+        match self {
+            Budget::Episodes(n) => episodes >= n,
+            Budget::EnvSteps(t) => env_steps >= t,
+        }
+    }
 }
 
 /// One episode's figures.
@@ -59,9 +58,10 @@ pub struct EpisodeRecord {
     pub length: usize,
     /// Reached the goal (multi-goal envs) or the env's own success test on the fixed goal.
     pub success: bool,
-    /// Distance from the final state to the goal (see the module docs).
-    pub final_distance: f64,
-    /// The env's own total reward.
+    /// Distance from the final state to the goal (see the module docs), where defined.
+    pub final_distance: Option<f64>,
+    /// The env's own total reward (classic control) or the goal-conditioned return
+    /// (multi-goal envs; see the module docs).
     pub env_return: f64,
     /// Shortest path from the start to the goal, where it can be computed (grids).
     pub optimal_length: Option<u32>,
@@ -69,90 +69,48 @@ pub struct EpisodeRecord {
     pub env_steps: usize,
 }
 
-/// The exact MAD on grid envs, by search over their states.
-struct GridOracle {
-    truth: GroundTruth,
-    index: HashMap<Vec<u32>, usize>,
-}
-
-impl GridOracle {
-    fn new(env: &EnvId) -> Option<Self> {
-        let truth = GroundTruth::new(env).ok()?;
-        let index = truth
-            .observations
-            .iter()
-            .enumerate()
-            .map(|(i, o)| (o.iter().map(|v| v.to_bits()).collect(), i))
-            .collect();
-        Some(GridOracle { truth, index })
-    }
-
-    fn id(&self, obs: &[f32]) -> Option<usize> {
-        self.index
-            .get(&obs.iter().map(|v| v.to_bits()).collect::<Vec<_>>())
-            .copied()
-    }
-
-    fn distance(&self, from: &[f32], to: &[f32]) -> Option<u32> {
-        let (a, b) = (self.id(from)?, self.id(to)?);
-        Some(self.truth.distances_from(a)[b]).filter(|&d| d != u32::MAX)
-    }
-}
-
-/// Run `policy` in `env` (discrete actions; a registered env with its episode limit).
-/// Multi-goal envs draw a goal per episode from `rng`; single-goal envs use their fixed goal.
+/// Run `policy` in `env` (a registered env with its episode limit) for `budget`.
+/// Multi-goal envs draw a goal per episode from `rng`; single-goal envs use their fixed
+/// goal. `rng` also draws the starts and the policy's choices.
 pub fn run_episodes<E: GoalEnv + ?Sized>(
     env: &mut E,
     env_id: &EnvId,
-    policy: &mut dyn GoalPolicy,
+    policy: &mut dyn Policy,
     budget: Budget,
     rng: &mut Rng,
     mut on_episode: impl FnMut(&EpisodeRecord),
 ) -> Result<Vec<EpisodeRecord>> {
-    let oracle = GridOracle::new(env_id);
+    budget.validate()?;
+    let oracle = GroundTruth::new(env_id).ok();
     let fixed = env.fixed_goal();
     let mut records = Vec::new();
     let mut env_steps = 0;
-    loop {
-        let done = match budget {
-            Budget::Episodes(n) => records.len() >= n,
-            Budget::EnvSteps(t) => env_steps >= t,
-        };
-        if done {
-            break;
-        }
-        let mut obs = env.reset(rng);
+    while !budget.spent(records.len(), env_steps) {
+        let obs = env.reset(rng);
         let goal = fixed.clone().unwrap_or_else(|| env.sample_goal(rng));
-        policy.set_goal(&goal)?;
         let start = obs.clone();
-        let (mut length, mut env_return) = (0, 0.0);
-        // Multi-goal episodes stop at success; fixed-goal tasks run to the env's own end.
-        let success = loop {
-            let reached = env.is_success(&env.achieved_goal(&obs), &goal);
-            if fixed.is_none() && reached {
-                break true;
-            }
-            let a = policy.act(&obs, rng)?;
-            let step = env.step(Action::Discrete(a));
-            length += 1;
-            env_return += step.reward;
-            let done = step.done();
-            obs = step.obs;
-            if done {
-                break env.is_success(&env.achieved_goal(&obs), &goal);
-            }
+        let rules = EpisodeRules {
+            goal: Some(&goal),
+            // Multi-goal episodes stop at success; fixed-goal tasks run to the env's own end.
+            stop_at_goal: fixed.is_none(),
+            max_steps: None,
         };
-        env_steps += length;
+        let end = play_episode(env, obs, policy, rules, rng, |_, _, _| Ok(()))?;
+        env_steps += end.length;
+        let final_obs = env.achieved_goal(&end.final_obs);
         let final_distance = match &oracle {
-            Some(o) => o.distance(&obs, &goal).map_or(f64::NAN, f64::from),
-            None => mad_envs::env::l2_distance(&env.achieved_goal(&obs), &goal),
+            Some(o) => o.distance(&end.final_obs, &goal).map(f64::from),
+            None => Some(mad_envs::env::l2_distance(&final_obs, &goal)),
         };
         let record = EpisodeRecord {
             episode: records.len(),
-            length,
-            success,
+            length: end.length,
+            success: end.success == Some(true),
             final_distance,
-            env_return,
+            env_return: match fixed {
+                Some(_) => end.env_return,
+                None => end.goal_return.expect("the episode has a goal"),
+            },
             optimal_length: oracle.as_ref().and_then(|o| o.distance(&start, &goal)),
             env_steps,
         };
@@ -162,23 +120,89 @@ pub fn run_episodes<E: GoalEnv + ?Sized>(
     Ok(records)
 }
 
+/// A policy with the label its results go under.
+pub struct NamedPolicy<'a> {
+    /// The label (unique within one evaluation).
+    pub label: String,
+    /// The policy.
+    pub policy: &'a mut dyn Policy,
+}
+
+/// One policy's results.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct PolicyResult {
+    /// Its label.
+    pub label: String,
+    /// Every episode.
+    pub episodes: Vec<EpisodeRecord>,
+    /// Their summary.
+    pub summary: GoalSummary,
+}
+
+/// Evaluate every policy in `policies` on `env` for `budget`, each from the evaluation
+/// stream of `seed`. `on_episode(label, record)` sees every episode.
+pub fn evaluate<E: GoalEnv + ?Sized>(
+    env: &mut E,
+    env_id: &EnvId,
+    policies: &mut [NamedPolicy<'_>],
+    budget: Budget,
+    seed: u64,
+    mut on_episode: impl FnMut(&str, &EpisodeRecord),
+) -> Result<Vec<PolicyResult>> {
+    budget.validate()?;
+    for (i, p) in policies.iter().enumerate() {
+        if policies[..i].iter().any(|q| q.label == p.label) {
+            return Err(MadError::setting(
+                "policies",
+                format!(
+                    "the label `{}` is used twice; give each policy its own",
+                    p.label
+                ),
+            ));
+        }
+    }
+    let mut results = Vec::with_capacity(policies.len());
+    for p in policies.iter_mut() {
+        let label = p.label.clone();
+        let episodes = run_episodes(
+            env,
+            env_id,
+            &mut *p.policy,
+            budget,
+            &mut stream(seed, Stream::Eval),
+            |r| on_episode(&label, r),
+        )?;
+        results.push(PolicyResult {
+            summary: summarize(&episodes),
+            label,
+            episodes,
+        });
+    }
+    Ok(results)
+}
+
 /// Mean and standard deviation.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct MeanStd {
     /// Mean.
     pub mean: f64,
-    /// Standard deviation.
+    /// Standard deviation (population).
     pub std: f64,
 }
 
-fn mean_std(v: impl Iterator<Item = f64> + Clone) -> MeanStd {
-    let n = v.clone().count().max(1) as f64;
+/// Mean and standard deviation of `v`; `None` when it is empty.
+pub fn mean_std(v: impl Iterator<Item = f64> + Clone) -> Option<MeanStd> {
+    let n = v.clone().count();
+    if n == 0 {
+        return None;
+    }
+    let n = n as f64;
     let mean = v.clone().sum::<f64>() / n;
     let std = (v.map(|x| (x - mean).powi(2)).sum::<f64>() / n).sqrt();
-    MeanStd { mean, std }
+    Some(MeanStd { mean, std })
 }
 
-/// A run's summary.
+/// A run's summary; a figure over no episodes is absent.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct GoalSummary {
     /// Episodes.
@@ -186,38 +210,70 @@ pub struct GoalSummary {
     /// Environment steps.
     pub env_steps: usize,
     /// Fraction of successful episodes.
-    pub success_rate: f64,
-    /// Final distance to the goal.
-    pub final_distance: MeanStd,
+    pub success_rate: Option<f64>,
+    /// Final distance to the goal, over the episodes where it is defined.
+    pub final_distance: Option<MeanStd>,
     /// Episode length.
-    pub length: MeanStd,
+    pub length: Option<MeanStd>,
     /// Length of the successful episodes.
-    pub success_length: MeanStd,
+    pub success_length: Option<MeanStd>,
     /// Optimal length of the successful episodes' start-goal pairs (grids).
     pub success_optimal_length: Option<MeanStd>,
-    /// The env's return.
-    pub env_return: MeanStd,
+    /// The return (see [`EpisodeRecord::env_return`]).
+    pub env_return: Option<MeanStd>,
 }
 
 /// Summarize episode records.
 pub fn summarize(records: &[EpisodeRecord]) -> GoalSummary {
     let ok: Vec<&EpisodeRecord> = records.iter().filter(|r| r.success).collect();
+    let optimal: Option<Vec<f64>> = ok.iter().map(|r| r.optimal_length.map(f64::from)).collect();
     GoalSummary {
         episodes: records.len(),
         env_steps: records.last().map_or(0, |r| r.env_steps),
-        success_rate: ok.len() as f64 / records.len().max(1) as f64,
-        final_distance: mean_std(
-            records
-                .iter()
-                .map(|r| r.final_distance)
-                .filter(|d| d.is_finite()),
-        ),
+        success_rate: (!records.is_empty()).then(|| ok.len() as f64 / records.len() as f64),
+        final_distance: mean_std(records.iter().filter_map(|r| r.final_distance)),
         length: mean_std(records.iter().map(|r| r.length as f64)),
         success_length: mean_std(ok.iter().map(|r| r.length as f64)),
-        success_optimal_length: ok
-            .iter()
-            .all(|r| r.optimal_length.is_some())
-            .then(|| mean_std(ok.iter().filter_map(|r| r.optimal_length.map(f64::from)))),
+        success_optimal_length: optimal.and_then(|v| mean_std(v.into_iter())),
         env_return: mean_std(records.iter().map(|r| r.env_return)),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn record(success: bool, optimal: Option<u32>) -> EpisodeRecord {
+        EpisodeRecord {
+            episode: 0,
+            length: 10,
+            success,
+            final_distance: None,
+            env_return: -10.0,
+            optimal_length: optimal,
+            env_steps: 10,
+        }
+    }
+
+    #[test]
+    fn figures_over_no_episodes_are_absent() {
+        let s = summarize(&[record(false, Some(3)), record(false, Some(4))]);
+        assert_eq!(s.success_rate, Some(0.0));
+        assert_eq!(s.success_length, None);
+        assert_eq!(s.success_optimal_length, None);
+        assert_eq!(s.final_distance, None);
+        assert_eq!(s.length.map(|m| m.mean), Some(10.0));
+        let empty = summarize(&[]);
+        assert_eq!((empty.success_rate, empty.length), (None, None));
+        let json = serde_json::to_string(&s).unwrap();
+        assert!(json.contains("\"success_length\":null"), "{json}");
+    }
+
+    #[test]
+    fn optimal_length_needs_every_successful_episode() {
+        let s = summarize(&[record(true, Some(3)), record(true, None)]);
+        assert_eq!(s.success_optimal_length, None);
+        let s = summarize(&[record(true, Some(3)), record(true, Some(5))]);
+        assert_eq!(s.success_optimal_length.map(|m| m.mean), Some(4.0));
     }
 }

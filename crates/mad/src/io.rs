@@ -18,7 +18,7 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
     };
     let name = path
         .file_name()
-        .ok_or_else(|| MadError::InvalidConfig(format!("`{}` names no file", path.display())))?;
+        .ok_or_else(|| MadError::input(format!("`{}`", path.display()), "names no file"))?;
     let tmp = dir.join(format!(
         ".{}.{}.tmp",
         name.to_string_lossy(),
@@ -48,9 +48,10 @@ pub fn read(path: &Path) -> Result<Vec<u8>> {
 
 /// Serialize `value` as pretty JSON and write it atomically.
 pub fn write_json<T: serde::Serialize>(path: &Path, value: &T) -> Result<()> {
-    let mut text = serde_json::to_string_pretty(value).map_err(|e| {
-        MadError::InvalidConfig(format!("cannot serialize {}: {e}", path.display()))
-    })?;
+    // Serializing our own config and report types cannot fail (string keys, no maps
+    // with other keys); a failure would be a bug.
+    let mut text = serde_json::to_string_pretty(value)
+        .unwrap_or_else(|e| panic!("serializing {}: {e}", path.display()));
     text.push('\n');
     write_atomic(path, text.as_bytes())
 }
@@ -73,19 +74,39 @@ pub fn create_dir(dir: &Path) -> Result<()> {
     })
 }
 
-/// Read a JSON spec from a model directory written by `command`, failing clearly when the
-/// directory does not exist.
+/// Read the JSON spec `file` of a model directory of `kind` (`embedding`, `dynamics`),
+/// failing with [`MadError::NoModel`] when the directory does not exist.
 pub fn read_model_spec<T: serde::de::DeserializeOwned>(
     dir: &Path,
     file: &str,
-    command: &str,
+    kind: &'static str,
 ) -> Result<T> {
     if !dir.is_dir() {
-        return Err(MadError::InvalidConfig(format!(
-            "model directory `{}` does not exist; train one with `{command} --out {}`",
-            dir.display(),
-            dir.display()
-        )));
+        return Err(MadError::NoModel {
+            path: dir.to_path_buf(),
+            kind,
+        });
     }
     read_json(&dir.join(file))
+}
+
+/// Save every named tensor of `net` as a safetensors file, atomically.
+pub fn save_weights<T: mad_nn::Scalar>(
+    path: &Path,
+    net: &(impl mad_nn::Parameters<T> + ?Sized),
+) -> Result<()> {
+    let bytes = mad_nn::tensor_file::weights_to_bytes(net, None)
+        .map_err(|e| MadError::bad_file(path, e.to_string()))?;
+    write_atomic(path, &bytes)
+}
+
+/// Load a safetensors file written by [`save_weights`] (or by PyTorch with the same
+/// names) into `net`, naming the file in every error.
+pub fn load_weights<T: mad_nn::Scalar>(
+    path: &Path,
+    net: &mut impl mad_nn::Parameters<T>,
+) -> Result<()> {
+    let bytes = read(path)?;
+    mad_nn::tensor_file::load_weights_from_bytes(&bytes, net)
+        .map_err(|e| MadError::bad_file(path, e.to_string()))
 }

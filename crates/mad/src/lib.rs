@@ -7,23 +7,53 @@
 //! * [`data`]: offline trajectory datasets (collection, the `.npz` format, OGBench import, statistics).
 //! * [`embedding`]: the MAD embedding φ — pairs, prioritized replay, training, ground-truth evaluation.
 //! * [`dynamics`]: the latent transition model ρ(φ(s), a) ≈ φ(s′).
-//! * [`goal_eval`]: the paper's goal-reaching protocol (episodes, success, final distance).
-//! * [`nn`]: the dense-network engine (MLPs, losses, Adam/AdamW, safetensors).
+//! * [`policy`]: the one goal-conditioned policy interface and episode loop.
+//! * [`eval`]: the paper's goal-reaching protocol over named policies (success, final distance).
+//! * [`nn`]: the dense-network engine, the `mad-nn` crate (MLPs, losses, Adam/AdamW, safetensors).
+//! * [`agents`]: learning agents and their TD machinery.
 //! * [`planner`]: Plan-Dist, model-predictive control in latent space (Algorithm 1).
 //! * [`seed`]: one master seed split into named RNG streams.
-//! * [`checkpoint`]: trainer checkpoints and exact resume.
+//! * [`run`]: what every trainer shares: schedule, run directory, checkpoints, metrics.
 //! * [`io`]: atomic file writes.
+//!
+//! Collect reward-free trajectories, train φ on them, and measure a distance:
+//!
+//! ```
+//! use mad::data::collect::{collect, CollectConfig};
+//! use mad::embedding::{train::train, EmbeddingConfig, Preset};
+//! use mad::envs::{Env, EnvId};
+//! use mad::policy::RandomPolicy;
+//! use mad::run::RunDir;
+//!
+//! let mut env = EnvId::KeyDoorV0.make()?;
+//! let mut policy = RandomPolicy::new(env.spec().action_space.clone());
+//! let config = CollectConfig { n_episodes: 10, max_steps: Some(50), seed: 0 };
+//! let data = collect(&mut env, "KeyDoor-v0", &mut policy, config, |_, _| {})?;
+//!
+//! let mut settings = EmbeddingConfig::preset(Preset::Quick);
+//! settings.schedule.steps = 50;
+//! let dir = std::env::temp_dir().join(format!("mad-doc-{}", std::process::id()));
+//! # let _ = std::fs::remove_dir_all(&dir);
+//! let mut phi = train(&data, &settings, 0, RunDir::fresh(&dir)?, |_| {})?.embedding;
+//! let z = phi.encode(&[1.0, 1.0, 0.0, 2.0, 1.0, 0.0])?; // two KeyDoor observations
+//! let d = phi.distance(z.row(0), z.row(1));
+//! assert!(d.is_finite() && d >= 0.0);
+//! # std::fs::remove_dir_all(&dir).ok();
+//! # Ok::<(), mad::MadError>(())
+//! ```
 
-pub mod checkpoint;
+pub mod agents;
 pub mod data;
 pub mod dynamics;
 pub mod embedding;
 pub mod error;
-pub mod goal_eval;
+pub mod eval;
 pub mod io;
-pub mod nn;
 pub mod planner;
+pub mod policy;
+pub mod run;
 pub mod seed;
 
 pub use error::{MadError, Result};
 pub use mad_envs as envs;
+pub use mad_nn as nn;

@@ -22,7 +22,8 @@ use crate::dynamics::LatentDynamics;
 use crate::embedding::Embedding;
 use crate::error::{MadError, Result};
 use crate::nn::Matrix;
-use mad_envs::Rng;
+use crate::policy::{EpisodeStart, Policy};
+use mad_envs::{Rng, SpaceSample};
 use rand::Rng as _;
 use serde::{Deserialize, Serialize};
 
@@ -67,29 +68,46 @@ impl Default for PlannerConfig {
 impl PlannerConfig {
     /// Check the settings for `n_actions` actions.
     pub fn validate(&self, n_actions: usize) -> Result<()> {
-        let bad = |m: String| Err(MadError::InvalidConfig(m));
-        if self.n_sequences == 0 || self.horizon == 0 {
-            return bad("the planner needs at least 1 sequence and a horizon of at least 1".into());
+        if self.n_sequences == 0 {
+            return Err(MadError::setting(
+                "planner.n_sequences",
+                "must be at least 1",
+            ));
+        }
+        if self.horizon == 0 {
+            return Err(MadError::setting("planner.horizon", "must be at least 1"));
+        }
+        if n_actions == 0 {
+            return Err(MadError::setting(
+                "n_actions",
+                "the planner needs at least one action",
+            ));
         }
         if let Selection::Softmin { temperature } = self.selection {
             if !(temperature.is_finite() && temperature > 0.0) {
-                return bad(format!(
-                    "softmin temperature must be > 0, got {temperature}"
+                return Err(MadError::setting(
+                    "planner.selection.temperature",
+                    format!("must be > 0, got {temperature}"),
                 ));
             }
         }
-        let distinct = (n_actions as f64).powi(self.horizon as i32);
+        let distinct = (n_actions as f64).powi(i32::try_from(self.horizon).unwrap_or(i32::MAX));
         if self.without_replacement && distinct < self.n_sequences as f64 {
-            return bad(format!(
-                "{} distinct sequences of {} actions over horizon {} do not exist; lower n_sequences or sample with replacement",
-                self.n_sequences, n_actions, self.horizon
+            return Err(MadError::setting(
+                "planner.without_replacement",
+                format!(
+                    "{} distinct sequences of {} actions over horizon {} do not exist; lower n_sequences or sample with replacement",
+                    self.n_sequences, n_actions, self.horizon
+                ),
             ));
         }
         Ok(())
     }
 }
 
-/// The planner with its buffers (a decision allocates only in its maps' first use).
+/// The planner with its buffers. A decision reuses them; what still allocates per decision
+/// is encoding the state (a small matrix), softmin's weights, and the set of drawn codes
+/// when sampling without replacement.
 #[derive(Debug)]
 pub struct PlanDist {
     config: PlannerConfig,
@@ -139,7 +157,7 @@ impl PlanDist {
     /// Set the goal set (observations, row-major; at least one) for the next decisions.
     pub fn set_goals(&mut self, embedding: &mut Embedding, goals: &[f32]) -> Result<()> {
         if goals.is_empty() {
-            return Err(MadError::InvalidConfig("the goal set is empty".into()));
+            return Err(MadError::input("the goal set", "is empty"));
         }
         self.goal_codes = embedding.encode(goals)?;
         Ok(())
@@ -147,10 +165,25 @@ impl PlanDist {
 
     fn sample_sequences(&mut self, rng: &mut Rng) {
         let (n, h, a) = (self.config.n_sequences, self.config.horizon, self.n_actions);
-        if self.config.without_replacement {
+        let codes = u32::try_from(h)
+            .ok()
+            .and_then(|h| (a as u64).checked_pow(h));
+        if let (true, None) = (self.config.without_replacement, codes) {
+            // More sequences than a u64 can number: draw each uniformly and redraw the
+            // (astronomically rare) repeats.
+            let mut k = 0;
+            while k < n {
+                for s in 0..h {
+                    self.sequences[k * h + s] = rng.random_range(0..a);
+                }
+                let new = &self.sequences[k * h..(k + 1) * h];
+                if (0..k).all(|j| &self.sequences[j * h..(j + 1) * h] != new) {
+                    k += 1;
+                }
+            }
+        } else if let (true, Some(total)) = (self.config.without_replacement, codes) {
             // Distinct sequences: draw indices in [0, a^h) without replacement (rejection
             // is cheap since validation guarantees a^h ≥ n), decode base a.
-            let total = (a as u128).pow(h as u32).min(u64::MAX as u128) as u64;
             let mut seen = std::collections::HashSet::with_capacity(n);
             let mut k = 0;
             while k < n {
@@ -284,17 +317,23 @@ impl PlanDistPolicy {
         dynamics: LatentDynamics,
     ) -> Result<Self> {
         if embedding.spec.env_id != dynamics.spec.env_id {
-            return Err(MadError::InvalidConfig(format!(
-                "the embedding is for {} but the dynamics model for {}",
-                embedding.spec.env_id, dynamics.spec.env_id
-            )));
+            return Err(MadError::mismatch(
+                "the embedding and the dynamics model",
+                format!(
+                    "the embedding is for {} but the dynamics model for {}",
+                    embedding.spec.env_id, dynamics.spec.env_id
+                ),
+            ));
         }
         if embedding.dim() != dynamics.spec.latent_dim {
-            return Err(MadError::InvalidConfig(format!(
-                "the embedding has {} dimensions but the dynamics model was trained on {}; train ρ on this φ",
-                embedding.dim(),
-                dynamics.spec.latent_dim
-            )));
+            return Err(MadError::mismatch(
+                "the embedding and the dynamics model",
+                format!(
+                    "the embedding has {} dimensions but the dynamics model was trained on {}; train ρ on this φ",
+                    embedding.dim(),
+                    dynamics.spec.latent_dim
+                ),
+            ));
         }
         let planner = PlanDist::new(config, dynamics.spec.n_actions)?;
         Ok(PlanDistPolicy {
@@ -305,14 +344,20 @@ impl PlanDistPolicy {
     }
 }
 
-impl crate::goal_eval::GoalPolicy for PlanDistPolicy {
-    fn set_goal(&mut self, goal: &[f32]) -> Result<()> {
+impl Policy for PlanDistPolicy {
+    fn name(&self) -> String {
+        "plan-dist".into()
+    }
+    fn start_episode(&mut self, start: &EpisodeStart<'_>) -> Result<()> {
+        let goal = start
+            .goal
+            .ok_or_else(|| MadError::input("Plan-Dist", "needs a goal for every episode"))?;
         self.planner.set_goals(&mut self.embedding, goal)
     }
-    fn act(&mut self, obs: &[f32], rng: &mut Rng) -> Result<usize> {
-        Ok(self
+    fn act(&mut self, obs: &[f32], rng: &mut Rng) -> Result<SpaceSample> {
+        let (action, _) = self
             .planner
-            .decide(&mut self.embedding, &mut self.dynamics, obs, rng)?
-            .0)
+            .decide(&mut self.embedding, &mut self.dynamics, obs, rng)?;
+        Ok(SpaceSample::Discrete(action))
     }
 }

@@ -1,12 +1,13 @@
 //! The dataset layer: collection for every env, the `.npz` round trip, OGBench files written
 //! by NumPy, every kind of bad input, and a property test that the reader never panics.
 
-use mad::data::collect::{collect, CollectConfig, RandomPolicy};
+use mad::data::collect::{collect, CollectConfig};
 use mad::data::npy::NpyDataRef;
 use mad::data::npz::{import_ogbench, read_npz, write_members, write_npz};
 use mad::data::stats::stats;
 use mad::data::{Actions, Dataset};
 use mad::envs::{Env, EnvId, Space};
+use mad::policy::RandomPolicy;
 use proptest::prelude::*;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};

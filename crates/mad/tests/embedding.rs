@@ -2,15 +2,18 @@
 //! checkpoints resume to identical weights, the anchor-priority fallback works, and bad
 //! settings are refused.
 
-use mad::checkpoint::latest as latest_checkpoint;
-use mad::data::collect::{collect, CollectConfig, RandomPolicy};
+use mad::data::collect::{collect, CollectConfig};
+use mad::data::pair_sampler::{PairBatch, PairSampler, SamplerConfig};
+use mad::data::pairs::PairIndex;
 use mad::data::Dataset;
 use mad::embedding::eval::evaluate;
-use mad::embedding::pairs::PairIndex;
-use mad::embedding::sampler::{PairBatch, PairSampler, SamplerConfig};
 use mad::embedding::train::train;
 use mad::embedding::{Embedding, EmbeddingConfig, Preset};
 use mad::envs::{Env, EnvId, GridMap, GridWorld, Rng, TimeLimit};
+use mad::policy::RandomPolicy;
+use mad::run::checkpoint::SavedCheckpoint;
+use mad::run::{Existing, RunDir, Schedule};
+use mad::MadError;
 use rand::SeedableRng;
 use std::path::PathBuf;
 
@@ -55,12 +58,19 @@ fn small_config(steps: usize) -> EmbeddingConfig {
         hidden: vec![32, 32],
         embedding_dim: 16,
         batch_size: 128,
-        steps,
-        checkpoint_every: 100,
-        log_every: 50,
-        threads: 2,
+        schedule: Schedule {
+            steps,
+            log_every: 50,
+            checkpoint_every: Some(100),
+            threads: 2,
+        },
         ..EmbeddingConfig::preset(Preset::Quick)
     }
+}
+
+/// A fresh run directory `name` (emptied first).
+fn fresh(name: &str) -> RunDir {
+    RunDir::fresh(&tmp(name)).unwrap()
 }
 
 #[test]
@@ -69,14 +79,18 @@ fn training_learns_the_grid_mad() {
     // Under uniform sampling the batch loss estimates the dataset loss, and it falls.
     // (Prioritized replay moves the batches onto the pairs that violate their bounds, so
     // its batch loss can rise while the embedding improves.)
+    let base = small_config(600);
     let uniform = EmbeddingConfig {
         sampler: SamplerConfig::Uniform,
-        log_every: 1,
-        checkpoint_every: 600,
-        ..small_config(600)
+        schedule: Schedule {
+            log_every: 1,
+            checkpoint_every: Some(600),
+            ..base.schedule
+        },
+        ..base
     };
     let mut losses = Vec::new();
-    train(&data, &uniform, 1, &tmp("uniform"), false, |p| {
+    train(&data, &uniform, 1, fresh("uniform"), |p| {
         losses.push(p.loss)
     })
     .unwrap();
@@ -90,7 +104,8 @@ fn training_learns_the_grid_mad() {
     );
 
     let out = tmp("learn");
-    let summary = train(&data, &small_config(1500), 1, &out, false, |_| {}).unwrap();
+    let run = RunDir::fresh(&out).unwrap();
+    let summary = train(&data, &small_config(1500), 1, run, |_| {}).unwrap();
     let mut emb = Embedding::load(&out).unwrap();
     let report = evaluate(&mut emb, &id, &mut Rng::seed_from_u64(0)).unwrap();
     assert!(
@@ -117,22 +132,27 @@ fn a_resumed_run_ends_with_identical_weights() {
     let (_, data) = small_grid(6, 10, 40);
     let config = small_config(400);
     let straight = tmp("straight");
-    train(&data, &config, 5, &straight, false, |_| {}).unwrap();
+    train(&data, &config, 5, RunDir::fresh(&straight).unwrap(), |_| {}).unwrap();
 
     // Kill the run mid-way (a panic from the progress callback stands in for the signal;
     // the CLI test kills a real process), then resume.
     let resumed = tmp("resumed");
     let killed = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-        train(&data, &config, 5, &resumed, false, |p| {
+        train(&data, &config, 5, RunDir::fresh(&resumed).unwrap(), |p| {
             if p.step == 250 {
                 panic!("killed");
             }
         })
     }));
     assert!(killed.is_err());
-    let ckpt = latest_checkpoint(&resumed).unwrap().unwrap();
-    assert!(ckpt.ends_with("step-00000200"), "{}", ckpt.display());
-    let summary = train(&data, &config, 5, &resumed, true, |_| {}).unwrap();
+    let ckpt = SavedCheckpoint::latest(&resumed).unwrap().unwrap();
+    assert!(
+        ckpt.dir().ends_with("step-00000200"),
+        "{}",
+        ckpt.dir().display()
+    );
+    let resume = || RunDir::open(&resumed, Existing::Resume).unwrap();
+    let summary = train(&data, &config, 5, resume(), |_| {}).unwrap();
     assert_eq!(summary.resumed_from, 200);
     let a = std::fs::read(straight.join("weights.safetensors")).unwrap();
     let b = std::fs::read(resumed.join("weights.safetensors")).unwrap();
@@ -141,19 +161,33 @@ fn a_resumed_run_ends_with_identical_weights() {
         std::fs::read_to_string(straight.join("metrics.csv")).unwrap(),
         std::fs::read_to_string(resumed.join("metrics.csv")).unwrap()
     );
-    // Resuming with other settings is refused.
+    // Resuming with other settings or another seed is refused.
     let other = EmbeddingConfig {
         penalty_weight: 2.0,
         ..config.clone()
     };
-    let err = train(&data, &other, 5, &resumed, true, |_| {})
-        .unwrap_err()
-        .to_string();
-    assert!(err.contains("another config or seed"), "{err}");
-    let err = train(&data, &config, 5, &tmp("empty"), true, |_| {})
-        .unwrap_err()
-        .to_string();
-    assert!(err.contains("holds no checkpoint"), "{err}");
+    let err = train(&data, &other, 5, resume(), |_| {}).unwrap_err();
+    assert!(
+        matches!(err, MadError::CheckpointMismatch { .. })
+            && err.to_string().contains("other settings"),
+        "{err}"
+    );
+    let err = train(&data, &config, 6, resume(), |_| {}).unwrap_err();
+    assert!(
+        matches!(err, MadError::CheckpointMismatch { .. }) && err.to_string().contains("seed 5"),
+        "{err}"
+    );
+    // So is resuming where there is no checkpoint: an empty directory, or one with files
+    // but no checkpoint.
+    let err = RunDir::open(&tmp("empty"), Existing::Resume).unwrap_err();
+    assert!(matches!(err, MadError::NoCheckpoint { .. }), "{err}");
+    assert!(err.to_string().contains("holds no checkpoint"), "{err}");
+    let no_checkpoint = tmp("no-checkpoint");
+    std::fs::write(no_checkpoint.join("notes.txt"), "not a run").unwrap();
+    let run = RunDir::open(&no_checkpoint, Existing::Resume).unwrap();
+    let err = train(&data, &config, 5, run, |_| {}).unwrap_err();
+    assert!(matches!(err, MadError::NoCheckpoint { .. }), "{err}");
+    assert!(err.to_string().contains("holds no checkpoint"), "{err}");
 }
 
 #[test]
@@ -167,7 +201,7 @@ fn anchor_priorities_keep_memory_linear_and_still_learn() {
         memory_budget_mib: 0,
     };
     let out = tmp("anchor");
-    let summary = train(&data, &config, 2, &out, false, |_| {}).unwrap();
+    let summary = train(&data, &config, 2, RunDir::fresh(&out).unwrap(), |_| {}).unwrap();
     assert!(summary.anchor_priorities);
     let report = evaluate(
         &mut Embedding::load(&out).unwrap(),
@@ -210,26 +244,33 @@ fn sampled_pairs_are_valid_and_weights_are_normalized() {
 #[test]
 fn impossible_settings_are_refused() {
     let (_, data) = small_grid(5, 3, 20);
-    for (config, want) in [
+    let base = small_config(10);
+    for (config, want_setting, want_reason) in [
         (
             EmbeddingConfig {
                 window: Some(0),
-                ..small_config(10)
+                ..base.clone()
             },
-            "window must be at least 1",
+            "window",
+            "must be at least 1",
         ),
         (
             EmbeddingConfig {
-                log_every: 30,
-                ..small_config(10)
+                schedule: Schedule {
+                    log_every: 30,
+                    ..base.schedule
+                },
+                ..base.clone()
             },
+            "schedule.checkpoint_every",
             "multiple of log_every",
         ),
         (
             EmbeddingConfig {
                 batch_size: 0,
-                ..small_config(10)
+                ..base.clone()
             },
+            "batch_size",
             "at least 1",
         ),
         (
@@ -240,18 +281,22 @@ fn impossible_settings_are_refused() {
                     beta: 1.0,
                     memory_budget_mib: 1,
                 },
-                ..small_config(10)
+                ..base.clone()
             },
-            "epsilon must be > 0",
+            "sampler.epsilon",
+            "must be > 0",
         ),
     ] {
-        let err = train(&data, &config, 0, &tmp("bad"), false, |_| {})
-            .unwrap_err()
-            .to_string();
-        assert!(err.contains(want), "{err}");
+        let err = train(&data, &config, 0, fresh("bad"), |_| {}).unwrap_err();
+        match &err {
+            MadError::InvalidSetting { setting, reason } => assert!(
+                setting == want_setting && reason.contains(want_reason),
+                "{err}"
+            ),
+            other => panic!("expected an invalid `{want_setting}`, got: {other}"),
+        }
     }
-    let err = Embedding::load(&tmp("nothing-here").join("model"))
-        .unwrap_err()
-        .to_string();
-    assert!(err.contains("does not exist"), "{err}");
+    let err = Embedding::load(&tmp("nothing-here").join("model")).unwrap_err();
+    assert!(matches!(err, MadError::NoModel { .. }), "{err}");
+    assert!(err.to_string().contains("does not exist"), "{err}");
 }

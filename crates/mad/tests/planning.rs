@@ -2,17 +2,20 @@
 //! prefix sharing scores every sequence as a plain unroll would; the planner reaches goals
 //! far more often than a random policy; bad pairings are refused.
 
-use mad::data::collect::{collect, CollectConfig, RandomPolicy};
+use mad::data::collect::{collect, CollectConfig};
 use mad::data::Dataset;
 use mad::dynamics::{
     train as train_dynamics, DynamicsConfig, DynamicsOutput, DynamicsPreset, LatentDynamics,
 };
 use mad::embedding::train::train as train_embedding;
 use mad::embedding::{Embedding, EmbeddingConfig, Preset};
-use mad::envs::{Env, EnvId, GridMap, GridWorld, Rng, TimeLimit};
-use mad::goal_eval::{run_episodes, summarize, Budget, RandomGoalPolicy};
+use mad::envs::{Env, EnvId, GridMap, GridWorld, Rng, Space, TimeLimit};
+use mad::eval::{run_episodes, summarize, Budget};
 use mad::nn::Matrix;
 use mad::planner::{PlanDist, PlanDistPolicy, PlannerConfig, Selection};
+use mad::policy::RandomPolicy;
+use mad::run::{Existing, RunDir, Schedule};
+use mad::MadError;
 use rand::SeedableRng;
 use std::path::PathBuf;
 
@@ -46,33 +49,34 @@ fn trained(name: &str, output: DynamicsOutput) -> (EnvId, Dataset, Embedding, La
         seed: 0,
     };
     let data = collect(&mut env, &id.name(), &mut policy, config, |_, _| {}).unwrap();
+    let quick = EmbeddingConfig::preset(Preset::Quick);
     let econfig = EmbeddingConfig {
-        steps: 1500,
-        ..EmbeddingConfig::preset(Preset::Quick)
+        schedule: Schedule {
+            steps: 1500,
+            ..quick.schedule
+        },
+        ..quick
     };
-    let mut emb = train_embedding(&data, &econfig, 0, &dir.join("phi"), false, |_| {})
+    let phi_dir = RunDir::fresh(&dir.join("phi")).unwrap();
+    let mut emb = train_embedding(&data, &econfig, 0, phi_dir, |_| {})
         .unwrap()
         .embedding;
+    let quick = DynamicsConfig::preset(DynamicsPreset::Quick);
     let dconfig = DynamicsConfig {
-        steps: 600,
+        schedule: Schedule {
+            steps: 600,
+            ..quick.schedule
+        },
         output,
-        ..DynamicsConfig::preset(DynamicsPreset::Quick)
+        ..quick
     };
-    let rho = train_dynamics(
-        &data,
-        &mut emb,
-        &dconfig,
-        0,
-        &dir.join("rho"),
-        false,
-        |_, _| {},
-    )
-    .unwrap();
+    let rho_dir = RunDir::fresh(&dir.join("rho")).unwrap();
+    let rho = train_dynamics(&data, &mut emb, &dconfig, 0, rho_dir, |_, _| {}).unwrap();
+    // The quick preset holds out trajectories, so both held-out errors exist.
+    let (one_step, h_step) = (rho.one_step_mse.unwrap(), rho.h_step_mse.unwrap());
     assert!(
-        rho.one_step_mse.is_finite() && rho.h_step_mse >= rho.one_step_mse * 0.5,
-        "{} {}",
-        rho.one_step_mse,
-        rho.h_step_mse
+        one_step.is_finite() && h_step >= one_step * 0.5,
+        "{one_step} {h_step}"
     );
     (
         id,
@@ -98,7 +102,7 @@ fn plan_dist_reaches_goals_far_more_often_than_random() {
         )
         .unwrap(),
     );
-    let mut random = RandomGoalPolicy { n_actions: 4 };
+    let mut random = RandomPolicy::new(Space::Discrete { n: 4 });
     let base = summarize(
         &run_episodes(
             &mut env,
@@ -110,25 +114,18 @@ fn plan_dist_reaches_goals_far_more_often_than_random() {
         )
         .unwrap(),
     );
+    // 60 episodes each: every figure but the successful-path ones exists.
+    let (plan_rate, base_rate) = (plan.success_rate.unwrap(), base.success_rate.unwrap());
+    assert!(plan_rate > 0.7, "Plan-Dist success {plan_rate}");
     assert!(
-        plan.success_rate > 0.7,
-        "Plan-Dist success {}",
-        plan.success_rate
+        plan_rate > base_rate + 0.3,
+        "{plan_rate} vs random {base_rate}"
     );
-    assert!(
-        plan.success_rate > base.success_rate + 0.3,
-        "{} vs random {}",
-        plan.success_rate,
-        base.success_rate
-    );
-    assert!(plan.final_distance.mean < base.final_distance.mean);
+    assert!(plan.final_distance.unwrap().mean < base.final_distance.unwrap().mean);
     // Successful paths are near the BFS optimum.
     let opt = plan.success_optimal_length.unwrap().mean;
-    assert!(
-        plan.success_length.mean <= 1.6 * opt + 2.0,
-        "{} vs optimum {opt}",
-        plan.success_length.mean
-    );
+    let length = plan.success_length.unwrap().mean;
+    assert!(length <= 1.6 * opt + 2.0, "{length} vs optimum {opt}");
 }
 
 #[test]
@@ -220,16 +217,29 @@ fn goal_sets_take_the_nearest_goal() {
     }
 }
 
+/// Assert that `err` is an invalid `setting` whose reason contains `reason`.
+#[track_caller]
+fn assert_invalid(err: MadError, want_setting: &str, want_reason: &str) {
+    match &err {
+        MadError::InvalidSetting { setting, reason } => assert!(
+            setting == want_setting && reason.contains(want_reason),
+            "{err}"
+        ),
+        other => panic!("expected an invalid `{want_setting}`, got: {other}"),
+    }
+}
+
 #[test]
 fn bad_settings_and_pairings_are_refused() {
-    assert!(PlanDist::new(
+    let err = PlanDist::new(
         PlannerConfig {
             n_sequences: 0,
             ..PlannerConfig::default()
         },
-        4
+        4,
     )
-    .is_err());
+    .unwrap_err();
+    assert_invalid(err, "planner.n_sequences", "at least 1");
     let err = PlanDist::new(
         PlannerConfig {
             n_sequences: 100,
@@ -239,11 +249,11 @@ fn bad_settings_and_pairings_are_refused() {
         },
         4,
     )
-    .unwrap_err()
-    .to_string();
-    assert!(
-        err.contains("100 distinct sequences of 4 actions over horizon 2 do not exist"),
-        "{err}"
+    .unwrap_err();
+    assert_invalid(
+        err,
+        "planner.without_replacement",
+        "100 distinct sequences of 4 actions over horizon 2 do not exist",
     );
     let err = PlanDist::new(
         PlannerConfig {
@@ -252,44 +262,40 @@ fn bad_settings_and_pairings_are_refused() {
         },
         4,
     )
-    .unwrap_err()
-    .to_string();
-    assert!(err.contains("temperature must be > 0"), "{err}");
-    let err = LatentDynamics::load(&tmp("none").join("rho"))
-        .unwrap_err()
-        .to_string();
-    assert!(err.contains("does not exist"), "{err}");
+    .unwrap_err();
+    assert_invalid(err, "planner.selection.temperature", "must be > 0");
+    let err = LatentDynamics::load(&tmp("none").join("rho")).unwrap_err();
+    assert!(matches!(err, MadError::NoModel { .. }), "{err}");
+    assert!(err.to_string().contains("does not exist"), "{err}");
 }
 
 #[test]
 fn a_resumed_dynamics_run_ends_with_identical_weights() {
     let (_, data, mut emb, _) = trained("dyn-resume", DynamicsOutput::Residual);
     let config = DynamicsConfig {
-        steps: 400,
-        checkpoint_every: 100,
-        log_every: 50,
+        schedule: Schedule {
+            steps: 400,
+            log_every: 50,
+            checkpoint_every: Some(100),
+            threads: 2,
+        },
         ..DynamicsConfig::preset(DynamicsPreset::Quick)
     };
     let straight = tmp("dyn-straight");
-    train_dynamics(&data, &mut emb, &config, 3, &straight, false, |_, _| {}).unwrap();
+    let run = RunDir::fresh(&straight).unwrap();
+    train_dynamics(&data, &mut emb, &config, 3, run, |_, _| {}).unwrap();
     let resumed = tmp("dyn-resumed");
     let killed = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-        train_dynamics(
-            &data,
-            &mut emb.clone(),
-            &config,
-            3,
-            &resumed,
-            false,
-            |step, _| {
-                if step == 250 {
-                    panic!("killed");
-                }
-            },
-        )
+        let run = RunDir::fresh(&resumed).unwrap();
+        train_dynamics(&data, &mut emb.clone(), &config, 3, run, |step, _| {
+            if step == 250 {
+                panic!("killed");
+            }
+        })
     }));
     assert!(killed.is_err());
-    let s = train_dynamics(&data, &mut emb, &config, 3, &resumed, true, |_, _| {}).unwrap();
+    let run = RunDir::open(&resumed, Existing::Resume).unwrap();
+    let s = train_dynamics(&data, &mut emb, &config, 3, run, |_, _| {}).unwrap();
     assert_eq!(s.resumed_from, 200);
     assert_eq!(
         std::fs::read(straight.join("weights.safetensors")).unwrap(),

@@ -47,8 +47,8 @@ pub mod tensor_file;
 
 pub use activation::Activation;
 pub use branch::{BranchNet, BranchNetConfig};
-pub use frozen::{FrozenBranchNet, FrozenMlp};
 pub use error::NnError;
+pub use frozen::{FrozenBranchNet, FrozenMlp};
 pub use matrix::Matrix;
 pub use mlp::{InputGrad, Mlp, MlpConfig};
 pub use optim::{clip_grad_norm, polyak_update, soft_update, Adam, AdamConfig, AdamKind};

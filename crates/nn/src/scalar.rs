@@ -26,7 +26,7 @@ pub trait Scalar: Float + Default + Debug + Sum + Send + Sync + 'static {
     fn from_le_bytes(bytes: &[u8]) -> Vec<Self>;
 }
 
-/// PyTorch's SELU constants (also in `shared/conformance/nn/activations.json`).
+/// PyTorch's SELU constants (also in `conformance/nn/activations.json`).
 pub const SELU_ALPHA: f64 = 1.673_263_242_354_377_284_817_042_991_671_7;
 /// PyTorch's SELU scale.
 pub const SELU_SCALE: f64 = 1.050_700_987_355_480_493_419_334_985_294_6;

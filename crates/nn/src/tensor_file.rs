@@ -102,7 +102,7 @@ fn serialize(
 
 /// Every named tensor of `net` as safetensors bytes, with `metadata` in the header.
 pub fn weights_to_bytes<T: Scalar>(
-    net: &impl Parameters<T>,
+    net: &(impl Parameters<T> + ?Sized),
     metadata: Option<HashMap<String, String>>,
 ) -> Result<Vec<u8>, NnError> {
     let mut entries = Vec::new();
@@ -179,7 +179,9 @@ pub fn tensors_to_bytes(
             (name.clone(), dtype, vec![t.len()], data)
         })
         .collect();
-    serialize(entries, Some(metadata))
+    // safetensors 0.8 writes an unreadable header for no tensors with an empty metadata
+    // map (`{},"__metadata__":{}}`), so an empty map is written as none.
+    serialize(entries, (!metadata.is_empty()).then_some(metadata))
 }
 
 /// Tensors and header metadata read by [`tensors_from_bytes`].
@@ -193,9 +195,8 @@ pub struct NamedTensors {
 
 /// Read tensors written by [`tensors_to_bytes`] (any of the [`Tensor`] dtypes).
 pub fn tensors_from_bytes(bytes: &[u8]) -> Result<NamedTensors, NnError> {
-    let bad = |e: safetensors::SafeTensorError| {
-        NnError::tensors(format!("not a safetensors file ({e})"))
-    };
+    let bad =
+        |e: safetensors::SafeTensorError| NnError::tensors(format!("not a safetensors file ({e})"));
     let (_, header) = SafeTensors::read_metadata(bytes).map_err(bad)?;
     let metadata = header.metadata().clone().unwrap_or_default();
     let st = SafeTensors::deserialize(bytes).map_err(bad)?;

@@ -1,12 +1,18 @@
-//! Conformance of the nn engine with PyTorch over every case of a reference set.
+//! Conformance of the nn engine with PyTorch over every engine case of a reference set.
 //!
-//! The set is read from `MAD_NN_CONFORMANCE_DIR` (default: `shared/conformance/nn` beside the
-//! project root); its README defines the schema and the tolerances used here. Every file
-//! must be present, and every case in it is checked in both `f64` (tight tolerances) and
-//! `f32` (the training precision).
+//! The set is `conformance/nn` at the workspace root (shipped with the repository), or the
+//! folder `MAD_NN_CONFORMANCE_DIR` names; its README defines the schema and the tolerances
+//! used here. Every file must be present, and every case in it is checked in both `f64`
+//! (tight tolerances) and `f32` (the training precision).
+//!
+//! The engine knows no MAD loss and no TD target, so the cases that go through them (the
+//! MAD loss and PER priorities of `mlp_embedding.json`, the optimizers' end-to-end runs on
+//! that loss, the DDQN target and TD loss of `losses.json`) are replayed by
+//! `crates/mad/tests/loss_conformance.rs`. Here the embedding's backward pass starts from
+//! the reference's own ∂loss/∂φ.
 
-use mad::nn::loss::{self, PairDistance, Reduction, TdLoss};
-use mad::nn::{
+use mad_nn::loss;
+use mad_nn::{
     clip_grad_norm, polyak_update, Activation, Adam, AdamConfig, AdamKind, BranchNet,
     BranchNetConfig, FrozenBranchNet, Init, InputGrad, Matrix, Mlp, MlpConfig, ParamGroup,
     Parameters, Scalar,
@@ -15,18 +21,46 @@ use rand::SeedableRng;
 use serde_json::Value;
 use std::path::{Path, PathBuf};
 
+/// The reference set that ships with the repository.
+fn default_dir() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../conformance/nn")
+}
+
 fn dir() -> PathBuf {
-    std::env::var_os("MAD_NN_CONFORMANCE_DIR").map_or_else(
-        || Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/conformance/nn"),
-        PathBuf::from,
-    )
+    std::env::var_os("MAD_NN_CONFORMANCE_DIR").map_or_else(default_dir, PathBuf::from)
+}
+
+/// Every file of the set (`crates/mad/tests/loss_conformance.rs` reads some of them too).
+const FILES: [&str; 9] = [
+    "activations.json",
+    "ddpg_actor_grad.json",
+    "grad_clip.json",
+    "losses.json",
+    "mlp_dynamics.json",
+    "mlp_embedding.json",
+    "optim_adam.json",
+    "optim_adamw.json",
+    "polyak.json",
+];
+
+#[test]
+fn the_reference_set_ships_with_the_repository() {
+    // Whatever MAD_NN_CONFORMANCE_DIR says, the default must work in a bare checkout.
+    let dir = default_dir();
+    for name in FILES.into_iter().chain(["README.md"]) {
+        assert!(
+            dir.join(name).is_file(),
+            "{} is missing from the repository",
+            dir.join(name).display()
+        );
+    }
 }
 
 fn load(name: &str) -> Value {
     let path = dir().join(name);
     let text = std::fs::read_to_string(&path).unwrap_or_else(|e| {
         panic!(
-            "{} is missing or unreadable ({e}); set MAD_NN_CONFORMANCE_DIR",
+            "{} is missing or unreadable ({e}); set MAD_NN_CONFORMANCE_DIR to another copy of the set",
             path.display()
         )
     });
@@ -40,8 +74,6 @@ const F64: Tol = Tol(1e-10, 1e-9);
 const F32_VS_F32: Tol = Tol(1e-6, 1e-5);
 const F32_VS_F64: Tol = Tol(1e-4, 1e-4);
 const OPT_F32: Tol = Tol(1e-6, 1e-6);
-const E2E_PARAMS: Tol = Tol(1e-6, 1e-5);
-const E2E_LOSS: Tol = Tol(1e-4, 1e-4);
 
 /// A tensor's values, flattened row-major, with its shape (the leaf count is checked).
 fn tensor(v: &Value) -> (Vec<usize>, Vec<f64>) {
@@ -170,8 +202,8 @@ fn mlp_config(sizes: &[usize], out_act: Activation, bias: bool, prefix: &str) ->
     }
 }
 
-fn rng() -> mad::envs::Rng {
-    mad::envs::Rng::seed_from_u64(0)
+fn rng() -> mad_nn::Rng {
+    mad_nn::Rng::seed_from_u64(0)
 }
 
 // ---------------------------------------------------------------- activations
@@ -233,16 +265,15 @@ fn embedding_net<T: Scalar>(file: &Value, variant: &Value, bias: bool) -> (Mlp<T
     (net, x)
 }
 
+/// φ's forward pass on both halves of the pair batch, and its backward pass from the
+/// reference's ∂loss/∂φ(s), ∂loss/∂φ(s′) of every loss variant (L1/L2, unweighted/weighted)
+/// to the parameter gradients. The loss itself is `mad`'s (`loss_conformance.rs` there).
 fn embedding_case<T: Scalar>(tol: Tol) {
     let file = load("mlp_embedding.json");
-    let batch = &file["batch"];
-    let d: Vec<T> = of(&values(&batch["d"]));
-    let w: Vec<T> = of(&values(&batch["w"]));
-    let c = T::of(file["loss_definition"]["c"].as_f64().unwrap());
+    let b = values(&file["batch"]["d"]).len();
     for (vname, bias) in [("bias", true), ("no_bias", false)] {
         let variant = &file["variants"][vname];
         let (mut net, x) = embedding_net::<T>(&file, variant, bias);
-        let b = d.len();
         let phi = net.forward(&x).clone();
         let k = phi.cols();
         close(
@@ -257,80 +288,25 @@ fn embedding_case<T: Scalar>(tol: Tol) {
             &values(&variant["phi_s_prime"]),
             tol,
         );
-        for (dname, distance) in [("l1", PairDistance::L1), ("l2", PairDistance::L2)] {
-            let block = &variant[dname];
-            for (wname, weights) in [("unweighted", None), ("weighted", Some(w.as_slice()))] {
+        for dname in ["l1", "l2"] {
+            for wname in ["unweighted", "weighted"] {
                 let what = format!("{vname}/{dname}/{wname}");
-                let mut dist = vec![T::zero(); b];
-                let mut grad = Matrix::zeros(0, 0);
-                let value = loss::mad_loss(
-                    &phi,
-                    &d,
-                    weights,
-                    c,
-                    distance,
-                    Reduction::Mean,
-                    &mut dist,
-                    &mut grad,
-                );
-                close(&format!("{what} dist"), &dist, &values(&block["dist"]), tol);
-                let prio: Vec<T> = dist
-                    .iter()
-                    .zip(&d)
-                    .map(|(&x, &y)| loss::upper_bound_violation(x, y))
-                    .collect();
-                close(
-                    &format!("{what} priority"),
-                    &prio,
-                    &values(&block["priority"]),
-                    tol,
-                );
-                let case = &block[wname];
-                close(
-                    &format!("{what} loss"),
-                    &[value.loss],
-                    &values(&case["loss"]),
-                    tol,
-                );
-                close(
-                    &format!("{what} grad_phi_s"),
-                    &grad.as_slice()[..b * k],
-                    &values(&case["grad_phi_s"]),
-                    tol,
-                );
-                close(
-                    &format!("{what} grad_phi_s_prime"),
-                    &grad.as_slice()[b * k..],
-                    &values(&case["grad_phi_s_prime"]),
-                    tol,
-                );
+                let case = &variant[dname][wname];
+                let mut grad = Matrix::<T>::zeros(2 * b, k);
+                grad.as_mut_slice()[..b * k]
+                    .copy_from_slice(&of::<T>(&values(&case["grad_phi_s"])));
+                grad.as_mut_slice()[b * k..]
+                    .copy_from_slice(&of::<T>(&values(&case["grad_phi_s_prime"])));
                 net.zero_grad();
                 net.backward(&grad, InputGrad::Skip);
                 check_grads(&what, &mut net, &case["grads"], tol);
-                // The authors' sum reduction is exactly B times the mean.
-                let sum = loss::mad_loss(
-                    &phi,
-                    &d,
-                    weights,
-                    c,
-                    distance,
-                    Reduction::Sum,
-                    &mut dist,
-                    &mut grad,
-                );
-                close(
-                    &format!("{what} sum reduction"),
-                    &[sum.loss / T::of(b as f64)],
-                    &values(&case["loss"]),
-                    tol,
-                );
             }
         }
     }
 }
 
 #[test]
-fn mad_embedding_forward_loss_and_gradients() {
+fn mad_embedding_forward_and_backward() {
     embedding_case::<f64>(F64);
     embedding_case::<f32>(F32_VS_F64);
 }
@@ -581,53 +557,6 @@ fn losses_section<T: Scalar>(sec: &Value, tol: Tol) {
     close("softmax value", y.as_slice(), &values(&m["value"]), tol);
     loss::softmax_backward(&y, &matrix(&m["grad_output"]), &mut g);
     close("softmax grad", g.as_slice(), &values(&m["grad_input"]), tol);
-
-    let m = &sec["ddqn_target"];
-    let reward: Vec<T> = of(&values(&m["reward"]));
-    let terminated: Vec<bool> = values(&m["terminated"]).iter().map(|&v| v != 0.0).collect();
-    let mut target = vec![T::zero(); reward.len()];
-    let argmax = loss::ddqn_target(
-        &matrix(&m["q_online_next"]),
-        &matrix(&m["q_target_next"]),
-        &reward,
-        &terminated,
-        T::of(m["gamma"].as_f64().unwrap()),
-        &mut target,
-    );
-    assert_eq!(
-        argmax,
-        indices(&m["argmax"]),
-        "ddqn argmax (ties to the first index)"
-    );
-    close("ddqn target", &target, &values(&m["target"]), tol);
-
-    let m = &sec["dqn_td"];
-    let (q, action, tgt) = (
-        matrix::<T>(&m["q_online"]),
-        indices(&m["action"]),
-        of::<T>(&values(&m["target"])),
-    );
-    let l = loss::td_loss(&q, &action, &tgt, TdLoss::SmoothL1, &mut g);
-    close(
-        "td smooth_l1 loss",
-        &[l],
-        &values(&m["loss_smooth_l1"]),
-        tol,
-    );
-    close(
-        "td smooth_l1 grad",
-        g.as_slice(),
-        &values(&m["grad_q_online_smooth_l1"]),
-        tol,
-    );
-    let l = loss::td_loss(&q, &action, &tgt, TdLoss::Mse, &mut g);
-    close("td mse loss", &[l], &values(&m["loss_mse"]), tol);
-    close(
-        "td mse grad",
-        g.as_slice(),
-        &values(&m["grad_q_online_mse"]),
-        tol,
-    );
 }
 
 #[test]
@@ -752,34 +681,20 @@ fn check_moments<T: Scalar>(
     }
 }
 
+/// The optimizer cases of `name` that need no loss: the isolated updates from stored
+/// gradients, and the prescribed-gradient runs. (The end-to-end runs on the MAD loss are
+/// `mad`'s: `loss_conformance.rs`.)
 fn optimizer_file(name: &str) {
     let f = load(name);
     let file = load("mlp_embedding.json");
-    let batch = &f["batch"];
-    let d: Vec<f32> = of(&values(&batch["d"]));
-    let w: Vec<f32> = of(&values(&batch["w"]));
-    let c = f["problem"]["c"].as_f64().unwrap() as f32;
-    assert_eq!(f["problem"]["distance"], "l1");
-    assert_eq!(f["problem"]["weighting"], "weighted");
     let runs = f["runs"].as_array().unwrap();
     assert!(!runs.is_empty());
     for run in runs {
         let rname = run["name"].as_str().unwrap();
         let config = adam_config(run);
-        let fresh = || {
-            let (mut net, x) = embedding_net::<f32>(&file, &f["initial"], true);
-            load_params(&mut net, &f["initial"]);
-            let s = matrix::<f32>(&batch["s"]);
-            let sp = matrix::<f32>(&batch["s_prime"]);
-            let mut x2 = x;
-            let n = s.as_slice().len();
-            x2.as_mut_slice()[..n].copy_from_slice(s.as_slice());
-            x2.as_mut_slice()[n..].copy_from_slice(sp.as_slice());
-            (net, x2)
-        };
 
         // 1. The update in isolation: feed the stored gradients.
-        let (mut net, _) = fresh();
+        let (mut net, _) = embedding_net::<f32>(&file, &f["initial"], true);
         let mut opt = Adam::<f32>::new(config);
         for step in run["steps"].as_array().unwrap() {
             let layouts = net.layouts();
@@ -804,51 +719,9 @@ fn optimizer_file(name: &str) {
             &run["final_state"],
             OPT_F32,
         );
-
-        // 2. End to end: our forward, loss, backward and step.
-        let (mut net, x) = fresh();
-        let mut opt = Adam::<f32>::new(config);
-        let mut dist = vec![0.0f32; d.len()];
-        let mut grad = Matrix::zeros(0, 0);
-        let mut loss_of = |net: &mut Mlp<f32>| {
-            let phi = net.forward(&x).clone();
-            let v = loss::mad_loss(
-                &phi,
-                &d,
-                Some(&w),
-                c,
-                PairDistance::L1,
-                Reduction::Mean,
-                &mut dist,
-                &mut grad,
-            );
-            net.zero_grad();
-            net.backward(&grad, InputGrad::Skip);
-            v.loss
-        };
-        for step in run["steps"].as_array().unwrap() {
-            let what = format!("{rname} end-to-end step {}", step["step"]);
-            let l = loss_of(&mut net);
-            close(
-                &format!("{what} loss"),
-                &[l],
-                &values(&step["loss"]),
-                E2E_LOSS,
-            );
-            check_grads(&what, &mut net, &step["grads"], E2E_LOSS);
-            opt.step(&mut net);
-            check_params(&what, &net, &step["params"], E2E_PARAMS);
-        }
-        let l = loss_of(&mut net);
-        close(
-            &format!("{rname} final_loss"),
-            &[l],
-            &values(&run["final_loss"]),
-            E2E_LOSS,
-        );
     }
 
-    // 3. Prescribed gradients (ε-sized, alternating, zero, large) in both precisions.
+    // 2. Prescribed gradients (ε-sized, alternating, zero, large) in both precisions.
     let p = &f["prescribed"];
     for run in p["runs"].as_array().unwrap() {
         let config = adam_config(run);

@@ -1,18 +1,21 @@
-//! Engine properties: safetensors round trips and errors, determinism, thread-count
-//! independence, and no heap allocation in a steady-state training step.
+//! Engine properties: safetensors round trips and errors, determinism, data-parallel
+//! gradients, and no heap allocation in a steady-state training step.
 // A counting global allocator needs `unsafe impl GlobalAlloc`; it only forwards to System.
 #![allow(unsafe_code)]
 
-use mad::envs::Rng;
-use mad::nn::checkpoint::{load_weights, save_weights};
-use mad::nn::loss::{self, PairDistance, Reduction};
-use mad::nn::{
-    set_num_threads, Activation, Adam, AdamConfig, AdamKind, BranchNet, BranchNetConfig, Init,
-    InputGrad, Matrix, Mlp, MlpConfig, Parameters,
+use mad_nn::loss;
+use mad_nn::tensor_file::{
+    load_weights_from_bytes, tensors_from_bytes, tensors_to_bytes, weights_to_bytes, Tensor,
+    TensorRef,
+};
+use mad_nn::{
+    split_even, Activation, Adam, AdamConfig, AdamKind, BranchNet, BranchNetConfig, DataParallel,
+    Init, InputGrad, Matrix, Mlp, MlpConfig, Parameters, Rng,
 };
 use rand::{Rng as _, SeedableRng};
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
+use std::collections::HashMap;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 struct Counting;
@@ -69,13 +72,14 @@ fn adamw() -> AdamConfig {
     }
 }
 
-/// Everything one embedding training step needs, allocated once.
+/// Everything one training step of the paper-sized embedding network needs, allocated
+/// once. The loss is a plain regression (MSE to fixed targets): the MAD loss is `mad`'s,
+/// and its own step is checked there (`crates/mad/tests/embedding_step.rs`).
 struct Step {
     net: Mlp<f32>,
     opt: Adam<f32>,
     x: Matrix<f32>,
-    d: Vec<f32>,
-    dist: Vec<f32>,
+    target: Matrix<f32>,
     grad: Matrix<f32>,
 }
 
@@ -83,40 +87,33 @@ impl Step {
     fn new(seed: u64, batch: usize) -> Self {
         let mut rng = Rng::seed_from_u64(seed);
         let net = Mlp::new(&embedding_config(), &mut rng);
-        let x = Matrix::from_vec(
-            2 * batch,
-            4,
-            (0..2 * batch * 4)
-                .map(|_| rng.random_range(-1.0f32..1.0))
-                .collect(),
-        );
-        let d = (0..batch).map(|i| 1.0 + (i % 50) as f32).collect();
+        let mut random = |rows: usize, cols: usize| {
+            Matrix::from_vec(
+                rows,
+                cols,
+                (0..rows * cols)
+                    .map(|_| rng.random_range(-1.0f32..1.0))
+                    .collect(),
+            )
+        };
+        let x = random(batch, 4);
+        let target = random(batch, 64);
         Step {
             net,
             opt: Adam::new(adamw()),
             x,
-            d,
-            dist: vec![0.0; batch],
+            target,
             grad: Matrix::zeros(0, 0),
         }
     }
 
     fn run(&mut self) -> f32 {
-        let phi = self.net.forward(&self.x);
-        let v = loss::mad_loss(
-            phi,
-            &self.d,
-            None,
-            1.0,
-            PairDistance::L1,
-            Reduction::Mean,
-            &mut self.dist,
-            &mut self.grad,
-        );
+        let y = self.net.forward(&self.x);
+        let v = loss::mse(y, &self.target, &mut self.grad);
         self.net.zero_grad();
         self.net.backward(&self.grad, InputGrad::Skip);
         self.opt.step(&mut self.net);
-        v.loss
+        v
     }
 }
 
@@ -131,8 +128,7 @@ fn allocations(f: impl FnOnce()) -> usize {
 
 #[test]
 fn a_steady_state_training_step_allocates_only_inside_gemm() {
-    set_num_threads(1);
-    let mut step = Step::new(0, 512);
+    let mut step = Step::new(0, 1024);
     for _ in 0..3 {
         step.run();
     }
@@ -143,21 +139,15 @@ fn a_steady_state_training_step_allocates_only_inside_gemm() {
         step.net.forward(&x);
     });
     assert!(forward <= 2 * 3, "forward: {forward} allocations");
-    let phi = step.net.output().clone();
-    let (d, dist, grad) = (&step.d, &mut step.dist, &mut step.grad);
-    let n = allocations(|| {
-        loss::mad_loss(
-            &phi,
-            d,
-            None,
-            1.0,
-            PairDistance::L1,
-            Reduction::Mean,
-            dist,
-            grad,
-        );
-    });
-    assert_eq!(n, 0, "MAD loss");
+    let y = step.net.output().clone();
+    let (target, grad) = (&step.target, &mut step.grad);
+    assert_eq!(
+        allocations(|| {
+            loss::mse(&y, target, grad);
+        }),
+        0,
+        "MSE loss"
+    );
     let g = step.grad.clone();
     assert_eq!(allocations(|| step.net.zero_grad()), 0, "zero_grad");
     let backward = allocations(|| {
@@ -172,40 +162,28 @@ fn a_steady_state_training_step_allocates_only_inside_gemm() {
 }
 
 #[test]
-fn training_is_deterministic_and_independent_of_the_thread_count() {
-    let run = |threads: usize| {
-        set_num_threads(threads);
-        let mut step = Step::new(42, 512);
+fn training_is_deterministic() {
+    let run = || {
+        let mut step = Step::new(42, 1024);
         let losses: Vec<f32> = (0..5).map(|_| step.run()).collect();
-        set_num_threads(1);
         (losses, step.net.params().to_vec())
     };
-    let a = run(1);
-    let b = run(1);
-    let c = run(2);
-    assert_eq!(a, b, "same seed, same thread count");
-    assert_eq!(a, c, "1 vs 2 threads");
-    let other = Step::new(43, 512).net.params().to_vec();
+    let a = run();
+    assert_eq!(a, run(), "same seed, same numbers");
+    let other = Step::new(43, 1024).net.params().to_vec();
     assert_ne!(a.1, other, "another seed initializes differently");
-}
-
-fn tmp(name: &str) -> std::path::PathBuf {
-    let dir = std::env::temp_dir().join(format!("mad-nn-test-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    dir.join(name)
 }
 
 #[test]
 fn safetensors_round_trip_with_pytorch_names() {
     let mut rng = Rng::seed_from_u64(1);
     let net = Mlp::<f32>::new(&embedding_config(), &mut rng);
-    let path = tmp("phi.safetensors");
-    save_weights(&path, &net, None).unwrap();
+    let metadata = HashMap::from([("format".to_string(), "pt".to_string())]);
+    let bytes = weights_to_bytes(&net, Some(metadata.clone())).unwrap();
     let mut other = Mlp::<f32>::new(&embedding_config(), &mut Rng::seed_from_u64(2));
     assert_ne!(other.params(), net.params());
-    load_weights(&path, &mut other).unwrap();
+    load_weights_from_bytes(&bytes, &mut other).unwrap();
     assert_eq!(other.params(), net.params());
-    let bytes = std::fs::read(&path).unwrap();
     let st = safetensors::SafeTensors::deserialize(&bytes).unwrap();
     let mut names = st.names();
     names.sort();
@@ -225,6 +203,8 @@ fn safetensors_round_trip_with_pytorch_names() {
         &[128, 4],
         "PyTorch layout [out, in]"
     );
+    let (_, header) = safetensors::SafeTensors::read_metadata(&bytes).unwrap();
+    assert_eq!(header.metadata().as_ref(), Some(&metadata));
 
     let cfg = BranchNetConfig {
         left: MlpConfig {
@@ -246,24 +226,24 @@ fn safetensors_round_trip_with_pytorch_names() {
         },
     };
     let dynamics = BranchNet::<f32>::new(&cfg, &mut rng);
-    let path = tmp("rho.safetensors");
-    save_weights(&path, &dynamics, None).unwrap();
+    let bytes = weights_to_bytes(&dynamics, None).unwrap();
     let mut loaded = BranchNet::<f32>::new(&cfg, &mut Rng::seed_from_u64(9));
-    load_weights(&path, &mut loaded).unwrap();
+    load_weights_from_bytes(&bytes, &mut loaded).unwrap();
     assert_eq!(loaded.param_buffers(), dynamics.param_buffers());
 }
 
 #[test]
 fn loading_mismatched_or_corrupt_weights_is_a_clear_error() {
+    // (The file-level wrappers, whose errors also name the file, are `mad::io`'s:
+    // `crates/mad/tests/weights_io.rs`.)
     let mut rng = Rng::seed_from_u64(1);
     let net = Mlp::<f32>::new(&embedding_config(), &mut rng);
-    let path = tmp("mismatch.safetensors");
-    save_weights(&path, &net, None).unwrap();
+    let bytes = weights_to_bytes(&net, None).unwrap();
     let wider = MlpConfig {
         sizes: vec![4, 64, 128, 64],
         ..embedding_config()
     };
-    let err = load_weights(&path, &mut Mlp::<f32>::new(&wider, &mut rng))
+    let err = load_weights_from_bytes(&bytes, &mut Mlp::<f32>::new(&wider, &mut rng))
         .unwrap_err()
         .to_string();
     assert!(
@@ -274,44 +254,74 @@ fn loading_mismatched_or_corrupt_weights_is_a_clear_error() {
         bias: false,
         ..embedding_config()
     };
-    let err = load_weights(&path, &mut Mlp::<f32>::new(&no_bias, &mut rng))
+    let err = load_weights_from_bytes(&bytes, &mut Mlp::<f32>::new(&no_bias, &mut rng))
         .unwrap_err()
         .to_string();
     assert!(
         err.contains("holds 6 tensors but the network has 3"),
         "{err}"
     );
-    let err = load_weights(&path, &mut Mlp::<f64>::new(&embedding_config(), &mut rng))
+    let err = load_weights_from_bytes(&bytes, &mut Mlp::<f64>::new(&embedding_config(), &mut rng))
         .unwrap_err()
         .to_string();
     assert!(err.contains("is F32, expected F64"), "{err}");
-    let garbage = tmp("garbage.safetensors");
-    std::fs::write(&garbage, b"not a tensor file").unwrap();
-    let err = load_weights(
-        &garbage,
+    let err = load_weights_from_bytes(
+        b"not a tensor file",
+        &mut Mlp::<f32>::new(&embedding_config(), &mut rng),
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(err.contains("not a safetensors file"), "{err}");
+    let mut poisoned = net.clone();
+    poisoned.params_mut()[3] = f32::NAN;
+    let err = load_weights_from_bytes(
+        &weights_to_bytes(&poisoned, None).unwrap(),
         &mut Mlp::<f32>::new(&embedding_config(), &mut rng),
     )
     .unwrap_err()
     .to_string();
     assert!(
-        err.contains("not a safetensors file") && err.contains("garbage.safetensors"),
-        "{err}"
-    );
-    let err = load_weights(
-        &tmp("absent.safetensors"),
-        &mut Mlp::<f32>::new(&embedding_config(), &mut rng),
-    )
-    .unwrap_err()
-    .to_string();
-    assert!(
-        err.contains("reading") && err.contains("absent.safetensors"),
+        err.contains("`fc1.weight` element 3 is not finite"),
         "{err}"
     );
 }
 
 #[test]
+fn named_tensors_round_trip_in_every_dtype() {
+    let (f, d, i, u) = (
+        [1.5f32, -0.0, f32::MAX],
+        [0.1f64, 1e300],
+        [-3i64, 7, i64::MAX],
+        [0u8, 1, 255],
+    );
+    let metadata = HashMap::from([("step".to_string(), "200".to_string())]);
+    let bytes = tensors_to_bytes(
+        &[
+            ("priorities".into(), TensorRef::F32(&f)),
+            ("totals".into(), TensorRef::F64(&d)),
+            ("actions".into(), TensorRef::I64(&i)),
+            ("flags".into(), TensorRef::U8(&u)),
+            ("empty".into(), TensorRef::F32(&[])),
+        ],
+        metadata.clone(),
+    )
+    .unwrap();
+    let back = tensors_from_bytes(&bytes).unwrap();
+    assert_eq!(back.metadata, metadata);
+    assert_eq!(back.tensors.len(), 5);
+    assert_eq!(back.tensors["priorities"], Tensor::F32(f.to_vec()));
+    assert_eq!(back.tensors["totals"], Tensor::F64(d.to_vec()));
+    assert_eq!(back.tensors["actions"], Tensor::I64(i.to_vec()));
+    assert_eq!(back.tensors["flags"], Tensor::U8(u.to_vec()));
+    assert!(back.tensors["empty"].is_empty());
+    let err = tensors_from_bytes(&bytes[..bytes.len() / 2])
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("not a safetensors file"), "{err}");
+}
+
+#[test]
 fn data_parallel_gradients_match_the_serial_ones() {
-    use mad::nn::{split_even, DataParallel};
     let mut rng = Rng::seed_from_u64(7);
     let net = Mlp::<f64>::new(
         &MlpConfig {
@@ -366,5 +376,23 @@ fn data_parallel_gradients_match_the_serial_ones() {
             );
         }
         assert_eq!(run(workers).1, g, "{workers} workers: deterministic");
+    }
+}
+
+#[test]
+fn no_tensors_and_no_metadata_round_trip() {
+    // Regression: with no tensors and an empty metadata map, safetensors 0.8 writes the
+    // header `{},"__metadata__":{}}` (the map's declared length counts neither), which no
+    // reader accepts; a checkpoint without buffers (the dynamics trainer's) could not be
+    // resumed.
+    for metadata in [
+        HashMap::new(),
+        HashMap::from([("step".to_string(), "1".to_string())]),
+    ] {
+        let bytes = tensors_to_bytes(&[], metadata.clone()).unwrap();
+        let back =
+            tensors_from_bytes(&bytes).unwrap_or_else(|e| panic!("metadata {metadata:?}: {e}"));
+        assert!(back.tensors.is_empty());
+        assert_eq!(back.metadata, metadata);
     }
 }

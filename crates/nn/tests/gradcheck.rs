@@ -1,10 +1,11 @@
 //! Finite-difference gradient checks (f64, central differences) on random small networks,
-//! for every layer, activation and loss of the engine.
+//! for every layer, activation and loss of the engine. (The MAD loss is `mad`'s, and so is
+//! its check: `crates/mad/tests/loss_gradcheck.rs`.)
 
-use mad::envs::Rng;
-use mad::nn::loss::{self, PairDistance, Reduction};
-use mad::nn::{
+use mad_nn::loss;
+use mad_nn::{
     Activation, BranchNet, BranchNetConfig, Init, InputGrad, Matrix, Mlp, MlpConfig, Parameters,
+    Rng,
 };
 use rand::{Rng as _, SeedableRng};
 
@@ -224,30 +225,15 @@ fn loss_gradients() {
                 .sum()
         });
     }
-    // The MAD loss over a pair batch, with and without importance weights, every norm.
-    let phi = random_matrix(8, 3, &mut rng);
-    let d = [1.0, 2.0, 3.0, 0.5];
-    let w = [0.3, 1.0, 0.7, 0.9];
-    for distance in [
-        PairDistance::L1,
-        PairDistance::L2,
-        PairDistance::Lp { p: 3.0 },
-    ] {
-        for weights in [None, Some(&w[..])] {
-            for reduction in [Reduction::Mean, Reduction::Sum] {
-                check_loss(&format!("mad {distance:?} {reduction:?}"), &phi, |x, g| {
-                    let mut dist = vec![0.0; 4];
-                    loss::mad_loss(x, &d, weights, 1.0, distance, reduction, &mut dist, g).loss
-                });
-            }
-        }
-    }
 }
 
 #[test]
 fn last_bias_of_a_pair_batch_gets_an_exactly_zero_gradient() {
     // Regression: summing the bias gradient row by row left an f32 residue of ~1e-9 in
-    // the embedding's last bias, which Adam turns into a step of size ~lr.
+    // the embedding's last bias, which Adam turns into a step of size ~lr. A pair loss
+    // over [φ(s); φ(s′)] of φ(s) − φ(s′) sends back antisymmetric halves, g and −g, whose
+    // sum the backward pass must make exactly zero. (The same check through the MAD loss
+    // itself is in `crates/mad/tests/loss_gradcheck.rs`.)
     let mut rng = Rng::seed_from_u64(5);
     let mut net = Mlp::<f32>::new(
         &config(
@@ -266,19 +252,12 @@ fn last_bias_of_a_pair_batch_gets_an_exactly_zero_gradient() {
                 .map(|_| rng.random_range(-2.0f32..2.0))
                 .collect(),
         );
-        let d: Vec<f32> = (0..b).map(|i| 1.0 + i as f32).collect();
-        let phi = net.forward(&x).clone();
-        let (mut dist, mut grad) = (vec![0.0; b], Matrix::zeros(0, 0));
-        loss::mad_loss(
-            &phi,
-            &d,
-            None,
-            1.0,
-            PairDistance::L1,
-            Reduction::Mean,
-            &mut dist,
-            &mut grad,
-        );
+        net.forward(&x);
+        let top: Vec<f32> = (0..b * 8)
+            .map(|_| rng.random_range(-1.0f32..1.0) / b as f32)
+            .collect();
+        let bottom: Vec<f32> = top.iter().map(|&g| -g).collect();
+        let grad = Matrix::from_vec(2 * b, 8, [top, bottom].concat());
         net.zero_grad();
         net.backward(&grad, InputGrad::Skip);
         let layout = net.layout();

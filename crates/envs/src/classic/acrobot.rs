@@ -70,6 +70,7 @@ impl Acrobot {
                 observation_space: Space::box1(high.iter().map(|h| -h).collect(), high.to_vec()),
                 action_space: Space::Discrete { n: 3 },
                 max_episode_steps: Some(500),
+                action_bins: None,
             },
             state: [0.0; 4],
         }

@@ -77,6 +77,7 @@ impl CartPole {
                 observation_space: Space::box1(high.iter().map(|h| -h).collect(), high.to_vec()),
                 action_space: Space::Discrete { n: 2 },
                 max_episode_steps: Some(max_steps),
+                action_bins: None,
             },
             state: [0.0; 4],
         }

@@ -2,7 +2,7 @@
 //! Pendulum-v0) so that every step matches the reference to float rounding.
 //!
 //! All internal states are `f64` and observations are computed in `f64` and rounded to
-//! `f32` last, as Gymnasium does. The conformance data in `shared/conformance/classic_control`
+//! `f32` last, as Gymnasium does. The conformance data in `conformance/classic_control`
 //! checks each of them step by step (`tests/conformance.rs`).
 
 pub mod acrobot;

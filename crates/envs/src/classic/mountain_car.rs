@@ -69,6 +69,7 @@ impl MountainCar {
                 ),
                 action_space: Space::Discrete { n: 3 },
                 max_episode_steps: Some(200),
+                action_bins: None,
             },
             position: -0.5,
             velocity: 0.0,

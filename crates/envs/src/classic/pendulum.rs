@@ -77,6 +77,7 @@ impl Pendulum {
                 observation_space: Space::box1(vec![-1.0, -1.0, -8.0], vec![1.0, 1.0, 8.0]),
                 action_space: Space::box1(vec![-2.0], vec![2.0]),
                 max_episode_steps: Some(200),
+                action_bins: None,
             },
             version,
             theta: 0.0,

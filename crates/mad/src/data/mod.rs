@@ -1,20 +1,29 @@
 //! Offline trajectory datasets: the reward-free data the paper learns everything from.
 //!
 //! A [`Dataset`] keeps every trajectory in flat arrays, one row per observation, laid out
-//! as OGBench lays out its files: trajectory `k` occupies rows `starts[k]..ends[k]`, its
-//! T + 1 observations; rows before the last carry the action taken and the reward received
-//! there; the last row's action and reward are padding (zero). Pair sampling indexes these
-//! arrays arithmetically, and loading allocates each array once.
+//! as OGBench lays out its files: trajectory `k` occupies rows `ends[k - 1]..ends[k]` (from
+//! 0 for the first; [`Dataset::rows`]), its T + 1 observations; rows before the last carry
+//! the action taken and the reward received there; the last row's action and reward are
+//! padding (zero). Pair sampling indexes these arrays arithmetically, and loading allocates
+//! each array once.
 //!
 //! * [`npz`]: the on-disk format (an `.npz` archive that NumPy opens directly) and the
 //!   OGBench importer;
-//! * [`collect`]: data collection with pluggable policies;
-//! * [`stats`]: the paper's Table 1 statistics.
+//! * [`collect`]: data collection with any [`crate::policy::Policy`];
+//! * [`stats`]: the paper's Table 1 statistics;
+//! * [`pairs`]: every pair (s_i, s_j, j − i) of every trajectory, indexed arithmetically —
+//!   the embedding's training pairs and GCSL's hindsight relabelling alike;
+//! * [`sum_tree`], [`pair_sampler`], [`replay`]: prioritized replay over pairs, and replay
+//!   buffers of transitions for the learning agents.
 
 pub mod collect;
 pub mod npy;
 pub mod npz;
+pub mod pair_sampler;
+pub mod pairs;
+pub mod replay;
 pub mod stats;
+pub mod sum_tree;
 
 use crate::error::{MadError, Result};
 use mad_envs::{Action, Space};
@@ -183,7 +192,8 @@ pub struct TrajectoryRef<'a> {
     pub obs_dim: usize,
     /// `(T + 1) × obs_dim` values.
     pub observations: &'a [f32],
-    /// Dataset rows of this trajectory (row `i` holds observation `i - rows.start`).
+    /// The dataset row of its first observation (dataset row `r` holds this trajectory's
+    /// observation `r - first_row`).
     pub first_row: usize,
     /// `T` rewards.
     pub rewards: &'a [f32],
@@ -264,7 +274,7 @@ impl Dataset {
     /// If it has no transition, or its widths, lengths or action kind do not match.
     pub fn push(&mut self, t: &Trajectory) -> Result<()> {
         let k = self.ends.len();
-        let bad = |reason: String| MadError::InvalidConfig(format!("trajectory {k}: {reason}"));
+        let bad = |reason: String| MadError::input(format!("trajectory {k}:"), reason);
         if t.is_empty() {
             return Err(bad(
                 "it has no transition (a trajectory needs at least 2 observations)".into(),

@@ -46,8 +46,9 @@ pub fn write_npz(path: &Path, dataset: &Dataset) -> Result<()> {
         Actions::Discrete(v) => (vec![n], NpyDataRef::I64(v)),
         Actions::Continuous { dim, values } => (vec![n, *dim], NpyDataRef::F32(values)),
     };
-    let meta = vec![serde_json::to_string(&dataset.meta)
-        .map_err(|e| MadError::InvalidConfig(format!("cannot serialize metadata: {e}")))?];
+    // Metadata is plain strings and numbers (spaces' infinite bounds are strings):
+    // serializing it cannot fail.
+    let meta = vec![serde_json::to_string(&dataset.meta).expect("dataset metadata serializes")];
     let members: Vec<(&str, Vec<usize>, NpyDataRef<'_>)> = vec![
         (
             "observations",

@@ -3,23 +3,27 @@
 //!
 //! * A pair's priority is `p = (δ + ε)^α` with ε = 0.1, α = 0.6 (the paper's values) and δ
 //!   how much the pair violates its upper bound, `min(relu(d̂ − d)/d, 1)` (the authors'
-//!   code; [`crate::nn::loss::upper_bound_violation`]). Every pair starts at the largest
+//!   code; [`crate::embedding::loss::upper_bound_violation`]). Every pair starts at the largest
 //!   possible priority `(1 + ε)^α`, so each is likely to be seen before it is down-weighted.
 //! * Sampling is proportional, `P(i) = p_i / Σ p`, stratified over the batch (one draw from
-//!   each of B equal slices of the total mass), through a sum tree: O(log n) per draw and
-//!   per update.
+//!   each of B equal slices of the total mass), through a [`SumTree`]: O(log n) per draw and
+//!   per update, with exact f64 sums and f64 masses, so a pair's chance is its priority's
+//!   share at any dataset size (see [`super::sum_tree`] for why, and for what changed).
 //! * Importance-sampling weights `w_i = (N·P(i))^(−β)`, divided by the largest weight in
 //!   the batch, multiply the objective term of the loss; β is configurable (the authors
 //!   used β = 1 without annealing).
-//! * **Memory budget.** A sum tree costs 8 bytes per pair (f32 nodes, padded to a power of
-//!   two). When that exceeds [`SamplerConfig`]'s budget (default 1 GiB, about 134 M pairs)
-//!   the sampler falls back to *anchor priorities*, O(transitions) memory: one priority per
+//! * **Memory budget.** A sum tree costs 4.5 to 5 bytes per pair (an f32 priority, plus an
+//!   f64 tree over blocks of 32 pairs padded to a power of two; [`SumTree::bytes_for`]).
+//!   When that exceeds [`SamplerConfig`]'s budget (default 1 GiB, about 234 M pairs; the
+//!   f32 tree of before held 134 M) the sampler falls back to *anchor priorities*,
+//!   O(transitions) memory: one priority per
 //!   start state `s_i`, an anchor is drawn by priority, then `d` uniformly from its allowed
 //!   distances; the anchor's priority is refreshed from the pair just drawn from it, and the
 //!   IS weight uses that pair's actual probability `P(anchor)/n_d`. A 1M-transition dataset
-//!   of 1000-step trajectories (5×10⁸ pairs, 4 GB of tree) runs this way in ~8 MB.
+//!   of 1000-step trajectories (5×10⁸ pairs, 2.3 GB of tree) runs this way in ~8 MB.
 
 use super::pairs::{Pair, PairIndex};
+use super::sum_tree::SumTree;
 use mad_envs::Rng;
 use rand::Rng as _;
 use serde::{Deserialize, Serialize};
@@ -55,7 +59,8 @@ impl SamplerConfig {
     }
 
     /// Check the settings, naming what is wrong.
-    pub fn validate(&self) -> Result<(), String> {
+    pub fn validate(&self) -> crate::Result<()> {
+        use crate::MadError;
         if let SamplerConfig::Prioritized {
             alpha,
             epsilon,
@@ -64,162 +69,25 @@ impl SamplerConfig {
         } = *self
         {
             if !(alpha.is_finite() && alpha >= 0.0) {
-                return Err(format!("sampler.alpha must be ≥ 0, got {alpha}"));
+                return Err(MadError::setting(
+                    "sampler.alpha",
+                    format!("must be ≥ 0, got {alpha}"),
+                ));
             }
             if !(epsilon.is_finite() && epsilon > 0.0) {
-                return Err(format!(
-                    "sampler.epsilon must be > 0 (priorities must stay positive), got {epsilon}"
+                return Err(MadError::setting(
+                    "sampler.epsilon",
+                    format!("must be > 0 (priorities must stay positive), got {epsilon}"),
                 ));
             }
             if !(beta.is_finite() && beta >= 0.0) {
-                return Err(format!("sampler.beta must be ≥ 0, got {beta}"));
+                return Err(MadError::setting(
+                    "sampler.beta",
+                    format!("must be ≥ 0, got {beta}"),
+                ));
             }
         }
         Ok(())
-    }
-}
-
-/// A binary sum tree over `n` non-negative priorities.
-#[derive(Debug, Clone)]
-pub struct SumTree {
-    n: usize,
-    cap: usize,
-    /// `nodes[1]` is the root; leaves live at `cap..cap + n`.
-    nodes: Vec<f32>,
-}
-
-impl SumTree {
-    /// `n` leaves, all set to `value`.
-    pub fn new(n: usize, value: f32) -> Self {
-        let cap = n.next_power_of_two().max(1);
-        let mut nodes = vec![0.0f32; 2 * cap];
-        nodes[cap..cap + n].fill(value);
-        let mut t = SumTree { n, cap, nodes };
-        t.rebuild();
-        t
-    }
-
-    /// Bytes a tree over `n` leaves needs.
-    pub fn bytes_for(n: u64) -> u64 {
-        2 * n.next_power_of_two().max(1) * 4
-    }
-
-    fn rebuild(&mut self) {
-        for i in (1..self.cap).rev() {
-            self.nodes[i] = self.nodes[2 * i] + self.nodes[2 * i + 1];
-        }
-    }
-
-    /// Number of leaves.
-    pub fn len(&self) -> usize {
-        self.n
-    }
-
-    /// Whether the tree has no leaves.
-    pub fn is_empty(&self) -> bool {
-        self.n == 0
-    }
-
-    /// Σ of all priorities.
-    pub fn total(&self) -> f32 {
-        self.nodes[1]
-    }
-
-    /// Priority of leaf `i`.
-    pub fn get(&self, i: usize) -> f32 {
-        self.nodes[self.cap + i]
-    }
-
-    /// Set leaf `i` and its ancestors.
-    pub fn set(&mut self, i: usize, value: f32) {
-        let mut at = self.cap + i;
-        self.nodes[at] = value;
-        while at > 1 {
-            at /= 2;
-            self.nodes[at] = self.nodes[2 * at] + self.nodes[2 * at + 1];
-        }
-    }
-
-    /// The leaf where the running sum of priorities passes `mass` (0 ≤ mass < total).
-    pub fn find(&self, mut mass: f32) -> usize {
-        let mut at = 1;
-        while at < self.cap {
-            let left = self.nodes[2 * at];
-            if mass < left {
-                at *= 2;
-            } else {
-                mass -= left;
-                at = 2 * at + 1;
-            }
-        }
-        // Rounding can step past the last real leaf or onto an empty one; walk back.
-        let mut leaf = (at - self.cap).min(self.n - 1);
-        while self.get(leaf) <= 0.0 && leaf > 0 {
-            leaf -= 1;
-        }
-        leaf
-    }
-
-    /// [`SumTree::find`] for many masses at once, descending level by level so that the
-    /// memory loads of different queries overlap (a tree of millions of pairs does not fit
-    /// in cache, and one descent is a chain of dependent misses). Same result as `find`.
-    pub fn find_many(&self, masses: &mut [f32], out: &mut [usize]) {
-        assert_eq!(masses.len(), out.len(), "find_many: one output per mass");
-        out.fill(1);
-        let mut width = 1;
-        while width < self.cap {
-            for (at, mass) in out.iter_mut().zip(masses.iter_mut()) {
-                let left = self.nodes[2 * *at];
-                if *mass < left {
-                    *at *= 2;
-                } else {
-                    *mass -= left;
-                    *at = 2 * *at + 1;
-                }
-            }
-            width *= 2;
-        }
-        for at in out.iter_mut() {
-            let mut leaf = (*at - self.cap).min(self.n - 1);
-            while self.get(leaf) <= 0.0 && leaf > 0 {
-                leaf -= 1;
-            }
-            *at = leaf;
-        }
-    }
-
-    /// Set many leaves (later entries win over earlier ones for the same leaf), then
-    /// recompute each touched ancestor once, level by level. Same tree as repeated `set`.
-    pub fn set_many(&mut self, leaves: &[usize], values: &[f32], scratch: &mut Vec<usize>) {
-        assert_eq!(leaves.len(), values.len(), "set_many: one value per leaf");
-        scratch.clear();
-        for (&leaf, &v) in leaves.iter().zip(values) {
-            self.nodes[self.cap + leaf] = v;
-            scratch.push((self.cap + leaf) / 2);
-        }
-        while !scratch.is_empty() && scratch[0] >= 1 {
-            scratch.sort_unstable();
-            scratch.dedup();
-            for &at in scratch.iter() {
-                self.nodes[at] = self.nodes[2 * at] + self.nodes[2 * at + 1];
-            }
-            if scratch[0] == 1 {
-                break;
-            }
-            scratch.iter_mut().for_each(|at| *at /= 2);
-        }
-    }
-
-    /// All leaf priorities (for checkpoints).
-    pub fn leaves(&self) -> &[f32] {
-        &self.nodes[self.cap..self.cap + self.n]
-    }
-
-    /// Restore leaf priorities saved by [`SumTree::leaves`].
-    pub fn set_leaves(&mut self, leaves: &[f32]) {
-        assert_eq!(leaves.len(), self.n, "set_leaves: wrong count");
-        self.nodes[self.cap..self.cap + self.n].copy_from_slice(leaves);
-        self.rebuild();
     }
 }
 
@@ -248,7 +116,7 @@ pub struct PairBatch {
     /// The tree leaf of each draw.
     leaves: Vec<usize>,
     /// Scratch: the mass of each draw.
-    masses: Vec<f32>,
+    masses: Vec<f64>,
     /// Scratch: new priorities and touched nodes of an update.
     priorities: Vec<f32>,
     nodes: Vec<usize>,
@@ -338,8 +206,8 @@ impl PairSampler {
                 return;
             }
             Mode::PerPair(tree) => {
-                let total = f64::from(tree.total());
-                stratified_many(tree, rng, batch_size, &mut out.masses, &mut out.leaves);
+                let total = tree.total();
+                tree.draw_stratified(rng, batch_size, &mut out.masses, &mut out.leaves);
                 for &leaf in &out.leaves {
                     out.pairs.push(self.index.pair(leaf as u64));
                     let p = f64::from(tree.get(leaf)) / total;
@@ -351,8 +219,8 @@ impl PairSampler {
                 rows,
                 n_distances,
             } => {
-                let total = f64::from(tree.total());
-                stratified_many(tree, rng, batch_size, &mut out.masses, &mut out.leaves);
+                let total = tree.total();
+                tree.draw_stratified(rng, batch_size, &mut out.masses, &mut out.leaves);
                 for &leaf in &out.leaves {
                     let d = rng.random_range(1..=n_distances[leaf] as usize);
                     out.pairs.push(Pair {
@@ -400,9 +268,7 @@ impl PairSampler {
     pub fn mean_priority(&self) -> f64 {
         match &self.mode {
             Mode::Uniform => 1.0,
-            Mode::PerPair(t) | Mode::PerAnchor { tree: t, .. } => {
-                f64::from(t.total()) / t.len() as f64
-            }
+            Mode::PerPair(t) | Mode::PerAnchor { tree: t, .. } => t.total() / t.len() as f64,
         }
     }
 
@@ -434,81 +300,97 @@ impl PairSampler {
     }
 }
 
-/// `n` stratified draws: draw `b` is uniform in slice `b` of `n` equal slices of the mass.
-fn stratified_many(
-    tree: &SumTree,
-    rng: &mut Rng,
-    n: usize,
-    masses: &mut Vec<f32>,
-    leaves: &mut Vec<usize>,
-) {
-    let total = tree.total();
-    let slice = total / n as f32;
-    masses.clear();
-    masses.extend(
-        (0..n)
-            .map(|b| (slice * (b as f32 + rng.random::<f32>())).min(total * (1.0 - f32::EPSILON))),
-    );
-    leaves.resize(n, 0);
-    tree.find_many(masses, leaves);
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::data::sum_tree::assert_counts_follow;
+    use crate::data::{Actions, Dataset, DatasetMeta, Provenance, Trajectory};
+    use mad_envs::Space;
     use rand::SeedableRng;
 
-    #[test]
-    fn sum_tree_finds_by_mass_and_updates() {
-        let mut t = SumTree::new(5, 1.0);
-        assert_eq!(t.total(), 5.0);
-        assert_eq!(t.find(0.0), 0);
-        assert_eq!(t.find(4.99), 4);
-        t.set(2, 3.0);
-        assert_eq!(t.total(), 7.0);
-        assert_eq!(t.find(2.5), 2);
-        assert_eq!(t.find(4.9), 2);
-        assert_eq!(t.find(5.1), 3);
+    /// Pairs of trajectories of 10 and 20 transitions (55 + 210 pairs).
+    fn index() -> PairIndex {
+        let meta = DatasetMeta::new(
+            "GridWorld-v0",
+            Space::box1(vec![0.0], vec![1e6]),
+            Space::Discrete { n: 4 },
+            Provenance {
+                collector: "test".into(),
+                seed: None,
+                mad_version: "0".into(),
+                notes: String::new(),
+            },
+        );
+        let mut d = Dataset::new(meta);
+        for l in [10, 20] {
+            d.push(&Trajectory {
+                obs_dim: 1,
+                observations: (0..=l).map(|i| i as f32).collect(),
+                actions: Actions::Discrete(vec![0; l]),
+                rewards: vec![0.0; l],
+                terminated: false,
+                truncated: true,
+            })
+            .unwrap();
+        }
+        PairIndex::new(&d, None)
     }
 
     #[test]
-    fn batched_find_and_set_match_the_scalar_ones() {
-        let mut rng = Rng::seed_from_u64(3);
-        let n = 1000;
-        let mut a = SumTree::new(n, 1.0);
-        let mut b = a.clone();
-        let mut scratch = Vec::new();
-        for _ in 0..20 {
-            let leaves: Vec<usize> = (0..64).map(|_| rng.random_range(0..n)).collect();
-            let values: Vec<f32> = (0..64).map(|_| rng.random_range(0.1f32..2.0)).collect();
-            for (&l, &v) in leaves.iter().zip(&values) {
-                a.set(l, v);
+    fn prioritized_draws_follow_priorities_with_normalized_weights() {
+        let index = index();
+        let n = index.len() as usize;
+        let number = |pair: &Pair| (0..n as u64).find(|&k| index.pair(k) == *pair).unwrap();
+        let mut sampler = PairSampler::new(index.clone(), SamplerConfig::paper());
+        assert!(!sampler.uses_anchor_priorities());
+        let priorities: Vec<f32> = (0..n).map(|k| 0.25 + (k % 4) as f32).collect();
+        sampler.set_priorities(&priorities).unwrap();
+        assert_eq!(sampler.priorities(), priorities.as_slice());
+
+        let mut rng = Rng::seed_from_u64(1);
+        let mut batch = PairBatch::default();
+        let mut counts = vec![0usize; n];
+        let total: f64 = priorities.iter().map(|&p| f64::from(p)).sum();
+        for _ in 0..4000 {
+            sampler.sample(&mut rng, 64, &mut batch);
+            // β = 1: w ∝ 1/p, the largest weight (smallest priority) scaled to 1.
+            let min_p = batch
+                .pairs
+                .iter()
+                .map(|p| priorities[number(p) as usize])
+                .fold(f32::MAX, f32::min);
+            for (pair, &w) in batch.pairs.iter().zip(&batch.weights) {
+                let k = number(pair) as usize;
+                counts[k] += 1;
+                let want = f64::from(min_p) / f64::from(priorities[k]);
+                assert!(
+                    (f64::from(w) - want).abs() < 1e-6,
+                    "weight {w}, want {want}"
+                );
             }
-            b.set_many(&leaves, &values, &mut scratch);
-            assert_eq!(a.nodes, b.nodes);
-            let mut masses: Vec<f32> = (0..64).map(|_| rng.random::<f32>() * a.total()).collect();
-            let want: Vec<usize> = masses.iter().map(|&m| a.find(m)).collect();
-            let mut got = vec![0; 64];
-            b.find_many(&mut masses, &mut got);
-            assert_eq!(got, want);
         }
+        let p: Vec<f64> = priorities.iter().map(|&p| f64::from(p)).collect();
+        assert_counts_follow(&counts, &p);
+        assert!((sampler.mean_priority() - total / n as f64).abs() < 1e-12);
     }
 
     #[test]
-    fn sampling_frequencies_follow_priorities() {
-        let mut t = SumTree::new(4, 1.0);
-        t.set(0, 4.0); // P = 4/7, 1/7, 1/7, 1/7
-        let mut rng = Rng::seed_from_u64(0);
-        let mut counts = [0usize; 4];
-        let n = 70_000;
-        for _ in 0..n {
-            let m = rng.random::<f32>() * t.total();
-            counts[t.find(m)] += 1;
+    fn update_sets_the_paper_priorities_of_the_drawn_pairs() {
+        let mut sampler = PairSampler::new(index(), SamplerConfig::paper());
+        let mut rng = Rng::seed_from_u64(2);
+        let mut batch = PairBatch::default();
+        sampler.sample(&mut rng, 8, &mut batch);
+        let violations = [0.0, 0.5, 1.0, 0.25, 0.0, 0.75, 1.0, 0.1];
+        sampler.update(&mut batch, &violations);
+        for &leaf in &batch.leaves {
+            // A pair drawn twice keeps its later priority.
+            let last = batch.leaves.iter().rposition(|&l| l == leaf).unwrap();
+            let want = (f64::from(violations[last]) + 0.1).powf(0.6) as f32;
+            assert_eq!(sampler.priorities()[leaf], want);
         }
-        let p0 = counts[0] as f64 / n as f64;
-        assert!((p0 - 4.0 / 7.0).abs() < 0.01, "{p0}");
-        for c in &counts[1..] {
-            assert!((*c as f64 / n as f64 - 1.0 / 7.0).abs() < 0.01);
-        }
+        assert!(sampler.set_priorities(&[1.0; 3]).is_err());
+        assert!(sampler
+            .set_priorities(&vec![0.0; sampler.priorities().len()])
+            .is_err());
     }
 }

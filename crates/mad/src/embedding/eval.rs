@@ -1,116 +1,27 @@
 //! Ground-truth evaluation: how close the learned distance is to the true MAD.
 //!
-//! Where the MAD can be computed exactly (GridWorld, any `grid:PATH` map, KeyDoor), a
-//! breadth-first search from every state gives d(s → s′). The embedding's distance is
+//! Where the MAD can be computed exactly (GridWorld, any `grid:PATH` map, KeyDoor), the
+//! oracle [`mad_envs::oracle::GroundTruth`] gives d(s → s′) by breadth-first search. The embedding's distance is
 //! symmetric, and its training bounds it from above by every trajectory in either
 //! direction, so it is compared with the symmetrized MAD `min(d(s → s′), d(s′ → s))`
 //! (the same thing on grids; on KeyDoor, where the key cannot be dropped, the reachable
 //! direction). Pairs that are unreachable both ways are left out.
 //!
 //! Figures over all unordered pairs of distinct states (or, above [`MAX_SOURCES`] states,
-//! over every pair whose first state is in a seeded sample of that many): Spearman ρ,
-//! Pearson r, the mean and coefficient of variation (std/mean) of d̂/d, mean absolute error,
+//! over every pair whose first state is in a seeded sample of that many): Spearman's rank correlation,
+//! Pearson's r, the mean and coefficient of variation (std/mean) of d̂/d, mean absolute error,
 //! and d̂ against d by distance bin. The same figures for the Manhattan distance between
 //! cell coordinates show what the embedding adds over the raw state.
 
 use super::Embedding;
 use crate::error::{MadError, Result};
-use mad_envs::key_door::KeyDoorState;
-use mad_envs::{EnvId, GridMap, GridWorld, KeyDoor, Rng};
+use mad_envs::oracle::{GroundTruth, UNREACHABLE};
+use mad_envs::{EnvId, Rng};
 use rand::seq::SliceRandom;
 use serde::Serialize;
-use std::collections::{HashMap, VecDeque};
 
 /// Above this many states, pairs are evaluated from a seeded sample of source states.
 pub const MAX_SOURCES: usize = 3000;
-const UNREACHABLE: u32 = u32::MAX;
-
-/// The states of an env and the exact MAD between them.
-#[derive(Debug, Clone)]
-pub struct GroundTruth {
-    /// Observation of each state.
-    pub observations: Vec<Vec<f32>>,
-    /// `succ[s]`: the successor of state `s` under each action.
-    successors: Vec<Vec<usize>>,
-    /// Whether every move can be undone (grids), so d(s → s′) = d(s′ → s).
-    pub symmetric: bool,
-}
-
-impl GroundTruth {
-    /// Enumerate the states of `env` (a grid world, map or KeyDoor).
-    pub fn new(env: &EnvId) -> Result<Self> {
-        match env {
-            EnvId::GridWorldV0 => Ok(Self::grid(GridWorld::paper().map())),
-            EnvId::GridMap(p) => Ok(Self::grid(GridWorld::from_file(p)?.map())),
-            EnvId::KeyDoorV0 => Ok(Self::key_door(&KeyDoor::new())),
-            other => Err(MadError::InvalidConfig(format!(
-                "the exact MAD is only computed for GridWorld-v0, KeyDoor-v0 and grid:PATH maps, not {other}"
-            ))),
-        }
-    }
-
-    fn grid(map: &GridMap) -> Self {
-        let cells = map.free_cells();
-        let id: HashMap<(usize, usize), usize> =
-            cells.iter().enumerate().map(|(i, &c)| (c, i)).collect();
-        let successors = cells
-            .iter()
-            .map(|&(x, y)| (0..4).map(|a| id[&map.moved(x, y, a)]).collect())
-            .collect();
-        GroundTruth {
-            observations: cells
-                .iter()
-                .map(|&(x, y)| vec![x as f32, y as f32])
-                .collect(),
-            successors,
-            symmetric: true,
-        }
-    }
-
-    fn key_door(env: &KeyDoor) -> Self {
-        let states = env.reachable_states();
-        let id: HashMap<KeyDoorState, usize> =
-            states.iter().enumerate().map(|(i, &s)| (s, i)).collect();
-        let successors = states
-            .iter()
-            .map(|&s| (0..4).map(|a| id[&env.transition(s, a)]).collect())
-            .collect();
-        GroundTruth {
-            observations: states
-                .iter()
-                .map(|s| vec![s.x as f32, s.y as f32, f32::from(u8::from(s.has_key))])
-                .collect(),
-            successors,
-            symmetric: false,
-        }
-    }
-
-    /// Number of states.
-    pub fn len(&self) -> usize {
-        self.observations.len()
-    }
-
-    /// Whether there are no states.
-    pub fn is_empty(&self) -> bool {
-        self.observations.is_empty()
-    }
-
-    /// d(source → every state), `u32::MAX` where unreachable.
-    pub fn distances_from(&self, source: usize) -> Vec<u32> {
-        let mut dist = vec![UNREACHABLE; self.len()];
-        dist[source] = 0;
-        let mut queue = VecDeque::from([source]);
-        while let Some(s) = queue.pop_front() {
-            for &n in &self.successors[s] {
-                if dist[n] == UNREACHABLE {
-                    dist[n] = dist[s] + 1;
-                    queue.push_back(n);
-                }
-            }
-        }
-        dist
-    }
-}
 
 /// Distance-quality figures of one predictor against the true MAD.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -246,10 +157,13 @@ pub struct EvalReport {
 /// Evaluate `embedding` on `env` against the exact MAD; `rng` picks sampled sources.
 pub fn evaluate(embedding: &mut Embedding, env: &EnvId, rng: &mut Rng) -> Result<EvalReport> {
     if embedding.spec.env_id != env.name() {
-        return Err(MadError::InvalidConfig(format!(
-            "the model was trained on {} data, not {env}; evaluate it on {} or train on {env}",
-            embedding.spec.env_id, embedding.spec.env_id
-        )));
+        return Err(MadError::mismatch(
+            "the embedding and the env",
+            format!(
+                "the model was trained on {} data, not {env}; evaluate it on {} or train on {env}",
+                embedding.spec.env_id, embedding.spec.env_id
+            ),
+        ));
     }
     let truth = GroundTruth::new(env)?;
     let n = truth.len();
@@ -301,37 +215,6 @@ pub fn evaluate(embedding: &mut Embedding, env: &EnvId, rng: &mut Rng) -> Result
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn bfs_on_the_open_grid_is_manhattan() {
-        let t = GroundTruth::new(&EnvId::GridWorldV0).unwrap();
-        assert_eq!(t.len(), 1600);
-        let d = t.distances_from(0);
-        for (s, o) in t.observations.iter().enumerate() {
-            assert_eq!(d[s], (o[0] + o[1]) as u32);
-        }
-    }
-
-    #[test]
-    fn key_door_distances_go_through_the_key() {
-        let env = KeyDoor::new();
-        let t = GroundTruth::new(&EnvId::KeyDoorV0).unwrap();
-        let ((kx, ky), (dx, dy)) = env.key_and_door();
-        let find = |x: usize, y: usize, k: bool| {
-            t.observations
-                .iter()
-                .position(|o| o == &vec![x as f32, y as f32, f32::from(u8::from(k))])
-                .unwrap()
-        };
-        let start = find(dx - 1, dy, false);
-        let through = find(dx + 1, dy, true);
-        let d = t.distances_from(start);
-        // To the key and back to the door, then one step past it.
-        let to_key = (dx - 1 - kx) + (dy as i64 - ky as i64).unsigned_abs() as usize;
-        assert_eq!(d[through] as usize, 2 * to_key + 2);
-        // Without the key nothing lies beyond the door, and the key cannot be dropped.
-        assert_eq!(t.distances_from(through)[start], UNREACHABLE);
-    }
 
     #[test]
     fn quality_of_a_perfect_and_a_scaled_predictor() {

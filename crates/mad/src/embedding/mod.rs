@@ -5,25 +5,29 @@
 //! reward-free trajectory, states `j − i` steps apart bound it from above, so φ is trained
 //! so that ‖φ(s_i) − φ(s_j)‖ stays below those bounds and as close to them as it can:
 //! eq. (relaxed_pf), `Σ (1/d²)(d̂ − d)² + c Σ (1/d²) max(0, d̂ − d)²` over pairs drawn by
-//! prioritized replay ([`sampler`]), `d̂ = ‖φ(s) − φ(s′)‖₁`.
+//! prioritized replay ([`crate::data::pair_sampler`]), `d̂ = ‖φ(s) − φ(s′)‖₁`.
 //!
-//! * [`pairs`]: every pair of every trajectory, indexed arithmetically;
-//! * [`sampler`]: prioritized replay over pairs (and its O(transitions) fallback);
+//! * [`distance`]: the distance head D(φ(s), φ(g)) (L1, the paper's; L2; p-norms);
+//! * [`loss`]: the paper's objective and the violation that prioritizes pairs;
 //! * [`train`]: the training loop with checkpoints and exact resume;
-//! * [`eval`]: ground-truth MAD by breadth-first search, and distance-quality figures.
+//! * [`eval`]: distance-quality figures against the exact MAD of [`mad_envs::oracle`].
+//!
+//! The pairs themselves ([`crate::data::pairs`]) and their prioritized replay
+//! ([`crate::data::pair_sampler`]) are data machinery, shared with GCSL's relabelling.
 //!
 //! Departures from the paper are listed in `docs/deviations.md` and at each spot.
 
+pub mod distance;
 pub mod eval;
-pub mod pairs;
-pub mod sampler;
+pub mod loss;
 pub mod train;
 
+use crate::data::pair_sampler::SamplerConfig;
 use crate::error::{MadError, Result};
-use crate::nn::checkpoint::{load_weights, save_weights};
-use crate::nn::loss::{PairDistance, Reduction};
 use crate::nn::{Activation, AdamConfig, AdamKind, FrozenMlp, Init, Matrix, Mlp, MlpConfig};
-use sampler::SamplerConfig;
+use crate::run::Schedule;
+pub use distance::Distance;
+use loss::Reduction;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -53,8 +57,8 @@ pub struct EmbeddingConfig {
     pub init: Init,
     /// Input scaling.
     pub input_normalization: InputNormalization,
-    /// The norm d̂ is measured in (paper: L1).
-    pub distance: PairDistance,
+    /// The distance head d̂ (paper: L1).
+    pub distance: Distance,
     /// Weight c of the upper-bound penalty (paper: 1).
     pub penalty_weight: f64,
     /// Only pairs with d ≤ window (`None`: all pairs).
@@ -67,14 +71,8 @@ pub struct EmbeddingConfig {
     pub reduction: Reduction,
     /// Pairs per step (paper: 512).
     pub batch_size: usize,
-    /// Training steps (paper: 100 000).
-    pub steps: usize,
-    /// Save a checkpoint every this many steps.
-    pub checkpoint_every: usize,
-    /// Write a metrics row every this many steps (must divide `checkpoint_every`).
-    pub log_every: usize,
-    /// Worker threads. Results are identical for the same thread count.
-    pub threads: usize,
+    /// Steps (paper: 100 000), logging, checkpoints, threads.
+    pub schedule: Schedule,
 }
 
 /// Named settings.
@@ -97,7 +95,7 @@ impl EmbeddingConfig {
             bias: true,
             init: Init::PytorchDefault,
             input_normalization: InputNormalization::None,
-            distance: PairDistance::L1,
+            distance: Distance::L1,
             penalty_weight: 1.0,
             window: None,
             sampler: SamplerConfig::paper(),
@@ -112,18 +110,23 @@ impl EmbeddingConfig {
             },
             reduction: Reduction::Mean,
             batch_size: 512,
-            steps: 100_000,
-            checkpoint_every: 10_000,
-            log_every: 100,
-            threads: 2,
+            schedule: Schedule {
+                steps: 100_000,
+                log_every: 100,
+                checkpoint_every: Some(10_000),
+                threads: 2,
+            },
         };
         match preset {
             Preset::Paper => paper,
             Preset::Quick => EmbeddingConfig {
                 batch_size: 256,
-                steps: 3_000,
-                checkpoint_every: 1_000,
-                log_every: 50,
+                schedule: Schedule {
+                    steps: 3_000,
+                    log_every: 50,
+                    checkpoint_every: Some(1_000),
+                    threads: 2,
+                },
                 ..paper
             },
         }
@@ -131,48 +134,35 @@ impl EmbeddingConfig {
 
     /// Check every setting, naming what is wrong.
     pub fn validate(&self) -> Result<()> {
-        let bad = |m: String| Err(MadError::InvalidConfig(m));
-        if self.hidden.contains(&0) || self.embedding_dim == 0 {
-            return bad(format!(
-                "layer widths must be positive: hidden {:?}, embedding_dim {}",
-                self.hidden, self.embedding_dim
+        if let Some(i) = self.hidden.iter().position(|&h| h == 0) {
+            return Err(MadError::setting(
+                "hidden",
+                format!("layer {i} has width 0 in {:?}", self.hidden),
             ));
         }
-        if let PairDistance::Lp { p } = self.distance {
-            if !(p.is_finite() && p >= 1.0) {
-                return bad(format!("distance.p must be ≥ 1 (a norm), got {p}"));
-            }
+        if self.embedding_dim == 0 {
+            return Err(MadError::setting("embedding_dim", "must be at least 1"));
         }
+        self.distance.validate(self.embedding_dim)?;
         if !(self.penalty_weight.is_finite() && self.penalty_weight >= 0.0) {
-            return bad(format!(
-                "penalty_weight must be ≥ 0, got {}",
-                self.penalty_weight
+            return Err(MadError::setting(
+                "penalty_weight",
+                format!("must be ≥ 0, got {}", self.penalty_weight),
             ));
         }
         if self.window == Some(0) {
-            return bad("window must be at least 1 (pairs with d = 0 carry no signal)".into());
-        }
-        if self.batch_size == 0 || self.steps == 0 || self.threads == 0 {
-            return bad("batch_size, steps and threads must be at least 1".into());
-        }
-        if self.log_every == 0
-            || self.checkpoint_every == 0
-            || self.checkpoint_every % self.log_every != 0
-        {
-            return bad(format!(
-                "checkpoint_every ({}) must be a positive multiple of log_every ({})",
-                self.checkpoint_every, self.log_every
+            return Err(MadError::setting(
+                "window",
+                "must be at least 1 (pairs with d = 0 carry no signal)",
             ));
         }
-        if self.batch_size < self.threads {
-            return bad(format!(
-                "batch_size {} is smaller than threads {}",
-                self.batch_size, self.threads
-            ));
-        }
-        self.sampler.validate().map_err(MadError::InvalidConfig)?;
-        self.optimizer.validate().map_err(MadError::InvalidConfig)?;
-        Ok(())
+        self.schedule.validate()?;
+        self.schedule
+            .validate_batch("batch_size", self.batch_size)?;
+        self.sampler.validate()?;
+        self.optimizer
+            .validate()
+            .map_err(|e| MadError::from_nn("optimizer", e))
     }
 
     /// The network φ for observations of width `obs_dim`.
@@ -201,14 +191,56 @@ pub struct EmbeddingSpec {
     pub obs_dim: usize,
     /// The network.
     pub network: MlpConfig,
-    /// The norm of d̂.
-    pub distance: PairDistance,
+    /// The distance head of d̂.
+    pub distance: Distance,
     /// Per-dimension input offset (subtracted), or empty.
     pub input_mean: Vec<f32>,
     /// Per-dimension input scale (divided by), or empty.
     pub input_std: Vec<f32>,
     /// Steps trained.
     pub steps: usize,
+}
+
+impl EmbeddingSpec {
+    /// Check that the spec describes one usable network, naming the field that does not.
+    pub fn validate(&self) -> std::result::Result<(), String> {
+        self.network
+            .validate()
+            .map_err(|e| format!("network: {e}"))?;
+        let sizes = &self.network.sizes;
+        if sizes[0] != self.obs_dim {
+            return Err(format!(
+                "obs_dim is {} but the network's input width (network.sizes[0]) is {}",
+                self.obs_dim, sizes[0]
+            ));
+        }
+        let dim = *sizes.last().expect("validated: at least two sizes");
+        self.distance
+            .validate(dim)
+            .map_err(|e| format!("distance: {e}"))?;
+        for (name, v) in [
+            ("input_mean", &self.input_mean),
+            ("input_std", &self.input_std),
+        ] {
+            if !(v.is_empty() || v.len() == self.obs_dim) {
+                return Err(format!(
+                    "{name} has {} values; it must be empty or have obs_dim = {}",
+                    v.len(),
+                    self.obs_dim
+                ));
+            }
+            if let Some(i) = v.iter().position(|x| !x.is_finite()) {
+                return Err(format!("{name}[{i}] is not finite"));
+            }
+        }
+        if self.input_mean.len() != self.input_std.len() {
+            return Err("input_mean and input_std must both be empty or both be given".into());
+        }
+        if let Some(i) = self.input_std.iter().position(|&x| x <= 0.0) {
+            return Err(format!("input_std[{i}] must be positive"));
+        }
+        Ok(())
+    }
 }
 
 /// File names inside a model directory.
@@ -235,25 +267,26 @@ impl Embedding {
         }
     }
 
-    /// Load a model directory written by training.
+    /// Load a model directory written by training, checking that its spec and weights
+    /// describe one network (an edited or truncated file is an error, never a panic).
     pub fn load(dir: &Path) -> Result<Self> {
-        let spec: EmbeddingSpec = crate::io::read_model_spec(dir, SPEC_FILE, "mad embed train")?;
-        spec.network.validate().map_err(|e| MadError::BadFile {
-            path: dir.join(SPEC_FILE),
-            reason: e,
-        })?;
+        let path = dir.join(SPEC_FILE);
+        let spec: EmbeddingSpec = crate::io::read_model_spec(dir, SPEC_FILE, "embedding")?;
+        spec.validate()
+            .map_err(|reason| MadError::bad_file(&path, reason))?;
         let mut net = Mlp::<f32>::new(
             &spec.network,
             &mut <mad_envs::Rng as rand::SeedableRng>::seed_from_u64(0),
         );
-        load_weights(&dir.join(WEIGHTS_FILE), &mut net)?;
+        crate::io::load_weights(&dir.join(WEIGHTS_FILE), &mut net)?;
         Ok(Embedding::new(spec, &net))
     }
 
-    /// Save `spec` and the network's weights into `dir` (created if needed).
+    /// Save `spec` and the network's weights into `dir` (created if needed); the spec is
+    /// written last, so a directory with a spec has its weights.
     pub fn save(dir: &Path, spec: &EmbeddingSpec, net: &Mlp<f32>) -> Result<()> {
         crate::io::create_dir(dir)?;
-        save_weights(&dir.join(WEIGHTS_FILE), net, None)?;
+        crate::io::save_weights(&dir.join(WEIGHTS_FILE), net)?;
         crate::io::write_json(&dir.join(SPEC_FILE), spec)
     }
 
@@ -269,18 +302,17 @@ impl Embedding {
     pub fn encode(&mut self, observations: &[f32]) -> Result<Matrix<f32>> {
         let w = self.spec.obs_dim;
         if observations.len() % w != 0 {
-            return Err(MadError::InvalidConfig(format!(
-                "{} values are not whole observations of width {w}",
-                observations.len()
-            )));
+            return Err(MadError::Shape {
+                what: "observations".into(),
+                expected: format!("whole rows of width {w} (the embedding's obs_dim)"),
+                found: format!("{} values", observations.len()),
+            });
         }
         if let Some(i) = observations.iter().position(|v| !v.is_finite()) {
-            return Err(MadError::InvalidConfig(format!(
-                "observation {} component {} is {} (must be finite)",
-                i / w,
-                i % w,
-                observations[i]
-            )));
+            return Err(MadError::input(
+                format!("observation {} component {}", i / w, i % w),
+                format!("is {} (must be finite)", observations[i]),
+            ));
         }
         let n = observations.len() / w;
         self.scratch.reshape(n, w);
@@ -289,9 +321,9 @@ impl Embedding {
         Ok(self.net.forward(&self.scratch).clone())
     }
 
-    /// d̂ between two embeddings.
-    pub fn distance(&self, a: &[f32], b: &[f32]) -> f32 {
-        self.spec.distance.distance(a, b)
+    /// d̂ from the code `from` to the code `to` (the head's order of travel).
+    pub fn distance(&self, from: &[f32], to: &[f32]) -> f32 {
+        self.spec.distance.forward(from, to)
     }
 }
 

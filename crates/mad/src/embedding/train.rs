@@ -5,25 +5,51 @@
 //! term, reduced by the batch mean unless configured otherwise), takes one AdamW step, and
 //! refreshes the sampled pairs' priorities from their upper-bound violations.
 //!
-//! Checkpoints (`DIR/checkpoints/step-NNNNNNNN/`, written under a temporary name and
-//! renamed, then pointed to by `DIR/checkpoints/latest`) hold the weights, the optimizer
-//! moments, the replay priorities, the RNG and the step, so a resumed run ends with
-//! bit-identical weights to an uninterrupted one of the same seed and thread count.
+//! Checkpoints ([`crate::run::checkpoint`]) hold φ (`phi`), its optimizer, the replay
+//! priorities, the sampling RNG and the step, so a resumed run ends with bit-identical
+//! weights to an uninterrupted one of the same seed and thread count.
 
-use super::pairs::PairIndex;
-use super::sampler::{PairBatch, PairSampler};
+use super::loss::{mad_loss, upper_bound_violation, Reduction};
 use super::{normalize, Embedding, EmbeddingConfig, EmbeddingSpec, InputNormalization};
-use crate::checkpoint;
+use crate::data::pair_sampler::{PairBatch, PairSampler};
+use crate::data::pairs::PairIndex;
 use crate::data::Dataset;
 use crate::error::{MadError, Result};
-use crate::nn::loss::{mad_loss, upper_bound_violation, Reduction};
+use crate::nn::tensor_file::TensorRef;
 use crate::nn::{split_even, Adam, DataParallel, InputGrad, Matrix, Mlp};
+use crate::run::checkpoint::{self, take_rng, write_config, Checkpoint, LoopState};
+use crate::run::{MetricsLog, MetricsRow, RunDir};
 use crate::seed::{stream, Stream};
-use std::path::Path;
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
 
-/// The columns of `metrics.csv`, defined once.
-pub const METRICS_HEADER: &str =
-    "step,train/loss,train/objective,train/penalty,train/violation_rate,train/mean_priority";
+/// One row of `metrics.csv`: means over the logging interval.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct EmbeddingMetrics {
+    /// Steps done.
+    pub step: usize,
+    /// objective + penalty.
+    #[serde(rename = "train/loss")]
+    pub loss: f64,
+    /// The first term of eq. (relaxed_pf).
+    #[serde(rename = "train/objective")]
+    pub objective: f64,
+    /// The upper-bound penalty.
+    #[serde(rename = "train/penalty")]
+    pub penalty: f64,
+    /// Fraction of sampled pairs with d̂ > d.
+    #[serde(rename = "train/violation_rate")]
+    pub violation_rate: f64,
+    /// Mean replay priority over all pairs.
+    #[serde(rename = "train/mean_priority")]
+    pub mean_priority: f64,
+}
+
+impl MetricsRow for EmbeddingMetrics {
+    fn step(&self) -> usize {
+        self.step
+    }
+}
 
 /// What the loop reports to its caller (for a progress bar).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -68,22 +94,23 @@ struct Sums {
     violations: f64,
 }
 
-/// Train an embedding of `dataset` into `out_dir`. With `resume`, continue from the
-/// latest checkpoint in `out_dir` (which must exist and match `config` and `seed`).
+/// Train an embedding of `dataset` into `run`. A resuming run continues from the latest
+/// checkpoint there (which must match `config` and `seed`).
 pub fn train(
     dataset: &Dataset,
     config: &EmbeddingConfig,
     seed: u64,
-    out_dir: &Path,
-    resume: bool,
+    run: RunDir,
     mut on_progress: impl FnMut(Progress),
 ) -> Result<TrainSummary> {
     config.validate()?;
+    let schedule = config.schedule;
     let obs_dim = dataset.obs_dim();
     let index = PairIndex::new(dataset, config.window);
     if index.is_empty() {
-        return Err(MadError::InvalidConfig(
-            "the dataset has no pairs to train on".into(),
+        return Err(MadError::input(
+            "the dataset",
+            "has no pairs to train on (every trajectory needs at least one transition)",
         ));
     }
     let n_pairs = index.len();
@@ -102,7 +129,7 @@ pub fn train(
         distance: config.distance,
         input_mean,
         input_std,
-        steps: config.steps,
+        steps: schedule.steps,
     };
     let observations = {
         let mut x = dataset.observations().to_vec();
@@ -114,35 +141,30 @@ pub fn train(
     let mut rng = stream(seed, Stream::Buffer);
     let mut phi = DataParallel::new(
         Mlp::<f32>::new(&spec.network, &mut init_rng),
-        config.threads,
+        schedule.threads,
     );
     let mut optimizer = Adam::<f32>::new(config.optimizer);
     let mut start_step = 0;
 
-    crate::io::create_dir(out_dir)?;
+    let out_dir = run.path();
     let metrics_path = out_dir.join("metrics.csv");
-    let mut metrics = vec![METRICS_HEADER.to_string()];
-    if resume {
-        let checkpoint::Resumed {
-            state,
-            extra,
-            dir: ckpt,
-        } = checkpoint::resume(out_dir, &mut phi.master, &mut optimizer, seed, config)?;
-        let priorities = extra.get("priorities").ok_or_else(|| MadError::BadFile {
-            path: ckpt.clone(),
-            reason: "no replay priorities in the checkpoint".into(),
-        })?;
+    let mut metrics = MetricsLog::<EmbeddingMetrics>::new(&metrics_path);
+    if run.resuming() {
+        let (mut saved, mut state) = checkpoint::resume(out_dir, seed, config)?;
+        saved.load_module("phi", &mut phi.master)?;
+        saved.load_optimizer("phi", &mut optimizer, &phi.master)?;
+        let priorities = saved.take_f32("priorities")?;
         sampler
-            .set_priorities(priorities)
-            .map_err(|reason| MadError::BadFile { path: ckpt, reason })?;
-        rng = state.rng;
+            .set_priorities(&priorities)
+            .map_err(|reason| MadError::bad_file(saved.dir(), reason))?;
+        rng = take_rng(&mut state, saved.dir(), "buffer")?;
         start_step = state.step;
-        metrics = checkpoint::metrics_until(&metrics_path, METRICS_HEADER, start_step)?;
+        metrics = MetricsLog::resume(&metrics_path, start_step)?;
     }
-    checkpoint::write_resolved_config(out_dir, seed, config)?;
+    write_config(out_dir, seed, config)?;
 
     let batch_size = config.batch_size;
-    let blocks = split_even(batch_size, config.threads);
+    let blocks = split_even(batch_size, schedule.threads);
     let mut workers: Vec<Worker> = blocks
         .iter()
         .map(|b| Worker {
@@ -164,7 +186,7 @@ pub fn train(
     let mut interval_steps = 0usize;
     let mut last_loss = f64::NAN;
 
-    for step in start_step..config.steps {
+    for step in start_step..schedule.steps {
         // Sample pairs (prioritized replay) and lay each worker's block out as [s; s′].
         sampler.sample(&mut rng, batch_size, &mut batch);
         for (wk, block) in workers.iter_mut().zip(&blocks) {
@@ -222,7 +244,7 @@ pub fn train(
         }
         interval_steps += 1;
         let done = step + 1;
-        if done % config.log_every == 0 || done == config.steps {
+        if schedule.log_due(done) {
             let pairs = (batch_size * interval_steps) as f64;
             let norm = match config.reduction {
                 Reduction::Mean => 1.0 / pairs,
@@ -230,35 +252,42 @@ pub fn train(
             };
             let (objective, penalty) = (interval.objective * norm, interval.penalty * norm);
             last_loss = objective + penalty;
-            metrics.push(format!(
-                "{done},{last_loss},{objective},{penalty},{},{}",
-                interval.violations / pairs,
-                sampler.mean_priority()
-            ));
+            metrics.push(EmbeddingMetrics {
+                step: done,
+                loss: last_loss,
+                objective,
+                penalty,
+                violation_rate: interval.violations / pairs,
+                mean_priority: sampler.mean_priority(),
+            });
             (interval, interval_steps) = (Sums::default(), 0);
             on_progress(Progress {
                 step: done,
-                total: config.steps,
+                total: schedule.steps,
                 loss: last_loss,
             });
         }
-        if done % config.checkpoint_every == 0 && done < config.steps {
-            checkpoint::write_metrics(&metrics_path, &metrics)?;
-            let state = checkpoint::LoopState {
+        if schedule.checkpoint_due(done) {
+            metrics.save()?;
+            let state = LoopState {
                 step: done,
-                rng: rng.clone(),
                 seed,
                 config: config.clone(),
+                rngs: BTreeMap::from([("buffer".to_string(), rng.clone())]),
             };
-            let extra = [("priorities", sampler.priorities())];
-            checkpoint::save(out_dir, done, &phi.master, &optimizer, &extra, &state)?;
+            Checkpoint::new()
+                .module("phi", &phi.master)
+                .optimizer("phi", &optimizer)
+                .buffer("priorities", TensorRef::F32(sampler.priorities()))
+                .save(out_dir, done, &state)?;
         }
     }
 
     // Save the model.
-    checkpoint::write_metrics(&metrics_path, &metrics)?;
-    spec.steps = config.steps;
+    metrics.save()?;
+    spec.steps = schedule.steps;
     Embedding::save(out_dir, &spec, &phi.master)?;
+    run.finish()?;
     Ok(TrainSummary {
         embedding: Embedding::new(spec, &phi.master),
         final_loss: last_loss,

@@ -1,18 +1,32 @@
-//! Training checkpoints shared by every trainer: `DIR/checkpoints/step-NNNNNNNN/` holds the
-//! network's weights (safetensors), the optimizer's moments and any extra buffers
-//! (safetensors), and the loop's own state (JSON: step, RNG, config). A checkpoint is
-//! written under a temporary name and renamed into place, then `DIR/checkpoints/latest`
-//! is replaced atomically, so a kill at any moment leaves the previous checkpoint usable.
+//! Checkpoints shared by every trainer.
+//!
+//! `DIR/checkpoints/step-NNNNNNNN/` holds, for a step:
+//!
+//! * `NAME.safetensors` for each named network (PyTorch's names and layout, so
+//!   `load_state_dict` takes it as it is);
+//! * `NAME.adam.safetensors` for each named optimizer (its moments, and its step count in
+//!   the header);
+//! * `buffers.safetensors`: named flat buffers of any of the engine's dtypes (replay
+//!   priorities, a replay buffer's observations, actions and flags);
+//! * `state.json`: the loop's [`LoopState`] (step, seed, config, named RNGs).
+//!
+//! A checkpoint is written under a temporary name and renamed into place, then
+//! `DIR/checkpoints/latest` is replaced atomically, so a kill at any moment leaves the
+//! previous checkpoint usable. [`resume`] is the one check every trainer makes before it
+//! continues: the checkpoint must exist and come from the same settings and seed.
 
 use crate::error::{MadError, Result};
-use crate::nn::checkpoint::{load_buffers, load_weights, save_buffers, save_weights};
-use crate::nn::optim::AdamState;
-use crate::nn::{Adam, Parameters};
 use mad_envs::Rng;
+use mad_nn::optim::AdamState;
+use mad_nn::tensor_file::{tensors_from_bytes, tensors_to_bytes, Tensor, TensorRef};
+use mad_nn::{Adam, Parameters};
 use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
-use std::collections::HashMap;
+use std::collections::{BTreeMap, HashMap};
 use std::path::{Path, PathBuf};
+
+const STATE_FILE: &str = "state.json";
+const BUFFERS_FILE: &str = "buffers.safetensors";
 
 fn root(out_dir: &Path) -> PathBuf {
     out_dir.join("checkpoints")
@@ -26,38 +40,28 @@ fn io_err(action: &'static str, path: &Path, source: std::io::Error) -> MadError
     }
 }
 
-/// The checkpoint `checkpoints/latest` points to, if any.
-pub fn latest(out_dir: &Path) -> Result<Option<PathBuf>> {
-    let latest = root(out_dir).join("latest");
-    if !latest.exists() {
-        return Ok(None);
-    }
-    let name = String::from_utf8(crate::io::read(&latest)?).map_err(|_| MadError::BadFile {
-        path: latest.clone(),
-        reason: "not a checkpoint name".into(),
-    })?;
-    let dir = root(out_dir).join(name.trim());
-    if !dir.is_dir() {
-        return Err(MadError::BadFile {
-            path: latest,
-            reason: format!("points to `{}`, which does not exist", dir.display()),
-        });
-    }
-    Ok(Some(dir))
+fn check_name(name: &str) {
+    assert!(
+        !name.is_empty()
+            && name
+                .bytes()
+                .all(|b| b.is_ascii_lowercase() || b.is_ascii_digit() || b == b'_'),
+        "checkpoint part names are lowercase words (a bug in the trainer): {name:?}"
+    );
 }
 
 /// The loop's own state, saved as `state.json` beside a checkpoint's tensors.
-#[derive(Debug, Clone, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct LoopState<C> {
     /// Steps done.
     pub step: usize,
-    /// The training RNG at that step.
-    pub rng: Rng,
     /// The run's master seed.
     pub seed: u64,
     /// The run's settings.
     pub config: C,
+    /// Every RNG the loop draws from, by name, at that step.
+    pub rngs: BTreeMap<String, Rng>,
 }
 
 /// `config.json` beside every result: the seed and the fully resolved settings of the run.
@@ -74,172 +78,257 @@ pub struct ResolvedConfig<C> {
 pub const CONFIG_FILE: &str = "config.json";
 
 /// Write `DIR/config.json`.
-pub fn write_resolved_config<C: Serialize>(out_dir: &Path, seed: u64, config: &C) -> Result<()> {
+pub fn write_config<C: Serialize>(out_dir: &Path, seed: u64, config: &C) -> Result<()> {
     crate::io::write_json(&out_dir.join(CONFIG_FILE), &ResolvedConfig { seed, config })
 }
 
-/// What [`resume`] restored besides the network and optimizer.
-#[derive(Debug)]
-pub struct Resumed<C> {
-    /// The loop state.
-    pub state: LoopState<C>,
-    /// The extra buffers by name.
-    pub extra: HashMap<String, Vec<f32>>,
-    /// The checkpoint's directory (for messages).
-    pub dir: PathBuf,
+/// What one checkpoint holds: named networks, optimizers and buffers.
+#[derive(Default)]
+pub struct Checkpoint<'a> {
+    modules: Vec<(&'a str, &'a dyn Parameters<f32>)>,
+    optimizers: Vec<(&'a str, &'a Adam<f32>)>,
+    buffers: Vec<(String, TensorRef<'a>)>,
 }
 
-/// For `--resume`: restore the latest checkpoint in `out_dir` into `net` and `optimizer`,
-/// refusing one made with other settings or another seed.
-pub fn resume<N: Parameters<f32>, C: PartialEq + DeserializeOwned>(
+impl<'a> Checkpoint<'a> {
+    /// An empty checkpoint.
+    pub fn new() -> Self {
+        Checkpoint::default()
+    }
+
+    /// Add the network `net` under `name`.
+    pub fn module(mut self, name: &'a str, net: &'a dyn Parameters<f32>) -> Self {
+        check_name(name);
+        self.modules.push((name, net));
+        self
+    }
+
+    /// Add the optimizer `optimizer` under `name`.
+    pub fn optimizer(mut self, name: &'a str, optimizer: &'a Adam<f32>) -> Self {
+        check_name(name);
+        self.optimizers.push((name, optimizer));
+        self
+    }
+
+    /// Add a flat buffer under `name`.
+    pub fn buffer(mut self, name: &str, data: TensorRef<'a>) -> Self {
+        check_name(name);
+        self.buffers.push((name.to_string(), data));
+        self
+    }
+
+    /// Save it as the checkpoint of `step` in `out_dir`, with the loop state `state`.
+    pub fn save<S: Serialize>(&self, out_dir: &Path, step: usize, state: &S) -> Result<()> {
+        let root = root(out_dir);
+        let name = format!("step-{step:08}");
+        let tmp = root.join(format!("{name}.tmp"));
+        if tmp.exists() {
+            std::fs::remove_dir_all(&tmp).map_err(|e| io_err("removing", &tmp, e))?;
+        }
+        crate::io::create_dir(&tmp)?;
+        for (module, net) in &self.modules {
+            crate::io::save_weights(&tmp.join(format!("{module}.safetensors")), *net)?;
+        }
+        for (opt, optimizer) in &self.optimizers {
+            let path = tmp.join(format!("{opt}.adam.safetensors"));
+            let s = optimizer.state();
+            let mut tensors = Vec::new();
+            for (kind, groups) in [
+                ("exp_avg", &s.exp_avg),
+                ("exp_avg_sq", &s.exp_avg_sq),
+                ("max_exp_avg_sq", &s.max_exp_avg_sq),
+            ] {
+                for (g, b) in groups.iter().enumerate() {
+                    tensors.push((format!("{kind}.{g}"), TensorRef::F32(b)));
+                }
+            }
+            let meta = HashMap::from([("optimizer_step".to_string(), s.step.to_string())]);
+            write_tensors(&path, &tensors, meta)?;
+        }
+        write_tensors(&tmp.join(BUFFERS_FILE), &self.buffers, HashMap::new())?;
+        crate::io::write_json(&tmp.join(STATE_FILE), state)?;
+        let dir = root.join(&name);
+        if dir.exists() {
+            std::fs::remove_dir_all(&dir).map_err(|e| io_err("removing", &dir, e))?;
+        }
+        std::fs::rename(&tmp, &dir).map_err(|e| io_err("renaming", &tmp, e))?;
+        let previous = latest_dir(out_dir).ok().flatten();
+        crate::io::write_atomic(&root.join("latest"), name.as_bytes())?;
+        if let Some(prev) = previous.filter(|p| *p != dir) {
+            // The old checkpoint is superseded; failing to remove it loses nothing.
+            let _ = std::fs::remove_dir_all(prev);
+        }
+        Ok(())
+    }
+}
+
+fn write_tensors(
+    path: &Path,
+    tensors: &[(String, TensorRef<'_>)],
+    meta: HashMap<String, String>,
+) -> Result<()> {
+    let bytes =
+        tensors_to_bytes(tensors, meta).map_err(|e| MadError::bad_file(path, e.to_string()))?;
+    crate::io::write_atomic(path, &bytes)
+}
+
+/// The directory `checkpoints/latest` points to, if any.
+fn latest_dir(out_dir: &Path) -> Result<Option<PathBuf>> {
+    let latest = root(out_dir).join("latest");
+    if !latest.exists() {
+        return Ok(None);
+    }
+    let name = String::from_utf8(crate::io::read(&latest)?)
+        .map_err(|_| MadError::bad_file(&latest, "not a checkpoint name"))?;
+    let dir = root(out_dir).join(name.trim());
+    if !dir.is_dir() {
+        return Err(MadError::bad_file(
+            latest,
+            format!("points to `{}`, which does not exist", dir.display()),
+        ));
+    }
+    Ok(Some(dir))
+}
+
+/// A checkpoint on disk, read part by part.
+#[derive(Debug)]
+pub struct SavedCheckpoint {
+    dir: PathBuf,
+    buffers: HashMap<String, Tensor>,
+}
+
+impl SavedCheckpoint {
+    /// The checkpoint `DIR/checkpoints/latest` points to, if any.
+    pub fn latest(out_dir: &Path) -> Result<Option<SavedCheckpoint>> {
+        let Some(dir) = latest_dir(out_dir)? else {
+            return Ok(None);
+        };
+        let path = dir.join(BUFFERS_FILE);
+        let buffers = tensors_from_bytes(&crate::io::read(&path)?)
+            .map_err(|e| MadError::bad_file(&path, e.to_string()))?
+            .tensors;
+        Ok(Some(SavedCheckpoint { dir, buffers }))
+    }
+
+    /// The checkpoint's directory.
+    pub fn dir(&self) -> &Path {
+        &self.dir
+    }
+
+    /// The loop state.
+    pub fn state<S: DeserializeOwned>(&self) -> Result<S> {
+        crate::io::read_json(&self.dir.join(STATE_FILE))
+    }
+
+    /// Restore the network saved under `name` into `net`.
+    pub fn load_module(&self, name: &str, net: &mut impl Parameters<f32>) -> Result<()> {
+        crate::io::load_weights(&self.dir.join(format!("{name}.safetensors")), net)
+    }
+
+    /// Restore the optimizer saved under `name`, checking its moments against `net`.
+    pub fn load_optimizer(
+        &self,
+        name: &str,
+        optimizer: &mut Adam<f32>,
+        net: &impl Parameters<f32>,
+    ) -> Result<()> {
+        let path = self.dir.join(format!("{name}.adam.safetensors"));
+        let loaded = tensors_from_bytes(&crate::io::read(&path)?)
+            .map_err(|e| MadError::bad_file(&path, e.to_string()))?;
+        let (mut tensors, meta) = (loaded.tensors, loaded.metadata);
+        let step: u64 = meta
+            .get("optimizer_step")
+            .and_then(|s| s.parse().ok())
+            .ok_or_else(|| MadError::bad_file(&path, "no optimizer_step in the metadata"))?;
+        let mut take = |kind: &str| -> Result<Vec<Vec<f32>>> {
+            let mut groups = Vec::new();
+            while let Some(t) = tensors.remove(&format!("{kind}.{}", groups.len())) {
+                match t {
+                    Tensor::F32(v) => groups.push(v),
+                    other => {
+                        return Err(MadError::bad_file(
+                            &path,
+                            format!("`{kind}` is {}, expected F32", other.dtype_name()),
+                        ))
+                    }
+                }
+            }
+            Ok(groups)
+        };
+        let state = AdamState {
+            step,
+            exp_avg: take("exp_avg")?,
+            exp_avg_sq: take("exp_avg_sq")?,
+            max_exp_avg_sq: take("max_exp_avg_sq")?,
+        };
+        let sizes: Vec<usize> = net.param_buffers().iter().map(|b| b.len()).collect();
+        let sized = |m: &[Vec<f32>]| m.iter().map(Vec::len).collect::<Vec<_>>() == sizes;
+        let amsgrad_ok = state.max_exp_avg_sq.is_empty() || sized(&state.max_exp_avg_sq);
+        if !(sized(&state.exp_avg) && sized(&state.exp_avg_sq) && amsgrad_ok) {
+            return Err(MadError::bad_file(
+                &path,
+                format!("the optimizer's moments do not match the network's buffers {sizes:?}"),
+            ));
+        }
+        optimizer.set_state(state);
+        Ok(())
+    }
+
+    /// Take the buffer saved under `name`.
+    pub fn take_buffer(&mut self, name: &str) -> Result<Tensor> {
+        self.buffers.remove(name).ok_or_else(|| {
+            MadError::bad_file(
+                self.dir.join(BUFFERS_FILE),
+                format!("holds no buffer `{name}`"),
+            )
+        })
+    }
+
+    /// Take the `f32` buffer saved under `name`.
+    pub fn take_f32(&mut self, name: &str) -> Result<Vec<f32>> {
+        match self.take_buffer(name)? {
+            Tensor::F32(v) => Ok(v),
+            other => Err(MadError::bad_file(
+                self.dir.join(BUFFERS_FILE),
+                format!("buffer `{name}` is {}, expected F32", other.dtype_name()),
+            )),
+        }
+    }
+}
+
+/// The one resume check: the latest checkpoint in `out_dir` must exist and come from the
+/// same `seed` and `config`. Returns it with its loop state.
+pub fn resume<C: PartialEq + DeserializeOwned>(
     out_dir: &Path,
-    net: &mut N,
-    optimizer: &mut Adam<f32>,
     seed: u64,
     config: &C,
-) -> Result<Resumed<C>> {
-    let dir = require_latest(out_dir)?;
-    let (state, extra): (LoopState<C>, _) = load(&dir, net, optimizer)?;
-    if state.config != *config || state.seed != seed {
-        return Err(MadError::InvalidConfig(format!(
-            "--resume: the checkpoint in `{}` was made with another config or seed (seed {}); resume with the same settings",
-            dir.display(),
-            state.seed
-        )));
-    }
-    Ok(Resumed { state, extra, dir })
-}
-
-/// The latest checkpoint for `--resume`, or an error saying there is none.
-pub fn require_latest(out_dir: &Path) -> Result<PathBuf> {
-    latest(out_dir)?.ok_or_else(|| {
-        MadError::InvalidConfig(format!(
-            "--resume: `{}` holds no checkpoint; start without --resume",
-            out_dir.display()
-        ))
-    })
-}
-
-/// Save a checkpoint for `step`.
-pub fn save<N: Parameters<f32>, S: Serialize>(
-    out_dir: &Path,
-    step: usize,
-    net: &N,
-    optimizer: &Adam<f32>,
-    extra: &[(&str, &[f32])],
-    state: &S,
-) -> Result<()> {
-    let root = root(out_dir);
-    let name = format!("step-{step:08}");
-    let tmp = root.join(format!("{name}.tmp"));
-    if tmp.exists() {
-        std::fs::remove_dir_all(&tmp).map_err(|e| io_err("removing", &tmp, e))?;
-    }
-    std::fs::create_dir_all(&tmp).map_err(|e| io_err("creating", &tmp, e))?;
-    save_weights(&tmp.join("weights.safetensors"), net, None)?;
-    let s = optimizer.state();
-    let mut buffers: Vec<(String, &[f32])> = Vec::new();
-    for (kind, groups) in [
-        ("exp_avg", &s.exp_avg),
-        ("exp_avg_sq", &s.exp_avg_sq),
-        ("max_exp_avg_sq", &s.max_exp_avg_sq),
-    ] {
-        for (g, b) in groups.iter().enumerate() {
-            buffers.push((format!("{kind}.{g}"), b));
-        }
-    }
-    for (n, b) in extra {
-        buffers.push((format!("extra.{n}"), b));
-    }
-    let meta = HashMap::from([("optimizer_step".to_string(), s.step.to_string())]);
-    save_buffers(&tmp.join("state.safetensors"), &buffers, meta)?;
-    crate::io::write_json(&tmp.join("state.json"), state)?;
-    let dir = root.join(&name);
-    if dir.exists() {
-        std::fs::remove_dir_all(&dir).map_err(|e| io_err("removing", &dir, e))?;
-    }
-    std::fs::rename(&tmp, &dir).map_err(|e| io_err("renaming", &tmp, e))?;
-    let previous = latest(out_dir).ok().flatten();
-    crate::io::write_atomic(&root.join("latest"), name.as_bytes())?;
-    if let Some(prev) = previous.filter(|p| *p != dir) {
-        let _ = std::fs::remove_dir_all(prev);
-    }
-    Ok(())
-}
-
-/// Restore the checkpoint in `dir` into `net` and `optimizer`; returns the loop state and
-/// the extra buffers by name.
-pub fn load<N: Parameters<f32>, S: DeserializeOwned>(
-    dir: &Path,
-    net: &mut N,
-    optimizer: &mut Adam<f32>,
-) -> Result<(S, HashMap<String, Vec<f32>>)> {
-    let state: S = crate::io::read_json(&dir.join("state.json"))?;
-    load_weights(&dir.join("weights.safetensors"), net)?;
-    let path = dir.join("state.safetensors");
-    let loaded = load_buffers::<f32>(&path)?;
-    let (mut buffers, meta) = (loaded.tensors, loaded.metadata);
-    let bad = |reason: String| MadError::BadFile {
-        path: path.clone(),
-        reason,
-    };
-    let step: u64 = meta
-        .get("optimizer_step")
-        .and_then(|s| s.parse().ok())
-        .ok_or_else(|| bad("no optimizer_step in the metadata".into()))?;
-    let mut take = |kind: &str| -> Vec<Vec<f32>> {
-        (0..)
-            .map_while(|g| buffers.remove(&format!("{kind}.{g}")))
-            .collect()
-    };
-    let adam = AdamState {
-        step,
-        exp_avg: take("exp_avg"),
-        exp_avg_sq: take("exp_avg_sq"),
-        max_exp_avg_sq: take("max_exp_avg_sq"),
-    };
-    let sizes: Vec<usize> = net.param_buffers().iter().map(|b| b.len()).collect();
-    let got: Vec<usize> = adam.exp_avg.iter().map(Vec::len).collect();
-    if sizes != got {
-        return Err(bad(format!(
-            "optimizer moments {got:?} do not match the network's buffers {sizes:?}"
-        )));
-    }
-    optimizer.set_state(adam);
-    let extra = buffers
-        .into_iter()
-        .filter_map(|(k, v)| k.strip_prefix("extra.").map(|n| (n.to_string(), v)))
-        .collect();
-    Ok((state, extra))
-}
-
-/// Keep the metrics rows (header first) up to and including `step`; the first CSV column
-/// must be the step.
-pub fn metrics_until(path: &Path, header: &str, step: usize) -> Result<Vec<String>> {
-    let text = String::from_utf8(crate::io::read(path)?).map_err(|_| MadError::BadFile {
-        path: path.to_path_buf(),
-        reason: "not UTF-8 text".into(),
+) -> Result<(SavedCheckpoint, LoopState<C>)> {
+    let saved = SavedCheckpoint::latest(out_dir)?.ok_or_else(|| MadError::NoCheckpoint {
+        path: out_dir.to_path_buf(),
     })?;
-    let mut rows = vec![header.to_string()];
-    for line in text.lines().skip(1) {
-        let s: usize = line
-            .split(',')
-            .next()
-            .and_then(|v| v.parse().ok())
-            .ok_or_else(|| MadError::BadFile {
-                path: path.to_path_buf(),
-                reason: format!("malformed metrics row {line:?}"),
-            })?;
-        if s <= step {
-            rows.push(line.to_string());
-        }
+    let state: LoopState<C> = saved.state()?;
+    if state.seed != seed {
+        return Err(MadError::CheckpointMismatch {
+            path: saved.dir.clone(),
+            reason: format!(
+                "it was made with seed {}, this run has seed {seed}",
+                state.seed
+            ),
+        });
     }
-    Ok(rows)
+    if state.config != *config {
+        return Err(MadError::CheckpointMismatch {
+            path: saved.dir.clone(),
+            reason: "it was made with other settings (see the run's config.json)".into(),
+        });
+    }
+    Ok((saved, state))
 }
 
-/// Write metrics rows atomically.
-pub fn write_metrics(path: &Path, rows: &[String]) -> Result<()> {
-    let mut text = rows.join("\n");
-    text.push('\n');
-    crate::io::write_atomic(path, text.as_bytes())
+/// Take the RNG named `name` from a loop state.
+pub fn take_rng<C>(state: &mut LoopState<C>, dir: &Path, name: &str) -> Result<Rng> {
+    state
+        .rngs
+        .remove(name)
+        .ok_or_else(|| MadError::bad_file(dir.join(STATE_FILE), format!("holds no RNG `{name}`")))
 }

@@ -1,0 +1,62 @@
+//! The flags every command that writes a run directory shares, and the hints the CLI adds
+//! to the library's errors (the library's messages never name flags or commands).
+
+use clap::Args;
+use mad::run::{Existing, RunDir};
+use mad::MadError;
+use std::path::Path;
+
+/// What to do with an output directory that already holds a run.
+#[derive(Debug, Clone, Copy, Args)]
+pub struct ExistingArgs {
+    /// Continue the run in the output directory from its latest checkpoint.
+    #[arg(long, conflicts_with = "overwrite")]
+    pub resume: bool,
+    /// Replace what the output directory holds (only once the new run finishes).
+    #[arg(long)]
+    pub overwrite: bool,
+}
+
+impl ExistingArgs {
+    /// Open `dir` for a run under these flags.
+    pub fn open(&self, dir: &Path) -> anyhow::Result<RunDir> {
+        Ok(output_dir(dir, self.resume, self.overwrite)?)
+    }
+}
+
+/// Open `dir` for a run: refuse one that holds something unless `resume` or `overwrite`.
+pub fn output_dir(dir: &Path, resume: bool, overwrite: bool) -> Result<RunDir, MadError> {
+    let existing = match (resume, overwrite) {
+        (true, _) => Existing::Resume,
+        (false, true) => Existing::Overwrite,
+        (false, false) => Existing::Refuse,
+    };
+    RunDir::open(dir, existing)
+}
+
+/// What the user can do about `err`, if the CLI knows better than the library.
+pub fn hint(err: &anyhow::Error) -> Option<String> {
+    let mad = err.chain().find_map(|e| e.downcast_ref::<MadError>())?;
+    Some(match mad {
+        MadError::OutputExists { .. } => {
+            "pass --resume to continue it, --overwrite to replace it, or choose another --out"
+                .into()
+        }
+        MadError::NoCheckpoint { .. } => "start the run without --resume".into(),
+        MadError::CheckpointMismatch { .. } => {
+            "resume with the seed and settings of the run's config.json, or start over with --overwrite"
+                .into()
+        }
+        MadError::NoModel { kind, .. } => match *kind {
+            "embedding" => "train one with `mad embed train --data FILE --out DIR`".into(),
+            "dynamics" => {
+                "train one with `mad dynamics train --data FILE --embedding DIR --out DIR`".into()
+            }
+            _ => return None,
+        },
+        MadError::InvalidSetting { .. } => {
+            "see the run's config.json (or `--config FILE`) for every setting and its value".into()
+        }
+        _ => return None,
+    })
+}

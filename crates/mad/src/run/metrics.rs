@@ -1,0 +1,130 @@
+//! Typed metrics: each trainer defines one row struct whose serde names are its CSV
+//! columns (namespaced, `train/loss`, `eval/one_step_mse`), defined once; a missing value
+//! (`None`) is an empty cell, never an invented number.
+//!
+//! The log lives in memory and is written whole and atomically at each checkpoint and at
+//! the end, so the file on disk always matches the latest checkpoint; on resume the rows
+//! after the checkpoint's step are dropped.
+
+use crate::error::{MadError, Result};
+use serde::de::DeserializeOwned;
+use serde::Serialize;
+use std::path::{Path, PathBuf};
+
+/// One row of a metrics file; the first column must be the step.
+pub trait MetricsRow: Serialize + DeserializeOwned {
+    /// The step (or episode, for per-episode logs) this row was written at.
+    fn step(&self) -> usize;
+}
+
+/// A run's metrics rows and the CSV file they go to.
+#[derive(Debug, Clone)]
+pub struct MetricsLog<R> {
+    path: PathBuf,
+    rows: Vec<R>,
+}
+
+impl<R: MetricsRow> MetricsLog<R> {
+    /// An empty log that will be written to `path`.
+    pub fn new(path: &Path) -> Self {
+        MetricsLog {
+            path: path.to_path_buf(),
+            rows: Vec::new(),
+        }
+    }
+
+    /// The rows of `path` up to and including `step`, for a resumed run.
+    pub fn resume(path: &Path, step: usize) -> Result<Self> {
+        let bytes = crate::io::read(path)?;
+        let mut reader = csv::Reader::from_reader(bytes.as_slice());
+        let mut rows = Vec::new();
+        for (i, row) in reader.deserialize::<R>().enumerate() {
+            let row = row.map_err(|e| {
+                MadError::bad_file(path, format!("row {} is not a metrics row: {e}", i + 1))
+            })?;
+            if row.step() <= step {
+                rows.push(row);
+            }
+        }
+        Ok(MetricsLog {
+            path: path.to_path_buf(),
+            rows,
+        })
+    }
+
+    /// Append a row.
+    pub fn push(&mut self, row: R) {
+        self.rows.push(row);
+    }
+
+    /// The rows so far.
+    pub fn rows(&self) -> &[R] {
+        &self.rows
+    }
+
+    /// Write every row (with the header) to the file, atomically.
+    pub fn save(&self) -> Result<()> {
+        crate::io::write_atomic(&self.path, &to_csv(&self.rows))
+    }
+}
+
+/// Rows as CSV bytes with a header from the row type's serde names.
+pub fn to_csv<R: Serialize>(rows: &[R]) -> Vec<u8> {
+    let mut w = csv::Writer::from_writer(Vec::new());
+    for r in rows {
+        // Rows are flat structs of numbers and strings: serializing them cannot fail.
+        w.serialize(r).expect("a metrics row serializes to CSV");
+    }
+    w.into_inner().expect("writing CSV to memory")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use serde::Deserialize;
+
+    #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+    struct Row {
+        step: usize,
+        #[serde(rename = "train/loss")]
+        loss: f64,
+        #[serde(rename = "eval/error")]
+        error: Option<f64>,
+    }
+
+    impl MetricsRow for Row {
+        fn step(&self) -> usize {
+            self.step
+        }
+    }
+
+    #[test]
+    fn rows_round_trip_and_resume_truncates() {
+        let dir = std::env::temp_dir().join(format!("mad-metrics-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("metrics.csv");
+        let mut log = MetricsLog::new(&path);
+        for step in [10, 20, 30] {
+            log.push(Row {
+                step,
+                loss: 1.0 / step as f64,
+                error: (step != 20).then_some(0.5),
+            });
+        }
+        log.save().unwrap();
+        let text = std::fs::read_to_string(&path).unwrap();
+        assert!(text.starts_with("step,train/loss,eval/error\n"), "{text}");
+        assert!(
+            text.contains("\n20,0.05,\n"),
+            "an absent value is an empty cell: {text}"
+        );
+        let back = MetricsLog::<Row>::resume(&path, 20).unwrap();
+        assert_eq!(back.rows(), &log.rows()[..2]);
+        std::fs::write(&path, "step,train/loss,eval/error\nx,1,2\n").unwrap();
+        let err = MetricsLog::<Row>::resume(&path, 20)
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("row 1"), "{err}");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}

@@ -1,0 +1,187 @@
+//! The output directory of a run, and the rule that nothing is lost to a second run.
+//!
+//! A new run refuses a directory that already holds anything, unless told to continue
+//! it ([`Existing::Resume`]) or to replace it ([`Existing::Overwrite`]). A replacing run
+//! writes into a staging directory beside the old one and swaps it in only when it
+//! finishes ([`RunDir::finish`]), so a run killed midway leaves the old contents whole
+//! (and a stale staging directory, which the next `Overwrite` removes).
+//!
+//! The swap is two renames (old → `.NAME.replaced`, staging → `NAME`); a crash between
+//! them leaves both directories on disk and nothing lost.
+
+use crate::error::{MadError, Result};
+use std::path::{Path, PathBuf};
+
+/// What to do when the output directory already holds something.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Existing {
+    /// Refuse with [`MadError::OutputExists`] (the default everywhere).
+    Refuse,
+    /// Continue the run found there from its latest checkpoint.
+    Resume,
+    /// Start over; the old contents are replaced only when the new run finishes.
+    Overwrite,
+}
+
+/// Where a run writes, and how it ends.
+#[derive(Debug)]
+pub struct RunDir {
+    target: PathBuf,
+    work: PathBuf,
+    resuming: bool,
+}
+
+fn io_err(action: &'static str, path: &Path, source: std::io::Error) -> MadError {
+    MadError::Io {
+        action,
+        path: path.to_path_buf(),
+        source,
+    }
+}
+
+/// Whether `dir` exists and holds at least one entry.
+fn holds_something(dir: &Path) -> Result<bool> {
+    if !dir.exists() {
+        return Ok(false);
+    }
+    if !dir.is_dir() {
+        return Err(MadError::input(
+            format!("`{}`", dir.display()),
+            "is a file, not a directory",
+        ));
+    }
+    let mut entries = std::fs::read_dir(dir).map_err(|e| io_err("reading", dir, e))?;
+    Ok(entries.next().is_some())
+}
+
+/// A sibling of `dir` named `.NAME.<suffix>`.
+fn sibling(dir: &Path, suffix: &str) -> Result<PathBuf> {
+    let name = dir.file_name().ok_or_else(|| {
+        MadError::input(
+            format!("`{}`", dir.display()),
+            "names no directory (use a path that ends in a name)",
+        )
+    })?;
+    Ok(dir.with_file_name(format!(".{}.{suffix}", name.to_string_lossy())))
+}
+
+fn remove_dir(dir: &Path) -> Result<()> {
+    if dir.exists() {
+        std::fs::remove_dir_all(dir).map_err(|e| io_err("removing", dir, e))?;
+    }
+    Ok(())
+}
+
+impl RunDir {
+    /// Open `dir` for a run, following `existing` if it already holds something.
+    pub fn open(dir: &Path, existing: Existing) -> Result<RunDir> {
+        let occupied = holds_something(dir)?;
+        let work = match (existing, occupied) {
+            (Existing::Refuse, true) => {
+                return Err(MadError::OutputExists {
+                    path: dir.to_path_buf(),
+                })
+            }
+            (Existing::Overwrite, true) => {
+                let staging = sibling(dir, "overwrite")?;
+                remove_dir(&staging)?;
+                staging
+            }
+            (Existing::Resume, false) => {
+                return Err(MadError::NoCheckpoint {
+                    path: dir.to_path_buf(),
+                })
+            }
+            _ => dir.to_path_buf(),
+        };
+        crate::io::create_dir(&work)?;
+        Ok(RunDir {
+            target: dir.to_path_buf(),
+            work,
+            resuming: existing == Existing::Resume,
+        })
+    }
+
+    /// A fresh directory for a part of a larger run (`demo`'s `embedding/`), which must
+    /// not exist yet or be empty.
+    pub fn fresh(dir: &Path) -> Result<RunDir> {
+        RunDir::open(dir, Existing::Refuse)
+    }
+
+    /// Where the run writes now (the target, or its staging directory when replacing).
+    pub fn path(&self) -> &Path {
+        &self.work
+    }
+
+    /// Where the results will be once the run finishes.
+    pub fn target(&self) -> &Path {
+        &self.target
+    }
+
+    /// Whether the run continues from a checkpoint.
+    pub fn resuming(&self) -> bool {
+        self.resuming
+    }
+
+    /// End the run: a replacing run's staging directory takes the old one's place.
+    /// Returns the final directory.
+    pub fn finish(self) -> Result<PathBuf> {
+        if self.work != self.target {
+            let replaced = sibling(&self.target, "replaced")?;
+            remove_dir(&replaced)?;
+            std::fs::rename(&self.target, &replaced)
+                .map_err(|e| io_err("renaming", &self.target, e))?;
+            std::fs::rename(&self.work, &self.target)
+                .map_err(|e| io_err("renaming", &self.work, e))?;
+            remove_dir(&replaced)?;
+        }
+        Ok(self.target)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn temp(name: &str) -> PathBuf {
+        let d = std::env::temp_dir().join(format!("mad-rundir-{name}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&d);
+        d
+    }
+
+    #[test]
+    fn refuses_an_occupied_directory_and_accepts_an_empty_one() {
+        let d = temp("refuse");
+        let run = RunDir::open(&d, Existing::Refuse).unwrap();
+        assert_eq!(run.path(), d);
+        std::fs::write(d.join("config.json"), "{}").unwrap();
+        let err = RunDir::open(&d, Existing::Refuse).unwrap_err();
+        assert!(matches!(err, MadError::OutputExists { .. }), "{err}");
+        std::fs::remove_dir_all(&d).unwrap();
+    }
+
+    #[test]
+    fn overwrite_keeps_the_old_contents_until_the_new_run_finishes() {
+        let d = temp("overwrite");
+        std::fs::create_dir_all(&d).unwrap();
+        std::fs::write(d.join("old"), "old").unwrap();
+        let run = RunDir::open(&d, Existing::Overwrite).unwrap();
+        assert_ne!(run.path(), d);
+        std::fs::write(run.path().join("new"), "new").unwrap();
+        // Killed here: the old run is intact.
+        assert!(d.join("old").exists() && !d.join("new").exists());
+        let done = run.finish().unwrap();
+        assert_eq!(done, d);
+        assert!(!d.join("old").exists() && d.join("new").exists());
+        assert!(!sibling(&d, "overwrite").unwrap().exists());
+        assert!(!sibling(&d, "replaced").unwrap().exists());
+        std::fs::remove_dir_all(&d).unwrap();
+    }
+
+    #[test]
+    fn resume_needs_a_run() {
+        let d = temp("resume");
+        let err = RunDir::open(&d, Existing::Resume).unwrap_err();
+        assert!(matches!(err, MadError::NoCheckpoint { .. }), "{err}");
+    }
+}

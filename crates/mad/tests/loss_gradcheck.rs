@@ -1,0 +1,115 @@
+//! Finite-difference checks (f64, central differences) of the MAD loss's gradient over a
+//! pair batch, for every distance head, with and without importance weights, under both
+//! reductions; and the exact zero it must leave in the embedding's last bias.
+
+use mad::embedding::loss::{mad_loss, Reduction};
+use mad::embedding::Distance;
+use mad::nn::{Activation, Init, InputGrad, Matrix, Mlp, MlpConfig, Parameters, Rng};
+use rand::{Rng as _, SeedableRng};
+
+const EPS: f64 = 1e-6;
+
+fn random_matrix(rows: usize, cols: usize, rng: &mut Rng) -> Matrix<f64> {
+    Matrix::from_vec(
+        rows,
+        cols,
+        (0..rows * cols)
+            .map(|_| rng.random_range(-1.5..1.5))
+            .collect(),
+    )
+}
+
+#[track_caller]
+fn assert_close(what: &str, analytic: f64, numeric: f64) {
+    let err = (analytic - numeric).abs();
+    assert!(
+        err <= 1e-6 + 1e-5 * numeric.abs(),
+        "{what}: analytic {analytic:e}, finite difference {numeric:e}"
+    );
+}
+
+/// Check ∂loss/∂input of a matrix-input loss by finite differences.
+fn check_loss(what: &str, x: &Matrix<f64>, f: impl Fn(&Matrix<f64>, &mut Matrix<f64>) -> f64) {
+    let mut grad = Matrix::zeros(0, 0);
+    f(x, &mut grad);
+    let mut scratch = Matrix::zeros(0, 0);
+    for i in 0..x.as_slice().len() {
+        let mut xp = x.clone();
+        xp.as_mut_slice()[i] += EPS;
+        let mut xm = x.clone();
+        xm.as_mut_slice()[i] -= EPS;
+        let numeric = (f(&xp, &mut scratch) - f(&xm, &mut scratch)) / (2.0 * EPS);
+        assert_close(&format!("{what} input {i}"), grad.as_slice()[i], numeric);
+    }
+}
+
+#[test]
+fn mad_loss_gradients() {
+    let mut rng = Rng::seed_from_u64(11);
+    let phi = random_matrix(8, 3, &mut rng);
+    let d = [1.0, 2.0, 3.0, 0.5];
+    let w = [0.3, 1.0, 0.7, 0.9];
+    for distance in [Distance::L1, Distance::L2, Distance::Lp { p: 3.0 }] {
+        for weights in [None, Some(&w[..])] {
+            for reduction in [Reduction::Mean, Reduction::Sum] {
+                check_loss(&format!("mad {distance:?} {reduction:?}"), &phi, |x, g| {
+                    let mut dist = vec![0.0; 4];
+                    mad_loss(x, &d, weights, 1.0, distance, reduction, &mut dist, g).loss
+                });
+            }
+        }
+    }
+}
+
+#[test]
+fn last_bias_of_a_pair_batch_gets_an_exactly_zero_gradient() {
+    // Regression: summing the bias gradient row by row left an f32 residue of ~1e-9 in
+    // the embedding's last bias, which Adam turns into a step of size ~lr. (The engine's
+    // half of this check, with antisymmetric gradients of its own, is in
+    // `crates/nn/tests/gradcheck.rs`.)
+    let mut rng = Rng::seed_from_u64(5);
+    let mut net = Mlp::<f32>::new(
+        &MlpConfig {
+            sizes: vec![4, 16, 16, 8],
+            hidden_activation: Activation::Selu,
+            output_activation: Activation::Identity,
+            bias: true,
+            init: Init::PytorchDefault,
+            name_prefix: String::new(),
+        },
+        &mut rng,
+    );
+    for b in [3usize, 12, 256] {
+        let x = Matrix::from_vec(
+            2 * b,
+            4,
+            (0..2 * b * 4)
+                .map(|_| rng.random_range(-2.0f32..2.0))
+                .collect(),
+        );
+        let d: Vec<f32> = (0..b).map(|i| 1.0 + i as f32).collect();
+        let phi = net.forward(&x).clone();
+        let (mut dist, mut grad) = (vec![0.0; b], Matrix::zeros(0, 0));
+        mad_loss(
+            &phi,
+            &d,
+            None,
+            1.0,
+            Distance::L1,
+            Reduction::Mean,
+            &mut dist,
+            &mut grad,
+        );
+        net.zero_grad();
+        net.backward(&grad, InputGrad::Skip);
+        let layout = net.layout();
+        let last_bias = layout.last().unwrap();
+        assert_eq!(last_bias.name, "fc3.bias");
+        let g = &net.grads()[last_bias.offset..last_bias.offset + last_bias.numel()];
+        assert!(g.iter().all(|&v| v == 0.0), "batch {b}: {g:?}");
+        let first = &layout[0];
+        assert!(net.grads()[first.offset..first.offset + first.numel()]
+            .iter()
+            .any(|&v| v != 0.0));
+    }
+}
