@@ -157,16 +157,15 @@ pub fn evaluate(
         Budget::EnvSteps(_) => "env steps",
     };
     let pb = progress::bar(total, &format!("{unit} (plan_dist)"));
-    let mut timer: Option<std::time::Instant> = Some(std::time::Instant::now());
+    // Plan-Dist runs first; its time is up to the end of its last episode.
+    let start = std::time::Instant::now();
     let mut plan_seconds = 0.0;
     let results = evaluate_policies(&mut env, &id, &mut policies, budget, seed, |label, r| {
         if label != "plan_dist" {
-            if let Some(t) = timer.take() {
-                plan_seconds = t.elapsed().as_secs_f64();
-                pb.finish_and_clear();
-            }
+            pb.finish_and_clear();
             return;
         }
+        plan_seconds = start.elapsed().as_secs_f64();
         match budget {
             Budget::Episodes(_) => pb.inc(1),
             Budget::EnvSteps(_) => pb.set_position(r.env_steps as u64),

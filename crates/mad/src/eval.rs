@@ -97,10 +97,10 @@ pub fn run_episodes<E: GoalEnv + ?Sized>(
         };
         let end = play_episode(env, obs, policy, rules, rng, |_, _, _| Ok(()))?;
         env_steps += end.length;
-        let final_obs = env.achieved_goal(&end.final_obs);
+        let achieved = env.achieved_goal(&end.final_obs);
         let final_distance = match &oracle {
             Some(o) => o.distance(&end.final_obs, &goal).map(f64::from),
-            None => Some(mad_envs::env::l2_distance(&final_obs, &goal)),
+            None => Some(mad_envs::env::l2_distance(&achieved, &goal)),
         };
         let record = EpisodeRecord {
             episode: records.len(),

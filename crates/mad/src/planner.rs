@@ -165,41 +165,46 @@ impl PlanDist {
 
     fn sample_sequences(&mut self, rng: &mut Rng) {
         let (n, h, a) = (self.config.n_sequences, self.config.horizon, self.n_actions);
-        let codes = u32::try_from(h)
-            .ok()
-            .and_then(|h| (a as u64).checked_pow(h));
-        if let (true, None) = (self.config.without_replacement, codes) {
-            // More sequences than a u64 can number: draw each uniformly and redraw the
-            // (astronomically rare) repeats.
-            let mut k = 0;
-            while k < n {
-                for s in 0..h {
-                    self.sequences[k * h + s] = rng.random_range(0..a);
-                }
-                let new = &self.sequences[k * h..(k + 1) * h];
-                if (0..k).all(|j| &self.sequences[j * h..(j + 1) * h] != new) {
-                    k += 1;
-                }
-            }
-        } else if let (true, Some(total)) = (self.config.without_replacement, codes) {
-            // Distinct sequences: draw indices in [0, a^h) without replacement (rejection
-            // is cheap since validation guarantees a^h ≥ n), decode base a.
-            let mut seen = std::collections::HashSet::with_capacity(n);
-            let mut k = 0;
-            while k < n {
-                let code = rng.random_range(0..total);
-                if seen.insert(code) {
-                    let mut c = code;
-                    for s in (0..h).rev() {
-                        self.sequences[k * h + s] = (c % a as u64) as usize;
-                        c /= a as u64;
-                    }
-                    k += 1;
-                }
-            }
-        } else {
+        if !self.config.without_replacement {
             for x in self.sequences.iter_mut() {
                 *x = rng.random_range(0..a);
+            }
+            return;
+        }
+        match u32::try_from(h)
+            .ok()
+            .and_then(|h| (a as u64).checked_pow(h))
+        {
+            Some(total) => {
+                // Distinct sequences: draw indices in [0, a^h) without replacement
+                // (rejection is cheap since validation guarantees a^h ≥ n), decode base a.
+                let mut seen = std::collections::HashSet::with_capacity(n);
+                let mut k = 0;
+                while k < n {
+                    let code = rng.random_range(0..total);
+                    if seen.insert(code) {
+                        let mut c = code;
+                        for s in (0..h).rev() {
+                            self.sequences[k * h + s] = (c % a as u64) as usize;
+                            c /= a as u64;
+                        }
+                        k += 1;
+                    }
+                }
+            }
+            None => {
+                // More sequences than a u64 can number: draw each uniformly and redraw
+                // the (astronomically rare) repeats.
+                let mut k = 0;
+                while k < n {
+                    for s in 0..h {
+                        self.sequences[k * h + s] = rng.random_range(0..a);
+                    }
+                    let new = &self.sequences[k * h..(k + 1) * h];
+                    if (0..k).all(|j| &self.sequences[j * h..(j + 1) * h] != new) {
+                        k += 1;
+                    }
+                }
             }
         }
     }
