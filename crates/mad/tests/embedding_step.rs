@@ -1,8 +1,6 @@
 //! The embedding's training step as the paper runs it (φ 4 → 128 → 128 → 64, the MAD loss
 //! with L1, AdamW): deterministic, and without heap allocation once warm. The engine's
 //! parts are checked on their own in `crates/nn/tests/engine.rs`; this is the whole step.
-// A counting global allocator needs `unsafe impl GlobalAlloc`; it only forwards to System.
-#![allow(unsafe_code)]
 
 use mad::embedding::loss::{mad_loss, Reduction};
 use mad::embedding::Distance;
@@ -10,39 +8,8 @@ use mad::nn::{
     Activation, Adam, AdamConfig, AdamKind, Init, InputGrad, Matrix, Mlp, MlpConfig, Parameters,
     Rng,
 };
+use mad_testkit::alloc::{allocations, Counting};
 use rand::{Rng as _, SeedableRng};
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
-use std::sync::atomic::{AtomicUsize, Ordering};
-
-struct Counting;
-static ALLOCS: AtomicUsize = AtomicUsize::new(0);
-thread_local! {
-    /// Count only on the test's own thread (other tests run concurrently).
-    static COUNTING: Cell<bool> = const { Cell::new(false) };
-}
-
-fn counting() -> bool {
-    COUNTING.try_with(Cell::get).unwrap_or(false)
-}
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        if counting() {
-            ALLOCS.fetch_add(1, Ordering::Relaxed);
-        }
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        if counting() {
-            ALLOCS.fetch_add(1, Ordering::Relaxed);
-        }
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
 
 #[global_allocator]
 static GLOBAL: Counting = Counting;
@@ -119,15 +86,6 @@ impl Step {
         self.opt.step(&mut self.net);
         v.loss
     }
-}
-
-/// Heap allocations made by `f` on this thread.
-fn allocations(f: impl FnOnce()) -> usize {
-    ALLOCS.store(0, Ordering::Relaxed);
-    COUNTING.with(|c| c.set(true));
-    f();
-    COUNTING.with(|c| c.set(false));
-    ALLOCS.load(Ordering::Relaxed)
 }
 
 #[test]

@@ -7,12 +7,6 @@
 //! The engine's own cases of the same files are replayed by
 //! `crates/nn/tests/conformance.rs`.
 
-mod common;
-
-use common::{
-    check_grads, check_params, close, indices, load, load_params, matrix, of, values, Tol,
-    E2E_LOSS, E2E_PARAMS, F32_VS_F32, F32_VS_F64, F64,
-};
 use mad::agents::td::{ddqn_target, td_loss, TdLoss};
 use mad::embedding::loss::{mad_loss, upper_bound_violation, Reduction};
 use mad::embedding::Distance;
@@ -20,13 +14,17 @@ use mad::nn::{
     Activation, Adam, AdamConfig, AdamKind, Init, InputGrad, Matrix, Mlp, MlpConfig, Parameters,
     Scalar,
 };
+use mad_testkit::reference::{
+    check_grads, check_params, close, indices, load, load_params, matrix, of, values, Tol,
+    E2E_LOSS, E2E_PARAMS, F32_VS_F32, F32_VS_F64, F64,
+};
 use rand::SeedableRng;
 use serde_json::Value;
 
 #[test]
 fn the_reference_set_ships_with_the_repository() {
     // Whatever MAD_NN_CONFORMANCE_DIR says, the default must work in a bare checkout.
-    let dir = common::default_dir();
+    let dir = mad_testkit::reference::default_dir();
     for name in [
         "mlp_embedding.json",
         "optim_adamw.json",

@@ -17,18 +17,12 @@ use mad_nn::{
     BranchNetConfig, FrozenBranchNet, Init, InputGrad, Matrix, Mlp, MlpConfig, ParamGroup,
     Parameters, Scalar,
 };
+use mad_testkit::reference::{
+    check_grads, check_params, close, default_dir, indices, load, load_params, matrix, of, tensor,
+    values, Tol, F32_VS_F32, F32_VS_F64, F64, OPT_F32,
+};
 use rand::SeedableRng;
 use serde_json::Value;
-use std::path::{Path, PathBuf};
-
-/// The reference set that ships with the repository.
-fn default_dir() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../conformance/nn")
-}
-
-fn dir() -> PathBuf {
-    std::env::var_os("MAD_NN_CONFORMANCE_DIR").map_or_else(default_dir, PathBuf::from)
-}
 
 /// Every file of the set (`crates/mad/tests/loss_conformance.rs` reads some of them too).
 const FILES: [&str; 9] = [
@@ -53,141 +47,6 @@ fn the_reference_set_ships_with_the_repository() {
             "{} is missing from the repository",
             dir.join(name).display()
         );
-    }
-}
-
-fn load(name: &str) -> Value {
-    let path = dir().join(name);
-    let text = std::fs::read_to_string(&path).unwrap_or_else(|e| {
-        panic!(
-            "{} is missing or unreadable ({e}); set MAD_NN_CONFORMANCE_DIR to another copy of the set",
-            path.display()
-        )
-    });
-    serde_json::from_str(&text).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
-}
-
-/// (atol, rtol)
-#[derive(Clone, Copy)]
-struct Tol(f64, f64);
-const F64: Tol = Tol(1e-10, 1e-9);
-const F32_VS_F32: Tol = Tol(1e-6, 1e-5);
-const F32_VS_F64: Tol = Tol(1e-4, 1e-4);
-const OPT_F32: Tol = Tol(1e-6, 1e-6);
-
-/// A tensor's values, flattened row-major, with its shape (the leaf count is checked).
-fn tensor(v: &Value) -> (Vec<usize>, Vec<f64>) {
-    if let Some(x) = v.as_f64() {
-        return (vec![], vec![x]);
-    }
-    let shape: Vec<usize> = v["shape"]
-        .as_array()
-        .unwrap_or_else(|| panic!("not a tensor: {v}"))
-        .iter()
-        .map(|s| s.as_u64().unwrap() as usize)
-        .collect();
-    let mut out = Vec::new();
-    fn flatten(v: &Value, out: &mut Vec<f64>) {
-        match v {
-            Value::Array(a) => a.iter().for_each(|x| flatten(x, out)),
-            Value::Bool(b) => out.push(f64::from(u8::from(*b))),
-            x => out.push(x.as_f64().unwrap()),
-        }
-    }
-    flatten(&v["data"], &mut out);
-    assert_eq!(
-        out.len(),
-        shape.iter().product::<usize>(),
-        "tensor leaf count vs shape"
-    );
-    (shape, out)
-}
-
-fn values(v: &Value) -> Vec<f64> {
-    tensor(v).1
-}
-
-fn matrix<T: Scalar>(v: &Value) -> Matrix<T> {
-    let (shape, data) = tensor(v);
-    let (rows, cols) = match shape.as_slice() {
-        [r, c] => (*r, *c),
-        [n] => (*n, 1),
-        s => panic!("expected a matrix, got shape {s:?}"),
-    };
-    Matrix::from_vec(rows, cols, data.into_iter().map(T::of).collect())
-}
-
-fn of<T: Scalar>(xs: &[f64]) -> Vec<T> {
-    xs.iter().map(|&x| T::of(x)).collect()
-}
-
-fn indices(v: &Value) -> Vec<usize> {
-    values(v).into_iter().map(|x| x as usize).collect()
-}
-
-#[track_caller]
-fn close<T: Scalar>(what: &str, got: &[T], want: &[f64], tol: Tol) {
-    assert_eq!(got.len(), want.len(), "{what}: length");
-    for (i, (g, w)) in got.iter().zip(want).enumerate() {
-        let g = g.f64();
-        assert!(
-            (g - w).abs() <= tol.0 + tol.1 * w.abs(),
-            "{what}[{i}]: got {g:e}, PyTorch {w:e} (|diff| {:e})",
-            (g - w).abs()
-        );
-    }
-}
-
-/// Load `params` into `net`, checking that our tensor names come in `param_order`.
-fn load_params<T: Scalar>(net: &mut impl Parameters<T>, block: &Value) {
-    let order: Vec<&str> = block["param_order"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|s| s.as_str().unwrap())
-        .collect();
-    let layouts = net.layouts();
-    let ours: Vec<String> = layouts.iter().flatten().map(|l| l.name.clone()).collect();
-    assert_eq!(
-        ours, order,
-        "parameter names and order differ from PyTorch's"
-    );
-    for (group, layouts) in net.groups_mut().into_iter().zip(layouts) {
-        for l in layouts {
-            let (shape, data) = tensor(&block["params"][&l.name]);
-            assert_eq!(shape, l.shape, "{}: shape", l.name);
-            group.params[l.offset..l.offset + l.numel()].copy_from_slice(&of::<T>(&data));
-        }
-    }
-}
-
-/// Compare every gradient of `net` with `grads` (a name → tensor map).
-fn check_grads<T: Scalar>(what: &str, net: &mut impl Parameters<T>, grads: &Value, tol: Tol) {
-    let layouts = net.layouts();
-    for (group, layouts) in net.groups_mut().into_iter().zip(layouts) {
-        for l in layouts {
-            let want = values(&grads[&l.name]);
-            close(
-                &format!("{what} grad {}", l.name),
-                &group.grads[l.offset..l.offset + l.numel()],
-                &want,
-                tol,
-            );
-        }
-    }
-}
-
-fn check_params<T: Scalar>(what: &str, net: &impl Parameters<T>, params: &Value, tol: Tol) {
-    for (buffer, layouts) in net.param_buffers().into_iter().zip(net.layouts()) {
-        for l in layouts {
-            let want = values(&params[&l.name]);
-            close(
-                &format!("{what} param {}", l.name),
-                &buffer[l.offset..l.offset + l.numel()],
-                &want,
-                tol,
-            );
-        }
     }
 }
 

@@ -1,7 +1,5 @@
 //! Engine properties: safetensors round trips and errors, determinism, data-parallel
 //! gradients, and no heap allocation in a steady-state training step.
-// A counting global allocator needs `unsafe impl GlobalAlloc`; it only forwards to System.
-#![allow(unsafe_code)]
 
 use mad_nn::loss;
 use mad_nn::tensor_file::{
@@ -12,40 +10,9 @@ use mad_nn::{
     split_even, Activation, Adam, AdamConfig, AdamKind, BranchNet, BranchNetConfig, DataParallel,
     Init, InputGrad, Matrix, Mlp, MlpConfig, Parameters, Rng,
 };
+use mad_testkit::alloc::{allocations, Counting};
 use rand::{Rng as _, SeedableRng};
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
 use std::collections::HashMap;
-use std::sync::atomic::{AtomicUsize, Ordering};
-
-struct Counting;
-static ALLOCS: AtomicUsize = AtomicUsize::new(0);
-thread_local! {
-    /// Count only on the test's own thread (other tests run concurrently).
-    static COUNTING: Cell<bool> = const { Cell::new(false) };
-}
-
-fn counting() -> bool {
-    COUNTING.try_with(Cell::get).unwrap_or(false)
-}
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        if counting() {
-            ALLOCS.fetch_add(1, Ordering::Relaxed);
-        }
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        if counting() {
-            ALLOCS.fetch_add(1, Ordering::Relaxed);
-        }
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
 
 #[global_allocator]
 static GLOBAL: Counting = Counting;
@@ -115,15 +82,6 @@ impl Step {
         self.opt.step(&mut self.net);
         v
     }
-}
-
-/// Heap allocations made by `f` on this thread.
-fn allocations(f: impl FnOnce()) -> usize {
-    ALLOCS.store(0, Ordering::Relaxed);
-    COUNTING.with(|c| c.set(true));
-    f();
-    COUNTING.with(|c| c.set(false));
-    ALLOCS.load(Ordering::Relaxed)
 }
 
 #[test]

@@ -1,11 +1,8 @@
-//! Reading the PyTorch reference set (`conformance/nn`) for the tests of the losses that
-//! live in this crate: where the set is, its JSON tensors, the tolerances of its README.
-//!
-//! The engine's own conformance test (`crates/nn/tests/conformance.rs`) has the same
-//! readers; the two crates cannot share test code, since `mad-nn` must not depend on `mad`.
-#![allow(dead_code)] // each test binary uses its own subset
+//! Reading the PyTorch reference set (`conformance/nn` at the workspace root): where the
+//! set is, its JSON tensors, the tolerances its README gives, and comparisons that name
+//! the tensor and element that differ.
 
-use mad::nn::{Matrix, Parameters, Scalar};
+use mad_nn::{Matrix, Parameters, Scalar};
 use serde_json::Value;
 use std::path::{Path, PathBuf};
 
@@ -31,13 +28,20 @@ pub fn load(name: &str) -> Value {
     serde_json::from_str(&text).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
 }
 
-/// (atol, rtol)
-#[derive(Clone, Copy)]
+/// Tolerance: `|got - want| <= atol + rtol * |want|`, as `(atol, rtol)`.
+#[derive(Debug, Clone, Copy)]
 pub struct Tol(pub f64, pub f64);
+/// f64 against PyTorch's f64.
 pub const F64: Tol = Tol(1e-10, 1e-9);
+/// f32 against PyTorch's f32.
 pub const F32_VS_F32: Tol = Tol(1e-6, 1e-5);
+/// f32 against PyTorch's f64.
 pub const F32_VS_F64: Tol = Tol(1e-4, 1e-4);
+/// f32 optimizer steps on prescribed gradients.
+pub const OPT_F32: Tol = Tol(1e-6, 1e-6);
+/// Parameters after several f32 training steps.
 pub const E2E_PARAMS: Tol = Tol(1e-6, 1e-5);
+/// Losses along several f32 training steps.
 pub const E2E_LOSS: Tol = Tol(1e-4, 1e-4);
 
 /// A tensor's values, flattened row-major, with its shape (the leaf count is checked).
@@ -68,10 +72,12 @@ pub fn tensor(v: &Value) -> (Vec<usize>, Vec<f64>) {
     (shape, out)
 }
 
+/// A tensor's values, flattened.
 pub fn values(v: &Value) -> Vec<f64> {
     tensor(v).1
 }
 
+/// A 1-D or 2-D tensor as a matrix (a vector becomes a column).
 pub fn matrix<T: Scalar>(v: &Value) -> Matrix<T> {
     let (shape, data) = tensor(v);
     let (rows, cols) = match shape.as_slice() {
@@ -82,14 +88,17 @@ pub fn matrix<T: Scalar>(v: &Value) -> Matrix<T> {
     Matrix::from_vec(rows, cols, data.into_iter().map(T::of).collect())
 }
 
+/// f64 values as the scalar type under test.
 pub fn of<T: Scalar>(xs: &[f64]) -> Vec<T> {
     xs.iter().map(|&x| T::of(x)).collect()
 }
 
+/// A tensor of indices.
 pub fn indices(v: &Value) -> Vec<usize> {
     values(v).into_iter().map(|x| x as usize).collect()
 }
 
+/// Assert `got` matches `want` within `tol`, naming the first element that does not.
 #[track_caller]
 pub fn close<T: Scalar>(what: &str, got: &[T], want: &[f64], tol: Tol) {
     assert_eq!(got.len(), want.len(), "{what}: length");
