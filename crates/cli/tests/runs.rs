@@ -163,42 +163,34 @@ fn a_long_horizon_without_replacement_is_planned_not_a_panic() {
         "--steps",
         "50",
     ]);
-    let out = mad(&[
-        "plan",
-        "eval",
-        "--env",
-        "KeyDoor-v0",
-        "--embedding",
-        s(&phi),
-        "--dynamics",
-        s(&rho),
-        "--episodes",
-        "1",
-        "--horizon",
-        "64",
-        "--n-sequences",
-        "4",
-        "--without-replacement",
-    ]);
+    let plan = |horizon: &str, n_sequences: &str| {
+        mad(&[
+            "plan",
+            "eval",
+            "--env",
+            "KeyDoor-v0",
+            "--embedding",
+            s(&phi),
+            "--dynamics",
+            s(&rho),
+            "--episodes",
+            "1",
+            "--horizon",
+            horizon,
+            "--n-sequences",
+            n_sequences,
+            "--without-replacement",
+        ])
+    };
+    let out = plan("64", "4");
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(out.status.success(), "{err}");
     assert!(!err.contains("panicked"), "{err}");
-    let err = fails(&[
-        "plan",
-        "eval",
-        "--env",
-        "KeyDoor-v0",
-        "--embedding",
-        s(&phi),
-        "--dynamics",
-        s(&rho),
-        "--episodes",
-        "1",
-        "--horizon",
-        "1",
-        "--n-sequences",
-        "5",
-        "--without-replacement",
-    ]);
+    let out = plan("1", "5");
+    assert!(
+        !out.status.success(),
+        "5 distinct sequences of horizon 1 cannot exist"
+    );
+    let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("planner.without_replacement"), "{err}");
 }
