@@ -304,36 +304,11 @@ impl PairSampler {
 mod tests {
     use super::*;
     use crate::data::sum_tree::assert_counts_follow;
-    use crate::data::{Actions, Dataset, DatasetMeta, Provenance, Trajectory};
-    use mad_envs::Space;
     use rand::SeedableRng;
 
     /// Pairs of trajectories of 10 and 20 transitions (55 + 210 pairs).
     fn index() -> PairIndex {
-        let meta = DatasetMeta::new(
-            "GridWorld-v0",
-            Space::box1(vec![0.0], vec![1e6]),
-            Space::Discrete { n: 4 },
-            Provenance {
-                collector: "test".into(),
-                seed: None,
-                mad_version: "0".into(),
-                notes: String::new(),
-            },
-        );
-        let mut d = Dataset::new(meta);
-        for l in [10, 20] {
-            d.push(&Trajectory {
-                obs_dim: 1,
-                observations: (0..=l).map(|i| i as f32).collect(),
-                actions: Actions::Discrete(vec![0; l]),
-                rewards: vec![0.0; l],
-                terminated: false,
-                truncated: true,
-            })
-            .unwrap();
-        }
-        PairIndex::new(&d, None)
+        PairIndex::new(&crate::data::pairs::tests::dataset(&[10, 20]), None)
     }
 
     #[test]

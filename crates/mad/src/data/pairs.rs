@@ -132,12 +132,13 @@ impl PairIndex {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use crate::data::{Actions, DatasetMeta, Provenance, Trajectory};
     use mad_envs::Space;
 
-    fn dataset(lengths: &[usize]) -> Dataset {
+    /// Trajectories of the given lengths over a 1-D observation (its step index), for tests.
+    pub(crate) fn dataset(lengths: &[usize]) -> Dataset {
         let meta = DatasetMeta::new(
             "GridWorld-v0",
             Space::box1(vec![0.0], vec![1e6]),
