@@ -39,7 +39,7 @@ pub fn hint(err: &anyhow::Error) -> Option<String> {
     let mad = err.chain().find_map(|e| e.downcast_ref::<MadError>())?;
     Some(match mad {
         MadError::OutputExists { .. } => {
-            "pass --resume to continue it, --overwrite to replace it, or choose another --out"
+            "pass --overwrite to replace it (training commands also take --resume to continue it), or choose another --out"
                 .into()
         }
         MadError::NoCheckpoint { .. } => "start the run without --resume".into(),

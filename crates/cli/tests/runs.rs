@@ -104,7 +104,10 @@ fn a_second_run_refuses_the_directory_and_overwrite_replaces_it_at_the_end() {
     std::fs::create_dir_all(&demo).unwrap();
     std::fs::write(demo.join("report.json"), "{}").unwrap();
     let err = fails(&["demo", "--out", s(&demo)]);
-    assert!(err.contains("already holds a run"), "{err}");
+    assert!(
+        err.contains("already holds a run") && err.contains("--overwrite"),
+        "{err}"
+    );
 }
 
 #[test]
