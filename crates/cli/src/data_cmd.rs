@@ -4,11 +4,14 @@
 use crate::progress;
 use anyhow::Context;
 use clap::{Args, Subcommand, ValueEnum};
-use mad::data::collect::{collect, CollectConfig};
+use mad::agents::ddpg::{Ddpg, DdpgConfig};
+use mad::agents::ddqn::{Ddqn, DdqnConfig};
+use mad::agents::shaping::ShapingConfig;
+use mad::data::collect::{collect_after_warmup, CollectConfig};
 use mad::data::npz::{import_ogbench, read_npz, write_npz};
 use mad::data::stats::{stats, DatasetStats};
 use mad::data::Dataset;
-use mad::policy::RandomPolicy;
+use mad::policy::{Policy, RandomPolicy};
 use mad_envs::{Env, EnvId, GoalEnv, GridWorld, KeyDoor};
 use std::path::{Path, PathBuf};
 
@@ -17,6 +20,10 @@ use std::path::{Path, PathBuf};
 pub enum CollectPolicy {
     /// Uniform random actions.
     Random,
+    /// A DDQN agent, recorded while it learns (the paper's classic-control datasets).
+    Ddqn,
+    /// A DDPG agent, recorded while it learns (the paper's Pendulum dataset).
+    Ddpg,
 }
 
 #[derive(Debug, Args)]
@@ -40,6 +47,17 @@ pub struct CollectArgs {
     /// on Pendulum or Sawyer needs: 5 per axis for Sawyer, as the authors ran it).
     #[arg(long)]
     pub discretize: Option<usize>,
+    /// Learning agents: episodes played (and learned from) before recording starts.
+    /// Default: the authors' collector, 40 (Acrobot-v1: 200).
+    #[arg(long)]
+    pub warmup_episodes: Option<usize>,
+    /// Learning agents on MountainCar-v0: learn from r + SCALE·ΔE, the car's energy (the
+    /// authors' collector: 100; 0 turns it off). The dataset keeps the env's reward.
+    #[arg(long, value_name = "SCALE")]
+    pub energy_shaping: Option<f64>,
+    /// Learning agents: a JSON file overriding the agent's paper settings.
+    #[arg(long)]
+    pub agent_config: Option<PathBuf>,
     /// Output `.npz` file (written atomically).
     #[arg(long)]
     pub out: PathBuf,
@@ -97,6 +115,62 @@ pub fn grid_free_cells(id: &EnvId) -> anyhow::Result<Option<Vec<(usize, usize)>>
     })
 }
 
+/// The behaviour policy of a collection, with the learning agents' settings.
+#[derive(Debug, Clone)]
+pub struct Collector {
+    /// Which policy.
+    pub policy: CollectPolicy,
+    /// Warm-up episodes (default: the authors' collector's).
+    pub warmup_episodes: Option<usize>,
+    /// MountainCar energy-shaping scale (default: the authors' 100 there; 0 is off).
+    pub energy_shaping: Option<f64>,
+    /// Overrides of the agent's paper settings.
+    pub agent_config: Option<PathBuf>,
+}
+
+impl Collector {
+    /// The policy for `env` and the number of warm-up episodes to play before recording.
+    pub fn make(
+        &self,
+        env: &dyn GoalEnv,
+        env_id: &str,
+        seed: u64,
+    ) -> anyhow::Result<(Box<dyn Policy>, usize)> {
+        let (paper_warmup, paper_shaping) = mad::agents::paper_collector(env_id);
+        let warmup = self.warmup_episodes.unwrap_or(paper_warmup);
+        let shaping = match self.energy_shaping {
+            Some(s) if s == 0.0 => None,
+            Some(scale) => Some(ShapingConfig::MountainCarEnergy { scale }),
+            None => paper_shaping,
+        };
+        // A learning agent learns for as long as it collects: its step budget is unbounded.
+        Ok(match self.policy {
+            CollectPolicy::Random => (
+                Box::new(RandomPolicy::new(env.spec().action_space.clone())),
+                0,
+            ),
+            CollectPolicy::Ddqn => {
+                let mut c = crate::config_file::with_overrides(
+                    &DdqnConfig::paper(usize::MAX),
+                    self.agent_config.as_deref(),
+                )?;
+                c.warmup_episodes = warmup;
+                c.shaping = shaping;
+                (Box::new(Ddqn::new(&c, env, seed)?), warmup)
+            }
+            CollectPolicy::Ddpg => {
+                let mut c = crate::config_file::with_overrides(
+                    &DdpgConfig::paper(usize::MAX),
+                    self.agent_config.as_deref(),
+                )?;
+                c.warmup_episodes = warmup;
+                c.shaping = shaping;
+                (Box::new(Ddpg::new(&c, env, seed)?), warmup)
+            }
+        })
+    }
+}
+
 pub fn collect_cmd(args: &CollectArgs) -> anyhow::Result<()> {
     if args.episodes == 0 {
         anyhow::bail!("--episodes must be at least 1");
@@ -107,9 +181,21 @@ pub fn collect_cmd(args: &CollectArgs) -> anyhow::Result<()> {
         Some(bins) => Box::new(mad_envs::Discretized::new(env, bins)?),
         None => Box::new(env),
     };
-    let mut policy = match args.policy {
-        CollectPolicy::Random => RandomPolicy::new(env.spec().action_space.clone()),
+    if args.policy == CollectPolicy::Random {
+        anyhow::ensure!(
+            args.warmup_episodes.is_none()
+                && args.energy_shaping.is_none()
+                && args.agent_config.is_none(),
+            "--warmup-episodes, --energy-shaping and --agent-config apply to learning agents (--policy ddqn or ddpg)"
+        );
+    }
+    let collector = Collector {
+        policy: args.policy,
+        warmup_episodes: args.warmup_episodes,
+        energy_shaping: args.energy_shaping,
+        agent_config: args.agent_config.clone(),
     };
+    let (mut policy, warmup) = collector.make(&*env, &id.name(), args.seed)?;
     let pb = progress::bar(args.episodes as u64, "episodes");
     let start = std::time::Instant::now();
     let config = CollectConfig {
@@ -117,13 +203,21 @@ pub fn collect_cmd(args: &CollectArgs) -> anyhow::Result<()> {
         max_steps: None,
         seed: args.seed,
     };
-    let dataset = collect(&mut env, &id.name(), &mut policy, config, |_, _| pb.inc(1))?;
+    let dataset = collect_after_warmup(
+        &mut env,
+        &id.name(),
+        policy.as_mut(),
+        config,
+        warmup,
+        |_, _| pb.inc(1),
+    )?;
     pb.finish_and_clear();
     let collect_secs = start.elapsed().as_secs_f64();
     write_npz(&args.out, &dataset)?;
     println!(
-        "collected {} trajectories, {} transitions from {} in {collect_secs:.2} s ({:.0} transitions/s) -> {}",
+        "collected {} trajectories{}, {} transitions from {} in {collect_secs:.2} s ({:.0} transitions/s) -> {}",
         dataset.n_trajectories(),
+        if warmup > 0 { format!(" (after {warmup} warm-up episodes)") } else { String::new() },
         dataset.n_transitions(),
         id,
         dataset.n_transitions() as f64 / collect_secs.max(1e-9),

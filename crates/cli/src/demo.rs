@@ -1,17 +1,19 @@
-//! `mad demo`: the whole chain on one env — collect random-policy trajectories, train φ,
+//! `mad demo`: the whole chain on one env — collect trajectories (a random policy on the
+//! grids, Sawyer and KeyDoor; on classic control the paper's learning collector, DDQN or
+//! DDPG, because random actions never reach MountainCar's flag), train φ,
 //! measure it against the exact MAD, train ρ, evaluate Plan-Dist on random goals beside a
 //! random policy and the BFS optimum — with every artifact in one run directory.
 
+use crate::data_cmd::{CollectPolicy, Collector};
 use crate::progress;
 use clap::Args;
-use mad::data::collect::{collect, CollectConfig};
+use mad::data::collect::{collect_after_warmup, CollectConfig};
 use mad::data::npz::write_npz;
 use mad::dynamics::{DynamicsConfig, DynamicsPreset};
 use mad::embedding::eval::{evaluate as eval_embedding, EvalReport};
 use mad::embedding::{EmbeddingConfig, Preset};
 use mad::eval::Budget;
 use mad::planner::PlannerConfig;
-use mad::policy::RandomPolicy;
 use mad::run::RunDir;
 use mad::seed::{stream, Stream};
 use mad_envs::{Env, EnvId, GoalEnv, Space};
@@ -30,24 +32,39 @@ pub struct DemoArgs {
     /// Run directory (default: runs/demo-<env>-seed<S>).
     #[arg(long)]
     pub out: Option<PathBuf>,
-    /// Random-policy trajectories to collect.
+    /// Who collects the data: `paper` is a random policy on grids, KeyDoor and Sawyer and
+    /// the paper's learning agent on classic control (DDQN; DDPG on Pendulum).
+    #[arg(long, value_enum, default_value_t = DemoCollector::Paper)]
+    pub collector: DemoCollector,
+    /// Trajectories to collect.
     #[arg(long, default_value_t = 100)]
     pub episodes: usize,
     /// Their length (grid envs; other envs keep their own limits).
     #[arg(long, default_value_t = 200)]
     pub max_steps: usize,
-    /// φ's training steps (the quick preset's recipe otherwise).
-    #[arg(long, default_value_t = 3000)]
-    pub embed_steps: usize,
-    /// ρ's training steps.
-    #[arg(long, default_value_t = 1000)]
-    pub dynamics_steps: usize,
+    /// φ's training steps (the quick preset's recipe otherwise). Default: 3000 on grids,
+    /// KeyDoor and Sawyer; 20 000 on classic control, whose long swings (MountainCar's
+    /// ~100-step detours) a 3000-step φ does not yet resolve.
+    #[arg(long)]
+    pub embed_steps: Option<usize>,
+    /// ρ's training steps (default: 1000; 3000 on classic control).
+    #[arg(long)]
+    pub dynamics_steps: Option<usize>,
     /// Goal-reaching episodes to evaluate.
     #[arg(long, default_value_t = 200)]
     pub eval_episodes: usize,
     /// Replace what the run directory holds (once the demo finishes).
     #[arg(long)]
     pub overwrite: bool,
+}
+
+/// Who collects the demo's data.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum DemoCollector {
+    /// What the paper used on the env.
+    Paper,
+    /// Uniform random actions everywhere.
+    Random,
 }
 
 #[derive(Debug, Serialize)]
@@ -86,33 +103,72 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
     // 1. Collect reward-free trajectories with a random policy.
     let t = Instant::now();
     let base = crate::envs_cmd::make_env(&args.env, grid.then_some(args.max_steps))?;
-    let bins = matches!(base.spec().action_space, Space::Box { .. })
+    let classic = matches!(
+        id,
+        EnvId::MountainCarV0
+            | EnvId::CartPoleV0
+            | EnvId::CartPoleV1
+            | EnvId::AcrobotV1
+            | EnvId::PendulumV0
+            | EnvId::PendulumV1
+    );
+    let learner = (args.collector == DemoCollector::Paper && classic).then(|| {
+        match base.spec().action_space {
+            Space::Box { .. } => CollectPolicy::Ddpg,
+            Space::Discrete { .. } => CollectPolicy::Ddqn,
+        }
+    });
+    // Random actions on a Box space are discretized for planning; a learning DDPG keeps
+    // its continuous actions (ρ then plans over a discretized set of them).
+    let bins = (learner.is_none() && matches!(base.spec().action_space, Space::Box { .. }))
         .then_some(mad_envs::discretize::SAWYER_DEFAULT_BINS);
     let mut env: Box<dyn GoalEnv> = match bins {
         Some(b) => Box::new(mad_envs::Discretized::new(base, b)?),
         None => Box::new(base),
     };
-    let mut policy = RandomPolicy::new(env.spec().action_space.clone());
+    let collector = Collector {
+        policy: learner.unwrap_or(CollectPolicy::Random),
+        warmup_episodes: None,
+        energy_shaping: None,
+        agent_config: None,
+    };
+    let (mut policy, warmup) = collector.make(&*env, &id.name(), args.seed)?;
     let pb = progress::bar(args.episodes as u64, "episodes collected");
     let config = CollectConfig {
         n_episodes: args.episodes,
         max_steps: None,
         seed: args.seed,
     };
-    let data = collect(&mut env, &id.name(), &mut policy, config, |_, _| pb.inc(1))?;
+    let data = collect_after_warmup(
+        &mut env,
+        &id.name(),
+        policy.as_mut(),
+        config,
+        warmup,
+        |_, _| pb.inc(1),
+    )?;
     pb.finish_and_clear();
     write_npz(&work.join("data.npz"), &data)?;
     println!(
-        "[1/4] collected {} trajectories, {} transitions",
+        "[1/4] collected {} trajectories, {} transitions ({}{}), mean return {:.2}",
         data.n_trajectories(),
-        data.n_transitions()
+        data.n_transitions(),
+        policy.name(),
+        if warmup > 0 {
+            format!(", recorded after {warmup} warm-up episodes while it learned")
+        } else {
+            String::new()
+        },
+        mad::data::stats::stats(&data, None).mean_trajectory_reward
     );
     seconds.push(("collect".to_string(), t.elapsed().as_secs_f64()));
 
     // 2. Train φ and measure it against the exact MAD where that exists.
     let t = Instant::now();
     let mut config = EmbeddingConfig::preset(Preset::Quick);
-    config.schedule.steps = args.embed_steps;
+    config.schedule.steps = args
+        .embed_steps
+        .unwrap_or(if classic { 20_000 } else { 3000 });
     config.schedule.checkpoint_every = None;
     let pb = progress::bar(config.schedule.steps as u64, "φ steps");
     let summary = mad::embedding::train::train(
@@ -159,7 +215,9 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
     // 3. Train ρ with φ frozen.
     let t = Instant::now();
     let mut dconfig = DynamicsConfig::preset(DynamicsPreset::Quick);
-    dconfig.schedule.steps = args.dynamics_steps;
+    dconfig.schedule.steps = args
+        .dynamics_steps
+        .unwrap_or(if classic { 3000 } else { 1000 });
     dconfig.schedule.checkpoint_every = None;
     let pb = progress::bar(dconfig.schedule.steps as u64, "ρ steps");
     let dynamics = mad::dynamics::train(

@@ -3,6 +3,7 @@
 //! Every subcommand lives in its own module; this file only parses arguments, dispatches,
 //! and turns errors into a message and a non-zero exit code.
 
+mod agent_cmd;
 mod bench;
 mod bench_nn;
 mod config_file;
@@ -46,6 +47,9 @@ enum Command {
     /// Plan-Dist: goal-reaching evaluation.
     #[command(subcommand)]
     Plan(plan_cmd::PlanCommand),
+    /// Learning agents: DDQN and DDPG, with or without MAD reward shaping.
+    #[command(subcommand)]
+    Agent(agent_cmd::AgentCommand),
     /// Run a policy for some episodes and print each episode's return and length.
     Rollout(rollout::RolloutArgs),
     /// The end-to-end demo: collect, train φ and ρ, evaluate Plan-Dist (default: GridWorld-v0).
@@ -83,6 +87,7 @@ fn main() -> ExitCode {
         Command::Embed(cmd) => embed_cmd::run(&cmd),
         Command::Dynamics(cmd) => dynamics_cmd::run(&cmd),
         Command::Plan(cmd) => plan_cmd::run(&cmd),
+        Command::Agent(cmd) => agent_cmd::run(&cmd),
         Command::Rollout(args) => rollout::run(&args),
         Command::Demo(args) => demo::run(&args),
         Command::Bench(cmd) => bench::run(&cmd),

@@ -7,7 +7,7 @@
 //! The engine's own cases of the same files are replayed by
 //! `crates/nn/tests/conformance.rs`.
 
-use mad::agents::td::{ddqn_target, td_loss, TdLoss};
+use mad::agents::td::{ddqn_target, td_loss, TdLoss, TdReduction};
 use mad::embedding::loss::{mad_loss, upper_bound_violation, Reduction};
 use mad::embedding::Distance;
 use mad::nn::{
@@ -274,15 +274,17 @@ fn adam_end_to_end_on_the_mad_loss_matches_torch() {
 fn td_section<T: Scalar>(sec: &Value, tol: Tol) {
     let m = &sec["ddqn_target"];
     let reward: Vec<T> = of(&values(&m["reward"]));
-    let terminated: Vec<bool> = values(&m["terminated"]).iter().map(|&v| v != 0.0).collect();
+    let bootstrap: Vec<bool> = values(&m["terminated"]).iter().map(|&v| v == 0.0).collect();
     let mut target = vec![T::zero(); reward.len()];
-    let argmax = ddqn_target(
+    let mut argmax = vec![0; reward.len()];
+    ddqn_target(
         &matrix(&m["q_online_next"]),
         &matrix(&m["q_target_next"]),
         &reward,
-        &terminated,
+        &bootstrap,
         T::of(m["gamma"].as_f64().unwrap()),
         &mut target,
+        &mut argmax,
     );
     assert_eq!(
         argmax,
@@ -298,7 +300,17 @@ fn td_section<T: Scalar>(sec: &Value, tol: Tol) {
         of::<T>(&values(&m["target"])),
     );
     let mut g = Matrix::<T>::zeros(0, 0);
-    let l = td_loss(&q, &action, &tgt, TdLoss::SmoothL1, &mut g);
+    let mut delta = vec![T::zero(); action.len()];
+    let l = td_loss(
+        &q,
+        &action,
+        &tgt,
+        None,
+        TdLoss::SmoothL1,
+        TdReduction::Mean,
+        &mut g,
+        &mut delta,
+    );
     close(
         "td smooth_l1 loss",
         &[l],
@@ -311,7 +323,16 @@ fn td_section<T: Scalar>(sec: &Value, tol: Tol) {
         &values(&m["grad_q_online_smooth_l1"]),
         tol,
     );
-    let l = td_loss(&q, &action, &tgt, TdLoss::Mse, &mut g);
+    let l = td_loss(
+        &q,
+        &action,
+        &tgt,
+        None,
+        TdLoss::Mse,
+        TdReduction::Mean,
+        &mut g,
+        &mut delta,
+    );
     close("td mse loss", &[l], &values(&m["loss_mse"]), tol);
     close(
         "td mse grad",

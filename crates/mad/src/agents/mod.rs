@@ -1,4 +1,226 @@
-//! Learning agents. Today: the temporal-difference pieces value-based agents share
-//! ([`td`]); each agent will be one file here with its own loop.
+//! Learning agents, each one file with its own loop on the shared run machinery
+//! ([`crate::run`]) and replay buffers ([`crate::data::replay`]):
+//!
+//! * [`ddqn`]: Double DQN (van Hasselt et al. 2016) with the paper's Table 2 settings;
+//! * [`ddpg`]: DDPG (Lillicrap et al. 2016) with the paper's Table 2 settings;
+//! * [`shaping`]: potential-based reward shaping with the learned MAD (the paper's
+//!   "Reward Shaping" section: DDQN-PR, DDPG-PR), and the authors' MountainCar energy
+//!   shaping for data collection;
+//! * [`td`]: the TD target and losses value-based agents share;
+//! * [`episodes`]: the per-episode log (`episodes.csv`) both agents write.
+//!
+//! A trained agent is a model directory (`agent.json` + weights) that
+//! [`load_policy`] turns into its greedy policy, usable by [`crate::eval::evaluate`] and
+//! [`crate::data::collect::collect`]. While learning, an agent is itself a
+//! [`Policy`](crate::policy::Policy) whose `observe` stores and learns, so
+//! `collect` records the episodes of an agent as it learns (Table 1's datasets).
 
+pub mod ddpg;
+pub mod ddqn;
+pub mod episodes;
+pub mod shaping;
 pub mod td;
+
+use crate::error::{MadError, Result};
+use crate::policy::Policy;
+use mad_envs::Space;
+use mad_nn::MlpConfig;
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+/// Which episode ends the TD target bootstraps through.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Bootstrap {
+    /// As Gymnasium defines them: a time-limit truncation bootstraps from `s′` (the state
+    /// still has a value), a termination inside the MDP does not.
+    Truncation,
+    /// Every episode end is terminal, truncations included: the authors' code (it read the
+    /// old gym `done` flag). On CartPole-v0 this teaches the agent that the 200th step is a
+    /// cliff.
+    Never,
+}
+
+impl Bootstrap {
+    /// Whether the target bootstraps from the next state of a transition with these flags.
+    pub fn from_next(self, terminated: bool, truncated: bool) -> bool {
+        match self {
+            Bootstrap::Truncation => !terminated,
+            Bootstrap::Never => !(terminated || truncated),
+        }
+    }
+}
+
+/// The learning algorithm of a model directory.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Algo {
+    /// Double DQN: discrete actions.
+    Ddqn,
+    /// DDPG: continuous actions.
+    Ddpg,
+}
+
+impl std::fmt::Display for Algo {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Algo::Ddqn => "ddqn",
+            Algo::Ddpg => "ddpg",
+        })
+    }
+}
+
+/// `agent.json` of a trained agent's directory.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AgentSpec {
+    /// The algorithm.
+    pub algo: Algo,
+    /// The env it was trained on.
+    pub env_id: String,
+    /// Observation width.
+    pub obs_dim: usize,
+    /// The env's action space.
+    pub action_space: Space,
+    /// The network the greedy policy runs: the Q-network (DDQN) or the actor (DDPG).
+    pub network: MlpConfig,
+    /// Env steps trained.
+    pub env_steps: usize,
+}
+
+/// The spec file of an agent directory.
+pub const SPEC_FILE: &str = "agent.json";
+
+impl AgentSpec {
+    /// Check that the spec describes a network that fits the env's spaces.
+    pub fn validate(&self) -> std::result::Result<(), String> {
+        self.network.validate().map_err(|e| e.to_string())?;
+        let sizes = &self.network.sizes;
+        if sizes[0] != self.obs_dim {
+            return Err(format!(
+                "the network's input width {} differs from obs_dim {}",
+                sizes[0], self.obs_dim
+            ));
+        }
+        let out = *sizes.last().expect("validated");
+        match (self.algo, &self.action_space) {
+            (Algo::Ddqn, Space::Discrete { n }) if out == *n => Ok(()),
+            (Algo::Ddpg, Space::Box { low, .. }) if out == low.len() => Ok(()),
+            (algo, space) => Err(format!(
+                "a {algo} network with {out} outputs does not fit the action space {space:?}"
+            )),
+        }
+    }
+}
+
+/// Load the greedy policy of a trained agent's directory: argmax Q for DDQN, the actor
+/// without noise for DDPG.
+///
+/// # Errors
+/// If the directory is missing, or its spec or weights are malformed.
+pub fn load_policy(dir: &Path) -> Result<Box<dyn Policy + Send>> {
+    let spec: AgentSpec = crate::io::read_model_spec(dir, SPEC_FILE, "agent")?;
+    spec.validate()
+        .map_err(|reason| MadError::bad_file(&dir.join(SPEC_FILE), reason))?;
+    Ok(match spec.algo {
+        Algo::Ddqn => Box::new(ddqn::GreedyQ::load(dir, spec)?),
+        Algo::Ddpg => Box::new(ddpg::DeterministicActor::load(dir, spec)?),
+    })
+}
+
+/// How the authors' collector made Table 1's datasets on `env_id`: the warm-up episodes
+/// played (and stored) before the agent learns and before recording starts — 40, or 200
+/// on Acrobot-v1 — and, on MountainCar-v0, the energy shaping its DQN learned from
+/// (100·ΔE).
+pub fn paper_collector(env_id: &str) -> (usize, Option<shaping::ShapingConfig>) {
+    match env_id {
+        "Acrobot-v1" => (200, None),
+        "MountainCar-v0" => (
+            40,
+            Some(shaping::ShapingConfig::MountainCarEnergy { scale: 100.0 }),
+        ),
+        _ => (40, None),
+    }
+}
+
+/// What an agent's loop reports to its caller (for a progress bar).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Progress {
+    /// Env steps done.
+    pub step: usize,
+    /// Of how many.
+    pub total: usize,
+    /// Episodes finished.
+    pub episodes: usize,
+    /// Mean env return of the last 20 episodes, once there is one.
+    pub recent_return: Option<f64>,
+    /// ε (DDQN) or the noise's standard deviation (DDPG).
+    pub exploration: f64,
+}
+
+/// What a finished training run produced.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TrainSummary {
+    /// Every finished episode, in order.
+    pub episodes: Vec<episodes::EpisodeRow>,
+    /// The env step training resumed from (0 for a fresh run).
+    pub resumed_from: usize,
+    /// Gradient updates taken.
+    pub updates: u64,
+}
+
+/// Hidden layers `hidden` between `input` and `output` units.
+pub(crate) fn sizes(input: usize, hidden: &[usize], output: usize) -> Vec<usize> {
+    let mut s = Vec::with_capacity(hidden.len() + 2);
+    s.push(input);
+    s.extend_from_slice(hidden);
+    s.push(output);
+    s
+}
+
+/// The index of the largest value, the first on ties (as `torch.argmax`).
+pub(crate) fn argmax(row: &[f32]) -> usize {
+    (1..row.len()).fold(0, |best, j| if row[j] > row[best] { j } else { best })
+}
+
+/// Check the settings every agent shares, naming the one that is wrong.
+pub(crate) fn validate_common(
+    schedule: &crate::run::Schedule,
+    gamma: f64,
+    tau: f64,
+    batch_size: usize,
+    hidden: &[usize],
+) -> Result<()> {
+    schedule.validate()?;
+    if schedule.threads != 1 {
+        return Err(MadError::setting(
+            "schedule.threads",
+            format!(
+                "the agents run on one thread (batches of ~100 rows are too small to split); got {}",
+                schedule.threads
+            ),
+        ));
+    }
+    if !(gamma.is_finite() && (0.0..=1.0).contains(&gamma)) {
+        return Err(MadError::setting(
+            "gamma",
+            format!("must lie in [0, 1], got {gamma}"),
+        ));
+    }
+    if !(tau.is_finite() && tau > 0.0 && tau <= 1.0) {
+        return Err(MadError::setting(
+            "tau",
+            format!("must lie in (0, 1] (1 copies the online network), got {tau}"),
+        ));
+    }
+    if batch_size == 0 {
+        return Err(MadError::setting("batch_size", "must be at least 1"));
+    }
+    if hidden.contains(&0) {
+        return Err(MadError::setting(
+            "hidden",
+            format!("layer widths must be positive, got {hidden:?}"),
+        ));
+    }
+    Ok(())
+}

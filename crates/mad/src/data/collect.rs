@@ -28,6 +28,21 @@ pub fn collect<E: GoalEnv + ?Sized>(
     env_id: &str,
     policy: &mut dyn Policy,
     config: CollectConfig,
+    on_episode: impl FnMut(usize, usize),
+) -> Result<Dataset> {
+    collect_after_warmup(env, env_id, policy, config, 0, on_episode)
+}
+
+/// [`collect`], after `warmup_episodes` episodes that the policy plays (and, a learning
+/// agent, learns from) but that are not recorded: the authors' collector for Table 1
+/// recorded a learning agent's episodes from its 41st on. `on_episode` sees recorded
+/// episodes only.
+pub fn collect_after_warmup<E: GoalEnv + ?Sized>(
+    env: &mut E,
+    env_id: &str,
+    policy: &mut dyn Policy,
+    config: CollectConfig,
+    warmup_episodes: usize,
     mut on_episode: impl FnMut(usize, usize),
 ) -> Result<Dataset> {
     let spec = env.spec().clone();
@@ -41,7 +56,11 @@ pub fn collect<E: GoalEnv + ?Sized>(
             collector: policy.name(),
             seed: Some(config.seed),
             mad_version: env!("CARGO_PKG_VERSION").into(),
-            notes: String::new(),
+            notes: if warmup_episodes > 0 {
+                format!("recorded after {warmup_episodes} warm-up episodes")
+            } else {
+                String::new()
+            },
         },
     );
     meta.action_bins = spec.action_bins;
@@ -56,8 +75,12 @@ pub fn collect<E: GoalEnv + ?Sized>(
         stop_at_goal: false,
         max_steps: config.max_steps,
     };
-    for k in 0..config.n_episodes {
+    for k in 0..warmup_episodes + config.n_episodes {
         let obs = env.reset(&mut env_rng);
+        if k < warmup_episodes {
+            play_episode(env, obs, policy, rules, &mut policy_rng, |_, _, _| Ok(()))?;
+            continue;
+        }
         let mut t = Trajectory {
             obs_dim,
             observations: obs.clone(),
@@ -86,7 +109,7 @@ pub fn collect<E: GoalEnv + ?Sized>(
             },
         )?;
         (t.terminated, t.truncated) = (end.terminated, end.truncated);
-        on_episode(k, t.len());
+        on_episode(k - warmup_episodes, t.len());
         dataset.push(&t)?;
     }
     Ok(dataset)

@@ -614,6 +614,129 @@ impl PrioritizedReplay {
     }
 }
 
+/// Which replay an agent uses, and how large it is.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ReplayConfig {
+    /// Transitions held (the authors: 500 000).
+    pub capacity: usize,
+    /// Proportional prioritized replay with these settings, or uniform (`null`, the paper).
+    pub prioritized: Option<PrioritizedReplayConfig>,
+}
+
+impl ReplayConfig {
+    /// Check the settings, naming what is wrong.
+    pub fn validate(&self) -> Result<()> {
+        check_capacity(self.capacity)?;
+        self.prioritized.as_ref().map_or(Ok(()), |p| p.validate())
+    }
+}
+
+/// A uniform or a prioritized buffer, as [`ReplayConfig`] chose.
+#[derive(Debug, Clone)]
+pub enum Replay {
+    /// Uniform draws with replacement.
+    Uniform(ReplayBuffer),
+    /// Proportional prioritized draws.
+    Prioritized(PrioritizedReplay),
+}
+
+impl Replay {
+    /// An empty buffer for transitions of `obs_dim`-wide observations and actions of
+    /// `action_space`.
+    ///
+    /// # Errors
+    /// If the config is invalid.
+    pub fn new(config: &ReplayConfig, obs_dim: usize, action_space: &Space) -> Result<Self> {
+        config.validate()?;
+        Ok(match &config.prioritized {
+            None => Replay::Uniform(ReplayBuffer::new(config.capacity, obs_dim, action_space)?),
+            Some(p) => Replay::Prioritized(PrioritizedReplay::new(
+                config.capacity,
+                obs_dim,
+                action_space,
+                p,
+            )?),
+        })
+    }
+
+    /// Number of transitions held.
+    pub fn len(&self) -> usize {
+        match self {
+            Replay::Uniform(b) => b.len(),
+            Replay::Prioritized(b) => b.len(),
+        }
+    }
+
+    /// Whether it holds none.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Store a transition.
+    pub fn push(&mut self, t: Transition<'_>) -> usize {
+        match self {
+            Replay::Uniform(b) => b.push(t),
+            Replay::Prioritized(b) => b.push(t),
+        }
+    }
+
+    /// Draw a batch (see [`ReplayBuffer::sample`], [`PrioritizedReplay::sample`]).
+    pub fn sample(&self, rng: &mut Rng, batch_size: usize, out: &mut TransitionBatch) {
+        match self {
+            Replay::Uniform(b) => b.sample(rng, batch_size, out),
+            Replay::Prioritized(b) => b.sample(rng, batch_size, out),
+        }
+    }
+
+    /// Give the batch's transitions new priorities from their TD errors (uniform replay
+    /// ignores them).
+    pub fn update_priorities(&mut self, indices: &[usize], td_errors: &[f32]) {
+        if let Replay::Prioritized(b) = self {
+            b.update_priorities(indices, td_errors);
+        }
+    }
+
+    /// The contents as named flat tensors (see [`ReplayBuffer::checkpoint_parts`]).
+    pub fn checkpoint_parts(&self, prefix: &str) -> Vec<(String, TensorRef<'_>)> {
+        match self {
+            Replay::Uniform(b) => b.checkpoint_parts(prefix),
+            Replay::Prioritized(b) => b.checkpoint_parts(prefix),
+        }
+    }
+
+    /// Rebuild a buffer saved by [`Replay::checkpoint_parts`] with the same config.
+    ///
+    /// # Errors
+    /// As [`ReplayBuffer::restore`] and [`PrioritizedReplay::restore`].
+    pub fn restore(
+        config: &ReplayConfig,
+        obs_dim: usize,
+        action_space: &Space,
+        prefix: &str,
+        take: impl FnMut(&str) -> Result<Tensor>,
+    ) -> Result<Self> {
+        config.validate()?;
+        Ok(match &config.prioritized {
+            None => Replay::Uniform(ReplayBuffer::restore(
+                config.capacity,
+                obs_dim,
+                action_space,
+                prefix,
+                take,
+            )?),
+            Some(p) => Replay::Prioritized(PrioritizedReplay::restore(
+                config.capacity,
+                obs_dim,
+                action_space,
+                p,
+                prefix,
+                take,
+            )?),
+        })
+    }
+}
+
 /// Write action `a` into `slot` of `store`, which is either `slot` rows long (append) or
 /// longer (overwrite).
 fn write_action(store: &mut Actions, slot: usize, a: Action<'_>) {

@@ -296,6 +296,24 @@ impl SavedCheckpoint {
     }
 }
 
+impl SavedCheckpoint {
+    /// Take the `f64` buffer saved under `name`, which must hold `len` values.
+    pub fn take_f64(&mut self, name: &str, len: usize) -> Result<Vec<f64>> {
+        let file = self.dir.join(BUFFERS_FILE);
+        match self.take_buffer(name)? {
+            Tensor::F64(v) if v.len() == len => Ok(v),
+            Tensor::F64(v) => Err(MadError::bad_file(
+                file,
+                format!("buffer `{name}` has {} values, expected {len}", v.len()),
+            )),
+            other => Err(MadError::bad_file(
+                file,
+                format!("buffer `{name}` is {}, expected F64", other.dtype_name()),
+            )),
+        }
+    }
+}
+
 /// The one resume check: the latest checkpoint in `out_dir` must exist and come from the
 /// same `seed` and `config`. Returns it with its loop state.
 pub fn resume<C: PartialEq + DeserializeOwned>(

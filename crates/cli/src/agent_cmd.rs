@@ -1,0 +1,450 @@
+//! `mad agent ...`: train the learning agents (DDQN, DDPG, with or without MAD reward
+//! shaping) and plot their return curves.
+
+use crate::plot::{render_figure, Figure};
+use crate::progress;
+use anyhow::Context;
+use clap::{Args, Subcommand, ValueEnum};
+use mad::agents::episodes::{best_moving_average, EpisodeRow};
+use mad::agents::shaping::{ShapingConfig, TerminalPotential};
+use mad::agents::{ddpg, ddqn, Bootstrap, Progress, TrainSummary};
+use mad::data::replay::PrioritizedReplayConfig;
+use mad::run::MetricsLog;
+use plotters::coord::Shift;
+use plotters::prelude::*;
+use std::path::{Path, PathBuf};
+
+#[derive(Debug, Subcommand)]
+pub enum AgentCommand {
+    /// Train DDQN or DDPG on an env (optionally with MAD reward shaping).
+    Train(TrainArgs),
+    /// Plot return curves of finished runs, averaged over seeds (the paper's Fig. 3).
+    Plot(PlotArgs),
+}
+
+/// The learning algorithm.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum AlgoArg {
+    /// Double DQN (discrete actions).
+    Ddqn,
+    /// DDPG (continuous actions).
+    Ddpg,
+}
+
+/// Which episode ends bootstrap.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum BootstrapArg {
+    /// Truncations bootstrap, terminations do not (Gymnasium).
+    Truncation,
+    /// Every episode end is terminal (the authors' code).
+    Never,
+}
+
+/// Φ after a terminal transition.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum TerminalArg {
+    /// Φ(s′) = 0 after a termination (Ng et al.'s invariance).
+    Zero,
+    /// No terminal handling (the authors' code).
+    Keep,
+}
+
+#[derive(Debug, Args)]
+pub struct AgentSettings {
+    /// Learning algorithm.
+    #[arg(long, value_enum, default_value_t = AlgoArg::Ddqn)]
+    pub algo: AlgoArg,
+    /// A JSON file whose fields override the paper's settings (see `config.json` of any run).
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Shape the reward with the MAD embedding in this directory (DDQN-PR / DDPG-PR).
+    #[arg(long, value_name = "PHI_DIR")]
+    pub shaping: Option<PathBuf>,
+    /// Shaping goal as comma-separated observation values (repeat for a goal set; default:
+    /// the env's own goal).
+    #[arg(long, value_name = "x,y,...", requires = "shaping")]
+    pub goal: Vec<String>,
+    /// Φ after a termination.
+    #[arg(long, value_enum, default_value_t = TerminalArg::Zero)]
+    pub shaping_terminal: TerminalArg,
+    /// Which episode ends bootstrap.
+    #[arg(long, value_enum)]
+    pub bootstrap: Option<BootstrapArg>,
+    /// Use proportional prioritized replay (α 0.6, β 0.4) instead of uniform.
+    #[arg(long)]
+    pub prioritized: bool,
+}
+
+#[derive(Debug, Args)]
+pub struct TrainArgs {
+    /// Environment id (see `mad envs`).
+    #[arg(long)]
+    pub env: String,
+    /// Env steps to train for.
+    #[arg(long, default_value_t = 200_000)]
+    pub env_steps: usize,
+    /// Master seed.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// The run directory to write.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Checkpoint at the first episode end after every this many env steps (0: never).
+    #[arg(long)]
+    pub checkpoint_every: Option<usize>,
+    #[command(flatten)]
+    pub settings: AgentSettings,
+    #[command(flatten)]
+    pub existing: crate::run_args::ExistingArgs,
+}
+
+#[derive(Debug, Args)]
+pub struct PlotArgs {
+    /// A curve: `LABEL=DIR[,DIR...]`, the runs (seeds) to average; repeat for more curves.
+    #[arg(long = "run", required = true, value_name = "LABEL=DIRS")]
+    pub runs: Vec<String>,
+    /// Episodes in the moving average.
+    #[arg(long, default_value_t = 20)]
+    pub window: usize,
+    /// Output `.png` or `.svg`.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Title.
+    #[arg(long)]
+    pub title: Option<String>,
+}
+
+pub fn run(cmd: &AgentCommand) -> anyhow::Result<()> {
+    match cmd {
+        AgentCommand::Train(args) => train_cmd(args),
+        AgentCommand::Plot(args) => plot_cmd(args),
+    }
+}
+
+/// An agent's settings, resolved from the paper's, a config file and flags.
+pub enum AgentConfig {
+    /// DDQN.
+    Ddqn(ddqn::DdqnConfig),
+    /// DDPG.
+    Ddpg(ddpg::DdpgConfig),
+}
+
+fn parse_goal(s: &str) -> anyhow::Result<Vec<f32>> {
+    s.split(',')
+        .map(|v| {
+            let x: f32 = v
+                .trim()
+                .parse()
+                .with_context(|| format!("--goal {s:?}: {v:?} is not a number"))?;
+            anyhow::ensure!(x.is_finite(), "--goal {s:?}: {v:?} is not finite");
+            Ok(x)
+        })
+        .collect()
+}
+
+impl AgentSettings {
+    /// The paper's settings for `env_steps`, overridden by the config file, then by flags.
+    pub fn resolve(
+        &self,
+        env_steps: usize,
+        checkpoint_every: Option<usize>,
+    ) -> anyhow::Result<AgentConfig> {
+        let shaping = match &self.shaping {
+            None => None,
+            Some(phi) => Some(ShapingConfig::Mad {
+                phi: phi.clone(),
+                goals: self
+                    .goal
+                    .iter()
+                    .map(|g| parse_goal(g))
+                    .collect::<anyhow::Result<_>>()?,
+                terminal: match self.shaping_terminal {
+                    TerminalArg::Zero => TerminalPotential::Zero,
+                    TerminalArg::Keep => TerminalPotential::Keep,
+                },
+            }),
+        };
+        let bootstrap = self.bootstrap.map(|b| match b {
+            BootstrapArg::Truncation => Bootstrap::Truncation,
+            BootstrapArg::Never => Bootstrap::Never,
+        });
+        let prioritized = self.prioritized.then_some(PrioritizedReplayConfig {
+            alpha: 0.6,
+            beta: 0.4,
+            epsilon: 1e-6,
+        });
+        let checkpoint = checkpoint_every.map(|c| (c > 0).then_some(c));
+        let config_file = self.config.as_deref();
+        Ok(match self.algo {
+            AlgoArg::Ddqn => {
+                let mut c = crate::config_file::with_overrides(
+                    &ddqn::DdqnConfig::paper(env_steps),
+                    config_file,
+                )?;
+                c.schedule.steps = env_steps;
+                if let Some(ck) = checkpoint {
+                    c.schedule.checkpoint_every = ck;
+                }
+                c.shaping = shaping.or(c.shaping);
+                c.bootstrap = bootstrap.unwrap_or(c.bootstrap);
+                c.replay.prioritized = prioritized.or(c.replay.prioritized);
+                c.validate()?;
+                AgentConfig::Ddqn(c)
+            }
+            AlgoArg::Ddpg => {
+                let mut c = crate::config_file::with_overrides(
+                    &ddpg::DdpgConfig::paper(env_steps),
+                    config_file,
+                )?;
+                c.schedule.steps = env_steps;
+                if let Some(ck) = checkpoint {
+                    c.schedule.checkpoint_every = ck;
+                }
+                c.shaping = shaping.or(c.shaping);
+                c.bootstrap = bootstrap.unwrap_or(c.bootstrap);
+                c.replay.prioritized = prioritized.or(c.replay.prioritized);
+                c.validate()?;
+                AgentConfig::Ddpg(c)
+            }
+        })
+    }
+}
+
+/// The last `n` episodes' mean env return.
+fn mean_of_last(rows: &[EpisodeRow], n: usize) -> f64 {
+    let tail = &rows[rows.len().saturating_sub(n)..];
+    tail.iter().map(|r| r.env_return).sum::<f64>() / tail.len().max(1) as f64
+}
+
+pub fn train_cmd(args: &TrainArgs) -> anyhow::Result<()> {
+    let config = args
+        .settings
+        .resolve(args.env_steps, args.checkpoint_every)?;
+    let mut env = crate::envs_cmd::make_env(&args.env, None)?;
+    let run = args.existing.open(&args.out)?;
+    let pb = progress::bar(args.env_steps as u64, "env steps");
+    let on_progress = |p: Progress| {
+        pb.set_position(p.step as u64);
+        let ret = p.recent_return.map_or("-".into(), |r| format!("{r:.1}"));
+        pb.set_message(format!(
+            "{} episodes, return(20) {ret}, exploration {:.3}",
+            p.episodes, p.exploration
+        ));
+    };
+    let start = std::time::Instant::now();
+    let (name, summary): (&str, TrainSummary) = match &config {
+        AgentConfig::Ddqn(c) => (
+            if c.shaping.is_some() {
+                "DDQN-PR"
+            } else {
+                "DDQN"
+            },
+            ddqn::train(&mut env, c, args.seed, run, on_progress)?,
+        ),
+        AgentConfig::Ddpg(c) => (
+            if c.shaping.is_some() {
+                "DDPG-PR"
+            } else {
+                "DDPG"
+            },
+            ddpg::train(&mut env, c, args.seed, run, on_progress)?,
+        ),
+    };
+    pb.finish_and_clear();
+    let secs = start.elapsed().as_secs_f64();
+    let rows = &summary.episodes;
+    let curve = Curves {
+        title: format!("{name} on {}, seed {}", args.env, args.seed),
+        window: 20,
+        curves: vec![Curve::of_runs(name, &[rows.clone()], 20)],
+    };
+    render_figure(&args.out.join("returns.png"), (900, 520), &curve)?;
+    render_figure(&args.out.join("returns.svg"), (900, 520), &curve)?;
+    let done = args.env_steps - summary.resumed_from;
+    println!(
+        "{name} on {} (seed {}): {} env steps{} in {secs:.1} s ({:.0} env steps/s), {} episodes, {} updates",
+        args.env,
+        args.seed,
+        args.env_steps,
+        if summary.resumed_from > 0 {
+            format!(" (resumed at {})", summary.resumed_from)
+        } else {
+            String::new()
+        },
+        done as f64 / secs,
+        rows.len(),
+        summary.updates
+    );
+    if !rows.is_empty() {
+        println!(
+            "return: mean over all episodes {:.2}, last 100 {:.2}, best 20-episode moving average {} -> {}",
+            mean_of_last(rows, rows.len()),
+            mean_of_last(rows, 100),
+            best_moving_average(rows, 20).map_or("-".into(), |v| format!("{v:.2}")),
+            args.out.display()
+        );
+    }
+    Ok(())
+}
+
+/// Read a finished run's `episodes.csv`.
+pub fn read_episodes(dir: &Path) -> anyhow::Result<Vec<EpisodeRow>> {
+    let log = MetricsLog::<EpisodeRow>::resume(&dir.join("episodes.csv"), usize::MAX)?;
+    Ok(log.rows().to_vec())
+}
+
+fn plot_cmd(args: &PlotArgs) -> anyhow::Result<()> {
+    anyhow::ensure!(args.window >= 1, "--window must be at least 1");
+    let mut curves = Vec::new();
+    for spec in &args.runs {
+        let (label, dirs) = spec
+            .split_once('=')
+            .with_context(|| format!("--run {spec:?}: expected LABEL=DIR[,DIR...]"))?;
+        let runs = dirs
+            .split(',')
+            .map(|d| read_episodes(Path::new(d)))
+            .collect::<anyhow::Result<Vec<_>>>()?;
+        anyhow::ensure!(
+            runs.iter().all(|r| !r.is_empty()),
+            "--run {spec:?}: a run has no finished episode"
+        );
+        curves.push(Curve::of_runs(label, &runs, args.window));
+    }
+    let fig = Curves {
+        title: args.title.clone().unwrap_or_else(|| "return".into()),
+        window: args.window,
+        curves,
+    };
+    render_figure(&args.out, (900, 520), &fig)?;
+    println!("wrote {}", args.out.display());
+    Ok(())
+}
+
+/// One labelled curve: the `window`-episode moving average of the env return against env
+/// steps, averaged over runs on a common grid of steps (each run's value at a step is
+/// that of its last finished episode).
+pub struct Curve {
+    label: String,
+    points: Vec<(f64, f64)>,
+    runs: usize,
+}
+
+impl Curve {
+    pub fn of_runs(label: &str, runs: &[Vec<EpisodeRow>], window: usize) -> Curve {
+        let smoothed: Vec<Vec<(usize, f64)>> = runs
+            .iter()
+            .map(|rows| {
+                (0..rows.len())
+                    .map(|i| {
+                        let lo = (i + 1).saturating_sub(window);
+                        let w = &rows[lo..=i];
+                        (
+                            rows[i].env_steps,
+                            w.iter().map(|r| r.env_return).sum::<f64>() / w.len() as f64,
+                        )
+                    })
+                    .collect()
+            })
+            .collect();
+        let end = smoothed
+            .iter()
+            .filter_map(|s| s.last().map(|p| p.0))
+            .min()
+            .unwrap_or(0);
+        let start = smoothed
+            .iter()
+            .filter_map(|s| s.first().map(|p| p.0))
+            .max()
+            .unwrap_or(0);
+        let n = 200usize;
+        let points = (0..=n)
+            .map(|k| start + (end.saturating_sub(start)) * k / n)
+            .map(|step| {
+                let mean = smoothed
+                    .iter()
+                    .map(|s| {
+                        let i = s.partition_point(|p| p.0 <= step).max(1) - 1;
+                        s[i].1
+                    })
+                    .sum::<f64>()
+                    / smoothed.len() as f64;
+                (step as f64, mean)
+            })
+            .collect();
+        Curve {
+            label: label.into(),
+            points,
+            runs: runs.len(),
+        }
+    }
+}
+
+/// Return curves (Fig. 3's layout: env steps on x, moving-average return on y).
+pub struct Curves {
+    title: String,
+    window: usize,
+    curves: Vec<Curve>,
+}
+
+impl Figure for Curves {
+    fn draw<DB: DrawingBackend>(&self, area: &DrawingArea<DB, Shift>) -> anyhow::Result<()>
+    where
+        DB::ErrorType: 'static,
+    {
+        let pts = || self.curves.iter().flat_map(|c| c.points.iter());
+        let x1 = pts().map(|p| p.0).fold(1.0f64, f64::max);
+        let (mut y0, mut y1) = (f64::MAX, f64::MIN);
+        for p in pts() {
+            y0 = y0.min(p.1);
+            y1 = y1.max(p.1);
+        }
+        if y0 > y1 {
+            (y0, y1) = (0.0, 1.0);
+        }
+        let pad = 0.05 * (y1 - y0).max(1e-3);
+        let mut chart = ChartBuilder::on(area)
+            .caption(&self.title, ("sans-serif", 20))
+            .margin(15)
+            .x_label_area_size(35)
+            .y_label_area_size(55)
+            .build_cartesian_2d(0f64..x1, (y0 - pad)..(y1 + pad))?;
+        chart
+            .configure_mesh()
+            .x_desc("env steps")
+            .y_desc(format!("return ({}-episode moving average)", self.window))
+            .label_style(("sans-serif", 13))
+            .draw()?;
+        let colors = [
+            RGBColor(31, 119, 180),
+            RGBColor(214, 39, 40),
+            RGBColor(44, 160, 44),
+            RGBColor(255, 127, 14),
+            RGBColor(148, 103, 189),
+        ];
+        for (i, c) in self.curves.iter().enumerate() {
+            let color = colors[i % colors.len()];
+            let label = if c.runs > 1 {
+                format!("{} (mean of {} runs)", c.label, c.runs)
+            } else {
+                c.label.clone()
+            };
+            chart
+                .draw_series(LineSeries::new(
+                    c.points.iter().copied(),
+                    color.stroke_width(2),
+                ))?
+                .label(label)
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
+                });
+        }
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::LowerRight)
+            .label_font(("sans-serif", 14))
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .draw()?;
+        Ok(())
+    }
+}

@@ -1,0 +1,744 @@
+//! DDPG (Lillicrap et al. 2016, *Continuous control with deep reinforcement learning*,
+//! Algorithm 1), with the paper's Table 2 settings: a separate actor and critic, each
+//! FC32 ×3 SELU; the actor's output is `tanh`, scaled to the action bounds; Adam lr 1e-3
+//! for both; γ = 0.99; Polyak τ = 0.1 for both targets after every update; batches of
+//! 100; Gaussian exploration noise (the authors: σ = 0.2, in action units, the noisy
+//! action clipped to the bounds); the same replay and update schedule as DDQN.
+//!
+//! Where the paper is silent: the critic regresses on the mean squared TD error
+//! (Lillicrap et al.; the sum is an option), the actor ascends the batch mean of
+//! `Q(s, μ(s))`, the critic sees `[s, a]` concatenated at its input (Lillicrap et al. feed
+//! the action at the second layer), initialization is Kaiming normal with the SELU gain
+//! (the authors' choice for every network) and the noise is uncorrelated (no
+//! Ornstein-Uhlenbeck process). Truncations bootstrap, terminations do not.
+//!
+//! [`train`] is the loop, top to bottom, like [`super::ddqn::train`]; while learning,
+//! [`Ddpg`] is also a [`Policy`] that stores and learns in `observe`.
+
+use super::episodes::{recent_return, EpisodeRow, EpisodeSums};
+use super::shaping::{Shaping, ShapingConfig};
+use super::td::TdReduction;
+use super::{sizes, validate_common, AgentSpec, Algo, Bootstrap, Progress, TrainSummary};
+use crate::data::replay::{Replay, ReplayConfig, Transition, TransitionBatch};
+use crate::data::Actions;
+use crate::error::{MadError, Result};
+use crate::nn::tensor_file::TensorRef;
+use crate::nn::{
+    soft_update, Activation, Adam, AdamConfig, AdamKind, FrozenMlp, Init, InputGrad, Matrix, Mlp,
+    MlpConfig, Parameters,
+};
+use crate::policy::Policy;
+use crate::run::checkpoint::{self, take_rng, write_config, Checkpoint, LoopState};
+use crate::run::{MetricsLog, MetricsRow, RunDir, SavedCheckpoint, Schedule};
+use crate::seed::{stream, Stream};
+use mad_envs::{Action, GoalEnv, Rng, Space, SpaceSample, Step};
+use rand_distr::{Distribution, StandardNormal};
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::path::Path;
+
+/// The actor's weights in a model directory.
+pub const ACTOR_FILE: &str = "actor.safetensors";
+/// The critic's weights in a model directory.
+pub const CRITIC_FILE: &str = "critic.safetensors";
+
+/// Every setting of a DDPG run.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DdpgConfig {
+    /// `steps` counts env steps; `threads` must be 1.
+    pub schedule: Schedule,
+    /// Hidden widths of both networks (Table 2: 32, 32, 32).
+    pub hidden: Vec<usize>,
+    /// Hidden activation (Table 2: SELU).
+    pub activation: Activation,
+    /// Weight initialization (the authors: Kaiming normal, SELU gain).
+    pub init: Init,
+    /// The actor's Adam (Table 2: lr 1e-3).
+    pub actor_optimizer: AdamConfig,
+    /// The critic's Adam (Table 2: lr 1e-3).
+    pub critic_optimizer: AdamConfig,
+    /// Discount (Table 2: 0.99).
+    pub gamma: f64,
+    /// Polyak factor of both targets after every update (Table 2: 0.1).
+    pub tau: f64,
+    /// Standard deviation of the Gaussian exploration noise, in action units.
+    pub noise_std: f64,
+    /// Transitions per update (Table 2: 100).
+    pub batch_size: usize,
+    /// Updates start once the replay holds this many transitions.
+    pub learning_starts: usize,
+    /// Episodes played without updates first (the authors' collector: 40).
+    pub warmup_episodes: usize,
+    /// Replay buffer.
+    pub replay: ReplayConfig,
+    /// Reduction of the critic's squared TD error.
+    pub reduction: TdReduction,
+    /// Which episode ends bootstrap.
+    pub bootstrap: Bootstrap,
+    /// Learn from a shaped reward (DDPG-PR), or from the env's.
+    pub shaping: Option<ShapingConfig>,
+}
+
+impl DdpgConfig {
+    /// The paper's settings for a run of `env_steps` steps.
+    pub fn paper(env_steps: usize) -> Self {
+        let adam = AdamConfig {
+            kind: AdamKind::Adam,
+            lr: 1e-3,
+            betas: (0.9, 0.999),
+            eps: 1e-8,
+            weight_decay: 0.0,
+            amsgrad: false,
+        };
+        DdpgConfig {
+            schedule: Schedule {
+                steps: env_steps,
+                log_every: 1000,
+                checkpoint_every: Some(50_000),
+                threads: 1,
+            },
+            hidden: vec![32, 32, 32],
+            activation: Activation::Selu,
+            init: Init::KaimingNormalSelu,
+            actor_optimizer: adam,
+            critic_optimizer: adam,
+            gamma: 0.99,
+            tau: 0.1,
+            noise_std: 0.2,
+            batch_size: 100,
+            learning_starts: 100,
+            warmup_episodes: 0,
+            replay: ReplayConfig {
+                capacity: 500_000,
+                prioritized: None,
+            },
+            reduction: TdReduction::Mean,
+            bootstrap: Bootstrap::Truncation,
+            shaping: None,
+        }
+    }
+
+    /// Check the settings, naming the one that is wrong.
+    pub fn validate(&self) -> Result<()> {
+        validate_common(
+            &self.schedule,
+            self.gamma,
+            self.tau,
+            self.batch_size,
+            &self.hidden,
+        )?;
+        self.actor_optimizer
+            .validate()
+            .map_err(|e| MadError::from_nn("actor_optimizer", e))?;
+        self.critic_optimizer
+            .validate()
+            .map_err(|e| MadError::from_nn("critic_optimizer", e))?;
+        self.replay.validate()?;
+        if !(self.noise_std.is_finite() && self.noise_std >= 0.0) {
+            return Err(MadError::setting(
+                "noise_std",
+                format!("must be ≥ 0, got {}", self.noise_std),
+            ));
+        }
+        Ok(())
+    }
+
+    /// The actor: observations to `tanh` outputs, one per action dimension.
+    pub fn actor_network(&self, obs_dim: usize, act_dim: usize) -> MlpConfig {
+        MlpConfig {
+            sizes: sizes(obs_dim, &self.hidden, act_dim),
+            hidden_activation: self.activation,
+            output_activation: Activation::Tanh,
+            bias: true,
+            init: self.init,
+            name_prefix: String::new(),
+        }
+    }
+
+    /// The critic: `[s, a]` to one Q-value.
+    pub fn critic_network(&self, obs_dim: usize, act_dim: usize) -> MlpConfig {
+        MlpConfig {
+            sizes: sizes(obs_dim + act_dim, &self.hidden, 1),
+            hidden_activation: self.activation,
+            output_activation: Activation::Identity,
+            bias: true,
+            init: self.init,
+            name_prefix: String::new(),
+        }
+    }
+}
+
+/// Where `tanh` outputs land: `a = center + half_range · u`.
+#[derive(Debug, Clone, PartialEq)]
+struct ActionScale {
+    center: Vec<f32>,
+    half_range: Vec<f32>,
+    low: Vec<f32>,
+    high: Vec<f32>,
+}
+
+impl ActionScale {
+    fn of(space: &Space, env_id: &str) -> Result<Self> {
+        let Space::Box { low, high, .. } = space else {
+            return Err(MadError::setting(
+                "algo",
+                format!("DDPG needs continuous actions; {env_id} has {space:?} (use DDQN)"),
+            ));
+        };
+        if let Some(i) = (0..low.len()).find(|&i| !(low[i].is_finite() && high[i].is_finite())) {
+            return Err(MadError::setting(
+                "algo",
+                format!(
+                    "DDPG scales tanh to the action bounds, but dimension {i} of {env_id}'s actions is unbounded"
+                ),
+            ));
+        }
+        Ok(ActionScale {
+            center: low.iter().zip(high).map(|(l, h)| 0.5 * (l + h)).collect(),
+            half_range: low.iter().zip(high).map(|(l, h)| 0.5 * (h - l)).collect(),
+            low: low.clone(),
+            high: high.clone(),
+        })
+    }
+
+    /// Write the actions of the `tanh` outputs `u` into `a`.
+    fn apply(&self, u: &[f32], a: &mut [f32]) {
+        for j in 0..u.len() {
+            a[j] = self.center[j] + self.half_range[j] * u[j];
+        }
+    }
+}
+
+/// One row of `metrics.csv`: means over the logging interval.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct DdpgMetrics {
+    /// Env steps done.
+    pub step: usize,
+    /// Episodes finished.
+    pub episodes: usize,
+    /// The critic's mean TD loss.
+    #[serde(rename = "train/critic_loss")]
+    pub critic_loss: Option<f64>,
+    /// Mean Q(s, μ(s)): minus the actor's loss.
+    #[serde(rename = "train/q")]
+    pub mean_q: Option<f64>,
+    /// Mean env return of the last 20 episodes.
+    #[serde(rename = "return/recent")]
+    pub recent_return: Option<f64>,
+}
+
+impl MetricsRow for DdpgMetrics {
+    fn step(&self) -> usize {
+        self.step
+    }
+}
+
+/// Losses of one update.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct UpdateStats {
+    /// The critic's TD loss.
+    pub critic_loss: f64,
+    /// Mean Q(s, μ(s)) over the batch.
+    pub mean_q: f64,
+}
+
+/// A learning DDPG agent.
+#[derive(Debug)]
+pub struct Ddpg {
+    config: DdpgConfig,
+    obs_dim: usize,
+    act_dim: usize,
+    action_space: Space,
+    scale: ActionScale,
+    actor: Mlp<f32>,
+    actor_target: Mlp<f32>,
+    critic: Mlp<f32>,
+    critic_target: Mlp<f32>,
+    actor_optimizer: Adam<f32>,
+    critic_optimizer: Adam<f32>,
+    replay: Replay,
+    /// Draws the replay batches (the `buffer` stream).
+    rng: Rng,
+    shaping: Option<Shaping>,
+    updates: u64,
+    episodes_seen: usize,
+    /// The last stored transition was part of a warm-up episode.
+    warming_up: bool,
+    // Scratch reused by every step.
+    batch: TransitionBatch,
+    x1: Matrix<f32>,
+    action: Vec<f32>,
+    target: Vec<f32>,
+    td_error: Vec<f32>,
+    grad_q: Matrix<f32>,
+    grad_u: Matrix<f32>,
+}
+
+impl Ddpg {
+    /// A fresh agent for `env` (bounded continuous actions), its networks drawn from
+    /// `seed`'s `init` stream (actor first).
+    ///
+    /// # Errors
+    /// If the config is invalid, the env's actions are not bounded boxes, or the shaping
+    /// cannot be set up.
+    pub fn new(config: &DdpgConfig, env: &dyn GoalEnv, seed: u64) -> Result<Self> {
+        config.validate()?;
+        let spec = env.spec();
+        let scale = ActionScale::of(&spec.action_space, &spec.id)?;
+        let (obs_dim, act_dim) = (
+            spec.observation_space.flat_dim(),
+            spec.action_space.flat_dim(),
+        );
+        let mut init = stream(seed, Stream::Init);
+        let actor = Mlp::<f32>::new(&config.actor_network(obs_dim, act_dim), &mut init);
+        let critic = Mlp::<f32>::new(&config.critic_network(obs_dim, act_dim), &mut init);
+        let b = config.batch_size;
+        Ok(Ddpg {
+            config: config.clone(),
+            obs_dim,
+            act_dim,
+            action_space: spec.action_space.clone(),
+            scale,
+            actor_target: actor.clone(),
+            actor,
+            critic_target: critic.clone(),
+            critic,
+            actor_optimizer: Adam::new(config.actor_optimizer),
+            critic_optimizer: Adam::new(config.critic_optimizer),
+            replay: Replay::new(&config.replay, obs_dim, &spec.action_space)?,
+            rng: stream(seed, Stream::Buffer),
+            shaping: config
+                .shaping
+                .as_ref()
+                .map(|s| Shaping::new(s, env))
+                .transpose()?,
+            updates: 0,
+            episodes_seen: 0,
+            warming_up: config.warmup_episodes > 0,
+            batch: TransitionBatch::default(),
+            x1: Matrix::zeros(1, obs_dim),
+            action: vec![0.0; act_dim],
+            target: vec![0.0; b],
+            td_error: vec![0.0; b],
+            grad_q: Matrix::zeros(b, 1),
+            grad_u: Matrix::zeros(b, act_dim),
+        })
+    }
+
+    /// Gradient updates taken.
+    pub fn updates(&self) -> u64 {
+        self.updates
+    }
+
+    /// The actor's action μ(obs), without noise.
+    pub fn greedy(&mut self, obs: &[f32]) -> &[f32] {
+        self.x1.as_mut_slice().copy_from_slice(obs);
+        let u = self.actor.forward(&self.x1);
+        self.scale.apply(u.row(0), &mut self.action);
+        &self.action
+    }
+
+    /// μ(obs) plus Gaussian noise of `noise_std`, clipped to the action bounds.
+    pub fn explore(&mut self, obs: &[f32], rng: &mut Rng) -> Vec<f32> {
+        let sigma = self.config.noise_std;
+        self.greedy(obs);
+        let scale = &self.scale;
+        self.action
+            .iter()
+            .enumerate()
+            .map(|(j, &a)| {
+                let z: f64 = StandardNormal.sample(rng);
+                ((f64::from(a) + sigma * z) as f32).clamp(scale.low[j], scale.high[j])
+            })
+            .collect()
+    }
+
+    /// Store a transition with the reward the agent learns from (the env's plus the
+    /// shaping term); returns that reward.
+    ///
+    /// # Errors
+    /// If the shaping's φ rejects an observation.
+    pub fn store(&mut self, obs: &[f32], action: &[f32], step: &Step) -> Result<f64> {
+        let mut reward = step.reward;
+        if let Some(shaping) = &mut self.shaping {
+            reward += shaping.term(obs, &step.obs, step.terminated, self.config.gamma)?;
+        }
+        self.replay.push(Transition {
+            obs,
+            action: Action::Continuous(action),
+            reward: reward as f32,
+            next_obs: &step.obs,
+            terminated: step.terminated,
+            truncated: step.truncated,
+        });
+        // The transition belongs to a warm-up episode if fewer episodes ended before it.
+        self.warming_up = self.episodes_seen < self.config.warmup_episodes;
+        if step.done() {
+            self.episodes_seen += 1;
+        }
+        Ok(reward)
+    }
+
+    /// Whether an update is due.
+    pub fn learning_due(&self) -> bool {
+        self.replay.len() >= self.config.learning_starts.max(1) && !self.warming_up
+    }
+
+    /// One critic step, one actor step, then the Polyak updates of both targets.
+    pub fn update(&mut self) -> UpdateStats {
+        let c = &self.config;
+        let (b, d, m) = (c.batch_size, self.obs_dim, self.act_dim);
+        self.replay.sample(&mut self.rng, b, &mut self.batch);
+        let batch = &self.batch;
+        let scale = &self.scale;
+        let Actions::Continuous { values: taken, .. } = &batch.actions else {
+            unreachable!("a DDPG replay holds continuous actions")
+        };
+
+        // Critic target: y = r + γ·Q′(s′, μ′(s′)), without bootstrapping at a termination.
+        let u_next = self
+            .actor_target
+            .forward_with(b, |x| x.as_mut_slice().copy_from_slice(&batch.next_obs));
+        let q_next = self.critic_target.forward_with(b, |x| {
+            for k in 0..b {
+                let row = x.row_mut(k);
+                row[..d].copy_from_slice(&batch.next_obs[k * d..(k + 1) * d]);
+                scale.apply(u_next.row(k), &mut row[d..]);
+            }
+        });
+        for k in 0..b {
+            let cont = c
+                .bootstrap
+                .from_next(batch.terminated[k], batch.truncated[k]);
+            let cont = if cont { c.gamma as f32 } else { 0.0 };
+            self.target[k] = batch.rewards[k] + cont * q_next.row(k)[0];
+        }
+
+        // Learn the critic: squared TD error, importance-weighted under prioritized replay.
+        let q = self.critic.forward_with(b, |x| {
+            for k in 0..b {
+                let row = x.row_mut(k);
+                row[..d].copy_from_slice(&batch.obs[k * d..(k + 1) * d]);
+                row[d..].copy_from_slice(&taken[k * m..(k + 1) * m]);
+            }
+        });
+        let weighted = matches!(self.replay, Replay::Prioritized(_));
+        let per_row = match c.reduction {
+            TdReduction::Mean => 1.0 / b as f32,
+            TdReduction::Sum => 1.0,
+        };
+        let mut critic_loss = 0.0f64;
+        for k in 0..b {
+            let delta = q.row(k)[0] - self.target[k];
+            let w = if weighted { batch.weights[k] } else { 1.0 } * per_row;
+            critic_loss += f64::from(w * delta * delta);
+            self.grad_q.row_mut(k)[0] = 2.0 * w * delta;
+            self.td_error[k] = delta;
+        }
+        self.critic.zero_grad();
+        self.critic.backward(&self.grad_q, InputGrad::Skip);
+        self.critic_optimizer.step(&mut self.critic);
+
+        // Learn the actor: ascend the batch mean of Q(s, μ(s)) through the critic.
+        let u = self
+            .actor
+            .forward_with(b, |x| x.as_mut_slice().copy_from_slice(&batch.obs));
+        let q_mu = self.critic.forward_with(b, |x| {
+            for k in 0..b {
+                let row = x.row_mut(k);
+                row[..d].copy_from_slice(&batch.obs[k * d..(k + 1) * d]);
+                scale.apply(u.row(k), &mut row[d..]);
+            }
+        });
+        let mean_q = q_mu.as_slice().iter().map(|&v| f64::from(v)).sum::<f64>() / b as f64;
+        let dx = self
+            .critic
+            .backward_with(InputGrad::Compute, |g| {
+                g.as_mut_slice().fill(-1.0 / b as f32)
+            })
+            .expect("input gradient requested");
+        for k in 0..b {
+            let (from, to) = (&dx.row(k)[d..], self.grad_u.row_mut(k));
+            for j in 0..m {
+                to[j] = from[j] * scale.half_range[j];
+            }
+        }
+        self.critic.zero_grad();
+        self.actor.zero_grad();
+        self.actor.backward(&self.grad_u, InputGrad::Skip);
+        self.actor_optimizer.step(&mut self.actor);
+        self.replay
+            .update_priorities(&self.batch.indices, &self.td_error);
+
+        // Update the targets.
+        soft_update(&mut self.critic_target, &self.critic, c.tau);
+        soft_update(&mut self.actor_target, &self.actor, c.tau);
+        self.updates += 1;
+        UpdateStats {
+            critic_loss,
+            mean_q,
+        }
+    }
+}
+
+impl Ddpg {
+    /// The scalars a checkpoint keeps beside the networks: updates, episodes seen.
+    fn scalars(&self) -> [f64; 2] {
+        [self.updates as f64, self.episodes_seen as f64]
+    }
+
+    /// Add the agent's networks, optimizers, replay and `scalars` to `checkpoint`.
+    fn add_to<'a>(&'a self, checkpoint: Checkpoint<'a>, scalars: &'a [f64]) -> Checkpoint<'a> {
+        let mut checkpoint = checkpoint
+            .module("actor", &self.actor)
+            .module("actor_target", &self.actor_target)
+            .module("critic", &self.critic)
+            .module("critic_target", &self.critic_target)
+            .optimizer("actor", &self.actor_optimizer)
+            .optimizer("critic", &self.critic_optimizer)
+            .buffer("agent_scalars", TensorRef::F64(scalars));
+        for (name, part) in self.replay.checkpoint_parts("replay") {
+            checkpoint = checkpoint.buffer(&name, part);
+        }
+        checkpoint
+    }
+
+    /// Restore what [`Ddpg::add_to`] saved, and the batch RNG.
+    fn restore(&mut self, saved: &mut SavedCheckpoint, rng: Rng) -> Result<()> {
+        saved.load_module("actor", &mut self.actor)?;
+        saved.load_module("actor_target", &mut self.actor_target)?;
+        saved.load_module("critic", &mut self.critic)?;
+        saved.load_module("critic_target", &mut self.critic_target)?;
+        saved.load_optimizer("actor", &mut self.actor_optimizer, &self.actor)?;
+        saved.load_optimizer("critic", &mut self.critic_optimizer, &self.critic)?;
+        let s = saved.take_f64("agent_scalars", 2)?;
+        (self.updates, self.episodes_seen) = (s[0] as u64, s[1] as usize);
+        self.replay = Replay::restore(
+            &self.config.replay,
+            self.obs_dim,
+            &self.action_space,
+            "replay",
+            |name| saved.take_buffer(name),
+        )?;
+        self.rng = rng;
+        Ok(())
+    }
+
+    /// Write the model directory: `agent.json`, the actor (the policy) and the critic.
+    pub fn save_model(&self, dir: &Path, env_id: &str, env_steps: usize) -> Result<()> {
+        crate::io::create_dir(dir)?;
+        crate::io::save_weights(&dir.join(ACTOR_FILE), &self.actor)?;
+        crate::io::save_weights(&dir.join(CRITIC_FILE), &self.critic)?;
+        let spec = AgentSpec {
+            algo: Algo::Ddpg,
+            env_id: env_id.into(),
+            obs_dim: self.obs_dim,
+            action_space: self.action_space.clone(),
+            network: self.actor.config().clone(),
+            env_steps,
+        };
+        crate::io::write_json(&dir.join(super::SPEC_FILE), &spec)
+    }
+}
+
+impl Policy for Ddpg {
+    fn name(&self) -> String {
+        "ddpg".into()
+    }
+    fn act(&mut self, obs: &[f32], rng: &mut Rng) -> Result<SpaceSample> {
+        Ok(SpaceSample::Continuous(self.explore(obs, rng)))
+    }
+    fn observe(&mut self, obs: &[f32], action: &SpaceSample, step: &Step) -> Result<()> {
+        let SpaceSample::Continuous(a) = action else {
+            panic!("a DDPG agent observed a discrete action (a bug in the caller)")
+        };
+        self.store(obs, a, step)?;
+        if self.learning_due() {
+            self.update();
+        }
+        Ok(())
+    }
+}
+
+/// Running sums of one logging interval (saved in checkpoints).
+#[derive(Debug, Clone, Copy, Default)]
+struct Interval {
+    critic_loss: f64,
+    q: f64,
+    updates: f64,
+}
+
+/// Train DDPG on `env` for `config.schedule.steps` env steps into `run`; the files, the
+/// checkpoint rule and resume are those of [`super::ddqn::train`].
+///
+/// # Errors
+/// On invalid settings, a mismatched checkpoint, or a failed write.
+pub fn train(
+    env: &mut dyn GoalEnv,
+    config: &DdpgConfig,
+    seed: u64,
+    run: RunDir,
+    mut on_progress: impl FnMut(Progress),
+) -> Result<TrainSummary> {
+    let mut agent = Ddpg::new(config, env, seed)?;
+    let env_id = env.spec().id.clone();
+    let schedule = config.schedule;
+    let mut env_rng = stream(seed, Stream::Env);
+    let mut act_rng = stream(seed, Stream::Policy);
+    let out = run.path();
+    let mut metrics = MetricsLog::<DdpgMetrics>::new(&out.join("metrics.csv"));
+    let mut episodes = MetricsLog::<EpisodeRow>::new(&out.join("episodes.csv"));
+    let mut interval = Interval::default();
+    let mut start = 0;
+    if run.resuming() {
+        let (mut saved, mut state) = checkpoint::resume(out, seed, config)?;
+        let buffer_rng = take_rng(&mut state, saved.dir(), "buffer")?;
+        agent.restore(&mut saved, buffer_rng)?;
+        env_rng = take_rng(&mut state, saved.dir(), "env")?;
+        act_rng = take_rng(&mut state, saved.dir(), "policy")?;
+        let s = saved.take_f64("interval", 3)?;
+        interval = Interval {
+            critic_loss: s[0],
+            q: s[1],
+            updates: s[2],
+        };
+        start = state.step;
+        metrics = MetricsLog::resume(&out.join("metrics.csv"), start)?;
+        episodes = MetricsLog::resume(&out.join("episodes.csv"), start)?;
+    }
+    write_config(out, seed, config)?;
+
+    let shaped = config.shaping.is_some();
+    let mut obs = env.reset(&mut env_rng);
+    let mut sums = EpisodeSums::default();
+    let mut checkpoint_pending = false;
+    for step in start..schedule.steps {
+        // Act: μ(s) plus Gaussian noise.
+        let action = agent.explore(&obs, &mut act_rng);
+
+        // Step and store.
+        let s = env.step(Action::Continuous(&action));
+        let learned = agent.store(&obs, &action, &s)?;
+        sums.add(s.reward, learned);
+
+        // Learn the critic and the actor, and update both targets.
+        if agent.learning_due() {
+            let u = agent.update();
+            interval.critic_loss += u.critic_loss;
+            interval.q += u.mean_q;
+            interval.updates += 1.0;
+        }
+
+        // Log.
+        let done = step + 1;
+        if schedule.log_due(done) {
+            let n = interval.updates;
+            let recent = recent_return(episodes.rows(), 20);
+            metrics.push(DdpgMetrics {
+                step: done,
+                episodes: episodes.rows().len(),
+                critic_loss: (n > 0.0).then(|| interval.critic_loss / n),
+                mean_q: (n > 0.0).then(|| interval.q / n),
+                recent_return: recent,
+            });
+            interval = Interval::default();
+            on_progress(Progress {
+                step: done,
+                total: schedule.steps,
+                episodes: episodes.rows().len(),
+                recent_return: recent,
+                exploration: config.noise_std,
+            });
+        }
+        checkpoint_pending |= schedule.checkpoint_due(done);
+        if !s.done() {
+            obs = s.obs;
+            continue;
+        }
+        episodes.push(sums.finish(episodes.rows().len(), done, shaped));
+        if checkpoint_pending && done < schedule.steps {
+            metrics.save()?;
+            episodes.save()?;
+            let scalars = agent.scalars();
+            let interval = [interval.critic_loss, interval.q, interval.updates];
+            let state = LoopState {
+                step: done,
+                seed,
+                config: config.clone(),
+                rngs: BTreeMap::from([
+                    ("buffer".to_string(), agent.rng.clone()),
+                    ("env".to_string(), env_rng.clone()),
+                    ("policy".to_string(), act_rng.clone()),
+                ]),
+            };
+            agent
+                .add_to(Checkpoint::new(), &scalars)
+                .buffer("interval", TensorRef::F64(&interval))
+                .save(out, done, &state)?;
+            checkpoint_pending = false;
+        }
+        obs = env.reset(&mut env_rng);
+    }
+
+    // Save the model.
+    metrics.save()?;
+    episodes.save()?;
+    agent.save_model(out, &env_id, schedule.steps)?;
+    run.finish()?;
+    Ok(TrainSummary {
+        episodes: episodes.rows().to_vec(),
+        resumed_from: start,
+        updates: agent.updates(),
+    })
+}
+
+/// The deterministic policy of a trained actor: `μ(s)`, scaled to the action bounds.
+#[derive(Debug, Clone)]
+pub struct DeterministicActor {
+    spec: AgentSpec,
+    scale: ActionScale,
+    net: FrozenMlp<f32>,
+    x: Matrix<f32>,
+}
+
+impl DeterministicActor {
+    /// Load the actor of a model directory whose spec was read already.
+    ///
+    /// # Errors
+    /// If the weights are missing or do not fit the spec, or the action space is not a
+    /// bounded box.
+    pub fn load(dir: &Path, spec: AgentSpec) -> Result<Self> {
+        let mut net = Mlp::<f32>::new(
+            &spec.network,
+            &mut <Rng as rand::SeedableRng>::seed_from_u64(0),
+        );
+        crate::io::load_weights(&dir.join(ACTOR_FILE), &mut net)?;
+        Ok(DeterministicActor {
+            scale: ActionScale::of(&spec.action_space, &spec.env_id)?,
+            x: Matrix::zeros(1, spec.obs_dim),
+            spec,
+            net: net.freeze(),
+        })
+    }
+}
+
+impl Policy for DeterministicActor {
+    fn name(&self) -> String {
+        "ddpg".into()
+    }
+    fn act(&mut self, obs: &[f32], _rng: &mut Rng) -> Result<SpaceSample> {
+        if obs.len() != self.spec.obs_dim {
+            return Err(MadError::Shape {
+                what: "observation".into(),
+                expected: format!("{} values ({})", self.spec.obs_dim, self.spec.env_id),
+                found: format!("{}", obs.len()),
+            });
+        }
+        self.x.as_mut_slice().copy_from_slice(obs);
+        let u = self.net.forward(&self.x);
+        let mut a = vec![0.0; u.cols()];
+        self.scale.apply(u.row(0), &mut a);
+        Ok(SpaceSample::Continuous(a))
+    }
+}

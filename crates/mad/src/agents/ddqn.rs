@@ -1,0 +1,694 @@
+//! Double DQN (van Hasselt, Guez & Silver 2016, *Deep Reinforcement Learning with Double
+//! Q-learning*), with the paper's Table 2 settings: a Q-network FC32-FC32-FC32 SELU with a
+//! linear head, Adam lr 1e-3, γ = 0.99, a Polyak target update τ = 0.1 after every
+//! update, ε multiplied by 0.999 after every step, batches of 100, the Double-DQN target
+//! (eq. 4: the online network picks `a*`, the target network values it), one gradient
+//! step per env step, uniform replay (prioritized as an option).
+//!
+//! Where the paper is silent this follows the authors' code, each an option in
+//! [`DdqnConfig`] (and listed in `docs/deviations.md`): the squared TD error summed over
+//! the batch, ε from 1.0 with no floor, a 500 000-transition buffer, Kaiming-normal
+//! initialization with the SELU gain, updates from the 100th transition. One departure
+//! from that code is the default: a time-limit truncation bootstraps and a true
+//! termination does not, as Gymnasium defines them; the authors' code treated both as
+//! terminal ([`Bootstrap::Never`]).
+//!
+//! [`train`] is the loop, top to bottom. While learning, [`Ddqn`] is also a [`Policy`]
+//! whose `observe` stores and learns, which is how `collect` records the episodes of a
+//! learning agent (the paper's Table 1 datasets).
+
+use super::episodes::{recent_return, EpisodeRow, EpisodeSums};
+use super::shaping::{Shaping, ShapingConfig};
+use super::td::{ddqn_target, td_loss, TdLoss, TdReduction};
+use super::{argmax, sizes, validate_common, AgentSpec, Algo, Bootstrap, Progress, TrainSummary};
+use crate::data::replay::{Replay, ReplayConfig, Transition, TransitionBatch};
+use crate::data::Actions;
+use crate::error::{MadError, Result};
+use crate::nn::tensor_file::TensorRef;
+use crate::nn::{
+    clip_grad_norm, soft_update, Activation, Adam, AdamConfig, AdamKind, FrozenMlp, Init,
+    InputGrad, Matrix, Mlp, MlpConfig, Parameters,
+};
+use crate::policy::Policy;
+use crate::run::checkpoint::{self, take_rng, write_config, Checkpoint, LoopState};
+use crate::run::{MetricsLog, MetricsRow, RunDir, SavedCheckpoint, Schedule};
+use crate::seed::{stream, Stream};
+use mad_envs::{Action, GoalEnv, Rng, Space, SpaceSample, Step};
+use rand::Rng as _;
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::path::Path;
+
+/// The Q-network's weights in a model directory.
+pub const WEIGHTS_FILE: &str = "q.safetensors";
+
+/// ε-greedy exploration: ε starts at `start` and is multiplied by `decay` after every
+/// step, never below `min`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Epsilon {
+    /// ε at the first step (the authors: 1.0).
+    pub start: f64,
+    /// Factor per step (Table 2: 0.999).
+    pub decay: f64,
+    /// Floor (the authors: none, 0).
+    pub min: f64,
+}
+
+/// Every setting of a DDQN run.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DdqnConfig {
+    /// `steps` counts env steps; `threads` must be 1.
+    pub schedule: Schedule,
+    /// Hidden widths (Table 2: 32, 32, 32).
+    pub hidden: Vec<usize>,
+    /// Hidden activation (Table 2: SELU); the head is linear.
+    pub activation: Activation,
+    /// Weight initialization (the authors: Kaiming normal, SELU gain).
+    pub init: Init,
+    /// Adam (Table 2: lr 1e-3).
+    pub optimizer: AdamConfig,
+    /// Discount (Table 2: 0.99).
+    pub gamma: f64,
+    /// Polyak factor of the target network after every update (Table 2: 0.1).
+    pub tau: f64,
+    /// ε-greedy schedule.
+    pub epsilon: Epsilon,
+    /// Transitions per update (Table 2: 100).
+    pub batch_size: usize,
+    /// Updates start once the replay holds this many transitions.
+    pub learning_starts: usize,
+    /// Episodes played without updates first (the authors' collector: 40; Acrobot 200).
+    pub warmup_episodes: usize,
+    /// Replay buffer.
+    pub replay: ReplayConfig,
+    /// Regression loss of the TD error (the authors: squared).
+    pub loss: TdLoss,
+    /// Its reduction over the batch (the authors: sum).
+    pub reduction: TdReduction,
+    /// Which episode ends bootstrap.
+    pub bootstrap: Bootstrap,
+    /// Clip the gradient's global norm (none in the paper).
+    pub max_grad_norm: Option<f64>,
+    /// Learn from a shaped reward (DDQN-PR), or from the env's.
+    pub shaping: Option<ShapingConfig>,
+}
+
+impl DdqnConfig {
+    /// The paper's settings (Table 2, with the authors' choices where it is silent) for a
+    /// run of `env_steps` steps.
+    pub fn paper(env_steps: usize) -> Self {
+        DdqnConfig {
+            schedule: Schedule {
+                steps: env_steps,
+                log_every: 1000,
+                checkpoint_every: Some(50_000),
+                threads: 1,
+            },
+            hidden: vec![32, 32, 32],
+            activation: Activation::Selu,
+            init: Init::KaimingNormalSelu,
+            optimizer: AdamConfig {
+                kind: AdamKind::Adam,
+                lr: 1e-3,
+                betas: (0.9, 0.999),
+                eps: 1e-8,
+                weight_decay: 0.0,
+                amsgrad: false,
+            },
+            gamma: 0.99,
+            tau: 0.1,
+            epsilon: Epsilon {
+                start: 1.0,
+                decay: 0.999,
+                min: 0.0,
+            },
+            batch_size: 100,
+            learning_starts: 100,
+            warmup_episodes: 0,
+            replay: ReplayConfig {
+                capacity: 500_000,
+                prioritized: None,
+            },
+            loss: TdLoss::Mse,
+            reduction: TdReduction::Sum,
+            bootstrap: Bootstrap::Truncation,
+            max_grad_norm: None,
+            shaping: None,
+        }
+    }
+
+    /// Check the settings, naming the one that is wrong.
+    pub fn validate(&self) -> Result<()> {
+        validate_common(
+            &self.schedule,
+            self.gamma,
+            self.tau,
+            self.batch_size,
+            &self.hidden,
+        )?;
+        self.optimizer
+            .validate()
+            .map_err(|e| MadError::from_nn("optimizer", e))?;
+        self.replay.validate()?;
+        let Epsilon { start, decay, min } = self.epsilon;
+        for (name, v) in [("start", start), ("decay", decay), ("min", min)] {
+            if !(v.is_finite() && (0.0..=1.0).contains(&v)) {
+                return Err(MadError::setting(
+                    format!("epsilon.{name}"),
+                    format!("must lie in [0, 1], got {v}"),
+                ));
+            }
+        }
+        if let Some(m) = self.max_grad_norm {
+            if !(m.is_finite() && m > 0.0) {
+                return Err(MadError::setting(
+                    "max_grad_norm",
+                    format!("must be positive, got {m}"),
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// The Q-network for `obs_dim` inputs and `n_actions` outputs.
+    pub fn network(&self, obs_dim: usize, n_actions: usize) -> MlpConfig {
+        MlpConfig {
+            sizes: sizes(obs_dim, &self.hidden, n_actions),
+            hidden_activation: self.activation,
+            output_activation: Activation::Identity,
+            bias: true,
+            init: self.init,
+            name_prefix: String::new(),
+        }
+    }
+}
+
+/// One row of `metrics.csv`: means over the logging interval.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct DdqnMetrics {
+    /// Env steps done.
+    pub step: usize,
+    /// Episodes finished.
+    pub episodes: usize,
+    /// ε after the last step.
+    pub epsilon: f64,
+    /// Mean TD loss of the interval's updates (none before the first).
+    #[serde(rename = "train/loss")]
+    pub loss: Option<f64>,
+    /// Mean Q(s, a) of the sampled transitions.
+    #[serde(rename = "train/q")]
+    pub mean_q: Option<f64>,
+    /// Mean env return of the last 20 episodes.
+    #[serde(rename = "return/recent")]
+    pub recent_return: Option<f64>,
+}
+
+impl MetricsRow for DdqnMetrics {
+    fn step(&self) -> usize {
+        self.step
+    }
+}
+
+/// Loss and Q of one update.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct UpdateStats {
+    /// The TD loss.
+    pub loss: f64,
+    /// Mean Q(s, a) over the batch.
+    pub mean_q: f64,
+}
+
+/// A learning DDQN agent: networks, optimizer, replay and exploration state.
+#[derive(Debug)]
+pub struct Ddqn {
+    config: DdqnConfig,
+    obs_dim: usize,
+    n_actions: usize,
+    action_space: Space,
+    q: Mlp<f32>,
+    q_target: Mlp<f32>,
+    optimizer: Adam<f32>,
+    replay: Replay,
+    /// Draws the replay batches (the `buffer` stream).
+    rng: Rng,
+    shaping: Option<Shaping>,
+    epsilon: f64,
+    updates: u64,
+    episodes_seen: usize,
+    /// The last stored transition was part of a warm-up episode.
+    warming_up: bool,
+    // Scratch reused by every step.
+    batch: TransitionBatch,
+    x1: Matrix<f32>,
+    actions: Vec<usize>,
+    next_actions: Vec<usize>,
+    bootstrap: Vec<bool>,
+    target: Vec<f32>,
+    td_error: Vec<f32>,
+    grad: Matrix<f32>,
+}
+
+impl Ddqn {
+    /// A fresh agent for `env` (its action space must be discrete), its networks drawn
+    /// from `seed`'s `init` stream.
+    ///
+    /// # Errors
+    /// If the config is invalid, the env's actions are not discrete, or the shaping
+    /// cannot be set up.
+    pub fn new(config: &DdqnConfig, env: &dyn GoalEnv, seed: u64) -> Result<Self> {
+        config.validate()?;
+        let spec = env.spec();
+        let Space::Discrete { n } = spec.action_space else {
+            return Err(MadError::setting(
+                "algo",
+                format!(
+                    "DDQN needs discrete actions; {} has {:?} (use DDPG, or a discretized env)",
+                    spec.id, spec.action_space
+                ),
+            ));
+        };
+        let obs_dim = spec.observation_space.flat_dim();
+        let q = Mlp::<f32>::new(&config.network(obs_dim, n), &mut stream(seed, Stream::Init));
+        let b = config.batch_size;
+        Ok(Ddqn {
+            config: config.clone(),
+            obs_dim,
+            n_actions: n,
+            action_space: spec.action_space.clone(),
+            q_target: q.clone(),
+            q,
+            optimizer: Adam::new(config.optimizer),
+            replay: Replay::new(&config.replay, obs_dim, &spec.action_space)?,
+            rng: stream(seed, Stream::Buffer),
+            shaping: config
+                .shaping
+                .as_ref()
+                .map(|s| Shaping::new(s, env))
+                .transpose()?,
+            epsilon: config.epsilon.start,
+            updates: 0,
+            episodes_seen: 0,
+            warming_up: config.warmup_episodes > 0,
+            batch: TransitionBatch::default(),
+            x1: Matrix::zeros(1, obs_dim),
+            actions: vec![0; b],
+            next_actions: vec![0; b],
+            bootstrap: vec![false; b],
+            target: vec![0.0; b],
+            td_error: vec![0.0; b],
+            grad: Matrix::zeros(b, n),
+        })
+    }
+
+    /// The current ε.
+    pub fn epsilon(&self) -> f64 {
+        self.epsilon
+    }
+
+    /// Gradient updates taken.
+    pub fn updates(&self) -> u64 {
+        self.updates
+    }
+
+    /// The action of largest Q at `obs` (the first on ties).
+    pub fn greedy(&mut self, obs: &[f32]) -> usize {
+        self.x1.as_mut_slice().copy_from_slice(obs);
+        argmax(self.q.forward(&self.x1).row(0))
+    }
+
+    /// ε-greedy: a uniform action with probability ε, else the greedy one; then ε decays.
+    pub fn explore(&mut self, obs: &[f32], rng: &mut Rng) -> usize {
+        let a = if rng.random::<f64>() < self.epsilon {
+            rng.random_range(0..self.n_actions)
+        } else {
+            self.greedy(obs)
+        };
+        let e = self.config.epsilon;
+        self.epsilon = (self.epsilon * e.decay).max(e.min);
+        a
+    }
+
+    /// Store the transition `obs --action--> step` with the reward the agent learns from
+    /// (the env's, plus the shaping term); returns that reward.
+    ///
+    /// # Errors
+    /// If the shaping's φ rejects an observation (not finite).
+    pub fn store(&mut self, obs: &[f32], action: usize, step: &Step) -> Result<f64> {
+        let mut reward = step.reward;
+        if let Some(shaping) = &mut self.shaping {
+            reward += shaping.term(obs, &step.obs, step.terminated, self.config.gamma)?;
+        }
+        self.replay.push(Transition {
+            obs,
+            action: Action::Discrete(action),
+            reward: reward as f32,
+            next_obs: &step.obs,
+            terminated: step.terminated,
+            truncated: step.truncated,
+        });
+        // The transition belongs to a warm-up episode if fewer episodes ended before it.
+        self.warming_up = self.episodes_seen < self.config.warmup_episodes;
+        if step.done() {
+            self.episodes_seen += 1;
+        }
+        Ok(reward)
+    }
+
+    /// Whether an update is due: enough transitions stored and the warm-up episodes over.
+    pub fn learning_due(&self) -> bool {
+        self.replay.len() >= self.config.learning_starts.max(1) && !self.warming_up
+    }
+
+    /// One gradient step on a replayed batch, then the Polyak update of the target.
+    pub fn update(&mut self) -> UpdateStats {
+        let c = &self.config;
+        let b = c.batch_size;
+        self.replay.sample(&mut self.rng, b, &mut self.batch);
+        let batch = &self.batch;
+
+        // Double-DQN target: the online network picks a*, the target network values it.
+        self.q
+            .forward_with(b, |x| x.as_mut_slice().copy_from_slice(&batch.next_obs));
+        self.q_target
+            .forward_with(b, |x| x.as_mut_slice().copy_from_slice(&batch.next_obs));
+        for (k, flag) in self.bootstrap.iter_mut().enumerate() {
+            *flag = c
+                .bootstrap
+                .from_next(batch.terminated[k], batch.truncated[k]);
+        }
+        ddqn_target(
+            self.q.output(),
+            self.q_target.output(),
+            &batch.rewards,
+            &self.bootstrap,
+            c.gamma as f32,
+            &mut self.target,
+            &mut self.next_actions,
+        );
+
+        // TD loss on Q(s, a), importance-weighted under prioritized replay.
+        let Actions::Discrete(taken) = &batch.actions else {
+            unreachable!("a DDQN replay holds discrete actions")
+        };
+        for (a, &t) in self.actions.iter_mut().zip(taken) {
+            *a = t as usize;
+        }
+        let q = self
+            .q
+            .forward_with(b, |x| x.as_mut_slice().copy_from_slice(&batch.obs));
+        let weights = matches!(self.replay, Replay::Prioritized(_)).then_some(&batch.weights[..]);
+        let loss = td_loss(
+            q,
+            &self.actions,
+            &self.target,
+            weights,
+            c.loss,
+            c.reduction,
+            &mut self.grad,
+            &mut self.td_error,
+        );
+        let mean_q = (0..b)
+            .map(|k| f64::from(q.row(k)[self.actions[k]]))
+            .sum::<f64>()
+            / b as f64;
+
+        // Learn: one Adam step.
+        self.q.zero_grad();
+        self.q.backward(&self.grad, InputGrad::Skip);
+        if let Some(max) = c.max_grad_norm {
+            clip_grad_norm(&mut self.q.groups_mut(), max);
+        }
+        self.optimizer.step(&mut self.q);
+        self.replay
+            .update_priorities(&self.batch.indices, &self.td_error);
+
+        // Update the target network.
+        soft_update(&mut self.q_target, &self.q, c.tau);
+        self.updates += 1;
+        UpdateStats {
+            loss: f64::from(loss),
+            mean_q,
+        }
+    }
+
+    /// The scalars a checkpoint keeps beside the networks: ε, updates, episodes seen.
+    fn scalars(&self) -> [f64; 3] {
+        [self.epsilon, self.updates as f64, self.episodes_seen as f64]
+    }
+
+    /// Add the agent's networks, optimizer, replay and `scalars` to `checkpoint`.
+    fn add_to<'a>(&'a self, checkpoint: Checkpoint<'a>, scalars: &'a [f64]) -> Checkpoint<'a> {
+        let mut checkpoint = checkpoint
+            .module("q", &self.q)
+            .module("q_target", &self.q_target)
+            .optimizer("q", &self.optimizer)
+            .buffer("agent_scalars", TensorRef::F64(scalars));
+        for (name, part) in self.replay.checkpoint_parts("replay") {
+            checkpoint = checkpoint.buffer(&name, part);
+        }
+        checkpoint
+    }
+
+    /// Restore what [`Ddqn::add_to`] saved, and the batch RNG.
+    fn restore(&mut self, saved: &mut SavedCheckpoint, rng: Rng) -> Result<()> {
+        saved.load_module("q", &mut self.q)?;
+        saved.load_module("q_target", &mut self.q_target)?;
+        saved.load_optimizer("q", &mut self.optimizer, &self.q)?;
+        let s = saved.take_f64("agent_scalars", 3)?;
+        (self.epsilon, self.updates, self.episodes_seen) = (s[0], s[1] as u64, s[2] as usize);
+        self.replay = Replay::restore(
+            &self.config.replay,
+            self.obs_dim,
+            &self.action_space,
+            "replay",
+            |name| saved.take_buffer(name),
+        )?;
+        self.rng = rng;
+        Ok(())
+    }
+
+    /// Write the greedy policy's model directory: `agent.json` and the Q-network.
+    pub fn save_model(&self, dir: &Path, env_id: &str, env_steps: usize) -> Result<()> {
+        crate::io::create_dir(dir)?;
+        crate::io::save_weights(&dir.join(WEIGHTS_FILE), &self.q)?;
+        let spec = AgentSpec {
+            algo: Algo::Ddqn,
+            env_id: env_id.into(),
+            obs_dim: self.obs_dim,
+            action_space: self.action_space.clone(),
+            network: self.q.config().clone(),
+            env_steps,
+        };
+        crate::io::write_json(&dir.join(super::SPEC_FILE), &spec)
+    }
+}
+
+impl Policy for Ddqn {
+    fn name(&self) -> String {
+        "ddqn".into()
+    }
+    fn act(&mut self, obs: &[f32], rng: &mut Rng) -> Result<SpaceSample> {
+        Ok(SpaceSample::Discrete(self.explore(obs, rng)))
+    }
+    fn observe(&mut self, obs: &[f32], action: &SpaceSample, step: &Step) -> Result<()> {
+        let SpaceSample::Discrete(a) = action else {
+            panic!("a DDQN agent observed a continuous action (a bug in the caller)")
+        };
+        self.store(obs, *a, step)?;
+        if self.learning_due() {
+            self.update();
+        }
+        Ok(())
+    }
+}
+
+/// Running sums of one logging interval (saved in checkpoints, so that a resumed run logs
+/// the same means).
+#[derive(Debug, Clone, Copy, Default)]
+struct Interval {
+    loss: f64,
+    q: f64,
+    updates: f64,
+}
+
+/// Train DDQN on `env` for `config.schedule.steps` env steps into `run` (a resuming run
+/// continues from the latest checkpoint there, which must match `config` and `seed`).
+/// Writes `metrics.csv`, `episodes.csv`, `config.json`, and the model (`agent.json`,
+/// `q.safetensors`). Checkpoints are taken at the first episode end after each
+/// `checkpoint_every` steps, so a resumed run starts a fresh episode exactly where the
+/// uninterrupted one did.
+///
+/// # Errors
+/// On invalid settings, a mismatched checkpoint, or a failed write.
+pub fn train(
+    env: &mut dyn GoalEnv,
+    config: &DdqnConfig,
+    seed: u64,
+    run: RunDir,
+    mut on_progress: impl FnMut(Progress),
+) -> Result<TrainSummary> {
+    let mut agent = Ddqn::new(config, env, seed)?;
+    let env_id = env.spec().id.clone();
+    let schedule = config.schedule;
+    let mut env_rng = stream(seed, Stream::Env);
+    let mut act_rng = stream(seed, Stream::Policy);
+    let out = run.path();
+    let mut metrics = MetricsLog::<DdqnMetrics>::new(&out.join("metrics.csv"));
+    let mut episodes = MetricsLog::<EpisodeRow>::new(&out.join("episodes.csv"));
+    let mut interval = Interval::default();
+    let mut start = 0;
+    if run.resuming() {
+        let (mut saved, mut state) = checkpoint::resume(out, seed, config)?;
+        let buffer_rng = take_rng(&mut state, saved.dir(), "buffer")?;
+        agent.restore(&mut saved, buffer_rng)?;
+        env_rng = take_rng(&mut state, saved.dir(), "env")?;
+        act_rng = take_rng(&mut state, saved.dir(), "policy")?;
+        let s = saved.take_f64("interval", 3)?;
+        interval = Interval {
+            loss: s[0],
+            q: s[1],
+            updates: s[2],
+        };
+        start = state.step;
+        metrics = MetricsLog::resume(&out.join("metrics.csv"), start)?;
+        episodes = MetricsLog::resume(&out.join("episodes.csv"), start)?;
+    }
+    write_config(out, seed, config)?;
+
+    let shaped = config.shaping.is_some();
+    let mut obs = env.reset(&mut env_rng);
+    let mut sums = EpisodeSums::default();
+    let mut checkpoint_pending = false;
+    for step in start..schedule.steps {
+        // Act: ε-greedy.
+        let action = agent.explore(&obs, &mut act_rng);
+
+        // Step and store.
+        let s = env.step(Action::Discrete(action));
+        let learned = agent.store(&obs, action, &s)?;
+        sums.add(s.reward, learned);
+
+        // Learn, and update the target network.
+        if agent.learning_due() {
+            let u = agent.update();
+            interval.loss += u.loss;
+            interval.q += u.mean_q;
+            interval.updates += 1.0;
+        }
+
+        // Log.
+        let done = step + 1;
+        if schedule.log_due(done) {
+            let n = interval.updates;
+            let recent = recent_return(episodes.rows(), 20);
+            metrics.push(DdqnMetrics {
+                step: done,
+                episodes: episodes.rows().len(),
+                epsilon: agent.epsilon(),
+                loss: (n > 0.0).then(|| interval.loss / n),
+                mean_q: (n > 0.0).then(|| interval.q / n),
+                recent_return: recent,
+            });
+            interval = Interval::default();
+            on_progress(Progress {
+                step: done,
+                total: schedule.steps,
+                episodes: episodes.rows().len(),
+                recent_return: recent,
+                exploration: agent.epsilon(),
+            });
+        }
+        checkpoint_pending |= schedule.checkpoint_due(done);
+        if !s.done() {
+            obs = s.obs;
+            continue;
+        }
+        episodes.push(sums.finish(episodes.rows().len(), done, shaped));
+        if checkpoint_pending && done < schedule.steps {
+            metrics.save()?;
+            episodes.save()?;
+            let scalars = agent.scalars();
+            let interval = [interval.loss, interval.q, interval.updates];
+            let state = LoopState {
+                step: done,
+                seed,
+                config: config.clone(),
+                rngs: BTreeMap::from([
+                    ("buffer".to_string(), agent.rng.clone()),
+                    ("env".to_string(), env_rng.clone()),
+                    ("policy".to_string(), act_rng.clone()),
+                ]),
+            };
+            agent
+                .add_to(Checkpoint::new(), &scalars)
+                .buffer("interval", TensorRef::F64(&interval))
+                .save(out, done, &state)?;
+            checkpoint_pending = false;
+        }
+        obs = env.reset(&mut env_rng);
+    }
+
+    // Save the model.
+    metrics.save()?;
+    episodes.save()?;
+    agent.save_model(out, &env_id, schedule.steps)?;
+    run.finish()?;
+    Ok(TrainSummary {
+        episodes: episodes.rows().to_vec(),
+        resumed_from: start,
+        updates: agent.updates(),
+    })
+}
+
+/// The greedy policy of a trained Q-network: `argmax_a Q(s, a)`.
+#[derive(Debug, Clone)]
+pub struct GreedyQ {
+    spec: AgentSpec,
+    net: FrozenMlp<f32>,
+    x: Matrix<f32>,
+}
+
+impl GreedyQ {
+    /// Load the Q-network of a model directory whose spec was read already.
+    ///
+    /// # Errors
+    /// If the weights are missing or do not fit the spec.
+    pub fn load(dir: &Path, spec: AgentSpec) -> Result<Self> {
+        let mut net = Mlp::<f32>::new(
+            &spec.network,
+            &mut <Rng as rand::SeedableRng>::seed_from_u64(0),
+        );
+        crate::io::load_weights(&dir.join(WEIGHTS_FILE), &mut net)?;
+        Ok(GreedyQ {
+            x: Matrix::zeros(1, spec.obs_dim),
+            spec,
+            net: net.freeze(),
+        })
+    }
+
+    /// The spec it was loaded with.
+    pub fn spec(&self) -> &AgentSpec {
+        &self.spec
+    }
+}
+
+impl Policy for GreedyQ {
+    fn name(&self) -> String {
+        "ddqn".into()
+    }
+    fn act(&mut self, obs: &[f32], _rng: &mut Rng) -> Result<SpaceSample> {
+        if obs.len() != self.spec.obs_dim {
+            return Err(MadError::Shape {
+                what: "observation".into(),
+                expected: format!("{} values ({})", self.spec.obs_dim, self.spec.env_id),
+                found: format!("{}", obs.len()),
+            });
+        }
+        self.x.as_mut_slice().copy_from_slice(obs);
+        Ok(SpaceSample::Discrete(argmax(
+            self.net.forward(&self.x).row(0),
+        )))
+    }
+}
