@@ -256,7 +256,7 @@ pub fn train_cmd(args: &TrainArgs) -> anyhow::Result<()> {
     let curve = Curves {
         title: format!("{name} on {}, seed {}", args.env, args.seed),
         window: 20,
-        curves: vec![Curve::of_runs(name, &[rows.clone()], 20)],
+        curves: vec![Curve::of_runs(name, std::slice::from_ref(rows), 20)],
     };
     render_figure(&args.out.join("returns.png"), (900, 520), &curve)?;
     render_figure(&args.out.join("returns.svg"), (900, 520), &curve)?;

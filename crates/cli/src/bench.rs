@@ -278,6 +278,7 @@ fn plan(args: &PlanBenchArgs) -> anyhow::Result<()> {
         latent_dim: ecfg.embedding_dim,
         n_actions,
         action_bins: None,
+        action_input: mad::dynamics::ActionInput::OneHot,
         network: dcfg.network(ecfg.embedding_dim, n_actions),
         output: dcfg.output,
     };

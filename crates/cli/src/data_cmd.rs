@@ -139,7 +139,7 @@ impl Collector {
         let (paper_warmup, paper_shaping) = mad::agents::paper_collector(env_id);
         let warmup = self.warmup_episodes.unwrap_or(paper_warmup);
         let shaping = match self.energy_shaping {
-            Some(s) if s == 0.0 => None,
+            Some(0.0) => None,
             Some(scale) => Some(ShapingConfig::MountainCarEnergy { scale }),
             None => paper_shaping,
         };

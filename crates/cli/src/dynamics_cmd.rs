@@ -1,9 +1,13 @@
 //! `mad dynamics train`: the latent transition model ρ on a dataset with a frozen φ.
+//!
+//! Discrete (and discretized) actions enter ρ one-hot; Box actions enter raw, as the
+//! authors fed Pendulum's torque, and ρ keeps a grid of candidate actions for planning
+//! (`planning_bins` per dimension; 11 torques on Pendulum, the authors' set).
 
 use crate::progress;
 use clap::{Args, Subcommand, ValueEnum};
 use mad::data::npz::read_npz;
-use mad::dynamics::{train, DynamicsConfig, DynamicsPreset};
+use mad::dynamics::{train, ActionInput, DynamicsConfig, DynamicsPreset, DynamicsSpec};
 use mad::embedding::Embedding;
 use std::path::PathBuf;
 
@@ -95,7 +99,26 @@ pub fn run(cmd: &DynamicsCommand) -> anyhow::Result<()> {
         held_out(&s, config.eval_horizon),
         args.out.display()
     );
+    println!("{}", planning_actions(&s.model.spec));
     Ok(())
+}
+
+/// What the planner will choose among, as a phrase: "planning over 4 discrete actions",
+/// or for raw Box actions the number of candidates (and, in one dimension, their range).
+pub fn planning_actions(spec: &DynamicsSpec) -> String {
+    match &spec.action_input {
+        ActionInput::OneHot => format!("planning over {} discrete actions", spec.n_actions),
+        ActionInput::Raw { dim: 1, candidates } => format!(
+            "planning over {} candidate actions (raw 1-D actions from {} to {})",
+            spec.n_actions,
+            candidates[0][0],
+            candidates[candidates.len() - 1][0]
+        ),
+        ActionInput::Raw { dim, .. } => format!(
+            "planning over {} candidate actions (raw {dim}-D actions on a grid)",
+            spec.n_actions
+        ),
+    }
 }
 
 /// The held-out errors as a phrase ("no held-out trajectories" without a holdout).

@@ -1,7 +1,11 @@
 //! `mad plan eval`: Plan-Dist on the paper's goal-reaching protocol, beside a random policy.
+//!
+//! The env's actions are those ρ was trained on: discrete, discretized (ρ's `action_bins`),
+//! or raw Box actions, planned over ρ's candidates (the authors' 11 torques on Pendulum).
 
 use crate::plot::{render_figure, Figure};
 use crate::progress;
+use anyhow::Context as _;
 use clap::{Args, Subcommand};
 use mad::dynamics::LatentDynamics;
 use mad::embedding::Embedding;
@@ -9,7 +13,7 @@ use mad::eval::{evaluate as evaluate_policies, Budget, EpisodeRecord, GoalSummar
 use mad::planner::{PlanDistPolicy, PlannerConfig, Selection};
 use mad::policy::RandomPolicy;
 use mad::run::RunDir;
-use mad_envs::{Env, EnvId, GoalEnv, Space};
+use mad_envs::{Env, EnvId, GoalEnv};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use serde::Serialize;
@@ -91,6 +95,8 @@ pub struct PlanReport {
     pub env_id: String,
     /// Planner settings.
     pub planner: PlannerConfig,
+    /// Actions the planner chooses among (discrete actions, or ρ's raw candidates).
+    pub n_actions: usize,
     /// Plan-Dist.
     pub plan_dist: GoalSummary,
     /// Uniform random actions.
@@ -124,19 +130,13 @@ pub fn evaluate(
         Some(bins) => Box::new(mad_envs::Discretized::new(base, bins)?),
         None => Box::new(base),
     };
-    let n_actions = match env.spec().action_space {
-        Space::Discrete { n } => n,
-        Space::Box { .. } => anyhow::bail!(
-            "{id} has continuous actions and the dynamics model was trained without --discretize; collect with `mad collect --discretize 5`"
-        ),
-    };
-    if n_actions != dynamics.spec.n_actions {
-        anyhow::bail!(
-            "the dynamics model knows {} actions but {id} has {n_actions}",
-            dynamics.spec.n_actions
-        );
-    }
+    // φ and ρ belong together first; then ρ's actions must be the env's.
     let mut plan_dist = PlanDistPolicy::new(planner, embedding, dynamics)?;
+    plan_dist
+        .dynamics
+        .check_action_space(&env.spec().action_space)
+        .with_context(|| format!("planning in {id} with this dynamics model"))?;
+    let n_actions = plan_dist.dynamics.spec.n_actions;
     let mut random = RandomPolicy::new(env.spec().action_space.clone());
     let mut policies = [
         NamedPolicy {
@@ -178,6 +178,7 @@ pub fn evaluate(
     let report = PlanReport {
         env_id: id.name(),
         planner,
+        n_actions,
         plan_dist: plan.summary.clone(),
         random: random.summary.clone(),
         plan_seconds,
@@ -354,8 +355,8 @@ pub fn print_report(r: &PlanReport) {
         );
     };
     println!(
-        "{}: Plan-Dist N = {}, H = {}, {:?}",
-        r.env_id, r.planner.n_sequences, r.planner.horizon, r.planner.selection
+        "{}: Plan-Dist N = {}, H = {}, {:?}, over {} candidate actions",
+        r.env_id, r.planner.n_sequences, r.planner.horizon, r.planner.selection, r.n_actions
     );
     row("plan-dist", &r.plan_dist);
     row("random", &r.random);

@@ -2,7 +2,7 @@
 //! "Learning Transition Models"), trained on the same trajectories with φ frozen.
 //!
 //! Architecture (the paper's appendix): a z-branch 128-128 over φ(s), an action branch
-//! 128-128 over the one-hot action, and a joint head 128-128 → d over their concatenation,
+//! 128-128 over the action, and a joint head 128-128 → d over their concatenation,
 //! SELU throughout. The output is either the next embedding itself (`direct`) or the step
 //! taken in latent space, `z′ = z + f(z, a)` (`residual`, the default and the authors'
 //! code): one action moves the state by at most one unit of MAD, so the displacement is
@@ -14,6 +14,14 @@
 //! squared error per latent dimension. The paper trains on all samples, so the `paper`
 //! preset holds nothing out (and reports no held-out error); the `quick` preset holds out
 //! a seeded 10 % of the trajectories (`docs/deviations.md`).
+//!
+//! **Actions** ([`ActionInput`]). The action branch reads a one-hot vector over a discrete
+//! action space (a discretized Box included), or, for a Box action space, the raw action
+//! vector itself, as the authors' code fed Pendulum's torque to ρ. Plan-Dist needs a finite
+//! set of actions to sample from, so a Box model also stores its planning candidates: an
+//! even grid of [`DynamicsConfig::planning_bins`] values per dimension, for Pendulum the
+//! authors' 11 torques −2, −1.6, …, 2 ([`candidate_grid`]). Either way the planner indexes
+//! actions `0..n_actions`.
 
 use crate::data::{Actions, Dataset};
 use crate::embedding::Embedding;
@@ -26,7 +34,7 @@ use crate::nn::{
 use crate::run::checkpoint::{self, take_rng, write_config, Checkpoint, LoopState};
 use crate::run::{MetricsLog, MetricsRow, RunDir, Schedule};
 use crate::seed::{stream, Stream};
-use mad_envs::Rng;
+use mad_envs::{Rng, Space, SpaceSample};
 use rand::seq::SliceRandom;
 use rand::{Rng as _, SeedableRng};
 use serde::{Deserialize, Serialize};
@@ -78,7 +86,22 @@ pub struct DynamicsConfig {
     pub eval_horizon: usize,
     /// Steps (paper: 10 000), logging, checkpoints, threads.
     pub schedule: Schedule,
+    /// Planning candidates per dimension of a Box action space, evenly spaced from its
+    /// low to its high bound (the authors planned over 11 torques on Pendulum, −2 to 2 by
+    /// 0.4); at most [`MAX_CANDIDATES`] in all. Discrete action spaces ignore it.
+    #[serde(default = "default_planning_bins")]
+    pub planning_bins: usize,
 }
+
+/// The authors' 11 Pendulum torques; the default of [`DynamicsConfig::planning_bins`]
+/// (also for configs written before it existed).
+fn default_planning_bins() -> usize {
+    11
+}
+
+/// The most candidate actions a Box model plans over: the planner's tables hold one row
+/// per candidate, and a grid over many dimensions grows as `bins^D`.
+pub const MAX_CANDIDATES: usize = 4096;
 
 impl DynamicsConfig {
     /// The settings of `preset`.
@@ -106,6 +129,7 @@ impl DynamicsConfig {
                 checkpoint_every: Some(1_000),
                 threads: 2,
             },
+            planning_bins: default_planning_bins(),
         };
         match preset {
             DynamicsPreset::Paper => paper,
@@ -148,6 +172,15 @@ impl DynamicsConfig {
                 format!("must lie in [0, 1), got {}", self.holdout_fraction),
             ));
         }
+        if self.planning_bins < 2 {
+            return Err(MadError::setting(
+                "planning_bins",
+                format!(
+                    "needs at least 2 values per action dimension (its bounds), got {}",
+                    self.planning_bins
+                ),
+            ));
+        }
         self.schedule.validate()?;
         self.schedule
             .validate_batch("batch_size", self.batch_size)?;
@@ -156,8 +189,9 @@ impl DynamicsConfig {
             .map_err(|e| MadError::from_nn("optimizer", e))
     }
 
-    /// The network for embeddings of width `d` and `n_actions` discrete actions.
-    pub fn network(&self, d: usize, n_actions: usize) -> BranchNetConfig {
+    /// The network for embeddings of width `d` and action inputs of width `action_width`
+    /// ([`ActionInput::width`]: the number of discrete actions, or a Box action's size).
+    pub fn network(&self, d: usize, action_width: usize) -> BranchNetConfig {
         let mlp = |sizes: Vec<usize>, out: Activation, prefix: &str| MlpConfig {
             sizes,
             hidden_activation: self.activation,
@@ -179,7 +213,7 @@ impl DynamicsConfig {
         BranchNetConfig {
             left: mlp(chain(d, &self.z_hidden, None), self.activation, "z_"),
             right: mlp(
-                chain(n_actions, &self.action_hidden, None),
+                chain(action_width, &self.action_hidden, None),
                 self.activation,
                 "a_",
             ),
@@ -192,6 +226,152 @@ impl DynamicsConfig {
     }
 }
 
+/// What ρ's action branch reads, and so what the planner's action indices `0..n_actions`
+/// stand for.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum ActionInput {
+    /// A one-hot vector over the `n_actions` actions of a discrete (or discretized) space;
+    /// every model written before Box actions were supported is of this kind.
+    #[default]
+    OneHot,
+    /// The raw action vector of a Box space, as the authors fed Pendulum's torque to ρ;
+    /// the planner chooses among `candidates`.
+    Raw {
+        /// Values per action (the Box's flat size).
+        dim: usize,
+        /// The actions Plan-Dist plans over, `n_actions` rows of `dim` values each.
+        candidates: Vec<Vec<f32>>,
+    },
+}
+
+impl ActionInput {
+    /// Whether this is [`ActionInput::OneHot`] (which `dynamics.json` leaves out, so a
+    /// discrete model's spec reads as it did before raw actions existed).
+    pub fn is_one_hot(&self) -> bool {
+        matches!(self, ActionInput::OneHot)
+    }
+
+    /// Width of one row of the action branch's input, with `n_actions` actions.
+    pub fn width(&self, n_actions: usize) -> usize {
+        match self {
+            ActionInput::OneHot => n_actions,
+            ActionInput::Raw { dim, .. } => *dim,
+        }
+    }
+
+    /// The action branch's input for every planning action, one row each: the identity
+    /// for one-hot actions, the candidates for raw ones.
+    pub fn planning_inputs(&self, n_actions: usize) -> Matrix<f32> {
+        match self {
+            ActionInput::OneHot => one_hot(n_actions),
+            ActionInput::Raw { dim, candidates } => {
+                Matrix::from_vec(candidates.len(), *dim, candidates.concat())
+            }
+        }
+    }
+
+    /// Check the raw candidates against `n_actions`, naming the field that is wrong.
+    fn validate(&self, n_actions: usize) -> std::result::Result<(), String> {
+        let ActionInput::Raw { dim, candidates } = self else {
+            return Ok(());
+        };
+        if *dim == 0 {
+            return Err("action_input.dim must be at least 1".into());
+        }
+        if candidates.is_empty() || candidates.len() > MAX_CANDIDATES {
+            return Err(format!(
+                "action_input.candidates holds {} actions; the planner needs 1 to {MAX_CANDIDATES}",
+                candidates.len()
+            ));
+        }
+        if candidates.len() != n_actions {
+            return Err(format!(
+                "n_actions is {n_actions} but action_input.candidates holds {} actions",
+                candidates.len()
+            ));
+        }
+        for (k, c) in candidates.iter().enumerate() {
+            if c.len() != *dim {
+                return Err(format!(
+                    "action_input.candidates[{k}] has {} values, but action_input.dim is {dim}",
+                    c.len()
+                ));
+            }
+            if let Some(v) = c.iter().find(|v| !v.is_finite()) {
+                return Err(format!(
+                    "action_input.candidates[{k}] holds {v} (candidates must be finite)"
+                ));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Plan-Dist's candidate actions for a Box action space: `bins` evenly spaced values from
+/// each dimension's low to its high bound, every combination of them, the last dimension
+/// varying fastest. For Pendulum's torque in [−2, 2] and 11 bins these are the authors'
+/// −2, −1.6, …, 2. Value k is `low + k/(bins − 1)·(high − low)`, computed in f64 and
+/// rounded once as [`mad_envs::Discretized`] does (so the grid is the action table of a
+/// discretized env with as many bins), which makes each the f32 nearest the exact grid
+/// point: −0.8 is `-0.8f32`, not the `-0.79999995` of f32 arithmetic.
+///
+/// # Errors
+/// If `space` is not a Box with finite bounds, `bins < 2`, or the grid would hold more
+/// than [`MAX_CANDIDATES`] actions.
+pub fn candidate_grid(space: &Space, bins: usize) -> Result<Vec<Vec<f32>>> {
+    let Space::Box { low, high, .. } = space else {
+        return Err(MadError::input(
+            "the action space",
+            format!("{space} is not a box; discrete actions need no candidate grid"),
+        ));
+    };
+    if bins < 2 {
+        return Err(MadError::setting(
+            "planning_bins",
+            format!("needs at least 2 values per action dimension, got {bins}"),
+        ));
+    }
+    if let Some(i) = (0..low.len()).find(|&i| !(low[i].is_finite() && high[i].is_finite())) {
+        return Err(MadError::input(
+            "the action space",
+            format!(
+                "dimension {i} of {space} is unbounded ([{}, {}]); planning candidates need finite bounds",
+                low[i], high[i]
+            ),
+        ));
+    }
+    let total = u32::try_from(low.len())
+        .ok()
+        .and_then(|dim| bins.checked_pow(dim))
+        .filter(|&t| t <= MAX_CANDIDATES)
+        .ok_or_else(|| {
+            MadError::setting(
+                "planning_bins",
+                format!(
+                    "{bins} values in each of the {} action dimensions make more than {MAX_CANDIDATES} candidates; lower it",
+                    low.len()
+                ),
+            )
+        })?;
+    let value = |i: usize, k: usize| {
+        let (l, h) = (f64::from(low[i]), f64::from(high[i]));
+        (l + k as f64 / (bins - 1) as f64 * (h - l)) as f32
+    };
+    Ok((0..total)
+        .map(|code| {
+            // Decode `code` in base `bins`, the last dimension as the lowest digit.
+            let mut rest = code;
+            let mut c = vec![0.0; low.len()];
+            for (i, v) in c.iter_mut().enumerate().rev() {
+                *v = value(i, rest % bins);
+                rest /= bins;
+            }
+            c
+        })
+        .collect())
+}
+
 /// What a trained model needs to be used: `dynamics.json` beside its weights.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -200,10 +380,15 @@ pub struct DynamicsSpec {
     pub env_id: String,
     /// Embedding width.
     pub latent_dim: usize,
-    /// Number of discrete actions.
+    /// Number of actions the planner chooses among: the discrete actions, or the raw
+    /// candidates.
     pub n_actions: usize,
     /// Bins per dimension when the env's Box actions were discretized.
     pub action_bins: Option<usize>,
+    /// What the action branch reads (`action_input`; absent for one-hot actions, as in
+    /// every spec written before raw actions existed).
+    #[serde(default, skip_serializing_if = "ActionInput::is_one_hot")]
+    pub action_input: ActionInput,
     /// The network.
     pub network: BranchNetConfig,
     /// Direct or residual.
@@ -224,11 +409,29 @@ impl DynamicsSpec {
                 self.latent_dim
             ));
         }
-        if a_in != self.n_actions || self.n_actions == 0 {
-            return Err(format!(
-                "n_actions is {} but the action branch takes {a_in} inputs",
-                self.n_actions
-            ));
+        if self.n_actions == 0 {
+            return Err("n_actions must be at least 1".into());
+        }
+        self.action_input.validate(self.n_actions)?;
+        match &self.action_input {
+            ActionInput::OneHot if a_in != self.n_actions => {
+                return Err(format!(
+                    "n_actions is {} but the action branch takes {a_in} inputs",
+                    self.n_actions
+                ));
+            }
+            ActionInput::Raw { dim, .. } if a_in != *dim => {
+                return Err(format!(
+                    "action_input.dim is {dim} but the action branch takes {a_in} inputs"
+                ));
+            }
+            ActionInput::Raw { .. } if self.action_bins.is_some() => {
+                return Err(
+                    "action_bins is set, but a discretized env has discrete actions, not raw ones"
+                        .into(),
+                );
+            }
+            _ => {}
         }
         if self.action_bins == Some(0) || self.action_bins == Some(1) {
             return Err("action_bins must be at least 2 (or null)".into());
@@ -284,13 +487,49 @@ fn one_hot(n: usize) -> Matrix<f32> {
 }
 
 impl LatentDynamics {
-    /// Freeze a trained network.
+    /// Freeze a trained network, its action branch evaluated once for every planning
+    /// action ([`ActionInput::planning_inputs`]).
     pub fn new(spec: DynamicsSpec, net: &BranchNet<f32>) -> Self {
-        let frozen = FrozenBranchNet::new(net, &one_hot(spec.n_actions));
+        let frozen = FrozenBranchNet::new(net, &spec.action_input.planning_inputs(spec.n_actions));
         LatentDynamics {
             spec,
             net: frozen,
             out: Matrix::default(),
+        }
+    }
+
+    /// The env action that planning action `k` stands for: the discrete action `k`, or
+    /// the `k`-th raw candidate.
+    pub fn action(&self, k: usize) -> SpaceSample {
+        match &self.spec.action_input {
+            ActionInput::OneHot => SpaceSample::Discrete(k),
+            ActionInput::Raw { candidates, .. } => SpaceSample::Continuous(candidates[k].clone()),
+        }
+    }
+
+    /// Check that the model's actions are actions of an env with this action space: as
+    /// many discrete actions, or Box actions of the same size that hold every candidate.
+    pub fn check_action_space(&self, space: &Space) -> Result<()> {
+        let mismatch =
+            |reason: String| MadError::mismatch("the dynamics model and the env", reason);
+        match (&self.spec.action_input, space) {
+            (ActionInput::OneHot, Space::Discrete { n }) if *n == self.spec.n_actions => Ok(()),
+            (ActionInput::OneHot, _) => Err(mismatch(format!(
+                "the dynamics model knows {} discrete actions but the env's action space is {space}",
+                self.spec.n_actions
+            ))),
+            (ActionInput::Raw { dim, candidates }, Space::Box { .. }) if space.flat_dim() == *dim => {
+                match candidates.iter().position(|c| !space.contains(c)) {
+                    None => Ok(()),
+                    Some(k) => Err(mismatch(format!(
+                        "planning candidate {k} ({:?}) lies outside the env's action space {space}",
+                        candidates[k]
+                    ))),
+                }
+            }
+            (ActionInput::Raw { dim, .. }, _) => Err(mismatch(format!(
+                "the dynamics model takes actions of {dim} values but the env's action space is {space}"
+            ))),
         }
     }
 
@@ -324,14 +563,12 @@ impl LatentDynamics {
         &self.out
     }
 
-    /// Next embeddings for rows `z` under actions `actions` (one per row).
+    /// Next embeddings for rows `z` under planning actions `actions` (one per row).
     pub fn step(&mut self, z: &Matrix<f32>, actions: &[usize]) -> &Matrix<f32> {
         let f = self.net.forward(z, actions);
         self.out.copy_from(f);
         if self.spec.output == DynamicsOutput::Residual {
-            for (o, &zi) in self.out.as_mut_slice().iter_mut().zip(z.as_slice()) {
-                *o += zi;
-            }
+            add_residual(&mut self.out, z);
         }
         &self.out
     }
@@ -350,6 +587,87 @@ pub struct DynamicsSummary {
     pub h_step_mse: Option<f64>,
     /// Step resumed from.
     pub resumed_from: usize,
+}
+
+/// `pred += z`: the residual form's next embedding from its predicted step.
+fn add_residual(pred: &mut Matrix<f32>, z: &Matrix<f32>) {
+    for (p, &zi) in pred.as_mut_slice().iter_mut().zip(z.as_slice()) {
+        *p += zi;
+    }
+}
+
+/// How ρ reads the dataset's actions, checked against its action space: the spec's
+/// [`ActionInput`] and the number of planning actions (a raw model's candidates come
+/// from [`candidate_grid`] over the action space with `planning_bins` per dimension).
+fn action_input_for(dataset: &Dataset, planning_bins: usize) -> Result<(ActionInput, usize)> {
+    let bad =
+        |reason: String| MadError::input(format!("the {} dataset", dataset.meta.env_id), reason);
+    let space = &dataset.meta.action_space;
+    match (dataset.actions(), space) {
+        (Actions::Discrete(a), Space::Discrete { n }) => {
+            if let Some(r) = a
+                .iter()
+                .position(|&x| usize::try_from(x).map_or(true, |x| x >= *n))
+            {
+                return Err(bad(format!("action row {r} is {}, outside {space}", a[r])));
+            }
+            Ok((ActionInput::OneHot, *n))
+        }
+        (Actions::Continuous { dim, values }, Space::Box { .. }) => {
+            if *dim == 0 || *dim != space.flat_dim() {
+                return Err(bad(format!(
+                    "has actions of {dim} values, but its action space {space} has {}",
+                    space.flat_dim()
+                )));
+            }
+            if let Some(i) = values.iter().position(|v| !v.is_finite()) {
+                return Err(bad(format!(
+                    "action row {}, column {} is {} (actions must be finite)",
+                    i / dim,
+                    i % dim,
+                    values[i]
+                )));
+            }
+            let candidates = candidate_grid(space, planning_bins)?;
+            let n_actions = candidates.len();
+            Ok((
+                ActionInput::Raw {
+                    dim: *dim,
+                    candidates,
+                },
+                n_actions,
+            ))
+        }
+        (Actions::Discrete(_), _) => Err(bad(format!(
+            "has discrete actions, but its action space is {space}"
+        ))),
+        (Actions::Continuous { dim, .. }, _) => Err(bad(format!(
+            "has actions of {dim} values, but its action space is {space}"
+        ))),
+    }
+}
+
+/// Write the action branch's input for dataset row `row` into `out`: the one-hot row of a
+/// discrete action, or the raw action vector.
+fn write_action_input(actions: &Actions, row: usize, out: &mut [f32]) {
+    match actions {
+        Actions::Discrete(a) => {
+            out.fill(0.0);
+            out[a[row] as usize] = 1.0;
+        }
+        Actions::Continuous { dim, values } => {
+            out.copy_from_slice(&values[row * dim..(row + 1) * dim]);
+        }
+    }
+}
+
+/// The action branch's input for dataset rows `rows`, one row each, `width` wide.
+fn action_inputs(actions: &Actions, rows: &[usize], width: usize) -> Matrix<f32> {
+    let mut m = Matrix::zeros(rows.len(), width);
+    for (j, &r) in rows.iter().enumerate() {
+        write_action_input(actions, r, m.row_mut(j));
+    }
+    m
 }
 
 /// Transitions (row t → t + 1) of the given trajectories.
@@ -394,19 +712,9 @@ pub fn train(
             ),
         ));
     }
-    let actions = match dataset.actions() {
-        Actions::Discrete(a) => a,
-        Actions::Continuous { .. } => {
-            return Err(MadError::input(
-                format!("the {} dataset", dataset.meta.env_id),
-                "has continuous actions; the dynamics model takes discrete ones (collect with discretized actions)",
-            ))
-        }
-    };
-    let n_actions = match dataset.meta.action_space {
-        mad_envs::Space::Discrete { n } => n,
-        _ => unreachable!("discrete actions come with a discrete space"),
-    };
+    // One-hot discrete actions, or raw Box actions with a grid of planning candidates.
+    let (action_input, n_actions) = action_input_for(dataset, config.planning_bins)?;
+    let action_width = action_input.width(n_actions);
 
     // Encode every observation once: φ is frozen.
     let codes = embedding.encode(dataset.observations())?;
@@ -433,7 +741,8 @@ pub fn train(
         latent_dim: d,
         n_actions,
         action_bins: dataset.meta.action_bins,
-        network: config.network(d, n_actions),
+        action_input,
+        network: config.network(d, action_width),
         output: config.output,
     };
     let mut rng = stream(seed, Stream::Buffer);
@@ -459,7 +768,7 @@ pub fn train(
         .iter()
         .map(|b| Worker {
             z: Matrix::zeros(b.len(), d),
-            a: Matrix::zeros(b.len(), n_actions),
+            a: Matrix::zeros(b.len(), action_width),
             target: Matrix::zeros(b.len(), d),
             pred: Matrix::default(),
             grad: Matrix::zeros(0, 0),
@@ -477,12 +786,11 @@ pub fn train(
             *r = train_rows[rng.random_range(0..train_rows.len())];
         }
         for (wk, block) in workers.iter_mut().zip(&blocks) {
-            wk.a.as_mut_slice().fill(0.0);
             for (j, b) in block.clone().enumerate() {
                 let row = batch_rows[b];
                 wk.z.row_mut(j).copy_from_slice(codes.row(row));
                 wk.target.row_mut(j).copy_from_slice(codes.row(row + 1));
-                wk.a.row_mut(j)[actions[row] as usize] = 1.0;
+                write_action_input(dataset.actions(), row, wk.a.row_mut(j));
             }
         }
 
@@ -490,9 +798,7 @@ pub fn train(
         let losses = rho.gradients(&mut workers, |net, wk| {
             wk.pred.copy_from(net.forward(&wk.z, &wk.a));
             if residual {
-                for (p, &z) in wk.pred.as_mut_slice().iter_mut().zip(wk.z.as_slice()) {
-                    *p += z;
-                }
+                add_residual(&mut wk.pred, &wk.z);
             }
             let l = mse(&wk.pred, &wk.target, &mut wk.grad);
             let scale = wk.scale;
@@ -509,13 +815,12 @@ pub fn train(
         if schedule.log_due(done) {
             last_loss = interval_loss / interval_steps as f64;
             (interval_loss, interval_steps) = (0.0, 0);
-            let mut model = LatentDynamics::new(spec.clone(), &rho.master);
             (one_step, h_step) = held_out_errors(
                 dataset,
                 &codes,
-                actions,
                 &held_rows,
-                &mut model,
+                &mut rho.master.clone(),
+                residual,
                 config.eval_horizon,
             );
             metrics.push(DynamicsMetrics {
@@ -556,19 +861,21 @@ pub fn train(
 
 /// Mean squared error per latent dimension of one-step predictions on `rows`, and of
 /// `horizon`-step open-loop rollouts from the rows where the trajectory is long enough
-/// (at most 2 000 of each, in a fixed order).
+/// (at most 2 000 of each, in a fixed order). The network reads the dataset's own actions
+/// (one-hot or raw), so raw models are measured on the actions taken, not on candidates.
 fn held_out_errors(
     dataset: &Dataset,
     codes: &Matrix<f32>,
-    actions: &[i64],
     rows: &[usize],
-    model: &mut LatentDynamics,
+    net: &mut BranchNet<f32>,
+    residual: bool,
     horizon: usize,
 ) -> (Option<f64>, Option<f64>) {
     if rows.is_empty() {
         return (None, None);
     }
     let d = codes.cols();
+    let action_width = net.right.config().sizes[0];
     let take: Vec<usize> = rows
         .iter()
         .step_by(rows.len().div_ceil(2000))
@@ -590,8 +897,16 @@ fn held_out_errors(
         }
         s / (rs.len() * d) as f64
     };
-    let a: Vec<usize> = take.iter().map(|&r| actions[r] as usize).collect();
-    let one = mse_rows(model.step(&gather(&take), &a), &take, 1);
+    // ρ's next embeddings of `z` under the actions of dataset rows `rs`.
+    let mut predict = |z: &Matrix<f32>, rs: &[usize]| {
+        let a = action_inputs(dataset.actions(), rs, action_width);
+        let mut next = net.forward(z, &a).clone();
+        if residual {
+            add_residual(&mut next, z);
+        }
+        next
+    };
+    let one = mse_rows(&predict(&gather(&take), &take), &take, 1);
     // Rows whose trajectory has `horizon` more transitions.
     let end_of = |r: usize| {
         let k = dataset.ends().partition_point(|&e| e <= r);
@@ -607,9 +922,8 @@ fn held_out_errors(
     }
     let mut z = gather(&starts);
     for h in 0..horizon {
-        let a: Vec<usize> = starts.iter().map(|&r| actions[r + h] as usize).collect();
-        let next = model.step(&z, &a).clone();
-        z = next;
+        let rows_h: Vec<usize> = starts.iter().map(|&r| r + h).collect();
+        z = predict(&z, &rows_h);
     }
     (Some(one), Some(mse_rows(&z, &starts, horizon)))
 }

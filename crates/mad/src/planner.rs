@@ -8,6 +8,12 @@
 //! of a sequence drawn with probability ∝ exp(−score / T) (softmin, the authors' code with
 //! T = 0.01); replan.
 //!
+//! **Actions.** The planner samples indices `0..n_actions` of ρ's planning actions: the
+//! discrete actions, or for a Box action space the candidates ρ stores
+//! ([`crate::dynamics::ActionInput::Raw`]: by default 11 values per dimension, the authors'
+//! 11 torques −2 to 2 by 0.4 on Pendulum). [`PlanDistPolicy`] turns the chosen index into
+//! the env's action.
+//!
 //! The authors' code never reset its running sum between sequences, so only the first
 //! sampled sequence's score was right; this is the paper's algorithm (`docs/deviations.md`).
 //!
@@ -130,7 +136,7 @@ pub struct PlanDist {
 }
 
 impl PlanDist {
-    /// A planner over `n_actions` discrete actions.
+    /// A planner over `n_actions` actions (ρ's planning actions, by index).
     pub fn new(config: PlannerConfig, n_actions: usize) -> Result<Self> {
         config.validate(n_actions)?;
         Ok(PlanDist {
@@ -217,7 +223,7 @@ impl PlanDist {
     }
 
     /// One decision: the action to take in state `obs` (the goals set by
-    /// [`PlanDist::set_goals`]). Returns the chosen action and its sequence's score.
+    /// [`PlanDist::set_goals`]). Returns the chosen action's index and its sequence's score.
     pub fn decide(
         &mut self,
         embedding: &mut Embedding,
@@ -359,10 +365,12 @@ impl Policy for PlanDistPolicy {
             .ok_or_else(|| MadError::input("Plan-Dist", "needs a goal for every episode"))?;
         self.planner.set_goals(&mut self.embedding, goal)
     }
+    /// The first action of the chosen sequence: `SpaceSample::Discrete` for a one-hot
+    /// model, the candidate vector (`SpaceSample::Continuous`) for a raw one.
     fn act(&mut self, obs: &[f32], rng: &mut Rng) -> Result<SpaceSample> {
         let (action, _) = self
             .planner
             .decide(&mut self.embedding, &mut self.dynamics, obs, rng)?;
-        Ok(SpaceSample::Discrete(action))
+        Ok(self.dynamics.action(action))
     }
 }

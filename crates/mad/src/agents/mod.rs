@@ -121,7 +121,7 @@ impl AgentSpec {
 pub fn load_policy(dir: &Path) -> Result<Box<dyn Policy + Send>> {
     let spec: AgentSpec = crate::io::read_model_spec(dir, SPEC_FILE, "agent")?;
     spec.validate()
-        .map_err(|reason| MadError::bad_file(&dir.join(SPEC_FILE), reason))?;
+        .map_err(|reason| MadError::bad_file(dir.join(SPEC_FILE), reason))?;
     Ok(match spec.algo {
         Algo::Ddqn => Box::new(ddqn::GreedyQ::load(dir, spec)?),
         Algo::Ddpg => Box::new(ddpg::DeterministicActor::load(dir, spec)?),
