@@ -296,6 +296,7 @@ pub fn read_episodes(dir: &Path) -> anyhow::Result<Vec<EpisodeRow>> {
 fn plot_cmd(args: &PlotArgs) -> anyhow::Result<()> {
     anyhow::ensure!(args.window >= 1, "--window must be at least 1");
     let mut curves = Vec::new();
+    let mut summaries = Vec::new();
     for spec in &args.runs {
         let (label, dirs) = spec
             .split_once('=')
@@ -308,7 +309,15 @@ fn plot_cmd(args: &PlotArgs) -> anyhow::Result<()> {
             runs.iter().all(|r| !r.is_empty()),
             "--run {spec:?}: a run has no finished episode"
         );
+        summaries.push(summarize(label, &runs));
         curves.push(Curve::of_runs(label, &runs, args.window));
+    }
+    println!(
+        "{:<16} {:>5} {:>26} {:>26}",
+        "curve", "runs", "mean return, all episodes", "mean return, last 100"
+    );
+    for s in &summaries {
+        println!("{s}");
     }
     let fig = Curves {
         title: args.title.clone().unwrap_or_else(|| "return".into()),
@@ -318,6 +327,49 @@ fn plot_cmd(args: &PlotArgs) -> anyhow::Result<()> {
     render_figure(&args.out, (900, 520), &fig)?;
     println!("wrote {}", args.out.display());
     Ok(())
+}
+
+/// A curve's figures over its runs: mean ± std over seeds of each run's mean return over
+/// all episodes (the paper's claim is learning speed) and over its last 100.
+struct Summary {
+    label: String,
+    runs: usize,
+    all: (f64, f64),
+    last_100: (f64, f64),
+}
+
+fn mean_std(xs: &[f64]) -> (f64, f64) {
+    let n = xs.len() as f64;
+    let mean = xs.iter().sum::<f64>() / n;
+    (
+        mean,
+        (xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / n).sqrt(),
+    )
+}
+
+fn summarize(label: &str, runs: &[Vec<EpisodeRow>]) -> Summary {
+    let all: Vec<f64> = runs.iter().map(|r| mean_of_last(r, r.len())).collect();
+    let last: Vec<f64> = runs.iter().map(|r| mean_of_last(r, 100)).collect();
+    Summary {
+        label: label.into(),
+        runs: runs.len(),
+        all: mean_std(&all),
+        last_100: mean_std(&last),
+    }
+}
+
+impl std::fmt::Display for Summary {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let cell = |(m, s): (f64, f64)| format!("{m:.2} ± {s:.2}");
+        write!(
+            f,
+            "{:<16} {:>5} {:>26} {:>26}",
+            self.label,
+            self.runs,
+            cell(self.all),
+            cell(self.last_100)
+        )
+    }
 }
 
 /// One labelled curve: the `window`-episode moving average of the env return against env

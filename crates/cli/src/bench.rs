@@ -29,6 +29,31 @@ pub enum BenchCommand {
     Plan(PlanBenchArgs),
     /// Embedding training steps/s with the paper's preset (sampling included).
     Embed(EmbedBenchArgs),
+    /// DDQN and DDPG training env steps/s with the paper's settings, optionally beside
+    /// Stable-Baselines3 with the same networks and schedule.
+    Agents(AgentBenchArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct AgentBenchArgs {
+    /// Env steps to train each agent for (one gradient step per env step from the 100th).
+    #[arg(long, default_value_t = 20_000)]
+    steps: usize,
+    /// DDQN's env.
+    #[arg(long, default_value = "CartPole-v1")]
+    dqn_env: String,
+    /// DDPG's env.
+    #[arg(long, default_value = "Pendulum-v1")]
+    ddpg_env: String,
+    /// Also run Stable-Baselines3's DQN and DDPG (python + stable-baselines3) and print ratios.
+    #[arg(long)]
+    sb3: bool,
+    /// The Python interpreter with stable-baselines3.
+    #[arg(long, default_value = "python3")]
+    python: PathBuf,
+    /// The Python side's script.
+    #[arg(long, default_value = "bench/sb3_agents.py")]
+    sb3_script: PathBuf,
 }
 
 #[derive(Debug, Args)]
@@ -96,6 +121,7 @@ pub fn run(cmd: &BenchCommand) -> anyhow::Result<()> {
         BenchCommand::Data(args) => data(args),
         BenchCommand::Plan(args) => plan(args),
         BenchCommand::Embed(args) => embed(args),
+        BenchCommand::Agents(args) => agents(args),
     }
 }
 
@@ -372,6 +398,92 @@ fn embed(args: &EmbedBenchArgs) -> anyhow::Result<()> {
             torch[0] * 1e3,
             torch[0] * 1e3 / ms
         );
+    }
+    Ok(())
+}
+
+fn agents(args: &AgentBenchArgs) -> anyhow::Result<()> {
+    use mad::agents::{ddpg, ddqn};
+    use mad::run::RunDir;
+    anyhow::ensure!(
+        args.steps > 100,
+        "--steps must exceed the 100 steps before learning starts"
+    );
+    let tmp = std::env::temp_dir().join(format!("mad-bench-agents-{}", std::process::id()));
+    let time = |f: &mut dyn FnMut(RunDir) -> mad::Result<mad::agents::TrainSummary>,
+                name: &str|
+     -> anyhow::Result<f64> {
+        let dir = tmp.join(name);
+        let start = Instant::now();
+        f(RunDir::open(&dir, mad::run::Existing::Overwrite)?)?;
+        let secs = start.elapsed().as_secs_f64();
+        std::fs::remove_dir_all(&dir).ok();
+        Ok(args.steps as f64 / secs)
+    };
+    let mut dqn_config = ddqn::DdqnConfig::paper(args.steps);
+    dqn_config.schedule.checkpoint_every = None;
+    let mut dqn_env = crate::envs_cmd::make_env(&args.dqn_env, None)?;
+    let ours_dqn = time(
+        &mut |run| ddqn::train(&mut dqn_env, &dqn_config, 0, run, |_| {}),
+        "ddqn",
+    )?;
+    let mut ddpg_config = ddpg::DdpgConfig::paper(args.steps);
+    ddpg_config.schedule.checkpoint_every = None;
+    let mut ddpg_env = crate::envs_cmd::make_env(&args.ddpg_env, None)?;
+    let ours_ddpg = time(
+        &mut |run| ddpg::train(&mut ddpg_env, &ddpg_config, 0, run, |_| {}),
+        "ddpg",
+    )?;
+    std::fs::remove_dir_all(&tmp).ok();
+    let sb3 = if args.sb3 {
+        let out = std::process::Command::new(&args.python)
+            .arg(&args.sb3_script)
+            .args(["--steps", &args.steps.to_string()])
+            .args(["--dqn-env", &args.dqn_env, "--ddpg-env", &args.ddpg_env])
+            .output()
+            .with_context(|| {
+                format!(
+                    "running {} {}",
+                    args.python.display(),
+                    args.sb3_script.display()
+                )
+            })?;
+        if !out.status.success() {
+            anyhow::bail!(
+                "the Stable-Baselines3 side failed (is it installed? `pip install torch gymnasium stable-baselines3`, or pass --python):\n{}",
+                String::from_utf8_lossy(&out.stderr).trim()
+            );
+        }
+        let v: serde_json::Value =
+            serde_json::from_slice(&out.stdout).context("parsing the Python side's JSON")?;
+        Some(v)
+    } else {
+        None
+    };
+    println!(
+        "training env steps/s, one thread, {} steps, batch 100, one gradient step per env step",
+        args.steps
+    );
+    print!("{:<24} {:>12}", "agent", "mad");
+    if sb3.is_some() {
+        print!(" {:>12} {:>8}", "sb3", "ratio");
+    }
+    println!();
+    for (name, env, ours, key) in [
+        ("DDQN", &args.dqn_env, ours_dqn, "dqn"),
+        ("DDPG", &args.ddpg_env, ours_ddpg, "ddpg"),
+    ] {
+        print!("{:<24} {ours:>12.0}", format!("{name} {env}"));
+        if let Some(v) = &sb3 {
+            let theirs = v[key]
+                .as_f64()
+                .context("the Python side's JSON lacks a rate")?;
+            print!(" {theirs:>12.0} {:>7.1}x", ours / theirs);
+        }
+        println!();
+    }
+    if let Some(v) = &sb3 {
+        println!("reference: {}", v["versions"]);
     }
     Ok(())
 }
