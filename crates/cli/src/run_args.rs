@@ -52,6 +52,7 @@ pub fn hint(err: &anyhow::Error) -> Option<String> {
             "dynamics" => {
                 "train one with `mad dynamics train --data FILE --embedding DIR --out DIR`".into()
             }
+            "agent" => "train one with `mad agent train --algo ddqn --env ID --out DIR`".into(),
             _ => return None,
         },
         MadError::InvalidSetting { .. } => {
