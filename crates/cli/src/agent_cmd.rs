@@ -464,6 +464,8 @@ impl Figure for Curves {
             .configure_mesh()
             .x_desc("env steps")
             .y_desc(format!("return ({}-episode moving average)", self.window))
+            .x_label_formatter(&|x| format!("{x:.0}"))
+            .y_label_formatter(&|y| format!("{y:.0}"))
             .label_style(("sans-serif", 13))
             .draw()?;
         let colors = [
