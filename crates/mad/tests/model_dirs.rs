@@ -1,8 +1,10 @@
 //! Model directories written by training, then damaged the way users damage them: edited
 //! JSON fields, truncated or rewritten safetensors, missing files. Loading must answer
 //! every one with an error or a model that works — never a panic — and a model that
-//! loads must encode, step and plan without panicking either.
+//! loads must encode, step and plan without panicking either. Trained agents' directories
+//! (`agent.json` and weights) get the same treatment: a policy that loads must act.
 
+use mad::agents::{ddpg, ddqn, load_policy};
 use mad::data::collect::{collect, CollectConfig};
 use mad::data::Dataset;
 use mad::dynamics::{DynamicsConfig, DynamicsPreset, LatentDynamics};
@@ -293,6 +295,88 @@ fn named_defects_are_clear_errors() {
     assert!(e.contains("embedding.json"), "{e}");
     let e = Embedding::load(&dir.join("nope")).unwrap_err().to_string();
     assert!(e.contains("does not exist"), "{e}");
+}
+
+/// A DDQN (CartPole-v0) and a DDPG (Pendulum-v0) agent directory, trained briefly once.
+fn agents() -> &'static (PathBuf, PathBuf) {
+    static AGENTS: OnceLock<(PathBuf, PathBuf)> = OnceLock::new();
+    AGENTS.get_or_init(|| {
+        let (q, actor) = (tmp("agent-ddqn"), tmp("agent-ddpg"));
+        let mut config = ddqn::DdqnConfig::paper(300);
+        config.schedule.checkpoint_every = None;
+        let mut env = mad::envs::make("CartPole-v0").unwrap();
+        ddqn::train(&mut env, &config, 0, RunDir::fresh(&q).unwrap(), |_| {}).unwrap();
+        let mut config = ddpg::DdpgConfig::paper(300);
+        config.schedule.checkpoint_every = None;
+        let mut env = mad::envs::make("Pendulum-v0").unwrap();
+        ddpg::train(&mut env, &config, 0, RunDir::fresh(&actor).unwrap(), |_| {}).unwrap();
+        (q, actor)
+    })
+}
+
+/// Load an agent directory and act once, the way `evaluate` would; a panic is a failure.
+fn agent_loads_without_panic(dir: &Path) -> Result<(), String> {
+    catch_unwind(AssertUnwindSafe(|| {
+        if let Ok(mut policy) = load_policy(dir) {
+            let spec: Value =
+                serde_json::from_str(&std::fs::read_to_string(dir.join("agent.json")).unwrap())
+                    .unwrap();
+            let w = spec["obs_dim"].as_u64().unwrap() as usize;
+            let mut rng = Rng::seed_from_u64(0);
+            policy
+                .act(&vec![0.5; w], &mut rng)
+                .expect("a loaded policy acts");
+            let _ = policy.act(&vec![0.5; w + 1], &mut rng);
+        }
+    }))
+    .map_err(|e| {
+        e.downcast_ref::<String>()
+            .cloned()
+            .or_else(|| e.downcast_ref::<&str>().map(|s| s.to_string()))
+            .unwrap_or_default()
+    })
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 200, ..ProptestConfig::default() })]
+
+    #[test]
+    fn edited_agent_specs_and_damaged_agent_weights_never_panic(
+        which in 0u8..2,
+        weights in any::<bool>(),
+        pick in any::<prop::sample::Index>(),
+        kind in any::<u8>(),
+        x in -3i64..200,
+        flips in prop::collection::vec((any::<prop::sample::Index>(), any::<u8>()), 0..8),
+    ) {
+        let (q, actor) = agents();
+        let (model, weights_file) = if which == 0 { (q, "q.safetensors") } else { (actor, "actor.safetensors") };
+        let dir = tmp(&format!("agent-{which}-{weights}-{kind}-{x}-{}-{}", pick.index(1 << 20), flips.len()));
+        copy_dir(model, &dir);
+        if weights {
+            let path = dir.join(weights_file);
+            let mut bytes = std::fs::read(&path).unwrap();
+            for (i, b) in &flips {
+                let i = i.index(bytes.len());
+                bytes[i] ^= b | 1;
+            }
+            if flips.is_empty() {
+                bytes.truncate(pick.index(bytes.len()));
+            }
+            std::fs::write(&path, &bytes).unwrap();
+        } else {
+            let path = dir.join("agent.json");
+            let mut v: Value = serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+            let mut paths = Vec::new();
+            leaf_paths(&v, &mut Vec::new(), &mut paths);
+            let p = pick.get(&paths).clone();
+            mutate(&mut v, &p, kind, x);
+            std::fs::write(&path, v.to_string()).unwrap();
+        }
+        let r = agent_loads_without_panic(&dir);
+        let _ = std::fs::remove_dir_all(&dir);
+        prop_assert!(r.is_ok(), "damaged agent directory panicked: {}", r.unwrap_err());
+    }
 }
 
 proptest! {

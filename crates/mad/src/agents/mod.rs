@@ -103,6 +103,23 @@ impl AgentSpec {
             ));
         }
         let out = *sizes.last().expect("validated");
+        if let Space::Box { low, high, shape } = &self.action_space {
+            if low.len() != high.len() || shape.iter().product::<usize>() != low.len() {
+                return Err(format!(
+                    "the action space's bounds ({} and {} values) do not match its shape {shape:?}",
+                    low.len(),
+                    high.len()
+                ));
+            }
+            if let Some(i) = (0..low.len())
+                .find(|&i| !(low[i].is_finite() && high[i].is_finite() && low[i] <= high[i]))
+            {
+                return Err(format!(
+                    "action bounds [{}, {}] of dimension {i} are not a finite interval",
+                    low[i], high[i]
+                ));
+            }
+        }
         match (self.algo, &self.action_space) {
             (Algo::Ddqn, Space::Discrete { n }) if out == *n => Ok(()),
             (Algo::Ddpg, Space::Box { low, .. }) if out == low.len() => Ok(()),
