@@ -63,15 +63,49 @@ pub fn expm1_f32<const FMA: bool>(x: f32) -> f32 {
     fma(two_n, q, two_n - 1.0)
 }
 
-#[multiversion::multiversion(targets(
-    "x86_64+avx512f+avx512vl+avx512dq+avx512bw+avx2+fma",
-    "x86_64+avx2+fma"
-))]
+/// Apply `act` to `f32`s with the widest vectors the CPU has.
+///
+/// The `multiversion` crate compiles an AVX-512 clone only for Ice Lake's feature set
+/// (VBMI, GFNI, ...: it avoids Skylake's AVX-512 clock penalty), so on Skylake-class Xeons
+/// like our CI machines its dispatch picks AVX2; for this elementwise kernel AVX-512 is
+/// 2× faster there, so it is dispatched by hand first.
 fn activate_f32(act: Activation, xs: &mut [f32]) {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx512f")
+        && std::arch::is_x86_feature_detected!("avx512vl")
+        && std::arch::is_x86_feature_detected!("avx512dq")
+        && std::arch::is_x86_feature_detected!("avx512bw")
+        && std::arch::is_x86_feature_detected!("fma")
+    {
+        // SAFETY: the CPU has every feature `activate_f32_avx512` is compiled for (checked
+        // just above), which is all that calling a `#[target_feature]` function requires.
+        #[allow(unsafe_code)]
+        unsafe {
+            activate_f32_avx512(act, xs)
+        };
+        return;
+    }
+    activate_f32_avx2(act, xs);
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512vl,avx512dq,avx512bw,avx2,fma")]
+fn activate_f32_avx512(act: Activation, xs: &mut [f32]) {
+    activate_f32_with::<true>(act, xs);
+}
+
+#[multiversion::multiversion(targets("x86_64+avx2+fma"))]
+fn activate_f32_avx2(act: Activation, xs: &mut [f32]) {
     #[multiversion::target::target_cfg(target_feature = "fma")]
     const FMA: bool = true;
     #[multiversion::target::target_cfg(not(target_feature = "fma"))]
     const FMA: bool = false;
+    activate_f32_with::<FMA>(act, xs);
+}
+
+/// The elementwise loops, inlined into each target's clone.
+#[inline(always)]
+fn activate_f32_with<const FMA: bool>(act: Activation, xs: &mut [f32]) {
     let expm1_f32 = expm1_f32::<FMA>;
     let (sa, s) = ((SELU_SCALE * SELU_ALPHA) as f32, SELU_SCALE as f32);
     match act {
@@ -194,6 +228,26 @@ mod tests {
         }
         assert!(expm1_f32::<FMA>(f32::NAN).is_nan(), "NaN must propagate");
         assert_eq!(expm1_f32::<FMA>(f32::NEG_INFINITY), -1.0);
+    }
+
+    #[test]
+    fn every_dispatched_clone_computes_the_same_bits() {
+        let xs: Vec<f32> = (0..4099)
+            .map(|i| (i as f32 - 2049.0) * 0.013)
+            .chain([f32::NAN, -1e4, 1e4, 0.0, -0.0])
+            .collect();
+        for act in [
+            Activation::Selu,
+            Activation::Elu,
+            Activation::Tanh,
+            Activation::Relu,
+        ] {
+            let (mut a, mut b) = (xs.clone(), xs.clone());
+            activate_f32(act, &mut a);
+            activate_f32_avx2(act, &mut b);
+            let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&a), bits(&b), "{act:?}");
+        }
     }
 
     #[test]
