@@ -30,6 +30,9 @@ pub struct RolloutArgs {
     /// Override the registered time limit.
     #[arg(long)]
     max_steps: Option<usize>,
+    /// Run the greedy policy of a trained agent (`mad agent train`) instead of `--policy`.
+    #[arg(long, value_name = "DIR")]
+    agent: Option<std::path::PathBuf>,
 }
 
 /// What one episode produced.
@@ -110,10 +113,21 @@ pub fn run(args: &RolloutArgs) -> anyhow::Result<()> {
         anyhow::bail!("--episodes must be at least 1");
     }
     let mut env = crate::envs_cmd::make_env(&args.env, args.max_steps)?;
-    let mut policy = match args.policy {
-        PolicyKind::Random => RandomPolicy::new(env.spec().action_space.clone()),
+    let mut policy: Box<dyn Policy> = match (&args.agent, args.policy) {
+        (Some(dir), _) => {
+            let spec = mad::agents::load_spec(dir)?;
+            anyhow::ensure!(
+                spec.env_id == env.spec().id,
+                "the agent in {} was trained on {}, not {}",
+                dir.display(),
+                spec.env_id,
+                env.spec().id
+            );
+            mad::agents::load_policy(dir)?
+        }
+        (None, PolicyKind::Random) => Box::new(RandomPolicy::new(env.spec().action_space.clone())),
     };
-    let results = rollouts(&mut env, &mut policy, args.episodes, args.seed)?;
+    let results = rollouts(&mut env, policy.as_mut(), args.episodes, args.seed)?;
     report(&env.spec().id, &results);
     Ok(())
 }

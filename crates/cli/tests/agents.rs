@@ -46,6 +46,23 @@ fn a_run_writes_its_model_logs_and_curves_and_plot_prints_the_table() {
     );
     assert_eq!(metrics.lines().count(), 1 + 3, "a row every 1000 env steps");
 
+    // Its greedy policy runs where it was trained, and only there.
+    let out = ok(&[
+        "rollout",
+        "--env",
+        "CartPole-v0",
+        "--agent",
+        s(&run),
+        "--episodes",
+        "2",
+    ]);
+    assert!(out.contains("CartPole-v0: 2 episodes"), "{out}");
+    let err = fails(&["rollout", "--env", "Acrobot-v1", "--agent", s(&run)]);
+    assert!(
+        err.contains("trained on CartPole-v0, not Acrobot-v1"),
+        "{err}"
+    );
+
     // The directory is not reused silently.
     let err = fails(&[
         "agent",

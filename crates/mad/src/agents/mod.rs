@@ -130,15 +130,24 @@ impl AgentSpec {
     }
 }
 
+/// Read and check the spec of a trained agent's directory.
+///
+/// # Errors
+/// If the directory is missing or its `agent.json` is malformed.
+pub fn load_spec(dir: &Path) -> Result<AgentSpec> {
+    let spec: AgentSpec = crate::io::read_model_spec(dir, SPEC_FILE, "agent")?;
+    spec.validate()
+        .map_err(|reason| MadError::bad_file(dir.join(SPEC_FILE), reason))?;
+    Ok(spec)
+}
+
 /// Load the greedy policy of a trained agent's directory: argmax Q for DDQN, the actor
 /// without noise for DDPG.
 ///
 /// # Errors
 /// If the directory is missing, or its spec or weights are malformed.
 pub fn load_policy(dir: &Path) -> Result<Box<dyn Policy + Send>> {
-    let spec: AgentSpec = crate::io::read_model_spec(dir, SPEC_FILE, "agent")?;
-    spec.validate()
-        .map_err(|reason| MadError::bad_file(dir.join(SPEC_FILE), reason))?;
+    let spec = load_spec(dir)?;
     Ok(match spec.algo {
         Algo::Ddqn => Box::new(ddqn::GreedyQ::load(dir, spec)?),
         Algo::Ddpg => Box::new(ddpg::DeterministicActor::load(dir, spec)?),
