@@ -12,6 +12,8 @@ mod demo;
 mod dynamics_cmd;
 mod embed_cmd;
 mod envs_cmd;
+mod eval_cmd;
+mod gcsl_cmd;
 mod plan_cmd;
 mod plot;
 mod progress;
@@ -50,6 +52,11 @@ enum Command {
     /// Learning agents: DDQN and DDPG, with or without MAD reward shaping.
     #[command(subcommand)]
     Agent(agent_cmd::AgentCommand),
+    /// The offline baselines GCSL and GCSL-TVP.
+    #[command(subcommand)]
+    Gcsl(gcsl_cmd::GcslCommand),
+    /// Evaluate any set of policies on the same starts and goals (goal reaching).
+    Eval(eval_cmd::EvalArgs),
     /// Run a policy for some episodes and print each episode's return and length.
     Rollout(rollout::RolloutArgs),
     /// The end-to-end demo: collect, train φ and ρ, evaluate Plan-Dist (default: GridWorld-v0).
@@ -88,6 +95,8 @@ fn main() -> ExitCode {
         Command::Dynamics(cmd) => dynamics_cmd::run(&cmd),
         Command::Plan(cmd) => plan_cmd::run(&cmd),
         Command::Agent(cmd) => agent_cmd::run(&cmd),
+        Command::Gcsl(cmd) => gcsl_cmd::run(&cmd),
+        Command::Eval(args) => eval_cmd::run(&args),
         Command::Rollout(args) => rollout::run(&args),
         Command::Demo(args) => demo::run(&args),
         Command::Bench(cmd) => bench::run(&cmd),

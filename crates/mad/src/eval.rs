@@ -12,6 +12,7 @@
 //!   time limit; the figure that matters is the env's total reward per episode.
 //!
 //! A run spends a budget of episodes or of environment steps (the paper: 100 000 steps).
+//! [`evaluate`] gives every policy the same sequence of start states and goals.
 //! A summary over no episodes (say, the length of the successful ones when none
 //! succeeded) is absent, never 0.
 
@@ -67,6 +68,10 @@ pub struct EpisodeRecord {
     pub optimal_length: Option<u32>,
     /// Environment steps taken so far in the run, this episode included.
     pub env_steps: usize,
+    /// The start observation.
+    pub start: Vec<f32>,
+    /// The goal.
+    pub goal: Vec<f32>,
 }
 
 /// Run `policy` in `env` (a registered env with its episode limit) for `budget`.
@@ -78,6 +83,47 @@ pub fn run_episodes<E: GoalEnv + ?Sized>(
     policy: &mut dyn Policy,
     budget: Budget,
     rng: &mut Rng,
+    on_episode: impl FnMut(&EpisodeRecord),
+) -> Result<Vec<EpisodeRecord>> {
+    let rngs = Rngs {
+        episodes: rng,
+        policy: None,
+    };
+    run(env, env_id, policy, budget, rngs, on_episode)
+}
+
+/// [`run_episodes`] with the starts and goals drawn from `episodes_rng` and the policy's
+/// choices from `policy_rng`: policies run from the same `episodes_rng` state meet the
+/// same start states and goals, episode by episode, whatever they do.
+pub fn run_paired_episodes<E: GoalEnv + ?Sized>(
+    env: &mut E,
+    env_id: &EnvId,
+    policy: &mut dyn Policy,
+    budget: Budget,
+    episodes_rng: &mut Rng,
+    policy_rng: &mut Rng,
+    on_episode: impl FnMut(&EpisodeRecord),
+) -> Result<Vec<EpisodeRecord>> {
+    let rngs = Rngs {
+        episodes: episodes_rng,
+        policy: Some(policy_rng),
+    };
+    run(env, env_id, policy, budget, rngs, on_episode)
+}
+
+/// Where an evaluation's randomness comes from: starts and goals, and the policy's
+/// choices (the same stream when `policy` is `None`).
+struct Rngs<'a> {
+    episodes: &'a mut Rng,
+    policy: Option<&'a mut Rng>,
+}
+
+fn run<E: GoalEnv + ?Sized>(
+    env: &mut E,
+    env_id: &EnvId,
+    policy: &mut dyn Policy,
+    budget: Budget,
+    mut rngs: Rngs<'_>,
     mut on_episode: impl FnMut(&EpisodeRecord),
 ) -> Result<Vec<EpisodeRecord>> {
     budget.validate()?;
@@ -86,8 +132,12 @@ pub fn run_episodes<E: GoalEnv + ?Sized>(
     let mut records = Vec::new();
     let mut env_steps = 0;
     while !budget.spent(records.len(), env_steps) {
-        let obs = env.reset(rng);
-        let goal = fixed.clone().unwrap_or_else(|| env.sample_goal(rng));
+        let obs = env.reset(rngs.episodes);
+        let goal = fixed.clone().unwrap_or_else(|| env.sample_goal(rngs.episodes));
+        let rng = match rngs.policy.as_deref_mut() {
+            Some(r) => r,
+            None => &mut *rngs.episodes,
+        };
         let start = obs.clone();
         let rules = EpisodeRules {
             goal: Some(&goal),
@@ -113,6 +163,8 @@ pub fn run_episodes<E: GoalEnv + ?Sized>(
             },
             optimal_length: oracle.as_ref().and_then(|o| o.distance(&start, &goal)),
             env_steps,
+            start,
+            goal,
         };
         on_episode(&record);
         records.push(record);
@@ -139,8 +191,10 @@ pub struct PolicyResult {
     pub summary: GoalSummary,
 }
 
-/// Evaluate every policy in `policies` on `env` for `budget`, each from the evaluation
-/// stream of `seed`. `on_episode(label, record)` sees every episode.
+/// Evaluate every policy in `policies` on `env` for `budget`. Every policy meets the same
+/// start states and goals (drawn from `seed`'s evaluation stream, episode by episode) and
+/// makes its choices from its own copy of `seed`'s policy stream.
+/// `on_episode(label, record)` sees every episode.
 pub fn evaluate<E: GoalEnv + ?Sized>(
     env: &mut E,
     env_id: &EnvId,
@@ -164,12 +218,13 @@ pub fn evaluate<E: GoalEnv + ?Sized>(
     let mut results = Vec::with_capacity(policies.len());
     for p in policies.iter_mut() {
         let label = p.label.clone();
-        let episodes = run_episodes(
+        let episodes = run_paired_episodes(
             env,
             env_id,
             &mut *p.policy,
             budget,
             &mut stream(seed, Stream::Eval),
+            &mut stream(seed, Stream::Policy),
             |r| on_episode(&label, r),
         )?;
         results.push(PolicyResult {
@@ -242,6 +297,7 @@ pub fn summarize(records: &[EpisodeRecord]) -> GoalSummary {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use mad_envs::Env;
 
     fn record(success: bool, optimal: Option<u32>) -> EpisodeRecord {
         EpisodeRecord {
@@ -252,7 +308,53 @@ mod tests {
             env_return: -10.0,
             optimal_length: optimal,
             env_steps: 10,
+            start: vec![0.0, 0.0],
+            goal: vec![1.0, 1.0],
         }
+    }
+
+    /// Always the same action.
+    struct Constant;
+
+    impl Policy for Constant {
+        fn name(&self) -> String {
+            "constant".into()
+        }
+        fn act(&mut self, _obs: &[f32], _rng: &mut Rng) -> Result<mad_envs::SpaceSample> {
+            Ok(mad_envs::SpaceSample::Discrete(1))
+        }
+    }
+
+    #[test]
+    fn every_policy_meets_the_same_starts_and_goals() {
+        let id = EnvId::GridWorldV0;
+        let mut env = id.make().unwrap();
+        let mut random = crate::policy::RandomPolicy::new(env.spec().action_space.clone());
+        let mut constant = Constant;
+        let mut policies = [
+            NamedPolicy {
+                label: "random".into(),
+                policy: &mut random,
+            },
+            NamedPolicy {
+                label: "constant".into(),
+                policy: &mut constant,
+            },
+        ];
+        let results =
+            evaluate(&mut env, &id, &mut policies, Budget::EnvSteps(400), 3, |_, _| {}).unwrap();
+        let (a, b) = (&results[0].episodes, &results[1].episodes);
+        let n = a.len().min(b.len());
+        assert!(n >= 8, "{n} episodes");
+        for k in 0..n {
+            assert_eq!((&a[k].start, &a[k].goal), (&b[k].start, &b[k].goal), "episode {k}");
+        }
+        assert!(a[1..n].iter().any(|r| r.goal != a[0].goal), "goals vary");
+        // The policies did act differently.
+        assert_ne!(
+            a.iter().map(|r| r.final_distance).collect::<Vec<_>>(),
+            b.iter().map(|r| r.final_distance).collect::<Vec<_>>()
+        );
     }
 
     #[test]

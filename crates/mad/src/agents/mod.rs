@@ -6,6 +6,8 @@
 //! * [`shaping`]: potential-based reward shaping with the learned MAD (the paper's
 //!   "Reward Shaping" section: DDQN-PR, DDPG-PR), and the authors' MountainCar energy
 //!   shaping for data collection;
+//! * [`gcsl`]: the offline baselines GCSL and GCSL-TVP (Ghosh et al. 2021), trained by
+//!   hindsight relabelling on a dataset;
 //! * [`td`]: the TD target and losses value-based agents share;
 //! * [`episodes`]: the per-episode log (`episodes.csv`) both agents write.
 //!
@@ -18,6 +20,7 @@
 pub mod ddpg;
 pub mod ddqn;
 pub mod episodes;
+pub mod gcsl;
 pub mod shaping;
 pub mod td;
 
@@ -209,11 +212,9 @@ pub(crate) fn argmax(row: &[f32]) -> usize {
     (1..row.len()).fold(0, |best, j| if row[j] > row[best] { j } else { best })
 }
 
-/// Check the settings every agent shares, naming the one that is wrong.
-pub(crate) fn validate_common(
+/// Check the settings every trainer here shares, naming the one that is wrong.
+pub(crate) fn validate_run(
     schedule: &crate::run::Schedule,
-    gamma: f64,
-    tau: f64,
     batch_size: usize,
     hidden: &[usize],
 ) -> Result<()> {
@@ -227,6 +228,27 @@ pub(crate) fn validate_common(
             ),
         ));
     }
+    if batch_size == 0 {
+        return Err(MadError::setting("batch_size", "must be at least 1"));
+    }
+    if hidden.contains(&0) {
+        return Err(MadError::setting(
+            "hidden",
+            format!("layer widths must be positive, got {hidden:?}"),
+        ));
+    }
+    Ok(())
+}
+
+/// [`validate_run`], and the discount and Polyak factor of the off-policy agents.
+pub(crate) fn validate_common(
+    schedule: &crate::run::Schedule,
+    gamma: f64,
+    tau: f64,
+    batch_size: usize,
+    hidden: &[usize],
+) -> Result<()> {
+    validate_run(schedule, batch_size, hidden)?;
     if !(gamma.is_finite() && (0.0..=1.0).contains(&gamma)) {
         return Err(MadError::setting(
             "gamma",
@@ -237,15 +259,6 @@ pub(crate) fn validate_common(
         return Err(MadError::setting(
             "tau",
             format!("must lie in (0, 1] (1 copies the online network), got {tau}"),
-        ));
-    }
-    if batch_size == 0 {
-        return Err(MadError::setting("batch_size", "must be at least 1"));
-    }
-    if hidden.contains(&0) {
-        return Err(MadError::setting(
-            "hidden",
-            format!("layer widths must be positive, got {hidden:?}"),
         ));
     }
     Ok(())

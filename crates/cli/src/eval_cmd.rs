@@ -1,0 +1,371 @@
+//! `mad eval`: any set of policies on the same start states and goals (the paper's
+//! goal-reaching protocol), with a summary per policy, per-episode CSV and curves.
+
+use crate::plot::Figure;
+use crate::progress;
+use plotters::coord::Shift;
+use plotters::prelude::*;
+use anyhow::Context;
+use clap::Args;
+use mad::agents::gcsl::{Acting, GcslPolicy};
+use mad::dynamics::LatentDynamics;
+use mad::embedding::Embedding;
+use mad::eval::{evaluate, Budget, GoalSummary, NamedPolicy, PolicyResult};
+use mad::planner::{PlanDistPolicy, PlannerConfig};
+use mad::policy::{Policy, RandomPolicy};
+use mad_envs::{Env, EnvId, GoalEnv};
+use serde::Serialize;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+#[derive(Debug, Args)]
+pub struct EvalArgs {
+    /// Environment id.
+    #[arg(long)]
+    pub env: String,
+    /// A policy, `[NAME=]KIND[:ARGS]`: `random`, `plan-dist:PHI_DIR,RHO_DIR`,
+    /// `gcsl:DIR` (the variant is read from the model; `gcsl:DIR,greedy` or `,sample`
+    /// overrides how it acts), `ddqn:DIR`, `ddpg:DIR`. Repeat for more.
+    #[arg(long = "policy", required = true, value_name = "SPEC")]
+    pub policies: Vec<String>,
+    /// Episodes per policy.
+    #[arg(long, conflicts_with = "env_steps")]
+    pub episodes: Option<usize>,
+    /// Env steps per policy (the paper: 100 000); the last episode finishes.
+    #[arg(long)]
+    pub env_steps: Option<usize>,
+    /// Master seed: starts and goals come from its evaluation stream.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Print the summary as JSON.
+    #[arg(long)]
+    pub json: bool,
+    /// Write summary.json, episodes.csv and curves.png/.svg here.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Replace what `--out` holds.
+    #[arg(long)]
+    pub overwrite: bool,
+}
+
+/// One policy's figures, as `summary.json` keys them.
+#[derive(Debug, Serialize)]
+struct Entry<'a> {
+    kind: &'a str,
+    success: Option<f64>,
+    final_distance: Option<mad::eval::MeanStd>,
+    length: Option<mad::eval::MeanStd>,
+    #[serde(rename = "return")]
+    env_return: Option<mad::eval::MeanStd>,
+    summary: &'a GoalSummary,
+}
+
+/// A parsed `--policy`.
+struct Spec {
+    label: String,
+    kind: String,
+    args: Vec<String>,
+}
+
+fn parse_spec(s: &str) -> anyhow::Result<Spec> {
+    let (label, rest) = match s.split_once('=') {
+        Some((l, r)) if !l.is_empty() && !l.contains(':') => (Some(l.to_string()), r),
+        _ => (None, s),
+    };
+    let (kind, args) = match rest.split_once(':') {
+        Some((k, a)) => (k, a.split(',').map(str::to_string).collect()),
+        None => (rest, Vec::new()),
+    };
+    anyhow::ensure!(!kind.is_empty(), "--policy {s:?}: no policy kind");
+    Ok(Spec {
+        label: label.unwrap_or_else(|| kind.replace('-', "_")),
+        kind: kind.to_string(),
+        args,
+    })
+}
+
+/// A loaded policy, and the action discretization of the env it acts in.
+fn load(spec: &Spec, env_id: &EnvId, space: &mad_envs::Space) -> anyhow::Result<(Box<dyn Policy>, Option<usize>)> {
+    let arg = |i: usize, what: &str| -> anyhow::Result<&Path> {
+        spec.args
+            .get(i)
+            .map(Path::new)
+            .with_context(|| format!("--policy {}: expected {}:{what}", spec.kind, spec.kind))
+    };
+    let context = || format!("--policy {}={}:{}", spec.label, spec.kind, spec.args.join(","));
+    Ok(match spec.kind.as_str() {
+        "random" => (Box::new(RandomPolicy::new(space.clone())), None),
+        "plan-dist" => {
+            let embedding = Embedding::load(arg(0, "PHI_DIR,RHO_DIR")?).with_context(context)?;
+            let dynamics = LatentDynamics::load(arg(1, "PHI_DIR,RHO_DIR")?).with_context(context)?;
+            anyhow::ensure!(
+                embedding.spec.env_id == env_id.name(),
+                "{}: the embedding was trained on {}, not {env_id}",
+                context(),
+                embedding.spec.env_id
+            );
+            let bins = dynamics.spec.action_bins;
+            let policy = PlanDistPolicy::new(PlannerConfig::default(), embedding, dynamics)
+                .with_context(context)?;
+            (Box::new(policy), bins)
+        }
+        "gcsl" => {
+            let mut policy = GcslPolicy::load(arg(0, "DIR")?).with_context(context)?;
+            match spec.args.get(1).map(String::as_str) {
+                None => {}
+                Some("greedy") => policy.set_acting(Acting::Greedy),
+                Some("sample") => policy.set_acting(Acting::Sample),
+                Some(other) => anyhow::bail!("{}: acting {other:?} is not greedy or sample", context()),
+            }
+            anyhow::ensure!(
+                policy.spec().env_id == env_id.name(),
+                "{}: the policy was trained on {}, not {env_id}",
+                context(),
+                policy.spec().env_id
+            );
+            let bins = policy.spec().action_bins;
+            (Box::new(policy), bins)
+        }
+        "ddqn" | "ddpg" | "agent" => {
+            let dir = arg(0, "DIR")?;
+            let agent = mad::agents::load_spec(dir).with_context(context)?;
+            anyhow::ensure!(
+                agent.env_id == env_id.name(),
+                "{}: the agent was trained on {}, not {env_id}",
+                context(),
+                agent.env_id
+            );
+            (mad::agents::load_policy(dir).with_context(context)?, None)
+        }
+        other => anyhow::bail!(
+            "--policy {other:?}: unknown kind; use random, plan-dist, gcsl, ddqn or ddpg"
+        ),
+    })
+}
+
+pub fn run(args: &EvalArgs) -> anyhow::Result<()> {
+    let id: EnvId = args.env.parse()?;
+    let budget = match (args.episodes, args.env_steps) {
+        (Some(n), None) => Budget::Episodes(n),
+        (None, Some(t)) => Budget::EnvSteps(t),
+        (None, None) => Budget::Episodes(100),
+        (Some(_), Some(_)) => unreachable!("clap rejects both"),
+    };
+    budget.validate()?;
+    let out = args
+        .out
+        .as_deref()
+        .map(|dir| crate::run_args::output_dir(dir, false, args.overwrite))
+        .transpose()?;
+    let base = crate::envs_cmd::make_env(&args.env, None)?;
+    let specs = args.policies.iter().map(|s| parse_spec(s)).collect::<anyhow::Result<Vec<_>>>()?;
+
+    // Every policy must act in the same env: discretized alike, or all raw.
+    let mut loaded = Vec::new();
+    let mut bins: Option<(usize, String)> = None;
+    for spec in &specs {
+        let (policy, b) = load(spec, &id, &base.spec().action_space)?;
+        if let Some(b) = b {
+            if let Some((other, who)) = &bins {
+                anyhow::ensure!(
+                    *other == b,
+                    "{who} acts in {id} discretized into {other} values per dimension, {} into {b}: evaluate them separately",
+                    spec.label
+                );
+            }
+            bins = Some((b, spec.label.clone()));
+        }
+        loaded.push((spec.label.clone(), spec.kind.clone(), policy));
+    }
+    let raw_space = base.spec().action_space.clone();
+    let mut env: Box<dyn GoalEnv> = match &bins {
+        Some((b, _)) => Box::new(mad_envs::Discretized::new(base, *b)?),
+        None => Box::new(base),
+    };
+    // Random actions and raw-action policies in a discretized env act on its indices.
+    let discretized_space = env.spec().action_space.clone();
+    for (_, kind, policy) in &mut loaded {
+        if kind == "random" {
+            *policy = Box::new(RandomPolicy::new(discretized_space.clone()));
+        }
+    }
+    if bins.is_some() {
+        if let Some((label, ..)) = loaded.iter().find(|(_, k, _)| k == "ddpg" || k == "agent") {
+            anyhow::bail!(
+                "{label} acts on {raw_space}, but the other policies in a discretized {id}; evaluate them separately"
+            );
+        }
+    }
+
+    let mut named: Vec<NamedPolicy<'_>> = loaded
+        .iter_mut()
+        .map(|(label, _, policy)| NamedPolicy {
+            label: label.clone(),
+            policy: policy.as_mut(),
+        })
+        .collect();
+    let total = match budget {
+        Budget::Episodes(n) => n,
+        Budget::EnvSteps(t) => t,
+    } as u64;
+    let pb = progress::bar(total * named.len() as u64, "episodes or steps, all policies");
+    let results = evaluate(&mut env, &id, &mut named, budget, args.seed, |_, r| match budget {
+        Budget::Episodes(_) => pb.inc(1),
+        Budget::EnvSteps(_) => pb.inc(r.length as u64),
+    })?;
+    pb.finish_and_clear();
+
+    let kinds: BTreeMap<&str, &str> = loaded.iter().map(|(l, k, _)| (l.as_str(), k.as_str())).collect();
+    let summary: BTreeMap<&str, Entry<'_>> = results
+        .iter()
+        .map(|r| {
+            let s = &r.summary;
+            (
+                r.label.as_str(),
+                Entry {
+                    kind: kinds[r.label.as_str()],
+                    success: s.success_rate,
+                    final_distance: s.final_distance,
+                    length: s.length,
+                    env_return: s.env_return,
+                    summary: s,
+                },
+            )
+        })
+        .collect();
+    if let Some(run) = out {
+        let dir = run.path().to_path_buf();
+        mad::io::write_json(&dir.join("summary.json"), &summary)?;
+        write_csv(&dir.join("episodes.csv"), &results)?;
+        let curves = DistanceCurves::of(&id.name(), &results);
+        crate::plot::render_figure(&dir.join("curves.png"), (900, 520), &curves)?;
+        crate::plot::render_figure(&dir.join("curves.svg"), (900, 520), &curves)?;
+        run.finish()?;
+    }
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&summary)?);
+    } else {
+        println!("{id}: {} policies on the same starts and goals (seed {})", results.len(), args.seed);
+        for r in &results {
+            print_row(&r.label, &r.summary);
+        }
+    }
+    Ok(())
+}
+
+fn write_csv(path: &Path, results: &[PolicyResult]) -> anyhow::Result<()> {
+    let mut s = String::from("policy,episode,length,success,final_distance,return,optimal_length,env_steps,start,goal\n");
+    let join = |v: &[f32]| v.iter().map(|x| x.to_string()).collect::<Vec<_>>().join(" ");
+    for r in results {
+        for e in &r.episodes {
+            s.push_str(&format!(
+                "{},{},{},{},{},{},{},{},{},{}\n",
+                r.label,
+                e.episode,
+                e.length,
+                u8::from(e.success),
+                e.final_distance.map_or(String::new(), |d| d.to_string()),
+                e.env_return,
+                e.optimal_length.map_or(String::new(), |d| d.to_string()),
+                e.env_steps,
+                join(&e.start),
+                join(&e.goal)
+            ));
+        }
+    }
+    mad::io::write_atomic(path, s.as_bytes())?;
+    Ok(())
+}
+
+/// `mean ± std`, or `n/a` where there is no episode to average.
+fn figure(m: Option<mad::eval::MeanStd>) -> String {
+    m.map_or("n/a".into(), |m| format!("{:.2} ± {:.2}", m.mean, m.std))
+}
+
+/// One line of the printed table.
+pub fn print_row(label: &str, s: &GoalSummary) {
+    println!(
+        "{label:<14} success {:>6}  final distance {:<16} length {:<16} return {:<18} ({} episodes, {} steps)",
+        s.success_rate.map_or("n/a".into(), |v| format!("{:.1}%", 100.0 * v)),
+        figure(s.final_distance),
+        figure(s.length),
+        figure(s.env_return),
+        s.episodes,
+        s.env_steps
+    );
+}
+
+/// The final distance to the goal, a moving average over 50 episodes, against env steps.
+struct DistanceCurves {
+    title: String,
+    series: Vec<(String, Vec<(f64, f64)>)>,
+}
+
+impl DistanceCurves {
+    fn of(env: &str, results: &[PolicyResult]) -> Self {
+        let series = results
+            .iter()
+            .map(|r| {
+                let d: Vec<f64> = r.episodes.iter().map(|e| e.final_distance.unwrap_or(f64::NAN)).collect();
+                let pts = (0..d.len())
+                    .map(|i| {
+                        let w = &d[(i + 1).saturating_sub(50)..=i];
+                        (r.episodes[i].env_steps as f64, w.iter().sum::<f64>() / w.len() as f64)
+                    })
+                    .filter(|p| p.1.is_finite())
+                    .collect();
+                (r.label.clone(), pts)
+            })
+            .collect();
+        DistanceCurves {
+            title: format!("{env}: final distance to the goal (50-episode moving average)"),
+            series,
+        }
+    }
+}
+
+impl Figure for DistanceCurves {
+    fn draw<DB: DrawingBackend>(&self, area: &DrawingArea<DB, Shift>) -> anyhow::Result<()>
+    where
+        DB::ErrorType: 'static,
+    {
+        let pts = || self.series.iter().flat_map(|s| s.1.iter());
+        let x1 = pts().map(|p| p.0).fold(1.0f64, f64::max);
+        let y1 = pts().map(|p| p.1).fold(1e-3f64, f64::max) * 1.05;
+        let mut chart = ChartBuilder::on(area)
+            .caption(&self.title, ("sans-serif", 18))
+            .margin(15)
+            .x_label_area_size(35)
+            .y_label_area_size(50)
+            .build_cartesian_2d(0f64..x1, 0f64..y1)?;
+        chart
+            .configure_mesh()
+            .x_desc("env steps")
+            .y_desc("final distance")
+            .x_label_formatter(&|x| format!("{x:.0}"))
+            .label_style(("sans-serif", 13))
+            .draw()?;
+        let colors = [
+            RGBColor(31, 119, 180),
+            RGBColor(214, 39, 40),
+            RGBColor(44, 160, 44),
+            RGBColor(255, 127, 14),
+            RGBColor(148, 103, 189),
+            RGBColor(140, 86, 75),
+        ];
+        for (i, (label, points)) in self.series.iter().enumerate() {
+            let color = colors[i % colors.len()];
+            chart
+                .draw_series(LineSeries::new(points.iter().copied(), color.stroke_width(2)))?
+                .label(label.as_str())
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2)));
+        }
+        chart
+            .configure_series_labels()
+            .label_font(("sans-serif", 13))
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .draw()?;
+        Ok(())
+    }
+}
