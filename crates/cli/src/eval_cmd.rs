@@ -3,8 +3,6 @@
 
 use crate::plot::Figure;
 use crate::progress;
-use plotters::coord::Shift;
-use plotters::prelude::*;
 use anyhow::Context;
 use clap::Args;
 use mad::agents::gcsl::{Acting, GcslPolicy};
@@ -14,6 +12,8 @@ use mad::eval::{evaluate, Budget, GoalSummary, NamedPolicy, PolicyResult};
 use mad::planner::{PlanDistPolicy, PlannerConfig};
 use mad::policy::{Policy, RandomPolicy};
 use mad_envs::{Env, EnvId, GoalEnv};
+use plotters::coord::Shift;
+use plotters::prelude::*;
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -85,19 +85,31 @@ fn parse_spec(s: &str) -> anyhow::Result<Spec> {
 }
 
 /// A loaded policy, and the action discretization of the env it acts in.
-fn load(spec: &Spec, env_id: &EnvId, space: &mad_envs::Space) -> anyhow::Result<(Box<dyn Policy>, Option<usize>)> {
+fn load(
+    spec: &Spec,
+    env_id: &EnvId,
+    space: &mad_envs::Space,
+) -> anyhow::Result<(Box<dyn Policy>, Option<usize>)> {
     let arg = |i: usize, what: &str| -> anyhow::Result<&Path> {
         spec.args
             .get(i)
             .map(Path::new)
             .with_context(|| format!("--policy {}: expected {}:{what}", spec.kind, spec.kind))
     };
-    let context = || format!("--policy {}={}:{}", spec.label, spec.kind, spec.args.join(","));
+    let context = || {
+        format!(
+            "--policy {}={}:{}",
+            spec.label,
+            spec.kind,
+            spec.args.join(",")
+        )
+    };
     Ok(match spec.kind.as_str() {
         "random" => (Box::new(RandomPolicy::new(space.clone())), None),
         "plan-dist" => {
             let embedding = Embedding::load(arg(0, "PHI_DIR,RHO_DIR")?).with_context(context)?;
-            let dynamics = LatentDynamics::load(arg(1, "PHI_DIR,RHO_DIR")?).with_context(context)?;
+            let dynamics =
+                LatentDynamics::load(arg(1, "PHI_DIR,RHO_DIR")?).with_context(context)?;
             anyhow::ensure!(
                 embedding.spec.env_id == env_id.name(),
                 "{}: the embedding was trained on {}, not {env_id}",
@@ -115,7 +127,9 @@ fn load(spec: &Spec, env_id: &EnvId, space: &mad_envs::Space) -> anyhow::Result<
                 None => {}
                 Some("greedy") => policy.set_acting(Acting::Greedy),
                 Some("sample") => policy.set_acting(Acting::Sample),
-                Some(other) => anyhow::bail!("{}: acting {other:?} is not greedy or sample", context()),
+                Some(other) => {
+                    anyhow::bail!("{}: acting {other:?} is not greedy or sample", context())
+                }
             }
             anyhow::ensure!(
                 policy.spec().env_id == env_id.name(),
@@ -158,7 +172,11 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<()> {
         .map(|dir| crate::run_args::output_dir(dir, false, args.overwrite))
         .transpose()?;
     let base = crate::envs_cmd::make_env(&args.env, None)?;
-    let specs = args.policies.iter().map(|s| parse_spec(s)).collect::<anyhow::Result<Vec<_>>>()?;
+    let specs = args
+        .policies
+        .iter()
+        .map(|s| parse_spec(s))
+        .collect::<anyhow::Result<Vec<_>>>()?;
 
     // Every policy must act in the same env: discretized alike, or all raw.
     let mut loaded = Vec::new();
@@ -208,14 +226,27 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<()> {
         Budget::Episodes(n) => n,
         Budget::EnvSteps(t) => t,
     } as u64;
-    let pb = progress::bar(total * named.len() as u64, "episodes or steps, all policies");
-    let results = evaluate(&mut env, &id, &mut named, budget, args.seed, |_, r| match budget {
-        Budget::Episodes(_) => pb.inc(1),
-        Budget::EnvSteps(_) => pb.inc(r.length as u64),
-    })?;
+    let pb = progress::bar(
+        total * named.len() as u64,
+        "episodes or steps, all policies",
+    );
+    let results = evaluate(
+        &mut env,
+        &id,
+        &mut named,
+        budget,
+        args.seed,
+        |_, r| match budget {
+            Budget::Episodes(_) => pb.inc(1),
+            Budget::EnvSteps(_) => pb.inc(r.length as u64),
+        },
+    )?;
     pb.finish_and_clear();
 
-    let kinds: BTreeMap<&str, &str> = loaded.iter().map(|(l, k, _)| (l.as_str(), k.as_str())).collect();
+    let kinds: BTreeMap<&str, &str> = loaded
+        .iter()
+        .map(|(l, k, _)| (l.as_str(), k.as_str()))
+        .collect();
     let summary: BTreeMap<&str, Entry<'_>> = results
         .iter()
         .map(|r| {
@@ -245,7 +276,11 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<()> {
     if args.json {
         println!("{}", serde_json::to_string_pretty(&summary)?);
     } else {
-        println!("{id}: {} policies on the same starts and goals (seed {})", results.len(), args.seed);
+        println!(
+            "{id}: {} policies on the same starts and goals (seed {})",
+            results.len(),
+            args.seed
+        );
         for r in &results {
             print_row(&r.label, &r.summary);
         }
@@ -254,8 +289,15 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<()> {
 }
 
 fn write_csv(path: &Path, results: &[PolicyResult]) -> anyhow::Result<()> {
-    let mut s = String::from("policy,episode,length,success,final_distance,return,optimal_length,env_steps,start,goal\n");
-    let join = |v: &[f32]| v.iter().map(|x| x.to_string()).collect::<Vec<_>>().join(" ");
+    let mut s = String::from(
+        "policy,episode,length,success,final_distance,return,optimal_length,env_steps,start,goal\n",
+    );
+    let join = |v: &[f32]| {
+        v.iter()
+            .map(|x| x.to_string())
+            .collect::<Vec<_>>()
+            .join(" ")
+    };
     for r in results {
         for e in &r.episodes {
             s.push_str(&format!(
@@ -306,11 +348,18 @@ impl DistanceCurves {
         let series = results
             .iter()
             .map(|r| {
-                let d: Vec<f64> = r.episodes.iter().map(|e| e.final_distance.unwrap_or(f64::NAN)).collect();
+                let d: Vec<f64> = r
+                    .episodes
+                    .iter()
+                    .map(|e| e.final_distance.unwrap_or(f64::NAN))
+                    .collect();
                 let pts = (0..d.len())
                     .map(|i| {
                         let w = &d[(i + 1).saturating_sub(50)..=i];
-                        (r.episodes[i].env_steps as f64, w.iter().sum::<f64>() / w.len() as f64)
+                        (
+                            r.episodes[i].env_steps as f64,
+                            w.iter().sum::<f64>() / w.len() as f64,
+                        )
                     })
                     .filter(|p| p.1.is_finite())
                     .collect();
@@ -356,9 +405,14 @@ impl Figure for DistanceCurves {
         for (i, (label, points)) in self.series.iter().enumerate() {
             let color = colors[i % colors.len()];
             chart
-                .draw_series(LineSeries::new(points.iter().copied(), color.stroke_width(2)))?
+                .draw_series(LineSeries::new(
+                    points.iter().copied(),
+                    color.stroke_width(2),
+                ))?
                 .label(label.as_str())
-                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2)));
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
+                });
         }
         chart
             .configure_series_labels()

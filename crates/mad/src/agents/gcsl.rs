@@ -78,7 +78,11 @@ impl HorizonEncoding {
             HorizonEncoding::Fraction => out[0] = fraction,
             HorizonEncoding::Thermometer { bins } => {
                 for (i, v) in out.iter_mut().enumerate() {
-                    *v = if fraction * bins as f32 > i as f32 { 1.0 } else { 0.0 };
+                    *v = if fraction * bins as f32 > i as f32 {
+                        1.0
+                    } else {
+                        0.0
+                    };
                 }
             }
         }
@@ -177,12 +181,18 @@ impl GcslConfig {
             return Err(MadError::setting("horizon.bins", "must be at least 1"));
         }
         if self.horizon_scale == Some(0) {
-            return Err(MadError::setting("horizon_scale", "must be at least 1 (or null)"));
+            return Err(MadError::setting(
+                "horizon_scale",
+                "must be at least 1 (or null)",
+            ));
         }
         if self.action_bins < 2 {
             return Err(MadError::setting(
                 "action_bins",
-                format!("needs at least 2 values per action dimension, got {}", self.action_bins),
+                format!(
+                    "needs at least 2 values per action dimension, got {}",
+                    self.action_bins
+                ),
             ));
         }
         Ok(())
@@ -232,7 +242,9 @@ impl GcslSpec {
 
     /// Check that the parts fit together.
     pub fn validate(&self) -> std::result::Result<(), String> {
-        self.network.validate().map_err(|e| format!("network: {e}"))?;
+        self.network
+            .validate()
+            .map_err(|e| format!("network: {e}"))?;
         let sizes = &self.network.sizes;
         if sizes[0] != self.input_dim() {
             return Err(format!(
@@ -244,9 +256,16 @@ impl GcslSpec {
             ));
         }
         if self.input_low.len() != self.obs_dim || self.input_range.len() != self.obs_dim {
-            return Err(format!("input_low and input_range need obs_dim = {} values", self.obs_dim));
+            return Err(format!(
+                "input_low and input_range need obs_dim = {} values",
+                self.obs_dim
+            ));
         }
-        if self.input_low.iter().chain(&self.input_range).any(|v| !v.is_finite())
+        if self
+            .input_low
+            .iter()
+            .chain(&self.input_range)
+            .any(|v| !v.is_finite())
             || self.input_range.iter().any(|&r| r <= 0.0)
         {
             return Err("input_low must be finite and input_range finite and positive".into());
@@ -259,7 +278,11 @@ impl GcslSpec {
         }
         let outputs = *sizes.last().expect("validated");
         if let Some(grid) = &self.actions {
-            if grid.len() != outputs || grid.iter().any(|a| a.is_empty() || a.iter().any(|v| !v.is_finite())) {
+            if grid.len() != outputs
+                || grid
+                    .iter()
+                    .any(|a| a.is_empty() || a.iter().any(|v| !v.is_finite()))
+            {
                 return Err(format!(
                     "actions must hold one finite action per output ({outputs}), got {}",
                     grid.len()
@@ -334,7 +357,9 @@ fn relabelled_actions(
             let index = |row: &[f32]| -> usize {
                 (0..*dim).fold(0, |acc, j| {
                     let t = (f64::from(row[j]) - f64::from(low[j])) / f64::from(high[j] - low[j]);
-                    let k = (t * (bins - 1) as f64).round().clamp(0.0, (bins - 1) as f64) as usize;
+                    let k = (t * (bins - 1) as f64)
+                        .round()
+                        .clamp(0.0, (bins - 1) as f64) as usize;
                     acc * bins + k
                 })
             };
@@ -382,7 +407,11 @@ pub fn train(
     let (targets, grid, n_outputs) = relabelled_actions(dataset, config.action_bins)?;
     let obs_dim = dataset.obs_dim();
     let (input_low, input_range) = min_max(dataset);
-    let longest = usable.iter().map(|&k| dataset.trajectory(k).len()).max().unwrap_or(1);
+    let longest = usable
+        .iter()
+        .map(|&k| dataset.trajectory(k).len())
+        .max()
+        .unwrap_or(1);
     let mut spec = GcslSpec {
         variant: config.variant,
         env_id: dataset.meta.env_id.clone(),
@@ -440,7 +469,12 @@ pub fn train(
                     j += 1;
                 }
                 let (t1, t2) = (i.min(j), i.max(j));
-                spec.write_input(traj.observation(t1), traj.observation(t2), t2 - t1, x.row_mut(r));
+                spec.write_input(
+                    traj.observation(t1),
+                    traj.observation(t2),
+                    t2 - t1,
+                    x.row_mut(r),
+                );
                 *target = targets[traj.first_row + t1];
             }
         });
@@ -547,7 +581,10 @@ impl GcslPolicy {
         let spec: GcslSpec = crate::io::read_model_spec(dir, SPEC_FILE, "gcsl")?;
         spec.validate()
             .map_err(|reason| MadError::bad_file(dir.join(SPEC_FILE), reason))?;
-        let mut net = Mlp::<f32>::new(&spec.network, &mut <Rng as rand::SeedableRng>::seed_from_u64(0));
+        let mut net = Mlp::<f32>::new(
+            &spec.network,
+            &mut <Rng as rand::SeedableRng>::seed_from_u64(0),
+        );
         crate::io::load_weights(&dir.join(WEIGHTS_FILE), &mut net)?;
         Ok(GcslPolicy::new(spec, &net))
     }
@@ -573,12 +610,18 @@ impl Policy for GcslPolicy {
 
     fn start_episode(&mut self, start: &EpisodeStart<'_>) -> Result<()> {
         let goal = start.goal.ok_or_else(|| {
-            MadError::input("a GCSL episode", "has no goal: the policy is goal-conditioned")
+            MadError::input(
+                "a GCSL episode",
+                "has no goal: the policy is goal-conditioned",
+            )
         })?;
         if goal.len() != self.spec.obs_dim {
             return Err(MadError::Shape {
                 what: "goal".into(),
-                expected: format!("{} values (an observation of {})", self.spec.obs_dim, self.spec.env_id),
+                expected: format!(
+                    "{} values (an observation of {})",
+                    self.spec.obs_dim, self.spec.env_id
+                ),
                 found: format!("{}", goal.len()),
             });
         }
@@ -589,9 +632,10 @@ impl Policy for GcslPolicy {
     }
 
     fn act(&mut self, obs: &[f32], rng: &mut Rng) -> Result<SpaceSample> {
-        let goal = self.goal.as_deref().ok_or_else(|| {
-            MadError::input("a GCSL policy", "acted before an episode started")
-        })?;
+        let goal = self
+            .goal
+            .as_deref()
+            .ok_or_else(|| MadError::input("a GCSL policy", "acted before an episode started"))?;
         if obs.len() != self.spec.obs_dim {
             return Err(MadError::Shape {
                 what: "observation".into(),

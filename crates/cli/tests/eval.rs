@@ -1,0 +1,161 @@
+//! `mad gcsl train` and `mad eval` through the real binary: several policies on the same
+//! goals, their summary keyed by label, and bad policy specs.
+
+mod common;
+
+use common::{dir, fails, ok, s};
+
+#[test]
+fn eval_compares_policies_on_the_same_goals() {
+    let d = dir("eval");
+    let data = d.join("grid.npz");
+    ok(&[
+        "collect",
+        "--env",
+        "GridWorld-v0",
+        "--episodes",
+        "30",
+        "--max-steps",
+        "100",
+        "--out",
+        s(&data),
+    ]);
+    let (phi, rho, gcsl) = (d.join("phi"), d.join("rho"), d.join("gcsl"));
+    ok(&[
+        "embed",
+        "train",
+        "--data",
+        s(&data),
+        "--out",
+        s(&phi),
+        "--preset",
+        "quick",
+        "--steps",
+        "300",
+    ]);
+    ok(&[
+        "dynamics",
+        "train",
+        "--data",
+        s(&data),
+        "--embedding",
+        s(&phi),
+        "--out",
+        s(&rho),
+        "--preset",
+        "quick",
+        "--steps",
+        "200",
+    ]);
+    let out = ok(&[
+        "gcsl",
+        "train",
+        "--data",
+        s(&data),
+        "--out",
+        s(&gcsl),
+        "--preset",
+        "quick",
+        "--steps",
+        "300",
+        "--variant",
+        "tvp",
+    ]);
+    assert!(
+        out.contains("trained GCSL-TVP on GridWorld-v0 for 300 steps"),
+        "{out}"
+    );
+    assert!(gcsl.join("gcsl.json").is_file() && gcsl.join("weights.safetensors").is_file());
+
+    let report = d.join("report");
+    let plan = format!("plan-dist:{},{}", s(&phi), s(&rho));
+    let tvp = format!("gcsl:{}", s(&gcsl));
+    let greedy = format!("tvp_greedy=gcsl:{},greedy", s(&gcsl));
+    let out = ok(&[
+        "eval",
+        "--env",
+        "GridWorld-v0",
+        "--policy",
+        &plan,
+        "--policy",
+        &tvp,
+        "--policy",
+        &greedy,
+        "--policy",
+        "random",
+        "--episodes",
+        "20",
+        "--seed",
+        "4",
+        "--out",
+        s(&report),
+    ]);
+    assert!(
+        out.contains("4 policies on the same starts and goals"),
+        "{out}"
+    );
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(report.join("summary.json")).unwrap())
+            .unwrap();
+    for label in ["plan_dist", "gcsl", "tvp_greedy", "random"] {
+        let e = &summary[label];
+        assert!(
+            e["success"].is_number() && e["final_distance"]["mean"].is_number(),
+            "{label}: {e}"
+        );
+    }
+    assert_eq!(summary["tvp_greedy"]["kind"], "gcsl");
+    let csv = std::fs::read_to_string(report.join("episodes.csv")).unwrap();
+    let goals = |label: &str| -> Vec<String> {
+        csv.lines()
+            .filter(|l| l.starts_with(&format!("{label},")))
+            .map(|l| l.rsplit(',').take(2).collect::<Vec<_>>().join("|"))
+            .collect()
+    };
+    assert_eq!(goals("plan_dist").len(), 20);
+    assert_eq!(
+        goals("plan_dist"),
+        goals("random"),
+        "the same starts and goals"
+    );
+    assert_eq!(goals("gcsl"), goals("tvp_greedy"));
+    assert!(report.join("curves.png").is_file() && report.join("curves.svg").is_file());
+
+    // Bad specs name what is wrong.
+    let err = fails(&["eval", "--env", "GridWorld-v0", "--policy", "oracle"]);
+    assert!(err.contains("unknown kind"), "{err}");
+    let err = fails(&["eval", "--env", "GridWorld-v0", "--policy", "plan-dist"]);
+    assert!(err.contains("expected plan-dist:PHI_DIR,RHO_DIR"), "{err}");
+    let err = fails(&["eval", "--env", "KeyDoor-v0", "--policy", &tvp]);
+    assert!(
+        err.contains("trained on GridWorld-v0, not KeyDoor-v0"),
+        "{err}"
+    );
+    let err = fails(&[
+        "eval",
+        "--env",
+        "GridWorld-v0",
+        "--policy",
+        "random",
+        "--policy",
+        "random",
+    ]);
+    assert!(err.contains("used twice"), "{err}");
+    let err = fails(&[
+        "eval",
+        "--env",
+        "GridWorld-v0",
+        "--policy",
+        &format!("gcsl:{},fast", s(&gcsl)),
+    ]);
+    assert!(err.contains("not greedy or sample"), "{err}");
+    let err = fails(&[
+        "gcsl",
+        "train",
+        "--data",
+        s(&d.join("none.npz")),
+        "--out",
+        s(&d.join("x")),
+    ]);
+    assert!(err.contains("none.npz"), "{err}");
+}

@@ -1,0 +1,225 @@
+//! The offline baselines: GCSL-TVP learns to reach goals on a small grid from random data,
+//! a killed run resumes bit-identically, continuous actions are relabelled to their grid,
+//! and bad settings or data are refused.
+
+use mad::agents::gcsl::{train, Acting, GcslConfig, GcslPolicy, HorizonEncoding, Preset, Variant};
+use mad::data::collect::{collect, CollectConfig};
+use mad::data::Dataset;
+use mad::envs::{make, Env, EnvId, GridMap, GridWorld, SpaceSample, TimeLimit};
+use mad::eval::{evaluate, Budget, NamedPolicy};
+use mad::policy::{EpisodeStart, Policy, RandomPolicy};
+use mad::run::checkpoint::SavedCheckpoint;
+use mad::run::{Existing, RunDir};
+use mad::seed::{stream, Stream};
+use std::path::PathBuf;
+
+fn tmp(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir()
+        .join(format!("mad-gcsl-test-{}", std::process::id()))
+        .join(name);
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+/// Random-policy data on an open 8×8 grid map, and its id.
+fn grid() -> (EnvId, Dataset) {
+    let dir = tmp("map");
+    let path = dir.join("open8.txt");
+    std::fs::write(&path, "........\n".repeat(8)).unwrap();
+    let id: EnvId = format!("grid:{}", path.display()).parse().unwrap();
+    let map = GridMap::from_file(&path).unwrap();
+    let mut env = TimeLimit::with_limit(GridWorld::from_map(id.name(), map), 60);
+    let mut random = RandomPolicy::new(env.spec().action_space.clone());
+    let config = CollectConfig {
+        n_episodes: 60,
+        max_steps: None,
+        seed: 0,
+    };
+    let data = collect(&mut env, &id.name(), &mut random, config, |_, _| {}).unwrap();
+    (id, data)
+}
+
+fn config(variant: Variant, steps: usize) -> GcslConfig {
+    let mut c = GcslConfig::preset(Preset::Quick, variant);
+    c.schedule.steps = steps;
+    c.schedule.log_every = 100;
+    c.schedule.checkpoint_every = Some(500);
+    c.acting = Acting::Greedy;
+    c
+}
+
+#[test]
+fn gcsl_tvp_learns_to_reach_goals_on_a_grid() {
+    let (id, data) = grid();
+    let out = tmp("tvp");
+    let summary = train(
+        &data,
+        &config(Variant::Tvp, 3000),
+        0,
+        RunDir::fresh(&out).unwrap(),
+        |_, _| {},
+    )
+    .unwrap();
+    // Random-walk data leaves much of each action unexplained: the loss stays near
+    // ln 4, yet the most likely action leads to the goal.
+    assert!(summary.final_loss < 4f64.ln(), "loss {}", summary.final_loss);
+    let mut learned = GcslPolicy::load(&out).unwrap();
+    assert_eq!(learned.name(), "gcsl-tvp");
+    let mut env = id.make().unwrap();
+    let mut random = RandomPolicy::new(env.spec().action_space.clone());
+    let mut policies = [
+        NamedPolicy {
+            label: "tvp".into(),
+            policy: &mut learned,
+        },
+        NamedPolicy {
+            label: "random".into(),
+            policy: &mut random,
+        },
+    ];
+    let results = evaluate(
+        &mut env,
+        &id,
+        &mut policies,
+        Budget::Episodes(100),
+        1,
+        |_, _| {},
+    )
+    .unwrap();
+    let (tvp, random) = (&results[0].summary, &results[1].summary);
+    let (a, b) = (tvp.success_rate.unwrap(), random.success_rate.unwrap());
+    assert!(a > 0.6 && a > b + 0.3, "GCSL-TVP {a}, random {b}");
+}
+
+#[test]
+fn a_killed_gcsl_run_resumes_bit_identically() {
+    let (_, data) = grid();
+    let c = config(Variant::Gcsl, 1200);
+    let straight = tmp("straight");
+    train(&data, &c, 3, RunDir::fresh(&straight).unwrap(), |_, _| {}).unwrap();
+    let resumed = tmp("resumed");
+    let killed = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        train(&data, &c, 3, RunDir::fresh(&resumed).unwrap(), |step, _| {
+            if step == 800 {
+                panic!("killed")
+            }
+        })
+    }));
+    assert!(killed.is_err());
+    assert!(SavedCheckpoint::latest(&resumed)
+        .unwrap()
+        .unwrap()
+        .dir()
+        .ends_with("step-00000500"));
+    let summary = train(
+        &data,
+        &c,
+        3,
+        RunDir::open(&resumed, Existing::Resume).unwrap(),
+        |_, _| {},
+    )
+    .unwrap();
+    assert_eq!(summary.resumed_from, 500);
+    for f in ["weights.safetensors", "metrics.csv", "gcsl.json"] {
+        assert_eq!(
+            std::fs::read(straight.join(f)).unwrap(),
+            std::fs::read(resumed.join(f)).unwrap(),
+            "{f}"
+        );
+    }
+}
+
+#[test]
+fn continuous_actions_are_relabelled_to_their_grid_and_thermometers_work() {
+    let mut env = make("Pendulum-v0").unwrap();
+    let mut random = RandomPolicy::new(env.spec().action_space.clone());
+    let cc = CollectConfig {
+        n_episodes: 3,
+        max_steps: Some(40),
+        seed: 0,
+    };
+    let data = collect(&mut env, "Pendulum-v0", &mut random, cc, |_, _| {}).unwrap();
+    let mut c = config(Variant::Tvp, 200);
+    c.horizon = HorizonEncoding::Thermometer { bins: 8 };
+    c.acting = Acting::Sample;
+    let out = tmp("pendulum");
+    let summary = train(&data, &c, 0, RunDir::fresh(&out).unwrap(), |_, _| {}).unwrap();
+    let spec = summary.policy.spec();
+    let grid = spec.actions.as_ref().expect("a continuous action grid");
+    assert_eq!(grid.len(), 41);
+    assert_eq!((grid[0][0], grid[20][0], grid[40][0]), (-2.0, 0.0, 2.0));
+    assert_eq!(spec.network.sizes[0], 3 + 3 + 8);
+    let mut policy = GcslPolicy::load(&out).unwrap();
+    let goal = [1.0f32, 0.0, 0.0];
+    policy
+        .start_episode(&EpisodeStart {
+            goal: Some(&goal),
+            max_steps: Some(200),
+        })
+        .unwrap();
+    let mut rng = stream(0, Stream::Policy);
+    let obs = env.reset(&mut stream(0, Stream::Env));
+    for _ in 0..20 {
+        let SpaceSample::Continuous(a) = policy.act(&obs, &mut rng).unwrap() else {
+            panic!("continuous actions")
+        };
+        assert!(grid.contains(&a), "{a:?}");
+    }
+    // Wrong widths and a missing goal are errors, not panics.
+    assert!(policy.act(&[0.0; 2], &mut rng).is_err());
+    let e = policy
+        .start_episode(&EpisodeStart {
+            goal: None,
+            max_steps: None,
+        })
+        .unwrap_err();
+    assert!(e.to_string().contains("no goal"), "{e}");
+}
+
+#[test]
+fn bad_settings_and_data_are_refused() {
+    let (_, data) = grid();
+    let mut c = config(Variant::Gcsl, 10);
+    c.action_bins = 1;
+    assert!(c
+        .validate()
+        .unwrap_err()
+        .to_string()
+        .contains("action_bins"));
+    let mut c = config(Variant::Tvp, 10);
+    c.horizon_scale = Some(0);
+    assert!(c
+        .validate()
+        .unwrap_err()
+        .to_string()
+        .contains("horizon_scale"));
+    let mut c = config(Variant::Tvp, 10);
+    c.horizon = HorizonEncoding::Thermometer { bins: 0 };
+    assert!(c
+        .validate()
+        .unwrap_err()
+        .to_string()
+        .contains("horizon.bins"));
+    let mut c = config(Variant::Gcsl, 10);
+    c.schedule.threads = 2;
+    assert!(c
+        .validate()
+        .unwrap_err()
+        .to_string()
+        .contains("schedule.threads"));
+
+    // A dataset without trajectories.
+    let empty = Dataset::new(data.meta.clone());
+    let e = train(
+        &empty,
+        &config(Variant::Gcsl, 10),
+        0,
+        RunDir::fresh(&tmp("empty")).unwrap(),
+        |_, _| {},
+    )
+    .unwrap_err();
+    assert!(e.to_string().contains("no transitions"), "{e}");
+    let e = GcslPolicy::load(&tmp("nothing").join("x")).unwrap_err();
+    assert!(matches!(e, mad::MadError::NoModel { .. }), "{e}");
+}
