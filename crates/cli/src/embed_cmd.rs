@@ -105,7 +105,7 @@ pub struct EvalArgs {
     /// A model directory.
     #[arg(long)]
     pub model: PathBuf,
-    /// The env to evaluate on (GridWorld-v0, KeyDoor-v0 or grid:PATH).
+    /// The env to evaluate on (GridWorld-v0, GridWorld-v1, KeyDoor-v0 or grid:PATH).
     #[arg(long)]
     pub env: String,
     /// Print JSON.

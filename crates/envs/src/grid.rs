@@ -1,5 +1,9 @@
 //! GridWorld: the paper's 40×40 open grid, and grid maps read from plain-text files.
 //!
+//! `GridWorld-v0` is our own reading of the paper's text (a 40×40 grid); the authors'
+//! code runs another GridWorld, a 41×41 lattice in [−10, 10]² with a stay action, which
+//! is `GridWorld-v1` ([`crate::grid_v1`]).
+//!
 //! ## Description
 //! An agent moves between the free cells of a grid. The paper's GridWorld is a 40×40 grid
 //! without walls; `grid:PATH` loads any map whose rows are `#` (wall) and `.` (free).
@@ -306,4 +310,23 @@ impl GoalEnv for GridWorld {
 /// The label used for maps parsed from memory in error messages.
 pub fn memory_path() -> PathBuf {
     PathBuf::from("<string>")
+}
+
+/// The L1 distance between two grid observations in the env's own coordinate units, for
+/// reporting distances the way the authors did.
+///
+/// On `GridWorld-v0` and the open regions of `grid:PATH` maps one step is one unit, so
+/// this equals the step count there; on `GridWorld-v1` one step is 0.5
+/// ([`crate::grid_v1::STEP_SIZE`]), so it is half the step count on the open lattice —
+/// the units of the authors' distance plots (their Fig. 4). The exact MAD in steps is
+/// [`crate::oracle::GroundTruth::distance`].
+///
+/// # Panics
+/// If `a` and `b` differ in length (a bug in the caller).
+pub fn coordinate_l1(a: &[f32], b: &[f32]) -> f64 {
+    assert_eq!(a.len(), b.len(), "observations differ in length");
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (f64::from(*x) - f64::from(*y)).abs())
+        .sum()
 }

@@ -3,7 +3,8 @@
 //! Pure-Rust environments for goal-conditioned reinforcement learning, with Gymnasium's
 //! semantics and no tensor code: the classic-control tasks of Steccanella & Jonsson (2022)
 //! bit-faithful to Gymnasium/gym, the paper's 40×40 GridWorld and text-file grid maps, the
-//! KeyDoor domain of its Fig. 1, and a kinematic Sawyer reach task.
+//! authors' 41×41 lattice GridWorld (`GridWorld-v1`), the KeyDoor domain of its Fig. 1, and
+//! a kinematic Sawyer reach task.
 //!
 //! ```
 //! use mad_envs::{make, Action, Env, Rng};
@@ -29,6 +30,7 @@ pub mod discretize;
 pub mod env;
 mod error;
 pub mod grid;
+pub mod grid_v1;
 pub mod key_door;
 pub mod oracle;
 pub mod registry;
@@ -41,6 +43,7 @@ pub use discretize::Discretized;
 pub use env::{Env, EnvSpec, GoalEnv, Step};
 pub use error::EnvError;
 pub use grid::{GridMap, GridWorld};
+pub use grid_v1::GridWorldV1;
 pub use key_door::KeyDoor;
 pub use registry::{make, EnvId, RegisteredEnv};
 pub use sawyer::SawyerReachXyz;

@@ -1,13 +1,16 @@
 //! Ground truth: the exact Minimum Action Distance between states, where it can be
-//! computed by search over an env's finite state space (GridWorld-v0, every `grid:PATH`
-//! map, KeyDoor-v0). Evaluations of distances and goal-reaching use it as their oracle.
+//! computed by search over an env's finite state space (GridWorld-v0, GridWorld-v1, every
+//! `grid:PATH` map, KeyDoor-v0). Evaluations of distances and goal-reaching use it as their
+//! oracle.
 //!
 //! [`GroundTruth::distances_from`] is one breadth-first search through the env's own
 //! transition function; the MAD is directed (on KeyDoor the key cannot be dropped), and
-//! [`GroundTruth::symmetric`] says when every move can be undone.
+//! [`GroundTruth::symmetric`] says when every move can be undone. Distances are in steps;
+//! [`crate::grid::coordinate_l1`] gives a grid's distances in its own coordinate units
+//! (GridWorld-v1: 0.5 per step).
 
 use crate::key_door::KeyDoorState;
-use crate::{EnvError, EnvId, GridMap, GridWorld, KeyDoor};
+use crate::{grid_v1, EnvError, EnvId, GridMap, GridWorld, KeyDoor};
 use std::collections::{HashMap, VecDeque};
 
 /// The distance [`GroundTruth::distances_from`] gives an unreachable state.
@@ -31,12 +34,38 @@ impl GroundTruth {
     pub fn new(env: &EnvId) -> Result<Self, EnvError> {
         match env {
             EnvId::GridWorldV0 => Ok(Self::grid(GridWorld::paper().map())),
+            EnvId::GridWorldV1 => Ok(Self::lattice()),
             EnvId::GridMap(p) => Ok(Self::grid(GridWorld::from_file(p)?.map())),
             EnvId::KeyDoorV0 => Ok(Self::key_door(&KeyDoor::new())),
             other => Err(EnvError::InvalidSetting(format!(
-                "the exact MAD is only computed for GridWorld-v0, KeyDoor-v0 and grid:PATH maps, not {other}"
+                "the exact MAD is only computed for GridWorld-v0, GridWorld-v1, KeyDoor-v0 and grid:PATH maps, not {other}"
             ))),
         }
+    }
+
+    /// GridWorld-v1's 41 × 41 lattice, row by row from (−10, −10); staying and clipped
+    /// moves at the boundary are self-loops, so every move can be undone.
+    fn lattice() -> Self {
+        let side = grid_v1::LATTICE_SIDE;
+        let points: Vec<(usize, usize)> = (0..side)
+            .flat_map(|j| (0..side).map(move |i| (i, j)))
+            .collect();
+        let successors = points
+            .iter()
+            .map(|&(i, j)| {
+                (0..grid_v1::MOVES.len())
+                    .map(|a| {
+                        let (ni, nj) = grid_v1::moved(i, j, a);
+                        nj * side + ni
+                    })
+                    .collect()
+            })
+            .collect();
+        let observations = points
+            .iter()
+            .map(|&(i, j)| vec![grid_v1::coordinate(i), grid_v1::coordinate(j)])
+            .collect();
+        GroundTruth::with_index(observations, successors, true)
     }
 
     fn grid(map: &GridMap) -> Self {
@@ -77,7 +106,7 @@ impl GroundTruth {
         let index = observations
             .iter()
             .enumerate()
-            .map(|(i, o)| (o.iter().map(|v| v.to_bits()).collect(), i))
+            .map(|(i, o)| (key(o), i))
             .collect();
         GroundTruth {
             observations,
@@ -87,11 +116,10 @@ impl GroundTruth {
         }
     }
 
-    /// The state whose observation is `obs`, if any.
+    /// The state whose observation is `obs`, if any (`None` for an observation that is no
+    /// state of the env, e.g. an off-lattice point on GridWorld-v1).
     pub fn state_of(&self, obs: &[f32]) -> Option<usize> {
-        self.index
-            .get(&obs.iter().map(|v| v.to_bits()).collect::<Vec<_>>())
-            .copied()
+        self.index.get(&key(obs)).copied()
     }
 
     /// The exact MAD from the state observed as `from` to the one observed as `to`; `None`
@@ -128,6 +156,12 @@ impl GroundTruth {
     }
 }
 
+/// The index key of an observation: its components' bit patterns, with −0 read as +0 so
+/// that a computed `-0.0` finds the origin.
+fn key(obs: &[f32]) -> Vec<u32> {
+    obs.iter().map(|&v| (v + 0.0).to_bits()).collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -162,6 +196,19 @@ mod tests {
         // Without the key nothing lies beyond the door, and the key cannot be dropped.
         assert_eq!(t.distances_from(through)[start], UNREACHABLE);
         assert!(!t.symmetric);
+    }
+
+    #[test]
+    fn bfs_on_the_lattice_is_manhattan_in_steps() {
+        let t = GroundTruth::new(&EnvId::GridWorldV1).unwrap();
+        assert_eq!(t.len(), 41 * 41);
+        assert!(t.symmetric);
+        let origin = t.state_of(&[0.0, 0.0]).unwrap();
+        assert_eq!(t.state_of(&[-0.0, 0.0]), Some(origin));
+        let d = t.distances_from(origin);
+        for (s, o) in t.observations.iter().enumerate() {
+            assert_eq!(f64::from(d[s]), 2.0 * f64::from(o[0].abs() + o[1].abs()));
+        }
     }
 
     #[test]

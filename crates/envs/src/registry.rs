@@ -1,7 +1,7 @@
 //! The typed registry: Gymnasium-style ids to environments wrapped in their time limit.
 
 use crate::classic::{Acrobot, CartPole, MountainCar, Pendulum, PendulumVersion};
-use crate::{EnvError, GoalEnv, GridWorld, KeyDoor, SawyerReachXyz, TimeLimit};
+use crate::{EnvError, GoalEnv, GridWorld, GridWorldV1, KeyDoor, SawyerReachXyz, TimeLimit};
 use std::fmt;
 use std::path::PathBuf;
 use std::str::FromStr;
@@ -24,8 +24,10 @@ pub enum EnvId {
     PendulumV0,
     /// `Pendulum-v1` (Gymnasium).
     PendulumV1,
-    /// `GridWorld-v0`: the paper's 40×40 open grid.
+    /// `GridWorld-v0`: the paper's 40×40 open grid (our reading of its text).
     GridWorldV0,
+    /// `GridWorld-v1`: the authors' 41×41 lattice in [−10, 10]² (their `PointmassEnv`).
+    GridWorldV1,
     /// `KeyDoor-v0`: the paper's Fig. 1 domain.
     KeyDoorV0,
     /// `SawyerReachXYZ-v0`: the kinematic Sawyer reach surrogate.
@@ -36,7 +38,7 @@ pub enum EnvId {
 
 impl EnvId {
     /// Every built-in id (grid maps excluded: they need a path).
-    pub const BUILTIN: [EnvId; 9] = [
+    pub const BUILTIN: [EnvId; 10] = [
         EnvId::MountainCarV0,
         EnvId::CartPoleV0,
         EnvId::CartPoleV1,
@@ -44,6 +46,7 @@ impl EnvId {
         EnvId::PendulumV0,
         EnvId::PendulumV1,
         EnvId::GridWorldV0,
+        EnvId::GridWorldV1,
         EnvId::KeyDoorV0,
         EnvId::SawyerReachXyzV0,
     ];
@@ -58,6 +61,7 @@ impl EnvId {
             EnvId::PendulumV0 => "Pendulum-v0".into(),
             EnvId::PendulumV1 => "Pendulum-v1".into(),
             EnvId::GridWorldV0 => "GridWorld-v0".into(),
+            EnvId::GridWorldV1 => "GridWorld-v1".into(),
             EnvId::KeyDoorV0 => "KeyDoor-v0".into(),
             EnvId::SawyerReachXyzV0 => "SawyerReachXYZ-v0".into(),
             EnvId::GridMap(p) => format!("grid:{}", p.display()),
@@ -74,6 +78,7 @@ impl EnvId {
             EnvId::PendulumV0 => Box::new(Pendulum::new(PendulumVersion::V0)),
             EnvId::PendulumV1 => Box::new(Pendulum::new(PendulumVersion::V1)),
             EnvId::GridWorldV0 => Box::new(GridWorld::paper()),
+            EnvId::GridWorldV1 => Box::new(GridWorldV1::new()),
             EnvId::KeyDoorV0 => Box::new(KeyDoor::new()),
             EnvId::SawyerReachXyzV0 => Box::new(SawyerReachXyz::new()),
             EnvId::GridMap(p) => Box::new(GridWorld::from_file(p)?),

@@ -23,8 +23,14 @@
 //! Never terminates; truncated after 200 steps.
 //!
 //! ## Goal
-//! Uniform in the hand box; success when `‖hand − goal‖₂ <` [`SUCCESS_THRESHOLD`]
-//! (multiworld's `indicator_threshold`, 0.06 m).
+//! Uniform in the hand box; success when `‖hand − goal‖₂ <` the env's threshold:
+//! [`SUCCESS_THRESHOLD`] = 0.06 m (multiworld's `indicator_threshold`) for
+//! `SawyerReachXYZ-v0` and [`SawyerReachXyz::new`], or any other radius through
+//! [`SawyerReachXyz::with_threshold`]; the authors' scripts used
+//! [`AUTHORS_SUCCESS_THRESHOLD`] = 0.01 m. The threshold changes only the success test (and
+//! so where goal-reaching evaluation ends an episode), not the MDP, so the id stays
+//! `SawyerReachXYZ-v0` and data and models carry over between thresholds; reports of
+//! success rates should say which threshold they used.
 //!
 //! ## Version History
 //! v0: this surrogate (multiworld's original is `SawyerReachXYZEnv-v1`).
@@ -41,8 +47,10 @@ pub const HAND_LOW: [f64; 3] = [-0.2, 0.55, 0.05];
 pub const HAND_HIGH: [f64; 3] = [0.2, 0.75, 0.3];
 /// Where a reset puts the hand.
 pub const HAND_RESET: [f64; 3] = [0.0, 0.6, 0.2];
-/// Success radius in metres.
+/// Success radius in metres of `SawyerReachXYZ-v0`: multiworld's `indicator_threshold`.
 pub const SUCCESS_THRESHOLD: f64 = 0.06;
+/// The success radius in metres of the authors' Sawyer scripts, stricter than multiworld's.
+pub const AUTHORS_SUCCESS_THRESHOLD: f64 = 0.01;
 
 /// The surrogate env. State `[hand_x, hand_y, hand_z, goal_x, goal_y, goal_z]`.
 #[derive(Debug, Clone)]
@@ -50,6 +58,8 @@ pub struct SawyerReachXyz {
     spec: EnvSpec,
     hand: [f64; 3],
     goal: [f64; 3],
+    /// Success radius in metres (not part of the state: it never changes).
+    threshold: f64,
 }
 
 impl Default for SawyerReachXyz {
@@ -63,7 +73,8 @@ fn to_f32(v: [f64; 3]) -> Vec<f32> {
 }
 
 impl SawyerReachXyz {
-    /// A new env with the hand at its reset position.
+    /// A new env with the hand at its reset position and multiworld's success radius
+    /// [`SUCCESS_THRESHOLD`] (`SawyerReachXYZ-v0`).
     pub fn new() -> Self {
         SawyerReachXyz {
             spec: EnvSpec {
@@ -75,7 +86,32 @@ impl SawyerReachXyz {
             },
             hand: HAND_RESET,
             goal: HAND_RESET,
+            threshold: SUCCESS_THRESHOLD,
         }
+    }
+
+    /// The same env with success radius `threshold` metres, e.g.
+    /// [`AUTHORS_SUCCESS_THRESHOLD`]; the id stays `SawyerReachXYZ-v0` (same MDP). Wrap
+    /// it in [`crate::TimeLimit::new`] for the registered 200-step limit.
+    ///
+    /// # Errors
+    /// [`EnvError::InvalidSetting`] unless `threshold` is finite and positive.
+    pub fn with_threshold(threshold: f64) -> Result<Self, EnvError> {
+        if !(threshold.is_finite() && threshold > 0.0) {
+            return Err(EnvError::InvalidSetting(format!(
+                "the Sawyer success threshold must be a finite distance > 0 in metres, got {threshold} \
+                 (multiworld's is {SUCCESS_THRESHOLD}, the authors' {AUTHORS_SUCCESS_THRESHOLD})"
+            )));
+        }
+        Ok(SawyerReachXyz {
+            threshold,
+            ..Self::new()
+        })
+    }
+
+    /// The success radius in metres.
+    pub fn success_threshold(&self) -> f64 {
+        self.threshold
     }
 
     /// Set the goal that the env's own reward measures against.
@@ -150,7 +186,7 @@ impl GoalEnv for SawyerReachXyz {
         None
     }
     fn is_success(&self, achieved: &[f32], desired: &[f32]) -> bool {
-        l2_distance(achieved, desired) < SUCCESS_THRESHOLD
+        l2_distance(achieved, desired) < self.threshold
     }
     fn compute_reward(&self, achieved: &[f32], desired: &[f32]) -> f64 {
         -l2_distance(achieved, desired)

@@ -1,6 +1,10 @@
 //! The env checker over every env, and the behaviour of the registry, wrappers and grids.
 
 use mad_envs::discretize::{PENDULUM_DEFAULT_BINS, SAWYER_DEFAULT_BINS};
+use mad_envs::grid::coordinate_l1;
+use mad_envs::grid_v1::{self, GridWorldV1};
+use mad_envs::oracle::GroundTruth;
+use mad_envs::sawyer::{AUTHORS_SUCCESS_THRESHOLD, SUCCESS_THRESHOLD};
 use mad_envs::{
     check_env, make, Action, Discretized, Env, EnvError, EnvId, GoalEnv, GridWorld, KeyDoor, Rng,
     SawyerReachXyz, Space,
@@ -305,5 +309,237 @@ fn a_map_file_gives_its_cells_and_walls() {
         let obs = env.reset(&mut rng);
         assert_eq!(obs[1], 1.0);
         assert!((1.0..=3.0).contains(&obs[0]));
+    }
+}
+
+#[test]
+fn grid_v1_has_the_authors_spaces_and_limit() {
+    let env = make("GridWorld-v1").unwrap();
+    let spec = env.spec();
+    assert_eq!(spec.id, "GridWorld-v1");
+    assert_eq!(
+        spec.observation_space,
+        Space::box1(vec![-10.0, -10.0], vec![10.0, 10.0])
+    );
+    assert_eq!(spec.action_space, Space::Discrete { n: 5 });
+    assert_eq!(spec.max_episode_steps, Some(50));
+    assert!(env.fixed_goal().is_none());
+    assert_eq!("GridWorld-v1".parse::<EnvId>().unwrap(), EnvId::GridWorldV1);
+    let mut raw = GridWorldV1::new();
+    check_env(&mut raw, 7, 3000).unwrap_or_else(|e| panic!("{e}"));
+}
+
+#[test]
+fn grid_v1_resets_at_the_origin_whatever_the_seed() {
+    let mut env = GridWorldV1::new();
+    for seed in 0..20 {
+        env.set_state(&[3.5, -7.0]).unwrap();
+        let mut rng = Rng::seed_from_u64(seed);
+        assert_eq!(env.reset(&mut rng), vec![0.0, 0.0], "seed {seed}");
+        assert_eq!(env.state(), vec![0.0, 0.0]);
+    }
+    // The registered env truncates after 50 steps, wherever the point is.
+    let mut env = make("GridWorld-v1").unwrap();
+    env.reset(&mut Rng::seed_from_u64(0));
+    for t in 0..50 {
+        assert_eq!(env.step(Action::Discrete(t % 5)).truncated, t == 49, "{t}");
+    }
+}
+
+#[test]
+fn grid_v1_moves_half_a_unit_in_action_order_and_clips_at_the_boundary() {
+    let mut env = GridWorldV1::new();
+    env.reset(&mut Rng::seed_from_u64(0));
+    // 0 up (+y), 1 right (+x), 2 down (−y), 3 left (−x), 4 stay; reward −1 each.
+    for (a, want) in [
+        (0, [0.0, 0.5]),
+        (1, [0.5, 0.5]),
+        (2, [0.5, 0.0]),
+        (3, [0.0, 0.0]),
+        (4, [0.0, 0.0]),
+    ] {
+        let step = env.step(Action::Discrete(a));
+        assert_eq!(step.obs, want, "action {a}");
+        assert_eq!(step.reward, -1.0);
+        assert!(!step.terminated && !step.truncated);
+    }
+    // Pushing past a corner clips to it.
+    env.set_state(&[9.5, -9.5]).unwrap();
+    for _ in 0..3 {
+        env.step(Action::Discrete(1));
+        env.step(Action::Discrete(2));
+    }
+    assert_eq!(env.observe(), vec![10.0, -10.0]);
+    env.set_state(&[-10.0, 10.0]).unwrap();
+    assert_eq!(env.step(Action::Discrete(3)).obs, vec![-10.0, 10.0]);
+    assert_eq!(env.step(Action::Discrete(0)).obs, vec![-10.0, 10.0]);
+    // A long random walk stays on the lattice inside the square.
+    let mut rng = Rng::seed_from_u64(3);
+    env.reset(&mut rng);
+    for _ in 0..5000 {
+        let a = env.spec().action_space.sample(&mut rng);
+        let obs = env.step(a.as_action()).obs;
+        assert!(obs
+            .iter()
+            .all(|&v| (-10.0..=10.0).contains(&v) && (2.0 * v).fract() == 0.0));
+    }
+}
+
+#[test]
+fn grid_v1_goals_are_uniform_over_the_integer_points_but_the_origin() {
+    let env = GridWorldV1::new();
+    let mut rng = Rng::seed_from_u64(11);
+    let mut counts = std::collections::HashMap::new();
+    let n = 44_000;
+    for _ in 0..n {
+        let g = env.sample_goal(&mut rng);
+        assert_eq!(g.len(), 2);
+        assert!(
+            g.iter()
+                .all(|v| v.fract() == 0.0 && (-10.0..=10.0).contains(v)),
+            "{g:?}"
+        );
+        assert_ne!(g, vec![0.0, 0.0]);
+        *counts.entry([g[0] as i32, g[1] as i32]).or_insert(0usize) += 1;
+    }
+    // Every one of the 440 goals, edges and corners included, about 100 times each.
+    assert_eq!(counts.len(), grid_v1::N_GOALS);
+    assert!(
+        counts.values().all(|&c| (50..=150).contains(&c)),
+        "{counts:?}"
+    );
+    for corner in [[-10, -10], [10, 10], [-10, 10], [10, -10]] {
+        assert!(counts.contains_key(&corner));
+    }
+}
+
+#[test]
+fn grid_v1_success_is_standing_exactly_on_the_goal() {
+    let mut env = GridWorldV1::new();
+    let goal = [1.0f32, -2.0];
+    env.set_state(&[1.0, -2.0]).unwrap();
+    let at = env.achieved_goal(&env.observe());
+    assert_eq!(at, goal);
+    assert!(env.is_success(&at, &goal));
+    assert_eq!(env.compute_reward(&at, &goal), 0.0);
+    for near in [[1.5, -2.0], [1.0, -1.5], [1.0 + 1e-6, -2.0]] {
+        assert!(!env.is_success(&near, &goal), "{near:?}");
+        assert_eq!(env.compute_reward(&near, &goal), -1.0);
+    }
+}
+
+#[test]
+fn grid_v1_oracle_counts_steps_on_the_lattice() {
+    let t = GroundTruth::new(&EnvId::GridWorldV1).unwrap();
+    assert_eq!(t.len(), 41 * 41);
+    // One unit is two half-steps; corner to corner is 40 + 40 steps.
+    assert_eq!(t.distance(&[0.0, 0.0], &[1.0, 0.0]), Some(2));
+    assert_eq!(t.distance(&[-10.0, -10.0], &[10.0, 10.0]), Some(80));
+    assert_eq!(t.distance(&[10.0, -10.0], &[-10.0, 10.0]), Some(80));
+    assert_eq!(t.distance(&[0.5, -3.0], &[0.5, -3.0]), Some(0));
+    // Off-lattice or outside the square: not a state.
+    for off in [[0.25, 0.0], [10.5, 0.0], [0.0, -10.5], [f32::NAN, 0.0]] {
+        assert_eq!(t.state_of(&off), None, "{off:?}");
+        assert_eq!(t.distance(&off, &[0.0, 0.0]), None);
+    }
+    // The env's own stay action is a self-loop, at the origin and at a corner.
+    let mut env = GridWorldV1::new();
+    for p in [[0.0, 0.0], [-10.0, -10.0]] {
+        env.set_state(&p).unwrap();
+        let before = env.observe();
+        assert_eq!(env.step(Action::Discrete(4)).obs, before);
+    }
+    // In the authors' units (L1 in coordinates) one step is half a unit, for every pair
+    // from a few sources (the lattice has no walls).
+    for source in [[0.0, 0.0], [-10.0, -10.0], [3.5, -9.0], [10.0, 0.5]] {
+        let s = t.state_of(&source).unwrap();
+        let d = t.distances_from(s);
+        for (o, &steps) in t.observations.iter().zip(&d) {
+            assert_eq!(coordinate_l1(&source, o), 0.5 * f64::from(steps), "{o:?}");
+        }
+    }
+    // On GridWorld-v0 the same helper counts steps.
+    let v0 = GroundTruth::new(&EnvId::GridWorldV0).unwrap();
+    let (a, b) = ([3.0, 4.0], [10.0, 1.0]);
+    assert_eq!(
+        coordinate_l1(&a, &b),
+        f64::from(v0.distance(&a, &b).unwrap())
+    );
+}
+
+#[test]
+fn grid_v1_state_round_trips() {
+    let mut env = GridWorldV1::new();
+    let mut rng = Rng::seed_from_u64(2);
+    env.reset(&mut rng);
+    for _ in 0..200 {
+        let a = env.spec().action_space.sample(&mut rng);
+        env.step(a.as_action());
+    }
+    let state = env.state();
+    let obs = env.observe();
+    assert_eq!(state, obs.iter().map(|&v| f64::from(v)).collect::<Vec<_>>());
+    let mut other = GridWorldV1::new();
+    other.set_state(&state).unwrap();
+    assert_eq!(other.state(), state);
+    assert_eq!(other.observe(), obs);
+    other.set_state(&[-10.0, 9.5]).unwrap();
+    assert_eq!(other.observe(), vec![-10.0, 9.5]);
+}
+
+#[test]
+fn grid_v1_set_state_rejects_off_lattice_points() {
+    let mut env = GridWorldV1::new();
+    for (bad, what) in [
+        (vec![10.5, 0.0], "x = 10.5 is not a lattice coordinate"),
+        (vec![0.25, 0.0], "x = 0.25"),
+        (vec![0.0, -11.0], "y = -11"),
+        (vec![f64::NAN, 0.0], "NaN"),
+        (vec![f64::INFINITY, 0.0], "inf"),
+        (vec![1.0], "expected 2 components"),
+    ] {
+        let err = env.set_state(&bad).unwrap_err().to_string();
+        assert!(err.contains(what), "{err}");
+        assert!(err.contains("GridWorld-v1"), "{err}");
+    }
+    // A rejected state leaves the env where it was.
+    assert_eq!(env.observe(), vec![0.0, 0.0]);
+}
+
+#[test]
+fn sawyer_success_threshold_is_multiworlds_or_the_authors() {
+    let default = SawyerReachXyz::new();
+    assert_eq!(default.success_threshold(), SUCCESS_THRESHOLD);
+    assert_eq!(SUCCESS_THRESHOLD, 0.06);
+    assert_eq!(AUTHORS_SUCCESS_THRESHOLD, 0.01);
+    let mut authors = SawyerReachXyz::with_threshold(AUTHORS_SUCCESS_THRESHOLD).unwrap();
+    assert_eq!(authors.success_threshold(), 0.01);
+    // Same MDP, same id: data and models carry over.
+    assert_eq!(authors.spec(), default.spec());
+    let g = [0.0f32, 0.6, 0.2];
+    for (offset, multiworld, strict) in [
+        (0.005, true, true),
+        (0.02, true, false),
+        (0.059, true, false),
+        (0.07, false, false),
+    ] {
+        let achieved = [g[0] + offset, g[1], g[2]];
+        assert_eq!(default.is_success(&achieved, &g), multiworld, "{offset}");
+        assert_eq!(authors.is_success(&achieved, &g), strict, "{offset}");
+        // The reward is dense and does not depend on the threshold.
+        assert_eq!(
+            authors.compute_reward(&achieved, &g),
+            default.compute_reward(&achieved, &g)
+        );
+    }
+    check_env(&mut authors, 4, 500).unwrap();
+    let registered = mad_envs::TimeLimit::new(authors);
+    assert_eq!(registered.spec().max_episode_steps, Some(200));
+    for bad in [0.0, -0.01, f64::NAN, f64::INFINITY] {
+        let err = SawyerReachXyz::with_threshold(bad)
+            .err()
+            .unwrap()
+            .to_string();
+        assert!(err.contains("finite distance > 0"), "{bad}: {err}");
     }
 }

@@ -150,7 +150,7 @@ pub struct EvalReport {
     pub sampled_sources: bool,
     /// The learned distance.
     pub learned: DistanceQuality,
-    /// Manhattan distance between cell coordinates, the raw-state baseline.
+    /// Manhattan distance between cell coordinates in steps, the raw-state baseline.
     pub manhattan: DistanceQuality,
 }
 
@@ -183,6 +183,12 @@ pub fn evaluate(embedding: &mut Embedding, env: &EnvId, rng: &mut Rng) -> Result
         (0..n).map(|s| truth.distances_from(s)).collect()
     };
     let (mut d_true, mut learned, mut manhattan) = (Vec::new(), Vec::new(), Vec::new());
+    // Coordinates per step: 1 on the grids, 0.5 on the authors' lattice.
+    let unit = if *env == EnvId::GridWorldV1 {
+        mad_envs::grid_v1::STEP_SIZE
+    } else {
+        1.0
+    };
     for &a in &sources {
         let from_a = truth.distances_from(a);
         for b in 0..n {
@@ -200,7 +206,7 @@ pub fn evaluate(embedding: &mut Embedding, env: &EnvId, rng: &mut Rng) -> Result
             d_true.push(d);
             learned.push(f64::from(embedding.distance(z.row(a), z.row(b))));
             let (oa, ob) = (&truth.observations[a], &truth.observations[b]);
-            manhattan.push(f64::from((oa[0] - ob[0]).abs() + (oa[1] - ob[1]).abs()));
+            manhattan.push(mad_envs::grid::coordinate_l1(oa, ob) / unit);
         }
     }
     Ok(EvalReport {
