@@ -46,6 +46,10 @@ pub struct EvalArgs {
     /// Replace what `--out` holds.
     #[arg(long)]
     pub overwrite: bool,
+    /// SawyerReachXYZ-v0's success distance in metres (default multiworld's 0.06; the
+    /// authors' scripts: 0.01).
+    #[arg(long)]
+    pub sawyer_threshold: Option<f64>,
 }
 
 /// One policy's figures, as `summary.json` keys them.
@@ -171,7 +175,17 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<()> {
         .as_deref()
         .map(|dir| crate::run_args::output_dir(dir, false, args.overwrite))
         .transpose()?;
-    let base = crate::envs_cmd::make_env(&args.env, None)?;
+    let base = match args.sawyer_threshold {
+        None => crate::envs_cmd::make_env(&args.env, None)?,
+        Some(t) => {
+            anyhow::ensure!(
+                id == EnvId::SawyerReachXyzV0,
+                "--sawyer-threshold applies to SawyerReachXYZ-v0, not {id}"
+            );
+            let sawyer = mad_envs::sawyer::SawyerReachXyz::with_threshold(t)?;
+            mad_envs::TimeLimit::new(Box::new(sawyer) as Box<dyn GoalEnv + Send>)
+        }
+    };
     let specs = args
         .policies
         .iter()
