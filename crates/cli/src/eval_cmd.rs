@@ -23,7 +23,8 @@ pub struct EvalArgs {
     /// Environment id.
     #[arg(long)]
     pub env: String,
-    /// A policy, `[NAME=]KIND[:ARGS]`: `random`, `plan-dist:PHI_DIR,RHO_DIR`,
+    /// A policy, `[NAME=]KIND[:ARGS]`: `random`, `plan-dist:PHI_DIR,RHO_DIR` (Algorithm 1),
+    /// `plan-dist-authors:PHI_DIR,RHO_DIR` (the authors' planner with the env's preset),
     /// `gcsl:DIR` (the variant is read from the model; `gcsl:DIR,greedy` or `,sample`
     /// overrides how it acts), `ddqn:DIR`, `ddpg:DIR`. Repeat for more.
     #[arg(long = "policy", required = true, value_name = "SPEC")]
@@ -110,7 +111,7 @@ fn load(
     };
     Ok(match spec.kind.as_str() {
         "random" => (Box::new(RandomPolicy::new(space.clone())), None),
-        "plan-dist" => {
+        "plan-dist" | "plan-dist-authors" => {
             let embedding = Embedding::load(arg(0, "PHI_DIR,RHO_DIR")?).with_context(context)?;
             let dynamics =
                 LatentDynamics::load(arg(1, "PHI_DIR,RHO_DIR")?).with_context(context)?;
@@ -121,8 +122,13 @@ fn load(
                 embedding.spec.env_id
             );
             let bins = dynamics.spec.action_bins;
-            let policy = PlanDistPolicy::new(PlannerConfig::default(), embedding, dynamics)
-                .with_context(context)?;
+            // Algorithm 1 (the paper), or the env's preset of the authors' code.
+            let config = if spec.kind == "plan-dist" {
+                PlannerConfig::default()
+            } else {
+                PlannerConfig::authors(&env_id.name())
+            };
+            let policy = PlanDistPolicy::new(config, embedding, dynamics).with_context(context)?;
             (Box::new(policy), bins)
         }
         "gcsl" => {
@@ -156,7 +162,7 @@ fn load(
             (mad::agents::load_policy(dir).with_context(context)?, None)
         }
         other => anyhow::bail!(
-            "--policy {other:?}: unknown kind; use random, plan-dist, gcsl, ddqn or ddpg"
+            "--policy {other:?}: unknown kind; use random, plan-dist, plan-dist-authors, gcsl, ddqn or ddpg"
         ),
     })
 }

@@ -2,6 +2,9 @@
 //!
 //! The env's actions are those ρ was trained on: discrete, discretized (ρ's `action_bins`),
 //! or raw Box actions, planned over ρ's candidates (the authors' 11 torques on Pendulum).
+//! `--planner paper` (the default) runs the paper's Algorithm 1; `--planner authors` the
+//! planner of the authors' code (softmin over first actions) with their settings for the
+//! env (`PlannerConfig::authors`).
 
 use crate::plot::{render_figure, Figure};
 use crate::progress;
@@ -25,32 +28,55 @@ pub enum PlanCommand {
     Eval(EvalArgs),
 }
 
+/// Which planner `mad plan eval` runs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum PlannerKind {
+    /// The paper's Algorithm 1: the first action of the best of N sampled sequences.
+    Paper,
+    /// The authors' code: softmin over first actions, each scored by the best of N sampled
+    /// continuations, with the env's settings (`PlannerConfig::authors`).
+    Authors,
+}
+
 #[derive(Debug, Args, Clone)]
 pub struct PlannerArgs {
-    /// Sampled action sequences per decision (N).
-    #[arg(long, default_value_t = 20)]
-    pub n_sequences: usize,
-    /// Planning horizon (H).
-    #[arg(long, default_value_t = 5)]
-    pub horizon: usize,
-    /// Choose by softmin with this temperature instead of argmin (the authors used 0.01).
+    /// `paper` (Algorithm 1) or `authors` (their code's planner with the env's T, N and H;
+    /// the options below override the preset).
+    #[arg(long, value_enum, default_value_t = PlannerKind::Paper)]
+    pub planner: PlannerKind,
+    /// Sampled action sequences per decision (N; with `--planner authors`, continuations
+    /// per first action) [default: 20, or the authors' preset].
+    #[arg(long)]
+    pub n_sequences: Option<usize>,
+    /// Planning horizon (H) [default: 5, or the authors' preset].
+    #[arg(long)]
+    pub horizon: Option<usize>,
+    /// Softmin temperature: with `paper`, choose a sequence by softmin instead of argmin;
+    /// with `authors`, replace the preset's temperature.
     #[arg(long)]
     pub softmin: Option<f64>,
-    /// Sample distinct sequences.
+    /// Sample distinct sequences (with `--planner authors`, distinct continuations).
     #[arg(long)]
     pub without_replacement: bool,
 }
 
 impl PlannerArgs {
-    pub fn config(&self) -> PlannerConfig {
+    /// The settings for `env` (an env id: the authors' preset depends on it).
+    pub fn config(&self, env: &str) -> PlannerConfig {
+        let base = match self.planner {
+            PlannerKind::Paper => PlannerConfig::default(),
+            PlannerKind::Authors => PlannerConfig::authors(env),
+        };
+        let selection = match (self.planner, self.softmin) {
+            (_, None) => base.selection,
+            (PlannerKind::Paper, Some(t)) => Selection::Softmin { temperature: t },
+            (PlannerKind::Authors, Some(t)) => Selection::FirstActionSoftmin { temperature: t },
+        };
         PlannerConfig {
-            n_sequences: self.n_sequences,
-            horizon: self.horizon,
-            selection: match self.softmin {
-                Some(t) => Selection::Softmin { temperature: t },
-                None => Selection::Argmin,
-            },
-            without_replacement: self.without_replacement,
+            n_sequences: self.n_sequences.unwrap_or(base.n_sequences),
+            horizon: self.horizon.unwrap_or(base.horizon),
+            selection,
+            without_replacement: self.without_replacement || base.without_replacement,
         }
     }
 }
@@ -341,6 +367,39 @@ fn figure(m: Option<mad::eval::MeanStd>, mean_width: usize, std_width: usize) ->
     }
 }
 
+/// The planner in words, for the report's header.
+fn describe(p: &PlannerConfig, n_actions: usize) -> String {
+    let distinct = if p.without_replacement {
+        ", distinct"
+    } else {
+        ""
+    };
+    let paper = |choice: String| {
+        format!(
+            "the paper's planner (Algorithm 1): N = {} sequences{distinct}, H = {}, {choice}, over {n_actions} candidate actions",
+            p.n_sequences, p.horizon
+        )
+    };
+    match p.selection {
+        Selection::Argmin => paper("argmin".into()),
+        Selection::Softmin { temperature } => paper(format!("softmin T = {temperature}")),
+        Selection::FirstActionSoftmin { temperature } => {
+            let continuations = if p.horizon == 1 {
+                "no continuations".to_string()
+            } else {
+                format!(
+                    "each scored by the best of N = {} continuations{distinct}",
+                    p.n_sequences
+                )
+            };
+            format!(
+                "the authors' planner (their code): softmin T = {temperature} over {n_actions} first actions, {continuations}, H = {}",
+                p.horizon
+            )
+        }
+    }
+}
+
 pub fn print_report(r: &PlanReport) {
     let row = |name: &str, s: &GoalSummary| {
         println!(
@@ -355,8 +414,9 @@ pub fn print_report(r: &PlanReport) {
         );
     };
     println!(
-        "{}: Plan-Dist N = {}, H = {}, {:?}, over {} candidate actions",
-        r.env_id, r.planner.n_sequences, r.planner.horizon, r.planner.selection, r.n_actions
+        "{}: Plan-Dist, {}",
+        r.env_id,
+        describe(&r.planner, r.n_actions)
     );
     row("plan-dist", &r.plan_dist);
     row("random", &r.random);
@@ -392,7 +452,7 @@ pub fn run(cmd: &PlanCommand) -> anyhow::Result<()> {
         &args.env,
         embedding,
         dynamics,
-        args.planner.config(),
+        args.planner.config(&args.env),
         budget,
         args.seed,
         out,

@@ -69,6 +69,7 @@ fn eval_compares_policies_on_the_same_goals() {
 
     let report = d.join("report");
     let plan = format!("plan-dist:{},{}", s(&phi), s(&rho));
+    let authors = format!("plan-dist-authors:{},{}", s(&phi), s(&rho));
     let tvp = format!("gcsl:{}", s(&gcsl));
     let greedy = format!("tvp_greedy=gcsl:{},greedy", s(&gcsl));
     let out = ok(&[
@@ -82,6 +83,8 @@ fn eval_compares_policies_on_the_same_goals() {
         "--policy",
         &greedy,
         "--policy",
+        &authors,
+        "--policy",
         "random",
         "--episodes",
         "20",
@@ -91,13 +94,19 @@ fn eval_compares_policies_on_the_same_goals() {
         s(&report),
     ]);
     assert!(
-        out.contains("4 policies on the same starts and goals"),
+        out.contains("5 policies on the same starts and goals"),
         "{out}"
     );
     let summary: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(report.join("summary.json")).unwrap())
             .unwrap();
-    for label in ["plan_dist", "gcsl", "tvp_greedy", "random"] {
+    for label in [
+        "plan_dist",
+        "plan_dist_authors",
+        "gcsl",
+        "tvp_greedy",
+        "random",
+    ] {
         let e = &summary[label];
         assert!(
             e["success"].is_number() && e["final_distance"]["mean"].is_number(),

@@ -5,8 +5,17 @@
 //! unroll each through ρ from φ(s); score each by the summed distance to φ(goal) along the
 //! rollout, the start included (`Σ_{h=0}^{H} d̂(z_h, φ(g))`, with a goal set the distance to
 //! the nearest goal); execute the first action of the best sequence (argmin, the paper) or
-//! of a sequence drawn with probability ∝ exp(−score / T) (softmin, the authors' code with
-//! T = 0.01); replan.
+//! of a sequence drawn with probability ∝ exp(−score / T) (softmin); replan.
+//!
+//! **The authors' planner** ([`Selection::FirstActionSoftmin`], preset
+//! [`PlannerConfig::authors`]) is what the authors' code does instead of Algorithm 1
+//! (`Planning/Planning_alg.py`, `prob_multi_step_lookahead`, in their SRL repository): it
+//! enumerates every first action, follows each with the same N sampled continuations of
+//! H − 1 actions, scores a first action by the best (lowest) of its N sequences' scores
+//! (scored as above), and draws the executed first action with probability
+//! ∝ exp(−score(a) / T). With H = 1 there are no continuations (N is unused): a first
+//! action's score is the distance after it. Where we depart from their code is in
+//! `docs/deviations.md`.
 //!
 //! **Actions.** The planner samples indices `0..n_actions` of ρ's planning actions: the
 //! discrete actions, or for a Box action space the candidates ρ stores
@@ -22,25 +31,37 @@
 //! sequence (all distinct prefixes of a step in one batch), and the action-independent
 //! half of ρ (its z-branch and that branch's share of the head) once per parent state. With
 //! 4 actions, N = 20, H = 5 that is at most 4 + 16 + 20 + 20 + 20 head rows and 1 + 4 + 16 +
-//! 20 + 20 z-branch rows instead of 100 of each. The scores are the same.
+//! 20 + 20 z-branch rows instead of 100 of each. The authors' planner shares its N
+//! continuations across first actions, so a step's distinct prefixes are every first
+//! action times the continuations' distinct prefixes (at most 4 + 16 + 40 + 40 + 40 head
+//! rows with 4 actions, N = 10, H = 5, instead of 200). The scores are the same.
 
 use crate::dynamics::LatentDynamics;
 use crate::embedding::Embedding;
 use crate::error::{MadError, Result};
 use crate::nn::Matrix;
 use crate::policy::{EpisodeStart, Policy};
-use mad_envs::{Rng, SpaceSample};
+use mad_envs::{EnvId, Rng, SpaceSample};
 use rand::Rng as _;
 use serde::{Deserialize, Serialize};
 
-/// How the executed sequence is chosen from the scores.
+/// How the executed action is chosen from the scores.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
 pub enum Selection {
-    /// The lowest score (the paper).
+    /// The first action of the lowest-scoring sequence (the paper's Algorithm 1).
     Argmin,
-    /// Draw with probability ∝ exp(−score / temperature) (the authors' code: 0.01).
+    /// The first action of a sequence drawn with probability ∝ exp(−score / temperature).
     Softmin {
+        /// Temperature T > 0.
+        temperature: f64,
+    },
+    /// The authors' code, not the paper's Algorithm 1: every first action, each followed
+    /// by the same `n_sequences` sampled continuations of `horizon − 1` actions; a first
+    /// action's score is the lowest of its sequences' scores; the first action is drawn
+    /// with probability ∝ exp(−score / temperature) (their T: 0.8 on GridWorld, 0.01
+    /// elsewhere; see [`PlannerConfig::authors`]).
+    FirstActionSoftmin {
         /// Temperature T > 0.
         temperature: f64,
     },
@@ -50,13 +71,15 @@ pub enum Selection {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct PlannerConfig {
-    /// Number of sampled sequences N.
+    /// Number of sampled sequences N; with `first_action_softmin`, the number of sampled
+    /// continuations that follow every first action (unused when `horizon` is 1).
     pub n_sequences: usize,
-    /// Horizon H.
+    /// Horizon H: the length of every scored sequence, its first action included.
     pub horizon: usize,
-    /// Argmin or softmin.
+    /// Argmin, softmin over sequences, or the authors' softmin over first actions.
     pub selection: Selection,
-    /// Sample distinct sequences (only when n_actions^H ≥ N).
+    /// Sample distinct sequences (only when n_actions^H ≥ N); with `first_action_softmin`,
+    /// distinct continuations (only when n_actions^(H−1) ≥ N).
     pub without_replacement: bool,
 }
 
@@ -72,6 +95,33 @@ impl Default for PlannerConfig {
 }
 
 impl PlannerConfig {
+    /// The planner of the authors' code for `env_id` (an id as `EnvId` spells it), not
+    /// the paper's Algorithm 1: [`Selection::FirstActionSoftmin`] with their settings:
+    ///
+    /// | env | T | N | H |
+    /// | --- | --- | --- | --- |
+    /// | `GridWorld-v0`, `GridWorld-v1`, `grid:PATH` maps | 0.8 | 10 | 5 |
+    /// | `Pendulum-v0`, `Pendulum-v1` | 0.01 | 10 | 5 |
+    /// | `SawyerReachXYZ-v0` | 0.01 | 10 | 1 |
+    /// | any other id | 0.01 | 20 | 5 |
+    ///
+    /// H is their `max_horizon`, and continuations are drawn with replacement;
+    /// `docs/deviations.md` says how both differ from their code.
+    pub fn authors(env_id: &str) -> PlannerConfig {
+        let (temperature, n_sequences, horizon) = match env_id.parse::<EnvId>() {
+            Ok(EnvId::GridWorldV0 | EnvId::GridWorldV1 | EnvId::GridMap(_)) => (0.8, 10, 5),
+            Ok(EnvId::PendulumV0 | EnvId::PendulumV1) => (0.01, 10, 5),
+            Ok(EnvId::SawyerReachXyzV0) => (0.01, 10, 1),
+            _ => (0.01, 20, 5),
+        };
+        PlannerConfig {
+            n_sequences,
+            horizon,
+            selection: Selection::FirstActionSoftmin { temperature },
+            without_replacement: false,
+        }
+    }
+
     /// Check the settings for `n_actions` actions.
     pub fn validate(&self, n_actions: usize) -> Result<()> {
         if self.n_sequences == 0 {
@@ -89,16 +139,53 @@ impl PlannerConfig {
                 "the planner needs at least one action",
             ));
         }
-        if let Selection::Softmin { temperature } = self.selection {
-            if !(temperature.is_finite() && temperature > 0.0) {
-                return Err(MadError::setting(
-                    "planner.selection.temperature",
-                    format!("must be > 0, got {temperature}"),
-                ));
+        // Every sequence scored, times the wider of the horizon and the action count (the
+        // buffers' sizes), must be countable.
+        let rows = match self.n_continuations() {
+            None => Some(self.n_sequences),
+            Some(c) => n_actions.checked_mul(c),
+        };
+        if rows
+            .and_then(|r| r.checked_mul(self.horizon.max(n_actions)))
+            .is_none()
+        {
+            return Err(MadError::setting(
+                "planner.n_sequences",
+                format!(
+                    "{} sequences of horizon {} over {} actions are too many to plan over",
+                    self.n_sequences, self.horizon, n_actions
+                ),
+            ));
+        }
+        let distinct =
+            |steps: usize| (n_actions as f64).powi(i32::try_from(steps).unwrap_or(i32::MAX));
+        match self.selection {
+            Selection::Argmin => {}
+            Selection::Softmin { temperature } | Selection::FirstActionSoftmin { temperature } => {
+                if !(temperature.is_finite() && temperature > 0.0) {
+                    return Err(MadError::setting(
+                        "planner.selection.temperature",
+                        format!("must be > 0, got {temperature}"),
+                    ));
+                }
             }
         }
-        let distinct = (n_actions as f64).powi(i32::try_from(self.horizon).unwrap_or(i32::MAX));
-        if self.without_replacement && distinct < self.n_sequences as f64 {
+        if !self.without_replacement {
+            return Ok(());
+        }
+        if let Selection::FirstActionSoftmin { .. } = self.selection {
+            // With H = 1 the one (empty) continuation is trivially distinct.
+            let steps = self.horizon - 1;
+            if steps > 0 && distinct(steps) < self.n_sequences as f64 {
+                return Err(MadError::setting(
+                    "planner.without_replacement",
+                    format!(
+                        "{} distinct continuations of {} actions over {} steps (horizon {} less the first action) do not exist; lower n_sequences or sample with replacement",
+                        self.n_sequences, n_actions, steps, self.horizon
+                    ),
+                ));
+            }
+        } else if distinct(self.horizon) < self.n_sequences as f64 {
             return Err(MadError::setting(
                 "planner.without_replacement",
                 format!(
@@ -109,29 +196,53 @@ impl PlannerConfig {
         }
         Ok(())
     }
+
+    /// The continuations that follow each first action (`first_action_softmin`; one empty
+    /// one when H = 1), or `None` for Algorithm 1's sampling.
+    fn n_continuations(&self) -> Option<usize> {
+        match self.selection {
+            Selection::FirstActionSoftmin { .. } if self.horizon == 1 => Some(1),
+            Selection::FirstActionSoftmin { .. } => Some(self.n_sequences),
+            Selection::Argmin | Selection::Softmin { .. } => None,
+        }
+    }
 }
 
 /// The planner with its buffers. A decision reuses them; what still allocates per decision
-/// is encoding the state (a small matrix), softmin's weights, and the set of drawn codes
-/// when sampling without replacement.
+/// is encoding the state (a small matrix) and the set of drawn codes when sampling without
+/// replacement.
 #[derive(Debug)]
 pub struct PlanDist {
     config: PlannerConfig,
     n_actions: usize,
-    /// `sequences[n * H + h]`.
+    /// The scored sequences, `sequences[n * H + h]`: N sampled ones, or with
+    /// `first_action_softmin` sequence `a * C + c` is first action `a` then continuation `c`
+    /// (C continuations).
     sequences: Vec<usize>,
+    /// `first_action_softmin`: the sampled continuations, `continuations[c * (H − 1) + h]`.
+    continuations: Vec<usize>,
     /// Distinct prefixes of the current depth: `prefix_rows[parent * n_actions + action]`
     /// is the new row of that prefix (or `usize::MAX`); parents are rows of the previous
-    /// depth, so fewer than `n_sequences`.
+    /// depth, so no more than the sequences deduplicated (the sequences, or with
+    /// `first_action_softmin` the continuations).
     prefix_rows: Vec<usize>,
+    /// The prefix tree's new nodes at the current depth (`first_action_softmin`: of the
+    /// continuations alone).
+    tree_parents: Vec<usize>,
+    tree_actions: Vec<usize>,
+    /// Each deduplicated sequence's (or continuation's) node at the current depth.
+    seq_row: Vec<usize>,
+    /// ρ's batch at the current depth: each row's parent row and action.
     parents: Vec<usize>,
     parent_actions: Vec<usize>,
-    /// Row of each sequence at the current depth.
-    seq_row: Vec<usize>,
     z: Matrix<f32>,
     z_next: Matrix<f32>,
     row_cost: Vec<f32>,
     cost: Vec<f32>,
+    /// The best score among the sequences that begin with each action (∞ where none does).
+    action_cost: Vec<f32>,
+    /// Softmin's weights.
+    weights: Vec<f64>,
     goal_codes: Matrix<f32>,
 }
 
@@ -139,18 +250,29 @@ impl PlanDist {
     /// A planner over `n_actions` actions (ρ's planning actions, by index).
     pub fn new(config: PlannerConfig, n_actions: usize) -> Result<Self> {
         config.validate(n_actions)?;
+        let h = config.horizon;
+        // Algorithm 1 deduplicates its N sequences; the authors' planner its C continuations.
+        let (n_rows, deduplicated, continuations) = match config.n_continuations() {
+            None => (config.n_sequences, config.n_sequences, 0),
+            Some(c) => (n_actions * c, c, c * (h - 1)),
+        };
         Ok(PlanDist {
             config,
             n_actions,
-            sequences: vec![0; config.n_sequences * config.horizon],
-            prefix_rows: vec![usize::MAX; config.n_sequences * n_actions],
+            sequences: vec![0; n_rows * h],
+            continuations: vec![0; continuations],
+            prefix_rows: vec![usize::MAX; deduplicated * n_actions],
+            tree_parents: Vec::new(),
+            tree_actions: Vec::new(),
+            seq_row: vec![0; deduplicated],
             parents: Vec::new(),
             parent_actions: Vec::new(),
-            seq_row: vec![0; config.n_sequences],
             z: Matrix::default(),
             z_next: Matrix::default(),
             row_cost: Vec::new(),
-            cost: vec![0.0; config.n_sequences],
+            cost: vec![0.0; n_rows],
+            action_cost: vec![f32::INFINITY; n_actions],
+            weights: Vec::new(),
             goal_codes: Matrix::default(),
         })
     }
@@ -169,52 +291,6 @@ impl PlanDist {
         Ok(())
     }
 
-    fn sample_sequences(&mut self, rng: &mut Rng) {
-        let (n, h, a) = (self.config.n_sequences, self.config.horizon, self.n_actions);
-        if !self.config.without_replacement {
-            for x in self.sequences.iter_mut() {
-                *x = rng.random_range(0..a);
-            }
-            return;
-        }
-        match u32::try_from(h)
-            .ok()
-            .and_then(|h| (a as u64).checked_pow(h))
-        {
-            Some(total) => {
-                // Distinct sequences: draw indices in [0, a^h) without replacement
-                // (rejection is cheap since validation guarantees a^h ≥ n), decode base a.
-                let mut seen = std::collections::HashSet::with_capacity(n);
-                let mut k = 0;
-                while k < n {
-                    let code = rng.random_range(0..total);
-                    if seen.insert(code) {
-                        let mut c = code;
-                        for s in (0..h).rev() {
-                            self.sequences[k * h + s] = (c % a as u64) as usize;
-                            c /= a as u64;
-                        }
-                        k += 1;
-                    }
-                }
-            }
-            None => {
-                // More sequences than a u64 can number: draw each uniformly and redraw
-                // the (astronomically rare) repeats.
-                let mut k = 0;
-                while k < n {
-                    for s in 0..h {
-                        self.sequences[k * h + s] = rng.random_range(0..a);
-                    }
-                    let new = &self.sequences[k * h..(k + 1) * h];
-                    if (0..k).all(|j| &self.sequences[j * h..(j + 1) * h] != new) {
-                        k += 1;
-                    }
-                }
-            }
-        }
-    }
-
     /// Distance from latent `z` to the nearest goal.
     fn goal_distance(&self, embedding: &Embedding, z: &[f32]) -> f32 {
         (0..self.goal_codes.rows())
@@ -222,8 +298,24 @@ impl PlanDist {
             .fold(f32::INFINITY, f32::min)
     }
 
+    /// Run ρ on the batch `parents` / `parent_actions` from the rows of `z`, and score
+    /// every new row by its distance to the nearest goal (`row_cost`).
+    fn step_and_score(&mut self, embedding: &Embedding, dynamics: &mut LatentDynamics) {
+        // One batched step of ρ over the distinct prefixes; the z-branch runs once per
+        // parent (a row of the previous depth), the head once per child.
+        let stepped = dynamics.step_tree(&self.z, &self.parents, &self.parent_actions);
+        self.z_next.copy_from(stepped);
+        std::mem::swap(&mut self.z, &mut self.z_next);
+        self.row_cost.clear();
+        for r in 0..self.z.rows() {
+            let c = self.goal_distance(embedding, self.z.row(r));
+            self.row_cost.push(c);
+        }
+    }
+
     /// One decision: the action to take in state `obs` (the goals set by
-    /// [`PlanDist::set_goals`]). Returns the chosen action's index and its sequence's score.
+    /// [`PlanDist::set_goals`]). Returns the chosen action's index and its score: its
+    /// sequence's, or with `first_action_softmin` the first action's (its best sequence's).
     pub fn decide(
         &mut self,
         embedding: &mut Embedding,
@@ -231,82 +323,292 @@ impl PlanDist {
         obs: &[f32],
         rng: &mut Rng,
     ) -> Result<(usize, f32)> {
-        let (n, h) = (self.config.n_sequences, self.config.horizon);
-        self.sample_sequences(rng);
         let z0 = embedding.encode(obs)?;
         let start_cost = self.goal_distance(embedding, z0.row(0));
         self.cost.fill(start_cost);
         self.z.copy_from(&z0);
+        match self.config.selection {
+            Selection::Argmin => {
+                self.unroll_sequences(embedding, dynamics, rng);
+                let chosen = argmin(&self.cost);
+                Ok((
+                    self.sequences[chosen * self.config.horizon],
+                    self.cost[chosen],
+                ))
+            }
+            Selection::Softmin { temperature } => {
+                self.unroll_sequences(embedding, dynamics, rng);
+                let chosen = softmin(&self.cost, temperature, &mut self.weights, rng);
+                Ok((
+                    self.sequences[chosen * self.config.horizon],
+                    self.cost[chosen],
+                ))
+            }
+            Selection::FirstActionSoftmin { temperature } => {
+                self.unroll_first_actions(embedding, dynamics, rng);
+                let action = softmin(&self.action_cost, temperature, &mut self.weights, rng);
+                Ok((action, self.action_cost[action]))
+            }
+        }
+    }
+
+    /// Algorithm 1's scores: N sampled sequences, unrolled with prefix sharing, from the
+    /// start state in `z` and its cost in `cost`.
+    fn unroll_sequences(
+        &mut self,
+        embedding: &Embedding,
+        dynamics: &mut LatentDynamics,
+        rng: &mut Rng,
+    ) {
+        let (n, h, a) = (self.config.n_sequences, self.config.horizon, self.n_actions);
+        sample(
+            &mut self.sequences,
+            n,
+            h,
+            a,
+            self.config.without_replacement,
+            rng,
+        );
         self.seq_row.fill(0);
+        let mut n_prev = 1;
         for depth in 0..h {
-            // Distinct (parent row, action) pairs at this depth, in first-seen order.
-            self.prefix_rows.fill(usize::MAX);
-            self.parents.clear();
-            self.parent_actions.clear();
-            for s in 0..n {
-                let (parent, action) = (self.seq_row[s], self.sequences[s * h + depth]);
-                let slot = &mut self.prefix_rows[parent * self.n_actions + action];
-                if *slot == usize::MAX {
-                    *slot = self.parents.len();
-                    self.parents.push(parent);
-                    self.parent_actions.push(action);
-                }
-                self.seq_row[s] = *slot;
-            }
-            // One batched step of ρ over the distinct prefixes; the z-branch runs once per
-            // parent (a row of the previous depth), the head once per child.
-            let stepped = dynamics.step_tree(&self.z, &self.parents, &self.parent_actions);
-            self.z_next.copy_from(stepped);
-            std::mem::swap(&mut self.z, &mut self.z_next);
-            self.row_cost.clear();
-            for r in 0..self.z.rows() {
-                let c = self.goal_distance(embedding, self.z.row(r));
-                self.row_cost.push(c);
-            }
+            extend_tree(
+                &mut self.prefix_rows[..n_prev * a],
+                &mut self.tree_parents,
+                &mut self.tree_actions,
+                &mut self.seq_row,
+                &self.sequences,
+                h,
+                depth,
+                a,
+            );
+            n_prev = self.tree_parents.len();
+            std::mem::swap(&mut self.parents, &mut self.tree_parents);
+            std::mem::swap(&mut self.parent_actions, &mut self.tree_actions);
+            self.step_and_score(embedding, dynamics);
             for s in 0..n {
                 self.cost[s] += self.row_cost[self.seq_row[s]];
             }
         }
-        let chosen = match self.config.selection {
-            Selection::Argmin => (1..n).fold(0, |best, i| {
-                if self.cost[i] < self.cost[best] {
-                    i
-                } else {
-                    best
-                }
-            }),
-            Selection::Softmin { temperature } => {
-                let min = self.cost.iter().copied().fold(f32::INFINITY, f32::min);
-                let w: Vec<f64> = self
-                    .cost
-                    .iter()
-                    .map(|&c| (-(f64::from(c - min)) / temperature).exp())
-                    .collect();
-                let total: f64 = w.iter().sum();
-                let mut u = rng.random::<f64>() * total;
-                let mut pick = n - 1;
-                for (i, wi) in w.iter().enumerate() {
-                    if u < *wi {
-                        pick = i;
-                        break;
-                    }
-                    u -= wi;
-                }
-                pick
-            }
-        };
-        Ok((self.sequences[chosen * h], self.cost[chosen]))
+        self.action_cost.fill(f32::INFINITY);
+        for s in 0..n {
+            let first = &mut self.action_cost[self.sequences[s * h]];
+            *first = first.min(self.cost[s]);
+        }
     }
 
-    /// The scores of the last decision's sequences.
+    /// The authors' scores: every first action followed by the same C sampled
+    /// continuations; a first action's score is its best sequence's. The continuations'
+    /// prefix tree is built once, and each depth runs ρ on every first action times its
+    /// distinct continuation prefixes.
+    fn unroll_first_actions(
+        &mut self,
+        embedding: &Embedding,
+        dynamics: &mut LatentDynamics,
+        rng: &mut Rng,
+    ) {
+        let (h, a) = (self.config.horizon, self.n_actions);
+        let c = self.seq_row.len();
+        let len = h - 1;
+        if len > 0 {
+            sample(
+                &mut self.continuations,
+                c,
+                len,
+                a,
+                self.config.without_replacement,
+                rng,
+            );
+        }
+        for first in 0..a {
+            for k in 0..c {
+                let s = (first * c + k) * h;
+                self.sequences[s] = first;
+                self.sequences[s + 1..s + h]
+                    .copy_from_slice(&self.continuations[k * len..(k + 1) * len]);
+            }
+        }
+        // Depth 0: one child of the start per first action.
+        self.parents.clear();
+        self.parents.resize(a, 0);
+        self.parent_actions.clear();
+        self.parent_actions.extend(0..a);
+        self.step_and_score(embedding, dynamics);
+        for (first, costs) in self.cost.chunks_exact_mut(c).enumerate() {
+            for cost in costs {
+                *cost += self.row_cost[first];
+            }
+        }
+        // Deeper: row `first * K + k` is first action `first` then the continuation
+        // prefix tree's node k (K nodes at this depth); its parent is row
+        // `first * K_prev + parent(k)` of the previous depth.
+        self.seq_row.fill(0);
+        let mut n_prev = 1;
+        for depth in 0..len {
+            extend_tree(
+                &mut self.prefix_rows[..n_prev * a],
+                &mut self.tree_parents,
+                &mut self.tree_actions,
+                &mut self.seq_row,
+                &self.continuations,
+                len,
+                depth,
+                a,
+            );
+            let n_nodes = self.tree_parents.len();
+            self.parents.clear();
+            self.parent_actions.clear();
+            for first in 0..a {
+                self.parents
+                    .extend(self.tree_parents.iter().map(|&p| first * n_prev + p));
+                self.parent_actions.extend_from_slice(&self.tree_actions);
+            }
+            self.step_and_score(embedding, dynamics);
+            for (first, costs) in self.cost.chunks_exact_mut(c).enumerate() {
+                let rows = &self.row_cost[first * n_nodes..(first + 1) * n_nodes];
+                for (cost, &node) in costs.iter_mut().zip(&self.seq_row) {
+                    *cost += rows[node];
+                }
+            }
+            n_prev = n_nodes;
+        }
+        for (best, costs) in self.action_cost.iter_mut().zip(self.cost.chunks_exact(c)) {
+            *best = costs.iter().copied().fold(f32::INFINITY, f32::min);
+        }
+    }
+
+    /// The scores of the last decision's sequences (one per row of
+    /// [`PlanDist::sequences`]).
     pub fn scores(&self) -> &[f32] {
         &self.cost
     }
 
-    /// The last decision's sequences, `n_sequences × horizon`.
+    /// The last decision's best score among the sequences that begin with each action
+    /// (∞ for an action no sampled sequence begins with): with `first_action_softmin`,
+    /// the scores the first action is drawn by.
+    pub fn action_scores(&self) -> &[f32] {
+        &self.action_cost
+    }
+
+    /// The last decision's sequences, `scores().len() × horizon`: N sampled ones, or with
+    /// `first_action_softmin` every first action times the C continuations (sequence
+    /// `a * C + c`; C = N, or 1 when H = 1).
     pub fn sequences(&self) -> &[usize] {
         &self.sequences
     }
+}
+
+/// Draw `n` sequences of `len` actions from `0..n_actions` into `out` (`out[k * len + s]`):
+/// each action uniform, or distinct sequences (validation guarantees n_actions^len ≥ n).
+fn sample(
+    out: &mut [usize],
+    n: usize,
+    len: usize,
+    n_actions: usize,
+    without_replacement: bool,
+    rng: &mut Rng,
+) {
+    let a = n_actions;
+    if !without_replacement {
+        for x in out.iter_mut() {
+            *x = rng.random_range(0..a);
+        }
+        return;
+    }
+    match u32::try_from(len)
+        .ok()
+        .and_then(|h| (a as u64).checked_pow(h))
+    {
+        Some(total) => {
+            // Distinct sequences: draw indices in [0, a^len) without replacement
+            // (rejection is cheap since validation guarantees a^len ≥ n), decode base a.
+            let mut seen = std::collections::HashSet::with_capacity(n);
+            let mut k = 0;
+            while k < n {
+                let code = rng.random_range(0..total);
+                if seen.insert(code) {
+                    let mut c = code;
+                    for s in (0..len).rev() {
+                        out[k * len + s] = (c % a as u64) as usize;
+                        c /= a as u64;
+                    }
+                    k += 1;
+                }
+            }
+        }
+        None => {
+            // More sequences than a u64 can number: draw each uniformly and redraw
+            // the (astronomically rare) repeats.
+            let mut k = 0;
+            while k < n {
+                for s in 0..len {
+                    out[k * len + s] = rng.random_range(0..a);
+                }
+                let new = &out[k * len..(k + 1) * len];
+                if (0..k).all(|j| &out[j * len..(j + 1) * len] != new) {
+                    k += 1;
+                }
+            }
+        }
+    }
+}
+
+/// One depth of the prefix tree over `sequences` (`len` actions each): the distinct
+/// (node of the previous depth, action at `depth`) pairs, in first-seen order, as new
+/// nodes (`parents`, `actions`); `rows[s]` moves from sequence s's node at the previous
+/// depth to its new one. `prefix_rows` covers the previous depth's nodes.
+#[allow(clippy::too_many_arguments)]
+fn extend_tree(
+    prefix_rows: &mut [usize],
+    parents: &mut Vec<usize>,
+    actions: &mut Vec<usize>,
+    rows: &mut [usize],
+    sequences: &[usize],
+    len: usize,
+    depth: usize,
+    n_actions: usize,
+) {
+    prefix_rows.fill(usize::MAX);
+    parents.clear();
+    actions.clear();
+    for (s, row) in rows.iter_mut().enumerate() {
+        let (parent, action) = (*row, sequences[s * len + depth]);
+        let slot = &mut prefix_rows[parent * n_actions + action];
+        if *slot == usize::MAX {
+            *slot = parents.len();
+            parents.push(parent);
+            actions.push(action);
+        }
+        *row = *slot;
+    }
+}
+
+/// The index of the lowest score (the first of ties).
+fn argmin(scores: &[f32]) -> usize {
+    (1..scores.len()).fold(0, |best, i| if scores[i] < scores[best] { i } else { best })
+}
+
+/// Draw an index with probability ∝ exp(−score / temperature), from one uniform draw of
+/// `rng` (`weights` is a reused buffer).
+fn softmin(scores: &[f32], temperature: f64, weights: &mut Vec<f64>, rng: &mut Rng) -> usize {
+    let min = scores.iter().copied().fold(f32::INFINITY, f32::min);
+    weights.clear();
+    weights.extend(
+        scores
+            .iter()
+            .map(|&c| (-(f64::from(c - min)) / temperature).exp()),
+    );
+    let total: f64 = weights.iter().sum();
+    let mut u = rng.random::<f64>() * total;
+    let mut pick = scores.len() - 1;
+    for (i, wi) in weights.iter().enumerate() {
+        if u < *wi {
+            pick = i;
+            break;
+        }
+        u -= wi;
+    }
+    pick
 }
 
 /// Plan-Dist as a goal-reaching policy: the planner with its frozen φ and ρ.

@@ -24,7 +24,10 @@ fn tmp(name: &str) -> PathBuf {
 
 /// Random-policy data on an open 8×8 grid map, and its id.
 fn grid() -> (EnvId, Dataset) {
-    let dir = tmp("map");
+    // A directory per call: the tests run in parallel.
+    static CALLS: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+    let n = CALLS.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    let dir = tmp(&format!("map-{n}"));
     let path = dir.join("open8.txt");
     std::fs::write(&path, "........\n".repeat(8)).unwrap();
     let id: EnvId = format!("grid:{}", path.display()).parse().unwrap();
@@ -63,7 +66,11 @@ fn gcsl_tvp_learns_to_reach_goals_on_a_grid() {
     .unwrap();
     // Random-walk data leaves much of each action unexplained: the loss stays near
     // ln 4, yet the most likely action leads to the goal.
-    assert!(summary.final_loss < 4f64.ln(), "loss {}", summary.final_loss);
+    assert!(
+        summary.final_loss < 4f64.ln(),
+        "loss {}",
+        summary.final_loss
+    );
     let mut learned = GcslPolicy::load(&out).unwrap();
     assert_eq!(learned.name(), "gcsl-tvp");
     let mut env = id.make().unwrap();

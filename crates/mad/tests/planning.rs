@@ -2,7 +2,9 @@
 //! prefix sharing scores every sequence as a plain unroll would; the planner reaches goals
 //! far more often than a random policy; bad pairings are refused. On Pendulum's Box
 //! actions ρ reads the raw torque and plans over the authors' 11 torques; old discrete
-//! `dynamics.json` files still load.
+//! `dynamics.json` files still load. The authors' planner (softmin over first actions)
+//! scores every first action by its best continuation, is deterministic for a seed, is
+//! near-uniform when hot and the argmin when cold, and has their settings per env.
 
 use mad::data::collect::{collect, CollectConfig};
 use mad::data::{Actions, Dataset, Trajectory};
@@ -19,7 +21,7 @@ use mad::planner::{PlanDist, PlanDistPolicy, PlannerConfig, Selection};
 use mad::policy::{EpisodeStart, Policy, RandomPolicy};
 use mad::run::{Existing, RunDir, Schedule};
 use mad::MadError;
-use rand::SeedableRng;
+use rand::{Rng as _, SeedableRng};
 use std::path::PathBuf;
 
 fn tmp(name: &str) -> PathBuf {
@@ -93,7 +95,8 @@ fn trained(name: &str, output: DynamicsOutput) -> (EnvId, Dataset, Embedding, La
 fn plan_dist_reaches_goals_far_more_often_than_random() {
     let (id, _, emb, rho) = trained("reach", DynamicsOutput::Residual);
     let mut env = id.make().unwrap();
-    let mut policy = PlanDistPolicy::new(PlannerConfig::default(), emb, rho).unwrap();
+    let mut policy =
+        PlanDistPolicy::new(PlannerConfig::default(), emb.clone(), rho.clone()).unwrap();
     let plan = summarize(
         &run_episodes(
             &mut env,
@@ -129,6 +132,31 @@ fn plan_dist_reaches_goals_far_more_often_than_random() {
     let opt = plan.success_optimal_length.unwrap().mean;
     let length = plan.success_length.unwrap().mean;
     assert!(length <= 1.6 * opt + 2.0, "{length} vs optimum {opt}");
+
+    // The authors' planner with their grid settings (T = 0.8, N = 10, H = 5) reaches
+    // goals too.
+    let authors = PlannerConfig::authors(&id.name());
+    assert_eq!(
+        authors.selection,
+        Selection::FirstActionSoftmin { temperature: 0.8 }
+    );
+    let mut policy = PlanDistPolicy::new(authors, emb, rho).unwrap();
+    let theirs = summarize(
+        &run_episodes(
+            &mut env,
+            &id,
+            &mut policy,
+            Budget::Episodes(60),
+            &mut Rng::seed_from_u64(1),
+            |_| {},
+        )
+        .unwrap(),
+    );
+    let rate = theirs.success_rate.unwrap();
+    assert!(
+        rate > 0.7 && rate > base_rate + 0.3,
+        "the authors' planner: success {rate} vs random {base_rate}"
+    );
 }
 
 #[test]
@@ -270,6 +298,341 @@ fn bad_settings_and_pairings_are_refused() {
     let err = LatentDynamics::load(&tmp("none").join("rho")).unwrap_err();
     assert!(matches!(err, MadError::NoModel { .. }), "{err}");
     assert!(err.to_string().contains("does not exist"), "{err}");
+}
+
+/// The score of one sequence by a plain unroll through ρ: `Σ_{h=0}^{H} d̂(z_h, φ(g))`.
+fn unrolled_score(
+    emb: &mut Embedding,
+    rho: &mut LatentDynamics,
+    obs: &[f32],
+    goal: &[f32],
+    sequence: &[usize],
+) -> f32 {
+    let z0 = emb.encode(obs).unwrap();
+    let zg = emb.encode(goal).unwrap();
+    let mut z = Matrix::from_vec(1, z0.cols(), z0.row(0).to_vec());
+    let mut cost = emb.distance(z.row(0), zg.row(0));
+    for &a in sequence {
+        z = rho.step(&z, &[a]).clone();
+        cost += emb.distance(z.row(0), zg.row(0));
+    }
+    cost
+}
+
+/// The authors' planner over first actions, with temperature `t`.
+fn first_action(n_sequences: usize, horizon: usize, t: f64) -> PlannerConfig {
+    PlannerConfig {
+        n_sequences,
+        horizon,
+        selection: Selection::FirstActionSoftmin { temperature: t },
+        without_replacement: false,
+    }
+}
+
+#[test]
+fn first_action_softmin_settings_are_refused_by_name() {
+    for t in [0.0, -1.0, f64::NAN, f64::INFINITY] {
+        let err = PlanDist::new(first_action(10, 5, t), 4).unwrap_err();
+        assert_invalid(err, "planner.selection.temperature", "must be > 0");
+    }
+    let err = PlanDist::new(first_action(0, 5, 0.8), 4).unwrap_err();
+    assert_invalid(err, "planner.n_sequences", "at least 1");
+    let err = PlanDist::new(first_action(10, 0, 0.8), 4).unwrap_err();
+    assert_invalid(err, "planner.horizon", "at least 1");
+    let err = PlanDist::new(first_action(10, 5, 0.8), 0).unwrap_err();
+    assert_invalid(err, "n_actions", "at least one action");
+    // Every first action times N sequences must be countable.
+    let err = PlanDist::new(first_action(usize::MAX / 2, 5, 0.8), 4).unwrap_err();
+    assert_invalid(err, "planner.n_sequences", "are too many to plan over");
+    // Distinct continuations are H − 1 actions long: 4^1 < 10, though 4^2 sequences of
+    // Algorithm 1's would do.
+    let distinct = PlannerConfig {
+        without_replacement: true,
+        ..first_action(10, 2, 0.8)
+    };
+    let err = PlanDist::new(distinct, 4).unwrap_err();
+    assert_invalid(
+        err,
+        "planner.without_replacement",
+        "10 distinct continuations of 4 actions over 1 steps (horizon 2 less the first action) do not exist",
+    );
+    PlanDist::new(
+        PlannerConfig {
+            selection: Selection::Argmin,
+            ..distinct
+        },
+        4,
+    )
+    .unwrap();
+    PlanDist::new(
+        PlannerConfig {
+            horizon: 3,
+            ..distinct
+        },
+        4,
+    )
+    .unwrap();
+    // With H = 1 there are no continuations to be distinct.
+    PlanDist::new(
+        PlannerConfig {
+            horizon: 1,
+            ..distinct
+        },
+        4,
+    )
+    .unwrap();
+    // The JSON names, and a misspelt field is refused.
+    let json = serde_json::to_value(PlannerConfig::authors("GridWorld-v0")).unwrap();
+    assert_eq!(
+        json,
+        serde_json::json!({
+            "n_sequences": 10,
+            "horizon": 5,
+            "selection": {"kind": "first_action_softmin", "temperature": 0.8},
+            "without_replacement": false,
+        })
+    );
+    let back: PlannerConfig = serde_json::from_value(json.clone()).unwrap();
+    assert_eq!(back, PlannerConfig::authors("GridWorld-v0"));
+    let mut typo = json;
+    typo["selection"]["temprature"] = 0.8.into();
+    assert!(serde_json::from_value::<PlannerConfig>(typo).is_err());
+}
+
+#[test]
+fn the_authors_presets_follow_their_code_per_env() {
+    let preset = |id: &str| {
+        let c = PlannerConfig::authors(id);
+        assert!(!c.without_replacement, "{id}");
+        match c.selection {
+            Selection::FirstActionSoftmin { temperature } => {
+                (temperature, c.n_sequences, c.horizon)
+            }
+            other => panic!("{id}: {other:?}"),
+        }
+    };
+    for id in ["GridWorld-v0", "GridWorld-v1", "grid:maps/four_rooms.txt"] {
+        assert_eq!(preset(id), (0.8, 10, 5), "{id}");
+    }
+    for id in ["Pendulum-v0", "Pendulum-v1"] {
+        assert_eq!(preset(id), (0.01, 10, 5), "{id}");
+    }
+    assert_eq!(preset("SawyerReachXYZ-v0"), (0.01, 10, 1));
+    for id in [
+        "MountainCar-v0",
+        "CartPole-v0",
+        "CartPole-v1",
+        "Acrobot-v1",
+        "KeyDoor-v0",
+        "NoSuchEnv-v9",
+    ] {
+        assert_eq!(preset(id), (0.01, 20, 5), "{id}");
+    }
+    // The default stays the paper's Algorithm 1.
+    assert_eq!(
+        PlannerConfig::default(),
+        PlannerConfig {
+            n_sequences: 20,
+            horizon: 5,
+            selection: Selection::Argmin,
+            without_replacement: false,
+        }
+    );
+    // Every preset builds a planner over its env's actions (Sawyer: the authors' 5³).
+    for (id, n_actions) in [
+        ("GridWorld-v0", 4),
+        ("Pendulum-v0", 11),
+        ("SawyerReachXYZ-v0", 125),
+    ] {
+        PlanDist::new(PlannerConfig::authors(id), n_actions).unwrap();
+    }
+}
+
+#[test]
+fn first_action_softmin_scores_every_first_action_by_its_best_continuation() {
+    let (_, data, mut emb, mut rho) = trained("first-action", DynamicsOutput::Residual);
+
+    // Every first action, each followed by the same continuations; each sequence's score
+    // is a plain unroll's, each first action's the lowest of its sequences'.
+    for config in [
+        first_action(3, 3, 0.8),
+        PlannerConfig {
+            without_replacement: true,
+            ..first_action(16, 3, 0.8)
+        },
+        PlannerConfig::authors("GridWorld-v0"),
+    ] {
+        let (obs, goal) = (data.observation(5).to_vec(), data.observation(300).to_vec());
+        let mut planner = PlanDist::new(config, 4).unwrap();
+        planner.set_goals(&mut emb, &goal).unwrap();
+        let (action, score) = planner
+            .decide(&mut emb, &mut rho, &obs, &mut Rng::seed_from_u64(7))
+            .unwrap();
+        let (c, h) = (config.n_sequences, config.horizon);
+        let seqs = planner.sequences().to_vec();
+        assert_eq!(seqs.len(), 4 * c * h);
+        assert_eq!(planner.scores().len(), 4 * c);
+        let continuation = |s: usize| &seqs[s * h + 1..(s + 1) * h];
+        for a in 0..4 {
+            for k in 0..c {
+                let s = a * c + k;
+                assert_eq!(seqs[s * h], a, "sequence {s} begins with its first action");
+                assert_eq!(continuation(s), continuation(k), "shared continuations");
+            }
+        }
+        if config.without_replacement {
+            let distinct: std::collections::HashSet<_> = (0..c).map(continuation).collect();
+            assert_eq!(distinct.len(), c, "a repeated continuation");
+        }
+        for s in 0..4 * c {
+            let plain = unrolled_score(&mut emb, &mut rho, &obs, &goal, &seqs[s * h..(s + 1) * h]);
+            let shared = planner.scores()[s];
+            assert!(
+                (plain - shared).abs() <= 1e-3 * plain.abs().max(1.0),
+                "sequence {s}: {plain} vs {shared}"
+            );
+        }
+        for a in 0..4 {
+            let best = planner.scores()[a * c..(a + 1) * c]
+                .iter()
+                .copied()
+                .fold(f32::INFINITY, f32::min);
+            assert_eq!(planner.action_scores()[a], best, "action {a}");
+        }
+        assert_eq!(score, planner.action_scores()[action]);
+    }
+
+    // Cold: the chosen first action is the argmin of the first actions' scores,
+    // recomputed by plain unrolls (where the best is clear of the runner-up).
+    let (n, h) = (2, 2);
+    let mut planner = PlanDist::new(first_action(n, h, 1e-6), 4).unwrap();
+    let mut clear = 0;
+    for i in 0..12 {
+        let obs = data.observation(37 * i).to_vec();
+        let goal = data.observation(37 * i + 1000).to_vec();
+        planner.set_goals(&mut emb, &goal).unwrap();
+        let (action, _) = planner
+            .decide(&mut emb, &mut rho, &obs, &mut Rng::seed_from_u64(i as u64))
+            .unwrap();
+        let seqs = planner.sequences().to_vec();
+        let mut by_action: Vec<f32> = (0..4)
+            .map(|a| {
+                (0..n)
+                    .map(|k| {
+                        let s = a * n + k;
+                        unrolled_score(&mut emb, &mut rho, &obs, &goal, &seqs[s * h..(s + 1) * h])
+                    })
+                    .fold(f32::INFINITY, f32::min)
+            })
+            .collect();
+        let best = (1..4).fold(0, |b, a| if by_action[a] < by_action[b] { a } else { b });
+        let lowest = by_action[best];
+        by_action[best] = f32::INFINITY;
+        let runner_up = by_action.iter().copied().fold(f32::INFINITY, f32::min);
+        if runner_up - lowest > 1e-2 {
+            assert_eq!(action, best, "decision {i}: the argmin over first actions");
+            clear += 1;
+        }
+    }
+    assert!(
+        clear >= 6,
+        "only {clear} of 12 decisions had a clear best first action"
+    );
+
+    // H = 1: no continuations; a first action's score is the distance after it (and the
+    // start's), whatever N; a decision draws one number, the softmin's.
+    let (obs, goal) = (data.observation(9).to_vec(), data.observation(700).to_vec());
+    let mut one_step = Vec::new();
+    for n in [1, 10] {
+        let mut planner = PlanDist::new(first_action(n, 1, 0.01), 4).unwrap();
+        planner.set_goals(&mut emb, &goal).unwrap();
+        let mut rng = Rng::seed_from_u64(3);
+        let (action, score) = planner.decide(&mut emb, &mut rho, &obs, &mut rng).unwrap();
+        assert_eq!(planner.sequences(), [0, 1, 2, 3]);
+        assert!(action < 4);
+        assert_eq!(score, planner.action_scores()[action]);
+        for a in 0..4 {
+            let plain = unrolled_score(&mut emb, &mut rho, &obs, &goal, &[a]);
+            let got = planner.action_scores()[a];
+            assert!(
+                (plain - got).abs() <= 1e-3 * plain.abs().max(1.0),
+                "{a}: {plain} vs {got}"
+            );
+        }
+        let mut once = Rng::seed_from_u64(3);
+        let _: f64 = once.random();
+        assert_eq!(
+            rng.random::<u64>(),
+            once.random::<u64>(),
+            "one draw per decision"
+        );
+        one_step.push(planner.action_scores().to_vec());
+    }
+    assert_eq!(one_step[0], one_step[1], "N is unused when H = 1");
+}
+
+#[test]
+fn first_action_softmin_is_deterministic_and_near_uniform_when_hot() {
+    let (_, data, mut emb, mut rho) = trained("first-action-draws", DynamicsOutput::Direct);
+    let goal = data.observation(450).to_vec();
+    // The same seed gives the same decisions and scores; another seed other sequences.
+    let run = |emb: &mut Embedding, rho: &mut LatentDynamics, seed: u64| {
+        let mut planner = PlanDist::new(PlannerConfig::authors("GridWorld-v0"), 4).unwrap();
+        planner.set_goals(emb, &goal).unwrap();
+        let mut rng = Rng::seed_from_u64(seed);
+        (0..40)
+            .map(|i| {
+                let (a, score) = planner
+                    .decide(emb, rho, data.observation(i), &mut rng)
+                    .unwrap();
+                (a, score.to_bits(), planner.sequences().to_vec())
+            })
+            .collect::<Vec<_>>()
+    };
+    let first = run(&mut emb, &mut rho, 11);
+    assert_eq!(first, run(&mut emb, &mut rho, 11));
+    let other = run(&mut emb, &mut rho, 12);
+    assert!(
+        first.iter().zip(&other).any(|(x, y)| x.2 != y.2),
+        "another seed, other continuations"
+    );
+
+    // Hot: P(a) ∝ exp(−score(a)/T) is near uniform over the 4 first actions.
+    let mut planner = PlanDist::new(first_action(10, 5, 1e6), 4).unwrap();
+    planner.set_goals(&mut emb, &goal).unwrap();
+    let obs = data.observation(2).to_vec();
+    let mut rng = Rng::seed_from_u64(5);
+    let draws = 4000;
+    let mut counts = [0usize; 4];
+    for _ in 0..draws {
+        let (a, _) = planner.decide(&mut emb, &mut rho, &obs, &mut rng).unwrap();
+        counts[a] += 1;
+    }
+    let spread = planner
+        .action_scores()
+        .iter()
+        .fold(f32::NEG_INFINITY, |m, &x| m.max(x))
+        - planner
+            .action_scores()
+            .iter()
+            .fold(f32::INFINITY, |m, &x| m.min(x));
+    assert!(spread > 0.0, "the first actions' scores differ");
+    for (a, &k) in counts.iter().enumerate() {
+        let freq = k as f64 / draws as f64;
+        assert!(
+            (freq - 0.25).abs() < 0.04,
+            "action {a}: frequency {freq} ({counts:?})"
+        );
+    }
+    // Cold, the same state always gets its best first action.
+    let mut planner = PlanDist::new(first_action(10, 5, 1e-6), 4).unwrap();
+    planner.set_goals(&mut emb, &goal).unwrap();
+    let mut cold = [0usize; 4];
+    for _ in 0..200 {
+        let (a, _) = planner.decide(&mut emb, &mut rho, &obs, &mut rng).unwrap();
+        cold[a] += 1;
+    }
+    assert!(cold.iter().any(|&k| k >= 150), "{cold:?}");
 }
 
 #[test]

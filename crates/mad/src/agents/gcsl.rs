@@ -336,12 +336,13 @@ pub struct GcslSummary {
     pub resumed_from: usize,
 }
 
+/// Every dataset row's output index, the continuous action grid (if any), and the number
+/// of outputs.
+type Relabelled = (Vec<usize>, Option<Vec<Vec<f32>>>, usize);
+
 /// The output index of every dataset row's action: the action itself when discrete, the
 /// nearest grid point's index when continuous (the grid is returned).
-fn relabelled_actions(
-    dataset: &Dataset,
-    bins: usize,
-) -> Result<(Vec<usize>, Option<Vec<Vec<f32>>>, usize)> {
+fn relabelled_actions(dataset: &Dataset, bins: usize) -> Result<Relabelled> {
     match (dataset.actions(), &dataset.meta.action_space) {
         (Actions::Discrete(a), Space::Discrete { n }) => {
             if let Some(i) = a.iter().position(|&x| x < 0 || x as usize >= *n) {
