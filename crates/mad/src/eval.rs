@@ -133,7 +133,9 @@ fn run<E: GoalEnv + ?Sized>(
     let mut env_steps = 0;
     while !budget.spent(records.len(), env_steps) {
         let obs = env.reset(rngs.episodes);
-        let goal = fixed.clone().unwrap_or_else(|| env.sample_goal(rngs.episodes));
+        let goal = fixed
+            .clone()
+            .unwrap_or_else(|| env.sample_goal(rngs.episodes));
         let rng = match rngs.policy.as_deref_mut() {
             Some(r) => r,
             None => &mut *rngs.episodes,
@@ -341,13 +343,24 @@ mod tests {
                 policy: &mut constant,
             },
         ];
-        let results =
-            evaluate(&mut env, &id, &mut policies, Budget::EnvSteps(400), 3, |_, _| {}).unwrap();
+        let results = evaluate(
+            &mut env,
+            &id,
+            &mut policies,
+            Budget::EnvSteps(400),
+            3,
+            |_, _| {},
+        )
+        .unwrap();
         let (a, b) = (&results[0].episodes, &results[1].episodes);
         let n = a.len().min(b.len());
         assert!(n >= 8, "{n} episodes");
         for k in 0..n {
-            assert_eq!((&a[k].start, &a[k].goal), (&b[k].start, &b[k].goal), "episode {k}");
+            assert_eq!(
+                (&a[k].start, &a[k].goal),
+                (&b[k].start, &b[k].goal),
+                "episode {k}"
+            );
         }
         assert!(a[1..n].iter().any(|r| r.goal != a[0].goal), "goals vary");
         // The policies did act differently.
