@@ -59,6 +59,7 @@ struct Entry<'a> {
     kind: &'a str,
     success: Option<f64>,
     final_distance: Option<mad::eval::MeanStd>,
+    final_l1: Option<mad::eval::MeanStd>,
     length: Option<mad::eval::MeanStd>,
     #[serde(rename = "return")]
     env_return: Option<mad::eval::MeanStd>,
@@ -277,6 +278,7 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<()> {
                     kind: kinds[r.label.as_str()],
                     success: s.success_rate,
                     final_distance: s.final_distance,
+                    final_l1: s.final_l1,
                     length: s.length,
                     env_return: s.env_return,
                     summary: s,
@@ -310,7 +312,7 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<()> {
 
 fn write_csv(path: &Path, results: &[PolicyResult]) -> anyhow::Result<()> {
     let mut s = String::from(
-        "policy,episode,length,success,final_distance,return,optimal_length,env_steps,start,goal\n",
+        "policy,episode,length,success,final_distance,final_l1,return,optimal_length,env_steps,start,goal\n",
     );
     let join = |v: &[f32]| {
         v.iter()
@@ -321,12 +323,13 @@ fn write_csv(path: &Path, results: &[PolicyResult]) -> anyhow::Result<()> {
     for r in results {
         for e in &r.episodes {
             s.push_str(&format!(
-                "{},{},{},{},{},{},{},{},{},{}\n",
+                "{},{},{},{},{},{},{},{},{},{},{}\n",
                 r.label,
                 e.episode,
                 e.length,
                 u8::from(e.success),
                 e.final_distance.map_or(String::new(), |d| d.to_string()),
+                e.final_l1,
                 e.env_return,
                 e.optimal_length.map_or(String::new(), |d| d.to_string()),
                 e.env_steps,
@@ -347,9 +350,10 @@ fn figure(m: Option<mad::eval::MeanStd>) -> String {
 /// One line of the printed table.
 pub fn print_row(label: &str, s: &GoalSummary) {
     println!(
-        "{label:<14} success {:>6}  final distance {:<16} length {:<16} return {:<18} ({} episodes, {} steps)",
+        "{label:<18} success {:>6}  final distance {:<16} (L1 {:<14}) length {:<16} return {:<18} ({} episodes, {} steps)",
         s.success_rate.map_or("n/a".into(), |v| format!("{:.1}%", 100.0 * v)),
         figure(s.final_distance),
+        figure(s.final_l1),
         figure(s.length),
         figure(s.env_return),
         s.episodes,

@@ -61,6 +61,9 @@ pub struct EpisodeRecord {
     pub success: bool,
     /// Distance from the final state to the goal (see the module docs), where defined.
     pub final_distance: Option<f64>,
+    /// L1 distance from the final achieved goal to the goal in the env's own coordinates
+    /// (on GridWorld-v1 half a step per 0.5, the units of the authors' plots).
+    pub final_l1: f64,
     /// The env's own total reward (classic control) or the goal-conditioned return
     /// (multi-goal envs; see the module docs).
     pub env_return: f64,
@@ -159,6 +162,7 @@ fn run<E: GoalEnv + ?Sized>(
             length: end.length,
             success: end.success == Some(true),
             final_distance,
+            final_l1: mad_envs::grid::coordinate_l1(&achieved, &goal),
             env_return: match fixed {
                 Some(_) => end.env_return,
                 None => end.goal_return.expect("the episode has a goal"),
@@ -270,6 +274,8 @@ pub struct GoalSummary {
     pub success_rate: Option<f64>,
     /// Final distance to the goal, over the episodes where it is defined.
     pub final_distance: Option<MeanStd>,
+    /// Final L1 distance to the goal in the env's own coordinates.
+    pub final_l1: Option<MeanStd>,
     /// Episode length.
     pub length: Option<MeanStd>,
     /// Length of the successful episodes.
@@ -289,6 +295,7 @@ pub fn summarize(records: &[EpisodeRecord]) -> GoalSummary {
         env_steps: records.last().map_or(0, |r| r.env_steps),
         success_rate: (!records.is_empty()).then(|| ok.len() as f64 / records.len() as f64),
         final_distance: mean_std(records.iter().filter_map(|r| r.final_distance)),
+        final_l1: mean_std(records.iter().map(|r| r.final_l1)),
         length: mean_std(records.iter().map(|r| r.length as f64)),
         success_length: mean_std(ok.iter().map(|r| r.length as f64)),
         success_optimal_length: optimal.and_then(|v| mean_std(v.into_iter())),
@@ -307,6 +314,7 @@ mod tests {
             length: 10,
             success,
             final_distance: None,
+            final_l1: 2.0,
             env_return: -10.0,
             optimal_length: optimal,
             env_steps: 10,
@@ -325,6 +333,33 @@ mod tests {
         fn act(&mut self, _obs: &[f32], _rng: &mut Rng) -> Result<mad_envs::SpaceSample> {
             Ok(mad_envs::SpaceSample::Discrete(1))
         }
+    }
+
+    #[test]
+    fn distances_come_in_steps_and_in_the_envs_own_units() {
+        let id = EnvId::GridWorldV1;
+        let mut env = id.make().unwrap();
+        let mut random = crate::policy::RandomPolicy::new(env.spec().action_space.clone());
+        let mut rng = stream(0, Stream::Eval);
+        let records = run_episodes(
+            &mut env,
+            &id,
+            &mut random,
+            Budget::Episodes(30),
+            &mut rng,
+            |_| {},
+        )
+        .unwrap();
+        for r in &records {
+            let steps = r.final_distance.expect("the lattice has ground truth");
+            assert_eq!(r.final_l1, 0.5 * steps, "episode {}", r.episode);
+            assert_eq!(
+                r.start,
+                vec![0.0, 0.0],
+                "every episode starts at the origin"
+            );
+        }
+        assert!(records.iter().any(|r| r.final_l1 > 0.0));
     }
 
     #[test]
