@@ -5,7 +5,7 @@ use crate::plot::{render_figure, Figure};
 use crate::progress;
 use anyhow::Context;
 use clap::{Args, Subcommand, ValueEnum};
-use mad::agents::episodes::{best_moving_average, EpisodeRow};
+use mad::agents::episodes::{best_moving_average, recent_return, EpisodeRow};
 use mad::agents::shaping::{ShapingConfig, TerminalPotential};
 use mad::agents::{ddpg, ddqn, Bootstrap, Progress, TrainSummary};
 use mad::data::replay::PrioritizedReplayConfig;
@@ -210,10 +210,9 @@ impl AgentSettings {
     }
 }
 
-/// The last `n` episodes' mean env return.
+/// The last `n` episodes' mean env return, of a run with at least one episode.
 fn mean_of_last(rows: &[EpisodeRow], n: usize) -> f64 {
-    let tail = &rows[rows.len().saturating_sub(n)..];
-    tail.iter().map(|r| r.env_return).sum::<f64>() / tail.len().max(1) as f64
+    recent_return(rows, n).expect("a finished run with episodes")
 }
 
 pub fn train_cmd(args: &TrainArgs) -> anyhow::Result<()> {

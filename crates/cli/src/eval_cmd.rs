@@ -29,12 +29,8 @@ pub struct EvalArgs {
     /// overrides how it acts), `ddqn:DIR`, `ddpg:DIR`. Repeat for more.
     #[arg(long = "policy", required = true, value_name = "SPEC")]
     pub policies: Vec<String>,
-    /// Episodes per policy.
-    #[arg(long, conflicts_with = "env_steps")]
-    pub episodes: Option<usize>,
-    /// Env steps per policy (the paper: 100 000); the last episode finishes.
-    #[arg(long)]
-    pub env_steps: Option<usize>,
+    #[command(flatten)]
+    pub budget: crate::run_args::BudgetArgs,
     /// Master seed: starts and goals come from its evaluation stream.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
@@ -170,13 +166,7 @@ fn load(
 
 pub fn run(args: &EvalArgs) -> anyhow::Result<()> {
     let id: EnvId = args.env.parse()?;
-    let budget = match (args.episodes, args.env_steps) {
-        (Some(n), None) => Budget::Episodes(n),
-        (None, Some(t)) => Budget::EnvSteps(t),
-        (None, None) => Budget::Episodes(100),
-        (Some(_), Some(_)) => unreachable!("clap rejects both"),
-    };
-    budget.validate()?;
+    let budget = args.budget.budget()?;
     let out = args
         .out
         .as_deref()

@@ -92,12 +92,8 @@ pub struct EvalArgs {
     /// ρ's directory.
     #[arg(long)]
     pub dynamics: PathBuf,
-    /// Number of episodes.
-    #[arg(long, conflicts_with = "env_steps")]
-    pub episodes: Option<usize>,
-    /// Budget of environment steps (the paper: 100 000).
-    #[arg(long)]
-    pub env_steps: Option<usize>,
+    #[command(flatten)]
+    pub budget: crate::run_args::BudgetArgs,
     /// Master seed.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
@@ -434,13 +430,7 @@ pub fn print_report(r: &PlanReport) {
 
 pub fn run(cmd: &PlanCommand) -> anyhow::Result<()> {
     let PlanCommand::Eval(args) = cmd;
-    let budget = match (args.episodes, args.env_steps) {
-        (Some(n), None) => Budget::Episodes(n),
-        (None, Some(t)) => Budget::EnvSteps(t),
-        (None, None) => Budget::Episodes(100),
-        (Some(_), Some(_)) => unreachable!("clap rejects both"),
-    };
-    budget.validate()?;
+    let budget = args.budget.budget()?;
     let out = args
         .out
         .as_deref()

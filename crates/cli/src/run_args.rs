@@ -24,6 +24,32 @@ impl ExistingArgs {
     }
 }
 
+/// How long a goal-reaching evaluation runs, per policy.
+#[derive(Debug, Clone, Copy, Args)]
+pub struct BudgetArgs {
+    /// Number of episodes (default: 100).
+    #[arg(long, conflicts_with = "env_steps")]
+    pub episodes: Option<usize>,
+    /// Budget of environment steps (the paper: 100 000); the last episode finishes.
+    #[arg(long)]
+    pub env_steps: Option<usize>,
+}
+
+impl BudgetArgs {
+    /// The budget, checked.
+    pub fn budget(&self) -> anyhow::Result<mad::eval::Budget> {
+        use mad::eval::Budget;
+        let budget = match (self.episodes, self.env_steps) {
+            (Some(n), None) => Budget::Episodes(n),
+            (None, Some(t)) => Budget::EnvSteps(t),
+            (None, None) => Budget::Episodes(100),
+            (Some(_), Some(_)) => unreachable!("clap rejects both"),
+        };
+        budget.validate()?;
+        Ok(budget)
+    }
+}
+
 /// Open `dir` for a run: refuse one that holds something unless `resume` or `overwrite`.
 pub fn output_dir(dir: &Path, resume: bool, overwrite: bool) -> Result<RunDir, MadError> {
     let existing = match (resume, overwrite) {

@@ -17,7 +17,8 @@
 //! whose `observe` stores and learns, which is how `collect` records the episodes of a
 //! learning agent (the paper's Table 1 datasets).
 
-use super::episodes::{recent_return, EpisodeRow, EpisodeSums};
+use super::episodes::{recent_return, EpisodeSums};
+use super::loop_state::AgentLoop;
 use super::shaping::{Shaping, ShapingConfig};
 use super::td::{ddqn_target, td_loss, TdLoss, TdReduction};
 use super::{argmax, sizes, validate_common, AgentSpec, Algo, Bootstrap, Progress, TrainSummary};
@@ -30,13 +31,12 @@ use crate::nn::{
     InputGrad, Matrix, Mlp, MlpConfig, Parameters,
 };
 use crate::policy::Policy;
-use crate::run::checkpoint::{self, take_rng, write_config, Checkpoint, LoopState};
-use crate::run::{MetricsLog, MetricsRow, RunDir, SavedCheckpoint, Schedule};
+use crate::run::checkpoint::{write_config, Checkpoint};
+use crate::run::{MetricsRow, RunDir, SavedCheckpoint, Schedule};
 use crate::seed::{stream, Stream};
 use mad_envs::{Action, GoalEnv, Rng, Space, SpaceSample, Step};
 use rand::Rng as _;
 use serde::{Deserialize, Serialize};
-use std::collections::BTreeMap;
 use std::path::Path;
 
 /// The Q-network's weights in a model directory.
@@ -504,15 +504,6 @@ impl Policy for Ddqn {
     }
 }
 
-/// Running sums of one logging interval (saved in checkpoints, so that a resumed run logs
-/// the same means).
-#[derive(Debug, Clone, Copy, Default)]
-struct Interval {
-    loss: f64,
-    q: f64,
-    updates: f64,
-}
-
 /// Train DDQN on `env` for `config.schedule.steps` env steps into `run` (a resuming run
 /// continues from the latest checkpoint there, which must match `config` and `seed`).
 /// Writes `metrics.csv`, `episodes.csv`, `config.json`, and the model (`agent.json`,
@@ -532,38 +523,20 @@ pub fn train(
     let mut agent = Ddqn::new(config, env, seed)?;
     let env_id = env.spec().id.clone();
     let schedule = config.schedule;
-    let mut env_rng = stream(seed, Stream::Env);
-    let mut act_rng = stream(seed, Stream::Policy);
     let out = run.path();
-    let mut metrics = MetricsLog::<DdqnMetrics>::new(&out.join("metrics.csv"));
-    let mut episodes = MetricsLog::<EpisodeRow>::new(&out.join("episodes.csv"));
-    let mut interval = Interval::default();
-    let mut start = 0;
-    if run.resuming() {
-        let (mut saved, mut state) = checkpoint::resume(out, seed, config)?;
-        let buffer_rng = take_rng(&mut state, saved.dir(), "buffer")?;
-        agent.restore(&mut saved, buffer_rng)?;
-        env_rng = take_rng(&mut state, saved.dir(), "env")?;
-        act_rng = take_rng(&mut state, saved.dir(), "policy")?;
-        let s = saved.take_f64("interval", 3)?;
-        interval = Interval {
-            loss: s[0],
-            q: s[1],
-            updates: s[2],
-        };
-        start = state.step;
-        metrics = MetricsLog::resume(&out.join("metrics.csv"), start)?;
-        episodes = MetricsLog::resume(&out.join("episodes.csv"), start)?;
+    let (mut lp, saved) = AgentLoop::<DdqnMetrics>::open(&run, seed, config)?;
+    if let Some((mut saved, agent_rng)) = saved {
+        agent.restore(&mut saved, agent_rng)?;
     }
     write_config(out, seed, config)?;
 
     let shaped = config.shaping.is_some();
-    let mut obs = env.reset(&mut env_rng);
+    let mut obs = env.reset(&mut lp.env_rng);
     let mut sums = EpisodeSums::default();
     let mut checkpoint_pending = false;
-    for step in start..schedule.steps {
+    for step in lp.start..schedule.steps {
         // Act: ε-greedy.
-        let action = agent.explore(&obs, &mut act_rng);
+        let action = agent.explore(&obs, &mut lp.act_rng);
 
         // Step and store.
         let s = env.step(Action::Discrete(action));
@@ -573,29 +546,29 @@ pub fn train(
         // Learn, and update the target network.
         if agent.learning_due() {
             let u = agent.update();
-            interval.loss += u.loss;
-            interval.q += u.mean_q;
-            interval.updates += 1.0;
+            lp.interval.add(u.loss, u.mean_q);
         }
 
         // Log.
         let done = step + 1;
         if schedule.log_due(done) {
-            let n = interval.updates;
-            let recent = recent_return(episodes.rows(), 20);
-            metrics.push(DdqnMetrics {
+            let (loss, mean_q) = lp.interval.take_means();
+            let (n_episodes, recent) = (
+                lp.episodes.rows().len(),
+                recent_return(lp.episodes.rows(), 20),
+            );
+            lp.metrics.push(DdqnMetrics {
                 step: done,
-                episodes: episodes.rows().len(),
+                episodes: n_episodes,
                 epsilon: agent.epsilon(),
-                loss: (n > 0.0).then(|| interval.loss / n),
-                mean_q: (n > 0.0).then(|| interval.q / n),
+                loss,
+                mean_q,
                 recent_return: recent,
             });
-            interval = Interval::default();
             on_progress(Progress {
                 step: done,
                 total: schedule.steps,
-                episodes: episodes.rows().len(),
+                episodes: n_episodes,
                 recent_return: recent,
                 exploration: agent.epsilon(),
             });
@@ -605,39 +578,24 @@ pub fn train(
             obs = s.obs;
             continue;
         }
-        episodes.push(sums.finish(episodes.rows().len(), done, shaped));
+        let row = sums.finish(lp.episodes.rows().len(), done, shaped);
+        lp.episodes.push(row);
         if checkpoint_pending && done < schedule.steps {
-            metrics.save()?;
-            episodes.save()?;
             let scalars = agent.scalars();
-            let interval = [interval.loss, interval.q, interval.updates];
-            let state = LoopState {
-                step: done,
-                seed,
-                config: config.clone(),
-                rngs: BTreeMap::from([
-                    ("buffer".to_string(), agent.rng.clone()),
-                    ("env".to_string(), env_rng.clone()),
-                    ("policy".to_string(), act_rng.clone()),
-                ]),
-            };
-            agent
-                .add_to(Checkpoint::new(), &scalars)
-                .buffer("interval", TensorRef::F64(&interval))
-                .save(out, done, &state)?;
+            let parts = agent.add_to(Checkpoint::new(), &scalars);
+            lp.save_checkpoint(out, done, seed, config, &agent.rng, parts)?;
             checkpoint_pending = false;
         }
-        obs = env.reset(&mut env_rng);
+        obs = env.reset(&mut lp.env_rng);
     }
 
     // Save the model.
-    metrics.save()?;
-    episodes.save()?;
+    lp.save_logs()?;
     agent.save_model(out, &env_id, schedule.steps)?;
     run.finish()?;
     Ok(TrainSummary {
-        episodes: episodes.rows().to_vec(),
-        resumed_from: start,
+        episodes: lp.episodes.rows().to_vec(),
+        resumed_from: lp.start,
         updates: agent.updates(),
     })
 }

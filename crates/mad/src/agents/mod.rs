@@ -21,6 +21,7 @@ pub mod ddpg;
 pub mod ddqn;
 pub mod episodes;
 pub mod gcsl;
+mod loop_state;
 pub mod shaping;
 pub mod td;
 
