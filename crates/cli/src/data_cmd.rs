@@ -12,7 +12,7 @@ use mad::data::npz::{import_ogbench, read_npz, write_npz};
 use mad::data::stats::{stats, DatasetStats};
 use mad::data::Dataset;
 use mad::policy::{Policy, RandomPolicy};
-use mad_envs::{Env, EnvId, GoalEnv, GridWorld, KeyDoor};
+use mad_envs::{Env, EnvId, GoalEnv};
 use std::path::{Path, PathBuf};
 
 /// Policies `mad collect` can run.
@@ -103,16 +103,6 @@ pub struct ImportArgs {
     /// Output `.npz` in mad's format.
     #[arg(long)]
     pub out: PathBuf,
-}
-
-/// The free cells of a grid env (for coverage), `None` for other envs.
-pub fn grid_free_cells(id: &EnvId) -> anyhow::Result<Option<Vec<(usize, usize)>>> {
-    Ok(match id {
-        EnvId::GridWorldV0 => Some(GridWorld::paper().map().free_cells()),
-        EnvId::GridMap(p) => Some(GridWorld::from_file(p)?.map().free_cells()),
-        EnvId::KeyDoorV0 => Some(KeyDoor::new().map().free_cells()),
-        _ => None,
-    })
 }
 
 /// The behaviour policy of a collection, with the learning agents' settings.
@@ -261,7 +251,7 @@ pub fn info(args: &InfoArgs) -> anyhow::Result<()> {
     let dataset = load(&args.file)?;
     let load_secs = start.elapsed().as_secs_f64();
     let id: EnvId = dataset.meta.env_id.parse()?;
-    let cells = grid_free_cells(&id)?;
+    let cells = mad::data::stats::grid_free_cells(&id)?;
     let s = stats(&dataset, cells.as_deref());
     if args.json {
         let mut v = serde_json::to_value(&s)?;

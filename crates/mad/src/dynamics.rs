@@ -781,6 +781,7 @@ pub fn train(
     let mut batch_rows = vec![0usize; config.batch_size];
 
     for step in start..schedule.steps {
+        run.check_stop(step)?;
         // Sample transitions uniformly.
         for r in batch_rows.iter_mut() {
             *r = train_rows[rng.random_range(0..train_rows.len())];

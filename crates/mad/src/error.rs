@@ -92,6 +92,14 @@ pub enum MadError {
         /// What differs.
         reason: String,
     },
+    /// The caller stopped a run before it finished (see `run::RunDir::with_stop`).
+    #[error("the run in `{}` was interrupted before step {step}; its latest checkpoint resumes it", path.display())]
+    Interrupted {
+        /// The run directory.
+        path: PathBuf,
+        /// The step it stopped before.
+        step: usize,
+    },
     /// An environment error.
     #[error(transparent)]
     Env(#[from] mad_envs::EnvError),

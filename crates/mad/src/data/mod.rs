@@ -225,6 +225,24 @@ impl TrajectoryRef<'_> {
     }
 }
 
+/// A dataset's arrays in its row layout (see the module docs), moved out by
+/// [`Dataset::into_arrays`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct DatasetArrays {
+    /// `rows × obs_dim` observations.
+    pub observations: Vec<f32>,
+    /// One action per row (padding on each trajectory's last row).
+    pub actions: Actions,
+    /// One reward per row (0 on each trajectory's last row).
+    pub rewards: Vec<f32>,
+    /// End row (exclusive) of each trajectory.
+    pub ends: Vec<usize>,
+    /// Per trajectory: ended inside the MDP.
+    pub terminated: Vec<bool>,
+    /// Per trajectory: ended by truncation.
+    pub truncated: Vec<bool>,
+}
+
 /// Trajectories of one environment in flat arrays (see the module docs).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Dataset {
@@ -352,6 +370,20 @@ impl Dataset {
             terminated,
             truncated,
         }
+    }
+
+    /// Move the arrays out, for a front end that hands them on without copying (the
+    /// Python bindings give them to numpy).
+    pub fn into_arrays(self) -> (DatasetMeta, DatasetArrays) {
+        let arrays = DatasetArrays {
+            observations: self.observations,
+            actions: self.actions,
+            rewards: self.rewards,
+            ends: self.ends,
+            terminated: self.terminated,
+            truncated: self.truncated,
+        };
+        (self.meta, arrays)
     }
 
     /// Width of an observation.

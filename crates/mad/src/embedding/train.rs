@@ -187,6 +187,7 @@ pub fn train(
     let mut last_loss = f64::NAN;
 
     for step in start_step..schedule.steps {
+        run.check_stop(step)?;
         // Sample pairs (prioritized replay) and lay each worker's block out as [s; s′].
         sampler.sample(&mut rng, batch_size, &mut batch);
         for (wk, block) in workers.iter_mut().zip(&blocks) {

@@ -11,6 +11,8 @@
 
 use crate::error::{MadError, Result};
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
 
 /// What to do when the output directory already holds something.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -29,6 +31,7 @@ pub struct RunDir {
     target: PathBuf,
     work: PathBuf,
     resuming: bool,
+    stop: Option<Arc<AtomicBool>>,
 }
 
 fn io_err(action: &'static str, path: &Path, source: std::io::Error) -> MadError {
@@ -99,6 +102,7 @@ impl RunDir {
             target: dir.to_path_buf(),
             work,
             resuming: existing == Existing::Resume,
+            stop: None,
         })
     }
 
@@ -121,6 +125,26 @@ impl RunDir {
     /// Whether the run continues from a checkpoint.
     pub fn resuming(&self) -> bool {
         self.resuming
+    }
+
+    /// Let the caller stop the run: a trainer that sees `flag` set ends before its next
+    /// step with [`MadError::Interrupted`], leaving its latest checkpoint to resume from.
+    /// The front end decides what sets it (the Python bindings: Ctrl-C).
+    pub fn with_stop(mut self, flag: Arc<AtomicBool>) -> RunDir {
+        self.stop = Some(flag);
+        self
+    }
+
+    /// `Err(Interrupted)` once the caller has asked the run to stop (see
+    /// [`RunDir::with_stop`]); trainers call it at the top of every step.
+    pub fn check_stop(&self, step: usize) -> Result<()> {
+        match &self.stop {
+            Some(flag) if flag.load(Ordering::Relaxed) => Err(MadError::Interrupted {
+                path: self.target.clone(),
+                step,
+            }),
+            _ => Ok(()),
+        }
     }
 
     /// End the run: a replacing run's staging directory takes the old one's place.

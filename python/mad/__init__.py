@@ -1,0 +1,52 @@
+"""mad: Minimum Action Distance state representations for goal-conditioned RL.
+
+After Steccanella & Jonsson, *State Representation Learning for Goal-Conditioned
+Reinforcement Learning* (ECML-PKDD 2022, arXiv 2205.01965). Every computation runs in Rust.
+
+* Envs: :func:`make`, :func:`make_vec`, :func:`env_ids` (also ``gymnasium.make("mad/<id>")``).
+* Data: :class:`Dataset` (load, save, collect, import OGBench / Minari, ``info()``).
+* Models: :class:`Embedding` (φ), :class:`LatentDynamics` (ρ), :class:`PlanDist`,
+  :func:`train_embedding`, :func:`train_dynamics`, :func:`evaluate`.
+* Shaping: :class:`mad.wrappers.MADShaping`, a Gymnasium wrapper for any agent.
+
+Library errors arrive as ``ValueError``, ``FileNotFoundError``, ``FileExistsError`` or
+``OSError`` with the library's message; a run stopped by Ctrl-C raises ``KeyboardInterrupt``.
+"""
+
+from . import _mad, wrappers
+from .data import Dataset, Trajectory
+from .envs import MadEnv, MadVectorEnv, env_ids, make, make_vec, register_envs
+from .models import (
+    Embedding,
+    LatentDynamics,
+    PlanDist,
+    dynamics_config,
+    embedding_config,
+    evaluate,
+    train_dynamics,
+    train_embedding,
+)
+
+__version__ = _mad.__version__
+
+register_envs()
+
+__all__ = [
+    "Dataset",
+    "Embedding",
+    "LatentDynamics",
+    "MadEnv",
+    "MadVectorEnv",
+    "PlanDist",
+    "Trajectory",
+    "dynamics_config",
+    "embedding_config",
+    "env_ids",
+    "evaluate",
+    "make",
+    "make_vec",
+    "register_envs",
+    "train_dynamics",
+    "train_embedding",
+    "wrappers",
+]

@@ -1,0 +1,79 @@
+//! Library errors as Python exceptions of a fitting type, with the library's message.
+
+use mad::envs::EnvError;
+use mad::MadError;
+use pyo3::exceptions::{
+    PyFileExistsError, PyFileNotFoundError, PyKeyboardInterrupt, PyOSError, PyRuntimeError,
+    PyValueError,
+};
+use pyo3::PyErr;
+use std::io::ErrorKind;
+
+/// The exception a [`MadError`] becomes:
+///
+/// | error | exception |
+/// | --- | --- |
+/// | a missing file or model directory | `FileNotFoundError` |
+/// | an output directory that holds a run | `FileExistsError` |
+/// | another IO failure | `OSError` |
+/// | a bad file, setting, shape, value or pairing | `ValueError` |
+/// | a run stopped by Ctrl-C | `KeyboardInterrupt` |
+pub fn to_py(e: MadError) -> PyErr {
+    let message = e.to_string();
+    match &e {
+        MadError::Io { source, .. } if source.kind() == ErrorKind::NotFound => {
+            PyFileNotFoundError::new_err(message)
+        }
+        MadError::Io { .. } => PyOSError::new_err(message),
+        MadError::NoModel { .. } | MadError::NoCheckpoint { .. } => {
+            PyFileNotFoundError::new_err(message)
+        }
+        MadError::OutputExists { .. } => PyFileExistsError::new_err(message),
+        MadError::Interrupted { .. } => PyKeyboardInterrupt::new_err(message),
+        MadError::Env(env) => env_to_py(env, message),
+        _ => PyValueError::new_err(message),
+    }
+}
+
+fn env_to_py(e: &EnvError, message: String) -> PyErr {
+    match e {
+        EnvError::MapUnreadable { source, .. } if source.kind() == ErrorKind::NotFound => {
+            PyFileNotFoundError::new_err(message)
+        }
+        _ => PyValueError::new_err(message),
+    }
+}
+
+/// An [`EnvError`] as an exception.
+pub fn env_err(e: EnvError) -> PyErr {
+    let message = e.to_string();
+    env_to_py(&e, message)
+}
+
+/// `ValueError(message)`.
+pub fn value_err(message: impl Into<String>) -> PyErr {
+    PyValueError::new_err(message.into())
+}
+
+/// `RuntimeError(message)`, for calls in the wrong order (step before reset).
+pub fn state_err(message: impl Into<String>) -> PyErr {
+    PyRuntimeError::new_err(message.into())
+}
+
+/// `Result<T, MadError>` → `PyResult<T>`.
+pub trait IntoPy<T> {
+    /// Convert the error.
+    fn py(self) -> pyo3::PyResult<T>;
+}
+
+impl<T> IntoPy<T> for Result<T, MadError> {
+    fn py(self) -> pyo3::PyResult<T> {
+        self.map_err(to_py)
+    }
+}
+
+impl<T> IntoPy<T> for Result<T, EnvError> {
+    fn py(self) -> pyo3::PyResult<T> {
+        self.map_err(env_err)
+    }
+}

@@ -1,0 +1,585 @@
+//! φ, ρ and Plan-Dist for Python: loading, encoding, distances, planning, training with
+//! the CLI's checkpoints, and the paper's goal-reaching evaluation.
+
+use crate::arrays::{finite, matrix, rows, vector};
+use crate::data::{build, PyDatasetArrays};
+use crate::errors::{value_err, IntoPy};
+use crate::interrupt;
+use mad::dynamics::{self, DynamicsConfig, DynamicsPreset, LatentDynamics};
+use mad::embedding::{train::train, Embedding, EmbeddingConfig, Preset};
+use mad::envs::{Env, EnvId, Rng, Space, SpaceSample};
+use mad::eval::{evaluate, Budget, NamedPolicy};
+use mad::nn::Matrix;
+use mad::planner::{PlanDistPolicy, PlannerConfig, Selection};
+use mad::policy::{EpisodeStart, Policy, RandomPolicy};
+use mad::run::{Existing, RunDir};
+use mad::seed::{stream, Stream};
+use mad::{MadError, Result as MadResult};
+use numpy::{PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArrayDyn};
+use pyo3::prelude::*;
+use std::path::PathBuf;
+
+pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<PyEmbedding>()?;
+    m.add_class::<PyLatentDynamics>()?;
+    m.add_class::<PyPlanDist>()?;
+    m.add_function(wrap_pyfunction!(embedding_preset, m)?)?;
+    m.add_function(wrap_pyfunction!(dynamics_preset, m)?)?;
+    m.add_function(wrap_pyfunction!(train_embedding, m)?)?;
+    m.add_function(wrap_pyfunction!(train_dynamics, m)?)?;
+    m.add_function(wrap_pyfunction!(evaluate_policies, m)?)?;
+    Ok(())
+}
+
+fn to_json<T: serde::Serialize>(x: &T) -> PyResult<String> {
+    serde_json::to_string(x).map_err(|e| value_err(e.to_string()))
+}
+
+fn existing(resume: bool, overwrite: bool) -> PyResult<Existing> {
+    match (resume, overwrite) {
+        (true, true) => Err(value_err(
+            "resume and overwrite exclude each other; choose one",
+        )),
+        (true, false) => Ok(Existing::Resume),
+        (false, true) => Ok(Existing::Overwrite),
+        (false, false) => Ok(Existing::Refuse),
+    }
+}
+
+/// A trained MAD embedding φ: `encode` observations, measure `distance`s.
+#[pyclass(name = "RustEmbedding", module = "mad._mad")]
+#[derive(Clone)]
+pub struct PyEmbedding {
+    inner: Embedding,
+}
+
+impl PyEmbedding {
+    fn encode_rows(
+        &mut self,
+        obs: &PyReadonlyArrayDyn<'_, f32>,
+        what: &str,
+    ) -> PyResult<Matrix<f32>> {
+        let r = rows(obs, self.inner.spec.obs_dim, what)?;
+        self.inner.encode(r.values).py()
+    }
+}
+
+#[pymethods]
+impl PyEmbedding {
+    /// Load a model directory written by `mad embed train` or `train_embedding`.
+    #[staticmethod]
+    fn load(py: Python<'_>, dir: PathBuf) -> PyResult<Self> {
+        let inner = py.detach(|| Embedding::load(&dir)).py()?;
+        Ok(PyEmbedding { inner })
+    }
+
+    /// The env id the embedding was trained on.
+    #[getter]
+    fn env_id(&self) -> String {
+        self.inner.spec.env_id.clone()
+    }
+
+    /// Width of an observation.
+    #[getter]
+    fn obs_dim(&self) -> usize {
+        self.inner.spec.obs_dim
+    }
+
+    /// Width of a code φ(s).
+    #[getter]
+    fn dim(&self) -> usize {
+        self.inner.dim()
+    }
+
+    /// Whether d̂(s, g) = d̂(g, s) (the L1 and L2 heads).
+    #[getter]
+    fn symmetric(&self) -> bool {
+        self.inner.spec.distance.is_symmetric()
+    }
+
+    /// The model's spec (`embedding.json`) as a JSON string.
+    fn spec_json(&self) -> PyResult<String> {
+        to_json(&self.inner.spec)
+    }
+
+    /// φ of `obs` (`[n, obs_dim]` or `[obs_dim]` float32) as `[n, dim]` float32.
+    fn encode<'py>(
+        &mut self,
+        py: Python<'py>,
+        obs: PyReadonlyArrayDyn<'py, f32>,
+    ) -> PyResult<Bound<'py, PyArray2<f32>>> {
+        let z = self.encode_rows(&obs, "obs")?;
+        let (n, d) = (z.rows(), z.cols());
+        matrix(py, z.as_slice().to_vec(), n, d)
+    }
+
+    /// d̂ from each row of `a` to the same row of `b` (observations; a single row of
+    /// either side is paired with every row of the other), as `[n]` float32.
+    fn distance<'py>(
+        &mut self,
+        py: Python<'py>,
+        a: PyReadonlyArrayDyn<'py, f32>,
+        b: PyReadonlyArrayDyn<'py, f32>,
+    ) -> PyResult<Bound<'py, PyArray1<f32>>> {
+        let za = self.encode_rows(&a, "a")?;
+        let zb = self.encode_rows(&b, "b")?;
+        Ok(vector(py, pair_distances(&self.inner, &za, &zb)?))
+    }
+
+    /// d̂ between codes (`[n, dim]` each, or one row broadcast), as `[n]` float32.
+    fn code_distance<'py>(
+        &self,
+        py: Python<'py>,
+        a: PyReadonlyArrayDyn<'py, f32>,
+        b: PyReadonlyArrayDyn<'py, f32>,
+    ) -> PyResult<Bound<'py, PyArray1<f32>>> {
+        let d = self.inner.dim();
+        let (ra, rb) = (rows(&a, d, "a")?, rows(&b, d, "b")?);
+        let za = Matrix::from_vec(ra.n, d, ra.values.to_vec());
+        let zb = Matrix::from_vec(rb.n, d, rb.values.to_vec());
+        Ok(vector(py, pair_distances(&self.inner, &za, &zb)?))
+    }
+}
+
+fn pair_distances(e: &Embedding, za: &Matrix<f32>, zb: &Matrix<f32>) -> PyResult<Vec<f32>> {
+    let (na, nb) = (za.rows(), zb.rows());
+    let n = match (na, nb) {
+        (a, b) if a == b => a,
+        (1, b) => b,
+        (a, 1) => a,
+        _ => {
+            return Err(value_err(format!(
+                "a has {na} rows and b {nb}; give both the same number, or one of them a single row"
+            )))
+        }
+    };
+    Ok((0..n)
+        .map(|i| {
+            e.distance(
+                za.row(if na == 1 { 0 } else { i }),
+                zb.row(if nb == 1 { 0 } else { i }),
+            )
+        })
+        .collect())
+}
+
+/// A trained latent dynamics model ρ(φ(s), a) ≈ φ(s′).
+#[pyclass(name = "RustLatentDynamics", module = "mad._mad")]
+#[derive(Clone)]
+pub struct PyLatentDynamics {
+    inner: LatentDynamics,
+}
+
+#[pymethods]
+impl PyLatentDynamics {
+    /// Load a model directory written by `mad dynamics train` or `train_dynamics`.
+    #[staticmethod]
+    fn load(py: Python<'_>, dir: PathBuf) -> PyResult<Self> {
+        let inner = py.detach(|| LatentDynamics::load(&dir)).py()?;
+        Ok(PyLatentDynamics { inner })
+    }
+
+    /// Number of planning actions (discrete actions, or raw candidates).
+    #[getter]
+    fn n_actions(&self) -> usize {
+        self.inner.spec.n_actions
+    }
+
+    /// Width of the codes it predicts.
+    #[getter]
+    fn latent_dim(&self) -> usize {
+        self.inner.spec.latent_dim
+    }
+
+    /// The env id it was trained on.
+    #[getter]
+    fn env_id(&self) -> String {
+        self.inner.spec.env_id.clone()
+    }
+
+    /// The model's spec (`dynamics.json`) as a JSON string.
+    fn spec_json(&self) -> PyResult<String> {
+        to_json(&self.inner.spec)
+    }
+
+    /// ρ(z, a): the predicted next code of each row of `z` (`[n, latent_dim]`) under the
+    /// planning action `actions[i]` (`[n]` int64), as `[n, latent_dim]`.
+    fn predict<'py>(
+        &mut self,
+        py: Python<'py>,
+        z: PyReadonlyArrayDyn<'py, f32>,
+        actions: PyReadonlyArray1<'py, i64>,
+    ) -> PyResult<Bound<'py, PyArray2<f32>>> {
+        let d = self.inner.spec.latent_dim;
+        let r = rows(&z, d, "z")?;
+        let a = actions
+            .as_slice()
+            .map_err(|_| value_err("actions must be contiguous"))?;
+        if a.len() != r.n {
+            return Err(value_err(format!(
+                "{} actions for {} codes (one per code)",
+                a.len(),
+                r.n
+            )));
+        }
+        let k = self.inner.spec.n_actions;
+        let actions = a
+            .iter()
+            .map(|&x| match usize::try_from(x) {
+                Ok(x) if x < k => Ok(x),
+                _ => Err(value_err(format!("action {x} is outside 0..{k}"))),
+            })
+            .collect::<PyResult<Vec<_>>>()?;
+        let zm = Matrix::from_vec(r.n, d, r.values.to_vec());
+        let next = self.inner.step(&zm, &actions);
+        matrix(py, next.as_slice().to_vec(), r.n, d)
+    }
+}
+
+fn planner_config(
+    env_id: &str,
+    planner: &str,
+    n_sequences: Option<usize>,
+    horizon: Option<usize>,
+    temperature: Option<f64>,
+) -> PyResult<PlannerConfig> {
+    let mut config = match planner {
+        "paper" => PlannerConfig::default(),
+        "authors" => PlannerConfig::authors(env_id),
+        "softmin" => PlannerConfig {
+            selection: Selection::Softmin {
+                temperature: temperature.unwrap_or(1.0),
+            },
+            ..PlannerConfig::default()
+        },
+        other => {
+            return Err(value_err(format!(
+                "unknown planner {other:?}; use \"paper\" (Algorithm 1), \"authors\" (their code's softmin over first actions) or \"softmin\""
+            )))
+        }
+    };
+    if let Some(n) = n_sequences {
+        config.n_sequences = n;
+    }
+    if let Some(h) = horizon {
+        config.horizon = h;
+    }
+    if let Some(t) = temperature {
+        match &mut config.selection {
+            Selection::Softmin { temperature } | Selection::FirstActionSoftmin { temperature } => {
+                *temperature = t
+            }
+            Selection::Argmin => {
+                return Err(value_err(
+                    "temperature needs planner=\"softmin\" or \"authors\"",
+                ))
+            }
+        }
+    }
+    Ok(config)
+}
+
+/// Plan-Dist (the paper's Algorithm 1, or the authors' planner): model-predictive control
+/// in latent space toward a goal observation.
+#[pyclass(name = "RustPlanDist", module = "mad._mad")]
+pub struct PyPlanDist {
+    policy: PlanDistPolicy,
+    rng: Rng,
+    goal: Option<Vec<f32>>,
+}
+
+#[pymethods]
+impl PyPlanDist {
+    /// Plan with `embedding` and `dynamics`; `planner` is "paper", "authors" or
+    /// "softmin"; the rest override its settings.
+    #[new]
+    #[pyo3(signature = (embedding, dynamics, planner="paper", n_sequences=None, horizon=None, temperature=None, seed=0))]
+    fn new(
+        embedding: &PyEmbedding,
+        dynamics: &PyLatentDynamics,
+        planner: &str,
+        n_sequences: Option<usize>,
+        horizon: Option<usize>,
+        temperature: Option<f64>,
+        seed: u64,
+    ) -> PyResult<Self> {
+        let config = planner_config(
+            &embedding.inner.spec.env_id,
+            planner,
+            n_sequences,
+            horizon,
+            temperature,
+        )?;
+        let policy =
+            PlanDistPolicy::new(config, embedding.inner.clone(), dynamics.inner.clone()).py()?;
+        Ok(PyPlanDist {
+            policy,
+            rng: stream(seed, Stream::Policy),
+            goal: None,
+        })
+    }
+
+    /// The planner's settings as a JSON string.
+    fn config_json(&self) -> PyResult<String> {
+        to_json(self.policy.planner.config())
+    }
+
+    /// The action toward `goal` from `obs`: an int for a discrete model, the chosen
+    /// candidate as a float32 array for a raw (Box) one.
+    fn act(
+        &mut self,
+        py: Python<'_>,
+        obs: PyReadonlyArray1<'_, f32>,
+        goal: PyReadonlyArray1<'_, f32>,
+    ) -> PyResult<Py<PyAny>> {
+        let d = self.policy.embedding.spec.obs_dim;
+        let (o, g) = (
+            obs.as_slice()
+                .map_err(|_| value_err("obs must be contiguous"))?,
+            goal.as_slice()
+                .map_err(|_| value_err("goal must be contiguous"))?,
+        );
+        for (x, what) in [(o, "obs"), (g, "goal")] {
+            if x.len() != d {
+                return Err(value_err(format!(
+                    "{what} has {} values; the embedding takes observations of {d}",
+                    x.len()
+                )));
+            }
+            finite(x, d, what)?;
+        }
+        if self.goal.as_deref() != Some(g) {
+            self.policy
+                .start_episode(&EpisodeStart {
+                    goal: Some(g),
+                    max_steps: None,
+                })
+                .py()?;
+            self.goal = Some(g.to_vec());
+        }
+        let action = self.policy.act(o, &mut self.rng).py()?;
+        Ok(match action {
+            SpaceSample::Discrete(a) => a.into_pyobject(py)?.into_any().unbind(),
+            SpaceSample::Continuous(x) => vector(py, x).into_any().unbind(),
+        })
+    }
+}
+
+/// The settings of the embedding preset `name` ("paper" or "quick"), as JSON.
+#[pyfunction]
+fn embedding_preset(name: &str) -> PyResult<String> {
+    let preset = match name {
+        "paper" => Preset::Paper,
+        "quick" => Preset::Quick,
+        other => {
+            return Err(value_err(format!(
+                "unknown preset {other:?}; use \"paper\" or \"quick\""
+            )))
+        }
+    };
+    to_json(&EmbeddingConfig::preset(preset))
+}
+
+/// The settings of the dynamics preset `name` ("paper" or "quick"), as JSON.
+#[pyfunction]
+fn dynamics_preset(name: &str) -> PyResult<String> {
+    let preset = match name {
+        "paper" => DynamicsPreset::Paper,
+        "quick" => DynamicsPreset::Quick,
+        other => {
+            return Err(value_err(format!(
+                "unknown preset {other:?}; use \"paper\" or \"quick\""
+            )))
+        }
+    };
+    to_json(&DynamicsConfig::preset(preset))
+}
+
+fn parse_config<T: serde::de::DeserializeOwned>(json: &str, what: &str) -> PyResult<T> {
+    serde_json::from_str(json).map_err(|e| value_err(format!("{what} settings: {e}")))
+}
+
+/// Train φ on a dataset into `out` (the CLI's run directory: config, checkpoints,
+/// metrics, model), with the GIL released; Ctrl-C stops it at the next step.
+#[pyfunction]
+#[pyo3(signature = (dataset, out, config, seed=0, resume=false, overwrite=false))]
+fn train_embedding(
+    py: Python<'_>,
+    dataset: PyDatasetArrays<'_>,
+    out: PathBuf,
+    config: &str,
+    seed: u64,
+    resume: bool,
+    overwrite: bool,
+) -> PyResult<PyEmbedding> {
+    let data = build(&dataset)?;
+    let config: EmbeddingConfig = parse_config(config, "embedding")?;
+    let existing = existing(resume, overwrite)?;
+    let summary = interrupt::run(py, move |stop| {
+        let run = RunDir::open(&out, existing).py()?.with_stop(stop);
+        train(&data, &config, seed, run, |_| {}).py()
+    })?;
+    Ok(PyEmbedding {
+        inner: summary.embedding,
+    })
+}
+
+/// Train ρ on a dataset with the frozen `embedding` into `out`, as `train_embedding`.
+#[pyfunction]
+#[pyo3(signature = (dataset, embedding, out, config, seed=0, resume=false, overwrite=false))]
+#[allow(clippy::too_many_arguments)]
+fn train_dynamics(
+    py: Python<'_>,
+    dataset: PyDatasetArrays<'_>,
+    embedding: &PyEmbedding,
+    out: PathBuf,
+    config: &str,
+    seed: u64,
+    resume: bool,
+    overwrite: bool,
+) -> PyResult<PyLatentDynamics> {
+    let data = build(&dataset)?;
+    let config: DynamicsConfig = parse_config(config, "dynamics")?;
+    let existing = existing(resume, overwrite)?;
+    let mut phi = embedding.inner.clone();
+    let summary = interrupt::run(py, move |stop| {
+        let run = RunDir::open(&out, existing).py()?.with_stop(stop);
+        dynamics::train(&data, &mut phi, &config, seed, run, |_, _| {}).py()
+    })?;
+    Ok(PyLatentDynamics {
+        inner: summary.model,
+    })
+}
+
+/// A Python callable `policy(obs, goal) -> action` as a library policy. It runs on the
+/// evaluation's worker thread and takes the GIL for each call.
+struct CallablePolicy {
+    label: String,
+    callable: Py<PyAny>,
+    action_space: Space,
+    goal: Option<Vec<f32>>,
+}
+
+impl Policy for CallablePolicy {
+    fn name(&self) -> String {
+        self.label.clone()
+    }
+
+    fn start_episode(&mut self, start: &EpisodeStart<'_>) -> MadResult<()> {
+        self.goal = start.goal.map(<[f32]>::to_vec);
+        Ok(())
+    }
+
+    fn act(&mut self, obs: &[f32], _rng: &mut Rng) -> MadResult<SpaceSample> {
+        let fail = |reason: String| MadError::input(format!("policy `{}`", self.label), reason);
+        Python::attach(|py| {
+            let goal = self.goal.clone().map(|g| vector(py, g));
+            let out = self
+                .callable
+                .call1(py, (vector(py, obs.to_vec()), goal))
+                .map_err(|e| fail(format!("raised {e}")))?;
+            let out = out.bind(py);
+            match &self.action_space {
+                Space::Discrete { n } => {
+                    let a: i64 = out
+                        .extract()
+                        .map_err(|_| fail(format!("must return an int action, got {out}")))?;
+                    match usize::try_from(a) {
+                        Ok(a) if a < *n => Ok(SpaceSample::Discrete(a)),
+                        _ => Err(fail(format!("returned {a}, outside Discrete({n})"))),
+                    }
+                }
+                Space::Box { .. } => {
+                    let x: Vec<f32> = out
+                        .extract()
+                        .map_err(|_| fail(format!("must return a float sequence, got {out}")))?;
+                    if x.len() != self.action_space.flat_dim() || x.iter().any(|v| !v.is_finite()) {
+                        return Err(fail(format!(
+                            "returned {x:?}; actions of {} need {} finite values",
+                            self.action_space,
+                            self.action_space.flat_dim()
+                        )));
+                    }
+                    Ok(SpaceSample::Continuous(x))
+                }
+            }
+        })
+    }
+}
+
+/// Evaluate policies on the paper's goal-reaching protocol: every policy meets the same
+/// starts and goals. `policies` maps labels to a `RustPlanDist`, `"random"`, a saved
+/// agent (`"agent:DIR"`, DDQN/DDPG) or a callable `policy(obs, goal) -> action`. Returns
+/// the results as JSON (`mad eval`'s `summary.json` and every episode).
+#[pyfunction]
+#[pyo3(signature = (env_id, policies, episodes=None, env_steps=None, seed=0))]
+fn evaluate_policies(
+    py: Python<'_>,
+    env_id: &str,
+    policies: Vec<(String, Bound<'_, PyAny>)>,
+    episodes: Option<usize>,
+    env_steps: Option<usize>,
+    seed: u64,
+) -> PyResult<String> {
+    let budget = match (episodes, env_steps) {
+        (Some(n), None) => Budget::Episodes(n),
+        (None, Some(t)) => Budget::EnvSteps(t),
+        _ => return Err(value_err("give exactly one of episodes and env_steps")),
+    };
+    let id = env_id.parse::<EnvId>().py()?;
+    let mut env = id.make().py()?;
+    let action_space = env.spec().action_space.clone();
+    let mut owned: Vec<(String, Box<dyn Policy + Send>)> = Vec::new();
+    for (label, p) in policies {
+        let policy: Box<dyn Policy + Send> = if let Ok(plan) = p.cast::<PyPlanDist>() {
+            let plan = plan.borrow();
+            let inner = &plan.policy;
+            inner.dynamics.check_action_space(&action_space).py()?;
+            Box::new(
+                PlanDistPolicy::new(
+                    *inner.planner.config(),
+                    inner.embedding.clone(),
+                    inner.dynamics.clone(),
+                )
+                .py()?,
+            )
+        } else if let Ok(s) = p.extract::<String>() {
+            match s.split_once(':') {
+                None if s == "random" => Box::new(RandomPolicy::new(action_space.clone())),
+                Some(("agent", dir)) => py.detach(|| mad::agents::load_policy(std::path::Path::new(dir))).py()?,
+                _ => {
+                    return Err(value_err(format!(
+                        "policy `{label}`: unknown spec {s:?}; use \"random\", \"agent:DIR\", a PlanDist or a callable"
+                    )))
+                }
+            }
+        } else if p.is_callable() {
+            Box::new(CallablePolicy {
+                label: label.clone(),
+                callable: p.unbind(),
+                action_space: action_space.clone(),
+                goal: None,
+            })
+        } else {
+            return Err(value_err(format!(
+                "policy `{label}` is a {}; use a PlanDist, \"random\", \"agent:DIR\" or a callable",
+                p.get_type()
+            )));
+        };
+        owned.push((label, policy));
+    }
+    if owned.is_empty() {
+        return Err(value_err("no policies to evaluate"));
+    }
+    let results = interrupt::run(py, move |_stop| {
+        let mut named: Vec<NamedPolicy<'_>> = owned
+            .iter_mut()
+            .map(|(label, p)| NamedPolicy {
+                label: label.clone(),
+                policy: p.as_mut(),
+            })
+            .collect();
+        evaluate(&mut env, &id, &mut named, budget, seed, |_, _| {}).py()
+    })?;
+    to_json(&results)
+}
