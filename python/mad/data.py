@@ -71,7 +71,10 @@ class Dataset:
         self.observations = as_f32(arrays["observations"], "observations")
         if self.observations.ndim == 1:
             self.observations = self.observations.reshape(-1, 1)
-        discrete = self.meta["action_space"]["kind"] == "discrete"
+        space = self.meta.get("action_space")
+        if not isinstance(space, dict) or "kind" not in space:
+            raise ValueError("dataset `meta` is not mad dataset metadata: it has no `action_space`")
+        discrete = space["kind"] == "discrete"
         self.actions = as_i64(arrays["actions"], "actions") if discrete else as_f32(arrays["actions"], "actions")
         self.rewards = as_f32(arrays["rewards"], "rewards")
         self.ends = as_i64(arrays["ends"], "ends")

@@ -37,7 +37,11 @@ class MADShaping(gym.Wrapper):
         if terminal not in ("zero", "keep"):
             raise ValueError(f"terminal must be 'zero' or 'keep', got {terminal!r}")
         goals = as_f32(goal, "goal")
-        goals = goals.reshape(-1, embedding.obs_dim) if goals.size % embedding.obs_dim == 0 else goals
+        if goals.ndim > 2 or goals.shape[-1:] != (embedding.obs_dim,):
+            raise ValueError(
+                f"goal has shape {goals.shape}; the embedding takes observations of "
+                f"{embedding.obs_dim}: give [{embedding.obs_dim}] or [k, {embedding.obs_dim}]"
+            )
         self.embedding = embedding
         self.gamma = float(gamma)
         self.terminal = terminal

@@ -1,0 +1,135 @@
+"""φ, ρ and Plan-Dist from Python: equal to the CLI, planning that beats chance, errors."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import threading
+import time
+
+import numpy as np
+import pytest
+
+import mad
+
+
+def test_encode_and_distance(grid_phi, grid_data):
+    obs = grid_data.observations[:20]
+    z = grid_phi.encode(obs)
+    assert z.shape == (20, grid_phi.dim) and z.dtype == np.float32
+    d = grid_phi.distance(obs[:-1], obs[1:])
+    assert np.allclose(d, np.abs(z[:-1] - z[1:]).sum(axis=1), rtol=1e-5, atol=1e-5)  # the L1 head
+    # One row and a batch go through different GEMM kernels: equal to float32 rounding.
+    assert np.allclose(grid_phi.distance(obs[0], obs), grid_phi.code_distance(z[0], z), atol=1e-4)
+    assert grid_phi.encode(obs[0]).shape == (1, grid_phi.dim)
+    assert grid_phi.symmetric and grid_phi.env_id == "GridWorld-v0"
+
+
+def test_learned_distance_grows_with_true_distance(grid_phi):
+    start = np.array([5.0, 5.0], dtype=np.float32)
+    goals = np.array([[5 + k, 5] for k in (1, 5, 10, 20)], dtype=np.float32)
+    d = grid_phi.distance(start, goals)
+    assert np.all(np.diff(d) > 0), d
+
+
+def test_equal_to_the_cli(grid_phi, grid_data, workdir, mad_bin, tmp_path):
+    obs = np.ascontiguousarray(grid_data.observations[:50])
+    np.save(tmp_path / "obs.npy", obs)
+    pairs = np.stack([obs[:-1], obs[1:]], axis=1)
+    np.save(tmp_path / "pairs.npy", pairs)
+    model = workdir / "phi"
+    subprocess.run([mad_bin, "embed", "encode", "--model", model, "--obs", tmp_path / "obs.npy",
+                    "--out", tmp_path / "z.npy"], check=True, capture_output=True)
+    subprocess.run([mad_bin, "embed", "distance", "--model", model, "--pairs", tmp_path / "pairs.npy",
+                    "--out", tmp_path / "d.npy"], check=True, capture_output=True)
+    assert np.array_equal(np.load(tmp_path / "z.npy"), grid_phi.encode(obs))
+    assert np.array_equal(np.load(tmp_path / "d.npy"), grid_phi.distance(obs[:-1], obs[1:]))
+    loaded = mad.Embedding.load(model)
+    assert np.array_equal(loaded.encode(obs), grid_phi.encode(obs))
+
+
+def test_plan_dist_beats_random(grid_phi, grid_rho):
+    plan = mad.PlanDist(grid_phi, grid_rho, seed=0)
+    assert plan.config["n_sequences"] == 20 and plan.config["horizon"] == 5
+    env = mad.make("GridWorld-v0")
+    obs, _ = env.reset(seed=0)
+    assert plan.act(obs, env.sample_goal()) in range(4)
+    results = mad.evaluate("GridWorld-v0", {"plan-dist": plan, "random": "random"}, episodes=40, seed=0)
+    ours, rand = results["plan-dist"]["summary"], results["random"]["summary"]
+    assert ours["success_rate"] > rand["success_rate"] + 0.3, (ours, rand)
+    # Identical episodes: every policy met the same starts and goals.
+    starts = lambda r: [e["start"] for e in r["episodes"]]  # noqa: E731
+    assert starts(results["plan-dist"]) == starts(results["random"])
+
+
+def test_evaluate_a_python_callable(grid_phi):
+    def greedy(obs, goal):  # step toward the goal along x, then y
+        dx, dy = goal[0] - obs[0], goal[1] - obs[1]
+        # GridWorld actions: 0 up (y − 1), 1 right (x + 1), 2 down (y + 1), 3 left (x − 1)
+        if dx:
+            return 1 if dx > 0 else 3
+        return 2 if dy > 0 else 0
+
+    results = mad.evaluate("GridWorld-v0", {"greedy": greedy}, episodes=20, seed=1)
+    assert results["greedy"]["summary"]["success_rate"] > 0.5
+
+
+def test_dynamics_predict(grid_phi, grid_rho, grid_data):
+    z = grid_phi.encode(grid_data.observations[:8])
+    nxt = grid_rho.predict(z, np.zeros(8, dtype=np.int64))
+    assert nxt.shape == z.shape
+    with pytest.raises(ValueError, match="outside"):
+        grid_rho.predict(z, np.full(8, 9))
+
+
+def test_training_errors(grid_data, workdir, tmp_path):
+    with pytest.raises(FileExistsError):
+        mad.train_embedding(grid_data, workdir / "phi", preset="quick")
+    with pytest.raises(FileNotFoundError):
+        mad.train_embedding(grid_data, tmp_path / "none", preset="quick", resume=True)
+    with pytest.raises(ValueError, match="unknown setting"):
+        mad.train_embedding(grid_data, tmp_path / "x", preset="quick", no_such_setting=1)
+    with pytest.raises(ValueError, match="schedule.steps"):
+        mad.train_embedding(grid_data, tmp_path / "y", preset="quick", schedule={"steps": 0})
+    with pytest.raises(ValueError, match="preset"):
+        mad.train_embedding(grid_data, tmp_path / "z", preset="fastest")
+
+
+def test_model_errors(grid_phi, grid_rho, tmp_path):
+    with pytest.raises(FileNotFoundError):
+        mad.Embedding.load(tmp_path / "missing")
+    with pytest.raises(FileNotFoundError):
+        mad.LatentDynamics.load(tmp_path / "missing")
+    with pytest.raises(ValueError, match="shape"):
+        grid_phi.encode(np.zeros((3, 5)))
+    with pytest.raises(ValueError, match="finite"):
+        grid_phi.encode(np.array([[1.0, np.nan]]))
+    with pytest.raises(TypeError, match="dtype"):
+        grid_phi.encode(np.array([["a", "b"]]))
+    with pytest.raises(ValueError, match="rows"):
+        grid_phi.distance(np.zeros((3, 2)), np.zeros((2, 2)))
+    plan = mad.PlanDist(grid_phi, grid_rho)
+    with pytest.raises(ValueError):
+        plan.act(np.zeros(3), np.zeros(2))
+    with pytest.raises(ValueError, match="planner"):
+        mad.PlanDist(grid_phi, grid_rho, planner="magic")
+    with pytest.raises(ValueError, match="policy"):
+        mad.evaluate("GridWorld-v0", {"x": 42}, episodes=1)
+    with pytest.raises(ValueError, match="exactly one"):
+        mad.evaluate("GridWorld-v0", {"r": "random"})
+
+
+def test_ctrl_c_stops_training_and_resume_finishes_it(grid_data, tmp_path):
+    out = tmp_path / "phi"
+    settings = dict(schedule={"steps": 8000, "log_every": 100, "checkpoint_every": 100})
+    timer = threading.Timer(1.0, lambda: os.kill(os.getpid(), signal.SIGINT))
+    timer.start()
+    t0 = time.monotonic()
+    with pytest.raises(KeyboardInterrupt):
+        mad.train_embedding(grid_data, out, preset="quick", **settings)
+    assert time.monotonic() - t0 < 5  # stopped promptly, not at the end
+    checkpoints = sorted((out / "checkpoints").iterdir())
+    assert checkpoints and checkpoints[-1].name < "step-00008000", checkpoints
+    phi = mad.train_embedding(grid_data, out, preset="quick", resume=True, **settings)
+    assert phi.encode(grid_data.observations[:2]).shape == (2, 64)
