@@ -300,3 +300,35 @@ fn impossible_settings_are_refused() {
     assert!(matches!(err, MadError::NoModel { .. }), "{err}");
     assert!(err.to_string().contains("does not exist"), "{err}");
 }
+
+#[test]
+fn a_stopped_run_ends_with_interrupted_and_resumes_from_its_checkpoint() {
+    use std::sync::atomic::{AtomicBool, Ordering};
+    use std::sync::Arc;
+    let (_, data) = small_grid(6, 10, 20);
+    let mut config = small_config(200);
+    config.schedule.checkpoint_every = Some(50);
+    let dir = tmp("stopped");
+    let flag = Arc::new(AtomicBool::new(false));
+    let stopper = Arc::clone(&flag);
+    let run = RunDir::fresh(&dir).unwrap().with_stop(Arc::clone(&flag));
+    // Ask for the stop from the progress callback once 100 steps are done.
+    let err = train(&data, &config, 0, run, |p| {
+        if p.step >= 100 {
+            stopper.store(true, Ordering::Relaxed);
+        }
+    })
+    .unwrap_err();
+    match err {
+        MadError::Interrupted { step, .. } => assert!((100..200).contains(&step), "{step}"),
+        other => panic!("expected Interrupted, got {other}"),
+    }
+    assert!(
+        Embedding::load(&dir).is_err(),
+        "an interrupted run saves no model"
+    );
+    let resumed = RunDir::open(&dir, Existing::Resume).unwrap();
+    let summary = train(&data, &config, 0, resumed, |_| {}).unwrap();
+    assert!(summary.resumed_from >= 100, "{}", summary.resumed_from);
+    assert!(Embedding::load(&dir).is_ok());
+}

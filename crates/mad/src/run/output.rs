@@ -174,6 +174,27 @@ mod tests {
     }
 
     #[test]
+    fn a_stop_flag_interrupts_only_once_set() {
+        let d = temp("stop");
+        let flag = Arc::new(AtomicBool::new(false));
+        let run = RunDir::open(&d, Existing::Refuse)
+            .unwrap()
+            .with_stop(Arc::clone(&flag));
+        assert!(run.check_stop(3).is_ok());
+        flag.store(true, Ordering::Relaxed);
+        match run.check_stop(4) {
+            Err(MadError::Interrupted { step: 4, path }) => assert_eq!(path, d),
+            other => panic!("expected Interrupted at step 4, got {other:?}"),
+        }
+        assert!(RunDir::open(&temp("nostop"), Existing::Refuse)
+            .unwrap()
+            .check_stop(0)
+            .is_ok());
+        std::fs::remove_dir_all(&d).ok();
+        std::fs::remove_dir_all(temp("nostop")).ok();
+    }
+
+    #[test]
     fn refuses_an_occupied_directory_and_accepts_an_empty_one() {
         let d = temp("refuse");
         let run = RunDir::open(&d, Existing::Refuse).unwrap();

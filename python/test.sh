@@ -1,0 +1,13 @@
+#!/usr/bin/env bash
+# Build the Python package into a fresh virtualenv and run its tests (CI runs this after
+# the Rust tests, which build the `mad` CLI that some tests compare against).
+#   python/test.sh [pytest args...]
+# PYTHON picks the interpreter (default python3); MAD_BIN the CLI (default target/release/mad).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+venv="$(mktemp -d)/venv"
+trap 'rm -rf "$(dirname "$venv")"' EXIT
+"${PYTHON:-python3}" -m venv "$venv"
+"$venv/bin/pip" install --quiet --disable-pip-version-check ./python pytest
+export MAD_BIN="${MAD_BIN:-$PWD/target/release/mad}"
+"$venv/bin/python" -m pytest -q -p no:cacheprovider python/tests "$@"
