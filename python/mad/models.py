@@ -189,7 +189,8 @@ def evaluate(env_id: str, policies: Mapping[str, PlanDist | str | Callable], epi
              env_steps: int | None = None, seed: int = 0) -> dict:
     """The paper's goal-reaching protocol, as ``mad eval``: every policy meets the same
     starts and goals. ``policies`` maps labels to a :class:`PlanDist`, ``"random"``,
-    ``"agent:DIR"`` (a DDQN/DDPG from ``mad agent train``) or a callable
+    ``"agent:DIR"`` (a DDQN/DDPG from ``mad agent train``), ``"gcsl:DIR[,greedy|sample]"``
+    (``mad gcsl train``) or a callable
     ``policy(obs, goal) -> action``. Give ``episodes`` or ``env_steps``.
 
     Returns ``{label: {"summary": ..., "episodes": [...]}}`` with success rate, final

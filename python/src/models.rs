@@ -5,6 +5,7 @@ use crate::arrays::{finite, matrix, rows, vector};
 use crate::data::{build, PyDatasetArrays};
 use crate::errors::{value_err, IntoPy};
 use crate::interrupt;
+use mad::agents::gcsl::{Acting, GcslPolicy};
 use mad::dynamics::{self, DynamicsConfig, DynamicsPreset, LatentDynamics};
 use mad::embedding::{train::train, Embedding, EmbeddingConfig, Preset};
 use mad::envs::{Env, EnvId, Rng, Space, SpaceSample};
@@ -509,7 +510,8 @@ impl Policy for CallablePolicy {
 
 /// Evaluate policies on the paper's goal-reaching protocol: every policy meets the same
 /// starts and goals. `policies` maps labels to a `RustPlanDist`, `"random"`, a saved
-/// agent (`"agent:DIR"`, DDQN/DDPG) or a callable `policy(obs, goal) -> action`. Returns
+/// agent (`"agent:DIR"`, DDQN/DDPG), a GCSL policy (`"gcsl:DIR[,greedy|sample]"`) or a
+/// callable `policy(obs, goal) -> action`. Returns
 /// the results as JSON (`mad eval`'s `summary.json` and every episode).
 #[pyfunction]
 #[pyo3(signature = (env_id, policies, episodes=None, env_steps=None, seed=0))]
@@ -547,9 +549,21 @@ fn evaluate_policies(
             match s.split_once(':') {
                 None if s == "random" => Box::new(RandomPolicy::new(action_space.clone())),
                 Some(("agent", dir)) => py.detach(|| mad::agents::load_policy(std::path::Path::new(dir))).py()?,
+                Some(("gcsl", dir)) => {
+                    let (dir, acting) = match dir.rsplit_once(',') {
+                        Some((d, "greedy")) => (d, Some(Acting::Greedy)),
+                        Some((d, "sample")) => (d, Some(Acting::Sample)),
+                        _ => (dir, None),
+                    };
+                    let mut policy = py.detach(|| GcslPolicy::load(std::path::Path::new(dir))).py()?;
+                    if let Some(acting) = acting {
+                        policy.set_acting(acting);
+                    }
+                    Box::new(policy)
+                }
                 _ => {
                     return Err(value_err(format!(
-                        "policy `{label}`: unknown spec {s:?}; use \"random\", \"agent:DIR\", a PlanDist or a callable"
+                        "policy `{label}`: unknown spec {s:?}; use \"random\", \"agent:DIR\", \"gcsl:DIR[,greedy|sample]\", a PlanDist or a callable"
                     )))
                 }
             }

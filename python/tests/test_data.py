@@ -77,9 +77,49 @@ def test_from_ogbench_dict():
     assert data.meta["provenance"]["collector"] == "ogbench-import"
 
 
-def test_from_minari_when_installed():
-    minari = pytest.importorskip("minari")
-    assert minari  # the import itself is what this test needs; conversions are covered above
+class _MinariLike:
+    """The part of a `minari.MinariDataset` that `Dataset.from_minari` reads (Minari itself
+    is not a test dependency): `iterate_episodes()`, the spaces, `spec.dataset_id`."""
+
+    class _Spec:
+        dataset_id = "mad/test-v0"
+
+    def __init__(self, episodes, observation_space, action_space):
+        self._episodes = episodes
+        self.observation_space = observation_space
+        self.action_space = action_space
+        self.spec = self._Spec()
+
+    def iterate_episodes(self):
+        return iter(self._episodes)
+
+
+class _Episode:
+    def __init__(self, observations, actions, rewards, terminated_at_end):
+        self.observations, self.actions, self.rewards = observations, actions, rewards
+        t = len(actions)
+        self.terminations = np.array([False] * (t - 1) + [terminated_at_end])
+        self.truncations = np.array([False] * (t - 1) + [not terminated_at_end])
+
+
+def test_from_minari_episodes_with_dict_observations():
+    rng = np.random.default_rng(0)
+    box = gym.spaces.Box(-1, 1, (3,), np.float32)
+    obs_space = gym.spaces.Dict({"observation": box, "desired_goal": box})
+    episodes = []
+    for t, term in [(4, True), (6, False)]:
+        obs = rng.uniform(-1, 1, size=(t + 1, 3)).astype(np.float32)
+        episodes.append(_Episode({"observation": obs, "desired_goal": obs[::-1]},
+                                 rng.uniform(-1, 1, size=(t, 2)).astype(np.float32),
+                                 -np.ones(t), term))
+    data = mad.Dataset.from_minari(
+        _MinariLike(episodes, obs_space, gym.spaces.Box(-1, 1, (2,), np.float32)), env_id="Reach-v0")
+    assert len(data) == 2 and data.n_transitions == 10
+    assert list(data.terminated) == [True, False] and list(data.truncated) == [False, True]
+    assert np.array_equal(data.trajectory(1).observations, episodes[1].observations["observation"])
+    assert np.array_equal(data.trajectory(0).actions, episodes[0].actions)
+    assert data.info()["mean_trajectory_reward"] == -5.0
+    assert data.meta["provenance"]["collector"] == "minari-import"
 
 
 def _arrays(data: mad.Dataset) -> dict:
