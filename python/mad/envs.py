@@ -48,18 +48,24 @@ class MadEnv(gym.Env):
     :attr:`fixed_goal` is the paper's goal on single-goal tasks.
     """
 
-    metadata = {"render_modes": []}
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
+
+    #: Pixels per cell of a rendered grid.
+    CELL = 8
 
     def __init__(self, id: str, render_mode: str | None = None):
-        if render_mode is not None:
-            raise ValueError(f"{id} has no render mode {render_mode!r} (mad envs do not render)")
         self._env = _mad.RustEnv(id)
+        self._layout = _mad.grid_layout(id)
+        if render_mode not in (None, "rgb_array") or (render_mode and self._layout is None):
+            modes = "'rgb_array'" if self._layout is not None else "none"
+            raise ValueError(f"{id} has no render mode {render_mode!r} (its modes: {modes})")
+        self.render_mode = render_mode
+        self.goal: np.ndarray | None = None
         spec = self._env.spec()
         self.env_id: str = spec["id"]
         self.max_episode_steps: int | None = spec["max_episode_steps"]
         self.observation_space = _space(spec["observation_space"])
         self.action_space = _space(spec["action_space"])
-        self.render_mode = None
         self._seeded = False
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
@@ -100,8 +106,30 @@ class MadEnv(gym.Env):
 
     def sample_goal(self) -> np.ndarray:
         """A goal for a new episode (uniform over the goal set; the fixed goal on
-        classic control), from the goal stream of the last seed."""
-        return self._env.sample_goal()
+        classic control), from the goal stream of the last seed. It becomes
+        :attr:`goal`, which ``render`` draws."""
+        self.goal = self._env.sample_goal()
+        return self.goal
+
+    def render(self):
+        """``rgb_array`` on grid envs (GridWorld-v0, ``grid:PATH``, KeyDoor-v0): walls dark,
+        free cells white, the agent blue, :attr:`goal` green, KeyDoor's key gold and its
+        door brown (until the key is held). ``None`` when no render mode was asked for."""
+        if self.render_mode is None:
+            return None
+        free = self._layout["free"].astype(bool)
+        img = np.where(free[..., None], np.uint8(255), np.uint8(60)).repeat(3, axis=2)
+        paint = lambda cell, rgb: img.__setitem__((int(cell[1]), int(cell[0])), rgb)  # noqa: E731
+        obs = self._env.observe()
+        markers = self._layout["markers"]
+        if "key" in markers and obs[2] < 0.5:
+            paint(markers["key"], (230, 180, 0))
+        if "door" in markers:
+            paint(markers["door"], (200, 200, 200) if obs[2] >= 0.5 else (140, 80, 20))
+        if self.goal is not None:
+            paint(self.goal, (0, 170, 0))
+        paint(obs, (30, 80, 230))
+        return img.repeat(self.CELL, axis=0).repeat(self.CELL, axis=1)
 
     @property
     def fixed_goal(self) -> np.ndarray | None:

@@ -7,7 +7,7 @@
 
 use crate::arrays::{finite, matrix, vector};
 use crate::errors::{state_err, value_err, IntoPy};
-use mad::envs::{Action, Env, EnvId, GoalEnv, RegisteredEnv, Rng, Space};
+use mad::envs::{Action, Env, EnvId, GoalEnv, GridWorld, KeyDoor, RegisteredEnv, Rng, Space};
 use mad::seed::{stream, Stream};
 use numpy::{PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods};
 use pyo3::prelude::*;
@@ -17,7 +17,34 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<RustEnv>()?;
     m.add_class::<RustVecEnv>()?;
     m.add_function(wrap_pyfunction!(env_ids, m)?)?;
+    m.add_function(wrap_pyfunction!(grid_layout, m)?)?;
     Ok(())
+}
+
+/// The layout of a grid env, for rendering: `{"free": uint8 [height, width] (1 = free),
+/// "markers": {"key": (x, y), "door": (x, y)}}` (markers on KeyDoor only); `None` for envs
+/// that are not grids of cells.
+#[pyfunction]
+fn grid_layout<'py>(py: Python<'py>, id: &str) -> PyResult<Option<Bound<'py, PyDict>>> {
+    let (map, markers) = match id.parse::<EnvId>().py()? {
+        EnvId::GridWorldV0 => (GridWorld::paper().map().clone(), vec![]),
+        EnvId::GridMap(path) => (GridWorld::from_file(&path).py()?.map().clone(), vec![]),
+        EnvId::KeyDoorV0 => {
+            let env = KeyDoor::new();
+            let (key, door) = env.key_and_door();
+            (env.map().clone(), vec![("key", key), ("door", door)])
+        }
+        _ => return Ok(None),
+    };
+    let d = PyDict::new(py);
+    let free = map.free.iter().map(|&f| u8::from(f)).collect();
+    d.set_item("free", matrix(py, free, map.height, map.width)?)?;
+    let m = PyDict::new(py);
+    for (name, cell) in markers {
+        m.set_item(name, cell)?;
+    }
+    d.set_item("markers", m)?;
+    Ok(Some(d))
 }
 
 /// Every built-in env id (`grid:PATH` builds a grid world from a map file besides).

@@ -177,4 +177,23 @@ def test_bad_ids_and_states():
     with pytest.raises(ValueError):
         mad.make_vec("CartPole-v1", 0)
     with pytest.raises(ValueError, match="render"):
-        mad.make("CartPole-v1", render_mode="human")
+        mad.make("CartPole-v1", render_mode="rgb_array")  # not a grid
+    with pytest.raises(ValueError, match="render"):
+        mad.make("GridWorld-v0", render_mode="human")
+
+
+@pytest.mark.parametrize("env_id", ["GridWorld-v0", "KeyDoor-v0", "grid:maps/maze.txt"])
+def test_grids_render_rgb_arrays(env_id, repo, monkeypatch):
+    monkeypatch.chdir(repo)
+    env = mad.make(env_id, render_mode="rgb_array")
+    check_env(env)  # the render checks included
+    obs, _ = env.reset(seed=0)
+    goal = env.sample_goal()
+    img = env.render()
+    c = mad.MadEnv.CELL
+    assert img.dtype == np.uint8 and img.shape[2] == 3 and img.shape[0] % c == 0
+    agent = img[int(obs[1]) * c, int(obs[0]) * c]
+    assert tuple(agent) == (30, 80, 230)
+    if not np.array_equal(goal[:2], obs[:2]):
+        assert tuple(img[int(goal[1]) * c, int(goal[0]) * c]) == (0, 170, 0)
+    assert (img == 60).all(axis=2).any()  or env_id == "GridWorld-v0"  # walls drawn dark
