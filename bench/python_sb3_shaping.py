@@ -57,8 +57,13 @@ def greedy_returns(model, n: int, seed: int) -> list[float]:
 
 
 def main() -> None:
+    import torch
     from stable_baselines3 import DQN
     from stable_baselines3.common.monitor import Monitor
+
+    # One torch thread: on a loaded 2-core machine its default two spin against each
+    # other and ran 120 000 steps more than 4x slower.
+    torch.set_num_threads(1)
 
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--data", required=True)

@@ -19,6 +19,8 @@ use mad::{MadError, Result as MadResult};
 use numpy::{PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArrayDyn};
 use pyo3::prelude::*;
 use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
 
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyEmbedding>()?;
@@ -508,6 +510,30 @@ impl Policy for CallablePolicy {
     }
 }
 
+/// A policy that fails its next action once Ctrl-C has set `stop`, so an evaluation ends
+/// promptly (the error becomes `KeyboardInterrupt`).
+struct Stoppable {
+    inner: Box<dyn Policy + Send>,
+    stop: Arc<AtomicBool>,
+}
+
+impl Policy for Stoppable {
+    fn name(&self) -> String {
+        self.inner.name()
+    }
+
+    fn start_episode(&mut self, start: &EpisodeStart<'_>) -> MadResult<()> {
+        self.inner.start_episode(start)
+    }
+
+    fn act(&mut self, obs: &[f32], rng: &mut Rng) -> MadResult<SpaceSample> {
+        if self.stop.load(Ordering::Relaxed) {
+            return Err(MadError::input("the evaluation", "was interrupted"));
+        }
+        self.inner.act(obs, rng)
+    }
+}
+
 /// Evaluate policies on the paper's goal-reaching protocol: every policy meets the same
 /// starts and goals. `policies` maps labels to a `RustPlanDist`, `"random"`, a saved
 /// agent (`"agent:DIR"`, DDQN/DDPG), a GCSL policy (`"gcsl:DIR[,greedy|sample]"`) or a
@@ -585,12 +611,19 @@ fn evaluate_policies(
     if owned.is_empty() {
         return Err(value_err("no policies to evaluate"));
     }
-    let results = interrupt::run(py, move |_stop| {
-        let mut named: Vec<NamedPolicy<'_>> = owned
+    let results = interrupt::run(py, move |stop| {
+        let mut stoppable: Vec<(String, Stoppable)> = owned
+            .into_iter()
+            .map(|(label, inner)| {
+                let stop = Arc::clone(&stop);
+                (label, Stoppable { inner, stop })
+            })
+            .collect();
+        let mut named: Vec<NamedPolicy<'_>> = stoppable
             .iter_mut()
             .map(|(label, p)| NamedPolicy {
                 label: label.clone(),
-                policy: p.as_mut(),
+                policy: p,
             })
             .collect();
         evaluate(&mut env, &id, &mut named, budget, seed, |_, _| {}).py()

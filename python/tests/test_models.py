@@ -133,3 +133,12 @@ def test_ctrl_c_stops_training_and_resume_finishes_it(grid_data, tmp_path):
     assert checkpoints and checkpoints[-1].name < "step-00008000", checkpoints
     phi = mad.train_embedding(grid_data, out, preset="quick", resume=True, **settings)
     assert phi.encode(grid_data.observations[:2]).shape == (2, 64)
+
+
+def test_ctrl_c_stops_an_evaluation():
+    timer = threading.Timer(0.5, lambda: os.kill(os.getpid(), signal.SIGINT))
+    timer.start()
+    t0 = time.monotonic()
+    with pytest.raises(KeyboardInterrupt):
+        mad.evaluate("GridWorld-v0", {"random": "random"}, env_steps=10**10)
+    assert time.monotonic() - t0 < 5
