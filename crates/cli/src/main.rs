@@ -13,12 +13,14 @@ mod dynamics_cmd;
 mod embed_cmd;
 mod envs_cmd;
 mod eval_cmd;
+mod experiment_cmd;
 mod gcsl_cmd;
 mod plan_cmd;
 mod plot;
 mod progress;
 mod rollout;
 mod run_args;
+mod sweep_cmd;
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
@@ -57,6 +59,12 @@ enum Command {
     Gcsl(gcsl_cmd::GcslCommand),
     /// Evaluate any set of policies on the same starts and goals (goal reaching).
     Eval(eval_cmd::EvalArgs),
+    /// Sweeps: run a manifest of runs by index, locally (K processes) or on SLURM.
+    #[command(subcommand)]
+    Sweep(sweep_cmd::SweepCommand),
+    /// Whole experiments as manifests: the smoke chain, the paper's suite.
+    #[command(subcommand)]
+    Experiment(experiment_cmd::ExperimentCommand),
     /// Run a policy for some episodes and print each episode's return and length.
     Rollout(rollout::RolloutArgs),
     /// The end-to-end demo: collect, train φ and ρ, evaluate Plan-Dist (default: GridWorld-v0).
@@ -97,6 +105,8 @@ fn main() -> ExitCode {
         Command::Agent(cmd) => agent_cmd::run(&cmd),
         Command::Gcsl(cmd) => gcsl_cmd::run(&cmd),
         Command::Eval(args) => eval_cmd::run(&args),
+        Command::Sweep(cmd) => sweep_cmd::run(&cmd),
+        Command::Experiment(cmd) => experiment_cmd::run(&cmd),
         Command::Rollout(args) => rollout::run(&args),
         Command::Demo(args) => demo::run(&args),
         Command::Bench(cmd) => bench::run(&cmd),

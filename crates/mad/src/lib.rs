@@ -9,6 +9,7 @@
 //! * [`dynamics`]: the latent transition model ρ(φ(s), a) ≈ φ(s′).
 //! * [`policy`]: the one goal-conditioned policy interface and episode loop.
 //! * [`eval`]: the paper's goal-reaching protocol over named policies (success, final distance).
+//! * [`experiment`]: sweeps as manifests of runs, run idempotently by index (locally or on SLURM).
 //! * [`nn`]: the dense-network engine, the `mad-nn` crate (MLPs, losses, Adam/AdamW, safetensors).
 //! * [`agents`]: learning agents and their TD machinery.
 //! * [`planner`]: Plan-Dist, model-predictive control in latent space (Algorithm 1).
@@ -48,6 +49,7 @@ pub mod dynamics;
 pub mod embedding;
 pub mod error;
 pub mod eval;
+pub mod experiment;
 pub mod io;
 pub mod planner;
 pub mod policy;

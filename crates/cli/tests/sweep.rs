@@ -1,0 +1,149 @@
+//! `mad sweep` and `mad experiment smoke`: the manifest is deterministic, runs are
+//! idempotent (a finished run is never redone, a killed one is cleaned and redone), the
+//! local executor resumes, the run index comes from the launchers' variables, and the
+//! SLURM scripts say what they must.
+
+mod common;
+
+use common::{dir, fails, ok, s};
+use std::path::Path;
+use std::process::Command;
+
+fn smoke(out: &Path, seeds: &str) -> String {
+    ok(&[
+        "experiment",
+        "smoke",
+        "--out",
+        s(out),
+        "--seeds",
+        seeds,
+        "--no-run",
+    ])
+}
+
+#[test]
+fn the_manifest_is_deterministic_and_relative_to_its_directory() {
+    let d = dir("sweep-determinism");
+    smoke(&d.join("a"), "2");
+    smoke(&d.join("b"), "2");
+    let a = std::fs::read(d.join("a/manifest.jsonl")).unwrap();
+    let b = std::fs::read(d.join("b/manifest.jsonl")).unwrap();
+    assert_eq!(a, b, "same arguments, same bytes");
+    let text = String::from_utf8(a).unwrap();
+    assert_eq!(text.lines().count(), 10);
+    assert!(!text.contains(s(&d)), "outputs are relative to the sweep");
+    // Another experiment in the same directory is refused, the same one is accepted.
+    smoke(&d.join("a"), "2");
+    let err = fails(&[
+        "experiment",
+        "smoke",
+        "--out",
+        s(&d.join("a")),
+        "--seeds",
+        "3",
+        "--no-run",
+    ]);
+    assert!(err.contains("another experiment"), "{err}");
+}
+
+#[test]
+fn runs_are_idempotent_and_the_local_executor_resumes() {
+    let d = dir("sweep-local");
+    smoke(&d, "1");
+    let m = d.join("manifest.jsonl");
+    // Run 0 alone, with its index from SLURM's variable.
+    let out = Command::new(env!("CARGO_BIN_EXE_mad"))
+        .args(["sweep", "run-one", s(&m)])
+        .env("SLURM_ARRAY_TASK_ID", "0")
+        .output()
+        .unwrap();
+    assert!(out.status.success());
+    assert!(String::from_utf8_lossy(&out.stdout).contains("run 0/5"));
+    let marker = d.join("smoke/s0/collect/done.json");
+    let first = std::fs::read(&marker).unwrap();
+    // A later run cannot start before its dependencies.
+    let err = fails(&["sweep", "run-one", s(&m), "--index", "4"]);
+    assert!(err.contains("has not finished"), "{err}");
+    // A killed attempt of run 1 (φ): its staging directory holds half a run.
+    let staging = d.join("smoke/s0/.phi.partial");
+    std::fs::create_dir_all(&staging).unwrap();
+    std::fs::write(staging.join("weights.safetensors"), "half").unwrap();
+    let status = ok(&["sweep", "status", s(&m)]);
+    assert!(status.contains("1 finished, 1 partial"), "{status}");
+    // The executor skips run 0, redoes run 1 from scratch, runs the rest.
+    let log = ok(&["sweep", "local", s(&m), "--jobs", "2"]);
+    assert!(log.contains("1 finished before"), "{log}");
+    assert_eq!(log.matches(": done in").count(), 4, "{log}");
+    assert!(!staging.exists());
+    assert_eq!(
+        std::fs::read(&marker).unwrap(),
+        first,
+        "run 0 was not redone"
+    );
+    assert!(d.join("smoke/s0/phi/done.json").exists());
+    assert!(d.join("smoke/s0/eval/summary.json").exists());
+    // Everything again: nothing to do.
+    let again = ok(&["sweep", "local", s(&m)]);
+    assert!(again.contains("5 finished before"), "{again}");
+    assert_eq!(again.matches(": done in").count(), 0, "{again}");
+    let one = Command::new(env!("CARGO_BIN_EXE_mad"))
+        .args(["sweep", "run-one", s(&m)])
+        .env_remove("SLURM_ARRAY_TASK_ID")
+        .env("JOB_COMPLETION_INDEX", "4")
+        .output()
+        .unwrap();
+    assert!(String::from_utf8_lossy(&one.stdout).contains("already finished"));
+    let agg = ok(&["sweep", "aggregate", s(&m)]);
+    assert!(agg.contains("aggregated 5 finished runs"), "{agg}");
+    let rows: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(d.join("aggregate.json")).unwrap()).unwrap();
+    assert_eq!(rows.as_array().unwrap().len(), 5);
+    assert!(rows[4]["result"]["plan_dist"]["episodes"].as_u64().unwrap() > 0);
+}
+
+#[test]
+fn run_one_needs_an_index() {
+    let d = dir("sweep-index");
+    smoke(&d, "1");
+    let out = Command::new(env!("CARGO_BIN_EXE_mad"))
+        .args(["sweep", "run-one", s(&d)])
+        .env_remove("SLURM_ARRAY_TASK_ID")
+        .env_remove("JOB_COMPLETION_INDEX")
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("no run index"));
+    let err = fails(&["sweep", "run-one", s(&d), "--index", "5"]);
+    assert!(err.contains("out of range"), "{err}");
+}
+
+#[test]
+fn the_slurm_dry_run_writes_chained_job_arrays_and_an_aggregation_job() {
+    let d = dir("sweep-slurm");
+    smoke(&d, "2");
+    let out = ok(&[
+        "sweep",
+        "slurm",
+        s(&d.join("manifest.jsonl")),
+        "--max-parallel",
+        "3",
+        "--partition",
+        "debug",
+        "--dry-run",
+    ]);
+    assert!(out.contains("10 runs in 4 stages"), "{out}");
+    let sl = d.join("slurm");
+    let stage0 = std::fs::read_to_string(sl.join("stage-0.sbatch")).unwrap();
+    assert!(stage0.contains("#SBATCH --array=0-1%3\n"), "{stage0}");
+    assert!(stage0.contains("#SBATCH --partition=debug\n"));
+    assert!(stage0.contains("sweep run-one"));
+    assert!(stage0.contains("--index \"$SLURM_ARRAY_TASK_ID\""));
+    let stage3 = std::fs::read_to_string(sl.join("stage-3.sbatch")).unwrap();
+    assert!(stage3.contains("#SBATCH --array=8-9%3\n"), "{stage3}");
+    let agg = std::fs::read_to_string(sl.join("aggregate.sbatch")).unwrap();
+    assert!(agg.contains("sweep aggregate"), "{agg}");
+    let submit = std::fs::read_to_string(sl.join("submit.sh")).unwrap();
+    assert!(submit.contains("job0=$(sbatch --parsable stage-0.sbatch"));
+    assert!(submit.contains("--dependency=afterok:$job3 aggregate.sbatch"));
+    assert!(!sl.join("jobs.json").exists(), "nothing was submitted");
+}

@@ -1,0 +1,441 @@
+//! Running one run of a manifest, idempotently, and what every executor needs to know
+//! about the state of the others.
+//!
+//! A run writes into a staging directory beside its output (`.NAME.partial`), writes its
+//! done marker (`done.json`: the task it ran, its result, its time) *inside* it, and only
+//! then renames the staging directory into place. That one rename is the commit: an
+//! output directory that holds `done.json` is a finished run, and nothing else is. So:
+//!
+//! * a run asked for again (a retry, a requeue, a second `sweep local`) finds its marker
+//!   and returns at once, without redoing anything;
+//! * a run killed midway leaves only `.NAME.partial`, which the next attempt removes
+//!   before starting over;
+//! * a manifest regenerated with other settings for the same output is refused rather
+//!   than silently mixed with the old result (the marker records the task).
+//!
+//! (The issue says "rename into place, then a done marker". Writing the marker before
+//! the rename makes the commit a single atomic step, with no window in which a complete
+//! output lacks its marker; the marker is still what says "done".)
+//!
+//! One attempt per run at a time: two processes running the *same* index at once (a
+//! local executor and a cluster on one directory) would share the staging directory.
+
+use super::manifest::Manifest;
+use crate::error::{MadError, Result};
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+/// The done marker's file name, inside a finished run's output directory.
+pub const DONE_FILE: &str = "done.json";
+
+/// What a manifest's runs are: anything that can run into an empty directory.
+pub trait Job {
+    /// A short label for progress lines (`collect MountainCar-v0 seed 0`).
+    fn label(&self) -> String;
+    /// Rough seconds this run takes on one core of the 2-core development machine (for
+    /// the plan printed before a sweep starts).
+    fn estimate_secs(&self) -> f64;
+    /// Run into `work`, an empty directory that becomes the output once this returns.
+    /// Inputs (other runs' outputs) are named relative to `root`, the sweep directory.
+    /// Returns a small summary kept in the done marker.
+    fn execute(&self, root: &Path, work: &Path) -> Result<serde_json::Value>;
+}
+
+/// The done marker.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DoneMarker {
+    /// The run's index in the manifest.
+    pub index: usize,
+    /// The task that was run, as the manifest stored it.
+    pub task: serde_json::Value,
+    /// Wall-clock seconds of the attempt that finished.
+    pub seconds: f64,
+    /// The run's summary.
+    pub result: serde_json::Value,
+}
+
+/// What [`run_one`] did.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Outcome {
+    /// The run had finished before; nothing was done.
+    AlreadyDone(DoneMarker),
+    /// The run ran now (after removing a killed attempt's staging directory, if
+    /// `cleaned`).
+    Ran {
+        /// Its marker.
+        marker: DoneMarker,
+        /// Whether a stale staging directory was removed first.
+        cleaned: bool,
+    },
+}
+
+/// Where a run stands.
+#[derive(Debug, Clone, PartialEq)]
+pub enum RunState {
+    /// Finished (its marker).
+    Done(DoneMarker),
+    /// Not finished, and a staging directory is there: running now, killed or failed.
+    Partial,
+    /// Not started; every dependency has finished.
+    Ready,
+    /// Not started; waiting for a dependency.
+    Waiting,
+}
+
+fn io_err(action: &'static str, path: &Path, source: std::io::Error) -> MadError {
+    MadError::Io {
+        action,
+        path: path.to_path_buf(),
+        source,
+    }
+}
+
+/// The staging directory of run `index`: `.NAME.partial` beside its output.
+pub fn staging_dir<T>(manifest: &Manifest<T>, index: usize) -> PathBuf {
+    let out = manifest.out_dir(index);
+    let name = out
+        .file_name()
+        .expect("validated outputs end in a name")
+        .to_string_lossy()
+        .into_owned();
+    out.with_file_name(format!(".{name}.partial"))
+}
+
+/// The done marker of run `index`, if it has finished. A marker that is not the
+/// manifest's task is an error (the output belongs to another manifest).
+pub fn done_marker<T: Serialize>(
+    manifest: &Manifest<T>,
+    index: usize,
+) -> Result<Option<DoneMarker>> {
+    let path = manifest.out_dir(index).join(DONE_FILE);
+    if !path.exists() {
+        return Ok(None);
+    }
+    let marker: DoneMarker = crate::io::read_json(&path)?;
+    let task = task_json(&manifest.runs[index].task);
+    if marker.task != task || marker.index != index {
+        return Err(MadError::mismatch(
+            format!("`{}`", path.display()),
+            format!(
+                "it records run {} with other settings than run {index} of the manifest; remove that output or write the sweep elsewhere",
+                marker.index
+            ),
+        ));
+    }
+    Ok(Some(marker))
+}
+
+fn task_json<T: Serialize>(task: &T) -> serde_json::Value {
+    serde_json::to_value(task).expect("serializing a task")
+}
+
+fn check_index<T>(manifest: &Manifest<T>, index: usize) -> Result<()> {
+    if index >= manifest.len() {
+        return Err(MadError::input(
+            format!("run index {index}"),
+            format!(
+                "is out of range: the manifest `{}` has {} runs (0 to {})",
+                manifest.path().display(),
+                manifest.len(),
+                manifest.len().saturating_sub(1)
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// Run `index` of `manifest` unless it has finished (see the module docs). Every
+/// dependency must have finished.
+pub fn run_one<T: Job + Serialize>(manifest: &Manifest<T>, index: usize) -> Result<Outcome> {
+    check_index(manifest, index)?;
+    if let Some(marker) = done_marker(manifest, index)? {
+        return Ok(Outcome::AlreadyDone(marker));
+    }
+    let entry = &manifest.runs[index];
+    for &d in &entry.deps {
+        if done_marker(manifest, d)?.is_none() {
+            return Err(MadError::input(
+                format!("run {index} (`{}`)", entry.out.display()),
+                format!(
+                    "needs run {d} (`{}`), which has not finished; run it first",
+                    manifest.runs[d].out.display()
+                ),
+            ));
+        }
+    }
+    let out = manifest.out_dir(index);
+    let staging = staging_dir(manifest, index);
+    let cleaned = staging.exists();
+    if cleaned {
+        std::fs::remove_dir_all(&staging).map_err(|e| io_err("removing", &staging, e))?;
+    }
+    crate::io::create_dir(&staging)?;
+    let start = std::time::Instant::now();
+    let result = entry.task.execute(&manifest.root, &staging)?;
+    let marker = DoneMarker {
+        index,
+        task: task_json(&entry.task),
+        seconds: start.elapsed().as_secs_f64(),
+        result,
+    };
+    crate::io::write_json(&staging.join(DONE_FILE), &marker)?;
+    // An output without a marker is no finished run (a hand-made directory, or one left
+    // by an older layout); it makes way.
+    if out.exists() {
+        std::fs::remove_dir_all(&out).map_err(|e| io_err("removing", &out, e))?;
+    }
+    std::fs::rename(&staging, &out).map_err(|e| io_err("renaming", &staging, e))?;
+    if let Some(parent) = out.parent() {
+        // Make the rename durable; a failure here loses nothing but durability.
+        if let Ok(dir) = std::fs::File::open(parent) {
+            let _ = dir.sync_all();
+        }
+    }
+    Ok(Outcome::Ran { marker, cleaned })
+}
+
+/// Where every run stands.
+pub fn status<T: Serialize>(manifest: &Manifest<T>) -> Result<Vec<RunState>> {
+    let mut states: Vec<RunState> = Vec::with_capacity(manifest.len());
+    for (i, r) in manifest.runs.iter().enumerate() {
+        let state = if let Some(m) = done_marker(manifest, i)? {
+            RunState::Done(m)
+        } else if staging_dir(manifest, i).exists() {
+            RunState::Partial
+        } else if r
+            .deps
+            .iter()
+            .all(|&d| matches!(states[d], RunState::Done(_)))
+        {
+            RunState::Ready
+        } else {
+            RunState::Waiting
+        };
+        states.push(state);
+    }
+    Ok(states)
+}
+
+/// The runs a local executor may start now: not finished, not started, not blocked by a
+/// failed run, and with every dependency finished; in index order.
+pub fn startable(
+    deps: &[Vec<usize>],
+    finished: &[bool],
+    started: &[bool],
+    failed: &[bool],
+) -> Vec<usize> {
+    (0..deps.len())
+        .filter(|&i| !finished[i] && !started[i] && !failed[i])
+        .filter(|&i| deps[i].iter().all(|&d| finished[d]))
+        .collect()
+}
+
+/// The runs that can never run because a run they need (directly or not) failed.
+pub fn blocked(deps: &[Vec<usize>], failed: &[bool]) -> Vec<bool> {
+    let mut out = vec![false; deps.len()];
+    // Dependencies have smaller indices, so one pass in order sees them first.
+    for i in 0..deps.len() {
+        out[i] = deps[i].iter().any(|&d| failed[d] || out[d]);
+    }
+    out
+}
+
+/// Estimated wall-clock seconds of the runs not yet finished on `jobs` parallel workers:
+/// list scheduling in index order (each run starts when a worker is free and its
+/// dependencies have finished), with each run's [`Job::estimate_secs`].
+pub fn estimate_wall_secs<T: Job>(manifest: &Manifest<T>, finished: &[bool], jobs: usize) -> f64 {
+    let jobs = jobs.max(1);
+    let mut free_at = vec![0.0f64; jobs];
+    let mut end = vec![0.0f64; manifest.len()];
+    for (i, r) in manifest.runs.iter().enumerate() {
+        if finished[i] {
+            continue;
+        }
+        let ready = r.deps.iter().map(|&d| end[d]).fold(0.0, f64::max);
+        let (w, at) = free_at
+            .iter()
+            .copied()
+            .enumerate()
+            .min_by(|a, b| a.1.total_cmp(&b.1))
+            .expect("at least one worker");
+        let start = at.max(ready);
+        end[i] = start + r.task.estimate_secs();
+        free_at[w] = end[i];
+    }
+    end.into_iter().fold(0.0, f64::max)
+}
+
+/// One run's line of the aggregate.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct AggregateRow {
+    /// Index.
+    pub index: usize,
+    /// Output directory, relative to the sweep directory.
+    pub out: PathBuf,
+    /// Progress label.
+    pub label: String,
+    /// Seconds of its finished attempt.
+    pub seconds: f64,
+    /// Its summary.
+    pub result: serde_json::Value,
+}
+
+/// The file [`aggregate`] writes into the sweep directory.
+pub const AGGREGATE_FILE: &str = "aggregate.json";
+
+/// Gather every run's marker into `root/aggregate.json`; every run must have finished.
+pub fn aggregate<T: Job + Serialize>(manifest: &Manifest<T>) -> Result<Vec<AggregateRow>> {
+    let mut rows = Vec::with_capacity(manifest.len());
+    for (i, r) in manifest.runs.iter().enumerate() {
+        let marker = done_marker(manifest, i)?.ok_or_else(|| {
+            MadError::input(
+                format!("run {i} (`{}`)", r.out.display()),
+                "has not finished, so the sweep cannot be aggregated yet",
+            )
+        })?;
+        rows.push(AggregateRow {
+            index: i,
+            out: r.out.clone(),
+            label: r.task.label(),
+            seconds: marker.seconds,
+            result: marker.result,
+        });
+    }
+    crate::io::write_json(&manifest.root.join(AGGREGATE_FILE), &rows)?;
+    Ok(rows)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::experiment::manifest::ManifestBuilder;
+    use std::cell::Cell;
+
+    thread_local! {
+        // Each test runs on its own thread, so each sees only its own executions.
+        static EXECUTIONS: Cell<usize> = const { Cell::new(0) };
+    }
+
+    /// A job that writes a file, or fails when told to.
+    #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+    struct Touch {
+        text: String,
+        fail: bool,
+    }
+
+    impl Job for Touch {
+        fn label(&self) -> String {
+            format!("touch {}", self.text)
+        }
+        fn estimate_secs(&self) -> f64 {
+            0.0
+        }
+        fn execute(&self, _root: &Path, work: &Path) -> Result<serde_json::Value> {
+            EXECUTIONS.with(|n| n.set(n.get() + 1));
+            std::fs::write(work.join("out.txt"), &self.text).unwrap();
+            if self.fail {
+                return Err(MadError::input("touch", "was told to fail"));
+            }
+            Ok(serde_json::json!({ "len": self.text.len() }))
+        }
+    }
+
+    fn temp(name: &str) -> PathBuf {
+        let d = std::env::temp_dir().join(format!("mad-sweep-{name}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&d);
+        d
+    }
+
+    fn two_stage(root: &Path, fail_second: bool) -> Manifest<Touch> {
+        let mut b = ManifestBuilder::new();
+        let a = b.add(
+            "a",
+            &[],
+            Touch {
+                text: "a".into(),
+                fail: false,
+            },
+        );
+        b.add(
+            "b",
+            &[a],
+            Touch {
+                text: "b".into(),
+                fail: fail_second,
+            },
+        );
+        b.build(root).unwrap()
+    }
+
+    #[test]
+    fn a_finished_run_is_never_redone_and_a_killed_one_is_cleaned() {
+        let root = temp("idem");
+        let m = two_stage(&root, false);
+        m.write().unwrap();
+        let m: Manifest<Touch> = Manifest::read(&root).unwrap();
+        // Run 1 needs run 0.
+        assert!(run_one(&m, 1).is_err());
+        assert!(matches!(
+            run_one(&m, 0).unwrap(),
+            Outcome::Ran { cleaned: false, .. }
+        ));
+        let before = EXECUTIONS.with(Cell::get);
+        assert!(matches!(run_one(&m, 0).unwrap(), Outcome::AlreadyDone(_)));
+        assert_eq!(EXECUTIONS.with(Cell::get), before, "no redo");
+        // A killed attempt of run 1: a staging directory with half its files.
+        let staging = staging_dir(&m, 1);
+        std::fs::create_dir_all(&staging).unwrap();
+        std::fs::write(staging.join("half"), "x").unwrap();
+        assert!(matches!(status(&m).unwrap()[1], RunState::Partial));
+        assert!(matches!(
+            run_one(&m, 1).unwrap(),
+            Outcome::Ran { cleaned: true, .. }
+        ));
+        assert!(!staging.exists());
+        let out = m.out_dir(1);
+        assert!(!out.join("half").exists());
+        assert_eq!(std::fs::read_to_string(out.join("out.txt")).unwrap(), "b");
+        assert!(status(&m)
+            .unwrap()
+            .iter()
+            .all(|s| matches!(s, RunState::Done(_))));
+        let rows = aggregate(&m).unwrap();
+        assert_eq!(rows[1].result["len"], 1);
+        assert!(root.join(AGGREGATE_FILE).exists());
+        assert!(run_one(&m, 2).is_err(), "out of range");
+        std::fs::remove_dir_all(&root).unwrap();
+    }
+
+    #[test]
+    fn a_failed_run_leaves_no_output_and_other_settings_are_refused() {
+        let root = temp("fail");
+        let m = two_stage(&root, true);
+        run_one(&m, 0).unwrap();
+        assert!(run_one(&m, 1).is_err());
+        assert!(!m.out_dir(1).exists());
+        assert!(matches!(status(&m).unwrap()[1], RunState::Partial));
+        assert!(aggregate(&m).is_err());
+        // The same directory, another manifest whose run 0 has other settings.
+        let mut other = two_stage(&root, true);
+        other.runs[0].task.text = "changed".into();
+        assert!(matches!(run_one(&other, 0), Err(MadError::Mismatch { .. })));
+        std::fs::remove_dir_all(&root).unwrap();
+    }
+
+    #[test]
+    fn failures_block_their_dependents_only() {
+        let deps = vec![vec![], vec![0], vec![], vec![1, 2]];
+        let failed = [true, false, false, false];
+        assert_eq!(blocked(&deps, &failed), [false, true, false, true]);
+        let finished = [false, false, true, false];
+        assert_eq!(
+            startable(&deps, &finished, &[false; 4], &failed),
+            Vec::<usize>::new()
+        );
+        assert_eq!(
+            startable(&deps, &[false; 4], &[false; 4], &[false; 4]),
+            [0, 2]
+        );
+    }
+}

@@ -1,0 +1,25 @@
+//! Experiments as data: a sweep is a [`manifest::Manifest`] — a deterministic list of
+//! runs (index → full typed task and output directory) stored as `DIR/manifest.jsonl` —
+//! and executors that run its entries by index, idempotently.
+//!
+//! * [`manifest`]: the list, its stages (dependencies point to earlier stages), the file.
+//! * [`execute`]: [`execute::run_one`] (staging directory, done marker, one rename: a
+//!   finished run is never redone, a killed one starts over), status, aggregation, and
+//!   the scheduling rule a local executor follows.
+//! * [`slurm`]: the sbatch job arrays (one per stage) and the aggregation job.
+//! * [`suite`]: manifests of whole experiments (the smoke chain, the paper).
+//! * [`task`]: what a run of the paper's chain is (collect, φ, ρ, GCSL, agents, eval),
+//!   each calling the library directly.
+//!
+//! The executors are generic over the run type ([`execute::Job`]); [`task::Task`] is the
+//! one this crate's sweeps use.
+
+pub mod execute;
+pub mod manifest;
+pub mod slurm;
+pub mod suite;
+pub mod task;
+
+pub use execute::{run_one, Job, Outcome, RunState};
+pub use manifest::{Manifest, ManifestBuilder, RunEntry, RunId};
+pub use task::Task;

@@ -1,0 +1,205 @@
+//! The SLURM executor's scripts: one sbatch job array per stage of the manifest
+//! (`--array=FIRST-LAST%K`, each task `mad sweep run-one MANIFEST` with its index from
+//! `SLURM_ARRAY_TASK_ID`), each stage after the previous one (`--dependency=afterok`),
+//! and an aggregation job after the last.
+//!
+//! A manifest of one stage (independent runs) is one array `--array=0-(N-1)%K` and the
+//! aggregation job, as the issue describes. Runs that read other runs' outputs (collect →
+//! φ → ρ → evaluation) need their stage order; a job array has no per-task dependencies
+//! beyond `aftercorr` (task i after task i of another array), which does not express
+//! "after runs 3 and 7", so stages are the arrays. `--kill-on-invalid-dep=yes` makes a
+//! failed stage cancel what waits for it instead of leaving it pending forever.
+//!
+//! This module only writes text; submitting (`sbatch --parsable`) is the caller's.
+
+use super::manifest::Manifest;
+use std::fmt::Write;
+use std::path::{Path, PathBuf};
+
+/// How the jobs are submitted.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SlurmOptions {
+    /// The `mad` binary the jobs run (an absolute path on the cluster's shared disk).
+    pub mad: PathBuf,
+    /// The manifest file, absolute.
+    pub manifest: PathBuf,
+    /// At most this many tasks of one array at once (`%K`); all of them when `None`.
+    pub max_parallel: Option<usize>,
+    /// The partition, if not the cluster's default.
+    pub partition: Option<String>,
+    /// CPUs per task.
+    pub cpus_per_task: usize,
+    /// The job name prefix.
+    pub job_name: String,
+}
+
+/// One sbatch script to submit.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SlurmScript {
+    /// File name inside the sweep's `slurm/` directory.
+    pub file: String,
+    /// The script.
+    pub text: String,
+    /// Whether it waits for the script before it (`afterok`).
+    pub after_previous: bool,
+}
+
+/// Every script, in submission order, and the shell lines that submit them by hand.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SlurmPlan {
+    /// The stage arrays, then the aggregation job.
+    pub scripts: Vec<SlurmScript>,
+    /// `submit.sh`: the same submissions as a shell script, for a cluster where the
+    /// sweep is launched by hand.
+    pub submit_sh: String,
+}
+
+/// The directory of a sweep's SLURM scripts and job logs.
+pub fn slurm_dir(root: &Path) -> PathBuf {
+    root.join("slurm")
+}
+
+fn quote(p: &Path) -> String {
+    let s = p.to_string_lossy();
+    format!("'{}'", s.replace('\'', r"'\''"))
+}
+
+fn header(o: &SlurmOptions, name: &str, log: &Path) -> String {
+    let mut s = String::from("#!/bin/bash\n");
+    let _ = writeln!(s, "#SBATCH --job-name={}-{name}", o.job_name);
+    let _ = writeln!(s, "#SBATCH --output={}", log.display());
+    let _ = writeln!(s, "#SBATCH --cpus-per-task={}", o.cpus_per_task);
+    let _ = writeln!(s, "#SBATCH --ntasks=1");
+    let _ = writeln!(s, "#SBATCH --kill-on-invalid-dep=yes");
+    if let Some(p) = &o.partition {
+        let _ = writeln!(s, "#SBATCH --partition={p}");
+    }
+    s
+}
+
+/// The scripts for `manifest`.
+pub fn plan<T>(manifest: &Manifest<T>, o: &SlurmOptions) -> SlurmPlan {
+    let dir = slurm_dir(&manifest.root);
+    let mut scripts = Vec::new();
+    for (k, (first, last)) in manifest.stages().into_iter().enumerate() {
+        let mut text = header(o, &format!("stage{k}"), &dir.join("%A_%a.out"));
+        let _ = write!(text, "#SBATCH --array={first}-{last}");
+        if let Some(m) = o.max_parallel {
+            let _ = write!(text, "%{m}");
+        }
+        text.push('\n');
+        let _ = writeln!(
+            text,
+            "# Runs {first} to {last} of the manifest; each task is idempotent (a finished run is skipped), so requeues are safe."
+        );
+        text.push_str("set -euo pipefail\n");
+        let _ = writeln!(
+            text,
+            "exec {} sweep run-one {} --index \"$SLURM_ARRAY_TASK_ID\"",
+            quote(&o.mad),
+            quote(&o.manifest)
+        );
+        scripts.push(SlurmScript {
+            file: format!("stage-{k}.sbatch"),
+            text,
+            after_previous: k > 0,
+        });
+    }
+    let mut text = header(o, "aggregate", &dir.join("aggregate-%j.out"));
+    text.push_str("set -euo pipefail\n");
+    let _ = writeln!(
+        text,
+        "exec {} sweep aggregate {}",
+        quote(&o.mad),
+        quote(&o.manifest)
+    );
+    scripts.push(SlurmScript {
+        file: "aggregate.sbatch".into(),
+        text,
+        after_previous: !scripts.is_empty(),
+    });
+
+    let mut submit = String::from(
+        "#!/bin/bash\n# Submit the sweep: each stage after the previous one, the aggregation last.\nset -euo pipefail\ncd \"$(dirname \"$0\")\"\n",
+    );
+    for (k, s) in scripts.iter().enumerate() {
+        let dep = if s.after_previous {
+            format!(" --dependency=afterok:$job{}", k - 1)
+        } else {
+            String::new()
+        };
+        let _ = writeln!(
+            submit,
+            "job{k}=$(sbatch --parsable{dep} {} | cut -d';' -f1)",
+            s.file
+        );
+        let _ = writeln!(submit, "echo \"{}: job $job{k}\"", s.file);
+    }
+    SlurmPlan {
+        scripts,
+        submit_sh: submit,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::experiment::manifest::ManifestBuilder;
+
+    fn options() -> SlurmOptions {
+        SlurmOptions {
+            mad: "/opt/mad/bin/mad".into(),
+            manifest: "/scratch/sweep/manifest.jsonl".into(),
+            max_parallel: Some(4),
+            partition: Some("cpu".into()),
+            cpus_per_task: 1,
+            job_name: "mad".into(),
+        }
+    }
+
+    #[test]
+    fn one_stage_is_one_array_of_every_run_and_an_aggregation_after_it() {
+        let mut b = ManifestBuilder::new();
+        for i in 0..10 {
+            b.add(format!("r{i}"), &[], ());
+        }
+        let m = b.build("/scratch/sweep").unwrap();
+        let p = plan(&m, &options());
+        assert_eq!(p.scripts.len(), 2);
+        let array = &p.scripts[0].text;
+        assert!(array.contains("#SBATCH --array=0-9%4\n"), "{array}");
+        assert!(array.contains("#SBATCH --partition=cpu\n"));
+        assert!(array.contains(
+            "exec '/opt/mad/bin/mad' sweep run-one '/scratch/sweep/manifest.jsonl' --index \"$SLURM_ARRAY_TASK_ID\""
+        ));
+        assert!(array.contains("#SBATCH --output=/scratch/sweep/slurm/%A_%a.out"));
+        assert!(!p.scripts[0].after_previous && p.scripts[1].after_previous);
+        assert!(p.scripts[1]
+            .text
+            .contains("sweep aggregate '/scratch/sweep/manifest.jsonl'"));
+        assert!(p
+            .submit_sh
+            .contains("job1=$(sbatch --parsable --dependency=afterok:$job0 aggregate.sbatch"));
+    }
+
+    #[test]
+    fn stages_become_chained_arrays_of_their_index_ranges() {
+        let mut b = ManifestBuilder::new();
+        let a = b.add("a", &[], ());
+        let c = b.add("c", &[], ());
+        b.add("a-phi", &[a], ());
+        b.add("c-phi", &[c], ());
+        let m = b.build("/s").unwrap();
+        let mut o = options();
+        o.max_parallel = None;
+        o.partition = None;
+        let p = plan(&m, &o);
+        assert_eq!(p.scripts.len(), 3);
+        assert!(p.scripts[0].text.contains("#SBATCH --array=0-1\n"));
+        assert!(p.scripts[1].text.contains("#SBATCH --array=2-3\n"));
+        assert!(!p.scripts[0].text.contains("--partition"));
+        assert!(p
+            .submit_sh
+            .contains("job1=$(sbatch --parsable --dependency=afterok:$job0 stage-1.sbatch"));
+    }
+}

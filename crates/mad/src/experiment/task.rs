@@ -1,0 +1,560 @@
+//! What a run of the paper's chain is: one typed task per step (collect → φ → ρ → GCSL /
+//! agents → evaluation), each calling the library directly. Inputs are other runs'
+//! outputs, named relative to the sweep directory.
+
+use super::execute::Job;
+use crate::agents::gcsl::{self, Acting, GcslConfig, GcslPolicy};
+use crate::agents::{ddpg, ddqn};
+use crate::data::collect::{collect_after_warmup, CollectConfig};
+use crate::data::npz::{read_npz, write_npz};
+use crate::dynamics::{DynamicsConfig, LatentDynamics};
+use crate::embedding::{Embedding, EmbeddingConfig};
+use crate::error::{MadError, Result};
+use crate::eval::{evaluate, Budget, NamedPolicy, PolicyResult};
+use crate::planner::{PlanDistPolicy, PlannerConfig};
+use crate::policy::{Policy, RandomPolicy};
+use crate::run::RunDir;
+use mad_envs::{Env, EnvId, GoalEnv, RegisteredEnv, TimeLimit};
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+/// The dataset file a [`CollectTask`] writes into its output directory.
+pub const DATA_FILE: &str = "data.npz";
+/// The per-episode log of an [`EvalTask`] (and of a learning agent, `episodes.csv` too).
+pub const EPISODES_FILE: &str = "episodes.csv";
+
+/// One run.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum Task {
+    /// Collect a dataset (`data.npz`, `stats.json`).
+    Collect(CollectTask),
+    /// Train φ on a collected dataset.
+    Embedding(EmbeddingTask),
+    /// Train ρ on a dataset with a trained φ.
+    Dynamics(DynamicsTask),
+    /// Train GCSL or GCSL-TVP on a dataset.
+    Gcsl(GcslTask),
+    /// Train DDQN or DDPG (with or without MAD shaping) online.
+    Agent(AgentTask),
+    /// Evaluate trained policies on the same starts and goals.
+    Eval(EvalTask),
+}
+
+/// The behaviour policy of a collection.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Collector {
+    /// Uniform random actions.
+    Random,
+    /// A DDQN recorded while it learns, with the authors' warm-up and shaping.
+    Ddqn,
+    /// A DDPG recorded while it learns, with the authors' warm-up.
+    Ddpg,
+}
+
+/// Collect `episodes` trajectories in `env`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CollectTask {
+    /// Env id.
+    pub env: String,
+    /// Behaviour policy.
+    pub collector: Collector,
+    /// Trajectories.
+    pub episodes: usize,
+    /// Episode limit replacing the registered one.
+    pub max_steps: Option<usize>,
+    /// Discretize a Box action space into this many values per dimension.
+    pub discretize: Option<usize>,
+    /// Master seed.
+    pub seed: u64,
+}
+
+/// Train φ.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EmbeddingTask {
+    /// The collect run's output directory.
+    pub data: PathBuf,
+    /// Settings.
+    pub config: EmbeddingConfig,
+    /// Master seed.
+    pub seed: u64,
+}
+
+/// Train ρ.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DynamicsTask {
+    /// The collect run's output directory.
+    pub data: PathBuf,
+    /// The embedding run's output directory.
+    pub embedding: PathBuf,
+    /// Settings.
+    pub config: DynamicsConfig,
+    /// Master seed.
+    pub seed: u64,
+}
+
+/// Train GCSL or GCSL-TVP.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GcslTask {
+    /// The collect run's output directory.
+    pub data: PathBuf,
+    /// Settings (the variant among them).
+    pub config: GcslConfig,
+    /// Master seed.
+    pub seed: u64,
+}
+
+/// A learning agent's algorithm and settings.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "algo", content = "config", rename_all = "snake_case")]
+pub enum AgentAlgo {
+    /// Double DQN.
+    Ddqn(ddqn::DdqnConfig),
+    /// DDPG.
+    Ddpg(ddpg::DdpgConfig),
+}
+
+/// Train a learning agent. A MAD shaping potential's `phi` names an embedding run's
+/// output directory, relative to the sweep directory.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AgentTask {
+    /// Env id.
+    pub env: String,
+    /// Algorithm and settings.
+    pub agent: AgentAlgo,
+    /// Master seed.
+    pub seed: u64,
+}
+
+/// The planner of a Plan-Dist policy.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Planner {
+    /// Algorithm 1 as written.
+    Paper,
+    /// The authors' planner with the env's preset.
+    Authors,
+}
+
+/// A policy to evaluate; directories are runs' outputs.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum PolicySpec {
+    /// Uniform random actions.
+    Random,
+    /// Plan-Dist over φ and ρ.
+    PlanDist {
+        /// φ's run.
+        embedding: PathBuf,
+        /// ρ's run.
+        dynamics: PathBuf,
+        /// Which planner.
+        planner: Planner,
+    },
+    /// GCSL or GCSL-TVP.
+    Gcsl {
+        /// The model's run.
+        model: PathBuf,
+        /// How it acts.
+        acting: Acting,
+    },
+    /// A trained DDQN or DDPG, greedy.
+    Agent {
+        /// The agent's run.
+        model: PathBuf,
+    },
+}
+
+/// One labelled policy of an evaluation.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EvalPolicy {
+    /// Label (its key in `summary.json`).
+    pub label: String,
+    /// The policy.
+    pub policy: PolicySpec,
+}
+
+/// Evaluate policies on the same starts and goals for a budget of env steps each.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EvalTask {
+    /// Env id.
+    pub env: String,
+    /// The policies.
+    pub policies: Vec<EvalPolicy>,
+    /// Env steps per policy (the last episode finishes).
+    pub env_steps: usize,
+    /// Master seed (starts and goals).
+    pub seed: u64,
+    /// SawyerReachXYZ-v0's success radius (the authors: 0.01 m).
+    pub sawyer_threshold: Option<f64>,
+}
+
+fn make_env(id: &str, max_steps: Option<usize>) -> Result<(EnvId, RegisteredEnv)> {
+    let env_id: EnvId = id.parse()?;
+    let env = env_id.make()?;
+    let env = match max_steps {
+        Some(0) => return Err(MadError::setting("max_steps", "must be at least 1")),
+        Some(m) => TimeLimit::with_limit(env.into_inner(), m),
+        None => env,
+    };
+    Ok((env_id, env))
+}
+
+fn summary_json<T: Serialize>(value: &T) -> serde_json::Value {
+    serde_json::to_value(value).expect("serializing a summary")
+}
+
+impl Job for Task {
+    fn label(&self) -> String {
+        match self {
+            Task::Collect(t) => format!("collect {} ({:?}) seed {}", t.env, t.collector, t.seed),
+            Task::Embedding(t) => format!("φ on {} seed {}", t.data.display(), t.seed),
+            Task::Dynamics(t) => format!("ρ on {} seed {}", t.data.display(), t.seed),
+            Task::Gcsl(t) => format!(
+                "{} on {} seed {}",
+                match t.config.variant {
+                    gcsl::Variant::Gcsl => "GCSL",
+                    gcsl::Variant::Tvp => "GCSL-TVP",
+                },
+                t.data.display(),
+                t.seed
+            ),
+            Task::Agent(t) => {
+                let (name, shaped) = match &t.agent {
+                    AgentAlgo::Ddqn(c) => ("DDQN", c.shaping.is_some()),
+                    AgentAlgo::Ddpg(c) => ("DDPG", c.shaping.is_some()),
+                };
+                format!(
+                    "{name}{} on {} seed {}",
+                    if shaped { "-PR" } else { "" },
+                    t.env,
+                    t.seed
+                )
+            }
+            Task::Eval(t) => format!(
+                "eval {} ({} policies) seed {}",
+                t.env,
+                t.policies.len(),
+                t.seed
+            ),
+        }
+    }
+
+    /// Throughputs measured on the 2-core development machine, one core per run (README
+    /// "Speed": agents ~7 000 DDQN / ~3 200 DDPG env steps/s, φ ~500 steps/s of 512
+    /// pairs on one thread, ρ ~350 steps/s, GCSL ~900 steps/s; evaluation of Plan-Dist
+    /// ~10 000 env steps/s); collection by a learning agent is an agent run.
+    fn estimate_secs(&self) -> f64 {
+        match self {
+            Task::Collect(t) => {
+                let steps = (t.episodes + 40) as f64 * t.max_steps.unwrap_or(200) as f64;
+                match t.collector {
+                    Collector::Random => 0.5 + steps / 1e6,
+                    Collector::Ddqn => steps / 5_000.0,
+                    Collector::Ddpg => steps / 2_500.0,
+                }
+            }
+            Task::Embedding(t) => {
+                t.config.schedule.steps as f64 * t.config.batch_size as f64 / (500.0 * 512.0)
+            }
+            Task::Dynamics(t) => {
+                t.config.schedule.steps as f64 * t.config.batch_size as f64 / (350.0 * 512.0)
+            }
+            Task::Gcsl(t) => t.config.schedule.steps as f64 / 900.0,
+            Task::Agent(t) => match &t.agent {
+                AgentAlgo::Ddqn(c) => c.schedule.steps as f64 / 5_000.0,
+                AgentAlgo::Ddpg(c) => c.schedule.steps as f64 / 2_500.0,
+            },
+            Task::Eval(t) => t.policies.len() as f64 * t.env_steps as f64 / 10_000.0,
+        }
+    }
+
+    fn execute(&self, root: &Path, work: &Path) -> Result<serde_json::Value> {
+        match self {
+            Task::Collect(t) => collect(t, work),
+            Task::Embedding(t) => {
+                let data = read_npz(&root.join(&t.data).join(DATA_FILE))?;
+                let s = crate::embedding::train::train(
+                    &data,
+                    &t.config,
+                    t.seed,
+                    RunDir::fresh(work)?,
+                    |_| {},
+                )?;
+                Ok(serde_json::json!({
+                    "final_loss": s.final_loss,
+                    "n_pairs": s.n_pairs,
+                }))
+            }
+            Task::Dynamics(t) => {
+                let data = read_npz(&root.join(&t.data).join(DATA_FILE))?;
+                let mut phi = Embedding::load(&root.join(&t.embedding))?;
+                let s = crate::dynamics::train(
+                    &data,
+                    &mut phi,
+                    &t.config,
+                    t.seed,
+                    RunDir::fresh(work)?,
+                    |_, _| {},
+                )?;
+                Ok(serde_json::json!({
+                    "final_loss": s.final_loss,
+                    "one_step_mse": s.one_step_mse,
+                    "h_step_mse": s.h_step_mse,
+                }))
+            }
+            Task::Gcsl(t) => {
+                let data = read_npz(&root.join(&t.data).join(DATA_FILE))?;
+                let s = gcsl::train(&data, &t.config, t.seed, RunDir::fresh(work)?, |_, _| {})?;
+                Ok(serde_json::json!({ "final_loss": s.final_loss }))
+            }
+            Task::Agent(t) => agent(t, root, work),
+            Task::Eval(t) => eval(t, root, work),
+        }
+    }
+}
+
+fn collect(t: &CollectTask, work: &Path) -> Result<serde_json::Value> {
+    if t.episodes == 0 {
+        return Err(MadError::setting("episodes", "must be at least 1"));
+    }
+    let (id, env) = make_env(&t.env, t.max_steps)?;
+    let mut env: Box<dyn GoalEnv> = match t.discretize {
+        Some(bins) => Box::new(mad_envs::Discretized::new(env, bins)?),
+        None => Box::new(env),
+    };
+    let name = id.name();
+    // The authors' collector (as `mad collect --policy ddqn|ddpg`): warm-up episodes,
+    // MountainCar's energy shaping; a learning agent's budget is unbounded.
+    let (paper_warmup, paper_shaping) = crate::agents::paper_collector(&name);
+    let (mut policy, warmup): (Box<dyn Policy>, usize) = match t.collector {
+        Collector::Random => (
+            Box::new(RandomPolicy::new(env.spec().action_space.clone())),
+            0,
+        ),
+        Collector::Ddqn => {
+            let mut c = ddqn::DdqnConfig::paper(usize::MAX);
+            c.warmup_episodes = paper_warmup;
+            c.shaping = paper_shaping;
+            (Box::new(ddqn::Ddqn::new(&c, &*env, t.seed)?), paper_warmup)
+        }
+        Collector::Ddpg => {
+            let mut c = ddpg::DdpgConfig::paper(usize::MAX);
+            c.warmup_episodes = paper_warmup;
+            c.shaping = paper_shaping;
+            (Box::new(ddpg::Ddpg::new(&c, &*env, t.seed)?), paper_warmup)
+        }
+    };
+    let config = CollectConfig {
+        n_episodes: t.episodes,
+        max_steps: None,
+        seed: t.seed,
+    };
+    let data = collect_after_warmup(&mut env, &name, policy.as_mut(), config, warmup, |_, _| {})?;
+    write_npz(&work.join(DATA_FILE), &data)?;
+    let stats = crate::data::stats::stats(&data, None);
+    crate::io::write_json(&work.join("stats.json"), &stats)?;
+    Ok(summary_json(&stats))
+}
+
+fn agent(t: &AgentTask, root: &Path, work: &Path) -> Result<serde_json::Value> {
+    let (_, mut env) = make_env(&t.env, None)?;
+    // The shaping potential's φ is a run of this sweep.
+    let resolve = |s: &mut Option<crate::agents::shaping::ShapingConfig>| {
+        if let Some(crate::agents::shaping::ShapingConfig::Mad { phi, .. }) = s {
+            *phi = root.join(&*phi);
+        }
+    };
+    let run = RunDir::fresh(work)?;
+    let summary = match &t.agent {
+        AgentAlgo::Ddqn(c) => {
+            let mut c = c.clone();
+            resolve(&mut c.shaping);
+            ddqn::train(&mut env, &c, t.seed, run, |_| {})?
+        }
+        AgentAlgo::Ddpg(c) => {
+            let mut c = c.clone();
+            resolve(&mut c.shaping);
+            ddpg::train(&mut env, &c, t.seed, run, |_| {})?
+        }
+    };
+    let rows = &summary.episodes;
+    Ok(serde_json::json!({
+        "episodes": rows.len(),
+        "updates": summary.updates,
+        "mean_return": crate::agents::episodes::recent_return(rows, rows.len()),
+        "last100_return": crate::agents::episodes::recent_return(rows, 100),
+    }))
+}
+
+/// A loaded policy and the discretization of the env it acts in.
+fn load_policy(
+    spec: &PolicySpec,
+    root: &Path,
+    env_id: &EnvId,
+    space: &mad_envs::Space,
+) -> Result<(Box<dyn Policy>, Option<usize>)> {
+    let check = |trained_on: &str, what: &str| {
+        if trained_on != env_id.name() {
+            return Err(MadError::mismatch(
+                what.to_string(),
+                format!("it was trained on {trained_on}, not {env_id}"),
+            ));
+        }
+        Ok(())
+    };
+    Ok(match spec {
+        PolicySpec::Random => (Box::new(RandomPolicy::new(space.clone())), None),
+        PolicySpec::PlanDist {
+            embedding,
+            dynamics,
+            planner,
+        } => {
+            let phi = Embedding::load(&root.join(embedding))?;
+            let rho = LatentDynamics::load(&root.join(dynamics))?;
+            check(&phi.spec.env_id, "the embedding")?;
+            let bins = rho.spec.action_bins;
+            let config = match planner {
+                Planner::Paper => PlannerConfig::default(),
+                Planner::Authors => PlannerConfig::authors(&env_id.name()),
+            };
+            (Box::new(PlanDistPolicy::new(config, phi, rho)?), bins)
+        }
+        PolicySpec::Gcsl { model, acting } => {
+            let mut p = GcslPolicy::load(&root.join(model))?;
+            p.set_acting(*acting);
+            check(&p.spec().env_id, "the GCSL policy")?;
+            let bins = p.spec().action_bins;
+            (Box::new(p), bins)
+        }
+        PolicySpec::Agent { model } => {
+            let dir = root.join(model);
+            check(&crate::agents::load_spec(&dir)?.env_id, "the agent")?;
+            (crate::agents::load_policy(&dir)?, None)
+        }
+    })
+}
+
+fn eval(t: &EvalTask, root: &Path, work: &Path) -> Result<serde_json::Value> {
+    let id: EnvId = t.env.parse()?;
+    let base: RegisteredEnv = match t.sawyer_threshold {
+        None => id.make()?,
+        Some(r) => {
+            if id != EnvId::SawyerReachXyzV0 {
+                return Err(MadError::setting(
+                    "sawyer_threshold",
+                    format!("applies to SawyerReachXYZ-v0, not {id}"),
+                ));
+            }
+            let sawyer = mad_envs::sawyer::SawyerReachXyz::with_threshold(r)?;
+            TimeLimit::new(Box::new(sawyer) as Box<dyn GoalEnv + Send>)
+        }
+    };
+    let mut loaded = Vec::new();
+    let mut bins: Option<usize> = None;
+    for p in &t.policies {
+        let (policy, b) = load_policy(&p.policy, root, &id, &base.spec().action_space)?;
+        if let Some(b) = b {
+            if bins.is_some_and(|o| o != b) {
+                return Err(MadError::mismatch(
+                    format!("policy `{}`", p.label),
+                    "acts in another discretization than the others; evaluate them separately",
+                ));
+            }
+            bins = Some(b);
+        }
+        loaded.push((p.label.clone(), policy));
+    }
+    let mut env: Box<dyn GoalEnv> = match bins {
+        Some(b) => Box::new(mad_envs::Discretized::new(base, b)?),
+        None => Box::new(base),
+    };
+    // Random actions act on the (discretized) env's own actions.
+    let space = env.spec().action_space.clone();
+    for (p, (_, policy)) in t.policies.iter().zip(loaded.iter_mut()) {
+        if matches!(p.policy, PolicySpec::Random) {
+            *policy = Box::new(RandomPolicy::new(space.clone()));
+        }
+    }
+    let mut named: Vec<NamedPolicy<'_>> = loaded
+        .iter_mut()
+        .map(|(label, policy)| NamedPolicy {
+            label: label.clone(),
+            policy: policy.as_mut(),
+        })
+        .collect();
+    let results = evaluate(
+        &mut env,
+        &id,
+        &mut named,
+        Budget::EnvSteps(t.env_steps),
+        t.seed,
+        |_, _| {},
+    )?;
+    let summary: std::collections::BTreeMap<&str, &crate::eval::GoalSummary> = results
+        .iter()
+        .map(|r| (r.label.as_str(), &r.summary))
+        .collect();
+    crate::io::write_json(&work.join("summary.json"), &summary)?;
+    write_episodes(&work.join(EPISODES_FILE), &results)?;
+    Ok(summary_json(&summary))
+}
+
+/// One evaluation episode, as `episodes.csv` stores it (what the figures read).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct EvalEpisodeRow {
+    /// The policy's label.
+    pub policy: String,
+    /// Episode index.
+    pub episode: usize,
+    /// Env steps so far, this episode included.
+    pub env_steps: usize,
+    /// Steps.
+    pub length: usize,
+    /// Whether it reached the goal.
+    pub success: bool,
+    /// Final distance to the goal, where defined.
+    pub final_distance: Option<f64>,
+    /// The return.
+    #[serde(rename = "return")]
+    pub env_return: f64,
+}
+
+fn write_episodes(path: &Path, results: &[PolicyResult]) -> Result<()> {
+    let mut w = csv::Writer::from_writer(Vec::new());
+    for r in results {
+        for e in &r.episodes {
+            w.serialize(EvalEpisodeRow {
+                policy: r.label.clone(),
+                episode: e.episode,
+                env_steps: e.env_steps,
+                length: e.length,
+                success: e.success,
+                final_distance: e.final_distance,
+                env_return: e.env_return,
+            })
+            .map_err(|e| MadError::bad_file(path, e.to_string()))?;
+        }
+    }
+    let bytes = w
+        .into_inner()
+        .map_err(|e| MadError::bad_file(path, e.to_string()))?;
+    crate::io::write_atomic(path, &bytes)
+}
+
+/// Read an evaluation's `episodes.csv`.
+pub fn read_eval_episodes(path: &Path) -> Result<Vec<EvalEpisodeRow>> {
+    let bytes = crate::io::read(path)?;
+    let mut r = csv::Reader::from_reader(bytes.as_slice());
+    r.deserialize()
+        .map(|row| row.map_err(|e| MadError::bad_file(path, e.to_string())))
+        .collect()
+}
