@@ -4,6 +4,7 @@
 use crate::sweep_cmd;
 use clap::{Args, Subcommand};
 use mad::experiment::execute::{estimate_wall_secs, status, RunState};
+use mad::experiment::paper::{PaperSettings, Verdict, REPORT_FILE, SETTINGS_FILE};
 use mad::experiment::{Manifest, Task};
 use std::path::PathBuf;
 
@@ -12,6 +13,28 @@ pub enum ExperimentCommand {
     /// The offline chain on GridWorld-v1 in seconds (collect → φ → ρ, GCSL → eval): a check
     /// of the sweep machinery and of a cluster.
     Smoke(SmokeArgs),
+    /// The paper's Table 1, Fig. 3 and Fig. 4 over seeds, with one report (report.md).
+    Paper(PaperArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct PaperArgs {
+    /// The suite directory (manifest.jsonl, every run, figures/, report.md).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Seeds (default: 10, the paper's; 2 with --quick).
+    #[arg(long)]
+    pub seeds: Option<usize>,
+    /// Runs at once (each a process on one core).
+    #[arg(long, default_value_t = 2)]
+    pub jobs: usize,
+    /// The same report with fewer seeds and steps, for a first look in minutes.
+    #[arg(long)]
+    pub quick: bool,
+    /// Write the manifest and print the plan, but run nothing (for `mad sweep slurm`,
+    /// whose aggregation job writes the report).
+    #[arg(long)]
+    pub no_run: bool,
 }
 
 #[derive(Debug, Args)]
@@ -37,7 +60,79 @@ pub fn run(cmd: &ExperimentCommand) -> anyhow::Result<()> {
             let m = mad::experiment::suite::smoke(&a.out, a.seeds)?;
             start(&m, a.jobs, a.no_run)
         }
+        ExperimentCommand::Paper(a) => paper(a),
     }
+}
+
+fn paper(a: &PaperArgs) -> anyhow::Result<()> {
+    let t0 = std::time::Instant::now();
+    let settings = match (a.quick, a.seeds) {
+        (true, s) => PaperSettings::quick(s.unwrap_or(2)),
+        (false, s) => PaperSettings::full(s.unwrap_or(10)),
+    };
+    anyhow::ensure!(settings.seeds >= 1, "--seeds must be at least 1");
+    let m = mad::experiment::paper::manifest(&a.out, &settings)?;
+    let file = a.out.join(SETTINGS_FILE);
+    if file.exists() {
+        let old: PaperSettings = mad::io::read_json(&file)?;
+        anyhow::ensure!(
+            old == settings,
+            "{} holds a suite with other settings ({} seeds{}); use another --out",
+            a.out.display(),
+            old.seeds,
+            if old.quick { ", --quick" } else { "" }
+        );
+    }
+    mad::io::create_dir(&a.out)?;
+    mad::io::write_json(&file, &settings)?;
+    start(&m, a.jobs, a.no_run)?;
+    if !a.no_run {
+        write_report(&m, &settings)?;
+        println!(
+            "the suite took {} on this machine (this invocation)",
+            sweep_cmd::hms(t0.elapsed().as_secs_f64())
+        );
+    }
+    Ok(())
+}
+
+/// The paper suite's report and figures, if `m` is one (its settings file is there).
+pub fn report_if_paper(m: &Manifest<Task>) -> anyhow::Result<()> {
+    let file = m.root.join(SETTINGS_FILE);
+    if file.exists() {
+        let settings: PaperSettings = mad::io::read_json(&file)?;
+        write_report(m, &settings)?;
+    }
+    Ok(())
+}
+
+fn write_report(m: &Manifest<Task>, settings: &PaperSettings) -> anyhow::Result<()> {
+    let report = mad::experiment::paper::report(m, settings)?;
+    let figures = m.root.join("figures");
+    mad::io::create_dir(&figures)?;
+    for f in &report.figures {
+        for ext in ["png", "svg"] {
+            crate::plot::render_figure(
+                &figures.join(format!("{}.{ext}", f.file)),
+                (960, 540),
+                &crate::plot::BandFigure(f),
+            )?;
+        }
+    }
+    let path = m.root.join(REPORT_FILE);
+    mad::io::write_atomic(&path, report.markdown.as_bytes())?;
+    let count = |v: Verdict| report.claims.iter().filter(|c| c.verdict == v).count();
+    println!(
+        "wrote {} ({} figures as PNG and SVG in {}): {} claims, {} reproduced, {} not reproduced, {} inconclusive",
+        path.display(),
+        report.figures.len(),
+        figures.display(),
+        report.claims.len(),
+        count(Verdict::Reproduced),
+        count(Verdict::NotReproduced),
+        count(Verdict::Inconclusive)
+    );
+    Ok(())
 }
 
 /// Write the manifest (refusing one that differs from what is there), print the plan, and
@@ -87,5 +182,7 @@ pub fn start(m: &Manifest<Task>, jobs: usize, no_run: bool) -> anyhow::Result<()
         return Ok(());
     }
     sweep_cmd::local(m, &path, jobs)?;
-    sweep_cmd::aggregate_cmd(m)
+    let rows = mad::experiment::execute::aggregate(m)?;
+    println!("aggregated {} finished runs", rows.len());
+    Ok(())
 }

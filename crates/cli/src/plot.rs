@@ -278,3 +278,125 @@ pub fn run(args: &PlotArgs) -> anyhow::Result<()> {
     println!("wrote {}", args.out.display());
     Ok(())
 }
+
+/// The one style of the suite's figures: the Okabe–Ito colour-blind-safe palette (Okabe &
+/// Ito 2008, "Color Universal Design"), black first omitted so every colour reads on
+/// white.
+pub const PALETTE: [RGBColor; 7] = [
+    RGBColor(0, 114, 178),   // blue
+    RGBColor(213, 94, 0),    // vermillion
+    RGBColor(0, 158, 115),   // bluish green
+    RGBColor(230, 159, 0),   // orange
+    RGBColor(204, 121, 167), // reddish purple
+    RGBColor(86, 180, 233),  // sky blue
+    RGBColor(240, 228, 66),  // yellow
+];
+
+/// A tick label without float noise: `200k`, `1.5M`, `-120`, `0.25`.
+pub fn tick(v: f64) -> String {
+    let trim = |s: String| {
+        if s.contains('.') {
+            s.trim_end_matches('0').trim_end_matches('.').to_string()
+        } else {
+            s
+        }
+    };
+    let a = v.abs();
+    if a >= 1e6 {
+        format!("{}M", trim(format!("{:.2}", v / 1e6)))
+    } else if a >= 1e4 {
+        format!("{}k", trim(format!("{:.1}", v / 1e3)))
+    } else if a >= 100.0 || a == 0.0 {
+        format!("{v:.0}")
+    } else if a >= 1.0 {
+        trim(format!("{v:.2}"))
+    } else {
+        trim(format!("{v:.3}"))
+    }
+}
+
+/// Mean ± std bands of several methods against env steps, the legend in its own column
+/// to the right of the plot so it never covers a curve.
+pub struct BandFigure<'a>(pub &'a mad::experiment::paper::FigureData);
+
+impl Figure for BandFigure<'_> {
+    fn draw<DB: DrawingBackend>(&self, area: &DrawingArea<DB, Shift>) -> anyhow::Result<()>
+    where
+        DB::ErrorType: 'static,
+    {
+        let f = self.0;
+        let (w, _) = area.dim_in_pixel();
+        let (plot, legend) = area.split_horizontally(w.saturating_sub(170));
+        let bands = || f.series.iter().map(|(_, b)| b);
+        let x1 = bands()
+            .flat_map(|b| b.x.iter().copied())
+            .fold(1.0f64, f64::max);
+        let (mut y0, mut y1) = (f64::MAX, f64::MIN);
+        for b in bands() {
+            for i in 0..b.x.len() {
+                if b.mean[i].is_finite() {
+                    y0 = y0.min(b.mean[i] - b.std[i]);
+                    y1 = y1.max(b.mean[i] + b.std[i]);
+                }
+            }
+        }
+        if y0 > y1 {
+            (y0, y1) = (0.0, 1.0);
+        }
+        let pad = 0.05 * (y1 - y0).max(1e-6);
+        let mut chart = ChartBuilder::on(&plot)
+            .caption(&f.title, ("sans-serif", 18))
+            .margin(12)
+            .x_label_area_size(40)
+            .y_label_area_size(60)
+            .build_cartesian_2d(0f64..x1, (y0 - pad)..(y1 + pad))?;
+        chart
+            .configure_mesh()
+            .x_desc(f.x_label.as_str())
+            .y_desc(f.y_label.as_str())
+            .x_labels(6)
+            .y_labels(6)
+            .x_label_formatter(&|x| tick(*x))
+            .y_label_formatter(&|y| tick(*y))
+            .light_line_style(RGBColor(235, 235, 235))
+            .label_style(("sans-serif", 13))
+            .axis_desc_style(("sans-serif", 14))
+            .draw()?;
+        for (i, (_, b)) in f.series.iter().enumerate() {
+            let color = PALETTE[i % PALETTE.len()];
+            let upper = (0..b.x.len()).map(|k| (b.x[k], b.mean[k] + b.std[k]));
+            let lower = (0..b.x.len()).rev().map(|k| (b.x[k], b.mean[k] - b.std[k]));
+            chart.draw_series(std::iter::once(Polygon::new(
+                upper.chain(lower).collect::<Vec<_>>(),
+                color.mix(0.18).filled(),
+            )))?;
+        }
+        for (i, (_, b)) in f.series.iter().enumerate() {
+            let color = PALETTE[i % PALETTE.len()];
+            chart.draw_series(LineSeries::new(
+                b.x.iter().copied().zip(b.mean.iter().copied()),
+                color.stroke_width(2),
+            ))?;
+        }
+        // The legend column.
+        for (i, (label, b)) in f.series.iter().enumerate() {
+            let color = PALETTE[i % PALETTE.len()];
+            let y = 50 + 24 * i as i32;
+            legend.draw(&PathElement::new(
+                vec![(4, y), (28, y)],
+                color.stroke_width(3),
+            ))?;
+            legend.draw(&Text::new(
+                format!("{label} (n={})", b.runs),
+                (34, y - 8),
+                ("sans-serif", 14).into_font(),
+            ))?;
+        }
+        legend.draw(&Text::new(
+            "mean ± std over seeds",
+            (4, 50 + 24 * f.series.len() as i32 + 4),
+            ("sans-serif", 12).into_font().color(&RGBColor(90, 90, 90)),
+        ))?;
+        Ok(())
+    }
+}

@@ -110,7 +110,30 @@ fn index_from(flag: Option<usize>) -> anyhow::Result<usize> {
     )
 }
 
+/// The variable `sweep local` gives its children: its own pid.
+const PARENT_VAR: &str = "MAD_SWEEP_PARENT";
+
+/// A child of `sweep local` stops when its executor is gone (killed), leaving its staging
+/// directory for the next attempt, instead of finishing unobserved while a restarted
+/// executor runs the same index.
+fn exit_with_parent() {
+    let Some(parent) = std::env::var(PARENT_VAR)
+        .ok()
+        .and_then(|v| v.parse::<u32>().ok())
+    else {
+        return;
+    };
+    std::thread::spawn(move || loop {
+        if std::os::unix::process::parent_id() != parent {
+            eprintln!("the sweep executor (process {parent}) is gone; stopping this run");
+            std::process::exit(1);
+        }
+        std::thread::sleep(Duration::from_millis(200));
+    });
+}
+
 fn run_one(a: &RunOneArgs) -> anyhow::Result<()> {
+    exit_with_parent();
     let m = read(&a.manifest)?;
     let i = index_from(a.index)?;
     let label = m.runs.get(i).map(|r| r.task.label()).unwrap_or_default();
@@ -179,6 +202,7 @@ pub fn local(m: &Manifest<Task>, manifest_arg: &Path, jobs: usize) -> anyhow::Re
                 .args(["sweep", "run-one"])
                 .arg(manifest_arg)
                 .args(["--index", &i.to_string()])
+                .env(PARENT_VAR, std::process::id().to_string())
                 .stdin(Stdio::null())
                 .stdout(out.try_clone()?)
                 .stderr(out)
@@ -366,5 +390,5 @@ pub fn aggregate_cmd(m: &Manifest<Task>) -> anyhow::Result<()> {
         hms(secs),
         m.root.join(execute::AGGREGATE_FILE).display()
     );
-    Ok(())
+    crate::experiment_cmd::report_if_paper(m)
 }

@@ -147,3 +147,54 @@ fn the_slurm_dry_run_writes_chained_job_arrays_and_an_aggregation_job() {
     assert!(submit.contains("--dependency=afterok:$job3 aggregate.sbatch"));
     assert!(!sl.join("jobs.json").exists(), "nothing was submitted");
 }
+
+#[test]
+fn a_killed_local_sweep_continues_where_it_stopped_and_keeps_every_finished_run() {
+    let d = dir("sweep-kill");
+    smoke(&d, "2");
+    let m = d.join("manifest.jsonl");
+    let markers = || -> Vec<(std::path::PathBuf, Vec<u8>)> {
+        let mut v = Vec::new();
+        for seed in ["s0", "s1"] {
+            for what in ["collect", "phi", "rho", "gcsl", "eval"] {
+                let p = d.join("smoke").join(seed).join(what).join("done.json");
+                if let Ok(b) = std::fs::read(&p) {
+                    v.push((p, b));
+                }
+            }
+        }
+        v
+    };
+    let mut child = Command::new(env!("CARGO_BIN_EXE_mad"))
+        .args(["sweep", "local", s(&m), "--jobs", "2"])
+        .stdout(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let t0 = std::time::Instant::now();
+    while markers().len() < 3 && t0.elapsed().as_secs() < 60 {
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    child.kill().unwrap(); // SIGKILL: no cleanup of its own
+    child.wait().unwrap();
+    let before = markers();
+    assert!(
+        before.len() >= 3 && before.len() < 10,
+        "{} runs finished before the kill",
+        before.len()
+    );
+    // Its children notice and stop; then the restarted sweep finishes the rest.
+    std::thread::sleep(std::time::Duration::from_millis(600));
+    let log = ok(&["sweep", "local", s(&m), "--jobs", "2"]);
+    let kept = markers();
+    assert_eq!(kept.len(), 10, "{log}");
+    for (p, b) in &before {
+        let now = kept.iter().find(|(q, _)| q == p).unwrap();
+        assert_eq!(&now.1, b, "{} was redone", p.display());
+    }
+    assert!(
+        log.contains(&format!("{} finished before", before.len()))
+            || log.contains(&format!("{} finished before", before.len() + 1))
+            || log.contains(&format!("{} finished before", before.len() + 2)),
+        "{log}"
+    );
+}

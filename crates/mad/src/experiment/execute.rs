@@ -164,6 +164,74 @@ pub fn run_one<T: Job + Serialize>(manifest: &Manifest<T>, index: usize) -> Resu
             ));
         }
     }
+    let lock = attempt_file(manifest, index);
+    if let Ok(a) = crate::io::read_json::<Attempt>(&lock) {
+        if a.host == this_host() && a.pid != std::process::id() && alive(a.pid) {
+            return Err(MadError::input(
+                format!("run {index} (`{}`)", entry.out.display()),
+                format!(
+                    "is being run by process {} on {}; wait for it to finish or stop it",
+                    a.pid, a.host
+                ),
+            ));
+        }
+    }
+    if let Some(parent) = lock.parent() {
+        crate::io::create_dir(parent)?;
+    }
+    crate::io::write_json(
+        &lock,
+        &Attempt {
+            host: this_host(),
+            pid: std::process::id(),
+        },
+    )?;
+    let outcome = attempt(manifest, index);
+    // A stale attempt file would only be ignored, but leave none behind.
+    let _ = std::fs::remove_file(&lock);
+    outcome
+}
+
+/// Who runs a run now: `.NAME.attempt` beside its output, so that a second executor on
+/// the same machine (a restarted `sweep local` while the killed one's child still runs)
+/// does not remove a live attempt's staging directory. An attempt file of another host,
+/// or of a process that is gone, is stale (a requeued array task's previous attempt).
+#[derive(Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct Attempt {
+    host: String,
+    pid: u32,
+}
+
+fn attempt_file<T>(manifest: &Manifest<T>, index: usize) -> PathBuf {
+    let staging = staging_dir(manifest, index);
+    staging.with_extension("attempt")
+}
+
+/// This machine's name (Linux), or empty where it cannot be read.
+fn this_host() -> String {
+    std::fs::read_to_string("/proc/sys/kernel/hostname")
+        .map(|s| s.trim().to_string())
+        .unwrap_or_default()
+}
+
+/// Whether a process of this machine is alive (Linux: it has a `/proc` entry and is no
+/// zombie — a killed executor's child that has exited stays one until its new parent
+/// reaps it, which a container's init may never do).
+fn alive(pid: u32) -> bool {
+    let Ok(stat) = std::fs::read_to_string(format!("/proc/{pid}/stat")) else {
+        return false;
+    };
+    // `PID (COMM) STATE ...`; COMM may hold spaces and parentheses.
+    let state = stat
+        .rsplit_once(')')
+        .and_then(|(_, rest)| rest.trim_start().chars().next());
+    !matches!(state, Some('Z' | 'X') | None)
+}
+
+/// One attempt at run `index`: clean, execute into the staging directory, mark, rename.
+fn attempt<T: Job + Serialize>(manifest: &Manifest<T>, index: usize) -> Result<Outcome> {
+    let entry = &manifest.runs[index];
     let out = manifest.out_dir(index);
     let staging = staging_dir(manifest, index);
     let cleaned = staging.exists();
@@ -420,6 +488,31 @@ mod tests {
         let mut other = two_stage(&root, true);
         other.runs[0].task.text = "changed".into();
         assert!(matches!(run_one(&other, 0), Err(MadError::Mismatch { .. })));
+        std::fs::remove_dir_all(&root).unwrap();
+    }
+
+    #[test]
+    fn a_live_attempt_of_another_process_is_not_disturbed() {
+        let root = temp("live");
+        let m = two_stage(&root, false);
+        let staging = staging_dir(&m, 0);
+        std::fs::create_dir_all(&staging).unwrap();
+        // Process 1 (init) is alive on this machine: its attempt is left alone.
+        let lock = attempt_file(&m, 0);
+        std::fs::write(&lock, format!(r#"{{"host": "{}", "pid": 1}}"#, this_host())).unwrap();
+        let err = run_one(&m, 0).unwrap_err();
+        assert!(
+            err.to_string().contains("is being run by process 1"),
+            "{err}"
+        );
+        assert!(staging.exists());
+        // Another host's attempt is a requeued task's stale one.
+        std::fs::write(&lock, r#"{"host": "elsewhere", "pid": 1}"#).unwrap();
+        assert!(matches!(
+            run_one(&m, 0).unwrap(),
+            Outcome::Ran { cleaned: true, .. }
+        ));
+        assert!(!lock.exists());
         std::fs::remove_dir_all(&root).unwrap();
     }
 

@@ -8,6 +8,8 @@
 //!   the scheduling rule a local executor follows.
 //! * [`slurm`]: the sbatch job arrays (one per stage) and the aggregation job.
 //! * [`suite`]: manifests of whole experiments (the smoke chain, the paper).
+//! * [`paper`]: the paper's Table 1, Fig. 3 and Fig. 4 as one manifest, and its report.
+//! * [`stats`]: moving averages, mean ± std bands, IQM with stratified-bootstrap CIs.
 //! * [`task`]: what a run of the paper's chain is (collect, φ, ρ, GCSL, agents, eval),
 //!   each calling the library directly.
 //!
@@ -16,7 +18,9 @@
 
 pub mod execute;
 pub mod manifest;
+pub mod paper;
 pub mod slurm;
+pub mod stats;
 pub mod suite;
 pub mod task;
 

@@ -248,32 +248,41 @@ impl Job for Task {
         }
     }
 
-    /// Throughputs measured on the 2-core development machine, one core per run (README
-    /// "Speed": agents ~7 000 DDQN / ~3 200 DDPG env steps/s, φ ~500 steps/s of 512
-    /// pairs on one thread, ρ ~350 steps/s, GCSL ~900 steps/s; evaluation of Plan-Dist
-    /// ~10 000 env steps/s); collection by a learning agent is an agent run.
+    /// Throughputs measured on the 2-core development machine, one core per run, while
+    /// two other engineers' builds shared it (load average ~10; `mad experiment paper
+    /// --quick`'s done markers): learning agents ~3 000 DDQN / ~1 600 DDPG env steps/s (and
+    /// so collect), φ ~55 000 pairs/s, ρ ~23 000 pairs/s, GCSL ~500 steps/s, evaluation
+    /// ~2 500 env steps/s for Plan-Dist and ~80 000 for the other policies. A quiet machine
+    /// is about 1.5× faster.
     fn estimate_secs(&self) -> f64 {
         match self {
             Task::Collect(t) => {
-                let steps = (t.episodes + 40) as f64 * t.max_steps.unwrap_or(200) as f64;
+                let steps = t.episodes as f64 * t.max_steps.unwrap_or(200) as f64;
                 match t.collector {
-                    Collector::Random => 0.5 + steps / 1e6,
-                    Collector::Ddqn => steps / 5_000.0,
-                    Collector::Ddpg => steps / 2_500.0,
+                    Collector::Random => 0.1 + steps / 1e6,
+                    Collector::Ddqn => steps / 2_500.0,
+                    Collector::Ddpg => steps / 1_600.0,
                 }
             }
             Task::Embedding(t) => {
-                t.config.schedule.steps as f64 * t.config.batch_size as f64 / (500.0 * 512.0)
+                t.config.schedule.steps as f64 * t.config.batch_size as f64 / 55_000.0
             }
             Task::Dynamics(t) => {
-                t.config.schedule.steps as f64 * t.config.batch_size as f64 / (350.0 * 512.0)
+                t.config.schedule.steps as f64 * t.config.batch_size as f64 / 23_000.0
             }
-            Task::Gcsl(t) => t.config.schedule.steps as f64 / 900.0,
+            Task::Gcsl(t) => t.config.schedule.steps as f64 / 500.0,
             Task::Agent(t) => match &t.agent {
-                AgentAlgo::Ddqn(c) => c.schedule.steps as f64 / 5_000.0,
-                AgentAlgo::Ddpg(c) => c.schedule.steps as f64 / 2_500.0,
+                AgentAlgo::Ddqn(c) => c.schedule.steps as f64 / 3_000.0,
+                AgentAlgo::Ddpg(c) => c.schedule.steps as f64 / 1_600.0,
             },
-            Task::Eval(t) => t.policies.len() as f64 * t.env_steps as f64 / 10_000.0,
+            Task::Eval(t) => t
+                .policies
+                .iter()
+                .map(|p| match p.policy {
+                    PolicySpec::PlanDist { .. } => t.env_steps as f64 / 2_500.0,
+                    _ => t.env_steps as f64 / 80_000.0,
+                })
+                .sum(),
         }
     }
 

@@ -1,0 +1,973 @@
+//! The paper's experiments as one manifest, and their report.
+//!
+//! Per seed and env, the chain the paper ran:
+//!
+//! * **Table 1 / Fig. 3** (MountainCar-v0, CartPole-v0, Acrobot-v1, Pendulum-v0): collect
+//!   the dataset with the learning collector (DDQN; DDPG on Pendulum: 100 trajectories,
+//!   CartPole 200) → φ → ρ → Plan-Dist; GCSL and GCSL-TVP on the same dataset; DDQN and
+//!   DDQN-PR (DDPG, DDPG-PR on Pendulum) online, the shaped agent with that φ. Curves:
+//!   the env's total reward per episode against env steps (for the offline methods, the
+//!   steps of their evaluation).
+//! * **Fig. 4** (GridWorld-v1 with 50-step episodes, SawyerReachXYZ-v0 with 200-step
+//!   episodes over 125 discretized actions, success at the authors' 0.01 m): 100
+//!   random-policy trajectories → φ → ρ → Plan-Dist, and GCSL, GCSL-TVP; a new goal each
+//!   episode; final distance to the goal and episode length against env steps.
+//!
+//! Each run's directory is `ENV/sSEED/WHAT`. Every seed's methods meet the same starts
+//! and goals (the evaluation stream of the seed), so methods are compared seed by seed.
+//!
+//! Departures (also in docs/deviations.md): the offline methods' evaluations and the
+//! agents run `agent_env_steps` env steps (full suite: 200 000, the paper's text; the
+//! authors' scripts ran 100 000); GCSL and GCSL-TVP act by sampling their softmax, as the
+//! authors' code; Plan-Dist is Algorithm 1 as written (not the authors' planner).
+
+use super::execute::done_marker;
+use super::manifest::{Manifest, ManifestBuilder};
+use super::stats::{self, Band, Estimate};
+use super::suite::run_schedule;
+use super::task::{
+    read_eval_episodes, AgentAlgo, AgentTask, CollectTask, Collector, DynamicsTask, EmbeddingTask,
+    EvalPolicy, EvalTask, GcslTask, Planner, PolicySpec, Task, EPISODES_FILE,
+};
+use crate::agents::episodes::EpisodeRow;
+use crate::agents::gcsl::{self, Acting, GcslConfig};
+use crate::agents::shaping::{ShapingConfig, TerminalPotential};
+use crate::agents::{ddpg, ddqn};
+use crate::dynamics::{DynamicsConfig, DynamicsPreset};
+use crate::embedding::{EmbeddingConfig, Preset};
+use crate::error::{MadError, Result};
+use serde::{Deserialize, Serialize};
+use std::fmt::Write;
+use std::path::{Path, PathBuf};
+
+/// The file the suite's settings are kept in, beside the manifest.
+pub const SETTINGS_FILE: &str = "paper.json";
+/// The report.
+pub const REPORT_FILE: &str = "report.md";
+
+/// How big the suite is.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PaperSettings {
+    /// Seeds 0..seeds.
+    pub seeds: usize,
+    /// Whether this is the quick look (fewer seeds and steps).
+    pub quick: bool,
+    /// φ: the paper preset (quick: the quick preset) with this many steps, on Fig. 4's
+    /// tasks.
+    pub phi_steps: usize,
+    /// ρ steps on Fig. 4's tasks.
+    pub rho_steps: usize,
+    /// φ steps on classic control, whose long swings (MountainCar's ~100-step detours) a
+    /// short φ does not resolve (`mad demo` takes 20 000 there).
+    pub phi_steps_classic: usize,
+    /// ρ steps on classic control.
+    pub rho_steps_classic: usize,
+    /// GCSL and GCSL-TVP steps.
+    pub gcsl_steps: usize,
+    /// Env steps of every agent run and of every classic-control evaluation (Fig. 3).
+    pub agent_env_steps: usize,
+    /// Env steps of every goal-reaching evaluation (Fig. 4).
+    pub goal_env_steps: usize,
+    /// Episodes in the curves' moving average (the paper: 100).
+    pub smoothing: usize,
+}
+
+impl PaperSettings {
+    /// The paper's sizes: φ 100 000 steps of 512 pairs, ρ 10 000, GCSL 100 000 (Table 2),
+    /// 200 000 env steps per agent and classic-control evaluation (the paper's text), 100 000
+    /// per goal-reaching evaluation.
+    pub fn full(seeds: usize) -> Self {
+        PaperSettings {
+            seeds,
+            quick: false,
+            phi_steps: 100_000,
+            rho_steps: 10_000,
+            phi_steps_classic: 100_000,
+            rho_steps_classic: 10_000,
+            gcsl_steps: 100_000,
+            agent_env_steps: 200_000,
+            goal_env_steps: 100_000,
+            smoothing: 100,
+        }
+    }
+
+    /// A first look in minutes: the quick presets (φ 3 000 steps of 256 pairs, ρ 1 000; on
+    /// classic control 10 000 and 2 000; GCSL 3 000), 30 000 env steps per agent and classic evaluation, 20 000 per
+    /// goal-reaching evaluation.
+    pub fn quick(seeds: usize) -> Self {
+        PaperSettings {
+            seeds,
+            quick: true,
+            phi_steps: 3_000,
+            rho_steps: 1_000,
+            phi_steps_classic: 10_000,
+            rho_steps_classic: 2_000,
+            gcsl_steps: 3_000,
+            agent_env_steps: 30_000,
+            goal_env_steps: 20_000,
+            smoothing: 100,
+        }
+    }
+}
+
+/// A classic-control task of Table 1 and Fig. 3, with the paper's Table 1 figures.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ClassicTask {
+    /// Env id.
+    pub env: &'static str,
+    /// The collector (DDQN, DDPG on Pendulum).
+    pub collector: Collector,
+    /// Trajectories in the dataset.
+    pub trajectories: usize,
+    /// Table 1: average return of the dataset's trajectories.
+    pub paper_average: f64,
+    /// Table 1: largest return.
+    pub paper_max: f64,
+}
+
+/// Table 1 of the paper.
+pub const CLASSIC: [ClassicTask; 4] = [
+    ClassicTask {
+        env: "MountainCar-v0",
+        collector: Collector::Ddqn,
+        trajectories: 100,
+        paper_average: -164.26,
+        paper_max: -112.0,
+    },
+    ClassicTask {
+        env: "CartPole-v0",
+        collector: Collector::Ddqn,
+        trajectories: 200,
+        paper_average: 89.42,
+        paper_max: 172.0,
+    },
+    ClassicTask {
+        env: "Acrobot-v1",
+        collector: Collector::Ddqn,
+        trajectories: 100,
+        paper_average: -158.28,
+        paper_max: -92.0,
+    },
+    ClassicTask {
+        env: "Pendulum-v0",
+        collector: Collector::Ddpg,
+        trajectories: 100,
+        paper_average: -1380.39,
+        paper_max: -564.90,
+    },
+];
+
+/// A goal-reaching task of Fig. 4.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GoalTask {
+    /// Env id.
+    pub env: &'static str,
+    /// Discretization of a Box action space (Sawyer: 5 per axis, 125 actions).
+    pub discretize: Option<usize>,
+    /// Sawyer's success radius (the authors' 0.01 m).
+    pub sawyer_threshold: Option<f64>,
+    /// The unit of the final distance.
+    pub distance_unit: &'static str,
+}
+
+/// Fig. 4's tasks. Trajectory lengths are the registered limits: 50 on GridWorld-v1 (the
+/// authors'), 200 on Sawyer.
+pub const GOAL: [GoalTask; 2] = [
+    GoalTask {
+        env: "GridWorld-v1",
+        discretize: None,
+        sawyer_threshold: None,
+        distance_unit: "steps",
+    },
+    GoalTask {
+        env: "SawyerReachXYZ-v0",
+        discretize: Some(5),
+        sawyer_threshold: Some(mad_envs::sawyer::AUTHORS_SUCCESS_THRESHOLD),
+        distance_unit: "m",
+    },
+];
+
+/// The offline methods, as labelled in the figures.
+pub const OFFLINE: [&str; 3] = ["Plan-Dist", "GCSL", "GCSL-TVP"];
+
+fn dir(env: &str, seed: u64, what: &str) -> PathBuf {
+    PathBuf::from(format!("{env}/s{seed}/{what}"))
+}
+
+/// The directory name of an offline method's evaluation.
+fn eval_name(method: &str) -> String {
+    format!("eval-{}", method.to_lowercase())
+}
+
+/// The agent names of a classic task: plain and shaped.
+fn agent_names(t: &ClassicTask) -> (&'static str, &'static str) {
+    match t.collector {
+        Collector::Ddpg => ("DDPG", "DDPG-PR"),
+        _ => ("DDQN", "DDQN-PR"),
+    }
+}
+
+/// The offline chain of one env and seed: φ → ρ, GCSL and GCSL-TVP, and their evaluations.
+fn offline_chain(
+    b: &mut ManifestBuilder<Task>,
+    s: &PaperSettings,
+    env: &str,
+    seed: u64,
+    data: super::manifest::RunId,
+    env_steps: usize,
+    sawyer_threshold: Option<f64>,
+) -> super::manifest::RunId {
+    let mut phi_config = EmbeddingConfig::preset(if s.quick {
+        Preset::Quick
+    } else {
+        Preset::Paper
+    });
+    let classic = CLASSIC.iter().any(|t| t.env == env);
+    let (phi_steps, rho_steps) = if classic {
+        (s.phi_steps_classic, s.rho_steps_classic)
+    } else {
+        (s.phi_steps, s.rho_steps)
+    };
+    phi_config.schedule = run_schedule(phi_steps, 100);
+    let phi = b.add(
+        dir(env, seed, "phi"),
+        &[data],
+        Task::Embedding(EmbeddingTask {
+            data: dir(env, seed, "collect"),
+            config: phi_config,
+            seed,
+        }),
+    );
+    let mut rho_config = DynamicsConfig::preset(if s.quick {
+        DynamicsPreset::Quick
+    } else {
+        DynamicsPreset::Paper
+    });
+    rho_config.schedule = run_schedule(rho_steps, 100);
+    let rho = b.add(
+        dir(env, seed, "rho"),
+        &[data, phi],
+        Task::Dynamics(DynamicsTask {
+            data: dir(env, seed, "collect"),
+            embedding: dir(env, seed, "phi"),
+            config: rho_config,
+            seed,
+        }),
+    );
+    let eval = |policy: PolicySpec, label: &str| {
+        Task::Eval(EvalTask {
+            env: env.into(),
+            policies: vec![EvalPolicy {
+                label: label.into(),
+                policy,
+            }],
+            env_steps,
+            seed,
+            sawyer_threshold,
+        })
+    };
+    b.add(
+        dir(env, seed, &eval_name("Plan-Dist")),
+        &[phi, rho],
+        eval(
+            PolicySpec::PlanDist {
+                embedding: dir(env, seed, "phi"),
+                dynamics: dir(env, seed, "rho"),
+                planner: Planner::Paper,
+            },
+            "Plan-Dist",
+        ),
+    );
+    for (variant, name) in [
+        (gcsl::Variant::Gcsl, "GCSL"),
+        (gcsl::Variant::Tvp, "GCSL-TVP"),
+    ] {
+        let preset = if s.quick {
+            gcsl::Preset::Quick
+        } else {
+            gcsl::Preset::Paper
+        };
+        let mut config = GcslConfig::preset(preset, variant);
+        config.schedule = run_schedule(s.gcsl_steps, 100);
+        let model = dir(env, seed, &name.to_lowercase());
+        let g = b.add(
+            model.clone(),
+            &[data],
+            Task::Gcsl(GcslTask {
+                data: dir(env, seed, "collect"),
+                config,
+                seed,
+            }),
+        );
+        b.add(
+            dir(env, seed, &eval_name(name)),
+            &[g],
+            eval(
+                PolicySpec::Gcsl {
+                    model,
+                    acting: Acting::Sample,
+                },
+                name,
+            ),
+        );
+    }
+    phi
+}
+
+/// The suite's manifest, rooted at `root`.
+pub fn manifest(root: &Path, s: &PaperSettings) -> Result<Manifest<Task>> {
+    if s.seeds == 0 {
+        return Err(MadError::setting("seeds", "must be at least 1"));
+    }
+    let mut b = ManifestBuilder::new();
+    for seed in 0..s.seeds as u64 {
+        for t in &CLASSIC {
+            let data = b.add(
+                dir(t.env, seed, "collect"),
+                &[],
+                Task::Collect(CollectTask {
+                    env: t.env.into(),
+                    collector: t.collector,
+                    episodes: t.trajectories,
+                    max_steps: None,
+                    discretize: None,
+                    seed,
+                }),
+            );
+            let phi = offline_chain(&mut b, s, t.env, seed, data, s.agent_env_steps, None);
+            let (plain, shaped) = agent_names(t);
+            for (name, deps) in [(plain, vec![]), (shaped, vec![phi])] {
+                let shaping = (!deps.is_empty()).then(|| ShapingConfig::Mad {
+                    phi: dir(t.env, seed, "phi"),
+                    goals: Vec::new(),
+                    terminal: TerminalPotential::Zero,
+                });
+                let agent = match t.collector {
+                    Collector::Ddpg => {
+                        let mut c = ddpg::DdpgConfig::paper(s.agent_env_steps);
+                        c.schedule = run_schedule(s.agent_env_steps, 1000);
+                        c.shaping = shaping;
+                        AgentAlgo::Ddpg(c)
+                    }
+                    _ => {
+                        let mut c = ddqn::DdqnConfig::paper(s.agent_env_steps);
+                        c.schedule = run_schedule(s.agent_env_steps, 1000);
+                        c.shaping = shaping;
+                        AgentAlgo::Ddqn(c)
+                    }
+                };
+                b.add(
+                    dir(t.env, seed, &name.to_lowercase()),
+                    &deps,
+                    Task::Agent(AgentTask {
+                        env: t.env.into(),
+                        agent,
+                        seed,
+                    }),
+                );
+            }
+        }
+        for t in &GOAL {
+            let data = b.add(
+                dir(t.env, seed, "collect"),
+                &[],
+                Task::Collect(CollectTask {
+                    env: t.env.into(),
+                    collector: Collector::Random,
+                    episodes: 100,
+                    max_steps: None,
+                    discretize: t.discretize,
+                    seed,
+                }),
+            );
+            offline_chain(
+                &mut b,
+                s,
+                t.env,
+                seed,
+                data,
+                s.goal_env_steps,
+                t.sawyer_threshold,
+            );
+        }
+    }
+    b.build(root)
+}
+
+// ---------------------------------------------------------------------------------------
+// The report
+// ---------------------------------------------------------------------------------------
+
+/// A figure for the front end to draw: bands (mean ± std over seeds) per method.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FigureData {
+    /// File stem inside `figures/` (`.png` and `.svg` are drawn).
+    pub file: String,
+    /// Title.
+    pub title: String,
+    /// x axis label with unit.
+    pub x_label: String,
+    /// y axis label with unit.
+    pub y_label: String,
+    /// One band per method.
+    pub series: Vec<(String, Band)>,
+}
+
+/// How a claim is judged from the CI of a paired difference `d` (a − b, oriented so that
+/// the claim says `d > 0`), with a margin `m` (5% of |b|'s mean).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Expect {
+    /// `a` is better: reproduced when the CI lies above 0, not reproduced when below.
+    Better,
+    /// `a` is not worse: reproduced when the CI lies above −m, not when it lies below −m.
+    NotWorse,
+    /// `a` and `b` are similar: reproduced when the CI lies within ±m, not when it lies
+    /// entirely outside.
+    Similar,
+}
+
+/// A claim's verdict.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Verdict {
+    /// The CI supports the claim.
+    Reproduced,
+    /// The CI contradicts it.
+    NotReproduced,
+    /// The CI does neither.
+    Inconclusive,
+}
+
+impl Verdict {
+    fn of(expect: Expect, d: Estimate, margin: f64) -> Verdict {
+        use Verdict::*;
+        match expect {
+            Expect::Better if d.lo > 0.0 => Reproduced,
+            Expect::Better if d.hi < 0.0 => NotReproduced,
+            Expect::NotWorse if d.lo > -margin => Reproduced,
+            Expect::NotWorse if d.hi < -margin => NotReproduced,
+            Expect::Similar if d.lo > -margin && d.hi < margin => Reproduced,
+            Expect::Similar if d.lo > margin || d.hi < -margin => NotReproduced,
+            _ => Inconclusive,
+        }
+    }
+
+    fn text(self) -> &'static str {
+        match self {
+            Verdict::Reproduced => "reproduced",
+            Verdict::NotReproduced => "**not reproduced**",
+            Verdict::Inconclusive => "inconclusive",
+        }
+    }
+}
+
+/// One row of the claims table.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ClaimRow {
+    /// What the paper says.
+    pub claim: String,
+    /// What we measured, with its CI.
+    pub measured: String,
+    /// The verdict.
+    pub verdict: Verdict,
+}
+
+/// Everything the report says, and the figures to draw.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PaperReport {
+    /// `report.md`'s text.
+    pub markdown: String,
+    /// The figures it links to.
+    pub figures: Vec<FigureData>,
+    /// The claims.
+    pub claims: Vec<ClaimRow>,
+}
+
+/// Per-seed values of one figure of one method (missing seeds left out, and noted).
+#[derive(Debug, Clone, Default)]
+struct PerSeed {
+    values: Vec<f64>,
+}
+
+fn read_agent_episodes(path: &Path) -> Result<Vec<EpisodeRow>> {
+    let bytes = crate::io::read(path)?;
+    let mut r = csv::Reader::from_reader(bytes.as_slice());
+    r.deserialize()
+        .map(|row| row.map_err(|e| MadError::bad_file(path, e.to_string())))
+        .collect()
+}
+
+fn mean(v: &[f64]) -> f64 {
+    v.iter().sum::<f64>() / v.len().max(1) as f64
+}
+
+fn std(v: &[f64]) -> f64 {
+    let m = mean(v);
+    (v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / v.len().max(1) as f64).sqrt()
+}
+
+/// `mean ± std`, IQM [lo, hi].
+fn cell(v: &[f64], digits: usize, seed: u64) -> String {
+    if v.is_empty() {
+        return "n/a".into();
+    }
+    let e = stats::iqm_ci(v, seed);
+    format!(
+        "{:.d$} ± {:.d$}; IQM {:.d$} [{:.d$}, {:.d$}]",
+        mean(v),
+        std(v),
+        e.value,
+        e.lo,
+        e.hi,
+        d = digits
+    )
+}
+
+/// Read what the suite's runs wrote and write the report's text (the caller draws the
+/// figures into `root/figures/`). Every run must have finished.
+#[allow(clippy::too_many_lines)]
+pub fn report(m: &Manifest<Task>, s: &PaperSettings) -> Result<PaperReport> {
+    let root = &m.root;
+    // Every run finished (its marker matches this manifest).
+    let mut total_secs = 0.0;
+    for i in 0..m.len() {
+        let marker = done_marker(m, i)?.ok_or_else(|| {
+            MadError::input(
+                format!("run {i} (`{}`)", m.runs[i].out.display()),
+                "has not finished, so the report cannot be written yet",
+            )
+        })?;
+        total_secs += marker.seconds;
+    }
+    let seeds: Vec<u64> = (0..s.seeds as u64).collect();
+    let w = s.smoothing;
+    let mut md = String::new();
+    let mut figures = Vec::new();
+    let mut claims = Vec::new();
+    let _ = writeln!(
+        md,
+        "# The paper's experiments, reproduced{}\n",
+        if s.quick { " (quick look)" } else { "" }
+    );
+    let _ = writeln!(
+        md,
+        "Steccanella & Jonsson, *State Representation Learning for Goal-Conditioned RL* (ECML-PKDD 2022). {} seeds ({}); \
+         φ {} steps and ρ {} (classic control: {} and {}), GCSL/GCSL-TVP {} steps; agents and classic-control evaluations {} env steps \
+         (the paper's text says 200 000, the authors' scripts ran 100 000); goal-reaching evaluations {} env steps. \
+         {} runs, {:.0} s of run time in total (one core each). Curves: mean ± std over seeds after a moving average \
+         of {w} episodes; tables: mean ± std; IQM [95% stratified-bootstrap CI] over seeds (Agarwal et al. 2021).\n",
+        s.seeds,
+        seeds.iter().map(u64::to_string).collect::<Vec<_>>().join(", "),
+        s.phi_steps,
+        s.rho_steps,
+        s.phi_steps_classic,
+        s.rho_steps_classic,
+        s.gcsl_steps,
+        s.agent_env_steps,
+        s.goal_env_steps,
+        m.len(),
+        total_secs
+    );
+
+    // ---- Table 1
+    let _ = writeln!(md, "## Table 1: the classic-control datasets\n");
+    let _ = writeln!(
+        md,
+        "| env | trajectories | collector | paper: average / max return | ours: average return (mean ± std over seeds) | ours: max return (over seeds) | transitions (mean) |\n| --- | --- | --- | --- | --- | --- | --- |"
+    );
+    let mut dataset_mean = std::collections::BTreeMap::new();
+    for t in &CLASSIC {
+        let mut avg = Vec::new();
+        let mut max = f64::NEG_INFINITY;
+        let mut transitions = Vec::new();
+        for &seed in &seeds {
+            let v: serde_json::Value =
+                crate::io::read_json(&root.join(dir(t.env, seed, "collect")).join("stats.json"))?;
+            let field = |k: &str| v[k].as_f64().unwrap_or(f64::NAN);
+            avg.push(field("mean_trajectory_reward"));
+            max = max.max(field("max_trajectory_reward"));
+            transitions.push(field("n_transitions"));
+        }
+        let _ = writeln!(
+            md,
+            "| {} | {} | {} | {:.2} / {:.2} | {:.2} ± {:.2} | {:.2} | {:.0} |",
+            t.env,
+            t.trajectories,
+            agent_names(t).0,
+            t.paper_average,
+            t.paper_max,
+            mean(&avg),
+            std(&avg),
+            max,
+            mean(&transitions)
+        );
+        dataset_mean.insert(t.env, avg);
+    }
+
+    // ---- Fig. 3
+    let _ = writeln!(md, "\n## Fig. 3: classic control\n");
+    let _ = writeln!(
+        md,
+        "Total environment reward per episode against environment steps (the offline methods: steps of their evaluation with the env's fixed goal). \
+         Final figures per seed: the agents' mean return over their last 100 episodes, and over all episodes (learning speed); \
+         the offline methods' mean return over their evaluation.\n"
+    );
+    let _ = writeln!(
+        md,
+        "| env | method | final return: mean ± std; IQM [95% CI] | mean return over all episodes |\n| --- | --- | --- | --- |"
+    );
+    // per env: method -> per-seed final values; agents also all-episode means.
+    let mut finals: std::collections::BTreeMap<(String, String), PerSeed> = Default::default();
+    let mut speed: std::collections::BTreeMap<(String, String), PerSeed> = Default::default();
+    for t in &CLASSIC {
+        let (plain, shaped) = agent_names(t);
+        let mut series = Vec::new();
+        let methods: Vec<&str> = OFFLINE.iter().copied().chain([plain, shaped]).collect();
+        for &method in &methods {
+            let mut runs = Vec::new();
+            let mut fin = Vec::new();
+            let mut all = Vec::new();
+            for &seed in &seeds {
+                let (steps, returns): (Vec<f64>, Vec<f64>) = if OFFLINE.contains(&method) {
+                    let rows = read_eval_episodes(
+                        &root
+                            .join(dir(t.env, seed, &eval_name(method)))
+                            .join(EPISODES_FILE),
+                    )?;
+                    rows.iter()
+                        .map(|r| (r.env_steps as f64, r.env_return))
+                        .unzip()
+                } else {
+                    let rows = read_agent_episodes(
+                        &root
+                            .join(dir(t.env, seed, &method.to_lowercase()))
+                            .join("episodes.csv"),
+                    )?;
+                    rows.iter()
+                        .map(|r| (r.env_steps as f64, r.env_return))
+                        .unzip()
+                };
+                if returns.is_empty() {
+                    continue;
+                }
+                let smooth = stats::moving_average(&returns, w);
+                runs.push(steps.into_iter().zip(smooth).collect::<Vec<_>>());
+                let last = &returns[returns.len().saturating_sub(100)..];
+                fin.push(if OFFLINE.contains(&method) {
+                    mean(&returns)
+                } else {
+                    mean(last)
+                });
+                all.push(mean(&returns));
+            }
+            if let Some(b) = stats::band(&runs, 200) {
+                series.push((method.to_string(), b));
+            }
+            let _ = writeln!(
+                md,
+                "| {} | {method} | {} | {} |",
+                t.env,
+                cell(&fin, 2, 0),
+                if OFFLINE.contains(&method) {
+                    "".into()
+                } else {
+                    format!("{:.2} ± {:.2}", mean(&all), std(&all))
+                }
+            );
+            finals.insert((t.env.into(), method.into()), PerSeed { values: fin });
+            speed.insert((t.env.into(), method.into()), PerSeed { values: all });
+        }
+        figures.push(FigureData {
+            file: format!("fig3-{}", t.env),
+            title: format!("{}: return per episode", t.env),
+            x_label: "environment steps".into(),
+            y_label: format!("return per episode ({w}-episode moving average)"),
+            series,
+        });
+    }
+    for t in &CLASSIC {
+        let _ = writeln!(md, "\n![{}](figures/fig3-{}.png)", t.env, t.env);
+    }
+
+    // ---- Fig. 4
+    let _ = writeln!(md, "\n## Fig. 4: goal reaching\n");
+    let _ = writeln!(
+        md,
+        "A new goal each episode; final distance to the goal (GridWorld-v1: the exact MAD in steps, half a coordinate unit each; Sawyer: metres) and episode length. \
+         Per seed: the mean over the evaluation's episodes.\n"
+    );
+    let _ = writeln!(
+        md,
+        "| env | method | final distance: mean ± std; IQM [95% CI] | episode length: mean ± std; IQM [95% CI] | success |\n| --- | --- | --- | --- | --- |"
+    );
+    let mut dist: std::collections::BTreeMap<(String, String), PerSeed> = Default::default();
+    let mut len: std::collections::BTreeMap<(String, String), PerSeed> = Default::default();
+    for t in &GOAL {
+        let mut dist_series = Vec::new();
+        let mut len_series = Vec::new();
+        for method in OFFLINE {
+            let (mut druns, mut lruns) = (Vec::new(), Vec::new());
+            let (mut dv, mut lv, mut sv) = (Vec::new(), Vec::new(), Vec::new());
+            for &seed in &seeds {
+                let rows = read_eval_episodes(
+                    &root
+                        .join(dir(t.env, seed, &eval_name(method)))
+                        .join(EPISODES_FILE),
+                )?;
+                if rows.is_empty() {
+                    continue;
+                }
+                let steps: Vec<f64> = rows.iter().map(|r| r.env_steps as f64).collect();
+                let d: Vec<f64> = rows
+                    .iter()
+                    .map(|r| r.final_distance.unwrap_or(f64::NAN))
+                    .collect();
+                let l: Vec<f64> = rows.iter().map(|r| r.length as f64).collect();
+                druns.push(
+                    steps
+                        .iter()
+                        .copied()
+                        .zip(stats::moving_average(&d, w))
+                        .collect::<Vec<_>>(),
+                );
+                lruns.push(
+                    steps
+                        .iter()
+                        .copied()
+                        .zip(stats::moving_average(&l, w))
+                        .collect::<Vec<_>>(),
+                );
+                dv.push(mean(&d));
+                lv.push(mean(&l));
+                sv.push(rows.iter().filter(|r| r.success).count() as f64 / rows.len() as f64);
+            }
+            if let Some(b) = stats::band(&druns, 200) {
+                dist_series.push((method.to_string(), b));
+            }
+            if let Some(b) = stats::band(&lruns, 200) {
+                len_series.push((method.to_string(), b));
+            }
+            let _ = writeln!(
+                md,
+                "| {} | {method} | {} | {} | {:.1}% ± {:.1} |",
+                t.env,
+                cell(&dv, if t.distance_unit == "m" { 4 } else { 2 }, 0),
+                cell(&lv, 2, 0),
+                100.0 * mean(&sv),
+                100.0 * std(&sv)
+            );
+            dist.insert((t.env.into(), method.into()), PerSeed { values: dv });
+            len.insert((t.env.into(), method.into()), PerSeed { values: lv });
+        }
+        figures.push(FigureData {
+            file: format!("fig4-{}-distance", t.env),
+            title: format!("{}: final distance to the goal", t.env),
+            x_label: "environment steps".into(),
+            y_label: format!(
+                "final distance ({}; {w}-episode moving average)",
+                t.distance_unit
+            ),
+            series: dist_series,
+        });
+        figures.push(FigureData {
+            file: format!("fig4-{}-length", t.env),
+            title: format!("{}: episode length", t.env),
+            x_label: "environment steps".into(),
+            y_label: format!("episode length (steps; {w}-episode moving average)"),
+            series: len_series,
+        });
+    }
+    for t in &GOAL {
+        let _ = writeln!(
+            md,
+            "\n![{e} distance](figures/fig4-{e}-distance.png) ![{e} length](figures/fig4-{e}-length.png)",
+            e = t.env
+        );
+    }
+
+    // ---- Claims
+    let get = |map: &std::collections::BTreeMap<(String, String), PerSeed>, env: &str, m: &str| {
+        map.get(&(env.to_string(), m.to_string()))
+            .map(|p| p.values.clone())
+            .unwrap_or_default()
+    };
+    // `a` against `b`, seed by seed; `sign` −1 turns "lower is better" into d > 0.
+    let mut claim = |text: String, a: &[f64], b: &[f64], sign: f64, expect: Expect, unit: &str| {
+        if a.len() != b.len() || a.is_empty() {
+            claims.push(ClaimRow {
+                claim: text,
+                measured: "no paired seeds".into(),
+                verdict: Verdict::Inconclusive,
+            });
+            return;
+        }
+        let sa: Vec<f64> = a.iter().map(|x| sign * x).collect();
+        let sb: Vec<f64> = b.iter().map(|x| sign * x).collect();
+        let d = stats::paired_difference_ci(&sa, &sb, 0);
+        let margin = 0.05 * mean(b).abs();
+        let verdict = Verdict::of(expect, d, margin);
+        let better = if sign < 0.0 { "lower" } else { "higher" };
+        claims.push(ClaimRow {
+            claim: text,
+            measured: format!(
+                "{:.3} vs {:.3}{unit}; paired difference ({better} is better) {:+.3} [{:+.3}, {:+.3}]{}",
+                mean(a),
+                mean(b),
+                d.value,
+                d.lo,
+                d.hi,
+                match expect {
+                    Expect::Better => String::new(),
+                    _ => format!(", margin ±{margin:.3}"),
+                }
+            ),
+            verdict,
+        });
+    };
+    for t in &GOAL {
+        for base in ["GCSL", "GCSL-TVP"] {
+            claim(
+                format!("{}: Plan-Dist ends closer to the goal than {base}", t.env),
+                &get(&dist, t.env, "Plan-Dist"),
+                &get(&dist, t.env, base),
+                -1.0,
+                Expect::Better,
+                &format!(" {}", t.distance_unit),
+            );
+            claim(
+                format!("{}: Plan-Dist takes shorter paths than {base}", t.env),
+                &get(&len, t.env, "Plan-Dist"),
+                &get(&len, t.env, base),
+                -1.0,
+                Expect::Better,
+                " steps",
+            );
+        }
+    }
+    for t in CLASSIC.iter().filter(|t| t.env != "CartPole-v0") {
+        for base in ["GCSL", "GCSL-TVP"] {
+            claim(
+                format!("{}: Plan-Dist ≥ {base} (return)", t.env),
+                &get(&finals, t.env, "Plan-Dist"),
+                &get(&finals, t.env, base),
+                1.0,
+                Expect::NotWorse,
+                "",
+            );
+        }
+    }
+    claim(
+        "CartPole-v0: GCSL-TVP slightly better than Plan-Dist (return)".into(),
+        &get(&finals, "CartPole-v0", "GCSL-TVP"),
+        &get(&finals, "CartPole-v0", "Plan-Dist"),
+        1.0,
+        Expect::Better,
+        "",
+    );
+    for t in &CLASSIC {
+        let (plain, shaped) = agent_names(t);
+        claim(
+            format!("{}: Plan-Dist similar to {shaped} (final return)", t.env),
+            &get(&finals, t.env, "Plan-Dist"),
+            &get(&finals, t.env, shaped),
+            1.0,
+            Expect::Similar,
+            "",
+        );
+        if t.env == "MountainCar-v0" {
+            claim(
+                format!("{}: {shaped} eventually higher than Plan-Dist", t.env),
+                &get(&finals, t.env, shaped),
+                &get(&finals, t.env, "Plan-Dist"),
+                1.0,
+                Expect::Better,
+                "",
+            );
+            claim(
+                format!(
+                    "{}: {shaped} learns faster than {plain} (mean return over all episodes)",
+                    t.env
+                ),
+                &get(&speed, t.env, shaped),
+                &get(&speed, t.env, plain),
+                1.0,
+                Expect::Better,
+                "",
+            );
+            claim(
+                format!(
+                    "{}: {shaped} reaches a higher return than {plain} (last 100 episodes)",
+                    t.env
+                ),
+                &get(&finals, t.env, shaped),
+                &get(&finals, t.env, plain),
+                1.0,
+                Expect::Better,
+                "",
+            );
+        } else {
+            claim(
+                format!(
+                    "{}: shaping does not hurt ({shaped} ≥ {plain}, last 100 episodes)",
+                    t.env
+                ),
+                &get(&finals, t.env, shaped),
+                &get(&finals, t.env, plain),
+                1.0,
+                Expect::NotWorse,
+                "",
+            );
+        }
+    }
+    for t in &CLASSIC {
+        let data = dataset_mean.get(t.env).cloned().unwrap_or_default();
+        for method in ["Plan-Dist", "GCSL"] {
+            claim(
+                format!(
+                    "{}: {method} improves over the dataset's average return",
+                    t.env
+                ),
+                &get(&finals, t.env, method),
+                &data,
+                1.0,
+                Expect::Better,
+                "",
+            );
+        }
+    }
+    let _ = writeln!(md, "\n## The paper's claims\n");
+    let _ = writeln!(
+        md,
+        "Each claim is judged from the 95% bootstrap CI of the seed-by-seed difference (the same seed gives both sides the same data, starts and goals): \
+         *better* — reproduced when the CI lies above 0, not reproduced when it lies below; *not worse* (≥, does not hurt) — reproduced when the CI lies \
+         above −m, not when below −m; *similar* — reproduced when the CI lies within ±m, not when entirely outside; m is 5% of the reference's mean. \
+         Anything else is inconclusive. With few seeds most claims are inconclusive by construction.\n"
+    );
+    let _ = writeln!(
+        md,
+        "| claim | measured (ours; 95% CI) | verdict |\n| --- | --- | --- |"
+    );
+    for c in &claims {
+        let _ = writeln!(
+            md,
+            "| {} | {} | {} |",
+            c.claim,
+            c.measured,
+            c.verdict.text()
+        );
+    }
+    let count = |v: Verdict| claims.iter().filter(|c| c.verdict == v).count();
+    let _ = writeln!(
+        md,
+        "\n{} claims: {} reproduced, {} not reproduced, {} inconclusive.",
+        claims.len(),
+        count(Verdict::Reproduced),
+        count(Verdict::NotReproduced),
+        count(Verdict::Inconclusive)
+    );
+    Ok(PaperReport {
+        markdown: md,
+        figures,
+        claims,
+    })
+}

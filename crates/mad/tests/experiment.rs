@@ -1,0 +1,83 @@
+//! The paper suite end to end at toy sizes: its manifest is deterministic and names its
+//! dependencies, every run executes through the library, and the report holds Table 1
+//! with the paper's numbers, every figure and a verdict for every claim.
+
+use mad::experiment::execute::{run_one, Outcome};
+use mad::experiment::paper::{manifest, report, PaperSettings, CLASSIC};
+use mad::experiment::{Manifest, Task};
+
+fn toy() -> PaperSettings {
+    PaperSettings {
+        seeds: 2,
+        quick: true,
+        phi_steps: 30,
+        rho_steps: 20,
+        phi_steps_classic: 30,
+        rho_steps_classic: 20,
+        gcsl_steps: 30,
+        agent_env_steps: 1500,
+        goal_env_steps: 400,
+        smoothing: 100,
+    }
+}
+
+#[test]
+fn the_paper_manifest_is_deterministic_and_its_inputs_are_its_dependencies() {
+    let root = std::env::temp_dir().join("mad-paper-manifest");
+    let a = manifest(&root, &PaperSettings::quick(2)).unwrap();
+    let b = manifest(&root, &PaperSettings::quick(2)).unwrap();
+    assert_eq!(a.to_jsonl(), b.to_jsonl());
+    // Per seed: 4 classic envs × 10 runs, 2 goal envs × 8.
+    assert_eq!(a.len(), 2 * (4 * 10 + 2 * 8));
+    assert_eq!(a.stages().len(), 4);
+    for r in &a.runs {
+        let text = serde_json::to_string(&r.task).unwrap();
+        for other in &a.runs {
+            let named = text.contains(&format!("\"{}\"", other.out.display()));
+            assert_eq!(
+                named,
+                r.deps.contains(&other.index),
+                "run {} names {}",
+                r.index,
+                other.index
+            );
+        }
+    }
+    let full = manifest(&root, &PaperSettings::full(10)).unwrap();
+    assert_eq!(full.len(), 10 * 56);
+}
+
+#[test]
+fn the_toy_suite_runs_and_reports_every_claim() {
+    let root = std::env::temp_dir().join(format!("mad-paper-toy-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&root);
+    let s = toy();
+    let m = manifest(&root, &s).unwrap();
+    m.write().unwrap();
+    let m: Manifest<Task> = Manifest::read(&root).unwrap();
+    assert!(report(&m, &s).is_err(), "no report before the runs finish");
+    for i in 0..m.len() {
+        assert!(
+            matches!(run_one(&m, i).unwrap(), Outcome::Ran { .. }),
+            "run {i}"
+        );
+    }
+    let r = report(&m, &s).unwrap();
+    for t in &CLASSIC {
+        assert!(
+            r.markdown
+                .contains(&format!("{:.2} / {:.2}", t.paper_average, t.paper_max)),
+            "Table 1 row of {}",
+            t.env
+        );
+    }
+    // Fig. 3: one per classic env with 5 methods; Fig. 4: distance and length per env.
+    assert_eq!(r.figures.len(), 4 + 2 * 2);
+    for f in &r.figures[..4] {
+        assert_eq!(f.series.len(), 5, "{}", f.file);
+        assert!(f.series.iter().all(|(_, b)| b.runs == 2));
+    }
+    assert_eq!(r.claims.len(), 33);
+    assert!(r.markdown.contains("| claim | measured"));
+    std::fs::remove_dir_all(&root).unwrap();
+}
