@@ -453,27 +453,27 @@ impl Figure for Curves {
             (y0, y1) = (0.0, 1.0);
         }
         let pad = 0.05 * (y1 - y0).max(1e-3);
-        let mut chart = ChartBuilder::on(area)
-            .caption(&self.title, ("sans-serif", 20))
+        let (plot, legend) = crate::plot::with_legend_column(area, 230);
+        let mut chart = ChartBuilder::on(&plot)
+            .caption(&self.title, ("sans-serif", 18))
             .margin(15)
-            .x_label_area_size(35)
-            .y_label_area_size(55)
+            .x_label_area_size(40)
+            .y_label_area_size(60)
             .build_cartesian_2d(0f64..x1, (y0 - pad)..(y1 + pad))?;
         chart
             .configure_mesh()
-            .x_desc("env steps")
-            .y_desc(format!("return ({}-episode moving average)", self.window))
-            .x_label_formatter(&|x| format!("{x:.0}"))
-            .y_label_formatter(&|y| format!("{y:.0}"))
+            .x_desc("environment steps")
+            .y_desc(format!(
+                "return per episode ({}-episode moving average)",
+                self.window
+            ))
+            .x_label_formatter(&|x| crate::plot::tick(*x))
+            .y_label_formatter(&|y| crate::plot::tick(*y))
+            .light_line_style(RGBColor(235, 235, 235))
             .label_style(("sans-serif", 13))
             .draw()?;
-        let colors = [
-            RGBColor(31, 119, 180),
-            RGBColor(214, 39, 40),
-            RGBColor(44, 160, 44),
-            RGBColor(255, 127, 14),
-            RGBColor(148, 103, 189),
-        ];
+        let colors = crate::plot::PALETTE;
+        let mut entries = Vec::new();
         for (i, c) in self.curves.iter().enumerate() {
             let color = colors[i % colors.len()];
             let label = if c.runs > 1 {
@@ -481,23 +481,13 @@ impl Figure for Curves {
             } else {
                 c.label.clone()
             };
-            chart
-                .draw_series(LineSeries::new(
-                    c.points.iter().copied(),
-                    color.stroke_width(2),
-                ))?
-                .label(label)
-                .legend(move |(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
-                });
+            chart.draw_series(LineSeries::new(
+                c.points.iter().copied(),
+                color.stroke_width(2),
+            ))?;
+            entries.push((label, color));
         }
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::LowerRight)
-            .label_font(("sans-serif", 14))
-            .background_style(WHITE.mix(0.8))
-            .border_style(BLACK)
-            .draw()?;
+        crate::plot::draw_legend(&legend, &entries, None)?;
         Ok(())
     }
 }

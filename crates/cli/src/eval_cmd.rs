@@ -354,6 +354,7 @@ pub fn print_row(label: &str, s: &GoalSummary) {
 /// The final distance to the goal, a moving average over 50 episodes, against env steps.
 struct DistanceCurves {
     title: String,
+    y_label: String,
     series: Vec<(String, Vec<(f64, f64)>)>,
 }
 
@@ -380,8 +381,19 @@ impl DistanceCurves {
                 (r.label.clone(), pts)
             })
             .collect();
+        let unit = if env.starts_with("SawyerReach") {
+            "m"
+        } else if env
+            .parse::<EnvId>()
+            .is_ok_and(|id| mad_envs::oracle::GroundTruth::new(&id).is_ok())
+        {
+            "steps"
+        } else {
+            "observation units"
+        };
         DistanceCurves {
-            title: format!("{env}: final distance to the goal (50-episode moving average)"),
+            title: format!("{env}: final distance to the goal"),
+            y_label: format!("final distance ({unit}; 50-episode moving average)"),
             series,
         }
     }
@@ -395,45 +407,33 @@ impl Figure for DistanceCurves {
         let pts = || self.series.iter().flat_map(|s| s.1.iter());
         let x1 = pts().map(|p| p.0).fold(1.0f64, f64::max);
         let y1 = pts().map(|p| p.1).fold(1e-3f64, f64::max) * 1.05;
-        let mut chart = ChartBuilder::on(area)
+        let (plot, legend) = crate::plot::with_legend_column(area, 190);
+        let mut chart = ChartBuilder::on(&plot)
             .caption(&self.title, ("sans-serif", 18))
             .margin(15)
-            .x_label_area_size(35)
-            .y_label_area_size(50)
+            .x_label_area_size(40)
+            .y_label_area_size(60)
             .build_cartesian_2d(0f64..x1, 0f64..y1)?;
         chart
             .configure_mesh()
-            .x_desc("env steps")
-            .y_desc("final distance")
-            .x_label_formatter(&|x| format!("{x:.0}"))
+            .x_desc("environment steps")
+            .y_desc(self.y_label.as_str())
+            .x_label_formatter(&|x| crate::plot::tick(*x))
+            .y_label_formatter(&|y| crate::plot::tick(*y))
+            .light_line_style(RGBColor(235, 235, 235))
             .label_style(("sans-serif", 13))
             .draw()?;
-        let colors = [
-            RGBColor(31, 119, 180),
-            RGBColor(214, 39, 40),
-            RGBColor(44, 160, 44),
-            RGBColor(255, 127, 14),
-            RGBColor(148, 103, 189),
-            RGBColor(140, 86, 75),
-        ];
+        let colors = crate::plot::PALETTE;
+        let mut entries = Vec::new();
         for (i, (label, points)) in self.series.iter().enumerate() {
             let color = colors[i % colors.len()];
-            chart
-                .draw_series(LineSeries::new(
-                    points.iter().copied(),
-                    color.stroke_width(2),
-                ))?
-                .label(label.as_str())
-                .legend(move |(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
-                });
+            chart.draw_series(LineSeries::new(
+                points.iter().copied(),
+                color.stroke_width(2),
+            ))?;
+            entries.push((label.clone(), color));
         }
-        chart
-            .configure_series_labels()
-            .label_font(("sans-serif", 13))
-            .background_style(WHITE.mix(0.8))
-            .border_style(BLACK)
-            .draw()?;
+        crate::plot::draw_legend(&legend, &entries, None)?;
         Ok(())
     }
 }

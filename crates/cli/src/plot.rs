@@ -120,10 +120,9 @@ impl Figure for KeyDoorScatter {
             .y_desc("φ₂")
             .label_style(("sans-serif", 13))
             .draw()?;
-        for (has_key, color, label) in [
-            (false, RGBColor(31, 119, 180), "no key"),
-            (true, RGBColor(214, 39, 40), "has key"),
-        ] {
+        for (has_key, color, label) in
+            [(false, PALETTE[0], "no key"), (true, PALETTE[1], "has key")]
+        {
             chart
                 .draw_series(
                     self.points
@@ -186,22 +185,50 @@ impl Figure for Heatmap {
             .map(|c| c.2)
             .fold(0.0f32, f32::max)
             .max(1e-6);
-        let mut chart = ChartBuilder::on(area)
-            .caption(&self.title, ("sans-serif", 20))
+        let (w, _) = area.dim_in_pixel();
+        let (plot, bar) = area.split_horizontally(w.saturating_sub(110));
+        let mut chart = ChartBuilder::on(&plot)
+            .caption(&self.title, ("sans-serif", 18))
             .margin(15)
-            .x_label_area_size(30)
-            .y_label_area_size(35)
+            .x_label_area_size(40)
+            .y_label_area_size(45)
             .build_cartesian_2d(0f32..self.width as f32, self.height as f32..0f32)?;
         chart
             .configure_mesh()
             .disable_mesh()
-            .label_style(("sans-serif", 12))
+            .x_desc("x (cell)")
+            .y_desc("y (cell)")
+            .x_label_formatter(&|x| tick(f64::from(*x)))
+            .y_label_formatter(&|y| tick(f64::from(*y)))
+            .label_style(("sans-serif", 13))
+            .axis_desc_style(("sans-serif", 14))
             .draw()?;
         chart.draw_series(self.cells.iter().map(|&(x, y, d)| {
             Rectangle::new(
                 [(x as f32, y as f32), (x as f32 + 1.0, y as f32 + 1.0)],
                 ramp(d / max).filled(),
             )
+        }))?;
+        // The colour bar: the ramp from 0 (bottom) to the largest distance (top).
+        let mut cbar = ChartBuilder::on(&bar)
+            .margin_top(60)
+            .margin_bottom(55)
+            .margin_right(10)
+            .y_label_area_size(45)
+            .build_cartesian_2d(0f32..1f32, 0f32..max)?;
+        cbar.configure_mesh()
+            .disable_mesh()
+            .disable_x_axis()
+            .y_desc("learned distance d̂")
+            .y_labels(6)
+            .y_label_formatter(&|v| tick(f64::from(*v)))
+            .label_style(("sans-serif", 12))
+            .axis_desc_style(("sans-serif", 13))
+            .draw()?;
+        let n = 100;
+        cbar.draw_series((0..n).map(|k| {
+            let (a, b) = (k as f32 / n as f32, (k + 1) as f32 / n as f32);
+            Rectangle::new([(0.0, a * max), (1.0, b * max)], ramp(a).filled())
         }))?;
         let (gx, gy) = self.goal;
         chart.draw_series(std::iter::once(Cross::new(
@@ -304,7 +331,7 @@ pub fn tick(v: f64) -> String {
     let a = v.abs();
     if a >= 1e6 {
         format!("{}M", trim(format!("{:.2}", v / 1e6)))
-    } else if a >= 1e4 {
+    } else if a >= 1e3 {
         format!("{}k", trim(format!("{:.1}", v / 1e3)))
     } else if a >= 100.0 || a == 0.0 {
         format!("{v:.0}")
@@ -313,6 +340,47 @@ pub fn tick(v: f64) -> String {
     } else {
         trim(format!("{v:.3}"))
     }
+}
+
+/// Split `area` into the plot and a legend column of `width` pixels on its right.
+pub fn with_legend_column<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    width: u32,
+) -> (DrawingArea<DB, Shift>, DrawingArea<DB, Shift>) {
+    let (w, _) = area.dim_in_pixel();
+    area.split_horizontally(w.saturating_sub(width))
+}
+
+/// Draw a legend (a coloured line and a label per entry) into its own column, where it
+/// cannot cover a curve.
+pub fn draw_legend<DB: DrawingBackend>(
+    column: &DrawingArea<DB, Shift>,
+    entries: &[(String, RGBColor)],
+    note: Option<&str>,
+) -> anyhow::Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    for (i, (label, color)) in entries.iter().enumerate() {
+        let y = 50 + 24 * i as i32;
+        column.draw(&PathElement::new(
+            vec![(4, y), (28, y)],
+            color.stroke_width(3),
+        ))?;
+        column.draw(&Text::new(
+            label.clone(),
+            (34, y - 8),
+            ("sans-serif", 14).into_font(),
+        ))?;
+    }
+    if let Some(note) = note {
+        column.draw(&Text::new(
+            note.to_string(),
+            (4, 50 + 24 * entries.len() as i32 + 4),
+            ("sans-serif", 12).into_font().color(&RGBColor(90, 90, 90)),
+        ))?;
+    }
+    Ok(())
 }
 
 /// Mean ± std bands of several methods against env steps, the legend in its own column
@@ -325,8 +393,7 @@ impl Figure for BandFigure<'_> {
         DB::ErrorType: 'static,
     {
         let f = self.0;
-        let (w, _) = area.dim_in_pixel();
-        let (plot, legend) = area.split_horizontally(w.saturating_sub(170));
+        let (plot, legend) = with_legend_column(area, 170);
         let bands = || f.series.iter().map(|(_, b)| b);
         let x1 = bands()
             .flat_map(|b| b.x.iter().copied())
@@ -378,25 +445,18 @@ impl Figure for BandFigure<'_> {
                 color.stroke_width(2),
             ))?;
         }
-        // The legend column.
-        for (i, (label, b)) in f.series.iter().enumerate() {
-            let color = PALETTE[i % PALETTE.len()];
-            let y = 50 + 24 * i as i32;
-            legend.draw(&PathElement::new(
-                vec![(4, y), (28, y)],
-                color.stroke_width(3),
-            ))?;
-            legend.draw(&Text::new(
-                format!("{label} (n={})", b.runs),
-                (34, y - 8),
-                ("sans-serif", 14).into_font(),
-            ))?;
-        }
-        legend.draw(&Text::new(
-            "mean ± std over seeds",
-            (4, 50 + 24 * f.series.len() as i32 + 4),
-            ("sans-serif", 12).into_font().color(&RGBColor(90, 90, 90)),
-        ))?;
+        let entries: Vec<(String, RGBColor)> = f
+            .series
+            .iter()
+            .enumerate()
+            .map(|(i, (label, b))| {
+                (
+                    format!("{label} (n={})", b.runs),
+                    PALETTE[i % PALETTE.len()],
+                )
+            })
+            .collect();
+        draw_legend(&legend, &entries, Some("mean ± std over seeds"))?;
         Ok(())
     }
 }
