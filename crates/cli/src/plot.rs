@@ -460,3 +460,26 @@ impl Figure for BandFigure<'_> {
         Ok(())
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::tick;
+
+    #[test]
+    fn tick_labels_carry_no_float_noise() {
+        let cases = [
+            (200_000.0, "200k"),
+            (1500.0, "1.5k"),
+            (-1200.0, "-1.2k"),
+            (1_500_000.0, "1.5M"),
+            (-120.0, "-120"),
+            (12.5, "12.5"),
+            (0.25, "0.25"),
+            (0.0, "0"),
+            (1000.0, "1k"),
+        ];
+        for (v, want) in cases {
+            assert_eq!(tick(v), want, "{v}");
+        }
+    }
+}

@@ -971,3 +971,51 @@ pub fn report(m: &Manifest<Task>, s: &PaperSettings) -> Result<PaperReport> {
         claims,
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn ci(lo: f64, hi: f64) -> Estimate {
+        Estimate {
+            value: (lo + hi) / 2.0,
+            lo,
+            hi,
+        }
+    }
+
+    #[test]
+    fn verdicts_follow_the_confidence_interval_and_the_margin() {
+        use Verdict::*;
+        assert_eq!(Verdict::of(Expect::Better, ci(0.1, 2.0), 1.0), Reproduced);
+        assert_eq!(
+            Verdict::of(Expect::Better, ci(-0.1, 2.0), 1.0),
+            Inconclusive
+        );
+        assert_eq!(
+            Verdict::of(Expect::Better, ci(-2.0, -0.1), 1.0),
+            NotReproduced
+        );
+        assert_eq!(
+            Verdict::of(Expect::NotWorse, ci(-0.5, 3.0), 1.0),
+            Reproduced
+        );
+        assert_eq!(
+            Verdict::of(Expect::NotWorse, ci(-1.5, 3.0), 1.0),
+            Inconclusive
+        );
+        assert_eq!(
+            Verdict::of(Expect::NotWorse, ci(-3.0, -1.5), 1.0),
+            NotReproduced
+        );
+        assert_eq!(Verdict::of(Expect::Similar, ci(-0.5, 0.5), 1.0), Reproduced);
+        assert_eq!(
+            Verdict::of(Expect::Similar, ci(-0.5, 1.5), 1.0),
+            Inconclusive
+        );
+        assert_eq!(
+            Verdict::of(Expect::Similar, ci(1.5, 3.0), 1.0),
+            NotReproduced
+        );
+    }
+}
