@@ -120,10 +120,9 @@ impl Figure for KeyDoorScatter {
             .y_desc("φ₂")
             .label_style(("sans-serif", 13))
             .draw()?;
-        for (has_key, color, label) in [
-            (false, RGBColor(31, 119, 180), "no key"),
-            (true, RGBColor(214, 39, 40), "has key"),
-        ] {
+        for (has_key, color, label) in
+            [(false, PALETTE[0], "no key"), (true, PALETTE[1], "has key")]
+        {
             chart
                 .draw_series(
                     self.points
@@ -186,22 +185,50 @@ impl Figure for Heatmap {
             .map(|c| c.2)
             .fold(0.0f32, f32::max)
             .max(1e-6);
-        let mut chart = ChartBuilder::on(area)
-            .caption(&self.title, ("sans-serif", 20))
+        let (w, _) = area.dim_in_pixel();
+        let (plot, bar) = area.split_horizontally(w.saturating_sub(110));
+        let mut chart = ChartBuilder::on(&plot)
+            .caption(&self.title, ("sans-serif", 18))
             .margin(15)
-            .x_label_area_size(30)
-            .y_label_area_size(35)
+            .x_label_area_size(40)
+            .y_label_area_size(45)
             .build_cartesian_2d(0f32..self.width as f32, self.height as f32..0f32)?;
         chart
             .configure_mesh()
             .disable_mesh()
-            .label_style(("sans-serif", 12))
+            .x_desc("x (cell)")
+            .y_desc("y (cell)")
+            .x_label_formatter(&|x| tick(f64::from(*x)))
+            .y_label_formatter(&|y| tick(f64::from(*y)))
+            .label_style(("sans-serif", 13))
+            .axis_desc_style(("sans-serif", 14))
             .draw()?;
         chart.draw_series(self.cells.iter().map(|&(x, y, d)| {
             Rectangle::new(
                 [(x as f32, y as f32), (x as f32 + 1.0, y as f32 + 1.0)],
                 ramp(d / max).filled(),
             )
+        }))?;
+        // The colour bar: the ramp from 0 (bottom) to the largest distance (top).
+        let mut cbar = ChartBuilder::on(&bar)
+            .margin_top(60)
+            .margin_bottom(55)
+            .margin_right(10)
+            .y_label_area_size(45)
+            .build_cartesian_2d(0f32..1f32, 0f32..max)?;
+        cbar.configure_mesh()
+            .disable_mesh()
+            .disable_x_axis()
+            .y_desc("learned distance d̂")
+            .y_labels(6)
+            .y_label_formatter(&|v| tick(f64::from(*v)))
+            .label_style(("sans-serif", 12))
+            .axis_desc_style(("sans-serif", 13))
+            .draw()?;
+        let n = 100;
+        cbar.draw_series((0..n).map(|k| {
+            let (a, b) = (k as f32 / n as f32, (k + 1) as f32 / n as f32);
+            Rectangle::new([(0.0, a * max), (1.0, b * max)], ramp(a).filled())
         }))?;
         let (gx, gy) = self.goal;
         chart.draw_series(std::iter::once(Cross::new(
@@ -277,4 +304,182 @@ pub fn run(args: &PlotArgs) -> anyhow::Result<()> {
     }
     println!("wrote {}", args.out.display());
     Ok(())
+}
+
+/// The one style of the suite's figures: the Okabe–Ito colour-blind-safe palette (Okabe &
+/// Ito 2008, "Color Universal Design"), black first omitted so every colour reads on
+/// white.
+pub const PALETTE: [RGBColor; 7] = [
+    RGBColor(0, 114, 178),   // blue
+    RGBColor(213, 94, 0),    // vermillion
+    RGBColor(0, 158, 115),   // bluish green
+    RGBColor(230, 159, 0),   // orange
+    RGBColor(204, 121, 167), // reddish purple
+    RGBColor(86, 180, 233),  // sky blue
+    RGBColor(240, 228, 66),  // yellow
+];
+
+/// A tick label without float noise: `200k`, `1.5M`, `-120`, `0.25`.
+pub fn tick(v: f64) -> String {
+    let trim = |s: String| {
+        if s.contains('.') {
+            s.trim_end_matches('0').trim_end_matches('.').to_string()
+        } else {
+            s
+        }
+    };
+    let a = v.abs();
+    if a >= 1e6 {
+        format!("{}M", trim(format!("{:.2}", v / 1e6)))
+    } else if a >= 1e3 {
+        format!("{}k", trim(format!("{:.1}", v / 1e3)))
+    } else if a >= 100.0 || a == 0.0 {
+        format!("{v:.0}")
+    } else if a >= 1.0 {
+        trim(format!("{v:.2}"))
+    } else {
+        trim(format!("{v:.3}"))
+    }
+}
+
+/// Split `area` into the plot and a legend column of `width` pixels on its right.
+pub fn with_legend_column<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    width: u32,
+) -> (DrawingArea<DB, Shift>, DrawingArea<DB, Shift>) {
+    let (w, _) = area.dim_in_pixel();
+    area.split_horizontally(w.saturating_sub(width))
+}
+
+/// Draw a legend (a coloured line and a label per entry) into its own column, where it
+/// cannot cover a curve.
+pub fn draw_legend<DB: DrawingBackend>(
+    column: &DrawingArea<DB, Shift>,
+    entries: &[(String, RGBColor)],
+    note: Option<&str>,
+) -> anyhow::Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    for (i, (label, color)) in entries.iter().enumerate() {
+        let y = 50 + 24 * i as i32;
+        column.draw(&PathElement::new(
+            vec![(4, y), (28, y)],
+            color.stroke_width(3),
+        ))?;
+        column.draw(&Text::new(
+            label.clone(),
+            (34, y - 8),
+            ("sans-serif", 14).into_font(),
+        ))?;
+    }
+    if let Some(note) = note {
+        column.draw(&Text::new(
+            note.to_string(),
+            (4, 50 + 24 * entries.len() as i32 + 4),
+            ("sans-serif", 12).into_font().color(&RGBColor(90, 90, 90)),
+        ))?;
+    }
+    Ok(())
+}
+
+/// Mean ± std bands of several methods against env steps, the legend in its own column
+/// to the right of the plot so it never covers a curve.
+pub struct BandFigure<'a>(pub &'a mad::experiment::paper::FigureData);
+
+impl Figure for BandFigure<'_> {
+    fn draw<DB: DrawingBackend>(&self, area: &DrawingArea<DB, Shift>) -> anyhow::Result<()>
+    where
+        DB::ErrorType: 'static,
+    {
+        let f = self.0;
+        let (plot, legend) = with_legend_column(area, 170);
+        let bands = || f.series.iter().map(|(_, b)| b);
+        let x1 = bands()
+            .flat_map(|b| b.x.iter().copied())
+            .fold(1.0f64, f64::max);
+        let (mut y0, mut y1) = (f64::MAX, f64::MIN);
+        for b in bands() {
+            for i in 0..b.x.len() {
+                if b.mean[i].is_finite() {
+                    y0 = y0.min(b.mean[i] - b.std[i]);
+                    y1 = y1.max(b.mean[i] + b.std[i]);
+                }
+            }
+        }
+        if y0 > y1 {
+            (y0, y1) = (0.0, 1.0);
+        }
+        let pad = 0.05 * (y1 - y0).max(1e-6);
+        let mut chart = ChartBuilder::on(&plot)
+            .caption(&f.title, ("sans-serif", 18))
+            .margin(12)
+            .x_label_area_size(40)
+            .y_label_area_size(60)
+            .build_cartesian_2d(0f64..x1, (y0 - pad)..(y1 + pad))?;
+        chart
+            .configure_mesh()
+            .x_desc(f.x_label.as_str())
+            .y_desc(f.y_label.as_str())
+            .x_labels(6)
+            .y_labels(6)
+            .x_label_formatter(&|x| tick(*x))
+            .y_label_formatter(&|y| tick(*y))
+            .light_line_style(RGBColor(235, 235, 235))
+            .label_style(("sans-serif", 13))
+            .axis_desc_style(("sans-serif", 14))
+            .draw()?;
+        for (i, (_, b)) in f.series.iter().enumerate() {
+            let color = PALETTE[i % PALETTE.len()];
+            let upper = (0..b.x.len()).map(|k| (b.x[k], b.mean[k] + b.std[k]));
+            let lower = (0..b.x.len()).rev().map(|k| (b.x[k], b.mean[k] - b.std[k]));
+            chart.draw_series(std::iter::once(Polygon::new(
+                upper.chain(lower).collect::<Vec<_>>(),
+                color.mix(0.18).filled(),
+            )))?;
+        }
+        for (i, (_, b)) in f.series.iter().enumerate() {
+            let color = PALETTE[i % PALETTE.len()];
+            chart.draw_series(LineSeries::new(
+                b.x.iter().copied().zip(b.mean.iter().copied()),
+                color.stroke_width(2),
+            ))?;
+        }
+        let entries: Vec<(String, RGBColor)> = f
+            .series
+            .iter()
+            .enumerate()
+            .map(|(i, (label, b))| {
+                (
+                    format!("{label} (n={})", b.runs),
+                    PALETTE[i % PALETTE.len()],
+                )
+            })
+            .collect();
+        draw_legend(&legend, &entries, Some("mean ± std over seeds"))?;
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::tick;
+
+    #[test]
+    fn tick_labels_carry_no_float_noise() {
+        let cases = [
+            (200_000.0, "200k"),
+            (1500.0, "1.5k"),
+            (-1200.0, "-1.2k"),
+            (1_500_000.0, "1.5M"),
+            (-120.0, "-120"),
+            (12.5, "12.5"),
+            (0.25, "0.25"),
+            (0.0, "0"),
+            (1000.0, "1k"),
+        ];
+        for (v, want) in cases {
+            assert_eq!(tick(v), want, "{v}");
+        }
+    }
 }

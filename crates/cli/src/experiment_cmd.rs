@@ -1,0 +1,188 @@
+//! `mad experiment ...`: write an experiment's manifest, print its plan, and run it
+//! locally (`mad sweep local`'s executor), or leave it for another executor.
+
+use crate::sweep_cmd;
+use clap::{Args, Subcommand};
+use mad::experiment::execute::{estimate_wall_secs, status, RunState};
+use mad::experiment::paper::{PaperSettings, Verdict, REPORT_FILE, SETTINGS_FILE};
+use mad::experiment::{Manifest, Task};
+use std::path::PathBuf;
+
+#[derive(Debug, Subcommand)]
+pub enum ExperimentCommand {
+    /// The offline chain on GridWorld-v1 in seconds (collect → φ → ρ, GCSL → eval): a check
+    /// of the sweep machinery and of a cluster.
+    Smoke(SmokeArgs),
+    /// The paper's Table 1, Fig. 3 and Fig. 4 over seeds, with one report (report.md).
+    Paper(PaperArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct PaperArgs {
+    /// The suite directory (manifest.jsonl, every run, figures/, report.md).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Seeds (default: 10, the paper's; 2 with --quick).
+    #[arg(long)]
+    pub seeds: Option<usize>,
+    /// Runs at once (each a process on one core).
+    #[arg(long, default_value_t = 2)]
+    pub jobs: usize,
+    /// The same report with fewer seeds and steps, for a first look in minutes.
+    #[arg(long)]
+    pub quick: bool,
+    /// Write the manifest and print the plan, but run nothing (for `mad sweep slurm`,
+    /// whose aggregation job writes the report).
+    #[arg(long)]
+    pub no_run: bool,
+}
+
+#[derive(Debug, Args)]
+pub struct SmokeArgs {
+    /// The sweep directory (its manifest.jsonl is written there).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Seeds (one chain each).
+    #[arg(long, default_value_t = 2)]
+    pub seeds: usize,
+    /// Runs at once.
+    #[arg(long, default_value_t = 2)]
+    pub jobs: usize,
+    /// Write the manifest and print the plan, but run nothing (for `mad sweep slurm`).
+    #[arg(long)]
+    pub no_run: bool,
+}
+
+pub fn run(cmd: &ExperimentCommand) -> anyhow::Result<()> {
+    match cmd {
+        ExperimentCommand::Smoke(a) => {
+            anyhow::ensure!(a.seeds >= 1, "--seeds must be at least 1");
+            let m = mad::experiment::suite::smoke(&a.out, a.seeds)?;
+            start(&m, a.jobs, a.no_run)
+        }
+        ExperimentCommand::Paper(a) => paper(a),
+    }
+}
+
+fn paper(a: &PaperArgs) -> anyhow::Result<()> {
+    let t0 = std::time::Instant::now();
+    let settings = match (a.quick, a.seeds) {
+        (true, s) => PaperSettings::quick(s.unwrap_or(2)),
+        (false, s) => PaperSettings::full(s.unwrap_or(10)),
+    };
+    anyhow::ensure!(settings.seeds >= 1, "--seeds must be at least 1");
+    let m = mad::experiment::paper::manifest(&a.out, &settings)?;
+    let file = a.out.join(SETTINGS_FILE);
+    if file.exists() {
+        let old: PaperSettings = mad::io::read_json(&file)?;
+        anyhow::ensure!(
+            old == settings,
+            "{} holds a suite with other settings ({} seeds{}); use another --out",
+            a.out.display(),
+            old.seeds,
+            if old.quick { ", --quick" } else { "" }
+        );
+    }
+    mad::io::create_dir(&a.out)?;
+    mad::io::write_json(&file, &settings)?;
+    start(&m, a.jobs, a.no_run)?;
+    if !a.no_run {
+        write_report(&m, &settings)?;
+        println!(
+            "the suite took {} on this machine (this invocation)",
+            sweep_cmd::hms(t0.elapsed().as_secs_f64())
+        );
+    }
+    Ok(())
+}
+
+/// The paper suite's report and figures, if `m` is one (its settings file is there).
+pub fn report_if_paper(m: &Manifest<Task>) -> anyhow::Result<()> {
+    let file = m.root.join(SETTINGS_FILE);
+    if file.exists() {
+        let settings: PaperSettings = mad::io::read_json(&file)?;
+        write_report(m, &settings)?;
+    }
+    Ok(())
+}
+
+fn write_report(m: &Manifest<Task>, settings: &PaperSettings) -> anyhow::Result<()> {
+    let report = mad::experiment::paper::report(m, settings)?;
+    let figures = m.root.join("figures");
+    mad::io::create_dir(&figures)?;
+    for f in &report.figures {
+        for ext in ["png", "svg"] {
+            crate::plot::render_figure(
+                &figures.join(format!("{}.{ext}", f.file)),
+                (960, 540),
+                &crate::plot::BandFigure(f),
+            )?;
+        }
+    }
+    let path = m.root.join(REPORT_FILE);
+    mad::io::write_atomic(&path, report.markdown.as_bytes())?;
+    let count = |v: Verdict| report.claims.iter().filter(|c| c.verdict == v).count();
+    println!(
+        "wrote {} ({} figures as PNG and SVG in {}): {} claims, {} reproduced, {} not reproduced, {} inconclusive",
+        path.display(),
+        report.figures.len(),
+        figures.display(),
+        report.claims.len(),
+        count(Verdict::Reproduced),
+        count(Verdict::NotReproduced),
+        count(Verdict::Inconclusive)
+    );
+    Ok(())
+}
+
+/// Write the manifest (refusing one that differs from what is there), print the plan, and
+/// run it unless `no_run`.
+pub fn start(m: &Manifest<Task>, jobs: usize, no_run: bool) -> anyhow::Result<()> {
+    let path = m.path();
+    if path.exists() {
+        let old: Manifest<Task> = Manifest::read(&path)?;
+        anyhow::ensure!(
+            old.runs == m.runs,
+            "{} holds the manifest of another experiment (other settings); use another --out",
+            path.display()
+        );
+    } else {
+        m.write()?;
+    }
+    let states = status(m)?;
+    let finished: Vec<bool> = states
+        .iter()
+        .map(|s| matches!(s, RunState::Done(_)))
+        .collect();
+    println!("plan: {} ({} runs)", path.display(), m.len());
+    for (k, (first, last)) in m.stages().into_iter().enumerate() {
+        let runs = &m.runs[first..=last];
+        let secs: f64 = runs
+            .iter()
+            .map(|r| mad::experiment::Job::estimate_secs(&r.task))
+            .sum();
+        let done = finished[first..=last].iter().filter(|&&f| f).count();
+        println!(
+            "  stage {k}: runs {first}-{last} ({} runs, {done} finished), about {} of run time, e.g. {}",
+            runs.len(),
+            sweep_cmd::hms(secs),
+            mad::experiment::Job::label(&runs[0].task)
+        );
+    }
+    println!(
+        "estimated wall time left on {jobs} jobs: {}",
+        sweep_cmd::hms(estimate_wall_secs(m, &finished, jobs))
+    );
+    if no_run {
+        println!(
+            "not running; run it with `mad sweep local {} --jobs {jobs}` or `mad sweep slurm {}`",
+            path.display(),
+            path.display()
+        );
+        return Ok(());
+    }
+    sweep_cmd::local(m, &path, jobs)?;
+    let rows = mad::experiment::execute::aggregate(m)?;
+    println!("aggregated {} finished runs", rows.len());
+    Ok(())
+}
