@@ -9,11 +9,11 @@ env = mad.make("MountainCar-v0")                      # a gymnasium.Env, bit-fai
 data = mad.Dataset.load("runs/mc.npz")                # the paper's Table 1 dataset, numpy arrays
 print(data.info())                                    # trajectories, transitions, average and max reward
 
-phi = mad.train_embedding(data, "runs/py/phi", schedule={"steps": 20_000}, overwrite=True)  # or mad.Embedding.load(dir)
+phi = mad.train_embedding(data, "runs/py/phi", preset="quick", schedule={"steps": 20_000}, overwrite=True)  # or mad.Embedding.load(dir)
 z = phi.encode(data.observations[:3])                 # float32 [3, 64]
 print(phi.distance(data.observations[:3], env.fixed_goal))  # d̂ to the flag, in steps
 
-rho = mad.train_dynamics(data, phi, "runs/py/rho", preset="quick", overwrite=True)
+rho = mad.train_dynamics(data, phi, "runs/py/rho", preset="quick", schedule={"steps": 3000}, overwrite=True)
 plan = mad.PlanDist(phi, rho)                         # Algorithm 1: N = 20, H = 5
 obs, _ = env.reset(seed=0)
 print("first action:", plan.act(obs, env.fixed_goal))
