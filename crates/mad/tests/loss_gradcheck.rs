@@ -78,3 +78,32 @@ fn last_bias_of_a_pair_batch_gets_an_exactly_zero_gradient() {
             .any(|&v| v != 0.0));
     }
 }
+
+#[test]
+fn qrl_loss_gradients() {
+    use mad::embedding::objective::qrl::{qrl_loss, QrlConfig};
+    let mut rng = Rng::seed_from_u64(12);
+    // A small offset keeps the push's sigmoid away from saturation, so both terms and
+    // both kinds of row (the transition's end and the random pair's goal) carry gradient.
+    let config = QrlConfig {
+        push_offset: 3.0,
+        push_beta: 0.7,
+        ..QrlConfig::default()
+    };
+    for b in [1usize, 2, 5] {
+        let phi = random_matrix(2 * b, 3, &mut rng);
+        for distance in [Distance::L1, Distance::L2] {
+            let mut dist = vec![0.0; b];
+            let mut g = Matrix::zeros(0, 0);
+            let v = qrl_loss(&phi, distance, 0.8, &config, &mut dist, &mut g);
+            assert!(
+                v.constraint > 0.0,
+                "batch {b}: no transition violates d̂ ≤ 1"
+            );
+            check_loss(&format!("qrl {distance:?} batch {b}"), &phi, |x, g| {
+                let mut dist = vec![0.0; b];
+                qrl_loss(x, distance, 0.8, &config, &mut dist, g).loss
+            });
+        }
+    }
+}

@@ -9,6 +9,7 @@
 //!
 //! * [`distance`]: the distance head D(φ(s), φ(g)) (L1, the paper's; L2; p-norms);
 //! * [`loss`]: the paper's objective and the violation that prioritizes pairs;
+//! * [`objective`]: what φ is trained to minimise, one module each (the paper's, QRL's);
 //! * [`train`]: the training loop with checkpoints and exact resume;
 //! * [`eval`]: distance-quality figures against the exact MAD of [`mad_envs::oracle`].
 //!
@@ -20,6 +21,7 @@
 pub mod distance;
 pub mod eval;
 pub mod loss;
+pub mod objective;
 pub mod train;
 
 use crate::data::pair_sampler::SamplerConfig;
@@ -28,6 +30,7 @@ use crate::nn::{Activation, AdamConfig, AdamKind, FrozenMlp, Init, Matrix, Mlp, 
 use crate::run::Schedule;
 pub use distance::Distance;
 use loss::Reduction;
+pub use objective::Objective;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -59,6 +62,9 @@ pub struct EmbeddingConfig {
     pub input_normalization: InputNormalization,
     /// The distance head d̂ (paper: L1).
     pub distance: Distance,
+    /// What φ is trained to minimise (paper: eq. relaxed_pf; files without it read as that).
+    #[serde(default)]
+    pub objective: Objective,
     /// Weight c of the upper-bound penalty (paper: 1).
     pub penalty_weight: f64,
     /// Only pairs with d ≤ window (`None`: all pairs).
@@ -96,6 +102,7 @@ impl EmbeddingConfig {
             init: Init::PytorchDefault,
             input_normalization: InputNormalization::None,
             distance: Distance::L1,
+            objective: Objective::Paper,
             penalty_weight: 1.0,
             window: None,
             sampler: SamplerConfig::paper(),
@@ -144,6 +151,7 @@ impl EmbeddingConfig {
             return Err(MadError::setting("embedding_dim", "must be at least 1"));
         }
         self.distance.validate(self.embedding_dim)?;
+        self.objective.validate()?;
         if !(self.penalty_weight.is_finite() && self.penalty_weight >= 0.0) {
             return Err(MadError::setting(
                 "penalty_weight",
@@ -336,5 +344,19 @@ pub fn normalize(spec: &EmbeddingSpec, x: &mut [f32]) {
         for ((v, m), s) in row.iter_mut().zip(&spec.input_mean).zip(&spec.input_std) {
             *v = (*v - m) / s;
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_config_from_before_objectives_reads_as_the_paper() {
+        let mut value = serde_json::to_value(EmbeddingConfig::preset(Preset::Paper)).unwrap();
+        value.as_object_mut().unwrap().remove("objective");
+        let old: EmbeddingConfig = serde_json::from_value(value).unwrap();
+        assert_eq!(old, EmbeddingConfig::preset(Preset::Paper));
+        assert_eq!(old.objective, Objective::Paper);
     }
 }

@@ -1,21 +1,23 @@
-//! Training φ: the paper's loop, top to bottom, with checkpoints and exact resume.
+//! Training φ: one loop, top to bottom, with checkpoints and exact resume.
 //!
-//! Each step draws a batch of pairs by prioritized replay, computes
+//! Each step the configured objective ([`super::objective`]) draws a batch of pairs, φ
+//! encodes them, the objective turns the codes into a loss and its gradient (reduced by
+//! the batch mean unless configured otherwise), one AdamW step follows, and the objective
+//! updates its own state from the batch. With the paper's objective (the default) that is
+//! the paper's loop: pairs by prioritized replay,
 //! `L = Σ w (d̂ − d)²/d² + c Σ max(0, d̂ − d)²/d²` (eq. relaxed_pf, IS weights on the first
-//! term, reduced by the batch mean unless configured otherwise), takes one AdamW step, and
-//! refreshes the sampled pairs' priorities from their upper-bound violations.
+//! term), and priorities refreshed from the pairs' upper-bound violations.
 //!
-//! Checkpoints ([`crate::run::checkpoint`]) hold φ (`phi`), its optimizer, the replay
-//! priorities, the sampling RNG and the step, so a resumed run ends with bit-identical
-//! weights to an uninterrupted one of the same seed and thread count.
+//! Checkpoints ([`crate::run::checkpoint`]) hold φ (`phi`), its optimizer, the objective's
+//! state (replay priorities, a Lagrange multiplier), the sampling RNG and the step, so a
+//! resumed run ends with bit-identical weights to an uninterrupted one of the same seed
+//! and thread count.
 
-use super::loss::{mad_loss, upper_bound_violation, Reduction};
+use super::loss::Reduction;
+use super::objective::{Batch, Sums};
 use super::{normalize, Embedding, EmbeddingConfig, EmbeddingSpec, InputNormalization};
-use crate::data::pair_sampler::{PairBatch, PairSampler};
-use crate::data::pairs::PairIndex;
 use crate::data::Dataset;
-use crate::error::{MadError, Result};
-use crate::nn::tensor_file::TensorRef;
+use crate::error::Result;
 use crate::nn::{split_even, Adam, DataParallel, InputGrad, Matrix, Mlp};
 use crate::run::checkpoint::{self, take_rng, write_config, Checkpoint, LoopState};
 use crate::run::{MetricsLog, MetricsRow, RunDir};
@@ -31,18 +33,22 @@ pub struct EmbeddingMetrics {
     /// objective + penalty.
     #[serde(rename = "train/loss")]
     pub loss: f64,
-    /// The first term of eq. (relaxed_pf).
+    /// The objective's main term: the first term of eq. (relaxed_pf) for the paper, the
+    /// push for QRL.
     #[serde(rename = "train/objective")]
     pub objective: f64,
-    /// The upper-bound penalty.
+    /// The constraint's term: the upper-bound penalty for the paper, λ·relu(d̂ − 1)² for QRL.
     #[serde(rename = "train/penalty")]
     pub penalty: f64,
-    /// Fraction of sampled pairs with d̂ > d.
+    /// Fraction of sampled pairs over their bound (the paper: d̂ > d; QRL: d̂ > 1).
     #[serde(rename = "train/violation_rate")]
     pub violation_rate: f64,
-    /// Mean replay priority over all pairs.
+    /// Mean replay priority over all pairs (objectives that replay by priority).
     #[serde(rename = "train/mean_priority")]
-    pub mean_priority: f64,
+    pub mean_priority: Option<f64>,
+    /// The Lagrange multiplier λ (objectives that have one).
+    #[serde(rename = "train/multiplier", default)]
+    pub multiplier: Option<f64>,
 }
 
 impl MetricsRow for EmbeddingMetrics {
@@ -77,21 +83,13 @@ pub struct TrainSummary {
     pub anchor_priorities: bool,
 }
 
-/// One worker's share of a batch: pairs laid out as `[s_i; s′_i]` rows of its block.
+/// One worker's share of a batch: pairs laid out as `[from_i; to_i]` rows of its block.
 struct Worker {
     x: Matrix<f32>,
     d: Vec<f32>,
     w: Vec<f32>,
     dist: Vec<f32>,
     grad: Matrix<f32>,
-}
-
-/// Sums over one worker's pairs.
-#[derive(Debug, Clone, Copy, Default)]
-struct Sums {
-    objective: f64,
-    penalty: f64,
-    violations: f64,
 }
 
 /// Train an embedding of `dataset` into `run`. A resuming run continues from the latest
@@ -106,16 +104,8 @@ pub fn train(
     config.validate()?;
     let schedule = config.schedule;
     let obs_dim = dataset.obs_dim();
-    let index = PairIndex::new(dataset, config.window);
-    if index.is_empty() {
-        return Err(MadError::input(
-            "the dataset",
-            "has no pairs to train on (every trajectory needs at least one transition)",
-        ));
-    }
-    let n_pairs = index.len();
-    let mut sampler = PairSampler::new(index, config.sampler);
-    let anchor_priorities = sampler.uses_anchor_priorities();
+    let mut objective = config.objective.start(dataset, config)?;
+    let (n_pairs, anchor_priorities) = (objective.n_pairs(), objective.anchor_priorities());
 
     // Inputs: raw, or standardized with the dataset's statistics.
     let (input_mean, input_std) = match config.input_normalization {
@@ -153,10 +143,7 @@ pub fn train(
         let (mut saved, mut state) = checkpoint::resume(out_dir, seed, config)?;
         saved.load_module("phi", &mut phi.master)?;
         saved.load_optimizer("phi", &mut optimizer, &phi.master)?;
-        let priorities = saved.take_f32("priorities")?;
-        sampler
-            .set_priorities(&priorities)
-            .map_err(|reason| MadError::bad_file(saved.dir(), reason))?;
+        objective.restore(&mut saved)?;
         rng = take_rng(&mut state, saved.dir(), "buffer")?;
         start_step = state.step;
         metrics = MetricsLog::resume(&metrics_path, start_step)?;
@@ -175,72 +162,59 @@ pub fn train(
             grad: Matrix::zeros(0, 0),
         })
         .collect();
-    let mut batch = PairBatch::default();
-    let mut violations = vec![0.0f32; batch_size];
+    let mut batch = Batch::default();
+    let mut dist = vec![0.0f32; batch_size];
     let grad_scale = match config.reduction {
         Reduction::Mean => 1.0 / batch_size as f32,
         Reduction::Sum => 1.0,
     };
-    let (c, distance) = (config.penalty_weight as f32, config.distance);
     let mut interval = Sums::default();
     let mut interval_steps = 0usize;
     let mut last_loss = f64::NAN;
 
     for step in start_step..schedule.steps {
-        // Sample pairs (prioritized replay) and lay each worker's block out as [s; s′].
-        sampler.sample(&mut rng, batch_size, &mut batch);
+        // Sample pairs (the objective's way) and lay each worker's block out as [from; to].
+        objective.sample(&mut rng, batch_size, &mut batch);
         for (wk, block) in workers.iter_mut().zip(&blocks) {
             let n = block.len();
             for (j, b) in block.clone().enumerate() {
-                let p = batch.pairs[b];
+                let (from, to) = (batch.from[b], batch.to[b]);
                 wk.x.row_mut(j)
-                    .copy_from_slice(&observations[p.row_i * obs_dim..(p.row_i + 1) * obs_dim]);
+                    .copy_from_slice(&observations[from * obs_dim..(from + 1) * obs_dim]);
                 wk.x.row_mut(n + j)
-                    .copy_from_slice(&observations[p.row_j * obs_dim..(p.row_j + 1) * obs_dim]);
-                wk.d[j] = p.trajectory_distance as f32;
-                wk.w[j] = batch.weights[b];
+                    .copy_from_slice(&observations[to * obs_dim..(to + 1) * obs_dim]);
+                wk.d[j] = batch.target[b];
+                wk.w[j] = batch.weight[b];
             }
         }
 
-        // Learn: eq. (relaxed_pf) on each block, gradients summed, one AdamW step.
+        // Learn: the objective's loss on each block, gradients summed, one AdamW step.
+        let run_objective = &*objective;
         let sums = phi.gradients(&mut workers, |net, wk| {
             let z = net.forward(&wk.x);
-            let v = mad_loss(
-                z,
-                &wk.d,
-                Some(&wk.w),
-                c,
-                distance,
-                Reduction::Sum,
-                &mut wk.dist,
-                &mut wk.grad,
-            );
+            let v = run_objective.loss(z, &wk.d, &wk.w, &mut wk.dist, &mut wk.grad);
             net.backward_with(InputGrad::Skip, |g| {
                 for (o, &x) in g.as_mut_slice().iter_mut().zip(wk.grad.as_slice()) {
                     *o = x * grad_scale;
                 }
             });
-            Sums {
-                objective: f64::from(v.objective),
-                penalty: f64::from(v.penalty),
-                violations: v.violation_rate * wk.d.len() as f64,
-            }
+            v
         });
         optimizer.step(&mut phi.master);
 
-        // Refresh the sampled pairs' priorities from how much they violate the bound.
+        // Update the objective's state (priorities, multiplier) from the batch.
         for (wk, block) in workers.iter().zip(&blocks) {
-            for (j, b) in block.clone().enumerate() {
-                violations[b] = upper_bound_violation(wk.dist[j], wk.d[j]);
-            }
+            dist[block.clone()].copy_from_slice(&wk.dist);
         }
-        sampler.update(&mut batch, &violations);
-
-        // Log.
+        let mut step_sums = Sums::default();
         for s in &sums {
-            interval.objective += s.objective;
-            interval.penalty += s.penalty;
-            interval.violations += s.violations;
+            step_sums += *s;
+        }
+        objective.update(&batch, &dist, &step_sums);
+
+        // Log (worker by worker, in the order the sums have always been taken).
+        for s in &sums {
+            interval += *s;
         }
         interval_steps += 1;
         let done = step + 1;
@@ -250,15 +224,16 @@ pub fn train(
                 Reduction::Mean => 1.0 / pairs,
                 Reduction::Sum => 1.0 / interval_steps as f64,
             };
-            let (objective, penalty) = (interval.objective * norm, interval.penalty * norm);
-            last_loss = objective + penalty;
+            let (objective_term, penalty) = (interval.objective * norm, interval.penalty * norm);
+            last_loss = objective_term + penalty;
             metrics.push(EmbeddingMetrics {
                 step: done,
                 loss: last_loss,
-                objective,
+                objective: objective_term,
                 penalty,
                 violation_rate: interval.violations / pairs,
-                mean_priority: sampler.mean_priority(),
+                mean_priority: objective.mean_priority(),
+                multiplier: objective.multiplier(),
             });
             (interval, interval_steps) = (Sums::default(), 0);
             on_progress(Progress {
@@ -275,11 +250,13 @@ pub fn train(
                 config: config.clone(),
                 rngs: BTreeMap::from([("buffer".to_string(), rng.clone())]),
             };
-            Checkpoint::new()
+            let mut ckpt = Checkpoint::new()
                 .module("phi", &phi.master)
-                .optimizer("phi", &optimizer)
-                .buffer("priorities", TensorRef::F32(sampler.priorities()))
-                .save(out_dir, done, &state)?;
+                .optimizer("phi", &optimizer);
+            for (name, data) in objective.buffers() {
+                ckpt = ckpt.buffer(name, data);
+            }
+            ckpt.save(out_dir, done, &state)?;
         }
     }
 

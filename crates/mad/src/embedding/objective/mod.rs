@@ -1,0 +1,191 @@
+//! What φ is trained to minimise: one module per objective, one interface between them
+//! and the training loop ([`crate::embedding::train`]).
+//!
+//! * [`paper`]: the paper's eq. (relaxed_pf) on trajectory pairs drawn by prioritized
+//!   replay (Steccanella & Jonsson 2022), the default and the baseline;
+//! * [`qrl`]: QRL's constrained objective (Wang, Torralba, Isola & Zhang, ICML 2023,
+//!   "Optimal Goal-Reaching Reinforcement Learning via Quasimetric Learning"): push random
+//!   pairs apart subject to d̂ ≤ 1 on every one-step transition, with a dual-ascent
+//!   Lagrange multiplier. It needs no pair of states to share a trajectory.
+//!
+//! Every objective sees a step the same way: it draws a batch of `(from, to)` dataset rows
+//! ([`ObjectiveRun::sample`]), the loop encodes them as `[φ(from); φ(to)]` per worker, the
+//! objective turns each worker's codes into a loss and ∂loss/∂φ ([`ObjectiveRun::loss`],
+//! summed over the worker's pairs, the loop scales by 1/batch), and after the optimizer's
+//! step it updates its own state from what the batch showed ([`ObjectiveRun::update`]:
+//! replay priorities, a Lagrange multiplier). Its state goes into the run's checkpoints.
+//!
+//! A new objective is one file here, one variant of [`Objective`] and one arm of
+//! [`Objective::start`].
+
+pub mod paper;
+pub mod qrl;
+
+use super::EmbeddingConfig;
+use crate::data::Dataset;
+use crate::error::Result;
+use crate::nn::tensor_file::TensorRef;
+use crate::nn::Matrix;
+use crate::run::checkpoint::SavedCheckpoint;
+use mad_envs::Rng;
+use serde::{Deserialize, Serialize};
+
+/// Which objective trains φ. Config files from before this setting existed read as
+/// [`Objective::Paper`].
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum Objective {
+    /// The paper's eq. (relaxed_pf) with the top-level `penalty_weight`, `window`,
+    /// `sampler` and `reduction` settings.
+    #[default]
+    Paper,
+    /// QRL's push-apart objective under one-step constraints ([`qrl::QrlConfig`]); the
+    /// paper-only settings (`penalty_weight`, `window`, `sampler`, `reduction`) are unused.
+    Qrl(qrl::QrlConfig),
+}
+
+impl Objective {
+    /// Check the objective's own settings.
+    pub fn validate(&self) -> Result<()> {
+        match self {
+            Objective::Paper => Ok(()),
+            Objective::Qrl(q) => q.validate(),
+        }
+    }
+
+    /// The objective's state for a run of `config` on `dataset`.
+    pub fn start(
+        &self,
+        dataset: &Dataset,
+        config: &EmbeddingConfig,
+    ) -> Result<Box<dyn ObjectiveRun>> {
+        Ok(match self {
+            Objective::Paper => Box::new(paper::PaperRun::new(dataset, config)?),
+            Objective::Qrl(q) => Box::new(qrl::QrlRun::new(dataset, config.distance, *q)?),
+        })
+    }
+
+    /// A short name for tables and logs.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Objective::Paper => "paper",
+            Objective::Qrl(_) => "qrl",
+        }
+    }
+}
+
+/// One step's pairs: dataset rows, and what each objective attaches to them.
+#[derive(Debug, Clone, Default)]
+pub struct Batch {
+    /// Dataset row of each pair's first state (`from`).
+    pub from: Vec<usize>,
+    /// Dataset row of each pair's second state (`to`).
+    pub to: Vec<usize>,
+    /// A per-pair target (the paper: the trajectory distance; QRL: unused, 1).
+    pub target: Vec<f32>,
+    /// A per-pair importance weight (1 where the objective has none).
+    pub weight: Vec<f32>,
+}
+
+impl Batch {
+    /// Empty the batch, keeping its buffers.
+    pub fn clear(&mut self) {
+        self.from.clear();
+        self.to.clear();
+        self.target.clear();
+        self.weight.clear();
+    }
+
+    /// Number of pairs.
+    pub fn len(&self) -> usize {
+        self.from.len()
+    }
+
+    /// Whether it holds no pair.
+    pub fn is_empty(&self) -> bool {
+        self.from.is_empty()
+    }
+}
+
+/// Sums over one worker's pairs (the loop divides by the number of pairs to log means).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Sums {
+    /// The objective's main term (the paper: the fit Σ w (d̂ − d)²/d²; QRL: the push).
+    pub objective: f64,
+    /// The constraint's term (the paper: c Σ max(0, d̂ − d)²/d²; QRL: λ Σ relu(d̂ − 1)²).
+    pub penalty: f64,
+    /// Pairs that violate their bound (the paper: d̂ > d; QRL: d̂ > 1 on a transition).
+    pub violations: f64,
+    /// The unweighted constraint Σ relu(d̂ − 1)² (QRL's dual update; 0 for the paper).
+    pub constraint: f64,
+}
+
+impl std::ops::AddAssign for Sums {
+    fn add_assign(&mut self, o: Sums) {
+        self.objective += o.objective;
+        self.penalty += o.penalty;
+        self.violations += o.violations;
+        self.constraint += o.constraint;
+    }
+}
+
+/// An objective's side of the training loop (see the module docs).
+pub trait ObjectiveRun: Send + Sync {
+    /// Draw `batch_size` pairs into `batch` (cleared first).
+    fn sample(&mut self, rng: &mut Rng, batch_size: usize, batch: &mut Batch);
+
+    /// The loss of one worker's pairs, summed over them: `phi` holds `[φ(from); φ(to)]`
+    /// (`2n` rows) for the worker's `n` pairs, `target` and `weight` their batch entries.
+    /// Writes each pair's d̂(from, to) into `dist` and ∂loss/∂phi into `grad`.
+    fn loss(
+        &self,
+        phi: &Matrix<f32>,
+        target: &[f32],
+        weight: &[f32],
+        dist: &mut [f32],
+        grad: &mut Matrix<f32>,
+    ) -> Sums;
+
+    /// After the optimizer's step: update the objective's own state from the batch, every
+    /// pair's d̂ (`dist`, in batch order) and the sums over the whole batch.
+    fn update(&mut self, batch: &Batch, dist: &[f32], sums: &Sums);
+
+    /// The mean replay priority, where the objective replays by priority.
+    fn mean_priority(&self) -> Option<f64>;
+
+    /// The Lagrange multiplier, where the objective has one.
+    fn multiplier(&self) -> Option<f64>;
+
+    /// The state to checkpoint, by buffer name.
+    fn buffers(&self) -> Vec<(&'static str, TensorRef<'_>)>;
+
+    /// Restore the state [`ObjectiveRun::buffers`] saved.
+    fn restore(&mut self, saved: &mut SavedCheckpoint) -> Result<()>;
+
+    /// How many training pairs the data offers (the paper: trajectory pairs; QRL:
+    /// one-step transitions).
+    fn n_pairs(&self) -> u64;
+
+    /// Whether the paper's O(transitions) anchor approximation is used for priorities.
+    fn anchor_priorities(&self) -> bool;
+}
+
+/// The softplus with sharpness β, `(1/β) ln(1 + exp(β x))`, computed without overflow.
+pub fn softplus(x: f64, beta: f64) -> f64 {
+    let z = beta * x;
+    if z > 20.0 {
+        x
+    } else {
+        z.exp().ln_1p() / beta
+    }
+}
+
+/// The logistic function, d softplus(x, β)/dx at `β x`.
+pub fn sigmoid(z: f64) -> f64 {
+    if z >= 0.0 {
+        1.0 / (1.0 + (-z).exp())
+    } else {
+        let e = z.exp();
+        e / (1.0 + e)
+    }
+}

@@ -1,0 +1,184 @@
+//! The objectives beside the paper's, end to end on tiny graphs whose exact distances are
+//! known: QRL must recover the shortest-path distance itself (not a scaled copy), also
+//! between states no trajectory joins; its runs resume to identical weights; bad settings
+//! are refused.
+
+use mad::data::collect::{collect, CollectConfig};
+use mad::data::Dataset;
+use mad::embedding::eval::evaluate;
+use mad::embedding::objective::qrl::QrlConfig;
+use mad::embedding::train::train;
+use mad::embedding::{Embedding, EmbeddingConfig, Objective, Preset};
+use mad::envs::{Env, EnvId, GridMap, GridWorld, Rng, TimeLimit};
+use mad::policy::RandomPolicy;
+use mad::run::{Existing, RunDir, Schedule};
+use mad::MadError;
+use rand::SeedableRng;
+use std::path::PathBuf;
+
+fn tmp(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir()
+        .join(format!("mad-objective-test-{}", std::process::id()))
+        .join(name);
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+/// Random-policy data on the map `rows` (written to a file so `grid:PATH` works).
+fn grid_data(name: &str, rows: &[&str], episodes: usize, steps: usize) -> (EnvId, Dataset) {
+    let path = tmp(&format!("map-{name}")).join("map.txt");
+    std::fs::write(&path, rows.join("\n") + "\n").unwrap();
+    let id: EnvId = format!("grid:{}", path.display()).parse().unwrap();
+    let map = GridMap::from_file(&path).unwrap();
+    let mut env = TimeLimit::with_limit(GridWorld::from_map(id.name(), map), steps);
+    let mut policy = RandomPolicy::new(env.spec().action_space.clone());
+    let config = CollectConfig {
+        n_episodes: episodes,
+        max_steps: None,
+        seed: 0,
+    };
+    let data = collect(&mut env, &id.name(), &mut policy, config, |_, _| {}).unwrap();
+    (id, data)
+}
+
+fn qrl_config(steps: usize) -> EmbeddingConfig {
+    EmbeddingConfig {
+        hidden: vec![64, 64],
+        embedding_dim: 16,
+        batch_size: 128,
+        objective: Objective::Qrl(QrlConfig::default()),
+        optimizer: mad::nn::AdamConfig {
+            lr: 1e-3,
+            ..EmbeddingConfig::preset(Preset::Paper).optimizer
+        },
+        schedule: Schedule {
+            steps,
+            log_every: 50,
+            checkpoint_every: Some(500),
+            threads: 2,
+        },
+        ..EmbeddingConfig::preset(Preset::Quick)
+    }
+}
+
+/// A corridor folded into a snake: 17 cells, true distances up to 16, while cells of
+/// neighbouring arms are 2 apart in coordinates.
+const SNAKE: [&str; 5] = [".....", "####.", ".....", ".####", "....."];
+
+#[test]
+fn qrl_recovers_the_exact_distances_of_a_snake_corridor() {
+    // Trajectories of 12 steps: no pair more than 12 apart ever shares one, yet the
+    // distances up to 16 must come out right (the one-step constraints chain).
+    let (id, data) = grid_data("snake", &SNAKE, 60, 12);
+    // λ must climb to ~60 before d̂ ≤ 1 + ε holds on the corridor's edges; a faster
+    // multiplier than QRL's 1e-2 gets there in a test's budget.
+    let config = EmbeddingConfig {
+        objective: Objective::Qrl(QrlConfig {
+            multiplier_lr: 0.05,
+            ..QrlConfig::default()
+        }),
+        ..qrl_config(10_000)
+    };
+    let out = tmp("qrl-snake");
+    train(&data, &config, 1, RunDir::fresh(&out).unwrap(), |_| {}).unwrap();
+    let report = evaluate(
+        &mut Embedding::load(&out).unwrap(),
+        &id,
+        &mut Rng::seed_from_u64(0),
+    )
+    .unwrap();
+    let q = &report.learned;
+    assert!(q.spearman > 0.98, "{q:?}");
+    // The distance itself, not a scaled copy: d̂/d within 1 ± 0.1, errors under a step.
+    assert!((q.ratio_mean - 1.0).abs() < 0.1, "{q:?}");
+    assert!(q.mean_abs_error < 1.0, "{q:?}");
+    let far = q.bins.last().unwrap();
+    assert!(far.max_true >= 15, "{q:?}");
+    assert!(
+        (far.mean_pred - far.mean_true).abs() < 0.15 * far.mean_true,
+        "the farthest pairs (never in one trajectory) are off: {far:?}"
+    );
+    // The metrics show the multiplier and no priorities.
+    let metrics = std::fs::read_to_string(out.join("metrics.csv")).unwrap();
+    let last = metrics.lines().last().unwrap();
+    let cells: Vec<&str> = last.split(',').collect();
+    assert_eq!(cells.len(), 7, "{last}");
+    assert!(
+        cells[5].is_empty() && cells[6].parse::<f64>().unwrap() > 0.0,
+        "{last}"
+    );
+}
+
+#[test]
+fn a_resumed_qrl_run_ends_with_identical_weights() {
+    let (_, data) = grid_data("resume", &SNAKE, 10, 20);
+    let config = qrl_config(1000);
+    let straight = tmp("qrl-straight");
+    train(&data, &config, 5, RunDir::fresh(&straight).unwrap(), |_| {}).unwrap();
+    let resumed = tmp("qrl-resumed");
+    let killed = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        train(&data, &config, 5, RunDir::fresh(&resumed).unwrap(), |p| {
+            if p.step == 700 {
+                panic!("killed");
+            }
+        })
+    }));
+    assert!(killed.is_err());
+    let run = RunDir::open(&resumed, Existing::Resume).unwrap();
+    let summary = train(&data, &config, 5, run, |_| {}).unwrap();
+    assert_eq!(summary.resumed_from, 500);
+    assert_eq!(summary.n_pairs, data.n_transitions() as u64);
+    let a = std::fs::read(straight.join("weights.safetensors")).unwrap();
+    let b = std::fs::read(resumed.join("weights.safetensors")).unwrap();
+    assert_eq!(a, b, "resumed weights differ from the uninterrupted run's");
+    assert_eq!(
+        std::fs::read_to_string(straight.join("metrics.csv")).unwrap(),
+        std::fs::read_to_string(resumed.join("metrics.csv")).unwrap()
+    );
+}
+
+#[test]
+fn impossible_qrl_settings_are_refused() {
+    let (_, data) = grid_data("bad", &SNAKE, 3, 10);
+    for (q, want) in [
+        (
+            QrlConfig {
+                tolerance: 0.0,
+                ..QrlConfig::default()
+            },
+            "objective.tolerance",
+        ),
+        (
+            QrlConfig {
+                push_beta: f64::NAN,
+                ..QrlConfig::default()
+            },
+            "objective.push_beta",
+        ),
+        (
+            QrlConfig {
+                push_offset: -1.0,
+                ..QrlConfig::default()
+            },
+            "objective.push_offset",
+        ),
+    ] {
+        let config = EmbeddingConfig {
+            objective: Objective::Qrl(q),
+            ..qrl_config(10)
+        };
+        let err = train(
+            &data,
+            &config,
+            0,
+            RunDir::fresh(&tmp("bad")).unwrap(),
+            |_| {},
+        )
+        .unwrap_err();
+        assert!(
+            matches!(&err, MadError::InvalidSetting { setting, .. } if setting == want),
+            "{err}"
+        );
+    }
+}
