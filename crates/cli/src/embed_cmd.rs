@@ -241,12 +241,17 @@ fn print_quality(name: &str, q: &DistanceQuality) {
 
 pub fn print_report(r: &EvalReport) {
     println!(
-        "{}: {} states, {} pairs{}",
+        "{}: {} states, {} pairs{}{}",
         r.env_id,
         r.n_states,
         r.learned.n_pairs,
         if r.sampled_sources {
             " (sampled sources)"
+        } else {
+            ""
+        },
+        if r.directed {
+            " (ordered, against the directed MAD)"
         } else {
             ""
         }

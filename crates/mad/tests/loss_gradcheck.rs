@@ -14,7 +14,16 @@ fn mad_loss_gradients() {
     let phi = random_matrix(8, 3, &mut rng);
     let d = [1.0, 2.0, 3.0, 0.5];
     let w = [0.3, 1.0, 0.7, 0.9];
-    for distance in [Distance::L1, Distance::L2, Distance::Lp { p: 3.0 }] {
+    for distance in [
+        Distance::L1,
+        Distance::L2,
+        Distance::Lp { p: 3.0 },
+        Distance::Iqe {
+            component: 3,
+            alpha: 0.3,
+        },
+        Distance::Mrn { asymmetric_dim: 1 },
+    ] {
         for weights in [None, Some(&w[..])] {
             for reduction in [Reduction::Mean, Reduction::Sum] {
                 check_loss(&format!("mad {distance:?} {reduction:?}"), &phi, |x, g| {
@@ -91,8 +100,18 @@ fn qrl_loss_gradients() {
         ..QrlConfig::default()
     };
     for b in [1usize, 2, 5] {
-        let phi = random_matrix(2 * b, 3, &mut rng);
-        for distance in [Distance::L1, Distance::L2] {
+        // Spread out, so that every head sees transitions longer than 1.
+        let mut phi = random_matrix(2 * b, 3, &mut rng);
+        phi.as_mut_slice().iter_mut().for_each(|v| *v *= 3.0);
+        for distance in [
+            Distance::L1,
+            Distance::L2,
+            Distance::Iqe {
+                component: 3,
+                alpha: 0.3,
+            },
+            Distance::Mrn { asymmetric_dim: 1 },
+        ] {
             let mut dist = vec![0.0; b];
             let mut g = Matrix::zeros(0, 0);
             let v = qrl_loss(&phi, distance, 0.8, &config, &mut dist, &mut g);

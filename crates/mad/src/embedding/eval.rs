@@ -1,11 +1,14 @@
 //! Ground-truth evaluation: how close the learned distance is to the true MAD.
 //!
 //! Where the MAD can be computed exactly (GridWorld, any `grid:PATH` map, KeyDoor), the
-//! oracle [`mad_envs::oracle::GroundTruth`] gives d(s → s′) by breadth-first search. The embedding's distance is
-//! symmetric, and its training bounds it from above by every trajectory in either
-//! direction, so it is compared with the symmetrized MAD `min(d(s → s′), d(s′ → s))`
-//! (the same thing on grids; on KeyDoor, where the key cannot be dropped, the reachable
-//! direction). Pairs that are unreachable both ways are left out.
+//! oracle [`mad_envs::oracle::GroundTruth`] gives d(s → s′) by breadth-first search. A
+//! symmetric distance head (L1, L2), which its training bounds from above by every
+//! trajectory in either direction, is compared with the symmetrized MAD
+//! `min(d(s → s′), d(s′ → s))` (the same thing on grids; on KeyDoor, where the key cannot be
+//! dropped, the reachable direction); pairs unreachable both ways are left out. A
+//! quasimetric head (IQE, MRN) on a directed env is compared with the directed MAD
+//! instead: every ordered pair `(s, s′)` with s′ reachable from s, d̂(s → s′) against
+//! d(s → s′).
 //!
 //! Figures over all unordered pairs of distinct states (or, above [`MAX_SOURCES`] states,
 //! over every pair whose first state is in a seeded sample of that many): Spearman's rank correlation,
@@ -148,6 +151,9 @@ pub struct EvalReport {
     pub n_states: usize,
     /// Whether source states were sampled (more than [`MAX_SOURCES`] states).
     pub sampled_sources: bool,
+    /// Whether ordered pairs were compared with the directed MAD (a quasimetric head on a
+    /// directed env) rather than unordered pairs with the symmetrized one.
+    pub directed: bool,
     /// The learned distance.
     pub learned: DistanceQuality,
     /// Manhattan distance between cell coordinates in steps, the raw-state baseline.
@@ -177,7 +183,7 @@ pub fn evaluate(embedding: &mut Embedding, env: &EnvId, rng: &mut Rng) -> Result
         sources.sort_unstable();
     }
     // On grids one search per source suffices; a directed env needs both directions.
-    let reverse: Vec<Vec<u32>> = if truth.symmetric {
+    let reverse: Vec<Vec<u32>> = if truth.symmetric || !embedding.spec.distance.is_symmetric() {
         Vec::new()
     } else {
         (0..n).map(|s| truth.distances_from(s)).collect()
@@ -189,13 +195,15 @@ pub fn evaluate(embedding: &mut Embedding, env: &EnvId, rng: &mut Rng) -> Result
     } else {
         1.0
     };
+    // A quasimetric head on a directed env: ordered pairs against the directed MAD.
+    let directed = !truth.symmetric && !embedding.spec.distance.is_symmetric();
     for &a in &sources {
         let from_a = truth.distances_from(a);
         for b in 0..n {
-            if b == a || (!sampled && b < a) {
+            if b == a || (!sampled && !directed && b < a) {
                 continue;
             }
-            let d = if truth.symmetric {
+            let d = if truth.symmetric || directed {
                 from_a[b]
             } else {
                 from_a[b].min(reverse[b][a])
@@ -213,6 +221,7 @@ pub fn evaluate(embedding: &mut Embedding, env: &EnvId, rng: &mut Rng) -> Result
         env_id: env.name(),
         n_states: n,
         sampled_sources: sampled,
+        directed,
         learned: quality(&learned, &d_true, 10),
         manhattan: quality(&manhattan, &d_true, 10),
     })

@@ -2,12 +2,15 @@
 //!
 //! The paper measures the MAD by the L1 norm of the difference of embeddings (Sec.
 //! "Learning a State Embedding": ‖φ(s) − φ(s′)‖₁); L2 and other p-norms are options
-//! ([`norm`]). Every head is read as a distance *from* its first argument *to* its
+//! ([`norm`]). Two quasimetric heads allow d̂(s, g) ≠ d̂(g, s): IQE ([`iqe`], Wang &
+//! Isola 2022) and MRN ([`mrn`], Liu et al. 2022). Every head is read as a distance *from* its first argument *to* its
 //! second, so a quasimetric head (d(s, g) ≠ d(g, s)) fits the same interface: training,
 //! planning and evaluation all pass `(from, to)` in the order of travel.
 //!
 //! A new head is one file in this module and one variant of [`Distance`].
 
+pub mod iqe;
+pub mod mrn;
 pub mod norm;
 
 use crate::error::{MadError, Result};
@@ -27,6 +30,20 @@ pub enum Distance {
         /// The exponent.
         p: f64,
     },
+    /// The Interval Quasimetric Embedding (Wang & Isola 2022): components of
+    /// `component` coordinates, max-mean reduced.
+    Iqe {
+        /// Coordinates per component (torchqmet's default: 16); divides the code width.
+        component: usize,
+        /// Weight of the max in the max-mean reduction (reference: learned, from 0.5).
+        alpha: f64,
+    },
+    /// The Metric Residual Network head (Liu et al. 2022): ‖u(s) − u(g)‖₂ +
+    /// max_j relu(v(s)_j − v(g)_j), `v` the code's last `asymmetric_dim` coordinates.
+    Mrn {
+        /// Width of the asymmetric part (MRN's projection: 16).
+        asymmetric_dim: usize,
+    },
 }
 
 impl Distance {
@@ -36,6 +53,8 @@ impl Distance {
             Distance::L1 => norm::l1(from, to),
             Distance::L2 => norm::l2(from, to),
             Distance::Lp { p } => norm::lp(from, to, p),
+            Distance::Iqe { component, alpha } => iqe::iqe(from, to, component, alpha),
+            Distance::Mrn { asymmetric_dim } => mrn::mrn(from, to, asymmetric_dim),
         }
     }
 
@@ -54,6 +73,12 @@ impl Distance {
             Distance::L1 => norm::l1_backward(from, to, scale, g_from, g_to),
             Distance::L2 => norm::l2_backward(from, to, value, scale, g_from, g_to),
             Distance::Lp { p } => norm::lp_backward(from, to, value, p, scale, g_from, g_to),
+            Distance::Iqe { component, alpha } => {
+                iqe::iqe_backward(from, to, component, alpha, scale, g_from, g_to)
+            }
+            Distance::Mrn { asymmetric_dim } => {
+                mrn::mrn_backward(from, to, asymmetric_dim, scale, g_from, g_to)
+            }
         }
     }
 
@@ -61,19 +86,70 @@ impl Distance {
     pub fn is_symmetric(self) -> bool {
         match self {
             Distance::L1 | Distance::L2 | Distance::Lp { .. } => true,
+            Distance::Iqe { .. } | Distance::Mrn { .. } => false,
         }
     }
 
     /// Check the head's settings for codes of width `embedding_dim`.
-    pub fn validate(&self, _embedding_dim: usize) -> Result<()> {
-        if let Distance::Lp { p } = *self {
-            if !(p.is_finite() && p >= 1.0) {
-                return Err(MadError::setting(
-                    "distance.p",
-                    format!("must be ≥ 1 (a norm), got {p}"),
-                ));
+    pub fn validate(&self, embedding_dim: usize) -> Result<()> {
+        match *self {
+            Distance::L1 | Distance::L2 => {}
+            Distance::Lp { p } => {
+                if !(p.is_finite() && p >= 1.0) {
+                    return Err(MadError::setting(
+                        "distance.p",
+                        format!("must be ≥ 1 (a norm), got {p}"),
+                    ));
+                }
+            }
+            Distance::Iqe { component, alpha } => {
+                if component == 0 || component > iqe::MAX_COMPONENT {
+                    return Err(MadError::setting(
+                        "distance.component",
+                        format!("must be 1..={}, got {component}", iqe::MAX_COMPONENT),
+                    ));
+                }
+                if embedding_dim % component != 0 {
+                    return Err(MadError::setting(
+                        "distance.component",
+                        format!(
+                            "{component} does not divide embedding_dim {embedding_dim}; pick a divisor"
+                        ),
+                    ));
+                }
+                if !(0.0..=1.0).contains(&alpha) {
+                    return Err(MadError::setting(
+                        "distance.alpha",
+                        format!("must be in [0, 1], got {alpha}"),
+                    ));
+                }
+            }
+            Distance::Mrn { asymmetric_dim } => {
+                if asymmetric_dim == 0 || asymmetric_dim >= embedding_dim {
+                    return Err(MadError::setting(
+                        "distance.asymmetric_dim",
+                        format!(
+                            "must be 1..{embedding_dim} (the code's last coordinates, leaving at least one symmetric one), got {asymmetric_dim}"
+                        ),
+                    ));
+                }
             }
         }
         Ok(())
+    }
+
+    /// IQE with its published default component size (16) and α = 0.5.
+    pub fn iqe_default() -> Self {
+        Distance::Iqe {
+            component: iqe::DEFAULT_COMPONENT,
+            alpha: 0.5,
+        }
+    }
+
+    /// MRN with its published default asymmetric width (16).
+    pub fn mrn_default() -> Self {
+        Distance::Mrn {
+            asymmetric_dim: mrn::DEFAULT_ASYMMETRIC,
+        }
     }
 }
