@@ -295,6 +295,7 @@ fn plan(args: &PlanBenchArgs) -> anyhow::Result<()> {
         distance: ecfg.distance,
         input_mean: Vec::new(),
         input_std: Vec::new(),
+        input_encoding: None,
         steps: 0,
     };
     let phi = Mlp::<f32>::new(&espec.network, &mut rng);

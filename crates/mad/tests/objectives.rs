@@ -1,7 +1,7 @@
-//! The objectives beside the paper's, end to end on tiny graphs whose exact distances are
-//! known: QRL must recover the shortest-path distance itself (not a scaled copy), also
-//! between states no trajectory joins; its runs resume to identical weights; bad settings
-//! are refused.
+//! The objectives, heads and encodings beside the paper's, end to end on tiny graphs whose
+//! exact distances are known: QRL must recover the shortest-path distance itself (not a
+//! scaled copy), also between states no trajectory joins; its runs resume to identical
+//! weights; Fourier features travel with the model; bad settings are refused.
 
 use mad::data::collect::{collect, CollectConfig};
 use mad::data::Dataset;
@@ -173,6 +173,100 @@ fn impossible_qrl_settings_are_refused() {
             &config,
             0,
             RunDir::fresh(&tmp("bad")).unwrap(),
+            |_| {},
+        )
+        .unwrap_err();
+        assert!(
+            matches!(&err, MadError::InvalidSetting { setting, .. } if setting == want),
+            "{err}"
+        );
+    }
+}
+
+#[test]
+fn fourier_features_are_saved_so_a_loaded_model_encodes_identically() {
+    use mad::embedding::InputEncoding;
+    let (_, data) = grid_data("fourier", &SNAKE, 5, 20);
+    let config = EmbeddingConfig {
+        input_encoding: InputEncoding::Fourier {
+            features: 8,
+            scale: 0.3,
+        },
+        ..qrl_config(20)
+    };
+    let out = tmp("fourier");
+    let mut trained = train(&data, &config, 2, RunDir::fresh(&out).unwrap(), |_| {})
+        .unwrap()
+        .embedding;
+    let mut loaded = Embedding::load(&out).unwrap();
+    let ff = loaded.spec.input_encoding.clone().expect("features saved");
+    assert_eq!((ff.features, ff.frequencies.len()), (8, 16));
+    assert_eq!(loaded.spec.network.sizes[0], 16);
+    let obs = data.observations();
+    assert_eq!(
+        trained.encode(obs).unwrap().as_slice(),
+        loaded.encode(obs).unwrap().as_slice()
+    );
+    // Another seed draws other frequencies.
+    let other = tmp("fourier-other");
+    train(&data, &config, 3, RunDir::fresh(&other).unwrap(), |_| {}).unwrap();
+    let b = Embedding::load(&other)
+        .unwrap()
+        .spec
+        .input_encoding
+        .unwrap();
+    assert_ne!(ff.frequencies, b.frequencies);
+}
+
+#[test]
+fn impossible_heads_and_encodings_are_refused() {
+    use mad::embedding::{Distance, InputEncoding};
+    let (_, data) = grid_data("bad-heads", &SNAKE, 3, 10);
+    let base = qrl_config(10); // embedding_dim 16
+    for (config, want) in [
+        (
+            EmbeddingConfig {
+                distance: Distance::Iqe {
+                    component: 5,
+                    alpha: 0.5,
+                },
+                ..base.clone()
+            },
+            "distance.component",
+        ),
+        (
+            EmbeddingConfig {
+                distance: Distance::Iqe {
+                    component: 8,
+                    alpha: 1.5,
+                },
+                ..base.clone()
+            },
+            "distance.alpha",
+        ),
+        (
+            EmbeddingConfig {
+                distance: Distance::Mrn { asymmetric_dim: 16 },
+                ..base.clone()
+            },
+            "distance.asymmetric_dim",
+        ),
+        (
+            EmbeddingConfig {
+                input_encoding: InputEncoding::Fourier {
+                    features: 4,
+                    scale: 0.0,
+                },
+                ..base.clone()
+            },
+            "input_encoding.scale",
+        ),
+    ] {
+        let err = train(
+            &data,
+            &config,
+            0,
+            RunDir::fresh(&tmp("bad-head")).unwrap(),
             |_| {},
         )
         .unwrap_err();

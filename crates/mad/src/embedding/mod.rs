@@ -7,7 +7,9 @@
 //! eq. (relaxed_pf), `Σ (1/d²)(d̂ − d)² + c Σ (1/d²) max(0, d̂ − d)²` over pairs drawn by
 //! prioritized replay ([`crate::data::pair_sampler`]), `d̂ = ‖φ(s) − φ(s′)‖₁`.
 //!
-//! * [`distance`]: the distance head D(φ(s), φ(g)) (L1, the paper's; L2; p-norms);
+//! * [`distance`]: the distance head D(φ(s), φ(g)) (L1, the paper's; L2; p-norms; the
+//!   quasimetrics IQE and MRN);
+//! * [`encoding`]: the input layer before φ (raw, or random Fourier features);
 //! * [`loss`]: the paper's objective and the violation that prioritizes pairs;
 //! * [`objective`]: what φ is trained to minimise, one module each (the paper's, QRL's);
 //! * [`train`]: the training loop with checkpoints and exact resume;
@@ -19,6 +21,7 @@
 //! Departures from the paper are listed in `docs/deviations.md` and at each spot.
 
 pub mod distance;
+pub mod encoding;
 pub mod eval;
 pub mod loss;
 pub mod objective;
@@ -29,6 +32,7 @@ use crate::error::{MadError, Result};
 use crate::nn::{Activation, AdamConfig, AdamKind, FrozenMlp, Init, Matrix, Mlp, MlpConfig};
 use crate::run::Schedule;
 pub use distance::Distance;
+pub use encoding::{FourierFeatures, InputEncoding};
 use loss::Reduction;
 pub use objective::Objective;
 use serde::{Deserialize, Serialize};
@@ -60,6 +64,9 @@ pub struct EmbeddingConfig {
     pub init: Init,
     /// Input scaling.
     pub input_normalization: InputNormalization,
+    /// The input layer before φ (paper: the raw observation; files without it read as that).
+    #[serde(default)]
+    pub input_encoding: InputEncoding,
     /// The distance head d̂ (paper: L1).
     pub distance: Distance,
     /// What φ is trained to minimise (paper: eq. relaxed_pf; files without it read as that).
@@ -101,6 +108,7 @@ impl EmbeddingConfig {
             bias: true,
             init: Init::PytorchDefault,
             input_normalization: InputNormalization::None,
+            input_encoding: InputEncoding::Raw,
             distance: Distance::L1,
             objective: Objective::Paper,
             penalty_weight: 1.0,
@@ -152,6 +160,7 @@ impl EmbeddingConfig {
         }
         self.distance.validate(self.embedding_dim)?;
         self.objective.validate()?;
+        self.input_encoding.validate()?;
         if !(self.penalty_weight.is_finite() && self.penalty_weight >= 0.0) {
             return Err(MadError::setting(
                 "penalty_weight",
@@ -173,9 +182,13 @@ impl EmbeddingConfig {
             .map_err(|e| MadError::from_nn("optimizer", e))
     }
 
-    /// The network φ for observations of width `obs_dim`.
+    /// The network φ for observations of width `obs_dim` (its input is the encoding's width).
     pub fn network(&self, obs_dim: usize) -> MlpConfig {
-        let mut sizes = vec![obs_dim];
+        let input = match self.input_encoding {
+            InputEncoding::Raw => obs_dim,
+            InputEncoding::Fourier { features, .. } => 2 * features,
+        };
+        let mut sizes = vec![input];
         sizes.extend(&self.hidden);
         sizes.push(self.embedding_dim);
         MlpConfig {
@@ -205,6 +218,9 @@ pub struct EmbeddingSpec {
     pub input_mean: Vec<f32>,
     /// Per-dimension input scale (divided by), or empty.
     pub input_std: Vec<f32>,
+    /// The drawn Fourier features applied after normalization, if any (absent: raw inputs).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub input_encoding: Option<FourierFeatures>,
     /// Steps trained.
     pub steps: usize,
 }
@@ -216,7 +232,17 @@ impl EmbeddingSpec {
             .validate()
             .map_err(|e| format!("network: {e}"))?;
         let sizes = &self.network.sizes;
-        if sizes[0] != self.obs_dim {
+        if let Some(ff) = &self.input_encoding {
+            ff.validate(self.obs_dim)?;
+            if sizes[0] != ff.width() {
+                return Err(format!(
+                    "input_encoding has {} features (an input of {}) but the network's input width (network.sizes[0]) is {}",
+                    ff.features,
+                    ff.width(),
+                    sizes[0]
+                ));
+            }
+        } else if sizes[0] != self.obs_dim {
             return Err(format!(
                 "obs_dim is {} but the network's input width (network.sizes[0]) is {}",
                 self.obs_dim, sizes[0]
@@ -263,6 +289,7 @@ pub struct Embedding {
     pub spec: EmbeddingSpec,
     net: FrozenMlp<f32>,
     scratch: Matrix<f32>,
+    features: Vec<f32>,
 }
 
 impl Embedding {
@@ -272,6 +299,7 @@ impl Embedding {
             spec,
             net: net.freeze(),
             scratch: Matrix::default(),
+            features: Vec::new(),
         }
     }
 
@@ -326,12 +354,31 @@ impl Embedding {
         self.scratch.reshape(n, w);
         self.scratch.as_mut_slice().copy_from_slice(observations);
         normalize(&self.spec, self.scratch.as_mut_slice());
+        if let Some(ff) = &self.spec.input_encoding {
+            ff.encode(self.scratch.as_slice(), w, &mut self.features);
+            self.scratch.reshape(n, ff.width());
+            self.scratch.as_mut_slice().copy_from_slice(&self.features);
+        }
         Ok(self.net.forward(&self.scratch).clone())
     }
 
     /// d̂ from the code `from` to the code `to` (the head's order of travel).
     pub fn distance(&self, from: &[f32], to: &[f32]) -> f32 {
         self.spec.distance.forward(from, to)
+    }
+}
+
+/// φ's inputs for row-major observations: normalized, then encoded as the spec says.
+pub fn network_inputs(spec: &EmbeddingSpec, observations: &[f32]) -> Vec<f32> {
+    let mut x = observations.to_vec();
+    normalize(spec, &mut x);
+    match &spec.input_encoding {
+        None => x,
+        Some(ff) => {
+            let mut out = Vec::new();
+            ff.encode(&x, spec.obs_dim, &mut out);
+            out
+        }
     }
 }
 

@@ -15,7 +15,7 @@
 
 use super::loss::Reduction;
 use super::objective::{Batch, Sums};
-use super::{normalize, Embedding, EmbeddingConfig, EmbeddingSpec, InputNormalization};
+use super::{network_inputs, Embedding, EmbeddingConfig, EmbeddingSpec, InputNormalization};
 use crate::data::Dataset;
 use crate::error::Result;
 use crate::nn::{split_even, Adam, DataParallel, InputGrad, Matrix, Mlp};
@@ -112,6 +112,9 @@ pub fn train(
         InputNormalization::None => (Vec::new(), Vec::new()),
         InputNormalization::Standardize => standardization(dataset),
     };
+    // The input layer's frequencies (if any) come first from the init stream; raw inputs
+    // draw nothing, so φ's initialization is the paper loop's.
+    let mut init_rng = stream(seed, Stream::Init);
     let mut spec = EmbeddingSpec {
         env_id: dataset.meta.env_id.clone(),
         obs_dim,
@@ -119,15 +122,13 @@ pub fn train(
         distance: config.distance,
         input_mean,
         input_std,
+        input_encoding: config.input_encoding.draw(obs_dim, &mut init_rng),
         steps: schedule.steps,
     };
-    let observations = {
-        let mut x = dataset.observations().to_vec();
-        normalize(&spec, &mut x);
-        x
-    };
+    // φ's inputs for every dataset row, computed once.
+    let observations = network_inputs(&spec, dataset.observations());
+    let in_dim = spec.network.sizes[0];
 
-    let mut init_rng = stream(seed, Stream::Init);
     let mut rng = stream(seed, Stream::Buffer);
     let mut phi = DataParallel::new(
         Mlp::<f32>::new(&spec.network, &mut init_rng),
@@ -155,7 +156,7 @@ pub fn train(
     let mut workers: Vec<Worker> = blocks
         .iter()
         .map(|b| Worker {
-            x: Matrix::zeros(2 * b.len(), obs_dim),
+            x: Matrix::zeros(2 * b.len(), in_dim),
             d: vec![0.0; b.len()],
             w: vec![0.0; b.len()],
             dist: vec![0.0; b.len()],
@@ -180,9 +181,9 @@ pub fn train(
             for (j, b) in block.clone().enumerate() {
                 let (from, to) = (batch.from[b], batch.to[b]);
                 wk.x.row_mut(j)
-                    .copy_from_slice(&observations[from * obs_dim..(from + 1) * obs_dim]);
+                    .copy_from_slice(&observations[from * in_dim..(from + 1) * in_dim]);
                 wk.x.row_mut(n + j)
-                    .copy_from_slice(&observations[to * obs_dim..(to + 1) * obs_dim]);
+                    .copy_from_slice(&observations[to * in_dim..(to + 1) * in_dim]);
                 wk.d[j] = batch.target[b];
                 wk.w[j] = batch.weight[b];
             }
