@@ -27,7 +27,7 @@ pub enum BenchCommand {
     Data(DataBenchArgs),
     /// One Plan-Dist decision, and 100 000 env steps of goal-reaching evaluation.
     Plan(PlanBenchArgs),
-    /// Embedding training steps/s with the paper's preset (sampling included).
+    /// Embedding training steps/s with the paper's preset, or other objectives (sampling included).
     Embed(EmbedBenchArgs),
     /// DDQN and DDPG training env steps/s with the paper's settings, optionally beside
     /// Stable-Baselines3 with the same networks and schedule.
@@ -67,6 +67,70 @@ pub struct EmbedBenchArgs {
     /// Also time PyTorch's embedding step (network only, no sampling) at the same thread count.
     #[arg(long)]
     pytorch: bool,
+    /// The objectives (and heads) to time, each on the same data and network; repeat the
+    /// flag for several.
+    #[arg(long = "objective", value_enum, default_values_t = [BenchObjective::Paper])]
+    objectives: Vec<BenchObjective>,
+}
+
+/// What `mad bench embed` times.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum BenchObjective {
+    /// The paper preset: eq. (relaxed_pf), PER, L1.
+    Paper,
+    /// QRL's objective with the paper's L1 head.
+    Qrl,
+    /// QRL's objective with the IQE head (16 × 4 components).
+    QrlIqe,
+    /// QRL's objective with the MRN head.
+    QrlMrn,
+    /// QRL with 64 random Fourier features (σ = 0.1) before φ.
+    QrlFourier,
+}
+
+impl BenchObjective {
+    fn config(self) -> mad::embedding::EmbeddingConfig {
+        use mad::embedding::objective::qrl::QrlConfig;
+        use mad::embedding::{Distance, EmbeddingConfig, InputEncoding, Objective, Preset};
+        let paper = EmbeddingConfig::preset(Preset::Paper);
+        let qrl = EmbeddingConfig {
+            objective: Objective::Qrl(QrlConfig::default()),
+            ..paper.clone()
+        };
+        match self {
+            BenchObjective::Paper => paper,
+            BenchObjective::Qrl => qrl,
+            BenchObjective::QrlIqe => EmbeddingConfig {
+                distance: Distance::iqe_default(),
+                ..qrl
+            },
+            BenchObjective::QrlMrn => EmbeddingConfig {
+                distance: Distance::mrn_default(),
+                ..qrl
+            },
+            BenchObjective::QrlFourier => EmbeddingConfig {
+                input_encoding: InputEncoding::Fourier {
+                    features: 64,
+                    scale: 0.1,
+                },
+                ..qrl
+            },
+        }
+    }
+
+    fn describe(self) -> &'static str {
+        match self {
+            BenchObjective::Paper => {
+                "paper preset: 512 pairs, 2 → 128 → 128 → 64, PER over 2.0 M pairs, L1"
+            }
+            BenchObjective::Qrl => {
+                "QRL: 512 transitions + 512 random pairs, 2 → 128 → 128 → 64, L1"
+            }
+            BenchObjective::QrlIqe => "QRL, IQE head (4 components of 16)",
+            BenchObjective::QrlMrn => "QRL, MRN head (48 symmetric + 16 asymmetric)",
+            BenchObjective::QrlFourier => "QRL, 64 Fourier features (128 → 128 → 128 → 64), L1",
+        }
+    }
 }
 
 #[derive(Debug, Args)]
@@ -360,10 +424,10 @@ fn plan(args: &PlanBenchArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// The paper preset on 100 random-policy GridWorld trajectories of 200 steps.
+/// Embedding training (the paper preset, and other objectives on request) on 100
+/// random-policy GridWorld trajectories of 200 steps.
 fn embed(args: &EmbedBenchArgs) -> anyhow::Result<()> {
     use mad::data::collect::{collect, CollectConfig};
-    use mad::embedding::{EmbeddingConfig, Preset};
     use mad::policy::RandomPolicy;
     let mut env = crate::envs_cmd::make_env("GridWorld-v0", Some(200))?;
     let mut policy = RandomPolicy::new(env.spec().action_space.clone());
@@ -373,24 +437,35 @@ fn embed(args: &EmbedBenchArgs) -> anyhow::Result<()> {
         seed: 0,
     };
     let data = collect(&mut env, "GridWorld-v0", &mut policy, config, |_, _| {})?;
-    let mut cfg = EmbeddingConfig::preset(Preset::Paper);
-    cfg.schedule.steps = args.steps;
-    cfg.schedule.threads = args.threads;
-    cfg.schedule.checkpoint_every = None;
-    let dir = std::env::temp_dir().join(format!("mad-bench-embed-{}", std::process::id()));
-    std::fs::remove_dir_all(&dir).ok();
-    let t = Instant::now();
-    mad::embedding::train::train(&data, &cfg, 0, mad::run::RunDir::fresh(&dir)?, |_| {})?;
-    let secs = t.elapsed().as_secs_f64();
-    std::fs::remove_dir_all(&dir).ok();
-    let ms = secs / args.steps as f64 * 1e3;
-    println!(
-        "embedding training (paper preset: 512 pairs, 2 → 128 → 128 → 64, PER over 2.0 M pairs), {} threads: {:.0} steps/s, {ms:.3} ms/step with sampling and priority updates; 100 000 steps ≈ {:.0} s",
-        args.threads,
-        args.steps as f64 / secs,
-        ms * 100.0
-    );
+    let mut ms = f64::NAN;
+    for &objective in &args.objectives {
+        let mut cfg = objective.config();
+        cfg.schedule.steps = args.steps;
+        cfg.schedule.threads = args.threads;
+        cfg.schedule.checkpoint_every = None;
+        let dir = std::env::temp_dir().join(format!("mad-bench-embed-{}", std::process::id()));
+        std::fs::remove_dir_all(&dir).ok();
+        let t = Instant::now();
+        mad::embedding::train::train(&data, &cfg, 0, mad::run::RunDir::fresh(&dir)?, |_| {})?;
+        let secs = t.elapsed().as_secs_f64();
+        std::fs::remove_dir_all(&dir).ok();
+        let step_ms = secs / args.steps as f64 * 1e3;
+        if objective == BenchObjective::Paper {
+            ms = step_ms;
+        }
+        println!(
+            "embedding training ({}), {} threads: {:.0} steps/s, {step_ms:.3} ms/step with sampling and the objective's updates; 100 000 steps ≈ {:.0} s",
+            objective.describe(),
+            args.threads,
+            args.steps as f64 / secs,
+            step_ms * 100.0
+        );
+    }
     if args.pytorch {
+        anyhow::ensure!(
+            ms.is_finite(),
+            "--pytorch compares with the paper objective: add --objective paper"
+        );
         let nn_args = crate::bench_nn::NnBenchArgs::for_reference(args.threads, 2);
         let torch = crate::bench_nn::pytorch(&nn_args, args.threads)?;
         println!(
