@@ -33,6 +33,21 @@ fn merge(base: &mut serde_json::Value, over: serde_json::Value) {
     }
 }
 
+/// `preset` with the JSON object `overrides` merged over it; `what` names its origin in
+/// errors.
+pub fn with_value<T: Serialize + DeserializeOwned>(
+    preset: &T,
+    overrides: serde_json::Value,
+    what: &str,
+) -> anyhow::Result<T> {
+    let mut value = serde_json::to_value(preset)?;
+    if !overrides.is_object() {
+        anyhow::bail!("{what} must be a JSON object of settings");
+    }
+    merge(&mut value, overrides);
+    serde_json::from_value(value).with_context(|| format!("invalid settings in {what}"))
+}
+
 /// `preset` with the JSON object in `path` merged over it.
 pub fn with_overrides<T: Serialize + DeserializeOwned>(
     preset: &T,

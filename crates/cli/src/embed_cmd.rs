@@ -24,6 +24,9 @@ pub enum EmbedCommand {
     Eval(EvalArgs),
     /// Plots: KeyDoor's 2-D embedding (Fig. 1) and a heatmap of d̂ to a goal.
     Plot(crate::plot::PlotArgs),
+    /// Train several recipes (objective × head × encoding) on the same data and seed;
+    /// one table and one figure of d̂ against the exact MAD.
+    Ablate(crate::ablate_cmd::AblateArgs),
 }
 
 /// Named settings.
@@ -33,6 +36,9 @@ pub enum PresetArg {
     Paper,
     /// 3 000 steps of 256 pairs, for the demo and tests.
     Quick,
+    /// The best measured combination: QRL's objective on Fourier features, L1, the paper's
+    /// φ and 100 000 steps (see the README's ablation).
+    Best,
 }
 
 impl From<PresetArg> for Preset {
@@ -40,6 +46,7 @@ impl From<PresetArg> for Preset {
         match p {
             PresetArg::Paper => Preset::Paper,
             PresetArg::Quick => Preset::Quick,
+            PresetArg::Best => Preset::Best,
         }
     }
 }
@@ -289,5 +296,6 @@ pub fn run(cmd: &EmbedCommand) -> anyhow::Result<()> {
         EmbedCommand::Distance(a) => distance_cmd(a),
         EmbedCommand::Eval(a) => eval_cmd(a),
         EmbedCommand::Plot(a) => crate::plot::run(a),
+        EmbedCommand::Ablate(a) => crate::ablate_cmd::run(a),
     }
 }

@@ -3,6 +3,7 @@
 //! Every subcommand lives in its own module; this file only parses arguments, dispatches,
 //! and turns errors into a message and a non-zero exit code.
 
+mod ablate_cmd;
 mod agent_cmd;
 mod bench;
 mod bench_nn;

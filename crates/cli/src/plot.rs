@@ -278,3 +278,96 @@ pub fn run(args: &PlotArgs) -> anyhow::Result<()> {
     println!("wrote {}", args.out.display());
     Ok(())
 }
+
+/// `mad embed ablate`'s figure: mean d̂ per bin of the true MAD, one line per variant
+/// (± one standard deviation as bars), and the line d̂ = d.
+pub struct DistanceVsMad {
+    /// The caption.
+    pub title: String,
+    /// One line per variant.
+    pub lines: Vec<VariantLine>,
+}
+
+/// One variant's points in [`DistanceVsMad`].
+pub struct VariantLine {
+    /// The variant.
+    pub name: String,
+    /// (mean true d, mean d̂, std d̂) per bin of the true d.
+    pub points: Vec<BinPoint>,
+}
+
+/// One bin of true distances.
+#[derive(Clone, Copy)]
+pub struct BinPoint {
+    /// Mean true distance.
+    pub mean_true: f64,
+    /// Mean learned distance.
+    pub mean_pred: f64,
+    /// Its standard deviation.
+    pub std_pred: f64,
+}
+
+impl Figure for DistanceVsMad {
+    fn draw<DB: DrawingBackend>(&self, area: &DrawingArea<DB, Shift>) -> anyhow::Result<()>
+    where
+        DB::ErrorType: 'static,
+    {
+        let pts = self.lines.iter().flat_map(|l| l.points.iter());
+        let x1 = pts.clone().map(|p| p.mean_true).fold(1.0, f64::max);
+        let y1 = pts.map(|p| p.mean_pred + p.std_pred).fold(x1, f64::max);
+        let mut chart = ChartBuilder::on(area)
+            .caption(&self.title, ("sans-serif", 22))
+            .margin(15)
+            .x_label_area_size(40)
+            .y_label_area_size(50)
+            .build_cartesian_2d(0.0..x1 * 1.05, 0.0..y1 * 1.05)?;
+        chart
+            .configure_mesh()
+            .x_desc("true MAD d (bin mean)")
+            .y_desc("learned distance (bin mean ± std)")
+            .label_style(("sans-serif", 13))
+            .draw()?;
+        chart
+            .draw_series(LineSeries::new(
+                [(0.0, 0.0), (x1 * 1.05, x1 * 1.05)],
+                BLACK.mix(0.5).stroke_width(1),
+            ))?
+            .label("learned = true")
+            .legend(|(x, y)| PathElement::new([(x, y), (x + 18, y)], BLACK.mix(0.5)));
+        for (i, line) in self.lines.iter().enumerate() {
+            let color = Palette99::pick(i).to_rgba();
+            let points: Vec<(f64, f64, f64)> = line
+                .points
+                .iter()
+                .map(|p| (p.mean_true, p.mean_pred, p.std_pred))
+                .collect();
+            chart
+                .draw_series(LineSeries::new(
+                    points.iter().map(|p| (p.0, p.1)),
+                    color.stroke_width(2),
+                ))?
+                .label(line.name.as_str())
+                .legend(move |(x, y)| {
+                    PathElement::new([(x, y), (x + 18, y)], color.stroke_width(2))
+                });
+            chart.draw_series(
+                points
+                    .iter()
+                    .map(|&(x, m, s)| PathElement::new([(x, m - s), (x, m + s)], color)),
+            )?;
+            chart.draw_series(
+                points
+                    .iter()
+                    .map(|&(x, m, _)| Circle::new((x, m), 3, color.filled())),
+            )?;
+        }
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::UpperLeft)
+            .label_font(("sans-serif", 14))
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .draw()?;
+        Ok(())
+    }
+}

@@ -305,3 +305,87 @@ fn a_killed_training_run_resumes_to_identical_weights() {
         "resumed weights differ from the uninterrupted run's"
     );
 }
+
+#[test]
+fn ablate_trains_every_variant_on_the_same_data_and_writes_one_table() {
+    let d = dir("ablate");
+    let data = d.join("kd.npz");
+    ok(&[
+        "collect",
+        "--env",
+        "KeyDoor-v0",
+        "--episodes",
+        "10",
+        "--max-steps",
+        "40",
+        "--out",
+        s(&data),
+    ]);
+    let config = d.join("variants.json");
+    std::fs::write(
+        &config,
+        r#"{"variants": [
+            {"name": "paper", "config": {"hidden": [16], "embedding_dim": 16}},
+            {"name": "qrl+mrn", "config": {"hidden": [16], "embedding_dim": 16,
+              "objective": {"kind": "qrl", "push_offset": 15.0, "push_beta": 0.1,
+                "tolerance": 0.05, "initial_multiplier": 0.01, "multiplier_lr": 0.01},
+              "distance": {"kind": "mrn", "asymmetric_dim": 4}}}
+        ]}"#,
+    )
+    .unwrap();
+    let out = d.join("abl");
+    let args = [
+        "embed",
+        "ablate",
+        "--data",
+        s(&data),
+        "--env",
+        "KeyDoor-v0",
+        "--out",
+        s(&out),
+        "--config",
+        s(&config),
+        "--steps",
+        "50",
+        "--plan-episodes",
+        "3",
+        "--dynamics-steps",
+        "20",
+    ];
+    ok(&args);
+    let table = std::fs::read_to_string(out.join("ablation.md")).unwrap();
+    let rows: Vec<&str> = table
+        .lines()
+        .filter(|l| l.starts_with("| ") && !l.starts_with("| ---"))
+        .collect();
+    assert_eq!(rows.len(), 3, "{table}");
+    assert!(
+        rows[1].starts_with("| paper |") && rows[1].contains('%'),
+        "{table}"
+    );
+    assert!(rows[2].starts_with("| qrl+mrn (directed) |"), "{table}");
+    for f in [
+        "ablation.json",
+        "distance_vs_mad.png",
+        "distance_vs_mad.svg",
+    ] {
+        assert!(out.join(f).is_file(), "{f} missing");
+    }
+    assert!(out.join("qrl+mrn/embedding.json").is_file());
+    // The models exist: a second run without --overwrite refuses, naming the directory.
+    let err = fails(&args);
+    assert!(err.contains("paper"), "{err}");
+    // A variant whose name is not a directory name, or whose settings are wrong, fails
+    // before anything trains.
+    std::fs::write(&config, r#"{"variants": [{"name": "../x", "config": {}}]}"#).unwrap();
+    let err = fails(&args);
+    assert!(err.contains("variant name"), "{err}");
+    std::fs::write(
+        &config,
+        r#"{"variants": [{"name": "bad", "config": {"distance": {"kind": "iqe", "component": 7, "alpha": 0.5}}}]}"#,
+    )
+    .unwrap();
+    let err = fails(&args);
+    assert!(err.contains("distance.component"), "{err}");
+    assert!(!out.join("bad").exists());
+}

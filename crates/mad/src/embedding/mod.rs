@@ -96,6 +96,11 @@ pub enum Preset {
     Paper,
     /// The same recipe, 3 000 steps of 256 pairs: for the demo and tests.
     Quick,
+    /// The best combination measured on identical data (issue 13; the table in the
+    /// README): the paper's φ, optimizer, batch and steps, trained by QRL's objective
+    /// (ε = 0.05) on 64 random Fourier features of the raw observation (σ = 0.1 cycles per
+    /// unit, tuned on grid cells), L1 head.
+    Best,
 }
 
 impl EmbeddingConfig {
@@ -134,6 +139,14 @@ impl EmbeddingConfig {
         };
         match preset {
             Preset::Paper => paper,
+            Preset::Best => EmbeddingConfig {
+                objective: Objective::Qrl(objective::qrl::QrlConfig::default()),
+                input_encoding: InputEncoding::Fourier {
+                    features: 64,
+                    scale: 0.1,
+                },
+                ..paper
+            },
             Preset::Quick => EmbeddingConfig {
                 batch_size: 256,
                 schedule: Schedule {
@@ -405,5 +418,28 @@ mod tests {
         let old: EmbeddingConfig = serde_json::from_value(value).unwrap();
         assert_eq!(old, EmbeddingConfig::preset(Preset::Paper));
         assert_eq!(old.objective, Objective::Paper);
+    }
+
+    #[test]
+    fn the_best_preset_is_the_paper_network_trained_by_qrl_on_fourier_features() {
+        let best = EmbeddingConfig::preset(Preset::Best);
+        let paper = EmbeddingConfig::preset(Preset::Paper);
+        best.validate().unwrap();
+        assert!(matches!(best.objective, Objective::Qrl(q) if q.tolerance == 0.05));
+        assert_eq!(best.network(2).sizes, vec![128, 128, 128, 64]);
+        assert_eq!(
+            (
+                best.schedule,
+                best.batch_size,
+                best.optimizer,
+                best.distance
+            ),
+            (
+                paper.schedule,
+                paper.batch_size,
+                paper.optimizer,
+                paper.distance
+            )
+        );
     }
 }

@@ -1,0 +1,309 @@
+//! `mad embed ablate`: train several embedding recipes (objective × head × input encoding)
+//! on the *same* data with the same seed, measure each against the exact MAD, and write one
+//! table and one figure of d̂ against the true d.
+//!
+//! The recipes come from `--config FILE`, `{"variants": [{"name": "...", "config": {...}}]}`,
+//! each `config` merged over the paper preset like `mad embed train --config` (so `{}` is
+//! the paper); without a file, [`default_variants`] compares the paper with QRL, the
+//! quasimetric heads and Fourier features. With `--plan-episodes N`, each recipe also gets
+//! a ρ (the quick preset) and a Plan-Dist evaluation of N goal-reaching episodes.
+//!
+//! Writes into `--out`: one model directory per variant, `ablation.md` (the table),
+//! `ablation.json` (every figure, with the resolved configs) and `distance_vs_mad.png` /
+//! `.svg` (mean d̂ per bin of the true MAD, one line per variant, and d̂ = d).
+
+use crate::plot::{render_figure, BinPoint, DistanceVsMad, VariantLine};
+use anyhow::Context;
+use clap::Args;
+use mad::data::npz::read_npz;
+use mad::dynamics::{DynamicsConfig, DynamicsPreset};
+use mad::embedding::eval::{evaluate, DistanceQuality};
+use mad::embedding::{EmbeddingConfig, Preset};
+use mad::eval::Budget;
+use mad::planner::PlannerConfig;
+use mad::run::{Existing, RunDir};
+use mad::seed::{stream, Stream};
+use mad_envs::EnvId;
+use serde::{Deserialize, Serialize};
+use std::path::PathBuf;
+
+#[derive(Debug, Args)]
+pub struct AblateArgs {
+    /// The dataset every variant trains on.
+    #[arg(long)]
+    pub data: PathBuf,
+    /// The env the data came from (its exact MAD is the ground truth).
+    #[arg(long)]
+    pub env: String,
+    /// Directory for the models, the table and the figure.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// The variants: `{"variants": [{"name": ..., "config": {...}}, ...]}`.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Training steps of every variant (overrides the configs).
+    #[arg(long, default_value_t = 20_000)]
+    pub steps: usize,
+    /// Worker threads of every variant.
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Master seed (the same for every variant).
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Also train ρ and evaluate Plan-Dist on this many episodes per variant (0: no).
+    #[arg(long, default_value_t = 0)]
+    pub plan_episodes: usize,
+    /// ρ's training steps when planning.
+    #[arg(long, default_value_t = 20_000)]
+    pub dynamics_steps: usize,
+    /// Replace variant directories that already exist.
+    #[arg(long)]
+    pub overwrite: bool,
+}
+
+/// One recipe of the ablation.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Variant {
+    /// Its name (a directory name: letters, digits, `-`, `_`, `+`, `.`).
+    pub name: String,
+    /// Settings merged over the paper preset.
+    #[serde(default = "empty_object")]
+    pub config: serde_json::Value,
+}
+
+fn empty_object() -> serde_json::Value {
+    serde_json::json!({})
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct VariantsFile {
+    variants: Vec<Variant>,
+}
+
+/// The comparison run without `--config`.
+pub fn default_variants() -> Vec<Variant> {
+    use serde_json::json;
+    let qrl = serde_json::to_value(mad::embedding::Objective::Qrl(Default::default()))
+        .expect("a config serializes to JSON");
+    let fourier = json!({"kind": "fourier", "features": 64, "scale": 0.1});
+    let iqe = json!({"kind": "iqe", "component": 16, "alpha": 0.5});
+    let mrn = json!({"kind": "mrn", "asymmetric_dim": 16});
+    [
+        ("paper", json!({})),
+        ("paper+fourier", json!({"input_encoding": fourier})),
+        ("qrl", json!({"objective": qrl})),
+        ("qrl+iqe", json!({"objective": qrl, "distance": iqe})),
+        ("qrl+mrn", json!({"objective": qrl, "distance": mrn})),
+        (
+            "qrl+fourier",
+            json!({"objective": qrl, "input_encoding": fourier}),
+        ),
+        (
+            "qrl+iqe+fourier",
+            json!({"objective": qrl, "distance": iqe, "input_encoding": fourier}),
+        ),
+    ]
+    .into_iter()
+    .map(|(name, config)| Variant {
+        name: name.into(),
+        config,
+    })
+    .collect()
+}
+
+/// One row of the table.
+#[derive(Debug, Clone, Serialize)]
+pub struct AblationRow {
+    /// The variant.
+    pub name: String,
+    /// Its resolved settings.
+    pub config: EmbeddingConfig,
+    /// Against the exact MAD.
+    pub quality: DistanceQuality,
+    /// Whether ordered pairs were compared with the directed MAD.
+    pub directed: bool,
+    /// Plan-Dist's success rate, when planned.
+    pub plan_success: Option<f64>,
+    /// Training seconds.
+    pub train_seconds: f64,
+}
+
+pub fn run(args: &AblateArgs) -> anyhow::Result<()> {
+    let variants = match &args.config {
+        None => default_variants(),
+        Some(path) => {
+            let text = std::fs::read_to_string(path)
+                .with_context(|| format!("reading {}", path.display()))?;
+            let file: VariantsFile = serde_json::from_str(&text).with_context(|| {
+                format!(
+                    "{} must be {{\"variants\": [{{\"name\": ..., \"config\": {{...}}}}]}}",
+                    path.display()
+                )
+            })?;
+            file.variants
+        }
+    };
+    anyhow::ensure!(!variants.is_empty(), "no variants to train");
+    for v in &variants {
+        let ok = !v.name.is_empty()
+            && v.name
+                .chars()
+                .all(|c| c.is_ascii_alphanumeric() || "-_+.".contains(c))
+            && v.name != "."
+            && v.name != "..";
+        anyhow::ensure!(
+            ok,
+            "variant name {:?}: use letters, digits, '-', '_', '+', '.' (it names a directory)",
+            v.name
+        );
+    }
+    // Resolve every config before training anything, so a bad one fails fast.
+    let paper = EmbeddingConfig::preset(Preset::Paper);
+    let mut configs = Vec::new();
+    for v in &variants {
+        let mut c = crate::config_file::with_value(
+            &paper,
+            v.config.clone(),
+            &format!("variant {:?}", v.name),
+        )?;
+        c.schedule.steps = args.steps;
+        c.schedule.checkpoint_every = None;
+        if let Some(t) = args.threads {
+            c.schedule.threads = t;
+        }
+        c.validate()
+            .with_context(|| format!("variant {:?}", v.name))?;
+        configs.push(c);
+    }
+    let env: EnvId = args.env.parse()?;
+    let data = read_npz(&args.data)?;
+    mad::io::create_dir(&args.out)?;
+    let existing = if args.overwrite {
+        Existing::Overwrite
+    } else {
+        Existing::Refuse
+    };
+
+    let mut rows = Vec::new();
+    for (v, config) in variants.iter().zip(configs) {
+        let dir = args.out.join(&v.name);
+        let t = std::time::Instant::now();
+        let summary = mad::embedding::train::train(
+            &data,
+            &config,
+            args.seed,
+            RunDir::open(&dir, existing)?,
+            |_| {},
+        )
+        .with_context(|| format!("training variant {:?}", v.name))?;
+        let train_seconds = t.elapsed().as_secs_f64();
+        let mut embedding = summary.embedding;
+        let report = evaluate(&mut embedding, &env, &mut stream(args.seed, Stream::Eval))
+            .with_context(|| format!("evaluating variant {:?} against the exact MAD", v.name))?;
+        let plan_success = if args.plan_episodes > 0 {
+            let mut dconfig = DynamicsConfig::preset(DynamicsPreset::Quick);
+            dconfig.schedule.steps = args.dynamics_steps;
+            dconfig.schedule.checkpoint_every = None;
+            let dynamics = mad::dynamics::train(
+                &data,
+                &mut embedding,
+                &dconfig,
+                args.seed,
+                RunDir::open(&dir.join("dynamics"), existing)?,
+                |_, _| {},
+            )?;
+            let plan = crate::plan_cmd::evaluate(
+                &args.env,
+                embedding,
+                dynamics.model,
+                PlannerConfig::default(),
+                Budget::Episodes(args.plan_episodes),
+                args.seed,
+                None,
+            )?;
+            plan.plan_dist.success_rate
+        } else {
+            None
+        };
+        let row = AblationRow {
+            name: v.name.clone(),
+            config,
+            quality: report.learned,
+            directed: report.directed,
+            plan_success,
+            train_seconds,
+        };
+        println!("{}", table_line(&row));
+        rows.push(row);
+    }
+
+    // The table, the figures, the record.
+    let mut md = format!(
+        "Ablation on `{}` ({} trajectories, {} transitions), env {}, {} steps, seed {}:\n\n",
+        args.data.display(),
+        data.n_trajectories(),
+        data.n_transitions(),
+        env.name(),
+        args.steps,
+        args.seed
+    );
+    md.push_str(TABLE_HEADER);
+    for r in &rows {
+        md.push_str(&table_line(r));
+        md.push('\n');
+    }
+    mad::io::write_atomic(&args.out.join("ablation.md"), md.as_bytes())?;
+    mad::io::write_json(&args.out.join("ablation.json"), &rows)?;
+    let fig = DistanceVsMad {
+        title: format!("{}: learned distance against the true MAD", env.name()),
+        lines: rows
+            .iter()
+            .map(|r| VariantLine {
+                name: r.name.clone(),
+                points: r
+                    .quality
+                    .bins
+                    .iter()
+                    .map(|b| BinPoint {
+                        mean_true: b.mean_true,
+                        mean_pred: b.mean_pred,
+                        std_pred: b.std_pred,
+                    })
+                    .collect(),
+            })
+            .collect(),
+    };
+    for ext in ["png", "svg"] {
+        render_figure(
+            &args.out.join(format!("distance_vs_mad.{ext}")),
+            (900, 650),
+            &fig,
+        )?;
+    }
+    println!(
+        "wrote {} (table), ablation.json, distance_vs_mad.png/.svg",
+        args.out.join("ablation.md").display()
+    );
+    Ok(())
+}
+
+const TABLE_HEADER: &str = "| variant | spearman | pearson | ratio CV | mean d̂/d | mean abs error | Plan-Dist success | train s |\n| --- | --- | --- | --- | --- | --- | --- | --- |\n";
+
+fn table_line(r: &AblationRow) -> String {
+    let q = &r.quality;
+    format!(
+        "| {}{} | {:.3} | {:.3} | {:.3} | {:.3} | {:.2} | {} | {:.0} |",
+        r.name,
+        if r.directed { " (directed)" } else { "" },
+        q.spearman,
+        q.pearson,
+        q.ratio_cv,
+        q.ratio_mean,
+        q.mean_abs_error,
+        r.plan_success
+            .map_or_else(|| "–".to_string(), |s| format!("{:.1}%", 100.0 * s)),
+        r.train_seconds
+    )
+}
