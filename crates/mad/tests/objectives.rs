@@ -261,6 +261,13 @@ fn impossible_heads_and_encodings_are_refused() {
             },
             "input_encoding.scale",
         ),
+        (
+            EmbeddingConfig {
+                window: Some(5),
+                ..base.clone()
+            },
+            "window",
+        ),
     ] {
         let err = train(
             &data,

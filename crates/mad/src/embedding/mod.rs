@@ -180,6 +180,15 @@ impl EmbeddingConfig {
                 format!("must be ≥ 0, got {}", self.penalty_weight),
             ));
         }
+        if self.window.is_some() && !matches!(self.objective, Objective::Paper) {
+            return Err(MadError::setting(
+                "window",
+                format!(
+                    "limits the paper objective's trajectory pairs; the {} objective trains on one-step transitions (leave window out)",
+                    self.objective.name()
+                ),
+            ));
+        }
         if self.window == Some(0) {
             return Err(MadError::setting(
                 "window",
