@@ -28,7 +28,10 @@
 //! * The pairing of random pairs is within each worker's share of the batch, so the
 //!   pairs (not their distribution) depend on the thread count.
 //! * The multiplier's Adam (lr 1e-2, β = (0.9, 0.999)) is a small scalar optimizer of this
-//!   module, not the network's optimizer.
+//!   module, not the network's optimizer. The 1e-2 is our setting: the reference code
+//!   gives λ an optimizer of its own, whose learning rate we could not confirm. λ grows by
+//!   at most ~lr per step, so small graphs whose equilibrium λ is large (tens) need
+//!   thousands of steps or a larger lr (the tiny-graph test uses 5e-2).
 //! * The distance head is whatever the config names ([`Distance`]); with a symmetric head
 //!   (the paper's L1) the recovered distance is the symmetrized MAD.
 
@@ -57,7 +60,7 @@ pub struct QrlConfig {
     pub tolerance: f64,
     /// λ at the start (QRL: 0.01).
     pub initial_multiplier: f64,
-    /// Adam learning rate of λ's raw value (QRL's code: 1e-2).
+    /// Adam learning rate of λ's raw value (ours: 1e-2, see the module docs).
     pub multiplier_lr: f64,
 }
 
