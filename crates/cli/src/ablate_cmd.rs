@@ -237,9 +237,23 @@ pub fn run(args: &AblateArgs) -> anyhow::Result<()> {
         };
         println!("{}", table_line(&row));
         rows.push(row);
+        // Written after every variant, so a long ablation cut short keeps its rows.
+        write_outputs(args, &env, &data, &rows)?;
     }
+    println!(
+        "wrote {} (table), ablation.json, distance_vs_mad.png/.svg",
+        args.out.join("ablation.md").display()
+    );
+    Ok(())
+}
 
-    // The table, the figures, the record.
+/// `ablation.md`, `ablation.json` and the figure for the rows so far.
+fn write_outputs(
+    args: &AblateArgs,
+    env: &EnvId,
+    data: &mad::data::Dataset,
+    rows: &[AblationRow],
+) -> anyhow::Result<()> {
     let mut md = format!(
         "Ablation on `{}` ({} trajectories, {} transitions), env {}, {} steps, seed {}:\n\n",
         args.data.display(),
@@ -250,7 +264,7 @@ pub fn run(args: &AblateArgs) -> anyhow::Result<()> {
         args.seed
     );
     md.push_str(TABLE_HEADER);
-    for r in &rows {
+    for r in rows {
         md.push_str(&table_line(r));
         md.push('\n');
     }
@@ -282,10 +296,6 @@ pub fn run(args: &AblateArgs) -> anyhow::Result<()> {
             &fig,
         )?;
     }
-    println!(
-        "wrote {} (table), ablation.json, distance_vs_mad.png/.svg",
-        args.out.join("ablation.md").display()
-    );
     Ok(())
 }
 
