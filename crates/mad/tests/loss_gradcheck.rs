@@ -14,7 +14,16 @@ fn mad_loss_gradients() {
     let phi = random_matrix(8, 3, &mut rng);
     let d = [1.0, 2.0, 3.0, 0.5];
     let w = [0.3, 1.0, 0.7, 0.9];
-    for distance in [Distance::L1, Distance::L2, Distance::Lp { p: 3.0 }] {
+    for distance in [
+        Distance::L1,
+        Distance::L2,
+        Distance::Lp { p: 3.0 },
+        Distance::Iqe {
+            component: 3,
+            alpha: 0.3,
+        },
+        Distance::Mrn { asymmetric_dim: 1 },
+    ] {
         for weights in [None, Some(&w[..])] {
             for reduction in [Reduction::Mean, Reduction::Sum] {
                 check_loss(&format!("mad {distance:?} {reduction:?}"), &phi, |x, g| {
@@ -76,5 +85,44 @@ fn last_bias_of_a_pair_batch_gets_an_exactly_zero_gradient() {
         assert!(net.grads()[first.offset..first.offset + first.numel()]
             .iter()
             .any(|&v| v != 0.0));
+    }
+}
+
+#[test]
+fn qrl_loss_gradients() {
+    use mad::embedding::objective::qrl::{qrl_loss, QrlConfig};
+    let mut rng = Rng::seed_from_u64(12);
+    // A small offset keeps the push's sigmoid away from saturation, so both terms and
+    // both kinds of row (the transition's end and the random pair's goal) carry gradient.
+    let config = QrlConfig {
+        push_offset: 3.0,
+        push_beta: 0.7,
+        ..QrlConfig::default()
+    };
+    for b in [1usize, 2, 5] {
+        // Spread out, so that every head sees transitions longer than 1.
+        let mut phi = random_matrix(2 * b, 3, &mut rng);
+        phi.as_mut_slice().iter_mut().for_each(|v| *v *= 3.0);
+        for distance in [
+            Distance::L1,
+            Distance::L2,
+            Distance::Iqe {
+                component: 3,
+                alpha: 0.3,
+            },
+            Distance::Mrn { asymmetric_dim: 1 },
+        ] {
+            let mut dist = vec![0.0; b];
+            let mut g = Matrix::zeros(0, 0);
+            let v = qrl_loss(&phi, distance, 0.8, &config, &mut dist, &mut g);
+            assert!(
+                v.constraint > 0.0,
+                "batch {b}: no transition violates d̂ ≤ 1"
+            );
+            check_loss(&format!("qrl {distance:?} batch {b}"), &phi, |x, g| {
+                let mut dist = vec![0.0; b];
+                qrl_loss(x, distance, 0.8, &config, &mut dist, g).loss
+            });
+        }
     }
 }

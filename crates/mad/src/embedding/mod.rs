@@ -7,8 +7,11 @@
 //! eq. (relaxed_pf), `Σ (1/d²)(d̂ − d)² + c Σ (1/d²) max(0, d̂ − d)²` over pairs drawn by
 //! prioritized replay ([`crate::data::pair_sampler`]), `d̂ = ‖φ(s) − φ(s′)‖₁`.
 //!
-//! * [`distance`]: the distance head D(φ(s), φ(g)) (L1, the paper's; L2; p-norms);
+//! * [`distance`]: the distance head D(φ(s), φ(g)) (L1, the paper's; L2; p-norms; the
+//!   quasimetrics IQE and MRN);
+//! * [`encoding`]: the input layer before φ (raw, or random Fourier features);
 //! * [`loss`]: the paper's objective and the violation that prioritizes pairs;
+//! * [`objective`]: what φ is trained to minimise, one module each (the paper's, QRL's);
 //! * [`train`]: the training loop with checkpoints and exact resume;
 //! * [`eval`]: distance-quality figures against the exact MAD of [`mad_envs::oracle`].
 //!
@@ -18,8 +21,10 @@
 //! Departures from the paper are listed in `docs/deviations.md` and at each spot.
 
 pub mod distance;
+pub mod encoding;
 pub mod eval;
 pub mod loss;
+pub mod objective;
 pub mod train;
 
 use crate::data::pair_sampler::SamplerConfig;
@@ -27,7 +32,9 @@ use crate::error::{MadError, Result};
 use crate::nn::{Activation, AdamConfig, AdamKind, FrozenMlp, Init, Matrix, Mlp, MlpConfig};
 use crate::run::Schedule;
 pub use distance::Distance;
+pub use encoding::{FourierFeatures, InputEncoding};
 use loss::Reduction;
+pub use objective::Objective;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -57,8 +64,14 @@ pub struct EmbeddingConfig {
     pub init: Init,
     /// Input scaling.
     pub input_normalization: InputNormalization,
+    /// The input layer before φ (paper: the raw observation; files without it read as that).
+    #[serde(default)]
+    pub input_encoding: InputEncoding,
     /// The distance head d̂ (paper: L1).
     pub distance: Distance,
+    /// What φ is trained to minimise (paper: eq. relaxed_pf; files without it read as that).
+    #[serde(default)]
+    pub objective: Objective,
     /// Weight c of the upper-bound penalty (paper: 1).
     pub penalty_weight: f64,
     /// Only pairs with d ≤ window (`None`: all pairs).
@@ -83,6 +96,11 @@ pub enum Preset {
     Paper,
     /// The same recipe, 3 000 steps of 256 pairs: for the demo and tests.
     Quick,
+    /// The best combination measured on identical data (issue 13; the table in the
+    /// README): the paper's φ, optimizer, batch and steps, trained by QRL's objective
+    /// (ε = 0.05) on 64 random Fourier features of the raw observation (σ = 0.1 cycles per
+    /// unit, tuned on grid cells), L1 head.
+    Best,
 }
 
 impl EmbeddingConfig {
@@ -95,7 +113,9 @@ impl EmbeddingConfig {
             bias: true,
             init: Init::PytorchDefault,
             input_normalization: InputNormalization::None,
+            input_encoding: InputEncoding::Raw,
             distance: Distance::L1,
+            objective: Objective::Paper,
             penalty_weight: 1.0,
             window: None,
             sampler: SamplerConfig::paper(),
@@ -119,6 +139,14 @@ impl EmbeddingConfig {
         };
         match preset {
             Preset::Paper => paper,
+            Preset::Best => EmbeddingConfig {
+                objective: Objective::Qrl(objective::qrl::QrlConfig::default()),
+                input_encoding: InputEncoding::Fourier {
+                    features: 64,
+                    scale: 0.1,
+                },
+                ..paper
+            },
             Preset::Quick => EmbeddingConfig {
                 batch_size: 256,
                 schedule: Schedule {
@@ -144,10 +172,21 @@ impl EmbeddingConfig {
             return Err(MadError::setting("embedding_dim", "must be at least 1"));
         }
         self.distance.validate(self.embedding_dim)?;
+        self.objective.validate()?;
+        self.input_encoding.validate()?;
         if !(self.penalty_weight.is_finite() && self.penalty_weight >= 0.0) {
             return Err(MadError::setting(
                 "penalty_weight",
                 format!("must be ≥ 0, got {}", self.penalty_weight),
+            ));
+        }
+        if self.window.is_some() && !matches!(self.objective, Objective::Paper) {
+            return Err(MadError::setting(
+                "window",
+                format!(
+                    "limits the paper objective's trajectory pairs; the {} objective trains on one-step transitions (leave window out)",
+                    self.objective.name()
+                ),
             ));
         }
         if self.window == Some(0) {
@@ -165,9 +204,13 @@ impl EmbeddingConfig {
             .map_err(|e| MadError::from_nn("optimizer", e))
     }
 
-    /// The network φ for observations of width `obs_dim`.
+    /// The network φ for observations of width `obs_dim` (its input is the encoding's width).
     pub fn network(&self, obs_dim: usize) -> MlpConfig {
-        let mut sizes = vec![obs_dim];
+        let input = match self.input_encoding {
+            InputEncoding::Raw => obs_dim,
+            InputEncoding::Fourier { features, .. } => 2 * features,
+        };
+        let mut sizes = vec![input];
         sizes.extend(&self.hidden);
         sizes.push(self.embedding_dim);
         MlpConfig {
@@ -197,6 +240,9 @@ pub struct EmbeddingSpec {
     pub input_mean: Vec<f32>,
     /// Per-dimension input scale (divided by), or empty.
     pub input_std: Vec<f32>,
+    /// The drawn Fourier features applied after normalization, if any (absent: raw inputs).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub input_encoding: Option<FourierFeatures>,
     /// Steps trained.
     pub steps: usize,
 }
@@ -208,7 +254,17 @@ impl EmbeddingSpec {
             .validate()
             .map_err(|e| format!("network: {e}"))?;
         let sizes = &self.network.sizes;
-        if sizes[0] != self.obs_dim {
+        if let Some(ff) = &self.input_encoding {
+            ff.validate(self.obs_dim)?;
+            if sizes[0] != ff.width() {
+                return Err(format!(
+                    "input_encoding has {} features (an input of {}) but the network's input width (network.sizes[0]) is {}",
+                    ff.features,
+                    ff.width(),
+                    sizes[0]
+                ));
+            }
+        } else if sizes[0] != self.obs_dim {
             return Err(format!(
                 "obs_dim is {} but the network's input width (network.sizes[0]) is {}",
                 self.obs_dim, sizes[0]
@@ -255,6 +311,7 @@ pub struct Embedding {
     pub spec: EmbeddingSpec,
     net: FrozenMlp<f32>,
     scratch: Matrix<f32>,
+    features: Vec<f32>,
 }
 
 impl Embedding {
@@ -264,6 +321,7 @@ impl Embedding {
             spec,
             net: net.freeze(),
             scratch: Matrix::default(),
+            features: Vec::new(),
         }
     }
 
@@ -318,12 +376,31 @@ impl Embedding {
         self.scratch.reshape(n, w);
         self.scratch.as_mut_slice().copy_from_slice(observations);
         normalize(&self.spec, self.scratch.as_mut_slice());
+        if let Some(ff) = &self.spec.input_encoding {
+            ff.encode(self.scratch.as_slice(), w, &mut self.features);
+            self.scratch.reshape(n, ff.width());
+            self.scratch.as_mut_slice().copy_from_slice(&self.features);
+        }
         Ok(self.net.forward(&self.scratch).clone())
     }
 
     /// d̂ from the code `from` to the code `to` (the head's order of travel).
     pub fn distance(&self, from: &[f32], to: &[f32]) -> f32 {
         self.spec.distance.forward(from, to)
+    }
+}
+
+/// φ's inputs for row-major observations: normalized, then encoded as the spec says.
+pub fn network_inputs(spec: &EmbeddingSpec, observations: &[f32]) -> Vec<f32> {
+    let mut x = observations.to_vec();
+    normalize(spec, &mut x);
+    match &spec.input_encoding {
+        None => x,
+        Some(ff) => {
+            let mut out = Vec::new();
+            ff.encode(&x, spec.obs_dim, &mut out);
+            out
+        }
     }
 }
 
@@ -336,5 +413,42 @@ pub fn normalize(spec: &EmbeddingSpec, x: &mut [f32]) {
         for ((v, m), s) in row.iter_mut().zip(&spec.input_mean).zip(&spec.input_std) {
             *v = (*v - m) / s;
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_config_from_before_objectives_reads_as_the_paper() {
+        let mut value = serde_json::to_value(EmbeddingConfig::preset(Preset::Paper)).unwrap();
+        value.as_object_mut().unwrap().remove("objective");
+        let old: EmbeddingConfig = serde_json::from_value(value).unwrap();
+        assert_eq!(old, EmbeddingConfig::preset(Preset::Paper));
+        assert_eq!(old.objective, Objective::Paper);
+    }
+
+    #[test]
+    fn the_best_preset_is_the_paper_network_trained_by_qrl_on_fourier_features() {
+        let best = EmbeddingConfig::preset(Preset::Best);
+        let paper = EmbeddingConfig::preset(Preset::Paper);
+        best.validate().unwrap();
+        assert!(matches!(best.objective, Objective::Qrl(q) if q.tolerance == 0.05));
+        assert_eq!(best.network(2).sizes, vec![128, 128, 128, 64]);
+        assert_eq!(
+            (
+                best.schedule,
+                best.batch_size,
+                best.optimizer,
+                best.distance
+            ),
+            (
+                paper.schedule,
+                paper.batch_size,
+                paper.optimizer,
+                paper.distance
+            )
+        );
     }
 }
