@@ -368,15 +368,16 @@ impl PyPlanDist {
     }
 }
 
-/// The settings of the embedding preset `name` ("paper" or "quick"), as JSON.
+/// The settings of the embedding preset `name` ("paper", "quick" or "best"), as JSON.
 #[pyfunction]
 fn embedding_preset(name: &str) -> PyResult<String> {
     let preset = match name {
         "paper" => Preset::Paper,
         "quick" => Preset::Quick,
+        "best" => Preset::Best,
         other => {
             return Err(value_err(format!(
-                "unknown preset {other:?}; use \"paper\" or \"quick\""
+                "unknown preset {other:?}; use \"paper\", \"quick\" or \"best\""
             )))
         }
     };
