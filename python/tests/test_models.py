@@ -120,7 +120,16 @@ def test_model_errors(grid_phi, grid_rho, tmp_path):
         mad.evaluate("GridWorld-v0", {"r": "random"})
 
 
-def test_ctrl_c_stops_training_and_resume_finishes_it(grid_data, tmp_path):
+@pytest.fixture
+def sigint_raises():
+    """Python's own SIGINT handler, whatever this process inherited: a shell starts
+    background jobs with SIGINT ignored, and Python then installs no handler."""
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    yield
+    signal.signal(signal.SIGINT, previous)
+
+
+def test_ctrl_c_stops_training_and_resume_finishes_it(grid_data, tmp_path, sigint_raises):
     out = tmp_path / "phi"
     settings = dict(schedule={"steps": 8000, "log_every": 100, "checkpoint_every": 100})
     timer = threading.Timer(1.0, lambda: os.kill(os.getpid(), signal.SIGINT))
@@ -135,10 +144,11 @@ def test_ctrl_c_stops_training_and_resume_finishes_it(grid_data, tmp_path):
     assert phi.encode(grid_data.observations[:2]).shape == (2, 64)
 
 
-def test_ctrl_c_stops_an_evaluation():
+def test_ctrl_c_stops_an_evaluation(sigint_raises):
     timer = threading.Timer(0.5, lambda: os.kill(os.getpid(), signal.SIGINT))
     timer.start()
     t0 = time.monotonic()
+    # Far more steps than 0.5 s allows, but finite: a broken stop fails, never hangs.
     with pytest.raises(KeyboardInterrupt):
-        mad.evaluate("GridWorld-v0", {"random": "random"}, env_steps=10**10)
+        mad.evaluate("GridWorld-v0", {"random": "random"}, env_steps=20_000_000)
     assert time.monotonic() - t0 < 5
