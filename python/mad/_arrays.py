@@ -10,28 +10,26 @@ from __future__ import annotations
 import numpy as np
 
 
+def _as(x, name: str, dtype, kinds: str, what: str) -> np.ndarray:
+    a = np.asarray(x)
+    if a.dtype.kind not in kinds:
+        raise TypeError(f"{name} must hold {what}, got dtype {a.dtype}")
+    return np.ascontiguousarray(a, dtype=dtype)
+
+
 def as_f32(x, name: str) -> np.ndarray:
     """``x`` as a C-contiguous float32 array; ``TypeError`` unless it holds real numbers."""
-    a = np.asarray(x)
-    if a.dtype.kind not in "fiu":
-        raise TypeError(f"{name} must hold real numbers (float or int), got dtype {a.dtype}")
-    return np.ascontiguousarray(a, dtype=np.float32)
+    return _as(x, name, np.float32, "fiu", "real numbers (float or int)")
 
 
 def as_f64(x, name: str) -> np.ndarray:
     """``x`` as a C-contiguous float64 array; ``TypeError`` unless it holds real numbers."""
-    a = np.asarray(x)
-    if a.dtype.kind not in "fiu":
-        raise TypeError(f"{name} must hold real numbers (float or int), got dtype {a.dtype}")
-    return np.ascontiguousarray(a, dtype=np.float64)
+    return _as(x, name, np.float64, "fiu", "real numbers (float or int)")
 
 
 def as_i64(x, name: str) -> np.ndarray:
     """``x`` as a C-contiguous int64 array; ``TypeError`` unless it holds integers."""
-    a = np.asarray(x)
-    if a.dtype.kind not in "iu":
-        raise TypeError(f"{name} must hold integers, got dtype {a.dtype}")
-    return np.ascontiguousarray(a, dtype=np.int64)
+    return _as(x, name, np.int64, "iu", "integers")
 
 
 def as_bool(x, name: str) -> np.ndarray:
