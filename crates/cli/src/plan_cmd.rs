@@ -275,13 +275,13 @@ impl Curves {
             series: vec![
                 Series {
                     name: "Plan-Dist",
-                    color: RGBColor(214, 39, 40),
+                    color: crate::plot::PALETTE[0],
                     success: roll(plan, &success),
                     distance: roll(plan, &dist),
                 },
                 Series {
                     name: "random",
-                    color: RGBColor(127, 127, 127),
+                    color: crate::plot::PALETTE[1],
                     success: roll(random, &success),
                     distance: roll(random, &dist),
                 },
@@ -296,7 +296,9 @@ impl Figure for Curves {
     where
         DB::ErrorType: 'static,
     {
-        let (left, right) = area.split_horizontally(450);
+        let (panels, legend) = crate::plot::with_legend_column(area, 130);
+        let (w, _) = panels.dim_in_pixel();
+        let (left, right) = panels.split_horizontally(w / 2);
         let x_max = self
             .series
             .iter()
@@ -309,6 +311,7 @@ impl Figure for Curves {
                 self.series
                     .iter()
                     .flat_map(|s| s.distance.iter().map(|p| p.1))
+                    .filter(|v| v.is_finite())
                     .fold(1.0, f64::max)
                     * 1.05
             };
@@ -320,36 +323,44 @@ impl Figure for Curves {
                         if is_success {
                             "success rate"
                         } else {
-                            "final distance to goal"
+                            "final distance"
                         }
                     ),
                     ("sans-serif", 16),
                 )
                 .margin(12)
-                .x_label_area_size(35)
-                .y_label_area_size(45)
+                .x_label_area_size(40)
+                .y_label_area_size(50)
                 .build_cartesian_2d(0.0..x_max, 0.0..y_max)?;
             chart
                 .configure_mesh()
                 .x_desc("environment steps")
+                .y_desc(if is_success {
+                    "success rate (moving average)"
+                } else {
+                    "final distance to the goal (moving average)"
+                })
+                .x_labels(5)
+                .x_label_formatter(&|x| crate::plot::tick(*x))
+                .y_label_formatter(&|y| crate::plot::tick(*y))
+                .light_line_style(RGBColor(235, 235, 235))
                 .label_style(("sans-serif", 12))
+                .axis_desc_style(("sans-serif", 13))
                 .draw()?;
             for s in &self.series {
-                let (pts, color) = (if is_success { &s.success } else { &s.distance }, s.color);
-                chart
-                    .draw_series(LineSeries::new(pts.iter().copied(), color.stroke_width(2)))?
-                    .label(s.name)
-                    .legend(move |(x, y)| {
-                        PathElement::new(vec![(x, y), (x + 18, y)], color.stroke_width(2))
-                    });
+                let pts = if is_success { &s.success } else { &s.distance };
+                chart.draw_series(LineSeries::new(
+                    pts.iter().copied().filter(|p| p.1.is_finite()),
+                    s.color.stroke_width(2),
+                ))?;
             }
-            chart
-                .configure_series_labels()
-                .label_font(("sans-serif", 12))
-                .background_style(WHITE.mix(0.8))
-                .border_style(BLACK)
-                .draw()?;
         }
+        let entries: Vec<(String, RGBColor)> = self
+            .series
+            .iter()
+            .map(|s| (s.name.to_string(), s.color))
+            .collect();
+        crate::plot::draw_legend(&legend, &entries, None)?;
         Ok(())
     }
 }

@@ -1,7 +1,7 @@
 //! Figures as PNG and SVG, drawn with `plotters` and a font shipped in `assets/`
 //! (DejaVu Sans), so nothing depends on the system's font libraries.
 //!
-//! * `mad embed plot --kind key-door-2d`: the paper's Fig. 1 — every reachable KeyDoor
+//! * `mad embed plot --kind key-door2d`: the paper's Fig. 1 — every reachable KeyDoor
 //!   state embedded in 2-D (train with `embedding_dim` 2), coloured by has_key;
 //! * `mad embed plot --kind heatmap --goal x,y[,has_key]`: d̂(s, goal) over the cells of a
 //!   grid env (walls left blank).
@@ -108,38 +108,37 @@ impl Figure for KeyDoorScatter {
             y1 = y1.max(y);
         }
         let pad = 0.05 * (x1 - x0).max(y1 - y0).max(1e-3);
-        let mut chart = ChartBuilder::on(area)
-            .caption("KeyDoor-v0: 2-D MAD embedding", ("sans-serif", 22))
+        let (plot, legend) = with_legend_column(area, 120);
+        let mut chart = ChartBuilder::on(&plot)
+            .caption("KeyDoor-v0: 2-D MAD embedding", ("sans-serif", 20))
             .margin(15)
-            .x_label_area_size(35)
-            .y_label_area_size(45)
+            .x_label_area_size(40)
+            .y_label_area_size(50)
             .build_cartesian_2d((x0 - pad)..(x1 + pad), (y0 - pad)..(y1 + pad))?;
         chart
             .configure_mesh()
             .x_desc("φ₁")
             .y_desc("φ₂")
+            .x_label_formatter(&|x| tick(f64::from(*x)))
+            .y_label_formatter(&|y| tick(f64::from(*y)))
+            .light_line_style(RGBColor(235, 235, 235))
             .label_style(("sans-serif", 13))
+            .axis_desc_style(("sans-serif", 14))
             .draw()?;
-        for (has_key, color, label) in
-            [(false, PALETTE[0], "no key"), (true, PALETTE[1], "has key")]
-        {
-            chart
-                .draw_series(
-                    self.points
-                        .iter()
-                        .filter(|p| p.2 == has_key)
-                        .map(|&(x, y, _)| Circle::new((x, y), 4, color.filled())),
-                )?
-                .label(label)
-                .legend(move |(x, y)| Circle::new((x, y), 4, color.filled()));
+        let groups = [(false, PALETTE[0], "no key"), (true, PALETTE[1], "has key")];
+        for (has_key, color, _) in groups {
+            chart.draw_series(
+                self.points
+                    .iter()
+                    .filter(|p| p.2 == has_key)
+                    .map(|&(x, y, _)| Circle::new((x, y), 4, color.filled())),
+            )?;
         }
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::LowerRight)
-            .label_font(("sans-serif", 14))
-            .background_style(WHITE.mix(0.8))
-            .border_style(BLACK)
-            .draw()?;
+        let entries: Vec<(String, RGBColor)> = groups
+            .iter()
+            .map(|&(_, color, label)| (label.to_string(), color))
+            .collect();
+        draw_legend(&legend, &entries, Some("one dot per state"))?;
         Ok(())
     }
 }
@@ -247,7 +246,7 @@ pub fn run(args: &PlotArgs) -> anyhow::Result<()> {
     match args.kind {
         PlotKind::KeyDoor2d => {
             if env != EnvId::KeyDoorV0 {
-                anyhow::bail!("key-door-2d needs a KeyDoor-v0 model, this one is for {env}");
+                anyhow::bail!("key-door2d needs a KeyDoor-v0 model, this one is for {env}");
             }
             if emb.dim() != 2 {
                 anyhow::bail!(
@@ -520,59 +519,63 @@ impl Figure for DistanceVsMad {
         let pts = self.lines.iter().flat_map(|l| l.points.iter());
         let x1 = pts.clone().map(|p| p.mean_true).fold(1.0, f64::max);
         let y1 = pts.map(|p| p.mean_pred + p.std_pred).fold(x1, f64::max);
-        let mut chart = ChartBuilder::on(area)
-            .caption(&self.title, ("sans-serif", 22))
+        let (plot, legend) = with_legend_column(area, 230);
+        let mut chart = ChartBuilder::on(&plot)
+            .caption(&self.title, ("sans-serif", 18))
             .margin(15)
             .x_label_area_size(40)
-            .y_label_area_size(50)
+            .y_label_area_size(60)
             .build_cartesian_2d(0.0..x1 * 1.05, 0.0..y1 * 1.05)?;
         chart
             .configure_mesh()
-            .x_desc("true MAD d (bin mean)")
-            .y_desc("learned distance (bin mean ± std)")
+            .x_desc("true MAD d (steps; bin mean)")
+            .y_desc("learned distance d̂ (bin mean ± std)")
+            .x_label_formatter(&|x| tick(*x))
+            .y_label_formatter(&|y| tick(*y))
+            .light_line_style(RGBColor(235, 235, 235))
             .label_style(("sans-serif", 13))
+            .axis_desc_style(("sans-serif", 14))
             .draw()?;
-        chart
-            .draw_series(LineSeries::new(
-                [(0.0, 0.0), (x1 * 1.05, x1 * 1.05)],
-                BLACK.mix(0.5).stroke_width(1),
-            ))?
-            .label("learned = true")
-            .legend(|(x, y)| PathElement::new([(x, y), (x + 18, y)], BLACK.mix(0.5)));
+        let identity = RGBColor(120, 120, 120);
+        chart.draw_series(LineSeries::new(
+            [(0.0, 0.0), (x1 * 1.05, x1 * 1.05)],
+            identity.stroke_width(1),
+        ))?;
+        let mut entries = vec![("d̂ = d".to_string(), identity)];
         for (i, line) in self.lines.iter().enumerate() {
-            let color = Palette99::pick(i).to_rgba();
+            let color = PALETTE[i % PALETTE.len()];
             let points: Vec<(f64, f64, f64)> = line
                 .points
                 .iter()
                 .map(|p| (p.mean_true, p.mean_pred, p.std_pred))
                 .collect();
-            chart
-                .draw_series(LineSeries::new(
-                    points.iter().map(|p| (p.0, p.1)),
-                    color.stroke_width(2),
-                ))?
-                .label(line.name.as_str())
-                .legend(move |(x, y)| {
-                    PathElement::new([(x, y), (x + 18, y)], color.stroke_width(2))
-                });
+            chart.draw_series(LineSeries::new(
+                points.iter().map(|p| (p.0, p.1)),
+                color.stroke_width(2),
+            ))?;
             chart.draw_series(
                 points
                     .iter()
                     .map(|&(x, m, s)| PathElement::new([(x, m - s), (x, m + s)], color)),
             )?;
-            chart.draw_series(
-                points
-                    .iter()
-                    .map(|&(x, m, _)| Circle::new((x, m), 3, color.filled())),
-            )?;
+            // Past the palette's seven colours, the markers tell the variants apart.
+            if i < PALETTE.len() {
+                chart.draw_series(
+                    points
+                        .iter()
+                        .map(|&(x, m, _)| Circle::new((x, m), 3, color.filled())),
+                )?;
+                entries.push((line.name.clone(), color));
+            } else {
+                chart.draw_series(
+                    points
+                        .iter()
+                        .map(|&(x, m, _)| TriangleMarker::new((x, m), 5, color.filled())),
+                )?;
+                entries.push((format!("{} (▲)", line.name), color));
+            }
         }
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperLeft)
-            .label_font(("sans-serif", 14))
-            .background_style(WHITE.mix(0.8))
-            .border_style(BLACK)
-            .draw()?;
+        draw_legend(&legend, &entries, None)?;
         Ok(())
     }
 }
