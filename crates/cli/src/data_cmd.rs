@@ -4,14 +4,14 @@
 use crate::progress;
 use anyhow::Context;
 use clap::{Args, Subcommand, ValueEnum};
-use mad::agents::ddpg::{Ddpg, DdpgConfig};
-use mad::agents::ddqn::{Ddqn, DdqnConfig};
-use mad::agents::shaping::ShapingConfig;
+use mad::agents::ddpg::DdpgConfig;
+use mad::agents::ddqn::DdqnConfig;
+use mad::agents::{Behaviour, CollectorConfig};
 use mad::data::collect::{collect_after_warmup, CollectConfig};
 use mad::data::npz::{import_ogbench, read_npz, write_npz};
 use mad::data::stats::{stats, DatasetStats};
 use mad::data::Dataset;
-use mad::policy::{Policy, RandomPolicy};
+use mad::policy::Policy;
 use mad_envs::{Env, EnvId, GoalEnv};
 use std::path::{Path, PathBuf};
 
@@ -119,45 +119,33 @@ pub struct Collector {
 }
 
 impl Collector {
-    /// The policy for `env` and the number of warm-up episodes to play before recording.
+    /// The policy for `env` and the number of warm-up episodes to play before recording
+    /// (the library's [`CollectorConfig`], with `--agent-config` read here).
     pub fn make(
         &self,
         env: &dyn GoalEnv,
         env_id: &str,
         seed: u64,
     ) -> anyhow::Result<(Box<dyn Policy>, usize)> {
-        let (paper_warmup, paper_shaping) = mad::agents::paper_collector(env_id);
-        let warmup = self.warmup_episodes.unwrap_or(paper_warmup);
-        let shaping = match self.energy_shaping {
-            Some(0.0) => None,
-            Some(scale) => Some(ShapingConfig::MountainCarEnergy { scale }),
-            None => paper_shaping,
-        };
+        let agent_config = self.agent_config.as_deref();
         // A learning agent learns for as long as it collects: its step budget is unbounded.
-        Ok(match self.policy {
-            CollectPolicy::Random => (
-                Box::new(RandomPolicy::new(env.spec().action_space.clone())),
-                0,
-            ),
-            CollectPolicy::Ddqn => {
-                let mut c = crate::config_file::with_overrides(
-                    &DdqnConfig::paper(usize::MAX),
-                    self.agent_config.as_deref(),
-                )?;
-                c.warmup_episodes = warmup;
-                c.shaping = shaping;
-                (Box::new(Ddqn::new(&c, env, seed)?), warmup)
-            }
-            CollectPolicy::Ddpg => {
-                let mut c = crate::config_file::with_overrides(
-                    &DdpgConfig::paper(usize::MAX),
-                    self.agent_config.as_deref(),
-                )?;
-                c.warmup_episodes = warmup;
-                c.shaping = shaping;
-                (Box::new(Ddpg::new(&c, env, seed)?), warmup)
-            }
-        })
+        let behaviour = match self.policy {
+            CollectPolicy::Random => Behaviour::Random,
+            CollectPolicy::Ddqn => Behaviour::Ddqn(crate::config_file::with_overrides(
+                &DdqnConfig::paper(usize::MAX),
+                agent_config,
+            )?),
+            CollectPolicy::Ddpg => Behaviour::Ddpg(crate::config_file::with_overrides(
+                &DdpgConfig::paper(usize::MAX),
+                agent_config,
+            )?),
+        };
+        let config = CollectorConfig {
+            behaviour,
+            warmup_episodes: self.warmup_episodes,
+            energy_shaping: self.energy_shaping,
+        };
+        Ok(config.make(env, env_id, seed)?)
     }
 }
 

@@ -173,6 +173,81 @@ pub fn paper_collector(env_id: &str) -> (usize, Option<shaping::ShapingConfig>) 
     }
 }
 
+/// The behaviour policy that records a dataset: uniform random actions, or a learning
+/// agent with its settings (recorded while it learns, as Table 1's datasets were).
+#[derive(Debug, Clone)]
+pub enum Behaviour {
+    /// Uniform random actions.
+    Random,
+    /// A DDQN; its `warmup_episodes` and `shaping` are the collector's.
+    Ddqn(ddqn::DdqnConfig),
+    /// A DDPG; its `warmup_episodes` and `shaping` are the collector's.
+    Ddpg(ddpg::DdpgConfig),
+}
+
+/// A dataset collector: the behaviour and the authors' collection protocol around a
+/// learning agent ([`paper_collector`]), each part overridable.
+#[derive(Debug, Clone)]
+pub struct CollectorConfig {
+    /// Who acts.
+    pub behaviour: Behaviour,
+    /// Warm-up episodes played (and learned from) before recording; `None`: the authors'
+    /// number for the env. A random policy plays none.
+    pub warmup_episodes: Option<usize>,
+    /// MountainCar's energy-shaping scale; `None`: the authors' (100 there, off
+    /// elsewhere); `Some(0.0)`: off.
+    pub energy_shaping: Option<f64>,
+}
+
+impl CollectorConfig {
+    /// The authors' collector with `behaviour` (the agents' paper settings, an unbounded
+    /// step budget, since an agent learns for as long as it collects).
+    pub fn paper(behaviour: Behaviour) -> Self {
+        CollectorConfig {
+            behaviour,
+            warmup_episodes: None,
+            energy_shaping: None,
+        }
+    }
+
+    /// The policy for `env` (`env_id` picks the authors' protocol) and the number of
+    /// warm-up episodes to play before recording.
+    pub fn make(
+        &self,
+        env: &dyn mad_envs::GoalEnv,
+        env_id: &str,
+        seed: u64,
+    ) -> Result<(Box<dyn Policy>, usize)> {
+        let (paper_warmup, paper_shaping) = paper_collector(env_id);
+        let warmup = self.warmup_episodes.unwrap_or(paper_warmup);
+        let shaping = match self.energy_shaping {
+            Some(0.0) => None,
+            Some(scale) => Some(shaping::ShapingConfig::MountainCarEnergy { scale }),
+            None => paper_shaping,
+        };
+        Ok(match &self.behaviour {
+            Behaviour::Random => (
+                Box::new(crate::policy::RandomPolicy::new(
+                    env.spec().action_space.clone(),
+                )),
+                0,
+            ),
+            Behaviour::Ddqn(c) => {
+                let mut c = c.clone();
+                c.warmup_episodes = warmup;
+                c.shaping = shaping;
+                (Box::new(ddqn::Ddqn::new(&c, env, seed)?), warmup)
+            }
+            Behaviour::Ddpg(c) => {
+                let mut c = c.clone();
+                c.warmup_episodes = warmup;
+                c.shaping = shaping;
+                (Box::new(ddpg::Ddpg::new(&c, env, seed)?), warmup)
+            }
+        })
+    }
+}
+
 /// What an agent's loop reports to its caller (for a progress bar).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Progress {

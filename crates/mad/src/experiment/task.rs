@@ -4,7 +4,7 @@
 
 use super::execute::Job;
 use crate::agents::gcsl::{self, Acting, GcslConfig, GcslPolicy};
-use crate::agents::{ddpg, ddqn};
+use crate::agents::{ddpg, ddqn, Behaviour, CollectorConfig};
 use crate::data::collect::{collect_after_warmup, CollectConfig};
 use crate::data::npz::{read_npz, write_npz};
 use crate::dynamics::{DynamicsConfig, LatentDynamics};
@@ -343,25 +343,12 @@ fn collect(t: &CollectTask, work: &Path) -> Result<serde_json::Value> {
     let name = id.name();
     // The authors' collector (as `mad collect --policy ddqn|ddpg`): warm-up episodes,
     // MountainCar's energy shaping; a learning agent's budget is unbounded.
-    let (paper_warmup, paper_shaping) = crate::agents::paper_collector(&name);
-    let (mut policy, warmup): (Box<dyn Policy>, usize) = match t.collector {
-        Collector::Random => (
-            Box::new(RandomPolicy::new(env.spec().action_space.clone())),
-            0,
-        ),
-        Collector::Ddqn => {
-            let mut c = ddqn::DdqnConfig::paper(usize::MAX);
-            c.warmup_episodes = paper_warmup;
-            c.shaping = paper_shaping;
-            (Box::new(ddqn::Ddqn::new(&c, &*env, t.seed)?), paper_warmup)
-        }
-        Collector::Ddpg => {
-            let mut c = ddpg::DdpgConfig::paper(usize::MAX);
-            c.warmup_episodes = paper_warmup;
-            c.shaping = paper_shaping;
-            (Box::new(ddpg::Ddpg::new(&c, &*env, t.seed)?), paper_warmup)
-        }
+    let behaviour = match t.collector {
+        Collector::Random => Behaviour::Random,
+        Collector::Ddqn => Behaviour::Ddqn(ddqn::DdqnConfig::paper(usize::MAX)),
+        Collector::Ddpg => Behaviour::Ddpg(ddpg::DdpgConfig::paper(usize::MAX)),
     };
+    let (mut policy, warmup) = CollectorConfig::paper(behaviour).make(&*env, &name, t.seed)?;
     let config = CollectConfig {
         n_episodes: t.episodes,
         max_steps: None,
