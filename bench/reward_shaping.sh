@@ -11,7 +11,7 @@ set -euo pipefail
 MAD=${MAD:-target/release/mad}
 OUT=${1:-runs/reward-shaping}
 STEPS=${2:-200000}
-shift 2 2>/dev/null || true
+shift $(( $# < 2 ? $# : 2 ))
 SEEDS=${*:-0 1 2}
 EMBED_STEPS=${EMBED_STEPS:-20000}
 mkdir -p "$OUT"
