@@ -8,6 +8,9 @@
 //! quasimetric heads and Fourier features. With `--plan-episodes N`, each recipe also gets
 //! a ρ (the quick preset) and a Plan-Dist evaluation of N goal-reaching episodes.
 //!
+//! `--resume` keeps every variant (and ρ) already finished in `--out` with the same settings
+//! and seed, so a killed ablation, or one given new variants, trains only what is missing.
+//!
 //! Writes into `--out`: one model directory per variant, `ablation.md` (the table),
 //! `ablation.json` (every figure, with the resolved configs) and `distance_vs_mad.png` /
 //! `.svg` (mean d̂ per bin of the true MAD, one line per variant, and d̂ = d).
@@ -16,16 +19,17 @@ use crate::plot::{render_figure, BinPoint, DistanceVsMad, VariantLine};
 use anyhow::Context;
 use clap::Args;
 use mad::data::npz::read_npz;
-use mad::dynamics::{DynamicsConfig, DynamicsPreset};
+use mad::dynamics::{DynamicsConfig, DynamicsPreset, LatentDynamics};
 use mad::embedding::eval::{evaluate, DistanceQuality};
-use mad::embedding::{EmbeddingConfig, Preset};
+use mad::embedding::{Embedding, EmbeddingConfig, Preset};
 use mad::eval::Budget;
 use mad::planner::PlannerConfig;
 use mad::run::{Existing, RunDir};
 use mad::seed::{stream, Stream};
 use mad_envs::EnvId;
 use serde::{Deserialize, Serialize};
-use std::path::PathBuf;
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
 
 #[derive(Debug, Args)]
 pub struct AblateArgs {
@@ -59,6 +63,11 @@ pub struct AblateArgs {
     /// Replace variant directories that already exist.
     #[arg(long)]
     pub overwrite: bool,
+    /// Keep every variant (and its ρ) that already finished in `--out` with the same
+    /// settings and seed, and train only the others: a killed ablation, or one with new
+    /// variants added to its config, continues where it stopped.
+    #[arg(long, conflicts_with = "overwrite")]
+    pub resume: bool,
 }
 
 /// One recipe of the ablation.
@@ -180,44 +189,62 @@ pub fn run(args: &AblateArgs) -> anyhow::Result<()> {
     let env: EnvId = args.env.parse()?;
     let data = read_npz(&args.data)?;
     mad::io::create_dir(&args.out)?;
-    let existing = if args.overwrite {
+    let existing = if args.overwrite || args.resume {
         Existing::Overwrite
     } else {
         Existing::Refuse
+    };
+    // Training times of the variants a resumed ablation keeps, from its last table.
+    let previous_seconds = if args.resume {
+        previous_train_seconds(&args.out.join("ablation.json"))
+    } else {
+        Default::default()
     };
 
     let mut rows = Vec::new();
     for (v, config) in variants.iter().zip(configs) {
         let dir = args.out.join(&v.name);
-        let t = std::time::Instant::now();
-        let summary = mad::embedding::train::train(
-            &data,
-            &config,
-            args.seed,
-            RunDir::open(&dir, existing)?,
-            |_| {},
-        )
-        .with_context(|| format!("training variant {:?}", v.name))?;
-        let train_seconds = t.elapsed().as_secs_f64();
-        let mut embedding = summary.embedding;
+        let keep = args.resume && finished(&dir, mad::embedding::SPEC_FILE, args.seed, &config);
+        let (mut embedding, train_seconds) = if keep {
+            let seconds = previous_seconds.get(&v.name).copied().unwrap_or(f64::NAN);
+            (Embedding::load(&dir)?, seconds)
+        } else {
+            let t = std::time::Instant::now();
+            let summary = mad::embedding::train::train(
+                &data,
+                &config,
+                args.seed,
+                RunDir::open(&dir, existing)?,
+                |_| {},
+            )
+            .with_context(|| format!("training variant {:?}", v.name))?;
+            (summary.embedding, t.elapsed().as_secs_f64())
+        };
         let report = evaluate(&mut embedding, &env, &mut stream(args.seed, Stream::Eval))
             .with_context(|| format!("evaluating variant {:?} against the exact MAD", v.name))?;
         let plan_success = if args.plan_episodes > 0 {
             let mut dconfig = DynamicsConfig::preset(DynamicsPreset::Quick);
             dconfig.schedule.steps = args.dynamics_steps;
             dconfig.schedule.checkpoint_every = None;
-            let dynamics = mad::dynamics::train(
-                &data,
-                &mut embedding,
-                &dconfig,
-                args.seed,
-                RunDir::open(&dir.join("dynamics"), existing)?,
-                |_, _| {},
-            )?;
+            let rho_dir = dir.join("dynamics");
+            let model = if keep && finished(&rho_dir, mad::dynamics::SPEC_FILE, args.seed, &dconfig)
+            {
+                LatentDynamics::load(&rho_dir)?
+            } else {
+                mad::dynamics::train(
+                    &data,
+                    &mut embedding,
+                    &dconfig,
+                    args.seed,
+                    RunDir::open(&rho_dir, existing)?,
+                    |_, _| {},
+                )?
+                .model
+            };
             let plan = crate::plan_cmd::evaluate(
                 &args.env,
                 embedding,
-                dynamics.model,
+                model,
                 PlannerConfig::default(),
                 Budget::Episodes(args.plan_episodes),
                 args.seed,
@@ -245,6 +272,35 @@ pub fn run(args: &AblateArgs) -> anyhow::Result<()> {
         args.out.join("ablation.md").display()
     );
     Ok(())
+}
+
+/// Whether `dir` holds a finished model (`spec_file`, written last) trained with `seed`
+/// and exactly `config`.
+fn finished(dir: &Path, spec_file: &str, seed: u64, config: &impl Serialize) -> bool {
+    let saved = std::fs::read_to_string(dir.join(mad::run::checkpoint::CONFIG_FILE))
+        .ok()
+        .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok());
+    // Both sides go through the same text parser, so floats compare exactly.
+    let wanted = serde_json::to_string(&serde_json::json!({ "seed": seed, "config": config }))
+        .ok()
+        .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok());
+    dir.join(spec_file).is_file() && saved.is_some() && saved == wanted
+}
+
+/// Each variant's training seconds in an earlier `ablation.json` (none if it is absent).
+fn previous_train_seconds(path: &Path) -> HashMap<String, f64> {
+    let rows = std::fs::read_to_string(path)
+        .ok()
+        .and_then(|t| serde_json::from_str::<Vec<serde_json::Value>>(&t).ok())
+        .unwrap_or_default();
+    rows.iter()
+        .filter_map(|r| {
+            Some((
+                r["name"].as_str()?.to_string(),
+                r["train_seconds"].as_f64()?,
+            ))
+        })
+        .collect()
 }
 
 /// `ablation.md`, `ablation.json` and the figure for the rows so far.

@@ -375,6 +375,41 @@ fn ablate_trains_every_variant_on_the_same_data_and_writes_one_table() {
     // The models exist: a second run without --overwrite refuses, naming the directory.
     let err = fails(&args);
     assert!(err.contains("paper"), "{err}");
+    // --resume keeps both finished variants (their weights are not rewritten) and trains
+    // only a variant added to the config; the kept rows are the same figures as before.
+    let weights = |name: &str| std::fs::read(out.join(name).join("weights.safetensors")).unwrap();
+    let modified = |name: &str| {
+        std::fs::metadata(out.join(name).join("weights.safetensors"))
+            .unwrap()
+            .modified()
+            .unwrap()
+    };
+    let before = (weights("paper"), modified("paper"), modified("qrl+mrn"));
+    let text = std::fs::read_to_string(&config).unwrap();
+    std::fs::write(
+        &config,
+        text.replace(
+            "\n        ]}",
+            ",\n            {\"name\": \"paper-small\", \"config\": {\"hidden\": [8], \"embedding_dim\": 8}}\n        ]}",
+        ),
+    )
+    .unwrap();
+    let mut resumed = args.to_vec();
+    resumed.push("--resume");
+    ok(&resumed);
+    let again = std::fs::read_to_string(out.join("ablation.md")).unwrap();
+    let again_rows: Vec<&str> = again
+        .lines()
+        .filter(|l| l.starts_with("| ") && !l.starts_with("| ---"))
+        .collect();
+    assert_eq!(again_rows.len(), 4, "{again}");
+    assert_eq!(again_rows[1], rows[1], "the kept variant's row changed");
+    assert!(again_rows[3].starts_with("| paper-small |"), "{again}");
+    assert_eq!(
+        (weights("paper"), modified("paper"), modified("qrl+mrn")),
+        before,
+        "a finished variant was trained again"
+    );
     // A variant whose name is not a directory name, or whose settings are wrong, fails
     // before anything trains.
     std::fs::write(&config, r#"{"variants": [{"name": "../x", "config": {}}]}"#).unwrap();
