@@ -218,7 +218,7 @@ impl Figure for Heatmap {
         cbar.configure_mesh()
             .disable_mesh()
             .disable_x_axis()
-            .y_desc("learned distance d̂")
+            .y_desc("learned distance")
             .y_labels(6)
             .y_label_formatter(&|v| tick(f64::from(*v)))
             .label_style(("sans-serif", 12))
@@ -529,7 +529,7 @@ impl Figure for DistanceVsMad {
         chart
             .configure_mesh()
             .x_desc("true MAD d (steps; bin mean)")
-            .y_desc("learned distance d̂ (bin mean ± std)")
+            .y_desc("learned distance (bin mean ± std)")
             .x_label_formatter(&|x| tick(*x))
             .y_label_formatter(&|y| tick(*y))
             .light_line_style(RGBColor(235, 235, 235))
@@ -541,7 +541,7 @@ impl Figure for DistanceVsMad {
             [(0.0, 0.0), (x1 * 1.05, x1 * 1.05)],
             identity.stroke_width(1),
         ))?;
-        let mut entries = vec![("d̂ = d".to_string(), identity)];
+        let mut entries = vec![("learned = true".to_string(), identity)];
         for (i, line) in self.lines.iter().enumerate() {
             let color = PALETTE[i % PALETTE.len()];
             let points: Vec<(f64, f64, f64)> = line
