@@ -97,9 +97,11 @@ pub enum Preset {
     /// The same recipe, 3 000 steps of 256 pairs: for the demo and tests.
     Quick,
     /// The best combination measured on identical data (issue 13; the table in the
-    /// README): the paper's φ, optimizer, batch and steps, trained by QRL's objective
-    /// (ε = 0.05) on 64 random Fourier features of the raw observation (σ = 0.1 cycles per
-    /// unit, tuned on grid cells), L1 head.
+    /// README): the paper's φ, optimizer and steps, trained by QRL's objective (ε = 0.05)
+    /// on 64 random Fourier features of the raw observation (σ = 0.1 cycles per unit,
+    /// tuned on grid cells), L1 head, with 256 transitions per step (half the paper's 512
+    /// pairs: the same figures on the grid maps, and 100 000 steps in less time than the
+    /// paper preset, whose first layer reads 2 inputs where this one reads 128).
     Best,
 }
 
@@ -141,6 +143,7 @@ impl EmbeddingConfig {
             Preset::Paper => paper,
             Preset::Best => EmbeddingConfig {
                 objective: Objective::Qrl(objective::qrl::QrlConfig::default()),
+                batch_size: 256,
                 input_encoding: InputEncoding::Fourier {
                     features: 64,
                     scale: 0.1,
@@ -437,18 +440,9 @@ mod tests {
         assert!(matches!(best.objective, Objective::Qrl(q) if q.tolerance == 0.05));
         assert_eq!(best.network(2).sizes, vec![128, 128, 128, 64]);
         assert_eq!(
-            (
-                best.schedule,
-                best.batch_size,
-                best.optimizer,
-                best.distance
-            ),
-            (
-                paper.schedule,
-                paper.batch_size,
-                paper.optimizer,
-                paper.distance
-            )
+            (best.schedule, best.optimizer, best.distance),
+            (paper.schedule, paper.optimizer, paper.distance)
         );
+        assert_eq!(best.batch_size, 256);
     }
 }
