@@ -184,7 +184,7 @@ impl EmbeddingConfig {
             return Err(MadError::setting(
                 "window",
                 format!(
-                    "limits the paper objective's trajectory pairs; the {} objective trains on one-step transitions (leave window out)",
+                    "limits the paper objective's trajectory pairs; the {} objective does not use it (leave window out)",
                     self.objective.name()
                 ),
             ));

@@ -8,17 +8,21 @@
 //! `L = Σ w (d̂ − d)²/d² + c Σ max(0, d̂ − d)²/d²` (eq. relaxed_pf, IS weights on the first
 //! term), and priorities refreshed from the pairs' upper-bound violations.
 //!
-//! Checkpoints ([`crate::run::checkpoint`]) hold φ (`phi`), its optimizer, the objective's
-//! state (replay priorities, a Lagrange multiplier), the sampling RNG and the step, so a
-//! resumed run ends with bit-identical weights to an uninterrupted one of the same seed
-//! and thread count.
+//! An objective that bootstraps (TD) also gets a target network: a copy φ̄ of φ at the
+//! start, moved toward φ by a Polyak step after every optimizer step, that encodes the
+//! batch's bootstrap rows (no gradient flows through it).
+//!
+//! Checkpoints ([`crate::run::checkpoint`]) hold φ (`phi`), its optimizer, the target
+//! network (`phi_target`, where there is one), the objective's state (replay priorities,
+//! a Lagrange multiplier), the sampling RNG and the step, so a resumed run ends with
+//! bit-identical weights to an uninterrupted one of the same seed and thread count.
 
 use super::loss::Reduction;
 use super::objective::{Batch, Sums};
 use super::{network_inputs, Embedding, EmbeddingConfig, EmbeddingSpec, InputNormalization};
 use crate::data::Dataset;
 use crate::error::Result;
-use crate::nn::{split_even, Adam, DataParallel, InputGrad, Matrix, Mlp};
+use crate::nn::{soft_update, split_even, Adam, DataParallel, InputGrad, Matrix, Mlp};
 use crate::run::checkpoint::{self, take_rng, write_config, Checkpoint, LoopState};
 use crate::run::{MetricsLog, MetricsRow, RunDir};
 use crate::seed::{stream, Stream};
@@ -83,9 +87,13 @@ pub struct TrainSummary {
     pub anchor_priorities: bool,
 }
 
-/// One worker's share of a batch: pairs laid out as `[from_i; to_i]` rows of its block.
+/// One worker's share of a batch: pairs laid out as `[from_i; to_i]` rows of its block,
+/// and (for a bootstrapping objective) the target network's inputs and codes of
+/// `[bootstrap_from_i; bootstrap_to_i]`.
 struct Worker {
     x: Matrix<f32>,
+    bootstrap_x: Matrix<f32>,
+    bootstrap: Matrix<f32>,
     d: Vec<f32>,
     w: Vec<f32>,
     dist: Vec<f32>,
@@ -135,6 +143,10 @@ pub fn train(
         schedule.threads,
     );
     let mut optimizer = Adam::<f32>::new(config.optimizer);
+    // The target network starts as a copy of φ (drawing nothing, so φ's initialization
+    // and every stream are those of a run without one).
+    let target_rate = objective.target_network();
+    let mut target = target_rate.map(|_| phi.master.clone());
     let mut start_step = 0;
 
     let out_dir = run.path();
@@ -144,6 +156,9 @@ pub fn train(
         let (mut saved, mut state) = checkpoint::resume(out_dir, seed, config)?;
         saved.load_module("phi", &mut phi.master)?;
         saved.load_optimizer("phi", &mut optimizer, &phi.master)?;
+        if let Some(target) = &mut target {
+            saved.load_module("phi_target", target)?;
+        }
         objective.restore(&mut saved)?;
         rng = take_rng(&mut state, saved.dir(), "buffer")?;
         start_step = state.step;
@@ -157,6 +172,8 @@ pub fn train(
         .iter()
         .map(|b| Worker {
             x: Matrix::zeros(2 * b.len(), in_dim),
+            bootstrap_x: Matrix::zeros(2 * b.len(), in_dim),
+            bootstrap: Matrix::zeros(0, 0),
             d: vec![0.0; b.len()],
             w: vec![0.0; b.len()],
             dist: vec![0.0; b.len()],
@@ -189,12 +206,31 @@ pub fn train(
                 wk.w[j] = batch.weight[b];
             }
         }
+        // Encode the bootstrap rows through the target network, block by block on this
+        // thread (a forward pass only; φ̄ is not replicated per worker).
+        if let Some(target) = &mut target {
+            for (wk, block) in workers.iter_mut().zip(&blocks) {
+                let n = block.len();
+                for (j, b) in block.clone().enumerate() {
+                    let (from, to) = (batch.bootstrap_from[b], batch.bootstrap_to[b]);
+                    wk.bootstrap_x
+                        .row_mut(j)
+                        .copy_from_slice(&observations[from * in_dim..(from + 1) * in_dim]);
+                    wk.bootstrap_x
+                        .row_mut(n + j)
+                        .copy_from_slice(&observations[to * in_dim..(to + 1) * in_dim]);
+                }
+                wk.bootstrap.copy_from(target.forward(&wk.bootstrap_x));
+            }
+        }
 
         // Learn: the objective's loss on each block, gradients summed, one AdamW step.
         let run_objective = &*objective;
+        let bootstraps = target.is_some();
         let sums = phi.gradients(&mut workers, |net, wk| {
             let z = net.forward(&wk.x);
-            let v = run_objective.loss(z, &wk.d, &wk.w, &mut wk.dist, &mut wk.grad);
+            let bootstrap = bootstraps.then_some(&wk.bootstrap);
+            let v = run_objective.loss(z, bootstrap, &wk.d, &wk.w, &mut wk.dist, &mut wk.grad);
             net.backward_with(InputGrad::Skip, |g| {
                 for (o, &x) in g.as_mut_slice().iter_mut().zip(wk.grad.as_slice()) {
                     *o = x * grad_scale;
@@ -203,6 +239,11 @@ pub fn train(
             v
         });
         optimizer.step(&mut phi.master);
+
+        // Update target: φ̄ ← τ φ + (1 − τ) φ̄.
+        if let (Some(target), Some(tau)) = (&mut target, target_rate) {
+            soft_update(target, &phi.master, tau);
+        }
 
         // Update the objective's state (priorities, multiplier) from the batch.
         for (wk, block) in workers.iter().zip(&blocks) {
@@ -255,6 +296,9 @@ pub fn train(
             let mut ckpt = Checkpoint::new()
                 .module("phi", &phi.master)
                 .optimizer("phi", &optimizer);
+            if let Some(target) = &target {
+                ckpt = ckpt.module("phi_target", target);
+            }
             for (name, data) in objective.buffers() {
                 ckpt = ckpt.buffer(name, data);
             }

@@ -7,6 +7,15 @@
 //!   "Optimal Goal-Reaching Reinforcement Learning via Quasimetric Learning"): push random
 //!   pairs apart subject to d̂ ≤ 1 on every one-step transition, with a dual-ascent
 //!   Lagrange multiplier. It needs no pair of states to share a trajectory.
+//! * [`td`]: Bellman bounds through a slow target copy of φ: every observed transition
+//!   bounds d̂(s, g) ≤ 1 + d̂_target(s′, g) for any goal g, trajectory pairs are fitted
+//!   toward min(j − i, 1 + d̂_target(s′, g)), and random pairs are pushed apart so the
+//!   largest distance within the bounds (the shortest path) is learned. With `bootstrap`
+//!   off it is the paper's trajectory bounds plus QRL's push (`bounds+push`).
+//! * [`contrastive`]: a scale-invariant trajectory-pair objective on log distances
+//!   (a strong one-sided upper bound, a weak fit) with a push on random pairs, in the
+//!   spirit of Steccanella, Evans, Şimşek & Jonsson 2025 ("Learning the Minimum Action
+//!   Distance").
 //!
 //! Every objective sees a step the same way: it draws a batch of `(from, to)` dataset rows
 //! ([`ObjectiveRun::sample`]), the loop encodes them as `[φ(from); φ(to)]` per worker, the
@@ -15,11 +24,19 @@
 //! step it updates its own state from what the batch showed ([`ObjectiveRun::update`]:
 //! replay priorities, a Lagrange multiplier). Its state goes into the run's checkpoints.
 //!
+//! An objective that bootstraps ([`td`]) asks for a target network
+//! ([`ObjectiveRun::target_network`]): the loop then keeps a slow Polyak copy φ̄ of φ
+//! (saved in checkpoints as `phi_target`), encodes the batch's bootstrap rows as
+//! `[φ̄(bootstrap_from); φ̄(bootstrap_to)]` and hands those codes to
+//! [`ObjectiveRun::loss`] beside φ's. The others get `None` and their steps are unchanged.
+//!
 //! A new objective is one file here, one variant of [`Objective`] and one arm of
 //! [`Objective::start`].
 
+pub mod contrastive;
 pub mod paper;
 pub mod qrl;
+pub mod td;
 
 use super::EmbeddingConfig;
 use crate::data::Dataset;
@@ -42,6 +59,12 @@ pub enum Objective {
     /// QRL's push-apart objective under one-step constraints ([`qrl::QrlConfig`]); the
     /// paper-only settings (`penalty_weight`, `window`, `sampler`, `reduction`) are unused.
     Qrl(qrl::QrlConfig),
+    /// Bellman bounds through a target network, trajectory fits and a push
+    /// ([`td::TdConfig`]); the paper-only settings are unused.
+    Td(td::TdConfig),
+    /// Scale-invariant trajectory bounds on log distances and a push
+    /// ([`contrastive::ContrastiveConfig`]); the paper-only settings are unused.
+    Contrastive(contrastive::ContrastiveConfig),
 }
 
 impl Objective {
@@ -50,6 +73,8 @@ impl Objective {
         match self {
             Objective::Paper => Ok(()),
             Objective::Qrl(q) => q.validate(),
+            Objective::Td(t) => t.validate(),
+            Objective::Contrastive(c) => c.validate(),
         }
     }
 
@@ -62,6 +87,12 @@ impl Objective {
         Ok(match self {
             Objective::Paper => Box::new(paper::PaperRun::new(dataset, config)?),
             Objective::Qrl(q) => Box::new(qrl::QrlRun::new(dataset, config.distance, *q)?),
+            Objective::Td(t) => Box::new(td::TdRun::new(dataset, config.distance, *t)?),
+            Objective::Contrastive(c) => Box::new(contrastive::ContrastiveRun::new(
+                dataset,
+                config.distance,
+                *c,
+            )?),
         })
     }
 
@@ -70,6 +101,9 @@ impl Objective {
         match self {
             Objective::Paper => "paper",
             Objective::Qrl(_) => "qrl",
+            Objective::Td(t) if !t.bootstrap => "bounds+push",
+            Objective::Td(_) => "td",
+            Objective::Contrastive(_) => "contrastive",
         }
     }
 }
@@ -81,10 +115,16 @@ pub struct Batch {
     pub from: Vec<usize>,
     /// Dataset row of each pair's second state (`to`).
     pub to: Vec<usize>,
-    /// A per-pair target (the paper: the trajectory distance; QRL: unused, 1).
+    /// A per-pair target (the paper: the trajectory distance; QRL: unused, 1; TD and
+    /// contrastive: the trajectory distance, or +∞ for a random pair).
     pub target: Vec<f32>,
     /// A per-pair importance weight (1 where the objective has none).
     pub weight: Vec<f32>,
+    /// Per pair, the first row the target network encodes (TD: the successor s′ of
+    /// `from`); empty for objectives without a target network.
+    pub bootstrap_from: Vec<usize>,
+    /// Per pair, the second row the target network encodes (TD: the goal, `to`).
+    pub bootstrap_to: Vec<usize>,
 }
 
 impl Batch {
@@ -94,6 +134,8 @@ impl Batch {
         self.to.clear();
         self.target.clear();
         self.weight.clear();
+        self.bootstrap_from.clear();
+        self.bootstrap_to.clear();
     }
 
     /// Number of pairs.
@@ -135,11 +177,14 @@ pub trait ObjectiveRun: Send + Sync {
     fn sample(&mut self, rng: &mut Rng, batch_size: usize, batch: &mut Batch);
 
     /// The loss of one worker's pairs, summed over them: `phi` holds `[φ(from); φ(to)]`
-    /// (`2n` rows) for the worker's `n` pairs, `target` and `weight` their batch entries.
+    /// (`2n` rows) for the worker's `n` pairs, `target` and `weight` their batch entries;
+    /// `bootstrap` holds `[φ̄(bootstrap_from); φ̄(bootstrap_to)]` (`2n` rows, no gradient)
+    /// where the objective asked for a target network, `None` otherwise.
     /// Writes each pair's d̂(from, to) into `dist` and ∂loss/∂phi into `grad`.
     fn loss(
         &self,
         phi: &Matrix<f32>,
+        bootstrap: Option<&Matrix<f32>>,
         target: &[f32],
         weight: &[f32],
         dist: &mut [f32],
@@ -149,6 +194,10 @@ pub trait ObjectiveRun: Send + Sync {
     /// After the optimizer's step: update the objective's own state from the batch, every
     /// pair's d̂ (`dist`, in batch order) and the sums over the whole batch.
     fn update(&mut self, batch: &Batch, dist: &[f32], sums: &Sums);
+
+    /// The Polyak rate τ of the target network φ̄ ← τ φ + (1 − τ) φ̄, where the objective
+    /// bootstraps through one (the loop owns, updates and checkpoints it).
+    fn target_network(&self) -> Option<f64>;
 
     /// The mean replay priority, where the objective replays by priority.
     fn mean_priority(&self) -> Option<f64>;

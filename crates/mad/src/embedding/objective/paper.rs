@@ -69,6 +69,7 @@ impl ObjectiveRun for PaperRun {
     fn loss(
         &self,
         phi: &Matrix<f32>,
+        _bootstrap: Option<&Matrix<f32>>,
         target: &[f32],
         weight: &[f32],
         dist: &mut [f32],
@@ -101,6 +102,10 @@ impl ObjectiveRun for PaperRun {
                 .map(|(&dh, &d)| upper_bound_violation(dh, d)),
         );
         self.sampler.update(&mut self.pairs, &self.violations);
+    }
+
+    fn target_network(&self) -> Option<f64> {
+        None
     }
 
     fn mean_priority(&self) -> Option<f64> {

@@ -296,6 +296,7 @@ impl ObjectiveRun for QrlRun {
     fn loss(
         &self,
         phi: &Matrix<f32>,
+        _bootstrap: Option<&Matrix<f32>>,
         _target: &[f32],
         _weight: &[f32],
         dist: &mut [f32],
@@ -316,6 +317,10 @@ impl ObjectiveRun for QrlRun {
         self.multiplier
             .ascend(sums.constraint / batch.len() as f64, self.config.tolerance);
         self.state = self.multiplier.state();
+    }
+
+    fn target_network(&self) -> Option<f64> {
+        None
     }
 
     fn mean_priority(&self) -> Option<f64> {
