@@ -5,7 +5,8 @@
 //! The recipes come from `--config FILE`, `{"variants": [{"name": "...", "config": {...}}]}`,
 //! each `config` merged over the paper preset like `mad embed train --config` (so `{}` is
 //! the paper); without a file, [`default_variants`] compares the paper with QRL, the
-//! quasimetric heads and Fourier features. With `--plan-episodes N`, each recipe also gets
+//! quasimetric heads, Fourier features, and the TD, bounds+push and contrastive
+//! objectives. With `--plan-episodes N`, each recipe also gets
 //! a ρ (the quick preset) and a Plan-Dist evaluation of N goal-reaching episodes.
 //!
 //! Writes into `--out`: one model directory per variant, `ablation.md` (the table),
@@ -87,6 +88,14 @@ pub fn default_variants() -> Vec<Variant> {
     use serde_json::json;
     let qrl = serde_json::to_value(mad::embedding::Objective::Qrl(Default::default()))
         .expect("a config serializes to JSON");
+    use mad::embedding::objective::{contrastive::ContrastiveConfig, td::TdConfig};
+    use mad::embedding::Objective;
+    let td = serde_json::to_value(Objective::Td(TdConfig::default()))
+        .expect("a config serializes to JSON");
+    let bounds_push = serde_json::to_value(Objective::Td(TdConfig::bounds_push()))
+        .expect("a config serializes to JSON");
+    let contrastive = serde_json::to_value(Objective::Contrastive(ContrastiveConfig::default()))
+        .expect("a config serializes to JSON");
     let fourier = json!({"kind": "fourier", "features": 64, "scale": 0.1});
     let iqe = json!({"kind": "iqe", "component": 16, "alpha": 0.5});
     let mrn = json!({"kind": "mrn", "asymmetric_dim": 16});
@@ -104,6 +113,9 @@ pub fn default_variants() -> Vec<Variant> {
             "qrl+iqe+fourier",
             json!({"objective": qrl, "distance": iqe, "input_encoding": fourier}),
         ),
+        ("td", json!({"objective": td})),
+        ("bounds+push", json!({"objective": bounds_push})),
+        ("contrastive", json!({"objective": contrastive})),
     ]
     .into_iter()
     .map(|(name, config)| Variant {

@@ -86,11 +86,19 @@ pub enum BenchObjective {
     QrlMrn,
     /// QRL with 64 random Fourier features (σ = 0.1) before φ.
     QrlFourier,
+    /// The TD objective: Bellman bounds through a target network, fits and a push.
+    Td,
+    /// The paper's trajectory bounds plus QRL's push (TD without bootstrapping).
+    BoundsPush,
+    /// The scale-invariant contrastive objective.
+    Contrastive,
 }
 
 impl BenchObjective {
     fn config(self) -> mad::embedding::EmbeddingConfig {
+        use mad::embedding::objective::contrastive::ContrastiveConfig;
         use mad::embedding::objective::qrl::QrlConfig;
+        use mad::embedding::objective::td::TdConfig;
         use mad::embedding::{Distance, EmbeddingConfig, InputEncoding, Objective, Preset};
         let paper = EmbeddingConfig::preset(Preset::Paper);
         let qrl = EmbeddingConfig {
@@ -115,6 +123,18 @@ impl BenchObjective {
                 },
                 ..qrl
             },
+            BenchObjective::Td => EmbeddingConfig {
+                objective: Objective::Td(TdConfig::default()),
+                ..paper
+            },
+            BenchObjective::BoundsPush => EmbeddingConfig {
+                objective: Objective::Td(TdConfig::bounds_push()),
+                ..paper
+            },
+            BenchObjective::Contrastive => EmbeddingConfig {
+                objective: Objective::Contrastive(ContrastiveConfig::default()),
+                ..paper
+            },
         }
     }
 
@@ -129,6 +149,13 @@ impl BenchObjective {
             BenchObjective::QrlIqe => "QRL, IQE head (4 components of 16)",
             BenchObjective::QrlMrn => "QRL, MRN head (48 symmetric + 16 asymmetric)",
             BenchObjective::QrlFourier => "QRL, 64 Fourier features (128 → 128 → 128 → 64), L1",
+            BenchObjective::Td => {
+                "TD: 256 trajectory + 256 random pairs, 2 → 128 → 128 → 64 and its target copy, L1"
+            }
+            BenchObjective::BoundsPush => "bounds+push: 256 trajectory + 256 random pairs, L1",
+            BenchObjective::Contrastive => {
+                "contrastive: 256 trajectory + 256 random pairs, 2 → 128 → 128 → 64, L1"
+            }
         }
     }
 }
