@@ -58,9 +58,13 @@ pub struct AgentBenchArgs {
 
 #[derive(Debug, Args)]
 pub struct EmbedBenchArgs {
-    /// Training steps to time.
-    #[arg(long, default_value_t = 3000)]
+    /// Training steps to time, per objective and round.
+    #[arg(long, default_value_t = 1000)]
     steps: usize,
+    /// Rounds: every round times each objective once, in turn, so a busy machine slows
+    /// all of them alike; the medians and their ratio to the paper's are printed.
+    #[arg(long, default_value_t = 3)]
+    rounds: usize,
     /// Worker threads.
     #[arg(long, default_value_t = 2)]
     threads: usize,
@@ -92,6 +96,8 @@ pub enum BenchObjective {
     BoundsPush,
     /// The scale-invariant contrastive objective.
     Contrastive,
+    /// `--preset best`: QRL on 64 Fourier features, 256 transitions per step.
+    Best,
 }
 
 impl BenchObjective {
@@ -135,6 +141,7 @@ impl BenchObjective {
                 objective: Objective::Contrastive(ContrastiveConfig::default()),
                 ..paper
             },
+            BenchObjective::Best => EmbeddingConfig::preset(Preset::Best),
         }
     }
 
@@ -155,6 +162,9 @@ impl BenchObjective {
             BenchObjective::BoundsPush => "bounds+push: 256 trajectory + 256 random pairs, L1",
             BenchObjective::Contrastive => {
                 "contrastive: 256 trajectory + 256 random pairs, 2 → 128 → 128 → 64, L1"
+            }
+            BenchObjective::Best => {
+                "--preset best: QRL, 256 transitions + 256 random pairs, 64 Fourier features (128 → 128 → 128 → 64), L1"
             }
         }
     }
@@ -464,28 +474,48 @@ fn embed(args: &EmbedBenchArgs) -> anyhow::Result<()> {
         seed: 0,
     };
     let data = collect(&mut env, "GridWorld-v0", &mut policy, config, |_, _| {})?;
-    let mut ms = f64::NAN;
-    for &objective in &args.objectives {
-        let mut cfg = objective.config();
-        cfg.schedule.steps = args.steps;
-        cfg.schedule.threads = args.threads;
-        cfg.schedule.checkpoint_every = None;
-        let dir = std::env::temp_dir().join(format!("mad-bench-embed-{}", std::process::id()));
-        std::fs::remove_dir_all(&dir).ok();
-        let t = Instant::now();
-        mad::embedding::train::train(&data, &cfg, 0, mad::run::RunDir::fresh(&dir)?, |_| {})?;
-        let secs = t.elapsed().as_secs_f64();
-        std::fs::remove_dir_all(&dir).ok();
-        let step_ms = secs / args.steps as f64 * 1e3;
-        if objective == BenchObjective::Paper {
-            ms = step_ms;
+    anyhow::ensure!(
+        args.steps > 0 && args.rounds > 0,
+        "--steps and --rounds must be at least 1"
+    );
+    // Seconds per step of every objective, round by round, the objectives alternating.
+    let mut per_step: Vec<Vec<f64>> = vec![Vec::new(); args.objectives.len()];
+    for _ in 0..args.rounds {
+        for (k, &objective) in args.objectives.iter().enumerate() {
+            let mut cfg = objective.config();
+            cfg.schedule.steps = args.steps;
+            cfg.schedule.threads = args.threads;
+            cfg.schedule.checkpoint_every = None;
+            let dir = std::env::temp_dir().join(format!("mad-bench-embed-{}", std::process::id()));
+            std::fs::remove_dir_all(&dir).ok();
+            let t = Instant::now();
+            mad::embedding::train::train(&data, &cfg, 0, mad::run::RunDir::fresh(&dir)?, |_| {})?;
+            per_step[k].push(t.elapsed().as_secs_f64() / args.steps as f64);
+            std::fs::remove_dir_all(&dir).ok();
         }
+    }
+    let medians: Vec<f64> = per_step.iter().map(|v| median(v)).collect();
+    let paper = args
+        .objectives
+        .iter()
+        .position(|&o| o == BenchObjective::Paper)
+        .map(|k| medians[k]);
+    let ms = paper.map_or(f64::NAN, |p| p * 1e3);
+    for (&objective, &secs) in args.objectives.iter().zip(&medians) {
+        let step_ms = secs * 1e3;
+        let ratio = match paper {
+            Some(p) if objective != BenchObjective::Paper => {
+                format!("; {:.2}x the paper preset's time per step", secs / p)
+            }
+            _ => String::new(),
+        };
         println!(
-            "embedding training ({}), {} threads: {:.0} steps/s, {step_ms:.3} ms/step with sampling and the objective's updates; 100 000 steps ≈ {:.0} s",
+            "embedding training ({}), {} threads: {:.0} steps/s, {step_ms:.3} ms/step with sampling and the objective's updates (median of {} rounds); 100 000 steps ≈ {:.0} s{ratio}",
             objective.describe(),
             args.threads,
-            args.steps as f64 / secs,
-            step_ms * 100.0
+            1.0 / secs,
+            args.rounds,
+            secs * 1e5
         );
     }
     if args.pytorch {
@@ -589,4 +619,16 @@ fn agents(args: &AgentBenchArgs) -> anyhow::Result<()> {
         println!("reference: {}", v["versions"]);
     }
     Ok(())
+}
+
+/// The median of `v` (not empty).
+fn median(v: &[f64]) -> f64 {
+    let mut s = v.to_vec();
+    s.sort_by(f64::total_cmp);
+    let n = s.len();
+    if n % 2 == 1 {
+        s[n / 2]
+    } else {
+        0.5 * (s[n / 2 - 1] + s[n / 2])
+    }
 }
