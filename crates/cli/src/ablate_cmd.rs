@@ -123,6 +123,10 @@ pub fn default_variants() -> Vec<Variant> {
             json!({"objective": qrl, "distance": iqe, "input_encoding": fourier}),
         ),
         ("td", json!({"objective": td})),
+        (
+            "td+fourier",
+            json!({"objective": td, "input_encoding": fourier}),
+        ),
         ("bounds+push", json!({"objective": bounds_push})),
         ("contrastive", json!({"objective": contrastive})),
     ]
