@@ -1,32 +1,57 @@
-//! Ground truth: the exact Minimum Action Distance between states, where it can be
-//! computed by search over an env's finite state space (GridWorld-v0, GridWorld-v1, every
-//! `grid:PATH` map, KeyDoor-v0). Evaluations of distances and goal-reaching use it as their
-//! oracle.
+//! Ground truth: the Minimum Action Distance between states by search over a graph of
+//! states. [`GroundTruth::new`] gives the *exact* MAD where an env's state space is finite
+//! (GridWorld-v0, GridWorld-v1, every `grid:PATH` map, KeyDoor-v0); evaluations of
+//! distances and goal-reaching use it as their oracle. [`GroundTruth::discretized`] gives an
+//! *approximate* one for MountainCar-v0 over a grid of cells of its continuous state space
+//! (module [`cells`]: what it approximates and how well); only distance evaluations use it.
 //!
 //! [`GroundTruth::distances_from`] is one breadth-first search through the env's own
-//! transition function; the MAD is directed (on KeyDoor the key cannot be dropped), and
-//! [`GroundTruth::symmetric`] says when every move can be undone. Distances are in steps;
-//! [`crate::grid::coordinate_l1`] gives a grid's distances in its own coordinate units
-//! (GridWorld-v1: 0.5 per step).
+//! transition function; the MAD is directed (on KeyDoor the key cannot be dropped,
+//! MountainCar cannot brake at will), and [`GroundTruth::symmetric`] says when every move
+//! can be undone. Distances are in steps; [`crate::grid::coordinate_l1`] gives a grid's
+//! distances in its own coordinate units (GridWorld-v1: 0.5 per step).
+//!
+//! Pendulum (2-D as well) is not discretised yet; CartPole and Acrobot have 4-D states, where
+//! a grid fine enough to follow their dynamics has too many cells for one BFS per state.
+
+pub mod cells;
 
 use crate::key_door::KeyDoorState;
+use cells::{CellGrid, Discretization};
 use crate::{grid_v1, EnvError, EnvId, GridMap, GridWorld, KeyDoor};
 use std::collections::{HashMap, VecDeque};
 
 /// The distance [`GroundTruth::distances_from`] gives an unreachable state.
 pub const UNREACHABLE: u32 = u32::MAX;
 
-/// The states of an env and the exact MAD between them.
+/// The states of an env and the MAD between them: exact, or over cells.
 #[derive(Debug, Clone)]
 pub struct GroundTruth {
-    /// Observation of each state.
+    /// Observation of each state (a cell's centre on a discretised env).
     pub observations: Vec<Vec<f32>>,
-    /// `succ[s]`: the successor of state `s` under each action.
-    successors: Vec<Vec<usize>>,
-    /// State of each observation (bit patterns of its components).
-    index: HashMap<Vec<u32>, usize>,
+    /// `successors[s · n_actions + a]`: the successor of state `s` under action `a`.
+    successors: Vec<usize>,
+    n_actions: usize,
+    /// How an observation finds its state, and what a distance means.
+    lookup: Lookup,
     /// Whether every move can be undone (grids), so d(s → s′) = d(s′ → s).
     pub symmetric: bool,
+}
+
+/// How observations map to states.
+#[derive(Debug, Clone)]
+enum Lookup {
+    /// A finite env: the state of each observation (bit patterns of its components), and
+    /// the coordinate units per step (1 on the grids, 0.5 on GridWorld-v1).
+    Exact {
+        index: HashMap<Vec<u32>, usize>,
+        unit: f64,
+    },
+    /// A discretised env: the cell an observation falls into, and the goal tolerance.
+    Cells {
+        grid: CellGrid,
+        discretization: Discretization,
+    },
 }
 
 impl GroundTruth {
@@ -38,8 +63,47 @@ impl GroundTruth {
             EnvId::GridMap(p) => Ok(Self::grid(GridWorld::from_file(p)?.map())),
             EnvId::KeyDoorV0 => Ok(Self::key_door(&KeyDoor::new())),
             other => Err(EnvError::InvalidSetting(format!(
-                "the exact MAD is only computed for GridWorld-v0, GridWorld-v1, KeyDoor-v0 and grid:PATH maps, not {other}"
+                "the exact MAD is only computed for GridWorld-v0, GridWorld-v1, KeyDoor-v0 and grid:PATH maps, not {other}{}",
+                if Self::discretizes(other) { " (it has a discretised one)" } else { "" }
             ))),
+        }
+    }
+
+    /// Whether [`GroundTruth::discretized`] knows `env`.
+    pub fn discretizes(env: &EnvId) -> bool {
+        matches!(env, EnvId::MountainCarV0)
+    }
+
+    /// The MAD of a continuous env approximated over cells (MountainCar-v0; see
+    /// [`cells`]). States are cells, observations their centres; any observation maps to
+    /// the cell it falls into.
+    pub fn discretized(env: &EnvId, discretization: Discretization) -> Result<Self, EnvError> {
+        discretization.validate()?;
+        match env {
+            EnvId::MountainCarV0 => {
+                let graph = cells::mountain_car(discretization.cells);
+                Ok(GroundTruth {
+                    observations: graph.observations,
+                    successors: graph.successors,
+                    n_actions: 3,
+                    lookup: Lookup::Cells {
+                        grid: graph.grid,
+                        discretization,
+                    },
+                    symmetric: false,
+                })
+            }
+            other => Err(EnvError::InvalidSetting(format!(
+                "a discretised MAD is only computed for MountainCar-v0, not {other}"
+            ))),
+        }
+    }
+
+    /// The cells of a discretised ground truth; `None` for an exact one.
+    pub fn discretization(&self) -> Option<Discretization> {
+        match &self.lookup {
+            Lookup::Exact { .. } => None,
+            Lookup::Cells { discretization, .. } => Some(*discretization),
         }
     }
 
@@ -65,7 +129,7 @@ impl GroundTruth {
             .iter()
             .map(|&(i, j)| vec![grid_v1::coordinate(i), grid_v1::coordinate(j)])
             .collect();
-        GroundTruth::with_index(observations, successors, true)
+        GroundTruth::with_index(observations, successors, true, grid_v1::STEP_SIZE)
     }
 
     fn grid(map: &GridMap) -> Self {
@@ -80,7 +144,7 @@ impl GroundTruth {
             .iter()
             .map(|&(x, y)| vec![x as f32, y as f32])
             .collect();
-        GroundTruth::with_index(observations, successors, true)
+        GroundTruth::with_index(observations, successors, true, 1.0)
     }
 
     fn key_door(env: &KeyDoor) -> Self {
@@ -95,34 +159,68 @@ impl GroundTruth {
             .iter()
             .map(|s| vec![s.x as f32, s.y as f32, f32::from(u8::from(s.has_key))])
             .collect();
-        GroundTruth::with_index(observations, successors, false)
+        GroundTruth::with_index(observations, successors, false, 1.0)
     }
 
     fn with_index(
         observations: Vec<Vec<f32>>,
         successors: Vec<Vec<usize>>,
         symmetric: bool,
+        unit: f64,
     ) -> Self {
         let index = observations
             .iter()
             .enumerate()
             .map(|(i, o)| (key(o), i))
             .collect();
+        let n_actions = successors.first().map_or(0, Vec::len);
+        assert!(
+            successors.iter().all(|s| s.len() == n_actions),
+            "every state has one successor per action"
+        );
         GroundTruth {
             observations,
-            successors,
-            index,
+            successors: successors.concat(),
+            n_actions,
+            lookup: Lookup::Exact { index, unit },
             symmetric,
         }
     }
 
-    /// The state whose observation is `obs`, if any (`None` for an observation that is no
-    /// state of the env, e.g. an off-lattice point on GridWorld-v1).
+    /// The state whose observation is `obs`, if any: on a finite env `None` for an
+    /// observation that is no state of it (e.g. an off-lattice point on GridWorld-v1); on a
+    /// discretised one the cell `obs` falls into (clamped into the observation box), `None`
+    /// only for a wrong length or a non-finite component.
     pub fn state_of(&self, obs: &[f32]) -> Option<usize> {
-        self.index.get(&key(obs)).copied()
+        match &self.lookup {
+            Lookup::Exact { index, .. } => index.get(&key(obs)).copied(),
+            Lookup::Cells { grid, .. } => {
+                let x: Vec<f64> = obs.iter().map(|&v| f64::from(v)).collect();
+                if x.len() == 2 {
+                    grid.cell_of(&x)
+                } else {
+                    None
+                }
+            }
+        }
     }
 
-    /// The exact MAD from the state observed as `from` to the one observed as `to`; `None`
+    /// The raw-state baseline between states `a` and `b`: the L1 distance of their
+    /// coordinates in steps on a finite env (GridWorld-v1: 0.5 coordinate units a step), in
+    /// cells along each dimension on a discretised one.
+    pub fn manhattan(&self, a: usize, b: usize) -> f64 {
+        match &self.lookup {
+            Lookup::Exact { unit, .. } => {
+                crate::grid::coordinate_l1(&self.observations[a], &self.observations[b]) / unit
+            }
+            Lookup::Cells { grid, .. } => {
+                let (ca, cb) = (grid.coordinates(a), grid.coordinates(b));
+                (0..2).map(|d| ca[d].abs_diff(cb[d]) as f64).sum()
+            }
+        }
+    }
+
+    /// The MAD from the state observed as `from` to the one observed as `to`; `None`
     /// when either is not a state of the env or `to` is unreachable from `from`.
     pub fn distance(&self, from: &[f32], to: &[f32]) -> Option<u32> {
         let (a, b) = (self.state_of(from)?, self.state_of(to)?);
@@ -139,18 +237,27 @@ impl GroundTruth {
         self.observations.is_empty()
     }
 
-    /// d(source → every state), `u32::MAX` where unreachable.
+    /// d(source → every state), [`UNREACHABLE`] where unreachable. On a discretised env
+    /// the distance to cell `c` is the one to the nearest cell within the goal tolerance of
+    /// `c` (0 for every cell that near the source).
     pub fn distances_from(&self, source: usize) -> Vec<u32> {
         let mut dist = vec![UNREACHABLE; self.len()];
         dist[source] = 0;
         let mut queue = VecDeque::from([source]);
         while let Some(s) = queue.pop_front() {
-            for &n in &self.successors[s] {
+            for &n in &self.successors[s * self.n_actions..(s + 1) * self.n_actions] {
                 if dist[n] == UNREACHABLE {
                     dist[n] = dist[s] + 1;
                     queue.push_back(n);
                 }
             }
+        }
+        if let Lookup::Cells {
+            grid,
+            discretization,
+        } = &self.lookup
+        {
+            grid.dilate_min(&mut dist, discretization.tolerance);
         }
         dist
     }

@@ -33,15 +33,34 @@ use rand::Rng as _;
 
 const FORCE: f64 = 0.001;
 const GRAVITY: f64 = 0.0025;
-const MIN_POSITION: f64 = -1.2;
-const MAX_POSITION: f64 = 0.6;
-const MAX_SPEED: f64 = 0.07;
+pub(crate) const MIN_POSITION: f64 = -1.2;
+pub(crate) const MAX_POSITION: f64 = 0.6;
+pub(crate) const MAX_SPEED: f64 = 0.07;
 const GOAL_POSITION: f64 = 0.5;
 const GOAL_VELOCITY: f64 = 0.0;
 /// The paper's goal state for MountainCar (Steccanella & Jonsson 2022, "Experiments").
 pub const PAPER_GOAL: [f32; 2] = [0.504_278_65, 0.027_129_02];
 /// Goal tolerance in observation coordinates (our choice; the paper defines none).
 pub const SUCCESS_RADIUS: f64 = 0.05;
+
+/// The state `[position, velocity]` after action `a` (0, 1 or 2) from `state`: the step
+/// function itself, for [`crate::oracle::cells`] to search through.
+pub(crate) fn transition(state: [f64; 2], a: usize) -> [f64; 2] {
+    let [position, velocity] = state;
+    // Both terms are summed first and the cosine uses the old position (Gymnasium).
+    let mut v = velocity + ((a as f64 - 1.0) * FORCE + (3.0 * position).cos() * (-GRAVITY));
+    v = v.clamp(-MAX_SPEED, MAX_SPEED);
+    let p = (position + v).clamp(MIN_POSITION, MAX_POSITION);
+    if p == MIN_POSITION && v < 0.0 {
+        v = 0.0;
+    }
+    [p, v]
+}
+
+/// Whether `state` ends an episode: position ≥ 0.5 and velocity ≥ 0.
+pub(crate) fn is_terminal(state: [f64; 2]) -> bool {
+    state[0] >= GOAL_POSITION && state[1] >= GOAL_VELOCITY
+}
 
 /// MountainCar-v0. State `[position, velocity]`.
 #[derive(Debug, Clone)]
@@ -89,20 +108,14 @@ impl Env for MountainCar {
     }
 
     fn step(&mut self, action: Action<'_>) -> Step {
-        let a = expect_discrete(&self.spec.id, action, 3) as f64;
-        // Both terms are summed first and the cosine uses the old position (Gymnasium).
-        let mut v = self.velocity + ((a - 1.0) * FORCE + (3.0 * self.position).cos() * (-GRAVITY));
-        v = v.clamp(-MAX_SPEED, MAX_SPEED);
-        let p = (self.position + v).clamp(MIN_POSITION, MAX_POSITION);
-        if p == MIN_POSITION && v < 0.0 {
-            v = 0.0;
-        }
+        let a = expect_discrete(&self.spec.id, action, 3);
+        let [p, v] = transition([self.position, self.velocity], a);
         self.position = p;
         self.velocity = v;
         Step {
             obs: self.observe(),
             reward: -1.0,
-            terminated: p >= GOAL_POSITION && v >= GOAL_VELOCITY,
+            terminated: is_terminal([p, v]),
             truncated: false,
         }
     }
