@@ -17,7 +17,7 @@ use anyhow::Context;
 use clap::Args;
 use mad::data::npz::read_npz;
 use mad::dynamics::{DynamicsConfig, DynamicsPreset};
-use mad::embedding::eval::{evaluate, DistanceQuality};
+use mad::embedding::eval::{evaluate_against, DistanceQuality};
 use mad::embedding::{EmbeddingConfig, Preset};
 use mad::eval::Budget;
 use mad::planner::PlannerConfig;
@@ -32,9 +32,12 @@ pub struct AblateArgs {
     /// The dataset every variant trains on.
     #[arg(long)]
     pub data: PathBuf,
-    /// The env the data came from (its exact MAD is the ground truth).
+    /// The env the data came from (its exact MAD is the ground truth; on MountainCar-v0 a
+    /// discretised one between the dataset's states).
     #[arg(long)]
     pub env: String,
+    #[command(flatten)]
+    pub truth: crate::embed_cmd::TruthArgs,
     /// Directory for the models, the table and the figure.
     #[arg(long)]
     pub out: PathBuf,
@@ -179,6 +182,7 @@ pub fn run(args: &AblateArgs) -> anyhow::Result<()> {
     }
     let env: EnvId = args.env.parse()?;
     let data = read_npz(&args.data)?;
+    let reference = args.truth.reference(&env, Some(&data), args.seed)?;
     mad::io::create_dir(&args.out)?;
     let existing = if args.overwrite {
         Existing::Overwrite
@@ -200,8 +204,12 @@ pub fn run(args: &AblateArgs) -> anyhow::Result<()> {
         .with_context(|| format!("training variant {:?}", v.name))?;
         let train_seconds = t.elapsed().as_secs_f64();
         let mut embedding = summary.embedding;
-        let report = evaluate(&mut embedding, &env, &mut stream(args.seed, Stream::Eval))
-            .with_context(|| format!("evaluating variant {:?} against the exact MAD", v.name))?;
+        let report = evaluate_against(
+            &mut embedding,
+            &reference,
+            &mut stream(args.seed, Stream::Eval),
+        )
+        .with_context(|| format!("evaluating variant {:?} against the true MAD", v.name))?;
         let plan_success = if args.plan_episodes > 0 {
             let mut dconfig = DynamicsConfig::preset(DynamicsPreset::Quick);
             dconfig.schedule.steps = args.dynamics_steps;
@@ -238,7 +246,7 @@ pub fn run(args: &AblateArgs) -> anyhow::Result<()> {
         println!("{}", table_line(&row));
         rows.push(row);
         // Written after every variant, so a long ablation cut short keeps its rows.
-        write_outputs(args, &env, &data, &rows)?;
+        write_outputs(args, &env, &data, &reference, &rows)?;
     }
     println!(
         "wrote {} (table), ablation.json, distance_vs_mad.png/.svg",
@@ -252,10 +260,21 @@ fn write_outputs(
     args: &AblateArgs,
     env: &EnvId,
     data: &mad::data::Dataset,
+    reference: &mad::embedding::eval::Reference,
     rows: &[AblationRow],
 ) -> anyhow::Result<()> {
+    let truth = match reference.truth().discretization() {
+        None => format!("the exact MAD over all {} states", reference.len()),
+        Some(d) => format!(
+            "a discretised MAD ({}x{} cells, goal tolerance {}) over {} of the dataset's cells",
+            d.cells[0],
+            d.cells[1],
+            d.tolerance,
+            reference.len()
+        ),
+    };
     let mut md = format!(
-        "Ablation on `{}` ({} trajectories, {} transitions), env {}, {} steps, seed {}:\n\n",
+        "Ablation on `{}` ({} trajectories, {} transitions), env {}, {} steps, seed {}; against {truth}:\n\n",
         args.data.display(),
         data.n_trajectories(),
         data.n_transitions(),

@@ -5,10 +5,12 @@ use anyhow::Context;
 use clap::{Args, Subcommand, ValueEnum};
 use mad::data::npy::{read_npy, write_npy, NpyData, NpyDataRef};
 use mad::data::npz::read_npz;
-use mad::embedding::eval::{evaluate, DistanceQuality, EvalReport};
+use mad::embedding::eval::{evaluate_against, DistanceQuality, EvalReport, Reference};
 use mad::embedding::train::train;
 use mad::embedding::{Embedding, EmbeddingConfig, Preset};
 use mad::seed::{stream, Stream};
+use mad_envs::oracle::cells::{parse_cells, Discretization};
+use mad_envs::oracle::GroundTruth;
 use mad_envs::EnvId;
 use std::path::{Path, PathBuf};
 
@@ -20,7 +22,8 @@ pub enum EmbedCommand {
     Encode(EncodeArgs),
     /// The model's distance for pairs of states: float32 [n, 2, obs_dim] → [n].
     Distance(DistanceArgs),
-    /// Compare the learned distance with the exact MAD (grid envs and KeyDoor).
+    /// Compare the learned distance with the true MAD (exact on grid envs and KeyDoor,
+    /// discretised on MountainCar-v0 over a dataset's states).
     Eval(EvalArgs),
     /// Plots: KeyDoor's 2-D embedding (Fig. 1) and a heatmap of d̂ to a goal.
     Plot(crate::plot::PlotArgs),
@@ -112,15 +115,68 @@ pub struct EvalArgs {
     /// A model directory.
     #[arg(long)]
     pub model: PathBuf,
-    /// The env to evaluate on (GridWorld-v0, GridWorld-v1, KeyDoor-v0 or grid:PATH).
+    /// The env to evaluate on (GridWorld-v0, GridWorld-v1, KeyDoor-v0, grid:PATH, or
+    /// MountainCar-v0 with --data).
     #[arg(long)]
     pub env: String,
+    /// The dataset whose states are compared (MountainCar-v0; finite envs compare all
+    /// their states and ignore it).
+    #[arg(long)]
+    pub data: Option<PathBuf>,
+    #[command(flatten)]
+    pub truth: TruthArgs,
     /// Print JSON.
     #[arg(long)]
     pub json: bool,
     /// Seed for sampling source states on large maps.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
+}
+
+/// The discretised ground truth of a continuous env (MountainCar-v0).
+#[derive(Debug, Args)]
+pub struct TruthArgs {
+    /// MountainCar-v0: cells of the discretised MAD, position × velocity (NxM or N).
+    #[arg(long, default_value = Discretization::DEFAULT_CELLS, value_parser = cells_arg)]
+    pub cells: [usize; 2],
+    /// MountainCar-v0: goal tolerance in cells (a pair is as far as the steps to any cell
+    /// within this many cells of the goal's, per dimension).
+    #[arg(long, default_value_t = Discretization::DEFAULT.tolerance)]
+    pub goal_tolerance: usize,
+}
+
+fn cells_arg(s: &str) -> Result<[usize; 2], String> {
+    parse_cells(s).map_err(|e| e.to_string())
+}
+
+impl TruthArgs {
+    pub fn discretization(&self) -> Discretization {
+        Discretization {
+            cells: self.cells,
+            tolerance: self.goal_tolerance,
+        }
+    }
+
+    /// The states to compare on `env`: all of a finite env, the dataset's on a discretised
+    /// one (which then needs `data`).
+    pub fn reference(
+        &self,
+        env: &EnvId,
+        data: Option<&mad::data::Dataset>,
+        seed: u64,
+    ) -> anyhow::Result<Reference> {
+        if GroundTruth::discretizes(env) && data.is_none() {
+            anyhow::bail!(
+                "{env} has a continuous state space: its MAD is discretised and measured between a dataset's states; pass --data FILE (e.g. from `mad collect --env {env}`)"
+            );
+        }
+        Ok(Reference::for_env(
+            env,
+            data,
+            self.discretization(),
+            &mut stream(seed, Stream::Eval),
+        )?)
+    }
 }
 
 /// The preset, overridden by the config file's fields, then by flags.
@@ -247,6 +303,17 @@ fn print_quality(name: &str, q: &DistanceQuality) {
 }
 
 pub fn print_report(r: &EvalReport) {
+    if let Some(d) = &r.discretization {
+        println!(
+            "{}: discretised MAD over {}x{} cells, goal tolerance {} cells; {} of the dataset's {} cells compared",
+            r.env_id,
+            d.cells[0],
+            d.cells[1],
+            d.tolerance,
+            r.n_states,
+            r.data_cells.unwrap_or(r.n_states)
+        );
+    }
     println!(
         "{}: {} states, {} pairs{}{}",
         r.env_id,
@@ -280,7 +347,9 @@ pub fn print_report(r: &EvalReport) {
 pub fn eval_cmd(args: &EvalArgs) -> anyhow::Result<()> {
     let mut emb = Embedding::load(&args.model)?;
     let env: EnvId = args.env.parse()?;
-    let report = evaluate(&mut emb, &env, &mut stream(args.seed, Stream::Eval))?;
+    let data = args.data.as_deref().map(read_npz).transpose()?;
+    let reference = args.truth.reference(&env, data.as_ref(), args.seed)?;
+    let report = evaluate_against(&mut emb, &reference, &mut stream(args.seed, Stream::Eval))?;
     if args.json {
         println!("{}", serde_json::to_string_pretty(&report)?);
     } else {

@@ -389,3 +389,101 @@ fn ablate_trains_every_variant_on_the_same_data_and_writes_one_table() {
     assert!(err.contains("distance.component"), "{err}");
     assert!(!out.join("bad").exists());
 }
+
+#[test]
+fn mountain_car_is_evaluated_on_its_dataset_against_a_discretised_mad() {
+    let d = dir("mountain-car");
+    let data = d.join("mc.npz");
+    ok(&[
+        "collect",
+        "--env",
+        "MountainCar-v0",
+        "--episodes",
+        "4",
+        "--max-steps",
+        "100",
+        "--out",
+        s(&data),
+    ]);
+    // A symmetric head against the symmetrized MAD, a quasimetric one against the
+    // directed MAD; a coarse grid keeps it quick.
+    let config = d.join("variants.json");
+    std::fs::write(
+        &config,
+        r#"{"variants": [
+            {"name": "paper", "config": {"hidden": [16], "embedding_dim": 16}},
+            {"name": "qrl+mrn", "config": {"hidden": [16], "embedding_dim": 16,
+              "objective": {"kind": "qrl", "push_offset": 15.0, "push_beta": 0.1,
+                "tolerance": 0.05, "initial_multiplier": 0.01, "multiplier_lr": 0.01},
+              "distance": {"kind": "mrn", "asymmetric_dim": 4}}}
+        ]}"#,
+    )
+    .unwrap();
+    let out = d.join("abl");
+    let grid = ["--cells", "60x40", "--goal-tolerance", "1"];
+    let mut args = vec![
+        "embed",
+        "ablate",
+        "--data",
+        s(&data),
+        "--env",
+        "MountainCar-v0",
+        "--out",
+        s(&out),
+        "--config",
+        s(&config),
+        "--steps",
+        "50",
+    ];
+    args.extend(grid);
+    ok(&args);
+    let table = std::fs::read_to_string(out.join("ablation.md")).unwrap();
+    assert!(
+        table.contains("a discretised MAD (60x40 cells, goal tolerance 1)"),
+        "{table}"
+    );
+    assert!(table.contains("| paper |"), "{table}");
+    assert!(table.contains("| qrl+mrn (directed) |"), "{table}");
+
+    let model = out.join("paper");
+    let mut eval = vec![
+        "embed",
+        "eval",
+        "--model",
+        s(&model),
+        "--env",
+        "MountainCar-v0",
+        "--data",
+        s(&data),
+    ];
+    eval.extend(grid);
+    let text = ok(&eval);
+    assert!(
+        text.contains("discretised MAD over 60x40 cells, goal tolerance 1 cells"),
+        "{text}"
+    );
+    eval.push("--json");
+    let json: serde_json::Value = serde_json::from_str(&ok(&eval)).unwrap();
+    assert_eq!(json["discretization"]["cells"], serde_json::json!([60, 40]));
+    assert_eq!(json["discretization"]["tolerance"], 1);
+    let (n, cells) = (
+        json["n_states"].as_u64().unwrap(),
+        json["data_cells"].as_u64().unwrap(),
+    );
+    // 4 × 100 observations fall into fewer cells of a 60 × 40 grid; all are compared.
+    assert!(n == cells && (20..400).contains(&n), "{json}");
+    assert_eq!(json["directed"], false);
+    let pairs = json["learned"]["n_pairs"].as_u64().unwrap();
+    assert!(pairs > 0 && pairs <= n * (n - 1) / 2, "{json}");
+    assert!(json["learned"]["spearman"].as_f64().unwrap().is_finite());
+
+    // Without the dataset there are no states to compare; bad cells are refused.
+    let err = fails(&eval[..6]);
+    assert!(err.contains("pass --data"), "{err}");
+    let mut bad = eval[..8].to_vec();
+    bad.extend(["--cells", "1x40"]);
+    assert!(fails(&bad).contains("NxM"));
+    // A finite env still compares all its states (the dataset is not needed).
+    let err = fails(&["embed", "eval", "--model", s(&model), "--env", "KeyDoor-v0"]);
+    assert!(err.contains("trained on MountainCar-v0 data"), "{err}");
+}

@@ -17,8 +17,8 @@
 pub mod cells;
 
 use crate::key_door::KeyDoorState;
-use cells::{CellGrid, Discretization};
 use crate::{grid_v1, EnvError, EnvId, GridMap, GridWorld, KeyDoor};
+use cells::{CellGrid, Discretization};
 use std::collections::{HashMap, VecDeque};
 
 /// The distance [`GroundTruth::distances_from`] gives an unreachable state.

@@ -70,9 +70,15 @@ fn real_trajectories_bound_the_discretised_distance() {
     let t = truth(Discretization::DEFAULT);
     // Measured (600², tolerance 2): unreachable 0, over by 5: 0.3 % (pumping), 0 (ε = 0.3).
     let (unreachable, over) = against_trajectories(&t, &trajectories(10, 0.0, 1), 5);
-    assert!(unreachable == 0.0 && over < 0.01, "pumping: {unreachable} {over}");
+    assert!(
+        unreachable == 0.0 && over < 0.01,
+        "pumping: {unreachable} {over}"
+    );
     let (unreachable, over) = against_trajectories(&t, &trajectories(10, 0.3, 1), 5);
-    assert!(unreachable < 0.002 && over < 0.002, "ε-greedy: {unreachable} {over}");
+    assert!(
+        unreachable < 0.002 && over < 0.002,
+        "ε-greedy: {unreachable} {over}"
+    );
     // Without the tolerance the drift of the cell centres shows: a fifth of the pumping
     // pairs cannot be reached at all (why the tolerance exists).
     let exact_cells = truth(Discretization {
@@ -129,7 +135,10 @@ fn the_valley_is_about_a_hundred_steps_from_the_flag() {
     // Measured: graph 100, bang-bang 102. MountainCar from the valley takes about 100–120
     // steps for good controllers.
     assert!((90..=125).contains(&control), "{control}");
-    assert!(flag.abs_diff(control as u32) <= 5, "graph {flag}, control {control}");
+    assert!(
+        flag.abs_diff(control as u32) <= 5,
+        "graph {flag}, control {control}"
+    );
 }
 
 #[test]
@@ -140,7 +149,11 @@ fn the_mad_is_directed_and_nothing_leaves_the_flag() {
     // The paper's goal, just past the flag: reached, and left for nowhere.
     let flag = mad_envs::classic::mountain_car::PAPER_GOAL;
     assert!(t.distance(&valley, &flag).is_some_and(|d| d > 90));
-    assert_eq!(t.distance(&flag, &valley), None, "the episode ends at the flag");
+    assert_eq!(
+        t.distance(&flag, &valley),
+        None,
+        "the episode ends at the flag"
+    );
     // Moving right fast near the bottom: a few steps ahead are close, going back is not.
     let (a, b) = ([-0.5, 0.04], [-0.3, 0.035]);
     let (ab, ba) = (t.distance(&a, &b).unwrap(), t.distance(&b, &a).unwrap());

@@ -57,15 +57,16 @@ impl Discretization {
         tolerance: 2,
     };
 
-    /// Total number of cells.
-    pub fn n_cells(&self) -> usize {
-        self.cells[0] * self.cells[1]
-    }
+    /// [`Discretization::DEFAULT`]'s cells as [`parse_cells`] reads them (a command-line
+    /// default).
+    pub const DEFAULT_CELLS: &'static str = "600x600";
 
     /// An error unless there are at least 2 cells per dimension, at most [`MAX_CELLS`] in
     /// all, and the tolerance box is smaller than the grid.
     pub fn validate(&self) -> Result<(), EnvError> {
-        if self.cells.iter().any(|&c| c < 2) || self.cells[0].saturating_mul(self.cells[1]) > MAX_CELLS {
+        if self.cells.iter().any(|&c| c < 2)
+            || self.cells[0].saturating_mul(self.cells[1]) > MAX_CELLS
+        {
             return Err(EnvError::InvalidSetting(format!(
                 "{}x{} cells: use at least 2 per dimension and at most {MAX_CELLS} in all",
                 self.cells[0], self.cells[1]
@@ -168,7 +169,11 @@ impl CellGrid {
             for i in 0..n0 {
                 let lo = i.saturating_sub(r);
                 let hi = (i + r).min(n0 - 1);
-                values[j * n0 + i] = line[lo..=hi].iter().copied().min().expect("a box holds a cell");
+                values[j * n0 + i] = line[lo..=hi]
+                    .iter()
+                    .copied()
+                    .min()
+                    .expect("a box holds a cell");
             }
         }
         for i in 0..n0 {
@@ -177,7 +182,11 @@ impl CellGrid {
             for j in 0..n1 {
                 let lo = j.saturating_sub(r);
                 let hi = (j + r).min(n1 - 1);
-                values[j * n0 + i] = line[lo..=hi].iter().copied().min().expect("a box holds a cell");
+                values[j * n0 + i] = line[lo..=hi]
+                    .iter()
+                    .copied()
+                    .min()
+                    .expect("a box holds a cell");
             }
         }
     }
@@ -229,8 +238,8 @@ mod tests {
 
     fn grid(n: usize) -> CellGrid {
         CellGrid {
-            low: MOUNTAIN_CAR_LOW,
-            high: MOUNTAIN_CAR_HIGH,
+            low: [MIN_POSITION, -MAX_SPEED],
+            high: [MAX_POSITION, MAX_SPEED],
             cells: [n, n],
         }
     }
@@ -271,9 +280,19 @@ mod tests {
             assert!(e.contains("NxM"), "{bad}: {e}");
         }
         assert!(Discretization::DEFAULT.validate().is_ok());
-        let huge = Discretization { cells: [5000, 5000], tolerance: 0 };
+        assert_eq!(
+            parse_cells(Discretization::DEFAULT_CELLS).unwrap(),
+            Discretization::DEFAULT.cells
+        );
+        let huge = Discretization {
+            cells: [5000, 5000],
+            tolerance: 0,
+        };
         assert!(huge.validate().unwrap_err().to_string().contains("at most"));
-        let wide = Discretization { cells: [5, 100], tolerance: 2 };
+        let wide = Discretization {
+            cells: [5, 100],
+            tolerance: 2,
+        };
         assert!(wide.validate().unwrap_err().to_string().contains("whole"));
     }
 
@@ -287,7 +306,11 @@ mod tests {
             let [i, j] = g.coordinates(c as usize);
             let near = i.abs_diff(3) <= 1 && j.abs_diff(2) <= 1;
             let own_box_min = 100 + (j.saturating_sub(1) * 6 + i.saturating_sub(1)) as u32;
-            assert_eq!(v[c as usize], if near { 7 } else { own_box_min }, "cell {c}");
+            assert_eq!(
+                v[c as usize],
+                if near { 7 } else { own_box_min },
+                "cell {c}"
+            );
         }
     }
 

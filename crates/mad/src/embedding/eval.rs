@@ -1,23 +1,33 @@
 //! Ground-truth evaluation: how close the learned distance is to the true MAD.
 //!
 //! Where the MAD can be computed exactly (GridWorld, any `grid:PATH` map, KeyDoor), the
-//! oracle [`mad_envs::oracle::GroundTruth`] gives d(s → s′) by breadth-first search. A
-//! symmetric distance head (L1, L2), which its training bounds from above by every
+//! oracle [`mad_envs::oracle::GroundTruth`] gives d(s → s′) by breadth-first search, and
+//! every state of the env is compared ([`Reference::exact`]). On MountainCar-v0 it gives a
+//! discretised MAD over cells of the state space ([`mad_envs::oracle::cells`]), and the
+//! states compared are a dataset's: the distinct cells its observations fall into, each
+//! encoded through the first observation that falls there, at most [`MAX_DATA_STATES`] of
+//! them, a seeded sample above that ([`Reference::from_dataset`]).
+//!
+//! A symmetric distance head (L1, L2), which its training bounds from above by every
 //! trajectory in either direction, is compared with the symmetrized MAD
 //! `min(d(s → s′), d(s′ → s))` (the same thing on grids; on KeyDoor, where the key cannot be
 //! dropped, the reachable direction); pairs unreachable both ways are left out. A
 //! quasimetric head (IQE, MRN) on a directed env is compared with the directed MAD
 //! instead: every ordered pair `(s, s′)` with s′ reachable from s, d̂(s → s′) against
-//! d(s → s′).
+//! d(s → s′). Pairs at distance 0 (two cells within the discretised MAD's goal tolerance)
+//! are left out too.
 //!
 //! Figures over all unordered pairs of distinct states (or, above [`MAX_SOURCES`] states,
 //! over every pair whose first state is in a seeded sample of that many): Spearman's rank correlation,
 //! Pearson's r, the mean and coefficient of variation (std/mean) of d̂/d, mean absolute error,
 //! and d̂ against d by distance bin. The same figures for the Manhattan distance between
-//! cell coordinates show what the embedding adds over the raw state.
+//! cell coordinates (grid cells in steps, or the discretisation's cells) show what the
+//! embedding adds over the raw state.
 
 use super::Embedding;
+use crate::data::Dataset;
 use crate::error::{MadError, Result};
+use mad_envs::oracle::cells::Discretization;
 use mad_envs::oracle::{GroundTruth, UNREACHABLE};
 use mad_envs::{EnvId, Rng};
 use rand::seq::SliceRandom;
@@ -25,6 +35,10 @@ use serde::Serialize;
 
 /// Above this many states, pairs are evaluated from a seeded sample of source states.
 pub const MAX_SOURCES: usize = 3000;
+
+/// At most this many dataset states are compared on a discretised env (all ordered pairs
+/// of them: 4 million); above it, a seeded sample of the dataset's distinct cells.
+pub const MAX_DATA_STATES: usize = 2000;
 
 /// Distance-quality figures of one predictor against the true MAD.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -142,26 +156,166 @@ pub fn quality(pred: &[f64], truth: &[u32], n_bins: usize) -> DistanceQuality {
     }
 }
 
+/// The states an evaluation compares and the ground truth between them.
+#[derive(Debug, Clone)]
+pub struct Reference {
+    env: EnvId,
+    truth: GroundTruth,
+    /// The ground-truth state (cell) of each compared state.
+    states: Vec<usize>,
+    /// What φ encodes for each: the state's own observation, or the first dataset
+    /// observation in its cell.
+    observations: Vec<f32>,
+    /// Distinct cells the dataset visits, when the states came from one.
+    data_cells: Option<usize>,
+}
+
+impl Reference {
+    /// Every state of a finite env, against its exact MAD.
+    pub fn exact(env: &EnvId) -> Result<Self> {
+        let truth = GroundTruth::new(env)?;
+        Ok(Reference {
+            env: env.clone(),
+            states: (0..truth.len()).collect(),
+            observations: truth.observations.iter().flatten().copied().collect(),
+            truth,
+            data_cells: None,
+        })
+    }
+
+    /// The states of `data` on a discretised env (MountainCar-v0), against the
+    /// discretised MAD: one per distinct cell, at most [`MAX_DATA_STATES`] (a sample drawn
+    /// with `rng` above that).
+    pub fn from_dataset(
+        env: &EnvId,
+        discretization: Discretization,
+        data: &Dataset,
+        rng: &mut Rng,
+    ) -> Result<Self> {
+        if data.meta.env_id != env.name() {
+            return Err(MadError::mismatch(
+                "the dataset and the env",
+                format!(
+                    "the dataset holds {} trajectories, not {env}",
+                    data.meta.env_id
+                ),
+            ));
+        }
+        let truth = GroundTruth::discretized(env, discretization)?;
+        let mut seen = vec![false; truth.len()];
+        let mut states = Vec::new();
+        let mut rows = Vec::new();
+        for row in 0..data.n_rows() {
+            let obs = data.observation(row);
+            let cell = truth.state_of(obs).ok_or_else(|| {
+                MadError::input(
+                    "the dataset",
+                    format!("observation {row} ({obs:?}) falls into no cell of {env}"),
+                )
+            })?;
+            if !seen[cell] {
+                seen[cell] = true;
+                states.push(cell);
+                rows.push(row);
+            }
+        }
+        let data_cells = states.len();
+        if data_cells > MAX_DATA_STATES {
+            let mut order: Vec<usize> = (0..data_cells).collect();
+            order.shuffle(rng);
+            order.truncate(MAX_DATA_STATES);
+            order.sort_unstable();
+            states = order.iter().map(|&k| states[k]).collect();
+            rows = order.iter().map(|&k| rows[k]).collect();
+        }
+        Ok(Reference {
+            env: env.clone(),
+            observations: rows
+                .iter()
+                .flat_map(|&r| data.observation(r).iter().copied())
+                .collect(),
+            states,
+            truth,
+            data_cells: Some(data_cells),
+        })
+    }
+
+    /// The exact reference where `env` is finite; on a discretised env the states of
+    /// `data` (which it then needs) over `discretization` cells.
+    pub fn for_env(
+        env: &EnvId,
+        data: Option<&Dataset>,
+        discretization: Discretization,
+        rng: &mut Rng,
+    ) -> Result<Self> {
+        if !GroundTruth::discretizes(env) {
+            return Self::exact(env);
+        }
+        match data {
+            Some(data) => Self::from_dataset(env, discretization, data, rng),
+            None => Err(MadError::input(
+                format!("the ground truth of {env}"),
+                "its state space is continuous: the discretised MAD is measured between a dataset's states, and none was given",
+            )),
+        }
+    }
+
+    /// Number of compared states.
+    pub fn len(&self) -> usize {
+        self.states.len()
+    }
+
+    /// Whether no states are compared.
+    pub fn is_empty(&self) -> bool {
+        self.states.is_empty()
+    }
+
+    /// The ground truth.
+    pub fn truth(&self) -> &GroundTruth {
+        &self.truth
+    }
+
+    /// d(compared state `a` → every compared state).
+    fn distances_from(&self, a: usize) -> Vec<u32> {
+        let all = self.truth.distances_from(self.states[a]);
+        self.states.iter().map(|&s| all[s]).collect()
+    }
+}
+
 /// The evaluation of one embedding on one env.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct EvalReport {
     /// The env.
     pub env_id: String,
-    /// States enumerated.
+    /// States compared (every state of a finite env, or the dataset's cells).
     pub n_states: usize,
     /// Whether source states were sampled (more than [`MAX_SOURCES`] states).
     pub sampled_sources: bool,
+    /// The cells of a discretised ground truth; absent for an exact one.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub discretization: Option<Discretization>,
+    /// Distinct cells the dataset visits (of which `n_states` were compared); absent for an
+    /// exact ground truth.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub data_cells: Option<usize>,
     /// Whether ordered pairs were compared with the directed MAD (a quasimetric head on a
     /// directed env) rather than unordered pairs with the symmetrized one.
     pub directed: bool,
     /// The learned distance.
     pub learned: DistanceQuality,
-    /// Manhattan distance between cell coordinates in steps, the raw-state baseline.
+    /// Manhattan distance between cell coordinates (in steps on grids, in cells on a
+    /// discretised env), the raw-state baseline.
     pub manhattan: DistanceQuality,
 }
 
-/// Evaluate `embedding` on `env` against the exact MAD; `rng` picks sampled sources.
+/// Evaluate `embedding` on a finite `env` against the exact MAD over all its states;
+/// `rng` picks sampled sources.
 pub fn evaluate(embedding: &mut Embedding, env: &EnvId, rng: &mut Rng) -> Result<EvalReport> {
+    check_env(embedding, env)?;
+    evaluate_against(embedding, &Reference::exact(env)?, rng)
+}
+
+fn check_env(embedding: &Embedding, env: &EnvId) -> Result<()> {
     if embedding.spec.env_id != env.name() {
         return Err(MadError::mismatch(
             "the embedding and the env",
@@ -171,10 +325,20 @@ pub fn evaluate(embedding: &mut Embedding, env: &EnvId, rng: &mut Rng) -> Result
             ),
         ));
     }
-    let truth = GroundTruth::new(env)?;
-    let n = truth.len();
-    let flat: Vec<f32> = truth.observations.iter().flatten().copied().collect();
-    let z = embedding.encode(&flat)?;
+    Ok(())
+}
+
+/// Evaluate `embedding` over the states of `reference`; `rng` picks sampled sources.
+pub fn evaluate_against(
+    embedding: &mut Embedding,
+    reference: &Reference,
+    rng: &mut Rng,
+) -> Result<EvalReport> {
+    let env = &reference.env;
+    check_env(embedding, env)?;
+    let truth = &reference.truth;
+    let n = reference.len();
+    let z = embedding.encode(&reference.observations)?;
     let mut sources: Vec<usize> = (0..n).collect();
     let sampled = n > MAX_SOURCES;
     if sampled {
@@ -186,19 +350,19 @@ pub fn evaluate(embedding: &mut Embedding, env: &EnvId, rng: &mut Rng) -> Result
     let reverse: Vec<Vec<u32>> = if truth.symmetric || !embedding.spec.distance.is_symmetric() {
         Vec::new()
     } else {
-        (0..n).map(|s| truth.distances_from(s)).collect()
+        (0..n).map(|s| reference.distances_from(s)).collect()
     };
     let (mut d_true, mut learned, mut manhattan) = (Vec::new(), Vec::new(), Vec::new());
-    // Coordinates per step: 1 on the grids, 0.5 on the authors' lattice.
-    let unit = if *env == EnvId::GridWorldV1 {
-        mad_envs::grid_v1::STEP_SIZE
-    } else {
-        1.0
-    };
     // A quasimetric head on a directed env: ordered pairs against the directed MAD.
     let directed = !truth.symmetric && !embedding.spec.distance.is_symmetric();
     for &a in &sources {
-        let from_a = truth.distances_from(a);
+        let searched;
+        let from_a = if reverse.is_empty() {
+            searched = reference.distances_from(a);
+            &searched
+        } else {
+            &reverse[a]
+        };
         for b in 0..n {
             if b == a || (!sampled && !directed && b < a) {
                 continue;
@@ -208,19 +372,20 @@ pub fn evaluate(embedding: &mut Embedding, env: &EnvId, rng: &mut Rng) -> Result
             } else {
                 from_a[b].min(reverse[b][a])
             };
-            if d == UNREACHABLE {
+            if d == UNREACHABLE || d == 0 {
                 continue;
             }
             d_true.push(d);
             learned.push(f64::from(embedding.distance(z.row(a), z.row(b))));
-            let (oa, ob) = (&truth.observations[a], &truth.observations[b]);
-            manhattan.push(mad_envs::grid::coordinate_l1(oa, ob) / unit);
+            manhattan.push(truth.manhattan(reference.states[a], reference.states[b]));
         }
     }
     Ok(EvalReport {
         env_id: env.name(),
         n_states: n,
         sampled_sources: sampled,
+        discretization: truth.discretization(),
+        data_cells: reference.data_cells,
         directed,
         learned: quality(&learned, &d_true, 10),
         manhattan: quality(&manhattan, &d_true, 10),
