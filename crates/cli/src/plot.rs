@@ -360,12 +360,35 @@ pub fn draw_legend<DB: DrawingBackend>(
 where
     DB::ErrorType: 'static,
 {
-    for (i, (label, color)) in entries.iter().enumerate() {
+    let solid: Vec<(String, RGBColor, bool)> =
+        entries.iter().map(|(l, c)| (l.clone(), *c, false)).collect();
+    draw_legend_styled(column, &solid, note)
+}
+
+/// [`draw_legend`] with a dashed sample line for the entries marked `true`.
+pub fn draw_legend_styled<DB: DrawingBackend>(
+    column: &DrawingArea<DB, Shift>,
+    entries: &[(String, RGBColor, bool)],
+    note: Option<&str>,
+) -> anyhow::Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    for (i, (label, color, dashed)) in entries.iter().enumerate() {
         let y = 50 + 24 * i as i32;
-        column.draw(&PathElement::new(
-            vec![(4, y), (28, y)],
-            color.stroke_width(3),
-        ))?;
+        if *dashed {
+            column.draw(&plotters::element::DashedPathElement::new(
+                vec![(4, y), (28, y)],
+                5,
+                3,
+                color.stroke_width(3),
+            ))?;
+        } else {
+            column.draw(&PathElement::new(
+                vec![(4, y), (28, y)],
+                color.stroke_width(3),
+            ))?;
+        }
         column.draw(&Text::new(
             label.clone(),
             (34, y - 8),
@@ -541,41 +564,51 @@ impl Figure for DistanceVsMad {
             [(0.0, 0.0), (x1 * 1.05, x1 * 1.05)],
             identity.stroke_width(1),
         ))?;
-        let mut entries = vec![("learned = true".to_string(), identity)];
+        let mut entries = vec![("learned = true".to_string(), identity, false)];
         for (i, line) in self.lines.iter().enumerate() {
             let color = PALETTE[i % PALETTE.len()];
+            // Past the palette's seven colours, dashed lines and triangles tell the
+            // variants apart.
+            let second = i >= PALETTE.len();
             let points: Vec<(f64, f64, f64)> = line
                 .points
                 .iter()
                 .map(|p| (p.mean_true, p.mean_pred, p.std_pred))
                 .collect();
-            chart.draw_series(LineSeries::new(
-                points.iter().map(|p| (p.0, p.1)),
-                color.stroke_width(2),
-            ))?;
+            if second {
+                chart.draw_series(DashedLineSeries::new(
+                    points.iter().map(|p| (p.0, p.1)),
+                    8,
+                    4,
+                    color.stroke_width(2),
+                ))?;
+            } else {
+                chart.draw_series(LineSeries::new(
+                    points.iter().map(|p| (p.0, p.1)),
+                    color.stroke_width(2),
+                ))?;
+            }
             chart.draw_series(
                 points
                     .iter()
                     .map(|&(x, m, s)| PathElement::new([(x, m - s), (x, m + s)], color)),
             )?;
-            // Past the palette's seven colours, the markers tell the variants apart.
-            if i < PALETTE.len() {
-                chart.draw_series(
-                    points
-                        .iter()
-                        .map(|&(x, m, _)| Circle::new((x, m), 3, color.filled())),
-                )?;
-                entries.push((line.name.clone(), color));
-            } else {
+            if second {
                 chart.draw_series(
                     points
                         .iter()
                         .map(|&(x, m, _)| TriangleMarker::new((x, m), 5, color.filled())),
                 )?;
-                entries.push((format!("{} (▲)", line.name), color));
+            } else {
+                chart.draw_series(
+                    points
+                        .iter()
+                        .map(|&(x, m, _)| Circle::new((x, m), 3, color.filled())),
+                )?;
             }
+            entries.push((line.name.clone(), color, second));
         }
-        draw_legend(&legend, &entries, None)?;
+        draw_legend_styled(&legend, &entries, None)?;
         Ok(())
     }
 }
