@@ -360,8 +360,10 @@ pub fn draw_legend<DB: DrawingBackend>(
 where
     DB::ErrorType: 'static,
 {
-    let solid: Vec<(String, RGBColor, bool)> =
-        entries.iter().map(|(l, c)| (l.clone(), *c, false)).collect();
+    let solid: Vec<(String, RGBColor, bool)> = entries
+        .iter()
+        .map(|(l, c)| (l.clone(), *c, false))
+        .collect();
     draw_legend_styled(column, &solid, note)
 }
 
