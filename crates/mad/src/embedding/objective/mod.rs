@@ -192,31 +192,44 @@ pub trait ObjectiveRun: Send + Sync {
     ) -> Sums;
 
     /// After the optimizer's step: update the objective's own state from the batch, every
-    /// pair's d̂ (`dist`, in batch order) and the sums over the whole batch.
-    fn update(&mut self, batch: &Batch, dist: &[f32], sums: &Sums);
+    /// pair's d̂ (`dist`, in batch order) and the sums over the whole batch. By default
+    /// nothing: an objective without state of its own.
+    fn update(&mut self, _batch: &Batch, _dist: &[f32], _sums: &Sums) {}
 
     /// The Polyak rate τ of the target network φ̄ ← τ φ + (1 − τ) φ̄, where the objective
     /// bootstraps through one (the loop owns, updates and checkpoints it).
-    fn target_network(&self) -> Option<f64>;
+    fn target_network(&self) -> Option<f64> {
+        None
+    }
 
     /// The mean replay priority, where the objective replays by priority.
-    fn mean_priority(&self) -> Option<f64>;
+    fn mean_priority(&self) -> Option<f64> {
+        None
+    }
 
     /// The Lagrange multiplier, where the objective has one.
-    fn multiplier(&self) -> Option<f64>;
+    fn multiplier(&self) -> Option<f64> {
+        None
+    }
 
-    /// The state to checkpoint, by buffer name.
-    fn buffers(&self) -> Vec<(&'static str, TensorRef<'_>)>;
+    /// The state to checkpoint, by buffer name (by default none).
+    fn buffers(&self) -> Vec<(&'static str, TensorRef<'_>)> {
+        Vec::new()
+    }
 
     /// Restore the state [`ObjectiveRun::buffers`] saved.
-    fn restore(&mut self, saved: &mut SavedCheckpoint) -> Result<()>;
+    fn restore(&mut self, _saved: &mut SavedCheckpoint) -> Result<()> {
+        Ok(())
+    }
 
     /// How many training pairs the data offers (the paper: trajectory pairs; QRL:
     /// one-step transitions).
     fn n_pairs(&self) -> u64;
 
     /// Whether the paper's O(transitions) anchor approximation is used for priorities.
-    fn anchor_priorities(&self) -> bool;
+    fn anchor_priorities(&self) -> bool {
+        false
+    }
 }
 
 /// The softplus with sharpness β, `(1/β) ln(1 + exp(β x))`, computed without overflow.

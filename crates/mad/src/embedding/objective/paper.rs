@@ -104,16 +104,8 @@ impl ObjectiveRun for PaperRun {
         self.sampler.update(&mut self.pairs, &self.violations);
     }
 
-    fn target_network(&self) -> Option<f64> {
-        None
-    }
-
     fn mean_priority(&self) -> Option<f64> {
         Some(self.sampler.mean_priority())
-    }
-
-    fn multiplier(&self) -> Option<f64> {
-        None
     }
 
     fn buffers(&self) -> Vec<(&'static str, TensorRef<'_>)> {

@@ -319,14 +319,6 @@ impl ObjectiveRun for QrlRun {
         self.state = self.multiplier.state();
     }
 
-    fn target_network(&self) -> Option<f64> {
-        None
-    }
-
-    fn mean_priority(&self) -> Option<f64> {
-        None
-    }
-
     fn multiplier(&self) -> Option<f64> {
         Some(self.multiplier.value())
     }
@@ -344,10 +336,6 @@ impl ObjectiveRun for QrlRun {
 
     fn n_pairs(&self) -> u64 {
         self.starts.len() as u64
-    }
-
-    fn anchor_priorities(&self) -> bool {
-        false
     }
 }
 

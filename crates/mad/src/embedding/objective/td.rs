@@ -58,9 +58,7 @@ use crate::data::pairs::PairIndex;
 use crate::data::Dataset;
 use crate::embedding::distance::Distance;
 use crate::error::{MadError, Result};
-use crate::nn::tensor_file::TensorRef;
 use crate::nn::{Matrix, Scalar};
-use crate::run::checkpoint::SavedCheckpoint;
 use mad_envs::Rng;
 use rand::Rng as _;
 use serde::{Deserialize, Serialize};
@@ -369,34 +367,12 @@ impl ObjectiveRun for TdRun {
         }
     }
 
-    fn update(&mut self, _batch: &Batch, _dist: &[f32], _sums: &Sums) {}
-
     fn target_network(&self) -> Option<f64> {
         self.config.bootstrap.then_some(self.config.tau)
     }
 
-    fn mean_priority(&self) -> Option<f64> {
-        None
-    }
-
-    fn multiplier(&self) -> Option<f64> {
-        None
-    }
-
-    fn buffers(&self) -> Vec<(&'static str, TensorRef<'_>)> {
-        Vec::new()
-    }
-
-    fn restore(&mut self, _saved: &mut SavedCheckpoint) -> Result<()> {
-        Ok(())
-    }
-
     fn n_pairs(&self) -> u64 {
         self.sampler.index().len()
-    }
-
-    fn anchor_priorities(&self) -> bool {
-        false
     }
 }
 
