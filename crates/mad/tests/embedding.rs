@@ -2,20 +2,20 @@
 //! checkpoints resume to identical weights, the anchor-priority fallback works, and bad
 //! settings are refused.
 
-use mad::data::collect::{collect, CollectConfig};
 use mad::data::pair_sampler::{PairBatch, PairSampler, SamplerConfig};
 use mad::data::pairs::PairIndex;
 use mad::data::Dataset;
 use mad::embedding::eval::evaluate;
 use mad::embedding::train::train;
 use mad::embedding::{Embedding, EmbeddingConfig, Preset};
-use mad::envs::{Env, EnvId, GridMap, GridWorld, Rng, TimeLimit};
-use mad::policy::RandomPolicy;
+use mad::envs::{EnvId, Rng};
 use mad::run::checkpoint::SavedCheckpoint;
 use mad::run::{Existing, RunDir, Schedule};
 use mad::MadError;
 use rand::SeedableRng;
 use std::path::PathBuf;
+
+mod common;
 
 fn tmp(name: &str) -> PathBuf {
     let dir = std::env::temp_dir()
@@ -40,17 +40,7 @@ fn small_grid(side: usize, episodes: usize, steps: usize) -> (EnvId, Dataset) {
             .collect::<String>(),
     )
     .unwrap();
-    let id: EnvId = format!("grid:{}", path.display()).parse().unwrap();
-    let map = GridMap::from_file(&path).unwrap();
-    let mut env = TimeLimit::with_limit(GridWorld::from_map(id.name(), map), steps);
-    let mut policy = RandomPolicy::new(env.spec().action_space.clone());
-    let config = CollectConfig {
-        n_episodes: episodes,
-        max_steps: None,
-        seed: 0,
-    };
-    let data = collect(&mut env, &id.name(), &mut policy, config, |_, _| {}).unwrap();
-    (id, data)
+    common::random_walks_on_map(&path, episodes, steps)
 }
 
 fn small_config(steps: usize) -> EmbeddingConfig {

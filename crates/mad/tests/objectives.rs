@@ -3,18 +3,18 @@
 //! scaled copy), also between states no trajectory joins; its runs resume to identical
 //! weights; Fourier features travel with the model; bad settings are refused.
 
-use mad::data::collect::{collect, CollectConfig};
 use mad::data::Dataset;
 use mad::embedding::eval::evaluate;
 use mad::embedding::objective::qrl::QrlConfig;
 use mad::embedding::train::train;
 use mad::embedding::{Embedding, EmbeddingConfig, Objective, Preset};
-use mad::envs::{Env, EnvId, GridMap, GridWorld, Rng, TimeLimit};
-use mad::policy::RandomPolicy;
+use mad::envs::{EnvId, Rng};
 use mad::run::{Existing, RunDir, Schedule};
 use mad::MadError;
 use rand::SeedableRng;
 use std::path::PathBuf;
+
+mod common;
 
 fn tmp(name: &str) -> PathBuf {
     let dir = std::env::temp_dir()
@@ -29,17 +29,7 @@ fn tmp(name: &str) -> PathBuf {
 fn grid_data(name: &str, rows: &[&str], episodes: usize, steps: usize) -> (EnvId, Dataset) {
     let path = tmp(&format!("map-{name}")).join("map.txt");
     std::fs::write(&path, rows.join("\n") + "\n").unwrap();
-    let id: EnvId = format!("grid:{}", path.display()).parse().unwrap();
-    let map = GridMap::from_file(&path).unwrap();
-    let mut env = TimeLimit::with_limit(GridWorld::from_map(id.name(), map), steps);
-    let mut policy = RandomPolicy::new(env.spec().action_space.clone());
-    let config = CollectConfig {
-        n_episodes: episodes,
-        max_steps: None,
-        seed: 0,
-    };
-    let data = collect(&mut env, &id.name(), &mut policy, config, |_, _| {}).unwrap();
-    (id, data)
+    common::random_walks_on_map(&path, episodes, steps)
 }
 
 fn qrl_config(steps: usize) -> EmbeddingConfig {
