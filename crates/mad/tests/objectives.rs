@@ -32,6 +32,15 @@ fn grid_data(name: &str, rows: &[&str], episodes: usize, steps: usize) -> (EnvId
     common::random_walks_on_map(&path, episodes, steps)
 }
 
+/// Training with `config` fails before its first step, naming `setting` as the invalid one.
+fn assert_refused(data: &Dataset, config: &EmbeddingConfig, run: &str, setting: &str) {
+    let err = train(data, config, 0, RunDir::fresh(&tmp(run)).unwrap(), |_| {}).unwrap_err();
+    assert!(
+        matches!(&err, MadError::InvalidSetting { setting: s, .. } if s == setting),
+        "{err}"
+    );
+}
+
 fn qrl_config(steps: usize) -> EmbeddingConfig {
     EmbeddingConfig {
         hidden: vec![64, 64],
@@ -158,18 +167,7 @@ fn impossible_qrl_settings_are_refused() {
             objective: Objective::Qrl(q),
             ..qrl_config(10)
         };
-        let err = train(
-            &data,
-            &config,
-            0,
-            RunDir::fresh(&tmp("bad")).unwrap(),
-            |_| {},
-        )
-        .unwrap_err();
-        assert!(
-            matches!(&err, MadError::InvalidSetting { setting, .. } if setting == want),
-            "{err}"
-        );
+        assert_refused(&data, &config, "bad", want);
     }
 }
 
@@ -259,18 +257,7 @@ fn impossible_heads_and_encodings_are_refused() {
             "window",
         ),
     ] {
-        let err = train(
-            &data,
-            &config,
-            0,
-            RunDir::fresh(&tmp("bad-head")).unwrap(),
-            |_| {},
-        )
-        .unwrap_err();
-        assert!(
-            matches!(&err, MadError::InvalidSetting { setting, .. } if setting == want),
-            "{err}"
-        );
+        assert_refused(&data, &config, "bad-head", want);
     }
 }
 
@@ -560,18 +547,7 @@ fn impossible_td_and_contrastive_settings_are_refused() {
         ),
     ] {
         let config = small_config(objective, 10);
-        let err = train(
-            &data,
-            &config,
-            0,
-            RunDir::fresh(&tmp("bad-td-run")).unwrap(),
-            |_| {},
-        )
-        .unwrap_err();
-        assert!(
-            matches!(&err, MadError::InvalidSetting { setting, .. } if setting == want),
-            "{err}"
-        );
+        assert_refused(&data, &config, "bad-td-run", want);
     }
 }
 
