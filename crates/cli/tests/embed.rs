@@ -306,6 +306,15 @@ fn a_killed_training_run_resumes_to_identical_weights() {
     );
 }
 
+/// A small symmetric and a small quasimetric recipe, for `mad embed ablate --config`.
+const TWO_VARIANTS: &str = r#"{"variants": [
+            {"name": "paper", "config": {"hidden": [16], "embedding_dim": 16}},
+            {"name": "qrl+mrn", "config": {"hidden": [16], "embedding_dim": 16,
+              "objective": {"kind": "qrl", "push_offset": 15.0, "push_beta": 0.1,
+                "tolerance": 0.05, "initial_multiplier": 0.01, "multiplier_lr": 0.01},
+              "distance": {"kind": "mrn", "asymmetric_dim": 4}}}
+        ]}"#;
+
 #[test]
 fn ablate_trains_every_variant_on_the_same_data_and_writes_one_table() {
     let d = dir("ablate");
@@ -322,17 +331,7 @@ fn ablate_trains_every_variant_on_the_same_data_and_writes_one_table() {
         s(&data),
     ]);
     let config = d.join("variants.json");
-    std::fs::write(
-        &config,
-        r#"{"variants": [
-            {"name": "paper", "config": {"hidden": [16], "embedding_dim": 16}},
-            {"name": "qrl+mrn", "config": {"hidden": [16], "embedding_dim": 16,
-              "objective": {"kind": "qrl", "push_offset": 15.0, "push_beta": 0.1,
-                "tolerance": 0.05, "initial_multiplier": 0.01, "multiplier_lr": 0.01},
-              "distance": {"kind": "mrn", "asymmetric_dim": 4}}}
-        ]}"#,
-    )
-    .unwrap();
+    std::fs::write(&config, TWO_VARIANTS).unwrap();
     let out = d.join("abl");
     let args = [
         "embed",
@@ -443,17 +442,7 @@ fn mountain_car_is_evaluated_on_its_dataset_against_a_discretised_mad() {
     // A symmetric head against the symmetrized MAD, a quasimetric one against the
     // directed MAD; a coarse grid keeps it quick.
     let config = d.join("variants.json");
-    std::fs::write(
-        &config,
-        r#"{"variants": [
-            {"name": "paper", "config": {"hidden": [16], "embedding_dim": 16}},
-            {"name": "qrl+mrn", "config": {"hidden": [16], "embedding_dim": 16,
-              "objective": {"kind": "qrl", "push_offset": 15.0, "push_beta": 0.1,
-                "tolerance": 0.05, "initial_multiplier": 0.01, "multiplier_lr": 0.01},
-              "distance": {"kind": "mrn", "asymmetric_dim": 4}}}
-        ]}"#,
-    )
-    .unwrap();
+    std::fs::write(&config, TWO_VARIANTS).unwrap();
     let out = d.join("abl");
     let grid = ["--cells", "60x40", "--goal-tolerance", "1"];
     let mut args = vec![
