@@ -24,17 +24,21 @@ fn split<T>(v: &[T], asym: usize) -> (&[T], &[T]) {
     v.split_at(v.len() - asym)
 }
 
+/// ‖a − b‖₂, MRN's symmetric part.
+fn euclidean<T: Scalar>(a: &[T], b: &[T]) -> T {
+    a.iter()
+        .zip(b)
+        .map(|(&x, &y)| (x - y) * (x - y))
+        .sum::<T>()
+        .sqrt()
+}
+
 /// d̂ from `from` to `to`; the last `asym` coordinates are the asymmetric part.
 pub fn mrn<T: Scalar>(from: &[T], to: &[T], asym: usize) -> T {
     assert_eq!(from.len(), to.len(), "distance: vectors differ in length");
     let (us, vs) = split(from, asym);
     let (ug, vg) = split(to, asym);
-    let sym = us
-        .iter()
-        .zip(ug)
-        .map(|(&a, &b)| (a - b) * (a - b))
-        .sum::<T>()
-        .sqrt();
+    let sym = euclidean(us, ug);
     let asym = vs
         .iter()
         .zip(vg)
@@ -55,12 +59,7 @@ pub fn mrn_backward<T: Scalar>(
     let n_sym = from.len() - asym;
     let (us, vs) = split(from, asym);
     let (ug, vg) = split(to, asym);
-    let sym = us
-        .iter()
-        .zip(ug)
-        .map(|(&a, &b)| (a - b) * (a - b))
-        .sum::<T>()
-        .sqrt();
+    let sym = euclidean(us, ug);
     if sym > T::zero() {
         for j in 0..n_sym {
             let g = scale * (us[j] - ug[j]) / sym;
