@@ -3,7 +3,7 @@
 
 use crate::sweep_cmd;
 use clap::{Args, Subcommand};
-use mad::experiment::execute::{estimate_wall_secs, status, RunState};
+use mad::experiment::execute::{estimate_wall_secs, status, Calibration, RunState};
 use mad::experiment::paper::{PaperSettings, Verdict, REPORT_FILE, SETTINGS_FILE};
 use mad::experiment::{Manifest, Task};
 use std::path::PathBuf;
@@ -154,13 +154,11 @@ pub fn start(m: &Manifest<Task>, jobs: usize, no_run: bool) -> anyhow::Result<()
         .iter()
         .map(|s| matches!(s, RunState::Done(_)))
         .collect();
+    let calibration = Calibration::from_states(m, &states);
     println!("plan: {} ({} runs)", path.display(), m.len());
     for (k, (first, last)) in m.stages().into_iter().enumerate() {
         let runs = &m.runs[first..=last];
-        let secs: f64 = runs
-            .iter()
-            .map(|r| mad::experiment::Job::estimate_secs(&r.task))
-            .sum();
+        let secs: f64 = runs.iter().map(|r| calibration.secs(&r.task)).sum();
         let done = finished[first..=last].iter().filter(|&&f| f).count();
         println!(
             "  stage {k}: runs {first}-{last} ({} runs, {done} finished), about {} of run time, e.g. {}",
@@ -169,9 +167,15 @@ pub fn start(m: &Manifest<Task>, jobs: usize, no_run: bool) -> anyhow::Result<()
             mad::experiment::Job::label(&runs[0].task)
         );
     }
+    if calibration.is_measured() {
+        println!(
+            "estimates scaled by the finished runs' measured times: {}",
+            calibration.summary()
+        );
+    }
     println!(
         "estimated wall time left on {jobs} jobs: {}",
-        sweep_cmd::hms(estimate_wall_secs(m, &finished, jobs))
+        sweep_cmd::hms(estimate_wall_secs(m, &finished, jobs, &calibration))
     );
     if no_run {
         println!(

@@ -11,7 +11,7 @@
 
 use anyhow::Context;
 use clap::{Args, Subcommand};
-use mad::experiment::execute::{self, estimate_wall_secs, RunState};
+use mad::experiment::execute::{self, estimate_wall_secs, Calibration, RunState};
 use mad::experiment::slurm::{self, SlurmOptions};
 use mad::experiment::{Job, Manifest, Outcome, Task};
 use std::path::{Path, PathBuf};
@@ -175,10 +175,11 @@ pub fn local(m: &Manifest<Task>, manifest_arg: &Path, jobs: usize) -> anyhow::Re
         .collect();
     let already = finished.iter().filter(|&&f| f).count();
     let deps: Vec<Vec<usize>> = m.runs.iter().map(|r| r.deps.clone()).collect();
+    let calibration = Calibration::from_states(m, &states);
     println!(
         "{n} runs in {} stages, {already} finished before; estimated {} on {jobs} jobs",
         m.stages().len(),
-        hms(estimate_wall_secs(m, &finished, jobs))
+        hms(estimate_wall_secs(m, &finished, jobs, &calibration))
     );
     let exe = std::env::current_exe().context("finding the mad binary to run runs with")?;
     let logs = m.root.join("logs");
@@ -229,7 +230,7 @@ pub fn local(m: &Manifest<Task>, manifest_arg: &Path, jobs: usize) -> anyhow::Re
                 done_count += 1;
                 println!(
                     "[{done_count}/{n}] run {i} {label}: done in {secs:.1} s (estimated {:.0} s), elapsed {}",
-                    m.runs[i].task.estimate_secs(),
+                    calibration.secs(&m.runs[i].task),
                     hms(start.elapsed().as_secs_f64())
                 );
             } else {
@@ -374,9 +375,10 @@ fn status_cmd(a: &StatusArgs) -> anyhow::Result<()> {
         .iter()
         .map(|s| matches!(s, RunState::Done(_)))
         .collect();
+    let calibration = Calibration::from_states(&m, &states);
     println!(
         "left: estimated {} on 2 jobs",
-        hms(estimate_wall_secs(&m, &finished, 2))
+        hms(estimate_wall_secs(&m, &finished, 2, &calibration))
     );
     Ok(())
 }

@@ -23,6 +23,7 @@
 use super::manifest::Manifest;
 use crate::error::{MadError, Result};
 use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 /// The done marker's file name, inside a finished run's output directory.
@@ -35,6 +36,11 @@ pub trait Job {
     /// Rough seconds this run takes on one core of the 2-core development machine (for
     /// the plan printed before a sweep starts).
     fn estimate_secs(&self) -> f64;
+    /// Runs of one class share a throughput, so one class's finished runs calibrate the
+    /// estimates of the rest ([`Calibration`]).
+    fn cost_class(&self) -> &'static str {
+        "run"
+    }
     /// Run into `work`, an empty directory that becomes the output once this returns.
     /// Inputs (other runs' outputs) are named relative to `root`, the sweep directory.
     /// Returns a small summary kept in the done marker.
@@ -309,10 +315,105 @@ pub fn blocked(deps: &[Vec<usize>], failed: &[bool]) -> Vec<bool> {
     out
 }
 
+/// The built-in estimates ([`Job::estimate_secs`]) scaled by what this machine measured:
+/// for each cost class, the median ratio of measured to estimated seconds over its
+/// [`Calibration::RECENT`] latest finished runs (by index, which is the order a sweep runs
+/// them in, so the conditions of now count and a paused outlier does not). A class with
+/// no finished run yet takes the median ratio over every class's recent runs.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Calibration {
+    by_class: BTreeMap<&'static str, (f64, usize)>,
+    pooled: Option<f64>,
+}
+
+/// The median of a non-empty list.
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
+    }
+}
+
+impl Calibration {
+    /// How many of a class's latest finished runs calibrate it.
+    pub const RECENT: usize = 10;
+    /// Runs estimated below this many seconds are too short to calibrate with (start-up
+    /// time dominates them).
+    pub const MIN_ESTIMATE_SECS: f64 = 1.0;
+
+    /// From the finished runs among `states` (as [`status`] returns them).
+    pub fn from_states<T: Job>(manifest: &Manifest<T>, states: &[RunState]) -> Calibration {
+        let mut ratios: BTreeMap<&'static str, Vec<f64>> = BTreeMap::new();
+        for (r, state) in manifest.runs.iter().zip(states).rev() {
+            let RunState::Done(marker) = state else {
+                continue;
+            };
+            let estimate = r.task.estimate_secs();
+            if estimate < Self::MIN_ESTIMATE_SECS || !marker.seconds.is_finite() {
+                continue;
+            }
+            let v = ratios.entry(r.task.cost_class()).or_default();
+            if v.len() < Self::RECENT {
+                v.push(marker.seconds / estimate);
+            }
+        }
+        let all: Vec<f64> = ratios.values().flatten().copied().collect();
+        Calibration {
+            pooled: (!all.is_empty()).then(|| median(all)),
+            by_class: ratios
+                .into_iter()
+                .map(|(class, v)| {
+                    let n = v.len();
+                    (class, (median(v), n))
+                })
+                .collect(),
+        }
+    }
+
+    /// The factor a class's estimates are scaled by (1 with nothing measured).
+    pub fn factor(&self, class: &str) -> f64 {
+        match self.by_class.get(class) {
+            Some(&(f, _)) => f,
+            None => self.pooled.unwrap_or(1.0),
+        }
+    }
+
+    /// A run's calibrated estimate in seconds.
+    pub fn secs<T: Job>(&self, task: &T) -> f64 {
+        task.estimate_secs() * self.factor(task.cost_class())
+    }
+
+    /// Whether any finished run calibrates the estimates.
+    pub fn is_measured(&self) -> bool {
+        self.pooled.is_some()
+    }
+
+    /// One line for a plan: `φ ×0.36 (10 runs), GCSL ×0.25 (10 runs), others ×0.4`.
+    pub fn summary(&self) -> String {
+        let mut parts: Vec<String> = self
+            .by_class
+            .iter()
+            .map(|(class, (f, n))| format!("{class} ×{f:.2} ({n} runs)"))
+            .collect();
+        if let Some(p) = self.pooled {
+            parts.push(format!("others ×{p:.2}"));
+        }
+        parts.join(", ")
+    }
+}
+
 /// Estimated wall-clock seconds of the runs not yet finished on `jobs` parallel workers:
 /// list scheduling in index order (each run starts when a worker is free and its
-/// dependencies have finished), with each run's [`Job::estimate_secs`].
-pub fn estimate_wall_secs<T: Job>(manifest: &Manifest<T>, finished: &[bool], jobs: usize) -> f64 {
+/// dependencies have finished), with each run's estimate scaled by `calibration`.
+pub fn estimate_wall_secs<T: Job>(
+    manifest: &Manifest<T>,
+    finished: &[bool],
+    jobs: usize,
+    calibration: &Calibration,
+) -> f64 {
     let jobs = jobs.max(1);
     let mut free_at = vec![0.0f64; jobs];
     let mut end = vec![0.0f64; manifest.len()];
@@ -328,7 +429,7 @@ pub fn estimate_wall_secs<T: Job>(manifest: &Manifest<T>, finished: &[bool], job
             .min_by(|a, b| a.1.total_cmp(&b.1))
             .expect("at least one worker");
         let start = at.max(ready);
-        end[i] = start + r.task.estimate_secs();
+        end[i] = start + calibration.secs(&r.task);
         free_at[w] = end[i];
     }
     end.into_iter().fold(0.0, f64::max)
@@ -529,6 +630,95 @@ mod tests {
         assert_eq!(
             startable(&deps, &[false; 4], &[false; 4], &[false; 4]),
             [0, 2]
+        );
+    }
+
+    /// A job of a named cost class estimated at `secs`.
+    #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+    struct Costed {
+        class: String,
+        secs: f64,
+    }
+
+    impl Job for Costed {
+        fn label(&self) -> String {
+            self.class.clone()
+        }
+        fn estimate_secs(&self) -> f64 {
+            self.secs
+        }
+        fn cost_class(&self) -> &'static str {
+            if self.class == "slow" {
+                "slow"
+            } else {
+                "fast"
+            }
+        }
+        fn execute(&self, _root: &Path, _work: &Path) -> Result<serde_json::Value> {
+            Ok(serde_json::Value::Null)
+        }
+    }
+
+    fn done(index: usize, seconds: f64) -> RunState {
+        RunState::Done(DoneMarker {
+            index,
+            task: serde_json::Value::Null,
+            seconds,
+            result: serde_json::Value::Null,
+        })
+    }
+
+    #[test]
+    fn calibration_scales_each_class_by_its_recent_measured_runs() {
+        let mut b = ManifestBuilder::new();
+        let job = |class: &str, secs: f64| Costed {
+            class: class.into(),
+            secs,
+        };
+        // Runs 0-12 "slow" (10 s each), 13-14 "fast" (4 s), 15 a 0.5 s run.
+        for i in 0..13 {
+            b.add(format!("s{i}"), &[], job("slow", 10.0));
+        }
+        b.add("f0", &[], job("fast", 4.0));
+        b.add("f1", &[], job("fast", 4.0));
+        b.add("tiny", &[], job("fast", 0.5));
+        let m = b.build("/tmp/calibration").unwrap();
+
+        let nothing: Vec<RunState> = (0..m.len()).map(|_| RunState::Ready).collect();
+        let cal = Calibration::from_states(&m, &nothing);
+        assert!(!cal.is_measured());
+        assert_eq!(cal.factor("slow"), 1.0);
+
+        // The first three slow runs ran paused (100 s); the ten latest took 5 s: only the
+        // latest ten count, so the factor is 0.5, not pulled up by the old ones.
+        let mut states = nothing.clone();
+        for (i, s) in states.iter_mut().enumerate().take(13) {
+            *s = done(i, if i < 3 { 100.0 } else { 5.0 });
+        }
+        let cal = Calibration::from_states(&m, &states);
+        assert_eq!(cal.factor("slow"), 0.5);
+        // No fast run has finished: they take the pooled median, 0.5.
+        assert_eq!(cal.factor("fast"), 0.5);
+        assert_eq!(cal.secs(&m.runs[13].task), 2.0);
+
+        // One fast run took 12 s (3×); the 0.5 s run is too short to count.
+        states[13] = done(13, 12.0);
+        states[15] = done(15, 50.0);
+        let cal = Calibration::from_states(&m, &states);
+        assert_eq!(cal.factor("fast"), 3.0);
+        assert_eq!(cal.factor("slow"), 0.5);
+        assert!(
+            cal.summary().contains("fast ×3.00 (1 runs)"),
+            "{}",
+            cal.summary()
+        );
+
+        // The wall estimate uses the calibrated seconds: only run 14 is left, 4 s × 3.
+        let finished: Vec<bool> = (0..m.len()).map(|i| i != 14).collect();
+        assert_eq!(estimate_wall_secs(&m, &finished, 2, &cal), 12.0);
+        assert_eq!(
+            estimate_wall_secs(&m, &finished, 2, &Calibration::default()),
+            4.0
         );
     }
 }

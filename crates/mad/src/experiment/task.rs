@@ -253,7 +253,9 @@ impl Job for Task {
     /// --quick`'s done markers): learning agents ~3 000 DDQN / ~1 600 DDPG env steps/s (and
     /// so collect), φ ~55 000 pairs/s, ρ ~23 000 pairs/s, GCSL ~500 steps/s, evaluation
     /// ~2 500 env steps/s for Plan-Dist and ~80 000 for the other policies. A quiet machine
-    /// is about 1.5× faster.
+    /// is 2-4× faster (GCSL's 100 000 steps: 48 s quiet, 330 s under that load); a sweep
+    /// that has finished runs scales these by what they measured
+    /// ([`super::execute::Calibration`]).
     fn estimate_secs(&self) -> f64 {
         match self {
             Task::Collect(t) => {
@@ -283,6 +285,24 @@ impl Job for Task {
                     _ => t.env_steps as f64 / 80_000.0,
                 })
                 .sum(),
+        }
+    }
+
+    fn cost_class(&self) -> &'static str {
+        match self {
+            Task::Collect(t) => match t.collector {
+                Collector::Random => "collect (random)",
+                Collector::Ddqn => "collect (DDQN)",
+                Collector::Ddpg => "collect (DDPG)",
+            },
+            Task::Embedding(_) => "φ",
+            Task::Dynamics(_) => "ρ",
+            Task::Gcsl(_) => "GCSL",
+            Task::Agent(t) => match &t.agent {
+                AgentAlgo::Ddqn(_) => "DDQN",
+                AgentAlgo::Ddpg(_) => "DDPG",
+            },
+            Task::Eval(_) => "eval",
         }
     }
 
