@@ -181,6 +181,9 @@ pub struct PlanBenchArgs {
     /// Environment steps of the evaluation run.
     #[arg(long, default_value_t = 100_000)]
     env_steps: usize,
+    /// The planner to time (the paper's by default).
+    #[command(flatten)]
+    planner: crate::plan_cmd::PlannerArgs,
 }
 
 #[derive(Debug, Args)]
@@ -378,7 +381,7 @@ fn plan(args: &PlanBenchArgs) -> anyhow::Result<()> {
     use mad::embedding::{Embedding, EmbeddingConfig, EmbeddingSpec, Preset};
     use mad::eval::{run_episodes, Budget};
     use mad::nn::{BranchNet, Mlp};
-    use mad::planner::{PlanDistPolicy, PlannerConfig};
+    use mad::planner::PlanDistPolicy;
     use mad::policy::{EpisodeStart, Policy};
     let id: EnvId = args.env.parse()?;
     let mut env = id.make()?;
@@ -411,7 +414,7 @@ fn plan(args: &PlanBenchArgs) -> anyhow::Result<()> {
         output: dcfg.output,
     };
     let rho = BranchNet::<f32>::new(&dspec.network, &mut rng);
-    let config = PlannerConfig::default();
+    let config = args.planner.config(&id.name());
     let mut policy = PlanDistPolicy::new(
         config,
         Embedding::new(espec, &phi),
@@ -435,12 +438,16 @@ fn plan(args: &PlanBenchArgs) -> anyhow::Result<()> {
     times.sort_by(f64::total_cmp);
     let median = times[times.len() / 2];
     println!(
-        "Plan-Dist decision on {id} (N = {}, H = {}, {n_actions} actions, one thread): median {:.1} µs, p90 {:.1} µs over {} decisions (target ≤ 100 µs)",
-        config.n_sequences,
-        config.horizon,
+        "Plan-Dist decision on {id} ({}, one thread): median {:.1} µs, p90 {:.1} µs over {} decisions{}",
+        crate::plan_cmd::describe(&config, n_actions),
         median * 1e6,
         times[times.len() * 9 / 10] * 1e6,
-        times.len()
+        times.len(),
+        if args.planner.planner == crate::plan_cmd::PlannerKind::Paper {
+            " (target ≤ 100 µs)"
+        } else {
+            ""
+        }
     );
     let t = Instant::now();
     let records = run_episodes(

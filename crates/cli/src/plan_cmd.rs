@@ -375,7 +375,7 @@ fn figure(m: Option<mad::eval::MeanStd>, mean_width: usize, std_width: usize) ->
 }
 
 /// The planner in words, for the report's header.
-fn describe(p: &PlannerConfig, n_actions: usize) -> String {
+pub fn describe(p: &PlannerConfig, n_actions: usize) -> String {
     let distinct = if p.without_replacement {
         ", distinct"
     } else {

@@ -4,7 +4,7 @@
 //! * `mad embed plot --kind key-door2d`: the paper's Fig. 1 — every reachable KeyDoor
 //!   state embedded in 2-D (train with `embedding_dim` 2), coloured by has_key;
 //! * `mad embed plot --kind heatmap --goal x,y[,has_key]`: d̂(s, goal) over the cells of a
-//!   grid env (walls left blank).
+//!   grid env (walls left blank), or over GridWorld-v1's half-step lattice.
 
 use anyhow::Context;
 use clap::{Args, ValueEnum};
@@ -32,8 +32,9 @@ pub struct PlotArgs {
     /// The figure.
     #[arg(long, value_enum)]
     pub kind: PlotKind,
-    /// The goal observation for a heatmap, comma separated (e.g. `20,20` or `9,3,1`).
-    #[arg(long, value_delimiter = ',')]
+    /// The goal observation for a heatmap, comma separated (e.g. `20,20`, `9,3,1`, or
+    /// `-2.5,3` on GridWorld-v1).
+    #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
     pub goal: Vec<f32>,
     /// Output file: `.png` or `.svg`.
     #[arg(long)]
@@ -144,10 +145,14 @@ impl Figure for KeyDoorScatter {
 }
 
 struct Heatmap {
-    /// (x, y, d̂) per free cell.
-    cells: Vec<(usize, usize, f32)>,
-    width: usize,
-    height: usize,
+    /// (x, y, d̂) per state, at its coordinates.
+    cells: Vec<(f32, f32, f32)>,
+    /// The side of a cell in coordinate units (1 on the grids, 0.5 on GridWorld-v1).
+    unit: f32,
+    /// Whether y grows downwards (a map's row index) or upwards (GridWorld-v1).
+    y_down: bool,
+    /// The axes' unit, for their labels.
+    axis_unit: &'static str,
     goal: (f32, f32),
     title: String,
 }
@@ -186,17 +191,35 @@ impl Figure for Heatmap {
             .max(1e-6);
         let (w, _) = area.dim_in_pixel();
         let (plot, bar) = area.split_horizontally(w.saturating_sub(110));
+        // Each state is a square of side `unit` centred on its coordinates.
+        let half = 0.5 * self.unit;
+        let span = |pick: fn(&(f32, f32, f32)) -> f32| {
+            let lo = self.cells.iter().map(pick).fold(f32::INFINITY, f32::min);
+            let hi = self
+                .cells
+                .iter()
+                .map(pick)
+                .fold(f32::NEG_INFINITY, f32::max);
+            (lo - half, hi + half)
+        };
+        let (x0, x1) = span(|c| c.0);
+        let (y0, y1) = span(|c| c.1);
+        let y_range = if self.y_down { y1..y0 } else { y0..y1 };
         let mut chart = ChartBuilder::on(&plot)
             .caption(&self.title, ("sans-serif", 18))
             .margin(15)
             .x_label_area_size(40)
             .y_label_area_size(45)
-            .build_cartesian_2d(0f32..self.width as f32, self.height as f32..0f32)?;
+            .build_cartesian_2d(x0..x1, y_range)?;
+        let (x_desc, y_desc) = (
+            format!("x ({})", self.axis_unit),
+            format!("y ({})", self.axis_unit),
+        );
         chart
             .configure_mesh()
             .disable_mesh()
-            .x_desc("x (cell)")
-            .y_desc("y (cell)")
+            .x_desc(x_desc)
+            .y_desc(y_desc)
             .x_label_formatter(&|x| tick(f64::from(*x)))
             .y_label_formatter(&|y| tick(f64::from(*y)))
             .label_style(("sans-serif", 13))
@@ -204,7 +227,7 @@ impl Figure for Heatmap {
             .draw()?;
         chart.draw_series(self.cells.iter().map(|&(x, y, d)| {
             Rectangle::new(
-                [(x as f32, y as f32), (x as f32 + 1.0, y as f32 + 1.0)],
+                [(x - half, y - half), (x + half, y + half)],
                 ramp(d / max).filled(),
             )
         }))?;
@@ -231,7 +254,7 @@ impl Figure for Heatmap {
         }))?;
         let (gx, gy) = self.goal;
         chart.draw_series(std::iter::once(Cross::new(
-            (gx + 0.5, gy + 0.5),
+            (gx, gy),
             6,
             RED.stroke_width(2),
         )))?;
@@ -279,13 +302,12 @@ pub fn run(args: &PlotArgs) -> anyhow::Result<()> {
             flat.extend_from_slice(&args.goal);
             let z = emb.encode(&flat)?;
             let g = z.row(states.len());
-            let cells: Vec<(usize, usize, f32)> = states
+            let cells: Vec<(f32, f32, f32)> = states
                 .iter()
                 .enumerate()
-                .map(|(i, o)| (o[0] as usize, o[1] as usize, emb.distance(z.row(i), g)))
+                .map(|(i, o)| (o[0], o[1], emb.distance(z.row(i), g)))
                 .collect();
-            let width = cells.iter().map(|c| c.0).max().unwrap_or(0) + 2;
-            let height = cells.iter().map(|c| c.1).max().unwrap_or(0) + 2;
+            let lattice = env == EnvId::GridWorldV1;
             let goal: Vec<String> = args.goal.iter().map(|v| format!("{v}")).collect();
             let title = format!("{env}: learned distance to the goal ({})", goal.join(", "));
             render_figure(
@@ -293,8 +315,9 @@ pub fn run(args: &PlotArgs) -> anyhow::Result<()> {
                 (720, 680),
                 &Heatmap {
                     cells,
-                    width,
-                    height,
+                    unit: truth.step_unit().unwrap_or(1.0) as f32,
+                    y_down: !lattice,
+                    axis_unit: if lattice { "coordinate" } else { "cell" },
                     goal: (args.goal[0], args.goal[1]),
                     title,
                 },

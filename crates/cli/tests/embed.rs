@@ -511,3 +511,63 @@ fn mountain_car_is_evaluated_on_its_dataset_against_a_discretised_mad() {
     let err = fails(&["embed", "eval", "--model", s(&model), "--env", "KeyDoor-v0"]);
     assert!(err.contains("trained on MountainCar-v0 data"), "{err}");
 }
+
+#[test]
+fn the_heatmap_draws_every_point_of_gridworld_v1s_half_step_lattice() {
+    let d = dir("heatmap-v1");
+    let data = d.join("v1.npz");
+    ok(&[
+        "collect",
+        "--env",
+        "GridWorld-v1",
+        "--episodes",
+        "10",
+        "--seed",
+        "0",
+        "--out",
+        s(&data),
+    ]);
+    let model = d.join("model");
+    ok(&[
+        "embed",
+        "train",
+        "--data",
+        s(&data),
+        "--out",
+        s(&model),
+        "--preset",
+        "quick",
+        "--steps",
+        "100",
+    ]);
+    let svg = d.join("heatmap.svg");
+    ok(&[
+        "embed",
+        "plot",
+        "--model",
+        s(&model),
+        "--kind",
+        "heatmap",
+        "--goal",
+        "-2.5,3",
+        "--out",
+        s(&svg),
+    ]);
+    // Every one of the 41 × 41 points is its own rectangle (besides the colour bar's 100
+    // slices and the background): on a lattice read as whole cells most would coincide.
+    let text = std::fs::read_to_string(&svg).unwrap();
+    let attr = |tag: &str, name: &str| -> Option<String> {
+        let at = tag.find(&format!(" {name}=\""))? + name.len() + 3;
+        Some(tag[at..].split('"').next()?.to_string())
+    };
+    let positions: std::collections::HashSet<(String, String)> = text
+        .split("<rect")
+        .skip(1)
+        .filter_map(|tag| Some((attr(tag, "x")?, attr(tag, "y")?)))
+        .collect();
+    assert!(
+        positions.len() >= 41 * 41 + 100,
+        "{} distinct rectangles",
+        positions.len()
+    );
+}

@@ -99,6 +99,15 @@ impl GroundTruth {
         }
     }
 
+    /// Coordinate units per step on a finite env (1 on the grids, 0.5 on GridWorld-v1's
+    /// lattice); `None` on a discretised one.
+    pub fn step_unit(&self) -> Option<f64> {
+        match &self.lookup {
+            Lookup::Exact { unit, .. } => Some(*unit),
+            Lookup::Cells { .. } => None,
+        }
+    }
+
     /// The cells of a discretised ground truth; `None` for an exact one.
     pub fn discretization(&self) -> Option<Discretization> {
         match &self.lookup {
