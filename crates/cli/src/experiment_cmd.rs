@@ -4,7 +4,7 @@
 use crate::sweep_cmd;
 use clap::{Args, Subcommand};
 use mad::experiment::execute::{estimate_wall_secs, status, Calibration, RunState};
-use mad::experiment::paper::{PaperSettings, Verdict, REPORT_FILE, SETTINGS_FILE};
+use mad::experiment::paper::{Coverage, PaperSettings, Verdict, REPORT_FILE, SETTINGS_FILE};
 use mad::experiment::{Manifest, Task};
 use std::path::PathBuf;
 
@@ -35,6 +35,11 @@ pub struct PaperArgs {
     /// whose aggregation job writes the report).
     #[arg(long)]
     pub no_run: bool,
+    /// Run nothing: write report.md and figures/ over the seeds whose runs have all
+    /// finished so far (the report says it is partial), for a suite still running or
+    /// stopped midway.
+    #[arg(long, conflicts_with = "no_run")]
+    pub report_partial: bool,
 }
 
 #[derive(Debug, Args)]
@@ -83,11 +88,26 @@ fn paper(a: &PaperArgs) -> anyhow::Result<()> {
             if old.quick { ", --quick" } else { "" }
         );
     }
+    if a.report_partial {
+        anyhow::ensure!(
+            file.exists() && m.path().exists(),
+            "{} holds no paper suite yet (no {SETTINGS_FILE} and manifest.jsonl); start one with `mad experiment paper --out {}`",
+            a.out.display(),
+            a.out.display()
+        );
+        let old: Manifest<Task> = Manifest::read(&m.path())?;
+        anyhow::ensure!(
+            old.runs == m.runs,
+            "{} holds the manifest of another experiment",
+            m.path().display()
+        );
+        return write_report(&m, &settings, Coverage::FinishedSeeds);
+    }
     mad::io::create_dir(&a.out)?;
     mad::io::write_json(&file, &settings)?;
     start(&m, a.jobs, a.no_run)?;
     if !a.no_run {
-        write_report(&m, &settings)?;
+        write_report(&m, &settings, Coverage::Full)?;
         println!(
             "the suite took {} on this machine (this invocation)",
             sweep_cmd::hms(t0.elapsed().as_secs_f64())
@@ -101,13 +121,17 @@ pub fn report_if_paper(m: &Manifest<Task>) -> anyhow::Result<()> {
     let file = m.root.join(SETTINGS_FILE);
     if file.exists() {
         let settings: PaperSettings = mad::io::read_json(&file)?;
-        write_report(m, &settings)?;
+        write_report(m, &settings, Coverage::Full)?;
     }
     Ok(())
 }
 
-fn write_report(m: &Manifest<Task>, settings: &PaperSettings) -> anyhow::Result<()> {
-    let report = mad::experiment::paper::report(m, settings)?;
+fn write_report(
+    m: &Manifest<Task>,
+    settings: &PaperSettings,
+    coverage: Coverage,
+) -> anyhow::Result<()> {
+    let report = mad::experiment::paper::report(m, settings, coverage)?;
     let figures = m.root.join("figures");
     mad::io::create_dir(&figures)?;
     for f in &report.figures {

@@ -195,6 +195,7 @@ pub fn local(m: &Manifest<Task>, manifest_arg: &Path, jobs: usize) -> anyhow::Re
             .into_iter()
             .filter(|&i| !blocked[i])
             .collect();
+        let ready = execute::by_priority(m, ready);
         for i in ready.into_iter().take(jobs - running.len()) {
             let log = logs.join(format!("{i}.log"));
             let out = std::fs::File::create(&log)

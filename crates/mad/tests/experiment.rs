@@ -1,9 +1,10 @@
 //! The paper suite end to end at toy sizes: its manifest is deterministic and names its
 //! dependencies, every run executes through the library, and the report holds Table 1
-//! with the paper's numbers, every figure and a verdict for every claim.
+//! with the paper's numbers, every figure and a verdict for every claim; a suite stopped
+//! midway reports on the seeds it has finished.
 
 use mad::experiment::execute::{run_one, Outcome};
-use mad::experiment::paper::{manifest, report, PaperSettings, CLASSIC};
+use mad::experiment::paper::{manifest, report, Coverage, PaperSettings, CLASSIC};
 use mad::experiment::{Manifest, Task};
 
 fn toy() -> PaperSettings {
@@ -55,14 +56,49 @@ fn the_toy_suite_runs_and_reports_every_claim() {
     let m = manifest(&root, &s).unwrap();
     m.write().unwrap();
     let m: Manifest<Task> = Manifest::read(&root).unwrap();
-    assert!(report(&m, &s).is_err(), "no report before the runs finish");
-    for i in 0..m.len() {
+    assert!(
+        report(&m, &s, Coverage::Full).is_err(),
+        "no report before the runs finish"
+    );
+    assert!(
+        report(&m, &s, Coverage::FinishedSeeds).is_err(),
+        "no partial report before a seed finishes"
+    );
+    // Seed 0's chain first, as the local executor orders it: a partial report on seed 0.
+    let (first, second): (Vec<usize>, Vec<usize>) =
+        (0..m.len()).partition(|&i| m.runs[i].task.seed() == 0);
+    for &i in &first {
         assert!(
             matches!(run_one(&m, i).unwrap(), Outcome::Ran { .. }),
             "run {i}"
         );
     }
-    let r = report(&m, &s).unwrap();
+    let err = report(&m, &s, Coverage::Full).unwrap_err().to_string();
+    assert!(err.contains("--report-partial"), "{err}");
+    let partial = report(&m, &s, Coverage::FinishedSeeds).unwrap();
+    assert!(
+        partial
+            .markdown
+            .contains("Partial report: 1 of the suite's 2 seeds"),
+        "{}",
+        &partial.markdown[..400]
+    );
+    assert!(partial.markdown.contains("1 seed (0)"));
+    assert!(partial.figures[..4]
+        .iter()
+        .all(|f| f.series.iter().all(|(_, b)| b.runs == 1)));
+    for &i in &second {
+        assert!(
+            matches!(run_one(&m, i).unwrap(), Outcome::Ran { .. }),
+            "run {i}"
+        );
+    }
+    let r = report(&m, &s, Coverage::Full).unwrap();
+    assert!(!r.markdown.contains("Partial report"));
+    assert_eq!(
+        report(&m, &s, Coverage::FinishedSeeds).unwrap().markdown,
+        r.markdown
+    );
     for t in &CLASSIC {
         assert!(
             r.markdown

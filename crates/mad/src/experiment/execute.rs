@@ -41,6 +41,13 @@ pub trait Job {
     fn cost_class(&self) -> &'static str {
         "run"
     }
+    /// Of the runs ready at once, a local executor starts those with the smallest key
+    /// first (then by index). The default, 0, keeps index order; the paper suite's tasks
+    /// answer their seed, so a local sweep finishes whole seeds in turn and one stopped
+    /// midway has complete chains to report on ([`by_priority`]).
+    fn priority(&self) -> u64 {
+        0
+    }
     /// Run into `work`, an empty directory that becomes the output once this returns.
     /// Inputs (other runs' outputs) are named relative to `root`, the sweep directory.
     /// Returns a small summary kept in the done marker.
@@ -303,6 +310,13 @@ pub fn startable(
         .filter(|&i| !finished[i] && !started[i] && !failed[i])
         .filter(|&i| deps[i].iter().all(|&d| finished[d]))
         .collect()
+}
+
+/// `ready` (run indices) in the order a local executor starts them: by
+/// [`Job::priority`], then by index.
+pub fn by_priority<T: Job>(manifest: &Manifest<T>, mut ready: Vec<usize>) -> Vec<usize> {
+    ready.sort_by_key(|&i| (manifest.runs[i].task.priority(), i));
+    ready
 }
 
 /// The runs that can never run because a run they need (directly or not) failed.
@@ -638,6 +652,7 @@ mod tests {
     struct Costed {
         class: String,
         secs: f64,
+        priority: u64,
     }
 
     impl Job for Costed {
@@ -646,6 +661,9 @@ mod tests {
         }
         fn estimate_secs(&self) -> f64 {
             self.secs
+        }
+        fn priority(&self) -> u64 {
+            self.priority
         }
         fn cost_class(&self) -> &'static str {
             if self.class == "slow" {
@@ -674,6 +692,7 @@ mod tests {
         let job = |class: &str, secs: f64| Costed {
             class: class.into(),
             secs,
+            priority: 0,
         };
         // Runs 0-12 "slow" (10 s each), 13-14 "fast" (4 s), 15 a 0.5 s run.
         for i in 0..13 {
@@ -720,5 +739,24 @@ mod tests {
             estimate_wall_secs(&m, &finished, 2, &Calibration::default()),
             4.0
         );
+    }
+
+    #[test]
+    fn ready_runs_start_by_priority_then_index() {
+        let mut b = ManifestBuilder::new();
+        for (i, p) in [2u64, 0, 1, 0, 2].into_iter().enumerate() {
+            b.add(
+                format!("r{i}"),
+                &[],
+                Costed {
+                    class: "fast".into(),
+                    secs: 1.0,
+                    priority: p,
+                },
+            );
+        }
+        let m = b.build("/tmp/priority").unwrap();
+        assert_eq!(by_priority(&m, vec![0, 1, 2, 3, 4]), [1, 3, 2, 0, 4]);
+        assert_eq!(by_priority(&m, vec![0, 4]), [0, 4]);
     }
 }

@@ -523,23 +523,52 @@ fn cell(v: &[f64], digits: usize, seed: u64) -> String {
     )
 }
 
+/// Which seeds a report covers.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Coverage {
+    /// Every seed: every run must have finished.
+    Full,
+    /// The seeds whose every run has finished (a suite still running, or stopped): the
+    /// report says it is partial and which seeds it covers.
+    FinishedSeeds,
+}
+
 /// Read what the suite's runs wrote and write the report's text (the caller draws the
-/// figures into `root/figures/`). Every run must have finished.
+/// figures into `root/figures/`), over every seed or only the finished ones.
 #[allow(clippy::too_many_lines)]
-pub fn report(m: &Manifest<Task>, s: &PaperSettings) -> Result<PaperReport> {
+pub fn report(m: &Manifest<Task>, s: &PaperSettings, coverage: Coverage) -> Result<PaperReport> {
     let root = &m.root;
-    // Every run finished (its marker matches this manifest).
-    let mut total_secs = 0.0;
+    // A seed is finished when every one of its runs is (its marker matches this manifest).
+    let mut unfinished: std::collections::BTreeMap<u64, usize> = Default::default();
+    let mut secs_by_seed: std::collections::BTreeMap<u64, f64> = Default::default();
     for i in 0..m.len() {
-        let marker = done_marker(m, i)?.ok_or_else(|| {
-            MadError::input(
-                format!("run {i} (`{}`)", m.runs[i].out.display()),
-                "has not finished, so the report cannot be written yet",
-            )
-        })?;
-        total_secs += marker.seconds;
+        let seed = m.runs[i].task.seed();
+        match done_marker(m, i)? {
+            Some(marker) => *secs_by_seed.entry(seed).or_default() += marker.seconds,
+            None if coverage == Coverage::Full => {
+                return Err(MadError::input(
+                    format!("run {i} (`{}`)", m.runs[i].out.display()),
+                    "has not finished, so the report cannot be written yet (a report over the seeds that have finished: --report-partial)",
+                ))
+            }
+            None => *unfinished.entry(seed).or_default() += 1,
+        }
     }
-    let seeds: Vec<u64> = (0..s.seeds as u64).collect();
+    let seeds: Vec<u64> = (0..s.seeds as u64)
+        .filter(|seed| !unfinished.contains_key(seed))
+        .collect();
+    if seeds.is_empty() {
+        return Err(MadError::input(
+            "the suite",
+            "has no seed whose runs have all finished yet, so no report can be written",
+        ));
+    }
+    let total_secs: f64 = seeds.iter().map(|seed| secs_by_seed[seed]).sum();
+    let n_runs = m
+        .runs
+        .iter()
+        .filter(|r| seeds.contains(&r.task.seed()))
+        .count();
     let w = s.smoothing;
     let mut md = String::new();
     let mut figures = Vec::new();
@@ -549,14 +578,25 @@ pub fn report(m: &Manifest<Task>, s: &PaperSettings) -> Result<PaperReport> {
         "# The paper's experiments, reproduced{}\n",
         if s.quick { " (quick look)" } else { "" }
     );
+    if seeds.len() < s.seeds {
+        let _ = writeln!(
+            md,
+            "**Partial report: {} of the suite's {} seeds.** The runs of the other seeds had not all finished \
+             ({} runs left); every figure below is over the seeds named in the next line only.\n",
+            seeds.len(),
+            s.seeds,
+            unfinished.values().sum::<usize>()
+        );
+    }
     let _ = writeln!(
         md,
-        "Steccanella & Jonsson, *State Representation Learning for Goal-Conditioned RL* (ECML-PKDD 2022). {} seeds ({}); \
+        "Steccanella & Jonsson, *State Representation Learning for Goal-Conditioned RL* (ECML-PKDD 2022). {} seed{} ({}); \
          φ {} steps and ρ {} (classic control: {} and {}), GCSL/GCSL-TVP {} steps; agents and classic-control evaluations {} env steps \
          (the paper's text says 200 000, the authors' scripts ran 100 000); goal-reaching evaluations {} env steps. \
          {} runs, {:.0} s of run time in total (one core each). Curves: mean ± std over seeds after a moving average \
          of {w} episodes; tables: mean ± std; IQM [95% stratified-bootstrap CI] over seeds (Agarwal et al. 2021).\n",
-        s.seeds,
+        seeds.len(),
+        if seeds.len() == 1 { "" } else { "s" },
         seeds.iter().map(u64::to_string).collect::<Vec<_>>().join(", "),
         s.phi_steps,
         s.rho_steps,
@@ -565,7 +605,7 @@ pub fn report(m: &Manifest<Task>, s: &PaperSettings) -> Result<PaperReport> {
         s.gcsl_steps,
         s.agent_env_steps,
         s.goal_env_steps,
-        m.len(),
+        n_runs,
         total_secs
     );
 

@@ -212,6 +212,20 @@ fn summary_json<T: Serialize>(value: &T) -> serde_json::Value {
     serde_json::to_value(value).expect("serializing a summary")
 }
 
+impl Task {
+    /// The run's master seed.
+    pub fn seed(&self) -> u64 {
+        match self {
+            Task::Collect(t) => t.seed,
+            Task::Embedding(t) => t.seed,
+            Task::Dynamics(t) => t.seed,
+            Task::Gcsl(t) => t.seed,
+            Task::Agent(t) => t.seed,
+            Task::Eval(t) => t.seed,
+        }
+    }
+}
+
 impl Job for Task {
     fn label(&self) -> String {
         match self {
@@ -304,6 +318,11 @@ impl Job for Task {
             },
             Task::Eval(_) => "eval",
         }
+    }
+
+    /// The seed: a local sweep finishes the seeds one after the other.
+    fn priority(&self) -> u64 {
+        self.seed()
     }
 
     fn execute(&self, root: &Path, work: &Path) -> Result<serde_json::Value> {
