@@ -16,6 +16,7 @@ mod envs_cmd;
 mod eval_cmd;
 mod experiment_cmd;
 mod gcsl_cmd;
+mod interrupt;
 mod plan_cmd;
 mod plot;
 mod progress;
@@ -119,7 +120,15 @@ fn main() -> ExitCode {
             if let Some(hint) = run_args::hint(&err) {
                 eprintln!("hint: {hint}");
             }
-            ExitCode::FAILURE
+            let interrupted = err.chain().any(|e| {
+                matches!(e.downcast_ref(), Some(mad::MadError::Interrupted { .. }))
+                    || e.downcast_ref::<interrupt::Stopped>().is_some()
+            });
+            if interrupted {
+                ExitCode::from(interrupt::EXIT_INTERRUPTED)
+            } else {
+                ExitCode::FAILURE
+            }
         }
     }
 }

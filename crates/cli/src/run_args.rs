@@ -57,7 +57,7 @@ pub fn output_dir(dir: &Path, resume: bool, overwrite: bool) -> Result<RunDir, M
         (false, true) => Existing::Overwrite,
         (false, false) => Existing::Refuse,
     };
-    RunDir::open(dir, existing)
+    Ok(RunDir::open(dir, existing)?.with_stop(crate::interrupt::flag()))
 }
 
 /// What the user can do about `err`, if the CLI knows better than the library.
@@ -69,6 +69,9 @@ pub fn hint(err: &anyhow::Error) -> Option<String> {
                 .into()
         }
         MadError::NoCheckpoint { .. } => "start the run without --resume".into(),
+        MadError::Interrupted { .. } => {
+            "continue it with the same command and --resume (the same seed and settings)".into()
+        }
         MadError::CheckpointMismatch { .. } => {
             "resume with the seed and settings of the run's config.json, or start over with --overwrite"
                 .into()

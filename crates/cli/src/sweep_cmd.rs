@@ -14,8 +14,11 @@ use clap::{Args, Subcommand};
 use mad::experiment::execute::{self, estimate_wall_secs, Calibration, RunState};
 use mad::experiment::slurm::{self, SlurmOptions};
 use mad::experiment::{Job, Manifest, Outcome, Task};
+use std::os::unix::process::CommandExt;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
+use std::sync::atomic::AtomicBool;
+use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 #[derive(Debug, Subcommand)]
@@ -113,41 +116,52 @@ fn index_from(flag: Option<usize>) -> anyhow::Result<usize> {
 /// The variable `sweep local` gives its children: its own pid.
 const PARENT_VAR: &str = "MAD_SWEEP_PARENT";
 
-/// A child of `sweep local` stops when its executor is gone (killed), leaving its staging
-/// directory for the next attempt, instead of finishing unobserved while a restarted
-/// executor runs the same index.
-fn exit_with_parent() {
+/// A child of `sweep local` stops when its executor is gone (killed), instead of
+/// finishing unobserved while a restarted executor runs the same index: a trainer saves a
+/// checkpoint at its next step and ends (the next attempt continues from it); a run that
+/// cannot stop so (collect, eval) is ended after a grace period, leaving its staging
+/// directory to be removed.
+fn stop_with_parent(stop: Arc<AtomicBool>) {
     let Some(parent) = std::env::var(PARENT_VAR)
         .ok()
         .and_then(|v| v.parse::<u32>().ok())
     else {
         return;
     };
-    std::thread::spawn(move || loop {
-        if std::os::unix::process::parent_id() != parent {
-            eprintln!("the sweep executor (process {parent}) is gone; stopping this run");
-            std::process::exit(1);
+    std::thread::spawn(move || {
+        while std::os::unix::process::parent_id() == parent {
+            std::thread::sleep(Duration::from_millis(200));
         }
-        std::thread::sleep(Duration::from_millis(200));
+        eprintln!("the sweep executor (process {parent}) is gone; stopping this run");
+        crate::interrupt::request(&stop);
+        std::thread::sleep(Duration::from_secs(30));
+        std::process::exit(1);
     });
 }
 
 fn run_one(a: &RunOneArgs) -> anyhow::Result<()> {
-    exit_with_parent();
+    let stop = crate::interrupt::flag();
+    stop_with_parent(Arc::clone(&stop));
     let m = read(&a.manifest)?;
     let i = index_from(a.index)?;
     let label = m.runs.get(i).map(|r| r.task.label()).unwrap_or_default();
-    match execute::run_one(&m, i)? {
+    match execute::run_one_with(&m, i, Some(stop))? {
         Outcome::AlreadyDone(marker) => println!(
             "run {i}/{} {label}: already finished ({:.1} s), nothing to do",
             m.len(),
             marker.seconds
         ),
-        Outcome::Ran { marker, cleaned } => println!(
+        Outcome::Ran {
+            marker,
+            cleaned,
+            resumed,
+        } => println!(
             "run {i}/{} {label}: finished in {:.1} s{} -> {}",
             m.len(),
             marker.seconds,
-            if cleaned {
+            if resumed {
+                " (continued from a stopped attempt's checkpoint)"
+            } else if cleaned {
                 " (after removing a killed attempt)"
             } else {
                 ""
@@ -189,14 +203,31 @@ pub fn local(m: &Manifest<Task>, manifest_arg: &Path, jobs: usize) -> anyhow::Re
     let mut running: Vec<(usize, Child, Instant)> = Vec::new();
     let mut done_count = already;
     let start = Instant::now();
+    // Ctrl-C or SIGTERM: start nothing more, ask each running child to stop (its trainer
+    // checkpoints), and wait for them. The children run in process groups of their own,
+    // so a terminal's Ctrl-C reaches them only through this, once.
+    let stop = crate::interrupt::flag();
+    let mut stopping = false;
+    let mut checkpointed = 0usize;
     loop {
+        if !stopping && crate::interrupt::requested(&stop) {
+            stopping = true;
+            println!(
+                "stopping: {} runs in flight save a checkpoint and end; nothing new starts",
+                running.len()
+            );
+            for (_, child, _) in &running {
+                crate::interrupt::stop_child(child.id());
+            }
+        }
         let blocked = execute::blocked(&deps, &failed);
         let ready: Vec<usize> = execute::startable(&deps, &finished, &started, &failed)
             .into_iter()
             .filter(|&i| !blocked[i])
             .collect();
         let ready = execute::by_priority(m, ready);
-        for i in ready.into_iter().take(jobs - running.len()) {
+        let slots = if stopping { 0 } else { jobs - running.len() };
+        for i in ready.into_iter().take(slots) {
             let log = logs.join(format!("{i}.log"));
             let out = std::fs::File::create(&log)
                 .with_context(|| format!("creating {}", log.display()))?;
@@ -205,6 +236,7 @@ pub fn local(m: &Manifest<Task>, manifest_arg: &Path, jobs: usize) -> anyhow::Re
                 .arg(manifest_arg)
                 .args(["--index", &i.to_string()])
                 .env(PARENT_VAR, std::process::id().to_string())
+                .process_group(0)
                 .stdin(Stdio::null())
                 .stdout(out.try_clone()?)
                 .stderr(out)
@@ -234,6 +266,13 @@ pub fn local(m: &Manifest<Task>, manifest_arg: &Path, jobs: usize) -> anyhow::Re
                     calibration.secs(&m.runs[i].task),
                     hms(start.elapsed().as_secs_f64())
                 );
+            } else if status.code() == Some(i32::from(crate::interrupt::EXIT_INTERRUPTED)) {
+                // Stopped (by this executor, or a signal of its own): not failed, and not
+                // started again by this invocation.
+                checkpointed += 1;
+                println!(
+                    "[{done_count}/{n}] run {i} {label}: stopped after {secs:.1} s; it continues from its checkpoint next time"
+                );
             } else {
                 failed[i] = true;
                 println!(
@@ -252,6 +291,14 @@ pub fn local(m: &Manifest<Task>, manifest_arg: &Path, jobs: usize) -> anyhow::Re
         "{done_count}/{n} runs finished in {}",
         hms(start.elapsed().as_secs_f64())
     );
+    if stopping || checkpointed > 0 {
+        return Err(crate::interrupt::Stopped {
+            finished: done_count,
+            total: n,
+            checkpointed,
+        }
+        .into());
+    }
     anyhow::ensure!(
         n_failed == 0,
         "{n_failed} runs failed and {n_blocked} could not start because they need them; see {} (the finished runs are kept: rerun to continue)",

@@ -227,7 +227,7 @@ fn train_encode_distance_eval_end_to_end() {
 }
 
 #[test]
-fn a_killed_training_run_resumes_to_identical_weights() {
+fn a_killed_or_interrupted_training_run_resumes_to_identical_weights() {
     let d = dir("kill");
     let data = d.join("grid.npz");
     ok(&[
@@ -303,6 +303,45 @@ fn a_killed_training_run_resumes_to_identical_weights() {
         std::fs::read(straight.join("weights.safetensors")).unwrap(),
         std::fs::read(killed.join("weights.safetensors")).unwrap(),
         "resumed weights differ from the uninterrupted run's"
+    );
+
+    // Ctrl-C (SIGINT) instead: the run saves a checkpoint where it stops, off the
+    // 500-step cadence, exits with 130 and says how to continue.
+    let stopped = d.join("stopped");
+    let mut args = vec!["embed", "train", "--out", s(&stopped)];
+    args.extend(common);
+    let child = Command::new(env!("CARGO_BIN_EXE_mad"))
+        .args(&args)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let latest = stopped.join("checkpoints/latest");
+    let start = Instant::now();
+    while !latest.exists() {
+        assert!(
+            start.elapsed() < Duration::from_secs(60),
+            "no checkpoint appeared"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let sent = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(sent.success());
+    let out = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(130), "{stderr}");
+    assert!(stderr.contains("--resume"), "{stderr}");
+    assert!(!stopped.join("weights.safetensors").exists());
+    args.push("--resume");
+    let out = ok(&args);
+    assert!(out.contains("resumed at"), "{out}");
+    assert_eq!(
+        std::fs::read(straight.join("weights.safetensors")).unwrap(),
+        std::fs::read(stopped.join("weights.safetensors")).unwrap(),
+        "weights after Ctrl-C and --resume differ from the uninterrupted run's"
     );
 }
 

@@ -781,7 +781,6 @@ pub fn train(
     let mut batch_rows = vec![0usize; config.batch_size];
 
     for step in start..schedule.steps {
-        run.check_stop(step)?;
         // Sample transitions uniformly.
         for r in batch_rows.iter_mut() {
             *r = train_rows[rng.random_range(0..train_rows.len())];
@@ -832,7 +831,8 @@ pub fn train(
             });
             on_progress(done, last_loss);
         }
-        if schedule.checkpoint_due(done) {
+        let stopping = run.stopping(done, schedule.steps);
+        if schedule.checkpoint_due(done) || stopping {
             metrics.save()?;
             let state = LoopState {
                 step: done,
@@ -844,6 +844,9 @@ pub fn train(
                 .module("rho", &rho.master)
                 .optimizer("rho", &optimizer)
                 .save(out_dir, done, &state)?;
+        }
+        if stopping {
+            return Err(run.interrupted(done));
         }
     }
 

@@ -93,11 +93,11 @@ pub enum MadError {
         reason: String,
     },
     /// The caller stopped a run before it finished (see `run::RunDir::with_stop`).
-    #[error("the run in `{}` was interrupted before step {step}; its latest checkpoint resumes it", path.display())]
+    #[error("the run in `{}` was stopped after step {step} and saved a checkpoint there; resuming it continues from that step", path.display())]
     Interrupted {
         /// The run directory.
         path: PathBuf,
-        /// The step it stopped before.
+        /// The step it stopped after (its checkpoint's).
         step: usize,
     },
     /// An environment error.

@@ -1,5 +1,5 @@
 //! The learning agents: DDQN learns CartPole-v0 with the paper's settings, DDPG improves
-//! on Pendulum, killed runs resume to bit-identical weights and logs, trained agents load
+//! on Pendulum, killed and stopped runs resume to bit-identical weights and logs, trained agents load
 //! as greedy policies, the shaping terms telescope on recorded episodes, collection
 //! records a learning agent after its warm-up, and bad settings are refused.
 
@@ -195,6 +195,78 @@ fn a_killed_ddpg_run_resumes_bit_identically() {
                     }
                 },
             )
+        },
+    );
+}
+
+/// A stop asked for at step `stop_at` (from the progress callback, as Ctrl-C's handler
+/// would set the flag) ends the run at the end of that episode with a checkpoint there;
+/// resuming reaches the files of an uninterrupted run.
+fn stops_at_an_episode_end_and_resumes_identically(
+    name: &str,
+    stop_at: usize,
+    files: &[&str],
+    train: impl Fn(RunDir, &dyn Fn(usize)) -> mad::Result<mad::agents::TrainSummary>,
+) {
+    use std::sync::atomic::{AtomicBool, Ordering};
+    use std::sync::Arc;
+    let straight = tmp(&format!("{name}-straight-stop"));
+    train(RunDir::fresh(&straight).unwrap(), &|_| {}).unwrap();
+    let stopped = tmp(&format!("{name}-stopped"));
+    let flag = Arc::new(AtomicBool::new(false));
+    let run = RunDir::fresh(&stopped)
+        .unwrap()
+        .with_stop(Arc::clone(&flag));
+    let err = train(run, &|step| {
+        if step == stop_at {
+            flag.store(true, Ordering::Relaxed);
+        }
+    })
+    .unwrap_err();
+    let at = match err {
+        MadError::Interrupted { step, .. } => step,
+        other => panic!("expected Interrupted, got {other}"),
+    };
+    // Pendulum's and CartPole's episodes are at most 200 steps.
+    assert!((stop_at..=stop_at + 200).contains(&at), "stopped at {at}");
+    let summary = train(RunDir::open(&stopped, Existing::Resume).unwrap(), &|_| {}).unwrap();
+    assert_eq!(summary.resumed_from, at);
+    for f in files {
+        assert_eq!(
+            read(&straight.join(f)),
+            read(&stopped.join(f)),
+            "{f} differs after stopping at {at}"
+        );
+    }
+}
+
+#[test]
+fn a_stopped_ddqn_or_ddpg_run_checkpoints_at_its_episode_end_and_resumes_identically() {
+    let mut dq = DdqnConfig::paper(2000);
+    dq.schedule.log_every = 100;
+    stops_at_an_episode_end_and_resumes_identically(
+        "ddqn",
+        700,
+        &["q.safetensors", "episodes.csv", "metrics.csv"],
+        |run, on_step| {
+            let mut env = make("CartPole-v0").unwrap();
+            ddqn::train(&mut env, &dq, 4, run, |p| on_step(p.step))
+        },
+    );
+    let mut dp = DdpgConfig::paper(1500);
+    dp.schedule.log_every = 100;
+    stops_at_an_episode_end_and_resumes_identically(
+        "ddpg",
+        500,
+        &[
+            "actor.safetensors",
+            "critic.safetensors",
+            "episodes.csv",
+            "metrics.csv",
+        ],
+        |run, on_step| {
+            let mut env = make("Pendulum-v0").unwrap();
+            ddpg::train(&mut env, &dp, 4, run, |p| on_step(p.step))
         },
     );
 }

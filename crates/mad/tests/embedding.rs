@@ -309,16 +309,19 @@ fn a_stopped_run_ends_with_interrupted_and_resumes_from_its_checkpoint() {
         }
     })
     .unwrap_err();
-    match err {
-        MadError::Interrupted { step, .. } => assert!((100..200).contains(&step), "{step}"),
+    // The flag is set in the callback of step 100 (a log step); the run saves a
+    // checkpoint after that step and stops there, not at the cadence's 50-step marks.
+    let stopped = match err {
+        MadError::Interrupted { step, .. } => step,
         other => panic!("expected Interrupted, got {other}"),
-    }
+    };
+    assert!((100..200).contains(&stopped), "{stopped}");
     assert!(
         Embedding::load(&dir).is_err(),
         "an interrupted run saves no model"
     );
     let resumed = RunDir::open(&dir, Existing::Resume).unwrap();
     let summary = train(&data, &config, 0, resumed, |_| {}).unwrap();
-    assert!(summary.resumed_from >= 100, "{}", summary.resumed_from);
+    assert_eq!(summary.resumed_from, stopped);
     assert!(Embedding::load(&dir).is_ok());
 }

@@ -117,3 +117,59 @@ fn the_toy_suite_runs_and_reports_every_claim() {
     assert!(r.markdown.contains("| claim | measured"));
     std::fs::remove_dir_all(&root).unwrap();
 }
+
+#[test]
+fn a_stopped_run_continues_from_its_checkpoint_to_the_same_weights() {
+    use mad::experiment::execute::{run_one_with, staging_dir, status, RunState};
+    use mad::experiment::suite::smoke;
+    use mad::MadError;
+    use std::sync::atomic::AtomicBool;
+    use std::sync::Arc;
+    let tmp = |name: &str| {
+        let d = std::env::temp_dir().join(format!("mad-stop-{name}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&d);
+        d
+    };
+    let (stopped, straight) = (tmp("stopped"), tmp("straight"));
+    let ms: Vec<Manifest<Task>> = [&stopped, &straight]
+        .iter()
+        .map(|root| {
+            let m = smoke(root, 1).unwrap();
+            m.write().unwrap();
+            assert!(matches!(run_one(&m, 0).unwrap(), Outcome::Ran { .. }));
+            m
+        })
+        .collect();
+    // φ (run 1), ρ (2, after φ) and GCSL (3), each asked to stop before it starts: it
+    // takes one step, saves a checkpoint in its staging directory and ends.
+    let stop = Arc::new(AtomicBool::new(true));
+    for i in [1, 2, 3] {
+        let err = run_one_with(&ms[0], i, Some(Arc::clone(&stop))).unwrap_err();
+        assert!(
+            matches!(err, MadError::Interrupted { step: 1, .. }),
+            "run {i}: {err}"
+        );
+        assert!(staging_dir(&ms[0], i).exists());
+        assert_eq!(status(&ms[0]).unwrap()[i], RunState::Partial);
+        match run_one(&ms[0], i).unwrap() {
+            Outcome::Ran {
+                resumed: true,
+                marker,
+                ..
+            } => assert_eq!(marker.resumed, 1),
+            other => panic!("run {i}: expected a resumed run, got {other:?}"),
+        }
+        assert!(matches!(
+            run_one(&ms[1], i).unwrap(),
+            Outcome::Ran { resumed: false, .. }
+        ));
+        let weights = |m: &Manifest<Task>| std::fs::read(m.out_dir(i).join("weights.safetensors"));
+        assert_eq!(
+            weights(&ms[0]).unwrap(),
+            weights(&ms[1]).unwrap(),
+            "run {i}: a stopped and continued run ends where an uninterrupted one does"
+        );
+    }
+    std::fs::remove_dir_all(&stopped).unwrap();
+    std::fs::remove_dir_all(&straight).unwrap();
+}

@@ -625,7 +625,9 @@ pub fn train(
                 exploration: config.noise_std,
             });
         }
-        checkpoint_pending |= schedule.checkpoint_due(done);
+        // A stop request waits for the episode's end, where agents checkpoint.
+        let stopping = run.stopping(done, schedule.steps);
+        checkpoint_pending |= schedule.checkpoint_due(done) || stopping;
         if !s.done() {
             obs = s.obs;
             continue;
@@ -637,6 +639,9 @@ pub fn train(
             let parts = agent.add_to(Checkpoint::new(), &scalars);
             lp.save_checkpoint(out, done, seed, config, &agent.rng, parts)?;
             checkpoint_pending = false;
+            if stopping {
+                return Err(run.interrupted(done));
+            }
         }
         obs = env.reset(&mut lp.env_rng);
     }

@@ -573,7 +573,9 @@ pub fn train(
                 exploration: agent.epsilon(),
             });
         }
-        checkpoint_pending |= schedule.checkpoint_due(done);
+        // A stop request waits for the episode's end, where agents checkpoint.
+        let stopping = run.stopping(done, schedule.steps);
+        checkpoint_pending |= schedule.checkpoint_due(done) || stopping;
         if !s.done() {
             obs = s.obs;
             continue;
@@ -585,6 +587,9 @@ pub fn train(
             let parts = agent.add_to(Checkpoint::new(), &scalars);
             lp.save_checkpoint(out, done, seed, config, &agent.rng, parts)?;
             checkpoint_pending = false;
+            if stopping {
+                return Err(run.interrupted(done));
+            }
         }
         obs = env.reset(&mut lp.env_rng);
     }

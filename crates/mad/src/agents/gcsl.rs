@@ -503,7 +503,8 @@ pub fn train(
             (interval_loss, interval_hits, interval_steps) = (0.0, 0, 0);
             on_progress(done, last_loss);
         }
-        if schedule.checkpoint_due(done) {
+        let stopping = run.stopping(done, schedule.steps);
+        if schedule.checkpoint_due(done) || stopping {
             metrics.save()?;
             let state = LoopState {
                 step: done,
@@ -515,6 +516,9 @@ pub fn train(
                 .module("policy", &net)
                 .optimizer("policy", &optimizer)
                 .save(out, done, &state)?;
+        }
+        if stopping {
+            return Err(run.interrupted(done));
         }
     }
 

@@ -191,7 +191,6 @@ pub fn train(
     let mut last_loss = f64::NAN;
 
     for step in start_step..schedule.steps {
-        run.check_stop(step)?;
         // Sample pairs (the objective's way) and lay each worker's block out as [from; to].
         objective.sample(&mut rng, batch_size, &mut batch);
         for (wk, block) in workers.iter_mut().zip(&blocks) {
@@ -285,7 +284,8 @@ pub fn train(
                 loss: last_loss,
             });
         }
-        if schedule.checkpoint_due(done) {
+        let stopping = run.stopping(done, schedule.steps);
+        if schedule.checkpoint_due(done) || stopping {
             metrics.save()?;
             let state = LoopState {
                 step: done,
@@ -303,6 +303,9 @@ pub fn train(
                 ckpt = ckpt.buffer(name, data);
             }
             ckpt.save(out_dir, done, &state)?;
+        }
+        if stopping {
+            return Err(run.interrupted(done));
         }
     }
 

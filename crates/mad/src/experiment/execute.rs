@@ -22,9 +22,16 @@
 
 use super::manifest::Manifest;
 use crate::error::{MadError, Result};
+use crate::run::{Existing, RunDir, SavedCheckpoint};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
+use std::sync::atomic::AtomicBool;
+use std::sync::Arc;
+
+fn is_zero(n: &usize) -> bool {
+    *n == 0
+}
 
 /// The done marker's file name, inside a finished run's output directory.
 pub const DONE_FILE: &str = "done.json";
@@ -48,10 +55,53 @@ pub trait Job {
     fn priority(&self) -> u64 {
         0
     }
-    /// Run into `work`, an empty directory that becomes the output once this returns.
-    /// Inputs (other runs' outputs) are named relative to `root`, the sweep directory.
-    /// Returns a small summary kept in the done marker.
-    fn execute(&self, root: &Path, work: &Path) -> Result<serde_json::Value>;
+    /// Run into `work`, which becomes the output once this returns: an empty directory, or
+    /// with [`Execution::resume`] the staging directory of an attempt that was stopped
+    /// and left a checkpoint. Inputs (other runs' outputs) are named relative to `root`,
+    /// the sweep directory. Returns a small summary kept in the done marker.
+    fn execute(&self, root: &Path, work: &Path, how: &Execution) -> Result<serde_json::Value>;
+    /// Whether a stopped attempt of this run can continue from its checkpoint (the
+    /// trainers); a run that cannot starts over.
+    fn resumable(&self) -> bool {
+        false
+    }
+}
+
+/// How one attempt executes a run.
+#[derive(Debug, Clone, Default)]
+pub struct Execution {
+    /// Continue from the checkpoint a stopped attempt left in the staging directory.
+    pub resume: bool,
+    /// The caller's stop flag ([`RunDir::with_stop`]): a trainer that sees it set saves a
+    /// checkpoint and ends with [`MadError::Interrupted`], and the next attempt resumes.
+    pub stop: Option<Arc<AtomicBool>>,
+}
+
+impl Execution {
+    /// The run directory of a trainer that writes into `work`.
+    pub fn run_dir(&self, work: &Path) -> Result<RunDir> {
+        let existing = if self.resume {
+            Existing::Resume
+        } else {
+            Existing::Refuse
+        };
+        let run = RunDir::open(work, existing)?;
+        Ok(match &self.stop {
+            Some(flag) => run.with_stop(Arc::clone(flag)),
+            None => run,
+        })
+    }
+}
+
+/// The seconds that stopped attempts spent, kept in the staging directory until the run
+/// finishes (so a done marker counts every attempt's time).
+const EARLIER_FILE: &str = "earlier-attempts.json";
+
+#[derive(Debug, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct EarlierAttempts {
+    attempts: usize,
+    seconds: f64,
 }
 
 /// The done marker.
@@ -62,8 +112,12 @@ pub struct DoneMarker {
     pub index: usize,
     /// The task that was run, as the manifest stored it.
     pub task: serde_json::Value,
-    /// Wall-clock seconds of the attempt that finished.
+    /// Wall-clock seconds of the run: the attempt that finished, plus any stopped ones
+    /// it continued.
     pub seconds: f64,
+    /// How many stopped attempts it continued from their checkpoints (absent: none).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub resumed: usize,
     /// The run's summary.
     pub result: serde_json::Value,
 }
@@ -74,12 +128,14 @@ pub enum Outcome {
     /// The run had finished before; nothing was done.
     AlreadyDone(DoneMarker),
     /// The run ran now (after removing a killed attempt's staging directory, if
-    /// `cleaned`).
+    /// `cleaned`; continuing a stopped attempt's checkpoint, if `resumed`).
     Ran {
         /// Its marker.
         marker: DoneMarker,
         /// Whether a stale staging directory was removed first.
         cleaned: bool,
+        /// Whether it continued a stopped attempt from its checkpoint.
+        resumed: bool,
     },
 }
 
@@ -161,6 +217,16 @@ fn check_index<T>(manifest: &Manifest<T>, index: usize) -> Result<()> {
 /// Run `index` of `manifest` unless it has finished (see the module docs). Every
 /// dependency must have finished.
 pub fn run_one<T: Job + Serialize>(manifest: &Manifest<T>, index: usize) -> Result<Outcome> {
+    run_one_with(manifest, index, None)
+}
+
+/// [`run_one`], stoppable through `stop`: a stopped trainer leaves its checkpoint in the
+/// staging directory and the next attempt continues from it.
+pub fn run_one_with<T: Job + Serialize>(
+    manifest: &Manifest<T>,
+    index: usize,
+    stop: Option<Arc<AtomicBool>>,
+) -> Result<Outcome> {
     check_index(manifest, index)?;
     if let Some(marker) = done_marker(manifest, index)? {
         return Ok(Outcome::AlreadyDone(marker));
@@ -199,7 +265,7 @@ pub fn run_one<T: Job + Serialize>(manifest: &Manifest<T>, index: usize) -> Resu
             pid: std::process::id(),
         },
     )?;
-    let outcome = attempt(manifest, index);
+    let outcome = attempt(manifest, index, stop);
     // A stale attempt file would only be ignored, but leave none behind.
     let _ = std::fs::remove_file(&lock);
     outcome
@@ -242,22 +308,56 @@ fn alive(pid: u32) -> bool {
     !matches!(state, Some('Z' | 'X') | None)
 }
 
-/// One attempt at run `index`: clean, execute into the staging directory, mark, rename.
-fn attempt<T: Job + Serialize>(manifest: &Manifest<T>, index: usize) -> Result<Outcome> {
+/// One attempt at run `index`: continue a stopped attempt's checkpoint, or clean; execute
+/// into the staging directory, mark, rename.
+fn attempt<T: Job + Serialize>(
+    manifest: &Manifest<T>,
+    index: usize,
+    stop: Option<Arc<AtomicBool>>,
+) -> Result<Outcome> {
     let entry = &manifest.runs[index];
     let out = manifest.out_dir(index);
     let staging = staging_dir(manifest, index);
-    let cleaned = staging.exists();
+    let earlier_file = staging.join(EARLIER_FILE);
+    // A stopped trainer's checkpoint is kept; anything else a killed attempt left is not.
+    let resume = staging.exists()
+        && entry.task.resumable()
+        && earlier_file.exists()
+        && SavedCheckpoint::latest(&staging)?.is_some();
+    let cleaned = staging.exists() && !resume;
     if cleaned {
         std::fs::remove_dir_all(&staging).map_err(|e| io_err("removing", &staging, e))?;
     }
-    crate::io::create_dir(&staging)?;
+    let earlier: EarlierAttempts = if resume {
+        crate::io::read_json(&earlier_file)?
+    } else {
+        crate::io::create_dir(&staging)?;
+        EarlierAttempts::default()
+    };
     let start = std::time::Instant::now();
-    let result = entry.task.execute(&manifest.root, &staging)?;
+    let how = Execution { resume, stop };
+    let result = match entry.task.execute(&manifest.root, &staging, &how) {
+        Ok(result) => result,
+        Err(e @ MadError::Interrupted { .. }) => {
+            // Stopped with a checkpoint: count this attempt's time for the one that
+            // continues it.
+            let earlier = EarlierAttempts {
+                attempts: earlier.attempts + 1,
+                seconds: earlier.seconds + start.elapsed().as_secs_f64(),
+            };
+            crate::io::write_json(&earlier_file, &earlier)?;
+            return Err(e);
+        }
+        Err(e) => return Err(e),
+    };
+    if earlier_file.exists() {
+        std::fs::remove_file(&earlier_file).map_err(|e| io_err("removing", &earlier_file, e))?;
+    }
     let marker = DoneMarker {
         index,
         task: task_json(&entry.task),
-        seconds: start.elapsed().as_secs_f64(),
+        seconds: earlier.seconds + start.elapsed().as_secs_f64(),
+        resumed: earlier.attempts,
         result,
     };
     crate::io::write_json(&staging.join(DONE_FILE), &marker)?;
@@ -273,7 +373,11 @@ fn attempt<T: Job + Serialize>(manifest: &Manifest<T>, index: usize) -> Result<O
             let _ = dir.sync_all();
         }
     }
-    Ok(Outcome::Ran { marker, cleaned })
+    Ok(Outcome::Ran {
+        marker,
+        cleaned,
+        resumed: resume,
+    })
 }
 
 /// Where every run stands.
@@ -514,7 +618,12 @@ mod tests {
         fn estimate_secs(&self) -> f64 {
             0.0
         }
-        fn execute(&self, _root: &Path, work: &Path) -> Result<serde_json::Value> {
+        fn execute(
+            &self,
+            _root: &Path,
+            work: &Path,
+            _how: &Execution,
+        ) -> Result<serde_json::Value> {
             EXECUTIONS.with(|n| n.set(n.get() + 1));
             std::fs::write(work.join("out.txt"), &self.text).unwrap();
             if self.fail {
@@ -672,7 +781,12 @@ mod tests {
                 "fast"
             }
         }
-        fn execute(&self, _root: &Path, _work: &Path) -> Result<serde_json::Value> {
+        fn execute(
+            &self,
+            _root: &Path,
+            _work: &Path,
+            _how: &Execution,
+        ) -> Result<serde_json::Value> {
             Ok(serde_json::Value::Null)
         }
     }
@@ -682,6 +796,7 @@ mod tests {
             index,
             task: serde_json::Value::Null,
             seconds,
+            resumed: 0,
             result: serde_json::Value::Null,
         })
     }

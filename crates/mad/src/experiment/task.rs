@@ -2,7 +2,7 @@
 //! agents → evaluation), each calling the library directly. Inputs are other runs'
 //! outputs, named relative to the sweep directory.
 
-use super::execute::Job;
+use super::execute::{Execution, Job};
 use crate::agents::gcsl::{self, Acting, GcslConfig, GcslPolicy};
 use crate::agents::{ddpg, ddqn, Behaviour, CollectorConfig};
 use crate::data::collect::{collect_after_warmup, CollectConfig};
@@ -13,7 +13,6 @@ use crate::error::{MadError, Result};
 use crate::eval::{evaluate, Budget, NamedPolicy, PolicyResult};
 use crate::planner::{PlanDistPolicy, PlannerConfig};
 use crate::policy::{Policy, RandomPolicy};
-use crate::run::RunDir;
 use mad_envs::{Env, EnvId, GoalEnv, RegisteredEnv, TimeLimit};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
@@ -325,7 +324,11 @@ impl Job for Task {
         self.seed()
     }
 
-    fn execute(&self, root: &Path, work: &Path) -> Result<serde_json::Value> {
+    fn resumable(&self) -> bool {
+        !matches!(self, Task::Collect(_) | Task::Eval(_))
+    }
+
+    fn execute(&self, root: &Path, work: &Path, how: &Execution) -> Result<serde_json::Value> {
         match self {
             Task::Collect(t) => collect(t, work),
             Task::Embedding(t) => {
@@ -334,7 +337,7 @@ impl Job for Task {
                     &data,
                     &t.config,
                     t.seed,
-                    RunDir::fresh(work)?,
+                    how.run_dir(work)?,
                     |_| {},
                 )?;
                 Ok(serde_json::json!({
@@ -350,7 +353,7 @@ impl Job for Task {
                     &mut phi,
                     &t.config,
                     t.seed,
-                    RunDir::fresh(work)?,
+                    how.run_dir(work)?,
                     |_, _| {},
                 )?;
                 Ok(serde_json::json!({
@@ -361,10 +364,10 @@ impl Job for Task {
             }
             Task::Gcsl(t) => {
                 let data = read_npz(&root.join(&t.data).join(DATA_FILE))?;
-                let s = gcsl::train(&data, &t.config, t.seed, RunDir::fresh(work)?, |_, _| {})?;
+                let s = gcsl::train(&data, &t.config, t.seed, how.run_dir(work)?, |_, _| {})?;
                 Ok(serde_json::json!({ "final_loss": s.final_loss }))
             }
-            Task::Agent(t) => agent(t, root, work),
+            Task::Agent(t) => agent(t, root, work, how),
             Task::Eval(t) => eval(t, root, work),
         }
     }
@@ -400,7 +403,7 @@ fn collect(t: &CollectTask, work: &Path) -> Result<serde_json::Value> {
     Ok(summary_json(&stats))
 }
 
-fn agent(t: &AgentTask, root: &Path, work: &Path) -> Result<serde_json::Value> {
+fn agent(t: &AgentTask, root: &Path, work: &Path, how: &Execution) -> Result<serde_json::Value> {
     let (_, mut env) = make_env(&t.env, None)?;
     // The shaping potential's φ is a run of this sweep.
     let resolve = |s: &mut Option<crate::agents::shaping::ShapingConfig>| {
@@ -408,7 +411,7 @@ fn agent(t: &AgentTask, root: &Path, work: &Path) -> Result<serde_json::Value> {
             *phi = root.join(&*phi);
         }
     };
-    let run = RunDir::fresh(work)?;
+    let run = how.run_dir(work)?;
     let summary = match &t.agent {
         AgentAlgo::Ddqn(c) => {
             let mut c = c.clone();

@@ -127,23 +127,32 @@ impl RunDir {
         self.resuming
     }
 
-    /// Let the caller stop the run: a trainer that sees `flag` set ends before its next
-    /// step with [`MadError::Interrupted`], leaving its latest checkpoint to resume from.
-    /// The front end decides what sets it (the Python bindings: Ctrl-C).
+    /// Let the caller stop the run: a trainer that sees `flag` set saves a checkpoint
+    /// after its current step (a learning agent: at the end of its current episode) and
+    /// ends with [`MadError::Interrupted`]; `Existing::Resume` continues from there. The
+    /// front end decides what sets it (the CLI and the Python bindings: Ctrl-C).
     pub fn with_stop(mut self, flag: Arc<AtomicBool>) -> RunDir {
         self.stop = Some(flag);
         self
     }
 
-    /// `Err(Interrupted)` once the caller has asked the run to stop (see
-    /// [`RunDir::with_stop`]); trainers call it at the top of every step.
-    pub fn check_stop(&self, step: usize) -> Result<()> {
-        match &self.stop {
-            Some(flag) if flag.load(Ordering::Relaxed) => Err(MadError::Interrupted {
-                path: self.target.clone(),
-                step,
-            }),
-            _ => Ok(()),
+    /// Whether a trainer should stop after `done` of its `steps` steps: the caller has
+    /// asked (see [`RunDir::with_stop`]) and the run is not at its end. A trainer reads
+    /// this once per step, saves a checkpoint when it is true (so the run resumes from
+    /// exactly there) and then returns [`RunDir::interrupted`].
+    pub fn stopping(&self, done: usize, steps: usize) -> bool {
+        done < steps
+            && self
+                .stop
+                .as_ref()
+                .is_some_and(|flag| flag.load(Ordering::Relaxed))
+    }
+
+    /// The error a stopped trainer returns after its checkpoint at step `done`.
+    pub fn interrupted(&self, done: usize) -> MadError {
+        MadError::Interrupted {
+            path: self.target.clone(),
+            step: done,
         }
     }
 
@@ -174,22 +183,23 @@ mod tests {
     }
 
     #[test]
-    fn a_stop_flag_interrupts_only_once_set() {
+    fn a_stop_flag_stops_only_once_set_and_never_at_the_last_step() {
         let d = temp("stop");
         let flag = Arc::new(AtomicBool::new(false));
         let run = RunDir::open(&d, Existing::Refuse)
             .unwrap()
             .with_stop(Arc::clone(&flag));
-        assert!(run.check_stop(3).is_ok());
+        assert!(!run.stopping(3, 10));
         flag.store(true, Ordering::Relaxed);
-        match run.check_stop(4) {
-            Err(MadError::Interrupted { step: 4, path }) => assert_eq!(path, d),
+        assert!(run.stopping(4, 10));
+        assert!(!run.stopping(10, 10), "a finished run is not stopped");
+        match run.interrupted(4) {
+            MadError::Interrupted { step: 4, path } => assert_eq!(path, d),
             other => panic!("expected Interrupted at step 4, got {other:?}"),
         }
-        assert!(RunDir::open(&temp("nostop"), Existing::Refuse)
+        assert!(!RunDir::open(&temp("nostop"), Existing::Refuse)
             .unwrap()
-            .check_stop(0)
-            .is_ok());
+            .stopping(0, 10));
         std::fs::remove_dir_all(&d).ok();
         std::fs::remove_dir_all(temp("nostop")).ok();
     }
