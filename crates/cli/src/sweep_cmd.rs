@@ -229,8 +229,12 @@ pub fn local(m: &Manifest<Task>, manifest_arg: &Path, jobs: usize) -> anyhow::Re
         let slots = if stopping { 0 } else { jobs - running.len() };
         for i in ready.into_iter().take(slots) {
             let log = logs.join(format!("{i}.log"));
-            let out = std::fs::File::create(&log)
-                .with_context(|| format!("creating {}", log.display()))?;
+            // Appended to: a run continued after a stop keeps its first attempt's lines.
+            let out = std::fs::OpenOptions::new()
+                .create(true)
+                .append(true)
+                .open(&log)
+                .with_context(|| format!("opening {}", log.display()))?;
             let child = Command::new(&exe)
                 .args(["sweep", "run-one"])
                 .arg(manifest_arg)

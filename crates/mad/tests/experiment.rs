@@ -4,7 +4,7 @@
 //! midway reports on the seeds it has finished.
 
 use mad::experiment::execute::{run_one, Outcome};
-use mad::experiment::paper::{manifest, report, Coverage, PaperSettings, CLASSIC};
+use mad::experiment::paper::{manifest, report, Coverage, PaperSettings, Verdict, CLASSIC};
 use mad::experiment::{Manifest, Task};
 
 fn toy() -> PaperSettings {
@@ -114,6 +114,17 @@ fn the_toy_suite_runs_and_reports_every_claim() {
         assert!(f.series.iter().all(|(_, b)| b.runs == 2));
     }
     assert_eq!(r.claims.len(), 33);
+    // Two seeds give no interval: every verdict is inconclusive, and says why.
+    for c in &r.claims {
+        assert_eq!(
+            c.verdict,
+            Verdict::Inconclusive,
+            "{}: {}",
+            c.claim,
+            c.measured
+        );
+        assert!(c.measured.contains("a verdict needs 3"), "{}", c.measured);
+    }
     assert!(r.markdown.contains("| claim | measured"));
     std::fs::remove_dir_all(&root).unwrap();
 }

@@ -427,6 +427,10 @@ pub enum Expect {
     Similar,
 }
 
+/// Claims measured on fewer seeds are inconclusive whatever their interval: a bootstrap
+/// over one or two paired values is their range, no confidence interval.
+pub const MIN_SEEDS_FOR_VERDICT: usize = 3;
+
 /// A claim's verdict.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Verdict {
@@ -845,12 +849,17 @@ pub fn report(m: &Manifest<Task>, s: &PaperSettings, coverage: Coverage) -> Resu
         let sb: Vec<f64> = b.iter().map(|x| sign * x).collect();
         let d = stats::paired_difference_ci(&sa, &sb, 0);
         let margin = 0.05 * mean(b).abs();
-        let verdict = Verdict::of(expect, d, margin);
+        let too_few = a.len() < MIN_SEEDS_FOR_VERDICT;
+        let verdict = if too_few {
+            Verdict::Inconclusive
+        } else {
+            Verdict::of(expect, d, margin)
+        };
         let better = if sign < 0.0 { "lower" } else { "higher" };
         claims.push(ClaimRow {
             claim: text,
             measured: format!(
-                "{:.3} vs {:.3}{unit}; paired difference ({better} is better) {:+.3} [{:+.3}, {:+.3}]{}",
+                "{:.3} vs {:.3}{unit}; paired difference ({better} is better) {:+.3} [{:+.3}, {:+.3}]{}{}",
                 mean(a),
                 mean(b),
                 d.value,
@@ -859,6 +868,15 @@ pub fn report(m: &Manifest<Task>, s: &PaperSettings, coverage: Coverage) -> Resu
                 match expect {
                     Expect::Better => String::new(),
                     _ => format!(", margin ±{margin:.3}"),
+                },
+                if too_few {
+                    format!(
+                        "; {} seed{}: no interval (a verdict needs {MIN_SEEDS_FOR_VERDICT})",
+                        a.len(),
+                        if a.len() == 1 { "" } else { "s" }
+                    )
+                } else {
+                    String::new()
                 }
             ),
             verdict,
@@ -981,7 +999,8 @@ pub fn report(m: &Manifest<Task>, s: &PaperSettings, coverage: Coverage) -> Resu
         "Each claim is judged from the 95% bootstrap CI of the seed-by-seed difference (the same seed gives both sides the same data, starts and goals): \
          *better* — reproduced when the CI lies above 0, not reproduced when it lies below; *not worse* (≥, does not hurt) — reproduced when the CI lies \
          above −m, not when below −m; *similar* — reproduced when the CI lies within ±m, not when entirely outside; m is 5% of the reference's mean. \
-         Anything else is inconclusive. With few seeds most claims are inconclusive by construction.\n"
+         Anything else is inconclusive, and so is every claim measured on fewer than {MIN_SEEDS_FOR_VERDICT} seeds (a bootstrap over one or two \
+         values is their range, not a confidence interval). With few seeds most claims are inconclusive by construction.\n"
     );
     let _ = writeln!(
         md,
