@@ -400,10 +400,11 @@ fn status_cmd(a: &StatusArgs) -> anyhow::Result<()> {
     let states = execute::status(&m)?;
     let count = |f: fn(&RunState) -> bool| states.iter().filter(|s| f(s)).count();
     println!(
-        "{}: {} runs — {} finished, {} partial (running, killed or failed), {} ready, {} waiting",
+        "{}: {} runs — {} finished, {} stopped with a checkpoint, {} partial (running, killed or failed), {} ready, {} waiting",
         m.path().display(),
         m.len(),
         count(|s| matches!(s, RunState::Done(_))),
+        count(|s| matches!(s, RunState::Stopped)),
         count(|s| matches!(s, RunState::Partial)),
         count(|s| matches!(s, RunState::Ready)),
         count(|s| matches!(s, RunState::Waiting)),
@@ -412,6 +413,7 @@ fn status_cmd(a: &StatusArgs) -> anyhow::Result<()> {
         let state = match s {
             RunState::Done(marker) => format!("done {:.1} s", marker.seconds),
             RunState::Partial => "partial".into(),
+            RunState::Stopped => "stopped".into(),
             RunState::Ready => "ready".into(),
             RunState::Waiting => "waiting".into(),
         };

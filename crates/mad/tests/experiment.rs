@@ -161,7 +161,7 @@ fn a_stopped_run_continues_from_its_checkpoint_to_the_same_weights() {
             "run {i}: {err}"
         );
         assert!(staging_dir(&ms[0], i).exists());
-        assert_eq!(status(&ms[0]).unwrap()[i], RunState::Partial);
+        assert_eq!(status(&ms[0]).unwrap()[i], RunState::Stopped);
         match run_one(&ms[0], i).unwrap() {
             Outcome::Ran {
                 resumed: true,

@@ -146,6 +146,8 @@ pub enum RunState {
     Done(DoneMarker),
     /// Not finished, and a staging directory is there: running now, killed or failed.
     Partial,
+    /// Stopped with a checkpoint (Ctrl-C, SIGTERM): the next attempt continues it.
+    Stopped,
     /// Not started; every dependency has finished.
     Ready,
     /// Not started; waiting for a dependency.
@@ -386,6 +388,8 @@ pub fn status<T: Serialize>(manifest: &Manifest<T>) -> Result<Vec<RunState>> {
     for (i, r) in manifest.runs.iter().enumerate() {
         let state = if let Some(m) = done_marker(manifest, i)? {
             RunState::Done(m)
+        } else if staging_dir(manifest, i).join(EARLIER_FILE).exists() {
+            RunState::Stopped
         } else if staging_dir(manifest, i).exists() {
             RunState::Partial
         } else if r
