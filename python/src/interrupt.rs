@@ -2,7 +2,8 @@
 //!
 //! The work runs on a scoped thread; the calling thread, detached from the interpreter,
 //! wakes every 50 ms to let Python run its signal handlers. On Ctrl-C it sets the stop
-//! flag that the library's trainers check before every step (`RunDir::with_stop`), waits
+//! flag that the library's trainers check at every log step (`RunDir::with_stop`; they save a
+//! checkpoint there before they stop), waits
 //! for the work to return, and raises `KeyboardInterrupt`: nothing keeps running behind
 //! the user's back, and a trainer's latest checkpoint resumes the run.
 

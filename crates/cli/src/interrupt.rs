@@ -1,8 +1,10 @@
-//! Ctrl-C and SIGTERM while a run trains: the first asks it to stop at its next step (a
+//! Ctrl-C (SIGINT) while a run trains: the first asks it to stop at its next log step (a
 //! learning agent: at the end of its episode), where it saves a checkpoint and ends with
 //! `MadError::Interrupted`, so `--resume` continues from exactly there; a second one ends
-//! the process at once. The handler is installed only by commands that open a run
-//! directory ([`flag`]); every other command keeps the default (the signal ends it).
+//! the process at once. The handler is installed only by the training commands and the
+//! sweep executors ([`flag`]); every other command keeps the default (Ctrl-C ends it).
+//! SIGTERM and SIGHUP keep their defaults too, so `nohup` still shields a sweep from a
+//! logout.
 
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, OnceLock};
@@ -20,7 +22,7 @@ pub fn flag() -> Arc<AtomicBool> {
             if set.swap(true, Ordering::SeqCst) {
                 std::process::exit(i32::from(EXIT_INTERRUPTED));
             }
-            eprintln!("\nstopping after this step, with a checkpoint (again to quit at once)");
+            eprintln!("\nstopping at the next log step, with a checkpoint (again to quit at once)");
         });
         if let Err(e) = installed {
             eprintln!("warning: Ctrl-C will not stop runs cleanly ({e}); they resume from their latest checkpoint");

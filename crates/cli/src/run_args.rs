@@ -18,9 +18,17 @@ pub struct ExistingArgs {
 }
 
 impl ExistingArgs {
-    /// Open `dir` for a run under these flags.
+    /// Open `dir` for a training run under these flags. Ctrl-C stops it with a checkpoint
+    /// (`crate::interrupt`), except with `--overwrite`: that run writes into a staging
+    /// directory that no `--resume` finds, so Ctrl-C ends it at once and the old contents
+    /// stay whole.
     pub fn open(&self, dir: &Path) -> anyhow::Result<RunDir> {
-        Ok(output_dir(dir, self.resume, self.overwrite)?)
+        let run = output_dir(dir, self.resume, self.overwrite)?;
+        Ok(if self.overwrite {
+            run
+        } else {
+            run.with_stop(crate::interrupt::flag())
+        })
     }
 }
 
@@ -57,7 +65,7 @@ pub fn output_dir(dir: &Path, resume: bool, overwrite: bool) -> Result<RunDir, M
         (false, true) => Existing::Overwrite,
         (false, false) => Existing::Refuse,
     };
-    Ok(RunDir::open(dir, existing)?.with_stop(crate::interrupt::flag()))
+    RunDir::open(dir, existing)
 }
 
 /// What the user can do about `err`, if the CLI knows better than the library.
@@ -70,7 +78,8 @@ pub fn hint(err: &anyhow::Error) -> Option<String> {
         }
         MadError::NoCheckpoint { .. } => "start the run without --resume".into(),
         MadError::Interrupted { .. } => {
-            "continue it with the same command and --resume (the same seed and settings)".into()
+            "a training command continues it with the same arguments and --resume; a sweep's run continues when the sweep runs again"
+                .into()
         }
         MadError::CheckpointMismatch { .. } => {
             "resume with the seed and settings of the run's config.json, or start over with --overwrite"

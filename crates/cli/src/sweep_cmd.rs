@@ -14,7 +14,7 @@ use clap::{Args, Subcommand};
 use mad::experiment::execute::{self, estimate_wall_secs, Calibration, RunState};
 use mad::experiment::slurm::{self, SlurmOptions};
 use mad::experiment::{Job, Manifest, Outcome, Task};
-use std::os::unix::process::CommandExt;
+use std::os::unix::process::{CommandExt, ExitStatusExt};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::sync::atomic::AtomicBool;
@@ -134,7 +134,9 @@ fn stop_with_parent(stop: Arc<AtomicBool>) {
         }
         eprintln!("the sweep executor (process {parent}) is gone; stopping this run");
         crate::interrupt::request(&stop);
-        std::thread::sleep(Duration::from_secs(30));
+        // Well within `run_one`'s wait for a live holder, so a restarted executor
+        // finds the run free.
+        std::thread::sleep(Duration::from_secs(10));
         std::process::exit(1);
     });
 }
@@ -213,7 +215,7 @@ pub fn local(m: &Manifest<Task>, manifest_arg: &Path, jobs: usize) -> anyhow::Re
         if !stopping && crate::interrupt::requested(&stop) {
             stopping = true;
             println!(
-                "stopping: {} runs in flight save a checkpoint and end; nothing new starts",
+                "stopping: nothing new starts; of the {} runs in flight, trainers save a checkpoint at their next log step and end, collect and eval runs finish",
                 running.len()
             );
             for (_, child, _) in &running {
@@ -270,12 +272,21 @@ pub fn local(m: &Manifest<Task>, manifest_arg: &Path, jobs: usize) -> anyhow::Re
                     calibration.secs(&m.runs[i].task),
                     hms(start.elapsed().as_secs_f64())
                 );
-            } else if status.code() == Some(i32::from(crate::interrupt::EXIT_INTERRUPTED)) {
+            } else if status.code() == Some(i32::from(crate::interrupt::EXIT_INTERRUPTED))
+                || (stopping && status.signal() == Some(nix::sys::signal::Signal::SIGINT as i32))
+            {
                 // Stopped (by this executor, or a signal of its own): not failed, and not
-                // started again by this invocation.
-                checkpointed += 1;
+                // started again by this invocation. Only a checkpoint its trainer saved is
+                // continued; without one (a second signal) the run starts over.
+                let kept = execute::stopped_with_checkpoint(m, i);
+                checkpointed += usize::from(kept);
                 println!(
-                    "[{done_count}/{n}] run {i} {label}: stopped after {secs:.1} s; it continues from its checkpoint next time"
+                    "[{done_count}/{n}] run {i} {label}: stopped after {secs:.1} s; {}",
+                    if kept {
+                        "it continues from its checkpoint next time"
+                    } else {
+                        "no checkpoint, it starts over next time"
+                    }
                 );
             } else {
                 failed[i] = true;
@@ -295,7 +306,7 @@ pub fn local(m: &Manifest<Task>, manifest_arg: &Path, jobs: usize) -> anyhow::Re
         "{done_count}/{n} runs finished in {}",
         hms(start.elapsed().as_secs_f64())
     );
-    if stopping || checkpointed > 0 {
+    if n_failed == 0 && (stopping || checkpointed > 0) {
         return Err(crate::interrupt::Stopped {
             finished: done_count,
             total: n,
@@ -400,12 +411,12 @@ fn status_cmd(a: &StatusArgs) -> anyhow::Result<()> {
     let states = execute::status(&m)?;
     let count = |f: fn(&RunState) -> bool| states.iter().filter(|s| f(s)).count();
     println!(
-        "{}: {} runs — {} finished, {} stopped with a checkpoint, {} partial (running, killed or failed), {} ready, {} waiting",
+        "{}: {} runs — {} finished, {} partial (running, killed or failed), {} stopped with a checkpoint, {} ready, {} waiting",
         m.path().display(),
         m.len(),
         count(|s| matches!(s, RunState::Done(_))),
-        count(|s| matches!(s, RunState::Stopped)),
         count(|s| matches!(s, RunState::Partial)),
+        count(|s| matches!(s, RunState::Stopped)),
         count(|s| matches!(s, RunState::Ready)),
         count(|s| matches!(s, RunState::Waiting)),
     );

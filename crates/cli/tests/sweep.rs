@@ -198,3 +198,62 @@ fn a_killed_local_sweep_continues_where_it_stopped_and_keeps_every_finished_run(
         "{log}"
     );
 }
+
+#[test]
+fn ctrl_c_stops_a_local_sweep_and_the_next_one_continues_the_stopped_run() {
+    let d = dir("sweep-ctrl-c");
+    smoke(&d, "1");
+    let m = d.join("manifest.jsonl");
+    // Make φ (run 1) long enough to be caught midway: 8 000 steps.
+    let text = std::fs::read_to_string(&m).unwrap();
+    let lines: Vec<String> = text
+        .lines()
+        .map(|l| {
+            let mut run: serde_json::Value = serde_json::from_str(l).unwrap();
+            if run["index"] == 1 {
+                run["task"]["config"]["schedule"]["steps"] = 8000.into();
+            }
+            serde_json::to_string(&run).unwrap()
+        })
+        .collect();
+    std::fs::write(&m, lines.join("\n") + "\n").unwrap();
+    let executor = Command::new(env!("CARGO_BIN_EXE_mad"))
+        .args(["sweep", "local", s(&m), "--jobs", "1"])
+        .stdout(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let staging = d.join("smoke/s0/.phi.partial");
+    let t0 = std::time::Instant::now();
+    while !staging.join("config.json").exists() {
+        assert!(t0.elapsed().as_secs() < 60, "φ never started");
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    std::thread::sleep(std::time::Duration::from_millis(300));
+    let sent = Command::new("kill")
+        .args(["-INT", &executor.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(sent.success());
+    let out = executor.wait_with_output().unwrap();
+    let log = String::from_utf8_lossy(&out.stdout);
+    assert_eq!(out.status.code(), Some(130), "{log}");
+    assert!(
+        log.contains("it continues from its checkpoint next time"),
+        "{log}"
+    );
+    assert!(!d.join("smoke/s0/phi/done.json").exists());
+    let status = ok(&["sweep", "status", s(&m)]);
+    assert!(status.contains("1 stopped with a checkpoint"), "{status}");
+
+    let log = ok(&["sweep", "local", s(&m), "--jobs", "1"]);
+    assert!(log.contains("5/5 runs finished"), "{log}");
+    let marker: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.join("smoke/s0/phi/done.json")).unwrap())
+            .unwrap();
+    assert_eq!(marker["resumed"], 1, "{marker}");
+    let run_log = std::fs::read_to_string(d.join("logs/1.log")).unwrap();
+    assert!(
+        run_log.contains("continued from a stopped attempt's checkpoint"),
+        "{run_log}"
+    );
+}

@@ -151,13 +151,19 @@ fn a_stopped_run_continues_from_its_checkpoint_to_the_same_weights() {
             m
         })
         .collect();
-    // φ (run 1), ρ (2, after φ) and GCSL (3), each asked to stop before it starts: it
-    // takes one step, saves a checkpoint in its staging directory and ends.
+    // φ, ρ and GCSL (runs 1-3), each asked to stop before it starts: it runs to its first
+    // log step (GCSL 100, the others 50), saves a checkpoint in its staging directory
+    // and ends.
     let stop = Arc::new(AtomicBool::new(true));
     for i in [1, 2, 3] {
+        let first_log = if ms[0].runs[i].out.ends_with("gcsl") {
+            100
+        } else {
+            50
+        };
         let err = run_one_with(&ms[0], i, Some(Arc::clone(&stop))).unwrap_err();
         assert!(
-            matches!(err, MadError::Interrupted { step: 1, .. }),
+            matches!(err, MadError::Interrupted { step, .. } if step == first_log),
             "run {i}: {err}"
         );
         assert!(staging_dir(&ms[0], i).exists());
@@ -174,12 +180,15 @@ fn a_stopped_run_continues_from_its_checkpoint_to_the_same_weights() {
             run_one(&ms[1], i).unwrap(),
             Outcome::Ran { resumed: false, .. }
         ));
-        let weights = |m: &Manifest<Task>| std::fs::read(m.out_dir(i).join("weights.safetensors"));
-        assert_eq!(
-            weights(&ms[0]).unwrap(),
-            weights(&ms[1]).unwrap(),
-            "run {i}: a stopped and continued run ends where an uninterrupted one does"
-        );
+        for f in ["weights.safetensors", "metrics.csv"] {
+            let read = |m: &Manifest<Task>| std::fs::read(m.out_dir(i).join(f)).unwrap();
+            assert_eq!(
+                read(&ms[0]),
+                read(&ms[1]),
+                "run {i}: {f} of a stopped and continued run differs from an uninterrupted one's"
+            );
+        }
+        assert!(!ms[0].out_dir(i).join("earlier-attempts.json").exists());
     }
     std::fs::remove_dir_all(&stopped).unwrap();
     std::fs::remove_dir_all(&straight).unwrap();

@@ -503,7 +503,9 @@ pub fn train(
             (interval_loss, interval_hits, interval_steps) = (0.0, 0, 0);
             on_progress(done, last_loss);
         }
-        let stopping = run.stopping(done, schedule.steps);
+        // A stop waits for the next log step, where the interval's sums are empty, so
+        // the resumed run logs the rows an uninterrupted one would.
+        let stopping = schedule.log_due(done) && run.stopping(done, schedule.steps);
         if schedule.checkpoint_due(done) || stopping {
             metrics.save()?;
             let state = LoopState {

@@ -284,7 +284,9 @@ pub fn train(
                 loss: last_loss,
             });
         }
-        let stopping = run.stopping(done, schedule.steps);
+        // A stop waits for the next log step, where the interval's sums are empty, so
+        // the resumed run logs the rows an uninterrupted one would.
+        let stopping = schedule.log_due(done) && run.stopping(done, schedule.steps);
         if schedule.checkpoint_due(done) || stopping {
             metrics.save()?;
             let state = LoopState {

@@ -10,6 +10,9 @@
 //!   and returns at once, without redoing anything;
 //! * a run killed midway leaves only `.NAME.partial`, which the next attempt removes
 //!   before starting over;
+//! * a run *stopped* midway (its stop flag: Ctrl-C to the executor, or the executor gone)
+//!   leaves its trainer's checkpoint and `earlier-attempts.json` there, and the next
+//!   attempt continues from that checkpoint, to the same result as an uninterrupted run;
 //! * a manifest regenerated with other settings for the same output is refused rather
 //!   than silently mixed with the old result (the marker records the task).
 //!
@@ -144,7 +147,8 @@ pub enum Outcome {
 pub enum RunState {
     /// Finished (its marker).
     Done(DoneMarker),
-    /// Not finished, and a staging directory is there: running now, killed or failed.
+    /// Not finished, and a staging directory is there: running now, killed or failed
+    /// (a stopped run that is running again is this too).
     Partial,
     /// Stopped with a checkpoint (Ctrl-C, SIGTERM): the next attempt continues it.
     Stopped,
@@ -246,16 +250,20 @@ pub fn run_one_with<T: Job + Serialize>(
         }
     }
     let lock = attempt_file(manifest, index);
-    if let Ok(a) = crate::io::read_json::<Attempt>(&lock) {
-        if a.host == this_host() && a.pid != std::process::id() && alive(a.pid) {
+    // A live holder on this machine may be a stopped executor's child still saving its
+    // checkpoint (or finishing a run that cannot stop): give it time to end.
+    let deadline = std::time::Instant::now() + HOLDER_WAIT;
+    while let Some(pid) = live_holder(manifest, index) {
+        if std::time::Instant::now() >= deadline {
             return Err(MadError::input(
                 format!("run {index} (`{}`)", entry.out.display()),
                 format!(
-                    "is being run by process {} on {}; wait for it to finish or stop it",
-                    a.pid, a.host
+                    "is being run by process {pid} on {}; wait for it to finish or stop it",
+                    this_host()
                 ),
             ));
         }
+        std::thread::sleep(std::time::Duration::from_millis(200));
     }
     if let Some(parent) = lock.parent() {
         crate::io::create_dir(parent)?;
@@ -282,6 +290,16 @@ pub fn run_one_with<T: Job + Serialize>(
 struct Attempt {
     host: String,
     pid: u32,
+}
+
+/// How long [`run_one`] waits for another live process of this machine that holds the run
+/// (longer than a stopped sweep child's grace period).
+const HOLDER_WAIT: std::time::Duration = std::time::Duration::from_secs(45);
+
+/// The pid of another live process of this machine that is running run `index` now.
+fn live_holder<T>(manifest: &Manifest<T>, index: usize) -> Option<u32> {
+    let a = crate::io::read_json::<Attempt>(&attempt_file(manifest, index)).ok()?;
+    (a.host == this_host() && a.pid != std::process::id() && alive(a.pid)).then_some(a.pid)
 }
 
 fn attempt_file<T>(manifest: &Manifest<T>, index: usize) -> PathBuf {
@@ -350,11 +368,16 @@ fn attempt<T: Job + Serialize>(
             crate::io::write_json(&earlier_file, &earlier)?;
             return Err(e);
         }
-        Err(e) => return Err(e),
+        Err(e) => {
+            // A continued attempt that failed otherwise must not be continued again (a
+            // checkpoint that cannot be read would fail every attempt): the next starts
+            // clean.
+            if resume {
+                let _ = std::fs::remove_file(&earlier_file);
+            }
+            return Err(e);
+        }
     };
-    if earlier_file.exists() {
-        std::fs::remove_file(&earlier_file).map_err(|e| io_err("removing", &earlier_file, e))?;
-    }
     let marker = DoneMarker {
         index,
         task: task_json(&entry.task),
@@ -369,6 +392,9 @@ fn attempt<T: Job + Serialize>(
         std::fs::remove_dir_all(&out).map_err(|e| io_err("removing", &out, e))?;
     }
     std::fs::rename(&staging, &out).map_err(|e| io_err("renaming", &staging, e))?;
+    // The marker counts the earlier attempts now (removed only after the commit, so a kill
+    // before it still continues the checkpoint).
+    let _ = std::fs::remove_file(out.join(EARLIER_FILE));
     if let Some(parent) = out.parent() {
         // Make the rename durable; a failure here loses nothing but durability.
         if let Ok(dir) = std::fs::File::open(parent) {
@@ -382,13 +408,18 @@ fn attempt<T: Job + Serialize>(
     })
 }
 
+/// Whether run `index` was stopped with a checkpoint that its next attempt continues.
+pub fn stopped_with_checkpoint<T>(manifest: &Manifest<T>, index: usize) -> bool {
+    staging_dir(manifest, index).join(EARLIER_FILE).exists()
+}
+
 /// Where every run stands.
 pub fn status<T: Serialize>(manifest: &Manifest<T>) -> Result<Vec<RunState>> {
     let mut states: Vec<RunState> = Vec::with_capacity(manifest.len());
     for (i, r) in manifest.runs.iter().enumerate() {
         let state = if let Some(m) = done_marker(manifest, i)? {
             RunState::Done(m)
-        } else if staging_dir(manifest, i).join(EARLIER_FILE).exists() {
+        } else if stopped_with_checkpoint(manifest, i) && live_holder(manifest, i).is_none() {
             RunState::Stopped
         } else if staging_dir(manifest, i).exists() {
             RunState::Partial

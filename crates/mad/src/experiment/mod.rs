@@ -4,7 +4,8 @@
 //!
 //! * [`manifest`]: the list, its stages (dependencies point to earlier stages), the file.
 //! * [`execute`]: [`execute::run_one`] (staging directory, done marker, one rename: a
-//!   finished run is never redone, a killed one starts over), status, aggregation, and
+//!   finished run is never redone, a killed one starts over, a stopped one continues from
+//!   its checkpoint), status, aggregation, and
 //!   the scheduling rule a local executor follows.
 //! * [`slurm`]: the sbatch job arrays (one per stage) and the aggregation job.
 //! * [`suite`]: manifests of whole experiments (the smoke chain, the paper).

@@ -127,10 +127,11 @@ impl RunDir {
         self.resuming
     }
 
-    /// Let the caller stop the run: a trainer that sees `flag` set saves a checkpoint
-    /// after its current step (a learning agent: at the end of its current episode) and
-    /// ends with [`MadError::Interrupted`]; `Existing::Resume` continues from there. The
-    /// front end decides what sets it (the CLI and the Python bindings: Ctrl-C).
+    /// Let the caller stop the run: a trainer that sees `flag` set saves a checkpoint at
+    /// its next log step (a learning agent: at the end of its current episode, with its
+    /// log interval saved) and ends with [`MadError::Interrupted`]; `Existing::Resume`
+    /// continues from there, to the weights and logs of an uninterrupted run. The front
+    /// end decides what sets it (the CLI and the Python bindings: Ctrl-C).
     pub fn with_stop(mut self, flag: Arc<AtomicBool>) -> RunDir {
         self.stop = Some(flag);
         self
@@ -138,8 +139,9 @@ impl RunDir {
 
     /// Whether a trainer should stop after `done` of its `steps` steps: the caller has
     /// asked (see [`RunDir::with_stop`]) and the run is not at its end. A trainer reads
-    /// this once per step, saves a checkpoint when it is true (so the run resumes from
-    /// exactly there) and then returns [`RunDir::interrupted`].
+    /// this once per step where it may stop (a log step, an episode's end), saves a
+    /// checkpoint when it is true (so the run resumes from exactly there) and then
+    /// returns [`RunDir::interrupted`].
     pub fn stopping(&self, done: usize, steps: usize) -> bool {
         done < steps
             && self
