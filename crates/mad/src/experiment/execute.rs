@@ -558,34 +558,60 @@ impl Calibration {
     }
 }
 
-/// Estimated wall-clock seconds of the runs not yet finished on `jobs` parallel workers:
-/// list scheduling in index order (each run starts when a worker is free and its
-/// dependencies have finished), with each run's estimate scaled by `calibration`.
+/// Estimated wall-clock seconds of the runs not yet finished on `jobs` parallel workers,
+/// scheduled as the local executor does: whenever a worker is free it starts the ready
+/// run first in [`by_priority`] order (every dependency finished), each taking its
+/// estimate scaled by `calibration`.
 pub fn estimate_wall_secs<T: Job>(
     manifest: &Manifest<T>,
     finished: &[bool],
     jobs: usize,
     calibration: &Calibration,
 ) -> f64 {
+    use std::cmp::Reverse;
+    use std::collections::BinaryHeap;
     let jobs = jobs.max(1);
-    let mut free_at = vec![0.0f64; jobs];
-    let mut end = vec![0.0f64; manifest.len()];
+    let n = manifest.len();
+    let mut waiting_on: Vec<usize> = manifest
+        .runs
+        .iter()
+        .map(|r| r.deps.iter().filter(|&&d| !finished[d]).count())
+        .collect();
+    let mut dependents: Vec<Vec<usize>> = vec![Vec::new(); n];
     for (i, r) in manifest.runs.iter().enumerate() {
-        if finished[i] {
-            continue;
+        for &d in &r.deps {
+            dependents[d].push(i);
         }
-        let ready = r.deps.iter().map(|&d| end[d]).fold(0.0, f64::max);
-        let (w, at) = free_at
-            .iter()
-            .copied()
-            .enumerate()
-            .min_by(|a, b| a.1.total_cmp(&b.1))
-            .expect("at least one worker");
-        let start = at.max(ready);
-        end[i] = start + calibration.secs(&r.task);
-        free_at[w] = end[i];
     }
-    end.into_iter().fold(0.0, f64::max)
+    let key = |i: usize| Reverse((manifest.runs[i].task.priority(), i));
+    let mut ready: BinaryHeap<Reverse<(u64, usize)>> = (0..n)
+        .filter(|&i| !finished[i] && waiting_on[i] == 0)
+        .map(key)
+        .collect();
+    // (end time, run) of the runs in progress.
+    let mut running: Vec<(f64, usize)> = Vec::new();
+    let mut now = 0.0f64;
+    loop {
+        while running.len() < jobs {
+            let Some(Reverse((_, i))) = ready.pop() else {
+                break;
+            };
+            running.push((now + calibration.secs(&manifest.runs[i].task), i));
+        }
+        let Some(k) = (0..running.len()).min_by(|&a, &b| running[a].0.total_cmp(&running[b].0))
+        else {
+            break;
+        };
+        let (t, i) = running.swap_remove(k);
+        now = t;
+        for &j in &dependents[i] {
+            waiting_on[j] -= 1;
+            if waiting_on[j] == 0 && !finished[j] {
+                ready.push(key(j));
+            }
+        }
+    }
+    now
 }
 
 /// One run's line of the aggregate.
@@ -908,5 +934,32 @@ mod tests {
         let m = b.build("/tmp/priority").unwrap();
         assert_eq!(by_priority(&m, vec![0, 1, 2, 3, 4]), [1, 3, 2, 0, 4]);
         assert_eq!(by_priority(&m, vec![0, 4]), [0, 4]);
+    }
+
+    #[test]
+    fn the_wall_estimate_schedules_as_the_executor_does() {
+        // Two long runs of seed 1, then seed 0's short run and the long one that needs
+        // it. Seed first, on 2 workers: 2 and 0 at once, 3 after 2 (ends at 11), 1 after 0
+        // (ends at 20). In index order it would be 0 and 1 first, 3 ending at 21.
+        let mut b = ManifestBuilder::new();
+        let job = |priority: u64, secs: f64| Costed {
+            class: "fast".into(),
+            secs,
+            priority,
+        };
+        b.add("long-a", &[], job(1, 10.0));
+        b.add("long-b", &[], job(1, 10.0));
+        let short = b.add("short", &[], job(0, 1.0));
+        b.add("after-short", &[short], job(0, 10.0));
+        let m = b.build("/tmp/wall").unwrap();
+        let none = Calibration::default();
+        assert_eq!(estimate_wall_secs(&m, &[false; 4], 2, &none), 20.0);
+        assert_eq!(estimate_wall_secs(&m, &[false; 4], 1, &none), 31.0);
+        // Finished runs take no time and their dependents are ready at once.
+        assert_eq!(
+            estimate_wall_secs(&m, &[false, false, true, false], 2, &none),
+            20.0
+        );
+        assert_eq!(estimate_wall_secs(&m, &[true; 4], 2, &none), 0.0);
     }
 }
