@@ -105,7 +105,17 @@ fn paper(a: &PaperArgs) -> anyhow::Result<()> {
     }
     mad::io::create_dir(&a.out)?;
     mad::io::write_json(&file, &settings)?;
-    start(&m, a.jobs, a.no_run)?;
+    if let Err(e) = start(&m, a.jobs, a.no_run) {
+        if e.downcast_ref::<crate::interrupt::Stopped>().is_some() {
+            eprintln!(
+                "a report on the seeds finished so far: `mad experiment paper --out {}{}{} --report-partial`",
+                a.out.display(),
+                a.seeds.map(|n| format!(" --seeds {n}")).unwrap_or_default(),
+                if a.quick { " --quick" } else { "" }
+            );
+        }
+        return Err(e);
+    }
     if !a.no_run {
         write_report(&m, &settings, Coverage::Full)?;
         println!(
