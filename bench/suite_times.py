@@ -5,7 +5,8 @@ Reads DIR/manifest.jsonl and every finished run's done.json (its `seconds`: wall
 time of the run on one core, every attempt included) and prints, per kind of run, how
 many finished, their median and total seconds, and the totals. Runs finished before a
 given UTC time can be left out with `--since HH:MM` (the done.json file's mtime), to
-separate conditions (a loaded machine, a paused suite) from later ones.
+separate conditions (a loaded machine, a paused suite) from later ones, and to one seed
+with `--seed N`.
 """
 import argparse
 import datetime
@@ -29,6 +30,7 @@ def main():
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("dir")
     p.add_argument("--since", help="only runs finished at or after this UTC time today (HH:MM)")
+    p.add_argument("--seed", type=int, help="only the runs of this seed")
     a = p.parse_args()
     since = None
     if a.since:
@@ -48,9 +50,13 @@ def main():
             continue
         if since is not None and os.path.getmtime(done) < since:
             continue
+        if a.seed is not None and r["task"]["seed"] != a.seed:
+            continue
         n_done += 1
         by.setdefault(kind(r["task"]), []).append(json.load(open(done))["seconds"])
-    print(f"{n_done} of {len(runs)} runs finished" + (f" since {a.since} UTC" if a.since else ""))
+    scope = [f"since {a.since} UTC"] if a.since else []
+    scope += [f"seed {a.seed}"] if a.seed is not None else []
+    print(f"{n_done} of {len(runs)} runs finished" + (f" ({', '.join(scope)})" if scope else ""))
     print(f"{'kind':<16} {'runs':>5} {'median s':>9} {'total s':>9}")
     total = 0.0
     for k in sorted(by):
