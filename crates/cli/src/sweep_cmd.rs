@@ -67,6 +67,11 @@ pub struct SlurmArgs {
     /// CPUs per task.
     #[arg(long, default_value_t = 1)]
     pub cpus_per_task: usize,
+    /// Each task's time limit (SLURM's `--time`: `90`, `1:30:00`, `1-00:00:00`). SLURM
+    /// then sends SIGINT two minutes before it, a trainer saves a checkpoint, and
+    /// submitting the sweep again continues it.
+    #[arg(long)]
+    pub time: Option<String>,
     /// Write the scripts (DIR/slurm/) without submitting them.
     #[arg(long)]
     pub dry_run: bool,
@@ -340,7 +345,14 @@ fn slurm_cmd(a: &SlurmArgs) -> anyhow::Result<()> {
         partition: a.partition.clone(),
         cpus_per_task: a.cpus_per_task,
         job_name: "mad".into(),
+        time: a.time.clone(),
     };
+    if options.validate().is_err() {
+        anyhow::bail!(
+            "--time {}: not a SLURM time limit (minutes, or [D-]HH:MM:SS, e.g. 90, 1:30:00 or 1-00:00:00)",
+            a.time.as_deref().unwrap_or_default()
+        );
+    }
     let plan = slurm::plan(&m, &options);
     let dir = slurm::slurm_dir(&absolute(&m.root)?);
     mad::io::create_dir(&dir)?;

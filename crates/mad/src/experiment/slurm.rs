@@ -31,6 +31,37 @@ pub struct SlurmOptions {
     pub cpus_per_task: usize,
     /// The job name prefix.
     pub job_name: String,
+    /// Each task's time limit (`--time`, SLURM's formats: `90`, `1:30:00`, `1-00:00:00`).
+    /// With one, SLURM sends the task SIGINT [`STOP_GRACE_SECS`] before the limit
+    /// (`--signal=B:INT@…`, to `mad` itself, which the script `exec`s), so a trainer saves
+    /// a checkpoint and the same array, submitted again, continues it.
+    pub time: Option<String>,
+}
+
+/// Seconds before a task's time limit at which SLURM asks it to stop.
+pub const STOP_GRACE_SECS: u32 = 120;
+
+impl SlurmOptions {
+    /// Refuse a time limit that is not one of SLURM's formats (digits, `:` and one `-`),
+    /// which would also end up in a script line.
+    pub fn validate(&self) -> crate::error::Result<()> {
+        if let Some(t) = &self.time {
+            let ok = !t.is_empty()
+                && t.chars()
+                    .all(|c| c.is_ascii_digit() || c == ':' || c == '-')
+                && t.matches('-').count() <= 1
+                && t.matches(':').count() <= 2
+                && t.chars().next().is_some_and(|c| c.is_ascii_digit())
+                && t.chars().last().is_some_and(|c| c.is_ascii_digit());
+            if !ok {
+                return Err(crate::error::MadError::setting(
+                    "time",
+                    format!("`{t}` is no SLURM time limit (e.g. 90, 1:30:00 or 1-00:00:00)"),
+                ));
+            }
+        }
+        Ok(())
+    }
 }
 
 /// One sbatch script to submit.
@@ -73,6 +104,10 @@ fn header(o: &SlurmOptions, name: &str, log: &Path) -> String {
     let _ = writeln!(s, "#SBATCH --kill-on-invalid-dep=yes");
     if let Some(p) = &o.partition {
         let _ = writeln!(s, "#SBATCH --partition={p}");
+    }
+    if let Some(t) = &o.time {
+        let _ = writeln!(s, "#SBATCH --time={t}");
+        let _ = writeln!(s, "#SBATCH --signal=B:INT@{STOP_GRACE_SECS}");
     }
     s
 }
@@ -154,6 +189,7 @@ mod tests {
             partition: Some("cpu".into()),
             cpus_per_task: 1,
             job_name: "mad".into(),
+            time: None,
         }
     }
 
@@ -201,5 +237,33 @@ mod tests {
         assert!(p
             .submit_sh
             .contains("job1=$(sbatch --parsable --dependency=afterok:$job0 stage-1.sbatch"));
+    }
+
+    #[test]
+    fn a_time_limit_asks_the_task_to_stop_before_it_and_bad_limits_are_refused() {
+        let root = std::env::temp_dir().join("mad-slurm-time");
+        let mut b = crate::experiment::manifest::ManifestBuilder::new();
+        b.add("a", &[], 0u8);
+        let m = b.build(&root).unwrap();
+        let mut o = options();
+        o.time = Some("1:30:00".into());
+        o.validate().unwrap();
+        let p = plan(&m, &o);
+        let array = &p.scripts[0].text;
+        assert!(array.contains("#SBATCH --time=1:30:00\n"), "{array}");
+        assert!(array.contains("#SBATCH --signal=B:INT@120\n"), "{array}");
+        assert!(
+            array.contains("exec "),
+            "the signal reaches mad only if the shell execs it"
+        );
+        assert!(!plan(&m, &options()).scripts[0].text.contains("--signal"));
+        for bad in ["", "1h", "1:30:00\n#SBATCH --x", "-5", "1-2-3", "1:2:3:4"] {
+            o.time = Some(bad.into());
+            assert!(o.validate().is_err(), "{bad:?}");
+        }
+        for good in ["90", "30:00", "1-00:00:00", "2-12"] {
+            o.time = Some(good.into());
+            assert!(o.validate().is_ok(), "{good:?}");
+        }
     }
 }
