@@ -11,6 +11,7 @@
 
 use anyhow::Context;
 use clap::{Args, Subcommand};
+use mad::experiment::stats::median;
 use mad::seed::{stream, Stream};
 use mad_envs::{Env, EnvId, GoalEnv, SpaceSample};
 use std::collections::BTreeMap;
@@ -626,16 +627,4 @@ fn agents(args: &AgentBenchArgs) -> anyhow::Result<()> {
         println!("reference: {}", v["versions"]);
     }
     Ok(())
-}
-
-/// The median of `v` (not empty).
-fn median(v: &[f64]) -> f64 {
-    let mut s = v.to_vec();
-    s.sort_by(f64::total_cmp);
-    let n = s.len();
-    if n % 2 == 1 {
-        s[n / 2]
-    } else {
-        0.5 * (s[n / 2 - 1] + s[n / 2])
-    }
 }

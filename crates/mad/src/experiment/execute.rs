@@ -24,6 +24,7 @@
 //! local executor and a cluster on one directory) would share the staging directory.
 
 use super::manifest::Manifest;
+use super::stats::median;
 use crate::error::{MadError, Result};
 use crate::run::{Existing, RunDir, SavedCheckpoint};
 use serde::{Deserialize, Serialize};
@@ -454,8 +455,13 @@ pub fn startable(
 /// `ready` (run indices) in the order a local executor starts them: by
 /// [`Job::priority`], then by index.
 pub fn by_priority<T: Job>(manifest: &Manifest<T>, mut ready: Vec<usize>) -> Vec<usize> {
-    ready.sort_by_key(|&i| (manifest.runs[i].task.priority(), i));
+    ready.sort_by_key(|&i| start_order(manifest, i));
     ready
+}
+
+/// Where run `i` stands in the order ready runs start: its priority, then its index.
+fn start_order<T: Job>(manifest: &Manifest<T>, i: usize) -> (u64, usize) {
+    (manifest.runs[i].task.priority(), i)
 }
 
 /// The runs that can never run because a run they need (directly or not) failed.
@@ -477,17 +483,6 @@ pub fn blocked(deps: &[Vec<usize>], failed: &[bool]) -> Vec<bool> {
 pub struct Calibration {
     by_class: BTreeMap<&'static str, (f64, usize)>,
     pooled: Option<f64>,
-}
-
-/// The median of a non-empty list.
-fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(f64::total_cmp);
-    let n = v.len();
-    if n % 2 == 1 {
-        v[n / 2]
-    } else {
-        0.5 * (v[n / 2 - 1] + v[n / 2])
-    }
 }
 
 impl Calibration {
@@ -515,12 +510,12 @@ impl Calibration {
         }
         let all: Vec<f64> = ratios.values().flatten().copied().collect();
         Calibration {
-            pooled: (!all.is_empty()).then(|| median(all)),
+            pooled: (!all.is_empty()).then(|| median(&all)),
             by_class: ratios
                 .into_iter()
                 .map(|(class, v)| {
                     let n = v.len();
-                    (class, (median(v), n))
+                    (class, (median(&v), n))
                 })
                 .collect(),
         }
@@ -583,7 +578,7 @@ pub fn estimate_wall_secs<T: Job>(
             dependents[d].push(i);
         }
     }
-    let key = |i: usize| Reverse((manifest.runs[i].task.priority(), i));
+    let key = |i: usize| Reverse(start_order(manifest, i));
     let mut ready: BinaryHeap<Reverse<(u64, usize)>> = (0..n)
         .filter(|&i| !finished[i] && waiting_on[i] == 0)
         .map(key)

@@ -74,6 +74,18 @@ pub fn band(runs: &[Vec<(f64, f64)>], n: usize) -> Option<Band> {
     Some(b)
 }
 
+/// The median of `values` (not empty; the mean of the middle two of an even count).
+pub fn median(values: &[f64]) -> f64 {
+    let mut v = values.to_vec();
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
+    }
+}
+
 /// The mean with `proportion` of the values cut from each end (`scipy.stats.trim_mean`:
 /// ⌊proportion·n⌋ from each side, so fewer than 4 values are not trimmed).
 pub fn trim_mean(values: &[f64], proportion: f64) -> f64 {
