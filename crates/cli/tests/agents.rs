@@ -4,9 +4,8 @@
 
 mod common;
 
-use common::{dir, fails, ok, s};
+use common::{dir, fails, ok, s, wait_until};
 use std::process::{Command, Stdio};
-use std::time::{Duration, Instant};
 
 #[test]
 fn a_run_writes_its_model_logs_and_curves_and_plot_prints_the_table() {
@@ -125,14 +124,7 @@ fn a_killed_agent_run_resumes_to_identical_weights() {
         .spawn()
         .unwrap();
     let latest = killed.join("checkpoints/latest");
-    let start = Instant::now();
-    while !latest.exists() {
-        assert!(
-            start.elapsed() < Duration::from_secs(60),
-            "no checkpoint appeared"
-        );
-        std::thread::sleep(Duration::from_millis(10));
-    }
+    wait_until("a checkpoint", || latest.exists());
     child.kill().unwrap(); // SIGKILL
     assert!(
         !child.wait().unwrap().success(),

@@ -2,10 +2,9 @@
 //! a real SIGKILL followed by `--resume`, and the bad inputs.
 
 mod common;
-use common::{dir, fails, ok, s};
+use common::{dir, fails, interrupt, ok, s, wait_until};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
-use std::time::{Duration, Instant};
 
 /// A float32 .npy written by hand (the independent writer of these tests).
 fn write_f32_npy(path: &Path, shape: &[usize], data: &[f32]) {
@@ -38,21 +37,13 @@ fn read_f32_npy(path: &Path) -> Vec<f32> {
         .collect()
 }
 
-fn quick_model(d: &Path) -> (PathBuf, PathBuf) {
-    let data = d.join("grid.npz");
-    ok(&[
-        "collect",
-        "--env",
-        "KeyDoor-v0",
-        "--episodes",
-        "20",
-        "--max-steps",
-        "60",
-        "--seed",
-        "0",
-        "--out",
-        s(&data),
-    ]);
+/// A dataset of `env` (`collect` adds to the collect arguments) and a quick-preset model
+/// trained `steps` steps on it: (data, model).
+fn quick_model_on(d: &Path, env: &str, collect: &[&str], steps: &str) -> (PathBuf, PathBuf) {
+    let data = d.join("data.npz");
+    let mut args = vec!["collect", "--env", env, "--seed", "0", "--out", s(&data)];
+    args.extend(collect);
+    ok(&args);
     let model = d.join("model");
     ok(&[
         "embed",
@@ -64,15 +55,25 @@ fn quick_model(d: &Path) -> (PathBuf, PathBuf) {
         "--preset",
         "quick",
         "--steps",
-        "400",
+        steps,
     ]);
     (data, model)
+}
+
+/// The KeyDoor model most tests here read.
+fn quick_model(d: &Path) -> (PathBuf, PathBuf) {
+    quick_model_on(
+        d,
+        "KeyDoor-v0",
+        &["--episodes", "20", "--max-steps", "60"],
+        "400",
+    )
 }
 
 #[test]
 fn train_encode_distance_eval_end_to_end() {
     let d = dir("e2e");
-    let (_, model) = quick_model(&d);
+    let (data, model) = quick_model(&d);
     for f in [
         "weights.safetensors",
         "embedding.json",
@@ -217,7 +218,7 @@ fn train_encode_distance_eval_end_to_end() {
         "embed",
         "train",
         "--data",
-        s(&d.join("grid.npz")),
+        s(&data),
         "--out",
         s(&d.join("m2")),
         "--config",
@@ -277,14 +278,7 @@ fn a_killed_or_interrupted_training_run_resumes_to_identical_weights() {
         .spawn()
         .unwrap();
     let latest = killed.join("checkpoints/latest");
-    let start = Instant::now();
-    while !latest.exists() {
-        assert!(
-            start.elapsed() < Duration::from_secs(60),
-            "no checkpoint appeared"
-        );
-        std::thread::sleep(Duration::from_millis(20));
-    }
+    wait_until("a checkpoint", || latest.exists());
     child.kill().unwrap(); // SIGKILL
     let status = child.wait().unwrap();
     assert!(
@@ -317,19 +311,8 @@ fn a_killed_or_interrupted_training_run_resumes_to_identical_weights() {
         .spawn()
         .unwrap();
     let latest = stopped.join("checkpoints/latest");
-    let start = Instant::now();
-    while !latest.exists() {
-        assert!(
-            start.elapsed() < Duration::from_secs(60),
-            "no checkpoint appeared"
-        );
-        std::thread::sleep(Duration::from_millis(20));
-    }
-    let sent = Command::new("kill")
-        .args(["-INT", &child.id().to_string()])
-        .status()
-        .unwrap();
-    assert!(sent.success());
+    wait_until("a checkpoint", || latest.exists());
+    interrupt(&child);
     let out = child.wait_with_output().unwrap();
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(130), "{stderr}");
@@ -554,31 +537,7 @@ fn mountain_car_is_evaluated_on_its_dataset_against_a_discretised_mad() {
 #[test]
 fn the_heatmap_draws_every_point_of_gridworld_v1s_half_step_lattice() {
     let d = dir("heatmap-v1");
-    let data = d.join("v1.npz");
-    ok(&[
-        "collect",
-        "--env",
-        "GridWorld-v1",
-        "--episodes",
-        "10",
-        "--seed",
-        "0",
-        "--out",
-        s(&data),
-    ]);
-    let model = d.join("model");
-    ok(&[
-        "embed",
-        "train",
-        "--data",
-        s(&data),
-        "--out",
-        s(&model),
-        "--preset",
-        "quick",
-        "--steps",
-        "100",
-    ]);
+    let (_, model) = quick_model_on(&d, "GridWorld-v1", &["--episodes", "10"], "100");
     let svg = d.join("heatmap.svg");
     ok(&[
         "embed",

@@ -5,7 +5,7 @@
 
 mod common;
 
-use common::{dir, fails, ok, s};
+use common::{dir, fails, interrupt, ok, s, wait_until};
 use std::path::Path;
 use std::process::Command;
 
@@ -170,10 +170,7 @@ fn a_killed_local_sweep_continues_where_it_stopped_and_keeps_every_finished_run(
         .stdout(std::process::Stdio::null())
         .spawn()
         .unwrap();
-    let t0 = std::time::Instant::now();
-    while markers().len() < 3 && t0.elapsed().as_secs() < 60 {
-        std::thread::sleep(std::time::Duration::from_millis(20));
-    }
+    wait_until("3 finished runs", || markers().len() >= 3);
     child.kill().unwrap(); // SIGKILL: no cleanup of its own
     child.wait().unwrap();
     let before = markers();
@@ -223,17 +220,9 @@ fn ctrl_c_stops_a_local_sweep_and_the_next_one_continues_the_stopped_run() {
         .spawn()
         .unwrap();
     let staging = d.join("smoke/s0/.phi.partial");
-    let t0 = std::time::Instant::now();
-    while !staging.join("config.json").exists() {
-        assert!(t0.elapsed().as_secs() < 60, "φ never started");
-        std::thread::sleep(std::time::Duration::from_millis(20));
-    }
+    wait_until("φ to start", || staging.join("config.json").exists());
     std::thread::sleep(std::time::Duration::from_millis(300));
-    let sent = Command::new("kill")
-        .args(["-INT", &executor.id().to_string()])
-        .status()
-        .unwrap();
-    assert!(sent.success());
+    interrupt(&executor);
     let out = executor.wait_with_output().unwrap();
     let log = String::from_utf8_lossy(&out.stdout);
     assert_eq!(out.status.code(), Some(130), "{log}");

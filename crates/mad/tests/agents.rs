@@ -102,6 +102,17 @@ fn ddpg_improves_on_pendulum() {
     assert!(a.len() == 1 && a[0].abs() <= 2.0, "{a:?}");
 }
 
+/// Each of `files` is byte-identical in `a` and `b`; `after` says what `b` went through.
+fn assert_same_files(a: &Path, b: &Path, files: &[&str], after: &str) {
+    for f in files {
+        assert_eq!(
+            read(&a.join(f)),
+            read(&b.join(f)),
+            "{f} differs after {after}"
+        );
+    }
+}
+
 /// Train `steps`, panicking in the progress callback at `kill_at` (standing in for a
 /// signal; the CLI test kills a real process), then resume; compare with a straight run.
 fn resumes_identically(
@@ -126,13 +137,7 @@ fn resumes_identically(
     let summary = train(&resumed, Existing::Resume, None).unwrap();
     assert_eq!(summary.resumed_from, at);
     assert!(steps > kill_at);
-    for f in files {
-        assert_eq!(
-            read(&straight.join(f)),
-            read(&resumed.join(f)),
-            "{f} differs after resuming at {at}"
-        );
-    }
+    assert_same_files(&straight, &resumed, files, &format!("resuming at {at}"));
 }
 
 #[test]
@@ -231,13 +236,7 @@ fn stops_at_an_episode_end_and_resumes_identically(
     assert!((stop_at..=stop_at + 200).contains(&at), "stopped at {at}");
     let summary = train(RunDir::open(&stopped, Existing::Resume).unwrap(), &|_| {}).unwrap();
     assert_eq!(summary.resumed_from, at);
-    for f in files {
-        assert_eq!(
-            read(&straight.join(f)),
-            read(&stopped.join(f)),
-            "{f} differs after stopping at {at}"
-        );
-    }
+    assert_same_files(&straight, &stopped, files, &format!("stopping at {at}"));
 }
 
 #[test]

@@ -2,7 +2,8 @@
 #![allow(dead_code)] // each test binary uses its own subset
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::{Child, Command, Output};
+use std::time::{Duration, Instant};
 
 /// Run `mad` with `args`.
 pub fn mad(args: &[&str]) -> Output {
@@ -43,4 +44,25 @@ pub fn dir(name: &str) -> PathBuf {
 /// A path as `&str` for an argument list.
 pub fn s(p: &Path) -> &str {
     p.to_str().unwrap()
+}
+
+/// Poll `ready` every 10 ms until it holds; fail the test, naming `what`, after 60 s.
+pub fn wait_until(what: &str, mut ready: impl FnMut() -> bool) {
+    let start = Instant::now();
+    while !ready() {
+        assert!(
+            start.elapsed() < Duration::from_secs(60),
+            "waited 60 s for {what}"
+        );
+        std::thread::sleep(Duration::from_millis(10));
+    }
+}
+
+/// Send `child` SIGINT, as Ctrl-C in its terminal would.
+pub fn interrupt(child: &Child) {
+    let sent = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .expect("kill runs");
+    assert!(sent.success(), "kill -INT {} failed", child.id());
 }

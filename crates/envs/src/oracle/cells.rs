@@ -162,32 +162,21 @@ impl CellGrid {
             return;
         }
         let [n0, n1] = self.cells;
+        // The windowed minimum along one line of `len` cells, the k-th at `values[at(k)]`.
         let mut line = Vec::with_capacity(n0.max(n1));
-        for j in 0..n1 {
+        let mut along = |values: &mut [u32], len: usize, at: &dyn Fn(usize) -> usize| {
             line.clear();
-            line.extend_from_slice(&values[j * n0..(j + 1) * n0]);
-            for i in 0..n0 {
-                let lo = i.saturating_sub(r);
-                let hi = (i + r).min(n0 - 1);
-                values[j * n0 + i] = line[lo..=hi]
-                    .iter()
-                    .copied()
-                    .min()
-                    .expect("a box holds a cell");
+            line.extend((0..len).map(|k| values[at(k)]));
+            for k in 0..len {
+                let window = &line[k.saturating_sub(r)..=(k + r).min(len - 1)];
+                values[at(k)] = *window.iter().min().expect("a window holds a cell");
             }
+        };
+        for j in 0..n1 {
+            along(values, n0, &|i| j * n0 + i);
         }
         for i in 0..n0 {
-            line.clear();
-            line.extend((0..n1).map(|j| values[j * n0 + i]));
-            for j in 0..n1 {
-                let lo = j.saturating_sub(r);
-                let hi = (j + r).min(n1 - 1);
-                values[j * n0 + i] = line[lo..=hi]
-                    .iter()
-                    .copied()
-                    .min()
-                    .expect("a box holds a cell");
-            }
+            along(values, n1, &|j| j * n0 + i);
         }
     }
 }
