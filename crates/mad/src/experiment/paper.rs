@@ -415,17 +415,24 @@ pub struct FigureData {
 }
 
 /// How a claim is judged from the CI of a paired difference `d` (a − b, oriented so that
-/// the claim says `d > 0`), with a margin `m` (5% of |b|'s mean).
+/// the claim says `d > 0`), with a margin `m` (5% of |b|'s mean; for `SlightlyBetter`,
+/// [`SLIGHT`] of the larger mean's magnitude).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Expect {
     /// `a` is better: reproduced when the CI lies above 0, not reproduced when below.
     Better,
+    /// `a` is better by a little: reproduced when the CI lies within (0, m], not
+    /// reproduced when it lies below 0 or entirely above m (much better is not "slightly").
+    SlightlyBetter,
     /// `a` is not worse: reproduced when the CI lies above −m, not when it lies below −m.
     NotWorse,
     /// `a` and `b` are similar: reproduced when the CI lies within ±m, not when it lies
     /// entirely outside.
     Similar,
 }
+
+/// "Slightly better" means by at most this fraction of the larger of the two means.
+pub const SLIGHT: f64 = 0.2;
 
 /// Claims measured on fewer seeds are inconclusive whatever their interval: a bootstrap
 /// over one or two paired values is their range, no confidence interval.
@@ -448,6 +455,8 @@ impl Verdict {
         match expect {
             Expect::Better if d.lo > 0.0 => Reproduced,
             Expect::Better if d.hi < 0.0 => NotReproduced,
+            Expect::SlightlyBetter if d.lo > 0.0 && d.hi <= margin => Reproduced,
+            Expect::SlightlyBetter if d.hi < 0.0 || d.lo > margin => NotReproduced,
             Expect::NotWorse if d.lo > -margin => Reproduced,
             Expect::NotWorse if d.hi < -margin => NotReproduced,
             Expect::Similar if d.lo > -margin && d.hi < margin => Reproduced,
@@ -848,7 +857,10 @@ pub fn report(m: &Manifest<Task>, s: &PaperSettings, coverage: Coverage) -> Resu
         let sa: Vec<f64> = a.iter().map(|x| sign * x).collect();
         let sb: Vec<f64> = b.iter().map(|x| sign * x).collect();
         let d = stats::paired_difference_ci(&sa, &sb, 0);
-        let margin = 0.05 * mean(b).abs();
+        let margin = match expect {
+            Expect::SlightlyBetter => SLIGHT * mean(a).abs().max(mean(b).abs()),
+            _ => 0.05 * mean(b).abs(),
+        };
         let too_few = a.len() < MIN_SEEDS_FOR_VERDICT;
         let verdict = if too_few {
             Verdict::Inconclusive
@@ -867,6 +879,7 @@ pub fn report(m: &Manifest<Task>, s: &PaperSettings, coverage: Coverage) -> Resu
                 d.hi,
                 match expect {
                     Expect::Better => String::new(),
+                    Expect::SlightlyBetter => format!(", slightly: by at most {margin:.3}"),
                     _ => format!(", margin ±{margin:.3}"),
                 },
                 if too_few {
@@ -919,7 +932,7 @@ pub fn report(m: &Manifest<Task>, s: &PaperSettings, coverage: Coverage) -> Resu
         &get(&finals, "CartPole-v0", "GCSL-TVP"),
         &get(&finals, "CartPole-v0", "Plan-Dist"),
         1.0,
-        Expect::Better,
+        Expect::SlightlyBetter,
         "",
     );
     for t in &CLASSIC {
@@ -998,9 +1011,11 @@ pub fn report(m: &Manifest<Task>, s: &PaperSettings, coverage: Coverage) -> Resu
         md,
         "Each claim is judged from the 95% bootstrap CI of the seed-by-seed difference (the same seed gives both sides the same data, starts and goals): \
          *better* — reproduced when the CI lies above 0, not reproduced when it lies below; *not worse* (≥, does not hurt) — reproduced when the CI lies \
-         above −m, not when below −m; *similar* — reproduced when the CI lies within ±m, not when entirely outside; m is 5% of the reference's mean. \
+         above −m, not when below −m; *similar* — reproduced when the CI lies within ±m, not when entirely outside; m is 5% of the reference's mean; \
+         *slightly better* — reproduced when the CI lies within (0, s], not when below 0 or entirely above s, with s {slight:.0}% of the larger mean. \
          Anything else is inconclusive, and so is every claim measured on fewer than {MIN_SEEDS_FOR_VERDICT} seeds (a bootstrap over one or two \
-         values is their range, not a confidence interval). With few seeds most claims are inconclusive by construction.\n"
+         values is their range, not a confidence interval). With few seeds most claims are inconclusive by construction.\n",
+        slight = 100.0 * SLIGHT
     );
     let _ = writeln!(
         md,
@@ -1076,5 +1091,11 @@ mod tests {
             Verdict::of(Expect::Similar, ci(1.5, 3.0), 1.0),
             NotReproduced
         );
+        let slightly = |lo, hi| Verdict::of(Expect::SlightlyBetter, ci(lo, hi), 1.0);
+        assert_eq!(slightly(0.2, 0.9), Reproduced);
+        assert_eq!(slightly(0.2, 1.5), Inconclusive);
+        assert_eq!(slightly(-0.2, 0.5), Inconclusive);
+        assert_eq!(slightly(1.5, 3.0), NotReproduced, "much better is not slightly");
+        assert_eq!(slightly(-2.0, -0.1), NotReproduced);
     }
 }
