@@ -1095,7 +1095,11 @@ mod tests {
         assert_eq!(slightly(0.2, 0.9), Reproduced);
         assert_eq!(slightly(0.2, 1.5), Inconclusive);
         assert_eq!(slightly(-0.2, 0.5), Inconclusive);
-        assert_eq!(slightly(1.5, 3.0), NotReproduced, "much better is not slightly");
+        assert_eq!(
+            slightly(1.5, 3.0),
+            NotReproduced,
+            "much better is not slightly"
+        );
         assert_eq!(slightly(-2.0, -0.1), NotReproduced);
     }
 }

@@ -8,7 +8,8 @@
 //! φ → ρ → evaluation) need their stage order; a job array has no per-task dependencies
 //! beyond `aftercorr` (task i after task i of another array), which does not express
 //! "after runs 3 and 7", so stages are the arrays. `--kill-on-invalid-dep=yes` makes a
-//! failed stage cancel what waits for it instead of leaving it pending forever.
+//! failed stage cancel what waits for it instead of leaving it pending forever. A task
+//! stopped by SIGINT (its time limit near) requeues itself rather than fail its stage.
 //!
 //! This module only writes text; submitting (`sbatch --parsable`) is the caller's.
 
@@ -32,14 +33,35 @@ pub struct SlurmOptions {
     /// The job name prefix.
     pub job_name: String,
     /// Each task's time limit (`--time`, SLURM's formats: `90`, `1:30:00`, `1-00:00:00`).
-    /// With one, SLURM sends the task SIGINT [`STOP_GRACE_SECS`] before the limit
-    /// (`--signal=B:INT@…`, to `mad` itself, which the script `exec`s), so a trainer saves
-    /// a checkpoint and the same array, submitted again, continues it.
+    /// With one, SLURM sends the task's shell SIGINT [`STOP_GRACE_SECS`] before the limit
+    /// (`--signal=B:INT@…`); it passes it on to `mad`, whose trainer saves a checkpoint,
+    /// and requeues the task, which continues the run.
     pub time: Option<String>,
 }
 
 /// Seconds before a task's time limit at which SLURM asks it to stop.
 pub const STOP_GRACE_SECS: u32 = 120;
+
+/// A stage task's commands. `mad` runs as a child of the batch shell, which passes a
+/// SIGINT on to it (SLURM's `--signal=B:INT`, or `scancel --signal=INT --batch`). A run
+/// stopped so exits 130 with a checkpoint; the task then puts itself back into the queue
+/// (`scontrol requeue`), so the next stage's `afterok` keeps waiting and the requeued
+/// task continues the run, instead of ending FAILED and cancelling every later stage.
+const STAGE_BODY: &str = r#"set -uo pipefail
+{mad} sweep run-one {manifest} --index "$SLURM_ARRAY_TASK_ID" &
+run=$!
+trap 'kill -INT "$run" 2>/dev/null' INT
+rc=0
+wait "$run" || rc=$?
+# A trapped signal ends `wait` early: wait again, for mad's own exit status.
+while kill -0 "$run" 2>/dev/null; do rc=0; wait "$run" || rc=$?; done
+if [ "$rc" = 130 ]; then
+  echo "run $SLURM_ARRAY_TASK_ID stopped with a checkpoint; requeueing job $SLURM_JOB_ID to continue it"
+  scontrol requeue "$SLURM_JOB_ID" || exit 130
+  exit 0
+fi
+exit "$rc"
+"#;
 
 impl SlurmOptions {
     /// Refuse a time limit that is not one of SLURM's formats (digits, `:` and one `-`),
@@ -105,6 +127,9 @@ fn header(o: &SlurmOptions, name: &str, log: &Path) -> String {
     if let Some(p) = &o.partition {
         let _ = writeln!(s, "#SBATCH --partition={p}");
     }
+    // A requeued task appends to its log rather than truncate the stopped attempt's.
+    let _ = writeln!(s, "#SBATCH --requeue");
+    let _ = writeln!(s, "#SBATCH --open-mode=append");
     if let Some(t) = &o.time {
         let _ = writeln!(s, "#SBATCH --time={t}");
         let _ = writeln!(s, "#SBATCH --signal=B:INT@{STOP_GRACE_SECS}");
@@ -127,12 +152,12 @@ pub fn plan<T>(manifest: &Manifest<T>, o: &SlurmOptions) -> SlurmPlan {
             text,
             "# Runs {first} to {last} of the manifest; each task is idempotent (a finished run is skipped), so requeues are safe."
         );
-        text.push_str("set -euo pipefail\n");
-        let _ = writeln!(
+        let _ = write!(
             text,
-            "exec {} sweep run-one {} --index \"$SLURM_ARRAY_TASK_ID\"",
-            quote(&o.mad),
-            quote(&o.manifest)
+            "{}",
+            STAGE_BODY
+                .replace("{mad}", &quote(&o.mad))
+                .replace("{manifest}", &quote(&o.manifest))
         );
         scripts.push(SlurmScript {
             file: format!("stage-{k}.sbatch"),
@@ -206,8 +231,12 @@ mod tests {
         assert!(array.contains("#SBATCH --array=0-9%4\n"), "{array}");
         assert!(array.contains("#SBATCH --partition=cpu\n"));
         assert!(array.contains(
-            "exec '/opt/mad/bin/mad' sweep run-one '/scratch/sweep/manifest.jsonl' --index \"$SLURM_ARRAY_TASK_ID\""
+            "\n'/opt/mad/bin/mad' sweep run-one '/scratch/sweep/manifest.jsonl' --index \"$SLURM_ARRAY_TASK_ID\" &\n"
         ));
+        assert!(
+            array.contains("scontrol requeue \"$SLURM_JOB_ID\""),
+            "{array}"
+        );
         assert!(array.contains("#SBATCH --output=/scratch/sweep/slurm/%A_%a.out"));
         assert!(!p.scripts[0].after_previous && p.scripts[1].after_previous);
         assert!(p.scripts[1]
@@ -253,8 +282,8 @@ mod tests {
         assert!(array.contains("#SBATCH --time=1:30:00\n"), "{array}");
         assert!(array.contains("#SBATCH --signal=B:INT@120\n"), "{array}");
         assert!(
-            array.contains("exec "),
-            "the signal reaches mad only if the shell execs it"
+            array.contains("trap 'kill -INT \"$run\"") && array.contains("#SBATCH --requeue\n"),
+            "the shell passes the signal on to mad and may requeue the task"
         );
         assert!(!plan(&m, &options()).scripts[0].text.contains("--signal"));
         for bad in ["", "1h", "1:30:00\n#SBATCH --x", "-5", "1-2-3", "1:2:3:4"] {
