@@ -47,6 +47,9 @@ pub const STOP_GRACE_SECS: u32 = 120;
 /// stopped so exits 130 with a checkpoint; the task then puts itself back into the queue
 /// (`scontrol requeue`), so the next stage's `afterok` keeps waiting and the requeued
 /// task continues the run, instead of ending FAILED and cancelling every later stage.
+/// (A non-interactive shell starts `&` children with SIGINT ignored; `run-one` installs
+/// its own handler, so the forwarded signal reaches it, while a collect or an evaluation
+/// run, which has no stop point, finishes and exits 0.)
 const STAGE_BODY: &str = r#"set -uo pipefail
 {mad} sweep run-one {manifest} --index "$SLURM_ARRAY_TASK_ID" &
 run=$!
