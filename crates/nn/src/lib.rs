@@ -53,7 +53,7 @@ pub use matrix::Matrix;
 pub use mlp::{InputGrad, Mlp, MlpConfig};
 pub use optim::{clip_grad_norm, polyak_update, soft_update, Adam, AdamConfig, AdamKind};
 pub use parallel::{split_even, DataParallel};
-pub use param::{Init, ParamGroup, Parameters, TensorLayout};
+pub use param::{Init, LinearPart, ParamGroup, Parameters, TensorLayout};
 pub use scalar::Scalar;
 
 /// The RNG every initializer takes: ChaCha8, portable across platforms and versions.

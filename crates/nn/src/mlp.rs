@@ -7,7 +7,7 @@
 
 use super::activation::Activation;
 use super::matrix::{gemm, Matrix, View};
-use super::param::{Buffers, Groups, Init, ParamGroup, Parameters, TensorLayout};
+use super::param::{Buffers, Groups, Init, LinearPart, ParamGroup, Parameters, TensorLayout};
 use super::scalar::Scalar;
 use crate::error::NnError;
 use crate::Rng;
@@ -89,17 +89,25 @@ impl<T: Scalar> Mlp<T> {
             });
         }
         let mut params = vec![T::zero(); offset];
-        for l in &layers {
+        for (i, l) in layers.iter().enumerate() {
+            let part = if i + 1 == layers.len() {
+                LinearPart::OutputWeight
+            } else {
+                LinearPart::HiddenWeight
+            };
             config.init.fill_linear(
                 &mut params[l.weight..l.weight + l.fan_in * l.fan_out],
                 l.fan_in,
-                false,
+                part,
                 rng,
             );
             if let Some(b) = l.bias {
-                config
-                    .init
-                    .fill_linear(&mut params[b..b + l.fan_out], l.fan_in, true, rng);
+                config.init.fill_linear(
+                    &mut params[b..b + l.fan_out],
+                    l.fan_in,
+                    LinearPart::Bias,
+                    rng,
+                );
             }
         }
         let n_layers = layers.len();

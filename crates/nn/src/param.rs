@@ -20,24 +20,52 @@ pub enum Init {
     /// LeCun normal, the initialization SELU's self-normalization assumes:
     /// weight ~ N(0, 1/fan_in), bias 0.
     LecunNormal,
+    /// The authors' φ and ρ (`Problem_formulation/Models.py`): every hidden layer's weight
+    /// by `kaiming_normal_(w, nonlinearity="selu")`, N(0, (3/4)²/fan_in); the output
+    /// layer's by `nonlinearity="linear"`, N(0, 1/fan_in); biases, which that code leaves
+    /// to `nn.Linear`, PyTorch's default U(−1/√fan_in, 1/√fan_in).
+    KaimingSeluLinearOutput,
+}
+
+/// Which tensor of a linear layer [`Init::fill_linear`] fills.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum LinearPart {
+    /// The weight of a hidden layer.
+    HiddenWeight,
+    /// The weight of the network's output layer.
+    OutputWeight,
+    /// A bias.
+    Bias,
 }
 
 impl Init {
-    /// Fill a weight (or, with `is_bias`, a bias) of a layer with `fan_in` inputs.
-    pub fn fill_linear<T: Scalar>(self, xs: &mut [T], fan_in: usize, is_bias: bool, rng: &mut Rng) {
+    /// Fill one tensor (`part`) of a linear layer with `fan_in` inputs.
+    pub fn fill_linear<T: Scalar>(
+        self,
+        xs: &mut [T],
+        fan_in: usize,
+        part: LinearPart,
+        rng: &mut Rng,
+    ) {
+        use LinearPart::{Bias, HiddenWeight, OutputWeight};
         let fan_in = fan_in as f64;
-        match (self, is_bias) {
-            (Init::PytorchDefault, _) => {
-                let bound = 1.0 / fan_in.sqrt();
-                xs.iter_mut()
-                    .for_each(|x| *x = T::of(rng.random_range(-bound..bound)));
-            }
-            (Init::KaimingNormal | Init::KaimingNormalSelu | Init::LecunNormal, true) => {
+        let uniform = |xs: &mut [T], rng: &mut Rng| {
+            let bound = 1.0 / fan_in.sqrt();
+            xs.iter_mut()
+                .for_each(|x| *x = T::of(rng.random_range(-bound..bound)));
+        };
+        match (self, part) {
+            (Init::PytorchDefault, _) | (Init::KaimingSeluLinearOutput, Bias) => uniform(xs, rng),
+            (Init::KaimingNormal | Init::KaimingNormalSelu | Init::LecunNormal, Bias) => {
                 xs.fill(T::zero())
             }
-            (Init::KaimingNormal, false) => normal(xs, (2.0 / fan_in).sqrt(), rng),
-            (Init::KaimingNormalSelu, false) => normal(xs, 0.75 / fan_in.sqrt(), rng),
-            (Init::LecunNormal, false) => normal(xs, (1.0 / fan_in).sqrt(), rng),
+            (Init::KaimingNormal, _) => normal(xs, (2.0 / fan_in).sqrt(), rng),
+            (Init::KaimingNormalSelu, _) | (Init::KaimingSeluLinearOutput, HiddenWeight) => {
+                normal(xs, 0.75 / fan_in.sqrt(), rng)
+            }
+            (Init::LecunNormal, _) | (Init::KaimingSeluLinearOutput, OutputWeight) => {
+                normal(xs, (1.0 / fan_in).sqrt(), rng)
+            }
         }
     }
 }

@@ -354,3 +354,59 @@ fn no_tensors_and_no_metadata_round_trip() {
         assert_eq!(back.metadata, metadata);
     }
 }
+
+/// Sample standard deviation and largest magnitude of a tensor.
+fn spread(xs: &[f32]) -> (f64, f64) {
+    let n = xs.len() as f64;
+    let mean = xs.iter().map(|&x| f64::from(x)).sum::<f64>() / n;
+    let var = xs
+        .iter()
+        .map(|&x| (f64::from(x) - mean).powi(2))
+        .sum::<f64>()
+        / n;
+    let max = xs.iter().map(|x| f64::from(x.abs())).fold(0.0, f64::max);
+    (var.sqrt(), max)
+}
+
+#[test]
+fn the_authors_init_gives_hidden_weights_the_selu_gain_and_the_output_layer_the_linear_one() {
+    // 128-128-128-64 with biases, as the authors' ρ branches are built; their φ has none.
+    let config = MlpConfig {
+        sizes: vec![128, 128, 128, 64],
+        init: Init::KaimingSeluLinearOutput,
+        ..embedding_config()
+    };
+    let net = Mlp::<f32>::new(&config, &mut Rng::seed_from_u64(3));
+    let params = net.params();
+    let by_name: HashMap<String, &[f32]> = net
+        .layout()
+        .into_iter()
+        .map(|l| (l.name.clone(), &params[l.offset..l.offset + l.numel()]))
+        .collect();
+    let std_of = |name: &str| spread(by_name[name]).0 * 128f64.sqrt();
+    // kaiming_normal_(selu): std = (3/4)/√fan_in; (linear): 1/√fan_in. 16 384 samples
+    // per hidden weight put the sample std within ~1% of its value.
+    for hidden in ["fc1.weight", "fc2.weight"] {
+        let s = std_of(hidden);
+        assert!(
+            (s - 0.75).abs() < 0.02,
+            "{hidden}: std·√fan_in = {s}, want 0.75"
+        );
+    }
+    let s = std_of("fc3.weight");
+    assert!(
+        (s - 1.0).abs() < 0.03,
+        "fc3.weight: std·√fan_in = {s}, want 1"
+    );
+    // Biases keep nn.Linear's default: U(−1/√fan_in, 1/√fan_in), std bound/√3.
+    for bias in ["fc1.bias", "fc2.bias", "fc3.bias"] {
+        let (s, max) = spread(by_name[bias]);
+        let bound = 1.0 / 128f64.sqrt();
+        assert!(max <= bound, "{bias}: |b| = {max} exceeds {bound}");
+        assert!(
+            (s / (bound / 3f64.sqrt()) - 1.0).abs() < 0.25,
+            "{bias}: std {s}, want about {}",
+            bound / 3f64.sqrt()
+        );
+    }
+}
