@@ -9,6 +9,17 @@
 //! a small, well-scaled target, while the direct form must reproduce all of z through
 //! the network. Loss: mean squared error; AdamW, lr 5e-4, batch 512, 10 000 steps.
 //!
+//! **The authors' recipe** ([`DynamicsPreset::Authors`], from `Problem_formulation/Models.py`
+//! and `train_action.py` of their code): both branches end in a linear layer as wide as
+//! the embedding (a → 128 → 128 → 64 and z → 128 → 128 → 64), the head is 128 → 128 → 64,
+//! Kaiming-normal SELU weights with a linear gain on each output layer, AdamW without
+//! weight decay and with amsgrad, batches of 128, the squared error *summed* over the
+//! batch, and transitions drawn as their loader draws them: epochs over every pair
+//! (s_i, s_j), i < j, of every trajectory, each pair giving its first transition, so a
+//! transition is drawn in proportion to the number of states after it
+//! ([`TransitionSampling::PairEpochs`]); the run ends with the epoch in which the step
+//! budget is passed.
+//!
 //! Metrics: training loss, and on held-out trajectories the one-step error and the error
 //! after an open-loop rollout of [`DynamicsConfig::eval_horizon`] steps, both as the mean
 //! squared error per latent dimension. The paper trains on all samples, so the `paper`
@@ -24,6 +35,7 @@
 //! actions `0..n_actions`.
 
 use crate::data::{Actions, Dataset};
+use crate::embedding::loss::Reduction;
 use crate::embedding::Embedding;
 use crate::error::{MadError, Result};
 use crate::nn::loss::mse;
@@ -33,7 +45,7 @@ use crate::nn::{
 };
 use crate::run::checkpoint::{self, take_rng, write_config, Checkpoint, LoopState};
 use crate::run::{MetricsLog, MetricsRow, RunDir, Schedule};
-use crate::seed::{stream, Stream};
+use crate::seed::{epoch_stream, stream, Stream};
 use mad_envs::{Rng, Space, SpaceSample};
 use rand::seq::SliceRandom;
 use rand::{Rng as _, SeedableRng};
@@ -51,6 +63,35 @@ pub enum DynamicsOutput {
     Residual,
 }
 
+/// How each branch of ρ ends.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum BranchEnd {
+    /// In its last hidden layer's activation (the paper's appendix).
+    #[default]
+    Activation,
+    /// In a linear layer as wide as the embedding (the authors' code: `l3_z`, `l3_a`).
+    Linear,
+}
+
+/// How training transitions are drawn.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum TransitionSampling {
+    /// Every transition of a batch uniformly, with replacement (ours: the paper does not
+    /// say).
+    #[default]
+    Uniform,
+    /// The authors' loader (`dataset_w_c` in a shuffled `DataLoader`): each epoch is a
+    /// random order of every pair (s_i, s_j), i < j, of every training trajectory, and a
+    /// pair contributes its first transition (s_i, a_i, s_{i+1}); so transition i of a
+    /// trajectory of n states appears n − 1 − i times an epoch, drawn without replacement.
+    /// An epoch's last batch holds what is left (it may be short), and training ends at
+    /// the end of the epoch in which `schedule.steps` is passed (`if a_n_steps >
+    /// max_n_steps_action_mod: break` at each epoch's start).
+    PairEpochs,
+}
+
 /// Named settings.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -59,6 +100,11 @@ pub enum DynamicsPreset {
     Paper,
     /// 1 000 steps of 256, for the demo and tests.
     Quick,
+    /// The authors' code (see the module docs): linear branch ends, a 128-wide head,
+    /// their init, AdamW without weight decay with amsgrad, 128 transitions a step drawn
+    /// through every pair, the summed squared error, and the epoch that passes 10 000 steps
+    /// finished.
+    Authors,
 }
 
 /// Everything that defines a dynamics run.
@@ -73,12 +119,27 @@ pub struct DynamicsConfig {
     pub head_hidden: Vec<usize>,
     /// Activation (appendix: SELU).
     pub activation: Activation,
+    /// How each branch ends (appendix: in its activation; the authors' code: a linear
+    /// layer as wide as the embedding). Files without it read as the appendix.
+    #[serde(default)]
+    pub branch_end: BranchEnd,
+    /// Weight initialization (ours: PyTorch's default; the authors': Kaiming-normal SELU
+    /// with a linear gain on each output layer). Files without it read as PyTorch's.
+    #[serde(default = "default_init")]
+    pub init: Init,
     /// Direct or residual output.
     pub output: DynamicsOutput,
     /// Optimizer (paper: AdamW, lr 5e-4).
     pub optimizer: AdamConfig,
     /// Transitions per step (paper: 512).
     pub batch_size: usize,
+    /// Mean (ours) or sum (the authors' code) of the squared errors over the batch and the
+    /// latent dimensions. Files without it read as the mean.
+    #[serde(default = "default_reduction")]
+    pub reduction: Reduction,
+    /// How transitions are drawn (ours: uniformly). Files without it read as uniform.
+    #[serde(default)]
+    pub sampling: TransitionSampling,
     /// Fraction of trajectories held out for the prediction metrics (paper: 0, every
     /// sample is trained on).
     pub holdout_fraction: f64,
@@ -99,6 +160,16 @@ fn default_planning_bins() -> usize {
     11
 }
 
+/// What configs written before [`DynamicsConfig::init`] existed used.
+fn default_init() -> Init {
+    Init::PytorchDefault
+}
+
+/// What configs written before [`DynamicsConfig::reduction`] existed used.
+fn default_reduction() -> Reduction {
+    Reduction::Mean
+}
+
 /// The most candidate actions a Box model plans over: the planner's tables hold one row
 /// per candidate, and a grid over many dimensions grows as `bins^D`.
 pub const MAX_CANDIDATES: usize = 4096;
@@ -111,6 +182,8 @@ impl DynamicsConfig {
             action_hidden: vec![128, 128],
             head_hidden: vec![128, 128],
             activation: Activation::Selu,
+            branch_end: BranchEnd::Activation,
+            init: Init::PytorchDefault,
             output: DynamicsOutput::Residual,
             optimizer: AdamConfig {
                 kind: AdamKind::AdamW,
@@ -121,6 +194,8 @@ impl DynamicsConfig {
                 amsgrad: false,
             },
             batch_size: 512,
+            reduction: Reduction::Mean,
+            sampling: TransitionSampling::Uniform,
             holdout_fraction: 0.0,
             eval_horizon: 5,
             schedule: Schedule {
@@ -133,6 +208,20 @@ impl DynamicsConfig {
         };
         match preset {
             DynamicsPreset::Paper => paper,
+            DynamicsPreset::Authors => DynamicsConfig {
+                head_hidden: vec![128],
+                branch_end: BranchEnd::Linear,
+                init: Init::KaimingSeluLinearOutput,
+                optimizer: AdamConfig {
+                    weight_decay: 0.0,
+                    amsgrad: true,
+                    ..paper.optimizer
+                },
+                batch_size: 128,
+                reduction: Reduction::Sum,
+                sampling: TransitionSampling::PairEpochs,
+                ..paper
+            },
             DynamicsPreset::Quick => DynamicsConfig {
                 batch_size: 256,
                 holdout_fraction: 0.1,
@@ -197,7 +286,7 @@ impl DynamicsConfig {
             hidden_activation: self.activation,
             output_activation: out,
             bias: true,
-            init: Init::PytorchDefault,
+            init: self.init,
             name_prefix: prefix.into(),
         };
         let chain = |first: usize, hidden: &[usize], last: Option<usize>| {
@@ -206,15 +295,23 @@ impl DynamicsConfig {
             v.extend(last);
             v
         };
-        let (zl, al) = (
-            *self.z_hidden.last().expect("validated"),
-            *self.action_hidden.last().expect("validated"),
-        );
+        // A branch ends in its activation, or in a linear layer of width d.
+        let (branch_out, branch_act) = match self.branch_end {
+            BranchEnd::Activation => (None, self.activation),
+            BranchEnd::Linear => (Some(d), Activation::Identity),
+        };
+        let (zl, al) = match branch_out {
+            Some(w) => (w, w),
+            None => (
+                *self.z_hidden.last().expect("validated"),
+                *self.action_hidden.last().expect("validated"),
+            ),
+        };
         BranchNetConfig {
-            left: mlp(chain(d, &self.z_hidden, None), self.activation, "z_"),
+            left: mlp(chain(d, &self.z_hidden, branch_out), branch_act, "z_"),
             right: mlp(
-                chain(action_width, &self.action_hidden, None),
-                self.activation,
+                chain(action_width, &self.action_hidden, branch_out),
+                branch_act,
                 "a_",
             ),
             head: mlp(
@@ -551,8 +648,7 @@ impl LatentDynamics {
         parent_idx: &[usize],
         actions: &[usize],
     ) -> &Matrix<f32> {
-        let f = self.net.forward_tree(parents, parent_idx, actions);
-        self.out.copy_from(f);
+        self.raw_step_tree(parents, parent_idx, actions);
         if self.spec.output == DynamicsOutput::Residual {
             for (r, &p) in parent_idx.iter().enumerate() {
                 for (o, &z) in self.out.row_mut(r).iter_mut().zip(parents.row(p)) {
@@ -560,6 +656,21 @@ impl LatentDynamics {
                 }
             }
         }
+        &self.out
+    }
+
+    /// The network's output f(z, a) alone, as [`LatentDynamics::step_tree`] computes it
+    /// before the residual z is added (the predicted step of a residual model; a direct
+    /// model's next embedding). The authors' code fed this back as the next latent
+    /// ([`crate::planner::Selection::AuthorsCode`]).
+    pub fn raw_step_tree(
+        &mut self,
+        parents: &Matrix<f32>,
+        parent_idx: &[usize],
+        actions: &[usize],
+    ) -> &Matrix<f32> {
+        let f = self.net.forward_tree(parents, parent_idx, actions);
+        self.out.copy_from(f);
         &self.out
     }
 
@@ -587,6 +698,8 @@ pub struct DynamicsSummary {
     pub h_step_mse: Option<f64>,
     /// Step resumed from.
     pub resumed_from: usize,
+    /// Steps trained in all ([`planned_steps`]).
+    pub steps: usize,
 }
 
 /// `pred += z`: the residual form's next embedding from its predicted step.
@@ -689,6 +802,198 @@ struct Worker {
     pred: Matrix<f32>,
     grad: Matrix<f32>,
     scale: f32,
+    /// Rows of this step's batch that hold a transition (the rest of a short last batch
+    /// of an epoch are masked).
+    valid: usize,
+}
+
+/// `Σ (pred − target)²` over the first `valid` rows; `grad` = `2 (pred − target) · norm`
+/// there and 0 on the masked rows below them.
+fn masked_squared_error(
+    pred: &Matrix<f32>,
+    target: &Matrix<f32>,
+    valid: usize,
+    norm: f32,
+    grad: &mut Matrix<f32>,
+) -> f64 {
+    grad.reshape(pred.rows(), pred.cols());
+    grad.as_mut_slice().fill(0.0);
+    let mut squares = 0.0;
+    for r in 0..valid {
+        for ((g, &p), &t) in grad
+            .row_mut(r)
+            .iter_mut()
+            .zip(pred.row(r))
+            .zip(target.row(r))
+        {
+            let e = p - t;
+            squares += f64::from(e * e);
+            *g = 2.0 * e * norm;
+        }
+    }
+    squares
+}
+
+/// The seeded split of a dataset's trajectories into held-out and trained ones (the
+/// prediction metrics' holdout).
+fn split_trajectories(
+    dataset: &Dataset,
+    holdout_fraction: f64,
+    seed: u64,
+) -> (Vec<usize>, Vec<usize>) {
+    let mut split_rng = stream(seed, Stream::Eval);
+    let mut order: Vec<usize> = (0..dataset.n_trajectories()).collect();
+    order.shuffle(&mut split_rng);
+    let n_hold = ((dataset.n_trajectories() as f64 * holdout_fraction).round() as usize)
+        .min(dataset.n_trajectories().saturating_sub(1));
+    let trained = order.split_off(n_hold);
+    (order, trained)
+}
+
+/// The steps a run of `config` on `dataset` with master seed `seed` takes:
+/// `schedule.steps`, or with [`TransitionSampling::PairEpochs`] as many as finish the
+/// epoch in which they are passed.
+pub fn planned_steps(dataset: &Dataset, config: &DynamicsConfig, seed: u64) -> usize {
+    match config.sampling {
+        TransitionSampling::Uniform => config.schedule.steps,
+        TransitionSampling::PairEpochs => {
+            let (_, trained) = split_trajectories(dataset, config.holdout_fraction, seed);
+            PairCounts::new(dataset, &trained).total_steps(config.schedule.steps, config.batch_size)
+        }
+    }
+}
+
+/// The transitions of [`TransitionSampling::PairEpochs`]: every transition row of the
+/// trained trajectories with the number of pairs (s_i, s_j), i < j, it starts, n − 1 − i
+/// for the i-th of a trajectory of n states.
+struct PairCounts {
+    rows: Vec<usize>,
+    counts: Vec<u64>,
+    /// Σ counts: the pairs of an epoch.
+    total: u64,
+}
+
+impl PairCounts {
+    fn new(dataset: &Dataset, trajectories: &[usize]) -> Self {
+        let (mut rows, mut counts) = (Vec::new(), Vec::new());
+        for &k in trajectories {
+            let r = dataset.rows(k);
+            for row in r.start..r.end - 1 {
+                rows.push(row);
+                counts.push((r.end - 1 - row) as u64);
+            }
+        }
+        let total = counts.iter().sum();
+        PairCounts {
+            rows,
+            counts,
+            total,
+        }
+    }
+
+    /// Steps of one epoch of batches of `batch` pairs (the last one may be short).
+    fn steps_per_epoch(&self, batch: usize) -> usize {
+        usize::try_from(self.total.div_ceil(batch as u64)).unwrap_or(usize::MAX)
+    }
+
+    /// The authors' stop: whole epochs, until the step count exceeds `steps`.
+    fn total_steps(&self, steps: usize, batch: usize) -> usize {
+        let per_epoch = self.steps_per_epoch(batch).max(1);
+        per_epoch.saturating_mul(steps / per_epoch + 1)
+    }
+
+    /// Epoch `index`, from its first pair.
+    fn epoch(&self, seed: u64, index: u64) -> PairEpoch {
+        PairEpoch::new(
+            &self.counts,
+            self.total,
+            index,
+            epoch_stream(seed, Stream::Buffer, index),
+        )
+    }
+
+    /// The epoch a run resuming after `step` steps is in, with the pairs of its steps
+    /// before `step` drawn again (an epoch's draws depend on nothing but its index).
+    fn epoch_at(&self, seed: u64, step: usize, batch: usize) -> PairEpoch {
+        let per_epoch = self.steps_per_epoch(batch).max(1);
+        let mut e = self.epoch(seed, (step / per_epoch) as u64);
+        for _ in 0..(step % per_epoch) * batch {
+            e.draw();
+        }
+        e
+    }
+}
+
+/// One epoch of pair draws: transitions drawn without replacement from the multiset in
+/// which transition t appears `counts[t]` times, which is a uniformly random order of the
+/// epoch's pairs. A Fenwick tree over the counts left makes each draw O(log n) with exact
+/// integer sums.
+struct PairEpoch {
+    index: u64,
+    /// Fenwick tree (1-based) over the counts left.
+    tree: Vec<u64>,
+    remaining: u64,
+    rng: Rng,
+}
+
+impl PairEpoch {
+    fn new(counts: &[u64], total: u64, index: u64, rng: Rng) -> Self {
+        let n = counts.len();
+        let mut tree = vec![0u64; n + 1];
+        for i in 1..=n {
+            tree[i] += counts[i - 1];
+            let parent = i + (i & i.wrapping_neg());
+            if parent <= n {
+                tree[parent] += tree[i];
+            }
+        }
+        PairEpoch {
+            index,
+            tree,
+            remaining: total,
+            rng,
+        }
+    }
+
+    /// The index of the next transition, or `None` once the epoch is over.
+    fn draw(&mut self) -> Option<usize> {
+        if self.remaining == 0 {
+            return None;
+        }
+        let n = self.tree.len() - 1;
+        let mut rest = self.rng.random_range(0..self.remaining);
+        // The leaf whose prefix sum first exceeds `rest`.
+        let mut pos = 0;
+        let mut step = 1usize << (usize::BITS - 1 - n.leading_zeros());
+        while step > 0 {
+            if pos + step <= n && self.tree[pos + step] <= rest {
+                pos += step;
+                rest -= self.tree[pos];
+            }
+            step >>= 1;
+        }
+        let mut i = pos + 1;
+        while i <= n {
+            self.tree[i] -= 1;
+            i += i & i.wrapping_neg();
+        }
+        self.remaining -= 1;
+        Some(pos)
+    }
+
+    /// Fill `batch` with the dataset rows of the next transitions; how many there were
+    /// (fewer than `batch.len()` at the epoch's end).
+    fn fill(&mut self, rows: &[usize], batch: &mut [usize]) -> usize {
+        let mut n = 0;
+        while n < batch.len() {
+            match self.draw() {
+                Some(t) => batch[n] = rows[t],
+                None => break,
+            }
+            n += 1;
+        }
+        n
+    }
 }
 
 /// Train ρ on `dataset` with the frozen `embedding`, into `run`.
@@ -720,21 +1025,22 @@ pub fn train(
     let codes = embedding.encode(dataset.observations())?;
     let d = codes.cols();
 
-    // Split trajectories: a seeded holdout for the prediction metrics.
-    let mut split_rng = stream(seed, Stream::Eval);
-    let mut order: Vec<usize> = (0..dataset.n_trajectories()).collect();
-    order.shuffle(&mut split_rng);
-    let n_hold = ((dataset.n_trajectories() as f64 * config.holdout_fraction).round() as usize)
-        .min(dataset.n_trajectories().saturating_sub(1));
-    let (held, trained) = order.split_at(n_hold);
-    let train_rows = transitions(dataset, trained);
-    let held_rows = transitions(dataset, held);
+    let (held, trained) = split_trajectories(dataset, config.holdout_fraction, seed);
+    let train_rows = transitions(dataset, &trained);
+    let held_rows = transitions(dataset, &held);
     if train_rows.is_empty() {
         return Err(MadError::input(
             "the dataset",
             "has no transitions to train on",
         ));
     }
+    let pairs = match config.sampling {
+        TransitionSampling::Uniform => None,
+        TransitionSampling::PairEpochs => Some(PairCounts::new(dataset, &trained)),
+    };
+    let total_steps = pairs.as_ref().map_or(schedule.steps, |p| {
+        p.total_steps(schedule.steps, config.batch_size)
+    });
 
     let spec = DynamicsSpec {
         env_id: dataset.meta.env_id.clone(),
@@ -773,38 +1079,66 @@ pub fn train(
             pred: Matrix::default(),
             grad: Matrix::zeros(0, 0),
             scale: b.len() as f32 / config.batch_size as f32,
+            valid: b.len(),
         })
         .collect();
     let residual = config.output == DynamicsOutput::Residual;
     let (mut interval_loss, mut interval_steps) = (0.0, 0usize);
     let (mut last_loss, mut one_step, mut h_step) = (f64::NAN, None, None);
     let mut batch_rows = vec![0usize; config.batch_size];
+    let mut epoch = pairs
+        .as_ref()
+        .map(|p| p.epoch_at(seed, start, config.batch_size));
+    let sum = config.reduction == Reduction::Sum;
 
-    for step in start..schedule.steps {
-        // Sample transitions uniformly.
-        for r in batch_rows.iter_mut() {
-            *r = train_rows[rng.random_range(0..train_rows.len())];
-        }
+    for step in start..total_steps {
+        // Sample transitions: uniformly, or the next ones of the epoch over every pair.
+        let valid = match (&pairs, &mut epoch) {
+            (Some(p), Some(e)) => {
+                if e.remaining == 0 {
+                    *e = p.epoch(seed, e.index + 1);
+                }
+                e.fill(&p.rows, &mut batch_rows)
+            }
+            _ => {
+                for r in batch_rows.iter_mut() {
+                    *r = train_rows[rng.random_range(0..train_rows.len())];
+                }
+                config.batch_size
+            }
+        };
         for (wk, block) in workers.iter_mut().zip(&blocks) {
+            wk.valid = valid.saturating_sub(block.start).min(block.len());
             for (j, b) in block.clone().enumerate() {
-                let row = batch_rows[b];
+                // An epoch's short last batch repeats its first row in the unused slots,
+                // whose errors are masked out of the loss.
+                let row = batch_rows[if b < valid { b } else { 0 }];
                 wk.z.row_mut(j).copy_from_slice(codes.row(row));
                 wk.target.row_mut(j).copy_from_slice(codes.row(row + 1));
                 write_action_input(dataset.actions(), row, wk.a.row_mut(j));
             }
         }
 
-        // Learn: MSE(ρ(z, a), z′), gradients summed over workers, one AdamW step.
+        // Learn: the squared error of ρ(z, a) against z′ (mean or sum over the batch),
+        // gradients summed over workers, one AdamW step. Each worker returns its share of
+        // the batch's mean squared error, the logged loss whatever the reduction.
+        let norm = if sum { 1.0 } else { 1.0 / (valid * d) as f32 };
         let losses = rho.gradients(&mut workers, |net, wk| {
             wk.pred.copy_from(net.forward(&wk.z, &wk.a));
             if residual {
                 add_residual(&mut wk.pred, &wk.z);
             }
-            let l = mse(&wk.pred, &wk.target, &mut wk.grad);
-            let scale = wk.scale;
-            wk.grad.as_mut_slice().iter_mut().for_each(|g| *g *= scale);
+            if !sum && wk.valid == wk.z.rows() && valid == config.batch_size {
+                // The mean over a full batch: the paper preset's arithmetic, unchanged.
+                let l = mse(&wk.pred, &wk.target, &mut wk.grad);
+                let scale = wk.scale;
+                wk.grad.as_mut_slice().iter_mut().for_each(|g| *g *= scale);
+                net.backward(&wk.grad, InputGrad::Skip);
+                return f64::from(l) * f64::from(scale);
+            }
+            let squares = masked_squared_error(&wk.pred, &wk.target, wk.valid, norm, &mut wk.grad);
             net.backward(&wk.grad, InputGrad::Skip);
-            f64::from(l) * f64::from(scale)
+            squares / (valid * d) as f64
         });
         optimizer.step(&mut rho.master);
         interval_loss += losses.iter().sum::<f64>();
@@ -833,7 +1167,7 @@ pub fn train(
         }
         // A stop waits for the next log step, where the interval's sums are empty, so
         // the resumed run logs the rows an uninterrupted one would.
-        let stopping = schedule.log_due(done) && run.stopping(done, schedule.steps);
+        let stopping = schedule.log_due(done) && run.stopping(done, total_steps);
         if schedule.checkpoint_due(done) || stopping {
             metrics.save()?;
             let state = LoopState {
@@ -862,6 +1196,7 @@ pub fn train(
         one_step_mse: one_step,
         h_step_mse: h_step,
         resumed_from: start,
+        steps: total_steps,
     })
 }
 
@@ -932,4 +1267,52 @@ fn held_out_errors(
         z = predict(&z, &rows_h);
     }
     (Some(one), Some(mse_rows(&z, &starts, horizon)))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn an_epoch_draws_every_pair_once() {
+        // Three trajectories of 4, 2 and 6 states: transition i of n states starts
+        // n − 1 − i pairs.
+        let counts: Vec<u64> = vec![3, 2, 1, 1, 5, 4, 3, 2, 1];
+        let total: u64 = counts.iter().sum();
+        let mut drawn = vec![0u64; counts.len()];
+        let mut epoch = PairEpoch::new(&counts, total, 0, epoch_stream(5, Stream::Buffer, 0));
+        while let Some(t) = epoch.draw() {
+            drawn[t] += 1;
+        }
+        assert_eq!(drawn, counts);
+        assert_eq!(epoch.draw(), None);
+        // Another epoch is another order of the same pairs.
+        let order = |index| {
+            let mut e = PairEpoch::new(
+                &counts,
+                total,
+                index,
+                epoch_stream(5, Stream::Buffer, index),
+            );
+            std::iter::from_fn(|| e.draw()).collect::<Vec<_>>()
+        };
+        assert_eq!(order(1), order(1));
+        assert_ne!(order(0), order(1));
+    }
+
+    #[test]
+    fn pair_epochs_end_with_the_epoch_that_passes_the_step_budget() {
+        let counts = PairCounts {
+            rows: vec![0; 3],
+            counts: vec![300, 200, 100],
+            total: 600,
+        };
+        // 600 pairs in batches of 128: 5 steps an epoch, the last of 88 pairs.
+        assert_eq!(counts.steps_per_epoch(128), 5);
+        // The authors stop at an epoch's start once more than the budget has passed.
+        assert_eq!(counts.total_steps(4, 128), 5);
+        assert_eq!(counts.total_steps(5, 128), 10);
+        assert_eq!(counts.total_steps(9, 128), 10);
+        assert_eq!(counts.total_steps(10_000, 128), 10_005);
+    }
 }

@@ -41,6 +41,19 @@ pub fn stream(seed: u64, stream: Stream) -> Rng {
     rng
 }
 
+/// Words of a stream set aside for each epoch of [`epoch_stream`]: 2⁴⁰ (8 TiB of random
+/// bytes), so 2²⁸ epochs fit in one ChaCha stream.
+const EPOCH_WORDS_LOG2: u32 = 40;
+
+/// The RNG of epoch `epoch` of `stream` under master seed `seed`: the stream started at
+/// word 2⁴⁰·epoch, so an epoch's draws are the same whether a run reaches it directly or
+/// resumes in it, and no epoch's draws overlap another's.
+pub fn epoch_stream(seed: u64, stream_id: Stream, epoch: u64) -> Rng {
+    let mut rng = stream(seed, stream_id);
+    rng.set_word_pos(u128::from(epoch) << EPOCH_WORDS_LOG2);
+    rng
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -55,5 +68,14 @@ mod tests {
         assert_eq!(a, b);
         assert_ne!(a, c);
         assert_ne!(a, d);
+    }
+
+    #[test]
+    fn epoch_streams_are_reproducible_and_distinct() {
+        let e0: u64 = epoch_stream(7, Stream::Buffer, 0).random();
+        let e1: u64 = epoch_stream(7, Stream::Buffer, 1).random();
+        assert_eq!(e0, stream(7, Stream::Buffer).random::<u64>());
+        assert_eq!(e1, epoch_stream(7, Stream::Buffer, 1).random::<u64>());
+        assert_ne!(e0, e1);
     }
 }

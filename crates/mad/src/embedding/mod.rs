@@ -103,6 +103,11 @@ pub enum Preset {
     /// pairs: the same figures on the grid maps, and 100 000 steps in less time than the
     /// paper preset, whose first layer reads 2 inputs where this one reads 128).
     Best,
+    /// The authors' code (`Problem_formulation/Models.py`, `train_repr.py`): the paper's
+    /// sizes, pairs, sampler and steps, with no bias in any layer (so φ(0) = 0),
+    /// Kaiming-normal SELU weights and a linear gain on the output layer, raw input,
+    /// AdamW without weight decay and with amsgrad, and the loss summed over the batch.
+    Authors,
 }
 
 impl EmbeddingConfig {
@@ -141,6 +146,18 @@ impl EmbeddingConfig {
         };
         match preset {
             Preset::Paper => paper,
+            Preset::Authors => EmbeddingConfig {
+                bias: false,
+                init: Init::KaimingSeluLinearOutput,
+                input_normalization: InputNormalization::None,
+                optimizer: AdamConfig {
+                    weight_decay: 0.0,
+                    amsgrad: true,
+                    ..paper.optimizer
+                },
+                reduction: Reduction::Sum,
+                ..paper
+            },
             Preset::Best => EmbeddingConfig {
                 objective: Objective::Qrl(objective::qrl::QrlConfig::default()),
                 batch_size: 256,
