@@ -26,6 +26,18 @@
 //! The authors' code never reset its running sum between sequences, so only the first
 //! sampled sequence's score was right; this is the paper's algorithm (`docs/deviations.md`).
 //!
+//! **The authors' planner as their code computes it** ([`Selection::AuthorsCode`], preset
+//! [`PlannerConfig::authors_code`]): every first action a moves the start to
+//! z₁ = z + f(z, a) (ρ's residual step, as their `encode_next_state`); then the H actions of
+//! one continuation, a uniformly drawn multiset of actions in the order of the action
+//! list (`random.sample(combinations_with_replacement(actions, H), N)`, of which only the
+//! first counts, because one running sum, never reset, makes every later sequence score
+//! above the first), are fed through ρ's *network output* alone: w₁ = f(z₁, c₁),
+//! w_{k+1} = f(w_k, c_{k+1}) (their `encode_action`, the predicted step, not the next
+//! latent). A first action scores d̂(z₁, g) + Σ_k d̂(w_k, g), and is drawn with probability
+//! ∝ exp(−score / T). In effect this is one-step greedy on d̂ plus a term in the size of
+//! the predicted steps. It is here to measure what their reported numbers came from.
+//!
 //! **Prefix sharing.** Sequences that begin with the same actions reach the same latent
 //! states, so each horizon step runs ρ once per distinct prefix rather than once per
 //! sequence (all distinct prefixes of a step in one batch), and the action-independent
@@ -65,6 +77,62 @@ pub enum Selection {
         /// Temperature T > 0.
         temperature: f64,
     },
+    /// The authors' planner as their code computes it (see the module docs): every first
+    /// action, one shared continuation of `horizon` actions fed through ρ's raw output, a
+    /// softmin over first actions. `n_sequences` does not change the outcome (only the
+    /// first sampled continuation counts).
+    AuthorsCode {
+        /// Temperature T > 0.
+        temperature: f64,
+    },
+}
+
+/// The named planners: the paper's Algorithm 1, the authors' planner as they meant it,
+/// and as their code computes it, each with its settings for an env.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PlannerPreset {
+    /// Algorithm 1 as written: [`PlannerConfig::default`].
+    Paper,
+    /// The authors' planner with each sequence scored on its own:
+    /// [`PlannerConfig::authors`].
+    Authors,
+    /// The authors' planner as their code computes it: [`PlannerConfig::authors_code`].
+    AuthorsCode,
+}
+
+impl PlannerPreset {
+    /// Every preset, by its command-line name.
+    pub const ALL: [(&'static str, PlannerPreset); 3] = [
+        ("paper", PlannerPreset::Paper),
+        ("authors", PlannerPreset::Authors),
+        ("authors-code", PlannerPreset::AuthorsCode),
+    ];
+
+    /// The preset named `name` (`paper`, `authors` or `authors-code`).
+    pub fn from_name(name: &str) -> Result<PlannerPreset> {
+        Self::ALL
+            .iter()
+            .find(|(n, _)| *n == name)
+            .map(|&(_, p)| p)
+            .ok_or_else(|| {
+                MadError::setting(
+                    "planner",
+                    format!(
+                        "unknown planner {name:?}; use paper (Algorithm 1), authors (their planner, each sequence scored on its own) or authors-code (their planner as their code computes it)"
+                    ),
+                )
+            })
+    }
+
+    /// The settings for `env_id`.
+    pub fn config(self, env_id: &str) -> PlannerConfig {
+        match self {
+            PlannerPreset::Paper => PlannerConfig::default(),
+            PlannerPreset::Authors => PlannerConfig::authors(env_id),
+            PlannerPreset::AuthorsCode => PlannerConfig::authors_code(env_id),
+        }
+    }
 }
 
 /// Plan-Dist's settings (defaults: the paper's N = 20, H = 5, argmin, with replacement).
@@ -122,6 +190,20 @@ impl PlannerConfig {
         }
     }
 
+    /// The authors' planner as their code computes it ([`Selection::AuthorsCode`]), with
+    /// the settings of [`PlannerConfig::authors`] for `env_id` (their `max_n_rand_traj`,
+    /// `max_horizon` and temperature).
+    pub fn authors_code(env_id: &str) -> PlannerConfig {
+        let authors = PlannerConfig::authors(env_id);
+        let Selection::FirstActionSoftmin { temperature } = authors.selection else {
+            unreachable!("the authors' preset selects by first action")
+        };
+        PlannerConfig {
+            selection: Selection::AuthorsCode { temperature },
+            ..authors
+        }
+    }
+
     /// Check the settings for `n_actions` actions.
     pub fn validate(&self, n_actions: usize) -> Result<()> {
         if self.n_sequences == 0 {
@@ -141,12 +223,13 @@ impl PlannerConfig {
         }
         // Every sequence scored, times the wider of the horizon and the action count (the
         // buffers' sizes), must be countable.
-        let rows = match self.n_continuations() {
-            None => Some(self.n_sequences),
-            Some(c) => n_actions.checked_mul(c),
+        let rows = match (self.selection, self.n_continuations()) {
+            (Selection::AuthorsCode { .. }, _) => Some(n_actions),
+            (_, None) => Some(self.n_sequences),
+            (_, Some(c)) => n_actions.checked_mul(c),
         };
         if rows
-            .and_then(|r| r.checked_mul(self.horizon.max(n_actions)))
+            .and_then(|r| r.checked_mul(self.horizon.saturating_add(1).max(n_actions)))
             .is_none()
         {
             return Err(MadError::setting(
@@ -161,7 +244,9 @@ impl PlannerConfig {
             |steps: usize| (n_actions as f64).powi(i32::try_from(steps).unwrap_or(i32::MAX));
         match self.selection {
             Selection::Argmin => {}
-            Selection::Softmin { temperature } | Selection::FirstActionSoftmin { temperature } => {
+            Selection::Softmin { temperature }
+            | Selection::FirstActionSoftmin { temperature }
+            | Selection::AuthorsCode { temperature } => {
                 if !(temperature.is_finite() && temperature > 0.0) {
                     return Err(MadError::setting(
                         "planner.selection.temperature",
@@ -172,6 +257,12 @@ impl PlannerConfig {
         }
         if !self.without_replacement {
             return Ok(());
+        }
+        if let Selection::AuthorsCode { .. } = self.selection {
+            return Err(MadError::setting(
+                "planner.without_replacement",
+                "has no effect with authors_code: only the first sampled continuation counts; leave it off",
+            ));
         }
         if let Selection::FirstActionSoftmin { .. } = self.selection {
             // With H = 1 the one (empty) continuation is trivially distinct.
@@ -203,7 +294,7 @@ impl PlannerConfig {
         match self.selection {
             Selection::FirstActionSoftmin { .. } if self.horizon == 1 => Some(1),
             Selection::FirstActionSoftmin { .. } => Some(self.n_sequences),
-            Selection::Argmin | Selection::Softmin { .. } => None,
+            Selection::Argmin | Selection::Softmin { .. } | Selection::AuthorsCode { .. } => None,
         }
     }
 }
@@ -251,15 +342,18 @@ impl PlanDist {
     pub fn new(config: PlannerConfig, n_actions: usize) -> Result<Self> {
         config.validate(n_actions)?;
         let h = config.horizon;
-        // Algorithm 1 deduplicates its N sequences; the authors' planner its C continuations.
-        let (n_rows, deduplicated, continuations) = match config.n_continuations() {
-            None => (config.n_sequences, config.n_sequences, 0),
-            Some(c) => (n_actions * c, c, c * (h - 1)),
-        };
+        // Algorithm 1 deduplicates its N sequences; the authors' planner its C continuations;
+        // their code's planner scores one sequence per first action, of H + 1 actions.
+        let (n_rows, len, deduplicated, continuations) =
+            match (config.selection, config.n_continuations()) {
+                (Selection::AuthorsCode { .. }, _) => (n_actions, h + 1, 0, h),
+                (_, None) => (config.n_sequences, h, config.n_sequences, 0),
+                (_, Some(c)) => (n_actions * c, h, c, c * (h - 1)),
+            };
         Ok(PlanDist {
             config,
             n_actions,
-            sequences: vec![0; n_rows * h],
+            sequences: vec![0; n_rows * len],
             continuations: vec![0; continuations],
             prefix_rows: vec![usize::MAX; deduplicated * n_actions],
             tree_parents: Vec::new(),
@@ -349,7 +443,51 @@ impl PlanDist {
                 let action = softmin(&self.action_cost, temperature, &mut self.weights, rng);
                 Ok((action, self.action_cost[action]))
             }
+            Selection::AuthorsCode { temperature } => {
+                self.unroll_authors_code(embedding, dynamics, rng);
+                let action = softmin(&self.action_cost, temperature, &mut self.weights, rng);
+                Ok((action, self.action_cost[action]))
+            }
         }
+    }
+
+    /// The scores of the authors' code (see the module docs): each first action's next
+    /// latent, then one continuation of H actions through ρ's raw output, all first
+    /// actions in one batch per depth.
+    fn unroll_authors_code(
+        &mut self,
+        embedding: &Embedding,
+        dynamics: &mut LatentDynamics,
+        rng: &mut Rng,
+    ) {
+        let (h, a) = (self.config.horizon, self.n_actions);
+        sample_multiset(&mut self.continuations, a, rng);
+        for first in 0..a {
+            let s = first * (h + 1);
+            self.sequences[s] = first;
+            self.sequences[s + 1..s + h + 1].copy_from_slice(&self.continuations);
+        }
+        // z₁ = z + f(z, a) for every first action a; their sum starts at d̂(z₁, g).
+        self.parents.clear();
+        self.parents.resize(a, 0);
+        self.parent_actions.clear();
+        self.parent_actions.extend(0..a);
+        self.step_and_score(embedding, dynamics);
+        self.cost.copy_from_slice(&self.row_cost);
+        // w_{k+1} = f(w_k, c_{k+1}): row r continues row r of the previous depth.
+        self.parents.clear();
+        self.parents.extend(0..a);
+        for k in 0..h {
+            self.parent_actions.clear();
+            self.parent_actions.resize(a, self.continuations[k]);
+            let raw = dynamics.raw_step_tree(&self.z, &self.parents, &self.parent_actions);
+            self.z_next.copy_from(raw);
+            std::mem::swap(&mut self.z, &mut self.z_next);
+            for r in 0..a {
+                self.cost[r] += self.goal_distance(embedding, self.z.row(r));
+            }
+        }
+        self.action_cost.copy_from_slice(&self.cost);
     }
 
     /// Algorithm 1's scores: N sampled sequences, unrolled with prefix sharing, from the
@@ -495,6 +633,26 @@ impl PlanDist {
     /// `a * C + c`; C = N, or 1 when H = 1).
     pub fn sequences(&self) -> &[usize] {
         &self.sequences
+    }
+}
+
+/// Draw one multiset of `out.len()` actions from `0..n_actions`, uniformly among all such
+/// multisets, into `out` in non-decreasing order: one element of
+/// `combinations_with_replacement(range(n_actions), len)`, as `random.sample` draws it.
+/// By stars and bars, a multiset of H among A is an H-subset {s₁ < … < s_H} of
+/// 0..A + H − 1 (element i is s_i − i), and the subset is drawn by Floyd's algorithm.
+fn sample_multiset(out: &mut [usize], n_actions: usize, rng: &mut Rng) {
+    let h = out.len();
+    let m = n_actions + h - 1;
+    let mut chosen = std::collections::BTreeSet::new();
+    for j in m - h..m {
+        let t = rng.random_range(0..=j);
+        if !chosen.insert(t) {
+            chosen.insert(j);
+        }
+    }
+    for (i, (o, s)) in out.iter_mut().zip(chosen).enumerate() {
+        *o = s - i;
     }
 }
 

@@ -449,6 +449,95 @@ fn the_authors_presets_follow_their_code_per_env() {
 }
 
 #[test]
+fn the_authors_code_planner_scores_one_continuation_through_the_raw_network_output() {
+    let (_, data, mut emb, mut rho) = trained("authors-code", DynamicsOutput::Residual);
+    let config = PlannerConfig::authors_code("GridWorld-v0");
+    assert_eq!(
+        config.selection,
+        Selection::AuthorsCode { temperature: 0.8 }
+    );
+    let h = config.horizon;
+    let (obs, goal) = (data.observation(5).to_vec(), data.observation(300).to_vec());
+    let mut planner = PlanDist::new(config, 4).unwrap();
+    planner.set_goals(&mut emb, &goal).unwrap();
+    let (action, score) = planner
+        .decide(&mut emb, &mut rho, &obs, &mut Rng::seed_from_u64(7))
+        .unwrap();
+    let seqs = planner.sequences().to_vec();
+    assert_eq!(seqs.len(), 4 * (h + 1));
+    let continuation = seqs[1..h + 1].to_vec();
+    assert!(
+        continuation.windows(2).all(|w| w[0] <= w[1]),
+        "{continuation:?} is a sorted multiset"
+    );
+    let zg = emb.encode(&goal).unwrap();
+    let z0 = emb.encode(&obs).unwrap();
+    for a in 0..4 {
+        assert_eq!(seqs[a * (h + 1)], a);
+        assert_eq!(seqs[a * (h + 1) + 1..(a + 1) * (h + 1)], continuation[..]);
+        // Their sum: d̂ after the first action's residual step, then d̂ of each raw output
+        // fed back as the latent.
+        let mut z = rho.step(&z0, &[a]).clone();
+        let mut want = emb.distance(z.row(0), zg.row(0));
+        for &c in &continuation {
+            z = rho.raw_step_tree(&z, &[0], &[c]).clone();
+            want += emb.distance(z.row(0), zg.row(0));
+        }
+        let got = planner.action_scores()[a];
+        assert!(
+            (want - got).abs() <= 1e-3 * want.abs().max(1.0),
+            "action {a}: {want} vs {got}"
+        );
+        // Not Algorithm 1's proper unroll of the same actions.
+        let proper = unrolled_score(
+            &mut emb,
+            &mut rho,
+            &obs,
+            &goal,
+            &seqs[a * (h + 1)..(a + 1) * (h + 1)],
+        );
+        assert!(
+            (proper - got).abs() > 1e-3,
+            "action {a}: the raw chain equals the unroll"
+        );
+    }
+    assert_eq!(score, planner.action_scores()[action]);
+    // Continuations are uniform over the multisets of H actions: with 3 actions and H = 2,
+    // six multisets, each about 1/6 of 6000 draws.
+    let two = PlannerConfig {
+        horizon: 2,
+        ..config
+    };
+    let mut planner = PlanDist::new(two, 3).unwrap();
+    let mut rng = Rng::seed_from_u64(11);
+    let mut counts = std::collections::HashMap::new();
+    planner.set_goals(&mut emb, &goal).unwrap();
+    for _ in 0..6000 {
+        // (ρ knows 4 actions; this planner samples among the first 3.)
+        planner.decide(&mut emb, &mut rho, &obs, &mut rng).unwrap();
+        let c = planner.sequences()[1..3].to_vec();
+        *counts.entry(c).or_insert(0usize) += 1;
+    }
+    assert_eq!(counts.len(), 6, "{counts:?}");
+    for (c, n) in &counts {
+        assert!(
+            (850..1150).contains(n),
+            "multiset {c:?} drawn {n} times of 6000"
+        );
+    }
+    // Without replacement means nothing to it, and is refused by name.
+    let err = PlanDist::new(
+        PlannerConfig {
+            without_replacement: true,
+            ..config
+        },
+        4,
+    )
+    .unwrap_err();
+    assert!(err.to_string().contains("without_replacement"), "{err}");
+}
+
+#[test]
 fn first_action_softmin_scores_every_first_action_by_its_best_continuation() {
     let (_, data, mut emb, mut rho) = trained("first-action", DynamicsOutput::Residual);
 
@@ -663,6 +752,71 @@ fn a_resumed_dynamics_run_ends_with_identical_weights() {
     let run = RunDir::open(&resumed, Existing::Resume).unwrap();
     let s = train_dynamics(&data, &mut emb, &config, 3, run, |_, _| {}).unwrap();
     assert_eq!(s.resumed_from, 200);
+    assert_eq!(
+        std::fs::read(straight.join("weights.safetensors")).unwrap(),
+        std::fs::read(resumed.join("weights.safetensors")).unwrap()
+    );
+    assert_eq!(
+        std::fs::read_to_string(straight.join("metrics.csv")).unwrap(),
+        std::fs::read_to_string(resumed.join("metrics.csv")).unwrap()
+    );
+}
+
+#[test]
+fn the_authors_dynamics_recipe_trains_whole_epochs_of_pairs_and_resumes_mid_epoch() {
+    let (_, data, mut emb, _) = trained("dyn-authors", DynamicsOutput::Residual);
+    let authors = DynamicsConfig::preset(DynamicsPreset::Authors);
+    // Every pair (s_i, s_j), i < j: n(n − 1)/2 per trajectory of n states.
+    let pairs: usize = data
+        .trajectories()
+        .map(|t| (t.len() + 1) * t.len() / 2)
+        .sum();
+    let per_epoch = pairs.div_ceil(authors.batch_size);
+    let config = DynamicsConfig {
+        schedule: Schedule {
+            // More than one epoch's steps: the run finishes the second epoch.
+            steps: per_epoch + 1,
+            log_every: 50,
+            checkpoint_every: Some(100),
+            threads: 2,
+        },
+        ..authors
+    };
+    assert_eq!(
+        mad::dynamics::planned_steps(&data, &config, 3),
+        2 * per_epoch
+    );
+    let straight = tmp("dyn-authors-straight");
+    let run = RunDir::fresh(&straight).unwrap();
+    let s = train_dynamics(&data, &mut emb, &config, 3, run, |_, _| {}).unwrap();
+    assert_eq!(s.steps, 2 * per_epoch);
+    assert!(
+        s.final_loss.is_finite() && s.final_loss > 0.0,
+        "{}",
+        s.final_loss
+    );
+    // The network is the authors': linear branch ends as wide as φ, a 128-wide head.
+    let net = &s.model.spec.network;
+    assert_eq!(net.left.sizes, vec![64, 128, 128, 64]);
+    assert_eq!(net.head.sizes, vec![128, 128, 64]);
+    assert_eq!(net.left.output_activation, mad::nn::Activation::Identity);
+
+    // Killed mid-epoch (the last checkpoint is inside the first epoch), then resumed.
+    let kill_at = 150;
+    assert!(per_epoch > kill_at, "{per_epoch} steps an epoch");
+    let resumed = tmp("dyn-authors-resumed");
+    let killed = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        let run = RunDir::fresh(&resumed).unwrap();
+        train_dynamics(&data, &mut emb.clone(), &config, 3, run, |step, _| {
+            if step == kill_at {
+                panic!("killed");
+            }
+        })
+    }));
+    assert!(killed.is_err());
+    let run = RunDir::open(&resumed, Existing::Resume).unwrap();
+    let r = train_dynamics(&data, &mut emb, &config, 3, run, |_, _| {}).unwrap();
+    assert_eq!(r.resumed_from, kill_at - 50);
     assert_eq!(
         std::fs::read(straight.join("weights.safetensors")).unwrap(),
         std::fs::read(resumed.join("weights.safetensors")).unwrap()

@@ -139,6 +139,8 @@ pub enum Planner {
     Paper,
     /// The authors' planner with the env's preset.
     Authors,
+    /// The authors' planner as their code computes it, with the env's preset.
+    AuthorsCode,
 }
 
 /// A policy to evaluate; directories are runs' outputs.
@@ -463,6 +465,7 @@ fn load_policy(
             let config = match planner {
                 Planner::Paper => PlannerConfig::default(),
                 Planner::Authors => PlannerConfig::authors(&env_id.name()),
+                Planner::AuthorsCode => PlannerConfig::authors_code(&env_id.name()),
             };
             (Box::new(PlanDistPolicy::new(config, phi, rho)?), bins)
         }
