@@ -154,14 +154,16 @@ def _merge(base: dict, overrides: Mapping[str, Any], path: str = "") -> dict:
 
 
 def embedding_config(preset: str = "paper", **overrides) -> dict:
-    """The settings of an embedding preset (``"paper"``, ``"quick"`` or ``"best"``: QRL's
-    objective on random Fourier features, see the README) with nested
+    """The settings of an embedding preset (``"paper"``, ``"quick"``, ``"best"``: QRL's
+    objective on random Fourier features, see the README, or ``"authors"``: the authors'
+    code's bias-free network and optimizer) with nested
     overrides, e.g. ``embedding_config("quick", schedule={"steps": 500})``."""
     return _merge(json.loads(_mad.embedding_preset(preset)), overrides)
 
 
 def dynamics_config(preset: str = "paper", **overrides) -> dict:
-    """The settings of a dynamics preset (``"paper"`` or ``"quick"``) with nested overrides."""
+    """The settings of a dynamics preset (``"paper"``, ``"quick"`` or ``"authors"``: the
+    authors' code's network, loss and sampling) with nested overrides."""
     return _merge(json.loads(_mad.dynamics_preset(preset)), overrides)
 
 
@@ -169,7 +171,8 @@ def train_embedding(dataset: Dataset, out, preset: str = "paper", seed: int = 0,
                     resume: bool = False, overwrite: bool = False, **overrides) -> Embedding:
     """Train φ on ``dataset`` into the run directory ``out`` (as ``mad embed train``).
 
-    ``preset`` is ``"paper"`` (the paper's 100 000 steps), ``"quick"`` or ``"best"``; keyword
+    ``preset`` is ``"paper"`` (the paper's 100 000 steps), ``"quick"``, ``"best"`` or
+    ``"authors"``; keyword
     arguments override settings (``schedule={"steps": 2000}``). ``out`` must be new unless
     ``resume`` (continue its checkpoint) or ``overwrite``."""
     config = embedding_config(preset, **overrides)

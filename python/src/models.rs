@@ -249,6 +249,7 @@ fn planner_config(
     let mut config = match planner {
         "paper" => PlannerConfig::default(),
         "authors" => PlannerConfig::authors(env_id),
+        "authors-code" => PlannerConfig::authors_code(env_id),
         "softmin" => PlannerConfig {
             selection: Selection::Softmin {
                 temperature: temperature.unwrap_or(1.0),
@@ -257,7 +258,7 @@ fn planner_config(
         },
         other => {
             return Err(value_err(format!(
-                "unknown planner {other:?}; use \"paper\" (Algorithm 1), \"authors\" (their code's softmin over first actions) or \"softmin\""
+                "unknown planner {other:?}; use \"paper\" (Algorithm 1), \"authors\" (their planner's softmin over first actions), \"authors-code\" (that planner as their code computes it) or \"softmin\""
             )))
         }
     };
@@ -269,12 +270,12 @@ fn planner_config(
     }
     if let Some(t) = temperature {
         match &mut config.selection {
-            Selection::Softmin { temperature } | Selection::FirstActionSoftmin { temperature } => {
-                *temperature = t
-            }
+            Selection::Softmin { temperature }
+            | Selection::FirstActionSoftmin { temperature }
+            | Selection::AuthorsCode { temperature } => *temperature = t,
             Selection::Argmin => {
                 return Err(value_err(
-                    "temperature needs planner=\"softmin\" or \"authors\"",
+                    "temperature needs planner=\"softmin\", \"authors\" or \"authors-code\"",
                 ))
             }
         }
@@ -293,8 +294,8 @@ pub struct PyPlanDist {
 
 #[pymethods]
 impl PyPlanDist {
-    /// Plan with `embedding` and `dynamics`; `planner` is "paper", "authors" or
-    /// "softmin"; the rest override its settings.
+    /// Plan with `embedding` and `dynamics`; `planner` is "paper", "authors",
+    /// "authors-code" or "softmin"; the rest override its settings.
     #[new]
     #[pyo3(signature = (embedding, dynamics, planner="paper", n_sequences=None, horizon=None, temperature=None, seed=0))]
     fn new(
@@ -368,31 +369,34 @@ impl PyPlanDist {
     }
 }
 
-/// The settings of the embedding preset `name` ("paper", "quick" or "best"), as JSON.
+/// The settings of the embedding preset `name` ("paper", "quick", "best" or "authors"),
+/// as JSON.
 #[pyfunction]
 fn embedding_preset(name: &str) -> PyResult<String> {
     let preset = match name {
         "paper" => Preset::Paper,
         "quick" => Preset::Quick,
         "best" => Preset::Best,
+        "authors" => Preset::Authors,
         other => {
             return Err(value_err(format!(
-                "unknown preset {other:?}; use \"paper\", \"quick\" or \"best\""
+                "unknown preset {other:?}; use \"paper\", \"quick\", \"best\" or \"authors\""
             )))
         }
     };
     to_json(&EmbeddingConfig::preset(preset))
 }
 
-/// The settings of the dynamics preset `name` ("paper" or "quick"), as JSON.
+/// The settings of the dynamics preset `name` ("paper", "quick" or "authors"), as JSON.
 #[pyfunction]
 fn dynamics_preset(name: &str) -> PyResult<String> {
     let preset = match name {
         "paper" => DynamicsPreset::Paper,
         "quick" => DynamicsPreset::Quick,
+        "authors" => DynamicsPreset::Authors,
         other => {
             return Err(value_err(format!(
-                "unknown preset {other:?}; use \"paper\" or \"quick\""
+                "unknown preset {other:?}; use \"paper\", \"quick\" or \"authors\""
             )))
         }
     };

@@ -24,6 +24,10 @@ pub enum PresetArg {
     Paper,
     /// 1 000 steps of 256.
     Quick,
+    /// The authors' code: linear branch ends, a 128-wide head, their init, AdamW without
+    /// weight decay with amsgrad, 128 transitions a step through every pair, the summed
+    /// squared error, to the end of the epoch that passes 10 000 steps.
+    Authors,
 }
 
 #[derive(Debug, Args)]
@@ -48,7 +52,8 @@ pub struct TrainArgs {
     pub seed: u64,
     #[command(flatten)]
     pub existing: crate::run_args::ExistingArgs,
-    /// Override the number of steps.
+    /// Override the number of steps (with `--preset authors`, the least number: training
+    /// finishes the epoch of pairs in which it is passed).
     #[arg(long)]
     pub steps: Option<usize>,
 }
@@ -58,6 +63,7 @@ pub fn resolve(args: &TrainArgs) -> anyhow::Result<DynamicsConfig> {
     let preset = match args.preset {
         PresetArg::Paper => DynamicsPreset::Paper,
         PresetArg::Quick => DynamicsPreset::Quick,
+        PresetArg::Authors => DynamicsPreset::Authors,
     };
     let mut config = crate::config_file::with_overrides(
         &DynamicsConfig::preset(preset),
@@ -76,7 +82,10 @@ pub fn run(cmd: &DynamicsCommand) -> anyhow::Result<()> {
     let dataset = read_npz(&args.data)?;
     let mut embedding = Embedding::load(&args.embedding)?;
     let run = args.existing.open(&args.out)?;
-    let pb = progress::bar(config.schedule.steps as u64, "steps");
+    let pb = progress::bar(
+        mad::dynamics::planned_steps(&dataset, &config, args.seed) as u64,
+        "steps",
+    );
     let start = std::time::Instant::now();
     let s = train(
         &dataset,
@@ -93,7 +102,7 @@ pub fn run(cmd: &DynamicsCommand) -> anyhow::Result<()> {
     println!(
         "trained ρ on {} for {} steps in {:.1} s: train MSE {:.5}, {} -> {}",
         dataset.meta.env_id,
-        config.schedule.steps,
+        s.steps,
         start.elapsed().as_secs_f64(),
         s.final_loss,
         held_out(&s, config.eval_horizon),

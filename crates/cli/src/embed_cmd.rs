@@ -42,6 +42,9 @@ pub enum PresetArg {
     /// The best measured combination: QRL's objective on Fourier features, L1, the paper's
     /// φ and 100 000 steps (see the README's ablation).
     Best,
+    /// The authors' code: no biases, Kaiming-normal SELU init (linear gain on the output
+    /// layer), AdamW without weight decay with amsgrad, the loss summed over the batch.
+    Authors,
 }
 
 impl From<PresetArg> for Preset {
@@ -50,6 +53,7 @@ impl From<PresetArg> for Preset {
             PresetArg::Paper => Preset::Paper,
             PresetArg::Quick => Preset::Quick,
             PresetArg::Best => Preset::Best,
+            PresetArg::Authors => Preset::Authors,
         }
     }
 }

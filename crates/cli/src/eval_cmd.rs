@@ -25,6 +25,7 @@ pub struct EvalArgs {
     pub env: String,
     /// A policy, `[NAME=]KIND[:ARGS]`: `random`, `plan-dist:PHI_DIR,RHO_DIR` (Algorithm 1),
     /// `plan-dist-authors:PHI_DIR,RHO_DIR` (the authors' planner with the env's preset),
+    /// `plan-dist-authors-code:PHI_DIR,RHO_DIR` (that planner as their code computes it),
     /// `gcsl:DIR` (the variant is read from the model; `gcsl:DIR,greedy` or `,sample`
     /// overrides how it acts), `ddqn:DIR`, `ddpg:DIR`. Repeat for more.
     #[arg(long = "policy", required = true, value_name = "SPEC")]
@@ -108,7 +109,7 @@ fn load(
     };
     Ok(match spec.kind.as_str() {
         "random" => (Box::new(RandomPolicy::new(space.clone())), None),
-        "plan-dist" | "plan-dist-authors" => {
+        "plan-dist" | "plan-dist-authors" | "plan-dist-authors-code" => {
             let embedding = Embedding::load(arg(0, "PHI_DIR,RHO_DIR")?).with_context(context)?;
             let dynamics =
                 LatentDynamics::load(arg(1, "PHI_DIR,RHO_DIR")?).with_context(context)?;
@@ -120,10 +121,10 @@ fn load(
             );
             let bins = dynamics.spec.action_bins;
             // Algorithm 1 (the paper), or the env's preset of the authors' code.
-            let config = if spec.kind == "plan-dist" {
-                PlannerConfig::default()
-            } else {
-                PlannerConfig::authors(&env_id.name())
+            let config = match spec.kind.as_str() {
+                "plan-dist" => PlannerConfig::default(),
+                "plan-dist-authors" => PlannerConfig::authors(&env_id.name()),
+                _ => PlannerConfig::authors_code(&env_id.name()),
             };
             let policy = PlanDistPolicy::new(config, embedding, dynamics).with_context(context)?;
             (Box::new(policy), bins)
@@ -159,7 +160,7 @@ fn load(
             (mad::agents::load_policy(dir).with_context(context)?, None)
         }
         other => anyhow::bail!(
-            "--policy {other:?}: unknown kind; use random, plan-dist, plan-dist-authors, gcsl, ddqn or ddpg"
+            "--policy {other:?}: unknown kind; use random, plan-dist, plan-dist-authors, plan-dist-authors-code, gcsl, ddqn or ddpg"
         ),
     })
 }

@@ -4,7 +4,8 @@
 //! or raw Box actions, planned over ρ's candidates (the authors' 11 torques on Pendulum).
 //! `--planner paper` (the default) runs the paper's Algorithm 1; `--planner authors` the
 //! planner of the authors' code (softmin over first actions) with their settings for the
-//! env (`PlannerConfig::authors`).
+//! env (`PlannerConfig::authors`), each sequence scored on its own; `--planner
+//! authors-code` that planner as their code computes it (`PlannerConfig::authors_code`).
 
 use crate::plot::{render_figure, Figure};
 use crate::progress;
@@ -13,7 +14,7 @@ use clap::{Args, Subcommand};
 use mad::dynamics::LatentDynamics;
 use mad::embedding::Embedding;
 use mad::eval::{evaluate as evaluate_policies, Budget, EpisodeRecord, GoalSummary, NamedPolicy};
-use mad::planner::{PlanDistPolicy, PlannerConfig, Selection};
+use mad::planner::{PlanDistPolicy, PlannerConfig, PlannerPreset, Selection};
 use mad::policy::RandomPolicy;
 use mad::run::RunDir;
 use mad_envs::{Env, EnvId, GoalEnv};
@@ -36,12 +37,26 @@ pub enum PlannerKind {
     /// The authors' code: softmin over first actions, each scored by the best of N sampled
     /// continuations, with the env's settings (`PlannerConfig::authors`).
     Authors,
+    /// The authors' planner as their code computes it: one continuation through ρ's raw
+    /// output (`PlannerConfig::authors_code`).
+    AuthorsCode,
+}
+
+impl From<PlannerKind> for PlannerPreset {
+    fn from(k: PlannerKind) -> PlannerPreset {
+        match k {
+            PlannerKind::Paper => PlannerPreset::Paper,
+            PlannerKind::Authors => PlannerPreset::Authors,
+            PlannerKind::AuthorsCode => PlannerPreset::AuthorsCode,
+        }
+    }
 }
 
 #[derive(Debug, Args, Clone)]
 pub struct PlannerArgs {
-    /// `paper` (Algorithm 1) or `authors` (their code's planner with the env's T, N and H;
-    /// the options below override the preset).
+    /// `paper` (Algorithm 1), `authors` (their code's planner with the env's T, N and H,
+    /// each sequence scored on its own) or `authors-code` (as their code computes it); the
+    /// options below override the preset.
     #[arg(long, value_enum, default_value_t = PlannerKind::Paper)]
     pub planner: PlannerKind,
     /// Sampled action sequences per decision (N; with `--planner authors`, continuations
@@ -63,14 +78,12 @@ pub struct PlannerArgs {
 impl PlannerArgs {
     /// The settings for `env` (an env id: the authors' preset depends on it).
     pub fn config(&self, env: &str) -> PlannerConfig {
-        let base = match self.planner {
-            PlannerKind::Paper => PlannerConfig::default(),
-            PlannerKind::Authors => PlannerConfig::authors(env),
-        };
+        let base = PlannerPreset::from(self.planner).config(env);
         let selection = match (self.planner, self.softmin) {
             (_, None) => base.selection,
             (PlannerKind::Paper, Some(t)) => Selection::Softmin { temperature: t },
             (PlannerKind::Authors, Some(t)) => Selection::FirstActionSoftmin { temperature: t },
+            (PlannerKind::AuthorsCode, Some(t)) => Selection::AuthorsCode { temperature: t },
         };
         PlannerConfig {
             n_sequences: self.n_sequences.unwrap_or(base.n_sequences),
@@ -400,10 +413,14 @@ pub fn describe(p: &PlannerConfig, n_actions: usize) -> String {
                 )
             };
             format!(
-                "the authors' planner (their code): softmin T = {temperature} over {n_actions} first actions, {continuations}, H = {}",
+                "the authors' planner: softmin T = {temperature} over {n_actions} first actions, {continuations}, H = {}",
                 p.horizon
             )
         }
+        Selection::AuthorsCode { temperature } => format!(
+            "the authors' planner as their code computes it: softmin T = {temperature} over {n_actions} first actions, each followed by one continuation of H = {} actions through ρ's raw output",
+            p.horizon
+        ),
     }
 }
 
