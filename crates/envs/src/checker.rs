@@ -21,7 +21,10 @@ pub struct CheckFailure {
 /// * sampled actions lie inside the action space;
 /// * two resets with equal seeds give equal observations and states;
 /// * stepping the same action from the same state twice gives the same [`crate::Step`];
-/// * `set_state(state())` reproduces the observation and state.
+/// * `set_state(state())` reproduces the observation and state;
+/// * where the env rebuilds states from observations ([`Env::state_from_observation`]),
+///   `set_state` takes the state built from each observation, and its observation is
+///   that observation up to `f32` rounding.
 ///
 /// Run it on the raw env (`RegisteredEnv::into_inner`): it replays steps, which would
 /// advance a time limit's counter.
@@ -71,6 +74,23 @@ pub fn check_env<E: Env + ?Sized>(
                 format!("step {t}: state or observation changed"),
             ));
         }
+        if let Some(rebuilt) = env.state_from_observation(&obs) {
+            env.set_state(&rebuilt).map_err(|e| {
+                fail(
+                    "state from observation",
+                    format!("step {t}: set_state rejected the state built from {obs:?}: {e}"),
+                )
+            })?;
+            let seen = env.observe();
+            if !same_up_to_f32_rounding(&seen, &obs) {
+                return Err(fail(
+                    "state from observation",
+                    format!("step {t}: the state built from {obs:?} is observed as {seen:?}"),
+                ));
+            }
+            env.set_state(&state)
+                .map_err(|e| fail("state round trip", format!("step {t}: {e}")))?;
+        }
         let action = action_space.sample(&mut rng);
         if !action_space.contains_action(action.as_action()) {
             return Err(fail(
@@ -105,4 +125,13 @@ pub fn check_env<E: Env + ?Sized>(
         ));
     }
     Ok(())
+}
+
+/// Equal but for a couple of `f32` rounding steps (an angle rebuilt by `atan2` from a
+/// rounded cosine and sine gives back that cosine and sine to within one of them).
+fn same_up_to_f32_rounding(a: &[f32], b: &[f32]) -> bool {
+    a.len() == b.len()
+        && a.iter()
+            .zip(b)
+            .all(|(&x, &y)| (x - y).abs() <= 2.0 * f32::EPSILON * y.abs().max(1.0))
 }

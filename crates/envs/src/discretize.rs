@@ -118,6 +118,9 @@ impl<E: Env> Env for Discretized<E> {
     fn observe(&self) -> Vec<f32> {
         self.env.observe()
     }
+    fn state_from_observation(&self, obs: &[f32]) -> Option<Vec<f64>> {
+        self.env.state_from_observation(obs)
+    }
 }
 
 impl<E: GoalEnv> GoalEnv for Discretized<E> {

@@ -66,6 +66,25 @@ pub trait Env {
 
     /// The observation of the current state.
     fn observe(&self) -> Vec<f32>;
+
+    /// The full state (as [`Env::state`] lays it out) whose observation is `obs`, for
+    /// envs whose observation determines their state; `None` (the default) for envs
+    /// whose observation does not. What replaying recorded transitions needs: set the
+    /// state from observation t, step with action t, compare with observation t + 1.
+    ///
+    /// The state is built, not validated: [`Env::set_state`] refuses one that is not a
+    /// state of the env (an off-lattice point, a wall cell, a hand outside its box).
+    /// Components the observation does not carry but that do not affect the dynamics
+    /// (SawyerReachXYZ's goal) are taken from the env's current state; each env's impl
+    /// says which.
+    ///
+    /// # Panics
+    /// If `obs` is not as wide as the observation space: a bug in the caller, which
+    /// checks user data against the space first.
+    fn state_from_observation(&self, obs: &[f32]) -> Option<Vec<f64>> {
+        let _ = obs;
+        None
+    }
 }
 
 /// A goal-conditioned environment: goals live in "goal coordinates" that every env of
@@ -115,6 +134,9 @@ impl<E: Env + ?Sized> Env for Box<E> {
     }
     fn observe(&self) -> Vec<f32> {
         (**self).observe()
+    }
+    fn state_from_observation(&self, obs: &[f32]) -> Option<Vec<f64>> {
+        (**self).state_from_observation(obs)
     }
 }
 
@@ -173,6 +195,23 @@ pub(crate) fn check_state(id: &str, state: &[f64], len: usize) -> Result<(), Env
         });
     }
     Ok(())
+}
+
+/// Check that `obs` has the observation width `len`, panicking with the env id otherwise
+/// (a bug: callers check user data against the space first).
+pub(crate) fn expect_obs_width(id: &str, obs: &[f32], len: usize) {
+    assert_eq!(
+        obs.len(),
+        len,
+        "{id}: an observation has {len} components, got {}",
+        obs.len()
+    );
+}
+
+/// An observation whose components are the state's, widened to `f64`.
+pub(crate) fn state_as_observed(id: &str, obs: &[f32], len: usize) -> Vec<f64> {
+    expect_obs_width(id, obs, len);
+    obs.iter().map(|&v| f64::from(v)).collect()
 }
 
 /// Unwrap a discrete action, panicking with the env id on a continuous one (a bug).

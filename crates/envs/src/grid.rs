@@ -29,7 +29,7 @@
 //! ## Goal
 //! A free cell drawn uniformly; success means standing on it.
 
-use crate::env::{check_state, expect_discrete};
+use crate::env::{check_state, expect_discrete, state_as_observed};
 use crate::{Action, Env, EnvError, EnvSpec, GoalEnv, Rng, Space, Step};
 use rand::Rng as _;
 use std::path::{Path, PathBuf};
@@ -291,6 +291,11 @@ impl Env for GridWorld {
 
     fn observe(&self) -> Vec<f32> {
         vec![self.x as f32, self.y as f32]
+    }
+
+    /// The observation is the state, the cell `[x, y]`.
+    fn state_from_observation(&self, obs: &[f32]) -> Option<Vec<f64>> {
+        Some(state_as_observed(&self.spec.id, obs, 2))
     }
 }
 

@@ -43,7 +43,7 @@
 //! ## Version History
 //! v1: the authors' `PointmassEnv`. v0 ([`crate::GridWorld`]) is our reading of the paper.
 
-use crate::env::{check_state, expect_discrete};
+use crate::env::{check_state, expect_discrete, state_as_observed};
 use crate::{Action, Env, EnvError, EnvSpec, GoalEnv, Rng, Space, Step};
 use rand::Rng as _;
 
@@ -180,6 +180,12 @@ impl Env for GridWorldV1 {
 
     fn observe(&self) -> Vec<f32> {
         vec![coordinate(self.i), coordinate(self.j)]
+    }
+
+    /// The observation is the state, the point `[x, y]` (lattice coordinates are exact
+    /// in `f32`).
+    fn state_from_observation(&self, obs: &[f32]) -> Option<Vec<f64>> {
+        Some(state_as_observed(&self.spec.id, obs, 2))
     }
 }
 

@@ -36,7 +36,7 @@
 //! A state drawn uniformly from the states reachable from a start (cell × has_key);
 //! success means matching all three components.
 
-use crate::env::{check_state, expect_discrete};
+use crate::env::{check_state, expect_discrete, state_as_observed};
 use crate::grid::{cell_coord, memory_path, GridMap, GRID_EPISODE_STEPS};
 use crate::{Action, Env, EnvError, EnvSpec, GoalEnv, Rng, Space, Step};
 use rand::Rng as _;
@@ -229,6 +229,11 @@ impl Env for KeyDoor {
     fn observe(&self) -> Vec<f32> {
         let s = self.state;
         vec![s.x as f32, s.y as f32, f32::from(u8::from(s.has_key))]
+    }
+
+    /// The observation is the state `[x, y, has_key]`.
+    fn state_from_observation(&self, obs: &[f32]) -> Option<Vec<f64>> {
+        Some(state_as_observed(&self.spec.id, obs, 3))
     }
 }
 

@@ -35,7 +35,7 @@
 //! ## Version History
 //! v0: this surrogate (multiworld's original is `SawyerReachXYZEnv-v1`).
 
-use crate::env::{check_state, l2_distance};
+use crate::env::{check_state, expect_obs_width, l2_distance};
 use crate::{Action, Env, EnvError, EnvSpec, GoalEnv, Rng, Space, Step};
 use rand::Rng as _;
 
@@ -175,6 +175,21 @@ impl Env for SawyerReachXyz {
 
     fn observe(&self) -> Vec<f32> {
         to_f32(self.hand)
+    }
+
+    /// The hand from the observation, and the env's current goal: the goal is not
+    /// observed, and it changes no transition, only the reward (measured against it).
+    /// A coordinate equal to a face of the hand box rounded to `f32` is that face (the
+    /// hand clipped against it), so every observation inside the box is a state.
+    fn state_from_observation(&self, obs: &[f32]) -> Option<Vec<f64>> {
+        expect_obs_width(&self.spec.id, obs, 3);
+        let hand = (0..3).map(|i| {
+            let face = [HAND_LOW[i], HAND_HIGH[i]]
+                .into_iter()
+                .find(|&f| f as f32 == obs[i]);
+            face.unwrap_or(f64::from(obs[i]))
+        });
+        Some(hand.chain(self.goal).collect())
     }
 }
 

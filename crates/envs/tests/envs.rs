@@ -543,3 +543,104 @@ fn sawyer_success_threshold_is_multiworlds_or_the_authors() {
         assert!(err.contains("finite distance > 0"), "{bad}: {err}");
     }
 }
+
+#[test]
+fn every_builtin_env_rebuilds_its_state_from_an_observation() {
+    for id in EnvId::BUILTIN {
+        let mut env = id.make().unwrap().into_inner();
+        let mut rng = Rng::seed_from_u64(5);
+        let mut obs = env.reset(&mut rng);
+        for t in 0..200 {
+            let state = env.state_from_observation(&obs).unwrap_or_else(|| {
+                panic!("{id}: its observation determines its state, so it must rebuild it")
+            });
+            let mut twin = id.make().unwrap().into_inner();
+            twin.reset(&mut Rng::seed_from_u64(5));
+            twin.set_state(&state).unwrap();
+            let action = env.spec().action_space.sample(&mut rng);
+            let step = env.step(action.as_action());
+            let replayed = twin.step(action.as_action());
+            // Stepping from the rebuilt state gives the next observation to f32 rounding.
+            for (a, b) in step.obs.iter().zip(&replayed.obs) {
+                assert!(
+                    (a - b).abs() <= 1e-5 * a.abs().max(1.0),
+                    "{id} step {t}: {:?} vs {:?}",
+                    step.obs,
+                    replayed.obs
+                );
+            }
+            assert_eq!(step.terminated, replayed.terminated, "{id} step {t}");
+            obs = if step.done() {
+                env.reset(&mut rng)
+            } else {
+                step.obs
+            };
+        }
+    }
+}
+
+#[test]
+fn sawyer_keeps_its_goal_when_rebuilt_from_an_observation() {
+    let mut env = SawyerReachXyz::new();
+    env.set_goal([0.1, 0.7, 0.1]);
+    let state = env.state_from_observation(&[0.0, 0.6, 0.2]).unwrap();
+    assert_eq!(state.len(), 6);
+    assert_eq!(&state[3..], &[0.1, 0.7, 0.1]);
+    // A hand outside the box is built, then refused by set_state.
+    let outside = env.state_from_observation(&[1.3, 0.7, 0.5]).unwrap();
+    assert!(matches!(
+        env.set_state(&outside),
+        Err(EnvError::InvalidState { .. })
+    ));
+}
+
+#[test]
+fn env_checker_catches_a_wrong_state_from_observation() {
+    /// A 2-D env that rebuilds its state with the components swapped.
+    struct Swapped {
+        spec: mad_envs::EnvSpec,
+        state: [f64; 2],
+    }
+    impl Env for Swapped {
+        fn spec(&self) -> &mad_envs::EnvSpec {
+            &self.spec
+        }
+        fn reset(&mut self, _rng: &mut Rng) -> Vec<f32> {
+            self.state = [0.25, -0.5];
+            self.observe()
+        }
+        fn step(&mut self, _a: Action<'_>) -> mad_envs::Step {
+            mad_envs::Step {
+                obs: self.observe(),
+                reward: 0.0,
+                terminated: false,
+                truncated: false,
+            }
+        }
+        fn state(&self) -> Vec<f64> {
+            self.state.to_vec()
+        }
+        fn set_state(&mut self, s: &[f64]) -> Result<(), EnvError> {
+            self.state = [s[0], s[1]];
+            Ok(())
+        }
+        fn observe(&self) -> Vec<f32> {
+            self.state.iter().map(|&v| v as f32).collect()
+        }
+        fn state_from_observation(&self, obs: &[f32]) -> Option<Vec<f64>> {
+            Some(vec![f64::from(obs[1]), f64::from(obs[0])])
+        }
+    }
+    let mut env = Swapped {
+        spec: mad_envs::EnvSpec {
+            id: "Swapped".into(),
+            observation_space: Space::box1(vec![-1.0; 2], vec![1.0; 2]),
+            action_space: Space::Discrete { n: 2 },
+            max_episode_steps: None,
+            action_bins: None,
+        },
+        state: [0.0; 2],
+    };
+    let err = check_env(&mut env, 0, 10).unwrap_err();
+    assert_eq!(err.check, "state from observation", "{err}");
+}

@@ -27,7 +27,7 @@
 //! v1: Gymnasium 1.4. One RK4 step of 0.2 s per action, no sub-steps; angles wrapped and
 //! speeds clamped only after the step.
 
-use crate::env::{check_state, expect_discrete, l2_distance};
+use crate::env::{check_state, expect_discrete, expect_obs_width, l2_distance};
 use crate::{Action, Env, EnvError, EnvSpec, GoalEnv, Rng, Space, Step};
 use rand::Rng as _;
 use std::f64::consts::PI;
@@ -170,6 +170,15 @@ impl Env for Acrobot {
             .iter()
             .map(|&v| v as f32)
             .collect()
+    }
+
+    /// `θᵢ = atan2(sin θᵢ, cos θᵢ)` in (−π, π] and the two velocities: the state up to
+    /// whole turns of the angles, which the dynamics and the goal test cannot tell apart
+    /// (the env itself keeps the angles wrapped to [−π, π)).
+    fn state_from_observation(&self, obs: &[f32]) -> Option<Vec<f64>> {
+        expect_obs_width(&self.spec.id, obs, 6);
+        let o = obs.iter().map(|&v| f64::from(v)).collect::<Vec<_>>();
+        Some(vec![o[1].atan2(o[0]), o[3].atan2(o[2]), o[4], o[5]])
     }
 }
 

@@ -27,7 +27,7 @@
 //! ## Version History
 //! v0 and v1: Gymnasium 1.4; explicit Euler integration.
 
-use crate::env::{check_state, expect_discrete, l2_distance};
+use crate::env::{check_state, expect_discrete, l2_distance, state_as_observed};
 use crate::{Action, Env, EnvError, EnvSpec, GoalEnv, Rng, Space, Step};
 use rand::Rng as _;
 
@@ -140,6 +140,11 @@ impl Env for CartPole {
 
     fn observe(&self) -> Vec<f32> {
         self.state.iter().map(|&v| v as f32).collect()
+    }
+
+    /// The observation is the state `[x, ẋ, θ, θ̇]`.
+    fn state_from_observation(&self, obs: &[f32]) -> Option<Vec<f64>> {
+        Some(state_as_observed(&self.spec.id, obs, 4))
     }
 }
 

@@ -27,7 +27,7 @@
 //! ## Version History
 //! v0: Gymnasium 1.4 (the dynamics are unchanged since gym 0.x).
 
-use crate::env::{check_state, expect_discrete, l2_distance};
+use crate::env::{check_state, expect_discrete, l2_distance, state_as_observed};
 use crate::{Action, Env, EnvError, EnvSpec, GoalEnv, Rng, Space, Step};
 use rand::Rng as _;
 
@@ -133,6 +133,11 @@ impl Env for MountainCar {
 
     fn observe(&self) -> Vec<f32> {
         vec![self.position as f32, self.velocity as f32]
+    }
+
+    /// The observation is the state `[position, velocity]`.
+    fn state_from_observation(&self, obs: &[f32]) -> Option<Vec<f64>> {
+        Some(state_as_observed(&self.spec.id, obs, 2))
     }
 }
 

@@ -27,7 +27,7 @@
 //! * v0: the angle advances with the **unclipped** velocity, then the velocity is clipped;
 //!   the gravity term is written `−15 sin(θ + π)`. The two differ whenever |θ̇| saturates.
 
-use crate::env::{check_state, l2_distance};
+use crate::env::{check_state, expect_obs_width, l2_distance};
 use crate::{Action, Env, EnvError, EnvSpec, GoalEnv, Rng, Space, Step};
 use rand::Rng as _;
 use std::f64::consts::PI;
@@ -143,6 +143,14 @@ impl Env for Pendulum {
             self.theta.sin() as f32,
             self.theta_dot as f32,
         ]
+    }
+
+    /// `θ = atan2(sin θ, cos θ)` in (−π, π] and `θ̇`: the state up to whole turns of θ,
+    /// which neither the dynamics nor the reward (`angle_normalize`) can tell apart.
+    fn state_from_observation(&self, obs: &[f32]) -> Option<Vec<f64>> {
+        expect_obs_width(&self.spec.id, obs, 3);
+        let [c, s, w] = [obs[0], obs[1], obs[2]].map(f64::from);
+        Some(vec![s.atan2(c), w])
     }
 }
 
