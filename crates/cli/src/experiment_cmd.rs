@@ -4,7 +4,7 @@
 use crate::sweep_cmd;
 use clap::{Args, Subcommand};
 use mad::experiment::execute::{estimate_wall_secs, status, Calibration, RunState};
-use mad::experiment::paper::{Coverage, PaperSettings, Verdict, REPORT_FILE, SETTINGS_FILE};
+use mad::experiment::paper::{Coverage, Datasets, PaperSettings, Verdict, SETTINGS_FILE};
 use mad::experiment::{Manifest, Task};
 use std::path::PathBuf;
 
@@ -40,6 +40,32 @@ pub struct PaperArgs {
     /// stopped midway.
     #[arg(long, conflicts_with = "no_run")]
     pub report_partial: bool,
+    /// Whose data the offline methods and the shaped agents learn from: `collected` (each
+    /// seed collects its own with our collectors), `authors` (the paper authors'
+    /// committed files, one per env for every seed; Sawyer stays collected), or `both` in
+    /// one suite (shared runs run once; report.md and report-authors.md).
+    #[arg(long, value_enum, default_value_t = DatasetsArg::Collected)]
+    pub datasets: DatasetsArg,
+    /// Only these envs (comma-separated; default: all six of the paper's).
+    #[arg(long, value_delimiter = ',')]
+    pub envs: Vec<String>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum DatasetsArg {
+    Collected,
+    Authors,
+    Both,
+}
+
+impl From<DatasetsArg> for Datasets {
+    fn from(d: DatasetsArg) -> Self {
+        match d {
+            DatasetsArg::Collected => Datasets::Collected,
+            DatasetsArg::Authors => Datasets::Authors,
+            DatasetsArg::Both => Datasets::Both,
+        }
+    }
 }
 
 #[derive(Debug, Args)]
@@ -71,10 +97,12 @@ pub fn run(cmd: &ExperimentCommand) -> anyhow::Result<()> {
 
 fn paper(a: &PaperArgs) -> anyhow::Result<()> {
     let t0 = std::time::Instant::now();
-    let settings = match (a.quick, a.seeds) {
+    let mut settings = match (a.quick, a.seeds) {
         (true, s) => PaperSettings::quick(s.unwrap_or(2)),
         (false, s) => PaperSettings::full(s.unwrap_or(10)),
     };
+    settings.datasets = a.datasets.into();
+    settings.envs = a.envs.clone();
     anyhow::ensure!(settings.seeds >= 1, "--seeds must be at least 1");
     let m = mad::experiment::paper::manifest(&a.out, &settings)?;
     let file = a.out.join(SETTINGS_FILE);
@@ -82,10 +110,16 @@ fn paper(a: &PaperArgs) -> anyhow::Result<()> {
         let old: PaperSettings = mad::io::read_json(&file)?;
         anyhow::ensure!(
             old == settings,
-            "{} holds a suite with other settings ({} seeds{}); use another --out",
+            "{} holds a suite with other settings ({} seeds{}, --datasets {:?}{}); use another --out",
             a.out.display(),
             old.seeds,
-            if old.quick { ", --quick" } else { "" }
+            if old.quick { ", --quick" } else { "" },
+            old.datasets,
+            if old.envs.is_empty() {
+                String::new()
+            } else {
+                format!(", --envs {}", old.envs.join(","))
+            }
         );
     }
     if a.report_partial {
@@ -141,31 +175,34 @@ fn write_report(
     settings: &PaperSettings,
     coverage: Coverage,
 ) -> anyhow::Result<()> {
-    let report = mad::experiment::paper::report(m, settings, coverage)?;
-    let figures = m.root.join("figures");
-    mad::io::create_dir(&figures)?;
-    for f in &report.figures {
-        for ext in ["png", "svg"] {
-            crate::plot::render_figure(
-                &figures.join(format!("{}.{ext}", f.file)),
-                (960, 540),
-                &crate::plot::BandFigure(f),
-            )?;
+    for &p in settings.datasets.protocols() {
+        let report = mad::experiment::paper::report(m, settings, p, coverage)?;
+        let figures = m.root.join("figures");
+        mad::io::create_dir(&figures)?;
+        for f in &report.figures {
+            for ext in ["png", "svg"] {
+                crate::plot::render_figure(
+                    &figures.join(format!("{}.{ext}", f.file)),
+                    (960, 540),
+                    &crate::plot::BandFigure(f),
+                )?;
+            }
         }
+        let path = m.root.join(p.report_file());
+        mad::io::write_atomic(&path, report.markdown.as_bytes())?;
+        let count = |v: Verdict| report.claims.iter().filter(|c| c.verdict == v).count();
+        println!(
+            "wrote {} ({} data; {} figures as PNG and SVG in {}): {} claims, {} reproduced, {} not reproduced, {} inconclusive",
+            path.display(),
+            p.name(),
+            report.figures.len(),
+            figures.display(),
+            report.claims.len(),
+            count(Verdict::Reproduced),
+            count(Verdict::NotReproduced),
+            count(Verdict::Inconclusive)
+        );
     }
-    let path = m.root.join(REPORT_FILE);
-    mad::io::write_atomic(&path, report.markdown.as_bytes())?;
-    let count = |v: Verdict| report.claims.iter().filter(|c| c.verdict == v).count();
-    println!(
-        "wrote {} ({} figures as PNG and SVG in {}): {} claims, {} reproduced, {} not reproduced, {} inconclusive",
-        path.display(),
-        report.figures.len(),
-        figures.display(),
-        report.claims.len(),
-        count(Verdict::Reproduced),
-        count(Verdict::NotReproduced),
-        count(Verdict::Inconclusive)
-    );
     Ok(())
 }
 

@@ -4,7 +4,9 @@
 //! midway reports on the seeds it has finished.
 
 use mad::experiment::execute::{run_one, Outcome};
-use mad::experiment::paper::{manifest, report, Coverage, PaperSettings, Verdict, CLASSIC};
+use mad::experiment::paper::{
+    manifest, report, Coverage, Datasets, PaperSettings, Protocol, Verdict, CLASSIC,
+};
 use mad::experiment::{Manifest, Task};
 
 fn toy() -> PaperSettings {
@@ -19,6 +21,8 @@ fn toy() -> PaperSettings {
         agent_env_steps: 1500,
         goal_env_steps: 400,
         smoothing: 100,
+        datasets: Datasets::Collected,
+        envs: Vec::new(),
     }
 }
 
@@ -49,6 +53,107 @@ fn the_paper_manifest_is_deterministic_and_its_inputs_are_its_dependencies() {
 }
 
 #[test]
+fn the_authors_protocol_imports_each_file_once_and_shares_what_does_not_depend_on_data() {
+    let root = std::env::temp_dir().join("mad-paper-protocols");
+    let with = |datasets| PaperSettings {
+        datasets,
+        ..PaperSettings::quick(2)
+    };
+    let collected = manifest(&root, &with(Datasets::Collected)).unwrap();
+    let authors = manifest(&root, &with(Datasets::Authors)).unwrap();
+    let both = manifest(&root, &with(Datasets::Both)).unwrap();
+    // Five imports (four classic envs and GridWorld-v1's PointMass), then per seed: the
+    // classic envs' chain of 7 and the shaped agent on the authors' data plus the shared
+    // plain agent; GridWorld's chain; Sawyer's collected chain with its collection.
+    assert_eq!(authors.len(), 5 + 2 * (4 * 9 + 7 + 8));
+    assert_eq!(both.len(), 5 + 2 * (4 * 18 + 15 + 8));
+    let imports: Vec<_> = authors
+        .runs
+        .iter()
+        .filter(|r| matches!(r.task, Task::Import(_)))
+        .collect();
+    assert_eq!(imports.len(), 5);
+    assert!(imports
+        .iter()
+        .all(|r| r.out.ends_with("authors/data") && r.deps.is_empty()));
+    // Every run of each protocol is in `both`, the same task at the same place.
+    for single in [&collected, &authors] {
+        for r in &single.runs {
+            assert!(
+                both.runs.iter().any(|b| b.out == r.out && b.task == r.task),
+                "{} is not in the combined suite",
+                r.out.display()
+            );
+        }
+    }
+    // The authors' φ learns from the imported file; the plain agents are the collected
+    // protocol's runs.
+    let phi = |m: &Manifest<Task>, out: &str| {
+        m.runs
+            .iter()
+            .find(|r| r.out == std::path::Path::new(out))
+            .map(|r| serde_json::to_string(&r.task).unwrap())
+    };
+    assert!(phi(&authors, "CartPole-v0/s1/authors/phi")
+        .unwrap()
+        .contains("\"CartPole-v0/authors/data\""));
+    assert!(phi(&authors, "CartPole-v0/s1/ddqn").is_some());
+    assert!(phi(&authors, "CartPole-v0/s1/collect").is_none());
+    assert!(phi(&authors, "SawyerReachXYZ-v0/s1/phi").is_some());
+    let bad = PaperSettings {
+        envs: vec!["CartPole-v1".into()],
+        ..PaperSettings::quick(1)
+    };
+    let err = manifest(&root, &bad).unwrap_err().to_string();
+    assert!(
+        err.contains("CartPole-v1") && err.contains("CartPole-v0"),
+        "{err}"
+    );
+}
+
+#[test]
+fn a_toy_suite_on_the_authors_data_reports_their_table_1() {
+    let root = std::env::temp_dir().join(format!("mad-paper-authors-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&root);
+    let s = PaperSettings {
+        seeds: 1,
+        datasets: Datasets::Authors,
+        envs: vec!["CartPole-v0".into(), "GridWorld-v1".into()],
+        ..toy()
+    };
+    let m = manifest(&root, &s).unwrap();
+    m.write().unwrap();
+    for i in 0..m.len() {
+        assert!(
+            matches!(run_one(&m, i).unwrap(), Outcome::Ran { .. }),
+            "run {i}"
+        );
+    }
+    let r = report(&m, &s, Protocol::Authors, Coverage::FinishedSeeds).unwrap();
+    assert!(r.markdown.contains("authors' committed datasets"));
+    assert!(r
+        .markdown
+        .contains("A subset of the paper's envs: CartPole-v0, GridWorld-v1"));
+    // The authors' CartPole file: 200 trajectories of 89.42 states on average, 172 at
+    // most (their Table 1), all of them terminated, so the return is one less.
+    let row = r
+        .markdown
+        .lines()
+        .find(|l| l.starts_with("| CartPole-v0 | 200 | the authors'"))
+        .unwrap_or_else(|| panic!("no Table 1 row:\n{}", r.markdown));
+    assert!(row.contains("| 88.42 ± 0.00 | 171.00 | 89.42 / "), "{row}");
+    assert!(row.contains(" / 172 |"), "{row}");
+    // Fig. 3 for CartPole, Fig. 4 for GridWorld; claims only about those two.
+    assert_eq!(r.figures.len(), 1 + 2);
+    assert!(r.figures.iter().all(|f| f.file.starts_with("authors-")));
+    assert!(r
+        .claims
+        .iter()
+        .all(|c| c.claim.starts_with("CartPole-v0") || c.claim.starts_with("GridWorld-v1")));
+    std::fs::remove_dir_all(&root).unwrap();
+}
+
+#[test]
 fn the_toy_suite_runs_and_reports_every_claim() {
     let root = std::env::temp_dir().join(format!("mad-paper-toy-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&root);
@@ -57,11 +162,11 @@ fn the_toy_suite_runs_and_reports_every_claim() {
     m.write().unwrap();
     let m: Manifest<Task> = Manifest::read(&root).unwrap();
     assert!(
-        report(&m, &s, Coverage::Full).is_err(),
+        report(&m, &s, Protocol::Collected, Coverage::Full).is_err(),
         "no report before the runs finish"
     );
     assert!(
-        report(&m, &s, Coverage::FinishedSeeds).is_err(),
+        report(&m, &s, Protocol::Collected, Coverage::FinishedSeeds).is_err(),
         "no partial report before a seed finishes"
     );
     // Seed 0's chain first, as the local executor orders it: a partial report on seed 0.
@@ -73,9 +178,11 @@ fn the_toy_suite_runs_and_reports_every_claim() {
             "run {i}"
         );
     }
-    let err = report(&m, &s, Coverage::Full).unwrap_err().to_string();
+    let err = report(&m, &s, Protocol::Collected, Coverage::Full)
+        .unwrap_err()
+        .to_string();
     assert!(err.contains("--report-partial"), "{err}");
-    let partial = report(&m, &s, Coverage::FinishedSeeds).unwrap();
+    let partial = report(&m, &s, Protocol::Collected, Coverage::FinishedSeeds).unwrap();
     assert!(
         partial
             .markdown
@@ -93,10 +200,12 @@ fn the_toy_suite_runs_and_reports_every_claim() {
             "run {i}"
         );
     }
-    let r = report(&m, &s, Coverage::Full).unwrap();
+    let r = report(&m, &s, Protocol::Collected, Coverage::Full).unwrap();
     assert!(!r.markdown.contains("Partial report"));
     assert_eq!(
-        report(&m, &s, Coverage::FinishedSeeds).unwrap().markdown,
+        report(&m, &s, Protocol::Collected, Coverage::FinishedSeeds)
+            .unwrap()
+            .markdown,
         r.markdown
     );
     for t in &CLASSIC {

@@ -16,6 +16,7 @@
 //! * [`sum_tree`], [`pair_sampler`], [`replay`]: prioritized replay over pairs, and replay
 //!   buffers of transitions for the learning agents.
 
+pub mod authors;
 pub mod collect;
 pub mod npy;
 pub mod npz;

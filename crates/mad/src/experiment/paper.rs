@@ -27,12 +27,13 @@ use super::stats::{self, Band, Estimate};
 use super::suite::run_schedule;
 use super::task::{
     read_eval_episodes, AgentAlgo, AgentTask, CollectTask, Collector, DynamicsTask, EmbeddingTask,
-    EvalPolicy, EvalTask, GcslTask, Planner, PolicySpec, Task, EPISODES_FILE,
+    EvalPolicy, EvalTask, GcslTask, ImportTask, Planner, PolicySpec, Task, EPISODES_FILE,
 };
 use crate::agents::episodes::EpisodeRow;
 use crate::agents::gcsl::{self, Acting, GcslConfig};
 use crate::agents::shaping::{ShapingConfig, TerminalPotential};
 use crate::agents::{ddpg, ddqn};
+use crate::data::authors;
 use crate::dynamics::{DynamicsConfig, DynamicsPreset};
 use crate::embedding::{EmbeddingConfig, Preset};
 use crate::error::{MadError, Result};
@@ -71,6 +72,112 @@ pub struct PaperSettings {
     pub goal_env_steps: usize,
     /// Episodes in the curves' moving average (the paper: 100).
     pub smoothing: usize,
+    /// Whose data the offline methods and the shaped agents learn from.
+    #[serde(default)]
+    pub datasets: Datasets,
+    /// The envs to run (empty: all six of the paper's).
+    #[serde(default)]
+    pub envs: Vec<String>,
+}
+
+/// Whose data the suite learns from.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Datasets {
+    /// Every seed collects its own dataset with this project's collectors.
+    #[default]
+    Collected,
+    /// The authors' committed files ([`crate::data::authors`]), one per env for every
+    /// seed, as the authors ran it; Sawyer, whose committed data come from MuJoCo's
+    /// FetchReach, keeps collected data.
+    Authors,
+    /// Both protocols in one suite, sharing the runs that do not depend on the data (the
+    /// plain agents, Sawyer); each gets its own report.
+    Both,
+}
+
+impl Datasets {
+    /// The protocols this choice runs.
+    pub fn protocols(self) -> &'static [Protocol] {
+        match self {
+            Datasets::Collected => &[Protocol::Collected],
+            Datasets::Authors => &[Protocol::Authors],
+            Datasets::Both => &[Protocol::Collected, Protocol::Authors],
+        }
+    }
+}
+
+/// One way of running the paper's experiments: where its data come from and where its runs
+/// live.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Protocol {
+    /// Our collectors' data, per seed (`ENV/sSEED/collect`).
+    Collected,
+    /// The authors' committed file (`ENV/authors/data`), the same for every seed; the runs
+    /// that learn from it are `ENV/sSEED/authors/WHAT`.
+    Authors,
+}
+
+impl Protocol {
+    /// Its name on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            Protocol::Collected => "collected",
+            Protocol::Authors => "authors",
+        }
+    }
+
+    /// The report's file in the suite directory.
+    pub fn report_file(self) -> &'static str {
+        match self {
+            Protocol::Collected => REPORT_FILE,
+            Protocol::Authors => "report-authors.md",
+        }
+    }
+
+    /// The prefix of the report's figure files.
+    pub fn figure_prefix(self) -> &'static str {
+        match self {
+            Protocol::Collected => "",
+            Protocol::Authors => "authors-",
+        }
+    }
+
+    fn title(self) -> &'static str {
+        match self {
+            Protocol::Collected => {
+                "on the datasets our collectors make (each seed collects its own)"
+            }
+            Protocol::Authors => {
+                "on the authors' committed datasets (one file per env, shared by every seed)"
+            }
+        }
+    }
+
+    /// The authors' file for `env`, when this protocol uses one.
+    fn authors_data(self, env: &str) -> Option<&'static authors::AuthorsDataset> {
+        match self {
+            Protocol::Collected => None,
+            Protocol::Authors => authors::for_env(env),
+        }
+    }
+
+    /// The directory of the run `what` that learns from this protocol's data (or, for
+    /// `Authors` in an env without a committed file, the collected protocol's run).
+    fn dir(self, env: &str, seed: u64, what: &str) -> PathBuf {
+        match self.authors_data(env) {
+            Some(_) => PathBuf::from(format!("{env}/s{seed}/authors/{what}")),
+            None => dir(env, seed, what),
+        }
+    }
+
+    /// The directory of the data run.
+    fn data_dir(self, env: &str, seed: u64) -> PathBuf {
+        match self.authors_data(env) {
+            Some(_) => PathBuf::from(format!("{env}/authors/data")),
+            None => dir(env, seed, "collect"),
+        }
+    }
 }
 
 impl PaperSettings {
@@ -89,6 +196,8 @@ impl PaperSettings {
             agent_env_steps: 200_000,
             goal_env_steps: 100_000,
             smoothing: 100,
+            datasets: Datasets::Collected,
+            envs: Vec::new(),
         }
     }
 
@@ -107,6 +216,8 @@ impl PaperSettings {
             agent_env_steps: 30_000,
             goal_env_steps: 20_000,
             smoothing: 100,
+            datasets: Datasets::Collected,
+            envs: Vec::new(),
         }
     }
 }
@@ -188,6 +299,47 @@ pub const GOAL: [GoalTask; 2] = [
     },
 ];
 
+impl PaperSettings {
+    /// The classic-control tasks this suite runs.
+    pub fn classic(&self) -> impl Iterator<Item = &'static ClassicTask> + '_ {
+        CLASSIC.iter().filter(|t| self.runs_env(t.env))
+    }
+
+    /// The goal-reaching tasks this suite runs.
+    pub fn goal(&self) -> impl Iterator<Item = &'static GoalTask> + '_ {
+        GOAL.iter().filter(|t| self.runs_env(t.env))
+    }
+
+    fn runs_env(&self, env: &str) -> bool {
+        self.envs.is_empty() || self.envs.iter().any(|e| e == env)
+    }
+
+    /// Refuse impossible settings.
+    ///
+    /// # Errors
+    /// No seeds, or an env that is not one of the paper's.
+    pub fn validate(&self) -> Result<()> {
+        if self.seeds == 0 {
+            return Err(MadError::setting("seeds", "must be at least 1"));
+        }
+        let known: Vec<&str> = CLASSIC
+            .iter()
+            .map(|t| t.env)
+            .chain(GOAL.iter().map(|t| t.env))
+            .collect();
+        if let Some(e) = self.envs.iter().find(|e| !known.contains(&e.as_str())) {
+            return Err(MadError::setting(
+                "envs",
+                format!(
+                    "`{e}` is not one of the paper's envs ({})",
+                    known.join(", ")
+                ),
+            ));
+        }
+        Ok(())
+    }
+}
+
 /// The offline methods, as labelled in the figures.
 pub const OFFLINE: [&str; 3] = ["Plan-Dist", "GCSL", "GCSL-TVP"];
 
@@ -208,16 +360,21 @@ fn agent_names(t: &ClassicTask) -> (&'static str, &'static str) {
     }
 }
 
-/// The offline chain of one env and seed: φ → ρ, GCSL and GCSL-TVP, and their evaluations.
+/// The offline chain of one env, seed and protocol: φ → ρ, GCSL and GCSL-TVP, and their
+/// evaluations, on the data of run `data`.
+#[allow(clippy::too_many_arguments)]
 fn offline_chain(
     b: &mut ManifestBuilder<Task>,
     s: &PaperSettings,
+    p: Protocol,
     env: &str,
     seed: u64,
     data: super::manifest::RunId,
     env_steps: usize,
     sawyer_threshold: Option<f64>,
 ) -> super::manifest::RunId {
+    let data_dir = p.data_dir(env, seed);
+    let run = |what: &str| p.dir(env, seed, what);
     let mut phi_config = EmbeddingConfig::preset(if s.quick {
         Preset::Quick
     } else {
@@ -231,10 +388,10 @@ fn offline_chain(
     };
     phi_config.schedule = run_schedule(phi_steps, 100);
     let phi = b.add(
-        dir(env, seed, "phi"),
+        run("phi"),
         &[data],
         Task::Embedding(EmbeddingTask {
-            data: dir(env, seed, "collect"),
+            data: data_dir.clone(),
             config: phi_config,
             seed,
         }),
@@ -246,11 +403,11 @@ fn offline_chain(
     });
     rho_config.schedule = run_schedule(rho_steps, 100);
     let rho = b.add(
-        dir(env, seed, "rho"),
+        run("rho"),
         &[data, phi],
         Task::Dynamics(DynamicsTask {
-            data: dir(env, seed, "collect"),
-            embedding: dir(env, seed, "phi"),
+            data: data_dir.clone(),
+            embedding: run("phi"),
             config: rho_config,
             seed,
         }),
@@ -268,12 +425,12 @@ fn offline_chain(
         })
     };
     b.add(
-        dir(env, seed, &eval_name("Plan-Dist")),
+        run(&eval_name("Plan-Dist")),
         &[phi, rho],
         eval(
             PolicySpec::PlanDist {
-                embedding: dir(env, seed, "phi"),
-                dynamics: dir(env, seed, "rho"),
+                embedding: run("phi"),
+                dynamics: run("rho"),
                 planner: Planner::Paper,
             },
             "Plan-Dist",
@@ -290,18 +447,18 @@ fn offline_chain(
         };
         let mut config = GcslConfig::preset(preset, variant);
         config.schedule = run_schedule(s.gcsl_steps, 100);
-        let model = dir(env, seed, &name.to_lowercase());
+        let model = run(&name.to_lowercase());
         let g = b.add(
             model.clone(),
             &[data],
             Task::Gcsl(GcslTask {
-                data: dir(env, seed, "collect"),
+                data: data_dir.clone(),
                 config,
                 seed,
             }),
         );
         b.add(
-            dir(env, seed, &eval_name(name)),
+            run(&eval_name(name)),
             &[g],
             eval(
                 PolicySpec::Gcsl {
@@ -315,81 +472,134 @@ fn offline_chain(
     phi
 }
 
-/// The suite's manifest, rooted at `root`.
+/// A learning agent of a classic task, shaped with the φ at `phi` (a run of the suite) or
+/// plain.
+fn agent_task(s: &PaperSettings, t: &ClassicTask, seed: u64, phi: Option<PathBuf>) -> Task {
+    let shaping = phi.map(|phi| ShapingConfig::Mad {
+        phi,
+        goals: Vec::new(),
+        terminal: TerminalPotential::Zero,
+    });
+    let agent = match t.collector {
+        Collector::Ddpg => {
+            let mut c = ddpg::DdpgConfig::paper(s.agent_env_steps);
+            c.schedule = run_schedule(s.agent_env_steps, 1000);
+            c.shaping = shaping;
+            AgentAlgo::Ddpg(c)
+        }
+        _ => {
+            let mut c = ddqn::DdqnConfig::paper(s.agent_env_steps);
+            c.schedule = run_schedule(s.agent_env_steps, 1000);
+            c.shaping = shaping;
+            AgentAlgo::Ddqn(c)
+        }
+    };
+    Task::Agent(AgentTask {
+        env: t.env.into(),
+        agent,
+        seed,
+    })
+}
+
+/// The suite's manifest, rooted at `root`. The runs of the collected protocol alone come in
+/// the order (and so with the indices) they always had; the authors' files are imported
+/// first, once per env.
 pub fn manifest(root: &Path, s: &PaperSettings) -> Result<Manifest<Task>> {
-    if s.seeds == 0 {
-        return Err(MadError::setting("seeds", "must be at least 1"));
-    }
+    s.validate()?;
+    let protocols = s.datasets.protocols();
+    let collects = protocols.contains(&Protocol::Collected);
     let mut b = ManifestBuilder::new();
+    let mut imported = std::collections::BTreeMap::new();
+    if protocols.contains(&Protocol::Authors) {
+        let envs = s.classic().map(|t| t.env).chain(s.goal().map(|t| t.env));
+        for env in envs {
+            if let Some(d) = authors::for_env(env) {
+                let id = b.add(
+                    Protocol::Authors.data_dir(env, 0),
+                    &[],
+                    Task::Import(ImportTask {
+                        dataset: d.name.into(),
+                    }),
+                );
+                imported.insert(env, id);
+            }
+        }
+    }
     for seed in 0..s.seeds as u64 {
-        for t in &CLASSIC {
-            let data = b.add(
-                dir(t.env, seed, "collect"),
-                &[],
-                Task::Collect(CollectTask {
-                    env: t.env.into(),
-                    collector: t.collector,
-                    episodes: t.trajectories,
-                    max_steps: None,
-                    discretize: None,
-                    seed,
-                }),
-            );
-            let phi = offline_chain(&mut b, s, t.env, seed, data, s.agent_env_steps, None);
-            let (plain, shaped) = agent_names(t);
-            for (name, deps) in [(plain, vec![]), (shaped, vec![phi])] {
-                let shaping = (!deps.is_empty()).then(|| ShapingConfig::Mad {
-                    phi: dir(t.env, seed, "phi"),
-                    goals: Vec::new(),
-                    terminal: TerminalPotential::Zero,
-                });
-                let agent = match t.collector {
-                    Collector::Ddpg => {
-                        let mut c = ddpg::DdpgConfig::paper(s.agent_env_steps);
-                        c.schedule = run_schedule(s.agent_env_steps, 1000);
-                        c.shaping = shaping;
-                        AgentAlgo::Ddpg(c)
-                    }
-                    _ => {
-                        let mut c = ddqn::DdqnConfig::paper(s.agent_env_steps);
-                        c.schedule = run_schedule(s.agent_env_steps, 1000);
-                        c.shaping = shaping;
-                        AgentAlgo::Ddqn(c)
-                    }
-                };
+        for t in s.classic() {
+            let collected = collects.then(|| {
                 b.add(
-                    dir(t.env, seed, &name.to_lowercase()),
-                    &deps,
-                    Task::Agent(AgentTask {
+                    dir(t.env, seed, "collect"),
+                    &[],
+                    Task::Collect(CollectTask {
                         env: t.env.into(),
-                        agent,
+                        collector: t.collector,
+                        episodes: t.trajectories,
+                        max_steps: None,
+                        discretize: None,
                         seed,
                     }),
+                )
+            });
+            let mut phis = Vec::new();
+            for &p in protocols {
+                let data = match p {
+                    Protocol::Collected => collected.expect("the collected protocol collects"),
+                    Protocol::Authors => imported[t.env],
+                };
+                phis.push((
+                    p,
+                    offline_chain(&mut b, s, p, t.env, seed, data, s.agent_env_steps, None),
+                ));
+            }
+            let (plain, shaped) = agent_names(t);
+            b.add(
+                dir(t.env, seed, &plain.to_lowercase()),
+                &[],
+                agent_task(s, t, seed, None),
+            );
+            for (p, phi) in phis {
+                b.add(
+                    p.dir(t.env, seed, &shaped.to_lowercase()),
+                    &[phi],
+                    agent_task(s, t, seed, Some(p.dir(t.env, seed, "phi"))),
                 );
             }
         }
-        for t in &GOAL {
-            let data = b.add(
-                dir(t.env, seed, "collect"),
-                &[],
-                Task::Collect(CollectTask {
-                    env: t.env.into(),
-                    collector: Collector::Random,
-                    episodes: 100,
-                    max_steps: None,
-                    discretize: t.discretize,
+        for t in s.goal() {
+            // Sawyer has no committed file the surrogate replays: every protocol shares the
+            // collected chain, which runs once.
+            let mut chains: Vec<(Protocol, super::manifest::RunId)> = Vec::new();
+            if collects || authors::for_env(t.env).is_none() {
+                let data = b.add(
+                    dir(t.env, seed, "collect"),
+                    &[],
+                    Task::Collect(CollectTask {
+                        env: t.env.into(),
+                        collector: Collector::Random,
+                        episodes: 100,
+                        max_steps: None,
+                        discretize: t.discretize,
+                        seed,
+                    }),
+                );
+                chains.push((Protocol::Collected, data));
+            }
+            if let Some(&data) = imported.get(t.env) {
+                chains.push((Protocol::Authors, data));
+            }
+            for (p, data) in chains {
+                offline_chain(
+                    &mut b,
+                    s,
+                    p,
+                    t.env,
                     seed,
-                }),
-            );
-            offline_chain(
-                &mut b,
-                s,
-                t.env,
-                seed,
-                data,
-                s.goal_env_steps,
-                t.sawyer_threshold,
-            );
+                    data,
+                    s.goal_env_steps,
+                    t.sawyer_threshold,
+                );
+            }
         }
     }
     b.build(root)
@@ -549,7 +759,12 @@ pub enum Coverage {
 /// Read what the suite's runs wrote and write the report's text (the caller draws the
 /// figures into `root/figures/`), over every seed or only the finished ones.
 #[allow(clippy::too_many_lines)]
-pub fn report(m: &Manifest<Task>, s: &PaperSettings, coverage: Coverage) -> Result<PaperReport> {
+pub fn report(
+    m: &Manifest<Task>,
+    s: &PaperSettings,
+    p: Protocol,
+    coverage: Coverage,
+) -> Result<PaperReport> {
     let root = &m.root;
     // A seed is finished when every one of its runs is (its marker matches this manifest).
     let mut unfinished: std::collections::BTreeMap<u64, usize> = Default::default();
@@ -588,9 +803,36 @@ pub fn report(m: &Manifest<Task>, s: &PaperSettings, coverage: Coverage) -> Resu
     let mut claims = Vec::new();
     let _ = writeln!(
         md,
-        "# The paper's experiments, reproduced{}\n",
+        "# The paper's experiments, reproduced {}{}\n",
+        p.title(),
         if s.quick { " (quick look)" } else { "" }
     );
+    if !s.envs.is_empty() {
+        let _ = writeln!(
+            md,
+            "**A subset of the paper's envs: {}.** Claims about the other envs are not judged here.\n",
+            s.envs.join(", ")
+        );
+    }
+    if p == Protocol::Authors {
+        let files: Vec<String> = s
+            .classic()
+            .map(|t| t.env)
+            .chain(s.goal().map(|t| t.env))
+            .map(|env| match authors::for_env(env) {
+                Some(d) => format!("{env}: `{}`", d.name),
+                None => format!("{env}: collected per seed (no committed file it can replay)"),
+            })
+            .collect();
+        let _ = writeln!(
+            md,
+            "The offline methods and the shaped agents learn from the authors' committed datasets \
+             (`data/authors/`, provenance in its README), the same file for every seed as the authors ran CartPole \
+             (their Pendulum seeds each collected their own; the committed one serves every seed here): {}. \
+             The plain agents are the same runs as under the collected protocol.\n",
+            files.join("; ")
+        );
+    }
     if seeds.len() < s.seeds {
         let _ = writeln!(
             md,
@@ -626,32 +868,49 @@ pub fn report(m: &Manifest<Task>, s: &PaperSettings, coverage: Coverage) -> Resu
     let _ = writeln!(md, "## Table 1: the classic-control datasets\n");
     let _ = writeln!(
         md,
-        "| env | trajectories | collector | paper: average / max return | ours: average return (mean ± std over seeds) | ours: max return (over seeds) | transitions (mean) |\n| --- | --- | --- | --- | --- | --- | --- |"
+        "The paper's Table 1 counts states per trajectory where the reward is ±1 per step (its CartPole +89.42 / +172 is the mean and \
+         longest number of states; MountainCar's and Acrobot's −164.26 / −112 and −158.28 / −92 minus the mean and the fewest); its Pendulum \
+         figures are returns. Both readings are here.\n"
+    );
+    let _ = writeln!(
+        md,
+        "| env | trajectories | data | paper: average / max | ours: average return (mean ± std over seeds) | ours: max return (over seeds) | ours: states per trajectory, mean / fewest / most | transitions (mean) |\n| --- | --- | --- | --- | --- | --- | --- | --- |"
     );
     let mut dataset_mean = std::collections::BTreeMap::new();
-    for t in &CLASSIC {
+    for t in s.classic() {
         let mut avg = Vec::new();
         let mut max = f64::NEG_INFINITY;
         let mut transitions = Vec::new();
+        let (mut states, mut fewest, mut most) = (Vec::new(), f64::INFINITY, 0.0f64);
         for &seed in &seeds {
             let v: serde_json::Value =
-                crate::io::read_json(&root.join(dir(t.env, seed, "collect")).join("stats.json"))?;
+                crate::io::read_json(&root.join(p.data_dir(t.env, seed)).join("stats.json"))?;
             let field = |k: &str| v[k].as_f64().unwrap_or(f64::NAN);
             avg.push(field("mean_trajectory_reward"));
             max = max.max(field("max_trajectory_reward"));
             transitions.push(field("n_transitions"));
+            // A trajectory of n transitions visits n + 1 states.
+            states.push(field("mean_length") + 1.0);
+            fewest = fewest.min(field("min_states"));
+            most = most.max(field("max_length") + 1.0);
         }
+        let data = match p.authors_data(t.env) {
+            Some(d) => format!("the authors' `{}`", d.name),
+            None => format!("{} per seed", agent_names(t).0),
+        };
         let _ = writeln!(
             md,
-            "| {} | {} | {} | {:.2} / {:.2} | {:.2} ± {:.2} | {:.2} | {:.0} |",
+            "| {} | {} | {data} | {:.2} / {:.2} | {:.2} ± {:.2} | {:.2} | {:.2} / {} / {} | {:.0} |",
             t.env,
             t.trajectories,
-            agent_names(t).0,
             t.paper_average,
             t.paper_max,
             mean(&avg),
             std(&avg),
             max,
+            mean(&states),
+            if fewest.is_finite() { format!("{fewest:.0}") } else { "–".into() },
+            most,
             mean(&transitions)
         );
         dataset_mean.insert(t.env, avg);
@@ -672,7 +931,7 @@ pub fn report(m: &Manifest<Task>, s: &PaperSettings, coverage: Coverage) -> Resu
     // per env: method -> per-seed final values; agents also all-episode means.
     let mut finals: std::collections::BTreeMap<(String, String), PerSeed> = Default::default();
     let mut speed: std::collections::BTreeMap<(String, String), PerSeed> = Default::default();
-    for t in &CLASSIC {
+    for t in s.classic() {
         let (plain, shaped) = agent_names(t);
         let mut series = Vec::new();
         let methods: Vec<&str> = OFFLINE.iter().copied().chain([plain, shaped]).collect();
@@ -684,7 +943,7 @@ pub fn report(m: &Manifest<Task>, s: &PaperSettings, coverage: Coverage) -> Resu
                 let (steps, returns): (Vec<f64>, Vec<f64>) = if OFFLINE.contains(&method) {
                     let rows = read_eval_episodes(
                         &root
-                            .join(dir(t.env, seed, &eval_name(method)))
+                            .join(p.dir(t.env, seed, &eval_name(method)))
                             .join(EPISODES_FILE),
                     )?;
                     rows.iter()
@@ -693,7 +952,11 @@ pub fn report(m: &Manifest<Task>, s: &PaperSettings, coverage: Coverage) -> Resu
                 } else {
                     let rows = read_agent_episodes(
                         &root
-                            .join(dir(t.env, seed, &method.to_lowercase()))
+                            .join(if method == shaped {
+                                p.dir(t.env, seed, &method.to_lowercase())
+                            } else {
+                                dir(t.env, seed, &method.to_lowercase())
+                            })
                             .join("episodes.csv"),
                     )?;
                     rows.iter()
@@ -731,15 +994,21 @@ pub fn report(m: &Manifest<Task>, s: &PaperSettings, coverage: Coverage) -> Resu
             speed.insert((t.env.into(), method.into()), PerSeed { values: all });
         }
         figures.push(FigureData {
-            file: format!("fig3-{}", t.env),
+            file: format!("{}fig3-{}", p.figure_prefix(), t.env),
             title: format!("{}: return per episode", t.env),
             x_label: "environment steps".into(),
             y_label: format!("return per episode ({w}-episode moving average)"),
             series,
         });
     }
-    for t in &CLASSIC {
-        let _ = writeln!(md, "\n![{}](figures/fig3-{}.png)", t.env, t.env);
+    for t in s.classic() {
+        let _ = writeln!(
+            md,
+            "\n![{}](figures/{}fig3-{}.png)",
+            t.env,
+            p.figure_prefix(),
+            t.env
+        );
     }
 
     // ---- Fig. 4
@@ -755,7 +1024,7 @@ pub fn report(m: &Manifest<Task>, s: &PaperSettings, coverage: Coverage) -> Resu
     );
     let mut dist: std::collections::BTreeMap<(String, String), PerSeed> = Default::default();
     let mut len: std::collections::BTreeMap<(String, String), PerSeed> = Default::default();
-    for t in &GOAL {
+    for t in s.goal() {
         let mut dist_series = Vec::new();
         let mut len_series = Vec::new();
         for method in OFFLINE {
@@ -764,7 +1033,7 @@ pub fn report(m: &Manifest<Task>, s: &PaperSettings, coverage: Coverage) -> Resu
             for &seed in &seeds {
                 let rows = read_eval_episodes(
                     &root
-                        .join(dir(t.env, seed, &eval_name(method)))
+                        .join(p.dir(t.env, seed, &eval_name(method)))
                         .join(EPISODES_FILE),
                 )?;
                 if rows.is_empty() {
@@ -813,7 +1082,7 @@ pub fn report(m: &Manifest<Task>, s: &PaperSettings, coverage: Coverage) -> Resu
             len.insert((t.env.into(), method.into()), PerSeed { values: lv });
         }
         figures.push(FigureData {
-            file: format!("fig4-{}-distance", t.env),
+            file: format!("{}fig4-{}-distance", p.figure_prefix(), t.env),
             title: format!("{}: final distance to the goal", t.env),
             x_label: "environment steps".into(),
             y_label: format!(
@@ -823,18 +1092,19 @@ pub fn report(m: &Manifest<Task>, s: &PaperSettings, coverage: Coverage) -> Resu
             series: dist_series,
         });
         figures.push(FigureData {
-            file: format!("fig4-{}-length", t.env),
+            file: format!("{}fig4-{}-length", p.figure_prefix(), t.env),
             title: format!("{}: episode length", t.env),
             x_label: "environment steps".into(),
             y_label: format!("episode length (steps; {w}-episode moving average)"),
             series: len_series,
         });
     }
-    for t in &GOAL {
+    for t in s.goal() {
         let _ = writeln!(
             md,
-            "\n![{e} distance](figures/fig4-{e}-distance.png) ![{e} length](figures/fig4-{e}-length.png)",
-            e = t.env
+            "\n![{e} distance](figures/{f}fig4-{e}-distance.png) ![{e} length](figures/{f}fig4-{e}-length.png)",
+            e = t.env,
+            f = p.figure_prefix()
         );
     }
 
@@ -895,7 +1165,7 @@ pub fn report(m: &Manifest<Task>, s: &PaperSettings, coverage: Coverage) -> Resu
             verdict,
         });
     };
-    for t in &GOAL {
+    for t in s.goal() {
         for base in ["GCSL", "GCSL-TVP"] {
             claim(
                 format!("{}: Plan-Dist ends closer to the goal than {base}", t.env),
@@ -915,7 +1185,7 @@ pub fn report(m: &Manifest<Task>, s: &PaperSettings, coverage: Coverage) -> Resu
             );
         }
     }
-    for t in CLASSIC.iter().filter(|t| t.env != "CartPole-v0") {
+    for t in s.classic().filter(|t| t.env != "CartPole-v0") {
         for base in ["GCSL", "GCSL-TVP"] {
             claim(
                 format!("{}: Plan-Dist ≥ {base} (return)", t.env),
@@ -935,7 +1205,7 @@ pub fn report(m: &Manifest<Task>, s: &PaperSettings, coverage: Coverage) -> Resu
         Expect::SlightlyBetter,
         "",
     );
-    for t in &CLASSIC {
+    for t in s.classic() {
         let (plain, shaped) = agent_names(t);
         claim(
             format!("{}: Plan-Dist similar to {shaped} (final return)", t.env),
@@ -990,7 +1260,7 @@ pub fn report(m: &Manifest<Task>, s: &PaperSettings, coverage: Coverage) -> Resu
             );
         }
     }
-    for t in &CLASSIC {
+    for t in s.classic() {
         let data = dataset_mean.get(t.env).cloned().unwrap_or_default();
         for method in ["Plan-Dist", "GCSL"] {
             claim(

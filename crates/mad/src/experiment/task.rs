@@ -28,6 +28,8 @@ pub const EPISODES_FILE: &str = "episodes.csv";
 pub enum Task {
     /// Collect a dataset (`data.npz`, `stats.json`).
     Collect(CollectTask),
+    /// Write one of the authors' committed datasets (`data.npz`, `stats.json`).
+    Import(ImportTask),
     /// Train φ on a collected dataset.
     Embedding(EmbeddingTask),
     /// Train ρ on a dataset with a trained φ.
@@ -68,6 +70,15 @@ pub struct CollectTask {
     pub discretize: Option<usize>,
     /// Master seed.
     pub seed: u64,
+}
+
+/// Write the authors' committed dataset `dataset` (a name in
+/// [`crate::data::authors::DATASETS`]), compiled into the binary, as a collect run would.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ImportTask {
+    /// The dataset's name (`CartPole`, `PointMass`, ...).
+    pub dataset: String,
 }
 
 /// Train φ.
@@ -218,6 +229,8 @@ impl Task {
     pub fn seed(&self) -> u64 {
         match self {
             Task::Collect(t) => t.seed,
+            // One file serves every seed; it runs first.
+            Task::Import(_) => 0,
             Task::Embedding(t) => t.seed,
             Task::Dynamics(t) => t.seed,
             Task::Gcsl(t) => t.seed,
@@ -231,6 +244,7 @@ impl Job for Task {
     fn label(&self) -> String {
         match self {
             Task::Collect(t) => format!("collect {} ({:?}) seed {}", t.env, t.collector, t.seed),
+            Task::Import(t) => format!("import the authors' {} dataset", t.dataset),
             Task::Embedding(t) => format!("φ on {} seed {}", t.data.display(), t.seed),
             Task::Dynamics(t) => format!("ρ on {} seed {}", t.data.display(), t.seed),
             Task::Gcsl(t) => format!(
@@ -281,6 +295,7 @@ impl Job for Task {
                     Collector::Ddpg => steps / 1_600.0,
                 }
             }
+            Task::Import(_) => 0.1,
             Task::Embedding(t) => {
                 t.config.schedule.steps as f64 * t.config.batch_size as f64 / 55_000.0
             }
@@ -310,6 +325,7 @@ impl Job for Task {
                 Collector::Ddqn => "collect (DDQN)",
                 Collector::Ddpg => "collect (DDPG)",
             },
+            Task::Import(_) => "import",
             Task::Embedding(_) => "φ",
             Task::Dynamics(_) => "ρ",
             Task::Gcsl(_) => "GCSL",
@@ -327,12 +343,19 @@ impl Job for Task {
     }
 
     fn resumable(&self) -> bool {
-        !matches!(self, Task::Collect(_) | Task::Eval(_))
+        !matches!(self, Task::Collect(_) | Task::Import(_) | Task::Eval(_))
     }
 
     fn execute(&self, root: &Path, work: &Path, how: &Execution) -> Result<serde_json::Value> {
         match self {
             Task::Collect(t) => collect(t, work),
+            Task::Import(t) => {
+                let data =
+                    crate::data::authors::by_name(&t.dataset)?.write(&work.join(DATA_FILE))?;
+                let stats = crate::data::stats::stats(&data, None);
+                crate::io::write_json(&work.join("stats.json"), &stats)?;
+                Ok(summary_json(&stats))
+            }
             Task::Embedding(t) => {
                 let data = read_npz(&root.join(&t.data).join(DATA_FILE))?;
                 let s = crate::embedding::train::train(
