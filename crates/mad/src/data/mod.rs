@@ -11,12 +11,15 @@
 //!   OGBench importer;
 //! * [`collect`]: data collection with any [`crate::policy::Policy`];
 //! * [`stats`]: the paper's Table 1 statistics;
+//! * [`consistency`]: replaying every recorded transition in an env, to test that the data
+//!   comes from it (or to measure how far another env is from it);
 //! * [`pairs`]: every pair (s_i, s_j, j − i) of every trajectory, indexed arithmetically —
 //!   the embedding's training pairs and GCSL's hindsight relabelling alike;
 //! * [`sum_tree`], [`pair_sampler`], [`replay`]: prioritized replay over pairs, and replay
 //!   buffers of transitions for the learning agents.
 
 pub mod collect;
+pub mod consistency;
 pub mod npy;
 pub mod npz;
 pub mod pair_sampler;

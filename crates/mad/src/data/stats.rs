@@ -17,6 +17,12 @@ pub fn grid_free_cells(id: &EnvId) -> Result<Option<Vec<(usize, usize)>>> {
 }
 
 /// The paper's Table 1 columns, plus lengths.
+///
+/// Table 1 can be read two ways, and both are here: as the env's return (the sum of the
+/// rewards, [`DatasetStats::mean_trajectory_reward`]) or, as the authors computed it, as
+/// a count of *states* per trajectory (transitions + 1, [`DatasetStats::mean_states`]):
+/// their CartPole "+89.42 / +172" is the mean and longest number of states (returns
+/// 88.42 / 171), their MountainCar "−164.26 / −112" minus the mean and the shortest.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct DatasetStats {
     /// Environment id.
@@ -33,8 +39,17 @@ pub struct DatasetStats {
     pub mean_length: f64,
     /// Longest trajectory.
     pub max_length: usize,
+    /// Mean number of states (observations) per trajectory: the mean length + 1, what
+    /// the authors' Table 1 reports.
+    pub mean_states: f64,
+    /// Fewest states in a trajectory.
+    pub min_states: usize,
+    /// Most states in a trajectory.
+    pub max_states: usize,
     /// Trajectories that ended inside the MDP.
     pub n_terminated: usize,
+    /// Trajectories cut by a time limit (or the collector).
+    pub n_truncated: usize,
     /// For grid envs: the fraction of free cells that some observation visits.
     pub free_cells_visited: Option<f64>,
 }
@@ -64,7 +79,11 @@ pub fn stats(dataset: &Dataset, free_cells: Option<&[(usize, usize)]>) -> Datase
         max_trajectory_reward: returns.iter().copied().fold(f64::NEG_INFINITY, f64::max),
         mean_length: lengths.iter().sum::<usize>() as f64 / n,
         max_length: lengths.iter().copied().max().unwrap_or(0),
+        mean_states: lengths.iter().map(|&l| l + 1).sum::<usize>() as f64 / n,
+        min_states: lengths.iter().map(|&l| l + 1).min().unwrap_or(0),
+        max_states: lengths.iter().map(|&l| l + 1).max().unwrap_or(0),
         n_terminated: dataset.terminated().iter().filter(|&&t| t).count(),
+        n_truncated: dataset.truncated().iter().filter(|&&t| t).count(),
         free_cells_visited: coverage,
     }
 }

@@ -86,6 +86,19 @@ pub fn median(values: &[f64]) -> f64 {
     }
 }
 
+/// The `q`-quantile of `values` (not empty; `q` in [0, 1]), interpolating linearly
+/// between the two nearest order statistics (numpy's default `linear` method): `q` = 0.5
+/// is the [`median`].
+pub fn quantile(values: &[f64], q: f64) -> f64 {
+    assert!(!values.is_empty(), "quantile of no values");
+    assert!((0.0..=1.0).contains(&q), "quantile {q} outside [0, 1]");
+    let mut v = values.to_vec();
+    v.sort_by(f64::total_cmp);
+    let h = q * (v.len() - 1) as f64;
+    let (lo, hi) = (h.floor() as usize, h.ceil() as usize);
+    v[lo] + (h - lo as f64) * (v[hi] - v[lo])
+}
+
 /// The mean with `proportion` of the values cut from each end (`scipy.stats.trim_mean`:
 /// ⌊proportion·n⌋ from each side, so fewer than 4 values are not trimmed).
 pub fn trim_mean(values: &[f64], proportion: f64) -> f64 {
@@ -182,6 +195,11 @@ mod tests {
         // scipy.stats.trim_mean([1, 2, 3, 4, 100, 5, 6, 7], 0.25) == 4.5
         assert_eq!(iqm(&[1.0, 2.0, 3.0, 4.0, 100.0, 5.0, 6.0, 7.0]), 4.5);
         assert_eq!(iqm(&[1.0, 10.0]), 5.5, "too few values to trim");
+        // numpy.quantile([3, 1, 4, 1, 5, 9, 2, 6], 0.99) == 8.79
+        let v = [3.0, 1.0, 4.0, 1.0, 5.0, 9.0, 2.0, 6.0];
+        assert!((quantile(&v, 0.99) - 8.79).abs() < 1e-12);
+        assert_eq!(quantile(&v, 0.5), median(&v));
+        assert_eq!((quantile(&v, 0.0), quantile(&v, 1.0)), (1.0, 9.0));
     }
 
     #[test]
