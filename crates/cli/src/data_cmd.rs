@@ -1,5 +1,5 @@
-//! `mad collect`, `mad data info` and `mad data import`: making, inspecting and bringing in
-//! offline datasets.
+//! `mad collect`, `mad data info`, `mad data import` and `mad data replay`: making,
+//! inspecting, bringing in and checking offline datasets.
 
 use crate::progress;
 use anyhow::Context;
@@ -8,6 +8,7 @@ use mad::agents::ddpg::DdpgConfig;
 use mad::agents::ddqn::DdqnConfig;
 use mad::agents::{Behaviour, CollectorConfig};
 use mad::data::collect::{collect_after_warmup, CollectConfig};
+use mad::data::consistency::{self, ConsistencyConfig, ConsistencyReport, OutOfBoundsActions};
 use mad::data::npz::{import_ogbench, read_npz, write_npz};
 use mad::data::stats::{stats, DatasetStats};
 use mad::data::Dataset;
@@ -69,6 +70,8 @@ pub enum DataCommand {
     Info(InfoArgs),
     /// Convert a public dataset into mad's format.
     Import(ImportArgs),
+    /// Replay every transition of a dataset in an env: does the env reproduce the data?
+    Replay(ReplayArgs),
 }
 
 #[derive(Debug, Args)]
@@ -81,6 +84,39 @@ pub struct InfoArgs {
     /// Also print this process's peak resident memory (for `mad bench data`).
     #[arg(long, hide = true)]
     pub report_peak_memory: bool,
+}
+
+#[derive(Debug, Args)]
+pub struct ReplayArgs {
+    /// The dataset (`.npz`).
+    pub file: PathBuf,
+    /// The env to replay in (see `mad envs`); default: the env the dataset names.
+    #[arg(long)]
+    pub env: Option<String>,
+    /// A transition matches when every component of the env's next observation is within
+    /// this of the recorded one (the default allows float32 rounding of the observations).
+    #[arg(long, default_value_t = 1e-5)]
+    pub tolerance: f64,
+    /// Clip Box actions outside the env's action space before stepping (as Pendulum
+    /// clips its torque) instead of refusing the file; the report counts them.
+    #[arg(long)]
+    pub clip_actions: bool,
+    /// The recorded action components the env takes, comma-separated (e.g. `0,1,2` for
+    /// the first three of four).
+    #[arg(long, value_delimiter = ',', value_name = "I,J,..")]
+    pub action_columns: Option<Vec<usize>>,
+    /// Added to every recorded observation to move it into the env's frame,
+    /// comma-separated, one value per component.
+    #[arg(
+        long,
+        value_delimiter = ',',
+        allow_hyphen_values = true,
+        value_name = "X,Y,.."
+    )]
+    pub obs_offset: Option<Vec<f64>>,
+    /// Print JSON instead of a table.
+    #[arg(long)]
+    pub json: bool,
 }
 
 /// Public layouts `mad data import` reads.
@@ -204,27 +240,24 @@ pub fn collect_cmd(args: &CollectArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// Read a dataset; when its env is one mad registers, its observation width must still
+/// match that env's space. Data of other envs (the authors' Reach and KeyDoorPos) carry
+/// their spaces in their metadata, which the reader checks the arrays against.
 fn load(path: &Path) -> anyhow::Result<Dataset> {
     let dataset = read_npz(path)?;
-    let id: EnvId = dataset
-        .meta
-        .env_id
-        .parse()
-        .with_context(|| format!("{}: metadata names an unknown env", path.display()))?;
-    Ok(dataset).and_then(|d| {
-        // The observation width must still match the env's current space.
+    if let Ok(id) = dataset.meta.env_id.parse::<EnvId>() {
         let env = id.make()?;
         let want = env.spec().observation_space.flat_dim();
-        if d.obs_dim() != want {
+        if dataset.obs_dim() != want {
             anyhow::bail!(
                 "{}: observations have width {} but {} observations have width {want}",
                 path.display(),
-                d.obs_dim(),
+                dataset.obs_dim(),
                 id
             );
         }
-        Ok(d)
-    })
+    }
+    Ok(dataset)
 }
 
 fn peak_rss_bytes() -> Option<u64> {
@@ -238,11 +271,17 @@ pub fn info(args: &InfoArgs) -> anyhow::Result<()> {
     let start = std::time::Instant::now();
     let dataset = load(&args.file)?;
     let load_secs = start.elapsed().as_secs_f64();
-    let id: EnvId = dataset.meta.env_id.parse()?;
-    let cells = mad::data::stats::grid_free_cells(&id)?;
+    // A dataset of an env mad does not register (the authors' Reach and KeyDoorPos) has
+    // every figure but coverage: those come from the file alone.
+    let id = dataset.meta.env_id.parse::<EnvId>().ok();
+    let cells = match &id {
+        Some(id) => mad::data::stats::grid_free_cells(id)?,
+        None => None,
+    };
     let s = stats(&dataset, cells.as_deref());
     if args.json {
         let mut v = serde_json::to_value(&s)?;
+        v["env_registered"] = id.is_some().into();
         if args.report_peak_memory {
             v["load_seconds"] = load_secs.into();
             v["array_bytes"] = dataset.array_bytes().into();
@@ -250,13 +289,20 @@ pub fn info(args: &InfoArgs) -> anyhow::Result<()> {
         }
         println!("{}", serde_json::to_string_pretty(&v)?);
     } else {
-        print_stats(&s, &dataset);
+        print_stats(&s, &dataset, id.is_some());
     }
     Ok(())
 }
 
-fn print_stats(s: &DatasetStats, d: &Dataset) {
-    println!("env                      {}", s.env_id);
+fn print_stats(s: &DatasetStats, d: &Dataset, env_registered: bool) {
+    if env_registered {
+        println!("env                      {}", s.env_id);
+    } else {
+        println!(
+            "env                      {} (unknown: not an env of mad's; figures from the file alone)",
+            s.env_id
+        );
+    }
     println!("collector                {}", d.meta.provenance.collector);
     println!("trajectories             {}", s.n_trajectories);
     println!("transitions              {}", s.n_transitions);
@@ -266,7 +312,13 @@ fn print_stats(s: &DatasetStats, d: &Dataset) {
         "avg / max length         {:.1} / {}",
         s.mean_length, s.max_length
     );
+    // The paper's Table 1 counts states (transitions + 1), not rewards.
+    println!(
+        "states avg / min / max   {:.2} / {} / {}   (Table 1's \"reward\" columns count these)",
+        s.mean_states, s.min_states, s.max_states
+    );
     println!("terminated trajectories  {}", s.n_terminated);
+    println!("truncated trajectories   {}", s.n_truncated);
     if let Some(c) = s.free_cells_visited {
         println!("free cells visited       {:.1}%", 100.0 * c);
     }
@@ -294,9 +346,98 @@ pub fn import(args: &ImportArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
+pub fn replay(args: &ReplayArgs) -> anyhow::Result<()> {
+    let dataset = load(&args.file)?;
+    let env_name = args.env.as_deref().unwrap_or(&dataset.meta.env_id);
+    let id: EnvId = env_name.parse().with_context(|| match &args.env {
+        Some(_) => "--env names no env of mad's".to_string(),
+        None => format!(
+            "{}: its env `{env_name}` is not one mad registers; name one to replay it in with --env",
+            args.file.display()
+        ),
+    })?;
+    let mut env = consistency::replay_env(&id, dataset.meta.action_bins)?;
+    let action_space_is_box = matches!(env.spec().action_space, mad_envs::Space::Box { .. });
+    let config = ConsistencyConfig {
+        tolerance: args.tolerance,
+        out_of_bounds: if args.clip_actions {
+            OutOfBoundsActions::Clip
+        } else {
+            OutOfBoundsActions::Refuse
+        },
+        action_columns: args.action_columns.clone(),
+        obs_offset: args.obs_offset.clone(),
+    };
+    let report = consistency::check(&dataset, &mut env, &config).map_err(|e| match e {
+        // The library names its settings; the flags are this command's.
+        mad::MadError::InvalidSetting { setting, reason } => {
+            anyhow::anyhow!("--{}: {reason}", setting.replace('_', "-"))
+        }
+        // With a Box action space, refused input is an action outside it.
+        e @ mad::MadError::InvalidInput { .. } if action_space_is_box && !args.clip_actions => {
+            anyhow::Error::new(e).context(format!(
+                "{}: pass --clip-actions to step actions clipped to the action space, as an env \
+                 that clips its actions (Pendulum) does",
+                args.file.display()
+            ))
+        }
+        e => anyhow::Error::new(e).context(format!("replaying {}", args.file.display())),
+    })?;
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&report)?);
+    } else {
+        print_report(&report);
+    }
+    Ok(())
+}
+
+fn print_report(r: &ConsistencyReport) {
+    println!(
+        "env                      {} (dataset: {})",
+        r.env_id, r.dataset_env_id
+    );
+    println!("transitions              {}", r.n_transitions);
+    println!("replayed                 {}", r.n_replayed);
+    if let Some(why) = &r.first_not_state {
+        println!("not states of the env    {} (first: {why})", r.n_not_states);
+    }
+    let fraction = r.n_within_tolerance as f64 / r.n_replayed.max(1) as f64;
+    println!(
+        "within tolerance {:<8.1e}{} of {} ({:.2}%)",
+        r.tolerance,
+        r.n_within_tolerance,
+        r.n_replayed,
+        100.0 * fraction
+    );
+    if r.n_actions_clipped > 0 {
+        println!("actions clipped          {}", r.n_actions_clipped);
+    }
+    if !r.dims.is_empty() {
+        println!("one-step error per observation dimension, |env - data| (the data's mean |step| beside):");
+        println!("  dim         max        mean         p99   mean step");
+        for (d, e) in r.dims.iter().enumerate() {
+            println!(
+                "  {d:>3} {:>11.3e} {:>11.3e} {:>11.3e} {:>11.3e}",
+                e.error.max, e.error.mean, e.error.p99, e.mean_step
+            );
+        }
+    }
+    if let Some(e) = r.reward_error {
+        println!(
+            "reward error             max {:.3e}, mean {:.3e}, p99 {:.3e}",
+            e.max, e.mean, e.p99
+        );
+    }
+    println!(
+        "terminated in the data   {}; the env terminates {} of them, and {} other steps",
+        r.ends.n_terminated, r.ends.n_env_terminated_there, r.ends.n_env_terminated_elsewhere
+    );
+}
+
 pub fn run(cmd: &DataCommand) -> anyhow::Result<()> {
     match cmd {
         DataCommand::Info(a) => info(a),
         DataCommand::Import(a) => import(a),
+        DataCommand::Replay(a) => replay(a),
     }
 }

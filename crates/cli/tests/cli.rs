@@ -121,6 +121,85 @@ fn bad_dataset_files_fail_with_the_file_named() {
     assert!(err.contains("--episodes must be at least 1"), "{err}");
 }
 
+fn authors_file(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("../../data/authors/{name}.npz"))
+}
+
+#[test]
+fn data_info_reads_table_1_both_ways_and_files_of_envs_mad_lacks() {
+    let out = ok(&["data", "info", s(&authors_file("CartPole"))]);
+    assert!(out.contains("avg trajectory reward    88.420"), "{out}");
+    assert!(
+        out.contains("states avg / min / max   89.42 / 11 / 172"),
+        "{out}"
+    );
+    let out = ok(&["data", "info", s(&authors_file("KeyDoorPos"))]);
+    assert!(
+        out.contains("MiniGrid-Onlykey-5x5-v0 (unknown: not an env of mad's"),
+        "{out}"
+    );
+    let json: serde_json::Value =
+        serde_json::from_str(&ok(&["data", "info", s(&authors_file("Reach")), "--json"])).unwrap();
+    assert_eq!(json["env_registered"], false);
+    assert_eq!(json["max_states"], 101);
+}
+
+#[test]
+fn data_replay_measures_and_refuses_only_input_it_cannot_replay() {
+    let out = ok(&["data", "replay", s(&authors_file("MountainCar"))]);
+    assert!(out.contains("16326 of 16326 (100.00%)"), "{out}");
+    assert!(out.contains("max        mean         p99"), "{out}");
+    // A mismatch is a measurement, not a failure.
+    let out = ok(&[
+        "data",
+        "replay",
+        s(&authors_file("Reach")),
+        "--env",
+        "SawyerReachXYZ-v0",
+        "--action-columns",
+        "0,1,2",
+        "--obs-offset=-1.34185481,-0.14910051,-0.33470719",
+        "--json",
+    ]);
+    let json: serde_json::Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(json["n_within_tolerance"], 0);
+    assert!(json["n_replayed"].as_u64().unwrap() > 0);
+    // Input it cannot replay is an error that says what to do.
+    let err = fails(&["data", "replay", s(&authors_file("Pendulum"))]);
+    assert!(
+        err.contains("Pendulum.npz: pass --clip-actions") && err.contains("row 229"),
+        "{err}"
+    );
+    let err = fails(&["data", "replay", s(&authors_file("KeyDoorPos"))]);
+    assert!(
+        err.contains("`MiniGrid-Onlykey-5x5-v0` is not one mad registers") && err.contains("--env"),
+        "{err}"
+    );
+    let err = fails(&[
+        "data",
+        "replay",
+        s(&authors_file("Reach")),
+        "--env",
+        "SawyerReachXYZ-v0",
+        "--action-columns",
+        "0,1,7",
+    ]);
+    assert!(
+        err.contains("--action-columns: column 7 does not exist"),
+        "{err}"
+    );
+    let err = fails(&[
+        "data",
+        "replay",
+        s(&authors_file("CartPole")),
+        "--tolerance=-1",
+    ]);
+    assert!(
+        err.contains("--tolerance: must be a finite distance"),
+        "{err}"
+    );
+}
+
 #[test]
 fn ogbench_import_from_a_numpy_file() {
     let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("../mad/tests/fixtures/ogbench_grid.npz");
