@@ -115,7 +115,8 @@ class PlanDist:
 
     ``planner="paper"`` is Algorithm 1 (N = 20 sequences of H = 5, the argmin's first
     action); ``"authors"`` is their code's softmin over first actions with their per-env
-    settings; ``"softmin"`` draws a sequence by softmin. ``n_sequences``, ``horizon`` and
+    settings; ``"authors-code"`` is that planner as their code computes it (one
+    continuation through ρ's raw output); ``"softmin"`` draws a sequence by softmin. ``n_sequences``, ``horizon`` and
     ``temperature`` override the chosen planner's.
     """
 

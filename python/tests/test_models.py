@@ -152,3 +152,23 @@ def test_ctrl_c_stops_an_evaluation(sigint_raises):
     with pytest.raises(KeyboardInterrupt):
         mad.evaluate("GridWorld-v0", {"random": "random"}, env_steps=20_000_000)
     assert time.monotonic() - t0 < 5
+
+
+def test_the_authors_recipe_and_planners(grid_phi, grid_rho):
+    phi = mad.embedding_config("authors")
+    assert phi["bias"] is False and phi["optimizer"]["amsgrad"] is True, phi
+    assert phi["optimizer"]["weight_decay"] == 0 and phi["reduction"] == "sum", phi
+    rho = mad.dynamics_config("authors")
+    assert rho["sampling"] == "pair_epochs" and rho["branch_end"] == "linear", rho
+    assert rho["batch_size"] == 128 and rho["head_hidden"] == [128], rho
+    # The paper's presets stay the paper's.
+    assert mad.embedding_config("paper")["bias"] is True
+    assert mad.dynamics_config("paper")["sampling"] == "uniform"
+    env = mad.make("GridWorld-v0")
+    obs, _ = env.reset(seed=0)
+    goal = env.sample_goal()
+    for planner in ["authors", "authors-code"]:
+        plan = mad.PlanDist(grid_phi, grid_rho, planner=planner, seed=0)
+        assert plan.act(obs, goal) in range(4)
+    with pytest.raises(ValueError, match="authors-code"):
+        mad.PlanDist(grid_phi, grid_rho, planner="authors-cod", seed=0)

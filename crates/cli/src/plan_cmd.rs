@@ -14,6 +14,7 @@ use clap::{Args, Subcommand};
 use mad::dynamics::LatentDynamics;
 use mad::embedding::Embedding;
 use mad::eval::{evaluate as evaluate_policies, Budget, EpisodeRecord, GoalSummary, NamedPolicy};
+use mad::planner::simulator::SimulatorPlanDist;
 use mad::planner::{PlanDistPolicy, PlannerConfig, PlannerPreset, Selection};
 use mad::policy::RandomPolicy;
 use mad::run::RunDir;
@@ -121,6 +122,11 @@ pub struct EvalArgs {
     pub overwrite: bool,
     #[command(flatten)]
     pub planner: PlannerArgs,
+    /// Plan through a copy of the true simulator in place of ρ (Algorithm 1 over ρ's
+    /// candidate actions, scoring the states the env visits): the probe that tests φ
+    /// alone. Only with `--planner paper`.
+    #[arg(long)]
+    pub simulator: bool,
 }
 
 /// Both policies' results.
@@ -138,6 +144,8 @@ pub struct PlanReport {
     pub random: GoalSummary,
     /// Wall-clock seconds of Plan-Dist's episodes.
     pub plan_seconds: f64,
+    /// Whether Plan-Dist planned through the true simulator instead of ρ.
+    pub simulator: bool,
 }
 
 /// Run Plan-Dist and the random baseline on `env` for `budget`, on the library's
@@ -148,6 +156,23 @@ pub fn evaluate(
     embedding: Embedding,
     dynamics: LatentDynamics,
     planner: PlannerConfig,
+    budget: Budget,
+    seed: u64,
+    out: Option<RunDir>,
+) -> anyhow::Result<PlanReport> {
+    evaluate_through(
+        env_name, embedding, dynamics, planner, false, budget, seed, out,
+    )
+}
+
+/// [`evaluate`], planning through ρ or, with `simulator`, through a copy of the env.
+#[allow(clippy::too_many_arguments)]
+pub fn evaluate_through(
+    env_name: &str,
+    embedding: Embedding,
+    dynamics: LatentDynamics,
+    planner: PlannerConfig,
+    simulator: bool,
     budget: Budget,
     seed: u64,
     out: Option<RunDir>,
@@ -166,17 +191,27 @@ pub fn evaluate(
         None => Box::new(base),
     };
     // φ and ρ belong together first; then ρ's actions must be the env's.
-    let mut plan_dist = PlanDistPolicy::new(planner, embedding, dynamics)?;
-    plan_dist
-        .dynamics
+    dynamics
         .check_action_space(&env.spec().action_space)
         .with_context(|| format!("planning in {id} with this dynamics model"))?;
-    let n_actions = plan_dist.dynamics.spec.n_actions;
+    let n_actions = dynamics.spec.n_actions;
+    let mut plan_dist: Box<dyn mad::policy::Policy> = if simulator {
+        let raw = crate::envs_cmd::make_env(env_name, None)?.into_inner();
+        let model: Box<dyn GoalEnv + Send> = match dynamics.spec.action_bins {
+            Some(bins) => Box::new(mad_envs::Discretized::new(raw, bins)?),
+            None => raw,
+        };
+        Box::new(SimulatorPlanDist::new(
+            &planner, embedding, &dynamics, model,
+        )?)
+    } else {
+        Box::new(PlanDistPolicy::new(planner, embedding, dynamics)?)
+    };
     let mut random = RandomPolicy::new(env.spec().action_space.clone());
     let mut policies = [
         NamedPolicy {
             label: "plan_dist".into(),
-            policy: &mut plan_dist,
+            policy: plan_dist.as_mut(),
         },
         NamedPolicy {
             label: "random".into(),
@@ -217,6 +252,7 @@ pub fn evaluate(
         plan_dist: plan.summary.clone(),
         random: random.summary.clone(),
         plan_seconds,
+        simulator,
     };
     if let Some(run) = out {
         let dir = run.path();
@@ -438,8 +474,13 @@ pub fn print_report(r: &PlanReport) {
         );
     };
     println!(
-        "{}: Plan-Dist, {}",
+        "{}: Plan-Dist{}, {}",
         r.env_id,
+        if r.simulator {
+            " through the true simulator (in place of ρ)"
+        } else {
+            ""
+        },
         describe(&r.planner, r.n_actions)
     );
     row("plan-dist", &r.plan_dist);
@@ -466,11 +507,12 @@ pub fn run(cmd: &PlanCommand) -> anyhow::Result<()> {
         .transpose()?;
     let embedding = Embedding::load(&args.embedding)?;
     let dynamics = LatentDynamics::load(&args.dynamics)?;
-    let report = evaluate(
+    let report = evaluate_through(
         &args.env,
         embedding,
         dynamics,
         args.planner.config(&args.env),
+        args.simulator,
         budget,
         args.seed,
         out,

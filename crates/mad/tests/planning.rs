@@ -1192,3 +1192,48 @@ fn bad_raw_action_specs_name_the_field() {
         11
     );
 }
+
+#[test]
+fn planning_through_the_true_simulator_reaches_goals_and_is_algorithm_1_only() {
+    use mad::planner::simulator::SimulatorPlanDist;
+    let (id, _, emb, rho) = trained("simulator", DynamicsOutput::Residual);
+    let model = || -> Box<dyn mad::envs::GoalEnv + Send> { id.make().unwrap().into_inner() };
+    let mut env = id.make().unwrap();
+    let mut policy =
+        SimulatorPlanDist::new(&PlannerConfig::default(), emb.clone(), &rho, model()).unwrap();
+    let through_env = summarize(
+        &run_episodes(
+            &mut env,
+            &id,
+            &mut policy,
+            Budget::Episodes(60),
+            &mut Rng::seed_from_u64(1),
+            |_| {},
+        )
+        .unwrap(),
+    );
+    let rate = through_env.success_rate.unwrap();
+    assert!(rate > 0.7, "success through the simulator {rate}");
+    // It plans as Algorithm 1 only, and needs a goal.
+    let softmin = PlannerConfig {
+        selection: Selection::Softmin { temperature: 1.0 },
+        ..PlannerConfig::default()
+    };
+    assert!(SimulatorPlanDist::new(&softmin, emb.clone(), &rho, model()).is_err());
+    let huge = PlannerConfig {
+        n_sequences: 1 << 20,
+        horizon: 1 << 10,
+        ..PlannerConfig::default()
+    };
+    let err = SimulatorPlanDist::new(&huge, emb.clone(), &rho, model())
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(
+        err.contains("too many") || err.contains("N·(H + 1)"),
+        "{err}"
+    );
+    let mut fresh = SimulatorPlanDist::new(&PlannerConfig::default(), emb, &rho, model()).unwrap();
+    let obs = env.reset(&mut Rng::seed_from_u64(0));
+    assert!(fresh.act(&obs, &mut Rng::seed_from_u64(0)).is_err());
+}

@@ -4,6 +4,7 @@
 #              collector), authors-collector (mad collect --collector authors)}
 #   recipe  ∈ {paper, authors}   (mad embed train / mad dynamics train --preset)
 #   planner ∈ {paper (Algorithm 1), authors, authors-code, paper with H = 20, N = 200}
+#   and the probe: Algorithm 1 through the true simulator in place of ρ (`--simulator`)
 # 40 evaluation episodes per planner and seed (eval seed = training seed).
 #
 #   run.sh MAD WORK DATA RECIPE SEED...
@@ -33,11 +34,12 @@ for seed in "$@"; do
       "$mad" embed train --data "$dir/data.npz" --preset "$recipe" --seed "$seed" --threads 1 --out "$dir/phi" --overwrite
     [ -e "$dir/rho/weights.safetensors" ] ||
       "$mad" dynamics train --data "$dir/data.npz" --embedding "$dir/phi" --preset "$recipe" --seed "$seed" --out "$dir/rho" --overwrite
-    for planner in paper authors authors-code paper-h20; do
+    for planner in paper authors authors-code paper-h20 simulator; do
       out=$dir/eval-$planner.json
       [ -s "$out" ] && continue
       case $planner in
         paper-h20) flags=(--planner paper --horizon 20 --n-sequences 200) ;;
+        simulator) flags=(--planner paper --simulator) ;;
         *) flags=(--planner "$planner") ;;
       esac
       "$mad" plan eval --env "$env" --embedding "$dir/phi" --dynamics "$dir/rho" \

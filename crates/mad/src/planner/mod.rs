@@ -48,6 +48,8 @@
 //! action times the continuations' distinct prefixes (at most 4 + 16 + 40 + 40 + 40 head
 //! rows with 4 actions, N = 10, H = 5, instead of 200). The scores are the same.
 
+pub mod simulator;
+
 use crate::dynamics::LatentDynamics;
 use crate::embedding::Embedding;
 use crate::error::{MadError, Result};
