@@ -20,7 +20,7 @@ use super::loop_state::AgentLoop;
 use super::shaping::{Shaping, ShapingConfig};
 use super::td::TdReduction;
 use super::{sizes, validate_common, AgentSpec, Algo, Bootstrap, Progress, TrainSummary};
-use crate::data::replay::{Replay, ReplayConfig, Transition, TransitionBatch};
+use crate::data::replay::{DrawRules, Replay, ReplayConfig, Transition, TransitionBatch};
 use crate::data::Actions;
 use crate::error::{MadError, Result};
 use crate::nn::tensor_file::TensorRef;
@@ -112,6 +112,7 @@ impl DdpgConfig {
             replay: ReplayConfig {
                 capacity: 500_000,
                 prioritized: None,
+                draw: DrawRules::default(),
             },
             reduction: TdReduction::Mean,
             bootstrap: Bootstrap::Truncation,

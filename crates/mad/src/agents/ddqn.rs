@@ -22,7 +22,7 @@ use super::loop_state::AgentLoop;
 use super::shaping::{Shaping, ShapingConfig};
 use super::td::{ddqn_target, td_loss, TdLoss, TdReduction};
 use super::{argmax, sizes, validate_common, AgentSpec, Algo, Bootstrap, Progress, TrainSummary};
-use crate::data::replay::{Replay, ReplayConfig, Transition, TransitionBatch};
+use crate::data::replay::{DrawRules, Replay, ReplayConfig, Transition, TransitionBatch};
 use crate::data::Actions;
 use crate::error::{MadError, Result};
 use crate::nn::tensor_file::TensorRef;
@@ -130,6 +130,7 @@ impl DdqnConfig {
             replay: ReplayConfig {
                 capacity: 500_000,
                 prioritized: None,
+                draw: DrawRules::default(),
             },
             loss: TdLoss::Mse,
             reduction: TdReduction::Sum,

@@ -9,7 +9,15 @@
 //!   over a [`SumTree`]; a new transition gets the largest priority given so far (1 before
 //!   any update), so it is likely to be replayed once before its TD error is known; the
 //!   importance-sampling weights `w_i = (N·P(i))^(−β)` are divided by the batch's largest.
-//!   Departure from the paper: β is fixed, not annealed to 1 over training.
+//!   Departure from the paper: β is fixed by default, not annealed to 1 over training.
+//!
+//! [`DrawRules`] reproduce how machin 0.4.2 (the library of the authors' dataset
+//! collectors) draws instead: uniform batches without replacement (its `Buffer`'s
+//! `random_unique`), β grown by a fixed increment after every prioritized batch (its
+//! `PrioritizedBuffer`'s `beta_increment_per_sampling`), and a new transition's priority
+//! the normalization `(p_max + ε)^α` of the largest leaf so far (its `append` passes the
+//! tree's largest, already normalized, leaf through `_normalize_priority` again; 0 before
+//! any, so the first transition gets `ε^α`).
 //!
 //! Everything is stored in flat arrays, one row per slot, allocated once up front: actions
 //! as in the datasets ([`Actions`]: i64 indices or f32 rows), flags as bytes. Rewards are
@@ -249,6 +257,30 @@ impl ReplayBuffer {
         self.gather(out);
     }
 
+    /// Draw `batch_size` distinct transitions uniformly (without replacement) into `out`;
+    /// every weight is 1. Floyd's algorithm: one draw per row and no scratch beyond the
+    /// batch, so a steady-state draw allocates nothing; the rows come in no particular
+    /// order, which a batch's loss does not see.
+    ///
+    /// # Panics
+    /// If the buffer holds fewer than `batch_size` transitions.
+    pub fn sample_unique(&self, rng: &mut Rng, batch_size: usize, out: &mut TransitionBatch) {
+        let n = self.len();
+        assert!(
+            batch_size <= n,
+            "cannot draw {batch_size} distinct transitions from {n}"
+        );
+        out.indices.clear();
+        for j in n - batch_size..n {
+            let t = rng.random_range(0..=j);
+            let pick = if out.indices.contains(&t) { j } else { t };
+            out.indices.push(pick);
+        }
+        out.weights.clear();
+        out.weights.resize(batch_size, 1.0);
+        self.gather(out);
+    }
+
     /// Fill `out`'s rows from the slots in `out.indices`.
     fn gather(&self, out: &mut TransitionBatch) {
         let d = self.obs_dim;
@@ -436,37 +468,123 @@ impl PrioritizedReplayConfig {
     }
 }
 
+/// How a new transition's priority is set under prioritized replay.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum NewPriority {
+    /// The largest priority `(|δ| + ε)^α` given so far, 1 before any update (Schaul et
+    /// al. 2016, Algorithm 1).
+    #[default]
+    Largest,
+    /// `(p_max + ε)^α`, `p_max` the largest leaf set so far (new transitions included), 0
+    /// before any: machin 0.4.2's `PrioritizedBuffer.append`, which normalizes the tree's
+    /// largest leaf, a priority already normalized, once more. The first transitions get
+    /// 0.063, 0.21, 0.40, ... up to the fixed point ≈ 1.02; after updates, a new
+    /// transition ranks below the largest priority when that exceeds it.
+    Renormalized,
+}
+
+/// How batches are drawn, beyond what [`ReplayConfig`] chooses: ours by default, machin
+/// 0.4.2's (the authors' collectors' library) as options. Files written before these
+/// rules existed read as the defaults.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DrawRules {
+    /// Uniform replay: a batch's transitions are distinct (machin 0.4.2's `Buffer` draws
+    /// with `random_unique`); false: with replacement (ours).
+    pub unique: bool,
+    /// Prioritized replay: β grows by this after every batch, up to 1 (machin 0.4.2's
+    /// `beta_increment_per_sampling`: 0.001); 0: fixed (ours).
+    pub beta_increment: f64,
+    /// Prioritized replay: a new transition's priority.
+    pub new_priority: NewPriority,
+}
+
+impl Default for DrawRules {
+    fn default() -> Self {
+        DrawRules {
+            unique: false,
+            beta_increment: 0.0,
+            new_priority: NewPriority::Largest,
+        }
+    }
+}
+
+impl DrawRules {
+    /// Check the rules against the replay they shape (`prioritized` or uniform), naming
+    /// the setting that is wrong.
+    pub fn validate(&self, prioritized: bool) -> Result<()> {
+        let b = self.beta_increment;
+        if !(b.is_finite() && b >= 0.0) {
+            return Err(MadError::setting(
+                "replay.draw.beta_increment",
+                format!("must be ≥ 0, got {b}"),
+            ));
+        }
+        if prioritized && self.unique {
+            return Err(MadError::setting(
+                "replay.draw.unique",
+                "applies to uniform replay; prioritized draws are stratified by priority",
+            ));
+        }
+        if !prioritized && (b != 0.0 || self.new_priority != NewPriority::Largest) {
+            return Err(MadError::setting(
+                if b != 0.0 {
+                    "replay.draw.beta_increment"
+                } else {
+                    "replay.draw.new_priority"
+                },
+                "applies to prioritized replay (replay.prioritized is null)",
+            ));
+        }
+        Ok(())
+    }
+}
+
 /// A [`ReplayBuffer`] drawn by priority (see the module docs).
 #[derive(Debug, Clone)]
 pub struct PrioritizedReplay {
     buffer: ReplayBuffer,
     config: PrioritizedReplayConfig,
+    rules: DrawRules,
     /// One leaf per slot; slots not yet filled are 0 and never drawn.
     tree: SumTree,
-    /// The largest priority `(|δ| + ε)^α` given so far (1 before any): new transitions'.
+    /// The largest priority given so far: new transitions' ([`NewPriority::Largest`]: 1
+    /// before any update), or what theirs is normalized from ([`NewPriority::Renormalized`]:
+    /// 0 before any transition).
     max_priority: f32,
+    /// The IS exponent of the next batch: `config.beta`, plus `rules.beta_increment` per
+    /// batch drawn, at most 1 (or `config.beta` if that is larger).
+    beta: f64,
     /// Scratch of an update: the new priorities and the touched tree nodes.
     priorities: Vec<f32>,
     nodes: Vec<usize>,
 }
 
 impl PrioritizedReplay {
-    /// An empty buffer (see [`ReplayBuffer::new`]).
+    /// An empty buffer (see [`ReplayBuffer::new`]) drawn by `config` and `rules`.
     ///
     /// # Errors
-    /// If `capacity` is 0 or the config is invalid.
+    /// If `capacity` is 0 or the config or rules are invalid.
     pub fn new(
         capacity: usize,
         obs_dim: usize,
         action_space: &Space,
         config: &PrioritizedReplayConfig,
+        rules: &DrawRules,
     ) -> Result<Self> {
         config.validate()?;
+        rules.validate(true)?;
         Ok(PrioritizedReplay {
             buffer: ReplayBuffer::new(capacity, obs_dim, action_space)?,
             config: *config,
+            rules: *rules,
             tree: SumTree::new(capacity, 0.0),
-            max_priority: 1.0,
+            max_priority: match rules.new_priority {
+                NewPriority::Largest => 1.0,
+                NewPriority::Renormalized => 0.0,
+            },
+            beta: config.beta,
             priorities: Vec::new(),
             nodes: Vec::new(),
         })
@@ -492,11 +610,25 @@ impl PrioritizedReplay {
         self.buffer.capacity()
     }
 
-    /// Store `t` with the largest priority so far, overwriting the oldest transition when
-    /// full; returns its slot.
+    /// The IS exponent β the next batch is weighted with.
+    pub fn beta(&self) -> f64 {
+        self.beta
+    }
+
+    /// Store `t` with a new transition's priority ([`NewPriority`]), overwriting the
+    /// oldest transition when full; returns its slot.
     pub fn push(&mut self, t: Transition<'_>) -> usize {
         let slot = self.buffer.push(t);
-        self.tree.set(slot, self.max_priority);
+        let p = match self.rules.new_priority {
+            NewPriority::Largest => self.max_priority,
+            NewPriority::Renormalized => {
+                let PrioritizedReplayConfig { alpha, epsilon, .. } = self.config;
+                let p = (f64::from(self.max_priority) + epsilon).powf(alpha) as f32;
+                self.max_priority = self.max_priority.max(p);
+                p
+            }
+        };
+        self.tree.set(slot, p);
         slot
     }
 
@@ -506,23 +638,26 @@ impl PrioritizedReplay {
     }
 
     /// Draw `batch_size` transitions by priority (stratified) into `out`, with their
-    /// importance-sampling weights.
+    /// importance-sampling weights; then β grows by the rules' increment.
     ///
     /// # Panics
     /// If the buffer is empty.
-    pub fn sample(&self, rng: &mut Rng, batch_size: usize, out: &mut TransitionBatch) {
+    pub fn sample(&mut self, rng: &mut Rng, batch_size: usize, out: &mut TransitionBatch) {
         assert!(!self.is_empty(), "cannot sample an empty replay buffer");
         self.tree
             .draw_stratified(rng, batch_size, &mut out.masses, &mut out.indices);
-        let (n, total) = (self.len() as f64, self.tree.total());
+        let (n, total, beta) = (self.len() as f64, self.tree.total(), self.beta);
         out.weights.clear();
         out.weights.extend(out.indices.iter().map(|&slot| {
             let p = f64::from(self.tree.get(slot)) / total;
-            (n * p).powf(-self.config.beta) as f32
+            (n * p).powf(-beta) as f32
         }));
         let max = out.weights.iter().copied().fold(0.0f32, f32::max);
         if max > 0.0 {
             out.weights.iter_mut().for_each(|w| *w /= max);
+        }
+        if self.rules.beta_increment > 0.0 {
+            self.beta = (self.beta + self.rules.beta_increment).min(1.0_f64.max(self.config.beta));
         }
         self.buffer.gather(out);
     }
@@ -550,8 +685,8 @@ impl PrioritizedReplay {
             .set_many(indices, &self.priorities, &mut self.nodes);
     }
 
-    /// [`ReplayBuffer::checkpoint_parts`], plus `{prefix}_priorities` (one per transition)
-    /// and `{prefix}_max_priority`.
+    /// [`ReplayBuffer::checkpoint_parts`], plus `{prefix}_priorities` (one per transition),
+    /// `{prefix}_max_priority`, and `{prefix}_beta` when β anneals (a fixed β has no state).
     pub fn checkpoint_parts(&self, prefix: &str) -> Vec<(String, TensorRef<'_>)> {
         let mut parts = self.buffer.checkpoint_parts(prefix);
         parts.push((
@@ -562,31 +697,40 @@ impl PrioritizedReplay {
             format!("{prefix}_max_priority"),
             TensorRef::F32(std::slice::from_ref(&self.max_priority)),
         ));
+        if self.rules.beta_increment > 0.0 {
+            parts.push((
+                format!("{prefix}_beta"),
+                TensorRef::F64(std::slice::from_ref(&self.beta)),
+            ));
+        }
         parts
     }
 
     /// Rebuild a buffer saved by [`PrioritizedReplay::checkpoint_parts`] (see
-    /// [`ReplayBuffer::restore`]); every sum of the tree is recomputed from the saved
-    /// priorities, so draws continue exactly.
+    /// [`ReplayBuffer::restore`]) with the same config and rules; every sum of the tree is
+    /// recomputed from the saved priorities, so draws continue exactly.
     ///
     /// # Errors
     /// As [`ReplayBuffer::restore`], and if a priority is not positive and finite or
-    /// exceeds the saved largest one.
+    /// exceeds the saved largest one, or a saved β is not in `[0, 1]` nor the config's.
     pub fn restore(
         capacity: usize,
         obs_dim: usize,
         action_space: &Space,
         config: &PrioritizedReplayConfig,
+        rules: &DrawRules,
         prefix: &str,
         mut take: impl FnMut(&str) -> Result<Tensor>,
     ) -> Result<Self> {
-        let mut replay = PrioritizedReplay::new(capacity, obs_dim, action_space, config)?;
+        let mut replay = PrioritizedReplay::new(capacity, obs_dim, action_space, config, rules)?;
         replay.buffer = ReplayBuffer::restore(capacity, obs_dim, action_space, prefix, &mut take)?;
         let len = replay.len();
 
         let name = format!("{prefix}_max_priority");
         let max = expect_len(&name, f32s(&name, take(&name)?)?, 1)?[0];
-        if !(max.is_finite() && max > 0.0) {
+        // Only a renormalizing buffer that holds nothing yet has a largest priority of 0.
+        let empty_ok = rules.new_priority == NewPriority::Renormalized && len == 0;
+        if !(max.is_finite() && (max > 0.0 || (empty_ok && max == 0.0))) {
             return Err(MadError::input(
                 saved(&name),
                 format!("is {max}, not a priority"),
@@ -610,6 +754,18 @@ impl PrioritizedReplay {
         priorities.resize(capacity, 0.0);
         replay.tree.set_leaves(&priorities);
         replay.max_priority = max;
+        if rules.beta_increment > 0.0 {
+            let name = format!("{prefix}_beta");
+            let beta = expect_len(&name, f64s(&name, take(&name)?)?, 1)?[0];
+            let top = 1.0_f64.max(config.beta);
+            if !(beta.is_finite() && beta >= config.beta && beta <= top) {
+                return Err(MadError::input(
+                    saved(&name),
+                    format!("is {beta}, outside [{}, {top}]", config.beta),
+                ));
+            }
+            replay.beta = beta;
+        }
         Ok(replay)
     }
 }
@@ -622,12 +778,17 @@ pub struct ReplayConfig {
     pub capacity: usize,
     /// Proportional prioritized replay with these settings, or uniform (`null`, the paper).
     pub prioritized: Option<PrioritizedReplayConfig>,
+    /// How batches are drawn (ours unless set; absent from files written before it
+    /// existed, which read as ours).
+    #[serde(default)]
+    pub draw: DrawRules,
 }
 
 impl ReplayConfig {
     /// Check the settings, naming what is wrong.
     pub fn validate(&self) -> Result<()> {
         check_capacity(self.capacity)?;
+        self.draw.validate(self.prioritized.is_some())?;
         self.prioritized.as_ref().map_or(Ok(()), |p| p.validate())
     }
 }
@@ -635,8 +796,13 @@ impl ReplayConfig {
 /// A uniform or a prioritized buffer, as [`ReplayConfig`] chose.
 #[derive(Debug, Clone)]
 pub enum Replay {
-    /// Uniform draws with replacement.
-    Uniform(ReplayBuffer),
+    /// Uniform draws.
+    Uniform {
+        /// The transitions.
+        buffer: ReplayBuffer,
+        /// Draw a batch without replacement ([`DrawRules::unique`]).
+        unique: bool,
+    },
     /// Proportional prioritized draws.
     Prioritized(PrioritizedReplay),
 }
@@ -650,22 +816,31 @@ impl Replay {
     pub fn new(config: &ReplayConfig, obs_dim: usize, action_space: &Space) -> Result<Self> {
         config.validate()?;
         Ok(match &config.prioritized {
-            None => Replay::Uniform(ReplayBuffer::new(config.capacity, obs_dim, action_space)?),
+            None => Replay::Uniform {
+                buffer: ReplayBuffer::new(config.capacity, obs_dim, action_space)?,
+                unique: config.draw.unique,
+            },
             Some(p) => Replay::Prioritized(PrioritizedReplay::new(
                 config.capacity,
                 obs_dim,
                 action_space,
                 p,
+                &config.draw,
             )?),
         })
     }
 
+    /// The transitions.
+    pub fn buffer(&self) -> &ReplayBuffer {
+        match self {
+            Replay::Uniform { buffer, .. } => buffer,
+            Replay::Prioritized(b) => b.buffer(),
+        }
+    }
+
     /// Number of transitions held.
     pub fn len(&self) -> usize {
-        match self {
-            Replay::Uniform(b) => b.len(),
-            Replay::Prioritized(b) => b.len(),
-        }
+        self.buffer().len()
     }
 
     /// Whether it holds none.
@@ -676,15 +851,27 @@ impl Replay {
     /// Store a transition.
     pub fn push(&mut self, t: Transition<'_>) -> usize {
         match self {
-            Replay::Uniform(b) => b.push(t),
+            Replay::Uniform { buffer, .. } => buffer.push(t),
             Replay::Prioritized(b) => b.push(t),
         }
     }
 
-    /// Draw a batch (see [`ReplayBuffer::sample`], [`PrioritizedReplay::sample`]).
-    pub fn sample(&self, rng: &mut Rng, batch_size: usize, out: &mut TransitionBatch) {
+    /// Draw a batch (see [`ReplayBuffer::sample`], [`ReplayBuffer::sample_unique`],
+    /// [`PrioritizedReplay::sample`]).
+    ///
+    /// # Panics
+    /// If the buffer is empty, or holds fewer than `batch_size` transitions for a draw
+    /// without replacement.
+    pub fn sample(&mut self, rng: &mut Rng, batch_size: usize, out: &mut TransitionBatch) {
         match self {
-            Replay::Uniform(b) => b.sample(rng, batch_size, out),
+            Replay::Uniform {
+                buffer,
+                unique: false,
+            } => buffer.sample(rng, batch_size, out),
+            Replay::Uniform {
+                buffer,
+                unique: true,
+            } => buffer.sample_unique(rng, batch_size, out),
             Replay::Prioritized(b) => b.sample(rng, batch_size, out),
         }
     }
@@ -700,7 +887,7 @@ impl Replay {
     /// The contents as named flat tensors (see [`ReplayBuffer::checkpoint_parts`]).
     pub fn checkpoint_parts(&self, prefix: &str) -> Vec<(String, TensorRef<'_>)> {
         match self {
-            Replay::Uniform(b) => b.checkpoint_parts(prefix),
+            Replay::Uniform { buffer, .. } => buffer.checkpoint_parts(prefix),
             Replay::Prioritized(b) => b.checkpoint_parts(prefix),
         }
     }
@@ -718,18 +905,22 @@ impl Replay {
     ) -> Result<Self> {
         config.validate()?;
         Ok(match &config.prioritized {
-            None => Replay::Uniform(ReplayBuffer::restore(
-                config.capacity,
-                obs_dim,
-                action_space,
-                prefix,
-                take,
-            )?),
+            None => Replay::Uniform {
+                buffer: ReplayBuffer::restore(
+                    config.capacity,
+                    obs_dim,
+                    action_space,
+                    prefix,
+                    take,
+                )?,
+                unique: config.draw.unique,
+            },
             Some(p) => Replay::Prioritized(PrioritizedReplay::restore(
                 config.capacity,
                 obs_dim,
                 action_space,
                 p,
+                &config.draw,
                 prefix,
                 take,
             )?),
@@ -795,6 +986,13 @@ fn f32s(name: &str, t: Tensor) -> Result<Vec<f32>> {
     match t {
         Tensor::F32(v) => Ok(v),
         other => Err(wrong_dtype(name, &other, "F32")),
+    }
+}
+
+fn f64s(name: &str, t: Tensor) -> Result<Vec<f64>> {
+    match t {
+        Tensor::F64(v) => Ok(v),
+        other => Err(wrong_dtype(name, &other, "F64")),
     }
 }
 
@@ -948,7 +1146,8 @@ mod tests {
     fn prioritized_sampling_follows_priorities() {
         let space = discrete();
         let config = per_config();
-        let mut replay = PrioritizedReplay::new(16, OBS_DIM, &space, &config).unwrap();
+        let mut replay =
+            PrioritizedReplay::new(16, OBS_DIM, &space, &config, &DrawRules::default()).unwrap();
         for k in 0..12 {
             push_kth(&mut |t| replay.push(t), &space, k);
         }
@@ -983,7 +1182,9 @@ mod tests {
     #[test]
     fn new_transitions_get_the_largest_priority() {
         let space = discrete();
-        let mut replay = PrioritizedReplay::new(4, OBS_DIM, &space, &per_config()).unwrap();
+        let mut replay =
+            PrioritizedReplay::new(4, OBS_DIM, &space, &per_config(), &DrawRules::default())
+                .unwrap();
         let first = push_kth(&mut |t| replay.push(t), &space, 0);
         assert_eq!(replay.priority(first), 1.0);
         replay.update_priorities(&[first], &[3.0]);
@@ -1025,7 +1226,8 @@ mod tests {
         // Prioritized, continuous actions, partly filled, with updated priorities.
         let space = continuous();
         let config = per_config();
-        let mut replay = PrioritizedReplay::new(50, OBS_DIM, &space, &config).unwrap();
+        let mut replay =
+            PrioritizedReplay::new(50, OBS_DIM, &space, &config, &DrawRules::default()).unwrap();
         let mut rng = Rng::seed_from_u64(7);
         for k in 0..30 {
             push_kth(&mut |t| replay.push(t), &space, k);
@@ -1034,8 +1236,16 @@ mod tests {
             replay.update_priorities(&a.indices, &td_errors);
         }
         let parts = saved(&replay.checkpoint_parts("per"));
-        let mut restored =
-            PrioritizedReplay::restore(50, OBS_DIM, &space, &config, "per", taker(parts)).unwrap();
+        let mut restored = PrioritizedReplay::restore(
+            50,
+            OBS_DIM,
+            &space,
+            &config,
+            &DrawRules::default(),
+            "per",
+            taker(parts),
+        )
+        .unwrap();
         for k in 30..40 {
             for r in [&mut replay, &mut restored] {
                 push_kth(&mut |t| r.push(t), &space, k);
@@ -1055,13 +1265,22 @@ mod tests {
     fn restoring_a_malformed_checkpoint_errors() {
         let space = continuous();
         let config = per_config();
-        let mut replay = PrioritizedReplay::new(8, OBS_DIM, &space, &config).unwrap();
+        let mut replay =
+            PrioritizedReplay::new(8, OBS_DIM, &space, &config, &DrawRules::default()).unwrap();
         for k in 0..5 {
             push_kth(&mut |t| replay.push(t), &space, k);
         }
         let good = saved(&replay.checkpoint_parts("per"));
         let restore = |tensors: HashMap<String, Tensor>, capacity: usize, space: &Space| {
-            PrioritizedReplay::restore(capacity, OBS_DIM, space, &config, "per", taker(tensors))
+            PrioritizedReplay::restore(
+                capacity,
+                OBS_DIM,
+                space,
+                &config,
+                &DrawRules::default(),
+                "per",
+                taker(tensors),
+            )
         };
         assert!(restore(good.clone(), 8, &space).is_ok());
 
@@ -1145,7 +1364,177 @@ mod tests {
             },
         ];
         for config in bad_configs {
-            assert!(PrioritizedReplay::new(4, OBS_DIM, &discrete(), &config).is_err());
+            assert!(PrioritizedReplay::new(
+                4,
+                OBS_DIM,
+                &discrete(),
+                &config,
+                &DrawRules::default()
+            )
+            .is_err());
         }
+    }
+
+    fn machin_rules() -> DrawRules {
+        DrawRules {
+            unique: false,
+            beta_increment: 0.001,
+            new_priority: NewPriority::Renormalized,
+        }
+    }
+
+    #[test]
+    fn unique_draws_hold_distinct_slots_and_cover_the_buffer_uniformly() {
+        let space = discrete();
+        let mut buffer = ReplayBuffer::new(40, OBS_DIM, &space).unwrap();
+        for k in 0..30 {
+            push_kth(&mut |t| buffer.push(t), &space, k);
+        }
+        let mut rng = Rng::seed_from_u64(8);
+        let mut batch = TransitionBatch::default();
+        let mut counts = vec![0usize; 30];
+        for _ in 0..3000 {
+            buffer.sample_unique(&mut rng, 10, &mut batch);
+            let mut slots = batch.indices.clone();
+            slots.sort_unstable();
+            slots.dedup();
+            assert_eq!(slots.len(), 10, "a slot drawn twice: {:?}", batch.indices);
+            batch.indices.iter().for_each(|&slot| counts[slot] += 1);
+        }
+        assert_rows_match(&buffer, &batch);
+        assert_counts_follow(&counts, &[1.0; 30]);
+        // The whole buffer is a valid batch: every slot once.
+        buffer.sample_unique(&mut rng, 30, &mut batch);
+        let mut slots = batch.indices.clone();
+        slots.sort_unstable();
+        assert_eq!(slots, (0..30).collect::<Vec<_>>());
+    }
+
+    #[test]
+    fn renormalized_new_priorities_follow_machin() {
+        let space = discrete();
+        let config = per_config();
+        let mut replay =
+            PrioritizedReplay::new(8, OBS_DIM, &space, &config, &machin_rules()).unwrap();
+        // machin 0.4.2: priority = (largest leaf + ε)^α, the largest leaf 0 at first.
+        let mut largest = 0.0f64;
+        for k in 0..4 {
+            let slot = push_kth(&mut |t| replay.push(t), &space, k);
+            let want = (largest + config.epsilon).powf(config.alpha);
+            assert!((f64::from(replay.priority(slot)) - want).abs() < 1e-6);
+            largest = want;
+        }
+        assert!((f64::from(replay.priority(0)) - 0.01f64.powf(0.6)).abs() < 1e-7);
+        // A large TD error sets the largest leaf; a new transition is normalized from it
+        // and ranks below it.
+        replay.update_priorities(&[0], &[9.0]);
+        let top = f64::from(replay.priority(0));
+        let slot = push_kth(&mut |t| replay.push(t), &space, 4);
+        let p = f64::from(replay.priority(slot));
+        assert!((p - (top + config.epsilon).powf(config.alpha)).abs() < 1e-5);
+        assert!(p < top);
+    }
+
+    #[test]
+    fn beta_grows_by_its_increment_per_batch_up_to_one() {
+        let space = discrete();
+        let config = per_config();
+        let mut replay =
+            PrioritizedReplay::new(16, OBS_DIM, &space, &config, &machin_rules()).unwrap();
+        for k in 0..12 {
+            push_kth(&mut |t| replay.push(t), &space, k);
+        }
+        let slots: Vec<usize> = (0..12).collect();
+        let td: Vec<f32> = (0..12).map(|k| k as f32 * 0.25).collect();
+        replay.update_priorities(&slots, &td);
+        let mut rng = Rng::seed_from_u64(9);
+        let mut batch = TransitionBatch::default();
+        let total: f64 = slots.iter().map(|&s| f64::from(replay.priority(s))).sum();
+        for k in 0..700 {
+            let beta = replay.beta();
+            assert!(
+                (beta - (0.4 + 0.001 * k as f64).min(1.0)).abs() < 1e-9,
+                "batch {k}"
+            );
+            replay.sample(&mut rng, 8, &mut batch);
+            // The batch was weighted with the β before its draw.
+            let weight =
+                |slot: usize| (12.0 * f64::from(replay.priority(slot)) / total).powf(-beta);
+            let max = batch.indices.iter().map(|&s| weight(s)).fold(0.0, f64::max);
+            for (&slot, &w) in batch.indices.iter().zip(&batch.weights) {
+                assert!((f64::from(w) - weight(slot) / max).abs() < 1e-5);
+            }
+        }
+        assert_eq!(replay.beta(), 1.0);
+
+        // A checkpoint keeps the annealed β.
+        let mut fresh =
+            PrioritizedReplay::new(16, OBS_DIM, &space, &config, &machin_rules()).unwrap();
+        push_kth(&mut |t| fresh.push(t), &space, 0);
+        fresh.sample(&mut rng, 4, &mut batch);
+        let parts = saved(&fresh.checkpoint_parts("per"));
+        assert!(parts.contains_key("per_beta"));
+        let restored = PrioritizedReplay::restore(
+            16,
+            OBS_DIM,
+            &space,
+            &config,
+            &machin_rules(),
+            "per",
+            taker(parts),
+        )
+        .unwrap();
+        assert_eq!(restored.beta(), fresh.beta());
+        assert!((restored.beta() - 0.401).abs() < 1e-12);
+        // A fixed β saves none.
+        let fixed =
+            PrioritizedReplay::new(16, OBS_DIM, &space, &config, &DrawRules::default()).unwrap();
+        assert!(!saved(&fixed.checkpoint_parts("per")).contains_key("per_beta"));
+    }
+
+    #[test]
+    fn draw_rules_that_do_not_fit_the_replay_are_refused_by_name() {
+        let space = discrete();
+        let mut config = ReplayConfig {
+            capacity: 10,
+            prioritized: None,
+            draw: DrawRules {
+                beta_increment: 0.001,
+                ..DrawRules::default()
+            },
+        };
+        let e = Replay::new(&config, OBS_DIM, &space)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("replay.draw.beta_increment"), "{e}");
+        config.draw = DrawRules {
+            new_priority: NewPriority::Renormalized,
+            ..DrawRules::default()
+        };
+        let e = Replay::new(&config, OBS_DIM, &space)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("replay.draw.new_priority"), "{e}");
+        config.prioritized = Some(per_config());
+        config.draw = DrawRules {
+            unique: true,
+            ..DrawRules::default()
+        };
+        let e = Replay::new(&config, OBS_DIM, &space)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("replay.draw.unique"), "{e}");
+        config.draw = DrawRules {
+            beta_increment: -0.1,
+            ..DrawRules::default()
+        };
+        let e = Replay::new(&config, OBS_DIM, &space)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("replay.draw.beta_increment"), "{e}");
+        // A config file written before the rules existed reads as ours.
+        let old: ReplayConfig =
+            serde_json::from_str(r#"{"capacity": 10, "prioritized": null}"#).unwrap();
+        assert_eq!(old.draw, DrawRules::default());
     }
 }
