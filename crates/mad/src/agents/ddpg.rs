@@ -12,11 +12,19 @@
 //! (the authors' choice for every network) and the noise is uncorrelated (no
 //! Ornstein-Uhlenbeck process). Truncations bootstrap, terminations do not.
 //!
+//! [`DdpgConfig::authors_collector`] is the agent that collected the paper's Pendulum
+//! dataset, as the authors ran it (their `Utils.py` on machin 0.4.2's `DDPG` defaults):
+//! 16-16 ReLU networks, τ = 0.001, actor lr 5e-4, critic lr 1e-3, the summed critic loss,
+//! exploration noise uniform in [0, 0.2) added unclipped ([`Noise::MachinUniform`]), the
+//! actor's loss on the first row of each batch ([`ActorObjective::FirstRow`]), and one
+//! burst of updates after each episode; each field cites its source.
+//!
 //! [`train`] is the loop, top to bottom, like [`super::ddqn::train`]; while learning,
 //! [`Ddpg`] is also a [`Policy`] that stores and learns in `observe`.
 
 use super::episodes::{recent_return, EpisodeSums};
 use super::loop_state::AgentLoop;
+use super::schedule::{EpisodeClock, UpdateSchedule};
 use super::shaping::{Shaping, ShapingConfig};
 use super::td::TdReduction;
 use super::{sizes, validate_common, AgentSpec, Algo, Bootstrap, Progress, TrainSummary};
@@ -33,6 +41,7 @@ use crate::run::checkpoint::{write_config, Checkpoint};
 use crate::run::{MetricsRow, RunDir, SavedCheckpoint, Schedule};
 use crate::seed::{stream, Stream};
 use mad_envs::{Action, GoalEnv, Rng, Space, SpaceSample, Step};
+use rand::Rng as _;
 use rand_distr::{Distribution, StandardNormal};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -42,7 +51,38 @@ pub const ACTOR_FILE: &str = "actor.safetensors";
 /// The critic's weights in a model directory.
 pub const CRITIC_FILE: &str = "critic.safetensors";
 
-/// Every setting of a DDPG run.
+/// The exploration noise added to μ(s); its scale is [`DdpgConfig::noise_std`].
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Noise {
+    /// Gaussian N(0, σ²) per dimension, the noisy action clipped to the bounds.
+    #[default]
+    Gaussian,
+    /// Uniform in [0, σ) per dimension, added unclipped (the env clips what it applies;
+    /// the unclipped action is stored and recorded): machin 0.4.2's `act_with_noise(...,
+    /// noise_param=(0, 0.2), mode="normal")`, as the authors called it. Its
+    /// `add_normal_noise_to_action` draws `t.randn` only when the parameters are a tuple
+    /// of tuples; for `(mean, σ)` it draws `t.rand(...) * σ + mean`: uniform, and
+    /// one-sided.
+    MachinUniform,
+}
+
+/// What the actor's gradient step ascends.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ActorObjective {
+    /// The batch mean of Q(s, μ(s)) (Lillicrap et al.).
+    #[default]
+    BatchMean,
+    /// Q(s, μ(s)) of the batch's first row alone: machin 0.4.2's `DDPG.update` writes
+    /// `act_value, *_ = self._criticize(state, cur_action)`, which unpacks the
+    /// `[batch, 1]` tensor along its rows and keeps row 0, so `-act_value.mean()` is one
+    /// transition's (the batch is a random sample, so a random one).
+    FirstRow,
+}
+
+/// Every setting of a DDPG run. The fields after `shaping` came later; a file without
+/// them reads as the paper's agent.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct DdpgConfig {
@@ -62,7 +102,8 @@ pub struct DdpgConfig {
     pub gamma: f64,
     /// Polyak factor of both targets after every update (Table 2: 0.1).
     pub tau: f64,
-    /// Standard deviation of the Gaussian exploration noise, in action units.
+    /// Scale σ of the exploration noise, in action units: the Gaussian's standard
+    /// deviation, or the width of the uniform one ([`Noise`]).
     pub noise_std: f64,
     /// Transitions per update (Table 2: 100).
     pub batch_size: usize,
@@ -78,6 +119,19 @@ pub struct DdpgConfig {
     pub bootstrap: Bootstrap,
     /// Learn from a shaped reward (DDPG-PR), or from the env's.
     pub shaping: Option<ShapingConfig>,
+    /// The exploration noise's kind (the paper's agent: Gaussian).
+    #[serde(default)]
+    pub noise: Noise,
+    /// What the actor ascends (the paper's agent: the batch mean).
+    #[serde(default)]
+    pub actor_objective: ActorObjective,
+    /// When the updates are taken (the paper's agent: after every step).
+    #[serde(default)]
+    pub update_schedule: UpdateSchedule,
+    /// Store the transition of this step of an episode (from 1) as terminal whatever the
+    /// env said; none: the env's flags.
+    #[serde(default)]
+    pub terminal_at_step: Option<usize>,
 }
 
 impl DdpgConfig {
@@ -117,6 +171,81 @@ impl DdpgConfig {
             reduction: TdReduction::Mean,
             bootstrap: Bootstrap::Truncation,
             shaping: None,
+            noise: Noise::Gaussian,
+            actor_objective: ActorObjective::BatchMean,
+            update_schedule: UpdateSchedule::EveryStep,
+            terminal_at_step: None,
+        }
+    }
+
+    /// The DDPG that collected the paper's Pendulum dataset, as the authors ran it: their
+    /// `Utils.py` (`ddpg_pendulum_collect_trajectories`, branch `ecml_paper`) builds
+    /// `DDPG(actor, actor_t, critic, critic_t, torch.optim.Adam,
+    /// torch.nn.MSELoss(reduction="sum"))` and keeps machin 0.4.2's defaults for the rest
+    /// (`machin/frame/algorithms/ddpg.py`, `DDPG.__init__`; `frame/buffers/buffer.py`).
+    /// Its step budget is unbounded; the recorded episodes are the collector's
+    /// ([`super::CollectorConfig::authors`]).
+    pub fn authors_collector() -> Self {
+        let adam = |lr| AdamConfig {
+            kind: AdamKind::Adam,
+            lr,
+            betas: (0.9, 0.999),
+            eps: 1e-8,
+            weight_decay: 0.0,
+            amsgrad: false,
+        };
+        DdpgConfig {
+            // Collection keeps no checkpoints.
+            schedule: Schedule {
+                steps: usize::MAX,
+                log_every: 1000,
+                checkpoint_every: None,
+                threads: 1,
+            },
+            // Utils.py `Actor` (obs→16→16→act, tanh × action_range) and `Critic`
+            // ([s, a]→16→16→1), ReLU between.
+            hidden: vec![16, 16],
+            activation: Activation::Relu,
+            // `torch.nn.Linear` with no init of its own.
+            init: Init::PytorchDefault,
+            // machin: `actor_learning_rate=0.0005`, `critic_learning_rate=0.001`, each
+            // `torch.optim.Adam(params, lr=...)` with torch 1.10's other defaults.
+            actor_optimizer: adam(5e-4),
+            critic_optimizer: adam(1e-3),
+            // machin: `discount=0.99`.
+            gamma: 0.99,
+            // machin: `update_rate=0.001`, both targets after every `update()`.
+            tau: 0.001,
+            // Utils.py: `noise_param = (0, 0.2)`, `noise_mode = "normal"` (see `noise`).
+            noise_std: 0.2,
+            // machin: `batch_size=100`.
+            batch_size: 100,
+            // machin's `random_unique` draws a smaller batch from fewer transitions; ours
+            // waits for a full one, which the 100 warm-up episodes give many times over.
+            learning_starts: 100,
+            // Utils.py: `if episode > 100: for _ in range(step): ddpg.update()`; every
+            // episode is stored.
+            warmup_episodes: 100,
+            // machin: `replay_size=500000`, a plain `Buffer` drawn `random_unique`.
+            replay: ReplayConfig {
+                capacity: 500_000,
+                prioritized: None,
+                draw: DrawRules {
+                    unique: true,
+                    ..DrawRules::default()
+                },
+            },
+            // Utils.py: `torch.nn.MSELoss(reduction="sum")`, which `DDPG` keeps.
+            reduction: TdReduction::Sum,
+            // The 200th step is stored terminal (below); a later cut bootstraps.
+            bootstrap: Bootstrap::Truncation,
+            shaping: None,
+            noise: Noise::MachinUniform,
+            actor_objective: ActorObjective::FirstRow,
+            // Utils.py: one burst per episode, as many updates as it had steps.
+            update_schedule: UpdateSchedule::EpisodeBurst,
+            // Utils.py: `"terminal": terminal or step == max_steps`, max_steps = 200.
+            terminal_at_step: Some(200),
         }
     }
 
@@ -142,7 +271,12 @@ impl DdpgConfig {
                 format!("must be ≥ 0, got {}", self.noise_std),
             ));
         }
-        Ok(())
+        super::validate_schedule(
+            self.terminal_at_step,
+            &self.replay,
+            self.learning_starts,
+            self.batch_size,
+        )
     }
 
     /// The actor: observations to `tanh` outputs, one per action dimension.
@@ -266,6 +400,8 @@ pub struct Ddpg {
     episodes_seen: usize,
     /// The last stored transition was part of a warm-up episode.
     warming_up: bool,
+    /// Steps of the episode in progress, for the burst and `terminal_at_step`.
+    clock: EpisodeClock,
     // Scratch reused by every step.
     batch: TransitionBatch,
     x1: Matrix<f32>,
@@ -317,6 +453,7 @@ impl Ddpg {
             updates: 0,
             episodes_seen: 0,
             warming_up: config.warmup_episodes > 0,
+            clock: EpisodeClock::default(),
             batch: TransitionBatch::default(),
             x1: Matrix::zeros(1, obs_dim),
             action: vec![0.0; act_dim],
@@ -332,6 +469,11 @@ impl Ddpg {
         self.updates
     }
 
+    /// The replay buffer.
+    pub fn replay(&self) -> &Replay {
+        &self.replay
+    }
+
     /// The actor's action μ(obs), without noise.
     pub fn greedy(&mut self, obs: &[f32]) -> &[f32] {
         self.x1.as_mut_slice().copy_from_slice(obs);
@@ -340,23 +482,33 @@ impl Ddpg {
         &self.action
     }
 
-    /// μ(obs) plus Gaussian noise of `noise_std`, clipped to the action bounds.
+    /// μ(obs) plus noise of scale `noise_std`: Gaussian, clipped to the action bounds, or
+    /// machin's uniform in [0, σ), not clipped ([`Noise`]).
     pub fn explore(&mut self, obs: &[f32], rng: &mut Rng) -> Vec<f32> {
         let sigma = self.config.noise_std;
         self.greedy(obs);
         let scale = &self.scale;
-        self.action
-            .iter()
-            .enumerate()
-            .map(|(j, &a)| {
-                let z: f64 = StandardNormal.sample(rng);
-                ((f64::from(a) + sigma * z) as f32).clamp(scale.low[j], scale.high[j])
-            })
-            .collect()
+        match self.config.noise {
+            Noise::Gaussian => self
+                .action
+                .iter()
+                .enumerate()
+                .map(|(j, &a)| {
+                    let z: f64 = StandardNormal.sample(rng);
+                    ((f64::from(a) + sigma * z) as f32).clamp(scale.low[j], scale.high[j])
+                })
+                .collect(),
+            Noise::MachinUniform => self
+                .action
+                .iter()
+                .map(|&a| (f64::from(a) + sigma * rng.random::<f64>()) as f32)
+                .collect(),
+        }
     }
 
     /// Store a transition with the reward the agent learns from (the env's plus the
-    /// shaping term); returns that reward.
+    /// shaping term) and its flags (the env's, or terminal at `terminal_at_step`); returns
+    /// that reward.
     ///
     /// # Errors
     /// If the shaping's φ rejects an observation.
@@ -365,13 +517,14 @@ impl Ddpg {
         if let Some(shaping) = &mut self.shaping {
             reward += shaping.term(obs, &step.obs, step.terminated, self.config.gamma)?;
         }
+        let flags = self.clock.tick(step, self.config.terminal_at_step);
         self.replay.push(Transition {
             obs,
             action: Action::Continuous(action),
             reward: reward as f32,
             next_obs: &step.obs,
-            terminated: step.terminated,
-            truncated: step.truncated,
+            terminated: flags.terminated,
+            truncated: flags.truncated,
         });
         // The transition belongs to a warm-up episode if fewer episodes ended before it.
         self.warming_up = self.episodes_seen < self.config.warmup_episodes;
@@ -381,9 +534,17 @@ impl Ddpg {
         Ok(reward)
     }
 
-    /// Whether an update is due.
+    /// Whether the agent learns at all yet: enough transitions stored and the warm-up
+    /// episodes over.
     pub fn learning_due(&self) -> bool {
         self.replay.len() >= self.config.learning_starts.max(1) && !self.warming_up
+    }
+
+    /// How many updates are due after the last stored transition: one per step, or, in
+    /// bursts, the length of the episode it ended (none inside an episode).
+    pub fn updates_due(&self) -> usize {
+        self.clock
+            .updates_due(self.config.update_schedule, self.learning_due())
     }
 
     /// One critic step, one actor step, then the Polyak updates of both targets.
@@ -441,7 +602,8 @@ impl Ddpg {
         self.critic.backward(&self.grad_q, InputGrad::Skip);
         self.critic_optimizer.step(&mut self.critic);
 
-        // Learn the actor: ascend the batch mean of Q(s, μ(s)) through the critic.
+        // Learn the actor: ascend the batch mean of Q(s, μ(s)) through the critic (or
+        // the first row's, as machin did).
         let u = self
             .actor
             .forward_with(b, |x| x.as_mut_slice().copy_from_slice(&batch.obs));
@@ -453,10 +615,15 @@ impl Ddpg {
             }
         });
         let mean_q = q_mu.as_slice().iter().map(|&v| f64::from(v)).sum::<f64>() / b as f64;
+        let objective = c.actor_objective;
         let dx = self
             .critic
-            .backward_with(InputGrad::Compute, |g| {
-                g.as_mut_slice().fill(-1.0 / b as f32)
+            .backward_with(InputGrad::Compute, |g| match objective {
+                ActorObjective::BatchMean => g.as_mut_slice().fill(-1.0 / b as f32),
+                ActorObjective::FirstRow => {
+                    g.as_mut_slice().fill(0.0);
+                    g.row_mut(0)[0] = -1.0;
+                }
             })
             .expect("input gradient requested");
         for k in 0..b {
@@ -555,7 +722,7 @@ impl Policy for Ddpg {
             panic!("a DDPG agent observed a discrete action (a bug in the caller)")
         };
         self.store(obs, a, step)?;
-        if self.learning_due() {
+        for _ in 0..self.updates_due() {
             self.update();
         }
         Ok(())
@@ -589,7 +756,7 @@ pub fn train(
     let mut sums = EpisodeSums::default();
     let mut checkpoint_pending = false;
     for step in lp.start..schedule.steps {
-        // Act: μ(s) plus Gaussian noise.
+        // Act: μ(s) plus exploration noise.
         let action = agent.explore(&obs, &mut lp.act_rng);
 
         // Step and store.
@@ -597,8 +764,9 @@ pub fn train(
         let learned = agent.store(&obs, &action, &s)?;
         sums.add(s.reward, learned);
 
-        // Learn the critic and the actor, and update both targets.
-        if agent.learning_due() {
+        // Learn the critic and the actor, and update both targets: after this step, or in
+        // a burst at the episode's end.
+        for _ in 0..agent.updates_due() {
             let u = agent.update();
             lp.interval.add(u.critic_loss, u.mean_q);
         }

@@ -13,16 +13,26 @@
 //! termination does not, as Gymnasium defines them; the authors' code treated both as
 //! terminal ([`Bootstrap::Never`]).
 //!
+//! [`DdqnConfig::authors_collector`] is the agent that collected the paper's Table 1
+//! datasets, as the authors ran it (their `Utils.py` on machin 0.4.2's `DQNPer`
+//! defaults): a 16-16 ReLU Q-network, prioritized replay with β annealed, the IS-weighted
+//! *mean* squared TD error, ε × 0.9999 per action, τ = 0.005, and one burst of updates
+//! after each episode ([`UpdateSchedule::EpisodeBurst`]); each field cites its source.
+//!
 //! [`train`] is the loop, top to bottom. While learning, [`Ddqn`] is also a [`Policy`]
 //! whose `observe` stores and learns, which is how `collect` records the episodes of a
 //! learning agent (the paper's Table 1 datasets).
 
 use super::episodes::{recent_return, EpisodeSums};
 use super::loop_state::AgentLoop;
+use super::schedule::{EpisodeClock, UpdateSchedule};
 use super::shaping::{Shaping, ShapingConfig};
 use super::td::{ddqn_target, td_loss, TdLoss, TdReduction};
 use super::{argmax, sizes, validate_common, AgentSpec, Algo, Bootstrap, Progress, TrainSummary};
-use crate::data::replay::{DrawRules, Replay, ReplayConfig, Transition, TransitionBatch};
+use crate::data::replay::{
+    DrawRules, NewPriority, PrioritizedReplayConfig, Replay, ReplayConfig, Transition,
+    TransitionBatch,
+};
 use crate::data::Actions;
 use crate::error::{MadError, Result};
 use crate::nn::tensor_file::TensorRef;
@@ -55,7 +65,20 @@ pub struct Epsilon {
     pub min: f64,
 }
 
-/// Every setting of a DDQN run.
+/// What the agent learns from when it shapes its reward.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ShapedReward {
+    /// The env's reward plus the shaping term (Ng et al.; DDQN-PR).
+    #[default]
+    Added,
+    /// The shaping term alone: the authors' MountainCar collector stored
+    /// `"reward": fake_reward`, 100·ΔE, in place of the env's −1.
+    Replaces,
+}
+
+/// Every setting of a DDQN run. The fields after `shaping` came later; a file without
+/// them reads as the paper's agent.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct DdqnConfig {
@@ -93,6 +116,16 @@ pub struct DdqnConfig {
     pub max_grad_norm: Option<f64>,
     /// Learn from a shaped reward (DDQN-PR), or from the env's.
     pub shaping: Option<ShapingConfig>,
+    /// Whether the shaping term is added to the env's reward or replaces it.
+    #[serde(default)]
+    pub shaped_reward: ShapedReward,
+    /// When the updates are taken (the paper's agent: after every step).
+    #[serde(default)]
+    pub update_schedule: UpdateSchedule,
+    /// Store the transition of this step of an episode (from 1) as terminal whatever the
+    /// env said; none: the env's flags.
+    #[serde(default)]
+    pub terminal_at_step: Option<usize>,
 }
 
 impl DdqnConfig {
@@ -137,6 +170,97 @@ impl DdqnConfig {
             bootstrap: Bootstrap::Truncation,
             max_grad_norm: None,
             shaping: None,
+            shaped_reward: ShapedReward::Added,
+            update_schedule: UpdateSchedule::EveryStep,
+            terminal_at_step: None,
+        }
+    }
+
+    /// The DQN that collected the paper's Table 1 datasets, as the authors ran it: their
+    /// `Utils.py` (`dqn_*_collect_trajectories`, branch `ecml_paper`) builds
+    /// `DQNPer(q_net, q_net_t, torch.optim.Adam, torch.nn.MSELoss(reduction="sum"))` and
+    /// keeps machin 0.4.2's defaults for everything else (`machin/frame/algorithms/dqn.py`
+    /// and `dqn_per.py`, `DQNPer.__init__`; `frame/buffers/prioritized_buffer.py`,
+    /// `PrioritizedBuffer.__init__`). Its step budget is unbounded: it learns for as long
+    /// as it collects. Which episodes are recorded, and MountainCar's energy shaping, are
+    /// the collector's ([`super::CollectorConfig::authors`]).
+    pub fn authors_collector() -> Self {
+        DdqnConfig {
+            // Collection keeps no checkpoints.
+            schedule: Schedule {
+                steps: usize::MAX,
+                log_every: 1000,
+                checkpoint_every: None,
+                threads: 1,
+            },
+            // Utils.py `QNet`: fc1 obs→16, fc2 16→16, fc3 16→actions, ReLU between.
+            hidden: vec![16, 16],
+            activation: Activation::Relu,
+            // `torch.nn.Linear` with no init of its own.
+            init: Init::PytorchDefault,
+            // machin: `learning_rate=0.001`, passed as `optimizer(params, lr=...)` to
+            // `torch.optim.Adam`, whose other defaults (torch 1.10) are these.
+            optimizer: AdamConfig {
+                kind: AdamKind::Adam,
+                lr: 1e-3,
+                betas: (0.9, 0.999),
+                eps: 1e-8,
+                weight_decay: 0.0,
+                amsgrad: false,
+            },
+            // machin: `discount=0.99`.
+            gamma: 0.99,
+            // machin: `update_rate=0.005`, a soft update after every `update()`.
+            tau: 0.005,
+            // machin: `self.epsilon = 1`, `epsilon_decay=0.9999` applied in every
+            // `act_discrete_with_noise` call (every action, warm-up included), no floor.
+            epsilon: Epsilon {
+                start: 1.0,
+                decay: 0.9999,
+                min: 0.0,
+            },
+            // machin: `batch_size=100`.
+            batch_size: 100,
+            // machin's `update()` draws from any non-empty buffer; the first burst comes
+            // after the warm-up episodes anyway.
+            learning_starts: 1,
+            // Utils.py: `if episode > 40: for _ in range(step): dqn.update()`; the
+            // warm-up episodes are stored (`store_episode` runs every episode).
+            warmup_episodes: 40,
+            // machin: `replay_size=500000`; `PrioritizedBuffer(epsilon=1e-2, alpha=0.6,
+            // beta=0.4, beta_increment_per_sampling=0.001)`, its `append` renormalizing
+            // the largest leaf; stratified draws with replacement (it ignores the
+            // `random_unique` that `DQNPer.update` asks for).
+            replay: ReplayConfig {
+                capacity: 500_000,
+                prioritized: Some(PrioritizedReplayConfig {
+                    alpha: 0.6,
+                    beta: 0.4,
+                    epsilon: 0.01,
+                }),
+                draw: DrawRules {
+                    unique: false,
+                    beta_increment: 0.001,
+                    new_priority: NewPriority::Renormalized,
+                },
+            },
+            // `DQNPer.__init__` sets the criterion's reduction to "none" (the authors'
+            // "sum" is overridden with a warning); `update` multiplies by the IS weights
+            // and takes `.mean()`.
+            loss: TdLoss::Mse,
+            reduction: TdReduction::Mean,
+            // The 200th step is stored terminal (below); a later cut (Acrobot-v1 under
+            // the 201-step loop) bootstraps, as machin's `~terminal` reads it.
+            bootstrap: Bootstrap::Truncation,
+            // machin: `gradient_max=np.inf`.
+            max_grad_norm: None,
+            shaping: None,
+            // Utils.py (MountainCar): `"reward": fake_reward`, the energy gain alone.
+            shaped_reward: ShapedReward::Replaces,
+            // Utils.py: one burst per episode, as many updates as it had steps.
+            update_schedule: UpdateSchedule::EpisodeBurst,
+            // Utils.py: `"terminal": terminal or step == max_steps`, max_steps = 200.
+            terminal_at_step: Some(200),
         }
     }
 
@@ -170,7 +294,12 @@ impl DdqnConfig {
                 ));
             }
         }
-        Ok(())
+        super::validate_schedule(
+            self.terminal_at_step,
+            &self.replay,
+            self.learning_starts,
+            self.batch_size,
+        )
     }
 
     /// The Q-network for `obs_dim` inputs and `n_actions` outputs.
@@ -240,6 +369,8 @@ pub struct Ddqn {
     episodes_seen: usize,
     /// The last stored transition was part of a warm-up episode.
     warming_up: bool,
+    /// Steps of the episode in progress, for the burst and `terminal_at_step`.
+    clock: EpisodeClock,
     // Scratch reused by every step.
     batch: TransitionBatch,
     x1: Matrix<f32>,
@@ -292,6 +423,7 @@ impl Ddqn {
             updates: 0,
             episodes_seen: 0,
             warming_up: config.warmup_episodes > 0,
+            clock: EpisodeClock::default(),
             batch: TransitionBatch::default(),
             x1: Matrix::zeros(1, obs_dim),
             actions: vec![0; b],
@@ -313,6 +445,11 @@ impl Ddqn {
         self.updates
     }
 
+    /// The replay buffer.
+    pub fn replay(&self) -> &Replay {
+        &self.replay
+    }
+
     /// The action of largest Q at `obs` (the first on ties).
     pub fn greedy(&mut self, obs: &[f32]) -> usize {
         self.x1.as_mut_slice().copy_from_slice(obs);
@@ -332,22 +469,28 @@ impl Ddqn {
     }
 
     /// Store the transition `obs --action--> step` with the reward the agent learns from
-    /// (the env's, plus the shaping term); returns that reward.
+    /// (the env's, plus or replaced by the shaping term) and its flags (the env's, or
+    /// terminal at `terminal_at_step`); returns that reward.
     ///
     /// # Errors
     /// If the shaping's φ rejects an observation (not finite).
     pub fn store(&mut self, obs: &[f32], action: usize, step: &Step) -> Result<f64> {
         let mut reward = step.reward;
         if let Some(shaping) = &mut self.shaping {
-            reward += shaping.term(obs, &step.obs, step.terminated, self.config.gamma)?;
+            let term = shaping.term(obs, &step.obs, step.terminated, self.config.gamma)?;
+            reward = match self.config.shaped_reward {
+                ShapedReward::Added => reward + term,
+                ShapedReward::Replaces => term,
+            };
         }
+        let flags = self.clock.tick(step, self.config.terminal_at_step);
         self.replay.push(Transition {
             obs,
             action: Action::Discrete(action),
             reward: reward as f32,
             next_obs: &step.obs,
-            terminated: step.terminated,
-            truncated: step.truncated,
+            terminated: flags.terminated,
+            truncated: flags.truncated,
         });
         // The transition belongs to a warm-up episode if fewer episodes ended before it.
         self.warming_up = self.episodes_seen < self.config.warmup_episodes;
@@ -357,9 +500,17 @@ impl Ddqn {
         Ok(reward)
     }
 
-    /// Whether an update is due: enough transitions stored and the warm-up episodes over.
+    /// Whether the agent learns at all yet: enough transitions stored and the warm-up
+    /// episodes over.
     pub fn learning_due(&self) -> bool {
         self.replay.len() >= self.config.learning_starts.max(1) && !self.warming_up
+    }
+
+    /// How many updates are due after the last stored transition: one per step, or, in
+    /// bursts, the length of the episode it ended (none inside an episode).
+    pub fn updates_due(&self) -> usize {
+        self.clock
+            .updates_due(self.config.update_schedule, self.learning_due())
     }
 
     /// One gradient step on a replayed batch, then the Polyak update of the target.
@@ -498,7 +649,7 @@ impl Policy for Ddqn {
             panic!("a DDQN agent observed a continuous action (a bug in the caller)")
         };
         self.store(obs, *a, step)?;
-        if self.learning_due() {
+        for _ in 0..self.updates_due() {
             self.update();
         }
         Ok(())
@@ -544,8 +695,9 @@ pub fn train(
         let learned = agent.store(&obs, action, &s)?;
         sums.add(s.reward, learned);
 
-        // Learn, and update the target network.
-        if agent.learning_due() {
+        // Learn, and update the target network: after this step, or in a burst at the
+        // episode's end.
+        for _ in 0..agent.updates_due() {
             let u = agent.update();
             lp.interval.add(u.loss, u.mean_q);
         }

@@ -9,6 +9,8 @@
 //! * [`gcsl`]: the offline baselines GCSL and GCSL-TVP (Ghosh et al. 2021), trained by
 //!   hindsight relabelling on a dataset;
 //! * [`td`]: the TD target and losses value-based agents share;
+//! * [`schedule`]: when the off-policy agents update (every step, or in a burst after
+//!   each episode as the authors' collectors did);
 //! * [`episodes`]: the per-episode log (`episodes.csv`) both agents write.
 //!
 //! A trained agent is a model directory (`agent.json` + weights) that
@@ -22,8 +24,11 @@ pub mod ddqn;
 pub mod episodes;
 pub mod gcsl;
 mod loop_state;
+pub mod schedule;
 pub mod shaping;
 pub mod td;
+
+pub use schedule::UpdateSchedule;
 
 use crate::error::{MadError, Result};
 use crate::policy::Policy;
@@ -335,6 +340,33 @@ pub(crate) fn validate_common(
         return Err(MadError::setting(
             "tau",
             format!("must lie in (0, 1] (1 copies the online network), got {tau}"),
+        ));
+    }
+    Ok(())
+}
+
+/// Check the schedule settings both off-policy agents share: `terminal_at_step` counts
+/// from 1, and batches drawn without replacement need a full batch stored before the
+/// first update.
+pub(crate) fn validate_schedule(
+    terminal_at_step: Option<usize>,
+    replay: &crate::data::replay::ReplayConfig,
+    learning_starts: usize,
+    batch_size: usize,
+) -> Result<()> {
+    if terminal_at_step == Some(0) {
+        return Err(MadError::setting(
+            "terminal_at_step",
+            "counts an episode's steps from 1; 0 names none (use null for the env's flags)",
+        ));
+    }
+    if replay.draw.unique && learning_starts < batch_size {
+        return Err(MadError::setting(
+            "learning_starts",
+            format!(
+                "batches drawn without replacement (replay.draw.unique) need a full batch \
+                 stored first: learning_starts {learning_starts} < batch_size {batch_size}"
+            ),
         ));
     }
     Ok(())
