@@ -6,7 +6,7 @@ use anyhow::Context;
 use clap::{Args, Subcommand, ValueEnum};
 use mad::agents::ddpg::DdpgConfig;
 use mad::agents::ddqn::DdqnConfig;
-use mad::agents::{Behaviour, CollectorConfig};
+use mad::agents::{Behaviour, CollectorConfig, CollectorKind};
 use mad::data::collect::{collect_after_warmup, CollectConfig};
 use mad::data::npz::{import_ogbench, read_npz, write_npz};
 use mad::data::stats::{stats, DatasetStats};
@@ -26,6 +26,25 @@ pub enum CollectPolicy {
     Ddpg,
 }
 
+/// Collector protocols `mad collect` runs a learning agent under.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum CollectorChoice {
+    /// Ours: the paper's Table 2 agent, one update per step after the authors' warm-up.
+    Paper,
+    /// The authors' own collectors as they ran them (machin 0.4.2's DQN with prioritized
+    /// replay or DDPG, a burst of updates after each episode, 16-16 ReLU networks).
+    Authors,
+}
+
+impl From<CollectorChoice> for CollectorKind {
+    fn from(c: CollectorChoice) -> Self {
+        match c {
+            CollectorChoice::Paper => CollectorKind::Paper,
+            CollectorChoice::Authors => CollectorKind::Authors,
+        }
+    }
+}
+
 #[derive(Debug, Args)]
 pub struct CollectArgs {
     /// Environment id (see `mad envs`), or `grid:PATH`.
@@ -34,6 +53,10 @@ pub struct CollectArgs {
     /// The behaviour policy.
     #[arg(long, value_enum, default_value_t = CollectPolicy::Random)]
     pub policy: CollectPolicy,
+    /// Learning agents: whose collector runs them. `authors` caps episodes at 201 steps
+    /// (their loop's) unless --max-steps is given.
+    #[arg(long, value_enum, default_value_t = CollectorChoice::Paper)]
+    pub collector: CollectorChoice,
     /// Number of episodes (trajectories).
     #[arg(long)]
     pub episodes: usize,
@@ -47,15 +70,19 @@ pub struct CollectArgs {
     /// on Pendulum or Sawyer needs: 5 per axis for Sawyer, as the authors ran it).
     #[arg(long)]
     pub discretize: Option<usize>,
-    /// Learning agents: episodes played (and learned from) before recording starts.
-    /// Default: the authors' collector, 40 (Acrobot-v1: 200).
+    /// Learning agents: episodes played (and stored) before recording starts. Default:
+    /// 40 (Acrobot-v1: 200); `--collector authors`: DQN 40, DDPG 100 (its agents start
+    /// learning after their own 40 or 100 whatever this is).
     #[arg(long)]
     pub warmup_episodes: Option<usize>,
-    /// Learning agents on MountainCar-v0: learn from r + SCALE·ΔE, the car's energy (the
-    /// authors' collector: 100; 0 turns it off). The dataset keeps the env's reward.
+    /// Learning agents on MountainCar-v0: learn from r + SCALE·ΔE, the car's energy
+    /// (default 100; 0 turns it off). `--collector authors` learns from SCALE·ΔE alone, as
+    /// the authors did, on MountainCar-v0 and on Acrobot-v1 (where they ran the same
+    /// collector: the formula on cos θ₁, sin θ₁). The dataset keeps the env's reward.
     #[arg(long, value_name = "SCALE")]
     pub energy_shaping: Option<f64>,
-    /// Learning agents: a JSON file overriding the agent's paper settings.
+    /// Learning agents: a JSON file overriding the agent's settings (the paper's, or the
+    /// authors' collector's with `--collector authors`).
     #[arg(long)]
     pub agent_config: Option<PathBuf>,
     /// Output `.npz` file (written atomically).
@@ -119,33 +146,47 @@ pub struct Collector {
 }
 
 impl Collector {
-    /// The policy for `env` and the number of warm-up episodes to play before recording
-    /// (the library's [`CollectorConfig`], with `--agent-config` read here).
+    /// The library's [`CollectorConfig`] of protocol `kind`, with `--agent-config` read
+    /// here over the agent's preset for that protocol.
+    pub fn config(&self, kind: CollectorKind) -> anyhow::Result<CollectorConfig> {
+        let agent_config = self.agent_config.as_deref();
+        // A learning agent learns for as long as it collects: its step budget is unbounded.
+        let (ddqn, ddpg) = match kind {
+            CollectorKind::Paper => (DdqnConfig::paper(usize::MAX), DdpgConfig::paper(usize::MAX)),
+            CollectorKind::Authors => (
+                DdqnConfig::authors_collector(),
+                DdpgConfig::authors_collector(),
+            ),
+        };
+        let behaviour = match self.policy {
+            CollectPolicy::Random => Behaviour::Random,
+            CollectPolicy::Ddqn => {
+                Behaviour::Ddqn(crate::config_file::with_overrides(&ddqn, agent_config)?)
+            }
+            CollectPolicy::Ddpg => {
+                Behaviour::Ddpg(crate::config_file::with_overrides(&ddpg, agent_config)?)
+            }
+        };
+        let config = match kind {
+            CollectorKind::Paper => CollectorConfig::paper(behaviour),
+            CollectorKind::Authors => CollectorConfig::authors(behaviour),
+        };
+        Ok(CollectorConfig {
+            warmup_episodes: self.warmup_episodes,
+            energy_shaping: self.energy_shaping,
+            ..config
+        })
+    }
+
+    /// The policy for `env` and the number of warm-up episodes to play before recording,
+    /// under our collector ([`CollectorKind::Paper`]).
     pub fn make(
         &self,
         env: &dyn GoalEnv,
         env_id: &str,
         seed: u64,
     ) -> anyhow::Result<(Box<dyn Policy>, usize)> {
-        let agent_config = self.agent_config.as_deref();
-        // A learning agent learns for as long as it collects: its step budget is unbounded.
-        let behaviour = match self.policy {
-            CollectPolicy::Random => Behaviour::Random,
-            CollectPolicy::Ddqn => Behaviour::Ddqn(crate::config_file::with_overrides(
-                &DdqnConfig::paper(usize::MAX),
-                agent_config,
-            )?),
-            CollectPolicy::Ddpg => Behaviour::Ddpg(crate::config_file::with_overrides(
-                &DdpgConfig::paper(usize::MAX),
-                agent_config,
-            )?),
-        };
-        let config = CollectorConfig {
-            behaviour,
-            warmup_episodes: self.warmup_episodes,
-            energy_shaping: self.energy_shaping,
-        };
-        Ok(config.make(env, env_id, seed)?)
+        Ok(self.config(CollectorKind::Paper)?.make(env, env_id, seed)?)
     }
 }
 
@@ -154,7 +195,29 @@ pub fn collect_cmd(args: &CollectArgs) -> anyhow::Result<()> {
         anyhow::bail!("--episodes must be at least 1");
     }
     let id: EnvId = args.env.parse()?;
+    if args.policy == CollectPolicy::Random && args.collector == CollectorChoice::Authors {
+        anyhow::bail!(
+            "--collector authors reproduces the authors' learning collectors; use it with \
+             --policy ddqn or --policy ddpg (a random policy has no collector settings)"
+        );
+    }
+    let kind = CollectorKind::from(args.collector);
+    let collector = Collector {
+        policy: args.policy,
+        warmup_episodes: args.warmup_episodes,
+        energy_shaping: args.energy_shaping,
+        agent_config: args.agent_config.clone(),
+    };
+    let collector_config = collector.config(kind)?;
     let env = crate::envs_cmd::make_env(&args.env, args.max_steps)?;
+    // The protocol's episode limit (the authors': at most 201 steps), unless --max-steps.
+    let registered = env.spec().max_episode_steps;
+    let env = match collector_config.episode_limit(registered) {
+        Some(limit) if args.max_steps.is_none() && Some(limit) != registered => {
+            mad_envs::TimeLimit::with_limit(env.into_inner(), limit)
+        }
+        _ => env,
+    };
     let mut env: Box<dyn GoalEnv> = match args.discretize {
         Some(bins) => Box::new(mad_envs::Discretized::new(env, bins)?),
         None => Box::new(env),
@@ -167,13 +230,7 @@ pub fn collect_cmd(args: &CollectArgs) -> anyhow::Result<()> {
             "--warmup-episodes, --energy-shaping and --agent-config apply to learning agents (--policy ddqn or ddpg)"
         );
     }
-    let collector = Collector {
-        policy: args.policy,
-        warmup_episodes: args.warmup_episodes,
-        energy_shaping: args.energy_shaping,
-        agent_config: args.agent_config.clone(),
-    };
-    let (mut policy, warmup) = collector.make(&*env, &id.name(), args.seed)?;
+    let (mut policy, warmup) = collector_config.make(&*env, &id.name(), args.seed)?;
     let pb = progress::bar(args.episodes as u64, "episodes");
     let start = std::time::Instant::now();
     let config = CollectConfig {
@@ -181,7 +238,7 @@ pub fn collect_cmd(args: &CollectArgs) -> anyhow::Result<()> {
         max_steps: None,
         seed: args.seed,
     };
-    let dataset = collect_after_warmup(
+    let mut dataset = collect_after_warmup(
         &mut env,
         &id.name(),
         policy.as_mut(),
@@ -189,6 +246,14 @@ pub fn collect_cmd(args: &CollectArgs) -> anyhow::Result<()> {
         warmup,
         |_, _| pb.inc(1),
     )?;
+    if kind == CollectorKind::Authors {
+        let provenance = &mut dataset.meta.provenance;
+        provenance.collector = kind.dataset_collector(&provenance.collector);
+        provenance.notes = format!(
+            "{}; the authors' collector (their Utils.py on machin 0.4.2's defaults)",
+            provenance.notes
+        );
+    }
     pb.finish_and_clear();
     let collect_secs = start.elapsed().as_secs_f64();
     write_npz(&args.out, &dataset)?;

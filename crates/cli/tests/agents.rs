@@ -196,7 +196,7 @@ fn learning_collectors_record_after_their_warmup() {
         "--out",
         s(&data),
     ]);
-    assert!(err.contains("MountainCar-v0 only"), "{err}");
+    assert!(err.contains("MountainCar-v0 and Acrobot-v1 only"), "{err}");
 }
 
 #[test]

@@ -475,7 +475,10 @@ fn bad_settings_are_refused_with_the_setting_named() {
     )
     .unwrap_err()
     .to_string();
-    assert!(e.contains("MountainCar-v0 only"), "{e}");
+    assert!(
+        e.contains("MountainCar-v0 and Acrobot-v1 only, not CartPole-v0"),
+        "{e}"
+    );
     let e = Shaping::new(
         &ShapingConfig::Mad {
             phi: tmp("no-model").join("missing"),

@@ -13,6 +13,12 @@
 //!   each episode as the authors' collectors did);
 //! * [`episodes`]: the per-episode log (`episodes.csv`) both agents write.
 //!
+//! Two collectors record Table 1's datasets with them ([`CollectorConfig`]): ours
+//! ([`CollectorKind::Paper`]: the paper's Table 2 agents around the authors' warm-up
+//! protocol) and the authors' own, reproduced as settings ([`CollectorKind::Authors`]:
+//! [`ddqn::DdqnConfig::authors_collector`], [`ddpg::DdpgConfig::authors_collector`] and
+//! [`authors_collector`]).
+//!
 //! A trained agent is a model directory (`agent.json` + weights) that
 //! [`load_policy`] turns into its greedy policy, usable by [`crate::eval::evaluate`] and
 //! [`crate::data::collect::collect`]. While learning, an agent is itself a
@@ -163,10 +169,10 @@ pub fn load_policy(dir: &Path) -> Result<Box<dyn Policy + Send>> {
     })
 }
 
-/// How the authors' collector made Table 1's datasets on `env_id`: the warm-up episodes
-/// played (and stored) before the agent learns and before recording starts — 40, or 200
-/// on Acrobot-v1 — and, on MountainCar-v0, the energy shaping its DQN learned from
-/// (100·ΔE).
+/// How our collector ([`CollectorKind::Paper`]) records Table 1's datasets on `env_id`: the
+/// warm-up episodes played (and stored) before the agent learns and before recording
+/// starts — 40, or 200 on Acrobot-v1 — and, on MountainCar-v0, the energy shaping its
+/// DQN learns from (r + 100·ΔE).
 pub fn paper_collector(env_id: &str) -> (usize, Option<shaping::ShapingConfig>) {
     match env_id {
         "Acrobot-v1" => (200, None),
@@ -175,6 +181,73 @@ pub fn paper_collector(env_id: &str) -> (usize, Option<shaping::ShapingConfig>) 
             Some(shaping::ShapingConfig::MountainCarEnergy { scale: 100.0 }),
         ),
         _ => (40, None),
+    }
+}
+
+/// The most steps an episode of the authors' collectors takes: their loop `while not
+/// terminal and step <= max_steps` (max_steps 200, `step` counted before each action)
+/// acts 201 times, so on Acrobot-v1 (limit 500) episodes end at 201 steps; the 200-step
+/// envs end first.
+pub const AUTHORS_EPISODE_STEPS: usize = 201;
+
+/// What the authors' collector does around its agent on an env, beside the agent's own
+/// settings.
+#[derive(Debug, Clone, PartialEq)]
+pub struct AuthorsProtocol {
+    /// Episodes played (and stored) before recording starts.
+    pub recording_after: usize,
+    /// The shaping the agent learns from (MountainCar-v0 and Acrobot-v1: the energy gain
+    /// 100·ΔE, which replaces the env's reward, [`ddqn::ShapedReward::Replaces`]).
+    pub shaping: Option<shaping::ShapingConfig>,
+}
+
+/// The authors' collector on `env_id` with `algo` (their `Utils.py`, branch
+/// `ecml_paper`, as their `Repr_learning/<Env>_PER.py` scripts call it):
+/// * DQN (`dqn_cart_pole_collect_trajectories`, `dqn_mountain_car_collect_trajectories`)
+///   records from episode 41 (`if episode > 40: trajectories.append`);
+/// * on MountainCar-v0 it stores `fake_reward = 100·ΔE` as the reward;
+/// * on Acrobot-v1 their script calls `dqn_mountain_car_collect_trajectories` too, so the
+///   same: recording from episode 41 and `fake_reward` of the first two observation
+///   numbers (cos θ₁, sin θ₁). `Utils.py` also has a `dqn_acrobot_collect_trajectories`
+///   (the env's reward, recording from episode 201) that no script of theirs calls;
+///   `warmup_episodes: 200` with the energy shaping off is that one;
+/// * DDPG (`ddpg_pendulum_collect_trajectories`) records from episode 101.
+pub fn authors_collector(env_id: &str, algo: Algo) -> AuthorsProtocol {
+    let recording_after = match algo {
+        Algo::Ddpg => 100,
+        Algo::Ddqn => 40,
+    };
+    let energy = matches!(env_id, "MountainCar-v0" | "Acrobot-v1");
+    let shaping = (algo == Algo::Ddqn && energy)
+        .then_some(shaping::ShapingConfig::MountainCarEnergy { scale: 100.0 });
+    AuthorsProtocol {
+        recording_after,
+        shaping,
+    }
+}
+
+/// Which collector protocol records a dataset.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub enum CollectorKind {
+    /// Ours: the paper's Table 2 agent (one update per step), learning after the
+    /// warm-up episodes it records after ([`paper_collector`]).
+    #[default]
+    Paper,
+    /// The authors' collectors reproduced: their agents' settings
+    /// ([`ddqn::DdqnConfig::authors_collector`], [`ddpg::DdpgConfig::authors_collector`]),
+    /// which learn after their own warm-up, recording after [`authors_collector`]'s, in
+    /// episodes of at most [`AUTHORS_EPISODE_STEPS`] steps.
+    Authors,
+}
+
+impl CollectorKind {
+    /// The dataset's collector name for a collection by `policy`: the policy's name for
+    /// ours (unchanged), `{policy}-authors` for the authors'.
+    pub fn dataset_collector(self, policy: &str) -> String {
+        match self {
+            CollectorKind::Paper => policy.to_string(),
+            CollectorKind::Authors => format!("{policy}-authors"),
+        }
     }
 }
 
@@ -190,62 +263,115 @@ pub enum Behaviour {
     Ddpg(ddpg::DdpgConfig),
 }
 
-/// A dataset collector: the behaviour and the authors' collection protocol around a
-/// learning agent ([`paper_collector`]), each part overridable.
+/// A dataset collector: the behaviour and a collection protocol around a learning agent
+/// ([`CollectorKind`]), each part overridable.
 #[derive(Debug, Clone)]
 pub struct CollectorConfig {
     /// Who acts.
     pub behaviour: Behaviour,
-    /// Warm-up episodes played (and learned from) before recording; `None`: the authors'
-    /// number for the env. A random policy plays none.
+    /// Warm-up episodes played before recording; `None`: the protocol's number for the
+    /// env. A random policy plays none. Ours learns from the first recorded episode on;
+    /// the authors' agents learn after their own `warmup_episodes`.
     pub warmup_episodes: Option<usize>,
-    /// MountainCar's energy-shaping scale; `None`: the authors' (100 there, off
+    /// MountainCar's energy-shaping scale; `None`: the protocol's (100 there, off
     /// elsewhere); `Some(0.0)`: off.
     pub energy_shaping: Option<f64>,
+    /// Whose protocol.
+    pub kind: CollectorKind,
 }
 
 impl CollectorConfig {
-    /// The authors' collector with `behaviour` (the agents' paper settings, an unbounded
-    /// step budget, since an agent learns for as long as it collects).
+    /// Our collector with `behaviour` (the agents' paper settings, an unbounded step
+    /// budget, since an agent learns for as long as it collects).
     pub fn paper(behaviour: Behaviour) -> Self {
         CollectorConfig {
             behaviour,
             warmup_episodes: None,
             energy_shaping: None,
+            kind: CollectorKind::Paper,
         }
     }
 
-    /// The policy for `env` (`env_id` picks the authors' protocol) and the number of
-    /// warm-up episodes to play before recording.
+    /// The authors' collector with `behaviour` (normally the agents'
+    /// `authors_collector()` settings).
+    pub fn authors(behaviour: Behaviour) -> Self {
+        CollectorConfig {
+            kind: CollectorKind::Authors,
+            ..CollectorConfig::paper(behaviour)
+        }
+    }
+
+    /// The episode length limit to collect under, given the env's registered one: the
+    /// env's own for ours; for the authors', the env's or [`AUTHORS_EPISODE_STEPS`],
+    /// whichever is shorter.
+    pub fn episode_limit(&self, registered: Option<usize>) -> Option<usize> {
+        match self.kind {
+            CollectorKind::Paper => registered,
+            CollectorKind::Authors => {
+                Some(registered.map_or(AUTHORS_EPISODE_STEPS, |l| l.min(AUTHORS_EPISODE_STEPS)))
+            }
+        }
+    }
+
+    /// The policy for `env` (`env_id` picks the protocol's per-env choices) and the
+    /// number of warm-up episodes to play before recording.
+    ///
+    /// # Errors
+    /// If the agent's settings are invalid or do not fit `env`, or the authors'
+    /// collector is asked to drive a random policy.
     pub fn make(
         &self,
         env: &dyn mad_envs::GoalEnv,
         env_id: &str,
         seed: u64,
     ) -> Result<(Box<dyn Policy>, usize)> {
-        let (paper_warmup, paper_shaping) = paper_collector(env_id);
-        let warmup = self.warmup_episodes.unwrap_or(paper_warmup);
+        let algo = match &self.behaviour {
+            Behaviour::Random if self.kind == CollectorKind::Authors => {
+                return Err(MadError::setting(
+                    "collector",
+                    "the authors' collectors are learning agents (DQN with prioritized \
+                     replay, DDPG); a random policy has no authors' settings",
+                ))
+            }
+            Behaviour::Random => {
+                let policy = crate::policy::RandomPolicy::new(env.spec().action_space.clone());
+                return Ok((Box::new(policy), 0));
+            }
+            Behaviour::Ddqn(_) => Algo::Ddqn,
+            Behaviour::Ddpg(_) => Algo::Ddpg,
+        };
+        let (protocol_warmup, protocol_shaping) = match self.kind {
+            CollectorKind::Paper => paper_collector(env_id),
+            CollectorKind::Authors => {
+                let p = authors_collector(env_id, algo);
+                (p.recording_after, p.shaping)
+            }
+        };
+        let warmup = self.warmup_episodes.unwrap_or(protocol_warmup);
         let shaping = match self.energy_shaping {
             Some(0.0) => None,
             Some(scale) => Some(shaping::ShapingConfig::MountainCarEnergy { scale }),
-            None => paper_shaping,
+            None => protocol_shaping,
+        };
+        // Ours learns from the first recorded episode on; the authors' agents keep the
+        // learning warm-up of their settings (40 or 100 episodes) whatever the recording
+        // warm-up (their `dqn_acrobot_collect_trajectories` learned from episode 41 and
+        // recorded from 201).
+        let learning_warmup = |own: usize| match self.kind {
+            CollectorKind::Paper => warmup,
+            CollectorKind::Authors => own,
         };
         Ok(match &self.behaviour {
-            Behaviour::Random => (
-                Box::new(crate::policy::RandomPolicy::new(
-                    env.spec().action_space.clone(),
-                )),
-                0,
-            ),
+            Behaviour::Random => unreachable!("returned above"),
             Behaviour::Ddqn(c) => {
                 let mut c = c.clone();
-                c.warmup_episodes = warmup;
+                c.warmup_episodes = learning_warmup(c.warmup_episodes);
                 c.shaping = shaping;
                 (Box::new(ddqn::Ddqn::new(&c, env, seed)?), warmup)
             }
             Behaviour::Ddpg(c) => {
                 let mut c = c.clone();
-                c.warmup_episodes = warmup;
+                c.warmup_episodes = learning_warmup(c.warmup_episodes);
                 c.shaping = shaping;
                 (Box::new(ddpg::Ddpg::new(&c, env, seed)?), warmup)
             }

@@ -17,11 +17,15 @@
 //! task adds `γ·Φ(s_T)` at the end and can change the optimal policy (a test below shows
 //! one).
 //!
-//! **MountainCar energy** ([`ShapingConfig::MountainCarEnergy`]): the authors' collector
-//! for Table 1's MountainCar dataset trained its DQN on `r + scale·(E(s′) − E(s))`,
+//! **MountainCar energy** ([`ShapingConfig::MountainCarEnergy`]): `scale·(E(s′) − E(s))`,
 //! `E = 0.0025·sin(3x) + 0.5·v²` (the car's mechanical energy in the env's units,
-//! scale 100); without γ, so it is not potential-based in Ng et al.'s sense. The dataset
-//! still stores the env's reward.
+//! scale 100); without γ, so it is not potential-based in Ng et al.'s sense. Our collector
+//! for Table 1's MountainCar dataset adds it to the env's reward; the authors' collector
+//! (`dqn_mountain_car_collect_trajectories` in their `Utils.py`) stored it *instead of* the
+//! reward (`"reward": fake_reward`; the agent chooses, `ddqn::ShapedReward`). Their
+//! Acrobot-v1 script ran that same MountainCar collector, so the same formula on the
+//! observation's first two numbers (there cos θ₁ and sin θ₁) is accepted on Acrobot-v1
+//! too. The dataset always stores the env's reward.
 
 use crate::embedding::Embedding;
 use crate::error::{MadError, Result};
@@ -54,7 +58,8 @@ pub enum ShapingConfig {
         /// Φ after a termination.
         terminal: TerminalPotential,
     },
-    /// `F = scale·(E(s′) − E(s))` on MountainCar (the authors' collector).
+    /// `F = scale·(E(s′) − E(s))` on MountainCar-v0 (the authors' collector), or the same
+    /// formula on Acrobot-v1's first two observation numbers (their Acrobot run of it).
     MountainCarEnergy {
         /// The authors': 100.
         scale: f64,
@@ -78,11 +83,16 @@ pub fn shaping_term(
 }
 
 /// The energy of a MountainCar observation `[x, v]` as the authors' collector defined it:
-/// `0.0025·sin(3x) + 0.5·v²` (0.0025 is the env's gravity constant).
+/// `0.0025·sin(3x) + 0.5·v²` (0.0025 is the env's gravity constant), from the first two
+/// numbers of `obs` (on Acrobot-v1, where their collector also ran, cos θ₁ and sin θ₁).
 pub fn mountain_car_energy(obs: &[f32]) -> f64 {
     let (x, v) = (f64::from(obs[0]), f64::from(obs[1]));
     0.0025 * (3.0 * x).sin() + 0.5 * v * v
 }
+
+/// The envs energy shaping accepts: MountainCar-v0, and Acrobot-v1, where the authors ran
+/// their MountainCar collector (`Repr_learning/Acrobot_PER.py`).
+const ENERGY_ENVS: [&str; 2] = ["MountainCar-v0", "Acrobot-v1"];
 
 enum Kind {
     Mad {
@@ -119,7 +129,7 @@ impl Shaping {
     /// # Errors
     /// If φ cannot be loaded, was trained on another env or observation width, a goal has
     /// the wrong width or is not finite, the env has no goal of its own and none is given,
-    /// or energy shaping is asked for on an env other than MountainCar.
+    /// or energy shaping is asked for on an env other than MountainCar-v0 or Acrobot-v1.
     pub fn new(config: &ShapingConfig, env: &dyn GoalEnv) -> Result<Self> {
         let spec = env.spec();
         let kind = match config {
@@ -170,11 +180,13 @@ impl Shaping {
                 }
             }
             ShapingConfig::MountainCarEnergy { scale } => {
-                if spec.id != "MountainCar-v0" {
+                // Acrobot-v1: the authors' MountainCar collector ran there unchanged.
+                if !ENERGY_ENVS.contains(&spec.id.as_str()) {
                     return Err(MadError::setting(
                         "shaping.kind",
                         format!(
-                            "mountain_car_energy shapes MountainCar-v0 only, not {}",
+                            "mountain_car_energy shapes {} only, not {}",
+                            ENERGY_ENVS.join(" and "),
                             spec.id
                         ),
                     ));
