@@ -328,8 +328,8 @@ fn print_stats(s: &DatasetStats, d: &Dataset) {
     println!("avg trajectory reward    {:.3}", s.mean_trajectory_reward);
     println!("max trajectory reward    {:.3}", s.max_trajectory_reward);
     println!(
-        "avg / max length         {:.1} / {}",
-        s.mean_length, s.max_length
+        "avg / max / min length   {:.1} / {} / {}",
+        s.mean_length, s.max_length, s.min_length
     );
     println!("terminated trajectories  {}", s.n_terminated);
     if let Some(c) = s.free_cells_visited {

@@ -98,6 +98,12 @@ fn max_steps_truncates_and_termination_is_recorded() {
     let path = tmp("cartpole.npz");
     write_npz(&path, &d).unwrap();
     assert_eq!(read_npz(&path).unwrap().terminated(), d.terminated());
+    // The length statistics: some fell early, some ran into the cut.
+    let s = stats(&d, None);
+    let lengths: Vec<usize> = d.trajectories().map(|t| t.len()).collect();
+    assert_eq!(s.max_length, 15);
+    assert_eq!(s.min_length, *lengths.iter().min().unwrap());
+    assert!(s.min_length < s.max_length, "{lengths:?}");
 }
 
 #[test]

@@ -33,6 +33,8 @@ pub struct DatasetStats {
     pub mean_length: f64,
     /// Longest trajectory.
     pub max_length: usize,
+    /// Shortest trajectory (Table 1's MountainCar "max reward" is minus its state count).
+    pub min_length: usize,
     /// Trajectories that ended inside the MDP.
     pub n_terminated: usize,
     /// For grid envs: the fraction of free cells that some observation visits.
@@ -64,6 +66,7 @@ pub fn stats(dataset: &Dataset, free_cells: Option<&[(usize, usize)]>) -> Datase
         max_trajectory_reward: returns.iter().copied().fold(f64::NEG_INFINITY, f64::max),
         mean_length: lengths.iter().sum::<usize>() as f64 / n,
         max_length: lengths.iter().copied().max().unwrap_or(0),
+        min_length: lengths.iter().copied().min().unwrap_or(0),
         n_terminated: dataset.terminated().iter().filter(|&&t| t).count(),
         free_cells_visited: coverage,
     }
