@@ -7,9 +7,9 @@
 //!   an episode runs, then as many updates as it had steps (`for _ in range(step):
 //!   dqn.update()` after `store_episode`).
 //!
-//! [`EpisodeClock`] counts the steps of the episode in progress for both, and rewrites the
-//! stored termination flag at a fixed step when asked (the authors stored `"terminal":
-//! terminal or step == max_steps`, max_steps 200).
+//! `EpisodeClock` (crate-private) counts the steps of the episode in progress for both,
+//! and rewrites the stored termination flag at a fixed step when asked (the authors
+//! stored `"terminal": terminal or step == max_steps`, max_steps 200).
 
 use mad_envs::Step;
 use serde::{Deserialize, Serialize};
