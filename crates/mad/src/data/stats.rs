@@ -46,6 +46,8 @@ pub struct DatasetStats {
     pub min_states: usize,
     /// Most states in a trajectory.
     pub max_states: usize,
+    /// Shortest trajectory (Table 1's MountainCar "max reward" is minus its state count).
+    pub min_length: usize,
     /// Trajectories that ended inside the MDP.
     pub n_terminated: usize,
     /// Trajectories cut by a time limit (or the collector).
@@ -82,6 +84,7 @@ pub fn stats(dataset: &Dataset, free_cells: Option<&[(usize, usize)]>) -> Datase
         mean_states: lengths.iter().map(|&l| l + 1).sum::<usize>() as f64 / n,
         min_states: lengths.iter().map(|&l| l + 1).min().unwrap_or(0),
         max_states: lengths.iter().map(|&l| l + 1).max().unwrap_or(0),
+        min_length: lengths.iter().copied().min().unwrap_or(0),
         n_terminated: dataset.terminated().iter().filter(|&&t| t).count(),
         n_truncated: dataset.truncated().iter().filter(|&&t| t).count(),
         free_cells_visited: coverage,
