@@ -3,8 +3,8 @@
 use mad::envs::EnvError;
 use mad::MadError;
 use pyo3::exceptions::{
-    PyFileExistsError, PyFileNotFoundError, PyKeyboardInterrupt, PyOSError, PyRuntimeError,
-    PyValueError,
+    PyFileExistsError, PyFileNotFoundError, PyFloatingPointError, PyKeyboardInterrupt, PyOSError,
+    PyRuntimeError, PyValueError,
 };
 use pyo3::PyErr;
 use std::io::ErrorKind;
@@ -18,6 +18,7 @@ use std::io::ErrorKind;
 /// | another IO failure | `OSError` |
 /// | a bad file, setting, shape, value or pairing | `ValueError` |
 /// | a run stopped by Ctrl-C | `KeyboardInterrupt` |
+/// | a run whose loss stopped being finite | `FloatingPointError` |
 pub fn to_py(e: MadError) -> PyErr {
     let message = e.to_string();
     match &e {
@@ -30,6 +31,7 @@ pub fn to_py(e: MadError) -> PyErr {
         }
         MadError::OutputExists { .. } => PyFileExistsError::new_err(message),
         MadError::Interrupted { .. } => PyKeyboardInterrupt::new_err(message),
+        MadError::Diverged { .. } => PyFloatingPointError::new_err(message),
         MadError::Env(env) => env_to_py(env, message),
         _ => PyValueError::new_err(message),
     }

@@ -94,6 +94,10 @@ def test_training_errors(grid_data, workdir, tmp_path):
         mad.train_embedding(grid_data, tmp_path / "y", preset="quick", schedule={"steps": 0})
     with pytest.raises(ValueError, match="preset"):
         mad.train_embedding(grid_data, tmp_path / "z", preset="fastest")
+    # A run whose loss turns NaN fails (issue 24), it does not return as if it succeeded.
+    with pytest.raises(FloatingPointError, match="diverged.*optimizer.lr"):
+        mad.train_embedding(grid_data, tmp_path / "nan", preset="quick", optimizer={"lr": 1e8})
+    assert not (tmp_path / "nan" / "weights.safetensors").exists()
 
 
 def test_model_errors(grid_phi, grid_rho, tmp_path):

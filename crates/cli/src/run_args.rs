@@ -93,6 +93,10 @@ pub fn hint(err: &anyhow::Error) -> Option<String> {
             "agent" => "train one with `mad agent train --algo ddqn --env ID --out DIR`".into(),
             _ => return None,
         },
+        MadError::Diverged { .. } => {
+            "change the setting in a --config FILE (e.g. {\"optimizer\": {\"lr\": 0.0005}}) and start over with --overwrite; resuming with the same settings diverges again"
+                .into()
+        }
         MadError::InvalidSetting { .. } => {
             "see the run's config.json (or `--config FILE`) for every setting and its value".into()
         }

@@ -423,10 +423,11 @@ fn status_cmd(a: &StatusArgs) -> anyhow::Result<()> {
     let states = execute::status(&m)?;
     let count = |f: fn(&RunState) -> bool| states.iter().filter(|s| f(s)).count();
     println!(
-        "{}: {} runs — {} finished, {} partial (running, killed or failed), {} stopped with a checkpoint, {} ready, {} waiting",
+        "{}: {} runs — {} finished, {} failed, {} partial (running or killed), {} stopped with a checkpoint, {} ready, {} waiting",
         m.path().display(),
         m.len(),
         count(|s| matches!(s, RunState::Done(_))),
+        count(|s| matches!(s, RunState::Failed(_))),
         count(|s| matches!(s, RunState::Partial)),
         count(|s| matches!(s, RunState::Stopped)),
         count(|s| matches!(s, RunState::Ready)),
@@ -435,6 +436,7 @@ fn status_cmd(a: &StatusArgs) -> anyhow::Result<()> {
     for (r, s) in m.runs.iter().zip(&states) {
         let state = match s {
             RunState::Done(marker) => format!("done {:.1} s", marker.seconds),
+            RunState::Failed(f) => format!("failed after {:.1} s: {}", f.seconds, f.error),
             RunState::Partial => "partial".into(),
             RunState::Stopped => "stopped".into(),
             RunState::Ready => "ready".into(),

@@ -569,3 +569,70 @@ fn the_heatmap_draws_every_point_of_gridworld_v1s_half_step_lattice() {
         positions.len()
     );
 }
+
+/// Issue 24: a run whose loss turns NaN exits 1 (not 0, not a panic's 101) with the step and
+/// the setting named, and saves no model: φ, and a DDQN with prioritized replay (which
+/// panicked in the replay's sum tree).
+#[test]
+fn a_diverging_run_fails_with_exit_1_and_saves_no_model() {
+    let d = dir("diverge");
+    let data = d.join("data.npz");
+    ok(&[
+        "collect",
+        "--env",
+        "GridWorld-v0",
+        "--episodes",
+        "10",
+        "--max-steps",
+        "50",
+        "--seed",
+        "0",
+        "--out",
+        s(&data),
+    ]);
+    let cfg = d.join("lr.json");
+    std::fs::write(&cfg, r#"{"optimizer": {"lr": 1e8}}"#).unwrap();
+    let runs: [(&str, Vec<&str>); 2] = [
+        (
+            "phi",
+            vec![
+                "embed",
+                "train",
+                "--data",
+                s(&data),
+                "--preset",
+                "quick",
+                "--steps",
+                "2000",
+            ],
+        ),
+        (
+            "ddqn",
+            vec![
+                "agent",
+                "train",
+                "--env",
+                "CartPole-v0",
+                "--env-steps",
+                "3000",
+                "--prioritized",
+            ],
+        ),
+    ];
+    for (name, mut args) in runs {
+        let out_dir = d.join(name);
+        args.extend(["--config", s(&cfg), "--out", s(&out_dir)]);
+        let out = common::mad(&args);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(1), "{name}: {err}");
+        assert!(
+            err.contains("diverged") && err.contains("at step"),
+            "{name}: {err}"
+        );
+        assert!(err.contains("`optimizer.lr` (now 1e8)"), "{name}: {err}");
+        assert!(
+            !out_dir.join("weights.safetensors").exists()
+                && !out_dir.join("q.safetensors").exists()
+        );
+    }
+}

@@ -1140,8 +1140,12 @@ pub fn train(
             net.backward(&wk.grad, InputGrad::Skip);
             squares / (valid * d) as f64
         });
+        let step_loss = losses.iter().sum::<f64>();
+        crate::run::ensure_finite("ρ's loss", step + 1, step_loss, || {
+            crate::run::lower_lr_hint("optimizer.lr", config.optimizer.lr)
+        })?;
         optimizer.step(&mut rho.master);
-        interval_loss += losses.iter().sum::<f64>();
+        interval_loss += step_loss;
         interval_steps += 1;
 
         // Log, with held-out prediction errors.

@@ -100,6 +100,19 @@ pub enum MadError {
         /// The step it stopped after (its checkpoint's).
         step: usize,
     },
+    /// A training loss stopped being finite: the run fails instead of saving NaN weights
+    /// (see `run::ensure_finite`).
+    #[error("{what} is {value} at step {step}: the run diverged and stops; nothing from this step is saved (an earlier checkpoint, if any, is kept). {hint}")]
+    Diverged {
+        /// The quantity that diverged, e.g. "φ's loss".
+        what: String,
+        /// The step (or update) at which it was first non-finite.
+        step: usize,
+        /// Its value (NaN or ±∞).
+        value: f64,
+        /// What to change, naming the setting.
+        hint: String,
+    },
     /// An environment error.
     #[error(transparent)]
     Env(#[from] mad_envs::EnvError),

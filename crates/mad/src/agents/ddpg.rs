@@ -548,7 +548,12 @@ impl Ddpg {
     }
 
     /// One critic step, one actor step, then the Polyak updates of both targets.
-    pub fn update(&mut self) -> UpdateStats {
+    ///
+    /// # Errors
+    /// [`MadError::Diverged`](crate::error::MadError::Diverged) when the critic's TD loss
+    /// or the actor's objective is not finite; a network that has not stepped yet is
+    /// left as it was.
+    pub fn update(&mut self) -> Result<UpdateStats> {
         let c = &self.config;
         let (b, d, m) = (c.batch_size, self.obs_dim, self.act_dim);
         self.replay.sample(&mut self.rng, b, &mut self.batch);
@@ -598,6 +603,12 @@ impl Ddpg {
             self.grad_q.row_mut(k)[0] = 2.0 * w * delta;
             self.td_error[k] = delta;
         }
+        crate::run::ensure_finite(
+            "the DDPG critic's TD loss",
+            self.updates as usize + 1,
+            critic_loss,
+            || crate::run::lower_lr_hint("critic_optimizer.lr", c.critic_optimizer.lr),
+        )?;
         self.critic.zero_grad();
         self.critic.backward(&self.grad_q, InputGrad::Skip);
         self.critic_optimizer.step(&mut self.critic);
@@ -615,6 +626,12 @@ impl Ddpg {
             }
         });
         let mean_q = q_mu.as_slice().iter().map(|&v| f64::from(v)).sum::<f64>() / b as f64;
+        crate::run::ensure_finite(
+            "the DDPG actor's objective (mean Q(s, μ(s)))",
+            self.updates as usize + 1,
+            mean_q,
+            || crate::run::lower_lr_hint("actor_optimizer.lr", c.actor_optimizer.lr),
+        )?;
         let objective = c.actor_objective;
         let dx = self
             .critic
@@ -643,10 +660,10 @@ impl Ddpg {
         soft_update(&mut self.critic_target, &self.critic, c.tau);
         soft_update(&mut self.actor_target, &self.actor, c.tau);
         self.updates += 1;
-        UpdateStats {
+        Ok(UpdateStats {
             critic_loss,
             mean_q,
-        }
+        })
     }
 }
 
@@ -723,7 +740,7 @@ impl Policy for Ddpg {
         };
         self.store(obs, a, step)?;
         for _ in 0..self.updates_due() {
-            self.update();
+            self.update()?;
         }
         Ok(())
     }
@@ -767,7 +784,7 @@ pub fn train(
         // Learn the critic and the actor, and update both targets: after this step, or in
         // a burst at the episode's end.
         for _ in 0..agent.updates_due() {
-            let u = agent.update();
+            let u = agent.update()?;
             lp.interval.add(u.critic_loss, u.mean_q);
         }
 

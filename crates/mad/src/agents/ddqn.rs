@@ -514,7 +514,11 @@ impl Ddqn {
     }
 
     /// One gradient step on a replayed batch, then the Polyak update of the target.
-    pub fn update(&mut self) -> UpdateStats {
+    ///
+    /// # Errors
+    /// [`MadError::Diverged`](crate::error::MadError::Diverged) when the TD loss is not
+    /// finite; the network, its optimizer and the priorities are left as they were.
+    pub fn update(&mut self) -> Result<UpdateStats> {
         let c = &self.config;
         let b = c.batch_size;
         self.replay.sample(&mut self.rng, b, &mut self.batch);
@@ -565,6 +569,12 @@ impl Ddqn {
             .map(|k| f64::from(q.row(k)[self.actions[k]]))
             .sum::<f64>()
             / b as f64;
+        crate::run::ensure_finite(
+            "the DDQN's TD loss",
+            self.updates as usize + 1,
+            f64::from(loss),
+            || crate::run::lower_lr_hint("optimizer.lr", c.optimizer.lr),
+        )?;
 
         // Learn: one Adam step.
         self.q.zero_grad();
@@ -579,10 +589,10 @@ impl Ddqn {
         // Update the target network.
         soft_update(&mut self.q_target, &self.q, c.tau);
         self.updates += 1;
-        UpdateStats {
+        Ok(UpdateStats {
             loss: f64::from(loss),
             mean_q,
-        }
+        })
     }
 
     /// The scalars a checkpoint keeps beside the networks: ε, updates, episodes seen.
@@ -650,7 +660,7 @@ impl Policy for Ddqn {
         };
         self.store(obs, *a, step)?;
         for _ in 0..self.updates_due() {
-            self.update();
+            self.update()?;
         }
         Ok(())
     }
@@ -698,7 +708,7 @@ pub fn train(
         // Learn, and update the target network: after this step, or in a burst at the
         // episode's end.
         for _ in 0..agent.updates_due() {
-            let u = agent.update();
+            let u = agent.update()?;
             lp.interval.add(u.loss, u.mean_q);
         }
 

@@ -485,6 +485,9 @@ pub fn train(
 
         // Learn: cross-entropy, one Adam step.
         let loss = cross_entropy(logits, &batch_targets, &mut grad);
+        crate::run::ensure_finite("GCSL's loss", step + 1, f64::from(loss), || {
+            crate::run::lower_lr_hint("optimizer.lr", config.optimizer.lr)
+        })?;
         net.zero_grad();
         net.backward(&grad, InputGrad::Skip);
         optimizer.step(&mut net);

@@ -237,6 +237,18 @@ pub fn train(
             });
             v
         });
+        let mut step_sums = Sums::default();
+        for s in &sums {
+            step_sums += *s;
+        }
+        // A loss that is no longer finite fails the run before it touches φ or the
+        // priorities (NaN priorities would poison the sampler).
+        crate::run::ensure_finite(
+            "φ's loss",
+            step + 1,
+            step_sums.objective + step_sums.penalty,
+            || crate::run::lower_lr_hint("optimizer.lr", config.optimizer.lr),
+        )?;
         optimizer.step(&mut phi.master);
 
         // Update target: φ̄ ← τ φ + (1 − τ) φ̄.
@@ -247,10 +259,6 @@ pub fn train(
         // Update the objective's state (priorities, multiplier) from the batch.
         for (wk, block) in workers.iter().zip(&blocks) {
             dist[block.clone()].copy_from_slice(&wk.dist);
-        }
-        let mut step_sums = Sums::default();
-        for s in &sums {
-            step_sums += *s;
         }
         objective.update(&batch, &dist, &step_sums);
 

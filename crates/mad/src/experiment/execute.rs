@@ -101,6 +101,21 @@ impl Execution {
 /// finishes (so a done marker counts every attempt's time).
 const EARLIER_FILE: &str = "earlier-attempts.json";
 
+/// Why the last attempt failed (an error other than a stop), kept in the staging
+/// directory so `status` reports the run as failed, with its error, rather than as
+/// partial; the next attempt starts clean and removes it.
+const FAILED_FILE: &str = "failed.json";
+
+/// The failure marker.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FailedMarker {
+    /// The error, as the command line prints it.
+    pub error: String,
+    /// Seconds the failed attempt ran.
+    pub seconds: f64,
+}
+
 #[derive(Debug, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct EarlierAttempts {
@@ -153,6 +168,9 @@ pub enum RunState {
     Partial,
     /// Stopped with a checkpoint (Ctrl-C, SIGTERM): the next attempt continues it.
     Stopped,
+    /// Its last attempt failed with an error (a diverged loss, bad input); the next
+    /// attempt starts it again from scratch.
+    Failed(FailedMarker),
     /// Not started; every dependency has finished.
     Ready,
     /// Not started; waiting for a dependency.
@@ -376,6 +394,12 @@ fn attempt<T: Job + Serialize>(
             if resume {
                 let _ = std::fs::remove_file(&earlier_file);
             }
+            let failed = FailedMarker {
+                error: e.to_string(),
+                seconds: start.elapsed().as_secs_f64(),
+            };
+            // Best effort: the error itself is what the caller reports.
+            let _ = crate::io::write_json(&staging.join(FAILED_FILE), &failed);
             return Err(e);
         }
     };
@@ -409,6 +433,14 @@ fn attempt<T: Job + Serialize>(
     })
 }
 
+/// Why run `index`'s last attempt failed, if it did and no attempt is running now.
+pub fn failed_marker<T>(manifest: &Manifest<T>, index: usize) -> Option<FailedMarker> {
+    if live_holder(manifest, index).is_some() {
+        return None;
+    }
+    crate::io::read_json(&staging_dir(manifest, index).join(FAILED_FILE)).ok()
+}
+
 /// Whether run `index` was stopped with a checkpoint that its next attempt continues.
 pub fn stopped_with_checkpoint<T>(manifest: &Manifest<T>, index: usize) -> bool {
     staging_dir(manifest, index).join(EARLIER_FILE).exists()
@@ -422,6 +454,8 @@ pub fn status<T: Serialize>(manifest: &Manifest<T>) -> Result<Vec<RunState>> {
             RunState::Done(m)
         } else if stopped_with_checkpoint(manifest, i) && live_holder(manifest, i).is_none() {
             RunState::Stopped
+        } else if let Some(failed) = failed_marker(manifest, i) {
+            RunState::Failed(failed)
         } else if staging_dir(manifest, i).exists() {
             RunState::Partial
         } else if r
@@ -762,8 +796,15 @@ mod tests {
         run_one(&m, 0).unwrap();
         assert!(run_one(&m, 1).is_err());
         assert!(!m.out_dir(1).exists());
-        assert!(matches!(status(&m).unwrap()[1], RunState::Partial));
+        // Reported as failed, with its error, not as partial or done.
+        match &status(&m).unwrap()[1] {
+            RunState::Failed(f) => assert!(f.error.contains("was told to fail"), "{f:?}"),
+            other => panic!("expected a failed run, got {other:?}"),
+        }
         assert!(aggregate(&m).is_err());
+        // The next attempt starts clean: it fails again, and the marker is the new one.
+        assert!(run_one(&m, 1).is_err());
+        assert!(matches!(status(&m).unwrap()[1], RunState::Failed(_)));
         // The same directory, another manifest whose run 0 has other settings.
         let mut other = two_stage(&root, true);
         other.runs[0].task.text = "changed".into();
