@@ -69,7 +69,10 @@ fn runs_are_idempotent_and_the_local_executor_resumes() {
     std::fs::create_dir_all(&staging).unwrap();
     std::fs::write(staging.join("weights.safetensors"), "half").unwrap();
     let status = ok(&["sweep", "status", s(&m)]);
-    assert!(status.contains("1 finished, 0 failed, 1 partial"), "{status}");
+    assert!(
+        status.contains("1 finished, 0 failed, 1 partial"),
+        "{status}"
+    );
     // The executor skips run 0, redoes run 1 from scratch, runs the rest.
     let log = ok(&["sweep", "local", s(&m), "--jobs", "2"]);
     assert!(log.contains("1 finished before"), "{log}");

@@ -1013,15 +1013,22 @@ pub fn report(
 
     // ---- Fig. 4
     let _ = writeln!(md, "\n## Fig. 4: goal reaching\n");
-    let _ = writeln!(
-        md,
-        "A new goal each episode; final distance to the goal (GridWorld-v1: the exact MAD in steps, half a coordinate unit each; Sawyer: metres) and episode length. \
-         Per seed: the mean over the evaluation's episodes.\n"
-    );
-    let _ = writeln!(
-        md,
-        "| env | method | final distance: mean ± std; IQM [95% CI] | episode length: mean ± std; IQM [95% CI] | success |\n| --- | --- | --- | --- | --- |"
-    );
+    if s.goal().next().is_none() {
+        let _ = writeln!(
+            md,
+            "Not in this subset of envs: Fig. 4's are GridWorld-v1 and SawyerReachXYZ-v0."
+        );
+    } else {
+        let _ = writeln!(
+            md,
+            "A new goal each episode; final distance to the goal (GridWorld-v1: the exact MAD in steps, half a coordinate unit each; Sawyer: metres) and episode length. \
+             Per seed: the mean over the evaluation's episodes.\n"
+        );
+        let _ = writeln!(
+            md,
+            "| env | method | final distance: mean ± std; IQM [95% CI] | episode length: mean ± std; IQM [95% CI] | success |\n| --- | --- | --- | --- | --- |"
+        );
+    }
     let mut dist: std::collections::BTreeMap<(String, String), PerSeed> = Default::default();
     let mut len: std::collections::BTreeMap<(String, String), PerSeed> = Default::default();
     for t in s.goal() {
