@@ -292,6 +292,7 @@ pub fn collect_cmd(args: &CollectArgs) -> anyhow::Result<()> {
     }
     pb.finish_and_clear();
     let collect_secs = start.elapsed().as_secs_f64();
+    crate::run_args::out_file_parent(&args.out)?;
     write_npz(&args.out, &dataset)?;
     println!(
         "collected {} trajectories{}, {} transitions from {} in {collect_secs:.2} s ({:.0} transitions/s) -> {}",
@@ -401,6 +402,7 @@ pub fn import(args: &ImportArgs) -> anyhow::Result<()> {
             spec.action_space.clone(),
         )?,
     };
+    crate::run_args::out_file_parent(&args.out)?;
     write_npz(&args.out, &dataset)?;
     println!(
         "imported {} trajectories, {} transitions -> {}",

@@ -248,6 +248,7 @@ fn read_npy_file(path: &Path) -> anyhow::Result<(Vec<usize>, Vec<f32>)> {
 fn write_npy_file(path: &Path, shape: &[usize], data: &[f32]) -> anyhow::Result<()> {
     let mut bytes = Vec::new();
     write_npy(&mut bytes, shape, NpyDataRef::F32(data))?;
+    crate::run_args::out_file_parent(path)?;
     mad::io::write_atomic(path, &bytes)?;
     Ok(())
 }

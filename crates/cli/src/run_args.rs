@@ -58,6 +58,17 @@ impl BudgetArgs {
     }
 }
 
+/// Create the folder an `--out` file goes into when it does not exist yet (`mad collect
+/// --out runs/mc.npz` in a fresh checkout), naming it if that fails.
+pub fn out_file_parent(path: &Path) -> anyhow::Result<()> {
+    use anyhow::Context as _;
+    match path.parent() {
+        Some(dir) if !dir.as_os_str().is_empty() && !dir.exists() => std::fs::create_dir_all(dir)
+            .with_context(|| format!("creating the folder `{}` for --out", dir.display())),
+        _ => Ok(()),
+    }
+}
+
 /// Open `dir` for a run: refuse one that holds something unless `resume` or `overwrite`.
 pub fn output_dir(dir: &Path, resume: bool, overwrite: bool) -> Result<RunDir, MadError> {
     let existing = match (resume, overwrite) {

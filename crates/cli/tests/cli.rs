@@ -1,7 +1,7 @@
 //! The `mad` binary end to end: real processes, real files, exit codes and messages.
 
 mod common;
-use common::{fails, ok, s};
+use common::{dir, fails, ok, s};
 use std::path::{Path, PathBuf};
 
 /// A file path in this process's scratch folder (names are distinct per test).
@@ -236,4 +236,26 @@ fn ogbench_import_from_a_numpy_file() {
         err.contains("`observations` has shape [15, 2]") && err.contains("[N, 3]"),
         "{err}"
     );
+}
+
+/// Issue 24: `mad collect --out runs/mc.npz`, the README's first step of the Python
+/// section, works in a fresh checkout where `runs/` does not exist yet.
+#[test]
+fn an_out_file_in_a_folder_that_does_not_exist_yet_creates_it() {
+    let d = dir("out-parent");
+    let out = d.join("runs/nested/grid.npz");
+    ok(&[
+        "collect",
+        "--env",
+        "GridWorld-v0",
+        "--episodes",
+        "2",
+        "--max-steps",
+        "10",
+        "--seed",
+        "0",
+        "--out",
+        s(&out),
+    ]);
+    assert!(out.is_file());
 }
