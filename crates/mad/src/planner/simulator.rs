@@ -55,7 +55,7 @@ impl SimulatorPlanDist {
             ));
         }
         config.validate(dynamics.spec.n_actions)?;
-        let states = config
+        config
             .n_sequences
             .checked_mul(config.horizon + 1)
             .filter(|&s| s <= MAX_ROLLOUT_STATES)
@@ -69,7 +69,6 @@ impl SimulatorPlanDist {
                     ),
                 )
             })?;
-        let _ = states;
         let env = &model.spec().id;
         if embedding.spec.env_id != *env || dynamics.spec.env_id != *env {
             return Err(MadError::mismatch(
