@@ -9,5 +9,9 @@ venv="$(mktemp -d)/venv"
 trap 'rm -rf "$(dirname "$venv")"' EXIT
 "${PYTHON:-python3}" -m venv "$venv"
 "$venv/bin/pip" install --quiet --disable-pip-version-check ./python pytest
+# OGBench's envs for mad.ogbench's tests: ogbench without its dm_control dependency (not
+# needed for PointMaze), and what its locomaze envs import.
+"$venv/bin/pip" install --quiet --disable-pip-version-check --no-deps ogbench==1.2.2
+"$venv/bin/pip" install --quiet --disable-pip-version-check mujoco gymnasium tqdm imageio packaging
 export MAD_BIN="${MAD_BIN:-$PWD/target/release/mad}"
 "$venv/bin/python" -m pytest -q -p no:cacheprovider python/tests "$@"

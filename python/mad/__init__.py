@@ -7,6 +7,8 @@ Reinforcement Learning* (ECML-PKDD 2022, arXiv 2205.01965). Every computation ru
 * Data: :class:`Dataset` (load, save, collect, import OGBench / Minari, ``info()``).
 * Models: :class:`Embedding` (φ), :class:`LatentDynamics` (ρ), :class:`PlanDist`,
   :func:`train_embedding`, :func:`train_dynamics`, :func:`evaluate`.
+* Baselines: :class:`GCSL`, :func:`train_gcsl` (GCSL, GCSL-TVP, GCBC).
+* OGBench: :mod:`mad.ogbench` (PointMaze end to end; ``python -m mad.ogbench``).
 * Shaping: :class:`mad.wrappers.MADShaping`, a Gymnasium wrapper for any agent.
 
 Library errors arrive as ``ValueError``, ``FileNotFoundError``, ``FileExistsError`` or
@@ -15,6 +17,7 @@ Library errors arrive as ``ValueError``, ``FileNotFoundError``, ``FileExistsErro
 
 from . import _mad, wrappers
 from .data import Dataset, Trajectory
+from .gcsl import GCSL, gcsl_config, train_gcsl
 from .envs import MadEnv, MadVectorEnv, env_ids, make, make_vec, register_envs
 from .models import (
     Embedding,
@@ -34,6 +37,7 @@ register_envs()
 __all__ = [
     "Dataset",
     "Embedding",
+    "GCSL",
     "LatentDynamics",
     "MadEnv",
     "MadVectorEnv",
@@ -43,10 +47,12 @@ __all__ = [
     "embedding_config",
     "env_ids",
     "evaluate",
+    "gcsl_config",
     "make",
     "make_vec",
     "register_envs",
     "train_dynamics",
     "train_embedding",
+    "train_gcsl",
     "wrappers",
 ]

@@ -87,7 +87,13 @@ class RustPlanDist:
 def embedding_preset(name: str) -> str: ...
 def dynamics_preset(name: str) -> str: ...
 def train_embedding(
-    dataset: dict[str, Any], out: str, config: str, seed: int = 0, resume: bool = False, overwrite: bool = False
+    dataset: dict[str, Any],
+    out: str,
+    config: str,
+    seed: int = 0,
+    resume: bool = False,
+    overwrite: bool = False,
+    progress: bool = False,
 ) -> RustEmbedding: ...
 def train_dynamics(
     dataset: dict[str, Any],
@@ -97,7 +103,26 @@ def train_dynamics(
     seed: int = 0,
     resume: bool = False,
     overwrite: bool = False,
+    progress: bool = False,
 ) -> RustLatentDynamics: ...
+def gcsl_preset(preset: str = "paper", variant: str = "gcsl") -> str: ...
+def train_gcsl(
+    dataset: dict[str, Any],
+    out: str,
+    config: str,
+    seed: int = 0,
+    resume: bool = False,
+    overwrite: bool = False,
+    progress: bool = False,
+) -> RustGcsl: ...
+
+class RustGcsl:
+    @staticmethod
+    def load(dir: str, acting: str | None = None, seed: int = 0) -> RustGcsl: ...
+    env_id: str
+    def spec_json(self) -> str: ...
+    def start(self, goal: F32, max_steps: int | None = None) -> None: ...
+    def act(self, obs: F32) -> int | F32: ...
 def evaluate_policies(
     env_id: str,
     policies: Sequence[tuple[str, RustPlanDist | str | Callable[..., Any]]],

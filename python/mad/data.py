@@ -276,11 +276,14 @@ class Dataset:
     @classmethod
     def from_ogbench(cls, data: dict[str, np.ndarray], env_id: str,
                      observation_space: spaces.Space | None = None,
-                     action_space: spaces.Space | None = None) -> "Dataset":
+                     action_space: spaces.Space | None = None,
+                     collector: str = "ogbench-import", seed: int | None = None,
+                     notes: str = "imported from an OGBench dict") -> "Dataset":
         """Import OGBench's numpy dict (``observations``, ``actions``, ``terminals`` — 1 on
         each trajectory's last row —, optionally ``rewards``, ``timeouts``, ``terminations``),
         as ``mad data import --format ogbench`` does: each trajectory's last action is
-        padding, trajectories without ``timeouts`` count as truncated."""
+        padding, trajectories without ``timeouts`` count as truncated. ``collector``,
+        ``seed`` and ``notes`` are the provenance recorded in the metadata."""
         for key in ("observations", "actions", "terminals"):
             if key not in data:
                 raise ValueError(f"an OGBench dict needs `{key}`; it has {sorted(data)}")
@@ -300,7 +303,7 @@ class Dataset:
         flag = lambda key, default: (as_bool(data[key], key).reshape(-1)[last] if key in data  # noqa: E731
                                      else np.full(len(last), default))
         return cls._from_rows(
-            env_id, observation_space, action_space, "ogbench-import", None, "imported from an OGBench dict",
+            env_id, observation_space, action_space, collector, seed, notes,
             observations, actions, rewards, ends, flag("terminations", False), flag("timeouts", True),
         )
 

@@ -169,25 +169,28 @@ def dynamics_config(preset: str = "paper", **overrides) -> dict:
 
 
 def train_embedding(dataset: Dataset, out, preset: str = "paper", seed: int = 0,
-                    resume: bool = False, overwrite: bool = False, **overrides) -> Embedding:
+                    resume: bool = False, overwrite: bool = False, progress: bool = False,
+                    **overrides) -> Embedding:
     """Train φ on ``dataset`` into the run directory ``out`` (as ``mad embed train``).
 
     ``preset`` is ``"paper"`` (the paper's 100 000 steps), ``"quick"``, ``"best"`` or
     ``"authors"``; keyword
     arguments override settings (``schedule={"steps": 2000}``). ``out`` must be new unless
-    ``resume`` (continue its checkpoint) or ``overwrite``."""
+    ``resume`` (continue its checkpoint) or ``overwrite``. ``progress`` prints a line on
+    stderr at each tenth of the run."""
     config = embedding_config(preset, **overrides)
     return Embedding(_mad.train_embedding(dataset.to_dict(), str(out), json.dumps(config),
-                                          seed, resume, overwrite))
+                                          seed, resume, overwrite, progress))
 
 
 def train_dynamics(dataset: Dataset, embedding: Embedding, out, preset: str = "paper", seed: int = 0,
-                   resume: bool = False, overwrite: bool = False, **overrides) -> LatentDynamics:
+                   resume: bool = False, overwrite: bool = False, progress: bool = False,
+                   **overrides) -> LatentDynamics:
     """Train ρ on ``dataset`` with the frozen ``embedding`` into ``out`` (as
     ``mad dynamics train``); presets and overrides as :func:`train_embedding`."""
     config = dynamics_config(preset, **overrides)
     return LatentDynamics(_mad.train_dynamics(dataset.to_dict(), embedding._inner, str(out),
-                                              json.dumps(config), seed, resume, overwrite))
+                                              json.dumps(config), seed, resume, overwrite, progress))
 
 
 def evaluate(env_id: str, policies: Mapping[str, PlanDist | str | Callable], episodes: int | None = None,

@@ -7,7 +7,8 @@
 //!
 //! * [`envs`]: one env and a vector of envs, stepped in Rust;
 //! * [`data`]: datasets as numpy arrays, collection, statistics;
-//! * [`models`]: φ, ρ, Plan-Dist, training and evaluation.
+//! * [`models`]: φ, ρ, Plan-Dist, training and evaluation;
+//! * [`gcsl`]: the GCSL baselines (and GCBC), training and acting.
 //!
 //! Nothing here may panic on bad input: every check that the library would make with an
 //! assertion is made first and raised as an exception. pyo3 turns any panic that slips
@@ -17,8 +18,10 @@ mod arrays;
 mod data;
 mod envs;
 mod errors;
+mod gcsl;
 mod interrupt;
 mod models;
+mod progress;
 
 use pyo3::prelude::*;
 
@@ -30,5 +33,6 @@ fn _mad(m: &Bound<'_, PyModule>) -> PyResult<()> {
     envs::register(m)?;
     data::register(m)?;
     models::register(m)?;
+    gcsl::register(m)?;
     Ok(())
 }

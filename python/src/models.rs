@@ -410,7 +410,8 @@ fn parse_config<T: serde::de::DeserializeOwned>(json: &str, what: &str) -> PyRes
 /// Train φ on a dataset into `out` (the CLI's run directory: config, checkpoints,
 /// metrics, model), with the GIL released; Ctrl-C stops it at the next step.
 #[pyfunction]
-#[pyo3(signature = (dataset, out, config, seed=0, resume=false, overwrite=false))]
+#[pyo3(signature = (dataset, out, config, seed=0, resume=false, overwrite=false, progress=false))]
+#[allow(clippy::too_many_arguments)]
 fn train_embedding(
     py: Python<'_>,
     dataset: PyDatasetArrays<'_>,
@@ -419,13 +420,18 @@ fn train_embedding(
     seed: u64,
     resume: bool,
     overwrite: bool,
+    progress: bool,
 ) -> PyResult<PyEmbedding> {
     let data = build(&dataset)?;
     let config: EmbeddingConfig = parse_config(config, "embedding")?;
     let existing = existing(resume, overwrite)?;
     let summary = interrupt::run(py, move |stop| {
         let run = RunDir::open(&out, existing).py()?.with_stop(stop);
-        train(&data, &config, seed, run, |_| {}).py()
+        let mut lines = crate::progress::Lines::new("train φ", progress);
+        train(&data, &config, seed, run, |p| {
+            lines.report(p.step, p.total, p.loss)
+        })
+        .py()
     })?;
     Ok(PyEmbedding {
         inner: summary.embedding,
@@ -434,7 +440,7 @@ fn train_embedding(
 
 /// Train ρ on a dataset with the frozen `embedding` into `out`, as `train_embedding`.
 #[pyfunction]
-#[pyo3(signature = (dataset, embedding, out, config, seed=0, resume=false, overwrite=false))]
+#[pyo3(signature = (dataset, embedding, out, config, seed=0, resume=false, overwrite=false, progress=false))]
 #[allow(clippy::too_many_arguments)]
 fn train_dynamics(
     py: Python<'_>,
@@ -445,6 +451,7 @@ fn train_dynamics(
     seed: u64,
     resume: bool,
     overwrite: bool,
+    progress: bool,
 ) -> PyResult<PyLatentDynamics> {
     let data = build(&dataset)?;
     let config: DynamicsConfig = parse_config(config, "dynamics")?;
@@ -452,7 +459,12 @@ fn train_dynamics(
     let mut phi = embedding.inner.clone();
     let summary = interrupt::run(py, move |stop| {
         let run = RunDir::open(&out, existing).py()?.with_stop(stop);
-        dynamics::train(&data, &mut phi, &config, seed, run, |_, _| {}).py()
+        let mut lines = crate::progress::Lines::new("train ρ", progress);
+        let total = config.schedule.steps;
+        dynamics::train(&data, &mut phi, &config, seed, run, |step, loss| {
+            lines.report(step, total, loss)
+        })
+        .py()
     })?;
     Ok(PyLatentDynamics {
         inner: summary.model,

@@ -1,0 +1,192 @@
+"""``eval``: OGBench's evaluation protocol in OGBench's own env.
+
+Each of the maze's 5 fixed tasks (``reset(options=dict(task_id=k))``, the goal observation
+in ``info["goal"]``) is run for ``episodes_per_task`` episodes; an episode ends at success
+(within the env's goal tolerance, 1.0 for the point) or at the env's step limit (1000);
+the score is the mean over tasks of each task's success rate, in percent, as OGBench
+reports. The policy acts at every step (``action_repeat`` > 1 holds each action for that
+many steps).
+
+Every episode is seeded from (seed, task, episode) alone, and written to
+``episodes.jsonl`` as it ends, so an interrupted evaluation resumes (``resume=True``) to
+the same figures; ``eval.json`` (the summary) is written last.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from ..gcsl import GCSL
+from ..models import Embedding, LatentDynamics, PlanDist
+from .mazes import DatasetName, make_env
+from .planning import SimulatorPlanDist, candidate_grid
+from .progress import Progress
+from .train import read_run
+
+POLICIES = ("plan-dist", "simulator", "gcbc")
+
+
+def _episode_seed(seed: int, task: int, episode: int) -> int:
+    return int(np.random.SeedSequence([seed, task, episode]).generate_state(1)[0])
+
+
+def _actor(kind: str, run: Path, record: dict, env, seed: int, planner: str,
+           n_sequences: int | None, horizon: int | None):
+    """A function ``(obs, goal) -> action`` for one episode and a label for the table."""
+    if kind == "gcbc":
+        if record["method"] != "gcbc":
+            raise ValueError(f"{run} holds Plan-Dist's φ and ρ, not a GCBC policy; use --policy plan-dist or simulator")
+        policy = GCSL.load(run / record["gcbc"]["dir"], acting="greedy", seed=seed)
+        started = {"goal": None}
+
+        def act(obs, goal):
+            if started["goal"] is None or not np.array_equal(started["goal"], goal):
+                policy.start(goal)
+                started["goal"] = np.array(goal)
+            return policy.act(obs)
+
+        return act
+    if record["method"] != "plan-dist":
+        raise ValueError(f"{run} holds a GCBC policy, not φ and ρ; use --policy gcbc")
+    phi = Embedding.load(run / record["phi"]["dir"])
+    if kind == "simulator":
+        rho_spec = LatentDynamics.load(run / record["rho"]["dir"]).spec
+        bins = int(rho_spec.get("planning_bins", 3)) if isinstance(rho_spec, dict) else 3
+        return SimulatorPlanDist(phi, env, candidate_grid(bins), n_sequences or 20, horizon or 5, seed)
+    rho = LatentDynamics.load(run / record["rho"]["dir"])
+    return PlanDist(phi, rho, planner, n_sequences, horizon, seed=seed)
+
+
+def _write_json(path: Path, value) -> None:
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    with os.fdopen(fd, "w") as f:
+        json.dump(value, f, indent=2)
+        f.write("\n")
+    os.replace(tmp, path)
+
+
+def summarize(episodes: list[dict], tasks: list[int]) -> dict:
+    per_task = {}
+    for k in tasks:
+        eps = [e for e in episodes if e["task"] == k]
+        per_task[str(k)] = {
+            "episodes": len(eps),
+            "success": 100.0 * float(np.mean([e["success"] for e in eps])) if eps else None,
+            "mean_length": float(np.mean([e["length"] for e in eps])) if eps else None,
+            "wall_s": float(sum(e["wall_s"] for e in eps)),
+        }
+    rates = [t["success"] for t in per_task.values() if t["success"] is not None]
+    return {
+        "success": float(np.mean(rates)) if len(rates) == len(tasks) else None,
+        "tasks": per_task,
+        "episodes": len(episodes),
+        "mean_length": float(np.mean([e["length"] for e in episodes])) if episodes else None,
+        "wall_s": float(sum(e["wall_s"] for e in episodes)),
+    }
+
+
+def evaluate(model, dataset: str, out, seed: int = 0, episodes_per_task: int = 50,
+             tasks: list[int] | None = None, policy: str | None = None, planner: str = "paper",
+             n_sequences: int | None = None, horizon: int | None = None, action_repeat: int = 1,
+             max_steps: int | None = None, resume: bool = False, overwrite: bool = False,
+             progress: bool = True) -> dict:
+    """Evaluate the run ``model`` on ``dataset``'s maze; returns ``{"summary", "episodes"}``
+    and writes ``eval.json`` and ``episodes.jsonl`` into ``out``."""
+    run = Path(model)
+    record = read_run(run)
+    name = DatasetName.parse(dataset)
+    if record["env_id"] != name.env_name:
+        raise ValueError(f"{run} was trained on {record['dataset']} ({record['env_id']}); "
+                         f"{dataset} is evaluated in {name.env_name}")
+    kind = policy or record["method"]
+    if kind not in POLICIES:
+        raise ValueError(f"unknown policy {kind!r}; use one of {', '.join(POLICIES)}")
+    tasks = list(range(1, 6)) if tasks is None else tasks
+    if not tasks or any(not 1 <= k <= 5 for k in tasks) or len(set(tasks)) != len(tasks):
+        raise ValueError(f"--tasks must name distinct task ids from 1 to 5, got {tasks}")
+    for flag, value, low in (("--episodes-per-task", episodes_per_task, 1), ("--action-repeat", action_repeat, 1)):
+        if value < low:
+            raise ValueError(f"{flag} must be at least {low}, got {value}")
+    if max_steps is not None and max_steps < 1:
+        raise ValueError(f"--max-steps must be at least 1, got {max_steps}")
+    if resume and overwrite:
+        raise ValueError("--resume and --overwrite exclude each other; choose one")
+    out = Path(out)
+    log_path, summary_path = out / "episodes.jsonl", out / "eval.json"
+    if (log_path.exists() or summary_path.exists()) and not (resume or overwrite):
+        raise FileExistsError(f"{out} holds an evaluation; pass --resume to continue it or --overwrite to replace it")
+    settings = {
+        "model": str(run), "dataset": dataset, "seed": seed, "policy": kind,
+        "recipe": record.get("phi", {}).get("preset") if kind != "gcbc" else None,
+        "planner": planner if kind == "plan-dist" else ("argmin" if kind == "simulator" else None),
+        "n_sequences": n_sequences, "horizon": horizon, "action_repeat": action_repeat,
+        "episodes_per_task": episodes_per_task, "tasks": tasks, "max_steps": max_steps,
+        "train_seed": record["seed"],
+    }
+    out.mkdir(parents=True, exist_ok=True)
+    settings_path = out / "settings.json"
+    done: list[dict] = []
+    if resume and log_path.exists():
+        if settings_path.exists() and json.loads(settings_path.read_text()) != settings:
+            raise ValueError(f"{out} was evaluated with other settings ({settings_path}); "
+                             "resume with the same flags, or --overwrite")
+        done = [json.loads(line) for line in log_path.read_text().splitlines() if line.strip()]
+    else:
+        log_path.unlink(missing_ok=True)
+        summary_path.unlink(missing_ok=True)
+    _write_json(settings_path, settings)
+    finished = {(e["task"], e["episode"]) for e in done}
+
+    env = make_env(name.env_name)
+    limit = max_steps or env.spec.max_episode_steps
+    todo = [(k, i) for k in tasks for i in range(episodes_per_task) if (k, i) not in finished]
+    bar = Progress(len(tasks) * episodes_per_task, f"eval {kind} on {dataset}", "episodes",
+                   initial=len(finished)) if progress else None
+    try:
+        with open(log_path, "a") as log:
+            for k, i in todo:
+                episode_seed = _episode_seed(seed, k, i)
+                np.random.seed(episode_seed % 2**32)  # the env's start noise (global draws)
+                ob, info = env.reset(seed=episode_seed, options=dict(task_id=k))
+                goal = np.asarray(info["goal"], dtype=np.float32)
+                act = _actor(kind, run, record, env, episode_seed, planner, n_sequences, horizon)
+                start, steps, success, ended = time.perf_counter(), 0, False, False
+                while not ended and steps < limit:
+                    action = np.asarray(act(np.asarray(ob, dtype=np.float32), goal), dtype=np.float32)
+                    for _ in range(action_repeat):
+                        ob, _, terminated, truncated, info = env.step(action)
+                        steps += 1
+                        success = bool(info["success"])
+                        if terminated or truncated or steps >= limit:
+                            ended = True
+                            break
+                row = {"task": k, "episode": i, "success": success, "length": steps,
+                       "wall_s": round(time.perf_counter() - start, 4)}
+                log.write(json.dumps(row) + "\n")
+                log.flush()
+                done.append(row)
+                if bar is not None:
+                    rate = 100.0 * np.mean([e["success"] for e in done])
+                    bar.update(success=f"{rate:.0f}%")
+    finally:
+        if bar is not None:
+            bar.close()
+    done.sort(key=lambda e: (e["task"], e["episode"]))
+    summary = {**settings, **summarize(done, tasks)}
+    _write_json(summary_path, summary)
+    return {"summary": summary, "episodes": done}
+
+
+def format_summary(summary: dict) -> str:
+    lines = [f"{summary['policy']} on {summary['dataset']} (seed {summary['seed']}): "
+             f"success {summary['success']:.1f}% over {summary['episodes']} episodes, "
+             f"{summary['wall_s']:.0f} s"]
+    for k, t in summary["tasks"].items():
+        lines.append(f"  task {k}: {t['success']:.0f}% of {t['episodes']}, mean length {t['mean_length']:.0f}")
+    return "\n".join(lines)

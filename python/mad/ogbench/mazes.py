@@ -1,0 +1,149 @@
+"""OGBench's PointMaze: the dataset names, the maze's cells and the BFS oracle.
+
+Everything here reads OGBench's own env (``ogbench.locomaze``): the maze map, the cell
+size and offsets, the tasks. The oracle is the one OGBench's data generator steers by
+(``get_oracle_subgoal``: the centre of the next cell on a BFS path to the goal's cell),
+with each goal's BFS map computed once instead of at every step; a test checks it
+against the package's function.
+"""
+
+from __future__ import annotations
+
+import re
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+
+#: The PointMaze datasets OGBench publishes, with their generator's settings
+#: (``data_gen_scripts/commands.sh``): episodes, rows per episode, action noise.
+DATASETS = {
+    f"pointmaze-{maze}-{kind}-v0": (1000, 1001) if kind == "navigate" else (5000, 201)
+    for maze in ("medium", "large", "giant", "teleport")
+    for kind in ("navigate", "stitch")
+}
+DATASETS["pointmaze-giant-navigate-v0"] = (500, 2001)
+#: Gaussian action noise of OGBench's PointMaze datasets.
+NOISE = 0.5
+
+_NAME = re.compile(r"^pointmaze-(medium|large|giant|teleport)-(navigate|stitch)-v0$")
+
+INSTALL_HINT = (
+    "mad.ogbench needs OGBench's envs: pip install --no-deps ogbench && "
+    "pip install mujoco gymnasium tqdm imageio packaging"
+)
+
+
+def _ogbench():
+    try:
+        import ogbench  # noqa: F401  (registers the envs)
+        import ogbench.locomaze  # noqa: F401
+    except ImportError as e:
+        raise ImportError(f"{INSTALL_HINT} ({e})") from e
+    return ogbench
+
+
+@dataclass(frozen=True)
+class DatasetName:
+    """A parsed dataset name: ``pointmaze-<maze>-<kind>-v0``."""
+
+    name: str
+    maze: str
+    kind: str
+
+    @classmethod
+    def parse(cls, name: str) -> "DatasetName":
+        m = _NAME.match(name)
+        if m is None:
+            known = ", ".join(sorted(DATASETS))
+            raise ValueError(f"unknown dataset {name!r}; the PointMaze datasets are {known}")
+        return cls(name, m.group(1), m.group(2))
+
+    @property
+    def env_name(self) -> str:
+        """The env OGBench records the dataset in (``pointmaze-medium-v0``)."""
+        return f"pointmaze-{self.maze}-v0"
+
+    @property
+    def sizes(self) -> tuple[int, int]:
+        """OGBench's (episodes, rows per episode)."""
+        return DATASETS[self.name]
+
+
+def make_env(env_name: str, max_episode_steps: int | None = None, terminate_at_goal: bool = True):
+    """OGBench's env (``gymnasium.make`` after ``import ogbench``). Evaluation uses the
+    registered step limit and ends at the goal; data collection does neither."""
+    _ogbench()
+    import gymnasium
+
+    kwargs = {"terminate_at_goal": terminate_at_goal}
+    if max_episode_steps is not None:
+        kwargs["max_episode_steps"] = max_episode_steps
+    return gymnasium.make(env_name, **kwargs)
+
+
+class Maze:
+    """The cells of a maze env (``env.unwrapped``): free cells, "vertex" cells, BFS."""
+
+    def __init__(self, unwrapped):
+        self.env = unwrapped
+        self.map = np.asarray(unwrapped.maze_map)
+        h, w = self.map.shape
+        self.free = [(i, j) for i in range(h) for j in range(w) if self.map[i, j] == 0]
+        self.vertices = [c for c in self.free if not self._corridor(*c)]
+        self._bfs: dict[tuple[int, int], np.ndarray] = {}
+
+    def _open(self, i: int, j: int) -> bool:
+        h, w = self.map.shape
+        return 0 <= i < h and 0 <= j < w and self.map[i, j] == 0
+
+    def _corridor(self, i: int, j: int) -> bool:
+        # A straight corridor cell: open on two opposite sides, walled on the other two
+        # (OGBench's generator excludes these from navigate's goals).
+        vertical = self._open(i - 1, j) and self._open(i + 1, j) and not self._open(i, j - 1) and not self._open(i, j + 1)
+        horizontal = self._open(i, j - 1) and self._open(i, j + 1) and not self._open(i - 1, j) and not self._open(i + 1, j)
+        return vertical or horizontal
+
+    def bfs(self, source: tuple[int, int]) -> np.ndarray:
+        """Cell distances from ``source`` (−1: unreachable), computed once per source."""
+        source = tuple(int(v) for v in source)
+        cached = self._bfs.get(source)
+        if cached is not None:
+            return cached
+        dist = np.full(self.map.shape, -1, dtype=np.int64)
+        dist[source] = 0
+        queue = deque([source])
+        while queue:
+            i, j = queue.popleft()
+            for di, dj in ((-1, 0), (0, -1), (1, 0), (0, 1)):
+                ni, nj = i + di, j + dj
+                if self._open(ni, nj) and dist[ni, nj] == -1:
+                    dist[ni, nj] = dist[i, j] + 1
+                    queue.append((ni, nj))
+        self._bfs[source] = dist
+        return dist
+
+    def cells_at(self, source: tuple[int, int], steps: int) -> list[tuple[int, int]]:
+        """Free cells exactly ``steps`` BFS steps from ``source`` (stitch's goals)."""
+        dist = self.bfs(source)
+        return [c for c in self.free if dist[c] == steps]
+
+    def subgoal(self, xy: np.ndarray, goal_xy: np.ndarray) -> np.ndarray:
+        """The centre of the next cell toward ``goal_xy``'s cell (the agent's own cell when
+        it is there or the goal is unreachable), as ``get_oracle_subgoal``: the first
+        neighbour in the order up, left, down, right whose BFS value is strictly lower."""
+        u = self.env
+        start = u.xy_to_ij(xy)
+        dist = self.bfs(u.xy_to_ij(goal_xy))
+        best = start
+        for di, dj in ((-1, 0), (0, -1), (1, 0), (0, 1)):
+            ni, nj = start[0] + di, start[1] + dj
+            # The package compares raw BFS values, where an unreachable cell is −1.
+            if self._open(ni, nj) and dist[ni, nj] < dist[best]:
+                best = (ni, nj)
+        return np.array(u.ij_to_xy(best))
+
+    def direction(self, xy: np.ndarray, goal_xy: np.ndarray) -> np.ndarray:
+        """The oracle's action before noise: the unit vector toward the subgoal."""
+        d = self.subgoal(xy, goal_xy) - xy
+        return d / (np.linalg.norm(d) + 1e-6)

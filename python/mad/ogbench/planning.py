@@ -1,0 +1,73 @@
+"""Plan-Dist through copies of the true simulator in place of ρ: the probe that measures
+φ alone, as the planner of the 2025 MAD paper did.
+
+Algorithm 1 of the 2022 paper (the argmin over N sampled sequences of H candidate
+actions, each scored by Σ_{h=0}^{H} d̂(x_h, g), the start included; the first action of
+the best is executed), with each sequence rolled out from the env's current state in a
+private copy of its MuJoCo data, stepped exactly as the point's own ``step``: the position
+moves by 0.2·a, the velocity is zeroed, then ``frame_skip`` physics steps. The maze's
+teleports (``pointmaze-teleport``) happen in the env's step and are not simulated here.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def candidate_grid(bins: int) -> np.ndarray:
+    """``bins`` evenly spaced values per axis of [−1, 1]², as ρ's planning candidates."""
+    if bins < 1:
+        raise ValueError(f"planning bins must be at least 1, got {bins}")
+    axis = np.linspace(-1.0, 1.0, bins) if bins > 1 else np.zeros(1)
+    return np.array([(x, y) for x in axis for y in axis], dtype=np.float32)
+
+
+class SimulatorPlanDist:
+    """Algorithm 1 with the true simulator as the model and φ (an :class:`mad.Embedding`)
+    as the distance. ``env`` is the OGBench env the agent acts in (its state is read, never
+    written)."""
+
+    def __init__(self, embedding, env, candidates: np.ndarray, n_sequences: int = 20,
+                 horizon: int = 5, seed: int = 0):
+        import mujoco
+
+        if n_sequences < 1 or horizon < 1:
+            raise ValueError(f"n_sequences and horizon must be at least 1, got {n_sequences} and {horizon}")
+        if n_sequences * horizon > 1_000_000:
+            raise ValueError(f"n_sequences × horizon = {n_sequences * horizon} simulator steps per decision; "
+                             "the most is 1 000 000")
+        self._mujoco = mujoco
+        self.embedding = embedding
+        self.u = env.unwrapped
+        self.candidates = np.asarray(candidates, dtype=np.float64)
+        self.n_sequences, self.horizon = n_sequences, horizon
+        self.rng = np.random.default_rng(seed)
+        self._data = mujoco.MjData(self.u.model)
+        self._goal = None
+        self._z_goal = None
+
+    def rollout(self, actions: np.ndarray) -> np.ndarray:
+        """The positions after each action of ``actions`` [H, 2] from the env's state."""
+        m, d, mj = self.u.model, self._data, self._mujoco
+        mj.mj_copyData(d, m, self.u.data)
+        out = np.empty((len(actions), 2))
+        for h, a in enumerate(actions):
+            d.qpos[:] = d.qpos + 0.2 * a
+            d.qvel[:] = 0.0
+            mj.mj_step(m, d, nstep=self.u.frame_skip)
+            out[h] = d.qpos[:2]
+        return out
+
+    def act(self, obs, goal) -> np.ndarray:
+        goal = np.asarray(goal, dtype=np.float32).reshape(1, -1)
+        if self._goal is None or not np.array_equal(goal, self._goal):
+            self._goal, self._z_goal = goal, self.embedding.encode(goal)
+        seqs = self.rng.integers(len(self.candidates), size=(self.n_sequences, self.horizon))
+        states = np.concatenate([self.rollout(self.candidates[s]) for s in seqs])
+        z = self.embedding.encode(states.astype(np.float32))
+        d = self.embedding.code_distance(z, np.repeat(self._z_goal, len(z), axis=0))
+        # The start's distance is the same for every sequence; Σ over the rollout decides.
+        scores = np.asarray(d).reshape(self.n_sequences, self.horizon).sum(axis=1)
+        return self.candidates[seqs[int(np.argmin(scores)), 0]].astype(np.float32)
+
+    __call__ = act

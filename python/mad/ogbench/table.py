@@ -1,0 +1,125 @@
+"""``table``: our evaluations beside OGBench's published PointMaze agents.
+
+Published figures: OGBench (Park et al., ICLR 2025), state-based PointMaze, success in
+percent over 5 tasks × 50 episodes, mean ± std over 8 seeds (as quoted in the issue and
+the 2025 SAW paper). Ours: the mean ± std over seeds of each evaluation's success (the
+mean over tasks of each task's success rate), with the seeds and episodes it rests on.
+"""
+
+from __future__ import annotations
+
+import json
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+
+AGENTS = ("GCBC", "GCIVL", "GCIQL", "QRL", "CRL", "HIQL")
+#: (mean, std) per agent, in AGENTS' order.
+PUBLISHED = {
+    "pointmaze-medium-navigate-v0": ((9, 6), (63, 6), (53, 8), (82, 5), (29, 7), (79, 5)),
+    "pointmaze-large-navigate-v0": ((29, 6), (45, 5), (34, 3), (86, 9), (39, 7), (58, 5)),
+    "pointmaze-giant-navigate-v0": ((1, 2), (0, 0), (0, 0), (68, 7), (27, 10), (46, 9)),
+    "pointmaze-medium-stitch-v0": ((23, 18), (70, 14), (21, 9), (80, 12), (0, 1), (74, 6)),
+    "pointmaze-large-stitch-v0": ((7, 5), (12, 6), (31, 2), (84, 15), (0, 0), (13, 6)),
+    "pointmaze-giant-stitch-v0": ((0, 0), (0, 0), (0, 0), (50, 8), (0, 0), (0, 0)),
+}
+RECIPES = {
+    "best": "chosen recipe: φ by QRL's objective on Fourier features",
+    "paper": "paper recipe: φ by eq. relaxed_pf with PER",
+}
+
+
+def label(summary: dict) -> str:
+    """The table row an evaluation belongs to."""
+    policy = summary["policy"]
+    if policy == "gcbc":
+        base = "GCBC (ours: GCSL without horizon)"
+    else:
+        recipe = RECIPES.get(summary.get("recipe"), f"φ preset {summary.get('recipe')}")
+        base = ("Plan-Dist (learned ρ)" if policy == "plan-dist" else "true-simulator planner") + f", {recipe}"
+    extras = []
+    if policy == "plan-dist" and summary.get("planner") not in (None, "paper"):
+        extras.append(f"planner {summary['planner']}")
+    for key, name in (("horizon", "H"), ("n_sequences", "N")):
+        if summary.get(key) is not None:
+            extras.append(f"{name} = {summary[key]}")
+    if summary.get("action_repeat", 1) != 1:
+        extras.append(f"action repeat {summary['action_repeat']}")
+    if summary.get("max_steps") is not None:
+        extras.append(f"{summary['max_steps']} steps")
+    return base + (f" ({', '.join(extras)})" if extras else "")
+
+
+def read_evals(paths) -> list[dict]:
+    out = []
+    for p in paths:
+        p = Path(p)
+        f = p / "eval.json" if p.is_dir() else p
+        if not f.exists():
+            raise FileNotFoundError(f"no eval.json at {p}; run `python -m mad.ogbench eval` first")
+        s = json.loads(f.read_text())
+        if s.get("success") is None:
+            raise ValueError(f"{f} is an unfinished evaluation (a task has no episodes)")
+        out.append(s)
+    return out
+
+
+def _fmt(values: list[float]) -> str:
+    if len(values) == 1:
+        return f"{values[0]:.0f}"
+    return f"{np.mean(values):.0f} ± {np.std(values, ddof=1):.0f}"
+
+
+def render(summaries: list[dict]) -> str:
+    groups: dict[tuple[str, str], list[dict]] = defaultdict(list)
+    for s in summaries:
+        groups[(s["dataset"], label(s))].append(s)
+    lines = [
+        "| dataset | " + " | ".join(AGENTS) + " |",
+        "| --- | " + " | ".join("---" for _ in AGENTS) + " |",
+    ]
+    for name, row in PUBLISHED.items():
+        lines.append(f"| {name.removesuffix('-v0')} | " + " | ".join(f"{m} ± {s}" for m, s in row) + " |")
+    lines += [
+        "",
+        "| dataset | ours | success (%) | seeds | episodes per task | mean length | QRL (published) |",
+        "| --- | --- | --- | --- | --- | --- | --- |",
+    ]
+    for (name, row), evals in sorted(groups.items()):
+        seeds = sorted({(e["train_seed"], e["seed"]) for e in evals})
+        if len(seeds) != len(evals):
+            raise ValueError(f"{name}, {row}: two evaluations of the same seed; give each once")
+        rates = [e["success"] for e in evals]
+        episodes = sorted({e["episodes_per_task"] for e in evals})
+        length = np.mean([e["mean_length"] for e in evals])
+        qrl = PUBLISHED.get(name, (None,) * 4)[3]
+        lines.append(
+            f"| {name.removesuffix('-v0')} | {row} | {_fmt(rates)} | "
+            f"{', '.join(str(s[0]) for s in seeds)} | {', '.join(map(str, episodes))} | {length:.0f} | "
+            + (f"{qrl[0]} ± {qrl[1]}" if qrl else "—") + " |"
+        )
+    return "\n".join(lines) + "\n"
+
+
+def write_table(paths, out) -> Path:
+    """Render the evaluations at ``paths`` into the Markdown table file ``out`` (its
+    generated block; text around it is kept)."""
+    out = Path(out)
+    table = render(read_evals(paths))
+    begin, end = "<!-- mad.ogbench table: begin -->", "<!-- mad.ogbench table: end -->"
+    block = f"{begin}\n{table}{end}\n"
+    if out.exists():
+        text = out.read_text()
+        if begin in text and end in text:
+            head, rest = text.split(begin, 1)
+            text = head + block + rest.split(end, 1)[1].lstrip("\n")
+        else:
+            text = text.rstrip("\n") + "\n\n" + block
+    else:
+        text = block
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out.with_name(f".{out.name}.tmp")
+    tmp.write_text(text)
+    tmp.replace(out)
+    return out

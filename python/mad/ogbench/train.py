@@ -1,0 +1,116 @@
+"""``train``: φ then ρ (Plan-Dist's models) or GCBC on a PointMaze dataset, in Rust.
+
+A run directory holds ``phi/`` and ``rho/`` (or ``gcbc/``), each a ``mad`` run directory
+with its config, checkpoints and metrics, and ``train.json``: the dataset it came from,
+the maze, the recipe and the seed, which ``eval`` checks against the maze it is asked for.
+
+Actions: ρ reads the raw 2-D action and Plan-Dist chooses among a grid of candidates,
+``planning_bins`` = 3 values per axis by default: {−1, 0, 1}², the eight compass moves at
+full speed and standing still. The point moves 0.2·a per step, so the fastest moves are
+on the box's boundary, and with Algorithm 1's N = 20 sampled sequences a finer grid only
+adds slower moves that thin out the sample. GCBC relabels actions to a grid of 11 per
+axis (121 classes; the paper's GCSL uses 41 per dimension on Pendulum's one).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from pathlib import Path
+
+from .. import models
+from ..gcsl import train_gcsl
+from .datasets import dataset_name, load
+from .mazes import DatasetName
+
+#: ρ's planning grid per action axis (see the module docs).
+PLANNING_BINS = 3
+#: GCBC's action grid per axis.
+GCBC_ACTION_BINS = 11
+
+
+def _write_json(path: Path, value) -> None:
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    with os.fdopen(fd, "w") as f:
+        json.dump(value, f, indent=2)
+        f.write("\n")
+    os.replace(tmp, path)
+
+
+def read_run(run) -> dict:
+    """A run directory's ``train.json``."""
+    path = Path(run) / "train.json"
+    if not path.exists():
+        raise FileNotFoundError(f"{run} is not a mad.ogbench run (no train.json); train it with "
+                                "`python -m mad.ogbench train`")
+    return json.loads(path.read_text())
+
+
+def train(data, out, seed: int = 0, method: str = "plan-dist", preset: str = "best",
+          dynamics_preset: str = "paper", steps: int | None = None, dynamics_steps: int | None = None,
+          config: str | None = None, dataset: str | None = None, resume: bool = False,
+          overwrite: bool = False, progress: bool = True) -> dict:
+    """Train on the dataset file ``data`` into the run directory ``out``; returns the
+    ``train.json`` record. ``preset`` is φ's recipe (``best``: QRL's objective on Fourier
+    features; ``paper``: eq. relaxed_pf with PER over all trajectory pairs), ``steps`` its
+    training steps; ``config`` a JSON file of φ overrides."""
+    if method not in ("plan-dist", "gcbc"):
+        raise ValueError(f"unknown method {method!r}; use 'plan-dist' or 'gcbc'")
+    if resume and overwrite:
+        raise ValueError("--resume and --overwrite exclude each other; choose one")
+    for name, value in (("--steps", steps), ("--dynamics-steps", dynamics_steps)):
+        if value is not None and value < 1:
+            raise ValueError(f"{name} must be at least 1, got {value}")
+    out = Path(out)
+    record_path = out / "train.json"
+    if out.exists() and any(out.iterdir()) and not (resume or overwrite):
+        raise FileExistsError(f"{out} exists; pass --resume to continue it or --overwrite to replace it")
+    ds = load(data, dataset)
+    name = dataset_name(ds) or dataset
+    if name is None:
+        raise ValueError(f"{data} does not record its OGBench dataset; say which it is with --dataset")
+    DatasetName.parse(name)
+    overrides = json.loads(Path(config).read_text()) if config else {}
+    if not isinstance(overrides, dict):
+        raise ValueError(f"--config {config}: expected a JSON object of settings")
+    out.mkdir(parents=True, exist_ok=True)
+    record = {
+        "dataset": name,
+        "env_id": ds.env_id,
+        "data": str(data),
+        "n_transitions": ds.n_transitions,
+        "seed": seed,
+        "method": method,
+    }
+    if method == "gcbc":
+        gcsl_overrides = {"action_bins": GCBC_ACTION_BINS, **overrides}
+        if steps is not None:
+            gcsl_overrides["schedule"] = {**gcsl_overrides.get("schedule", {}), "steps": steps}
+        if not (resume and (out / "gcbc" / "gcsl.json").exists()):
+            train_gcsl(ds, out / "gcbc", "paper", "gcsl", seed=seed, resume=resume and (out / "gcbc").exists(),
+                       overwrite=overwrite, progress=progress, **gcsl_overrides)
+        record["gcbc"] = {"dir": "gcbc"}
+    else:
+        phi_overrides = dict(overrides)
+        if steps is not None:
+            phi_overrides["schedule"] = {**phi_overrides.get("schedule", {}), "steps": steps}
+        # A resumed run keeps the stages that finished (their model file exists) and
+        # continues the first unfinished one from its checkpoint.
+        if resume and (out / "phi" / "embedding.json").exists():
+            phi = models.Embedding.load(out / "phi")
+        else:
+            phi = models.train_embedding(ds, out / "phi", preset, seed=seed,
+                                         resume=resume and (out / "phi").exists(),
+                                         overwrite=overwrite, progress=progress, **phi_overrides)
+        rho_overrides: dict = {"planning_bins": PLANNING_BINS}
+        if dynamics_steps is not None:
+            rho_overrides["schedule"] = {"steps": dynamics_steps}
+        if not (resume and (out / "rho" / "dynamics.json").exists()):
+            models.train_dynamics(ds, phi, out / "rho", dynamics_preset, seed=seed,
+                                  resume=resume and (out / "rho").exists(),
+                                  overwrite=overwrite, progress=progress, **rho_overrides)
+        record["phi"] = {"dir": "phi", "preset": preset}
+        record["rho"] = {"dir": "rho", "preset": dynamics_preset}
+    _write_json(record_path, record)
+    return record

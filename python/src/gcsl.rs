@@ -1,0 +1,177 @@
+//! GCSL and GCSL-TVP for Python (`mad gcsl train` and a policy that acts toward a goal):
+//! the offline baselines, and GCBC (GCSL without a horizon input) for OGBench's protocol.
+
+use crate::arrays::{finite, vector};
+use crate::data::{build, PyDatasetArrays};
+use crate::errors::{value_err, IntoPy};
+use crate::interrupt;
+use mad::agents::gcsl::{self, Acting, GcslConfig, GcslPolicy, Preset, Variant};
+use mad::envs::{Rng, SpaceSample};
+use mad::policy::{EpisodeStart, Policy};
+use mad::run::{Existing, RunDir};
+use mad::seed::{stream, Stream};
+use numpy::PyReadonlyArray1;
+use pyo3::prelude::*;
+use std::path::PathBuf;
+
+pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<PyGcsl>()?;
+    m.add_function(wrap_pyfunction!(gcsl_preset, m)?)?;
+    m.add_function(wrap_pyfunction!(train_gcsl, m)?)?;
+    Ok(())
+}
+
+/// The settings of a GCSL preset (`"paper"`, `"quick"`) for a variant (`"gcsl"`, `"tvp"`),
+/// as JSON.
+#[pyfunction]
+#[pyo3(signature = (preset="paper", variant="gcsl"))]
+fn gcsl_preset(preset: &str, variant: &str) -> PyResult<String> {
+    let preset = match preset {
+        "paper" => Preset::Paper,
+        "quick" => Preset::Quick,
+        other => {
+            return Err(value_err(format!(
+                "unknown GCSL preset {other:?}; use \"paper\" or \"quick\""
+            )))
+        }
+    };
+    let variant = match variant {
+        "gcsl" => Variant::Gcsl,
+        "tvp" => Variant::Tvp,
+        other => {
+            return Err(value_err(format!(
+                "unknown GCSL variant {other:?}; use \"gcsl\" or \"tvp\""
+            )))
+        }
+    };
+    serde_json::to_string(&GcslConfig::preset(preset, variant))
+        .map_err(|e| value_err(e.to_string()))
+}
+
+/// Train GCSL on a dataset into `out` (the CLI's run directory), with the GIL released;
+/// Ctrl-C stops it at the next step.
+#[pyfunction]
+#[pyo3(signature = (dataset, out, config, seed=0, resume=false, overwrite=false, progress=false))]
+#[allow(clippy::too_many_arguments)]
+fn train_gcsl(
+    py: Python<'_>,
+    dataset: PyDatasetArrays<'_>,
+    out: PathBuf,
+    config: &str,
+    seed: u64,
+    resume: bool,
+    overwrite: bool,
+    progress: bool,
+) -> PyResult<PyGcsl> {
+    let data = build(&dataset)?;
+    let config: GcslConfig =
+        serde_json::from_str(config).map_err(|e| value_err(format!("GCSL settings: {e}")))?;
+    let existing = match (resume, overwrite) {
+        (true, true) => {
+            return Err(value_err(
+                "resume and overwrite exclude each other; choose one",
+            ))
+        }
+        (true, false) => Existing::Resume,
+        (false, true) => Existing::Overwrite,
+        (false, false) => Existing::Refuse,
+    };
+    let dir = out.clone();
+    interrupt::run(py, move |stop| {
+        let run = RunDir::open(&out, existing).py()?.with_stop(stop);
+        let mut lines = crate::progress::Lines::new("train GCSL", progress);
+        let total = config.schedule.steps;
+        gcsl::train(&data, &config, seed, run, |step, loss| {
+            lines.report(step, total, loss)
+        })
+        .py()
+    })?;
+    PyGcsl::load(py, dir, None, seed)
+}
+
+/// A trained GCSL policy: `start(goal, max_steps)` begins an episode, `act(obs)` chooses.
+#[pyclass(name = "RustGcsl", module = "mad._mad")]
+pub struct PyGcsl {
+    policy: GcslPolicy,
+    rng: Rng,
+    obs_dim: usize,
+}
+
+#[pymethods]
+impl PyGcsl {
+    /// Load `mad gcsl train`'s model directory; `acting` (`"greedy"` or `"sample"`)
+    /// overrides how it acts, `seed` seeds its sampling.
+    #[staticmethod]
+    #[pyo3(signature = (dir, acting=None, seed=0))]
+    fn load(py: Python<'_>, dir: PathBuf, acting: Option<&str>, seed: u64) -> PyResult<Self> {
+        let mut policy = py.detach(|| GcslPolicy::load(&dir)).py()?;
+        match acting {
+            None => {}
+            Some("greedy") => policy.set_acting(Acting::Greedy),
+            Some("sample") => policy.set_acting(Acting::Sample),
+            Some(other) => {
+                return Err(value_err(format!(
+                    "acting {other:?}: use \"greedy\" or \"sample\""
+                )))
+            }
+        }
+        let obs_dim = policy.spec().obs_dim;
+        Ok(PyGcsl {
+            policy,
+            rng: stream(seed, Stream::Policy),
+            obs_dim,
+        })
+    }
+
+    /// The env the policy was trained in.
+    #[getter]
+    fn env_id(&self) -> String {
+        self.policy.spec().env_id.clone()
+    }
+
+    /// Its spec (network, action grid, input scaling) as JSON.
+    fn spec_json(&self) -> PyResult<String> {
+        serde_json::to_string(self.policy.spec()).map_err(|e| value_err(e.to_string()))
+    }
+
+    /// Begin an episode toward `goal` with `max_steps` steps (GCSL-TVP counts down).
+    #[pyo3(signature = (goal, max_steps=None))]
+    fn start(&mut self, goal: PyReadonlyArray1<'_, f32>, max_steps: Option<usize>) -> PyResult<()> {
+        let g = goal
+            .as_slice()
+            .map_err(|_| value_err("goal must be contiguous"))?;
+        if g.len() != self.obs_dim {
+            return Err(value_err(format!(
+                "goal has {} values; the policy takes observations of {}",
+                g.len(),
+                self.obs_dim
+            )));
+        }
+        finite(g, self.obs_dim, "goal")?;
+        self.policy
+            .start_episode(&EpisodeStart {
+                goal: Some(g),
+                max_steps,
+            })
+            .py()
+    }
+
+    /// The action for `obs`: an int (discrete) or a float32 array (a grid point of a Box).
+    fn act(&mut self, py: Python<'_>, obs: PyReadonlyArray1<'_, f32>) -> PyResult<Py<PyAny>> {
+        let o = obs
+            .as_slice()
+            .map_err(|_| value_err("obs must be contiguous"))?;
+        if o.len() != self.obs_dim {
+            return Err(value_err(format!(
+                "obs has {} values; the policy takes observations of {}",
+                o.len(),
+                self.obs_dim
+            )));
+        }
+        finite(o, self.obs_dim, "obs")?;
+        Ok(match self.policy.act(o, &mut self.rng).py()? {
+            SpaceSample::Discrete(a) => a.into_pyobject(py)?.into_any().unbind(),
+            SpaceSample::Continuous(x) => vector(py, x).into_any().unbind(),
+        })
+    }
+}

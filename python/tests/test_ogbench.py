@@ -1,0 +1,213 @@
+"""mad.ogbench: OGBench's PointMaze regenerated, trained and evaluated in OGBench's env.
+
+Needs OGBench's envs (python/test.sh installs them); outside CI the module is skipped
+when they are missing.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+try:
+    import ogbench  # noqa: F401
+except ImportError:
+    if os.environ.get("CI"):
+        raise
+    pytest.skip("OGBench's envs are not installed (pip install --no-deps ogbench mujoco ...)",
+                allow_module_level=True)
+
+import mad
+from mad.ogbench import datasets, mazes
+from mad.ogbench.__main__ import main
+from mad.ogbench.planning import SimulatorPlanDist, candidate_grid
+from mad.ogbench.table import render
+
+MEDIUM = "pointmaze-medium-navigate-v0"
+
+
+def cli(*args) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "mad.ogbench", *map(str, args)],
+                          capture_output=True, text=True)
+
+
+@pytest.fixture(scope="module")
+def tiny(tmp_path_factory):
+    """Six navigate episodes of 101 rows, in mad's format, with the validation file."""
+    out = tmp_path_factory.mktemp("og") / "tiny.npz"
+    r = cli("generate", "--dataset", MEDIUM, "--seed", 0, "--out", out, "--episodes", 10, "--episode-rows", 101)
+    assert r.returncode == 0, r.stderr
+    return out
+
+
+def test_generate_writes_the_expected_shapes_and_flags(tiny):
+    ds = mad.Dataset.load(tiny)
+    assert ds.env_id == "pointmaze-medium-v0"
+    assert ds.observations.shape == (1010, 2) and ds.actions.shape == (1010, 2)
+    assert list(ds.ends) == list(range(101, 1011, 101))
+    assert ds.truncated.all() and not ds.terminated.any()
+    assert ds.meta["provenance"]["collector"] == "ogbench-protocol"
+    assert datasets.dataset_name(ds) == MEDIUM
+    assert "regenerated with OGBench's protocol" in ds.meta["provenance"]["notes"]
+    # Actions are clipped to the box, each episode's last one is padding.
+    assert np.abs(ds.actions).max() <= 1.0
+    assert not ds.actions[ds.ends - 1].any()
+    # The validation set: a tenth as many episodes.
+    val = mad.Dataset.load(datasets.val_path(tiny))
+    assert len(val) == 1 and val.observations.shape == (101, 2)
+    # Consecutive positions move at most 0.2·√2 (walls stop the point, never speed it).
+    steps = np.linalg.norm(np.diff(ds.observations[:101], axis=0), axis=1)
+    assert steps.max() <= 0.2 * np.sqrt(2) + 1e-4 and steps.mean() > 0.05
+
+
+def test_generation_is_seeded(tmp_path):
+    a = datasets.collect(MEDIUM, 3, episodes=2, episode_rows=30, validation=False, progress=False)
+    b = datasets.collect(MEDIUM, 3, episodes=2, episode_rows=30, validation=False, progress=False)
+    c = datasets.collect(MEDIUM, 4, episodes=2, episode_rows=30, validation=False, progress=False)
+    assert np.array_equal(a["train"]["observations"], b["train"]["observations"])
+    assert not np.array_equal(a["train"]["observations"], c["train"]["observations"])
+
+
+def test_the_ogbench_layout_round_trips_into_train(tmp_path):
+    out = tmp_path / "og.npz"
+    assert main(["generate", "--dataset", MEDIUM, "--out", str(out), "--episodes", "2",
+                 "--episode-rows", "20", "--format", "ogbench"]) == 0
+    with np.load(out) as z:
+        assert {"observations", "actions", "terminals", "qpos", "qvel"} <= set(z.files)
+        assert z["terminals"].sum() == 2 and z["terminals"][19] and z["terminals"][-1]
+    with pytest.raises(ValueError, match="--dataset"):
+        datasets.load(out)
+    ds = datasets.load(out, MEDIUM)
+    assert ds.n_transitions == 38 and ds.env_id == "pointmaze-medium-v0"
+
+
+def test_our_oracle_is_the_packages():
+    env = mazes.make_env("pointmaze-large-v0", terminate_at_goal=False)
+    env.reset(seed=0)
+    u = env.unwrapped
+    maze = mazes.Maze(u)
+    rng = np.random.default_rng(0)
+    for _ in range(300):
+        xy = np.array(u.ij_to_xy(maze.free[rng.integers(len(maze.free))])) + rng.uniform(-1.9, 1.9, 2)
+        goal = np.array(u.ij_to_xy(maze.free[rng.integers(len(maze.free))]))
+        theirs, _ = u.get_oracle_subgoal(xy, goal)
+        assert np.array_equal(maze.subgoal(xy, goal), theirs)
+
+
+def test_the_noiseless_oracle_reaches_a_stitch_goal_four_cells_away():
+    env = mazes.make_env("pointmaze-medium-v0", max_episode_steps=200, terminate_at_goal=False)
+    env.reset(seed=0)
+    u = env.unwrapped
+    maze = mazes.Maze(u)
+    start = maze.free[0]
+    goals = maze.cells_at(start, 4)
+    assert goals, "the medium maze has cells 4 BFS steps from its first free cell"
+    for goal in goals:
+        env.reset(options=dict(task_info=dict(init_ij=start, goal_ij=goal)))
+        # The env jitters the goal by up to a quarter cell per axis; the oracle steers to
+        # the goal cell's centre, so the goal is put there.
+        u.set_goal(goal_xy=np.array(u.ij_to_xy(goal)))
+        success = False
+        for _ in range(200):
+            _, _, _, _, info = u.step(maze.direction(u.get_xy(), u.cur_goal_xy))
+            if info["success"]:
+                success = True
+                break
+        assert success, f"the oracle did not reach {goal} from {start}"
+        assert maze.bfs(start)[goal] == 4
+
+
+def test_simulator_rollouts_are_the_envs_steps():
+    env = mazes.make_env("pointmaze-medium-v0")
+    env.reset(seed=1, options=dict(task_id=1))
+    phi = None
+    planner = SimulatorPlanDist(phi, env, candidate_grid(3))
+    actions = candidate_grid(3)[np.random.default_rng(0).integers(9, size=12)]
+    predicted = planner.rollout(actions)
+    for a, xy in zip(actions, predicted):
+        ob, *_ = env.step(a)
+        np.testing.assert_allclose(ob, xy, atol=1e-9)
+
+
+def test_train_and_eval_end_to_end(tiny, tmp_path):
+    run = tmp_path / "run"
+    assert main(["train", "--data", str(tiny), "--out", str(run), "--seed", "0", "--steps", "300",
+                 "--dynamics-steps", "100"]) == 0
+    record = json.loads((run / "train.json").read_text())
+    assert record["dataset"] == MEDIUM and record["phi"]["preset"] == "best"
+    phi = mad.Embedding.load(run / "phi")
+    assert phi.env_id == "pointmaze-medium-v0"
+    rho = mad.LatentDynamics.load(run / "rho")
+    assert rho.n_actions == 9
+    # Training again into the same folder is refused; resuming a finished run is a no-op.
+    assert main(["train", "--data", str(tiny), "--out", str(run), "--steps", "300"]) == 2
+    assert main(["train", "--data", str(tiny), "--out", str(run), "--steps", "300",
+                 "--dynamics-steps", "100", "--resume"]) == 0
+    ev = tmp_path / "eval"
+    r = cli("eval", "--model", run, "--dataset", MEDIUM, "--tasks", 3, "--episodes-per-task", 2,
+            "--max-steps", 150, "--json", "--out", ev)
+    assert r.returncode == 0, r.stderr
+    summary = json.loads(r.stdout)
+    assert summary["episodes"] == 2 and summary["tasks"]["3"]["episodes"] == 2
+    assert 0.0 <= summary["success"] <= 100.0
+    lines = (ev / "episodes.jsonl").read_text().splitlines()
+    assert len(lines) == 2 and all(1 <= json.loads(x)["length"] <= 150 for x in lines)
+    # An evaluation is not overwritten; resuming a finished one gives the same figures.
+    assert cli("eval", "--model", run, "--dataset", MEDIUM, "--tasks", 3, "--episodes-per-task", 2,
+               "--max-steps", 150, "--out", ev).returncode == 2
+    again = cli("eval", "--model", run, "--dataset", MEDIUM, "--tasks", 3, "--episodes-per-task", 2,
+                "--max-steps", 150, "--json", "--resume", "--out", ev)
+    assert again.returncode == 0 and json.loads(again.stdout)["success"] == summary["success"]
+    # The true-simulator planner through the same φ.
+    sim = cli("eval", "--model", run, "--dataset", MEDIUM, "--tasks", 3, "--episodes-per-task", 1,
+              "--max-steps", 20, "--policy", "simulator", "--json", "--out", tmp_path / "sim")
+    assert sim.returncode == 0, sim.stderr
+    # The table holds the row.
+    table = render([json.loads((ev / "eval.json").read_text())])
+    assert "Plan-Dist (learned ρ), chosen recipe" in table and "82 ± 5" in table
+    # A model trained on another maze is refused.
+    wrong = cli("eval", "--model", run, "--dataset", "pointmaze-large-navigate-v0", "--tasks", 1,
+                "--episodes-per-task", 1, "--out", tmp_path / "wrong")
+    assert wrong.returncode == 2 and "pointmaze-medium-v0" in wrong.stderr
+
+
+def test_gcbc_trains_and_acts(tiny, tmp_path):
+    run = tmp_path / "gcbc"
+    assert main(["train", "--data", str(tiny), "--out", str(run), "--method", "gcbc", "--steps", "200"]) == 0
+    policy = mad.GCSL.load(run / "gcbc", acting="greedy")
+    policy.start(np.array([10.0, 10.0]))
+    a = policy.act(np.array([0.0, 0.0]))
+    assert a.shape == (2,) and np.all(np.abs(a) <= 1.0)
+    r = cli("eval", "--model", run, "--dataset", MEDIUM, "--tasks", 1, "--episodes-per-task", 1,
+            "--max-steps", 30, "--json", "--out", tmp_path / "ev")
+    assert r.returncode == 0, r.stderr
+    assert json.loads(r.stdout)["policy"] == "gcbc"
+    assert cli("eval", "--model", run, "--dataset", MEDIUM, "--policy", "plan-dist", "--out",
+               tmp_path / "ev2").returncode == 2
+
+
+def test_bad_input_gives_clear_errors(tmp_path, tiny):
+    r = cli("generate", "--dataset", "pointmaze-tiny-navigate-v0", "--out", tmp_path / "x.npz")
+    assert r.returncode == 2 and "unknown dataset" in r.stderr and "pointmaze-medium-navigate-v0" in r.stderr
+    r = cli("generate", "--dataset", MEDIUM, "--out", tiny)
+    assert r.returncode == 2 and "--overwrite" in r.stderr
+    r = cli("generate", "--dataset", MEDIUM, "--out", tmp_path / "y.npz", "--episodes", 0)
+    assert r.returncode == 2 and "--episodes" in r.stderr
+    # A dataset of the wrong shape: 3-D observations in OGBench's layout.
+    bad = tmp_path / "bad.npz"
+    np.savez(bad, observations=np.zeros((10, 3), np.float32), actions=np.zeros((10, 2), np.float32),
+             terminals=np.eye(10, dtype=bool)[-1])
+    r = cli("train", "--data", bad, "--dataset", MEDIUM, "--out", tmp_path / "r")
+    assert r.returncode == 2 and "[rows, 2]" in r.stderr
+    # A mad dataset of another env.
+    other = tmp_path / "cartpole.npz"
+    mad.Dataset.collect("CartPole-v1", 2, seed=0).save(other)
+    r = cli("train", "--data", other, "--out", tmp_path / "r2")
+    assert r.returncode == 2 and "PointMaze" in r.stderr
+    r = cli("eval", "--model", tmp_path / "nothing", "--dataset", MEDIUM, "--out", tmp_path / "e")
+    assert r.returncode == 2 and "train.json" in r.stderr
