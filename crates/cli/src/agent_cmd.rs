@@ -223,12 +223,12 @@ pub fn train_cmd(args: &TrainArgs) -> anyhow::Result<()> {
     let run = args.existing.open(&args.out)?;
     let pb = progress::bar(args.env_steps as u64, "env steps");
     let on_progress = |p: Progress| {
-        pb.set_position(p.step as u64);
         let ret = p.recent_return.map_or("-".into(), |r| format!("{r:.1}"));
         pb.set_message(format!(
             "{} episodes, return(20) {ret}, exploration {:.3}",
             p.episodes, p.exploration
         ));
+        pb.set_position(p.step as u64);
     };
     let start = std::time::Instant::now();
     let (name, summary): (&str, TrainSummary) = match &config {

@@ -177,8 +177,8 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
         args.seed,
         RunDir::fresh(&work.join("embedding"))?,
         |p| {
-            pb.set_position(p.step as u64);
             pb.set_message(format!("loss {:.4}", p.loss));
+            pb.set_position(p.step as u64);
         },
     )?;
     pb.finish_and_clear();
@@ -227,8 +227,8 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
         args.seed,
         RunDir::fresh(&work.join("dynamics"))?,
         |s, l| {
-            pb.set_position(s as u64);
             pb.set_message(format!("loss {l:.5}"));
+            pb.set_position(s as u64);
         },
     )?;
     pb.finish_and_clear();

@@ -94,8 +94,8 @@ pub fn run(cmd: &DynamicsCommand) -> anyhow::Result<()> {
         args.seed,
         run,
         |step, loss| {
-            pb.set_position(step as u64);
             pb.set_message(format!("loss {loss:.5}"));
+            pb.set_position(step as u64);
         },
     )?;
     pb.finish_and_clear();

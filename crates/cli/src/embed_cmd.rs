@@ -210,8 +210,8 @@ pub fn train_cmd(args: &TrainArgs) -> anyhow::Result<()> {
     let pb = progress::bar(steps as u64, "steps");
     let start = std::time::Instant::now();
     let summary = train(&dataset, &config, args.seed, run, |p| {
-        pb.set_position(p.step as u64);
         pb.set_message(format!("loss {:.4}", p.loss));
+        pb.set_position(p.step as u64);
     })?;
     pb.finish_and_clear();
     let secs = start.elapsed().as_secs_f64();

@@ -98,8 +98,8 @@ pub fn run(cmd: &GcslCommand) -> anyhow::Result<()> {
     let pb = progress::bar(config.schedule.steps as u64, "steps");
     let start = std::time::Instant::now();
     let summary = train(&dataset, &config, args.seed, run, |step, loss| {
-        pb.set_position(step as u64);
         pb.set_message(format!("loss {loss:.4}"));
+        pb.set_position(step as u64);
     })?;
     pb.finish_and_clear();
     let secs = start.elapsed().as_secs_f64();

@@ -45,7 +45,7 @@ fn quick_model_on(d: &Path, env: &str, collect: &[&str], steps: &str) -> (PathBu
     args.extend(collect);
     ok(&args);
     let model = d.join("model");
-    ok(&[
+    let out = common::mad(&[
         "embed",
         "train",
         "--data",
@@ -57,6 +57,14 @@ fn quick_model_on(d: &Path, env: &str, collect: &[&str], steps: &str) -> (PathBu
         "--steps",
         steps,
     ]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "embed train failed:\n{stderr}");
+    // stderr is a pipe here, not a terminal: progress comes as plain lines, the last at
+    // the end of the run.
+    assert!(
+        stderr.contains(&format!("{steps}/{steps} steps (")),
+        "no plain progress line in:\n{stderr}"
+    );
     (data, model)
 }
 

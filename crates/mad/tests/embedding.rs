@@ -151,6 +151,19 @@ fn a_resumed_run_ends_with_identical_weights() {
         std::fs::read_to_string(straight.join("metrics.csv")).unwrap(),
         std::fs::read_to_string(resumed.join("metrics.csv")).unwrap()
     );
+    // The JSON-lines copy of the metrics: one line per CSV row, the same after a resume.
+    let lines = std::fs::read_to_string(straight.join("metrics.jsonl")).unwrap();
+    let csv_rows = std::fs::read_to_string(straight.join("metrics.csv"))
+        .unwrap()
+        .lines()
+        .count()
+        - 1;
+    assert_eq!(lines.lines().count(), csv_rows);
+    assert!(lines.starts_with("{\"step\":"), "{lines}");
+    assert_eq!(
+        lines,
+        std::fs::read_to_string(resumed.join("metrics.jsonl")).unwrap()
+    );
     // Resuming with other settings or another seed is refused.
     let other = EmbeddingConfig {
         penalty_weight: 2.0,

@@ -5,6 +5,11 @@
 //! The log lives in memory and is written whole and atomically at each checkpoint and at
 //! the end, so the file on disk always matches the latest checkpoint; on resume the rows
 //! after the checkpoint's step are dropped.
+//!
+//! Beside the CSV, `metrics.jsonl` holds the same rows as JSON lines (`{"step": …,
+//! "train/loss": …}`, an absent value `null`), appended as each row is logged, so a
+//! TensorBoard- or W&B-style follower sees a run as it goes; it is rewritten whole with
+//! the CSV, so after a resume it holds exactly the CSV's rows.
 
 use crate::error::{MadError, Result};
 use serde::de::DeserializeOwned;
@@ -17,16 +22,23 @@ pub trait MetricsRow: Serialize + DeserializeOwned {
     fn step(&self) -> usize;
 }
 
-/// A run's metrics rows and the CSV file they go to.
+/// A run's metrics rows and the CSV file they go to (and the JSON-lines file beside it).
 #[derive(Debug, Clone)]
 pub struct MetricsLog<R> {
     path: PathBuf,
     rows: Vec<R>,
 }
 
+/// The JSON-lines file beside a metrics CSV (`metrics.csv` → `metrics.jsonl`).
+pub fn jsonl_path(csv: &Path) -> PathBuf {
+    csv.with_extension("jsonl")
+}
+
 impl<R: MetricsRow> MetricsLog<R> {
-    /// An empty log that will be written to `path`.
+    /// An empty log that will be written to `path` (a JSON-lines file left beside it by
+    /// an earlier run is removed: this run's rows are appended from nothing).
     pub fn new(path: &Path) -> Self {
+        let _ = std::fs::remove_file(jsonl_path(path));
         MetricsLog {
             path: path.to_path_buf(),
             rows: Vec::new(),
@@ -46,14 +58,25 @@ impl<R: MetricsRow> MetricsLog<R> {
                 rows.push(row);
             }
         }
+        crate::io::write_atomic(&jsonl_path(path), &to_jsonl(&rows))?;
         Ok(MetricsLog {
             path: path.to_path_buf(),
             rows,
         })
     }
 
-    /// Append a row.
+    /// Append a row (and its JSON line: a failed append is repaired by the next
+    /// [`MetricsLog::save`], which writes both files whole and reports its errors).
     pub fn push(&mut self, row: R) {
+        use std::io::Write as _;
+        let line = to_jsonl(std::slice::from_ref(&row));
+        if let Ok(mut f) = std::fs::OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(jsonl_path(&self.path))
+        {
+            let _ = f.write_all(&line);
+        }
         self.rows.push(row);
     }
 
@@ -62,10 +85,22 @@ impl<R: MetricsRow> MetricsLog<R> {
         &self.rows
     }
 
-    /// Write every row (with the header) to the file, atomically.
+    /// Write every row (with the header) to the file, and to its JSON lines, atomically.
     pub fn save(&self) -> Result<()> {
-        crate::io::write_atomic(&self.path, &to_csv(&self.rows))
+        crate::io::write_atomic(&self.path, &to_csv(&self.rows))?;
+        crate::io::write_atomic(&jsonl_path(&self.path), &to_jsonl(&self.rows))
     }
+}
+
+/// Rows as JSON lines: one object per row, keyed by the row type's serde names.
+pub fn to_jsonl<R: Serialize>(rows: &[R]) -> Vec<u8> {
+    let mut out = Vec::new();
+    for r in rows {
+        // Flat structs of numbers and strings (a non-finite number becomes null).
+        serde_json::to_writer(&mut out, r).expect("a metrics row serializes to JSON");
+        out.push(b'\n');
+    }
+    out
 }
 
 /// Rows as CSV bytes with a header from the row type's serde names.
@@ -118,8 +153,26 @@ mod tests {
             text.contains("\n20,0.05,\n"),
             "an absent value is an empty cell: {text}"
         );
-        let back = MetricsLog::<Row>::resume(&path, 20).unwrap();
+        let lines = std::fs::read_to_string(jsonl_path(&path)).unwrap();
+        assert_eq!(
+            lines.lines().collect::<Vec<_>>(),
+            [
+                r#"{"step":10,"train/loss":0.1,"eval/error":0.5}"#,
+                r#"{"step":20,"train/loss":0.05,"eval/error":null}"#,
+                r#"{"step":30,"train/loss":0.03333333333333333,"eval/error":0.5}"#,
+            ]
+        );
+        let mut back = MetricsLog::<Row>::resume(&path, 20).unwrap();
         assert_eq!(back.rows(), &log.rows()[..2]);
+        // A resumed log rewrites its JSON lines to the kept rows, then appends.
+        back.push(Row {
+            step: 40,
+            loss: 0.25,
+            error: None,
+        });
+        let lines = std::fs::read_to_string(jsonl_path(&path)).unwrap();
+        assert_eq!(lines.lines().count(), 3, "{lines}");
+        assert!(lines.ends_with("{\"step\":40,\"train/loss\":0.25,\"eval/error\":null}\n"));
         std::fs::write(&path, "step,train/loss,eval/error\nx,1,2\n").unwrap();
         let err = MetricsLog::<Row>::resume(&path, 20)
             .unwrap_err()
