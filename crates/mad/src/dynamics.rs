@@ -243,14 +243,7 @@ impl DynamicsConfig {
             ("action_hidden", &self.action_hidden),
             ("head_hidden", &self.head_hidden),
         ] {
-            if hidden.is_empty() || hidden.contains(&0) {
-                return Err(MadError::setting(
-                    name,
-                    format!(
-                        "needs at least one hidden layer, all of positive width; got {hidden:?}"
-                    ),
-                ));
-            }
+            crate::limits::check_widths(name, hidden, false)?;
         }
         if self.eval_horizon == 0 {
             return Err(MadError::setting("eval_horizon", "must be at least 1"));
@@ -635,8 +628,11 @@ impl LatentDynamics {
         let spec: DynamicsSpec = crate::io::read_model_spec(dir, SPEC_FILE, "dynamics")?;
         spec.validate()
             .map_err(|reason| MadError::bad_file(dir.join(SPEC_FILE), reason))?;
-        let mut net = BranchNet::<f32>::new(&spec.network, &mut Rng::seed_from_u64(0));
-        crate::io::load_weights(&dir.join(WEIGHTS_FILE), &mut net)?;
+        let net = crate::io::load_network(
+            &dir.join(WEIGHTS_FILE),
+            &spec.network.tensor_shapes(),
+            || BranchNet::<f32>::new(&spec.network, &mut Rng::seed_from_u64(0)),
+        )?;
         Ok(LatentDynamics::new(spec, &net))
     }
 

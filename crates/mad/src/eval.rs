@@ -221,6 +221,12 @@ pub fn evaluate<E: GoalEnv + ?Sized>(
             ));
         }
     }
+    let spec = env.spec().clone();
+    for p in policies.iter() {
+        if let Some(trained) = p.policy.trained_for() {
+            trained.check(&spec, &p.label)?;
+        }
+    }
     let mut results = Vec::with_capacity(policies.len());
     for p in policies.iter_mut() {
         let label = p.label.clone();

@@ -65,6 +65,49 @@ pub fn read_json<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T> {
     })
 }
 
+/// Build the network a model spec describes and load its weights from `path`, checking
+/// first that the file's header holds every tensor the spec implies (`expected`: names
+/// and shapes) and no other, so nothing is allocated for a spec the weights do not back.
+pub fn load_network<T: mad_nn::Scalar, N: mad_nn::Parameters<T>>(
+    path: &Path,
+    expected: &[(String, Vec<usize>)],
+    build: impl FnOnce() -> N,
+) -> Result<N> {
+    let bytes = read(path)?;
+    mad_nn::tensor_file::check_header::<T>(&bytes, expected)
+        .map_err(|e| MadError::bad_file(path, e.to_string()))?;
+    let mut net = build();
+    mad_nn::tensor_file::load_weights_from_bytes(&bytes, &mut net)
+        .map_err(|e| MadError::bad_file(path, e.to_string()))?;
+    Ok(net)
+}
+
+/// Settings of type `T` from a JSON value, with an error that names the setting by its
+/// path (`schedule.steps`, `optimizer.lr`) rather than a position in the text; `what`
+/// names the whole (`embedding settings`) where the value itself is wrong.
+pub fn settings_from_value<T: serde::de::DeserializeOwned>(
+    value: serde_json::Value,
+    what: &str,
+) -> Result<T> {
+    serde_path_to_error::deserialize(value).map_err(|e| {
+        let setting = e.path().to_string();
+        let setting = if setting == "." {
+            what.to_string()
+        } else {
+            setting
+        };
+        MadError::setting(setting, e.into_inner().to_string())
+    })
+}
+
+/// [`settings_from_value`] from JSON text; text that is not JSON at all is an error about
+/// `what` with serde's position in it.
+pub fn settings_from_json<T: serde::de::DeserializeOwned>(text: &str, what: &str) -> Result<T> {
+    let value: serde_json::Value = serde_json::from_str(text)
+        .map_err(|e| MadError::setting(what, format!("not valid JSON: {e}")))?;
+    settings_from_value(value, what)
+}
+
 /// Create `dir` and its parents, naming it in the error.
 pub fn create_dir(dir: &Path) -> Result<()> {
     std::fs::create_dir_all(dir).map_err(|source| MadError::Io {

@@ -51,6 +51,7 @@ pub mod error;
 pub mod eval;
 pub mod experiment;
 pub mod io;
+pub mod limits;
 pub mod planner;
 pub mod policy;
 pub mod run;

@@ -6,7 +6,7 @@
 //! returns actions as [`SpaceSample`]s (discrete or continuous), and sees every transition
 //! its actions made, so a learning agent can train while it acts.
 
-use crate::error::Result;
+use crate::error::{MadError, Result};
 use mad_envs::{GoalEnv, Rng, Space, SpaceSample, Step};
 
 /// What a policy is told when an episode starts.
@@ -36,6 +36,101 @@ pub trait Policy {
     fn observe(&mut self, _obs: &[f32], _action: &SpaceSample, _step: &Step) -> Result<()> {
         Ok(())
     }
+
+    /// The env a trained policy was trained for, which [`crate::eval::evaluate`] compares
+    /// with the env it runs in; `None` for a policy that fits any env (random, a caller's
+    /// own).
+    fn trained_for(&self) -> Option<TrainedFor> {
+        None
+    }
+}
+
+/// What a trained policy knows of the env it was trained for (see [`Policy::trained_for`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct TrainedFor {
+    /// The env id of its data or training run (`CartPole-v1`).
+    pub env_id: String,
+    /// The observation width it takes.
+    pub obs_dim: usize,
+    /// The actions it takes.
+    pub actions: TrainedActions,
+}
+
+/// The actions a trained policy takes.
+#[derive(Debug, Clone, PartialEq)]
+pub enum TrainedActions {
+    /// Actions of exactly this space (the env's, or its discretisation's).
+    Space(Space),
+    /// Continuous actions from this list (ρ's planning candidates, GCSL's action grid):
+    /// each must lie in the env's Box action space.
+    Candidates(Vec<Vec<f32>>),
+}
+
+impl TrainedFor {
+    /// An error unless `env` is the env the policy was trained for: the same id, the
+    /// observation width and actions that belong to its action space. `policy` names the
+    /// policy in the error.
+    pub fn check(&self, env: &mad_envs::EnvSpec, policy: &str) -> Result<()> {
+        let mismatch = |reason: String| {
+            MadError::mismatch(format!("policy `{policy}` and the env {}", env.id), reason)
+        };
+        if self.env_id != env.id {
+            return Err(mismatch(format!(
+                "the policy was trained on {}, not {}; evaluate it on its own env",
+                self.env_id, env.id
+            )));
+        }
+        let obs_dim = env.observation_space.flat_dim();
+        if self.obs_dim != obs_dim {
+            return Err(mismatch(format!(
+                "the policy takes observations of {} values, the env's have {obs_dim}",
+                self.obs_dim
+            )));
+        }
+        match &self.actions {
+            TrainedActions::Space(space) if *space != env.action_space => Err(mismatch(format!(
+                "the policy acts in {space}, the env in {}",
+                env.action_space
+            ))),
+            TrainedActions::Space(_) => Ok(()),
+            TrainedActions::Candidates(candidates) => {
+                if !matches!(env.action_space, Space::Box { .. }) {
+                    return Err(mismatch(format!(
+                        "the policy takes continuous actions, the env's are {}",
+                        env.action_space
+                    )));
+                }
+                match candidates
+                    .iter()
+                    .position(|c| !env.action_space.contains(c))
+                {
+                    None => Ok(()),
+                    Some(k) => Err(mismatch(format!(
+                        "its action {k} ({:?}) lies outside the env's action space {}",
+                        candidates[k], env.action_space
+                    ))),
+                }
+            }
+        }
+    }
+}
+
+/// An error unless `action`, from `policy`, can be stepped in an env of `space`: a
+/// discrete index below its size, or a continuous action of its width. Envs panic on
+/// anything else, which would be the caller's bug; a policy's action is input.
+fn check_action(space: &Space, action: &SpaceSample, policy: &dyn Policy) -> Result<()> {
+    let fits = match (space, action) {
+        (Space::Discrete { n }, SpaceSample::Discrete(a)) => a < n,
+        (Space::Box { .. }, SpaceSample::Continuous(x)) => x.len() == space.flat_dim(),
+        _ => false,
+    };
+    if fits {
+        return Ok(());
+    }
+    Err(MadError::input(
+        format!("policy `{}`'s action {action:?}", policy.name()),
+        format!("is not in the env's action space {space}"),
+    ))
 }
 
 /// Uniform random actions from the action space.
@@ -123,6 +218,7 @@ pub fn play_episode<E: GoalEnv + ?Sized>(
             break;
         }
         let action = policy.act(&obs, rng)?;
+        check_action(&env.spec().action_space, &action, policy)?;
         let step = env.step(action.as_action());
         policy.observe(&obs, &action, &step)?;
         on_step(&obs, &action, &step)?;

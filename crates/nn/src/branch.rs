@@ -22,6 +22,15 @@ pub struct BranchNetConfig {
 }
 
 impl BranchNetConfig {
+    /// The named tensors of the network, left, right and head in order, without building
+    /// it (see [`MlpConfig::tensor_shapes`]).
+    pub fn tensor_shapes(&self) -> Vec<(String, Vec<usize>)> {
+        let mut out = self.left.tensor_shapes();
+        out.extend(self.right.tensor_shapes());
+        out.extend(self.head.tensor_shapes());
+        out
+    }
+
     /// Check the config, naming what is wrong.
     pub fn validate(&self) -> Result<(), crate::NnError> {
         self.left.validate()?;

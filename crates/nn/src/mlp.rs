@@ -385,6 +385,21 @@ impl<T: Scalar> Parameters<T> for Mlp<T> {
 }
 
 impl MlpConfig {
+    /// The named tensors (PyTorch names and shapes, in [`Mlp::layout`]'s order) a network
+    /// of this config has, computed without building it: a loader compares them with a
+    /// weights file's header before it allocates anything.
+    pub fn tensor_shapes(&self) -> Vec<(String, Vec<usize>)> {
+        let p = &self.name_prefix;
+        let mut out = Vec::new();
+        for (i, w) in self.sizes.windows(2).enumerate() {
+            out.push((format!("{p}fc{}.weight", i + 1), vec![w[1], w[0]]));
+            if self.bias {
+                out.push((format!("{p}fc{}.bias", i + 1), vec![w[1]]));
+            }
+        }
+        out
+    }
+
     /// Check the config, naming what is wrong.
     pub fn validate(&self) -> Result<(), NnError> {
         if self.sizes.len() < 2 {

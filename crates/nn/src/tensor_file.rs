@@ -115,6 +115,44 @@ pub fn weights_to_bytes<T: Scalar>(
     serialize(entries, metadata)
 }
 
+/// Check that the safetensors `bytes` hold exactly the `expected` tensors (names and
+/// shapes, as [`crate::MlpConfig::tensor_shapes`] gives them) of `T`'s dtype, reading only
+/// the header: a loader calls it before it builds the network a spec describes, so a spec
+/// that lists an enormous layer is an error rather than an allocation.
+pub fn check_header<T: Scalar>(
+    bytes: &[u8],
+    expected: &[(String, Vec<usize>)],
+) -> Result<(), NnError> {
+    let st = SafeTensors::deserialize(bytes)
+        .map_err(|e| NnError::tensors(format!("not a safetensors file ({e})")))?;
+    if st.len() != expected.len() {
+        return Err(NnError::tensors(format!(
+            "holds {} tensors but the spec's network has {}; was it saved from another architecture?",
+            st.len(),
+            expected.len()
+        )));
+    }
+    for (name, shape) in expected {
+        let t = st
+            .tensor(name)
+            .map_err(|_| NnError::tensors(format!("tensor `{name}` (the spec's) is missing")))?;
+        if t.dtype() != T::DTYPE {
+            return Err(NnError::tensors(format!(
+                "tensor `{name}` is {:?}, expected {:?}",
+                t.dtype(),
+                T::DTYPE
+            )));
+        }
+        if t.shape() != shape.as_slice() {
+            return Err(NnError::tensors(format!(
+                "tensor `{name}` has shape {:?} but the spec's network needs {shape:?}",
+                t.shape()
+            )));
+        }
+    }
+    Ok(())
+}
+
 /// Load weights written by [`weights_to_bytes`] (or by PyTorch with the same names) into
 /// `net`, checking that every tensor is present, with the right dtype and shape, and finite.
 /// On an error `net` may be partly overwritten.

@@ -36,7 +36,7 @@ use crate::nn::{
     soft_update, Activation, Adam, AdamConfig, AdamKind, FrozenMlp, Init, InputGrad, Matrix, Mlp,
     MlpConfig, Parameters,
 };
-use crate::policy::Policy;
+use crate::policy::{Policy, TrainedActions, TrainedFor};
 use crate::run::checkpoint::{write_config, Checkpoint};
 use crate::run::{MetricsRow, RunDir, SavedCheckpoint, Schedule};
 use crate::seed::{stream, Stream};
@@ -859,11 +859,13 @@ impl DeterministicActor {
     /// If the weights are missing or do not fit the spec, or the action space is not a
     /// bounded box.
     pub fn load(dir: &Path, spec: AgentSpec) -> Result<Self> {
-        let mut net = Mlp::<f32>::new(
-            &spec.network,
-            &mut <Rng as rand::SeedableRng>::seed_from_u64(0),
-        );
-        crate::io::load_weights(&dir.join(ACTOR_FILE), &mut net)?;
+        let net =
+            crate::io::load_network(&dir.join(ACTOR_FILE), &spec.network.tensor_shapes(), || {
+                Mlp::<f32>::new(
+                    &spec.network,
+                    &mut <Rng as rand::SeedableRng>::seed_from_u64(0),
+                )
+            })?;
         Ok(DeterministicActor {
             scale: ActionScale::of(&spec.action_space, &spec.env_id)?,
             x: Matrix::zeros(1, spec.obs_dim),
@@ -876,6 +878,13 @@ impl DeterministicActor {
 impl Policy for DeterministicActor {
     fn name(&self) -> String {
         "ddpg".into()
+    }
+    fn trained_for(&self) -> Option<TrainedFor> {
+        Some(TrainedFor {
+            env_id: self.spec.env_id.clone(),
+            obs_dim: self.spec.obs_dim,
+            actions: TrainedActions::Space(self.spec.action_space.clone()),
+        })
     }
     fn act(&mut self, obs: &[f32], _rng: &mut Rng) -> Result<SpaceSample> {
         if obs.len() != self.spec.obs_dim {

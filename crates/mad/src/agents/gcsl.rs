@@ -26,7 +26,7 @@ use crate::error::{MadError, Result};
 use crate::nn::loss::{cross_entropy, softmax};
 use crate::nn::{Activation, Adam, AdamConfig, AdamKind, FrozenMlp, Init, InputGrad, Matrix, Mlp};
 use crate::nn::{MlpConfig, Parameters};
-use crate::policy::{EpisodeStart, Policy};
+use crate::policy::{EpisodeStart, Policy, TrainedActions, TrainedFor};
 use crate::run::checkpoint::{self, take_rng, write_config, Checkpoint, LoopState};
 use crate::run::{MetricsLog, MetricsRow, RunDir, Schedule};
 use crate::seed::{stream, Stream};
@@ -591,11 +591,16 @@ impl GcslPolicy {
         let spec: GcslSpec = crate::io::read_model_spec(dir, SPEC_FILE, "gcsl")?;
         spec.validate()
             .map_err(|reason| MadError::bad_file(dir.join(SPEC_FILE), reason))?;
-        let mut net = Mlp::<f32>::new(
-            &spec.network,
-            &mut <Rng as rand::SeedableRng>::seed_from_u64(0),
-        );
-        crate::io::load_weights(&dir.join(WEIGHTS_FILE), &mut net)?;
+        let net = crate::io::load_network(
+            &dir.join(WEIGHTS_FILE),
+            &spec.network.tensor_shapes(),
+            || {
+                Mlp::<f32>::new(
+                    &spec.network,
+                    &mut <Rng as rand::SeedableRng>::seed_from_u64(0),
+                )
+            },
+        )?;
         Ok(GcslPolicy::new(spec, &net))
     }
 
@@ -616,6 +621,20 @@ impl Policy for GcslPolicy {
             Variant::Gcsl => "gcsl".into(),
             Variant::Tvp => "gcsl-tvp".into(),
         }
+    }
+
+    /// The dataset's env, with output `k` as discrete action `k` (of the env, or of its
+    /// discretisation when the data was collected so), or the action grid's `k`-th entry.
+    fn trained_for(&self) -> Option<TrainedFor> {
+        let n_outputs = *self.spec.network.sizes.last().expect("validated");
+        Some(TrainedFor {
+            env_id: self.spec.env_id.clone(),
+            obs_dim: self.spec.obs_dim,
+            actions: match &self.spec.actions {
+                None => TrainedActions::Space(Space::Discrete { n: n_outputs }),
+                Some(grid) => TrainedActions::Candidates(grid.clone()),
+            },
+        })
     }
 
     fn start_episode(&mut self, start: &EpisodeStart<'_>) -> Result<()> {

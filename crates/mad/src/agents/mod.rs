@@ -435,16 +435,8 @@ pub(crate) fn validate_run(
             ),
         ));
     }
-    if batch_size == 0 {
-        return Err(MadError::setting("batch_size", "must be at least 1"));
-    }
-    if hidden.contains(&0) {
-        return Err(MadError::setting(
-            "hidden",
-            format!("layer widths must be positive, got {hidden:?}"),
-        ));
-    }
-    Ok(())
+    crate::limits::check_size("batch_size", batch_size, crate::limits::MAX_BATCH_SIZE)?;
+    crate::limits::check_widths("hidden", hidden, true)
 }
 
 /// [`validate_run`], and the discount and Polyak factor of the off-policy agents.

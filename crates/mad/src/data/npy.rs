@@ -258,6 +258,19 @@ pub fn read_npy(r: &mut impl Read, total_len: u64) -> Result<NpyArray, String> {
         .try_fold(1usize, |acc, &d| acc.checked_mul(d))
         .ok_or("shape overflows")?;
     let data_len = count.checked_mul(dtype.size()).ok_or("shape overflows")?;
+    // The header decides the allocation: bound it before anything is allocated.
+    use crate::limits::{MAX_ARRAY_BYTES, MAX_DATASET_ROWS};
+    if shape.first().is_some_and(|&rows| rows > MAX_DATASET_ROWS) {
+        return Err(format!(
+            "shape {shape:?} has more than the {MAX_DATASET_ROWS} rows an array may have (`mad::limits::MAX_DATASET_ROWS`)"
+        ));
+    }
+    if data_len > MAX_ARRAY_BYTES {
+        return Err(format!(
+            "shape {shape:?} of {} is {data_len} bytes, more than the {MAX_ARRAY_BYTES} an array may have (`mad::limits::MAX_ARRAY_BYTES`)",
+            dtype.name()
+        ));
+    }
     let prefix = 8 + if major == 1 { 2 } else { 4 } + header_len;
     let available = total_len.saturating_sub(prefix as u64);
     if (data_len as u64) != available {
@@ -490,6 +503,29 @@ mod tests {
                 data: NpyData::F32(vec![0.0, 1.0, 2.0])
             }
         );
+    }
+
+    /// Regression: the header's shape decided the allocation unbounded, so an `.npz`
+    /// member whose zip entry declares the matching size (10¹² float32s, 4 TB) aborted.
+    #[test]
+    fn a_header_above_the_bounds_is_refused_before_allocating() {
+        for (shape, bound) in [
+            ("(1000000000000,)", "MAX_DATASET_ROWS"),
+            ("(4, 1000000000000)", "MAX_ARRAY_BYTES"),
+        ] {
+            let header = format!("{{'descr': '<f4', 'fortran_order': False, 'shape': {shape}, }}");
+            let mut b = b"\x93NUMPY\x01\x00".to_vec();
+            b.extend_from_slice(&(header.len() as u16).to_le_bytes());
+            b.extend_from_slice(header.as_bytes());
+            let claimed = b.len() as u64
+                + if bound == "MAX_DATASET_ROWS" {
+                    4_000_000_000_000
+                } else {
+                    16_000_000_000_000
+                };
+            let e = read_npy(&mut &b[..], claimed).unwrap_err();
+            assert!(e.contains(bound), "{e}");
+        }
     }
 
     #[test]

@@ -415,14 +415,14 @@ impl ReplayBuffer {
     }
 }
 
+/// `capacity` is 1 to [`crate::limits::MAX_REPLAY_CAPACITY`] transitions (checked before the
+/// buffer allocates them all).
 fn check_capacity(capacity: usize) -> Result<()> {
-    if capacity == 0 {
-        return Err(MadError::setting(
-            "replay.capacity",
-            "must be ≥ 1 transition",
-        ));
-    }
-    Ok(())
+    crate::limits::check_size(
+        "replay.capacity",
+        capacity,
+        crate::limits::MAX_REPLAY_CAPACITY,
+    )
 }
 
 /// Settings of proportional prioritized replay (Schaul et al. 2016).

@@ -36,12 +36,12 @@ impl InputEncoding {
     /// Check the settings, naming what is wrong.
     pub fn validate(&self) -> Result<()> {
         if let InputEncoding::Fourier { features, scale } = *self {
-            if features == 0 {
-                return Err(MadError::setting(
-                    "input_encoding.features",
-                    "must be at least 1",
-                ));
-            }
+            // Each feature is two of the network's inputs (its cosine and sine).
+            crate::limits::check_size(
+                "input_encoding.features",
+                features,
+                crate::limits::MAX_WIDTH / 2,
+            )?;
             if !(scale.is_finite() && scale > 0.0) {
                 return Err(MadError::setting(
                     "input_encoding.scale",

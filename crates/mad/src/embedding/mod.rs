@@ -182,15 +182,12 @@ impl EmbeddingConfig {
 
     /// Check every setting, naming what is wrong.
     pub fn validate(&self) -> Result<()> {
-        if let Some(i) = self.hidden.iter().position(|&h| h == 0) {
-            return Err(MadError::setting(
-                "hidden",
-                format!("layer {i} has width 0 in {:?}", self.hidden),
-            ));
-        }
-        if self.embedding_dim == 0 {
-            return Err(MadError::setting("embedding_dim", "must be at least 1"));
-        }
+        crate::limits::check_widths("hidden", &self.hidden, true)?;
+        crate::limits::check_size(
+            "embedding_dim",
+            self.embedding_dim,
+            crate::limits::MAX_WIDTH,
+        )?;
         self.distance.validate(self.embedding_dim)?;
         self.objective.validate()?;
         self.input_encoding.validate()?;
@@ -352,11 +349,16 @@ impl Embedding {
         let spec: EmbeddingSpec = crate::io::read_model_spec(dir, SPEC_FILE, "embedding")?;
         spec.validate()
             .map_err(|reason| MadError::bad_file(&path, reason))?;
-        let mut net = Mlp::<f32>::new(
-            &spec.network,
-            &mut <mad_envs::Rng as rand::SeedableRng>::seed_from_u64(0),
-        );
-        crate::io::load_weights(&dir.join(WEIGHTS_FILE), &mut net)?;
+        let net = crate::io::load_network(
+            &dir.join(WEIGHTS_FILE),
+            &spec.network.tensor_shapes(),
+            || {
+                Mlp::<f32>::new(
+                    &spec.network,
+                    &mut <mad_envs::Rng as rand::SeedableRng>::seed_from_u64(0),
+                )
+            },
+        )?;
         Ok(Embedding::new(spec, &net))
     }
 

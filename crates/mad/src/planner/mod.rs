@@ -53,8 +53,9 @@ pub mod simulator;
 use crate::dynamics::LatentDynamics;
 use crate::embedding::Embedding;
 use crate::error::{MadError, Result};
+use crate::limits::MAX_PLAN_ENTRIES;
 use crate::nn::Matrix;
-use crate::policy::{EpisodeStart, Policy};
+use crate::policy::{EpisodeStart, Policy, TrainedActions, TrainedFor};
 use mad_envs::{EnvId, Rng, SpaceSample};
 use rand::Rng as _;
 use serde::{Deserialize, Serialize};
@@ -224,7 +225,7 @@ impl PlannerConfig {
             ));
         }
         // Every sequence scored, times the wider of the horizon and the action count (the
-        // buffers' sizes), must be countable.
+        // buffers' sizes), must fit the bound, checked before anything is allocated.
         let rows = match (self.selection, self.n_continuations()) {
             (Selection::AuthorsCode { .. }, _) => Some(n_actions),
             (_, None) => Some(self.n_sequences),
@@ -232,12 +233,15 @@ impl PlannerConfig {
         };
         if rows
             .and_then(|r| r.checked_mul(self.horizon.saturating_add(1).max(n_actions)))
-            .is_none()
+            .is_none_or(|entries| entries > MAX_PLAN_ENTRIES)
         {
             return Err(MadError::setting(
                 "planner.n_sequences",
                 format!(
-                    "{} sequences of horizon {} over {} actions are too many to plan over",
+                    "{} sequences of horizon {} over {} actions are too many to plan over: \
+                     the sequences times the wider of H + 1 and the action count must be at \
+                     most {MAX_PLAN_ENTRIES} (`mad::limits::MAX_PLAN_ENTRIES`); lower \
+                     planner.n_sequences or planner.horizon",
                     self.n_sequences, self.horizon, n_actions
                 ),
             ));
@@ -820,6 +824,23 @@ impl PlanDistPolicy {
 impl Policy for PlanDistPolicy {
     fn name(&self) -> String {
         "plan-dist".into()
+    }
+    /// φ's env and observation width, and ρ's planning actions.
+    fn trained_for(&self) -> Option<TrainedFor> {
+        Some(TrainedFor {
+            env_id: self.embedding.spec.env_id.clone(),
+            obs_dim: self.embedding.spec.obs_dim,
+            actions: match &self.dynamics.spec.action_input {
+                crate::dynamics::ActionInput::OneHot => {
+                    TrainedActions::Space(mad_envs::Space::Discrete {
+                        n: self.dynamics.spec.n_actions,
+                    })
+                }
+                crate::dynamics::ActionInput::Raw { candidates, .. } => {
+                    TrainedActions::Candidates(candidates.clone())
+                }
+            },
+        })
     }
     fn start_episode(&mut self, start: &EpisodeStart<'_>) -> Result<()> {
         let goal = start

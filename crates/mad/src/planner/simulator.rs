@@ -17,12 +17,13 @@ use crate::dynamics::LatentDynamics;
 use crate::embedding::Embedding;
 use crate::error::{MadError, Result};
 use crate::nn::Matrix;
-use crate::policy::{EpisodeStart, Policy};
+use crate::policy::{EpisodeStart, Policy, TrainedActions, TrainedFor};
 use mad_envs::{GoalEnv, Rng, SpaceSample};
 use rand::Rng as _;
 
-/// The largest N·(H + 1) states one decision may visit (and encode in one batch).
-pub const MAX_ROLLOUT_STATES: usize = 1 << 22;
+/// The largest N·(H + 1) states one decision may visit (and encode in one batch): the
+/// planner's bound, [`crate::limits::MAX_PLAN_ENTRIES`].
+pub const MAX_ROLLOUT_STATES: usize = crate::limits::MAX_PLAN_ENTRIES;
 
 /// Algorithm 1 planned through a copy of the env (see the module docs).
 pub struct SimulatorPlanDist {
@@ -150,6 +151,14 @@ impl SimulatorPlanDist {
 impl Policy for SimulatorPlanDist {
     fn name(&self) -> String {
         "plan-dist-simulator".into()
+    }
+    /// φ's env, whose copy it plans in, and that copy's actions.
+    fn trained_for(&self) -> Option<TrainedFor> {
+        Some(TrainedFor {
+            env_id: self.embedding.spec.env_id.clone(),
+            obs_dim: self.embedding.spec.obs_dim,
+            actions: TrainedActions::Space(self.model.spec().action_space.clone()),
+        })
     }
     fn start_episode(&mut self, start: &EpisodeStart<'_>) -> Result<()> {
         let goal = start

@@ -62,9 +62,7 @@ impl Schedule {
 
     /// Check that a batch of `batch_size` can be split over the threads.
     pub fn validate_batch(&self, setting: &str, batch_size: usize) -> Result<()> {
-        if batch_size == 0 {
-            return Err(MadError::setting(setting, "must be at least 1"));
-        }
+        crate::limits::check_size(setting, batch_size, crate::limits::MAX_BATCH_SIZE)?;
         if batch_size < self.threads {
             return Err(MadError::setting(
                 setting,

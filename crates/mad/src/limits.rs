@@ -1,0 +1,120 @@
+//! The largest sizes the library allocates for: every setting or file field that decides
+//! an allocation is checked against one of these before anything is allocated, so a
+//! mistyped `1000000` is an error naming the setting and its bound rather than an abort
+//! for lack of memory.
+//!
+//! Each bound sits far above anything the paper, the presets or the experiments use
+//! (the figures are in each constant's doc), and far enough below what a machine holds
+//! that reaching it still fits in memory. Raising one is safe wherever the memory is
+//! there; it only moves the point at which a size is refused.
+//!
+//! The bounds of the env crate (the discretised MAD's cells,
+//! `mad_envs::oracle::cells::MAX_CELLS`) stay there; the simulator planner's
+//! [`crate::planner::simulator::MAX_ROLLOUT_STATES`] is [`MAX_PLAN_ENTRIES`].
+
+use crate::error::{MadError, Result};
+
+/// The largest planning buffer: the sequences one decision scores times the wider of
+/// H + 1 and the action count (`planner.n_sequences`, `planner.horizon`). The paper plans
+/// over 20 × 6 entries, the authors' presets over at most 20·3 × 6, `docs/results`'
+/// longest runs over 200 × 21: 2²² is 4M entries, each a latent row of ρ's width.
+pub const MAX_PLAN_ENTRIES: usize = 1 << 22;
+
+/// The most transitions a replay buffer holds (`replay.capacity` of DDQN and DDPG). The
+/// presets hold 500 000; 2²⁴ is 16.8M (about 5 GB of 40-wide observation pairs).
+pub const MAX_REPLAY_CAPACITY: usize = 1 << 24;
+
+/// The most rows of one training batch (`batch_size` of φ, ρ, GCSL, DDQN and DDPG). The
+/// presets use 100 to 1024; 2²⁰ is 1M rows, each through every layer of the network.
+pub const MAX_BATCH_SIZE: usize = 1 << 20;
+
+/// The widest layer of any network (`hidden`, `embedding_dim`, ρ's `*_hidden`,
+/// `input_encoding.features` whose features are 2 inputs each). The presets' widest is
+/// 512; a 2¹⁴-wide square layer is 268M parameters (1 GiB, twice that with gradients).
+pub const MAX_WIDTH: usize = 1 << 14;
+
+/// The most hidden layers of any network (`hidden` and ρ's `*_hidden`). The presets have
+/// at most 3.
+pub const MAX_HIDDEN_LAYERS: usize = 64;
+
+/// The most rows (the first dimension) of an array read from a `.npy` or `.npz` file, as
+/// its header says before anything is read. The largest dataset we collect has 10⁶ rows.
+pub const MAX_DATASET_ROWS: usize = 1 << 28;
+
+/// The most bytes of one array read from a `.npy` or `.npz` file, as its header says.
+/// 2³³ is 8 GiB: 10⁶ rows of 39-wide float32 observations are 156 MB.
+pub const MAX_ARRAY_BYTES: usize = 1 << 33;
+
+/// The most copies of an env stepped together (Python's `make_vec`, `num_envs`). Each copy
+/// is small, but its observation rows are allocated per step; the Gymnasium examples use
+/// up to 64.
+pub const MAX_VEC_ENVS: usize = 1 << 16;
+
+/// An error naming `setting` unless `1 ≤ value ≤ max`.
+pub fn check_size(setting: &str, value: usize, max: usize) -> Result<()> {
+    if value == 0 {
+        return Err(MadError::setting(setting, "must be at least 1"));
+    }
+    if value > max {
+        return Err(MadError::setting(
+            setting,
+            format!("{value} is more than the {max} allowed (`mad::limits`)"),
+        ));
+    }
+    Ok(())
+}
+
+/// An error naming `setting` unless `widths` are 1 to [`MAX_HIDDEN_LAYERS`] (0 too where
+/// `may_be_empty`) layers, each 1 to [`MAX_WIDTH`] wide.
+pub fn check_widths(setting: &str, widths: &[usize], may_be_empty: bool) -> Result<()> {
+    if widths.is_empty() && !may_be_empty {
+        return Err(MadError::setting(
+            setting,
+            "needs at least one hidden layer",
+        ));
+    }
+    if widths.len() > MAX_HIDDEN_LAYERS {
+        return Err(MadError::setting(
+            setting,
+            format!(
+                "{} layers are more than the {MAX_HIDDEN_LAYERS} allowed (`mad::limits`)",
+                widths.len()
+            ),
+        ));
+    }
+    if let Some(i) = widths.iter().position(|&w| w == 0 || w > MAX_WIDTH) {
+        return Err(MadError::setting(
+            setting,
+            format!(
+                "layer {i} has width {} in {widths:?}; widths are 1 to {MAX_WIDTH} (`mad::limits`)",
+                widths[i]
+            ),
+        ));
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn sizes_outside_the_bounds_name_the_setting() {
+        assert!(check_size("batch_size", 100, MAX_BATCH_SIZE).is_ok());
+        for bad in [0, MAX_BATCH_SIZE + 1, usize::MAX] {
+            let e = check_size("batch_size", bad, MAX_BATCH_SIZE).unwrap_err();
+            assert!(e.to_string().contains("`batch_size`"), "{e}");
+        }
+        assert!(check_widths("hidden", &[256, 256], false).is_ok());
+        assert!(check_widths("hidden", &[], true).is_ok());
+        for bad in [
+            vec![],
+            vec![0],
+            vec![100_000_000_000],
+            vec![8; MAX_HIDDEN_LAYERS + 1],
+        ] {
+            let e = check_widths("hidden", &bad, false).unwrap_err();
+            assert!(e.to_string().contains("`hidden`"), "{e}");
+        }
+    }
+}
