@@ -113,12 +113,6 @@ fn load(
             let embedding = Embedding::load(arg(0, "PHI_DIR,RHO_DIR")?).with_context(context)?;
             let dynamics =
                 LatentDynamics::load(arg(1, "PHI_DIR,RHO_DIR")?).with_context(context)?;
-            anyhow::ensure!(
-                embedding.spec.env_id == env_id.name(),
-                "{}: the embedding was trained on {}, not {env_id}",
-                context(),
-                embedding.spec.env_id
-            );
             let bins = dynamics.spec.action_bins;
             // Algorithm 1 (the paper), or the env's preset of the authors' code.
             let config = match spec.kind.as_str() {
@@ -139,24 +133,12 @@ fn load(
                     anyhow::bail!("{}: acting {other:?} is not greedy or sample", context())
                 }
             }
-            anyhow::ensure!(
-                policy.spec().env_id == env_id.name(),
-                "{}: the policy was trained on {}, not {env_id}",
-                context(),
-                policy.spec().env_id
-            );
             let bins = policy.spec().action_bins;
             (Box::new(policy), bins)
         }
         "ddqn" | "ddpg" | "agent" => {
             let dir = arg(0, "DIR")?;
-            let agent = mad::agents::load_spec(dir).with_context(context)?;
-            anyhow::ensure!(
-                agent.env_id == env_id.name(),
-                "{}: the agent was trained on {}, not {env_id}",
-                context(),
-                agent.env_id
-            );
+            // `eval::evaluate` checks that the agent was trained on this env.
             (mad::agents::load_policy(dir).with_context(context)?, None)
         }
         other => anyhow::bail!(
