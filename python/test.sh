@@ -8,6 +8,6 @@ cd "$(dirname "$0")/.."
 venv="$(mktemp -d)/venv"
 trap 'rm -rf "$(dirname "$venv")"' EXIT
 "${PYTHON:-python3}" -m venv "$venv"
-"$venv/bin/pip" install --quiet --disable-pip-version-check ./python pytest
+"$venv/bin/pip" install --quiet --disable-pip-version-check ./python pytest hypothesis
 export MAD_BIN="${MAD_BIN:-$PWD/target/release/mad}"
 "$venv/bin/python" -m pytest -q -p no:cacheprovider python/tests "$@"

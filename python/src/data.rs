@@ -8,7 +8,7 @@
 //! from Python is checked as a file would be ([`build`]).
 
 use crate::arrays::{finite, matrix, vector};
-use crate::errors::{value_err, IntoPy};
+use crate::errors::{guard, value_err, IntoPy};
 use mad::data::collect::{collect, CollectConfig};
 use mad::data::npz::{read_npz, write_npz};
 use mad::data::stats::{grid_free_cells, stats};
@@ -232,26 +232,32 @@ fn to_dict(py: Python<'_>, data: Dataset) -> PyResult<Bound<'_, PyDict>> {
 /// Read a dataset file (`mad collect`'s `.npz`) into a dict of numpy arrays.
 #[pyfunction]
 fn load_dataset(py: Python<'_>, path: PathBuf) -> PyResult<Bound<'_, PyDict>> {
-    let data = py.detach(|| read_npz(&path)).py()?;
-    to_dict(py, data)
+    guard(|| {
+        let data = py.detach(|| read_npz(&path)).py()?;
+        to_dict(py, data)
+    })
 }
 
 /// Check the arrays and write them to `path` (atomically: a temp file, then a rename).
 #[pyfunction]
 fn save_dataset(py: Python<'_>, path: PathBuf, arrays: PyDatasetArrays<'_>) -> PyResult<()> {
-    let data = build(&arrays)?;
-    py.detach(|| write_npz(&path, &data)).py()
+    guard(|| {
+        let data = build(&arrays)?;
+        py.detach(|| write_npz(&path, &data)).py()
+    })
 }
 
 /// The paper's Table 1 statistics of a dataset, as a JSON string.
 #[pyfunction]
 fn dataset_info(arrays: PyDatasetArrays<'_>) -> PyResult<String> {
-    let data = build(&arrays)?;
-    let cells = match data.meta.env_id.parse::<EnvId>() {
-        Ok(id) => grid_free_cells(&id).py()?,
-        Err(_) => None,
-    };
-    serde_json::to_string(&stats(&data, cells.as_deref())).map_err(|e| value_err(e.to_string()))
+    guard(|| {
+        let data = build(&arrays)?;
+        let cells = match data.meta.env_id.parse::<EnvId>() {
+            Ok(id) => grid_free_cells(&id).py()?,
+            Err(_) => None,
+        };
+        serde_json::to_string(&stats(&data, cells.as_deref())).map_err(|e| value_err(e.to_string()))
+    })
 }
 
 /// Metadata (JSON) for data of `env_id`. Registered ids take their spaces from the
@@ -266,43 +272,45 @@ fn dataset_meta(
     observation_space: Option<String>,
     action_space: Option<String>,
 ) -> PyResult<String> {
-    let parse = |json: &str, what: &str| -> PyResult<Space> {
-        serde_json::from_str(json).map_err(|e| value_err(format!("{what}: {e}")))
-    };
-    let (obs_space, action_space, bins) = match (observation_space, action_space) {
-        (Some(o), Some(a)) => (
-            parse(&o, "observation_space")?,
-            parse(&a, "action_space")?,
-            None,
-        ),
-        (None, None) => {
-            let env = env_id.parse::<EnvId>().py()?.make().py()?;
-            let spec = env.spec();
-            (
-                spec.observation_space.clone(),
-                spec.action_space.clone(),
-                spec.action_bins,
-            )
-        }
-        _ => {
-            return Err(value_err(
-                "give both observation_space and action_space, or neither",
-            ))
-        }
-    };
-    let mut meta = DatasetMeta::new(
-        env_id,
-        obs_space,
-        action_space,
-        Provenance {
-            collector,
-            seed,
-            mad_version: env!("CARGO_PKG_VERSION").into(),
-            notes,
-        },
-    );
-    meta.action_bins = bins;
-    serde_json::to_string(&meta).map_err(|e| value_err(e.to_string()))
+    guard(|| {
+        let parse = |json: &str, what: &str| -> PyResult<Space> {
+            serde_json::from_str(json).map_err(|e| value_err(format!("{what}: {e}")))
+        };
+        let (obs_space, action_space, bins) = match (observation_space, action_space) {
+            (Some(o), Some(a)) => (
+                parse(&o, "observation_space")?,
+                parse(&a, "action_space")?,
+                None,
+            ),
+            (None, None) => {
+                let env = env_id.parse::<EnvId>().py()?.make().py()?;
+                let spec = env.spec();
+                (
+                    spec.observation_space.clone(),
+                    spec.action_space.clone(),
+                    spec.action_bins,
+                )
+            }
+            _ => {
+                return Err(value_err(
+                    "give both observation_space and action_space, or neither",
+                ))
+            }
+        };
+        let mut meta = DatasetMeta::new(
+            env_id,
+            obs_space,
+            action_space,
+            Provenance {
+                collector,
+                seed,
+                mad_version: env!("CARGO_PKG_VERSION").into(),
+                notes,
+            },
+        );
+        meta.action_bins = bins;
+        serde_json::to_string(&meta).map_err(|e| value_err(e.to_string()))
+    })
 }
 
 /// Collect `n_episodes` random-policy trajectories of `env_id` in Rust.
@@ -315,27 +323,29 @@ fn collect_random<'py>(
     max_steps: Option<usize>,
     seed: u64,
 ) -> PyResult<Bound<'py, PyDict>> {
-    if n_episodes == 0 {
-        return Err(value_err("n_episodes must be at least 1"));
-    }
-    if max_steps == Some(0) {
-        return Err(value_err(
-            "max_steps must be at least 1 (or None for the env's limit)",
-        ));
-    }
-    let id = env_id.parse::<EnvId>().py()?;
-    let mut env = id.make().py()?;
-    let name = id.name();
-    let data = py
-        .detach(|| {
-            let mut policy = RandomPolicy::new(env.spec().action_space.clone());
-            let config = CollectConfig {
-                n_episodes,
-                max_steps,
-                seed,
-            };
-            collect(&mut env, &name, &mut policy, config, |_, _| {})
-        })
-        .py()?;
-    to_dict(py, data)
+    guard(|| {
+        if n_episodes == 0 {
+            return Err(value_err("n_episodes must be at least 1"));
+        }
+        if max_steps == Some(0) {
+            return Err(value_err(
+                "max_steps must be at least 1 (or None for the env's limit)",
+            ));
+        }
+        let id = env_id.parse::<EnvId>().py()?;
+        let mut env = id.make().py()?;
+        let name = id.name();
+        let data = py
+            .detach(|| {
+                let mut policy = RandomPolicy::new(env.spec().action_space.clone());
+                let config = CollectConfig {
+                    n_episodes,
+                    max_steps,
+                    seed,
+                };
+                collect(&mut env, &name, &mut policy, config, |_, _| {})
+            })
+            .py()?;
+        to_dict(py, data)
+    })
 }

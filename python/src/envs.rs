@@ -6,7 +6,7 @@
 //! second stream of the same seed, so sampling goals never shifts the starts.
 
 use crate::arrays::{finite, matrix, vector};
-use crate::errors::{state_err, value_err, IntoPy};
+use crate::errors::{guard, state_err, value_err, IntoPy};
 use mad::envs::{Action, Env, EnvId, GoalEnv, GridWorld, KeyDoor, RegisteredEnv, Rng, Space};
 use mad::seed::{stream, Stream};
 use numpy::{PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods};
@@ -26,25 +26,27 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
 /// that are not grids of cells.
 #[pyfunction]
 fn grid_layout<'py>(py: Python<'py>, id: &str) -> PyResult<Option<Bound<'py, PyDict>>> {
-    let (map, markers) = match id.parse::<EnvId>().py()? {
-        EnvId::GridWorldV0 => (GridWorld::paper().map().clone(), vec![]),
-        EnvId::GridMap(path) => (GridWorld::from_file(&path).py()?.map().clone(), vec![]),
-        EnvId::KeyDoorV0 => {
-            let env = KeyDoor::new();
-            let (key, door) = env.key_and_door();
-            (env.map().clone(), vec![("key", key), ("door", door)])
+    guard(|| {
+        let (map, markers) = match id.parse::<EnvId>().py()? {
+            EnvId::GridWorldV0 => (GridWorld::paper().map().clone(), vec![]),
+            EnvId::GridMap(path) => (GridWorld::from_file(&path).py()?.map().clone(), vec![]),
+            EnvId::KeyDoorV0 => {
+                let env = KeyDoor::new();
+                let (key, door) = env.key_and_door();
+                (env.map().clone(), vec![("key", key), ("door", door)])
+            }
+            _ => return Ok(None),
+        };
+        let d = PyDict::new(py);
+        let free = map.free.iter().map(|&f| u8::from(f)).collect();
+        d.set_item("free", matrix(py, free, map.height, map.width)?)?;
+        let m = PyDict::new(py);
+        for (name, cell) in markers {
+            m.set_item(name, cell)?;
         }
-        _ => return Ok(None),
-    };
-    let d = PyDict::new(py);
-    let free = map.free.iter().map(|&f| u8::from(f)).collect();
-    d.set_item("free", matrix(py, free, map.height, map.width)?)?;
-    let m = PyDict::new(py);
-    for (name, cell) in markers {
-        m.set_item(name, cell)?;
-    }
-    d.set_item("markers", m)?;
-    Ok(Some(d))
+        d.set_item("markers", m)?;
+        Ok(Some(d))
+    })
 }
 
 /// Every built-in env id (`grid:PATH` builds a grid world from a map file besides).
@@ -165,17 +167,19 @@ impl RustEnv {
     /// Build the env registered as `id` (`mad.env_ids()`, or `grid:PATH`).
     #[new]
     fn new(id: &str) -> PyResult<Self> {
-        Ok(RustEnv {
-            env: make(id)?,
-            rng: None,
-            goal_rng: None,
-            episode_open: false,
+        guard(|| {
+            Ok(RustEnv {
+                env: make(id)?,
+                rng: None,
+                goal_rng: None,
+                episode_open: false,
+            })
         })
     }
 
     /// Id, spaces, time limit and discretization, as a dict.
     fn spec<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        spec_dict(py, &self.env)
+        guard(|| spec_dict(py, &self.env))
     }
 
     /// Start an episode; `seed` restarts the env's RNG, `None` continues it.
@@ -185,23 +189,27 @@ impl RustEnv {
         py: Python<'py>,
         seed: Option<u64>,
     ) -> PyResult<Bound<'py, PyArray1<f32>>> {
-        if let Some(seed) = seed {
-            self.rng = Some(stream(seed, Stream::Env));
-            self.goal_rng = Some(stream(seed, Stream::Eval));
-        }
-        let rng = self
-            .rng
-            .as_mut()
-            .ok_or_else(|| state_err("the first reset() needs a seed"))?;
-        let obs = self.env.reset(rng);
-        self.episode_open = true;
-        Ok(vector(py, obs))
+        guard(|| {
+            if let Some(seed) = seed {
+                self.rng = Some(stream(seed, Stream::Env));
+                self.goal_rng = Some(stream(seed, Stream::Eval));
+            }
+            let rng = self
+                .rng
+                .as_mut()
+                .ok_or_else(|| state_err("the first reset() needs a seed"))?;
+            let obs = self.env.reset(rng);
+            self.episode_open = true;
+            Ok(vector(py, obs))
+        })
     }
 
     /// Step with a discrete action.
     fn step_discrete<'py>(&mut self, py: Python<'py>, action: i64) -> PyResult<StepOut<'py>> {
-        let action = discrete_action(&self.env.spec().action_space, action)?;
-        self.step(py, action)
+        guard(|| {
+            let action = discrete_action(&self.env.spec().action_space, action)?;
+            self.step(py, action)
+        })
     }
 
     /// Step with a continuous action.
@@ -210,11 +218,13 @@ impl RustEnv {
         py: Python<'py>,
         action: PyReadonlyArray1<'py, f32>,
     ) -> PyResult<StepOut<'py>> {
-        let x = action
-            .as_slice()
-            .map_err(|_| value_err("action must be contiguous"))?;
-        let action = continuous_action(&self.env.spec().action_space, x)?;
-        self.step(py, action)
+        guard(|| {
+            let x = action
+                .as_slice()
+                .map_err(|_| value_err("action must be contiguous"))?;
+            let action = continuous_action(&self.env.spec().action_space, x)?;
+            self.step(py, action)
+        })
     }
 
     /// The full internal state (`env.unwrapped.state` in Gymnasium).
@@ -224,18 +234,20 @@ impl RustEnv {
 
     /// Restore a state (as `get_state` returns it) and open an episode from it.
     fn set_state(&mut self, state: PyReadonlyArray1<'_, f64>) -> PyResult<()> {
-        let s = state
-            .as_slice()
-            .map_err(|_| value_err("state must be contiguous"))?;
-        if let Some(i) = s.iter().position(|v| !v.is_finite()) {
-            return Err(value_err(format!(
-                "state[{i}] is {} (values must be finite)",
-                s[i]
-            )));
-        }
-        self.env.set_state(s).py()?;
-        self.episode_open = true;
-        Ok(())
+        guard(|| {
+            let s = state
+                .as_slice()
+                .map_err(|_| value_err("state must be contiguous"))?;
+            if let Some(i) = s.iter().position(|v| !v.is_finite()) {
+                return Err(value_err(format!(
+                    "state[{i}] is {} (values must be finite)",
+                    s[i]
+                )));
+            }
+            self.env.set_state(s).py()?;
+            self.episode_open = true;
+            Ok(())
+        })
     }
 
     /// The observation of the current state.
@@ -246,11 +258,13 @@ impl RustEnv {
     /// A goal for a new episode (uniform over the goal set; the paper's fixed goal for
     /// classic control), from the goal stream of the last reset's seed.
     fn sample_goal<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<f32>>> {
-        let rng = self
-            .goal_rng
-            .as_mut()
-            .ok_or_else(|| state_err("sample_goal() needs a seeded reset() first"))?;
-        Ok(vector(py, self.env.sample_goal(rng)))
+        guard(|| {
+            let rng = self
+                .goal_rng
+                .as_mut()
+                .ok_or_else(|| state_err("sample_goal() needs a seeded reset() first"))?;
+            Ok(vector(py, self.env.sample_goal(rng)))
+        })
     }
 
     /// The paper's fixed goal of a single-goal task, or `None`.
@@ -264,8 +278,10 @@ impl RustEnv {
         achieved: PyReadonlyArray1<'_, f32>,
         desired: PyReadonlyArray1<'_, f32>,
     ) -> PyResult<bool> {
-        let (a, d) = self.goal_pair(&achieved, &desired)?;
-        Ok(self.env.is_success(a, d))
+        guard(|| {
+            let (a, d) = self.goal_pair(&achieved, &desired)?;
+            Ok(self.env.is_success(a, d))
+        })
     }
 
     /// The goal-conditioned reward of reaching `achieved` when `desired` is the goal.
@@ -274,8 +290,10 @@ impl RustEnv {
         achieved: PyReadonlyArray1<'_, f32>,
         desired: PyReadonlyArray1<'_, f32>,
     ) -> PyResult<f64> {
-        let (a, d) = self.goal_pair(&achieved, &desired)?;
-        Ok(self.env.compute_reward(a, d))
+        guard(|| {
+            let (a, d) = self.goal_pair(&achieved, &desired)?;
+            Ok(self.env.compute_reward(a, d))
+        })
     }
 }
 
@@ -341,25 +359,25 @@ impl RustVecEnv {
     /// `num_envs` copies of the env registered as `id`.
     #[new]
     fn new(id: &str, num_envs: usize) -> PyResult<Self> {
-        if num_envs == 0 {
-            return Err(value_err("num_envs must be at least 1"));
-        }
-        let envs = (0..num_envs)
-            .map(|_| make(id))
-            .collect::<PyResult<Vec<_>>>()?;
-        let obs_dim = envs[0].spec().observation_space.flat_dim();
-        Ok(RustVecEnv {
-            rngs: vec![None; num_envs],
-            needs_reset: vec![false; num_envs],
-            started: false,
-            obs_dim,
-            envs,
+        guard(|| {
+            mad::limits::check_size("num_envs", num_envs, mad::limits::MAX_VEC_ENVS).py()?;
+            let envs = (0..num_envs)
+                .map(|_| make(id))
+                .collect::<PyResult<Vec<_>>>()?;
+            let obs_dim = envs[0].spec().observation_space.flat_dim();
+            Ok(RustVecEnv {
+                rngs: vec![None; num_envs],
+                needs_reset: vec![false; num_envs],
+                started: false,
+                obs_dim,
+                envs,
+            })
         })
     }
 
     /// The spec of one copy.
     fn spec<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        spec_dict(py, &self.envs[0])
+        guard(|| spec_dict(py, &self.envs[0]))
     }
 
     /// Reset every copy; `seed` seeds copy `i` with `seed + i` (as Gymnasium's vector
@@ -370,20 +388,22 @@ impl RustVecEnv {
         py: Python<'py>,
         seed: Option<u64>,
     ) -> PyResult<Bound<'py, PyArray2<f32>>> {
-        let n = self.envs.len();
-        let mut obs = Vec::with_capacity(n * self.obs_dim);
-        for i in 0..n {
-            if let Some(seed) = seed {
-                self.rngs[i] = Some(stream(seed.wrapping_add(i as u64), Stream::Env));
+        guard(|| {
+            let n = self.envs.len();
+            let mut obs = Vec::with_capacity(n * self.obs_dim);
+            for i in 0..n {
+                if let Some(seed) = seed {
+                    self.rngs[i] = Some(stream(seed.wrapping_add(i as u64), Stream::Env));
+                }
+                let rng = self.rngs[i]
+                    .as_mut()
+                    .ok_or_else(|| state_err("the first reset() needs a seed"))?;
+                obs.extend(self.envs[i].reset(rng));
+                self.needs_reset[i] = false;
             }
-            let rng = self.rngs[i]
-                .as_mut()
-                .ok_or_else(|| state_err("the first reset() needs a seed"))?;
-            obs.extend(self.envs[i].reset(rng));
-            self.needs_reset[i] = false;
-        }
-        self.started = true;
-        matrix(py, obs, n, self.obs_dim)
+            self.started = true;
+            matrix(py, obs, n, self.obs_dim)
+        })
     }
 
     /// Step every copy with its discrete action (`actions[i]` for copy `i`).
@@ -392,16 +412,18 @@ impl RustVecEnv {
         py: Python<'py>,
         actions: PyReadonlyArray1<'py, i64>,
     ) -> PyResult<VecStepOut<'py>> {
-        let a = actions
-            .as_slice()
-            .map_err(|_| value_err("actions must be contiguous"))?;
-        self.check_count(a.len())?;
-        let space = self.envs[0].spec().action_space.clone();
-        let actions = a
-            .iter()
-            .map(|&a| discrete_action(&space, a))
-            .collect::<PyResult<Vec<_>>>()?;
-        self.step(py, &actions)
+        guard(|| {
+            let a = actions
+                .as_slice()
+                .map_err(|_| value_err("actions must be contiguous"))?;
+            self.check_count(a.len())?;
+            let space = self.envs[0].spec().action_space.clone();
+            let actions = a
+                .iter()
+                .map(|&a| discrete_action(&space, a))
+                .collect::<PyResult<Vec<_>>>()?;
+            self.step(py, &actions)
+        })
     }
 
     /// Step every copy with its continuous action (row `i` for copy `i`).
@@ -410,18 +432,20 @@ impl RustVecEnv {
         py: Python<'py>,
         actions: PyReadonlyArray2<'py, f32>,
     ) -> PyResult<VecStepOut<'py>> {
-        let shape = actions.shape().to_vec();
-        self.check_count(shape[0])?;
-        let x = actions
-            .as_slice()
-            .map_err(|_| value_err("actions must be contiguous"))?;
-        let space = self.envs[0].spec().action_space.clone();
-        let actions = x
-            .chunks(shape[1].max(1))
-            .take(shape[0])
-            .map(|row| continuous_action(&space, row))
-            .collect::<PyResult<Vec<_>>>()?;
-        self.step(py, &actions)
+        guard(|| {
+            let shape = actions.shape().to_vec();
+            self.check_count(shape[0])?;
+            let x = actions
+                .as_slice()
+                .map_err(|_| value_err("actions must be contiguous"))?;
+            let space = self.envs[0].spec().action_space.clone();
+            let actions = x
+                .chunks(shape[1].max(1))
+                .take(shape[0])
+                .map(|row| continuous_action(&space, row))
+                .collect::<PyResult<Vec<_>>>()?;
+            self.step(py, &actions)
+        })
     }
 }
 

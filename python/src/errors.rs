@@ -79,3 +79,23 @@ impl<T> IntoPy<T> for Result<T, EnvError> {
         self.map_err(env_err)
     }
 }
+
+/// Run a binding's body, turning a panic that slips through into `RuntimeError` with its
+/// message: the last line of defence (pyo3 would raise `PanicException`, a
+/// `BaseException` that `except Exception` does not catch). Bad input is checked before it
+/// reaches the library, so a panic here is a bug to fix where it happens.
+pub fn guard<T>(body: impl FnOnce() -> pyo3::PyResult<T>) -> pyo3::PyResult<T> {
+    match std::panic::catch_unwind(std::panic::AssertUnwindSafe(body)) {
+        Ok(result) => result,
+        Err(payload) => {
+            let message = payload
+                .downcast_ref::<&str>()
+                .map(|s| (*s).to_string())
+                .or_else(|| payload.downcast_ref::<String>().cloned())
+                .unwrap_or_else(|| "a panic without a message".to_string());
+            Err(PyRuntimeError::new_err(format!(
+                "internal error in mad (please report it): {message}"
+            )))
+        }
+    }
+}

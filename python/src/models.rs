@@ -3,7 +3,7 @@
 
 use crate::arrays::{finite, matrix, rows, vector};
 use crate::data::{build, PyDatasetArrays};
-use crate::errors::{value_err, IntoPy};
+use crate::errors::{guard, value_err, IntoPy};
 use crate::interrupt;
 use mad::agents::gcsl::{Acting, GcslPolicy};
 use mad::dynamics::{self, DynamicsConfig, DynamicsPreset, LatentDynamics};
@@ -12,7 +12,7 @@ use mad::envs::{Env, EnvId, Rng, Space, SpaceSample};
 use mad::eval::{evaluate, Budget, NamedPolicy};
 use mad::nn::Matrix;
 use mad::planner::{PlanDistPolicy, PlannerConfig, Selection};
-use mad::policy::{EpisodeStart, Policy, RandomPolicy};
+use mad::policy::{EpisodeStart, Policy, RandomPolicy, TrainedFor};
 use mad::run::{Existing, RunDir};
 use mad::seed::{stream, Stream};
 use mad::{MadError, Result as MadResult};
@@ -72,8 +72,10 @@ impl PyEmbedding {
     /// Load a model directory written by `mad embed train` or `train_embedding`.
     #[staticmethod]
     fn load(py: Python<'_>, dir: PathBuf) -> PyResult<Self> {
-        let inner = py.detach(|| Embedding::load(&dir)).py()?;
-        Ok(PyEmbedding { inner })
+        guard(|| {
+            let inner = py.detach(|| Embedding::load(&dir)).py()?;
+            Ok(PyEmbedding { inner })
+        })
     }
 
     /// The env id the embedding was trained on.
@@ -102,7 +104,7 @@ impl PyEmbedding {
 
     /// The model's spec (`embedding.json`) as a JSON string.
     fn spec_json(&self) -> PyResult<String> {
-        to_json(&self.inner.spec)
+        guard(|| to_json(&self.inner.spec))
     }
 
     /// φ of `obs` (`[n, obs_dim]` or `[obs_dim]` float32) as `[n, dim]` float32.
@@ -111,9 +113,11 @@ impl PyEmbedding {
         py: Python<'py>,
         obs: PyReadonlyArrayDyn<'py, f32>,
     ) -> PyResult<Bound<'py, PyArray2<f32>>> {
-        let z = self.encode_rows(&obs, "obs")?;
-        let (n, d) = (z.rows(), z.cols());
-        matrix(py, z.as_slice().to_vec(), n, d)
+        guard(|| {
+            let z = self.encode_rows(&obs, "obs")?;
+            let (n, d) = (z.rows(), z.cols());
+            matrix(py, z.as_slice().to_vec(), n, d)
+        })
     }
 
     /// d̂ from each row of `a` to the same row of `b` (observations; a single row of
@@ -124,9 +128,11 @@ impl PyEmbedding {
         a: PyReadonlyArrayDyn<'py, f32>,
         b: PyReadonlyArrayDyn<'py, f32>,
     ) -> PyResult<Bound<'py, PyArray1<f32>>> {
-        let za = self.encode_rows(&a, "a")?;
-        let zb = self.encode_rows(&b, "b")?;
-        Ok(vector(py, pair_distances(&self.inner, &za, &zb)?))
+        guard(|| {
+            let za = self.encode_rows(&a, "a")?;
+            let zb = self.encode_rows(&b, "b")?;
+            Ok(vector(py, pair_distances(&self.inner, &za, &zb)?))
+        })
     }
 
     /// d̂ between codes (`[n, dim]` each, or one row broadcast), as `[n]` float32.
@@ -136,11 +142,13 @@ impl PyEmbedding {
         a: PyReadonlyArrayDyn<'py, f32>,
         b: PyReadonlyArrayDyn<'py, f32>,
     ) -> PyResult<Bound<'py, PyArray1<f32>>> {
-        let d = self.inner.dim();
-        let (ra, rb) = (rows(&a, d, "a")?, rows(&b, d, "b")?);
-        let za = Matrix::from_vec(ra.n, d, ra.values.to_vec());
-        let zb = Matrix::from_vec(rb.n, d, rb.values.to_vec());
-        Ok(vector(py, pair_distances(&self.inner, &za, &zb)?))
+        guard(|| {
+            let d = self.inner.dim();
+            let (ra, rb) = (rows(&a, d, "a")?, rows(&b, d, "b")?);
+            let za = Matrix::from_vec(ra.n, d, ra.values.to_vec());
+            let zb = Matrix::from_vec(rb.n, d, rb.values.to_vec());
+            Ok(vector(py, pair_distances(&self.inner, &za, &zb)?))
+        })
     }
 }
 
@@ -178,8 +186,10 @@ impl PyLatentDynamics {
     /// Load a model directory written by `mad dynamics train` or `train_dynamics`.
     #[staticmethod]
     fn load(py: Python<'_>, dir: PathBuf) -> PyResult<Self> {
-        let inner = py.detach(|| LatentDynamics::load(&dir)).py()?;
-        Ok(PyLatentDynamics { inner })
+        guard(|| {
+            let inner = py.detach(|| LatentDynamics::load(&dir)).py()?;
+            Ok(PyLatentDynamics { inner })
+        })
     }
 
     /// Number of planning actions (discrete actions, or raw candidates).
@@ -202,7 +212,7 @@ impl PyLatentDynamics {
 
     /// The model's spec (`dynamics.json`) as a JSON string.
     fn spec_json(&self) -> PyResult<String> {
-        to_json(&self.inner.spec)
+        guard(|| to_json(&self.inner.spec))
     }
 
     /// ρ(z, a): the predicted next code of each row of `z` (`[n, latent_dim]`) under the
@@ -213,29 +223,31 @@ impl PyLatentDynamics {
         z: PyReadonlyArrayDyn<'py, f32>,
         actions: PyReadonlyArray1<'py, i64>,
     ) -> PyResult<Bound<'py, PyArray2<f32>>> {
-        let d = self.inner.spec.latent_dim;
-        let r = rows(&z, d, "z")?;
-        let a = actions
-            .as_slice()
-            .map_err(|_| value_err("actions must be contiguous"))?;
-        if a.len() != r.n {
-            return Err(value_err(format!(
-                "{} actions for {} codes (one per code)",
-                a.len(),
-                r.n
-            )));
-        }
-        let k = self.inner.spec.n_actions;
-        let actions = a
-            .iter()
-            .map(|&x| match usize::try_from(x) {
-                Ok(x) if x < k => Ok(x),
-                _ => Err(value_err(format!("action {x} is outside 0..{k}"))),
-            })
-            .collect::<PyResult<Vec<_>>>()?;
-        let zm = Matrix::from_vec(r.n, d, r.values.to_vec());
-        let next = self.inner.step(&zm, &actions);
-        matrix(py, next.as_slice().to_vec(), r.n, d)
+        guard(|| {
+            let d = self.inner.spec.latent_dim;
+            let r = rows(&z, d, "z")?;
+            let a = actions
+                .as_slice()
+                .map_err(|_| value_err("actions must be contiguous"))?;
+            if a.len() != r.n {
+                return Err(value_err(format!(
+                    "{} actions for {} codes (one per code)",
+                    a.len(),
+                    r.n
+                )));
+            }
+            let k = self.inner.spec.n_actions;
+            let actions = a
+                .iter()
+                .map(|&x| match usize::try_from(x) {
+                    Ok(x) if x < k => Ok(x),
+                    _ => Err(value_err(format!("action {x} is outside 0..{k}"))),
+                })
+                .collect::<PyResult<Vec<_>>>()?;
+            let zm = Matrix::from_vec(r.n, d, r.values.to_vec());
+            let next = self.inner.step(&zm, &actions);
+            matrix(py, next.as_slice().to_vec(), r.n, d)
+        })
     }
 }
 
@@ -307,25 +319,28 @@ impl PyPlanDist {
         temperature: Option<f64>,
         seed: u64,
     ) -> PyResult<Self> {
-        let config = planner_config(
-            &embedding.inner.spec.env_id,
-            planner,
-            n_sequences,
-            horizon,
-            temperature,
-        )?;
-        let policy =
-            PlanDistPolicy::new(config, embedding.inner.clone(), dynamics.inner.clone()).py()?;
-        Ok(PyPlanDist {
-            policy,
-            rng: stream(seed, Stream::Policy),
-            goal: None,
+        guard(|| {
+            let config = planner_config(
+                &embedding.inner.spec.env_id,
+                planner,
+                n_sequences,
+                horizon,
+                temperature,
+            )?;
+            let policy =
+                PlanDistPolicy::new(config, embedding.inner.clone(), dynamics.inner.clone())
+                    .py()?;
+            Ok(PyPlanDist {
+                policy,
+                rng: stream(seed, Stream::Policy),
+                goal: None,
+            })
         })
     }
 
     /// The planner's settings as a JSON string.
     fn config_json(&self) -> PyResult<String> {
-        to_json(self.policy.planner.config())
+        guard(|| to_json(self.policy.planner.config()))
     }
 
     /// The action toward `goal` from `obs`: an int for a discrete model, the chosen
@@ -336,35 +351,37 @@ impl PyPlanDist {
         obs: PyReadonlyArray1<'_, f32>,
         goal: PyReadonlyArray1<'_, f32>,
     ) -> PyResult<Py<PyAny>> {
-        let d = self.policy.embedding.spec.obs_dim;
-        let (o, g) = (
-            obs.as_slice()
-                .map_err(|_| value_err("obs must be contiguous"))?,
-            goal.as_slice()
-                .map_err(|_| value_err("goal must be contiguous"))?,
-        );
-        for (x, what) in [(o, "obs"), (g, "goal")] {
-            if x.len() != d {
-                return Err(value_err(format!(
-                    "{what} has {} values; the embedding takes observations of {d}",
-                    x.len()
-                )));
+        guard(|| {
+            let d = self.policy.embedding.spec.obs_dim;
+            let (o, g) = (
+                obs.as_slice()
+                    .map_err(|_| value_err("obs must be contiguous"))?,
+                goal.as_slice()
+                    .map_err(|_| value_err("goal must be contiguous"))?,
+            );
+            for (x, what) in [(o, "obs"), (g, "goal")] {
+                if x.len() != d {
+                    return Err(value_err(format!(
+                        "{what} has {} values; the embedding takes observations of {d}",
+                        x.len()
+                    )));
+                }
+                finite(x, d, what)?;
             }
-            finite(x, d, what)?;
-        }
-        if self.goal.as_deref() != Some(g) {
-            self.policy
-                .start_episode(&EpisodeStart {
-                    goal: Some(g),
-                    max_steps: None,
-                })
-                .py()?;
-            self.goal = Some(g.to_vec());
-        }
-        let action = self.policy.act(o, &mut self.rng).py()?;
-        Ok(match action {
-            SpaceSample::Discrete(a) => a.into_pyobject(py)?.into_any().unbind(),
-            SpaceSample::Continuous(x) => vector(py, x).into_any().unbind(),
+            if self.goal.as_deref() != Some(g) {
+                self.policy
+                    .start_episode(&EpisodeStart {
+                        goal: Some(g),
+                        max_steps: None,
+                    })
+                    .py()?;
+                self.goal = Some(g.to_vec());
+            }
+            let action = self.policy.act(o, &mut self.rng).py()?;
+            Ok(match action {
+                SpaceSample::Discrete(a) => a.into_pyobject(py)?.into_any().unbind(),
+                SpaceSample::Continuous(x) => vector(py, x).into_any().unbind(),
+            })
         })
     }
 }
@@ -373,38 +390,43 @@ impl PyPlanDist {
 /// as JSON.
 #[pyfunction]
 fn embedding_preset(name: &str) -> PyResult<String> {
-    let preset = match name {
-        "paper" => Preset::Paper,
-        "quick" => Preset::Quick,
-        "best" => Preset::Best,
-        "authors" => Preset::Authors,
-        other => {
-            return Err(value_err(format!(
-                "unknown preset {other:?}; use \"paper\", \"quick\", \"best\" or \"authors\""
-            )))
-        }
-    };
-    to_json(&EmbeddingConfig::preset(preset))
+    guard(|| {
+        let preset = match name {
+            "paper" => Preset::Paper,
+            "quick" => Preset::Quick,
+            "best" => Preset::Best,
+            "authors" => Preset::Authors,
+            other => {
+                return Err(value_err(format!(
+                    "unknown preset {other:?}; use \"paper\", \"quick\", \"best\" or \"authors\""
+                )))
+            }
+        };
+        to_json(&EmbeddingConfig::preset(preset))
+    })
 }
 
 /// The settings of the dynamics preset `name` ("paper", "quick" or "authors"), as JSON.
 #[pyfunction]
 fn dynamics_preset(name: &str) -> PyResult<String> {
-    let preset = match name {
-        "paper" => DynamicsPreset::Paper,
-        "quick" => DynamicsPreset::Quick,
-        "authors" => DynamicsPreset::Authors,
-        other => {
-            return Err(value_err(format!(
-                "unknown preset {other:?}; use \"paper\", \"quick\" or \"authors\""
-            )))
-        }
-    };
-    to_json(&DynamicsConfig::preset(preset))
+    guard(|| {
+        let preset = match name {
+            "paper" => DynamicsPreset::Paper,
+            "quick" => DynamicsPreset::Quick,
+            "authors" => DynamicsPreset::Authors,
+            other => {
+                return Err(value_err(format!(
+                    "unknown preset {other:?}; use \"paper\", \"quick\" or \"authors\""
+                )))
+            }
+        };
+        to_json(&DynamicsConfig::preset(preset))
+    })
 }
 
+/// Settings from JSON, an error naming the setting's path (`schedule.steps`).
 fn parse_config<T: serde::de::DeserializeOwned>(json: &str, what: &str) -> PyResult<T> {
-    serde_json::from_str(json).map_err(|e| value_err(format!("{what} settings: {e}")))
+    mad::io::settings_from_json(json, &format!("{what} settings")).py()
 }
 
 /// Train φ on a dataset into `out` (the CLI's run directory: config, checkpoints,
@@ -420,15 +442,17 @@ fn train_embedding(
     resume: bool,
     overwrite: bool,
 ) -> PyResult<PyEmbedding> {
-    let data = build(&dataset)?;
-    let config: EmbeddingConfig = parse_config(config, "embedding")?;
-    let existing = existing(resume, overwrite)?;
-    let summary = interrupt::run(py, move |stop| {
-        let run = RunDir::open(&out, existing).py()?.with_stop(stop);
-        train(&data, &config, seed, run, |_| {}).py()
-    })?;
-    Ok(PyEmbedding {
-        inner: summary.embedding,
+    guard(|| {
+        let data = build(&dataset)?;
+        let config: EmbeddingConfig = parse_config(config, "embedding")?;
+        let existing = existing(resume, overwrite)?;
+        let summary = interrupt::run(py, move |stop| {
+            let run = RunDir::open(&out, existing).py()?.with_stop(stop);
+            train(&data, &config, seed, run, |_| {}).py()
+        })?;
+        Ok(PyEmbedding {
+            inner: summary.embedding,
+        })
     })
 }
 
@@ -446,16 +470,18 @@ fn train_dynamics(
     resume: bool,
     overwrite: bool,
 ) -> PyResult<PyLatentDynamics> {
-    let data = build(&dataset)?;
-    let config: DynamicsConfig = parse_config(config, "dynamics")?;
-    let existing = existing(resume, overwrite)?;
-    let mut phi = embedding.inner.clone();
-    let summary = interrupt::run(py, move |stop| {
-        let run = RunDir::open(&out, existing).py()?.with_stop(stop);
-        dynamics::train(&data, &mut phi, &config, seed, run, |_, _| {}).py()
-    })?;
-    Ok(PyLatentDynamics {
-        inner: summary.model,
+    guard(|| {
+        let data = build(&dataset)?;
+        let config: DynamicsConfig = parse_config(config, "dynamics")?;
+        let existing = existing(resume, overwrite)?;
+        let mut phi = embedding.inner.clone();
+        let summary = interrupt::run(py, move |stop| {
+            let run = RunDir::open(&out, existing).py()?.with_stop(stop);
+            dynamics::train(&data, &mut phi, &config, seed, run, |_, _| {}).py()
+        })?;
+        Ok(PyLatentDynamics {
+            inner: summary.model,
+        })
     })
 }
 
@@ -531,6 +557,10 @@ impl Policy for Stoppable {
         self.inner.start_episode(start)
     }
 
+    fn trained_for(&self) -> Option<TrainedFor> {
+        self.inner.trained_for()
+    }
+
     fn act(&mut self, obs: &[f32], rng: &mut Rng) -> MadResult<SpaceSample> {
         if self.stop.load(Ordering::Relaxed) {
             return Err(MadError::input("the evaluation", "was interrupted"));
@@ -554,84 +584,86 @@ fn evaluate_policies(
     env_steps: Option<usize>,
     seed: u64,
 ) -> PyResult<String> {
-    let budget = match (episodes, env_steps) {
-        (Some(n), None) => Budget::Episodes(n),
-        (None, Some(t)) => Budget::EnvSteps(t),
-        _ => return Err(value_err("give exactly one of episodes and env_steps")),
-    };
-    let id = env_id.parse::<EnvId>().py()?;
-    let mut env = id.make().py()?;
-    let action_space = env.spec().action_space.clone();
-    let mut owned: Vec<(String, Box<dyn Policy + Send>)> = Vec::new();
-    for (label, p) in policies {
-        let policy: Box<dyn Policy + Send> = if let Ok(plan) = p.cast::<PyPlanDist>() {
-            let plan = plan.borrow();
-            let inner = &plan.policy;
-            inner.dynamics.check_action_space(&action_space).py()?;
-            Box::new(
-                PlanDistPolicy::new(
-                    *inner.planner.config(),
-                    inner.embedding.clone(),
-                    inner.dynamics.clone(),
-                )
-                .py()?,
-            )
-        } else if let Ok(s) = p.extract::<String>() {
-            match s.split_once(':') {
-                None if s == "random" => Box::new(RandomPolicy::new(action_space.clone())),
-                Some(("agent", dir)) => py.detach(|| mad::agents::load_policy(std::path::Path::new(dir))).py()?,
-                Some(("gcsl", dir)) => {
-                    let (dir, acting) = match dir.rsplit_once(',') {
-                        Some((d, "greedy")) => (d, Some(Acting::Greedy)),
-                        Some((d, "sample")) => (d, Some(Acting::Sample)),
-                        _ => (dir, None),
-                    };
-                    let mut policy = py.detach(|| GcslPolicy::load(std::path::Path::new(dir))).py()?;
-                    if let Some(acting) = acting {
-                        policy.set_acting(acting);
-                    }
-                    Box::new(policy)
-                }
-                _ => {
-                    return Err(value_err(format!(
-                        "policy `{label}`: unknown spec {s:?}; use \"random\", \"agent:DIR\", \"gcsl:DIR[,greedy|sample]\", a PlanDist or a callable"
-                    )))
-                }
-            }
-        } else if p.is_callable() {
-            Box::new(CallablePolicy {
-                label: label.clone(),
-                callable: p.unbind(),
-                action_space: action_space.clone(),
-                goal: None,
-            })
-        } else {
-            return Err(value_err(format!(
-                "policy `{label}` is a {}; use a PlanDist, \"random\", \"agent:DIR\" or a callable",
-                p.get_type()
-            )));
+    guard(|| {
+        let budget = match (episodes, env_steps) {
+            (Some(n), None) => Budget::Episodes(n),
+            (None, Some(t)) => Budget::EnvSteps(t),
+            _ => return Err(value_err("give exactly one of episodes and env_steps")),
         };
-        owned.push((label, policy));
-    }
-    if owned.is_empty() {
-        return Err(value_err("no policies to evaluate"));
-    }
-    let results = interrupt::run(py, move |stop| {
-        let mut stoppable: Vec<(String, Stoppable)> = owned
-            .into_iter()
-            .map(|(label, inner)| {
-                let stop = Arc::clone(&stop);
-                (label, Stoppable { inner, stop })
-            })
-            .collect();
-        let mut named: Vec<NamedPolicy<'_>> = stoppable
-            .iter_mut()
-            .map(|(label, p)| NamedPolicy {
-                label: label.clone(),
-                policy: p,
-            })
-            .collect();
-        evaluate(&mut env, &id, &mut named, budget, seed, |_, _| {}).py()
-    })?;
-    to_json(&results)
+        let id = env_id.parse::<EnvId>().py()?;
+        let mut env = id.make().py()?;
+        let action_space = env.spec().action_space.clone();
+        let mut owned: Vec<(String, Box<dyn Policy + Send>)> = Vec::new();
+        for (label, p) in policies {
+            let policy: Box<dyn Policy + Send> = if let Ok(plan) = p.cast::<PyPlanDist>() {
+                let plan = plan.borrow();
+                let inner = &plan.policy;
+                inner.dynamics.check_action_space(&action_space).py()?;
+                Box::new(
+                    PlanDistPolicy::new(
+                        *inner.planner.config(),
+                        inner.embedding.clone(),
+                        inner.dynamics.clone(),
+                    )
+                    .py()?,
+                )
+            } else if let Ok(s) = p.extract::<String>() {
+                match s.split_once(':') {
+                    None if s == "random" => Box::new(RandomPolicy::new(action_space.clone())),
+                    Some(("agent", dir)) => py.detach(|| mad::agents::load_policy(std::path::Path::new(dir))).py()?,
+                    Some(("gcsl", dir)) => {
+                        let (dir, acting) = match dir.rsplit_once(',') {
+                            Some((d, "greedy")) => (d, Some(Acting::Greedy)),
+                            Some((d, "sample")) => (d, Some(Acting::Sample)),
+                            _ => (dir, None),
+                        };
+                        let mut policy = py.detach(|| GcslPolicy::load(std::path::Path::new(dir))).py()?;
+                        if let Some(acting) = acting {
+                            policy.set_acting(acting);
+                        }
+                        Box::new(policy)
+                    }
+                    _ => {
+                        return Err(value_err(format!(
+                            "policy `{label}`: unknown spec {s:?}; use \"random\", \"agent:DIR\", \"gcsl:DIR[,greedy|sample]\", a PlanDist or a callable"
+                        )))
+                    }
+                }
+            } else if p.is_callable() {
+                Box::new(CallablePolicy {
+                    label: label.clone(),
+                    callable: p.unbind(),
+                    action_space: action_space.clone(),
+                    goal: None,
+                })
+            } else {
+                return Err(value_err(format!(
+                    "policy `{label}` is a {}; use a PlanDist, \"random\", \"agent:DIR\" or a callable",
+                    p.get_type()
+                )));
+            };
+            owned.push((label, policy));
+        }
+        if owned.is_empty() {
+            return Err(value_err("no policies to evaluate"));
+        }
+        let results = interrupt::run(py, move |stop| {
+            let mut stoppable: Vec<(String, Stoppable)> = owned
+                .into_iter()
+                .map(|(label, inner)| {
+                    let stop = Arc::clone(&stop);
+                    (label, Stoppable { inner, stop })
+                })
+                .collect();
+            let mut named: Vec<NamedPolicy<'_>> = stoppable
+                .iter_mut()
+                .map(|(label, p)| NamedPolicy {
+                    label: label.clone(),
+                    policy: p,
+                })
+                .collect();
+            evaluate(&mut env, &id, &mut named, budget, seed, |_, _| {}).py()
+        })?;
+        to_json(&results)
+    })
 }
