@@ -230,3 +230,67 @@ fn bad_settings_and_data_are_refused() {
     let e = GcslPolicy::load(&tmp("nothing").join("x")).unwrap_err();
     assert!(matches!(e, mad::MadError::NoModel { .. }), "{e}");
 }
+
+/// Regressions: a spec listing a layer 10¹¹ wide aborted the loader (the network was built
+/// before its weights were read); a policy of another env reached the env's panic on an
+/// action outside its space (`action Discrete(4) is not in Discrete(3)`), or ran silently.
+#[test]
+fn a_huge_spec_and_another_env_are_errors_not_aborts_or_panics() {
+    let (id, data) = grid();
+    let out = tmp("huge");
+    train(
+        &data,
+        &config(Variant::Gcsl, 20),
+        0,
+        RunDir::fresh(&out).unwrap(),
+        |_, _| {},
+    )
+    .unwrap();
+
+    // Evaluated on an env of three actions (the grid has four), or of another id.
+    for other in ["Acrobot-v1", "GridWorld-v0"] {
+        let mut policy = GcslPolicy::load(&out).unwrap();
+        let other: EnvId = other.parse().unwrap();
+        let mut env = other.make().unwrap();
+        let mut named = [NamedPolicy {
+            label: "gcsl".into(),
+            policy: &mut policy,
+        }];
+        let e = evaluate(
+            &mut env,
+            &other,
+            &mut named,
+            Budget::Episodes(1),
+            0,
+            |_, _| {},
+        )
+        .unwrap_err();
+        assert!(matches!(e, mad::MadError::Mismatch { .. }), "{e}");
+        assert!(e.to_string().contains(&id.name()), "{e}");
+    }
+
+    let spec = out.join("gcsl.json");
+    let mut v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&spec).unwrap()).unwrap();
+    v["network"]["sizes"][1] = serde_json::Value::from(100_000_000_000u64);
+    std::fs::write(&spec, v.to_string()).unwrap();
+    let e = GcslPolicy::load(&out).unwrap_err().to_string();
+    assert!(e.contains("shape"), "{e}");
+}
+
+/// Regression: sizes that decide an allocation had no upper bound (a batch of 10¹² rows
+/// was allocated, and aborted).
+#[test]
+fn sizes_above_their_bounds_are_refused_naming_the_setting() {
+    let mut c = config(Variant::Gcsl, 10);
+    c.batch_size = 1_000_000_000_000;
+    let e = c.validate().unwrap_err().to_string();
+    assert!(
+        e.contains("`batch_size`") && e.contains("mad::limits"),
+        "{e}"
+    );
+    let mut c = config(Variant::Gcsl, 10);
+    c.hidden = vec![100_000_000_000];
+    let e = c.validate().unwrap_err().to_string();
+    assert!(e.contains("`hidden`"), "{e}");
+}

@@ -165,7 +165,7 @@ fn at<'a>(v: &'a mut Value, path: &[Value]) -> &'a mut Value {
 /// Apply mutation `kind` (with parameter `x`) to the node at `path`.
 fn mutate(root: &mut Value, path: &[Value], kind: u8, x: i64) {
     let node = at(root, path);
-    *node = match (kind % 7, &*node) {
+    *node = match (kind % 9, &*node) {
         (0, Value::Number(n)) => Value::from(n.as_f64().unwrap_or(0.0) as i64 + x),
         (1, _) => Value::from(x),
         (2, _) => Value::from(-1.5),
@@ -177,6 +177,11 @@ fn mutate(root: &mut Value, path: &[Value], kind: u8, x: i64) {
         }
         (5, _) => Value::String(format!("bogus{x}")),
         (6, _) => Value::Null,
+        // Sizes that decide an allocation must be checked before it is made: a width of
+        // 1e11 once aborted every loader (the network was built before its weights were
+        // read).
+        (7, _) => Value::from(100_000_000_000u64),
+        (8, _) => Value::from(u64::MAX),
         (_, v) => {
             // A mutation that does not apply to this kind of node: remove the field.
             let _ = v;
@@ -430,5 +435,41 @@ proptest! {
         let r = loads_without_panic(a, b);
         let _ = std::fs::remove_dir_all(&dir);
         prop_assert!(r.is_ok(), "damaged weights panicked: {}", r.unwrap_err());
+    }
+}
+
+/// Regression: a spec listing a layer 10¹¹ wide aborted every loader with an allocation
+/// failure, since the network was built before the weights were read; the spec is now
+/// checked against the weights file's header first.
+#[test]
+fn a_spec_with_a_huge_layer_is_refused_before_anything_is_allocated() {
+    let huge = Value::from(100_000_000_000u64);
+    let (phi, rho) = models();
+    let (q, actor) = agents();
+    for (model, file, pointer) in [
+        (phi, "embedding.json", "/network/sizes/1"),
+        (rho, "dynamics.json", "/network/head/sizes/1"),
+        (q, "agent.json", "/network/sizes/1"),
+        (actor, "agent.json", "/network/sizes/1"),
+    ] {
+        let dir = tmp(&format!(
+            "huge-{}",
+            model.file_name().unwrap().to_string_lossy()
+        ));
+        copy_dir(model, &dir);
+        let path = dir.join(file);
+        let mut v: Value = serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+        *v.pointer_mut(pointer)
+            .unwrap_or_else(|| panic!("{file} has {pointer}")) = huge.clone();
+        std::fs::write(&path, v.to_string()).unwrap();
+        let e = match file {
+            "embedding.json" => Embedding::load(&dir).map(|_| ()),
+            "dynamics.json" => LatentDynamics::load(&dir).map(|_| ()),
+            _ => load_policy(&dir).map(|_| ()),
+        }
+        .unwrap_err()
+        .to_string();
+        assert!(e.contains("shape") || e.contains("tensor"), "{file}: {e}");
+        let _ = std::fs::remove_dir_all(&dir);
     }
 }
