@@ -45,8 +45,8 @@ pub fn with_value<T: Serialize + DeserializeOwned>(
         anyhow::bail!("{what} must be a JSON object of settings");
     }
     merge(&mut value, overrides);
-    Ok(mad::io::settings_from_value(value, "the settings")
-        .with_context(|| format!("invalid settings in {what}"))?)
+    mad::io::settings_from_value(value, "the settings")
+        .with_context(|| format!("invalid settings in {what}"))
 }
 
 /// `preset` with the JSON object in `path` merged over it.
@@ -66,8 +66,8 @@ pub fn with_overrides<T: Serialize + DeserializeOwned>(
         merge(&mut value, overrides);
     }
     let what = path.map_or_else(|| "the preset".to_string(), |p| p.display().to_string());
-    Ok(mad::io::settings_from_value(value, "the settings")
-        .with_context(|| format!("invalid settings in {what}"))?)
+    mad::io::settings_from_value(value, "the settings")
+        .with_context(|| format!("invalid settings in {what}"))
 }
 
 #[cfg(test)]

@@ -21,7 +21,7 @@ fn a_planner_of_a_million_sequences_of_a_million_steps_is_refused() {
         horizon: 1_000_000,
         ..PlannerConfig::default()
     };
-    let e = PlanDist::new(config, 3).err().expect("refused").to_string();
+    let e = PlanDist::new(config, 3).expect_err("refused").to_string();
     assert!(
         e.contains("planner.n_sequences") && e.contains("MAX_PLAN_ENTRIES"),
         "{e}"
