@@ -8,7 +8,7 @@ cd "$(dirname "$0")/.."
 venv="$(mktemp -d)/venv"
 trap 'rm -rf "$(dirname "$venv")"' EXIT
 "${PYTHON:-python3}" -m venv "$venv"
-"$venv/bin/pip" install --quiet --disable-pip-version-check ./python pytest
+"$venv/bin/pip" install --quiet --disable-pip-version-check ./python pytest hypothesis
 # OGBench's envs for mad.ogbench's tests: ogbench without its dm_control dependency (not
 # needed for PointMaze), and what its locomaze envs import.
 "$venv/bin/pip" install --quiet --disable-pip-version-check --no-deps ogbench==1.2.2

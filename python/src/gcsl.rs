@@ -3,7 +3,7 @@
 
 use crate::arrays::{finite, vector};
 use crate::data::{build, PyDatasetArrays};
-use crate::errors::{value_err, IntoPy};
+use crate::errors::{guard, value_err, IntoPy};
 use crate::interrupt;
 use mad::agents::gcsl::{self, Acting, GcslConfig, GcslPolicy, Preset, Variant};
 use mad::envs::{Rng, SpaceSample};
@@ -26,26 +26,28 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
 #[pyfunction]
 #[pyo3(signature = (preset="paper", variant="gcsl"))]
 fn gcsl_preset(preset: &str, variant: &str) -> PyResult<String> {
-    let preset = match preset {
-        "paper" => Preset::Paper,
-        "quick" => Preset::Quick,
-        other => {
-            return Err(value_err(format!(
-                "unknown GCSL preset {other:?}; use \"paper\" or \"quick\""
-            )))
-        }
-    };
-    let variant = match variant {
-        "gcsl" => Variant::Gcsl,
-        "tvp" => Variant::Tvp,
-        other => {
-            return Err(value_err(format!(
-                "unknown GCSL variant {other:?}; use \"gcsl\" or \"tvp\""
-            )))
-        }
-    };
-    serde_json::to_string(&GcslConfig::preset(preset, variant))
-        .map_err(|e| value_err(e.to_string()))
+    guard(|| {
+        let preset = match preset {
+            "paper" => Preset::Paper,
+            "quick" => Preset::Quick,
+            other => {
+                return Err(value_err(format!(
+                    "unknown GCSL preset {other:?}; use \"paper\" or \"quick\""
+                )))
+            }
+        };
+        let variant = match variant {
+            "gcsl" => Variant::Gcsl,
+            "tvp" => Variant::Tvp,
+            other => {
+                return Err(value_err(format!(
+                    "unknown GCSL variant {other:?}; use \"gcsl\" or \"tvp\""
+                )))
+            }
+        };
+        serde_json::to_string(&GcslConfig::preset(preset, variant))
+            .map_err(|e| value_err(e.to_string()))
+    })
 }
 
 /// Train GCSL on a dataset into `out` (the CLI's run directory), with the GIL released;
@@ -63,30 +65,31 @@ fn train_gcsl(
     overwrite: bool,
     progress: bool,
 ) -> PyResult<PyGcsl> {
-    let data = build(&dataset)?;
-    let config: GcslConfig =
-        serde_json::from_str(config).map_err(|e| value_err(format!("GCSL settings: {e}")))?;
-    let existing = match (resume, overwrite) {
-        (true, true) => {
-            return Err(value_err(
-                "resume and overwrite exclude each other; choose one",
-            ))
-        }
-        (true, false) => Existing::Resume,
-        (false, true) => Existing::Overwrite,
-        (false, false) => Existing::Refuse,
-    };
-    let dir = out.clone();
-    interrupt::run(py, move |stop| {
-        let run = RunDir::open(&out, existing).py()?.with_stop(stop);
-        let mut lines = crate::progress::Lines::new("train GCSL", progress);
-        let total = config.schedule.steps;
-        gcsl::train(&data, &config, seed, run, |step, loss| {
-            lines.report(step, total, loss)
-        })
-        .py()
-    })?;
-    PyGcsl::load(py, dir, None, seed)
+    guard(|| {
+        let data = build(&dataset)?;
+        let config: GcslConfig = mad::io::settings_from_json(config, "GCSL settings").py()?;
+        let existing = match (resume, overwrite) {
+            (true, true) => {
+                return Err(value_err(
+                    "resume and overwrite exclude each other; choose one",
+                ))
+            }
+            (true, false) => Existing::Resume,
+            (false, true) => Existing::Overwrite,
+            (false, false) => Existing::Refuse,
+        };
+        let dir = out.clone();
+        interrupt::run(py, move |stop| {
+            let run = RunDir::open(&out, existing).py()?.with_stop(stop);
+            let mut lines = crate::progress::Lines::new("train GCSL", progress);
+            let total = config.schedule.steps;
+            gcsl::train(&data, &config, seed, run, |step, loss| {
+                lines.report(step, total, loss)
+            })
+            .py()
+        })?;
+        PyGcsl::open(py, dir, None, seed)
+    })
 }
 
 /// A trained GCSL policy: `start(goal, max_steps)` begins an episode, `act(obs)` chooses.
@@ -97,13 +100,8 @@ pub struct PyGcsl {
     obs_dim: usize,
 }
 
-#[pymethods]
 impl PyGcsl {
-    /// Load `mad gcsl train`'s model directory; `acting` (`"greedy"` or `"sample"`)
-    /// overrides how it acts, `seed` seeds its sampling.
-    #[staticmethod]
-    #[pyo3(signature = (dir, acting=None, seed=0))]
-    fn load(py: Python<'_>, dir: PathBuf, acting: Option<&str>, seed: u64) -> PyResult<Self> {
+    fn open(py: Python<'_>, dir: PathBuf, acting: Option<&str>, seed: u64) -> PyResult<Self> {
         let mut policy = py.detach(|| GcslPolicy::load(&dir)).py()?;
         match acting {
             None => {}
@@ -123,6 +121,32 @@ impl PyGcsl {
         })
     }
 
+    fn checked<'a>(&self, x: &'a PyReadonlyArray1<'_, f32>, what: &str) -> PyResult<&'a [f32]> {
+        let v = x
+            .as_slice()
+            .map_err(|_| value_err(format!("{what} must be contiguous")))?;
+        if v.len() != self.obs_dim {
+            return Err(value_err(format!(
+                "{what} has {} values; the policy takes observations of {}",
+                v.len(),
+                self.obs_dim
+            )));
+        }
+        finite(v, self.obs_dim, what)?;
+        Ok(v)
+    }
+}
+
+#[pymethods]
+impl PyGcsl {
+    /// Load `mad gcsl train`'s model directory; `acting` (`"greedy"` or `"sample"`)
+    /// overrides how it acts, `seed` seeds its sampling.
+    #[staticmethod]
+    #[pyo3(signature = (dir, acting=None, seed=0))]
+    fn load(py: Python<'_>, dir: PathBuf, acting: Option<&str>, seed: u64) -> PyResult<Self> {
+        guard(|| PyGcsl::open(py, dir, acting, seed))
+    }
+
     /// The env the policy was trained in.
     #[getter]
     fn env_id(&self) -> String {
@@ -131,47 +155,31 @@ impl PyGcsl {
 
     /// Its spec (network, action grid, input scaling) as JSON.
     fn spec_json(&self) -> PyResult<String> {
-        serde_json::to_string(self.policy.spec()).map_err(|e| value_err(e.to_string()))
+        guard(|| serde_json::to_string(self.policy.spec()).map_err(|e| value_err(e.to_string())))
     }
 
     /// Begin an episode toward `goal` with `max_steps` steps (GCSL-TVP counts down).
     #[pyo3(signature = (goal, max_steps=None))]
     fn start(&mut self, goal: PyReadonlyArray1<'_, f32>, max_steps: Option<usize>) -> PyResult<()> {
-        let g = goal
-            .as_slice()
-            .map_err(|_| value_err("goal must be contiguous"))?;
-        if g.len() != self.obs_dim {
-            return Err(value_err(format!(
-                "goal has {} values; the policy takes observations of {}",
-                g.len(),
-                self.obs_dim
-            )));
-        }
-        finite(g, self.obs_dim, "goal")?;
-        self.policy
-            .start_episode(&EpisodeStart {
-                goal: Some(g),
-                max_steps,
-            })
-            .py()
+        guard(|| {
+            let g = self.checked(&goal, "goal")?;
+            self.policy
+                .start_episode(&EpisodeStart {
+                    goal: Some(g),
+                    max_steps,
+                })
+                .py()
+        })
     }
 
     /// The action for `obs`: an int (discrete) or a float32 array (a grid point of a Box).
     fn act(&mut self, py: Python<'_>, obs: PyReadonlyArray1<'_, f32>) -> PyResult<Py<PyAny>> {
-        let o = obs
-            .as_slice()
-            .map_err(|_| value_err("obs must be contiguous"))?;
-        if o.len() != self.obs_dim {
-            return Err(value_err(format!(
-                "obs has {} values; the policy takes observations of {}",
-                o.len(),
-                self.obs_dim
-            )));
-        }
-        finite(o, self.obs_dim, "obs")?;
-        Ok(match self.policy.act(o, &mut self.rng).py()? {
-            SpaceSample::Discrete(a) => a.into_pyobject(py)?.into_any().unbind(),
-            SpaceSample::Continuous(x) => vector(py, x).into_any().unbind(),
+        guard(|| {
+            let o = self.checked(&obs, "obs")?;
+            Ok(match self.policy.act(o, &mut self.rng).py()? {
+                SpaceSample::Discrete(a) => a.into_pyobject(py)?.into_any().unbind(),
+                SpaceSample::Continuous(x) => vector(py, x).into_any().unbind(),
+            })
         })
     }
 }
