@@ -26,6 +26,8 @@ VARIANTS = {
     "best-push100": ("best", {"objective": {"push_offset": 100.0}}),
     "best-scale0.05": ("best", {"input_encoding": {"scale": 0.05}}),
     "best-scale0.25": ("best", {"input_encoding": {"scale": 0.25}}),
+    "best-push100-scale0.05": ("best", {"objective": {"push_offset": 100.0}, "input_encoding": {"scale": 0.05}}),
+    "paper-fourier0.05": ("paper", {"input_encoding": {"kind": "fourier", "features": 64, "scale": 0.05}}),
 }
 
 

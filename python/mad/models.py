@@ -147,7 +147,11 @@ def _merge(base: dict, overrides: Mapping[str, Any], path: str = "") -> dict:
     for key, value in overrides.items():
         if key not in out:
             raise ValueError(f"unknown setting `{path}{key}`; the settings are {sorted(out)}")
-        if isinstance(value, Mapping) and isinstance(out[key], dict):
+        if (isinstance(value, Mapping) and isinstance(out[key], dict)
+                and "kind" in value and value["kind"] != out[key].get("kind")):
+            # Another variant of a tagged setting (`{"kind": "fourier", ...}`): its own fields.
+            out[key] = copy.deepcopy(dict(value))
+        elif isinstance(value, Mapping) and isinstance(out[key], dict):
             out[key] = _merge(out[key], value, f"{path}{key}.")
         else:
             out[key] = value

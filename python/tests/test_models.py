@@ -176,3 +176,14 @@ def test_the_authors_recipe_and_planners(grid_phi, grid_rho):
         assert plan.act(obs, goal) in range(4)
     with pytest.raises(ValueError, match="authors-code"):
         mad.PlanDist(grid_phi, grid_rho, planner="authors-cod", seed=0)
+
+
+def test_a_tagged_setting_of_another_kind_replaces_the_presets():
+    # The paper's raw input swapped for Fourier features: the new variant's own fields.
+    config = mad.embedding_config("paper", input_encoding={"kind": "fourier", "features": 64, "scale": 0.05})
+    assert config["input_encoding"] == {"kind": "fourier", "features": 64, "scale": 0.05}
+    # The same kind merges field by field, and unknown fields are refused.
+    config = mad.embedding_config("best", input_encoding={"scale": 0.05})
+    assert config["input_encoding"] == {"kind": "fourier", "features": 64, "scale": 0.05}
+    with pytest.raises(ValueError, match="input_encoding.width"):
+        mad.embedding_config("best", input_encoding={"width": 3})
