@@ -134,12 +134,18 @@ def test_simulator_rollouts_are_the_envs_steps():
         np.testing.assert_allclose(ob, xy, atol=1e-9)
 
 
+def phi_encoding(run) -> dict:
+    encoding = json.loads((run / "phi" / "embedding.json").read_text())["input_encoding"]
+    return {k: encoding[k] for k in ("features", "scale")}
+
+
 def test_train_and_eval_end_to_end(tiny, tmp_path):
     run = tmp_path / "run"
     assert main(["train", "--data", str(tiny), "--out", str(run), "--seed", "0", "--steps", "300",
                  "--dynamics-steps", "100"]) == 0
     record = json.loads((run / "train.json").read_text())
-    assert record["dataset"] == MEDIUM and record["phi"]["preset"] == "best"
+    assert record["dataset"] == MEDIUM and record["phi"]["preset"] == "pointmaze"
+    assert phi_encoding(run) == {"features": 64, "scale": 0.05}
     phi = mad.Embedding.load(run / "phi")
     assert phi.env_id == "pointmaze-medium-v0"
     rho = mad.LatentDynamics.load(run / "rho")

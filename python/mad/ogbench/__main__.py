@@ -38,8 +38,9 @@ def _parser() -> argparse.ArgumentParser:
     t.add_argument("--seed", type=int, default=0)
     t.add_argument("--method", choices=("plan-dist", "gcbc"), default="plan-dist",
                    help="plan-dist: φ then ρ; gcbc: GCSL without horizon (the calibration baseline)")
-    t.add_argument("--preset", default="best",
-                   help="φ's recipe: best (QRL on Fourier features, the default), paper, quick, authors")
+    t.add_argument("--preset", default="pointmaze",
+                   help="φ's recipe: pointmaze (the paper's objective on Fourier features, chosen on "
+                        "large-navigate; the default), paper, best (QRL on Fourier features), quick, authors")
     t.add_argument("--dynamics-preset", default="paper", help="ρ's recipe: paper, quick, authors")
     t.add_argument("--steps", type=int, help="φ's (or GCBC's) training steps (default: the preset's)")
     t.add_argument("--dynamics-steps", type=int, help="ρ's training steps (default: the preset's)")

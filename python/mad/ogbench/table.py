@@ -25,7 +25,8 @@ PUBLISHED = {
     "pointmaze-giant-stitch-v0": ((0, 0), (0, 0), (0, 0), (50, 8), (0, 0), (0, 0)),
 }
 RECIPES = {
-    "best": "chosen recipe: φ by QRL's objective on Fourier features",
+    "pointmaze": "chosen recipe: φ by eq. relaxed_pf with PER on Fourier features",
+    "best": "φ by QRL's objective on Fourier features (mad's best preset)",
     "paper": "paper recipe: φ by eq. relaxed_pf with PER",
 }
 

@@ -24,6 +24,14 @@ from ..gcsl import train_gcsl
 from .datasets import dataset_name, load
 from .mazes import DatasetName
 
+#: φ's recipes beyond mad's presets: name → (preset, overrides). ``pointmaze`` is the one
+#: chosen by ``bench/ogbench_phi_ablation.py`` on pointmaze-large-navigate: the paper's
+#: objective (eq. relaxed_pf, PER over trajectory pairs) on 64 random Fourier features of
+#: (x, y) at σ = 0.05 cycles per unit (wavelengths of about a maze cell and up).
+RECIPES = {
+    "pointmaze": ("paper", {"input_encoding": {"kind": "fourier", "features": 64, "scale": 0.05}}),
+}
+
 #: ρ's planning grid per action axis (see the module docs).
 PLANNING_BINS = 3
 #: GCBC's action grid per axis.
@@ -47,14 +55,16 @@ def read_run(run) -> dict:
     return json.loads(path.read_text())
 
 
-def train(data, out, seed: int = 0, method: str = "plan-dist", preset: str = "best",
+def train(data, out, seed: int = 0, method: str = "plan-dist", preset: str = "pointmaze",
           dynamics_preset: str = "paper", steps: int | None = None, dynamics_steps: int | None = None,
           config: str | None = None, dataset: str | None = None, resume: bool = False,
           overwrite: bool = False, progress: bool = True) -> dict:
     """Train on the dataset file ``data`` into the run directory ``out``; returns the
-    ``train.json`` record. ``preset`` is φ's recipe (``best``: QRL's objective on Fourier
-    features; ``paper``: eq. relaxed_pf with PER over all trajectory pairs), ``steps`` its
-    training steps; ``config`` a JSON file of φ overrides."""
+    ``train.json`` record. ``preset`` is φ's recipe (``pointmaze``; ``best``: QRL's objective
+    on Fourier features; ``paper``: eq. relaxed_pf with PER over all trajectory pairs), ``steps`` its
+    training steps; ``config`` a JSON file of φ overrides. The default, ``pointmaze``, is
+    :data:`RECIPES`' chosen recipe; any of mad's presets (``paper``, ``best``, ``quick``,
+    ``authors``) also works."""
     if method not in ("plan-dist", "gcbc"):
         raise ValueError(f"unknown method {method!r}; use 'plan-dist' or 'gcbc'")
     if resume and overwrite:
@@ -92,7 +102,8 @@ def train(data, out, seed: int = 0, method: str = "plan-dist", preset: str = "be
                        overwrite=overwrite, progress=progress, **gcsl_overrides)
         record["gcbc"] = {"dir": "gcbc"}
     else:
-        phi_overrides = dict(overrides)
+        base, recipe_overrides = RECIPES.get(preset, (preset, {}))
+        phi_overrides = {**recipe_overrides, **overrides}
         if steps is not None:
             phi_overrides["schedule"] = {**phi_overrides.get("schedule", {}), "steps": steps}
         # A resumed run keeps the stages that finished (their model file exists) and
@@ -100,7 +111,7 @@ def train(data, out, seed: int = 0, method: str = "plan-dist", preset: str = "be
         if resume and (out / "phi" / "embedding.json").exists():
             phi = models.Embedding.load(out / "phi")
         else:
-            phi = models.train_embedding(ds, out / "phi", preset, seed=seed,
+            phi = models.train_embedding(ds, out / "phi", base, seed=seed,
                                          resume=resume and (out / "phi").exists(),
                                          overwrite=overwrite, progress=progress, **phi_overrides)
         rho_overrides: dict = {"planning_bins": PLANNING_BINS}
