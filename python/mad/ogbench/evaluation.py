@@ -63,6 +63,14 @@ def _actor(kind: str, run: Path, record: dict, env, seed: int, planner: str,
     return PlanDist(phi, rho, planner, n_sequences, horizon, seed=seed)
 
 
+def _train_steps(run: Path, record: dict, kind: str) -> int | None:
+    stage = record["gcbc"]["dir"] if kind == "gcbc" else record["phi"]["dir"]
+    try:
+        return json.loads((run / stage / "config.json").read_text())["config"]["schedule"]["steps"]
+    except (OSError, KeyError, ValueError):
+        return None
+
+
 def _write_json(path: Path, value) -> None:
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     with os.fdopen(fd, "w") as f:
@@ -128,12 +136,15 @@ def evaluate(model, dataset: str, out, seed: int = 0, episodes_per_task: int = 5
         "n_sequences": n_sequences, "horizon": horizon, "action_repeat": action_repeat,
         "episodes_per_task": episodes_per_task, "tasks": tasks, "max_steps": max_steps,
         "train_seed": record["seed"],
+        "train_steps": _train_steps(run, record, kind),
     }
     out.mkdir(parents=True, exist_ok=True)
     settings_path = out / "settings.json"
     done: list[dict] = []
     if resume and log_path.exists():
-        if settings_path.exists() and json.loads(settings_path.read_text()) != settings:
+        # Settings recorded by an older mad.ogbench may lack newer keys; the rest must match.
+        stored = json.loads(settings_path.read_text()) if settings_path.exists() else settings
+        if any(settings.get(k) != v for k, v in stored.items()):
             raise ValueError(f"{out} was evaluated with other settings ({settings_path}); "
                              "resume with the same flags, or --overwrite")
         done = [json.loads(line) for line in log_path.read_text().splitlines() if line.strip()]

@@ -31,6 +31,18 @@ RECIPES = {
 }
 
 
+def train_steps(summary: dict) -> int | None:
+    """φ's (or GCBC's) training steps, from the evaluation or its run's config."""
+    if summary.get("train_steps") is not None:
+        return summary["train_steps"]
+    stage = "gcbc" if summary["policy"] == "gcbc" else "phi"
+    config = Path(summary["model"]) / stage / "config.json"
+    try:
+        return json.loads(config.read_text())["config"]["schedule"]["steps"]
+    except (OSError, KeyError, ValueError):
+        return None
+
+
 def label(summary: dict) -> str:
     """The table row an evaluation belongs to."""
     policy = summary["policy"]
@@ -40,6 +52,9 @@ def label(summary: dict) -> str:
         recipe = RECIPES.get(summary.get("recipe"), f"φ preset {summary.get('recipe')}")
         base = ("Plan-Dist (learned ρ)" if policy == "plan-dist" else "true-simulator planner") + f", {recipe}"
     extras = []
+    steps = train_steps(summary)
+    if steps is not None:
+        extras.append(f"{'GCBC' if policy == 'gcbc' else 'φ'} {steps:,} steps".replace(",", " "))
     if policy == "plan-dist" and summary.get("planner") not in (None, "paper"):
         extras.append(f"planner {summary['planner']}")
     for key, name in (("horizon", "H"), ("n_sequences", "N")):
@@ -49,7 +64,7 @@ def label(summary: dict) -> str:
         extras.append(f"action repeat {summary['action_repeat']}")
     if summary.get("max_steps") is not None:
         extras.append(f"{summary['max_steps']} steps")
-    return base + (f" ({', '.join(extras)})" if extras else "")
+    return base + (f"; {', '.join(extras)}" if extras else "")
 
 
 def read_evals(paths) -> list[dict]:
