@@ -189,18 +189,22 @@ fn write_report(
             }
         }
         let path = m.root.join(p.report_file());
+        let values = m.root.join(p.values_file());
+        mad::io::write_atomic(&values, report.values_csv.as_bytes())?;
         mad::io::write_atomic(&path, report.markdown.as_bytes())?;
         let count = |v: Verdict| report.claims.iter().filter(|c| c.verdict == v).count();
         println!(
-            "wrote {} ({} data; {} figures as PNG and SVG in {}): {} claims, {} reproduced, {} not reproduced, {} inconclusive",
+            "wrote {} and its per-seed values {} ({} data; {} figures as PNG and SVG in {}): {} claims, {} reproduced, {} not reproduced, {} inconclusive, {} on too few seeds",
             path.display(),
+            values.display(),
             p.name(),
             report.figures.len(),
             figures.display(),
             report.claims.len(),
             count(Verdict::Reproduced),
             count(Verdict::NotReproduced),
-            count(Verdict::Inconclusive)
+            count(Verdict::Inconclusive),
+            count(Verdict::TooFewSeeds)
         );
     }
     Ok(())

@@ -223,18 +223,74 @@ fn the_toy_suite_runs_and_reports_every_claim() {
         assert!(f.series.iter().all(|(_, b)| b.runs == 2));
     }
     assert_eq!(r.claims.len(), 33);
-    // Two seeds give no interval: every verdict is inconclusive, and says why.
+    // Two seeds give no interval: no verdict, and the claim says why; the exact
+    // sign-flip p-value stands beside the interval.
     for c in &r.claims {
         assert_eq!(
             c.verdict,
-            Verdict::Inconclusive,
+            Verdict::TooFewSeeds,
             "{}: {}",
             c.claim,
             c.measured
         );
-        assert!(c.measured.contains("a verdict needs 3"), "{}", c.measured);
+        assert!(c.measured.contains("a verdict needs 5"), "{}", c.measured);
+        assert!(c.measured.contains("2 paired seeds"), "{}", c.measured);
+        assert!(c.measured.contains("sign-flip p = "), "{}", c.measured);
     }
     assert!(r.markdown.contains("| claim | measured"));
+    // Every per-seed value is a row naming the manifest run that produced it.
+    let mut rows = csv::Reader::from_reader(r.values_csv.as_bytes());
+    assert_eq!(
+        rows.headers().unwrap(),
+        vec![
+            "figure",
+            "method",
+            "env",
+            "seed",
+            "value",
+            "run_index",
+            "run_dir"
+        ]
+    );
+    let rows: Vec<csv::StringRecord> = rows.records().map(Result::unwrap).collect();
+    let plan_dist_mc: Vec<&csv::StringRecord> = rows
+        .iter()
+        .filter(|r| r[0].starts_with("Fig. 3") && &r[1] == "Plan-Dist" && &r[2] == "MountainCar-v0")
+        .collect();
+    assert_eq!(plan_dist_mc.len(), 2, "one row per seed");
+    for row in &plan_dist_mc {
+        let i: usize = row[5].parse().unwrap();
+        assert_eq!(m.runs[i].out.display().to_string(), row[6].to_string());
+        assert_eq!(m.runs[i].task.seed().to_string(), row[3].to_string());
+    }
+    assert!(rows.iter().any(|r| r[0].starts_with("claim: ")));
+
+    // A seed whose evaluation wrote no episode is missing, not dropped: the claims pair
+    // the other seeds by seed, and the report names the missing one.
+    let i = m
+        .runs
+        .iter()
+        .position(|r| r.out == std::path::Path::new("MountainCar-v0/s0/eval-plan-dist"))
+        .expect("seed 0's Plan-Dist evaluation");
+    let episodes = root
+        .join(&m.runs[i].out)
+        .join(mad::experiment::task::EPISODES_FILE);
+    let text = std::fs::read_to_string(&episodes).unwrap();
+    std::fs::write(&episodes, text.lines().next().unwrap().to_string() + "\n").unwrap();
+    let r = report(&m, &s, Protocol::Collected, Coverage::Full).unwrap();
+    let row = r
+        .markdown
+        .lines()
+        .find(|l| l.starts_with("| MountainCar-v0 | Plan-Dist |"))
+        .unwrap();
+    assert!(row.contains("missing: seed 0"), "{row}");
+    let c = r
+        .claims
+        .iter()
+        .find(|c| c.claim == "MountainCar-v0: Plan-Dist ≥ GCSL (return)")
+        .unwrap();
+    assert!(c.measured.contains("1 paired seed,"), "{}", c.measured);
+    assert!(c.measured.contains("missing: seed 0"), "{}", c.measured);
     std::fs::remove_dir_all(&root).unwrap();
 }
 

@@ -10,7 +10,8 @@
 //! * [`slurm`]: the sbatch job arrays (one per stage) and the aggregation job.
 //! * [`suite`]: manifests of whole experiments (the smoke chain, the paper).
 //! * [`paper`]: the paper's Table 1, Fig. 3 and Fig. 4 as one manifest, and its report.
-//! * [`stats`]: moving averages, mean ± std bands, IQM with stratified-bootstrap CIs.
+//! * [`stats`]: moving averages, mean ± std bands, IQM with percentile-bootstrap CIs, the
+//!   exact paired sign-flip test.
 //! * [`task`]: what a run of the paper's chain is (collect, φ, ρ, GCSL, agents, eval),
 //!   each calling the library directly.
 //!

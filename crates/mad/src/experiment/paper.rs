@@ -45,6 +45,9 @@ use std::path::{Path, PathBuf};
 pub const SETTINGS_FILE: &str = "paper.json";
 /// The report.
 pub const REPORT_FILE: &str = "report.md";
+/// The per-seed values of the report, beside it (one row per figure, method, env and
+/// seed, with the manifest run that produced it).
+pub const VALUES_FILE: &str = "report.csv";
 
 /// How big the suite is.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -132,6 +135,14 @@ impl Protocol {
         match self {
             Protocol::Collected => REPORT_FILE,
             Protocol::Authors => "report-authors.md",
+        }
+    }
+
+    /// The report's per-seed values in the suite directory, beside [`Self::report_file`].
+    pub fn values_file(self) -> &'static str {
+        match self {
+            Protocol::Collected => VALUES_FILE,
+            Protocol::Authors => "report-authors.csv",
         }
     }
 
@@ -644,9 +655,14 @@ pub enum Expect {
 /// "Slightly better" means by at most this fraction of the larger of the two means.
 pub const SLIGHT: f64 = 0.2;
 
-/// Claims measured on fewer seeds are inconclusive whatever their interval: a bootstrap
-/// over one or two paired values is their range, no confidence interval.
-pub const MIN_SEEDS_FOR_VERDICT: usize = 3;
+/// Claims measured on fewer paired seeds get no verdict: a percentile bootstrap over three
+/// paired values puts its 95% interval at (nearly) their range, so "the interval lies
+/// above 0" would mean no more than "the signs agree".
+pub const MIN_SEEDS_FOR_VERDICT: usize = 5;
+
+/// Claims over at most this many paired seeds also get the exact sign-flip p-value
+/// ([`stats::sign_flip_p`]), where a bootstrap interval alone says little.
+pub const MAX_SEEDS_FOR_SIGN_FLIP: usize = 10;
 
 /// A claim's verdict.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -657,6 +673,8 @@ pub enum Verdict {
     NotReproduced,
     /// The CI does neither.
     Inconclusive,
+    /// Fewer than [`MIN_SEEDS_FOR_VERDICT`] paired seeds: no verdict.
+    TooFewSeeds,
 }
 
 impl Verdict {
@@ -680,6 +698,7 @@ impl Verdict {
             Verdict::Reproduced => "reproduced",
             Verdict::NotReproduced => "**not reproduced**",
             Verdict::Inconclusive => "inconclusive",
+            Verdict::TooFewSeeds => "too few seeds",
         }
     }
 }
@@ -704,12 +723,86 @@ pub struct PaperReport {
     pub figures: Vec<FigureData>,
     /// The claims.
     pub claims: Vec<ClaimRow>,
+    /// The per-seed values behind every figure and claim, as CSV ([`ValueRow`]).
+    pub values_csv: String,
 }
 
-/// Per-seed values of one figure of one method (missing seeds left out, and noted).
+/// One row of the report's per-seed values: what anyone can check a rerun of one run of
+/// the manifest (`run_index`) against.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ValueRow {
+    /// The table, figure or claim the value belongs to.
+    pub figure: String,
+    /// The method (for a claim: the paired difference it judges).
+    pub method: String,
+    /// The env.
+    pub env: String,
+    /// The seed.
+    pub seed: u64,
+    /// The value; empty where the run gave none (no episode, or not finite).
+    pub value: Option<f64>,
+    /// The manifest index of the run whose output gives the value (empty for a claim's
+    /// difference: see its two figures' rows).
+    pub run_index: Option<usize>,
+    /// That run's output directory, relative to the suite's.
+    pub run_dir: String,
+}
+
+/// Per-seed values of one figure of one method, keyed by seed: every seed of the report
+/// has an entry, `NaN` where its run gave no value (an empty episodes file, a distance
+/// that is not finite), which the report shows as missing.
 #[derive(Debug, Clone, Default)]
 struct PerSeed {
-    values: Vec<f64>,
+    values: std::collections::BTreeMap<u64, f64>,
+}
+
+impl PerSeed {
+    /// The finite values, by seed order.
+    fn present(&self) -> Vec<f64> {
+        self.values
+            .values()
+            .copied()
+            .filter(|v| v.is_finite())
+            .collect()
+    }
+
+    /// The seeds without a value.
+    fn missing(&self) -> Vec<u64> {
+        self.values
+            .iter()
+            .filter(|(_, v)| !v.is_finite())
+            .map(|(&s, _)| s)
+            .collect()
+    }
+
+    /// The seeds where both `self` and `other` have a value, with `self − other` there.
+    fn paired_differences(&self, other: &PerSeed) -> (Vec<u64>, Vec<f64>, Vec<f64>) {
+        let mut seeds = Vec::new();
+        let (mut a, mut b) = (Vec::new(), Vec::new());
+        for (seed, &x) in &self.values {
+            if let Some(&y) = other.values.get(seed) {
+                if x.is_finite() && y.is_finite() {
+                    seeds.push(*seed);
+                    a.push(x);
+                    b.push(y);
+                }
+            }
+        }
+        (seeds, a, b)
+    }
+}
+
+/// `seeds 3, 7` (or `seed 3`).
+fn seed_list(seeds: &[u64]) -> String {
+    format!(
+        "seed{} {}",
+        if seeds.len() == 1 { "" } else { "s" },
+        seeds
+            .iter()
+            .map(u64::to_string)
+            .collect::<Vec<_>>()
+            .join(", ")
+    )
 }
 
 fn read_agent_episodes(path: &Path) -> Result<Vec<EpisodeRow>> {
@@ -729,19 +822,26 @@ fn std(v: &[f64]) -> f64 {
     (v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / v.len().max(1) as f64).sqrt()
 }
 
-/// `mean ± std`, IQM [lo, hi].
-fn cell(v: &[f64], digits: usize, seed: u64) -> String {
+/// `mean ± std`, IQM [lo, hi] over the seeds with a value, naming the seeds without one.
+fn cell(per: &PerSeed, digits: usize, seed: u64) -> String {
+    let v = per.present();
+    let missing = per.missing();
     if v.is_empty() {
-        return "n/a".into();
+        return format!("missing ({})", seed_list(&missing));
     }
-    let e = stats::iqm_ci(v, seed);
+    let e = stats::iqm_ci(&v, seed);
     format!(
-        "{:.d$} ± {:.d$}; IQM {:.d$} [{:.d$}, {:.d$}]",
-        mean(v),
-        std(v),
+        "{:.d$} ± {:.d$}; IQM {:.d$} [{:.d$}, {:.d$}]{}",
+        mean(&v),
+        std(&v),
         e.value,
         e.lo,
         e.hi,
+        if missing.is_empty() {
+            String::new()
+        } else {
+            format!("; missing: {}", seed_list(&missing))
+        },
         d = digits
     )
 }
@@ -801,6 +901,20 @@ pub fn report(
     let mut md = String::new();
     let mut figures = Vec::new();
     let mut claims = Vec::new();
+    let run_index: std::collections::HashMap<&Path, usize> =
+        m.runs.iter().map(|r| (r.out.as_path(), r.index)).collect();
+    let mut values: Vec<ValueRow> = Vec::new();
+    let mut value_row = |figure: &str, method: &str, env: &str, seed: u64, v: f64, dir: &Path| {
+        values.push(ValueRow {
+            figure: figure.into(),
+            method: method.into(),
+            env: env.into(),
+            seed,
+            value: v.is_finite().then_some(v),
+            run_index: run_index.get(dir).copied(),
+            run_dir: dir.display().to_string(),
+        });
+    };
     let _ = writeln!(
         md,
         "# The paper's experiments, reproduced {}{}\n",
@@ -849,7 +963,9 @@ pub fn report(
          φ {} steps and ρ {} (classic control: {} and {}), GCSL/GCSL-TVP {} steps; agents and classic-control evaluations {} env steps \
          (the paper's text says 200 000, the authors' scripts ran 100 000); goal-reaching evaluations {} env steps. \
          {} runs, {:.0} s of run time in total (one core each). Curves: mean ± std over seeds after a moving average \
-         of {w} episodes; tables: mean ± std; IQM [95% stratified-bootstrap CI] over seeds (Agarwal et al. 2021).\n",
+         of {w} episodes; tables: mean ± std; IQM [95% CI] over seeds: the percentile bootstrap over seeds, {resamples} resamples \
+         (Agarwal et al. 2021; one env at a time, so one stratum). A seed whose run gave no value is named as missing. \
+         Every per-seed value, with the manifest run it comes from (`mad sweep run-one --index I` reruns it), is in `{values_file}`.\n",
         seeds.len(),
         if seeds.len() == 1 { "" } else { "s" },
         seeds.iter().map(u64::to_string).collect::<Vec<_>>().join(", "),
@@ -861,7 +977,9 @@ pub fn report(
         s.agent_env_steps,
         s.goal_env_steps,
         n_runs,
-        total_secs
+        total_secs,
+        resamples = stats::BOOTSTRAP_RESAMPLES,
+        values_file = p.values_file()
     );
 
     // ---- Table 1
@@ -878,15 +996,25 @@ pub fn report(
     );
     let mut dataset_mean = std::collections::BTreeMap::new();
     for t in s.classic() {
-        let mut avg = Vec::new();
+        let mut avg = PerSeed::default();
         let mut max = f64::NEG_INFINITY;
         let mut transitions = Vec::new();
         let (mut states, mut fewest, mut most) = (Vec::new(), f64::INFINITY, 0.0f64);
         for &seed in &seeds {
+            let data_dir = p.data_dir(t.env, seed);
             let v: serde_json::Value =
-                crate::io::read_json(&root.join(p.data_dir(t.env, seed)).join("stats.json"))?;
+                crate::io::read_json(&root.join(&data_dir).join("stats.json"))?;
             let field = |k: &str| v[k].as_f64().unwrap_or(f64::NAN);
-            avg.push(field("mean_trajectory_reward"));
+            let average = field("mean_trajectory_reward");
+            avg.values.insert(seed, average);
+            value_row(
+                "Table 1: average return per trajectory",
+                "data",
+                t.env,
+                seed,
+                average,
+                &data_dir,
+            );
             max = max.max(field("max_trajectory_reward"));
             transitions.push(field("n_transitions"));
             // A trajectory of n transitions visits n + 1 states.
@@ -905,8 +1033,8 @@ pub fn report(
             t.trajectories,
             t.paper_average,
             t.paper_max,
-            mean(&avg),
-            std(&avg),
+            mean(&avg.present()),
+            std(&avg.present()),
             max,
             mean(&states),
             if fewest.is_finite() { format!("{fewest:.0}") } else { "–".into() },
@@ -937,44 +1065,66 @@ pub fn report(
         let methods: Vec<&str> = OFFLINE.iter().copied().chain([plain, shaped]).collect();
         for &method in &methods {
             let mut runs = Vec::new();
-            let mut fin = Vec::new();
-            let mut all = Vec::new();
+            let mut fin = PerSeed::default();
+            let mut all = PerSeed::default();
             for &seed in &seeds {
+                let run_dir = if OFFLINE.contains(&method) {
+                    p.dir(t.env, seed, &eval_name(method))
+                } else if method == shaped {
+                    p.dir(t.env, seed, &method.to_lowercase())
+                } else {
+                    dir(t.env, seed, &method.to_lowercase())
+                };
                 let (steps, returns): (Vec<f64>, Vec<f64>) = if OFFLINE.contains(&method) {
-                    let rows = read_eval_episodes(
-                        &root
-                            .join(p.dir(t.env, seed, &eval_name(method)))
-                            .join(EPISODES_FILE),
-                    )?;
+                    let rows = read_eval_episodes(&root.join(&run_dir).join(EPISODES_FILE))?;
                     rows.iter()
                         .map(|r| (r.env_steps as f64, r.env_return))
                         .unzip()
                 } else {
-                    let rows = read_agent_episodes(
-                        &root
-                            .join(if method == shaped {
-                                p.dir(t.env, seed, &method.to_lowercase())
-                            } else {
-                                dir(t.env, seed, &method.to_lowercase())
-                            })
-                            .join("episodes.csv"),
-                    )?;
+                    let rows = read_agent_episodes(&root.join(&run_dir).join("episodes.csv"))?;
                     rows.iter()
                         .map(|r| (r.env_steps as f64, r.env_return))
                         .unzip()
                 };
-                if returns.is_empty() {
-                    continue;
-                }
-                let smooth = stats::moving_average(&returns, w);
-                runs.push(steps.into_iter().zip(smooth).collect::<Vec<_>>());
-                let last = &returns[returns.len().saturating_sub(100)..];
-                fin.push(if OFFLINE.contains(&method) {
-                    mean(&returns)
+                // A run without an episode has no value: the seed is missing, not dropped
+                // (dropping it would pair the next seed's value with this one's partner).
+                let (final_return, all_return) = if returns.is_empty() {
+                    (f64::NAN, f64::NAN)
                 } else {
-                    mean(last)
-                });
-                all.push(mean(&returns));
+                    let smooth = stats::moving_average(&returns, w);
+                    runs.push(steps.into_iter().zip(smooth).collect::<Vec<_>>());
+                    let last = &returns[returns.len().saturating_sub(100)..];
+                    let final_return = if OFFLINE.contains(&method) {
+                        mean(&returns)
+                    } else {
+                        mean(last)
+                    };
+                    (final_return, mean(&returns))
+                };
+                fin.values.insert(seed, final_return);
+                value_row(
+                    if OFFLINE.contains(&method) {
+                        "Fig. 3: mean return over the evaluation"
+                    } else {
+                        "Fig. 3: mean return over the last 100 episodes"
+                    },
+                    method,
+                    t.env,
+                    seed,
+                    final_return,
+                    &run_dir,
+                );
+                if !OFFLINE.contains(&method) {
+                    all.values.insert(seed, all_return);
+                    value_row(
+                        "Fig. 3: mean return over all episodes",
+                        method,
+                        t.env,
+                        seed,
+                        all_return,
+                        &run_dir,
+                    );
+                }
             }
             if let Some(b) = stats::band(&runs, 200) {
                 series.push((method.to_string(), b));
@@ -987,11 +1137,22 @@ pub fn report(
                 if OFFLINE.contains(&method) {
                     "".into()
                 } else {
-                    format!("{:.2} ± {:.2}", mean(&all), std(&all))
+                    let v = all.present();
+                    let missing = all.missing();
+                    format!(
+                        "{:.2} ± {:.2}{}",
+                        mean(&v),
+                        std(&v),
+                        if missing.is_empty() {
+                            String::new()
+                        } else {
+                            format!("; missing: {}", seed_list(&missing))
+                        }
+                    )
                 }
             );
-            finals.insert((t.env.into(), method.into()), PerSeed { values: fin });
-            speed.insert((t.env.into(), method.into()), PerSeed { values: all });
+            finals.insert((t.env.into(), method.into()), fin);
+            speed.insert((t.env.into(), method.into()), all);
         }
         figures.push(FigureData {
             file: format!("{}fig3-{}", p.figure_prefix(), t.env),
@@ -1036,39 +1197,48 @@ pub fn report(
         let mut len_series = Vec::new();
         for method in OFFLINE {
             let (mut druns, mut lruns) = (Vec::new(), Vec::new());
-            let (mut dv, mut lv, mut sv) = (Vec::new(), Vec::new(), Vec::new());
+            let (mut dv, mut lv, mut sv) =
+                (PerSeed::default(), PerSeed::default(), PerSeed::default());
             for &seed in &seeds {
-                let rows = read_eval_episodes(
-                    &root
-                        .join(p.dir(t.env, seed, &eval_name(method)))
-                        .join(EPISODES_FILE),
-                )?;
-                if rows.is_empty() {
-                    continue;
+                let run_dir = p.dir(t.env, seed, &eval_name(method));
+                let rows = read_eval_episodes(&root.join(&run_dir).join(EPISODES_FILE))?;
+                let (distance, length, success) = if rows.is_empty() {
+                    (f64::NAN, f64::NAN, f64::NAN)
+                } else {
+                    let steps: Vec<f64> = rows.iter().map(|r| r.env_steps as f64).collect();
+                    let d: Vec<f64> = rows
+                        .iter()
+                        .map(|r| r.final_distance.unwrap_or(f64::NAN))
+                        .collect();
+                    let l: Vec<f64> = rows.iter().map(|r| r.length as f64).collect();
+                    druns.push(
+                        steps
+                            .iter()
+                            .copied()
+                            .zip(stats::moving_average(&d, w))
+                            .collect::<Vec<_>>(),
+                    );
+                    lruns.push(
+                        steps
+                            .iter()
+                            .copied()
+                            .zip(stats::moving_average(&l, w))
+                            .collect::<Vec<_>>(),
+                    );
+                    (
+                        mean(&d),
+                        mean(&l),
+                        rows.iter().filter(|r| r.success).count() as f64 / rows.len() as f64,
+                    )
+                };
+                for (figure, per, v) in [
+                    ("Fig. 4: final distance to the goal", &mut dv, distance),
+                    ("Fig. 4: episode length", &mut lv, length),
+                    ("Fig. 4: success rate", &mut sv, success),
+                ] {
+                    per.values.insert(seed, v);
+                    value_row(figure, method, t.env, seed, v, &run_dir);
                 }
-                let steps: Vec<f64> = rows.iter().map(|r| r.env_steps as f64).collect();
-                let d: Vec<f64> = rows
-                    .iter()
-                    .map(|r| r.final_distance.unwrap_or(f64::NAN))
-                    .collect();
-                let l: Vec<f64> = rows.iter().map(|r| r.length as f64).collect();
-                druns.push(
-                    steps
-                        .iter()
-                        .copied()
-                        .zip(stats::moving_average(&d, w))
-                        .collect::<Vec<_>>(),
-                );
-                lruns.push(
-                    steps
-                        .iter()
-                        .copied()
-                        .zip(stats::moving_average(&l, w))
-                        .collect::<Vec<_>>(),
-                );
-                dv.push(mean(&d));
-                lv.push(mean(&l));
-                sv.push(rows.iter().filter(|r| r.success).count() as f64 / rows.len() as f64);
             }
             if let Some(b) = stats::band(&druns, 200) {
                 dist_series.push((method.to_string(), b));
@@ -1082,11 +1252,11 @@ pub fn report(
                 t.env,
                 cell(&dv, if t.distance_unit == "m" { 4 } else { 2 }, 0),
                 cell(&lv, 2, 0),
-                100.0 * mean(&sv),
-                100.0 * std(&sv)
+                100.0 * mean(&sv.present()),
+                100.0 * std(&sv.present())
             );
-            dist.insert((t.env.into(), method.into()), PerSeed { values: dv });
-            len.insert((t.env.into(), method.into()), PerSeed { values: lv });
+            dist.insert((t.env.into(), method.into()), dv);
+            len.insert((t.env.into(), method.into()), lv);
         }
         figures.push(FigureData {
             file: format!("{}fig4-{}-distance", p.figure_prefix(), t.env),
@@ -1118,53 +1288,91 @@ pub fn report(
     // ---- Claims
     let get = |map: &std::collections::BTreeMap<(String, String), PerSeed>, env: &str, m: &str| {
         map.get(&(env.to_string(), m.to_string()))
-            .map(|p| p.values.clone())
+            .cloned()
             .unwrap_or_default()
     };
-    // `a` against `b`, seed by seed; `sign` −1 turns "lower is better" into d > 0.
-    let mut claim = |text: String, a: &[f64], b: &[f64], sign: f64, expect: Expect, unit: &str| {
-        if a.len() != b.len() || a.is_empty() {
+    // `a` against `b`, paired by seed (only seeds where both have a value); `sign` −1
+    // turns "lower is better" into d > 0.
+    let mut claim = |text: String,
+                     (env, a_name, b_name): (&str, &str, &str),
+                     a: &PerSeed,
+                     b: &PerSeed,
+                     sign: f64,
+                     expect: Expect,
+                     unit: &str| {
+        let (paired, a, b) = a.paired_differences(b);
+        let unpaired: Vec<u64> = seeds
+            .iter()
+            .copied()
+            .filter(|s| !paired.contains(s))
+            .collect();
+        let unpaired_note = if unpaired.is_empty() {
+            String::new()
+        } else {
+            format!("; missing: {}", seed_list(&unpaired))
+        };
+        if paired.is_empty() {
             claims.push(ClaimRow {
                 claim: text,
-                measured: "no paired seeds".into(),
-                verdict: Verdict::Inconclusive,
+                measured: format!("no paired seeds{unpaired_note}"),
+                verdict: Verdict::TooFewSeeds,
             });
             return;
         }
-        let sa: Vec<f64> = a.iter().map(|x| sign * x).collect();
-        let sb: Vec<f64> = b.iter().map(|x| sign * x).collect();
-        let d = stats::paired_difference_ci(&sa, &sb, 0);
-        let margin = match expect {
-            Expect::SlightlyBetter => SLIGHT * mean(a).abs().max(mean(b).abs()),
-            _ => 0.05 * mean(b).abs(),
-        };
-        let too_few = a.len() < MIN_SEEDS_FOR_VERDICT;
-        let verdict = if too_few {
-            Verdict::Inconclusive
+        let d: Vec<f64> = a.iter().zip(&b).map(|(x, y)| sign * (x - y)).collect();
+        // The difference as the values read: higher is better after `sign`.
+        let method = if sign < 0.0 {
+            format!("{b_name} − {a_name}")
         } else {
-            Verdict::of(expect, d, margin)
+            format!("{a_name} − {b_name}")
+        };
+        for (&seed, &v) in paired.iter().zip(&d) {
+            values.push(ValueRow {
+                figure: format!("claim: {text}"),
+                method: method.clone(),
+                env: env.into(),
+                seed,
+                value: Some(v),
+                run_index: None,
+                run_dir: String::new(),
+            });
+        }
+        let ci = stats::paired_difference_ci(&d, 0);
+        let margin = match expect {
+            Expect::SlightlyBetter => SLIGHT * mean(&a).abs().max(mean(&b).abs()),
+            _ => 0.05 * mean(&b).abs(),
+        };
+        let n = paired.len();
+        let too_few = n < MIN_SEEDS_FOR_VERDICT;
+        let verdict = if too_few {
+            Verdict::TooFewSeeds
+        } else {
+            Verdict::of(expect, ci, margin)
         };
         let better = if sign < 0.0 { "lower" } else { "higher" };
         claims.push(ClaimRow {
             claim: text,
             measured: format!(
-                "{:.3} vs {:.3}{unit}; paired difference ({better} is better) {:+.3} [{:+.3}, {:+.3}]{}{}",
-                mean(a),
-                mean(b),
-                d.value,
-                d.lo,
-                d.hi,
+                "{:.3} vs {:.3}{unit}; paired difference ({better} is better) {:+.3} [{:+.3}, {:+.3}]{}; {n} paired seed{}{}{}{}",
+                mean(&a),
+                mean(&b),
+                ci.value,
+                ci.lo,
+                ci.hi,
                 match expect {
                     Expect::Better => String::new(),
                     Expect::SlightlyBetter => format!(", slightly: by at most {margin:.3}"),
                     _ => format!(", margin ±{margin:.3}"),
                 },
+                if n == 1 { "" } else { "s" },
+                if n <= MAX_SEEDS_FOR_SIGN_FLIP {
+                    format!(", sign-flip p = {:.3}", stats::sign_flip_p(&d))
+                } else {
+                    String::new()
+                },
+                unpaired_note,
                 if too_few {
-                    format!(
-                        "; {} seed{}: no interval (a verdict needs {MIN_SEEDS_FOR_VERDICT})",
-                        a.len(),
-                        if a.len() == 1 { "" } else { "s" }
-                    )
+                    format!(" (a verdict needs {MIN_SEEDS_FOR_VERDICT})")
                 } else {
                     String::new()
                 }
@@ -1176,6 +1384,7 @@ pub fn report(
         for base in ["GCSL", "GCSL-TVP"] {
             claim(
                 format!("{}: Plan-Dist ends closer to the goal than {base}", t.env),
+                (t.env, "Plan-Dist", base),
                 &get(&dist, t.env, "Plan-Dist"),
                 &get(&dist, t.env, base),
                 -1.0,
@@ -1184,6 +1393,7 @@ pub fn report(
             );
             claim(
                 format!("{}: Plan-Dist takes shorter paths than {base}", t.env),
+                (t.env, "Plan-Dist", base),
                 &get(&len, t.env, "Plan-Dist"),
                 &get(&len, t.env, base),
                 -1.0,
@@ -1196,6 +1406,7 @@ pub fn report(
         for base in ["GCSL", "GCSL-TVP"] {
             claim(
                 format!("{}: Plan-Dist ≥ {base} (return)", t.env),
+                (t.env, "Plan-Dist", base),
                 &get(&finals, t.env, "Plan-Dist"),
                 &get(&finals, t.env, base),
                 1.0,
@@ -1206,6 +1417,7 @@ pub fn report(
     }
     claim(
         "CartPole-v0: GCSL-TVP slightly better than Plan-Dist (return)".into(),
+        ("CartPole-v0", "GCSL-TVP", "Plan-Dist"),
         &get(&finals, "CartPole-v0", "GCSL-TVP"),
         &get(&finals, "CartPole-v0", "Plan-Dist"),
         1.0,
@@ -1216,6 +1428,7 @@ pub fn report(
         let (plain, shaped) = agent_names(t);
         claim(
             format!("{}: Plan-Dist similar to {shaped} (final return)", t.env),
+            (t.env, "Plan-Dist", shaped),
             &get(&finals, t.env, "Plan-Dist"),
             &get(&finals, t.env, shaped),
             1.0,
@@ -1225,6 +1438,7 @@ pub fn report(
         if t.env == "MountainCar-v0" {
             claim(
                 format!("{}: {shaped} eventually higher than Plan-Dist", t.env),
+                (t.env, shaped, "Plan-Dist"),
                 &get(&finals, t.env, shaped),
                 &get(&finals, t.env, "Plan-Dist"),
                 1.0,
@@ -1236,6 +1450,7 @@ pub fn report(
                     "{}: {shaped} learns faster than {plain} (mean return over all episodes)",
                     t.env
                 ),
+                (t.env, shaped, plain),
                 &get(&speed, t.env, shaped),
                 &get(&speed, t.env, plain),
                 1.0,
@@ -1247,6 +1462,7 @@ pub fn report(
                     "{}: {shaped} reaches a higher return than {plain} (last 100 episodes)",
                     t.env
                 ),
+                (t.env, shaped, plain),
                 &get(&finals, t.env, shaped),
                 &get(&finals, t.env, plain),
                 1.0,
@@ -1259,6 +1475,7 @@ pub fn report(
                     "{}: shaping does not hurt ({shaped} ≥ {plain}, last 100 episodes)",
                     t.env
                 ),
+                (t.env, shaped, plain),
                 &get(&finals, t.env, shaped),
                 &get(&finals, t.env, plain),
                 1.0,
@@ -1275,6 +1492,7 @@ pub fn report(
                     "{}: {method} improves over the dataset's average return",
                     t.env
                 ),
+                (t.env, method, "dataset"),
                 &get(&finals, t.env, method),
                 &data,
                 1.0,
@@ -1286,13 +1504,17 @@ pub fn report(
     let _ = writeln!(md, "\n## The paper's claims\n");
     let _ = writeln!(
         md,
-        "Each claim is judged from the 95% bootstrap CI of the seed-by-seed difference (the same seed gives both sides the same data, starts and goals): \
+        "Each claim is judged from the 95% bootstrap CI of the seed-by-seed difference, over the seeds where both sides have a value (the same seed gives both sides the same data, starts and goals): \
          *better* — reproduced when the CI lies above 0, not reproduced when it lies below; *not worse* (≥, does not hurt) — reproduced when the CI lies \
          above −m, not when below −m; *similar* — reproduced when the CI lies within ±m, not when entirely outside; m is 5% of the reference's mean; \
          *slightly better* — reproduced when the CI lies within (0, s], not when below 0 or entirely above s, with s {slight:.0}% of the larger mean. \
-         Anything else is inconclusive, and so is every claim measured on fewer than {MIN_SEEDS_FOR_VERDICT} seeds (a bootstrap over one or two \
-         values is their range, not a confidence interval). With few seeds most claims are inconclusive by construction.\n",
-        slight = 100.0 * SLIGHT
+         Anything else is inconclusive. A claim measured on fewer than {MIN_SEEDS_FOR_VERDICT} paired seeds gets no verdict (*too few seeds*): \
+         with 3 seeds the percentile bootstrap's 95% interval is the values' range, so \"reproduced\" would only mean that the signs agree. \
+         At up to {MAX_SEEDS_FOR_SIGN_FLIP} paired seeds each claim also gives the two-sided p-value of the paired sign-flip permutation test of \
+         \"no difference\", enumerated exactly over the 2^n sign patterns (its smallest possible value is 2/2^n: 0.063 at 5 seeds, 0.002 at 10). \
+         The per-seed differences are rows of `{values_file}`.\n",
+        slight = 100.0 * SLIGHT,
+        values_file = p.values_file()
     );
     let _ = writeln!(
         md,
@@ -1310,16 +1532,31 @@ pub fn report(
     let count = |v: Verdict| claims.iter().filter(|c| c.verdict == v).count();
     let _ = writeln!(
         md,
-        "\n{} claims: {} reproduced, {} not reproduced, {} inconclusive.",
+        "\n{} claims: {} reproduced, {} not reproduced, {} inconclusive{}.",
         claims.len(),
         count(Verdict::Reproduced),
         count(Verdict::NotReproduced),
-        count(Verdict::Inconclusive)
+        count(Verdict::Inconclusive),
+        match count(Verdict::TooFewSeeds) {
+            0 => String::new(),
+            n => format!(", {n} on too few seeds"),
+        }
     );
+    let mut csv = csv::Writer::from_writer(Vec::new());
+    for row in &values {
+        csv.serialize(row)
+            .map_err(|e| MadError::input("the report's values", e.to_string()))?;
+    }
+    let values_csv = String::from_utf8(
+        csv.into_inner()
+            .map_err(|e| MadError::input("the report's values", e.to_string()))?,
+    )
+    .expect("CSV of UTF-8 fields is UTF-8");
     Ok(PaperReport {
         markdown: md,
         figures,
         claims,
+        values_csv,
     })
 }
 

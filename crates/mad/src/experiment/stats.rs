@@ -1,7 +1,9 @@
 //! The statistics of a report over seeds: the paper's smoothed mean ± std curves, and
-//! beyond them the interquartile mean with 95% stratified-bootstrap confidence intervals
+//! beyond them the interquartile mean with 95% percentile-bootstrap confidence intervals
 //! (Agarwal et al. 2021, "Deep RL at the Edge of the Statistical Precipice", the
-//! `rliable` library).
+//! `rliable` library; stratified across tasks where a statistic spans several, as
+//! rliable's aggregate scores do, and over seeds alone otherwise), and the exact paired
+//! sign-flip permutation test for few seeds.
 
 use crate::seed::{stream, Stream};
 use rand::Rng as _;
@@ -115,9 +117,12 @@ pub fn iqm(values: &[f64]) -> f64 {
     trim_mean(values, 0.25)
 }
 
-/// Resamples of [`stratified_bootstrap_ci`] (rliable's default is 50 000; 2 000 keep the
-/// percentile interval's ends within about ±0.01 of their limit for our sample sizes).
-pub const BOOTSTRAP_RESAMPLES: usize = 2000;
+/// Resamples of [`stratified_bootstrap_ci`] (rliable's default is 50 000; 10 000 keep the
+/// Monte Carlo error of a percentile interval's ends well below its width for our
+/// sample sizes).
+pub const BOOTSTRAP_RESAMPLES: usize = 10_000;
+// The floor (fewer resamples move the interval's ends between reports).
+const _: () = assert!(BOOTSTRAP_RESAMPLES >= 10_000);
 
 /// A point estimate with its 95% confidence interval.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -174,12 +179,48 @@ pub fn iqm_ci(values: &[f64], seed: u64) -> Estimate {
     stratified_bootstrap_ci(&[values.to_vec()], iqm, seed)
 }
 
-/// The mean of paired differences `a[i] − b[i]` (seed by seed: the same seed gives both
-/// methods the same data and goals) with its 95% bootstrap CI.
-pub fn paired_difference_ci(a: &[f64], b: &[f64], seed: u64) -> Estimate {
-    assert_eq!(a.len(), b.len(), "paired values");
-    let d: Vec<f64> = a.iter().zip(b).map(|(x, y)| x - y).collect();
-    stratified_bootstrap_ci(&[d], |v| v.iter().sum::<f64>() / v.len() as f64, seed)
+/// The mean of paired differences `d[i] = a[i] − b[i]` (seed by seed: the same seed gives
+/// both methods the same data and goals; the caller pairs them by seed) with its 95%
+/// bootstrap CI over seeds.
+pub fn paired_difference_ci(differences: &[f64], seed: u64) -> Estimate {
+    stratified_bootstrap_ci(
+        &[differences.to_vec()],
+        |v| v.iter().sum::<f64>() / v.len() as f64,
+        seed,
+    )
+}
+
+/// The most paired values [`sign_flip_p`] enumerates (2^20 sign patterns).
+pub const MAX_SIGN_FLIP_PAIRS: usize = 20;
+
+/// The two-sided p-value of the paired sign-flip permutation test of "no difference":
+/// under that hypothesis each paired difference is as likely to have either sign, so
+/// the p-value is the fraction of the 2^n sign patterns whose mean difference is at
+/// least as far from 0 as the observed one, enumerated exactly (Fisher's randomization
+/// test; with n pairs the smallest possible p is 2 / 2^n). `differences` is not empty
+/// and holds at most [`MAX_SIGN_FLIP_PAIRS`] values.
+pub fn sign_flip_p(differences: &[f64]) -> f64 {
+    let n = differences.len();
+    assert!(
+        (1..=MAX_SIGN_FLIP_PAIRS).contains(&n),
+        "sign-flip test over {n} pairs"
+    );
+    let observed: f64 = differences.iter().sum::<f64>().abs();
+    // Sums that differ only by rounding count as ties (a pattern equal to the observed
+    // one must count, whatever order its terms are added in).
+    let tolerance = 1e-12 * differences.iter().map(|d| d.abs()).sum::<f64>();
+    let patterns = 1u64 << n;
+    let at_least = (0..patterns)
+        .filter(|&signs| {
+            let sum: f64 = differences
+                .iter()
+                .enumerate()
+                .map(|(i, d)| if signs >> i & 1 == 1 { -d } else { *d })
+                .sum();
+            sum.abs() >= observed - tolerance
+        })
+        .count();
+    at_least as f64 / patterns as f64
 }
 
 #[cfg(test)]
@@ -211,11 +252,23 @@ mod tests {
         assert!(a.lo <= a.value && a.value <= a.hi);
         assert!(b.hi - b.lo < a.hi - a.lo);
         assert_eq!(iqm_ci(&few, 0), a, "deterministic per seed");
-        let d = paired_difference_ci(&[5.0, 6.0, 7.0, 6.0], &[1.0, 1.5, 0.5, 1.0], 0);
+        let d = paired_difference_ci(&[4.0, 4.5, 6.5, 5.0], 0);
         assert!(d.lo > 0.0, "{d:?}");
-        let same = [3.0; 6];
-        let z = paired_difference_ci(&same, &same, 0);
+        let z = paired_difference_ci(&[0.0; 6], 0);
         assert_eq!((z.lo, z.value, z.hi), (0.0, 0.0, 0.0));
+    }
+
+    #[test]
+    fn the_sign_flip_test_enumerates_every_sign_pattern() {
+        // All differences positive: only the observed pattern and its mirror are as
+        // extreme, 2 of 2^n.
+        assert_eq!(sign_flip_p(&[1.0, 2.0, 3.0]), 2.0 / 8.0);
+        assert_eq!(sign_flip_p(&[0.5; 10]), 2.0 / 1024.0);
+        // [1, −1] sums to 0: every pattern is at least as far from 0.
+        assert_eq!(sign_flip_p(&[1.0, -1.0]), 1.0);
+        // [3, −1, 2]: sums over sign patterns ±3 ±1 ±2 are 6, 4, 2, 0, 0, −2, −4, −6;
+        // |sum| ≥ |4| for 6, 4, −4, −6: 4 of 8.
+        assert_eq!(sign_flip_p(&[3.0, -1.0, 2.0]), 0.5);
     }
 
     #[test]
