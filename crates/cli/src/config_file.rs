@@ -2,7 +2,10 @@
 //! nested object overrides only the fields it names: `{"optimizer": {"lr": 1e-3}}` keeps
 //! the preset's other optimizer settings), then checked by the settings type itself
 //! (unknown fields are refused). A tagged choice (`{"kind": ...}`) that changes its kind
-//! replaces the preset's object whole, since the old kind's fields do not apply.
+//! replaces the preset's object whole, since the old kind's fields do not apply; the new
+//! object's missing fields take that kind's defaults. A field the settings do not have is
+//! refused at any depth, including beside a `kind` without fields (`{"kind": "paper",
+//! "window": 5}`), which serde itself lets through.
 
 use anyhow::Context;
 use serde::de::DeserializeOwned;
@@ -33,6 +36,50 @@ fn merge(base: &mut serde_json::Value, over: serde_json::Value) {
     }
 }
 
+/// The fields of `given` that `read` (the settings it was deserialized into, serialized
+/// again) does not have, as dotted paths: fields serde ignored, such as those beside the
+/// `kind` of a unit variant.
+fn ignored_fields(given: &serde_json::Value, read: &serde_json::Value, path: &str) -> Vec<String> {
+    use serde_json::Value;
+    let (Value::Object(g), Value::Object(r)) = (given, read) else {
+        return Vec::new();
+    };
+    let mut out = Vec::new();
+    for (k, v) in g {
+        let at = if path.is_empty() {
+            k.clone()
+        } else {
+            format!("{path}.{k}")
+        };
+        match r.get(k) {
+            None => out.push(at),
+            Some(rv) => out.extend(ignored_fields(v, rv, &at)),
+        }
+    }
+    out
+}
+
+/// Deserialize the merged `value`, refusing any field the settings do not have.
+fn read_settings<T: Serialize + DeserializeOwned>(
+    value: serde_json::Value,
+    what: &str,
+) -> anyhow::Result<T> {
+    let settings: T = serde_json::from_value(value.clone())
+        .with_context(|| format!("invalid settings in {what}"))?;
+    let ignored = ignored_fields(&value, &serde_json::to_value(&settings)?, "");
+    if let Some(first) = ignored.first() {
+        anyhow::bail!(
+            "invalid settings in {what}: unknown field `{first}` (this kind of setting has no such field){}",
+            if ignored.len() > 1 {
+                format!("; also {}", ignored[1..].join(", "))
+            } else {
+                String::new()
+            }
+        );
+    }
+    Ok(settings)
+}
+
 /// `preset` with the JSON object `overrides` merged over it; `what` names its origin in
 /// errors.
 pub fn with_value<T: Serialize + DeserializeOwned>(
@@ -45,7 +92,7 @@ pub fn with_value<T: Serialize + DeserializeOwned>(
         anyhow::bail!("{what} must be a JSON object of settings");
     }
     merge(&mut value, overrides);
-    serde_json::from_value(value).with_context(|| format!("invalid settings in {what}"))
+    read_settings(value, what)
 }
 
 /// `preset` with the JSON object in `path` merged over it.
@@ -65,7 +112,7 @@ pub fn with_overrides<T: Serialize + DeserializeOwned>(
         merge(&mut value, overrides);
     }
     let what = path.map_or_else(|| "the preset".to_string(), |p| p.display().to_string());
-    serde_json::from_value(value).with_context(|| format!("invalid settings in {what}"))
+    read_settings(value, &what)
 }
 
 #[cfg(test)]
@@ -81,6 +128,33 @@ mod tests {
         assert_eq!(
             base,
             json!({"optimizer": {"kind": "adam_w", "lr": 1e-3, "eps": 1e-8}, "steps": 10, "window": 5})
+        );
+    }
+
+    #[test]
+    fn a_field_beside_a_kind_without_fields_is_refused() {
+        let preset = mad::embedding::EmbeddingConfig::preset(mad::embedding::Preset::Paper);
+        let err = with_value(
+            &preset,
+            json!({"objective": {"kind": "paper", "window": 5}}),
+            "test.json",
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(err.contains("unknown field `objective.window`"), "{err}");
+        let err = with_value(
+            &preset,
+            json!({"sampler": {"kind": "uniform", "alpha": 0.6}}),
+            "test.json",
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(err.contains("`sampler.alpha`"), "{err}");
+        // A kind change may give only what it changes: the rest are the kind's defaults.
+        let c = with_value(&preset, json!({"objective": {"kind": "qrl"}}), "test.json").unwrap();
+        assert_eq!(
+            c.objective,
+            mad::embedding::Objective::Qrl(Default::default())
         );
     }
 

@@ -55,15 +55,25 @@ pub enum ShapingConfig {
         /// Goal observations; empty: the env's own goal (`GoalEnv::fixed_goal`).
         #[serde(default)]
         goals: Vec<Vec<f32>>,
-        /// Φ after a termination.
+        /// Φ after a termination (default: Φ(s′) = 0, Ng et al.'s invariance).
+        #[serde(default = "zero_after_termination")]
         terminal: TerminalPotential,
     },
     /// `F = scale·(E(s′) − E(s))` on MountainCar-v0 (the authors' collector), or the same
     /// formula on Acrobot-v1's first two observation numbers (their Acrobot run of it).
     MountainCarEnergy {
-        /// The authors': 100.
+        /// The authors': 100 (the default).
+        #[serde(default = "authors_energy_scale")]
         scale: f64,
     },
+}
+
+fn zero_after_termination() -> TerminalPotential {
+    TerminalPotential::Zero
+}
+
+fn authors_energy_scale() -> f64 {
+    100.0
 }
 
 /// The shaping term `F(s, γ, s′) = γ·Φ(s′) − Φ(s)` with the terminal rule: `Φ(s′)` is

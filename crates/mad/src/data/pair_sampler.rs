@@ -33,28 +33,46 @@ use serde::{Deserialize, Serialize};
 #[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
 pub enum SamplerConfig {
     /// Proportional prioritized replay (the paper).
+    /// A field left out takes the paper's value ([`SamplerConfig::paper`]).
     Prioritized {
         /// Priority exponent α (paper: 0.6).
+        #[serde(default = "paper_alpha")]
         alpha: f64,
         /// Priority offset ε (paper: 0.1).
+        #[serde(default = "paper_epsilon")]
         epsilon: f64,
         /// IS-weight exponent β (authors: 1.0, not annealed).
+        #[serde(default = "paper_beta")]
         beta: f64,
         /// Largest sum tree to build, in MiB; above it, anchor priorities are used.
+        #[serde(default = "default_memory_budget_mib")]
         memory_budget_mib: usize,
     },
     /// Every pair equally likely; all weights 1.
     Uniform,
 }
 
+fn paper_alpha() -> f64 {
+    0.6
+}
+fn paper_epsilon() -> f64 {
+    0.1
+}
+fn paper_beta() -> f64 {
+    1.0
+}
+fn default_memory_budget_mib() -> usize {
+    1024
+}
+
 impl SamplerConfig {
     /// The paper's prioritized replay: α = 0.6, ε = 0.1, β = 1, 1 GiB budget.
     pub fn paper() -> Self {
         SamplerConfig::Prioritized {
-            alpha: 0.6,
-            epsilon: 0.1,
-            beta: 1.0,
-            memory_budget_mib: 1024,
+            alpha: paper_alpha(),
+            epsilon: paper_epsilon(),
+            beta: paper_beta(),
+            memory_budget_mib: default_memory_budget_mib(),
         }
     }
 

@@ -23,13 +23,25 @@ pub enum InputEncoding {
     #[default]
     Raw,
     /// Gaussian random Fourier features (Tancik et al. 2020).
+    /// A field left out takes the `best` preset's value (64 frequencies, σ = 0.1).
     Fourier {
         /// Number m of frequencies; φ's input is 2m wide.
+        #[serde(default = "best_features")]
         features: usize,
         /// Standard deviation σ of the frequencies, in cycles per unit of (normalized)
         /// input.
+        #[serde(default = "best_scale")]
         scale: f64,
     },
+}
+
+/// The `best` preset's frequencies (`embedding::Preset::Best`, the README's ablation).
+pub(crate) fn best_features() -> usize {
+    64
+}
+/// The `best` preset's σ.
+pub(crate) fn best_scale() -> f64 {
+    0.1
 }
 
 impl InputEncoding {

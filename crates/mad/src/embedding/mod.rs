@@ -162,8 +162,8 @@ impl EmbeddingConfig {
                 objective: Objective::Qrl(objective::qrl::QrlConfig::default()),
                 batch_size: 256,
                 input_encoding: InputEncoding::Fourier {
-                    features: 64,
-                    scale: 0.1,
+                    features: encoding::best_features(),
+                    scale: encoding::best_scale(),
                 },
                 ..paper
             },

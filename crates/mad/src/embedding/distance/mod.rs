@@ -34,16 +34,32 @@ pub enum Distance {
     /// `component` coordinates, max-mean reduced.
     Iqe {
         /// Coordinates per component (torchqmet's default: 16); divides the code width.
+        #[serde(default = "iqe_component")]
         component: usize,
         /// Weight of the max in the max-mean reduction (reference: learned, from 0.5).
+        #[serde(default = "iqe_alpha")]
         alpha: f64,
     },
     /// The Metric Residual Network head (Liu et al. 2022): ‖u(s) − u(g)‖₂ +
     /// max_j relu(v(s)_j − v(g)_j), `v` the code's last `asymmetric_dim` coordinates.
     Mrn {
         /// Width of the asymmetric part (MRN's projection: 16).
+        #[serde(default = "mrn_asymmetric_dim")]
         asymmetric_dim: usize,
     },
+}
+
+/// torchqmet's IQE default: 16 coordinates per component.
+fn iqe_component() -> usize {
+    16
+}
+/// The reference IQE's initial max weight.
+fn iqe_alpha() -> f64 {
+    0.5
+}
+/// MRN's projection width.
+fn mrn_asymmetric_dim() -> usize {
+    16
 }
 
 impl Distance {

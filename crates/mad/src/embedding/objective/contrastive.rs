@@ -56,7 +56,9 @@ use serde::{Deserialize, Serialize};
 
 /// The contrastive objective's settings.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+/// A field left out takes its value from [`Default`] (`{"kind": "contrastive"}` alone is the
+/// default objective).
+#[serde(default, deny_unknown_fields)]
 pub struct ContrastiveConfig {
     /// Weight of the upper bound relu(ln(1 + d̂) − ln(1 + d))² on trajectory pairs (> 0;
     /// ours: 100).

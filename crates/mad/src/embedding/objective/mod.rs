@@ -50,7 +50,7 @@ use serde::{Deserialize, Serialize};
 /// Which objective trains φ. Config files from before this setting existed read as
 /// [`Objective::Paper`].
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
-#[serde(tag = "kind", rename_all = "snake_case")]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
 pub enum Objective {
     /// The paper's eq. (relaxed_pf) with the top-level `penalty_weight`, `window`,
     /// `sampler` and `reduction` settings.

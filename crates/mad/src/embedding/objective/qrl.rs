@@ -48,7 +48,9 @@ use serde::{Deserialize, Serialize};
 
 /// QRL's settings.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+/// A field left out takes its value from [`Default`] (`{"kind": "qrl"}` alone is the
+/// default objective).
+#[serde(default, deny_unknown_fields)]
 pub struct QrlConfig {
     /// The push transform's offset: random pairs pay softplus(offset − d̂, β) (QRL: 15;
     /// it should exceed most true distances between random pairs).

@@ -65,7 +65,9 @@ use serde::{Deserialize, Serialize};
 
 /// The TD objective's settings.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+/// A field left out takes its value from [`Default`] (`{"kind": "td"}` alone is the
+/// default objective).
+#[serde(default, deny_unknown_fields)]
 pub struct TdConfig {
     /// Bootstrap through the target network (`false`: trajectory bounds and the push only,
     /// `bounds+push`).
