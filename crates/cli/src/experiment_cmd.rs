@@ -247,6 +247,11 @@ pub fn start(m: &Manifest<Task>, jobs: usize, no_run: bool) -> anyhow::Result<()
             "estimates scaled by the finished runs' measured times: {}",
             calibration.summary()
         );
+    } else {
+        println!(
+            "estimates from {}",
+            mad::experiment::task::THROUGHPUT_SOURCE
+        );
     }
     println!(
         "estimated wall time left on {jobs} jobs: {}",

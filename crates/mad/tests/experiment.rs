@@ -358,3 +358,15 @@ fn a_stopped_run_continues_from_its_checkpoint_to_the_same_weights() {
     std::fs::remove_dir_all(&stopped).unwrap();
     std::fs::remove_dir_all(&straight).unwrap();
 }
+
+#[test]
+fn a_fresh_suites_plan_estimates_what_a_quiet_machine_measured() {
+    use mad::experiment::execute::{estimate_wall_secs, Calibration};
+    // docs/results/paper-full: the 10-seed suite costs about 9.5 core-hours on a quiet
+    // machine, about 5 h on 2 jobs; the old built-in throughputs (from a loaded machine)
+    // planned 14 h 30 min.
+    let root = std::env::temp_dir().join("mad-plan-estimate-unwritten");
+    let m = manifest(&root, &PaperSettings::full(10)).unwrap();
+    let hours = estimate_wall_secs(&m, &vec![false; m.len()], 2, &Calibration::default()) / 3600.0;
+    assert!((3.0..7.0).contains(&hours), "{hours:.2} h on 2 jobs");
+}

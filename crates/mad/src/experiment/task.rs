@@ -240,6 +240,49 @@ impl Task {
     }
 }
 
+/// Throughputs of one run on one core, what a plan estimates a fresh sweep's run time
+/// from before any of its runs has finished.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Throughputs {
+    /// φ: pairs per second (steps × batch size).
+    pub phi_pairs: f64,
+    /// ρ: pairs per second (steps × batch size).
+    pub rho_pairs: f64,
+    /// GCSL and GCSL-TVP: steps per second.
+    pub gcsl_steps: f64,
+    /// DDQN, plain or shaped, and the DDQN collector: env steps per second.
+    pub ddqn_env_steps: f64,
+    /// DDPG, plain or shaped, and the DDPG collector: env steps per second.
+    pub ddpg_env_steps: f64,
+    /// Evaluating Plan-Dist: env steps per second.
+    pub plan_dist_env_steps: f64,
+    /// Evaluating any other policy (GCSL, an agent): env steps per second.
+    pub policy_env_steps: f64,
+}
+
+/// The built-in throughputs, measured from done markers ([`THROUGHPUT_SOURCE`]).
+pub const BUILT_IN_THROUGHPUTS: Throughputs = Throughputs {
+    // docs/results/paper-full: seed 8, on an otherwise quiet machine: φ 100 000 steps of
+    // 512 pairs in 247 s (median of 6), ρ 10 000 of 512 in 42 s, GCSL 100 000 in 47 s.
+    phi_pairs: 205_000.0,
+    rho_pairs: 120_000.0,
+    gcsl_steps: 2_100.0,
+    // /work/runs/paper-authors (docs/results/paper-authors): medians of the 10-seed suite's
+    // done markers (`bench/suite_times.py`), 2 jobs beside other work: DDQN(-PR) 6 900 to
+    // 8 700, DDPG(-PR) 3 400 to 4 200, Plan-Dist evaluation 5 000, GCSL evaluation 280 000
+    // env steps/s. No timed run of a learning collector exists; it is taken to cost what
+    // its agent does.
+    ddqn_env_steps: 7_000.0,
+    ddpg_env_steps: 3_400.0,
+    plan_dist_env_steps: 5_000.0,
+    policy_env_steps: 280_000.0,
+};
+
+/// Where [`BUILT_IN_THROUGHPUTS`] come from, for the plan's output.
+pub const THROUGHPUT_SOURCE: &str = "built-in throughputs from done markers on the 2-core development machine, one core per run: \
+     φ, ρ and GCSL from the 10-seed paper suite's quiet seeds (docs/results/paper-full), agents and evaluations from the medians \
+     of the 182-run paper-authors suite on 2 jobs beside other work (docs/results/paper-authors); a loaded machine takes up to twice as long";
+
 impl Job for Task {
     fn label(&self) -> String {
         match self {
@@ -277,42 +320,38 @@ impl Job for Task {
         }
     }
 
-    /// Throughputs measured on the 2-core development machine, one core per run, while
-    /// two other engineers' builds shared it (load average ~10; `mad experiment paper
-    /// --quick`'s done markers): learning agents ~3 000 DDQN / ~1 600 DDPG env steps/s (and
-    /// so collect), φ ~55 000 pairs/s, ρ ~23 000 pairs/s, GCSL ~500 steps/s, evaluation
-    /// ~2 500 env steps/s for Plan-Dist and ~80 000 for the other policies. A quiet machine
-    /// is 2-4× faster (GCSL's 100 000 steps: 48 s quiet, 330 s under that load); a sweep
-    /// that has finished runs scales these by what they measured
-    /// ([`super::execute::Calibration`]).
+    /// From the built-in throughputs ([`BUILT_IN_THROUGHPUTS`], where they were measured:
+    /// [`THROUGHPUT_SOURCE`]); a sweep that has finished runs scales these by what they
+    /// measured ([`super::execute::Calibration`]).
     fn estimate_secs(&self) -> f64 {
+        let tp = &BUILT_IN_THROUGHPUTS;
         match self {
             Task::Collect(t) => {
                 let steps = t.episodes as f64 * t.max_steps.unwrap_or(200) as f64;
                 match t.collector {
                     Collector::Random => 0.1 + steps / 1e6,
-                    Collector::Ddqn => steps / 2_500.0,
-                    Collector::Ddpg => steps / 1_600.0,
+                    Collector::Ddqn => steps / tp.ddqn_env_steps,
+                    Collector::Ddpg => steps / tp.ddpg_env_steps,
                 }
             }
             Task::Import(_) => 0.1,
             Task::Embedding(t) => {
-                t.config.schedule.steps as f64 * t.config.batch_size as f64 / 55_000.0
+                t.config.schedule.steps as f64 * t.config.batch_size as f64 / tp.phi_pairs
             }
             Task::Dynamics(t) => {
-                t.config.schedule.steps as f64 * t.config.batch_size as f64 / 23_000.0
+                t.config.schedule.steps as f64 * t.config.batch_size as f64 / tp.rho_pairs
             }
-            Task::Gcsl(t) => t.config.schedule.steps as f64 / 500.0,
+            Task::Gcsl(t) => t.config.schedule.steps as f64 / tp.gcsl_steps,
             Task::Agent(t) => match &t.agent {
-                AgentAlgo::Ddqn(c) => c.schedule.steps as f64 / 3_000.0,
-                AgentAlgo::Ddpg(c) => c.schedule.steps as f64 / 1_600.0,
+                AgentAlgo::Ddqn(c) => c.schedule.steps as f64 / tp.ddqn_env_steps,
+                AgentAlgo::Ddpg(c) => c.schedule.steps as f64 / tp.ddpg_env_steps,
             },
             Task::Eval(t) => t
                 .policies
                 .iter()
                 .map(|p| match p.policy {
-                    PolicySpec::PlanDist { .. } => t.env_steps as f64 / 2_500.0,
-                    _ => t.env_steps as f64 / 80_000.0,
+                    PolicySpec::PlanDist { .. } => t.env_steps as f64 / tp.plan_dist_env_steps,
+                    _ => t.env_steps as f64 / tp.policy_env_steps,
                 })
                 .sum(),
         }
