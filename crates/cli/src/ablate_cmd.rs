@@ -32,6 +32,9 @@ use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
+/// Training steps of a variant whose config does not set them, without `--steps`.
+const DEFAULT_STEPS: usize = 20_000;
+
 #[derive(Debug, Args)]
 pub struct AblateArgs {
     /// The dataset every variant trains on.
@@ -49,9 +52,10 @@ pub struct AblateArgs {
     /// The variants: `{"variants": [{"name": ..., "config": {...}}, ...]}`.
     #[arg(long)]
     pub config: Option<PathBuf>,
-    /// Training steps of every variant (overrides the configs).
-    #[arg(long, default_value_t = 20_000)]
-    pub steps: usize,
+    /// Training steps of every variant (default: a variant's own `schedule.steps`, else
+    /// 20 000).
+    #[arg(long)]
+    pub steps: Option<usize>,
     /// Worker threads of every variant.
     #[arg(long)]
     pub threads: Option<usize>,
@@ -188,7 +192,8 @@ pub fn run(args: &AblateArgs) -> anyhow::Result<()> {
         );
     }
     // Resolve every config before training anything, so a bad one fails fast.
-    let paper = EmbeddingConfig::preset(Preset::Paper);
+    let mut paper = EmbeddingConfig::preset(Preset::Paper);
+    paper.schedule.steps = DEFAULT_STEPS;
     let mut configs = Vec::new();
     for v in &variants {
         let mut c = crate::config_file::with_value(
@@ -196,12 +201,27 @@ pub fn run(args: &AblateArgs) -> anyhow::Result<()> {
             v.config.clone(),
             &format!("variant {:?}", v.name),
         )?;
-        c.schedule.steps = args.steps;
+        if let Some(n) = args.steps {
+            c.schedule.steps = n;
+        }
         c.schedule.checkpoint_every = None;
         if let Some(t) = args.threads {
             c.schedule.threads = t;
         }
-        c.validate()
+        let sources = crate::run_args::SettingSources {
+            flags: [
+                args.steps
+                    .map(|n| ("schedule.steps", format!("--steps {n}"))),
+                args.threads
+                    .map(|n| ("schedule.threads", format!("--threads {n}"))),
+            ]
+            .into_iter()
+            .flatten()
+            .collect(),
+            config: args.config.as_deref(),
+        };
+        sources
+            .check(c.validate())
             .with_context(|| format!("variant {:?}", v.name))?;
         configs.push(c);
     }
@@ -351,7 +371,14 @@ fn write_outputs(
         data.n_trajectories(),
         data.n_transitions(),
         env.name(),
-        args.steps,
+        match args.steps {
+            Some(n) => n.to_string(),
+            None => {
+                let mut steps: Vec<usize> = rows.iter().map(|r| r.config.schedule.steps).collect();
+                steps.dedup();
+                steps.iter().map(usize::to_string).collect::<Vec<_>>().join("/")
+            }
+        },
         args.seed
     );
     md.push_str(TABLE_HEADER);

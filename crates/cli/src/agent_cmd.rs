@@ -64,9 +64,9 @@ pub struct AgentSettings {
     /// the env's own goal).
     #[arg(long, value_name = "x,y,...", requires = "shaping")]
     pub goal: Vec<String>,
-    /// Φ after a termination.
-    #[arg(long, value_enum, default_value_t = TerminalArg::Zero)]
-    pub shaping_terminal: TerminalArg,
+    /// Φ after a termination (default: the config's shaping terminal, else zero).
+    #[arg(long, value_enum, requires = "shaping")]
+    pub shaping_terminal: Option<TerminalArg>,
     /// Which episode ends bootstrap.
     #[arg(long, value_enum)]
     pub bootstrap: Option<BootstrapArg>,
@@ -80,9 +80,9 @@ pub struct TrainArgs {
     /// Environment id (see `mad envs`).
     #[arg(long)]
     pub env: String,
-    /// Env steps to train for.
-    #[arg(long, default_value_t = 200_000)]
-    pub env_steps: usize,
+    /// Env steps to train for (default: the config's `schedule.steps`, else 200 000).
+    #[arg(long)]
+    pub env_steps: Option<usize>,
     /// Master seed.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
@@ -142,27 +142,59 @@ fn parse_goal(s: &str) -> anyhow::Result<Vec<f32>> {
         .collect()
 }
 
+/// The paper's env steps when neither a flag nor the config file sets them.
+pub const DEFAULT_ENV_STEPS: usize = 200_000;
+
 impl AgentSettings {
-    /// The paper's settings for `env_steps`, overridden by the config file, then by flags.
+    /// The paper's settings, overridden by the config file, then by the flags the user
+    /// typed (`env_steps`, `checkpoint_every` and the shaping flags: `None` where not
+    /// typed). A validation error names the flag that set the setting, or the setting and
+    /// the config file.
     pub fn resolve(
         &self,
-        env_steps: usize,
+        env_steps: Option<usize>,
         checkpoint_every: Option<usize>,
     ) -> anyhow::Result<AgentConfig> {
-        let shaping = match &self.shaping {
-            None => None,
+        let terminal = |config: Option<&ShapingConfig>| match self.shaping_terminal {
+            Some(TerminalArg::Zero) => TerminalPotential::Zero,
+            Some(TerminalArg::Keep) => TerminalPotential::Keep,
+            None => match config {
+                Some(ShapingConfig::Mad { terminal, .. }) => *terminal,
+                _ => TerminalPotential::Zero,
+            },
+        };
+        let goals = self
+            .goal
+            .iter()
+            .map(|g| parse_goal(g))
+            .collect::<anyhow::Result<Vec<_>>>()?;
+        let shaping = |config: Option<ShapingConfig>| match &self.shaping {
+            None => config,
             Some(phi) => Some(ShapingConfig::Mad {
                 phi: phi.clone(),
-                goals: self
-                    .goal
-                    .iter()
-                    .map(|g| parse_goal(g))
-                    .collect::<anyhow::Result<_>>()?,
-                terminal: match self.shaping_terminal {
-                    TerminalArg::Zero => TerminalPotential::Zero,
-                    TerminalArg::Keep => TerminalPotential::Keep,
-                },
+                goals: goals.clone(),
+                terminal: terminal(config.as_ref()),
             }),
+        };
+        let sources = crate::run_args::SettingSources {
+            flags: [
+                env_steps.map(|n| ("schedule.steps", format!("--env-steps {n}"))),
+                checkpoint_every.map(|n| {
+                    (
+                        "schedule.checkpoint_every",
+                        format!("--checkpoint-every {n}"),
+                    )
+                }),
+                self.shaping
+                    .as_ref()
+                    .map(|p| ("shaping", format!("--shaping {}", p.display()))),
+                self.prioritized
+                    .then(|| ("replay.prioritized", "--prioritized".to_string())),
+            ]
+            .into_iter()
+            .flatten()
+            .collect(),
+            config: self.config.as_deref(),
         };
         let bootstrap = self.bootstrap.map(|b| match b {
             BootstrapArg::Truncation => Bootstrap::Truncation,
@@ -178,32 +210,36 @@ impl AgentSettings {
         Ok(match self.algo {
             AlgoArg::Ddqn => {
                 let mut c = crate::config_file::with_overrides(
-                    &ddqn::DdqnConfig::paper(env_steps),
+                    &ddqn::DdqnConfig::paper(DEFAULT_ENV_STEPS),
                     config_file,
                 )?;
-                c.schedule.steps = env_steps;
+                if let Some(n) = env_steps {
+                    c.schedule.steps = n;
+                }
                 if let Some(ck) = checkpoint {
                     c.schedule.checkpoint_every = ck;
                 }
-                c.shaping = shaping.or(c.shaping);
+                c.shaping = shaping(c.shaping.take());
                 c.bootstrap = bootstrap.unwrap_or(c.bootstrap);
                 c.replay.prioritized = prioritized.or(c.replay.prioritized);
-                c.validate()?;
+                sources.check(c.validate())?;
                 AgentConfig::Ddqn(c)
             }
             AlgoArg::Ddpg => {
                 let mut c = crate::config_file::with_overrides(
-                    &ddpg::DdpgConfig::paper(env_steps),
+                    &ddpg::DdpgConfig::paper(DEFAULT_ENV_STEPS),
                     config_file,
                 )?;
-                c.schedule.steps = env_steps;
+                if let Some(n) = env_steps {
+                    c.schedule.steps = n;
+                }
                 if let Some(ck) = checkpoint {
                     c.schedule.checkpoint_every = ck;
                 }
-                c.shaping = shaping.or(c.shaping);
+                c.shaping = shaping(c.shaping.take());
                 c.bootstrap = bootstrap.unwrap_or(c.bootstrap);
                 c.replay.prioritized = prioritized.or(c.replay.prioritized);
-                c.validate()?;
+                sources.check(c.validate())?;
                 AgentConfig::Ddpg(c)
             }
         })
@@ -219,9 +255,32 @@ pub fn train_cmd(args: &TrainArgs) -> anyhow::Result<()> {
     let config = args
         .settings
         .resolve(args.env_steps, args.checkpoint_every)?;
+    let env_steps = match &config {
+        AgentConfig::Ddqn(c) => c.schedule.steps,
+        AgentConfig::Ddpg(c) => c.schedule.steps,
+    };
     let mut env = crate::envs_cmd::make_env(&args.env, None)?;
+    let goals = match &config {
+        AgentConfig::Ddqn(c) => c.shaping.as_ref(),
+        AgentConfig::Ddpg(c) => c.shaping.as_ref(),
+    };
+    if let Some(ShapingConfig::Mad { goals, .. }) = goals {
+        let what = match &args.settings.config {
+            Some(path) if args.settings.goal.is_empty() => {
+                format!("shaping.goals (in {})", path.display())
+            }
+            _ => "--goal".into(),
+        };
+        for goal in goals {
+            crate::envs_cmd::check_observation(
+                &mad_envs::Env::spec(&env).observation_space,
+                goal,
+                &what,
+            )?;
+        }
+    }
     let run = args.existing.open(&args.out)?;
-    let pb = progress::bar(args.env_steps as u64, "env steps");
+    let pb = progress::bar(env_steps as u64, "env steps");
     let on_progress = |p: Progress| {
         pb.set_position(p.step as u64);
         let ret = p.recent_return.map_or("-".into(), |r| format!("{r:.1}"));
@@ -259,12 +318,12 @@ pub fn train_cmd(args: &TrainArgs) -> anyhow::Result<()> {
     };
     render_figure(&args.out.join("returns.png"), (900, 520), &curve)?;
     render_figure(&args.out.join("returns.svg"), (900, 520), &curve)?;
-    let done = args.env_steps - summary.resumed_from;
+    let done = env_steps - summary.resumed_from;
     println!(
         "{name} on {} (seed {}): {} env steps{} in {secs:.1} s ({:.0} env steps/s), {} episodes, {} updates",
         args.env,
         args.seed,
-        args.env_steps,
+        env_steps,
         if summary.resumed_from > 0 {
             format!(" (resumed at {})", summary.resumed_from)
         } else {
@@ -300,6 +359,22 @@ fn plot_cmd(args: &PlotArgs) -> anyhow::Result<()> {
         let (label, dirs) = spec
             .split_once('=')
             .with_context(|| format!("--run {spec:?}: expected LABEL=DIR[,DIR...]"))?;
+        // A curve averages seeds of one experiment: returns of different envs do not mix.
+        let mut envs: Vec<(String, &str)> = Vec::new();
+        for d in dirs.split(',') {
+            let file = Path::new(d).join(mad::agents::SPEC_FILE);
+            if file.exists() {
+                let agent: mad::agents::AgentSpec = mad::io::read_json(&file)?;
+                envs.push((agent.env_id, d));
+            }
+        }
+        if let Some((first, first_dir)) = envs.first() {
+            if let Some((other, other_dir)) = envs.iter().find(|(e, _)| e != first) {
+                anyhow::bail!(
+                    "--run {label}=...: the runs are of different envs ({first_dir} is {first}, {other_dir} is {other}); a curve averages runs of one env, so give each env its own --run"
+                );
+            }
+        }
         let runs = dirs
             .split(',')
             .map(|d| read_episodes(Path::new(d)))

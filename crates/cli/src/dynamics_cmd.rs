@@ -72,7 +72,15 @@ pub fn resolve(args: &TrainArgs) -> anyhow::Result<DynamicsConfig> {
     if let Some(s) = args.steps {
         config.schedule.steps = s;
     }
-    config.validate()?;
+    let sources = crate::run_args::SettingSources {
+        flags: args
+            .steps
+            .map(|n| ("schedule.steps", format!("--steps {n}")))
+            .into_iter()
+            .collect(),
+        config: args.config.as_deref(),
+    };
+    sources.check(config.validate())?;
     Ok(config)
 }
 

@@ -99,6 +99,9 @@ pub struct EncodeArgs {
     /// Where to write float32 [n, d] embeddings (.npy).
     #[arg(long)]
     pub out: PathBuf,
+    /// Replace `--out` if it exists.
+    #[arg(long)]
+    pub overwrite: bool,
 }
 
 #[derive(Debug, Args)]
@@ -112,6 +115,9 @@ pub struct DistanceArgs {
     /// Where to write float32 [n] distances (.npy).
     #[arg(long)]
     pub out: PathBuf,
+    /// Replace `--out` if it exists.
+    #[arg(long)]
+    pub overwrite: bool,
 }
 
 #[derive(Debug, Args)]
@@ -198,7 +204,20 @@ pub fn resolve_config(args: &TrainArgs) -> anyhow::Result<EmbeddingConfig> {
     if let Some(w) = args.window {
         config.window = Some(w);
     }
-    config.validate()?;
+    let sources = crate::run_args::SettingSources {
+        flags: [
+            args.steps
+                .map(|n| ("schedule.steps", format!("--steps {n}"))),
+            args.threads
+                .map(|n| ("schedule.threads", format!("--threads {n}"))),
+            args.window.map(|n| ("window", format!("--window {n}"))),
+        ]
+        .into_iter()
+        .flatten()
+        .collect(),
+        config: args.config.as_deref(),
+    };
+    sources.check(config.validate())?;
     Ok(config)
 }
 
@@ -254,6 +273,7 @@ fn write_npy_file(path: &Path, shape: &[usize], data: &[f32]) -> anyhow::Result<
 }
 
 pub fn encode_cmd(args: &EncodeArgs) -> anyhow::Result<()> {
+    crate::run_args::refuse_existing_out(&args.out, args.overwrite)?;
     let mut emb = Embedding::load(&args.model)?;
     let (shape, obs) = read_npy_file(&args.obs)?;
     let w = emb.spec.obs_dim;
@@ -279,6 +299,7 @@ pub fn encode_cmd(args: &EncodeArgs) -> anyhow::Result<()> {
 }
 
 pub fn distance_cmd(args: &DistanceArgs) -> anyhow::Result<()> {
+    crate::run_args::refuse_existing_out(&args.out, args.overwrite)?;
     let mut emb = Embedding::load(&args.model)?;
     let (shape, pairs) = read_npy_file(&args.pairs)?;
     let w = emb.spec.obs_dim;

@@ -1,7 +1,7 @@
 //! `mad envs`: every registered environment with its spaces and time limit.
 
 use anyhow::Context;
-use mad_envs::{Env, EnvId, RegisteredEnv, TimeLimit};
+use mad_envs::{Env, EnvId, RegisteredEnv, Space, TimeLimit};
 
 /// Build `id`, with `max_steps` (if given) replacing its registered time limit.
 pub fn make_env(id: &str, max_steps: Option<usize>) -> anyhow::Result<RegisteredEnv> {
@@ -14,6 +14,44 @@ pub fn make_env(id: &str, max_steps: Option<usize>) -> anyhow::Result<Registered
         Some(m) => TimeLimit::with_limit(env.into_inner(), m),
         None => env,
     })
+}
+
+/// Refuse `values` as an observation of `space` unless it has the space's size and lies
+/// within its bounds, naming `what` (the flag or file it came from) and the bounds.
+pub fn check_observation(space: &Space, values: &[f32], what: &str) -> anyhow::Result<()> {
+    let fmt = |v: &[f32]| {
+        v.iter()
+            .map(|x| format!("{x}"))
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    match space {
+        Space::Box { low, high, .. } => {
+            anyhow::ensure!(
+                values.len() == low.len(),
+                "{what}: {} values, but the env's observations have {}",
+                values.len(),
+                low.len()
+            );
+            for (i, ((&x, &lo), &hi)) in values.iter().zip(low).zip(high).enumerate() {
+                anyhow::ensure!(
+                    (lo..=hi).contains(&x),
+                    "{what}: component {i} is {x}, outside the env's observation bounds [{lo}, {hi}] \
+                     (low [{}], high [{}])",
+                    fmt(low),
+                    fmt(high)
+                );
+            }
+        }
+        Space::Discrete { n } => {
+            anyhow::ensure!(
+                values.len() == 1 && values[0].fract() == 0.0 && (0.0..*n as f32).contains(&values[0]),
+                "{what}: [{}] is not an observation of the env's space Discrete({n}) (one integer in 0..{n})",
+                fmt(values)
+            );
+        }
+    }
+    Ok(())
 }
 
 pub fn run() -> anyhow::Result<()> {

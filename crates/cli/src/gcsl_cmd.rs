@@ -92,7 +92,15 @@ pub fn run(cmd: &GcslCommand) -> anyhow::Result<()> {
             ActingArg::Greedy => Acting::Greedy,
         };
     }
-    config.validate()?;
+    let sources = crate::run_args::SettingSources {
+        flags: args
+            .steps
+            .map(|n| ("schedule.steps", format!("--steps {n}")))
+            .into_iter()
+            .collect(),
+        config: args.config.as_deref(),
+    };
+    sources.check(config.validate())?;
     let dataset = read_npz(&args.data)?;
     let run = args.existing.open(&args.out)?;
     let pb = progress::bar(config.schedule.steps as u64, "steps");

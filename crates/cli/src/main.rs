@@ -94,9 +94,43 @@ fn quiet_on_broken_pipe() {
     }));
 }
 
+/// The flags of `command` that a hint may suggest.
+fn takes(command: &Command) -> run_args::Takes {
+    use run_args::Takes;
+    let training = Takes {
+        config: true,
+        resume: true,
+        overwrite: true,
+    };
+    let overwrite = Takes {
+        overwrite: true,
+        ..Takes::default()
+    };
+    match command {
+        Command::Embed(embed_cmd::EmbedCommand::Train(_))
+        | Command::Dynamics(_)
+        | Command::Agent(agent_cmd::AgentCommand::Train(_))
+        | Command::Gcsl(_) => training,
+        Command::Embed(embed_cmd::EmbedCommand::Ablate(_)) => Takes {
+            config: false,
+            resume: true,
+            overwrite: true,
+        },
+        Command::Collect(_)
+        | Command::Data(data_cmd::DataCommand::Import(_))
+        | Command::Embed(
+            embed_cmd::EmbedCommand::Encode(_) | embed_cmd::EmbedCommand::Distance(_),
+        )
+        | Command::Plan(_)
+        | Command::Eval(_) => overwrite,
+        _ => Takes::default(),
+    }
+}
+
 fn main() -> ExitCode {
     quiet_on_broken_pipe();
     let cli = Cli::parse();
+    let takes = takes(&cli.command);
     let result = match cli.command {
         Command::Envs => envs_cmd::run(),
         Command::Collect(args) => data_cmd::collect_cmd(&args),
@@ -117,7 +151,7 @@ fn main() -> ExitCode {
         Ok(()) => ExitCode::SUCCESS,
         Err(err) => {
             eprintln!("error: {err:#}");
-            if let Some(hint) = run_args::hint(&err) {
+            if let Some(hint) = run_args::hint(&err, takes) {
                 eprintln!("hint: {hint}");
             }
             let interrupted = err.chain().any(|e| {

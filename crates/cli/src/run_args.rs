@@ -69,6 +69,67 @@ pub fn out_file_parent(path: &Path) -> anyhow::Result<()> {
     }
 }
 
+/// Refuse to replace an existing `--out` file unless `overwrite` (a dataset or array
+/// that took an hour to make is not lost to a repeated command line).
+pub fn refuse_existing_out(path: &Path, overwrite: bool) -> anyhow::Result<()> {
+    anyhow::ensure!(
+        overwrite || !path.exists(),
+        "--out {} already exists; pass --overwrite to replace it, or choose another --out",
+        path.display()
+    );
+    Ok(())
+}
+
+/// Where a command's settings came from, so that an invalid one is named as the user
+/// gave it: by the flag they typed, or by its name and the `--config` file.
+#[derive(Debug, Default)]
+pub struct SettingSources<'a> {
+    /// The settings set by typed flags: the setting's name in the config (a prefix of
+    /// the library's name for it: `shaping` covers `shaping.phi`) and the flag as typed.
+    pub flags: Vec<(&'static str, String)>,
+    /// The `--config` file, if any.
+    pub config: Option<&'a Path>,
+}
+
+impl SettingSources<'_> {
+    /// `result` (a settings type's `validate`), with an invalid setting named by its
+    /// source: `--env-steps 0: ...` when a flag set it, `` `schedule.steps` (in
+    /// cfg.json): ...`` when the config file did.
+    pub fn check(&self, result: Result<(), MadError>) -> anyhow::Result<()> {
+        let Err(err) = result else { return Ok(()) };
+        let MadError::InvalidSetting { setting, reason } = &err else {
+            return Err(err.into());
+        };
+        let covers = |prefix: &str| {
+            setting == prefix
+                || setting
+                    .strip_prefix(prefix)
+                    .is_some_and(|rest| rest.starts_with('.'))
+        };
+        if let Some((_, flag)) = self.flags.iter().find(|(p, _)| covers(p)) {
+            anyhow::bail!("invalid {flag} (setting `{setting}`): {reason}");
+        }
+        match self.config {
+            Some(path) => anyhow::bail!(
+                "invalid setting `{setting}` (in {}): {reason}",
+                path.display()
+            ),
+            None => Err(err.into()),
+        }
+    }
+}
+
+/// What the command that failed takes, so that a hint suggests only what it has.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Takes {
+    /// `--config FILE` (settings merged over a preset).
+    pub config: bool,
+    /// `--resume`.
+    pub resume: bool,
+    /// `--overwrite`.
+    pub overwrite: bool,
+}
+
 /// Open `dir` for a run: refuse one that holds something unless `resume` or `overwrite`.
 pub fn output_dir(dir: &Path, resume: bool, overwrite: bool) -> Result<RunDir, MadError> {
     let existing = match (resume, overwrite) {
@@ -79,20 +140,24 @@ pub fn output_dir(dir: &Path, resume: bool, overwrite: bool) -> Result<RunDir, M
     RunDir::open(dir, existing)
 }
 
-/// What the user can do about `err`, if the CLI knows better than the library.
-pub fn hint(err: &anyhow::Error) -> Option<String> {
+/// What the user can do about `err`, if the CLI knows better than the library; only
+/// flags the failed command `takes` are suggested.
+pub fn hint(err: &anyhow::Error, takes: Takes) -> Option<String> {
     let mad = err.chain().find_map(|e| e.downcast_ref::<MadError>())?;
     Some(match mad {
-        MadError::OutputExists { .. } => {
-            "pass --overwrite to replace it (training commands also take --resume to continue it), or choose another --out"
-                .into()
-        }
+        MadError::OutputExists { .. } => match (takes.resume, takes.overwrite) {
+            (true, true) => {
+                "pass --resume to continue it or --overwrite to replace it, or choose another --out".into()
+            }
+            (false, true) => "pass --overwrite to replace it, or choose another --out".into(),
+            _ => "choose another --out".into(),
+        },
         MadError::NoCheckpoint { .. } => "start the run without --resume".into(),
         MadError::Interrupted { .. } => {
             "a training command continues it with the same arguments and --resume; a sweep's run continues when the sweep runs again"
                 .into()
         }
-        MadError::CheckpointMismatch { .. } => {
+        MadError::CheckpointMismatch { .. } if takes.overwrite => {
             "resume with the seed and settings of the run's config.json, or start over with --overwrite"
                 .into()
         }
@@ -104,12 +169,12 @@ pub fn hint(err: &anyhow::Error) -> Option<String> {
             "agent" => "train one with `mad agent train --algo ddqn --env ID --out DIR`".into(),
             _ => return None,
         },
-        MadError::Diverged { .. } => {
+        MadError::Diverged { .. } if takes.config && takes.overwrite => {
             "change the setting in a --config FILE (e.g. {\"optimizer\": {\"lr\": 0.0005}}) and start over with --overwrite; resuming with the same settings diverges again"
                 .into()
         }
-        MadError::InvalidSetting { .. } => {
-            "see the run's config.json (or `--config FILE`) for every setting and its value".into()
+        MadError::InvalidSetting { .. } if takes.config => {
+            "a run's config.json shows every setting and its value; change one with `--config FILE`".into()
         }
         _ => return None,
     })
