@@ -29,6 +29,6 @@ for seed in $SEEDS; do
     shift $(( $# < 4 ? $# : 4 ))
     mkdir -p "$OUT/$name"
     "$MAD" collect --env "$env" --policy "$algo" --collector "$COLLECTOR" --episodes "$episodes" \
-      --seed "$seed" "$@" --out "$OUT/$name/s$seed.npz"
+      --seed "$seed" "$@" --out "$OUT/$name/s$seed.npz" --overwrite
   done
 done

@@ -89,6 +89,9 @@ pub struct CollectArgs {
     /// Output `.npz` file (written atomically).
     #[arg(long)]
     pub out: PathBuf,
+    /// Replace `--out` if it exists.
+    #[arg(long)]
+    pub overwrite: bool,
 }
 
 #[derive(Debug, Subcommand)]
@@ -166,6 +169,9 @@ pub struct ImportArgs {
     /// Output `.npz` in mad's format.
     #[arg(long)]
     pub out: PathBuf,
+    /// Replace `--out` if it exists.
+    #[arg(long)]
+    pub overwrite: bool,
 }
 
 /// The behaviour policy of a collection, with the learning agents' settings.
@@ -230,6 +236,7 @@ pub fn collect_cmd(args: &CollectArgs) -> anyhow::Result<()> {
     if args.episodes == 0 {
         anyhow::bail!("--episodes must be at least 1");
     }
+    crate::run_args::refuse_existing_out(&args.out, args.overwrite)?;
     let id: EnvId = args.env.parse()?;
     if args.policy == CollectPolicy::Random && args.collector == CollectorChoice::Authors {
         anyhow::bail!(
@@ -402,6 +409,21 @@ pub fn import(args: &ImportArgs) -> anyhow::Result<()> {
             spec.action_space.clone(),
         )?,
     };
+    // The env's spaces are what the rest of mad assumes of the data: an observation
+    // outside the bounds (another version of the env, other units) would be planned and
+    // evaluated as if it were one of the env's states.
+    for row in 0..dataset.n_rows() {
+        crate::envs_cmd::check_observation(
+            &spec.observation_space,
+            dataset.observation(row),
+            &format!(
+                "{}: observation row {row} (for --env {})",
+                args.input.display(),
+                id.name()
+            ),
+        )?;
+    }
+    crate::run_args::refuse_existing_out(&args.out, args.overwrite)?;
     crate::run_args::out_file_parent(&args.out)?;
     write_npz(&args.out, &dataset)?;
     println!(
