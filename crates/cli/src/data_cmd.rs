@@ -236,7 +236,6 @@ pub fn collect_cmd(args: &CollectArgs) -> anyhow::Result<()> {
     if args.episodes == 0 {
         anyhow::bail!("--episodes must be at least 1");
     }
-    crate::run_args::refuse_existing_out(&args.out, args.overwrite)?;
     let id: EnvId = args.env.parse()?;
     if args.policy == CollectPolicy::Random && args.collector == CollectorChoice::Authors {
         anyhow::bail!(
@@ -274,6 +273,8 @@ pub fn collect_cmd(args: &CollectArgs) -> anyhow::Result<()> {
         );
     }
     let (mut policy, warmup) = collector_config.make(&*env, &id.name(), args.seed)?;
+    // After the arguments are checked, before anything is collected.
+    crate::run_args::refuse_existing_out(&args.out, args.overwrite)?;
     let pb = progress::bar(args.episodes as u64, "episodes");
     let start = std::time::Instant::now();
     let config = CollectConfig {

@@ -273,7 +273,6 @@ fn write_npy_file(path: &Path, shape: &[usize], data: &[f32]) -> anyhow::Result<
 }
 
 pub fn encode_cmd(args: &EncodeArgs) -> anyhow::Result<()> {
-    crate::run_args::refuse_existing_out(&args.out, args.overwrite)?;
     let mut emb = Embedding::load(&args.model)?;
     let (shape, obs) = read_npy_file(&args.obs)?;
     let w = emb.spec.obs_dim;
@@ -287,6 +286,7 @@ pub fn encode_cmd(args: &EncodeArgs) -> anyhow::Result<()> {
     let z = emb
         .encode(&obs)
         .with_context(|| args.obs.display().to_string())?;
+    crate::run_args::refuse_existing_out(&args.out, args.overwrite)?;
     write_npy_file(&args.out, &[z.rows(), z.cols()], z.as_slice())?;
     println!(
         "encoded {} observations -> {} ({} x {})",
@@ -299,7 +299,6 @@ pub fn encode_cmd(args: &EncodeArgs) -> anyhow::Result<()> {
 }
 
 pub fn distance_cmd(args: &DistanceArgs) -> anyhow::Result<()> {
-    crate::run_args::refuse_existing_out(&args.out, args.overwrite)?;
     let mut emb = Embedding::load(&args.model)?;
     let (shape, pairs) = read_npy_file(&args.pairs)?;
     let w = emb.spec.obs_dim;
@@ -316,6 +315,7 @@ pub fn distance_cmd(args: &DistanceArgs) -> anyhow::Result<()> {
     let d: Vec<f32> = (0..shape[0])
         .map(|i| emb.distance(z.row(2 * i), z.row(2 * i + 1)))
         .collect();
+    crate::run_args::refuse_existing_out(&args.out, args.overwrite)?;
     write_npy_file(&args.out, &[d.len()], &d)?;
     println!("{} distances -> {}", d.len(), args.out.display());
     Ok(())

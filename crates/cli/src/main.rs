@@ -122,7 +122,8 @@ fn takes(command: &Command) -> run_args::Takes {
             embed_cmd::EmbedCommand::Encode(_) | embed_cmd::EmbedCommand::Distance(_),
         )
         | Command::Plan(_)
-        | Command::Eval(_) => overwrite,
+        | Command::Eval(_)
+        | Command::Demo(_) => overwrite,
         _ => Takes::default(),
     }
 }

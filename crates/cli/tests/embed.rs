@@ -212,6 +212,29 @@ fn train_encode_distance_eval_end_to_end() {
         s(&z_path),
     ]);
     assert!(err.contains("observation 0 component 1 is NaN"), "{err}");
+    // Issue 24: an existing --out is kept unless --overwrite.
+    let encode = |extra: &[&str]| {
+        let mut a = vec![
+            "embed",
+            "encode",
+            "--model",
+            s(&model),
+            "--obs",
+            s(&obs),
+            "--out",
+            s(&z_path),
+        ];
+        a.extend_from_slice(extra);
+        a.iter().map(|x| x.to_string()).collect::<Vec<_>>()
+    };
+    let argv = encode(&[]);
+    let err = fails(&argv.iter().map(String::as_str).collect::<Vec<_>>());
+    assert!(
+        err.contains("already exists") && err.contains("--overwrite"),
+        "{err}"
+    );
+    let argv = encode(&["--overwrite"]);
+    ok(&argv.iter().map(String::as_str).collect::<Vec<_>>());
     let cfg = d.join("bad.json");
     std::fs::write(&cfg, r#"{"penalty_wieght": 2}"#).unwrap();
     let err = fails(&[
