@@ -292,6 +292,8 @@ pub fn run(args: &PlotArgs) -> anyhow::Result<()> {
                     if w == 3 { "9,3,1" } else { "20,20" }
                 );
             }
+            let space = mad_envs::Env::spec(&env.make()?).observation_space.clone();
+            crate::envs_cmd::check_observation(&space, &args.goal, "--goal")?;
             // Cells with the goal's extra components (KeyDoor: its has_key).
             let states: Vec<&Vec<f32>> = truth
                 .observations

@@ -574,6 +574,23 @@ fn the_heatmap_draws_every_point_of_gridworld_v1s_half_step_lattice() {
         "--out",
         s(&svg),
     ]);
+    // Issue 24: a goal outside the env's observation bounds is refused with them.
+    let err = fails(&[
+        "embed",
+        "plot",
+        "--model",
+        s(&model),
+        "--kind",
+        "heatmap",
+        "--goal",
+        "-2.5,30",
+        "--out",
+        s(&d.join("outside.svg")),
+    ]);
+    assert!(
+        err.contains("--goal: component 1 is 30, outside the env's observation bounds [-10, 10]"),
+        "{err}"
+    );
     // Every one of the 41 × 41 points is its own rectangle (besides the colour bar's 100
     // slices and the background): on a lattice read as whole cells most would coincide.
     let text = std::fs::read_to_string(&svg).unwrap();
