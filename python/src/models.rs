@@ -425,7 +425,10 @@ fn dynamics_preset(name: &str) -> PyResult<String> {
 }
 
 /// Settings from JSON, an error naming the setting's path (`schedule.steps`).
-fn parse_config<T: serde::de::DeserializeOwned>(json: &str, what: &str) -> PyResult<T> {
+fn parse_config<T: serde::Serialize + serde::de::DeserializeOwned>(
+    json: &str,
+    what: &str,
+) -> PyResult<T> {
     mad::io::settings_from_json(json, &format!("{what} settings")).py()
 }
 

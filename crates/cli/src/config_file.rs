@@ -2,7 +2,10 @@
 //! nested object overrides only the fields it names: `{"optimizer": {"lr": 1e-3}}` keeps
 //! the preset's other optimizer settings), then checked by the settings type itself
 //! (unknown fields are refused). A tagged choice (`{"kind": ...}`) that changes its kind
-//! replaces the preset's object whole, since the old kind's fields do not apply.
+//! replaces the preset's object whole, since the old kind's fields do not apply; the new
+//! object's missing fields take that kind's defaults. A field the settings do not have is
+//! refused at any depth, including beside a `kind` without fields (`{"kind": "paper",
+//! "window": 5}`), which serde itself lets through.
 
 use anyhow::Context;
 use serde::de::DeserializeOwned;
@@ -33,6 +36,16 @@ fn merge(base: &mut serde_json::Value, over: serde_json::Value) {
     }
 }
 
+/// Deserialize the merged `value`, refusing any field the settings do not have
+/// ([`mad::io::settings_from_value`] names the setting's path).
+fn read_settings<T: Serialize + DeserializeOwned>(
+    value: serde_json::Value,
+    what: &str,
+) -> anyhow::Result<T> {
+    mad::io::settings_from_value(value, "the settings")
+        .map_err(|e| anyhow::anyhow!("invalid settings in {what}: {e}"))
+}
+
 /// `preset` with the JSON object `overrides` merged over it; `what` names its origin in
 /// errors.
 pub fn with_value<T: Serialize + DeserializeOwned>(
@@ -45,8 +58,7 @@ pub fn with_value<T: Serialize + DeserializeOwned>(
         anyhow::bail!("{what} must be a JSON object of settings");
     }
     merge(&mut value, overrides);
-    mad::io::settings_from_value(value, "the settings")
-        .with_context(|| format!("invalid settings in {what}"))
+    read_settings(value, what)
 }
 
 /// `preset` with the JSON object in `path` merged over it.
@@ -66,8 +78,7 @@ pub fn with_overrides<T: Serialize + DeserializeOwned>(
         merge(&mut value, overrides);
     }
     let what = path.map_or_else(|| "the preset".to_string(), |p| p.display().to_string());
-    mad::io::settings_from_value(value, "the settings")
-        .with_context(|| format!("invalid settings in {what}"))
+    read_settings(value, &what)
 }
 
 #[cfg(test)]
@@ -83,6 +94,33 @@ mod tests {
         assert_eq!(
             base,
             json!({"optimizer": {"kind": "adam_w", "lr": 1e-3, "eps": 1e-8}, "steps": 10, "window": 5})
+        );
+    }
+
+    #[test]
+    fn a_field_beside_a_kind_without_fields_is_refused() {
+        let preset = mad::embedding::EmbeddingConfig::preset(mad::embedding::Preset::Paper);
+        let err = with_value(
+            &preset,
+            json!({"objective": {"kind": "paper", "window": 5}}),
+            "test.json",
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(err.contains("unknown field `objective.window`"), "{err}");
+        let err = with_value(
+            &preset,
+            json!({"sampler": {"kind": "uniform", "alpha": 0.6}}),
+            "test.json",
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(err.contains("`sampler.alpha`"), "{err}");
+        // A kind change may give only what it changes: the rest are the kind's defaults.
+        let c = with_value(&preset, json!({"objective": {"kind": "qrl"}}), "test.json").unwrap();
+        assert_eq!(
+            c.objective,
+            mad::embedding::Objective::Qrl(Default::default())
         );
     }
 

@@ -89,6 +89,9 @@ pub struct CollectArgs {
     /// Output `.npz` file (written atomically).
     #[arg(long)]
     pub out: PathBuf,
+    /// Replace `--out` if it exists.
+    #[arg(long)]
+    pub overwrite: bool,
 }
 
 #[derive(Debug, Subcommand)]
@@ -166,6 +169,9 @@ pub struct ImportArgs {
     /// Output `.npz` in mad's format.
     #[arg(long)]
     pub out: PathBuf,
+    /// Replace `--out` if it exists.
+    #[arg(long)]
+    pub overwrite: bool,
 }
 
 /// The behaviour policy of a collection, with the learning agents' settings.
@@ -267,6 +273,8 @@ pub fn collect_cmd(args: &CollectArgs) -> anyhow::Result<()> {
         );
     }
     let (mut policy, warmup) = collector_config.make(&*env, &id.name(), args.seed)?;
+    // After the arguments are checked, before anything is collected.
+    crate::run_args::refuse_existing_out(&args.out, args.overwrite)?;
     let pb = progress::bar(args.episodes as u64, "episodes");
     let start = std::time::Instant::now();
     let config = CollectConfig {
@@ -402,6 +410,21 @@ pub fn import(args: &ImportArgs) -> anyhow::Result<()> {
             spec.action_space.clone(),
         )?,
     };
+    // The env's spaces are what the rest of mad assumes of the data: an observation
+    // outside the bounds (another version of the env, other units) would be planned and
+    // evaluated as if it were one of the env's states.
+    for row in 0..dataset.n_rows() {
+        crate::envs_cmd::check_observation(
+            &spec.observation_space,
+            dataset.observation(row),
+            &format!(
+                "{}: observation row {row} (for --env {})",
+                args.input.display(),
+                id.name()
+            ),
+        )?;
+    }
+    crate::run_args::refuse_existing_out(&args.out, args.overwrite)?;
     crate::run_args::out_file_parent(&args.out)?;
     write_npz(&args.out, &dataset)?;
     println!(

@@ -99,6 +99,9 @@ pub struct EncodeArgs {
     /// Where to write float32 [n, d] embeddings (.npy).
     #[arg(long)]
     pub out: PathBuf,
+    /// Replace `--out` if it exists.
+    #[arg(long)]
+    pub overwrite: bool,
 }
 
 #[derive(Debug, Args)]
@@ -112,6 +115,9 @@ pub struct DistanceArgs {
     /// Where to write float32 [n] distances (.npy).
     #[arg(long)]
     pub out: PathBuf,
+    /// Replace `--out` if it exists.
+    #[arg(long)]
+    pub overwrite: bool,
 }
 
 #[derive(Debug, Args)]
@@ -198,7 +204,20 @@ pub fn resolve_config(args: &TrainArgs) -> anyhow::Result<EmbeddingConfig> {
     if let Some(w) = args.window {
         config.window = Some(w);
     }
-    config.validate()?;
+    let sources = crate::run_args::SettingSources {
+        flags: [
+            args.steps
+                .map(|n| ("schedule.steps", format!("--steps {n}"))),
+            args.threads
+                .map(|n| ("schedule.threads", format!("--threads {n}"))),
+            args.window.map(|n| ("window", format!("--window {n}"))),
+        ]
+        .into_iter()
+        .flatten()
+        .collect(),
+        config: args.config.as_deref(),
+    };
+    sources.check(config.validate())?;
     Ok(config)
 }
 
@@ -267,6 +286,7 @@ pub fn encode_cmd(args: &EncodeArgs) -> anyhow::Result<()> {
     let z = emb
         .encode(&obs)
         .with_context(|| args.obs.display().to_string())?;
+    crate::run_args::refuse_existing_out(&args.out, args.overwrite)?;
     write_npy_file(&args.out, &[z.rows(), z.cols()], z.as_slice())?;
     println!(
         "encoded {} observations -> {} ({} x {})",
@@ -295,6 +315,7 @@ pub fn distance_cmd(args: &DistanceArgs) -> anyhow::Result<()> {
     let d: Vec<f32> = (0..shape[0])
         .map(|i| emb.distance(z.row(2 * i), z.row(2 * i + 1)))
         .collect();
+    crate::run_args::refuse_existing_out(&args.out, args.overwrite)?;
     write_npy_file(&args.out, &[d.len()], &d)?;
     println!("{} distances -> {}", d.len(), args.out.display());
     Ok(())

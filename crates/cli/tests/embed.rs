@@ -220,6 +220,29 @@ fn train_encode_distance_eval_end_to_end() {
         s(&z_path),
     ]);
     assert!(err.contains("observation 0 component 1 is NaN"), "{err}");
+    // Issue 24: an existing --out is kept unless --overwrite.
+    let encode = |extra: &[&str]| {
+        let mut a = vec![
+            "embed",
+            "encode",
+            "--model",
+            s(&model),
+            "--obs",
+            s(&obs),
+            "--out",
+            s(&z_path),
+        ];
+        a.extend_from_slice(extra);
+        a.iter().map(|x| x.to_string()).collect::<Vec<_>>()
+    };
+    let argv = encode(&[]);
+    let err = fails(&argv.iter().map(String::as_str).collect::<Vec<_>>());
+    assert!(
+        err.contains("already exists") && err.contains("--overwrite"),
+        "{err}"
+    );
+    let argv = encode(&["--overwrite"]);
+    ok(&argv.iter().map(String::as_str).collect::<Vec<_>>());
     let cfg = d.join("bad.json");
     std::fs::write(&cfg, r#"{"penalty_wieght": 2}"#).unwrap();
     let err = fails(&[
@@ -559,6 +582,23 @@ fn the_heatmap_draws_every_point_of_gridworld_v1s_half_step_lattice() {
         "--out",
         s(&svg),
     ]);
+    // Issue 24: a goal outside the env's observation bounds is refused with them.
+    let err = fails(&[
+        "embed",
+        "plot",
+        "--model",
+        s(&model),
+        "--kind",
+        "heatmap",
+        "--goal",
+        "-2.5,30",
+        "--out",
+        s(&d.join("outside.svg")),
+    ]);
+    assert!(
+        err.contains("--goal: component 1 is 30, outside the env's observation bounds [-10, 10]"),
+        "{err}"
+    );
     // Every one of the 41 × 41 points is its own rectangle (besides the colour bar's 100
     // slices and the background): on a lattice read as whole cells most would coincide.
     let text = std::fs::read_to_string(&svg).unwrap();

@@ -85,11 +85,11 @@ pub fn load_network<T: mad_nn::Scalar, N: mad_nn::Parameters<T>>(
 /// Settings of type `T` from a JSON value, with an error that names the setting by its
 /// path (`schedule.steps`, `optimizer.lr`) rather than a position in the text; `what`
 /// names the whole (`embedding settings`) where the value itself is wrong.
-pub fn settings_from_value<T: serde::de::DeserializeOwned>(
+pub fn settings_from_value<T: serde::Serialize + serde::de::DeserializeOwned>(
     value: serde_json::Value,
     what: &str,
 ) -> Result<T> {
-    serde_path_to_error::deserialize(value).map_err(|e| {
+    let settings: T = serde_path_to_error::deserialize(value.clone()).map_err(|e| {
         let setting = e.path().to_string();
         let setting = if setting == "." {
             what.to_string()
@@ -97,12 +97,54 @@ pub fn settings_from_value<T: serde::de::DeserializeOwned>(
             setting
         };
         MadError::setting(setting, e.into_inner().to_string())
-    })
+    })?;
+    // serde lets a field beside the `kind` of a variant without fields through
+    // (`{"kind": "paper", "window": 5}`): what the settings do not write back is refused.
+    let read = serde_json::to_value(&settings)
+        .map_err(|e| MadError::setting(what, format!("cannot be written back: {e}")))?;
+    let ignored = ignored_fields(&value, &read, "");
+    if let Some(first) = ignored.first() {
+        let also = if ignored.len() > 1 {
+            format!("; also {}", ignored[1..].join(", "))
+        } else {
+            String::new()
+        };
+        return Err(MadError::setting(
+            first.clone(),
+            format!("this kind of setting has no such field (unknown field `{first}`){also}"),
+        ));
+    }
+    Ok(settings)
+}
+
+/// The fields of `given` that `read` (the settings it was deserialized into, serialized
+/// again) does not have, as dotted paths: fields serde ignored.
+fn ignored_fields(given: &serde_json::Value, read: &serde_json::Value, path: &str) -> Vec<String> {
+    use serde_json::Value;
+    let (Value::Object(g), Value::Object(r)) = (given, read) else {
+        return Vec::new();
+    };
+    let mut out = Vec::new();
+    for (k, v) in g {
+        let at = if path.is_empty() {
+            k.clone()
+        } else {
+            format!("{path}.{k}")
+        };
+        match r.get(k) {
+            None => out.push(at),
+            Some(rv) => out.extend(ignored_fields(v, rv, &at)),
+        }
+    }
+    out
 }
 
 /// [`settings_from_value`] from JSON text; text that is not JSON at all is an error about
 /// `what` with serde's position in it.
-pub fn settings_from_json<T: serde::de::DeserializeOwned>(text: &str, what: &str) -> Result<T> {
+pub fn settings_from_json<T: serde::Serialize + serde::de::DeserializeOwned>(
+    text: &str,
+    what: &str,
+) -> Result<T> {
     let value: serde_json::Value = serde_json::from_str(text)
         .map_err(|e| MadError::setting(what, format!("not valid JSON: {e}")))?;
     settings_from_value(value, what)
