@@ -24,11 +24,12 @@
 
 use super::episodes::{recent_return, EpisodeSums};
 use super::loop_state::AgentLoop;
-use super::schedule::{EpisodeClock, UpdateSchedule};
+use super::schedule::UpdateSchedule;
 use super::shaping::{Shaping, ShapingConfig};
+use super::store::{ReplayStore, StoreRules};
 use super::td::TdReduction;
 use super::{sizes, validate_common, AgentSpec, Algo, Bootstrap, Progress, TrainSummary};
-use crate::data::replay::{DrawRules, Replay, ReplayConfig, Transition, TransitionBatch};
+use crate::data::replay::{DrawRules, Replay, ReplayConfig, TransitionBatch};
 use crate::data::Actions;
 use crate::error::{MadError, Result};
 use crate::nn::tensor_file::TensorRef;
@@ -135,6 +136,16 @@ pub struct DdpgConfig {
 }
 
 impl DdpgConfig {
+    /// How the agent stores transitions and when it starts learning.
+    pub(crate) fn store_rules(&self) -> StoreRules {
+        StoreRules {
+            learning_starts: self.learning_starts,
+            warmup_episodes: self.warmup_episodes,
+            terminal_at_step: self.terminal_at_step,
+            update_schedule: self.update_schedule,
+        }
+    }
+
     /// The paper's settings for a run of `env_steps` steps.
     pub fn paper(env_steps: usize) -> Self {
         let adam = AdamConfig {
@@ -392,16 +403,12 @@ pub struct Ddpg {
     critic_target: Mlp<f32>,
     actor_optimizer: Adam<f32>,
     critic_optimizer: Adam<f32>,
-    replay: Replay,
+    /// The replay buffer, its episode clock and the warm-up state.
+    store: ReplayStore,
     /// Draws the replay batches (the `buffer` stream).
     rng: Rng,
     shaping: Option<Shaping>,
     updates: u64,
-    episodes_seen: usize,
-    /// The last stored transition was part of a warm-up episode.
-    warming_up: bool,
-    /// Steps of the episode in progress, for the burst and `terminal_at_step`.
-    clock: EpisodeClock,
     // Scratch reused by every step.
     batch: TransitionBatch,
     x1: Matrix<f32>,
@@ -443,7 +450,10 @@ impl Ddpg {
             critic,
             actor_optimizer: Adam::new(config.actor_optimizer),
             critic_optimizer: Adam::new(config.critic_optimizer),
-            replay: Replay::new(&config.replay, obs_dim, &spec.action_space)?,
+            store: ReplayStore::new(
+                Replay::new(&config.replay, obs_dim, &spec.action_space)?,
+                config.store_rules(),
+            ),
             rng: stream(seed, Stream::Buffer),
             shaping: config
                 .shaping
@@ -451,9 +461,6 @@ impl Ddpg {
                 .map(|s| Shaping::new(s, env))
                 .transpose()?,
             updates: 0,
-            episodes_seen: 0,
-            warming_up: config.warmup_episodes > 0,
-            clock: EpisodeClock::default(),
             batch: TransitionBatch::default(),
             x1: Matrix::zeros(1, obs_dim),
             action: vec![0.0; act_dim],
@@ -471,7 +478,7 @@ impl Ddpg {
 
     /// The replay buffer.
     pub fn replay(&self) -> &Replay {
-        &self.replay
+        &self.store.replay
     }
 
     /// The actor's action μ(obs), without noise.
@@ -517,34 +524,21 @@ impl Ddpg {
         if let Some(shaping) = &mut self.shaping {
             reward += shaping.term(obs, &step.obs, step.terminated, self.config.gamma)?;
         }
-        let flags = self.clock.tick(step, self.config.terminal_at_step);
-        self.replay.push(Transition {
-            obs,
-            action: Action::Continuous(action),
-            reward: reward as f32,
-            next_obs: &step.obs,
-            terminated: flags.terminated,
-            truncated: flags.truncated,
-        });
-        // The transition belongs to a warm-up episode if fewer episodes ended before it.
-        self.warming_up = self.episodes_seen < self.config.warmup_episodes;
-        if step.done() {
-            self.episodes_seen += 1;
-        }
+        self.store
+            .push(obs, Action::Continuous(action), reward, step);
         Ok(reward)
     }
 
     /// Whether the agent learns at all yet: enough transitions stored and the warm-up
     /// episodes over.
     pub fn learning_due(&self) -> bool {
-        self.replay.len() >= self.config.learning_starts.max(1) && !self.warming_up
+        self.store.learning_due()
     }
 
     /// How many updates are due after the last stored transition: one per step, or, in
     /// bursts, the length of the episode it ended (none inside an episode).
     pub fn updates_due(&self) -> usize {
-        self.clock
-            .updates_due(self.config.update_schedule, self.learning_due())
+        self.store.updates_due()
     }
 
     /// One critic step, one actor step, then the Polyak updates of both targets.
@@ -556,7 +550,7 @@ impl Ddpg {
     pub fn update(&mut self) -> Result<UpdateStats> {
         let c = &self.config;
         let (b, d, m) = (c.batch_size, self.obs_dim, self.act_dim);
-        self.replay.sample(&mut self.rng, b, &mut self.batch);
+        self.store.replay.sample(&mut self.rng, b, &mut self.batch);
         let batch = &self.batch;
         let scale = &self.scale;
         let Actions::Continuous { values: taken, .. } = &batch.actions else {
@@ -590,7 +584,7 @@ impl Ddpg {
                 row[d..].copy_from_slice(&taken[k * m..(k + 1) * m]);
             }
         });
-        let weighted = matches!(self.replay, Replay::Prioritized(_));
+        let weighted = matches!(self.store.replay, Replay::Prioritized(_));
         let per_row = match c.reduction {
             TdReduction::Mean => 1.0 / b as f32,
             TdReduction::Sum => 1.0,
@@ -653,7 +647,8 @@ impl Ddpg {
         self.actor.zero_grad();
         self.actor.backward(&self.grad_u, InputGrad::Skip);
         self.actor_optimizer.step(&mut self.actor);
-        self.replay
+        self.store
+            .replay
             .update_priorities(&self.batch.indices, &self.td_error);
 
         // Update the targets.
@@ -670,7 +665,7 @@ impl Ddpg {
 impl Ddpg {
     /// The scalars a checkpoint keeps beside the networks: updates, episodes seen.
     fn scalars(&self) -> [f64; 2] {
-        [self.updates as f64, self.episodes_seen as f64]
+        [self.updates as f64, self.store.episodes_seen as f64]
     }
 
     /// Add the agent's networks, optimizers, replay and `scalars` to `checkpoint`.
@@ -683,7 +678,7 @@ impl Ddpg {
             .optimizer("actor", &self.actor_optimizer)
             .optimizer("critic", &self.critic_optimizer)
             .buffer("agent_scalars", TensorRef::F64(scalars));
-        for (name, part) in self.replay.checkpoint_parts("replay") {
+        for (name, part) in self.store.replay.checkpoint_parts("replay") {
             checkpoint = checkpoint.buffer(&name, part);
         }
         checkpoint
@@ -698,8 +693,8 @@ impl Ddpg {
         saved.load_optimizer("actor", &mut self.actor_optimizer, &self.actor)?;
         saved.load_optimizer("critic", &mut self.critic_optimizer, &self.critic)?;
         let s = saved.take_f64("agent_scalars", 2)?;
-        (self.updates, self.episodes_seen) = (s[0] as u64, s[1] as usize);
-        self.replay = Replay::restore(
+        (self.updates, self.store.episodes_seen) = (s[0] as u64, s[1] as usize);
+        self.store.replay = Replay::restore(
             &self.config.replay,
             self.obs_dim,
             &self.action_space,

@@ -25,13 +25,13 @@
 
 use super::episodes::{recent_return, EpisodeSums};
 use super::loop_state::AgentLoop;
-use super::schedule::{EpisodeClock, UpdateSchedule};
+use super::schedule::UpdateSchedule;
 use super::shaping::{Shaping, ShapingConfig};
+use super::store::{ReplayStore, StoreRules};
 use super::td::{ddqn_target, td_loss, TdLoss, TdReduction};
 use super::{argmax, sizes, validate_common, AgentSpec, Algo, Bootstrap, Progress, TrainSummary};
 use crate::data::replay::{
-    DrawRules, NewPriority, PrioritizedReplayConfig, Replay, ReplayConfig, Transition,
-    TransitionBatch,
+    DrawRules, NewPriority, PrioritizedReplayConfig, Replay, ReplayConfig, TransitionBatch,
 };
 use crate::data::Actions;
 use crate::error::{MadError, Result};
@@ -129,6 +129,16 @@ pub struct DdqnConfig {
 }
 
 impl DdqnConfig {
+    /// How the agent stores transitions and when it starts learning.
+    pub(crate) fn store_rules(&self) -> StoreRules {
+        StoreRules {
+            learning_starts: self.learning_starts,
+            warmup_episodes: self.warmup_episodes,
+            terminal_at_step: self.terminal_at_step,
+            update_schedule: self.update_schedule,
+        }
+    }
+
     /// The paper's settings (Table 2, with the authors' choices where it is silent) for a
     /// run of `env_steps` steps.
     pub fn paper(env_steps: usize) -> Self {
@@ -360,17 +370,13 @@ pub struct Ddqn {
     q: Mlp<f32>,
     q_target: Mlp<f32>,
     optimizer: Adam<f32>,
-    replay: Replay,
+    /// The replay buffer, its episode clock and the warm-up state.
+    store: ReplayStore,
     /// Draws the replay batches (the `buffer` stream).
     rng: Rng,
     shaping: Option<Shaping>,
     epsilon: f64,
     updates: u64,
-    episodes_seen: usize,
-    /// The last stored transition was part of a warm-up episode.
-    warming_up: bool,
-    /// Steps of the episode in progress, for the burst and `terminal_at_step`.
-    clock: EpisodeClock,
     // Scratch reused by every step.
     batch: TransitionBatch,
     x1: Matrix<f32>,
@@ -412,7 +418,10 @@ impl Ddqn {
             q_target: q.clone(),
             q,
             optimizer: Adam::new(config.optimizer),
-            replay: Replay::new(&config.replay, obs_dim, &spec.action_space)?,
+            store: ReplayStore::new(
+                Replay::new(&config.replay, obs_dim, &spec.action_space)?,
+                config.store_rules(),
+            ),
             rng: stream(seed, Stream::Buffer),
             shaping: config
                 .shaping
@@ -421,9 +430,6 @@ impl Ddqn {
                 .transpose()?,
             epsilon: config.epsilon.start,
             updates: 0,
-            episodes_seen: 0,
-            warming_up: config.warmup_episodes > 0,
-            clock: EpisodeClock::default(),
             batch: TransitionBatch::default(),
             x1: Matrix::zeros(1, obs_dim),
             actions: vec![0; b],
@@ -447,7 +453,7 @@ impl Ddqn {
 
     /// The replay buffer.
     pub fn replay(&self) -> &Replay {
-        &self.replay
+        &self.store.replay
     }
 
     /// The action of largest Q at `obs` (the first on ties).
@@ -483,34 +489,20 @@ impl Ddqn {
                 ShapedReward::Replaces => term,
             };
         }
-        let flags = self.clock.tick(step, self.config.terminal_at_step);
-        self.replay.push(Transition {
-            obs,
-            action: Action::Discrete(action),
-            reward: reward as f32,
-            next_obs: &step.obs,
-            terminated: flags.terminated,
-            truncated: flags.truncated,
-        });
-        // The transition belongs to a warm-up episode if fewer episodes ended before it.
-        self.warming_up = self.episodes_seen < self.config.warmup_episodes;
-        if step.done() {
-            self.episodes_seen += 1;
-        }
+        self.store.push(obs, Action::Discrete(action), reward, step);
         Ok(reward)
     }
 
     /// Whether the agent learns at all yet: enough transitions stored and the warm-up
     /// episodes over.
     pub fn learning_due(&self) -> bool {
-        self.replay.len() >= self.config.learning_starts.max(1) && !self.warming_up
+        self.store.learning_due()
     }
 
     /// How many updates are due after the last stored transition: one per step, or, in
     /// bursts, the length of the episode it ended (none inside an episode).
     pub fn updates_due(&self) -> usize {
-        self.clock
-            .updates_due(self.config.update_schedule, self.learning_due())
+        self.store.updates_due()
     }
 
     /// One gradient step on a replayed batch, then the Polyak update of the target.
@@ -521,7 +513,7 @@ impl Ddqn {
     pub fn update(&mut self) -> Result<UpdateStats> {
         let c = &self.config;
         let b = c.batch_size;
-        self.replay.sample(&mut self.rng, b, &mut self.batch);
+        self.store.replay.sample(&mut self.rng, b, &mut self.batch);
         let batch = &self.batch;
 
         // Double-DQN target: the online network picks a*, the target network values it.
@@ -554,7 +546,8 @@ impl Ddqn {
         let q = self
             .q
             .forward_with(b, |x| x.as_mut_slice().copy_from_slice(&batch.obs));
-        let weights = matches!(self.replay, Replay::Prioritized(_)).then_some(&batch.weights[..]);
+        let weights =
+            matches!(self.store.replay, Replay::Prioritized(_)).then_some(&batch.weights[..]);
         let loss = td_loss(
             q,
             &self.actions,
@@ -583,7 +576,8 @@ impl Ddqn {
             clip_grad_norm(&mut self.q.groups_mut(), max);
         }
         self.optimizer.step(&mut self.q);
-        self.replay
+        self.store
+            .replay
             .update_priorities(&self.batch.indices, &self.td_error);
 
         // Update the target network.
@@ -597,7 +591,11 @@ impl Ddqn {
 
     /// The scalars a checkpoint keeps beside the networks: ε, updates, episodes seen.
     fn scalars(&self) -> [f64; 3] {
-        [self.epsilon, self.updates as f64, self.episodes_seen as f64]
+        [
+            self.epsilon,
+            self.updates as f64,
+            self.store.episodes_seen as f64,
+        ]
     }
 
     /// Add the agent's networks, optimizer, replay and `scalars` to `checkpoint`.
@@ -607,7 +605,7 @@ impl Ddqn {
             .module("q_target", &self.q_target)
             .optimizer("q", &self.optimizer)
             .buffer("agent_scalars", TensorRef::F64(scalars));
-        for (name, part) in self.replay.checkpoint_parts("replay") {
+        for (name, part) in self.store.replay.checkpoint_parts("replay") {
             checkpoint = checkpoint.buffer(&name, part);
         }
         checkpoint
@@ -619,8 +617,8 @@ impl Ddqn {
         saved.load_module("q_target", &mut self.q_target)?;
         saved.load_optimizer("q", &mut self.optimizer, &self.q)?;
         let s = saved.take_f64("agent_scalars", 3)?;
-        (self.epsilon, self.updates, self.episodes_seen) = (s[0], s[1] as u64, s[2] as usize);
-        self.replay = Replay::restore(
+        (self.epsilon, self.updates, self.store.episodes_seen) = (s[0], s[1] as u64, s[2] as usize);
+        self.store.replay = Replay::restore(
             &self.config.replay,
             self.obs_dim,
             &self.action_space,

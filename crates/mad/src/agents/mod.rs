@@ -32,6 +32,7 @@ pub mod gcsl;
 mod loop_state;
 pub mod schedule;
 pub mod shaping;
+mod store;
 pub mod td;
 
 pub use schedule::UpdateSchedule;
