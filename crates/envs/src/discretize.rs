@@ -2,16 +2,20 @@
 //!
 //! Each action dimension `i` gets `bins` evenly spaced values from `low[i]` to `high[i]`
 //! (both ends included, like `numpy.linspace`); a discrete action is the mixed-radix index
-//! `a = Σ_i b_i · bins^(D−1−i)`, so the first dimension varies slowest. With 5 bins per
-//! axis Sawyer's 3-D action becomes `Discrete(125)`, as the authors ran it; Pendulum's
-//! default is [`PENDULUM_DEFAULT_BINS`] torques `{−2, −1, 0, 1, 2}`.
+//! `a = Σ_i b_i · bins^(D−1−i)`, so the first dimension varies slowest: the actions of
+//! the one [`ActionGrid`].
+//! With 5 bins per axis Sawyer's 3-D action becomes `Discrete(125)`, as the authors ran
+//! it; Pendulum's default is [`PENDULUM_DEFAULT_BINS`] torques `{−2, −1, 0, 1, 2}`.
 
-use crate::{Action, Env, EnvError, EnvSpec, GoalEnv, Rng, Space, Step};
+use crate::{Action, ActionGrid, Env, EnvError, EnvSpec, GoalEnv, Rng, Space, Step};
 
 /// Default bins per axis for SawyerReachXYZ (the authors' setting).
 pub const SAWYER_DEFAULT_BINS: usize = 5;
 /// Default bins for Pendulum: an odd count so that zero torque is one of the actions.
 pub const PENDULUM_DEFAULT_BINS: usize = 5;
+
+/// The most actions a discretized env has.
+pub const MAX_ACTIONS: usize = 1 << 20;
 
 /// Presents a `Box` action space as `Discrete(bins^D)`.
 #[derive(Debug, Clone)]
@@ -26,48 +30,16 @@ pub struct Discretized<E> {
 impl<E: Env> Discretized<E> {
     /// Wrap `env` with `bins` values per action dimension.
     pub fn new(env: E, bins: usize) -> Result<Self, EnvError> {
-        let (low, high) = match &env.spec().action_space {
-            Space::Box { low, high, .. } => (low.clone(), high.clone()),
-            Space::Discrete { .. } => {
-                return Err(EnvError::InvalidSetting(format!(
-                    "{} already has a discrete action space; discretization applies to Box actions",
-                    env.spec().id
-                )))
-            }
-        };
-        if bins < 2 {
+        if let Space::Discrete { .. } = env.spec().action_space {
             return Err(EnvError::InvalidSetting(format!(
-                "action discretization needs at least 2 bins per dimension, got {bins}"
-            )));
-        }
-        if low.iter().chain(&high).any(|v| !v.is_finite()) {
-            return Err(EnvError::InvalidSetting(format!(
-                "{}: cannot discretize an unbounded action space",
+                "{} already has a discrete action space; discretization applies to Box actions",
                 env.spec().id
             )));
         }
-        let dims = low.len();
-        let n = bins
-            .checked_pow(u32::try_from(dims).unwrap_or(u32::MAX))
-            .filter(|&n| n <= 1 << 20)
-            .ok_or_else(|| {
-                EnvError::InvalidSetting(format!(
-                    "{bins} bins over {dims} dimensions is more than 2^20 actions"
-                ))
-            })?;
-        let mut table = Vec::with_capacity(n * dims);
-        for a in 0..n {
-            let mut rest = a;
-            let mut row = vec![0.0f32; dims];
-            for i in (0..dims).rev() {
-                let b = rest % bins;
-                rest /= bins;
-                let frac = b as f64 / (bins - 1) as f64;
-                row[i] =
-                    (f64::from(low[i]) + frac * (f64::from(high[i]) - f64::from(low[i]))) as f32;
-            }
-            table.extend_from_slice(&row);
-        }
+        let grid = ActionGrid::new(&env.spec().action_space, bins, MAX_ACTIONS, "action_bins")?;
+        let dims = grid.dims();
+        let n = grid.len();
+        let table = grid.table();
         let mut spec = env.spec().clone();
         spec.action_space = Space::Discrete { n };
         spec.action_bins = Some(bins);

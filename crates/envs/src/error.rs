@@ -56,4 +56,21 @@ pub enum EnvError {
     /// An impossible wrapper setting (e.g. 0 bins).
     #[error("invalid setting: {0}")]
     InvalidSetting(String),
+    /// A setting of an even action grid ([`crate::ActionGrid`]: values per dimension)
+    /// that makes no grid, or too large a one.
+    #[error("invalid setting `{setting}`: {reason}")]
+    GridSetting {
+        /// The setting's name, as the caller knows it (`planning_bins`, `action_bins`).
+        setting: String,
+        /// What is wrong and what is allowed.
+        reason: String,
+    },
+    /// An action space that an even grid cannot cover: not a Box, or a dimension unbounded.
+    #[error("the action space {space} {reason}")]
+    GridSpace {
+        /// The action space.
+        space: String,
+        /// What keeps it from having a grid.
+        reason: String,
+    },
 }

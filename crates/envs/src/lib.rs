@@ -24,6 +24,7 @@
 //! * [`TimeLimit`]: truncation as a wrapper; [`Discretized`]: discrete actions for boxes.
 //! * [`EnvId`] / [`make`]: the registry; [`check_env`]: the env checker.
 
+pub mod action_grid;
 pub mod checker;
 pub mod classic;
 pub mod discretize;
@@ -38,6 +39,7 @@ pub mod sawyer;
 mod space;
 pub mod time_limit;
 
+pub use action_grid::ActionGrid;
 pub use checker::{check_env, CheckFailure};
 pub use discretize::Discretized;
 pub use env::{Env, EnvSpec, GoalEnv, Step};

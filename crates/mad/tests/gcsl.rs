@@ -157,6 +157,22 @@ fn continuous_actions_are_relabelled_to_their_grid_and_thermometers_work() {
     assert_eq!(grid.len(), 41);
     assert_eq!((grid[0][0], grid[20][0], grid[40][0]), (-2.0, 0.0, 2.0));
     assert_eq!(spec.network.sizes[0], 3 + 3 + 8);
+    // Regression: a grid too large for the policy's outputs was refused naming ρ's
+    // `planning_bins`, a setting GCSL does not have.
+    let mut big = config(Variant::Gcsl, 10);
+    big.action_bins = 5000;
+    let e = train(
+        &data,
+        &big,
+        0,
+        RunDir::fresh(&tmp("pendulum-bins")).unwrap(),
+        |_, _| {},
+    )
+    .unwrap_err();
+    assert!(
+        matches!(&e, mad::MadError::InvalidSetting { setting, .. } if setting == "action_bins"),
+        "{e}"
+    );
     let mut policy = GcslPolicy::load(&out).unwrap();
     let goal = [1.0f32, 0.0, 0.0];
     policy

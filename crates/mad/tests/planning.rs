@@ -1073,12 +1073,12 @@ fn candidate_grids_cover_the_box_and_refuse_what_cannot_be_planned_over() {
     assert_invalid(
         candidate_grid(&cube, 17).unwrap_err(),
         "planning_bins",
-        "make more than 4096 candidates",
+        "make more than 4096 actions",
     );
     let unbounded = Space::box1(vec![-1.0, f32::NEG_INFINITY], vec![1.0, 1.0]);
     assert_bad_input(
         candidate_grid(&unbounded, 11).unwrap_err(),
-        "dimension 1 of",
+        "dimension 1 is unbounded",
     );
     let err = DynamicsConfig {
         planning_bins: 1,

@@ -353,25 +353,16 @@ fn relabelled_actions(dataset: &Dataset, bins: usize) -> Result<Relabelled> {
             }
             Ok((a.iter().map(|&x| x as usize).collect(), None, *n))
         }
-        (Actions::Continuous { dim, values }, space @ Space::Box { low, high, .. }) => {
-            let grid = crate::dynamics::candidate_grid(space, bins)?;
-            let index = |row: &[f32]| -> usize {
-                (0..*dim).fold(0, |acc, j| {
-                    let t = (f64::from(row[j]) - f64::from(low[j])) / f64::from(high[j] - low[j]);
-                    let k = (t * (bins - 1) as f64)
-                        .round()
-                        .clamp(0.0, (bins - 1) as f64) as usize;
-                    acc * bins + k
-                })
-            };
+        (Actions::Continuous { dim, values }, space @ Space::Box { .. }) => {
+            let grid = crate::dynamics::action_grid(space, bins, "action_bins")?;
             if let Some(i) = values.iter().position(|v| !v.is_finite()) {
                 return Err(MadError::input(
                     format!("action {} of the dataset", i / dim),
                     "is not finite",
                 ));
             }
-            let n = grid.len();
-            Ok((values.chunks(*dim).map(index).collect(), Some(grid), n))
+            let targets = values.chunks(*dim).map(|a| grid.nearest(a)).collect();
+            Ok((targets, Some(grid.actions()), grid.len()))
         }
         (_, space) => Err(MadError::input(
             "the dataset's actions",

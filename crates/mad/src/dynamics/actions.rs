@@ -5,7 +5,7 @@ use super::model::one_hot;
 use super::MAX_CANDIDATES;
 use crate::error::{MadError, Result};
 use crate::nn::Matrix;
-use mad_envs::Space;
+use mad_envs::{ActionGrid, EnvError, Space};
 use serde::{Deserialize, Serialize};
 
 /// What ρ's action branch reads, and so what the planner's action indices `0..n_actions`
@@ -90,66 +90,30 @@ impl ActionInput {
     }
 }
 
-/// Plan-Dist's candidate actions for a Box action space: `bins` evenly spaced values from
-/// each dimension's low to its high bound, every combination of them, the last dimension
-/// varying fastest. For Pendulum's torque in [−2, 2] and 11 bins these are the authors'
-/// −2, −1.6, …, 2. Value k is `low + k/(bins − 1)·(high − low)`, computed in f64 and
-/// rounded once as [`mad_envs::Discretized`] does (so the grid is the action table of a
-/// discretized env with as many bins), which makes each the f32 nearest the exact grid
-/// point: −0.8 is `-0.8f32`, not the `-0.79999995` of f32 arithmetic.
+/// Plan-Dist's candidate actions for a Box action space: the actions of the one
+/// [`ActionGrid`] with `bins` values per dimension (every combination, the last dimension
+/// varying fastest). For Pendulum's torque in [−2, 2] and 11 bins these are the authors'
+/// −2, −1.6, …, 2; the grid is the action table of a [`mad_envs::Discretized`] env with
+/// as many bins, and each value the f32 nearest the exact grid point.
 ///
 /// # Errors
 /// If `space` is not a Box with finite bounds, `bins < 2`, or the grid would hold more
-/// than [`MAX_CANDIDATES`] actions.
+/// than [`MAX_CANDIDATES`] actions (naming `planning_bins`).
 pub fn candidate_grid(space: &Space, bins: usize) -> Result<Vec<Vec<f32>>> {
-    let Space::Box { low, high, .. } = space else {
-        return Err(MadError::input(
-            "the action space",
-            format!("{space} is not a box; discrete actions need no candidate grid"),
-        ));
-    };
-    if bins < 2 {
-        return Err(MadError::setting(
-            "planning_bins",
-            format!("needs at least 2 values per action dimension, got {bins}"),
-        ));
-    }
-    if let Some(i) = (0..low.len()).find(|&i| !(low[i].is_finite() && high[i].is_finite())) {
-        return Err(MadError::input(
-            "the action space",
-            format!(
-                "dimension {i} of {space} is unbounded ([{}, {}]); planning candidates need finite bounds",
-                low[i], high[i]
-            ),
-        ));
-    }
-    let total = u32::try_from(low.len())
-        .ok()
-        .and_then(|dim| bins.checked_pow(dim))
-        .filter(|&t| t <= MAX_CANDIDATES)
-        .ok_or_else(|| {
-            MadError::setting(
-                "planning_bins",
-                format!(
-                    "{bins} values in each of the {} action dimensions make more than {MAX_CANDIDATES} candidates; lower it",
-                    low.len()
-                ),
-            )
-        })?;
-    let value = |i: usize, k: usize| {
-        let (l, h) = (f64::from(low[i]), f64::from(high[i]));
-        (l + k as f64 / (bins - 1) as f64 * (h - l)) as f32
-    };
-    Ok((0..total)
-        .map(|code| {
-            // Decode `code` in base `bins`, the last dimension as the lowest digit.
-            let mut rest = code;
-            let mut c = vec![0.0; low.len()];
-            for (i, v) in c.iter_mut().enumerate().rev() {
-                *v = value(i, rest % bins);
-                rest /= bins;
-            }
-            c
-        })
-        .collect())
+    Ok(action_grid(space, bins, "planning_bins")?.actions())
+}
+
+/// The [`ActionGrid`] of `bins` values per dimension over `space`, at most
+/// [`MAX_CANDIDATES`] actions, with errors naming `setting` (where `bins` came from).
+///
+/// # Errors
+/// As [`candidate_grid`], naming `setting`.
+pub fn action_grid(space: &Space, bins: usize, setting: &str) -> Result<ActionGrid> {
+    ActionGrid::new(space, bins, MAX_CANDIDATES, setting).map_err(|e| match e {
+        EnvError::GridSetting { setting, reason } => MadError::setting(setting, reason),
+        EnvError::GridSpace { space, reason } => {
+            MadError::input("the action space", format!("{space} {reason}"))
+        }
+        other => other.into(),
+    })
 }

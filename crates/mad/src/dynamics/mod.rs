@@ -40,7 +40,7 @@ mod eval;
 mod model;
 mod train;
 
-pub use actions::{candidate_grid, ActionInput};
+pub use actions::{action_grid, candidate_grid, ActionInput};
 pub use config::{
     BranchEnd, DynamicsConfig, DynamicsOutput, DynamicsPreset, TransitionSampling, MAX_CANDIDATES,
 };
