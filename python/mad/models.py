@@ -196,9 +196,10 @@ def train_dynamics(dataset: Dataset, embedding: Embedding, out, preset: str = "p
 def evaluate(env_id: str, policies: Mapping[str, PlanDist | str | Callable], episodes: int | None = None,
              env_steps: int | None = None, seed: int = 0) -> dict:
     """The paper's goal-reaching protocol, as ``mad eval``: every policy meets the same
-    starts and goals. ``policies`` maps labels to a :class:`PlanDist`, ``"random"``,
-    ``"agent:DIR"`` (a DDQN/DDPG from ``mad agent train``), ``"gcsl:DIR[,greedy|sample]"``
-    (``mad gcsl train``) or a callable
+    starts and goals. ``policies`` maps labels to a :class:`PlanDist`, a policy spec as
+    ``mad eval --policy`` reads it (``"random"``, ``"plan-dist:PHI_DIR,RHO_DIR[,PLANNER]"``,
+    ``"gcsl:DIR[,greedy|sample]"`` from ``mad gcsl train``, ``"ddqn:DIR"`` or ``"ddpg:DIR"``
+    from ``mad agent train``, ``"agent:DIR"`` for either) or a callable
     ``policy(obs, goal) -> action``. Give ``episodes`` or ``env_steps``.
 
     Returns ``{label: {"summary": ..., "episodes": [...]}}`` with success rate, final

@@ -5,14 +5,13 @@ use crate::arrays::{finite, matrix, rows, vector};
 use crate::data::{build, PyDatasetArrays};
 use crate::errors::{guard, value_err, IntoPy};
 use crate::interrupt;
-use mad::agents::gcsl::{Acting, GcslPolicy};
 use mad::dynamics::{self, DynamicsConfig, DynamicsPreset, LatentDynamics};
 use mad::embedding::{train::train, Embedding, EmbeddingConfig, Preset};
 use mad::envs::{Env, EnvId, Rng, Space, SpaceSample};
 use mad::eval::{evaluate, Budget, NamedPolicy};
 use mad::nn::Matrix;
 use mad::planner::{PlanDistPolicy, PlannerConfig, Selection};
-use mad::policy::{EpisodeStart, Policy, RandomPolicy, TrainedFor};
+use mad::policy::{EpisodeStart, Policy, PolicySpec, TrainedFor};
 use mad::run::{Existing, RunDir};
 use mad::seed::{stream, Stream};
 use mad::{MadError, Result as MadResult};
@@ -582,9 +581,11 @@ impl Policy for Stoppable {
 }
 
 /// Evaluate policies on the paper's goal-reaching protocol: every policy meets the same
-/// starts and goals. `policies` maps labels to a `RustPlanDist`, `"random"`, a saved
-/// agent (`"agent:DIR"`, DDQN/DDPG), a GCSL policy (`"gcsl:DIR[,greedy|sample]"`) or a
-/// callable `policy(obs, goal) -> action`. Returns
+/// starts and goals. `policies` maps labels to a `RustPlanDist`, a policy spec in the
+/// library's one grammar (`mad::policy::PolicySpec`: `"random"`,
+/// `"plan-dist:PHI,RHO[,PLANNER]"`, `"gcsl:DIR[,greedy|sample]"`, `"ddqn:DIR"`,
+/// `"ddpg:DIR"`, and `"agent:DIR"` for either agent) or a callable
+/// `policy(obs, goal) -> action`. Returns
 /// the results as JSON (`mad eval`'s `summary.json` and every episode).
 #[pyfunction]
 #[pyo3(signature = (env_id, policies, episodes=None, env_steps=None, seed=0))]
@@ -620,27 +621,17 @@ fn evaluate_policies(
                     .py()?,
                 )
             } else if let Ok(s) = p.extract::<String>() {
-                match s.split_once(':') {
-                    None if s == "random" => Box::new(RandomPolicy::new(action_space.clone())),
-                    Some(("agent", dir)) => py.detach(|| mad::agents::load_policy(std::path::Path::new(dir))).py()?,
-                    Some(("gcsl", dir)) => {
-                        let (dir, acting) = match dir.rsplit_once(',') {
-                            Some((d, "greedy")) => (d, Some(Acting::Greedy)),
-                            Some((d, "sample")) => (d, Some(Acting::Sample)),
-                            _ => (dir, None),
-                        };
-                        let mut policy = py.detach(|| GcslPolicy::load(std::path::Path::new(dir))).py()?;
-                        if let Some(acting) = acting {
-                            policy.set_acting(acting);
-                        }
-                        Box::new(policy)
-                    }
-                    _ => {
-                        return Err(value_err(format!(
-                            "policy `{label}`: unknown spec {s:?}; use \"random\", \"agent:DIR\", \"gcsl:DIR[,greedy|sample]\", a PlanDist or a callable"
-                        )))
-                    }
+                // The library's one policy grammar, as `mad eval` reads it.
+                let spec: PolicySpec = s
+                    .parse()
+                    .map_err(|e| value_err(format!("policy `{label}`: {e}")))?;
+                let loaded = py.detach(|| spec.load(&id.name(), &action_space)).py()?;
+                if let Some(bins) = loaded.action_bins {
+                    return Err(value_err(format!(
+                        "policy `{label}` acts in {id} discretized into {bins} values per dimension, which evaluate does not build; evaluate it with the mad command line"
+                    )));
                 }
+                loaded.policy
             } else if p.is_callable() {
                 Box::new(CallablePolicy {
                     label: label.clone(),
@@ -650,7 +641,7 @@ fn evaluate_policies(
                 })
             } else {
                 return Err(value_err(format!(
-                    "policy `{label}` is a {}; use a PlanDist, \"random\", \"agent:DIR\" or a callable",
+                    "policy `{label}` is a {}; use a PlanDist, a policy spec (\"random\", \"gcsl:DIR\", \"ddqn:DIR\", ...) or a callable",
                     p.get_type()
                 )));
             };

@@ -5,12 +5,8 @@ use crate::plot::Figure;
 use crate::progress;
 use anyhow::Context;
 use clap::Args;
-use mad::agents::gcsl::{Acting, GcslPolicy};
-use mad::dynamics::LatentDynamics;
-use mad::embedding::Embedding;
 use mad::eval::{evaluate, Budget, GoalSummary, NamedPolicy, PolicyResult};
-use mad::planner::{PlanDistPolicy, PlannerConfig};
-use mad::policy::{Policy, RandomPolicy};
+use mad::policy::{PolicySpec, RandomPolicy};
 use mad_envs::{Env, EnvId, GoalEnv};
 use plotters::coord::Shift;
 use plotters::prelude::*;
@@ -23,9 +19,10 @@ pub struct EvalArgs {
     /// Environment id.
     #[arg(long)]
     pub env: String,
-    /// A policy, `[NAME=]KIND[:ARGS]`: `random`, `plan-dist:PHI_DIR,RHO_DIR` (Algorithm 1),
-    /// `plan-dist-authors:PHI_DIR,RHO_DIR` (the authors' planner with the env's preset),
-    /// `plan-dist-authors-code:PHI_DIR,RHO_DIR` (that planner as their code computes it),
+    /// A policy, `[NAME=]KIND[:ARGS]`: `random`, `plan-dist:PHI_DIR,RHO_DIR[,PLANNER]`
+    /// (PLANNER: `paper`, Algorithm 1, the default; `authors`, the authors' planner with the
+    /// env's preset; `authors-code`, that planner as their code computes it; also spelled
+    /// `plan-dist-authors:PHI_DIR,RHO_DIR` and `plan-dist-authors-code:PHI_DIR,RHO_DIR`),
     /// `gcsl:DIR` (the variant is read from the model; `gcsl:DIR,greedy` or `,sample`
     /// overrides how it acts), `ddqn:DIR`, `ddpg:DIR`. Repeat for more.
     #[arg(long = "policy", required = true, value_name = "SPEC")]
@@ -63,87 +60,26 @@ struct Entry<'a> {
     summary: &'a GoalSummary,
 }
 
-/// A parsed `--policy`.
+/// A parsed `--policy`: its label and the library's spec.
 struct Spec {
     label: String,
+    /// The kind as written (`plan-dist-authors`), which `summary.json` records.
     kind: String,
-    args: Vec<String>,
+    policy: PolicySpec,
 }
 
+/// `[NAME=]SPEC`, SPEC in the library's one policy grammar ([`PolicySpec`]).
 fn parse_spec(s: &str) -> anyhow::Result<Spec> {
     let (label, rest) = match s.split_once('=') {
         Some((l, r)) if !l.is_empty() && !l.contains(':') => (Some(l.to_string()), r),
         _ => (None, s),
     };
-    let (kind, args) = match rest.split_once(':') {
-        Some((k, a)) => (k, a.split(',').map(str::to_string).collect()),
-        None => (rest, Vec::new()),
-    };
-    anyhow::ensure!(!kind.is_empty(), "--policy {s:?}: no policy kind");
+    let policy: PolicySpec = rest.parse().with_context(|| format!("--policy {s:?}"))?;
+    let kind = rest.split_once(':').map_or(rest, |(k, _)| k);
     Ok(Spec {
         label: label.unwrap_or_else(|| kind.replace('-', "_")),
         kind: kind.to_string(),
-        args,
-    })
-}
-
-/// A loaded policy, and the action discretization of the env it acts in.
-fn load(
-    spec: &Spec,
-    env_id: &EnvId,
-    space: &mad_envs::Space,
-) -> anyhow::Result<(Box<dyn Policy>, Option<usize>)> {
-    let arg = |i: usize, what: &str| -> anyhow::Result<&Path> {
-        spec.args
-            .get(i)
-            .map(Path::new)
-            .with_context(|| format!("--policy {}: expected {}:{what}", spec.kind, spec.kind))
-    };
-    let context = || {
-        format!(
-            "--policy {}={}:{}",
-            spec.label,
-            spec.kind,
-            spec.args.join(",")
-        )
-    };
-    Ok(match spec.kind.as_str() {
-        "random" => (Box::new(RandomPolicy::new(space.clone())), None),
-        "plan-dist" | "plan-dist-authors" | "plan-dist-authors-code" => {
-            let embedding = Embedding::load(arg(0, "PHI_DIR,RHO_DIR")?).with_context(context)?;
-            let dynamics =
-                LatentDynamics::load(arg(1, "PHI_DIR,RHO_DIR")?).with_context(context)?;
-            let bins = dynamics.spec.action_bins;
-            // Algorithm 1 (the paper), or the env's preset of the authors' code.
-            let config = match spec.kind.as_str() {
-                "plan-dist" => PlannerConfig::default(),
-                "plan-dist-authors" => PlannerConfig::authors(&env_id.name()),
-                _ => PlannerConfig::authors_code(&env_id.name()),
-            };
-            let policy = PlanDistPolicy::new(config, embedding, dynamics).with_context(context)?;
-            (Box::new(policy), bins)
-        }
-        "gcsl" => {
-            let mut policy = GcslPolicy::load(arg(0, "DIR")?).with_context(context)?;
-            match spec.args.get(1).map(String::as_str) {
-                None => {}
-                Some("greedy") => policy.set_acting(Acting::Greedy),
-                Some("sample") => policy.set_acting(Acting::Sample),
-                Some(other) => {
-                    anyhow::bail!("{}: acting {other:?} is not greedy or sample", context())
-                }
-            }
-            let bins = policy.spec().action_bins;
-            (Box::new(policy), bins)
-        }
-        "ddqn" | "ddpg" | "agent" => {
-            let dir = arg(0, "DIR")?;
-            // `eval::evaluate` checks that the agent was trained on this env.
-            (mad::agents::load_policy(dir).with_context(context)?, None)
-        }
-        other => anyhow::bail!(
-            "--policy {other:?}: unknown kind; use random, plan-dist, plan-dist-authors, plan-dist-authors-code, gcsl, ddqn or ddpg"
-        ),
+        policy,
     })
 }
 
@@ -176,8 +112,11 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<()> {
     let mut loaded = Vec::new();
     let mut bins: Option<(usize, String)> = None;
     for spec in &specs {
-        let (policy, b) = load(spec, &id, &base.spec().action_space)?;
-        if let Some(b) = b {
+        let one = spec
+            .policy
+            .load(&id.name(), &base.spec().action_space)
+            .with_context(|| format!("--policy {}={}", spec.label, spec.policy))?;
+        if let Some(b) = one.action_bins {
             if let Some((other, who)) = &bins {
                 anyhow::ensure!(
                     *other == b,
@@ -187,7 +126,7 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<()> {
             }
             bins = Some((b, spec.label.clone()));
         }
-        loaded.push((spec.label.clone(), spec.kind.clone(), policy));
+        loaded.push((spec, one.policy));
     }
     let raw_space = base.spec().action_space.clone();
     let mut env: Box<dyn GoalEnv> = match &bins {
@@ -196,23 +135,27 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<()> {
     };
     // Random actions and raw-action policies in a discretized env act on its indices.
     let discretized_space = env.spec().action_space.clone();
-    for (_, kind, policy) in &mut loaded {
-        if kind == "random" {
+    for (spec, policy) in &mut loaded {
+        if spec.policy == PolicySpec::Random {
             *policy = Box::new(RandomPolicy::new(discretized_space.clone()));
         }
     }
     if bins.is_some() {
-        if let Some((label, ..)) = loaded.iter().find(|(_, k, _)| k == "ddpg" || k == "agent") {
+        if let Some((spec, _)) = loaded
+            .iter()
+            .find(|(s, _)| matches!(s.policy, PolicySpec::Ddpg { .. } | PolicySpec::Agent { .. }))
+        {
             anyhow::bail!(
-                "{label} acts on {raw_space}, but the other policies in a discretized {id}; evaluate them separately"
+                "{} acts on {raw_space}, but the other policies in a discretized {id}; evaluate them separately",
+                spec.label
             );
         }
     }
 
     let mut named: Vec<NamedPolicy<'_>> = loaded
         .iter_mut()
-        .map(|(label, _, policy)| NamedPolicy {
-            label: label.clone(),
+        .map(|(spec, policy)| NamedPolicy {
+            label: spec.label.clone(),
             policy: policy.as_mut(),
         })
         .collect();
@@ -239,7 +182,7 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<()> {
 
     let kinds: BTreeMap<&str, &str> = loaded
         .iter()
-        .map(|(l, k, _)| (l.as_str(), k.as_str()))
+        .map(|(s, _)| (s.label.as_str(), s.kind.as_str()))
         .collect();
     let summary: BTreeMap<&str, Entry<'_>> = results
         .iter()

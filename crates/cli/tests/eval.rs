@@ -158,6 +158,37 @@ fn eval_compares_policies_on_the_same_goals() {
         &format!("gcsl:{},fast", s(&gcsl)),
     ]);
     assert!(err.contains("not greedy or sample"), "{err}");
+    // Extra arguments, and a directory of another kind than the spec names.
+    let err = fails(&[
+        "eval",
+        "--env",
+        "GridWorld-v0",
+        "--policy",
+        &format!("gcsl:{},greedy,{}", s(&gcsl), s(&phi)),
+    ]);
+    assert!(err.contains("where gcsl takes at most 2"), "{err}");
+    let err = fails(&[
+        "eval",
+        "--env",
+        "GridWorld-v0",
+        "--policy",
+        &format!("plan-dist:{},{}", s(&rho), s(&phi)),
+    ]);
+    assert!(
+        err.contains("holds a dynamics model (ρ), not an embedding (φ)"),
+        "{err}"
+    );
+    let err = fails(&[
+        "eval",
+        "--env",
+        "GridWorld-v0",
+        "--policy",
+        &format!("ddqn:{}", s(&gcsl)),
+    ]);
+    assert!(
+        err.contains("holds a GCSL policy, not a DDQN agent"),
+        "{err}"
+    );
     let err = fails(&[
         "gcsl",
         "train",

@@ -502,3 +502,65 @@ fn bootstrapping_follows_gymnasium_unless_told_otherwise() {
     assert!(!Bootstrap::Never.from_next(false, true));
     assert!(Bootstrap::Never.from_next(false, false));
 }
+
+/// The one policy grammar checks what a model directory holds before loading it: a DDPG
+/// agent named `ddqn:DIR`, an embedding named as a GCSL policy or as ρ are refused, naming
+/// what the directory holds; another env's agent is refused naming both envs.
+#[test]
+fn a_policy_spec_refuses_a_directory_of_another_kind_naming_what_it_holds() {
+    use mad::policy::PolicySpec;
+    let out = tmp("spec-ddpg");
+    let mut config = DdpgConfig::paper(300);
+    config.schedule.log_every = 100;
+    config.schedule.checkpoint_every = None;
+    let mut env = make("Pendulum-v0").unwrap();
+    ddpg::train(&mut env, &config, 0, RunDir::fresh(&out).unwrap(), |_| {}).unwrap();
+    let space = env.spec().action_space.clone();
+    let load = |spec: String, env_id: &str| {
+        spec.parse::<PolicySpec>()
+            .unwrap()
+            .load(env_id, &space)
+            .map(|p| p.policy.name())
+    };
+    let dir = out.display();
+    assert_eq!(load(format!("ddpg:{dir}"), "Pendulum-v0").unwrap(), "ddpg");
+    assert_eq!(load(format!("agent:{dir}"), "Pendulum-v0").unwrap(), "ddpg");
+    let e = load(format!("ddqn:{dir}"), "Pendulum-v0").unwrap_err();
+    assert!(matches!(e, MadError::Mismatch { .. }), "{e}");
+    let e = e.to_string();
+    assert!(
+        e.contains("holds a DDPG agent, not a DDQN agent; name it ddpg:DIR"),
+        "{e}"
+    );
+    let e = load(format!("ddpg:{dir}"), "Pendulum-v1")
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("trained on Pendulum-v0, not Pendulum-v1"), "{e}");
+
+    let phi = cartpole_phi("spec-phi");
+    let phi = phi.display();
+    let e = load(format!("gcsl:{phi}"), "CartPole-v0")
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("holds an embedding (φ), not a GCSL policy"),
+        "{e}"
+    );
+    let e = load(format!("plan-dist:{phi},{phi}"), "CartPole-v0")
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("holds an embedding (φ), not a dynamics model (ρ)"),
+        "{e}"
+    );
+    let e = load(format!("plan-dist:{dir},{phi}"), "CartPole-v0")
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("holds a DDQN or DDPG agent, not an embedding (φ)"),
+        "{e}"
+    );
+    // A directory that does not exist is the loader's error, as before.
+    let e = load("ddqn:/no/such/dir".into(), "CartPole-v0").unwrap_err();
+    assert!(matches!(e, MadError::NoModel { .. }), "{e}");
+}

@@ -463,7 +463,7 @@ fn offline_chain(
             eval(
                 PolicySpec::Gcsl {
                     model,
-                    acting: Acting::Sample,
+                    acting: Some(Acting::Sample),
                 },
                 name,
             ),

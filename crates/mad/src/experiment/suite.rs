@@ -99,7 +99,7 @@ pub fn smoke(root: &Path, seeds: usize) -> Result<Manifest<Task>> {
                         label: "gcsl".into(),
                         policy: PolicySpec::Gcsl {
                             model: dir("gcsl"),
-                            acting: Acting::Greedy,
+                            acting: Some(Acting::Greedy),
                         },
                     },
                     EvalPolicy {

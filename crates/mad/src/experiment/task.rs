@@ -3,15 +3,14 @@
 //! outputs, named relative to the sweep directory.
 
 use super::execute::{Execution, Job};
-use crate::agents::gcsl::{self, Acting, GcslConfig, GcslPolicy};
+use crate::agents::gcsl::{self, GcslConfig};
 use crate::agents::{ddpg, ddqn, Behaviour, CollectorConfig};
 use crate::data::collect::{collect_after_warmup, CollectConfig};
 use crate::data::npz::{read_npz, write_npz};
-use crate::dynamics::{DynamicsConfig, LatentDynamics};
+use crate::dynamics::DynamicsConfig;
 use crate::embedding::{Embedding, EmbeddingConfig};
 use crate::error::{MadError, Result};
 use crate::eval::{evaluate, Budget, NamedPolicy, PolicyResult};
-use crate::planner::{PlanDistPolicy, PlannerConfig};
 use crate::policy::{Policy, RandomPolicy};
 use mad_envs::{Env, EnvId, GoalEnv, RegisteredEnv, TimeLimit};
 use serde::{Deserialize, Serialize};
@@ -142,46 +141,13 @@ pub struct AgentTask {
     pub seed: u64,
 }
 
-/// The planner of a Plan-Dist policy.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Planner {
-    /// Algorithm 1 as written.
-    Paper,
-    /// The authors' planner with the env's preset.
-    Authors,
-    /// The authors' planner as their code computes it, with the env's preset.
-    AuthorsCode,
-}
-
-/// A policy to evaluate; directories are runs' outputs.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
-pub enum PolicySpec {
-    /// Uniform random actions.
-    Random,
-    /// Plan-Dist over φ and ρ.
-    PlanDist {
-        /// φ's run.
-        embedding: PathBuf,
-        /// ρ's run.
-        dynamics: PathBuf,
-        /// Which planner.
-        planner: Planner,
-    },
-    /// GCSL or GCSL-TVP.
-    Gcsl {
-        /// The model's run.
-        model: PathBuf,
-        /// How it acts.
-        acting: Acting,
-    },
-    /// A trained DDQN or DDPG, greedy.
-    Agent {
-        /// The agent's run.
-        model: PathBuf,
-    },
-}
+/// The planner of a Plan-Dist policy (the library's presets, under the name the sweep's
+/// tasks have always used).
+pub use crate::planner::PlannerPreset as Planner;
+/// A policy to evaluate; directories are runs' outputs, relative to the sweep's directory.
+/// The one policy grammar of [`crate::policy::PolicySpec`], so a task names a policy as
+/// `mad eval` does.
+pub use crate::policy::PolicySpec;
 
 /// One labelled policy of an evaluation.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -458,55 +424,6 @@ fn agent(t: &AgentTask, root: &Path, work: &Path, how: &Execution) -> Result<ser
     }))
 }
 
-/// A loaded policy and the discretization of the env it acts in.
-fn load_policy(
-    spec: &PolicySpec,
-    root: &Path,
-    env_id: &EnvId,
-    space: &mad_envs::Space,
-) -> Result<(Box<dyn Policy>, Option<usize>)> {
-    let check = |trained_on: &str, what: &str| {
-        if trained_on != env_id.name() {
-            return Err(MadError::mismatch(
-                what.to_string(),
-                format!("it was trained on {trained_on}, not {env_id}"),
-            ));
-        }
-        Ok(())
-    };
-    Ok(match spec {
-        PolicySpec::Random => (Box::new(RandomPolicy::new(space.clone())), None),
-        PolicySpec::PlanDist {
-            embedding,
-            dynamics,
-            planner,
-        } => {
-            let phi = Embedding::load(&root.join(embedding))?;
-            let rho = LatentDynamics::load(&root.join(dynamics))?;
-            check(&phi.spec.env_id, "the embedding")?;
-            let bins = rho.spec.action_bins;
-            let config = match planner {
-                Planner::Paper => PlannerConfig::default(),
-                Planner::Authors => PlannerConfig::authors(&env_id.name()),
-                Planner::AuthorsCode => PlannerConfig::authors_code(&env_id.name()),
-            };
-            (Box::new(PlanDistPolicy::new(config, phi, rho)?), bins)
-        }
-        PolicySpec::Gcsl { model, acting } => {
-            let mut p = GcslPolicy::load(&root.join(model))?;
-            p.set_acting(*acting);
-            check(&p.spec().env_id, "the GCSL policy")?;
-            let bins = p.spec().action_bins;
-            (Box::new(p), bins)
-        }
-        PolicySpec::Agent { model } => {
-            let dir = root.join(model);
-            check(&crate::agents::load_spec(&dir)?.env_id, "the agent")?;
-            (crate::agents::load_policy(&dir)?, None)
-        }
-    })
-}
-
 fn eval(t: &EvalTask, root: &Path, work: &Path) -> Result<serde_json::Value> {
     let id: EnvId = t.env.parse()?;
     let base: RegisteredEnv = match t.sawyer_threshold {
@@ -525,8 +442,11 @@ fn eval(t: &EvalTask, root: &Path, work: &Path) -> Result<serde_json::Value> {
     let mut loaded = Vec::new();
     let mut bins: Option<usize> = None;
     for p in &t.policies {
-        let (policy, b) = load_policy(&p.policy, root, &id, &base.spec().action_space)?;
-        if let Some(b) = b {
+        let one = p
+            .policy
+            .under(root)
+            .load(&id.name(), &base.spec().action_space)?;
+        if let Some(b) = one.action_bins {
             if bins.is_some_and(|o| o != b) {
                 return Err(MadError::mismatch(
                     format!("policy `{}`", p.label),
@@ -535,7 +455,7 @@ fn eval(t: &EvalTask, root: &Path, work: &Path) -> Result<serde_json::Value> {
             }
             bins = Some(b);
         }
-        loaded.push((p.label.clone(), policy));
+        loaded.push((p.label.clone(), one.policy as Box<dyn Policy>));
     }
     let mut env: Box<dyn GoalEnv> = match bins {
         Some(b) => Box::new(mad_envs::Discretized::new(base, b)?),

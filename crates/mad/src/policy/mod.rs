@@ -5,6 +5,13 @@
 //! (the env's fixed goal on single-goal tasks, none when collecting reward-free data),
 //! returns actions as [`SpaceSample`]s (discrete or continuous), and sees every transition
 //! its actions made, so a learning agent can train while it acts.
+//!
+//! [`PolicySpec`] (`spec`) is the one way to name a trained policy: `random`,
+//! `plan-dist:PHI,RHO[,PLANNER]`, `gcsl:DIR[,greedy|sample]`, `ddqn:DIR`, `ddpg:DIR`.
+
+mod spec;
+
+pub use spec::{LoadedPolicy, PolicySpec};
 
 use crate::error::{MadError, Result};
 use mad_envs::{GoalEnv, Rng, Space, SpaceSample, Step};
