@@ -64,10 +64,11 @@ def _actor(kind: str, run: Path, record: dict, env, seed: int, planner: str,
 
 
 def _train_steps(run: Path, record: dict, kind: str) -> int | None:
-    stage = record["gcbc"]["dir"] if kind == "gcbc" else record["phi"]["dir"]
+    stage = (record.get("gcbc") if kind == "gcbc" else record.get("phi")) or {}
     try:
-        return json.loads((run / stage / "config.json").read_text())["config"]["schedule"]["steps"]
-    except (OSError, KeyError, ValueError):
+        config = json.loads((run / stage["dir"] / "config.json").read_text())
+        return config["config"]["schedule"]["steps"]
+    except (OSError, KeyError, TypeError, ValueError):
         return None
 
 
@@ -115,6 +116,10 @@ def evaluate(model, dataset: str, out, seed: int = 0, episodes_per_task: int = 5
     kind = policy or record["method"]
     if kind not in POLICIES:
         raise ValueError(f"unknown policy {kind!r}; use one of {', '.join(POLICIES)}")
+    if kind == "gcbc" and record["method"] != "gcbc":
+        raise ValueError(f"{run} holds Plan-Dist's φ and ρ, not a GCBC policy; use --policy plan-dist or simulator")
+    if kind != "gcbc" and record["method"] != "plan-dist":
+        raise ValueError(f"{run} holds a GCBC policy, not φ and ρ; use --policy gcbc")
     tasks = list(range(1, 6)) if tasks is None else tasks
     if not tasks or any(not 1 <= k <= 5 for k in tasks) or len(set(tasks)) != len(tasks):
         raise ValueError(f"--tasks must name distinct task ids from 1 to 5, got {tasks}")

@@ -26,6 +26,7 @@ PUBLISHED = {
 }
 RECIPES = {
     "pointmaze": "chosen recipe: φ by eq. relaxed_pf with PER on Fourier features",
+    "pointmaze-qrl": "stitch recipe: φ by QRL's objective (push offset 100) on Fourier features",
     "best": "φ by QRL's objective on Fourier features (mad's best preset)",
     "paper": "paper recipe: φ by eq. relaxed_pf with PER",
 }

@@ -28,8 +28,13 @@ from .mazes import DatasetName
 #: chosen by ``bench/ogbench_phi_ablation.py`` on pointmaze-large-navigate: the paper's
 #: objective (eq. relaxed_pf, PER over trajectory pairs) on 64 random Fourier features of
 #: (x, y) at σ = 0.05 cycles per unit (wavelengths of about a maze cell and up).
+#: ``pointmaze-qrl`` is QRL's objective (mad's ``best``) with its push offset raised to 100
+#: steps and the same Fourier scale: the paper's objective bounds distances only within a
+#: trajectory, so on the stitch datasets' 200-step trajectories nothing keeps far states
+#: apart, and QRL's push on random pairs does (large-stitch: Spearman 0.95 against 0.23).
 RECIPES = {
     "pointmaze": ("paper", {"input_encoding": {"kind": "fourier", "features": 64, "scale": 0.05}}),
+    "pointmaze-qrl": ("best", {"objective": {"push_offset": 100.0}, "input_encoding": {"scale": 0.05}}),
 }
 
 #: ρ's planning grid per action axis (see the module docs).
