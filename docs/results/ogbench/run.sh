@@ -41,11 +41,26 @@ $OG eval --model runs/large-nav-paper-s0 --dataset pointmaze-large-navigate-v0 -
 for r in "med-nav-pointmaze-s0 medium" "large-nav-pointmaze-s0 large"; do set -- $r
   $OG eval --model runs/$1 --dataset pointmaze-$2-navigate-v0 --seed 0 --episodes-per-task 10 --policy simulator --out runs/$1/eval-sim --resume
 done
-# 7. More seeds where the time allowed (see the README for which ran).
+$OG train --data data/pm-large-navigate.npz --out runs/large-nav-gcbc100k-s0 --seed 0 --method gcbc --steps 100000 --resume
+$OG eval --model runs/large-nav-gcbc100k-s0 --dataset pointmaze-large-navigate-v0 --seed 0 --out runs/large-nav-gcbc100k-s0/eval --resume
+# 7. The stitch recipe (QRL, push offset 100, Fourier σ = 0.05), after the ablation on large-stitch.
+python bench/ogbench_phi_ablation.py --data data/pm-large-stitch.npz --env pointmaze-large-v0 \
+  --out runs/ablation-large-stitch.jsonl --steps 20000 --variants best-push100-scale0.05
+for mk in "${ALL[@]:3}"; do run pointmaze-qrl $mk 0; done
+for mk in "${ALL[@]:3}"; do run paper $mk 0; done   # (giant-stitch did not run)
+# 8. More seeds where the time allowed (see the README for which ran).
 for s in 1 2; do run pointmaze medium navigate $s; run pointmaze large navigate $s; done
-for mk in "${ALL[@]:2}"; do run paper $mk 0; done
-for s in 1 2; do run gcbc medium navigate $s; done
-for s in 1 2; do for mk in "${ALL[@]:2}"; do run pointmaze $mk $s; done; done
+for s in 1 2; do run pointmaze giant navigate $s; run pointmaze-qrl medium stitch $s; run pointmaze-qrl large stitch $s; done
+# 9. Action repeat 4 on every chosen run (the table's chosen rows), 8 on seed 0.
+for r in runs/*-pointmaze-s* runs/*-pointmaze-qrl-s*; do
+  b=$(basename $r); s=${b##*-s}
+  case $b in med-nav*) d=medium-navigate;; large-nav*) d=large-navigate;; giant-nav*) d=giant-navigate;;
+             med-sti*) d=medium-stitch;; large-sti*) d=large-stitch;; giant-sti*) d=giant-stitch;; esac
+  $OG eval --model $r --dataset pointmaze-$d-v0 --seed $s --action-repeat 4 --out $r/eval-ar4 --resume
+done
+for r in "med-nav-pointmaze-s0 medium" "giant-nav-pointmaze-s0 giant"; do set -- $r
+  $OG eval --model runs/$1 --dataset pointmaze-$2-navigate-v0 --seed 0 --action-repeat 8 --out runs/$1/eval-ar8 --resume
+done
 
-# 8. The table.
+# 10. The table.
 $OG table runs/*/eval runs/*/eval-* --out docs/results/ogbench/README.md
