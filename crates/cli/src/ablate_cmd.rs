@@ -16,7 +16,7 @@
 //! `ablation.json` (every figure, with the resolved configs) and `distance_vs_mad.png` /
 //! `.svg` (mean d̂ per bin of the true MAD, one line per variant, and d̂ = d).
 
-use crate::plot::{render_figure, BinPoint, DistanceVsMad, VariantLine};
+use crate::figure::{render_figure, BinPoint, DistanceVsMad, VariantLine};
 use anyhow::Context;
 use clap::Args;
 use mad::data::npz::read_npz;

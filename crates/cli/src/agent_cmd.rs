@@ -1,7 +1,7 @@
 //! `mad agent ...`: train the learning agents (DDQN, DDPG, with or without MAD reward
 //! shaping) and plot their return curves.
 
-use crate::plot::{render_figure, Figure};
+use crate::figure::{render_figure, Figure};
 use crate::progress;
 use anyhow::Context;
 use clap::{Args, Subcommand, ValueEnum};
@@ -528,7 +528,7 @@ impl Figure for Curves {
             (y0, y1) = (0.0, 1.0);
         }
         let pad = 0.05 * (y1 - y0).max(1e-3);
-        let (plot, legend) = crate::plot::with_legend_column(area, 230);
+        let (plot, legend) = crate::figure::with_legend_column(area, 230);
         let mut chart = ChartBuilder::on(&plot)
             .caption(&self.title, ("sans-serif", 18))
             .margin(15)
@@ -542,12 +542,12 @@ impl Figure for Curves {
                 "return per episode ({}-episode moving average)",
                 self.window
             ))
-            .x_label_formatter(&|x| crate::plot::tick(*x))
-            .y_label_formatter(&|y| crate::plot::tick(*y))
+            .x_label_formatter(&|x| crate::figure::tick(*x))
+            .y_label_formatter(&|y| crate::figure::tick(*y))
             .light_line_style(RGBColor(235, 235, 235))
             .label_style(("sans-serif", 13))
             .draw()?;
-        let colors = crate::plot::PALETTE;
+        let colors = crate::figure::PALETTE;
         let mut entries = Vec::new();
         for (i, c) in self.curves.iter().enumerate() {
             let color = colors[i % colors.len()];
@@ -562,7 +562,7 @@ impl Figure for Curves {
             ))?;
             entries.push((label, color));
         }
-        crate::plot::draw_legend(&legend, &entries, None)?;
+        crate::figure::draw_legend(&legend, &entries, None)?;
         Ok(())
     }
 }

@@ -1,7 +1,7 @@
 //! `mad eval`: any set of policies on the same start states and goals (the paper's
 //! goal-reaching protocol), with a summary per policy, per-episode CSV and curves.
 
-use crate::plot::Figure;
+use crate::figure::Figure;
 use crate::progress;
 use anyhow::Context;
 use clap::Args;
@@ -207,8 +207,8 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<()> {
         mad::io::write_json(&dir.join("summary.json"), &summary)?;
         write_csv(&dir.join("episodes.csv"), &results)?;
         let curves = DistanceCurves::of(&id.name(), &results);
-        crate::plot::render_figure(&dir.join("curves.png"), (900, 520), &curves)?;
-        crate::plot::render_figure(&dir.join("curves.svg"), (900, 520), &curves)?;
+        crate::figure::render_figure(&dir.join("curves.png"), (900, 520), &curves)?;
+        crate::figure::render_figure(&dir.join("curves.svg"), (900, 520), &curves)?;
         run.finish()?;
     }
     if args.json {
@@ -333,7 +333,7 @@ impl Figure for DistanceCurves {
         let pts = || self.series.iter().flat_map(|s| s.1.iter());
         let x1 = pts().map(|p| p.0).fold(1.0f64, f64::max);
         let y1 = pts().map(|p| p.1).fold(1e-3f64, f64::max) * 1.05;
-        let (plot, legend) = crate::plot::with_legend_column(area, 190);
+        let (plot, legend) = crate::figure::with_legend_column(area, 190);
         let mut chart = ChartBuilder::on(&plot)
             .caption(&self.title, ("sans-serif", 18))
             .margin(15)
@@ -344,12 +344,12 @@ impl Figure for DistanceCurves {
             .configure_mesh()
             .x_desc("environment steps")
             .y_desc(self.y_label.as_str())
-            .x_label_formatter(&|x| crate::plot::tick(*x))
-            .y_label_formatter(&|y| crate::plot::tick(*y))
+            .x_label_formatter(&|x| crate::figure::tick(*x))
+            .y_label_formatter(&|y| crate::figure::tick(*y))
             .light_line_style(RGBColor(235, 235, 235))
             .label_style(("sans-serif", 13))
             .draw()?;
-        let colors = crate::plot::PALETTE;
+        let colors = crate::figure::PALETTE;
         let mut entries = Vec::new();
         for (i, (label, points)) in self.series.iter().enumerate() {
             let color = colors[i % colors.len()];
@@ -359,7 +359,7 @@ impl Figure for DistanceCurves {
             ))?;
             entries.push((label.clone(), color));
         }
-        crate::plot::draw_legend(&legend, &entries, None)?;
+        crate::figure::draw_legend(&legend, &entries, None)?;
         Ok(())
     }
 }

@@ -181,10 +181,10 @@ fn write_report(
         mad::io::create_dir(&figures)?;
         for f in &report.figures {
             for ext in ["png", "svg"] {
-                crate::plot::render_figure(
+                crate::figure::render_figure(
                     &figures.join(format!("{}.{ext}", f.file)),
                     (960, 540),
-                    &crate::plot::BandFigure(f),
+                    &crate::figure::BandFigure(f),
                 )?;
             }
         }

@@ -15,6 +15,7 @@ mod embed_cmd;
 mod envs_cmd;
 mod eval_cmd;
 mod experiment_cmd;
+mod figure;
 mod gcsl_cmd;
 mod interrupt;
 mod plan_cmd;

@@ -7,7 +7,7 @@
 //! env (`PlannerConfig::authors`), each sequence scored on its own; `--planner
 //! authors-code` that planner as their code computes it (`PlannerConfig::authors_code`).
 
-use crate::plot::{render_figure, Figure};
+use crate::figure::{render_figure, Figure};
 use crate::progress;
 use anyhow::Context as _;
 use clap::{Args, Subcommand};
@@ -324,13 +324,13 @@ impl Curves {
             series: vec![
                 Series {
                     name: "Plan-Dist",
-                    color: crate::plot::PALETTE[0],
+                    color: crate::figure::PALETTE[0],
                     success: roll(plan, &success),
                     distance: roll(plan, &dist),
                 },
                 Series {
                     name: "random",
-                    color: crate::plot::PALETTE[1],
+                    color: crate::figure::PALETTE[1],
                     success: roll(random, &success),
                     distance: roll(random, &dist),
                 },
@@ -345,7 +345,7 @@ impl Figure for Curves {
     where
         DB::ErrorType: 'static,
     {
-        let (panels, legend) = crate::plot::with_legend_column(area, 130);
+        let (panels, legend) = crate::figure::with_legend_column(area, 130);
         let (w, _) = panels.dim_in_pixel();
         let (left, right) = panels.split_horizontally(w / 2);
         let x_max = self
@@ -390,8 +390,8 @@ impl Figure for Curves {
                     "final distance to the goal (moving average)"
                 })
                 .x_labels(5)
-                .x_label_formatter(&|x| crate::plot::tick(*x))
-                .y_label_formatter(&|y| crate::plot::tick(*y))
+                .x_label_formatter(&|x| crate::figure::tick(*x))
+                .y_label_formatter(&|y| crate::figure::tick(*y))
                 .light_line_style(RGBColor(235, 235, 235))
                 .label_style(("sans-serif", 12))
                 .axis_desc_style(("sans-serif", 13))
@@ -409,7 +409,7 @@ impl Figure for Curves {
             .iter()
             .map(|s| (s.name.to_string(), s.color))
             .collect();
-        crate::plot::draw_legend(&legend, &entries, None)?;
+        crate::figure::draw_legend(&legend, &entries, None)?;
         Ok(())
     }
 }
