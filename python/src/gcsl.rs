@@ -8,7 +8,7 @@ use crate::interrupt;
 use mad::agents::gcsl::{self, Acting, GcslConfig, GcslPolicy, Preset, Variant};
 use mad::envs::{Rng, SpaceSample};
 use mad::policy::{EpisodeStart, Policy};
-use mad::run::{Existing, RunDir};
+use mad::run::RunDir;
 use mad::seed::{stream, Stream};
 use numpy::PyReadonlyArray1;
 use pyo3::prelude::*;
@@ -68,16 +68,7 @@ fn train_gcsl(
     guard(|| {
         let data = build(&dataset)?;
         let config: GcslConfig = mad::io::settings_from_json(config, "GCSL settings").py()?;
-        let existing = match (resume, overwrite) {
-            (true, true) => {
-                return Err(value_err(
-                    "resume and overwrite exclude each other; choose one",
-                ))
-            }
-            (true, false) => Existing::Resume,
-            (false, true) => Existing::Overwrite,
-            (false, false) => Existing::Refuse,
-        };
+        let existing = crate::models::existing(resume, overwrite)?;
         let dir = out.clone();
         interrupt::run(py, move |stop| {
             let run = RunDir::open(&out, existing).py()?.with_stop(stop);

@@ -37,7 +37,7 @@ fn to_json<T: serde::Serialize>(x: &T) -> PyResult<String> {
     serde_json::to_string(x).map_err(|e| value_err(e.to_string()))
 }
 
-fn existing(resume: bool, overwrite: bool) -> PyResult<Existing> {
+pub(crate) fn existing(resume: bool, overwrite: bool) -> PyResult<Existing> {
     match (resume, overwrite) {
         (true, true) => Err(value_err(
             "resume and overwrite exclude each other; choose one",

@@ -25,7 +25,7 @@ except ImportError:
 import mad
 from mad.ogbench import datasets, mazes
 from mad.ogbench.__main__ import main
-from mad.ogbench.planning import SimulatorPlanDist, candidate_grid
+from mad.ogbench.planning import SimulatorPlanDist
 from mad.ogbench.table import render
 
 MEDIUM = "pointmaze-medium-navigate-v0"
@@ -122,12 +122,16 @@ def test_the_noiseless_oracle_reaches_a_stitch_goal_four_cells_away():
         assert maze.bfs(start)[goal] == 4
 
 
+# ρ's planning candidates on PointMaze: {−1, 0, 1}² (planning_bins = 3).
+GRID = np.array([(x, y) for x in (-1.0, 0.0, 1.0) for y in (-1.0, 0.0, 1.0)], dtype=np.float32)
+
+
 def test_simulator_rollouts_are_the_envs_steps():
     env = mazes.make_env("pointmaze-medium-v0")
     env.reset(seed=1, options=dict(task_id=1))
     phi = None
-    planner = SimulatorPlanDist(phi, env, candidate_grid(3))
-    actions = candidate_grid(3)[np.random.default_rng(0).integers(9, size=12)]
+    planner = SimulatorPlanDist(phi, env, GRID)
+    actions = GRID[np.random.default_rng(0).integers(9, size=12)]
     predicted = planner.rollout(actions)
     for a, xy in zip(actions, predicted):
         ob, *_ = env.step(a)

@@ -26,13 +26,12 @@ format). ``qpos`` and ``qvel`` are the simulator's state at each row, as OGBench
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
 from ..data import Dataset
+from .files import write_atomic
 from .mazes import NOISE, DatasetName, Maze, make_env
 from .progress import Progress
 
@@ -141,17 +140,6 @@ def dataset_name(dataset: Dataset) -> str | None:
         return None
 
 
-def _save_npz(path: Path, arrays: dict) -> None:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp.npz")
-    os.close(fd)
-    try:
-        np.savez_compressed(tmp, **arrays)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
 def val_path(path: Path) -> Path:
     """OGBench's name for the validation file beside ``path`` (``x.npz`` → ``x-val.npz``)."""
     return path.with_name(path.name[: -len(".npz")] + "-val.npz" if path.name.endswith(".npz")
@@ -181,7 +169,7 @@ def generate(name: str, out, seed: int = 0, episodes: int | None = None,
         if fmt == "mad":
             to_dataset(splits[split], name, seed).save(path)
         else:
-            _save_npz(path, splits[split])
+            write_atomic(path, lambda tmp, a=splits[split]: np.savez_compressed(tmp, **a), suffix=".tmp.npz")
         written.append(path)
     return written
 

@@ -15,8 +15,6 @@ the same figures; ``eval.json`` (the summary) is written last.
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 import time
 from pathlib import Path
 
@@ -24,8 +22,9 @@ import numpy as np
 
 from ..gcsl import GCSL
 from ..models import Embedding, LatentDynamics, PlanDist
+from .files import write_json
 from .mazes import DatasetName, make_env
-from .planning import SimulatorPlanDist, candidate_grid
+from .planning import SimulatorPlanDist
 from .progress import Progress
 from .train import read_run
 
@@ -40,8 +39,6 @@ def _actor(kind: str, run: Path, record: dict, env, seed: int, planner: str,
            n_sequences: int | None, horizon: int | None):
     """A function ``(obs, goal) -> action`` for one episode and a label for the table."""
     if kind == "gcbc":
-        if record["method"] != "gcbc":
-            raise ValueError(f"{run} holds Plan-Dist's φ and ρ, not a GCBC policy; use --policy plan-dist or simulator")
         policy = GCSL.load(run / record["gcbc"]["dir"], acting="greedy", seed=seed)
         started = {"goal": None}
 
@@ -52,14 +49,12 @@ def _actor(kind: str, run: Path, record: dict, env, seed: int, planner: str,
             return policy.act(obs)
 
         return act
-    if record["method"] != "plan-dist":
-        raise ValueError(f"{run} holds a GCBC policy, not φ and ρ; use --policy gcbc")
     phi = Embedding.load(run / record["phi"]["dir"])
-    if kind == "simulator":
-        rho_spec = LatentDynamics.load(run / record["rho"]["dir"]).spec
-        bins = int(rho_spec.get("planning_bins", 3)) if isinstance(rho_spec, dict) else 3
-        return SimulatorPlanDist(phi, env, candidate_grid(bins), n_sequences or 20, horizon or 5, seed)
     rho = LatentDynamics.load(run / record["rho"]["dir"])
+    if kind == "simulator":
+        # The simulator plans over ρ's own candidate actions.
+        candidates = np.array(rho.spec["action_input"]["candidates"], dtype=np.float32)
+        return SimulatorPlanDist(phi, env, candidates, n_sequences or 20, horizon or 5, seed)
     return PlanDist(phi, rho, planner, n_sequences, horizon, seed=seed)
 
 
@@ -70,14 +65,6 @@ def _train_steps(run: Path, record: dict, kind: str) -> int | None:
         return config["config"]["schedule"]["steps"]
     except (OSError, KeyError, TypeError, ValueError):
         return None
-
-
-def _write_json(path: Path, value) -> None:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    with os.fdopen(fd, "w") as f:
-        json.dump(value, f, indent=2)
-        f.write("\n")
-    os.replace(tmp, path)
 
 
 def summarize(episodes: list[dict], tasks: list[int]) -> dict:
@@ -156,7 +143,7 @@ def evaluate(model, dataset: str, out, seed: int = 0, episodes_per_task: int = 5
     else:
         log_path.unlink(missing_ok=True)
         summary_path.unlink(missing_ok=True)
-    _write_json(settings_path, settings)
+    write_json(settings_path, settings)
     finished = {(e["task"], e["episode"]) for e in done}
 
     env = make_env(name.env_name)
@@ -195,7 +182,7 @@ def evaluate(model, dataset: str, out, seed: int = 0, episodes_per_task: int = 5
             bar.close()
     done.sort(key=lambda e: (e["task"], e["episode"]))
     summary = {**settings, **summarize(done, tasks)}
-    _write_json(summary_path, summary)
+    write_json(summary_path, summary)
     return {"summary": summary, "episodes": done}
 
 

@@ -14,14 +14,6 @@ from __future__ import annotations
 import numpy as np
 
 
-def candidate_grid(bins: int) -> np.ndarray:
-    """``bins`` evenly spaced values per axis of [−1, 1]², as ρ's planning candidates."""
-    if bins < 1:
-        raise ValueError(f"planning bins must be at least 1, got {bins}")
-    axis = np.linspace(-1.0, 1.0, bins) if bins > 1 else np.zeros(1)
-    return np.array([(x, y) for x in axis for y in axis], dtype=np.float32)
-
-
 class SimulatorPlanDist:
     """Algorithm 1 with the true simulator as the model and φ (an :class:`mad.Embedding`)
     as the distance. ``env`` is the OGBench env the agent acts in (its state is read, never

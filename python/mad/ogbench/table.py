@@ -14,6 +14,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .files import write_atomic
+
 AGENTS = ("GCBC", "GCIVL", "GCIQL", "QRL", "CRL", "HIQL")
 #: (mean, std) per agent, in AGENTS' order.
 PUBLISHED = {
@@ -136,7 +138,5 @@ def write_table(paths, out) -> Path:
     else:
         text = block
     out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_name(f".{out.name}.tmp")
-    tmp.write_text(text)
-    tmp.replace(out)
+    write_atomic(out, lambda tmp: Path(tmp).write_text(text))
     return out

@@ -15,13 +15,12 @@ axis (121 classes; the paper's GCSL uses 41 per dimension on Pendulum's one).
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 from pathlib import Path
 
 from .. import models
 from ..gcsl import train_gcsl
 from .datasets import dataset_name, load
+from .files import write_json
 from .mazes import DatasetName
 
 #: φ's recipes beyond mad's presets: name → (preset, overrides). ``pointmaze`` is the one
@@ -41,14 +40,6 @@ RECIPES = {
 PLANNING_BINS = 3
 #: GCBC's action grid per axis.
 GCBC_ACTION_BINS = 11
-
-
-def _write_json(path: Path, value) -> None:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    with os.fdopen(fd, "w") as f:
-        json.dump(value, f, indent=2)
-        f.write("\n")
-    os.replace(tmp, path)
 
 
 def read_run(run) -> dict:
@@ -128,5 +119,5 @@ def train(data, out, seed: int = 0, method: str = "plan-dist", preset: str = "po
                                   overwrite=overwrite, progress=progress, **rho_overrides)
         record["phi"] = {"dir": "phi", "preset": preset}
         record["rho"] = {"dir": "rho", "preset": dynamics_preset}
-    _write_json(record_path, record)
+    write_json(record_path, record)
     return record
