@@ -177,6 +177,14 @@ def test_train_and_eval_end_to_end(tiny, tmp_path):
     sim = cli("eval", "--model", run, "--dataset", MEDIUM, "--tasks", 3, "--episodes-per-task", 1,
               "--max-steps", 20, "--policy", "simulator", "--json", "--out", tmp_path / "sim")
     assert sim.returncode == 0, sim.stderr
+    # φ's quality: five tasks' walks down d̂, the evaluated task's success beside its walk.
+    q = cli("quality", "--model", run, "--eval", ev, "--json")
+    assert q.returncode == 0, q.stderr
+    quality = json.loads(q.stdout)
+    assert [t["task"] for t in quality["tasks"]] == [1, 2, 3, 4, 5]
+    assert quality["tasks"][2]["success"] == summary["tasks"]["3"]["success"]
+    assert quality["tasks"][0]["success"] is None and -1.0 <= quality["spearman"] <= 1.0
+    assert all(t["reached"] == (t["stuck_at"] is None) for t in quality["tasks"])
     # The table holds the row.
     table = render([json.loads((ev / "eval.json").read_text())])
     assert "Plan-Dist (learned ρ), chosen recipe" in table and "82 ± 5" in table
@@ -184,6 +192,32 @@ def test_train_and_eval_end_to_end(tiny, tmp_path):
     wrong = cli("eval", "--model", run, "--dataset", "pointmaze-large-navigate-v0", "--tasks", 1,
                 "--episodes-per-task", 1, "--out", tmp_path / "wrong")
     assert wrong.returncode == 2 and "pointmaze-medium-v0" in wrong.stderr
+
+
+def test_the_walk_down_a_distance_stops_at_its_local_minimum():
+    from mad.ogbench.quality import greedy_descent
+
+    env = mazes.make_env("pointmaze-medium-v0")
+    env.reset(seed=0)
+    u = env.unwrapped
+    maze = mazes.Maze(u)
+    task = u.task_infos[0]
+    start, goal = tuple(u.xy_to_ij(task["init_xy"])), tuple(u.xy_to_ij(task["goal_xy"]))
+    bfs = maze.bfs(goal)
+    exact = np.array([bfs[c] for c in maze.free], dtype=float)
+    assert greedy_descent(maze, exact, start, goal) == goal
+    # A cell halfway along the walk whose d̂ is below every neighbour's is where it stops.
+    walk, cell = [], start
+    while cell != goal:
+        walk.append(cell)
+        i, j = cell
+        cell = min(((i + a, j + b) for a, b in ((-1, 0), (1, 0), (0, -1), (0, 1)) if (i + a, j + b) in maze.free),
+                   key=lambda c: bfs[c])
+    trap = walk[len(walk) // 2]
+    dented = exact.copy()
+    dented[maze.free.index(trap)] = -1.0
+    assert len(walk) == bfs[start] and trap != start
+    assert greedy_descent(maze, dented, start, goal) == trap
 
 
 def test_gcbc_trains_and_acts(tiny, tmp_path):

@@ -3,6 +3,7 @@
     python -m mad.ogbench generate --dataset pointmaze-medium-navigate-v0 --seed 0 --out data/pm-med-nav.npz
     python -m mad.ogbench train    --data data/pm-med-nav.npz --out runs/pm-med-nav-s0 --seed 0
     python -m mad.ogbench eval     --model runs/pm-med-nav-s0 --dataset pointmaze-medium-navigate-v0 --seed 0 --out runs/pm-med-nav-s0/eval
+    python -m mad.ogbench quality  --model runs/pm-med-nav-s0 --eval runs/pm-med-nav-s0/eval
     python -m mad.ogbench table    runs/*/eval --out docs/results/ogbench/README.md
 
 Errors print one line and exit 2 (bad input) or 1 (a run that failed).
@@ -68,6 +69,11 @@ def _parser() -> argparse.ArgumentParser:
     e.add_argument("--resume", action="store_true", help="continue an unfinished evaluation")
     e.add_argument("--overwrite", action="store_true", help="replace an existing evaluation")
 
+    q = sub.add_parser("quality", help="how well a run's φ orders its maze, and each task's walk down d̂")
+    q.add_argument("--model", required=True, help="a run directory from `train`")
+    q.add_argument("--eval", help="an eval folder of that run, to show each task's success beside its walk")
+    q.add_argument("--json", action="store_true", help="print the figures as JSON")
+
     r = sub.add_parser("table", help="the results table beside OGBench's published agents")
     r.add_argument("evals", nargs="+", help="eval folders (eval.json inside)")
     r.add_argument("--out", required=True,
@@ -108,6 +114,11 @@ def main(argv: list[str] | None = None) -> int:
                 from .evaluation import format_summary
 
                 print(format_summary(result["summary"]))
+        elif args.command == "quality":
+            from .quality import format_quality, run_quality
+
+            q = run_quality(args.model, args.eval)
+            print(json.dumps(q, indent=2) if args.json else format_quality(q))
         elif args.command == "table":
             from .table import write_table
 

@@ -5,13 +5,23 @@ with the BFS distance in cells; Plan-Dist needs d̂ to fall along the way to the
 figures are the Spearman rank correlation of d̂(c, g) with BFS(c, g) over every pair of
 free cells (c ≠ g), and the fraction of cells from which some neighbour on a shortest
 path has a lower d̂ to the goal (1: no cell is a local minimum of d̂ on the way).
+
+Per evaluation task, :func:`task_descent` follows d̂ greedily over the cells, from the
+task's start cell to the neighbour of lowest d̂ to the goal while d̂ falls, and says
+whether that walk reaches the goal cell or where it stops. A global Spearman of 0.95 can
+hide a local minimum on one task's way; this says which tasks have one.
 """
 
 from __future__ import annotations
 
+import json
+from pathlib import Path
+
 import numpy as np
 
+from ..models import Embedding
 from .mazes import Maze, make_env
+from .train import read_run
 
 
 def _ranks(x: np.ndarray) -> np.ndarray:
@@ -24,8 +34,9 @@ def _ranks(x: np.ndarray) -> np.ndarray:
     return (sums / counts)[inverse]
 
 
-def phi_quality(embedding, env_name: str) -> dict:
-    """``{"spearman", "descent", "cells"}`` for ``embedding`` in ``env_name``'s maze."""
+def _cell_distances(embedding, env_name: str):
+    """The maze's unwrapped env, its :class:`Maze`, and d̂ between every pair of cell
+    centres (``d_hat[c, g]``, cells in ``maze.free`` order)."""
     env = make_env(env_name)
     env.reset(seed=0)
     u = env.unwrapped
@@ -37,6 +48,51 @@ def phi_quality(embedding, env_name: str) -> dict:
     d_hat = np.empty((n, n))
     for k in range(n):
         d_hat[:, k] = embedding.code_distance(z, np.repeat(z[k : k + 1], n, axis=0))
+    return u, maze, d_hat
+
+
+def _neighbours(cell: tuple[int, int], index: dict) -> list[tuple[int, int]]:
+    i, j = cell
+    return [(i + di, j + dj) for di, dj in ((-1, 0), (1, 0), (0, -1), (0, 1)) if (i + di, j + dj) in index]
+
+
+def greedy_descent(maze: Maze, d_to_goal, start: tuple[int, int], goal: tuple[int, int]) -> tuple[int, int]:
+    """The cell where following ``d_to_goal`` (one value per cell of ``maze.free``)
+    downhill from ``start`` stops: ``goal`` itself, or the first cell none of whose
+    neighbours has a lower value."""
+    index = {c: i for i, c in enumerate(maze.free)}
+    cell = start
+    for _ in range(len(maze.free)):  # d̂ strictly falls, so no cell is visited twice
+        if cell == goal:
+            break
+        best = min(_neighbours(cell, index), key=lambda m: d_to_goal[index[m]])
+        if d_to_goal[index[best]] >= d_to_goal[index[cell]]:
+            break
+        cell = best
+    return cell
+
+
+def task_descent(embedding, env_name: str) -> list[dict]:
+    """Per evaluation task (1…5): ``{"task", "bfs", "reached", "stuck_at"}``: the start
+    cell's BFS distance to the goal cell, whether the greedy walk down d̂ (see
+    :func:`greedy_descent`) reaches the goal cell, and else the BFS distance where it stops."""
+    u, maze, d_hat = _cell_distances(embedding, env_name)
+    index = {c: i for i, c in enumerate(maze.free)}
+    rows = []
+    for k, task in enumerate(u.task_infos, start=1):
+        start, goal = tuple(u.xy_to_ij(task["init_xy"])), tuple(u.xy_to_ij(task["goal_xy"]))
+        end = greedy_descent(maze, d_hat[:, index[goal]], start, goal)
+        bfs = maze.bfs(goal)
+        rows.append({"task": k, "bfs": int(bfs[start]), "reached": end == goal,
+                     "stuck_at": None if end == goal else int(bfs[end])})
+    return rows
+
+
+def phi_quality(embedding, env_name: str) -> dict:
+    """``{"spearman", "descent", "cells"}`` for ``embedding`` in ``env_name``'s maze."""
+    _, maze, d_hat = _cell_distances(embedding, env_name)
+    cells = maze.free
+    n = len(cells)
     bfs = np.array([[maze.bfs(g)[c] for g in cells] for c in cells], dtype=float)
     off = ~np.eye(n, dtype=bool)
     a, b = _ranks(d_hat[off]), _ranks(bfs[off])
@@ -47,9 +103,41 @@ def phi_quality(embedding, env_name: str) -> dict:
         for c in range(n):
             if c == g:
                 continue
-            i, j = cells[c]
-            nbrs = [index[(i + di, j + dj)] for di, dj in ((-1, 0), (1, 0), (0, -1), (0, 1))
-                    if (i + di, j + dj) in index and bfs[index[(i + di, j + dj)], g] < bfs[c, g]]
+            nbrs = [index[m] for m in _neighbours(cells[c], index) if bfs[index[m], g] < bfs[c, g]]
             total += 1
             good += any(d_hat[m, g] < d_hat[c, g] for m in nbrs)
     return {"spearman": spearman, "descent": good / total, "cells": n}
+
+
+def run_quality(run, eval_dir=None) -> dict:
+    """:func:`phi_quality` and :func:`task_descent` for a ``train`` run's φ, in the maze it
+    was trained on; with ``eval_dir`` (an ``eval`` folder of that run), each task's success
+    beside its greedy walk."""
+    record = read_run(run)
+    if "phi" not in record:
+        raise ValueError(f"{run} holds no φ (it was trained with --method {record.get('method')})")
+    phi = Embedding.load(Path(run) / record["phi"]["dir"])
+    env_name = record["env_id"]
+    tasks = task_descent(phi, env_name)
+    if eval_dir is not None:
+        path = Path(eval_dir) / "eval.json"
+        if not path.is_file():
+            raise FileNotFoundError(f"{eval_dir} holds no eval.json; run `python -m mad.ogbench eval` first")
+        summary = json.loads(path.read_text())
+        if summary.get("model") is not None and Path(summary["model"]).name != Path(run).resolve().name:
+            raise ValueError(f"{eval_dir} evaluated {summary['model']}, not {run}")
+        for row in tasks:
+            result = summary["tasks"].get(str(row["task"]))
+            row["success"] = None if result is None else result["success"]
+    return {"model": str(run), "env_id": env_name, **phi_quality(phi, env_name), "tasks": tasks}
+
+
+def format_quality(q: dict) -> str:
+    """``run_quality``'s figures as lines of text."""
+    lines = [f"{q['model']} ({q['env_id']}): Spearman {q['spearman']:.3f}, descent {q['descent']:.3f} "
+             f"over {q['cells']} cells"]
+    for t in q["tasks"]:
+        walk = "reaches the goal" if t["reached"] else f"stops {t['stuck_at']} cells from the goal"
+        success = f", success {t['success']:.1f}%" if t.get("success") is not None else ""
+        lines.append(f"  task {t['task']}: start {t['bfs']} cells away; the walk down d̂ {walk}{success}")
+    return "\n".join(lines)
