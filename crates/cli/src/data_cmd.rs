@@ -272,16 +272,21 @@ pub fn collect_cmd(args: &CollectArgs) -> anyhow::Result<()> {
             "--warmup-episodes, --energy-shaping and --agent-config apply to learning agents (--policy ddqn or ddpg)"
         );
     }
-    let (mut policy, warmup) = collector_config.make(&*env, &id.name(), args.seed)?;
-    // After the arguments are checked, before anything is collected.
-    crate::run_args::refuse_existing_out(&args.out, args.overwrite)?;
-    let pb = progress::bar(args.episodes as u64, "episodes");
-    let start = std::time::Instant::now();
     let config = CollectConfig {
         n_episodes: args.episodes,
         max_steps: None,
         seed: args.seed,
     };
+    crate::run_args::SettingSources {
+        flags: vec![("n_episodes", format!("--episodes {}", args.episodes))],
+        config: None,
+    }
+    .check(config.validate(env.spec().max_episode_steps))?;
+    let (mut policy, warmup) = collector_config.make(&*env, &id.name(), args.seed)?;
+    // After the arguments are checked, before anything is collected.
+    crate::run_args::refuse_existing_out(&args.out, args.overwrite)?;
+    let pb = progress::bar(args.episodes as u64, "episodes");
+    let start = std::time::Instant::now();
     let mut dataset = collect_after_warmup(
         &mut env,
         &id.name(),

@@ -138,6 +138,25 @@ fn regression_a_planner_of_8_tb_is_refused_naming_the_setting() {
 }
 
 #[test]
+fn regression_a_collection_of_10e12_episodes_is_refused_before_it_reserves() {
+    // It reserved 10¹² × 501 rows up front and aborted (exit 134).
+    let out = dir("bad-inputs-collect").join("data.npz");
+    for episodes in ["1000000000000", "10000000"] {
+        let e = refused(&[
+            "collect",
+            "--env",
+            "CartPole-v1",
+            "--episodes",
+            episodes,
+            "--out",
+            s(&out),
+        ]);
+        assert!(e.contains("--episodes") && e.contains("MAX_DATASET_ROWS"), "{e}");
+    }
+    assert!(!out.exists());
+}
+
+#[test]
 fn regression_a_spec_listing_a_layer_of_1e11_is_refused_by_every_loader() {
     let (data, phi, rho, gcsl) = models();
     let huge = serde_json::Value::from(100_000_000_000u64);

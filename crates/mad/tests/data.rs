@@ -107,6 +107,37 @@ fn max_steps_truncates_and_termination_is_recorded() {
 }
 
 #[test]
+fn a_collection_too_large_for_a_dataset_is_refused_before_anything_is_reserved() {
+    let mut env = EnvId::CartPoleV1.make().unwrap();
+    let mut policy = RandomPolicy::new(env.spec().action_space.clone());
+    let limit = env.spec().max_episode_steps;
+    let at = |n_episodes, max_steps| CollectConfig {
+        n_episodes,
+        max_steps,
+        seed: 0,
+    };
+    // 10¹² episodes of 500 steps (it reserved them and aborted), a product that overflows,
+    // and none at all.
+    for (config, setting) in [
+        (at(1_000_000_000_000, None), "n_episodes"),
+        (at(usize::MAX / 2, Some(10)), "n_episodes"),
+        (at(1 << 20, Some(usize::MAX)), "max_steps"),
+        (at(0, None), "n_episodes"),
+    ] {
+        let err = config.validate(limit).unwrap_err().to_string();
+        assert!(err.contains(setting), "{err}");
+        let err = collect(&mut env, "CartPole-v1", &mut policy, config, |_, _| {})
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains(setting), "{err}");
+    }
+    // The largest collection the bound allows is accepted.
+    let rows = mad::limits::MAX_DATASET_ROWS;
+    assert!(at(rows / 501, None).validate(limit).is_ok());
+    assert!(at(rows / 501 + 1, None).validate(limit).is_err());
+}
+
+#[test]
 fn grid_coverage_statistic() {
     let d = collect_env(&EnvId::GridWorldV0, 40, None, 0);
     let cells = mad::envs::GridWorld::paper().map().free_cells();

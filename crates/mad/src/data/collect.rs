@@ -4,7 +4,8 @@
 //! [`Policy::observe`] and so learn while they collect, as the paper's datasets were made.
 
 use super::{Actions, Dataset, DatasetMeta, Provenance, Trajectory};
-use crate::error::Result;
+use crate::error::{MadError, Result};
+use crate::limits::{check_size, MAX_DATASET_ROWS};
 use crate::policy::{play_episode, EpisodeRules, Policy};
 use crate::seed::{stream, Stream};
 use mad_envs::{GoalEnv, SpaceSample};
@@ -18,6 +19,36 @@ pub struct CollectConfig {
     pub max_steps: Option<usize>,
     /// Master seed: resets use its `env` stream, the policy its `policy` stream.
     pub seed: u64,
+}
+
+/// The most rows a collection reserves before its first episode; past it the dataset
+/// grows as it fills (the bound on the rows themselves is [`MAX_DATASET_ROWS`]).
+const RESERVE_ROWS: usize = 1 << 20;
+
+impl CollectConfig {
+    /// An error naming `n_episodes` or `max_steps` unless each is at least 1 and the
+    /// rows they can make (`n_episodes` × (the episode limit + 1), the limit being
+    /// `max_steps` or else the env's `episode_limit`) are at most [`MAX_DATASET_ROWS`].
+    pub fn validate(&self, episode_limit: Option<usize>) -> Result<()> {
+        check_size("n_episodes", self.n_episodes, MAX_DATASET_ROWS)?;
+        if let Some(steps) = self.max_steps {
+            check_size("max_steps", steps, MAX_DATASET_ROWS)?;
+        }
+        let Some(limit) = self.max_steps.or(episode_limit) else {
+            return Ok(());
+        };
+        match self.n_episodes.checked_mul(limit.saturating_add(1)) {
+            Some(rows) if rows <= MAX_DATASET_ROWS => Ok(()),
+            _ => Err(MadError::setting(
+                "n_episodes",
+                format!(
+                    "{} episodes of up to {limit} steps can make more than the {MAX_DATASET_ROWS} \
+                     dataset rows allowed (`mad::limits::MAX_DATASET_ROWS`); collect fewer episodes",
+                    self.n_episodes
+                ),
+            )),
+        }
+    }
 }
 
 /// Run `policy` in `env` for `config.n_episodes` episodes. `env` should carry its time
@@ -46,6 +77,7 @@ pub fn collect_after_warmup<E: GoalEnv + ?Sized>(
     mut on_episode: impl FnMut(usize, usize),
 ) -> Result<Dataset> {
     let spec = env.spec().clone();
+    config.validate(spec.max_episode_steps)?;
     let mut env_rng = stream(config.seed, Stream::Env);
     let mut policy_rng = stream(config.seed, Stream::Policy);
     let mut meta = DatasetMeta::new(
@@ -67,7 +99,8 @@ pub fn collect_after_warmup<E: GoalEnv + ?Sized>(
     let mut dataset = Dataset::new(meta);
     let limit = config.max_steps.or(spec.max_episode_steps);
     if let Some(limit) = limit {
-        dataset.reserve(config.n_episodes * (limit + 1));
+        // `validate` bounded the product.
+        dataset.reserve((config.n_episodes * (limit + 1)).min(RESERVE_ROWS));
     }
     let obs_dim = spec.observation_space.flat_dim();
     let rules = EpisodeRules {
