@@ -151,7 +151,7 @@ fn regression_a_collection_of_10e12_episodes_is_refused_before_it_reserves() {
             "--out",
             s(&out),
         ]);
-        assert!(e.contains("--episodes") && e.contains("MAX_DATASET_ROWS"), "{e}");
+        assert!(e.contains("--episodes") && e.contains("mad::limits"), "{e}");
     }
     assert!(!out.exists());
 }
