@@ -128,7 +128,11 @@ impl TrainedFor {
 fn check_action(space: &Space, action: &SpaceSample, policy: &dyn Policy) -> Result<()> {
     let fits = match (space, action) {
         (Space::Discrete { n }, SpaceSample::Discrete(a)) => a < n,
-        (Space::Box { .. }, SpaceSample::Continuous(x)) => x.len() == space.flat_dim(),
+        // Outside the box is allowed: the envs clip it, as Gymnasium's do (DDPG's
+        // exploration noise relies on that). NaN or ±∞ would silently poison the episode.
+        (Space::Box { .. }, SpaceSample::Continuous(x)) => {
+            x.len() == space.flat_dim() && x.iter().all(|v| v.is_finite())
+        }
         _ => false,
     };
     if fits {
@@ -250,4 +254,67 @@ pub fn play_episode<E: GoalEnv + ?Sized>(
         terminated,
         truncated,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::seed::{stream, Stream};
+    use mad_envs::{Env, EnvId};
+
+    /// Always the same action.
+    struct Fixed(SpaceSample);
+
+    impl Policy for Fixed {
+        fn name(&self) -> String {
+            "fixed".into()
+        }
+        fn act(&mut self, _obs: &[f32], _rng: &mut Rng) -> Result<SpaceSample> {
+            Ok(self.0.clone())
+        }
+    }
+
+    fn play(id: EnvId, action: SpaceSample) -> Result<EpisodeEnd> {
+        let mut env = id.make()?;
+        let mut rng = stream(0, Stream::Eval);
+        let obs = env.reset(&mut rng);
+        let rules = EpisodeRules {
+            goal: None,
+            stop_at_goal: false,
+            max_steps: Some(3),
+        };
+        play_episode(
+            &mut env,
+            obs,
+            &mut Fixed(action),
+            rules,
+            &mut rng,
+            |_, _, _| Ok(()),
+        )
+    }
+
+    #[test]
+    fn actions_outside_the_action_space_are_refused_and_out_of_the_box_clipped() {
+        for (id, action) in [
+            (EnvId::CartPoleV1, SpaceSample::Discrete(2)),
+            (EnvId::PendulumV1, SpaceSample::Continuous(vec![f32::NAN])),
+            (
+                EnvId::PendulumV1,
+                SpaceSample::Continuous(vec![f32::INFINITY]),
+            ),
+            (EnvId::PendulumV1, SpaceSample::Continuous(vec![0.0, 0.0])),
+            (EnvId::PendulumV1, SpaceSample::Discrete(0)),
+        ] {
+            let err = play(id, action.clone()).unwrap_err().to_string();
+            assert!(
+                err.contains("is not in the env's action space"),
+                "{action:?}: {err}"
+            );
+        }
+        // A torque past the box is the box's edge, as in Gymnasium's Pendulum.
+        let past = play(EnvId::PendulumV1, SpaceSample::Continuous(vec![100.0])).unwrap();
+        let edge = play(EnvId::PendulumV1, SpaceSample::Continuous(vec![2.0])).unwrap();
+        assert_eq!(past.final_obs, edge.final_obs);
+        assert_eq!(past.length, 3);
+    }
 }
