@@ -11,7 +11,7 @@
 
 use anyhow::Context;
 use clap::{Args, Subcommand};
-use mad::experiment::stats::median;
+use mad::order_stats::median;
 use mad::seed::{stream, Stream};
 use mad_envs::{Env, EnvId, GoalEnv, SpaceSample};
 use std::collections::BTreeMap;

@@ -3,9 +3,9 @@
 
 use crate::sweep_cmd;
 use clap::{Args, Subcommand};
-use mad::experiment::execute::{estimate_wall_secs, status, Calibration, RunState};
-use mad::experiment::paper::{Coverage, Datasets, PaperSettings, Verdict, SETTINGS_FILE};
-use mad::experiment::{Manifest, Task};
+use mad_experiment::execute::{estimate_wall_secs, status, Calibration, RunState};
+use mad_experiment::paper::{Coverage, Datasets, PaperSettings, Verdict, SETTINGS_FILE};
+use mad_experiment::{Manifest, Task};
 use std::path::PathBuf;
 
 #[derive(Debug, Subcommand)]
@@ -88,7 +88,7 @@ pub fn run(cmd: &ExperimentCommand) -> anyhow::Result<()> {
     match cmd {
         ExperimentCommand::Smoke(a) => {
             anyhow::ensure!(a.seeds >= 1, "--seeds must be at least 1");
-            let m = mad::experiment::suite::smoke(&a.out, a.seeds)?;
+            let m = mad_experiment::suite::smoke(&a.out, a.seeds)?;
             start(&m, a.jobs, a.no_run)
         }
         ExperimentCommand::Paper(a) => paper(a),
@@ -104,7 +104,7 @@ fn paper(a: &PaperArgs) -> anyhow::Result<()> {
     settings.datasets = a.datasets.into();
     settings.envs = a.envs.clone();
     anyhow::ensure!(settings.seeds >= 1, "--seeds must be at least 1");
-    let m = mad::experiment::paper::manifest(&a.out, &settings)?;
+    let m = mad_experiment::paper::manifest(&a.out, &settings)?;
     let file = a.out.join(SETTINGS_FILE);
     if file.exists() {
         let old: PaperSettings = mad::io::read_json(&file)?;
@@ -176,7 +176,7 @@ fn write_report(
     coverage: Coverage,
 ) -> anyhow::Result<()> {
     for &p in settings.datasets.protocols() {
-        let report = mad::experiment::paper::report(m, settings, p, coverage)?;
+        let report = mad_experiment::paper::report(m, settings, p, coverage)?;
         let figures = m.root.join("figures");
         mad::io::create_dir(&figures)?;
         for f in &report.figures {
@@ -239,7 +239,7 @@ pub fn start(m: &Manifest<Task>, jobs: usize, no_run: bool) -> anyhow::Result<()
             "  stage {k}: runs {first}-{last} ({} runs, {done} finished), about {} of run time, e.g. {}",
             runs.len(),
             sweep_cmd::hms(secs),
-            mad::experiment::Job::label(&runs[0].task)
+            mad_experiment::Job::label(&runs[0].task)
         );
     }
     if calibration.is_measured() {
@@ -248,10 +248,7 @@ pub fn start(m: &Manifest<Task>, jobs: usize, no_run: bool) -> anyhow::Result<()
             calibration.summary()
         );
     } else {
-        println!(
-            "estimates from {}",
-            mad::experiment::task::THROUGHPUT_SOURCE
-        );
+        println!("estimates from {}", mad_experiment::task::THROUGHPUT_SOURCE);
     }
     println!(
         "estimated wall time left on {jobs} jobs: {}",
@@ -266,7 +263,7 @@ pub fn start(m: &Manifest<Task>, jobs: usize, no_run: bool) -> anyhow::Result<()
         return Ok(());
     }
     sweep_cmd::local(m, &path, jobs)?;
-    let rows = mad::experiment::execute::aggregate(m)?;
+    let rows = mad_experiment::execute::aggregate(m)?;
     println!("aggregated {} finished runs", rows.len());
     Ok(())
 }

@@ -7,13 +7,13 @@
 //! * `slurm MANIFEST`: sbatch job arrays (one per stage) and an aggregation job;
 //! * `status MANIFEST`, `aggregate MANIFEST`.
 //!
-//! The library does the work (`mad::experiment`); this file parses, spawns and prints.
+//! The library does the work (`mad_experiment`); this file parses, spawns and prints.
 
 use anyhow::Context;
 use clap::{Args, Subcommand};
-use mad::experiment::execute::{self, estimate_wall_secs, Calibration, RunState};
-use mad::experiment::slurm::{self, SlurmOptions};
-use mad::experiment::{Job, Manifest, Outcome, Task};
+use mad_experiment::execute::{self, estimate_wall_secs, Calibration, RunState};
+use mad_experiment::slurm::{self, SlurmOptions};
+use mad_experiment::{Job, Manifest, Outcome, Task};
 use std::os::unix::process::{CommandExt, ExitStatusExt};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};

@@ -9,11 +9,11 @@
 //! * [`dynamics`]: the latent transition model ρ(φ(s), a) ≈ φ(s′).
 //! * [`policy`]: the one goal-conditioned policy interface and episode loop.
 //! * [`eval`]: the paper's goal-reaching protocol over named policies (success, final distance).
-//! * [`experiment`]: sweeps as manifests of runs, run idempotently by index (locally or on SLURM).
 //! * [`nn`]: the dense-network engine, the `mad-nn` crate (MLPs, losses, Adam/AdamW, safetensors).
 //! * [`agents`]: learning agents and their TD machinery.
 //! * [`planner`]: Plan-Dist, model-predictive control in latent space (Algorithm 1).
 //! * [`seed`]: one master seed split into named RNG streams.
+//! * [`order_stats`]: the median and quantiles of a sample.
 //! * [`run`]: what every trainer shares: schedule, run directory, checkpoints, metrics.
 //! * [`io`]: atomic file writes.
 //!
@@ -49,9 +49,9 @@ pub mod dynamics;
 pub mod embedding;
 pub mod error;
 pub mod eval;
-pub mod experiment;
 pub mod io;
 pub mod limits;
+pub mod order_stats;
 pub mod planner;
 pub mod policy;
 pub mod run;

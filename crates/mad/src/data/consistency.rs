@@ -23,7 +23,7 @@
 
 use super::{Actions, Dataset};
 use crate::error::{MadError, Result};
-use crate::experiment::stats::quantile;
+use crate::order_stats::quantile;
 use mad_envs::{Action, Discretized, Env, EnvId, GoalEnv, Space};
 use serde::Serialize;
 

@@ -9,11 +9,11 @@ use super::task::{
     CollectTask, Collector, DynamicsTask, EmbeddingTask, EvalPolicy, EvalTask, GcslTask, Planner,
     PolicySpec, Task,
 };
-use crate::agents::gcsl::{self, Acting, GcslConfig};
-use crate::dynamics::{DynamicsConfig, DynamicsPreset};
-use crate::embedding::{EmbeddingConfig, Preset};
-use crate::error::Result;
-use crate::run::Schedule;
+use mad::agents::gcsl::{self, Acting, GcslConfig};
+use mad::dynamics::{DynamicsConfig, DynamicsPreset};
+use mad::embedding::{EmbeddingConfig, Preset};
+use mad::error::Result;
+use mad::run::Schedule;
 use std::path::{Path, PathBuf};
 
 /// A one-thread schedule without checkpoints: a sweep's runs share the cores, and a

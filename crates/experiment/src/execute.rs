@@ -24,9 +24,9 @@
 //! local executor and a cluster on one directory) would share the staging directory.
 
 use super::manifest::Manifest;
-use super::stats::median;
-use crate::error::{MadError, Result};
-use crate::run::{Existing, RunDir, SavedCheckpoint};
+use mad::error::{MadError, Result};
+use mad::order_stats::median;
+use mad::run::{Existing, RunDir, SavedCheckpoint};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -206,7 +206,7 @@ pub fn done_marker<T: Serialize>(
     if !path.exists() {
         return Ok(None);
     }
-    let marker: DoneMarker = crate::io::read_json(&path)?;
+    let marker: DoneMarker = mad::io::read_json(&path)?;
     let task = task_json(&manifest.runs[index].task);
     if marker.task != task || marker.index != index {
         return Err(MadError::mismatch(
@@ -285,9 +285,9 @@ pub fn run_one_with<T: Job + Serialize>(
         std::thread::sleep(std::time::Duration::from_millis(200));
     }
     if let Some(parent) = lock.parent() {
-        crate::io::create_dir(parent)?;
+        mad::io::create_dir(parent)?;
     }
-    crate::io::write_json(
+    mad::io::write_json(
         &lock,
         &Attempt {
             host: this_host(),
@@ -317,7 +317,7 @@ const HOLDER_WAIT: std::time::Duration = std::time::Duration::from_secs(45);
 
 /// The pid of another live process of this machine that is running run `index` now.
 fn live_holder<T>(manifest: &Manifest<T>, index: usize) -> Option<u32> {
-    let a = crate::io::read_json::<Attempt>(&attempt_file(manifest, index)).ok()?;
+    let a = mad::io::read_json::<Attempt>(&attempt_file(manifest, index)).ok()?;
     (a.host == this_host() && a.pid != std::process::id() && alive(a.pid)).then_some(a.pid)
 }
 
@@ -368,9 +368,9 @@ fn attempt<T: Job + Serialize>(
         std::fs::remove_dir_all(&staging).map_err(|e| io_err("removing", &staging, e))?;
     }
     let earlier: EarlierAttempts = if resume {
-        crate::io::read_json(&earlier_file)?
+        mad::io::read_json(&earlier_file)?
     } else {
-        crate::io::create_dir(&staging)?;
+        mad::io::create_dir(&staging)?;
         EarlierAttempts::default()
     };
     let start = std::time::Instant::now();
@@ -384,7 +384,7 @@ fn attempt<T: Job + Serialize>(
                 attempts: earlier.attempts + 1,
                 seconds: earlier.seconds + start.elapsed().as_secs_f64(),
             };
-            crate::io::write_json(&earlier_file, &earlier)?;
+            mad::io::write_json(&earlier_file, &earlier)?;
             return Err(e);
         }
         Err(e) => {
@@ -399,7 +399,7 @@ fn attempt<T: Job + Serialize>(
                 seconds: start.elapsed().as_secs_f64(),
             };
             // Best effort: the error itself is what the caller reports.
-            let _ = crate::io::write_json(&staging.join(FAILED_FILE), &failed);
+            let _ = mad::io::write_json(&staging.join(FAILED_FILE), &failed);
             return Err(e);
         }
     };
@@ -410,7 +410,7 @@ fn attempt<T: Job + Serialize>(
         resumed: earlier.attempts,
         result,
     };
-    crate::io::write_json(&staging.join(DONE_FILE), &marker)?;
+    mad::io::write_json(&staging.join(DONE_FILE), &marker)?;
     // An output without a marker is no finished run (a hand-made directory, or one left
     // by an older layout); it makes way.
     if out.exists() {
@@ -438,7 +438,7 @@ pub fn failed_marker<T>(manifest: &Manifest<T>, index: usize) -> Option<FailedMa
     if live_holder(manifest, index).is_some() {
         return None;
     }
-    crate::io::read_json(&staging_dir(manifest, index).join(FAILED_FILE)).ok()
+    mad::io::read_json(&staging_dir(manifest, index).join(FAILED_FILE)).ok()
 }
 
 /// Whether run `index` was stopped with a checkpoint that its next attempt continues.
@@ -679,14 +679,14 @@ pub fn aggregate<T: Job + Serialize>(manifest: &Manifest<T>) -> Result<Vec<Aggre
             result: marker.result,
         });
     }
-    crate::io::write_json(&manifest.root.join(AGGREGATE_FILE), &rows)?;
+    mad::io::write_json(&manifest.root.join(AGGREGATE_FILE), &rows)?;
     Ok(rows)
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::experiment::manifest::ManifestBuilder;
+    use crate::manifest::ManifestBuilder;
     use std::cell::Cell;
 
     thread_local! {

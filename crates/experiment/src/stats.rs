@@ -5,7 +5,7 @@
 //! rliable's aggregate scores do, and over seeds alone otherwise), and the exact paired
 //! sign-flip permutation test for few seeds.
 
-use crate::seed::{stream, Stream};
+use mad::seed::{stream, Stream};
 use rand::Rng as _;
 
 /// The mean of the last `window` values at each position (fewer at the start), the
@@ -74,31 +74,6 @@ pub fn band(runs: &[Vec<(f64, f64)>], n: usize) -> Option<Band> {
         b.std.push(s);
     }
     Some(b)
-}
-
-/// The median of `values` (not empty; the mean of the middle two of an even count).
-pub fn median(values: &[f64]) -> f64 {
-    let mut v = values.to_vec();
-    v.sort_by(f64::total_cmp);
-    let n = v.len();
-    if n % 2 == 1 {
-        v[n / 2]
-    } else {
-        0.5 * (v[n / 2 - 1] + v[n / 2])
-    }
-}
-
-/// The `q`-quantile of `values` (not empty; `q` in [0, 1]), interpolating linearly
-/// between the two nearest order statistics (numpy's default `linear` method): `q` = 0.5
-/// is the [`median`].
-pub fn quantile(values: &[f64], q: f64) -> f64 {
-    assert!(!values.is_empty(), "quantile of no values");
-    assert!((0.0..=1.0).contains(&q), "quantile {q} outside [0, 1]");
-    let mut v = values.to_vec();
-    v.sort_by(f64::total_cmp);
-    let h = q * (v.len() - 1) as f64;
-    let (lo, hi) = (h.floor() as usize, h.ceil() as usize);
-    v[lo] + (h - lo as f64) * (v[hi] - v[lo])
 }
 
 /// The mean with `proportion` of the values cut from each end (`scipy.stats.trim_mean`:
@@ -236,11 +211,6 @@ mod tests {
         // scipy.stats.trim_mean([1, 2, 3, 4, 100, 5, 6, 7], 0.25) == 4.5
         assert_eq!(iqm(&[1.0, 2.0, 3.0, 4.0, 100.0, 5.0, 6.0, 7.0]), 4.5);
         assert_eq!(iqm(&[1.0, 10.0]), 5.5, "too few values to trim");
-        // numpy.quantile([3, 1, 4, 1, 5, 9, 2, 6], 0.99) == 8.79
-        let v = [3.0, 1.0, 4.0, 1.0, 5.0, 9.0, 2.0, 6.0];
-        assert!((quantile(&v, 0.99) - 8.79).abs() < 1e-12);
-        assert_eq!(quantile(&v, 0.5), median(&v));
-        assert_eq!((quantile(&v, 0.0), quantile(&v, 1.0)), (1.0, 9.0));
     }
 
     #[test]

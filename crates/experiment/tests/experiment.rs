@@ -3,11 +3,11 @@
 //! with the paper's numbers, every figure and a verdict for every claim; a suite stopped
 //! midway reports on the seeds it has finished.
 
-use mad::experiment::execute::{run_one, Outcome};
-use mad::experiment::paper::{
+use mad_experiment::execute::{run_one, Outcome};
+use mad_experiment::paper::{
     manifest, report, Coverage, Datasets, PaperSettings, Protocol, Verdict, CLASSIC,
 };
-use mad::experiment::{Manifest, Task};
+use mad_experiment::{Manifest, Task};
 
 fn toy() -> PaperSettings {
     PaperSettings {
@@ -274,7 +274,7 @@ fn the_toy_suite_runs_and_reports_every_claim() {
         .expect("seed 0's Plan-Dist evaluation");
     let episodes = root
         .join(&m.runs[i].out)
-        .join(mad::experiment::task::EPISODES_FILE);
+        .join(mad_experiment::task::EPISODES_FILE);
     let text = std::fs::read_to_string(&episodes).unwrap();
     std::fs::write(&episodes, text.lines().next().unwrap().to_string() + "\n").unwrap();
     let r = report(&m, &s, Protocol::Collected, Coverage::Full).unwrap();
@@ -296,9 +296,9 @@ fn the_toy_suite_runs_and_reports_every_claim() {
 
 #[test]
 fn a_stopped_run_continues_from_its_checkpoint_to_the_same_weights() {
-    use mad::experiment::execute::{run_one_with, staging_dir, status, RunState};
-    use mad::experiment::suite::smoke;
     use mad::MadError;
+    use mad_experiment::execute::{run_one_with, staging_dir, status, RunState};
+    use mad_experiment::suite::smoke;
     use std::sync::atomic::AtomicBool;
     use std::sync::Arc;
     let tmp = |name: &str| {
@@ -361,7 +361,7 @@ fn a_stopped_run_continues_from_its_checkpoint_to_the_same_weights() {
 
 #[test]
 fn a_fresh_suites_plan_estimates_what_a_quiet_machine_measured() {
-    use mad::experiment::execute::{estimate_wall_secs, Calibration};
+    use mad_experiment::execute::{estimate_wall_secs, Calibration};
     // docs/results/paper-full: the 10-seed suite costs about 9.5 core-hours on a quiet
     // machine, about 5 h on 2 jobs; the old built-in throughputs (from a loaded machine)
     // planned 14 h 30 min.

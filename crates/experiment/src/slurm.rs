@@ -69,7 +69,7 @@ exit "$rc"
 impl SlurmOptions {
     /// Refuse a time limit that is not one of SLURM's formats (digits, `:` and one `-`),
     /// which would also end up in a script line.
-    pub fn validate(&self) -> crate::error::Result<()> {
+    pub fn validate(&self) -> mad::error::Result<()> {
         if let Some(t) = &self.time {
             let ok = !t.is_empty()
                 && t.chars()
@@ -79,7 +79,7 @@ impl SlurmOptions {
                 && t.chars().next().is_some_and(|c| c.is_ascii_digit())
                 && t.chars().last().is_some_and(|c| c.is_ascii_digit());
             if !ok {
-                return Err(crate::error::MadError::setting(
+                return Err(mad::error::MadError::setting(
                     "time",
                     format!("`{t}` is no SLURM time limit (e.g. 90, 1:30:00 or 1-00:00:00)"),
                 ));
@@ -207,7 +207,7 @@ pub fn plan<T>(manifest: &Manifest<T>, o: &SlurmOptions) -> SlurmPlan {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::experiment::manifest::ManifestBuilder;
+    use crate::manifest::ManifestBuilder;
 
     fn options() -> SlurmOptions {
         SlurmOptions {
@@ -274,7 +274,7 @@ mod tests {
     #[test]
     fn a_time_limit_asks_the_task_to_stop_before_it_and_bad_limits_are_refused() {
         let root = std::env::temp_dir().join("mad-slurm-time");
-        let mut b = crate::experiment::manifest::ManifestBuilder::new();
+        let mut b = crate::manifest::ManifestBuilder::new();
         b.add("a", &[], 0u8);
         let m = b.build(&root).unwrap();
         let mut o = options();

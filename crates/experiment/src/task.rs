@@ -3,15 +3,15 @@
 //! outputs, named relative to the sweep directory.
 
 use super::execute::{Execution, Job};
-use crate::agents::gcsl::{self, GcslConfig};
-use crate::agents::{ddpg, ddqn, Behaviour, CollectorConfig};
-use crate::data::collect::{collect_after_warmup, CollectConfig};
-use crate::data::npz::{read_npz, write_npz};
-use crate::dynamics::DynamicsConfig;
-use crate::embedding::{Embedding, EmbeddingConfig};
-use crate::error::{MadError, Result};
-use crate::eval::{evaluate, Budget, NamedPolicy, PolicyResult};
-use crate::policy::{Policy, RandomPolicy};
+use mad::agents::gcsl::{self, GcslConfig};
+use mad::agents::{ddpg, ddqn, Behaviour, CollectorConfig};
+use mad::data::collect::{collect_after_warmup, CollectConfig};
+use mad::data::npz::{read_npz, write_npz};
+use mad::dynamics::DynamicsConfig;
+use mad::embedding::{Embedding, EmbeddingConfig};
+use mad::error::{MadError, Result};
+use mad::eval::{evaluate, Budget, NamedPolicy, PolicyResult};
+use mad::policy::{Policy, RandomPolicy};
 use mad_envs::{Env, EnvId, GoalEnv, RegisteredEnv, TimeLimit};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
@@ -72,7 +72,7 @@ pub struct CollectTask {
 }
 
 /// Write the authors' committed dataset `dataset` (a name in
-/// [`crate::data::authors::DATASETS`]), compiled into the binary, as a collect run would.
+/// [`mad::data::authors::DATASETS`]), compiled into the binary, as a collect run would.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ImportTask {
@@ -143,11 +143,11 @@ pub struct AgentTask {
 
 /// The planner of a Plan-Dist policy (the library's presets, under the name the sweep's
 /// tasks have always used).
-pub use crate::planner::PlannerPreset as Planner;
+pub use mad::planner::PlannerPreset as Planner;
 /// A policy to evaluate; directories are runs' outputs, relative to the sweep's directory.
-/// The one policy grammar of [`crate::policy::PolicySpec`], so a task names a policy as
+/// The one policy grammar of [`mad::policy::PolicySpec`], so a task names a policy as
 /// `mad eval` does.
-pub use crate::policy::PolicySpec;
+pub use mad::policy::PolicySpec;
 
 /// One labelled policy of an evaluation.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -355,15 +355,14 @@ impl Job for Task {
         match self {
             Task::Collect(t) => collect(t, work),
             Task::Import(t) => {
-                let data =
-                    crate::data::authors::by_name(&t.dataset)?.write(&work.join(DATA_FILE))?;
-                let stats = crate::data::stats::stats(&data, None);
-                crate::io::write_json(&work.join("stats.json"), &stats)?;
+                let data = mad::data::authors::by_name(&t.dataset)?.write(&work.join(DATA_FILE))?;
+                let stats = mad::data::stats::stats(&data, None);
+                mad::io::write_json(&work.join("stats.json"), &stats)?;
                 Ok(summary_json(&stats))
             }
             Task::Embedding(t) => {
                 let data = read_npz(&root.join(&t.data).join(DATA_FILE))?;
-                let s = crate::embedding::train::train(
+                let s = mad::embedding::train::train(
                     &data,
                     &t.config,
                     t.seed,
@@ -378,7 +377,7 @@ impl Job for Task {
             Task::Dynamics(t) => {
                 let data = read_npz(&root.join(&t.data).join(DATA_FILE))?;
                 let mut phi = Embedding::load(&root.join(&t.embedding))?;
-                let s = crate::dynamics::train(
+                let s = mad::dynamics::train(
                     &data,
                     &mut phi,
                     &t.config,
@@ -428,16 +427,16 @@ fn collect(t: &CollectTask, work: &Path) -> Result<serde_json::Value> {
     };
     let data = collect_after_warmup(&mut env, &name, policy.as_mut(), config, warmup, |_, _| {})?;
     write_npz(&work.join(DATA_FILE), &data)?;
-    let stats = crate::data::stats::stats(&data, None);
-    crate::io::write_json(&work.join("stats.json"), &stats)?;
+    let stats = mad::data::stats::stats(&data, None);
+    mad::io::write_json(&work.join("stats.json"), &stats)?;
     Ok(summary_json(&stats))
 }
 
 fn agent(t: &AgentTask, root: &Path, work: &Path, how: &Execution) -> Result<serde_json::Value> {
     let (_, mut env) = make_env(&t.env, None)?;
     // The shaping potential's φ is a run of this sweep.
-    let resolve = |s: &mut Option<crate::agents::shaping::ShapingConfig>| {
-        if let Some(crate::agents::shaping::ShapingConfig::Mad { phi, .. }) = s {
+    let resolve = |s: &mut Option<mad::agents::shaping::ShapingConfig>| {
+        if let Some(mad::agents::shaping::ShapingConfig::Mad { phi, .. }) = s {
             *phi = root.join(&*phi);
         }
     };
@@ -458,8 +457,8 @@ fn agent(t: &AgentTask, root: &Path, work: &Path, how: &Execution) -> Result<ser
     Ok(serde_json::json!({
         "episodes": rows.len(),
         "updates": summary.updates,
-        "mean_return": crate::agents::episodes::recent_return(rows, rows.len()),
-        "last100_return": crate::agents::episodes::recent_return(rows, 100),
+        "mean_return": mad::agents::episodes::recent_return(rows, rows.len()),
+        "last100_return": mad::agents::episodes::recent_return(rows, 100),
     }))
 }
 
@@ -522,11 +521,11 @@ fn eval(t: &EvalTask, root: &Path, work: &Path) -> Result<serde_json::Value> {
         t.seed,
         |_, _| {},
     )?;
-    let summary: std::collections::BTreeMap<&str, &crate::eval::GoalSummary> = results
+    let summary: std::collections::BTreeMap<&str, &mad::eval::GoalSummary> = results
         .iter()
         .map(|r| (r.label.as_str(), &r.summary))
         .collect();
-    crate::io::write_json(&work.join("summary.json"), &summary)?;
+    mad::io::write_json(&work.join("summary.json"), &summary)?;
     write_episodes(&work.join(EPISODES_FILE), &results)?;
     Ok(summary_json(&summary))
 }
@@ -570,12 +569,12 @@ fn write_episodes(path: &Path, results: &[PolicyResult]) -> Result<()> {
     let bytes = w
         .into_inner()
         .map_err(|e| MadError::bad_file(path, e.to_string()))?;
-    crate::io::write_atomic(path, &bytes)
+    mad::io::write_atomic(path, &bytes)
 }
 
 /// Read an evaluation's `episodes.csv`.
 pub fn read_eval_episodes(path: &Path) -> Result<Vec<EvalEpisodeRow>> {
-    let bytes = crate::io::read(path)?;
+    let bytes = mad::io::read(path)?;
     let mut r = csv::Reader::from_reader(bytes.as_slice());
     r.deserialize()
         .map(|row| row.map_err(|e| MadError::bad_file(path, e.to_string())))

@@ -10,7 +10,7 @@
 //! smaller stage, and the runs of one stage are contiguous. A launcher without dependency
 //! support (a job array) can then run stage after stage, each as one contiguous range.
 
-use crate::error::{MadError, Result};
+use mad::error::{MadError, Result};
 use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
@@ -231,8 +231,8 @@ impl<T: Serialize> Manifest<T> {
 
     /// Write `root/manifest.jsonl` atomically, creating `root`.
     pub fn write(&self) -> Result<()> {
-        crate::io::create_dir(&self.root)?;
-        crate::io::write_atomic(&self.path(), self.to_jsonl().as_bytes())
+        mad::io::create_dir(&self.root)?;
+        mad::io::write_atomic(&self.path(), self.to_jsonl().as_bytes())
     }
 }
 
@@ -248,7 +248,7 @@ impl<T: DeserializeOwned> Manifest<T> {
             Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
             _ => PathBuf::from("."),
         };
-        let bytes = crate::io::read(&file)?;
+        let bytes = mad::io::read(&file)?;
         let text =
             String::from_utf8(bytes).map_err(|_| MadError::bad_file(&file, "is not UTF-8 text"))?;
         let runs = text

@@ -29,14 +29,14 @@ use super::task::{
     read_eval_episodes, AgentAlgo, AgentTask, CollectTask, Collector, DynamicsTask, EmbeddingTask,
     EvalPolicy, EvalTask, GcslTask, ImportTask, Planner, PolicySpec, Task, EPISODES_FILE,
 };
-use crate::agents::episodes::EpisodeRow;
-use crate::agents::gcsl::{self, Acting, GcslConfig};
-use crate::agents::shaping::{ShapingConfig, TerminalPotential};
-use crate::agents::{ddpg, ddqn};
-use crate::data::authors;
-use crate::dynamics::{DynamicsConfig, DynamicsPreset};
-use crate::embedding::{EmbeddingConfig, Preset};
-use crate::error::{MadError, Result};
+use mad::agents::episodes::EpisodeRow;
+use mad::agents::gcsl::{self, Acting, GcslConfig};
+use mad::agents::shaping::{ShapingConfig, TerminalPotential};
+use mad::agents::{ddpg, ddqn};
+use mad::data::authors;
+use mad::dynamics::{DynamicsConfig, DynamicsPreset};
+use mad::embedding::{EmbeddingConfig, Preset};
+use mad::error::{MadError, Result};
 use serde::{Deserialize, Serialize};
 use std::fmt::Write;
 use std::path::{Path, PathBuf};
@@ -90,7 +90,7 @@ pub enum Datasets {
     /// Every seed collects its own dataset with this project's collectors.
     #[default]
     Collected,
-    /// The authors' committed files ([`crate::data::authors`]), one per env for every
+    /// The authors' committed files ([`mad::data::authors`]), one per env for every
     /// seed, as the authors ran it; Sawyer, whose committed data come from MuJoCo's
     /// FetchReach, keeps collected data.
     Authors,
@@ -806,7 +806,7 @@ fn seed_list(seeds: &[u64]) -> String {
 }
 
 fn read_agent_episodes(path: &Path) -> Result<Vec<EpisodeRow>> {
-    let bytes = crate::io::read(path)?;
+    let bytes = mad::io::read(path)?;
     let mut r = csv::Reader::from_reader(bytes.as_slice());
     r.deserialize()
         .map(|row| row.map_err(|e| MadError::bad_file(path, e.to_string())))
@@ -1003,7 +1003,7 @@ pub fn report(
         for &seed in &seeds {
             let data_dir = p.data_dir(t.env, seed);
             let v: serde_json::Value =
-                crate::io::read_json(&root.join(&data_dir).join("stats.json"))?;
+                mad::io::read_json(&root.join(&data_dir).join("stats.json"))?;
             let field = |k: &str| v[k].as_f64().unwrap_or(f64::NAN);
             let average = field("mean_trajectory_reward");
             avg.values.insert(seed, average);

@@ -1,3 +1,9 @@
+//! # mad-experiment
+//!
+//! The experiment layer of the `mad` toolkit, above the library: what needs a clock,
+//! process control and locks (staging directories, attempts held by a live process, run
+//! times, SLURM job arrays) lives here, so `mad` itself keeps none.
+//!
 //! Experiments as data: a sweep is a [`manifest::Manifest`] — a deterministic list of
 //! runs (index → full typed task and output directory) stored as `DIR/manifest.jsonl` —
 //! and executors that run its entries by index, idempotently.
@@ -16,7 +22,7 @@
 //!   each calling the library directly.
 //!
 //! The executors are generic over the run type ([`execute::Job`]); [`task::Task`] is the
-//! one this crate's sweeps use.
+//! one the toolkit's sweeps use.
 
 pub mod execute;
 pub mod manifest;
