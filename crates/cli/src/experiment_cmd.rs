@@ -4,7 +4,8 @@
 use crate::sweep_cmd;
 use clap::{Args, Subcommand};
 use mad_experiment::execute::{estimate_wall_secs, status, Calibration, RunState};
-use mad_experiment::paper::{Coverage, Datasets, PaperSettings, Verdict, SETTINGS_FILE};
+use mad_experiment::paper::{Datasets, PaperSettings, SETTINGS_FILE};
+use mad_experiment::report::{Coverage, Verdict};
 use mad_experiment::{Manifest, Task};
 use std::path::PathBuf;
 
@@ -176,7 +177,7 @@ fn write_report(
     coverage: Coverage,
 ) -> anyhow::Result<()> {
     for &p in settings.datasets.protocols() {
-        let report = mad_experiment::paper::report(m, settings, p, coverage)?;
+        let report = mad_experiment::report::report(m, settings, p, coverage)?;
         let figures = m.root.join("figures");
         mad::io::create_dir(&figures)?;
         for f in &report.figures {

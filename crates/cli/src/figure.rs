@@ -164,7 +164,7 @@ where
 
 /// Mean ± std bands of several methods against env steps, the legend in its own column
 /// to the right of the plot so it never covers a curve.
-pub struct BandFigure<'a>(pub &'a mad_experiment::paper::FigureData);
+pub struct BandFigure<'a>(pub &'a mad_experiment::report::FigureData);
 
 impl Figure for BandFigure<'_> {
     fn draw<DB: DrawingBackend>(&self, area: &DrawingArea<DB, Shift>) -> anyhow::Result<()>

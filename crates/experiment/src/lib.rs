@@ -15,7 +15,9 @@
 //!   the scheduling rule a local executor follows.
 //! * [`slurm`]: the sbatch job arrays (one per stage) and the aggregation job.
 //! * [`suite`]: manifests of whole experiments (the smoke chain, the paper).
-//! * [`paper`]: the paper's Table 1, Fig. 3 and Fig. 4 as one manifest, and its report.
+//! * [`paper`]: the paper's Table 1, Fig. 3 and Fig. 4 as one manifest, and its claims.
+//! * [`report`]: the paper suite's report: the runs read per seed, the verdicts on the
+//!   claims, `report.md` and its per-seed values as CSV.
 //! * [`stats`]: moving averages, mean ± std bands, IQM with percentile-bootstrap CIs, the
 //!   exact paired sign-flip test.
 //! * [`task`]: what a run of the paper's chain is (collect, φ, ρ, GCSL, agents, eval),
@@ -23,10 +25,30 @@
 //!
 //! The executors are generic over the run type ([`execute::Job`]); [`task::Task`] is the
 //! one the toolkit's sweeps use.
+//!
+//! The smoke chain (GridWorld-v1: collect → φ → ρ, GCSL → evaluation) for one seed, run
+//! by index as any executor runs it:
+//!
+//! ```
+//! use mad_experiment::{run_one, suite::smoke, Outcome};
+//!
+//! let dir = std::env::temp_dir().join(format!("mad-experiment-doc-{}", std::process::id()));
+//! # let _ = std::fs::remove_dir_all(&dir);
+//! let manifest = smoke(&dir, 1)?;
+//! manifest.write()?;
+//! for i in 0..manifest.len() {
+//!     assert!(matches!(run_one(&manifest, i)?, Outcome::Ran { .. }));
+//! }
+//! // Asked again, a finished run is not redone.
+//! assert!(matches!(run_one(&manifest, 0)?, Outcome::AlreadyDone(_)));
+//! # std::fs::remove_dir_all(&dir).ok();
+//! # Ok::<(), mad::MadError>(())
+//! ```
 
 pub mod execute;
 pub mod manifest;
 pub mod paper;
+pub mod report;
 pub mod slurm;
 pub mod stats;
 pub mod suite;

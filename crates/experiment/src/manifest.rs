@@ -3,7 +3,7 @@
 //! Line `i` of the file is run `i`: its full typed task (every setting it needs, nothing
 //! read from elsewhere), its output directory (relative to `DIR`, so a sweep can be moved
 //! or copied to a cluster as a whole), and the runs it needs finished first. Any launcher
-//! that can hand a process an index — [`super::run::run_one`] locally, a SLURM job array,
+//! that can hand a process an index — [`crate::execute::run_one`] locally, a SLURM job array,
 //! GNU parallel, a Kubernetes Indexed Job — runs the same file unchanged.
 //!
 //! Runs are stored in *stages*: every dependency of a run has a smaller index and a

@@ -1,4 +1,5 @@
-//! The paper's experiments as one manifest, and their report.
+//! The paper's experiments as one manifest, and the claims the paper makes about them
+//! (the report that reads the runs and judges the claims: [`crate::report`]).
 //!
 //! Per seed and env, the chain the paper ran:
 //!
@@ -21,15 +22,12 @@
 //! authors' scripts ran 100 000); GCSL and GCSL-TVP act by sampling their softmax, as the
 //! authors' code; Plan-Dist is Algorithm 1 as written (not the authors' planner).
 
-use super::execute::done_marker;
 use super::manifest::{Manifest, ManifestBuilder};
-use super::stats::{self, Band, Estimate};
 use super::suite::run_schedule;
 use super::task::{
-    read_eval_episodes, AgentAlgo, AgentTask, CollectTask, Collector, DynamicsTask, EmbeddingTask,
-    EvalPolicy, EvalTask, GcslTask, ImportTask, Planner, PolicySpec, Task, EPISODES_FILE,
+    AgentAlgo, AgentTask, CollectTask, Collector, DynamicsTask, EmbeddingTask, EvalPolicy,
+    EvalTask, GcslTask, ImportTask, Planner, PolicySpec, Task,
 };
-use mad::agents::episodes::EpisodeRow;
 use mad::agents::gcsl::{self, Acting, GcslConfig};
 use mad::agents::shaping::{ShapingConfig, TerminalPotential};
 use mad::agents::{ddpg, ddqn};
@@ -38,7 +36,6 @@ use mad::dynamics::{DynamicsConfig, DynamicsPreset};
 use mad::embedding::{EmbeddingConfig, Preset};
 use mad::error::{MadError, Result};
 use serde::{Deserialize, Serialize};
-use std::fmt::Write;
 use std::path::{Path, PathBuf};
 
 /// The file the suite's settings are kept in, beside the manifest.
@@ -154,7 +151,8 @@ impl Protocol {
         }
     }
 
-    fn title(self) -> &'static str {
+    /// The report's title: whose data.
+    pub(crate) fn title(self) -> &'static str {
         match self {
             Protocol::Collected => {
                 "on the datasets our collectors make (each seed collects its own)"
@@ -166,7 +164,7 @@ impl Protocol {
     }
 
     /// The authors' file for `env`, when this protocol uses one.
-    fn authors_data(self, env: &str) -> Option<&'static authors::AuthorsDataset> {
+    pub(crate) fn authors_data(self, env: &str) -> Option<&'static authors::AuthorsDataset> {
         match self {
             Protocol::Collected => None,
             Protocol::Authors => authors::for_env(env),
@@ -182,8 +180,26 @@ impl Protocol {
         }
     }
 
+    /// The directory of the evaluation of offline `method` (one of [`OFFLINE`]).
+    pub(crate) fn eval_dir(self, env: &str, seed: u64, method: &str) -> PathBuf {
+        self.dir(env, seed, &eval_name(method))
+    }
+
+    /// The directory of the run whose episodes give `method`'s Fig. 3 curve on `t`: an
+    /// offline method's evaluation, the shaped agent (which learns from this protocol's
+    /// φ), or the plain agent (the same run under every protocol).
+    pub(crate) fn classic_dir(self, t: &ClassicTask, seed: u64, method: &str) -> PathBuf {
+        if OFFLINE.contains(&method) {
+            self.eval_dir(t.env, seed, method)
+        } else if method == agent_names(t).1 {
+            self.dir(t.env, seed, &method.to_lowercase())
+        } else {
+            dir(t.env, seed, &method.to_lowercase())
+        }
+    }
+
     /// The directory of the data run.
-    fn data_dir(self, env: &str, seed: u64) -> PathBuf {
+    pub(crate) fn data_dir(self, env: &str, seed: u64) -> PathBuf {
         match self.authors_data(env) {
             Some(_) => PathBuf::from(format!("{env}/authors/data")),
             None => dir(env, seed, "collect"),
@@ -364,7 +380,7 @@ fn eval_name(method: &str) -> String {
 }
 
 /// The agent names of a classic task: plain and shaped.
-fn agent_names(t: &ClassicTask) -> (&'static str, &'static str) {
+pub(crate) fn agent_names(t: &ClassicTask) -> (&'static str, &'static str) {
     match t.collector {
         Collector::Ddpg => ("DDPG", "DDPG-PR"),
         _ => ("DDQN", "DDQN-PR"),
@@ -617,27 +633,12 @@ pub fn manifest(root: &Path, s: &PaperSettings) -> Result<Manifest<Task>> {
 }
 
 // ---------------------------------------------------------------------------------------
-// The report
+// The paper's claims
 // ---------------------------------------------------------------------------------------
 
-/// A figure for the front end to draw: bands (mean ± std over seeds) per method.
-#[derive(Debug, Clone, PartialEq)]
-pub struct FigureData {
-    /// File stem inside `figures/` (`.png` and `.svg` are drawn).
-    pub file: String,
-    /// Title.
-    pub title: String,
-    /// x axis label with unit.
-    pub x_label: String,
-    /// y axis label with unit.
-    pub y_label: String,
-    /// One band per method.
-    pub series: Vec<(String, Band)>,
-}
-
-/// How a claim is judged from the CI of a paired difference `d` (a − b, oriented so that
-/// the claim says `d > 0`), with a margin `m` (5% of |b|'s mean; for `SlightlyBetter`,
-/// [`SLIGHT`] of the larger mean's magnitude).
+/// What kind of comparison a claim makes, judged from the CI of the paired difference `d`
+/// (a − b, oriented so that the claim says `d > 0`) with a margin `m` ([`MARGIN`] of |b|'s
+/// mean; for `SlightlyBetter`, [`SLIGHT`] of the larger mean's magnitude).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Expect {
     /// `a` is better: reproduced when the CI lies above 0, not reproduced when below.
@@ -655,965 +656,227 @@ pub enum Expect {
 /// "Slightly better" means by at most this fraction of the larger of the two means.
 pub const SLIGHT: f64 = 0.2;
 
-/// Claims measured on fewer paired seeds get no verdict: a percentile bootstrap over three
-/// paired values puts its 95% interval at (nearly) their range, so "the interval lies
-/// above 0" would mean no more than "the signs agree".
-pub const MIN_SEEDS_FOR_VERDICT: usize = 5;
+/// "Not worse" and "similar" allow this fraction of the reference's mean (the paper
+/// states no test; 5% is ours).
+pub const MARGIN: f64 = 0.05;
 
-/// Claims over at most this many paired seeds also get the exact sign-flip p-value
-/// ([`stats::sign_flip_p`]), where a bootstrap interval alone says little.
-pub const MAX_SEEDS_FOR_SIGN_FLIP: usize = 10;
-
-/// A claim's verdict.
+/// What one side of a claim measures, seed by seed: one of the report's figures.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Verdict {
-    /// The CI supports the claim.
-    Reproduced,
-    /// The CI contradicts it.
-    NotReproduced,
-    /// The CI does neither.
-    Inconclusive,
-    /// Fewer than [`MIN_SEEDS_FOR_VERDICT`] paired seeds: no verdict.
-    TooFewSeeds,
+pub enum Measure {
+    /// Fig. 3: an offline method's mean return over its evaluation, an agent's over its
+    /// last 100 episodes.
+    FinalReturn,
+    /// Fig. 3: an agent's mean return over all its episodes (how fast it learns).
+    AllEpisodesReturn,
+    /// Fig. 4: the mean final distance to the goal.
+    FinalDistance,
+    /// Fig. 4: the mean episode length.
+    EpisodeLength,
+    /// Table 1: the dataset's average return per trajectory (the side's method is
+    /// `dataset`).
+    DatasetReturn,
 }
 
-impl Verdict {
-    fn of(expect: Expect, d: Estimate, margin: f64) -> Verdict {
-        use Verdict::*;
-        match expect {
-            Expect::Better if d.lo > 0.0 => Reproduced,
-            Expect::Better if d.hi < 0.0 => NotReproduced,
-            Expect::SlightlyBetter if d.lo > 0.0 && d.hi <= margin => Reproduced,
-            Expect::SlightlyBetter if d.hi < 0.0 || d.lo > margin => NotReproduced,
-            Expect::NotWorse if d.lo > -margin => Reproduced,
-            Expect::NotWorse if d.hi < -margin => NotReproduced,
-            Expect::Similar if d.lo > -margin && d.hi < margin => Reproduced,
-            Expect::Similar if d.lo > margin || d.hi < -margin => NotReproduced,
-            _ => Inconclusive,
-        }
-    }
-
-    fn text(self) -> &'static str {
-        match self {
-            Verdict::Reproduced => "reproduced",
-            Verdict::NotReproduced => "**not reproduced**",
-            Verdict::Inconclusive => "inconclusive",
-            Verdict::TooFewSeeds => "too few seeds",
-        }
-    }
+/// One side of a claim: a method and what of it is measured.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Side {
+    /// The method as the figures label it (`dataset` for Table 1's data).
+    pub method: &'static str,
+    /// What is measured.
+    pub measure: Measure,
 }
 
-/// One row of the claims table.
+/// Which way a measure improves.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Better {
+    /// Returns.
+    Higher,
+    /// Distances to the goal and path lengths.
+    Lower,
+}
+
+/// A claim of the paper about one env: `a` against `b`, paired by seed.
 #[derive(Debug, Clone, PartialEq)]
-pub struct ClaimRow {
+pub struct Claim {
     /// What the paper says.
-    pub claim: String,
-    /// What we measured, with its CI.
-    pub measured: String,
-    /// The verdict.
-    pub verdict: Verdict,
-}
-
-/// Everything the report says, and the figures to draw.
-#[derive(Debug, Clone, PartialEq)]
-pub struct PaperReport {
-    /// `report.md`'s text.
-    pub markdown: String,
-    /// The figures it links to.
-    pub figures: Vec<FigureData>,
-    /// The claims.
-    pub claims: Vec<ClaimRow>,
-    /// The per-seed values behind every figure and claim, as CSV ([`ValueRow`]).
-    pub values_csv: String,
-}
-
-/// One row of the report's per-seed values: what anyone can check a rerun of one run of
-/// the manifest (`run_index`) against.
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct ValueRow {
-    /// The table, figure or claim the value belongs to.
-    pub figure: String,
-    /// The method (for a claim: the paired difference it judges).
-    pub method: String,
+    pub text: String,
     /// The env.
-    pub env: String,
-    /// The seed.
-    pub seed: u64,
-    /// The value; empty where the run gave none (no episode, or not finite).
-    pub value: Option<f64>,
-    /// The manifest index of the run whose output gives the value (empty for a claim's
-    /// difference: see its two figures' rows).
-    pub run_index: Option<usize>,
-    /// That run's output directory, relative to the suite's.
-    pub run_dir: String,
+    pub env: &'static str,
+    /// The side the claim is about.
+    pub a: Side,
+    /// The side it is compared with.
+    pub b: Side,
+    /// Which way both sides' measure improves.
+    pub better: Better,
+    /// The kind of comparison.
+    pub expect: Expect,
+    /// The unit written after the two means (` m`, ` steps`; none for returns).
+    pub unit: String,
 }
 
-/// Per-seed values of one figure of one method, keyed by seed: every seed of the report
-/// has an entry, `NaN` where its run gave no value (an empty episodes file, a distance
-/// that is not finite), which the report shows as missing.
-#[derive(Debug, Clone, Default)]
-struct PerSeed {
-    values: std::collections::BTreeMap<u64, f64>,
-}
-
-impl PerSeed {
-    /// The finite values, by seed order.
-    fn present(&self) -> Vec<f64> {
-        self.values
-            .values()
-            .copied()
-            .filter(|v| v.is_finite())
-            .collect()
-    }
-
-    /// The seeds without a value.
-    fn missing(&self) -> Vec<u64> {
-        self.values
-            .iter()
-            .filter(|(_, v)| !v.is_finite())
-            .map(|(&s, _)| s)
-            .collect()
-    }
-
-    /// The seeds where both `self` and `other` have a value, with `self − other` there.
-    fn paired_differences(&self, other: &PerSeed) -> (Vec<u64>, Vec<f64>, Vec<f64>) {
-        let mut seeds = Vec::new();
-        let (mut a, mut b) = (Vec::new(), Vec::new());
-        for (seed, &x) in &self.values {
-            if let Some(&y) = other.values.get(seed) {
-                if x.is_finite() && y.is_finite() {
-                    seeds.push(*seed);
-                    a.push(x);
-                    b.push(y);
-                }
-            }
-        }
-        (seeds, a, b)
-    }
-}
-
-/// `seeds 3, 7` (or `seed 3`).
-fn seed_list(seeds: &[u64]) -> String {
-    format!(
-        "seed{} {}",
-        if seeds.len() == 1 { "" } else { "s" },
-        seeds
-            .iter()
-            .map(u64::to_string)
-            .collect::<Vec<_>>()
-            .join(", ")
-    )
-}
-
-fn read_agent_episodes(path: &Path) -> Result<Vec<EpisodeRow>> {
-    let bytes = mad::io::read(path)?;
-    let mut r = csv::Reader::from_reader(bytes.as_slice());
-    r.deserialize()
-        .map(|row| row.map_err(|e| MadError::bad_file(path, e.to_string())))
-        .collect()
-}
-
-fn mean(v: &[f64]) -> f64 {
-    v.iter().sum::<f64>() / v.len().max(1) as f64
-}
-
-fn std(v: &[f64]) -> f64 {
-    let m = mean(v);
-    (v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / v.len().max(1) as f64).sqrt()
-}
-
-/// `mean ± std`, IQM [lo, hi] over the seeds with a value, naming the seeds without one.
-fn cell(per: &PerSeed, digits: usize, seed: u64) -> String {
-    let v = per.present();
-    let missing = per.missing();
-    if v.is_empty() {
-        return format!("missing ({})", seed_list(&missing));
-    }
-    let e = stats::iqm_ci(&v, seed);
-    format!(
-        "{:.d$} ± {:.d$}; IQM {:.d$} [{:.d$}, {:.d$}]{}",
-        mean(&v),
-        std(&v),
-        e.value,
-        e.lo,
-        e.hi,
-        if missing.is_empty() {
-            String::new()
-        } else {
-            format!("; missing: {}", seed_list(&missing))
-        },
-        d = digits
-    )
-}
-
-/// Which seeds a report covers.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Coverage {
-    /// Every seed: every run must have finished.
-    Full,
-    /// The seeds whose every run has finished (a suite still running, or stopped): the
-    /// report says it is partial and which seeds it covers.
-    FinishedSeeds,
-}
-
-/// Read what the suite's runs wrote and write the report's text (the caller draws the
-/// figures into `root/figures/`), over every seed or only the finished ones.
-#[allow(clippy::too_many_lines)]
-pub fn report(
-    m: &Manifest<Task>,
-    s: &PaperSettings,
-    p: Protocol,
-    coverage: Coverage,
-) -> Result<PaperReport> {
-    let root = &m.root;
-    // A seed is finished when every one of its runs is (its marker matches this manifest).
-    let mut unfinished: std::collections::BTreeMap<u64, usize> = Default::default();
-    let mut secs_by_seed: std::collections::BTreeMap<u64, f64> = Default::default();
-    for i in 0..m.len() {
-        let seed = m.runs[i].task.seed();
-        match done_marker(m, i)? {
-            Some(marker) => *secs_by_seed.entry(seed).or_default() += marker.seconds,
-            None if coverage == Coverage::Full => {
-                return Err(MadError::input(
-                    format!("run {i} (`{}`)", m.runs[i].out.display()),
-                    "has not finished, so the report cannot be written yet (a report over the seeds that have finished: --report-partial)",
-                ))
-            }
-            None => *unfinished.entry(seed).or_default() += 1,
-        }
-    }
-    let seeds: Vec<u64> = (0..s.seeds as u64)
-        .filter(|seed| !unfinished.contains_key(seed))
-        .collect();
-    if seeds.is_empty() {
-        return Err(MadError::input(
-            "the suite",
-            "has no seed whose runs have all finished yet, so no report can be written",
-        ));
-    }
-    let total_secs: f64 = seeds.iter().map(|seed| secs_by_seed[seed]).sum();
-    let n_runs = m
-        .runs
-        .iter()
-        .filter(|r| seeds.contains(&r.task.seed()))
-        .count();
-    let w = s.smoothing;
-    let mut md = String::new();
-    let mut figures = Vec::new();
+/// The paper's claims about the envs `s` runs, in the report's order: Fig. 4's
+/// (Plan-Dist against GCSL and GCSL-TVP), Fig. 3's (Plan-Dist against the offline
+/// baselines, CartPole's GCSL-TVP, the shaped agents), and every classic method against
+/// its dataset.
+pub fn claims(s: &PaperSettings) -> Vec<Claim> {
+    let side = |method, measure| Side { method, measure };
+    let claim = |text: String, env, a: Side, b: Side, better, expect, unit: &str| Claim {
+        text,
+        env,
+        a,
+        b,
+        better,
+        expect,
+        unit: unit.into(),
+    };
+    let returns = |text: String, env, a, b, expect| {
+        claim(
+            text,
+            env,
+            side(a, Measure::FinalReturn),
+            side(b, Measure::FinalReturn),
+            Better::Higher,
+            expect,
+            "",
+        )
+    };
     let mut claims = Vec::new();
-    let run_index: std::collections::HashMap<&Path, usize> =
-        m.runs.iter().map(|r| (r.out.as_path(), r.index)).collect();
-    let mut values: Vec<ValueRow> = Vec::new();
-    let mut value_row = |figure: &str, method: &str, env: &str, seed: u64, v: f64, dir: &Path| {
-        values.push(ValueRow {
-            figure: figure.into(),
-            method: method.into(),
-            env: env.into(),
-            seed,
-            value: v.is_finite().then_some(v),
-            run_index: run_index.get(dir).copied(),
-            run_dir: dir.display().to_string(),
-        });
-    };
-    let _ = writeln!(
-        md,
-        "# The paper's experiments, reproduced {}{}\n",
-        p.title(),
-        if s.quick { " (quick look)" } else { "" }
-    );
-    if !s.envs.is_empty() {
-        let _ = writeln!(
-            md,
-            "**A subset of the paper's envs: {}.** Claims about the other envs are not judged here.\n",
-            s.envs.join(", ")
-        );
-    }
-    if p == Protocol::Authors {
-        let files: Vec<String> = s
-            .classic()
-            .map(|t| t.env)
-            .chain(s.goal().map(|t| t.env))
-            .map(|env| match authors::for_env(env) {
-                Some(d) => format!("{env}: `{}`", d.name),
-                None => format!("{env}: collected per seed (no committed file it can replay)"),
-            })
-            .collect();
-        let _ = writeln!(
-            md,
-            "The offline methods and the shaped agents learn from the authors' committed datasets \
-             (`data/authors/`, provenance in its README), the same file for every seed as the authors ran CartPole \
-             (their Pendulum seeds each collected their own; the committed one serves every seed here): {}. \
-             The plain agents are the same runs as under the collected protocol.\n",
-            files.join("; ")
-        );
-    }
-    if seeds.len() < s.seeds {
-        let _ = writeln!(
-            md,
-            "**Partial report: {} of the suite's {} seeds.** The runs of the other seeds had not all finished \
-             ({} runs left); every figure below is over the seeds named in the next line only.\n",
-            seeds.len(),
-            s.seeds,
-            unfinished.values().sum::<usize>()
-        );
-    }
-    let _ = writeln!(
-        md,
-        "Steccanella & Jonsson, *State Representation Learning for Goal-Conditioned RL* (ECML-PKDD 2022). {} seed{} ({}); \
-         φ {} steps and ρ {} (classic control: {} and {}), GCSL/GCSL-TVP {} steps; agents and classic-control evaluations {} env steps \
-         (the paper's text says 200 000, the authors' scripts ran 100 000); goal-reaching evaluations {} env steps. \
-         {} runs, {:.0} s of run time in total (one core each). Curves: mean ± std over seeds after a moving average \
-         of {w} episodes; tables: mean ± std; IQM [95% CI] over seeds: the percentile bootstrap over seeds, {resamples} resamples \
-         (Agarwal et al. 2021; one env at a time, so one stratum). A seed whose run gave no value is named as missing. \
-         Every per-seed value, with the manifest run it comes from (`mad sweep run-one --index I` reruns it), is in `{values_file}`.\n",
-        seeds.len(),
-        if seeds.len() == 1 { "" } else { "s" },
-        seeds.iter().map(u64::to_string).collect::<Vec<_>>().join(", "),
-        s.phi_steps,
-        s.rho_steps,
-        s.phi_steps_classic,
-        s.rho_steps_classic,
-        s.gcsl_steps,
-        s.agent_env_steps,
-        s.goal_env_steps,
-        n_runs,
-        total_secs,
-        resamples = stats::BOOTSTRAP_RESAMPLES,
-        values_file = p.values_file()
-    );
-
-    // ---- Table 1
-    let _ = writeln!(md, "## Table 1: the classic-control datasets\n");
-    let _ = writeln!(
-        md,
-        "The paper's Table 1 counts states per trajectory where the reward is ±1 per step (its CartPole +89.42 / +172 is the mean and \
-         longest number of states; MountainCar's and Acrobot's −164.26 / −112 and −158.28 / −92 minus the mean and the fewest); its Pendulum \
-         figures are returns. Both readings are here.\n"
-    );
-    let _ = writeln!(
-        md,
-        "| env | trajectories | data | paper: average / max | ours: average return (mean ± std over seeds) | ours: max return (over seeds) | ours: states per trajectory, mean / fewest / most | transitions (mean) |\n| --- | --- | --- | --- | --- | --- | --- | --- |"
-    );
-    let mut dataset_mean = std::collections::BTreeMap::new();
-    for t in s.classic() {
-        let mut avg = PerSeed::default();
-        let mut max = f64::NEG_INFINITY;
-        let mut transitions = Vec::new();
-        let (mut states, mut fewest, mut most) = (Vec::new(), f64::INFINITY, 0.0f64);
-        for &seed in &seeds {
-            let data_dir = p.data_dir(t.env, seed);
-            let v: serde_json::Value =
-                mad::io::read_json(&root.join(&data_dir).join("stats.json"))?;
-            let field = |k: &str| v[k].as_f64().unwrap_or(f64::NAN);
-            let average = field("mean_trajectory_reward");
-            avg.values.insert(seed, average);
-            value_row(
-                "Table 1: average return per trajectory",
-                "data",
-                t.env,
-                seed,
-                average,
-                &data_dir,
-            );
-            max = max.max(field("max_trajectory_reward"));
-            transitions.push(field("n_transitions"));
-            // A trajectory of n transitions visits n + 1 states.
-            states.push(field("mean_length") + 1.0);
-            fewest = fewest.min(field("min_states"));
-            most = most.max(field("max_length") + 1.0);
-        }
-        let data = match p.authors_data(t.env) {
-            Some(d) => format!("the authors' `{}`", d.name),
-            None => format!("{} per seed", agent_names(t).0),
-        };
-        let _ = writeln!(
-            md,
-            "| {} | {} | {data} | {:.2} / {:.2} | {:.2} ± {:.2} | {:.2} | {:.2} / {} / {} | {:.0} |",
-            t.env,
-            t.trajectories,
-            t.paper_average,
-            t.paper_max,
-            mean(&avg.present()),
-            std(&avg.present()),
-            max,
-            mean(&states),
-            if fewest.is_finite() { format!("{fewest:.0}") } else { "–".into() },
-            most,
-            mean(&transitions)
-        );
-        dataset_mean.insert(t.env, avg);
-    }
-
-    // ---- Fig. 3
-    let _ = writeln!(md, "\n## Fig. 3: classic control\n");
-    let _ = writeln!(
-        md,
-        "Total environment reward per episode against environment steps (the offline methods: steps of their evaluation with the env's fixed goal). \
-         Final figures per seed: the agents' mean return over their last 100 episodes, and over all episodes (learning speed); \
-         the offline methods' mean return over their evaluation.\n"
-    );
-    let _ = writeln!(
-        md,
-        "| env | method | final return: mean ± std; IQM [95% CI] | mean return over all episodes |\n| --- | --- | --- | --- |"
-    );
-    // per env: method -> per-seed final values; agents also all-episode means.
-    let mut finals: std::collections::BTreeMap<(String, String), PerSeed> = Default::default();
-    let mut speed: std::collections::BTreeMap<(String, String), PerSeed> = Default::default();
-    for t in s.classic() {
-        let (plain, shaped) = agent_names(t);
-        let mut series = Vec::new();
-        let methods: Vec<&str> = OFFLINE.iter().copied().chain([plain, shaped]).collect();
-        for &method in &methods {
-            let mut runs = Vec::new();
-            let mut fin = PerSeed::default();
-            let mut all = PerSeed::default();
-            for &seed in &seeds {
-                let run_dir = if OFFLINE.contains(&method) {
-                    p.dir(t.env, seed, &eval_name(method))
-                } else if method == shaped {
-                    p.dir(t.env, seed, &method.to_lowercase())
-                } else {
-                    dir(t.env, seed, &method.to_lowercase())
-                };
-                let (steps, returns): (Vec<f64>, Vec<f64>) = if OFFLINE.contains(&method) {
-                    let rows = read_eval_episodes(&root.join(&run_dir).join(EPISODES_FILE))?;
-                    rows.iter()
-                        .map(|r| (r.env_steps as f64, r.env_return))
-                        .unzip()
-                } else {
-                    let rows = read_agent_episodes(&root.join(&run_dir).join("episodes.csv"))?;
-                    rows.iter()
-                        .map(|r| (r.env_steps as f64, r.env_return))
-                        .unzip()
-                };
-                // A run without an episode has no value: the seed is missing, not dropped
-                // (dropping it would pair the next seed's value with this one's partner).
-                let (final_return, all_return) = if returns.is_empty() {
-                    (f64::NAN, f64::NAN)
-                } else {
-                    let smooth = stats::moving_average(&returns, w);
-                    runs.push(steps.into_iter().zip(smooth).collect::<Vec<_>>());
-                    let last = &returns[returns.len().saturating_sub(100)..];
-                    let final_return = if OFFLINE.contains(&method) {
-                        mean(&returns)
-                    } else {
-                        mean(last)
-                    };
-                    (final_return, mean(&returns))
-                };
-                fin.values.insert(seed, final_return);
-                value_row(
-                    if OFFLINE.contains(&method) {
-                        "Fig. 3: mean return over the evaluation"
-                    } else {
-                        "Fig. 3: mean return over the last 100 episodes"
-                    },
-                    method,
-                    t.env,
-                    seed,
-                    final_return,
-                    &run_dir,
-                );
-                if !OFFLINE.contains(&method) {
-                    all.values.insert(seed, all_return);
-                    value_row(
-                        "Fig. 3: mean return over all episodes",
-                        method,
-                        t.env,
-                        seed,
-                        all_return,
-                        &run_dir,
-                    );
-                }
-            }
-            if let Some(b) = stats::band(&runs, 200) {
-                series.push((method.to_string(), b));
-            }
-            let _ = writeln!(
-                md,
-                "| {} | {method} | {} | {} |",
-                t.env,
-                cell(&fin, 2, 0),
-                if OFFLINE.contains(&method) {
-                    "".into()
-                } else {
-                    let v = all.present();
-                    let missing = all.missing();
-                    format!(
-                        "{:.2} ± {:.2}{}",
-                        mean(&v),
-                        std(&v),
-                        if missing.is_empty() {
-                            String::new()
-                        } else {
-                            format!("; missing: {}", seed_list(&missing))
-                        }
-                    )
-                }
-            );
-            finals.insert((t.env.into(), method.into()), fin);
-            speed.insert((t.env.into(), method.into()), all);
-        }
-        figures.push(FigureData {
-            file: format!("{}fig3-{}", p.figure_prefix(), t.env),
-            title: format!("{}: return per episode", t.env),
-            x_label: "environment steps".into(),
-            y_label: format!("return per episode ({w}-episode moving average)"),
-            series,
-        });
-    }
-    for t in s.classic() {
-        let _ = writeln!(
-            md,
-            "\n![{}](figures/{}fig3-{}.png)",
-            t.env,
-            p.figure_prefix(),
-            t.env
-        );
-    }
-
-    // ---- Fig. 4
-    let _ = writeln!(md, "\n## Fig. 4: goal reaching\n");
-    if s.goal().next().is_none() {
-        let _ = writeln!(
-            md,
-            "Not in this subset of envs: Fig. 4's are GridWorld-v1 and SawyerReachXYZ-v0."
-        );
-    } else {
-        let _ = writeln!(
-            md,
-            "A new goal each episode; final distance to the goal (GridWorld-v1: the exact MAD in steps, half a coordinate unit each; Sawyer: metres) and episode length. \
-             Per seed: the mean over the evaluation's episodes.\n"
-        );
-        let _ = writeln!(
-            md,
-            "| env | method | final distance: mean ± std; IQM [95% CI] | episode length: mean ± std; IQM [95% CI] | success |\n| --- | --- | --- | --- | --- |"
-        );
-    }
-    let mut dist: std::collections::BTreeMap<(String, String), PerSeed> = Default::default();
-    let mut len: std::collections::BTreeMap<(String, String), PerSeed> = Default::default();
-    for t in s.goal() {
-        let mut dist_series = Vec::new();
-        let mut len_series = Vec::new();
-        for method in OFFLINE {
-            let (mut druns, mut lruns) = (Vec::new(), Vec::new());
-            let (mut dv, mut lv, mut sv) =
-                (PerSeed::default(), PerSeed::default(), PerSeed::default());
-            for &seed in &seeds {
-                let run_dir = p.dir(t.env, seed, &eval_name(method));
-                let rows = read_eval_episodes(&root.join(&run_dir).join(EPISODES_FILE))?;
-                let (distance, length, success) = if rows.is_empty() {
-                    (f64::NAN, f64::NAN, f64::NAN)
-                } else {
-                    let steps: Vec<f64> = rows.iter().map(|r| r.env_steps as f64).collect();
-                    let d: Vec<f64> = rows
-                        .iter()
-                        .map(|r| r.final_distance.unwrap_or(f64::NAN))
-                        .collect();
-                    let l: Vec<f64> = rows.iter().map(|r| r.length as f64).collect();
-                    druns.push(
-                        steps
-                            .iter()
-                            .copied()
-                            .zip(stats::moving_average(&d, w))
-                            .collect::<Vec<_>>(),
-                    );
-                    lruns.push(
-                        steps
-                            .iter()
-                            .copied()
-                            .zip(stats::moving_average(&l, w))
-                            .collect::<Vec<_>>(),
-                    );
-                    (
-                        mean(&d),
-                        mean(&l),
-                        rows.iter().filter(|r| r.success).count() as f64 / rows.len() as f64,
-                    )
-                };
-                for (figure, per, v) in [
-                    ("Fig. 4: final distance to the goal", &mut dv, distance),
-                    ("Fig. 4: episode length", &mut lv, length),
-                    ("Fig. 4: success rate", &mut sv, success),
-                ] {
-                    per.values.insert(seed, v);
-                    value_row(figure, method, t.env, seed, v, &run_dir);
-                }
-            }
-            if let Some(b) = stats::band(&druns, 200) {
-                dist_series.push((method.to_string(), b));
-            }
-            if let Some(b) = stats::band(&lruns, 200) {
-                len_series.push((method.to_string(), b));
-            }
-            let _ = writeln!(
-                md,
-                "| {} | {method} | {} | {} | {:.1}% ± {:.1} |",
-                t.env,
-                cell(&dv, if t.distance_unit == "m" { 4 } else { 2 }, 0),
-                cell(&lv, 2, 0),
-                100.0 * mean(&sv.present()),
-                100.0 * std(&sv.present())
-            );
-            dist.insert((t.env.into(), method.into()), dv);
-            len.insert((t.env.into(), method.into()), lv);
-        }
-        figures.push(FigureData {
-            file: format!("{}fig4-{}-distance", p.figure_prefix(), t.env),
-            title: format!("{}: final distance to the goal", t.env),
-            x_label: "environment steps".into(),
-            y_label: format!(
-                "final distance ({}; {w}-episode moving average)",
-                t.distance_unit
-            ),
-            series: dist_series,
-        });
-        figures.push(FigureData {
-            file: format!("{}fig4-{}-length", p.figure_prefix(), t.env),
-            title: format!("{}: episode length", t.env),
-            x_label: "environment steps".into(),
-            y_label: format!("episode length (steps; {w}-episode moving average)"),
-            series: len_series,
-        });
-    }
-    for t in s.goal() {
-        let _ = writeln!(
-            md,
-            "\n![{e} distance](figures/{f}fig4-{e}-distance.png) ![{e} length](figures/{f}fig4-{e}-length.png)",
-            e = t.env,
-            f = p.figure_prefix()
-        );
-    }
-
-    // ---- Claims
-    let get = |map: &std::collections::BTreeMap<(String, String), PerSeed>, env: &str, m: &str| {
-        map.get(&(env.to_string(), m.to_string()))
-            .cloned()
-            .unwrap_or_default()
-    };
-    // `a` against `b`, paired by seed (only seeds where both have a value); `sign` −1
-    // turns "lower is better" into d > 0.
-    let mut claim = |text: String,
-                     (env, a_name, b_name): (&str, &str, &str),
-                     a: &PerSeed,
-                     b: &PerSeed,
-                     sign: f64,
-                     expect: Expect,
-                     unit: &str| {
-        let (paired, a, b) = a.paired_differences(b);
-        let unpaired: Vec<u64> = seeds
-            .iter()
-            .copied()
-            .filter(|s| !paired.contains(s))
-            .collect();
-        let unpaired_note = if unpaired.is_empty() {
-            String::new()
-        } else {
-            format!("; missing: {}", seed_list(&unpaired))
-        };
-        if paired.is_empty() {
-            claims.push(ClaimRow {
-                claim: text,
-                measured: format!("no paired seeds{unpaired_note}"),
-                verdict: Verdict::TooFewSeeds,
-            });
-            return;
-        }
-        let d: Vec<f64> = a.iter().zip(&b).map(|(x, y)| sign * (x - y)).collect();
-        // The difference as the values read: higher is better after `sign`.
-        let method = if sign < 0.0 {
-            format!("{b_name} − {a_name}")
-        } else {
-            format!("{a_name} − {b_name}")
-        };
-        for (&seed, &v) in paired.iter().zip(&d) {
-            values.push(ValueRow {
-                figure: format!("claim: {text}"),
-                method: method.clone(),
-                env: env.into(),
-                seed,
-                value: Some(v),
-                run_index: None,
-                run_dir: String::new(),
-            });
-        }
-        let ci = stats::paired_difference_ci(&d, 0);
-        let margin = match expect {
-            Expect::SlightlyBetter => SLIGHT * mean(&a).abs().max(mean(&b).abs()),
-            _ => 0.05 * mean(&b).abs(),
-        };
-        let n = paired.len();
-        let too_few = n < MIN_SEEDS_FOR_VERDICT;
-        let verdict = if too_few {
-            Verdict::TooFewSeeds
-        } else {
-            Verdict::of(expect, ci, margin)
-        };
-        let better = if sign < 0.0 { "lower" } else { "higher" };
-        claims.push(ClaimRow {
-            claim: text,
-            measured: format!(
-                "{:.3} vs {:.3}{unit}; paired difference ({better} is better) {:+.3} [{:+.3}, {:+.3}]{}; {n} paired seed{}{}{}{}",
-                mean(&a),
-                mean(&b),
-                ci.value,
-                ci.lo,
-                ci.hi,
-                match expect {
-                    Expect::Better => String::new(),
-                    Expect::SlightlyBetter => format!(", slightly: by at most {margin:.3}"),
-                    _ => format!(", margin ±{margin:.3}"),
-                },
-                if n == 1 { "" } else { "s" },
-                if n <= MAX_SEEDS_FOR_SIGN_FLIP {
-                    format!(", sign-flip p = {:.3}", stats::sign_flip_p(&d))
-                } else {
-                    String::new()
-                },
-                unpaired_note,
-                if too_few {
-                    format!(" (a verdict needs {MIN_SEEDS_FOR_VERDICT})")
-                } else {
-                    String::new()
-                }
-            ),
-            verdict,
-        });
-    };
     for t in s.goal() {
         for base in ["GCSL", "GCSL-TVP"] {
-            claim(
+            claims.push(claim(
                 format!("{}: Plan-Dist ends closer to the goal than {base}", t.env),
-                (t.env, "Plan-Dist", base),
-                &get(&dist, t.env, "Plan-Dist"),
-                &get(&dist, t.env, base),
-                -1.0,
+                t.env,
+                side("Plan-Dist", Measure::FinalDistance),
+                side(base, Measure::FinalDistance),
+                Better::Lower,
                 Expect::Better,
                 &format!(" {}", t.distance_unit),
-            );
-            claim(
+            ));
+            claims.push(claim(
                 format!("{}: Plan-Dist takes shorter paths than {base}", t.env),
-                (t.env, "Plan-Dist", base),
-                &get(&len, t.env, "Plan-Dist"),
-                &get(&len, t.env, base),
-                -1.0,
+                t.env,
+                side("Plan-Dist", Measure::EpisodeLength),
+                side(base, Measure::EpisodeLength),
+                Better::Lower,
                 Expect::Better,
                 " steps",
-            );
+            ));
         }
     }
     for t in s.classic().filter(|t| t.env != "CartPole-v0") {
         for base in ["GCSL", "GCSL-TVP"] {
-            claim(
+            claims.push(returns(
                 format!("{}: Plan-Dist ≥ {base} (return)", t.env),
-                (t.env, "Plan-Dist", base),
-                &get(&finals, t.env, "Plan-Dist"),
-                &get(&finals, t.env, base),
-                1.0,
+                t.env,
+                "Plan-Dist",
+                base,
                 Expect::NotWorse,
-                "",
-            );
+            ));
         }
     }
-    claim(
+    claims.push(returns(
         "CartPole-v0: GCSL-TVP slightly better than Plan-Dist (return)".into(),
-        ("CartPole-v0", "GCSL-TVP", "Plan-Dist"),
-        &get(&finals, "CartPole-v0", "GCSL-TVP"),
-        &get(&finals, "CartPole-v0", "Plan-Dist"),
-        1.0,
+        "CartPole-v0",
+        "GCSL-TVP",
+        "Plan-Dist",
         Expect::SlightlyBetter,
-        "",
-    );
+    ));
     for t in s.classic() {
         let (plain, shaped) = agent_names(t);
-        claim(
+        claims.push(returns(
             format!("{}: Plan-Dist similar to {shaped} (final return)", t.env),
-            (t.env, "Plan-Dist", shaped),
-            &get(&finals, t.env, "Plan-Dist"),
-            &get(&finals, t.env, shaped),
-            1.0,
+            t.env,
+            "Plan-Dist",
+            shaped,
             Expect::Similar,
-            "",
-        );
+        ));
         if t.env == "MountainCar-v0" {
-            claim(
+            claims.push(returns(
                 format!("{}: {shaped} eventually higher than Plan-Dist", t.env),
-                (t.env, shaped, "Plan-Dist"),
-                &get(&finals, t.env, shaped),
-                &get(&finals, t.env, "Plan-Dist"),
-                1.0,
+                t.env,
+                shaped,
+                "Plan-Dist",
                 Expect::Better,
-                "",
-            );
-            claim(
+            ));
+            claims.push(claim(
                 format!(
                     "{}: {shaped} learns faster than {plain} (mean return over all episodes)",
                     t.env
                 ),
-                (t.env, shaped, plain),
-                &get(&speed, t.env, shaped),
-                &get(&speed, t.env, plain),
-                1.0,
+                t.env,
+                side(shaped, Measure::AllEpisodesReturn),
+                side(plain, Measure::AllEpisodesReturn),
+                Better::Higher,
                 Expect::Better,
                 "",
-            );
-            claim(
+            ));
+            claims.push(returns(
                 format!(
                     "{}: {shaped} reaches a higher return than {plain} (last 100 episodes)",
                     t.env
                 ),
-                (t.env, shaped, plain),
-                &get(&finals, t.env, shaped),
-                &get(&finals, t.env, plain),
-                1.0,
+                t.env,
+                shaped,
+                plain,
                 Expect::Better,
-                "",
-            );
+            ));
         } else {
-            claim(
+            claims.push(returns(
                 format!(
                     "{}: shaping does not hurt ({shaped} ≥ {plain}, last 100 episodes)",
                     t.env
                 ),
-                (t.env, shaped, plain),
-                &get(&finals, t.env, shaped),
-                &get(&finals, t.env, plain),
-                1.0,
+                t.env,
+                shaped,
+                plain,
                 Expect::NotWorse,
-                "",
-            );
+            ));
         }
     }
     for t in s.classic() {
-        let data = dataset_mean.get(t.env).cloned().unwrap_or_default();
         for method in ["Plan-Dist", "GCSL"] {
-            claim(
+            claims.push(claim(
                 format!(
                     "{}: {method} improves over the dataset's average return",
                     t.env
                 ),
-                (t.env, method, "dataset"),
-                &get(&finals, t.env, method),
-                &data,
-                1.0,
+                t.env,
+                side(method, Measure::FinalReturn),
+                side("dataset", Measure::DatasetReturn),
+                Better::Higher,
                 Expect::Better,
                 "",
-            );
+            ));
         }
     }
-    let _ = writeln!(md, "\n## The paper's claims\n");
-    let _ = writeln!(
-        md,
-        "Each claim is judged from the 95% bootstrap CI of the seed-by-seed difference, over the seeds where both sides have a value (the same seed gives both sides the same data, starts and goals): \
-         *better* — reproduced when the CI lies above 0, not reproduced when it lies below; *not worse* (≥, does not hurt) — reproduced when the CI lies \
-         above −m, not when below −m; *similar* — reproduced when the CI lies within ±m, not when entirely outside; m is 5% of the reference's mean; \
-         *slightly better* — reproduced when the CI lies within (0, s], not when below 0 or entirely above s, with s {slight:.0}% of the larger mean. \
-         Anything else is inconclusive. A claim measured on fewer than {MIN_SEEDS_FOR_VERDICT} paired seeds gets no verdict (*too few seeds*): \
-         with 3 seeds the percentile bootstrap's 95% interval is the values' range, so \"reproduced\" would only mean that the signs agree. \
-         At up to {MAX_SEEDS_FOR_SIGN_FLIP} paired seeds each claim also gives the two-sided p-value of the paired sign-flip permutation test of \
-         \"no difference\", enumerated exactly over the 2^n sign patterns (its smallest possible value is 2/2^n: 0.063 at 5 seeds, 0.002 at 10). \
-         The per-seed differences are rows of `{values_file}`.\n",
-        slight = 100.0 * SLIGHT,
-        values_file = p.values_file()
-    );
-    let _ = writeln!(
-        md,
-        "| claim | measured (ours; 95% CI) | verdict |\n| --- | --- | --- |"
-    );
-    for c in &claims {
-        let _ = writeln!(
-            md,
-            "| {} | {} | {} |",
-            c.claim,
-            c.measured,
-            c.verdict.text()
-        );
-    }
-    let count = |v: Verdict| claims.iter().filter(|c| c.verdict == v).count();
-    let _ = writeln!(
-        md,
-        "\n{} claims: {} reproduced, {} not reproduced, {} inconclusive{}.",
-        claims.len(),
-        count(Verdict::Reproduced),
-        count(Verdict::NotReproduced),
-        count(Verdict::Inconclusive),
-        match count(Verdict::TooFewSeeds) {
-            0 => String::new(),
-            n => format!(", {n} on too few seeds"),
-        }
-    );
-    let mut csv = csv::Writer::from_writer(Vec::new());
-    for row in &values {
-        csv.serialize(row)
-            .map_err(|e| MadError::input("the report's values", e.to_string()))?;
-    }
-    let values_csv = String::from_utf8(
-        csv.into_inner()
-            .map_err(|e| MadError::input("the report's values", e.to_string()))?,
-    )
-    .expect("CSV of UTF-8 fields is UTF-8");
-    Ok(PaperReport {
-        markdown: md,
-        figures,
-        claims,
-        values_csv,
-    })
+    claims
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
 
-    fn ci(lo: f64, hi: f64) -> Estimate {
-        Estimate {
-            value: (lo + hi) / 2.0,
-            lo,
-            hi,
-        }
-    }
-
     #[test]
-    fn verdicts_follow_the_confidence_interval_and_the_margin() {
-        use Verdict::*;
-        assert_eq!(Verdict::of(Expect::Better, ci(0.1, 2.0), 1.0), Reproduced);
-        assert_eq!(
-            Verdict::of(Expect::Better, ci(-0.1, 2.0), 1.0),
-            Inconclusive
-        );
-        assert_eq!(
-            Verdict::of(Expect::Better, ci(-2.0, -0.1), 1.0),
-            NotReproduced
-        );
-        assert_eq!(
-            Verdict::of(Expect::NotWorse, ci(-0.5, 3.0), 1.0),
-            Reproduced
-        );
-        assert_eq!(
-            Verdict::of(Expect::NotWorse, ci(-1.5, 3.0), 1.0),
-            Inconclusive
-        );
-        assert_eq!(
-            Verdict::of(Expect::NotWorse, ci(-3.0, -1.5), 1.0),
-            NotReproduced
-        );
-        assert_eq!(Verdict::of(Expect::Similar, ci(-0.5, 0.5), 1.0), Reproduced);
-        assert_eq!(
-            Verdict::of(Expect::Similar, ci(-0.5, 1.5), 1.0),
-            Inconclusive
-        );
-        assert_eq!(
-            Verdict::of(Expect::Similar, ci(1.5, 3.0), 1.0),
-            NotReproduced
-        );
-        let slightly = |lo, hi| Verdict::of(Expect::SlightlyBetter, ci(lo, hi), 1.0);
-        assert_eq!(slightly(0.2, 0.9), Reproduced);
-        assert_eq!(slightly(0.2, 1.5), Inconclusive);
-        assert_eq!(slightly(-0.2, 0.5), Inconclusive);
-        assert_eq!(
-            slightly(1.5, 3.0),
-            NotReproduced,
-            "much better is not slightly"
-        );
-        assert_eq!(slightly(-2.0, -0.1), NotReproduced);
+    fn the_paper_makes_33_claims_and_a_subset_only_those_about_its_envs() {
+        let all = claims(&PaperSettings::quick(2));
+        assert_eq!(all.len(), 33);
+        assert!(all.iter().all(|c| c.text.starts_with(c.env)));
+        let distance = all
+            .iter()
+            .find(|c| c.text == "SawyerReachXYZ-v0: Plan-Dist ends closer to the goal than GCSL")
+            .unwrap();
+        assert_eq!(distance.better, Better::Lower);
+        assert_eq!(distance.unit, " m");
+        let subset = PaperSettings {
+            envs: vec!["CartPole-v0".into(), "Pendulum-v0".into()],
+            ..PaperSettings::quick(2)
+        };
+        let some = claims(&subset);
+        // Per env: similar to the shaped agent, shaping does not hurt, two against the
+        // dataset; Pendulum ≥ GCSL and GCSL-TVP; CartPole's GCSL-TVP slightly better.
+        assert_eq!(some.len(), 2 * 4 + 2 + 1);
+        assert!(some
+            .iter()
+            .all(|c| c.env == "CartPole-v0" || c.env == "Pendulum-v0"));
     }
 }

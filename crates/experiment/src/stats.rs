@@ -76,6 +76,17 @@ pub fn band(runs: &[Vec<(f64, f64)>], n: usize) -> Option<Band> {
     Some(b)
 }
 
+/// The mean of `values` (0 for none).
+pub fn mean(values: &[f64]) -> f64 {
+    values.iter().sum::<f64>() / values.len().max(1) as f64
+}
+
+/// The population standard deviation of `values` (0 for none).
+pub fn std(values: &[f64]) -> f64 {
+    let m = mean(values);
+    (values.iter().map(|x| (x - m).powi(2)).sum::<f64>() / values.len().max(1) as f64).sqrt()
+}
+
 /// The mean with `proportion` of the values cut from each end (`scipy.stats.trim_mean`:
 /// ⌊proportion·n⌋ from each side, so fewer than 4 values are not trimmed).
 pub fn trim_mean(values: &[f64], proportion: f64) -> f64 {
@@ -204,6 +215,8 @@ mod tests {
 
     #[test]
     fn moving_average_and_trimmed_means_match_their_definitions() {
+        assert_eq!((mean(&[1.0, 2.0, 6.0]), std(&[1.0, 3.0])), (3.0, 1.0));
+        assert_eq!((mean(&[]), std(&[])), (0.0, 0.0), "no values");
         assert_eq!(
             moving_average(&[1.0, 3.0, 5.0, 7.0], 2),
             [1.0, 2.0, 4.0, 6.0]

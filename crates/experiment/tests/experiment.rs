@@ -4,9 +4,8 @@
 //! midway reports on the seeds it has finished.
 
 use mad_experiment::execute::{run_one, Outcome};
-use mad_experiment::paper::{
-    manifest, report, Coverage, Datasets, PaperSettings, Protocol, Verdict, CLASSIC,
-};
+use mad_experiment::paper::{manifest, Datasets, PaperSettings, Protocol, CLASSIC};
+use mad_experiment::report::{report, Coverage, Verdict};
 use mad_experiment::{Manifest, Task};
 
 fn toy() -> PaperSettings {
