@@ -22,7 +22,7 @@ pub use values::ValueRow;
 pub use verdict::{ClaimRow, Verdict, MAX_SEEDS_FOR_SIGN_FLIP, MIN_SEEDS_FOR_VERDICT};
 
 use crate::manifest::Manifest;
-use crate::paper::{claims, PaperSettings, Protocol};
+use crate::paper::{self, PaperSettings, Protocol};
 use crate::stats::{self, Band};
 use crate::task::Task;
 use mad::error::Result;
@@ -72,7 +72,7 @@ pub fn report(
     let finished = read::finished(m, s, coverage)?;
     let runs = read::read(&m.root, s, p, &finished.seeds)?;
     let none = PerSeed::default();
-    let claims: Vec<ClaimRow> = claims(s)
+    let claims: Vec<ClaimRow> = paper::claims(s)
         .iter()
         .map(|c| {
             let side = |side| runs.per_seed(c.env, side).unwrap_or(&none);
