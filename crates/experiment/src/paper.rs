@@ -774,13 +774,15 @@ pub fn claims(s: &PaperSettings) -> Vec<Claim> {
             ));
         }
     }
-    claims.push(returns(
-        "CartPole-v0: GCSL-TVP slightly better than Plan-Dist (return)".into(),
-        "CartPole-v0",
-        "GCSL-TVP",
-        "Plan-Dist",
-        Expect::SlightlyBetter,
-    ));
+    if s.classic().any(|t| t.env == "CartPole-v0") {
+        claims.push(returns(
+            "CartPole-v0: GCSL-TVP slightly better than Plan-Dist (return)".into(),
+            "CartPole-v0",
+            "GCSL-TVP",
+            "Plan-Dist",
+            Expect::SlightlyBetter,
+        ));
+    }
     for t in s.classic() {
         let (plain, shaped) = agent_names(t);
         claims.push(returns(
@@ -878,5 +880,13 @@ mod tests {
         assert!(some
             .iter()
             .all(|c| c.env == "CartPole-v0" || c.env == "Pendulum-v0"));
+        // Without CartPole, no claim about it (its GCSL-TVP claim was made regardless).
+        let pendulum = PaperSettings {
+            envs: vec!["Pendulum-v0".into()],
+            ..PaperSettings::quick(2)
+        };
+        let only = claims(&pendulum);
+        assert_eq!(only.len(), 4 + 2);
+        assert!(only.iter().all(|c| c.env == "Pendulum-v0"));
     }
 }

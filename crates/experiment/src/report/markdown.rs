@@ -48,6 +48,23 @@ fn cell(per: &PerSeed, digits: usize) -> String {
     )
 }
 
+/// `mean ± std` (times `scale`, `unit` after the mean) over the seeds with a value, naming
+/// the seeds without one; `missing (seeds …)` when no seed has one.
+fn mean_std(per: &PerSeed, digits: usize, scale: f64, unit: &str) -> String {
+    let v = per.present();
+    let missing = per.missing();
+    if v.is_empty() {
+        return format!("missing ({})", seed_list(&missing));
+    }
+    format!(
+        "{:.d$}{unit} ± {:.d$}{}",
+        scale * mean(&v),
+        scale * std(&v),
+        missing_note(&missing),
+        d = digits
+    )
+}
+
 /// `; missing: seeds 3, 7`, or nothing when no seed is missing.
 fn missing_note(missing: &[u64]) -> String {
     if missing.is_empty() {
@@ -150,13 +167,12 @@ fn table_1(md: &mut String, p: Protocol, runs: &Runs) {
         };
         let _ = writeln!(
             md,
-            "| {} | {} | {data} | {:.2} / {:.2} | {:.2} ± {:.2} | {:.2} | {:.2} / {} / {} | {:.0} |",
+            "| {} | {} | {data} | {:.2} / {:.2} | {} | {:.2} | {:.2} / {} / {} | {:.0} |",
             t.env,
             t.trajectories,
             t.paper_average,
             t.paper_max,
-            mean(&d.average_return.present()),
-            std(&d.average_return.present()),
+            mean_std(&d.average_return, 2, 1.0, ""),
             d.max_return,
             mean(&d.mean_states),
             if d.fewest_states.is_finite() {
@@ -186,15 +202,7 @@ fn fig_3(md: &mut String, s: &PaperSettings, p: Protocol, runs: &Runs) {
     for r in &runs.classic {
         let all = match &r.all_episodes {
             None => String::new(),
-            Some(all) => {
-                let v = all.present();
-                format!(
-                    "{:.2} ± {:.2}{}",
-                    mean(&v),
-                    std(&v),
-                    missing_note(&all.missing())
-                )
-            }
+            Some(all) => mean_std(all, 2, 1.0, ""),
         };
         let _ = writeln!(
             md,
@@ -235,16 +243,14 @@ fn fig_4(md: &mut String, s: &PaperSettings, p: Protocol, runs: &Runs) {
         );
     }
     for r in &runs.goal {
-        let success = r.success.present();
         let _ = writeln!(
             md,
-            "| {} | {} | {} | {} | {:.1}% ± {:.1} |",
+            "| {} | {} | {} | {} | {} |",
             r.task.env,
             r.method,
             cell(&r.distance, if r.task.distance_unit == "m" { 4 } else { 2 }),
             cell(&r.length, 2),
-            100.0 * mean(&success),
-            100.0 * std(&success)
+            mean_std(&r.success, 1, 100.0, "%")
         );
     }
     for t in s.goal() {
@@ -290,8 +296,9 @@ fn claims_table(md: &mut String, p: Protocol, claims: &[ClaimRow]) {
     let count = |v: Verdict| claims.iter().filter(|c| c.verdict == v).count();
     let _ = writeln!(
         md,
-        "\n{} claims: {} reproduced, {} not reproduced, {} inconclusive{}.",
+        "\n{} claim{}: {} reproduced, {} not reproduced, {} inconclusive{}.",
         claims.len(),
+        if claims.len() == 1 { "" } else { "s" },
         count(Verdict::Reproduced),
         count(Verdict::NotReproduced),
         count(Verdict::Inconclusive),
@@ -346,7 +353,7 @@ mod tests {
                     "GCSL",
                     per_seed(&[(0, f64::NAN), (1, f64::NAN)]),
                     per_seed(&[(0, 20.0), (1, 30.0)]),
-                    per_seed(&[(0, 0.0), (1, 0.0)]),
+                    per_seed(&[(0, f64::NAN), (1, f64::NAN)]),
                 ),
             ],
         };
@@ -398,12 +405,17 @@ mod tests {
             ),
             "{md}"
         );
+        // A success rate no seed has is missing, not 0 %.
+        assert!(
+            line(&md, "| GridWorld-v1 | GCSL |").ends_with("| missing (seeds 0, 1) |"),
+            "{md}"
+        );
         assert!(md.contains("![GridWorld-v1 distance](figures/fig4-GridWorld-v1-distance.png)"));
         assert_eq!(
             line(&md, "| GridWorld-v1: Plan-Dist"),
             "| GridWorld-v1: Plan-Dist takes shorter paths than GCSL | 10.000 vs 25.000 steps | **not reproduced** |"
         );
-        assert!(md.contains("\n1 claims: 0 reproduced, 1 not reproduced, 0 inconclusive.\n"));
+        assert!(md.contains("\n1 claim: 0 reproduced, 1 not reproduced, 0 inconclusive.\n"));
         assert!(md.contains(" 2 seeds (0, 1); "), "{md}");
         assert!(md.contains(" 12 runs, 34 s of run time in total "), "{md}");
         assert!(md.contains("**A subset of the paper's envs: GridWorld-v1.**"));
