@@ -19,6 +19,7 @@
 use crate::figure::{render_figure, BinPoint, DistanceVsMad, VariantLine};
 use anyhow::Context;
 use clap::Args;
+use mad::chain::{PlanEvalConfig, PlanThrough};
 use mad::data::npz::read_npz;
 use mad::dynamics::{DynamicsConfig, DynamicsPreset, LatentDynamics};
 use mad::embedding::eval::{evaluate_against, DistanceQuality};
@@ -285,16 +286,14 @@ pub fn run(args: &AblateArgs) -> anyhow::Result<()> {
                 )?
                 .model
             };
-            let plan = crate::plan_cmd::evaluate(
-                &args.env,
-                embedding,
-                model,
-                PlannerConfig::default(),
-                Budget::Episodes(args.plan_episodes),
-                args.seed,
-                None,
-            )?;
-            plan.plan_dist.success_rate
+            let evaluation = PlanEvalConfig {
+                planner: PlannerConfig::default(),
+                through: PlanThrough::Dynamics,
+                budget: Budget::Episodes(args.plan_episodes),
+            };
+            let (plan, _) =
+                crate::plan_cmd::evaluate(&env, embedding, model, &evaluation, args.seed, None)?;
+            plan.report.plan_dist.success_rate
         } else {
             None
         };

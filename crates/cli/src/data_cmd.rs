@@ -12,7 +12,6 @@ use mad::data::consistency::{self, ConsistencyConfig, ConsistencyReport, OutOfBo
 use mad::data::npz::{import_ogbench, read_npz, write_npz};
 use mad::data::stats::{stats, DatasetStats};
 use mad::data::Dataset;
-use mad::policy::Policy;
 use mad_envs::{Env, EnvId, GoalEnv};
 use std::path::{Path, PathBuf};
 
@@ -218,17 +217,6 @@ impl Collector {
             energy_shaping: self.energy_shaping,
             ..config
         })
-    }
-
-    /// The policy for `env` and the number of warm-up episodes to play before recording,
-    /// under our collector ([`CollectorKind::Paper`]).
-    pub fn make(
-        &self,
-        env: &dyn GoalEnv,
-        env_id: &str,
-        seed: u64,
-    ) -> anyhow::Result<(Box<dyn Policy>, usize)> {
-        Ok(self.config(CollectorKind::Paper)?.make(env, env_id, seed)?)
     }
 }
 

@@ -3,22 +3,25 @@
 //! DDPG, because random actions never reach MountainCar's flag), train φ,
 //! measure it against the exact MAD, train ρ, evaluate Plan-Dist on random goals beside a
 //! random policy and the BFS optimum — with every artifact in one run directory.
+//!
+//! The chain is the library's ([`mad::chain::run`]); this file picks the demo's settings,
+//! and prints, times and draws each stage's output through the chain's hooks.
 
-use crate::data_cmd::{CollectPolicy, Collector};
+use crate::plan_cmd::{PlanProgress, TimedPlanReport};
 use crate::progress;
 use clap::Args;
-use mad::data::collect::{collect_after_warmup, CollectConfig};
-use mad::data::npz::write_npz;
+use mad::chain::{
+    self, ChainConfig, CollectionConfig, Collector, HookError, Hooks, PlanEvalConfig, PlanThrough,
+    Progress, Stage, StageOutput,
+};
 use mad::dynamics::{DynamicsConfig, DynamicsPreset};
-use mad::embedding::eval::{evaluate as eval_embedding, EvalReport};
+use mad::embedding::eval::EvalReport;
 use mad::embedding::{EmbeddingConfig, Preset};
 use mad::eval::Budget;
 use mad::planner::PlannerConfig;
-use mad::run::RunDir;
-use mad::seed::{stream, Stream};
-use mad_envs::{Env, EnvId, GoalEnv, Space};
+use mad_envs::EnvId;
 use serde::Serialize;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 #[derive(Debug, Args)]
@@ -74,7 +77,7 @@ struct DemoReport {
     n_trajectories: usize,
     n_transitions: usize,
     embedding_quality: Option<EvalReport>,
-    plan: crate::plan_cmd::PlanReport,
+    plan: TimedPlanReport,
     seconds: Vec<(String, f64)>,
 }
 
@@ -94,170 +97,62 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
         args.seed,
         out.display()
     );
-    let mut seconds = Vec::new();
+    anyhow::ensure!(args.max_steps > 0, "--max-steps must be at least 1");
     let grid = matches!(
         id,
         EnvId::GridWorldV0 | EnvId::KeyDoorV0 | EnvId::GridMap(_)
     );
-
-    // 1. Collect reward-free trajectories with a random policy.
-    let t = Instant::now();
-    let base = crate::envs_cmd::make_env(&args.env, grid.then_some(args.max_steps))?;
-    let classic = matches!(
-        id,
-        EnvId::MountainCarV0
-            | EnvId::CartPoleV0
-            | EnvId::CartPoleV1
-            | EnvId::AcrobotV1
-            | EnvId::PendulumV0
-            | EnvId::PendulumV1
-    );
-    let learner = (args.collector == DemoCollector::Paper && classic).then(|| {
-        match base.spec().action_space {
-            Space::Box { .. } => CollectPolicy::Ddpg,
-            Space::Discrete { .. } => CollectPolicy::Ddqn,
-        }
-    });
-    // Random actions on a Box space are discretized for planning; a learning DDPG keeps
-    // its continuous actions (ρ then plans over a discretized set of them).
-    let bins = (learner.is_none() && matches!(base.spec().action_space, Space::Box { .. }))
-        .then_some(mad_envs::discretize::SAWYER_DEFAULT_BINS);
-    let mut env: Box<dyn GoalEnv> = match bins {
-        Some(b) => Box::new(mad_envs::Discretized::new(base, b)?),
-        None => Box::new(base),
+    // Classic control: where the paper's data came from a learning agent.
+    let classic = Collector::paper(&id) != Collector::Random;
+    let collector = match args.collector {
+        DemoCollector::Paper => Collector::paper(&id),
+        DemoCollector::Random => Collector::Random,
     };
-    let collector = Collector {
-        policy: learner.unwrap_or(CollectPolicy::Random),
-        warmup_episodes: None,
-        energy_shaping: None,
-        agent_config: None,
-    };
-    let (mut policy, warmup) = collector.make(&*env, &id.name(), args.seed)?;
-    let pb = progress::bar(args.episodes as u64, "episodes collected");
-    let config = CollectConfig {
-        n_episodes: args.episodes,
-        max_steps: None,
-        seed: args.seed,
-    };
-    let data = collect_after_warmup(
-        &mut env,
-        &id.name(),
-        policy.as_mut(),
-        config,
-        warmup,
-        |_, _| pb.inc(1),
-    )?;
-    pb.finish_and_clear();
-    write_npz(&work.join("data.npz"), &data)?;
-    println!(
-        "[1/4] collected {} trajectories, {} transitions ({}{}), mean return {:.2}",
-        data.n_trajectories(),
-        data.n_transitions(),
-        policy.name(),
-        if warmup > 0 {
-            format!(", recorded after {warmup} warm-up episodes while it learned")
-        } else {
-            String::new()
-        },
-        mad::data::stats::stats(&data, None).mean_trajectory_reward
-    );
-    seconds.push(("collect".to_string(), t.elapsed().as_secs_f64()));
-
-    // 2. Train φ and measure it against the exact MAD where that exists.
-    let t = Instant::now();
-    let mut config = EmbeddingConfig::preset(Preset::Quick);
-    config.schedule.steps = args
+    let mut embedding = EmbeddingConfig::preset(Preset::Quick);
+    embedding.schedule.steps = args
         .embed_steps
         .unwrap_or(if classic { 20_000 } else { 3000 });
-    config.schedule.checkpoint_every = None;
-    let pb = progress::bar(config.schedule.steps as u64, "φ steps");
-    let summary = mad::embedding::train::train(
-        &data,
-        &config,
-        args.seed,
-        RunDir::fresh(&work.join("embedding"))?,
-        |p| {
-            pb.set_message(format!("loss {:.4}", p.loss));
-            pb.set_position(p.step as u64);
-        },
-    )?;
-    pb.finish_and_clear();
-    let mut embedding = summary.embedding;
-    let quality = if grid {
-        Some(eval_embedding(
-            &mut embedding,
-            &id,
-            &mut stream(args.seed, Stream::Eval),
-        )?)
-    } else {
-        None
-    };
-    println!(
-        "[2/4] trained φ ({} steps, final loss {:.4})",
-        config.schedule.steps, summary.final_loss
-    );
-    seconds.push(("embedding".to_string(), t.elapsed().as_secs_f64()));
-    if grid {
-        let heat_goal: Vec<f32> = data.observation(0).to_vec();
-        let args_plot = crate::plot::PlotArgs {
-            model: work.join("embedding"),
-            kind: crate::plot::PlotKind::Heatmap,
-            goal: heat_goal,
-            out: work.join("embedding/heatmap.png"),
-        };
-        crate::plot::run(&args_plot)?;
-        crate::plot::run(&crate::plot::PlotArgs {
-            out: work.join("embedding/heatmap.svg"),
-            ..args_plot
-        })?;
-    }
-
-    // 3. Train ρ with φ frozen.
-    let t = Instant::now();
-    let mut dconfig = DynamicsConfig::preset(DynamicsPreset::Quick);
-    dconfig.schedule.steps = args
+    embedding.schedule.checkpoint_every = None;
+    let mut dynamics = DynamicsConfig::preset(DynamicsPreset::Quick);
+    dynamics.schedule.steps = args
         .dynamics_steps
         .unwrap_or(if classic { 3000 } else { 1000 });
-    dconfig.schedule.checkpoint_every = None;
-    let pb = progress::bar(dconfig.schedule.steps as u64, "ρ steps");
-    let dynamics = mad::dynamics::train(
-        &data,
-        &mut embedding,
-        &dconfig,
-        args.seed,
-        RunDir::fresh(&work.join("dynamics"))?,
-        |s, l| {
-            pb.set_message(format!("loss {l:.5}"));
-            pb.set_position(s as u64);
-        },
-    )?;
-    pb.finish_and_clear();
-    println!(
-        "[3/4] trained ρ ({} steps): {}",
-        dconfig.schedule.steps,
-        crate::dynamics_cmd::held_out(&dynamics, dconfig.eval_horizon)
-    );
-    seconds.push(("dynamics".to_string(), t.elapsed().as_secs_f64()));
-
-    // 4. Plan-Dist on random goals, beside a random policy.
-    let t = Instant::now();
-    let plan = crate::plan_cmd::evaluate(
-        &args.env,
+    dynamics.schedule.checkpoint_every = None;
+    let config = ChainConfig {
+        collection: CollectionConfig::for_planning(
+            &id,
+            collector,
+            args.episodes,
+            grid.then_some(args.max_steps),
+        )?,
+        env: id,
         embedding,
-        dynamics.model,
-        PlannerConfig::default(),
-        Budget::Episodes(args.eval_episodes),
-        args.seed,
-        Some(RunDir::fresh(&work.join("plan"))?),
-    )?;
-    seconds.push(("plan".to_string(), t.elapsed().as_secs_f64()));
-    println!(
-        "[4/4] evaluated Plan-Dist on {} episodes",
-        args.eval_episodes
-    );
+        // The exact MAD of the grids and KeyDoor.
+        measure_embedding: grid,
+        dynamics,
+        evaluation: PlanEvalConfig {
+            planner: PlannerConfig::default(),
+            through: PlanThrough::Dynamics,
+            budget: Budget::Episodes(args.eval_episodes),
+        },
+        seed: args.seed,
+    };
+    let mut hooks = Printer {
+        config: &config,
+        work: &work,
+        draw_heatmaps: grid,
+        bar: None,
+        plan: None,
+        started: Instant::now(),
+        seconds: Vec::new(),
+        plan_seconds: 0.0,
+        heat_goal: Vec::new(),
+    };
+    let outputs = chain::run(&config, &work, &mut hooks)?;
 
     // Report.
     println!();
+    let quality = outputs.embedded.quality;
     if let Some(q) = &quality {
         println!(
             "embedding vs exact MAD ({} state pairs):",
@@ -272,15 +167,20 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
             q.manhattan.spearman, q.manhattan.pearson
         );
     }
+    let plan = TimedPlanReport {
+        report: outputs.plan.report,
+        plan_seconds: hooks.plan_seconds,
+    };
     crate::plan_cmd::print_report(&plan);
+    let data = &outputs.collected.dataset;
     let report = DemoReport {
-        env_id: id.name(),
+        env_id: config.env.name(),
         seed: args.seed,
         n_trajectories: data.n_trajectories(),
         n_transitions: data.n_transitions(),
         embedding_quality: quality,
         plan,
-        seconds,
+        seconds: hooks.seconds,
     };
     mad::io::write_json(&work.join("report.json"), &report)?;
     let out = run.finish()?;
@@ -290,4 +190,132 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
         out.display()
     );
     Ok(())
+}
+
+/// The demo's side of the chain: a progress bar per stage, its `[k/4]` line, its time,
+/// and the figures drawn from its output.
+struct Printer<'a> {
+    config: &'a ChainConfig,
+    work: &'a Path,
+    /// Draw φ's heatmap toward the first observation (the grids and KeyDoor).
+    draw_heatmaps: bool,
+    bar: Option<progress::Bar>,
+    plan: Option<PlanProgress>,
+    started: Instant,
+    /// Each stage's seconds, by [`Stage::name`].
+    seconds: Vec<(String, f64)>,
+    plan_seconds: f64,
+    /// The heatmap's goal: the dataset's first observation.
+    heat_goal: Vec<f32>,
+}
+
+impl Printer<'_> {
+    fn record_time(&mut self, stage: Stage) {
+        let seconds = self.started.elapsed().as_secs_f64();
+        self.seconds.push((stage.name().to_string(), seconds));
+    }
+}
+
+impl Hooks for Printer<'_> {
+    fn started(&mut self, stage: Stage) {
+        self.started = Instant::now();
+        let c = self.config;
+        self.bar = match stage {
+            Stage::Collect => Some(progress::bar(
+                c.collection.n_episodes as u64,
+                "episodes collected",
+            )),
+            Stage::Embed => Some(progress::bar(c.embedding.schedule.steps as u64, "φ steps")),
+            Stage::Dynamics => Some(progress::bar(c.dynamics.schedule.steps as u64, "ρ steps")),
+            Stage::Evaluate => {
+                self.plan = Some(PlanProgress::start(c.evaluation.budget));
+                None
+            }
+        };
+    }
+
+    fn progress(&mut self, progress: Progress<'_>) {
+        match (progress, &self.bar) {
+            (Progress::Collect { .. }, Some(bar)) => bar.inc(1),
+            (Progress::Embed(p), Some(bar)) => {
+                bar.set_message(format!("loss {:.4}", p.loss));
+                bar.set_position(p.step as u64);
+            }
+            (Progress::Dynamics { step, loss }, Some(bar)) => {
+                bar.set_message(format!("loss {loss:.5}"));
+                bar.set_position(step as u64);
+            }
+            (Progress::Evaluate { policy, episode }, _) => {
+                if let Some(plan) = &mut self.plan {
+                    plan.episode(policy, episode);
+                }
+            }
+            _ => {}
+        }
+    }
+
+    fn finished(&mut self, output: StageOutput<'_>) -> Result<(), HookError> {
+        if let Some(bar) = self.bar.take() {
+            bar.finish_and_clear();
+        }
+        let c = self.config;
+        match output {
+            StageOutput::Collect(collected) => {
+                let data = &collected.dataset;
+                let warmup = collected.warmup_episodes;
+                println!(
+                    "[1/4] collected {} trajectories, {} transitions ({}{}), mean return {:.2}",
+                    data.n_trajectories(),
+                    data.n_transitions(),
+                    collected.policy,
+                    if warmup > 0 {
+                        format!(", recorded after {warmup} warm-up episodes while it learned")
+                    } else {
+                        String::new()
+                    },
+                    mad::data::stats::stats(data, None).mean_trajectory_reward
+                );
+                self.heat_goal = data.observation(0).to_vec();
+                self.record_time(Stage::Collect);
+            }
+            StageOutput::Embed(embedded) => {
+                println!(
+                    "[2/4] trained φ ({} steps, final loss {:.4})",
+                    c.embedding.schedule.steps, embedded.summary.final_loss
+                );
+                self.record_time(Stage::Embed);
+                if self.draw_heatmaps {
+                    let model = self.work.join(chain::EMBEDDING_DIR);
+                    for ext in ["png", "svg"] {
+                        crate::plot::run(&crate::plot::PlotArgs {
+                            model: model.clone(),
+                            kind: crate::plot::PlotKind::Heatmap,
+                            goal: self.heat_goal.clone(),
+                            out: model.join(format!("heatmap.{ext}")),
+                        })?;
+                    }
+                }
+            }
+            StageOutput::Dynamics(summary) => {
+                println!(
+                    "[3/4] trained ρ ({} steps): {}",
+                    c.dynamics.schedule.steps,
+                    crate::dynamics_cmd::held_out(summary, c.dynamics.eval_horizon)
+                );
+                self.record_time(Stage::Dynamics);
+            }
+            StageOutput::Evaluate(outcome) => {
+                crate::plan_cmd::write_curves(&self.work.join(chain::PLAN_DIR), outcome)?;
+                if let Some(plan) = self.plan.take() {
+                    self.plan_seconds = plan.finish();
+                }
+                self.record_time(Stage::Evaluate);
+                let Budget::Episodes(n) = c.evaluation.budget else {
+                    unreachable!("the demo evaluates a number of episodes")
+                };
+                println!("[4/4] evaluated Plan-Dist on {n} episodes");
+            }
+        }
+        Ok(())
+    }
 }

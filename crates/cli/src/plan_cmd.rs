@@ -6,19 +6,19 @@
 //! planner of the authors' code (softmin over first actions) with their settings for the
 //! env (`PlannerConfig::authors`), each sequence scored on its own; `--planner
 //! authors-code` that planner as their code computes it (`PlannerConfig::authors_code`).
+//!
+//! The evaluation is the chain's ([`mad::chain::evaluate`]); this file parses, keeps the
+//! clock, draws the curves and prints.
 
 use crate::figure::{render_figure, Figure};
 use crate::progress;
-use anyhow::Context as _;
 use clap::{Args, Subcommand};
+use mad::chain::{self, PlanEvalConfig, PlanOutcome, PlanReport, PlanThrough};
 use mad::dynamics::LatentDynamics;
 use mad::embedding::Embedding;
-use mad::eval::{evaluate as evaluate_policies, Budget, EpisodeRecord, GoalSummary, NamedPolicy};
-use mad::planner::simulator::SimulatorPlanDist;
-use mad::planner::{PlanDistPolicy, PlannerConfig, PlannerPreset, Selection};
-use mad::policy::RandomPolicy;
-use mad::run::RunDir;
-use mad_envs::{Env, EnvId, GoalEnv};
+use mad::eval::{Budget, EpisodeRecord, GoalSummary};
+use mad::planner::{PlannerConfig, PlannerPreset, Selection};
+use mad_envs::EnvId;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use serde::Serialize;
@@ -129,162 +129,94 @@ pub struct EvalArgs {
     pub simulator: bool,
 }
 
-/// Both policies' results.
+/// The library's report and the wall-clock seconds of Plan-Dist's episodes (the CLI's
+/// clock: the library has none), as `--json` and `mad demo`'s report.json print them.
 #[derive(Debug, Clone, Serialize)]
-pub struct PlanReport {
-    /// The env.
-    pub env_id: String,
-    /// Planner settings.
-    pub planner: PlannerConfig,
-    /// Actions the planner chooses among (discrete actions, or ρ's raw candidates).
-    pub n_actions: usize,
-    /// Plan-Dist.
-    pub plan_dist: GoalSummary,
-    /// Uniform random actions.
-    pub random: GoalSummary,
+pub struct TimedPlanReport {
+    /// The figures.
+    #[serde(flatten)]
+    pub report: PlanReport,
     /// Wall-clock seconds of Plan-Dist's episodes.
     pub plan_seconds: f64,
-    /// Whether Plan-Dist planned through the true simulator instead of ρ.
-    pub simulator: bool,
 }
 
-/// Run Plan-Dist and the random baseline on `env` for `budget`, on the library's
-/// evaluation; with `out`, write the artifacts there.
-#[allow(clippy::too_many_arguments)]
-pub fn evaluate(
-    env_name: &str,
-    embedding: Embedding,
-    dynamics: LatentDynamics,
-    planner: PlannerConfig,
+/// A progress bar over Plan-Dist's episodes of an evaluation (the random policy runs
+/// after them, without one) and their wall-clock time.
+pub struct PlanProgress {
+    bar: progress::Bar,
     budget: Budget,
-    seed: u64,
-    out: Option<RunDir>,
-) -> anyhow::Result<PlanReport> {
-    evaluate_through(
-        env_name, embedding, dynamics, planner, false, budget, seed, out,
-    )
+    start: std::time::Instant,
+    plan_seconds: f64,
 }
 
-/// [`evaluate`], planning through ρ or, with `simulator`, through a copy of the env.
-#[allow(clippy::too_many_arguments)]
-pub fn evaluate_through(
-    env_name: &str,
-    embedding: Embedding,
-    dynamics: LatentDynamics,
-    planner: PlannerConfig,
-    simulator: bool,
-    budget: Budget,
-    seed: u64,
-    out: Option<RunDir>,
-) -> anyhow::Result<PlanReport> {
-    let id: EnvId = env_name.parse()?;
-    if embedding.spec.env_id != id.name() {
-        anyhow::bail!(
-            "the embedding was trained on {} data, not {}",
-            embedding.spec.env_id,
-            id
-        );
-    }
-    let base = crate::envs_cmd::make_env(env_name, None)?;
-    let mut env: Box<dyn GoalEnv> = match dynamics.spec.action_bins {
-        Some(bins) => Box::new(mad_envs::Discretized::new(base, bins)?),
-        None => Box::new(base),
-    };
-    // φ and ρ belong together first; then ρ's actions must be the env's.
-    dynamics
-        .check_action_space(&env.spec().action_space)
-        .with_context(|| format!("planning in {id} with this dynamics model"))?;
-    let n_actions = dynamics.spec.n_actions;
-    let mut plan_dist: Box<dyn mad::policy::Policy> = if simulator {
-        let raw = crate::envs_cmd::make_env(env_name, None)?.into_inner();
-        let model: Box<dyn GoalEnv + Send> = match dynamics.spec.action_bins {
-            Some(bins) => Box::new(mad_envs::Discretized::new(raw, bins)?),
-            None => raw,
+impl PlanProgress {
+    /// Start the bar and the clock for an evaluation of `budget`.
+    pub fn start(budget: Budget) -> PlanProgress {
+        let (total, unit) = match budget {
+            Budget::Episodes(n) => (n as u64, "episodes"),
+            Budget::EnvSteps(t) => (t as u64, "env steps"),
         };
-        Box::new(SimulatorPlanDist::new(
-            &planner, embedding, &dynamics, model,
-        )?)
-    } else {
-        Box::new(PlanDistPolicy::new(planner, embedding, dynamics)?)
-    };
-    let mut random = RandomPolicy::new(env.spec().action_space.clone());
-    let mut policies = [
-        NamedPolicy {
-            label: "plan_dist".into(),
-            policy: plan_dist.as_mut(),
-        },
-        NamedPolicy {
-            label: "random".into(),
-            policy: &mut random,
-        },
-    ];
-    let total = match budget {
-        Budget::Episodes(n) => n as u64,
-        Budget::EnvSteps(t) => t as u64,
-    };
-    let unit = match budget {
-        Budget::Episodes(_) => "episodes",
-        Budget::EnvSteps(_) => "env steps",
-    };
-    let pb = progress::bar(total, &format!("{unit} (plan_dist)"));
-    // Plan-Dist runs first; its time is up to the end of its last episode.
-    let start = std::time::Instant::now();
-    let mut plan_seconds = 0.0;
-    let results = evaluate_policies(&mut env, &id, &mut policies, budget, seed, |label, r| {
-        if label != "plan_dist" {
-            pb.finish_and_clear();
+        PlanProgress {
+            bar: progress::bar(total, &format!("{unit} ({})", chain::PLAN_DIST)),
+            budget,
+            start: std::time::Instant::now(),
+            plan_seconds: 0.0,
+        }
+    }
+
+    /// One finished episode of `label`: Plan-Dist's time runs to the end of its last one.
+    pub fn episode(&mut self, label: &str, record: &EpisodeRecord) {
+        if label != chain::PLAN_DIST {
+            self.bar.finish_and_clear();
             return;
         }
-        plan_seconds = start.elapsed().as_secs_f64();
-        match budget {
-            Budget::Episodes(_) => pb.inc(1),
-            Budget::EnvSteps(_) => pb.set_position(r.env_steps as u64),
+        self.plan_seconds = self.start.elapsed().as_secs_f64();
+        match self.budget {
+            Budget::Episodes(_) => self.bar.inc(1),
+            Budget::EnvSteps(_) => self.bar.set_position(record.env_steps as u64),
         }
-    })?;
-    pb.finish_and_clear();
-    let [plan, random] = &results[..] else {
-        unreachable!("two policies were evaluated")
-    };
-    let report = PlanReport {
-        env_id: id.name(),
-        planner,
-        n_actions,
-        plan_dist: plan.summary.clone(),
-        random: random.summary.clone(),
-        plan_seconds,
-        simulator,
-    };
-    if let Some(run) = out {
-        let dir = run.path();
-        write_csv(&dir.join("episodes.csv"), &plan.episodes, &random.episodes)?;
-        mad::io::write_json(&dir.join("summary.json"), &report)?;
-        let curves = Curves::new(&plan.episodes, &random.episodes, id.name());
-        render_figure(&dir.join("curves.png"), (900, 520), &curves)?;
-        render_figure(&dir.join("curves.svg"), (900, 520), &curves)?;
-        run.finish()?;
     }
-    Ok(report)
+
+    /// Clear the bar; Plan-Dist's seconds.
+    pub fn finish(self) -> f64 {
+        self.bar.finish_and_clear();
+        self.plan_seconds
+    }
 }
 
-fn write_csv(path: &Path, plan: &[EpisodeRecord], random: &[EpisodeRecord]) -> anyhow::Result<()> {
-    let mut text = String::from(
-        "policy,episode,env_steps,length,success,final_distance,env_return,optimal_length\n",
-    );
-    for (name, records) in [("plan_dist", plan), ("random", random)] {
-        for r in records {
-            text.push_str(&format!(
-                "{name},{},{},{},{},{},{},{}\n",
-                r.episode,
-                r.env_steps,
-                r.length,
-                u8::from(r.success),
-                r.final_distance.map_or(String::new(), |v| v.to_string()),
-                r.env_return,
-                r.optimal_length.map_or(String::new(), |v| v.to_string())
-            ));
-        }
+/// The library's evaluation ([`chain::evaluate`]) with a progress bar and Plan-Dist's
+/// wall-clock time; with `out`, its files and the curves are written there.
+pub fn evaluate(
+    env: &EnvId,
+    embedding: Embedding,
+    dynamics: LatentDynamics,
+    config: &PlanEvalConfig,
+    seed: u64,
+    out: Option<&Path>,
+) -> anyhow::Result<(PlanOutcome, TimedPlanReport)> {
+    let mut progress = PlanProgress::start(config.budget);
+    let outcome = chain::evaluate(env, embedding, dynamics, config, seed, out, |label, r| {
+        progress.episode(label, r)
+    })?;
+    let timed = TimedPlanReport {
+        report: outcome.report.clone(),
+        plan_seconds: progress.finish(),
+    };
+    if let Some(dir) = out {
+        write_curves(dir, &outcome)?;
     }
-    mad::io::write_atomic(path, text.as_bytes())?;
+    Ok((outcome, timed))
+}
+
+/// `curves.png` and `curves.svg` of an evaluation in `dir`.
+pub fn write_curves(dir: &Path, outcome: &PlanOutcome) -> anyhow::Result<()> {
+    let curves = Curves::new(
+        &outcome.plan_dist,
+        &outcome.random,
+        outcome.report.env_id.clone(),
+    );
+    render_figure(&dir.join("curves.png"), (900, 520), &curves)?;
+    render_figure(&dir.join("curves.svg"), (900, 520), &curves)?;
     Ok(())
 }
 
@@ -460,7 +392,8 @@ pub fn describe(p: &PlannerConfig, n_actions: usize) -> String {
     }
 }
 
-pub fn print_report(r: &PlanReport) {
+pub fn print_report(timed: &TimedPlanReport) {
+    let r = &timed.report;
     let row = |name: &str, s: &GoalSummary| {
         println!(
             "{name:<10} success {:>7}  final distance {} length {} return {}  ({} episodes, {} steps)",
@@ -494,12 +427,13 @@ pub fn print_report(r: &PlanReport) {
             len.mean, opt.mean
         );
     }
-    println!("Plan-Dist evaluation took {:.1} s", r.plan_seconds);
+    println!("Plan-Dist evaluation took {:.1} s", timed.plan_seconds);
 }
 
 pub fn run(cmd: &PlanCommand) -> anyhow::Result<()> {
     let PlanCommand::Eval(args) = cmd;
     let budget = args.budget.budget()?;
+    let env: EnvId = args.env.parse()?;
     let out = args
         .out
         .as_deref()
@@ -507,16 +441,26 @@ pub fn run(cmd: &PlanCommand) -> anyhow::Result<()> {
         .transpose()?;
     let embedding = Embedding::load(&args.embedding)?;
     let dynamics = LatentDynamics::load(&args.dynamics)?;
-    let report = evaluate_through(
-        &args.env,
+    let config = PlanEvalConfig {
+        planner: args.planner.config(&args.env),
+        through: if args.simulator {
+            PlanThrough::Simulator
+        } else {
+            PlanThrough::Dynamics
+        },
+        budget,
+    };
+    let (_, report) = evaluate(
+        &env,
         embedding,
         dynamics,
-        args.planner.config(&args.env),
-        args.simulator,
-        budget,
+        &config,
         args.seed,
-        out,
+        out.as_ref().map(|run| run.path()),
     )?;
+    if let Some(run) = out {
+        run.finish()?;
+    }
     if args.json {
         println!("{}", serde_json::to_string_pretty(&report)?);
     } else {

@@ -113,6 +113,15 @@ pub enum MadError {
         /// What to change, naming the setting.
         hint: String,
     },
+    /// The caller's hook failed after a stage of the chain (`chain::Hooks::finished`):
+    /// the chain stops there, with that stage's output written.
+    #[error("after the chain's {stage} stage")]
+    Hook {
+        /// The stage that had finished (`collect`, `embedding`, `dynamics`, `plan`).
+        stage: &'static str,
+        /// The caller's error.
+        source: Box<dyn std::error::Error + Send + Sync>,
+    },
     /// An environment error.
     #[error(transparent)]
     Env(#[from] mad_envs::EnvError),

@@ -4,6 +4,7 @@
 //! for goal-conditioned RL, after Steccanella & Jonsson, *State Representation Learning for
 //! Goal-Conditioned Reinforcement Learning* (ECML-PKDD 2022, arXiv 2205.01965).
 //!
+//! * [`chain`]: the paper's chain once — collect → φ → ρ → Plan-Dist, its stages and their outputs named.
 //! * [`data`]: offline trajectory datasets (collection, the `.npz` format, OGBench import, statistics).
 //! * [`embedding`]: the MAD embedding φ — pairs, prioritized replay, training, ground-truth evaluation.
 //! * [`dynamics`]: the latent transition model ρ(φ(s), a) ≈ φ(s′).
@@ -44,6 +45,7 @@
 //! ```
 
 pub mod agents;
+pub mod chain;
 pub mod data;
 pub mod dynamics;
 pub mod embedding;
