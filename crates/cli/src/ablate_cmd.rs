@@ -10,7 +10,14 @@
 //! a ρ (the quick preset) and a Plan-Dist evaluation of N goal-reaching episodes.
 //!
 //! `--resume` keeps every variant (and ρ) already finished in `--out` with the same settings
-//! and seed, so a killed ablation, or one given new variants, trains only what is missing.
+//! and seed, and continues one left unfinished (killed, or stopped by Ctrl-C) from its
+//! latest checkpoint, as `mad embed train --resume` does, to the weights an uninterrupted
+//! run ends with; so a stopped ablation, or one given new variants, trains only what is
+//! missing. φ saves a checkpoint every `schedule.checkpoint_every` steps (the paper
+//! preset's 10 000, or `--checkpoint-every`), ρ every 500 (the quick preset's).
+//!
+//! Each variant runs the chain's stages on the given data ([`mad::chain::embed`],
+//! [`mad::chain::dynamics`], [`mad::chain::evaluate`]).
 //!
 //! Writes into `--out`: one model directory per variant, `ablation.md` (the table),
 //! `ablation.json` (every figure, with the resolved configs) and `distance_vs_mad.png` /
@@ -19,15 +26,15 @@
 use crate::figure::{render_figure, BinPoint, DistanceVsMad, VariantLine};
 use anyhow::Context;
 use clap::Args;
-use mad::chain::{PlanEvalConfig, PlanThrough};
+use mad::chain::{self, PlanEvalConfig, PlanThrough};
 use mad::data::npz::read_npz;
 use mad::dynamics::{DynamicsConfig, DynamicsPreset, LatentDynamics};
-use mad::embedding::eval::{evaluate_against, DistanceQuality};
+use mad::embedding::eval::DistanceQuality;
 use mad::embedding::{Embedding, EmbeddingConfig, Preset};
 use mad::eval::Budget;
 use mad::planner::PlannerConfig;
+use mad::run::checkpoint::resumable;
 use mad::run::{Existing, RunDir};
-use mad::seed::{stream, Stream};
 use mad_envs::EnvId;
 use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
@@ -60,6 +67,11 @@ pub struct AblateArgs {
     /// Worker threads of every variant.
     #[arg(long)]
     pub threads: Option<usize>,
+    /// Save a checkpoint of every variant's φ every this many steps (a multiple of its
+    /// `schedule.log_every`), for `--resume` (default: a variant's own
+    /// `schedule.checkpoint_every`, the paper preset's 10 000).
+    #[arg(long)]
+    pub checkpoint_every: Option<usize>,
     /// Master seed (the same for every variant).
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
@@ -73,8 +85,9 @@ pub struct AblateArgs {
     #[arg(long)]
     pub overwrite: bool,
     /// Keep every variant (and its ρ) that already finished in `--out` with the same
-    /// settings and seed, and train only the others: a killed ablation, or one with new
-    /// variants added to its config, continues where it stopped.
+    /// settings and seed, continue one left unfinished from its latest checkpoint, and
+    /// train only the others: a killed or stopped ablation, or one with new variants added
+    /// to its config, continues where it stopped.
     #[arg(long, conflicts_with = "overwrite")]
     pub resume: bool,
 }
@@ -159,7 +172,7 @@ pub struct AblationRow {
     pub directed: bool,
     /// Plan-Dist's success rate, when planned.
     pub plan_success: Option<f64>,
-    /// Training seconds.
+    /// Training seconds (of the attempt that finished it, for a resumed variant).
     pub train_seconds: f64,
 }
 
@@ -205,7 +218,9 @@ pub fn run(args: &AblateArgs) -> anyhow::Result<()> {
         if let Some(n) = args.steps {
             c.schedule.steps = n;
         }
-        c.schedule.checkpoint_every = None;
+        if let Some(n) = args.checkpoint_every {
+            c.schedule.checkpoint_every = Some(n);
+        }
         if let Some(t) = args.threads {
             c.schedule.threads = t;
         }
@@ -215,6 +230,12 @@ pub fn run(args: &AblateArgs) -> anyhow::Result<()> {
                     .map(|n| ("schedule.steps", format!("--steps {n}"))),
                 args.threads
                     .map(|n| ("schedule.threads", format!("--threads {n}"))),
+                args.checkpoint_every.map(|n| {
+                    (
+                        "schedule.checkpoint_every",
+                        format!("--checkpoint-every {n}"),
+                    )
+                }),
             ]
             .into_iter()
             .flatten()
@@ -230,11 +251,6 @@ pub fn run(args: &AblateArgs) -> anyhow::Result<()> {
     let data = read_npz(&args.data)?;
     let reference = args.truth.reference(&env, Some(&data), args.seed)?;
     mad::io::create_dir(&args.out)?;
-    let existing = if args.overwrite || args.resume {
-        Existing::Overwrite
-    } else {
-        Existing::Refuse
-    };
     // Training times of the variants a resumed ablation keeps, from its last table.
     let previous_seconds = if args.resume {
         previous_train_seconds(&args.out.join("ablation.json"))
@@ -251,40 +267,41 @@ pub fn run(args: &AblateArgs) -> anyhow::Result<()> {
             (Embedding::load(&dir)?, seconds)
         } else {
             let t = std::time::Instant::now();
-            let summary = mad::embedding::train::train(
-                &data,
-                &config,
-                args.seed,
-                RunDir::open(&dir, existing)?,
-                |_| {},
-            )
-            .with_context(|| format!("training variant {:?}", v.name))?;
-            (summary.embedding, t.elapsed().as_secs_f64())
+            let run = open_model_dir(&dir, args, true, &config)?;
+            let embedded = chain::embed(&data, &config, args.seed, run, None, |_| {})
+                .with_context(|| format!("training variant {:?}", v.name))?;
+            let resumed = embedded.summary.resumed_from;
+            if resumed > 0 {
+                println!(
+                    "{}: φ resumed from its checkpoint at step {resumed}",
+                    v.name
+                );
+            }
+            (embedded.summary.embedding, t.elapsed().as_secs_f64())
         };
-        let report = evaluate_against(
-            &mut embedding,
-            &reference,
-            &mut stream(args.seed, Stream::Eval),
-        )
-        .with_context(|| format!("evaluating variant {:?} against the true MAD", v.name))?;
+        let report = chain::measure(&mut embedding, &reference, args.seed)
+            .with_context(|| format!("evaluating variant {:?} against the true MAD", v.name))?;
         let plan_success = if args.plan_episodes > 0 {
             let mut dconfig = DynamicsConfig::preset(DynamicsPreset::Quick);
             dconfig.schedule.steps = args.dynamics_steps;
-            dconfig.schedule.checkpoint_every = None;
-            let rho_dir = dir.join("dynamics");
+            let rho_dir = dir.join(chain::DYNAMICS_DIR);
             let model = if keep && finished(&rho_dir, mad::dynamics::SPEC_FILE, args.seed, &dconfig)
             {
                 LatentDynamics::load(&rho_dir)?
             } else {
-                mad::dynamics::train(
-                    &data,
-                    &mut embedding,
-                    &dconfig,
-                    args.seed,
-                    RunDir::open(&rho_dir, existing)?,
-                    |_, _| {},
-                )?
-                .model
+                // Only a ρ of a φ kept from before continues: a φ trained now makes an
+                // earlier ρ stale.
+                let run = open_model_dir(&rho_dir, args, keep, &dconfig)?;
+                let summary =
+                    chain::dynamics(&data, &mut embedding, &dconfig, args.seed, run, |_, _| {})
+                        .with_context(|| format!("training ρ of variant {:?}", v.name))?;
+                if summary.resumed_from > 0 {
+                    println!(
+                        "{}: ρ resumed from its checkpoint at step {}",
+                        v.name, summary.resumed_from
+                    );
+                }
+                summary.model
             };
             let evaluation = PlanEvalConfig {
                 planner: PlannerConfig::default(),
@@ -315,6 +332,34 @@ pub fn run(args: &AblateArgs) -> anyhow::Result<()> {
         args.out.join("ablation.md").display()
     );
     Ok(())
+}
+
+/// Open a variant's φ or ρ directory. With `--resume`, a run left unfinished there
+/// continues from its latest checkpoint when it may (`continuable`) and the checkpoint is
+/// of the same settings and seed; whatever else the directory holds is replaced once the
+/// new run finishes. A run that writes in place stops at Ctrl-C with a checkpoint where
+/// `--resume` finds it; one that replaces a directory writes into a staging directory
+/// that `--resume` never reads, so Ctrl-C ends it at once (as `mad embed train
+/// --overwrite`).
+fn open_model_dir<C: PartialEq + serde::de::DeserializeOwned>(
+    dir: &Path,
+    args: &AblateArgs,
+    continuable: bool,
+    config: &C,
+) -> anyhow::Result<RunDir> {
+    let existing = if args.resume && continuable && resumable(dir, args.seed, config) {
+        Existing::Resume
+    } else if args.resume || args.overwrite {
+        Existing::Overwrite
+    } else {
+        Existing::Refuse
+    };
+    let run = RunDir::open(dir, existing)?;
+    Ok(if run.path() == run.target() {
+        run.with_stop(crate::interrupt::flag())
+    } else {
+        run
+    })
 }
 
 /// Whether `dir` holds a finished model (`spec_file`, written last) trained with `seed`

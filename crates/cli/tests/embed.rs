@@ -477,6 +477,155 @@ fn ablate_trains_every_variant_on_the_same_data_and_writes_one_table() {
     assert!(!out.join("bad").exists());
 }
 
+/// `mad embed ablate --resume` after Ctrl-C in a variant's φ, and again in its ρ: each
+/// continues from the checkpoint it stopped at (not from step 0, as before issue 24, when
+/// an unfinished variant was retrained from scratch and ablate saved no checkpoints), to
+/// the weights and metrics of an uninterrupted ablation.
+#[test]
+fn ablate_resume_continues_an_unfinished_variant_and_its_rho_from_their_checkpoints() {
+    let d = dir("ablate-resume");
+    let data = d.join("kd.npz");
+    ok(&[
+        "collect",
+        "--env",
+        "KeyDoor-v0",
+        "--episodes",
+        "10",
+        "--max-steps",
+        "40",
+        "--out",
+        s(&data),
+    ]);
+    let config = d.join("variants.json");
+    std::fs::write(
+        &config,
+        r#"{"variants": [{"name": "paper", "config": {"hidden": [16], "embedding_dim": 16}}]}"#,
+    )
+    .unwrap();
+    let args = |out: &Path| -> Vec<String> {
+        [
+            "embed",
+            "ablate",
+            "--data",
+            s(&data),
+            "--env",
+            "KeyDoor-v0",
+            "--out",
+            s(out),
+            "--config",
+            s(&config),
+            "--steps",
+            "3000",
+            "--checkpoint-every",
+            "500",
+            "--plan-episodes",
+            "3",
+            "--dynamics-steps",
+            "3000",
+        ]
+        .map(String::from)
+        .to_vec()
+    };
+    let run = |args: &[String]| ok(&args.iter().map(String::as_str).collect::<Vec<_>>());
+    let straight = d.join("straight");
+    run(&args(&straight));
+
+    // Ctrl-C once the checkpoint at `model` exists: the run stops at its next log step
+    // with a checkpoint there, exits with 130, and leaves no final weights.
+    let stop_after_checkpoint = |out: &Path, model: &Path| -> usize {
+        let child = Command::new(env!("CARGO_BIN_EXE_mad"))
+            .args(args(out))
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        let latest = model.join("checkpoints/latest");
+        wait_until("a checkpoint", || latest.exists());
+        interrupt(&child);
+        let done = child.wait_with_output().unwrap();
+        let stderr = String::from_utf8_lossy(&done.stderr);
+        assert_eq!(done.status.code(), Some(130), "{stderr}");
+        assert!(stderr.contains("--resume"), "{stderr}");
+        assert!(!model.join("weights.safetensors").exists(), "{stderr}");
+        let name = std::fs::read_to_string(&latest).unwrap();
+        let step: usize = name.trim().trim_start_matches("step-").parse().unwrap();
+        assert!(step > 0 && step < 3000, "stopped at {step}");
+        step
+    };
+    let same = |a: &Path, b: &Path, file: &str| {
+        assert_eq!(
+            std::fs::read(a.join(file)).unwrap(),
+            std::fs::read(b.join(file)).unwrap(),
+            "{file} of the resumed ablation differs from the uninterrupted one's"
+        );
+    };
+
+    // Stopped in φ: --resume continues φ from its checkpoint, then trains ρ.
+    let in_phi = d.join("in-phi");
+    let step = stop_after_checkpoint(&in_phi, &in_phi.join("paper"));
+    let mut resume = args(&in_phi);
+    resume.push("--resume".into());
+    let out = run(&resume);
+    assert!(
+        out.contains(&format!(
+            "paper: φ resumed from its checkpoint at step {step}"
+        )),
+        "{out}"
+    );
+    assert!(!out.contains("ρ resumed"), "{out}");
+    for file in [
+        "paper/weights.safetensors",
+        "paper/metrics.csv",
+        "paper/dynamics/weights.safetensors",
+    ] {
+        same(&straight, &in_phi, file);
+    }
+
+    // Stopped in ρ: φ is kept as it finished, ρ continues from its checkpoint.
+    let in_rho = d.join("in-rho");
+    let step = stop_after_checkpoint(&in_rho, &in_rho.join("paper/dynamics"));
+    let phi_written = std::fs::metadata(in_rho.join("paper/weights.safetensors"))
+        .unwrap()
+        .modified()
+        .unwrap();
+    let mut resume = args(&in_rho);
+    resume.push("--resume".into());
+    let out = run(&resume);
+    assert!(
+        out.contains(&format!(
+            "paper: ρ resumed from its checkpoint at step {step}"
+        )),
+        "{out}"
+    );
+    assert!(!out.contains("φ resumed"), "{out}");
+    assert_eq!(
+        std::fs::metadata(in_rho.join("paper/weights.safetensors"))
+            .unwrap()
+            .modified()
+            .unwrap(),
+        phi_written,
+        "the finished φ was trained again"
+    );
+    for file in [
+        "paper/weights.safetensors",
+        "paper/dynamics/weights.safetensors",
+        "paper/dynamics/metrics.csv",
+    ] {
+        same(&straight, &in_rho, file);
+    }
+    let table = |out: &Path| {
+        let text = std::fs::read_to_string(out.join("ablation.md")).unwrap();
+        // The row without its training seconds, the one figure that differs.
+        let row = text
+            .lines()
+            .find(|l| l.starts_with("| paper |"))
+            .unwrap()
+            .to_string();
+        row[..row.trim_end_matches(" |").rfind('|').unwrap()].to_string()
+    };
+    assert_eq!(table(&straight), table(&in_rho));
+}
+
 #[test]
 fn mountain_car_is_evaluated_on_its_dataset_against_a_discretised_mad() {
     let d = dir("mountain-car");

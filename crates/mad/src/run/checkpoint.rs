@@ -343,10 +343,50 @@ pub fn resume<C: PartialEq + DeserializeOwned>(
     Ok((saved, state))
 }
 
+/// Whether [`resume`] would accept the latest checkpoint in `out_dir` for `seed` and
+/// `config` (reading its loop state only): what a caller that continues every run it can
+/// and starts the others over asks before it opens the directory.
+pub fn resumable<C: PartialEq + DeserializeOwned>(out_dir: &Path, seed: u64, config: &C) -> bool {
+    let Ok(Some(dir)) = latest_dir(out_dir) else {
+        return false;
+    };
+    crate::io::read_json::<LoopState<C>>(&dir.join(STATE_FILE))
+        .is_ok_and(|state| state.seed == seed && state.config == *config)
+}
+
 /// Take the RNG named `name` from a loop state.
 pub fn take_rng<C>(state: &mut LoopState<C>, dir: &Path, name: &str) -> Result<Rng> {
     state
         .rngs
         .remove(name)
         .ok_or_else(|| MadError::bad_file(dir.join(STATE_FILE), format!("holds no RNG `{name}`")))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn resumable_only_with_a_checkpoint_of_the_same_seed_and_settings() {
+        let dir = std::env::temp_dir().join(format!("mad-resumable-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        assert!(!resumable(&dir, 1, &7_u32), "no directory");
+        crate::io::create_dir(&dir).unwrap();
+        assert!(!resumable(&dir, 1, &7_u32), "no checkpoint");
+        let state = LoopState {
+            step: 20,
+            seed: 1,
+            config: 7_u32,
+            rngs: BTreeMap::new(),
+        };
+        Checkpoint::new().save(&dir, 20, &state).unwrap();
+        assert!(resumable(&dir, 1, &7_u32));
+        assert!(!resumable(&dir, 2, &7_u32), "another seed");
+        assert!(!resumable(&dir, 1, &8_u32), "other settings");
+        assert!(
+            !resumable(&dir, 1, &"seven".to_string()),
+            "settings of another kind"
+        );
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
 }
