@@ -1,11 +1,18 @@
 //! What a run of the paper's chain is: one typed task per step (collect → φ → ρ → GCSL /
 //! agents → evaluation), each calling the library directly. Inputs are other runs'
 //! outputs, named relative to the sweep directory.
+//!
+//! The collect, φ and ρ tasks are the chain's stages ([`mad::chain::collect`],
+//! [`mad::chain::embed`], [`mad::chain::dynamics`]), run one task at a time so that a
+//! sweep can share a dataset or a φ between runs. The eval task is not the chain's
+//! evaluation (Plan-Dist beside a random policy, with the models in memory): it evaluates
+//! any policies a sweep names ([`PolicySpec`]), from their run directories, on one
+//! budget of env steps.
 
 use super::execute::{Execution, Job};
 use mad::agents::gcsl::{self, GcslConfig};
-use mad::agents::{ddpg, ddqn, Behaviour, CollectorConfig};
-use mad::data::collect::{collect_after_warmup, CollectConfig};
+use mad::agents::{ddpg, ddqn};
+use mad::chain::{self, CollectionConfig};
 use mad::data::npz::{read_npz, write_npz};
 use mad::dynamics::DynamicsConfig;
 use mad::embedding::{Embedding, EmbeddingConfig};
@@ -41,17 +48,9 @@ pub enum Task {
     Eval(EvalTask),
 }
 
-/// The behaviour policy of a collection.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Collector {
-    /// Uniform random actions.
-    Random,
-    /// A DDQN recorded while it learns, with the authors' warm-up and shaping.
-    Ddqn,
-    /// A DDPG recorded while it learns, with the authors' warm-up.
-    Ddpg,
-}
+/// The behaviour policy of a collection: the chain's (`random`, `ddqn`, `ddpg`: ours,
+/// learning while it records, with the paper's warm-up and MountainCar's energy shaping).
+pub use mad::chain::Collector;
 
 /// Collect `episodes` trajectories in `env`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -173,17 +172,6 @@ pub struct EvalTask {
     pub seed: u64,
     /// SawyerReachXYZ-v0's success radius (the authors: 0.01 m).
     pub sawyer_threshold: Option<f64>,
-}
-
-fn make_env(id: &str, max_steps: Option<usize>) -> Result<(EnvId, RegisteredEnv)> {
-    let env_id: EnvId = id.parse()?;
-    let env = env_id.make()?;
-    let env = match max_steps {
-        Some(0) => return Err(MadError::setting("max_steps", "must be at least 1")),
-        Some(m) => TimeLimit::with_limit(env.into_inner(), m),
-        None => env,
-    };
-    Ok((env_id, env))
 }
 
 fn summary_json<T: Serialize>(value: &T) -> serde_json::Value {
@@ -362,13 +350,8 @@ impl Job for Task {
             }
             Task::Embedding(t) => {
                 let data = read_npz(&root.join(&t.data).join(DATA_FILE))?;
-                let s = mad::embedding::train::train(
-                    &data,
-                    &t.config,
-                    t.seed,
-                    how.run_dir(work)?,
-                    |_| {},
-                )?;
+                let s = chain::embed(&data, &t.config, t.seed, how.run_dir(work)?, None, |_| {})?
+                    .summary;
                 Ok(serde_json::json!({
                     "final_loss": s.final_loss,
                     "n_pairs": s.n_pairs,
@@ -377,7 +360,7 @@ impl Job for Task {
             Task::Dynamics(t) => {
                 let data = read_npz(&root.join(&t.data).join(DATA_FILE))?;
                 let mut phi = Embedding::load(&root.join(&t.embedding))?;
-                let s = mad::dynamics::train(
+                let s = chain::dynamics(
                     &data,
                     &mut phi,
                     &t.config,
@@ -403,29 +386,13 @@ impl Job for Task {
 }
 
 fn collect(t: &CollectTask, work: &Path) -> Result<serde_json::Value> {
-    if t.episodes == 0 {
-        return Err(MadError::setting("episodes", "must be at least 1"));
-    }
-    let (id, env) = make_env(&t.env, t.max_steps)?;
-    let mut env: Box<dyn GoalEnv> = match t.discretize {
-        Some(bins) => Box::new(mad_envs::Discretized::new(env, bins)?),
-        None => Box::new(env),
-    };
-    let name = id.name();
-    // The authors' collector (as `mad collect --policy ddqn|ddpg`): warm-up episodes,
-    // MountainCar's energy shaping; a learning agent's budget is unbounded.
-    let behaviour = match t.collector {
-        Collector::Random => Behaviour::Random,
-        Collector::Ddqn => Behaviour::Ddqn(ddqn::DdqnConfig::paper(usize::MAX)),
-        Collector::Ddpg => Behaviour::Ddpg(ddpg::DdpgConfig::paper(usize::MAX)),
-    };
-    let (mut policy, warmup) = CollectorConfig::paper(behaviour).make(&*env, &name, t.seed)?;
-    let config = CollectConfig {
+    let config = CollectionConfig {
+        collector: t.collector,
         n_episodes: t.episodes,
-        max_steps: None,
-        seed: t.seed,
+        max_steps: t.max_steps,
+        discretize: t.discretize,
     };
-    let data = collect_after_warmup(&mut env, &name, policy.as_mut(), config, warmup, |_, _| {})?;
+    let data = chain::collect(&t.env.parse()?, &config, t.seed, |_, _| {})?.dataset;
     write_npz(&work.join(DATA_FILE), &data)?;
     let stats = mad::data::stats::stats(&data, None);
     mad::io::write_json(&work.join("stats.json"), &stats)?;
@@ -433,7 +400,7 @@ fn collect(t: &CollectTask, work: &Path) -> Result<serde_json::Value> {
 }
 
 fn agent(t: &AgentTask, root: &Path, work: &Path, how: &Execution) -> Result<serde_json::Value> {
-    let (_, mut env) = make_env(&t.env, None)?;
+    let mut env = chain::make_env(&t.env.parse()?, None)?;
     // The shaping potential's φ is a run of this sweep.
     let resolve = |s: &mut Option<mad::agents::shaping::ShapingConfig>| {
         if let Some(mad::agents::shaping::ShapingConfig::Mad { phi, .. }) = s {
