@@ -148,7 +148,15 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
         plan_seconds: 0.0,
         heat_goal: Vec::new(),
     };
-    let outputs = chain::run(&config, &work, &mut hooks)?;
+    // The chain's settings that the demo's flags set, named by their flags.
+    let flags = crate::run_args::SettingSources {
+        flags: vec![
+            ("n_episodes", format!("--episodes {}", args.episodes)),
+            ("max_steps", format!("--max-steps {}", args.max_steps)),
+        ],
+        config: None,
+    };
+    let outputs = chain::run(&config, &work, &mut hooks).map_err(|e| flags.name(e))?;
 
     // Report.
     println!();

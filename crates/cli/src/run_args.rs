@@ -96,9 +96,14 @@ impl SettingSources<'_> {
     /// source: `--env-steps 0: ...` when a flag set it, `` `schedule.steps` (in
     /// cfg.json): ...`` when the config file did.
     pub fn check(&self, result: Result<(), MadError>) -> anyhow::Result<()> {
-        let Err(err) = result else { return Ok(()) };
+        result.map_err(|err| self.name(err))
+    }
+
+    /// `err`, an invalid setting named by its source as in [`SettingSources::check`];
+    /// any other error as it is.
+    pub fn name(&self, err: MadError) -> anyhow::Error {
         let MadError::InvalidSetting { setting, reason } = &err else {
-            return Err(err.into());
+            return err.into();
         };
         let covers = |prefix: &str| {
             setting == prefix
@@ -107,14 +112,14 @@ impl SettingSources<'_> {
                     .is_some_and(|rest| rest.starts_with('.'))
         };
         if let Some((_, flag)) = self.flags.iter().find(|(p, _)| covers(p)) {
-            anyhow::bail!("invalid {flag} (setting `{setting}`): {reason}");
+            return anyhow::anyhow!("invalid {flag} (setting `{setting}`): {reason}");
         }
         match self.config {
-            Some(path) => anyhow::bail!(
+            Some(path) => anyhow::anyhow!(
                 "invalid setting `{setting}` (in {}): {reason}",
                 path.display()
             ),
-            None => Err(err.into()),
+            None => err.into(),
         }
     }
 }

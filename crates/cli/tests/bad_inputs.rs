@@ -154,6 +154,10 @@ fn regression_a_collection_of_10e12_episodes_is_refused_before_it_reserves() {
         assert!(e.contains("--episodes") && e.contains("mad::limits"), "{e}");
     }
     assert!(!out.exists());
+    // The demo collects through the chain, and names its own flag too.
+    let demo = dir("bad-inputs-collect").join("demo");
+    let e = refused(&["demo", "--episodes", "1000000000000", "--out", s(&demo)]);
+    assert!(e.contains("--episodes") && e.contains("mad::limits"), "{e}");
 }
 
 #[test]
