@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import subprocess
 import sys
 
@@ -158,6 +159,16 @@ def test_train_and_eval_end_to_end(tiny, tmp_path):
     assert main(["train", "--data", str(tiny), "--out", str(run), "--steps", "300"]) == 2
     assert main(["train", "--data", str(tiny), "--out", str(run), "--steps", "300",
                  "--dynamics-steps", "100", "--resume"]) == 0
+    # φ killed before its first checkpoint: resuming trains it again, and its ρ with it
+    # (that ρ belonged to the old φ).
+    rho_before = (run / "rho" / "weights.safetensors").stat().st_mtime_ns
+    for name in ("embedding.json", "weights.safetensors"):
+        (run / "phi" / name).unlink()
+    shutil.rmtree(run / "phi" / "checkpoints", ignore_errors=True)
+    assert main(["train", "--data", str(tiny), "--out", str(run), "--steps", "300",
+                 "--dynamics-steps", "100", "--resume"]) == 0
+    assert (run / "phi" / "embedding.json").is_file()
+    assert (run / "rho" / "weights.safetensors").stat().st_mtime_ns != rho_before
     ev = tmp_path / "eval"
     r = cli("eval", "--model", run, "--dataset", MEDIUM, "--tasks", 3, "--episodes-per-task", 2,
             "--max-steps", 150, "--json", "--out", ev)

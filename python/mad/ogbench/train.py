@@ -51,6 +51,19 @@ def read_run(run) -> dict:
     return json.loads(path.read_text())
 
 
+def _stage(path: Path, resume: bool, overwrite: bool, stale: bool = False) -> dict:
+    """How to open one stage's directory: continue it from its checkpoint when resuming and
+    it has one; start it again (replacing what is there) when resuming and it has none
+    (killed before its first checkpoint: nothing finished is lost) or when ``stale`` (its
+    input was trained again in this call)."""
+    if not path.exists():
+        return {"resume": False, "overwrite": overwrite}
+    if stale:
+        return {"resume": False, "overwrite": True}
+    has_checkpoint = (path / "checkpoints" / "latest").is_file()
+    return {"resume": resume and has_checkpoint, "overwrite": overwrite or (resume and not has_checkpoint)}
+
+
 def train(data, out, seed: int = 0, method: str = "plan-dist", preset: str = "pointmaze",
           dynamics_preset: str = "paper", steps: int | None = None, dynamics_steps: int | None = None,
           config: str | None = None, dataset: str | None = None, resume: bool = False,
@@ -94,8 +107,8 @@ def train(data, out, seed: int = 0, method: str = "plan-dist", preset: str = "po
         if steps is not None:
             gcsl_overrides["schedule"] = {**gcsl_overrides.get("schedule", {}), "steps": steps}
         if not (resume and (out / "gcbc" / "gcsl.json").exists()):
-            train_gcsl(ds, out / "gcbc", "paper", "gcsl", seed=seed, resume=resume and (out / "gcbc").exists(),
-                       overwrite=overwrite, progress=progress, **gcsl_overrides)
+            train_gcsl(ds, out / "gcbc", "paper", "gcsl", seed=seed, progress=progress,
+                       **_stage(out / "gcbc", resume, overwrite), **gcsl_overrides)
         record["gcbc"] = {"dir": "gcbc"}
     else:
         base, recipe_overrides = RECIPES.get(preset, (preset, {}))
@@ -103,20 +116,21 @@ def train(data, out, seed: int = 0, method: str = "plan-dist", preset: str = "po
         if steps is not None:
             phi_overrides["schedule"] = {**phi_overrides.get("schedule", {}), "steps": steps}
         # A resumed run keeps the stages that finished (their model file exists) and
-        # continues the first unfinished one from its checkpoint.
-        if resume and (out / "phi" / "embedding.json").exists():
+        # continues the first unfinished one from its checkpoint; a ρ whose φ trains
+        # again in this call is stale and trains again too.
+        phi_kept = resume and (out / "phi" / "embedding.json").exists()
+        if phi_kept:
             phi = models.Embedding.load(out / "phi")
         else:
-            phi = models.train_embedding(ds, out / "phi", base, seed=seed,
-                                         resume=resume and (out / "phi").exists(),
-                                         overwrite=overwrite, progress=progress, **phi_overrides)
+            phi = models.train_embedding(ds, out / "phi", base, seed=seed, progress=progress,
+                                         **_stage(out / "phi", resume, overwrite), **phi_overrides)
         rho_overrides: dict = {"planning_bins": PLANNING_BINS}
         if dynamics_steps is not None:
             rho_overrides["schedule"] = {"steps": dynamics_steps}
-        if not (resume and (out / "rho" / "dynamics.json").exists()):
-            models.train_dynamics(ds, phi, out / "rho", dynamics_preset, seed=seed,
-                                  resume=resume and (out / "rho").exists(),
-                                  overwrite=overwrite, progress=progress, **rho_overrides)
+        if not (phi_kept and (out / "rho" / "dynamics.json").exists()):
+            models.train_dynamics(ds, phi, out / "rho", dynamics_preset, seed=seed, progress=progress,
+                                  **_stage(out / "rho", resume, overwrite, stale=not phi_kept),
+                                  **rho_overrides)
         record["phi"] = {"dir": "phi", "preset": preset}
         record["rho"] = {"dir": "rho", "preset": dynamics_preset}
     write_json(record_path, record)
