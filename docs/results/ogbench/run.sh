@@ -62,5 +62,28 @@ for r in "med-nav-pointmaze-s0 medium" "giant-nav-pointmaze-s0 giant"; do set --
   $OG eval --model runs/$1 --dataset pointmaze-$2-navigate-v0 --seed 0 --action-repeat 8 --out runs/$1/eval-ar8 --resume
 done
 
-# 10. The table.
+# 11. Session 27: the seeds the table lacked (GCBC, the paper's recipe, the stitch recipe on
+#     giant-stitch, the true simulator), and φ trained 100 000 steps with the stitch recipe.
+for s in 1 2; do for mk in "${ALL[@]}"; do run gcbc $mk $s; done; done
+for s in 1 2; do run pointmaze-qrl giant stitch $s
+  $OG eval --model runs/giant-sti-pointmaze-qrl-s$s --dataset pointmaze-giant-stitch-v0 --seed $s --action-repeat 4 --out runs/giant-sti-pointmaze-qrl-s$s/eval-ar4 --resume
+done
+run paper giant stitch 0
+for s in 1 2; do for mk in "${ALL[@]}"; do run paper $mk $s; done; done
+for r in "med-nav-pointmaze-s1 medium-navigate 1" "large-nav-pointmaze-s1 large-navigate 1" \
+         "med-nav-pointmaze-s2 medium-navigate 2" "large-nav-pointmaze-s2 large-navigate 2" \
+         "med-sti-pointmaze-qrl-s0 medium-stitch 0" "large-sti-pointmaze-qrl-s0 large-stitch 0" \
+         "giant-nav-pointmaze-s0 giant-navigate 0" \
+         "med-sti-pointmaze-qrl-s1 medium-stitch 1" "med-sti-pointmaze-qrl-s2 medium-stitch 2"; do set -- $r
+  $OG eval --model runs/$1 --dataset pointmaze-$2-v0 --seed $3 --episodes-per-task 10 --policy simulator --out runs/$1/eval-sim --resume
+done
+for r in "large large-stitch 0" "large large-stitch 1" "large large-stitch 2" "giant giant-stitch 0"; do set -- $r
+  d=runs/$1-sti-pointmaze-qrl100k-s$3
+  $OG train --data data/pm-$2.npz --out $d --seed $3 --preset pointmaze-qrl --steps 100000 --resume
+  $OG eval --model $d --dataset pointmaze-$2-v0 --seed $3 --action-repeat 4 --out $d/eval-ar4 --resume
+done
+# Which tasks fail: each evaluated φ's greedy walk down d̂ over the cells, beside each task's success.
+python bench/ogbench_task_walks.py runs/*/eval runs/*/eval-ar4 runs/*/eval-ar8 --out docs/results/ogbench/task-walks.jsonl
+
+# 12. The table, after every phase.
 $OG table runs/*/eval runs/*/eval-* --out docs/results/ogbench/README.md
