@@ -1,19 +1,13 @@
 //! `mad envs`: every registered environment with its spaces and time limit.
 
 use anyhow::Context;
-use mad_envs::{Env, EnvId, RegisteredEnv, Space, TimeLimit};
+use mad_envs::{Env, EnvId, RegisteredEnv, Space};
 
 /// Build `id`, with `max_steps` (if given) replacing its registered time limit.
 pub fn make_env(id: &str, max_steps: Option<usize>) -> anyhow::Result<RegisteredEnv> {
     let id: EnvId = id.parse()?;
-    let env = id
-        .make()
-        .with_context(|| format!("building environment {id}"))?;
-    Ok(match max_steps {
-        Some(0) => anyhow::bail!("--max-steps must be at least 1"),
-        Some(m) => TimeLimit::with_limit(env.into_inner(), m),
-        None => env,
-    })
+    anyhow::ensure!(max_steps != Some(0), "--max-steps must be at least 1");
+    mad::chain::make_env(&id, max_steps).with_context(|| format!("building environment {id}"))
 }
 
 /// Refuse `values` as an observation of `space` unless it has the space's size and lies
