@@ -41,8 +41,8 @@ def _parser() -> argparse.ArgumentParser:
                    help="plan-dist: φ then ρ; gcbc: GCSL without horizon (the calibration baseline)")
     t.add_argument("--preset", default="pointmaze",
                    help="φ's recipe: pointmaze (the paper's objective on Fourier features, chosen on "
-                        "large-navigate; the default), pointmaze-qrl (QRL with a longer push, for stitch datasets), "
-                        "paper, best (QRL on Fourier features), quick, authors")
+                        "large-navigate; the default), pointmaze-qrl-ogbench (QRL with OGBench's push, offset "
+                        "500 at β = 0.01: the stitch datasets' recipe), pointmaze-qrl (QRL, offset 100), paper, best (QRL on Fourier features), quick, authors")
     t.add_argument("--dynamics-preset", default="paper", help="ρ's recipe: paper, quick, authors")
     t.add_argument("--steps", type=int, help="φ's (or GCBC's) training steps (default: the preset's)")
     t.add_argument("--dynamics-steps", type=int, help="ρ's training steps (default: the preset's)")

@@ -124,6 +124,7 @@ def evaluate(model, dataset: str, out, seed: int = 0, episodes_per_task: int = 5
     settings = {
         "model": str(run), "dataset": dataset, "seed": seed, "policy": kind,
         "recipe": record.get("phi", {}).get("preset") if kind != "gcbc" else None,
+        "recipe_overrides": record.get("phi", {}).get("overrides") if kind != "gcbc" else None,
         "planner": planner if kind == "plan-dist" else ("argmin" if kind == "simulator" else None),
         "n_sequences": n_sequences, "horizon": horizon, "action_repeat": action_repeat,
         "episodes_per_task": episodes_per_task, "tasks": tasks, "max_steps": max_steps,

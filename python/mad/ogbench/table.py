@@ -28,7 +28,8 @@ PUBLISHED = {
 }
 RECIPES = {
     "pointmaze": "chosen recipe: φ by eq. relaxed_pf with PER on Fourier features",
-    "pointmaze-qrl": "stitch recipe: φ by QRL's objective (push offset 100) on Fourier features",
+    "pointmaze-qrl": "φ by QRL's objective (push offset 100) on Fourier features",
+    "pointmaze-qrl-ogbench": "stitch recipe: φ by QRL's objective with OGBench's push (offset 500, β = 0.01) on Fourier features",
     "best": "φ by QRL's objective on Fourier features (mad's best preset)",
     "paper": "paper recipe: φ by eq. relaxed_pf with PER",
 }
@@ -55,6 +56,8 @@ def label(summary: dict) -> str:
         recipe = RECIPES.get(summary.get("recipe"), f"φ preset {summary.get('recipe')}")
         base = ("Plan-Dist (learned ρ)" if policy == "plan-dist" else "true-simulator planner") + f", {recipe}"
     extras = []
+    if summary.get("recipe_overrides"):
+        extras.append("overrides " + json.dumps(summary["recipe_overrides"], sort_keys=True))
     steps = train_steps(summary)
     if steps is not None:
         extras.append(f"{'GCBC' if policy == 'gcbc' else 'φ'} {steps:,} steps".replace(",", " "))

@@ -31,9 +31,17 @@ from .mazes import DatasetName
 #: steps and the same Fourier scale: the paper's objective bounds distances only within a
 #: trajectory, so on the stitch datasets' 200-step trajectories nothing keeps far states
 #: apart, and QRL's push on random pairs does (large-stitch: Spearman 0.95 against 0.23).
+#: ``pointmaze-qrl-ogbench`` shapes that push as OGBench's QRL agent does
+#: (``impls/agents/qrl.py``: ``100 · softplus(5 − d/100)``, i.e. offset 500 steps at
+#: β = 0.01): with offset 100 at β = 0.1 the push fades out beyond about 150 steps, less
+#: than a large maze's distances (up to about 600 steps), and φ is left free to put far
+#: states in any order. The stitch datasets' recipe (large-stitch, seed 0, 100 000 steps:
+#: 78.0 with action repeat 4, against 44.4 with offset 100).
 RECIPES = {
     "pointmaze": ("paper", {"input_encoding": {"kind": "fourier", "features": 64, "scale": 0.05}}),
     "pointmaze-qrl": ("best", {"objective": {"push_offset": 100.0}, "input_encoding": {"scale": 0.05}}),
+    "pointmaze-qrl-ogbench": ("best", {"objective": {"push_offset": 500.0, "push_beta": 0.01},
+                                       "input_encoding": {"scale": 0.05}}),
 }
 
 #: ρ's planning grid per action axis (see the module docs).
@@ -132,6 +140,9 @@ def train(data, out, seed: int = 0, method: str = "plan-dist", preset: str = "po
                                   **_stage(out / "rho", resume, overwrite, stale=not phi_kept),
                                   **rho_overrides)
         record["phi"] = {"dir": "phi", "preset": preset}
+        if overrides:
+            # The recipe's name alone would hide them: the table labels a run by its record.
+            record["phi"]["overrides"] = overrides
         record["rho"] = {"dir": "rho", "preset": dynamics_preset}
     write_json(record_path, record)
     return record
