@@ -28,6 +28,9 @@ VARIANTS = {
     "best-scale0.25": ("best", {"input_encoding": {"scale": 0.25}}),
     "best-push100-scale0.05": ("best", {"objective": {"push_offset": 100.0}, "input_encoding": {"scale": 0.05}}),
     "paper-fourier0.05": ("paper", {"input_encoding": {"kind": "fourier", "features": 64, "scale": 0.05}}),
+    # OGBench's QRL push (100 · softplus(5 − d/100): offset 500 at β = 0.01), `pointmaze-qrl-ogbench`.
+    "best-push500-beta0.01-scale0.05": ("best", {"objective": {"push_offset": 500.0, "push_beta": 0.01},
+                                                 "input_encoding": {"scale": 0.05}}),
 }
 
 

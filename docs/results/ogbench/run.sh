@@ -82,8 +82,40 @@ for r in "large large-stitch 0" "large large-stitch 1" "large large-stitch 2" "g
   $OG train --data data/pm-$2.npz --out $d --seed $3 --preset pointmaze-qrl --steps 100000 --resume
   $OG eval --model $d --dataset pointmaze-$2-v0 --seed $3 --action-repeat 4 --out $d/eval-ar4 --resume
 done
+
+# 12. Session 28: the stitch recipe with OGBench's QRL push (offset 500 at β = 0.01),
+#     φ 100 000 steps; action repeat 4 (the chosen rows), 8 and every step.
+og() { # maze kind seed steps: train, quality, eval with action repeat 4
+  local d=pointmaze-$1-$2-v0 r=runs/$(short $1)-${2:0:3}-pointmaze-qrl-ogbench-$(($4/1000))k-s$3
+  $OG train --data data/pm-$1-$2.npz --out $r --seed $3 --preset pointmaze-qrl-ogbench --steps $4 --resume
+  $OG quality --model $r > $r/quality.txt
+  $OG eval --model $r --dataset $d --seed $3 --action-repeat 4 --out $r/eval-ar4 --resume
+}
+for s in 0 1 2; do for mk in "large stitch" "giant stitch" "medium stitch" "giant navigate"; do og $mk $s 100000; done; done
+for s in 0 1 2; do og giant stitch $s 300000; done
+for r in runs/large-sti-pointmaze-qrl-ogbench-100k-s* runs/giant-sti-pointmaze-qrl-ogbench-*-s*; do
+  b=$(basename $r); s=${b##*-s}; case $b in large*) d=large-stitch;; giant*) d=giant-stitch;; esac
+  $OG eval --model $r --dataset pointmaze-$d-v0 --seed $s --action-repeat 8 --out $r/eval-ar8 --resume
+  $OG eval --model $r --dataset pointmaze-$d-v0 --seed $s --out $r/eval --resume
+done
+for s in 1 2; do $OG eval --model runs/giant-nav-pointmaze-s$s --dataset pointmaze-giant-navigate-v0 --seed $s \
+  --action-repeat 8 --out runs/giant-nav-pointmaze-s$s/eval-ar8 --resume; done
+python bench/ogbench_phi_ablation.py --data data/pm-large-stitch.npz --env pointmaze-large-v0 \
+  --out runs/ablation-large-stitch.jsonl --steps 20000 --variants best-push500-beta0.01-scale0.05
+og giant navigate 0 300000
+for s in 0 1 2; do r=runs/giant-nav-pointmaze-qrl-ogbench-100k-s$s
+  $OG eval --model $r --dataset pointmaze-giant-navigate-v0 --seed $s --action-repeat 8 --out $r/eval-ar8 --resume; done
+# Finer Fourier scales on giant-navigate (the walk stops by task 5's start for every φ): --config overrides.
+echo '{"input_encoding": {"scale": 0.1}}' > s01.json; echo '{"input_encoding": {"scale": 0.1, "features": 128}}' > s01f128.json
+for v in s01 s01f128; do r=runs/giant-nav-pointmaze-qrl-ogbench-$v-100k-s0
+  $OG train --data data/pm-giant-navigate.npz --out $r --seed 0 --preset pointmaze-qrl-ogbench --config $v.json --steps 100000 --resume
+  $OG eval --model $r --dataset pointmaze-giant-navigate-v0 --seed 0 --action-repeat 4 --out $r/eval-ar4 --resume
+done
+r=runs/large-sti-pointmaze-qrl-ogbench-100k-s0
+$OG eval --model $r --dataset pointmaze-large-stitch-v0 --seed 0 --episodes-per-task 10 --policy simulator --out $r/eval-sim --resume
+
 # Which tasks fail: each evaluated φ's greedy walk down d̂ over the cells, beside each task's success.
 python bench/ogbench_task_walks.py runs/*/eval runs/*/eval-ar4 runs/*/eval-ar8 --out docs/results/ogbench/task-walks.jsonl
 
-# 12. The table, after every phase.
+# 13. The table, after every phase.
 $OG table runs/*/eval runs/*/eval-* --out docs/results/ogbench/README.md

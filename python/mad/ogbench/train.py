@@ -34,7 +34,7 @@ from .mazes import DatasetName
 #: ``pointmaze-qrl-ogbench`` shapes that push as OGBench's QRL agent does
 #: (``impls/agents/qrl.py``: ``100 · softplus(5 − d/100)``, i.e. offset 500 steps at
 #: β = 0.01): with offset 100 at β = 0.1 the push fades out beyond about 150 steps, less
-#: than a large maze's distances (up to about 600 steps), and φ is left free to put far
+#: than a large maze's distances (up to about 380 steps; giant: 620), and φ is left free to put far
 #: states in any order. The stitch datasets' recipe (large-stitch, seed 0, 100 000 steps:
 #: 78.0 with action repeat 4, against 44.4 with offset 100).
 RECIPES = {
