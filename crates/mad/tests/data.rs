@@ -348,14 +348,17 @@ fn bad_inputs_are_errors_that_name_file_array_and_index() {
 #[test]
 fn writes_are_atomic() {
     let d = collect_env(&EnvId::KeyDoorV0, 2, None, 0);
-    let path = tmp("atomic.npz");
+    // A directory of its own: the other tests write (atomically, through temporary
+    // files) into the shared one while this test lists it.
+    let path = tmp("atomic").join("atomic.npz");
+    std::fs::create_dir_all(path.parent().unwrap()).unwrap();
     write_npz(&path, &d).unwrap();
     let before = std::fs::read(&path).unwrap();
     // A failing write (the target directory does not exist) leaves nothing behind.
-    let nowhere = tmp("no-such-dir").join("x.npz");
+    let nowhere = path.with_file_name("no-such-dir").join("x.npz");
     assert!(write_npz(&nowhere, &d).is_err());
     // Replacing a directory fails at the rename: the temporary file is removed.
-    let dir_target = tmp("a-directory.npz");
+    let dir_target = path.with_file_name("a-directory.npz");
     std::fs::create_dir_all(&dir_target).unwrap();
     assert!(write_npz(&dir_target, &d).is_err());
     let leftovers: Vec<_> = std::fs::read_dir(path.parent().unwrap())
