@@ -111,8 +111,15 @@ for v in s01 s01f128; do r=runs/giant-nav-pointmaze-qrl-ogbench-$v-100k-s0
   $OG train --data data/pm-giant-navigate.npz --out $r --seed 0 --preset pointmaze-qrl-ogbench --config $v.json --steps 100000 --resume
   $OG eval --model $r --dataset pointmaze-giant-navigate-v0 --seed 0 --action-repeat 4 --out $r/eval-ar4 --resume
 done
-r=runs/large-sti-pointmaze-qrl-ogbench-100k-s0
-$OG eval --model $r --dataset pointmaze-large-stitch-v0 --seed 0 --episodes-per-task 10 --policy simulator --out $r/eval-sim --resume
+# The true simulator on the seeds its rows lacked, with each dataset's chosen φ (stitch: the
+# stitch recipe; giant-stitch at 300 000 steps), and giant-navigate's every-step row at seed 2.
+for r in "large-sti-pointmaze-qrl-ogbench-100k large-stitch" "giant-sti-pointmaze-qrl-ogbench-300k giant-stitch" \
+         "giant-nav-pointmaze giant-navigate"; do set -- $r
+  for s in 0 1 2; do
+    $OG eval --model runs/$1-s$s --dataset pointmaze-$2-v0 --seed $s --episodes-per-task 10 --policy simulator --out runs/$1-s$s/eval-sim --resume
+  done
+done
+$OG eval --model runs/giant-nav-pointmaze-s2 --dataset pointmaze-giant-navigate-v0 --seed 2 --out runs/giant-nav-pointmaze-s2/eval --resume
 
 # Which tasks fail: each evaluated φ's greedy walk down d̂ over the cells, beside each task's success.
 python bench/ogbench_task_walks.py runs/*/eval runs/*/eval-ar4 runs/*/eval-ar8 --out docs/results/ogbench/task-walks.jsonl
