@@ -120,9 +120,17 @@ for r in "large-sti-pointmaze-qrl-ogbench-100k large-stitch" "giant-sti-pointmaz
   done
 done
 $OG eval --model runs/giant-nav-pointmaze-s2 --dataset pointmaze-giant-navigate-v0 --seed 2 --out runs/giant-nav-pointmaze-s2/eval --resume
+# Teleport (the stochastic maze, a seventh row): the chosen recipe, action repeat 4. The
+# teleports draw from numpy's global RNG, which eval seeds per episode.
+$OG generate --dataset pointmaze-teleport-navigate-v0 --seed 0 --out data/pm-teleport-navigate.npz
+for s in 0 1 2; do r=runs/teleport-nav-pointmaze-s$s
+  $OG train --data data/pm-teleport-navigate.npz --out $r --seed $s --preset pointmaze --steps 20000 --resume
+  $OG eval --model $r --dataset pointmaze-teleport-navigate-v0 --seed $s --action-repeat 4 --out $r/eval-ar4 --resume
+done
 
 # Which tasks fail: each evaluated φ's greedy walk down d̂ over the cells, beside each task's success.
-python bench/ogbench_task_walks.py runs/*/eval runs/*/eval-ar4 runs/*/eval-ar8 --out docs/results/ogbench/task-walks.jsonl
+python bench/ogbench_task_walks.py $(for d in runs/*/eval runs/*/eval-ar4 runs/*/eval-ar8; do
+  case $d in *teleport*) ;; *) echo $d;; esac; done) --out docs/results/ogbench/task-walks.jsonl  # BFS has no teleports
 
 # 13. The table, after every phase.
 $OG table runs/*/eval runs/*/eval-* --out docs/results/ogbench/README.md
