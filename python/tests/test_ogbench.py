@@ -208,7 +208,8 @@ def test_train_and_eval_end_to_end(tiny, tmp_path):
 def test_the_stitch_recipe_and_config_overrides_reach_phi_and_its_label(tiny, tmp_path):
     run = tmp_path / "run"
     overrides = tmp_path / "overrides.json"
-    overrides.write_text(json.dumps({"batch_size": 64}))
+    # A nested --config setting changes the field it names and keeps the recipe's others.
+    overrides.write_text(json.dumps({"batch_size": 64, "objective": {"tolerance": 0.1}}))
     assert main(["train", "--data", str(tiny), "--out", str(run), "--preset", "pointmaze-qrl-ogbench",
                  "--config", str(overrides), "--steps", "50", "--dynamics-steps", "20"]) == 0
     config = json.loads((run / "phi" / "config.json").read_text())["config"]
@@ -216,15 +217,17 @@ def test_the_stitch_recipe_and_config_overrides_reach_phi_and_its_label(tiny, tm
     assert config["objective"]["kind"] == "qrl"
     assert (config["objective"]["push_offset"], config["objective"]["push_beta"]) == (500.0, 0.01)
     assert config["input_encoding"]["scale"] == 0.05 and config["batch_size"] == 64
+    assert config["objective"]["tolerance"] == 0.1
     record = json.loads((run / "train.json").read_text())
-    assert record["phi"] == {"dir": "phi", "preset": "pointmaze-qrl-ogbench", "overrides": {"batch_size": 64}}
+    assert record["phi"] == {"dir": "phi", "preset": "pointmaze-qrl-ogbench",
+                             "overrides": {"batch_size": 64, "objective": {"tolerance": 0.1}}}
     ev = tmp_path / "eval"
     assert main(["eval", "--model", str(run), "--dataset", MEDIUM, "--tasks", "1", "--episodes-per-task", "1",
                  "--max-steps", "5", "--out", str(ev)]) == 0
     # A run trained with --config overrides is labelled with them, not as its recipe alone.
     table = render([json.loads((ev / "eval.json").read_text())])
     assert "stitch recipe: φ by QRL's objective with OGBench's push" in table
-    assert 'overrides {"batch_size": 64}' in table
+    assert 'overrides {"batch_size": 64, "objective": {"tolerance": 0.1}}' in table
 
 
 def test_the_walk_down_a_distance_stops_at_its_local_minimum():

@@ -120,9 +120,11 @@ def train(data, out, seed: int = 0, method: str = "plan-dist", preset: str = "po
         record["gcbc"] = {"dir": "gcbc"}
     else:
         base, recipe_overrides = RECIPES.get(preset, (preset, {}))
-        phi_overrides = {**recipe_overrides, **overrides}
+        # The recipe's settings, then --config's, each merged as nested settings: a --config
+        # `objective` changes the fields it names and keeps the recipe's others.
+        phi_config = models._merge(models.embedding_config(base, **recipe_overrides), overrides)
         if steps is not None:
-            phi_overrides["schedule"] = {**phi_overrides.get("schedule", {}), "steps": steps}
+            phi_config["schedule"]["steps"] = steps
         # A resumed run keeps the stages that finished (their model file exists) and
         # continues the first unfinished one from its checkpoint; a ρ whose φ trains
         # again in this call is stale and trains again too.
@@ -131,7 +133,7 @@ def train(data, out, seed: int = 0, method: str = "plan-dist", preset: str = "po
             phi = models.Embedding.load(out / "phi")
         else:
             phi = models.train_embedding(ds, out / "phi", base, seed=seed, progress=progress,
-                                         **_stage(out / "phi", resume, overwrite), **phi_overrides)
+                                         **_stage(out / "phi", resume, overwrite), **phi_config)
         rho_overrides: dict = {"planning_bins": PLANNING_BINS}
         if dynamics_steps is not None:
             rho_overrides["schedule"] = {"steps": dynamics_steps}
