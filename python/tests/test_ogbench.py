@@ -291,3 +291,11 @@ def test_bad_input_gives_clear_errors(tmp_path, tiny):
     assert r.returncode == 2 and "PointMaze" in r.stderr
     r = cli("eval", "--model", tmp_path / "nothing", "--dataset", MEDIUM, "--out", tmp_path / "e")
     assert r.returncode == 2 and "train.json" in r.stderr
+    # An unknown recipe or setting is refused before the run directory is made.
+    r = cli("train", "--data", tiny, "--out", tmp_path / "r3", "--preset", "pointmaze-nope")
+    assert r.returncode == 2 and "pointmaze-qrl-ogbench" in r.stderr and not (tmp_path / "r3").exists()
+    config = tmp_path / "bad.json"
+    config.write_text(json.dumps({"objective": {"push_ofset": 500}}))
+    r = cli("train", "--data", tiny, "--out", tmp_path / "r4", "--preset", "pointmaze-qrl-ogbench",
+            "--config", config)
+    assert r.returncode == 2 and "objective.push_ofset" in r.stderr and not (tmp_path / "r4").exists()

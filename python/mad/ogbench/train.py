@@ -101,6 +101,18 @@ def train(data, out, seed: int = 0, method: str = "plan-dist", preset: str = "po
     overrides = json.loads(Path(config).read_text()) if config else {}
     if not isinstance(overrides, dict):
         raise ValueError(f"--config {config}: expected a JSON object of settings")
+    if method == "plan-dist":
+        # φ's settings, checked before anything is written: the recipe's, then --config's,
+        # each merged as nested settings (a --config `objective` changes the fields it
+        # names and keeps the recipe's others).
+        base, recipe_overrides = RECIPES.get(preset, (preset, {}))
+        try:
+            preset_config = models.embedding_config(base)
+        except ValueError as e:
+            raise ValueError(f"{e}, or a PointMaze recipe: {', '.join(RECIPES)}") from None
+        phi_config = models._merge(models._merge(preset_config, recipe_overrides), overrides)
+        if steps is not None:
+            phi_config["schedule"]["steps"] = steps
     out.mkdir(parents=True, exist_ok=True)
     record = {
         "dataset": name,
@@ -119,12 +131,6 @@ def train(data, out, seed: int = 0, method: str = "plan-dist", preset: str = "po
                        **_stage(out / "gcbc", resume, overwrite), **gcsl_overrides)
         record["gcbc"] = {"dir": "gcbc"}
     else:
-        base, recipe_overrides = RECIPES.get(preset, (preset, {}))
-        # The recipe's settings, then --config's, each merged as nested settings: a --config
-        # `objective` changes the fields it names and keeps the recipe's others.
-        phi_config = models._merge(models.embedding_config(base, **recipe_overrides), overrides)
-        if steps is not None:
-            phi_config["schedule"]["steps"] = steps
         # A resumed run keeps the stages that finished (their model file exists) and
         # continues the first unfinished one from its checkpoint; a ρ whose φ trains
         # again in this call is stale and trains again too.
