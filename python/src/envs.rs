@@ -7,7 +7,7 @@
 
 use crate::arrays::{finite, matrix, vector};
 use crate::errors::{guard, state_err, value_err, IntoPy};
-use mad::envs::{Action, Env, EnvId, GoalEnv, GridWorld, KeyDoor, RegisteredEnv, Rng, Space};
+use mad::envs::{Action, Env, EnvId, GoalEnv, RegisteredEnv, Rng, Space};
 use mad::seed::{stream, Stream};
 use numpy::{PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods};
 use pyo3::prelude::*;
@@ -27,16 +27,10 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
 #[pyfunction]
 fn grid_layout<'py>(py: Python<'py>, id: &str) -> PyResult<Option<Bound<'py, PyDict>>> {
     guard(|| {
-        let (map, markers) = match id.parse::<EnvId>().py()? {
-            EnvId::GridWorldV0 => (GridWorld::paper().map().clone(), vec![]),
-            EnvId::GridMap(path) => (GridWorld::from_file(&path).py()?.map().clone(), vec![]),
-            EnvId::KeyDoorV0 => {
-                let env = KeyDoor::new();
-                let (key, door) = env.key_and_door();
-                (env.map().clone(), vec![("key", key), ("door", door)])
-            }
-            _ => return Ok(None),
+        let Some(layout) = id.parse::<EnvId>().py()?.grid_layout().py()? else {
+            return Ok(None);
         };
+        let (map, markers) = (layout.map, layout.markers);
         let d = PyDict::new(py);
         let free = map.free.iter().map(|&f| u8::from(f)).collect();
         d.set_item("free", matrix(py, free, map.height, map.width)?)?;

@@ -35,6 +35,7 @@ use mad::eval::Budget;
 use mad::planner::PlannerConfig;
 use mad::run::checkpoint::resumable;
 use mad::run::{Existing, RunDir};
+use mad::settings::{self, Overrides};
 use mad_envs::EnvId;
 use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
@@ -210,40 +211,20 @@ pub fn run(args: &AblateArgs) -> anyhow::Result<()> {
     paper.schedule.steps = DEFAULT_STEPS;
     let mut configs = Vec::new();
     for v in &variants {
-        let mut c = crate::config_file::with_value(
-            &paper,
-            v.config.clone(),
-            &format!("variant {:?}", v.name),
-        )?;
-        if let Some(n) = args.steps {
-            c.schedule.steps = n;
-        }
-        if let Some(n) = args.checkpoint_every {
-            c.schedule.checkpoint_every = Some(n);
-        }
-        if let Some(t) = args.threads {
-            c.schedule.threads = t;
-        }
-        let sources = crate::run_args::SettingSources {
-            flags: [
-                args.steps
-                    .map(|n| ("schedule.steps", format!("--steps {n}"))),
-                args.threads
-                    .map(|n| ("schedule.threads", format!("--threads {n}"))),
-                args.checkpoint_every.map(|n| {
-                    (
-                        "schedule.checkpoint_every",
-                        format!("--checkpoint-every {n}"),
-                    )
-                }),
-            ]
-            .into_iter()
-            .flatten()
-            .collect(),
-            config: args.config.as_deref(),
+        let origin = match &args.config {
+            Some(path) => format!("variant {:?} of {}", v.name, path.display()),
+            None => format!("variant {:?}", v.name),
         };
-        sources
-            .check(c.validate())
+        let overrides = Overrides::none()
+            .object(v.config.clone(), origin)?
+            .set("schedule.steps", args.steps, |n| format!("--steps {n}"))?
+            .set("schedule.threads", args.threads, |n| {
+                format!("--threads {n}")
+            })?
+            .set("schedule.checkpoint_every", args.checkpoint_every, |n| {
+                format!("--checkpoint-every {n}")
+            })?;
+        let c = settings::resolve(&paper, &overrides, EmbeddingConfig::validate)
             .with_context(|| format!("variant {:?}", v.name))?;
         configs.push(c);
     }

@@ -2,14 +2,16 @@
 //! shaping) and plot their return curves.
 
 use crate::figure::{render_figure, Figure};
+use crate::named_arg::named;
 use crate::progress;
 use anyhow::Context;
-use clap::{Args, Subcommand, ValueEnum};
+use clap::{Args, Subcommand};
 use mad::agents::episodes::{best_moving_average, recent_return, EpisodeRow};
 use mad::agents::shaping::{ShapingConfig, TerminalPotential};
-use mad::agents::{ddpg, ddqn, Bootstrap, Progress, TrainSummary};
+use mad::agents::{ddpg, ddqn, Algo, Bootstrap, Progress, TrainSummary};
 use mad::data::replay::PrioritizedReplayConfig;
 use mad::run::MetricsLog;
+use mad::settings::Overrides;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::path::{Path, PathBuf};
@@ -22,38 +24,11 @@ pub enum AgentCommand {
     Plot(PlotArgs),
 }
 
-/// The learning algorithm.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
-pub enum AlgoArg {
-    /// Double DQN (discrete actions).
-    Ddqn,
-    /// DDPG (continuous actions).
-    Ddpg,
-}
-
-/// Which episode ends bootstrap.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
-pub enum BootstrapArg {
-    /// Truncations bootstrap, terminations do not (Gymnasium).
-    Truncation,
-    /// Every episode end is terminal (the authors' code).
-    Never,
-}
-
-/// Φ after a terminal transition.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
-pub enum TerminalArg {
-    /// Φ(s′) = 0 after a termination (Ng et al.'s invariance).
-    Zero,
-    /// No terminal handling (the authors' code).
-    Keep,
-}
-
 #[derive(Debug, Args)]
 pub struct AgentSettings {
     /// Learning algorithm.
-    #[arg(long, value_enum, default_value_t = AlgoArg::Ddqn)]
-    pub algo: AlgoArg,
+    #[arg(long, value_parser = named::<Algo>(), default_value = "ddqn")]
+    pub algo: Algo,
     /// A JSON file whose fields override the paper's settings (see `config.json` of any run).
     #[arg(long)]
     pub config: Option<PathBuf>,
@@ -65,11 +40,11 @@ pub struct AgentSettings {
     #[arg(long, value_name = "x,y,...", requires = "shaping")]
     pub goal: Vec<String>,
     /// Φ after a termination (default: the config's shaping terminal, else zero).
-    #[arg(long, value_enum, requires = "shaping")]
-    pub shaping_terminal: Option<TerminalArg>,
+    #[arg(long, value_parser = named::<TerminalPotential>(), requires = "shaping")]
+    pub shaping_terminal: Option<TerminalPotential>,
     /// Which episode ends bootstrap.
-    #[arg(long, value_enum)]
-    pub bootstrap: Option<BootstrapArg>,
+    #[arg(long, value_parser = named::<Bootstrap>())]
+    pub bootstrap: Option<Bootstrap>,
     /// Use proportional prioritized replay (α 0.6, β 0.4) instead of uniform.
     #[arg(long)]
     pub prioritized: bool,
@@ -155,92 +130,57 @@ impl AgentSettings {
         env_steps: Option<usize>,
         checkpoint_every: Option<usize>,
     ) -> anyhow::Result<AgentConfig> {
-        let terminal = |config: Option<&ShapingConfig>| match self.shaping_terminal {
-            Some(TerminalArg::Zero) => TerminalPotential::Zero,
-            Some(TerminalArg::Keep) => TerminalPotential::Keep,
-            None => match config {
-                Some(ShapingConfig::Mad { terminal, .. }) => *terminal,
-                _ => TerminalPotential::Zero,
-            },
-        };
         let goals = self
             .goal
             .iter()
             .map(|g| parse_goal(g))
             .collect::<anyhow::Result<Vec<_>>>()?;
-        let shaping = |config: Option<ShapingConfig>| match &self.shaping {
-            None => config,
-            Some(phi) => Some(ShapingConfig::Mad {
-                phi: phi.clone(),
-                goals: goals.clone(),
-                terminal: terminal(config.as_ref()),
-            }),
-        };
-        let sources = crate::run_args::SettingSources {
-            flags: [
-                env_steps.map(|n| ("schedule.steps", format!("--env-steps {n}"))),
-                checkpoint_every.map(|n| {
-                    (
-                        "schedule.checkpoint_every",
-                        format!("--checkpoint-every {n}"),
-                    )
-                }),
-                self.shaping
-                    .as_ref()
-                    .map(|p| ("shaping", format!("--shaping {}", p.display()))),
-                self.prioritized
-                    .then(|| ("replay.prioritized", "--prioritized".to_string())),
-            ]
-            .into_iter()
-            .flatten()
-            .collect(),
-            config: self.config.as_deref(),
-        };
-        let bootstrap = self.bootstrap.map(|b| match b {
-            BootstrapArg::Truncation => Bootstrap::Truncation,
-            BootstrapArg::Never => Bootstrap::Never,
-        });
-        let prioritized = self.prioritized.then_some(PrioritizedReplayConfig {
-            alpha: 0.6,
-            beta: 0.4,
-            epsilon: 1e-6,
-        });
-        let checkpoint = checkpoint_every.map(|c| (c > 0).then_some(c));
-        let config_file = self.config.as_deref();
-        Ok(match self.algo {
-            AlgoArg::Ddqn => {
-                let mut c = crate::config_file::with_overrides(
-                    &ddqn::DdqnConfig::paper(DEFAULT_ENV_STEPS),
-                    config_file,
-                )?;
-                if let Some(n) = env_steps {
-                    c.schedule.steps = n;
-                }
-                if let Some(ck) = checkpoint {
-                    c.schedule.checkpoint_every = ck;
-                }
-                c.shaping = shaping(c.shaping.take());
-                c.bootstrap = bootstrap.unwrap_or(c.bootstrap);
-                c.replay.prioritized = prioritized.or(c.replay.prioritized);
-                sources.check(c.validate())?;
-                AgentConfig::Ddqn(c)
+        if let Some(phi) = &self.shaping {
+            anyhow::ensure!(
+                phi.to_str().is_some(),
+                "--shaping {}: the path is not valid UTF-8; a run records it in config.json, so rename the directory",
+                phi.display()
+            );
+        }
+        // `--shaping PHI` sets the whole shaping: φ, the goals typed (none: the env's own)
+        // and the terminal rule typed; without `--shaping-terminal` a config's rule stays.
+        let shaping = self.shaping.as_ref().map(|phi| {
+            let mut shaping = serde_json::json!({"kind": "mad", "phi": phi, "goals": goals});
+            if let Some(t) = self.shaping_terminal {
+                shaping["terminal"] = serde_json::json!(t);
             }
-            AlgoArg::Ddpg => {
-                let mut c = crate::config_file::with_overrides(
-                    &ddpg::DdpgConfig::paper(DEFAULT_ENV_STEPS),
-                    config_file,
-                )?;
-                if let Some(n) = env_steps {
-                    c.schedule.steps = n;
-                }
-                if let Some(ck) = checkpoint {
-                    c.schedule.checkpoint_every = ck;
-                }
-                c.shaping = shaping(c.shaping.take());
-                c.bootstrap = bootstrap.unwrap_or(c.bootstrap);
-                c.replay.prioritized = prioritized.or(c.replay.prioritized);
-                sources.check(c.validate())?;
-                AgentConfig::Ddpg(c)
+            shaping
+        });
+        let overrides = Overrides::none()
+            .file(self.config.as_deref())?
+            .set("schedule.steps", env_steps, |n| format!("--env-steps {n}"))?
+            .set(
+                "schedule.checkpoint_every",
+                checkpoint_every.map(|c| (c > 0).then_some(c)),
+                |c| format!("--checkpoint-every {}", c.unwrap_or(0)),
+            )?
+            .set("shaping", shaping, |_| {
+                format!(
+                    "--shaping {}",
+                    self.shaping.as_deref().unwrap_or(Path::new("")).display()
+                )
+            })?
+            .set("bootstrap", self.bootstrap, |b| format!("--bootstrap {b}"))?
+            .set(
+                "replay.prioritized",
+                self.prioritized.then_some(PrioritizedReplayConfig {
+                    alpha: 0.6,
+                    beta: 0.4,
+                    epsilon: 1e-6,
+                }),
+                |_| "--prioritized".to_string(),
+            )?;
+        Ok(match self.algo {
+            Algo::Ddqn => {
+                AgentConfig::Ddqn(ddqn::DdqnConfig::resolve(DEFAULT_ENV_STEPS, &overrides)?)
+            }
+            Algo::Ddpg => {
+                AgentConfig::Ddpg(ddpg::DdpgConfig::resolve(DEFAULT_ENV_STEPS, &overrides)?)
             }
         })
     }

@@ -415,7 +415,7 @@ fn plan(args: &PlanBenchArgs) -> anyhow::Result<()> {
         output: dcfg.output,
     };
     let rho = BranchNet::<f32>::new(&dspec.network, &mut rng);
-    let config = args.planner.config(&id.name());
+    let config = args.planner.config(&id.name(), n_actions)?;
     let mut policy = PlanDistPolicy::new(
         config,
         Embedding::new(espec, &phi),
@@ -444,7 +444,7 @@ fn plan(args: &PlanBenchArgs) -> anyhow::Result<()> {
         median * 1e6,
         times[times.len() * 9 / 10] * 1e6,
         times.len(),
-        if args.planner.planner == crate::plan_cmd::PlannerKind::Paper {
+        if args.planner.planner == mad::planner::PlannerPreset::Paper {
             " (target ≤ 100 µs)"
         } else {
             ""

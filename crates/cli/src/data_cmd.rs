@@ -1,49 +1,21 @@
 //! `mad collect`, `mad data info`, `mad data import` and `mad data replay`: making,
 //! inspecting, bringing in and checking offline datasets.
 
+use crate::named_arg::named;
 use crate::progress;
 use anyhow::Context;
 use clap::{Args, Subcommand, ValueEnum};
 use mad::agents::ddpg::DdpgConfig;
 use mad::agents::ddqn::DdqnConfig;
 use mad::agents::{Behaviour, CollectorConfig, CollectorKind};
-use mad::data::collect::{collect_after_warmup, CollectConfig};
+use mad::chain::{self, CollectionConfig, Collector};
 use mad::data::consistency::{self, ConsistencyConfig, ConsistencyReport, OutOfBoundsActions};
 use mad::data::npz::{import_ogbench, read_npz, write_npz};
 use mad::data::stats::{stats, DatasetStats};
 use mad::data::Dataset;
-use mad_envs::{Env, EnvId, GoalEnv};
+use mad::settings::{self, Overrides};
+use mad_envs::{Env, EnvId};
 use std::path::{Path, PathBuf};
-
-/// Policies `mad collect` can run.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
-pub enum CollectPolicy {
-    /// Uniform random actions.
-    Random,
-    /// A DDQN agent, recorded while it learns (the paper's classic-control datasets).
-    Ddqn,
-    /// A DDPG agent, recorded while it learns (the paper's Pendulum dataset).
-    Ddpg,
-}
-
-/// Collector protocols `mad collect` runs a learning agent under.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
-pub enum CollectorChoice {
-    /// Ours: the paper's Table 2 agent, one update per step after the authors' warm-up.
-    Paper,
-    /// The authors' own collectors as they ran them (machin 0.4.2's DQN with prioritized
-    /// replay or DDPG, a burst of updates after each episode, 16-16 ReLU networks).
-    Authors,
-}
-
-impl From<CollectorChoice> for CollectorKind {
-    fn from(c: CollectorChoice) -> Self {
-        match c {
-            CollectorChoice::Paper => CollectorKind::Paper,
-            CollectorChoice::Authors => CollectorKind::Authors,
-        }
-    }
-}
 
 #[derive(Debug, Args)]
 pub struct CollectArgs {
@@ -51,12 +23,12 @@ pub struct CollectArgs {
     #[arg(long)]
     pub env: String,
     /// The behaviour policy.
-    #[arg(long, value_enum, default_value_t = CollectPolicy::Random)]
-    pub policy: CollectPolicy,
+    #[arg(long, value_parser = named::<Collector>(), default_value = "random")]
+    pub policy: Collector,
     /// Learning agents: whose collector runs them. `authors` caps episodes at 201 steps
     /// (their loop's) unless --max-steps is given.
-    #[arg(long, value_enum, default_value_t = CollectorChoice::Paper)]
-    pub collector: CollectorChoice,
+    #[arg(long, value_parser = named::<CollectorKind>(), default_value = "paper")]
+    pub collector: CollectorKind,
     /// Number of episodes (trajectories).
     #[arg(long)]
     pub episodes: usize,
@@ -173,124 +145,80 @@ pub struct ImportArgs {
     pub overwrite: bool,
 }
 
-/// The behaviour policy of a collection, with the learning agents' settings.
-#[derive(Debug, Clone)]
-pub struct Collector {
-    /// Which policy.
-    pub policy: CollectPolicy,
-    /// Warm-up episodes (default: the authors' collector's).
-    pub warmup_episodes: Option<usize>,
-    /// MountainCar energy-shaping scale (default: the authors' 100 there; 0 is off).
-    pub energy_shaping: Option<f64>,
-    /// Overrides of the agent's paper settings.
-    pub agent_config: Option<PathBuf>,
-}
-
-impl Collector {
-    /// The library's [`CollectorConfig`] of protocol `kind`, with `--agent-config` read
-    /// here over the agent's preset for that protocol.
-    pub fn config(&self, kind: CollectorKind) -> anyhow::Result<CollectorConfig> {
-        let agent_config = self.agent_config.as_deref();
+impl CollectArgs {
+    /// The collector these flags name: the policy under its protocol, `--agent-config`
+    /// merged over the agent's preset for that protocol, the warm-up and shaping flags
+    /// over the protocol's.
+    pub fn collector(&self) -> anyhow::Result<CollectorConfig> {
+        anyhow::ensure!(
+            self.policy != Collector::Random || self.agent_config.is_none(),
+            "--agent-config applies to learning agents (--policy ddqn or ddpg)"
+        );
+        let overrides = Overrides::none().file(self.agent_config.as_deref())?;
         // A learning agent learns for as long as it collects: its step budget is unbounded.
-        let (ddqn, ddpg) = match kind {
-            CollectorKind::Paper => (DdqnConfig::paper(usize::MAX), DdpgConfig::paper(usize::MAX)),
-            CollectorKind::Authors => (
-                DdqnConfig::authors_collector(),
-                DdpgConfig::authors_collector(),
-            ),
-        };
-        let behaviour = match self.policy {
-            CollectPolicy::Random => Behaviour::Random,
-            CollectPolicy::Ddqn => {
-                Behaviour::Ddqn(crate::config_file::with_overrides(&ddqn, agent_config)?)
-            }
-            CollectPolicy::Ddpg => {
-                Behaviour::Ddpg(crate::config_file::with_overrides(&ddpg, agent_config)?)
-            }
-        };
-        let config = match kind {
-            CollectorKind::Paper => CollectorConfig::paper(behaviour),
-            CollectorKind::Authors => CollectorConfig::authors(behaviour),
+        let behaviour = match (self.policy, self.collector) {
+            (Collector::Random, _) => Behaviour::Random,
+            (Collector::Ddqn, CollectorKind::Paper) => Behaviour::Ddqn(settings::resolve(
+                &DdqnConfig::paper(usize::MAX),
+                &overrides,
+                |c| c.validate(),
+            )?),
+            (Collector::Ddqn, CollectorKind::Authors) => Behaviour::Ddqn(settings::resolve(
+                &DdqnConfig::authors_collector(),
+                &overrides,
+                |c| c.validate(),
+            )?),
+            (Collector::Ddpg, CollectorKind::Paper) => Behaviour::Ddpg(settings::resolve(
+                &DdpgConfig::paper(usize::MAX),
+                &overrides,
+                |c| c.validate(),
+            )?),
+            (Collector::Ddpg, CollectorKind::Authors) => Behaviour::Ddpg(settings::resolve(
+                &DdpgConfig::authors_collector(),
+                &overrides,
+                |c| c.validate(),
+            )?),
         };
         Ok(CollectorConfig {
+            behaviour,
             warmup_episodes: self.warmup_episodes,
             energy_shaping: self.energy_shaping,
-            ..config
+            kind: self.collector,
         })
     }
 }
 
 pub fn collect_cmd(args: &CollectArgs) -> anyhow::Result<()> {
-    if args.episodes == 0 {
-        anyhow::bail!("--episodes must be at least 1");
-    }
     let id: EnvId = args.env.parse()?;
-    if args.policy == CollectPolicy::Random && args.collector == CollectorChoice::Authors {
-        anyhow::bail!(
-            "--collector authors reproduces the authors' learning collectors; use it with \
-             --policy ddqn or --policy ddpg (a random policy has no collector settings)"
-        );
-    }
-    let kind = CollectorKind::from(args.collector);
-    let collector = Collector {
-        policy: args.policy,
-        warmup_episodes: args.warmup_episodes,
-        energy_shaping: args.energy_shaping,
-        agent_config: args.agent_config.clone(),
-    };
-    let collector_config = collector.config(kind)?;
-    let env = crate::envs_cmd::make_env(&args.env, args.max_steps)?;
-    // The protocol's episode limit (the authors': at most 201 steps), unless --max-steps.
-    let registered = env.spec().max_episode_steps;
-    let env = match collector_config.episode_limit(registered) {
-        Some(limit) if args.max_steps.is_none() && Some(limit) != registered => {
-            mad_envs::TimeLimit::with_limit(env.into_inner(), limit)
-        }
-        _ => env,
-    };
-    let mut env: Box<dyn GoalEnv> = match args.discretize {
-        Some(bins) => Box::new(mad_envs::Discretized::new(env, bins)?),
-        None => Box::new(env),
-    };
-    if args.policy == CollectPolicy::Random {
-        anyhow::ensure!(
-            args.warmup_episodes.is_none()
-                && args.energy_shaping.is_none()
-                && args.agent_config.is_none(),
-            "--warmup-episodes, --energy-shaping and --agent-config apply to learning agents (--policy ddqn or ddpg)"
-        );
-    }
-    let config = CollectConfig {
+    let config = CollectionConfig {
+        collector: args.collector()?,
         n_episodes: args.episodes,
-        max_steps: None,
-        seed: args.seed,
+        max_steps: args.max_steps,
+        discretize: args.discretize,
     };
-    crate::run_args::SettingSources {
-        flags: vec![("n_episodes", format!("--episodes {}", args.episodes))],
+    let sources = crate::run_args::SettingSources {
+        flags: [
+            Some(("n_episodes", format!("--episodes {}", args.episodes))),
+            args.max_steps
+                .map(|m| ("max_steps", format!("--max-steps {m}"))),
+            args.warmup_episodes
+                .map(|w| ("warmup_episodes", format!("--warmup-episodes {w}"))),
+            args.energy_shaping
+                .map(|e| ("energy_shaping", format!("--energy-shaping {e}"))),
+            Some(("collector", format!("--collector {}", args.collector))),
+        ]
+        .into_iter()
+        .flatten()
+        .collect(),
         config: None,
-    }
-    .check(config.validate(env.spec().max_episode_steps))?;
-    let (mut policy, warmup) = collector_config.make(&*env, &id.name(), args.seed)?;
+    };
+    sources.check(config.validate(&id))?;
     // After the arguments are checked, before anything is collected.
     crate::run_args::refuse_existing_out(&args.out, args.overwrite)?;
     let pb = progress::bar(args.episodes as u64, "episodes");
     let start = std::time::Instant::now();
-    let mut dataset = collect_after_warmup(
-        &mut env,
-        &id.name(),
-        policy.as_mut(),
-        config,
-        warmup,
-        |_, _| pb.inc(1),
-    )?;
-    if kind == CollectorKind::Authors {
-        let provenance = &mut dataset.meta.provenance;
-        provenance.collector = kind.dataset_collector(&provenance.collector);
-        provenance.notes = format!(
-            "{}; the authors' collector (their Utils.py on machin 0.4.2's defaults)",
-            provenance.notes
-        );
-    }
+    let collected = chain::collect(&id, &config, args.seed, |_, _| pb.inc(1))?;
+    let (dataset, warmup) = (collected.dataset, collected.warmup_episodes);
     pb.finish_and_clear();
     let collect_secs = start.elapsed().as_secs_f64();
     crate::run_args::out_file_parent(&args.out)?;

@@ -98,10 +98,9 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
         out.display()
     );
     anyhow::ensure!(args.max_steps > 0, "--max-steps must be at least 1");
-    let grid = matches!(
-        id,
-        EnvId::GridWorldV0 | EnvId::KeyDoorV0 | EnvId::GridMap(_)
-    );
+    // Envs with an exact MAD: φ is measured against it, episodes take --max-steps, and
+    // the heatmaps of d̂ are drawn.
+    let grid = id.true_mad() == mad_envs::TrueMad::Exact;
     // Classic control: where the paper's data came from a learning agent.
     let classic = Collector::paper(&id) != Collector::Random;
     let collector = match args.collector {
@@ -308,7 +307,7 @@ impl Hooks for Printer<'_> {
                 println!(
                     "[3/4] trained ρ ({} steps): {}",
                     c.dynamics.schedule.steps,
-                    crate::dynamics_cmd::held_out(summary, c.dynamics.eval_horizon)
+                    crate::dynamics_cmd::held_out(summary, &c.dynamics)
                 );
                 self.record_time(Stage::Dynamics);
             }

@@ -4,30 +4,19 @@
 //! authors fed Pendulum's torque, and ρ keeps a grid of candidate actions for planning
 //! (`planning_bins` per dimension; 11 torques on Pendulum, the authors' set).
 
+use crate::named_arg::named;
 use crate::progress;
-use clap::{Args, Subcommand, ValueEnum};
+use clap::{Args, Subcommand};
 use mad::data::npz::read_npz;
 use mad::dynamics::{train, ActionInput, DynamicsConfig, DynamicsPreset, DynamicsSpec};
 use mad::embedding::Embedding;
+use mad::settings::Overrides;
 use std::path::PathBuf;
 
 #[derive(Debug, Subcommand)]
 pub enum DynamicsCommand {
     /// Train ρ(φ(s), a) ≈ φ(s′).
     Train(TrainArgs),
-}
-
-/// Named settings.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
-pub enum PresetArg {
-    /// 10 000 steps of 512 (the paper).
-    Paper,
-    /// 1 000 steps of 256.
-    Quick,
-    /// The authors' code: linear branch ends, a 128-wide head, their init, AdamW without
-    /// weight decay with amsgrad, 128 transitions a step through every pair, the summed
-    /// squared error, to the end of the epoch that passes 10 000 steps.
-    Authors,
 }
 
 #[derive(Debug, Args)]
@@ -42,8 +31,8 @@ pub struct TrainArgs {
     #[arg(long)]
     pub out: PathBuf,
     /// Starting settings.
-    #[arg(long, value_enum, default_value_t = PresetArg::Paper)]
-    pub preset: PresetArg,
+    #[arg(long, value_parser = named::<DynamicsPreset>(), default_value = "paper")]
+    pub preset: DynamicsPreset,
     /// A JSON file whose fields override the preset's.
     #[arg(long)]
     pub config: Option<PathBuf>,
@@ -58,30 +47,13 @@ pub struct TrainArgs {
     pub steps: Option<usize>,
 }
 
-/// The preset, overridden by the config file's fields.
+/// The preset, overridden by the config file's fields, then by flags.
 pub fn resolve(args: &TrainArgs) -> anyhow::Result<DynamicsConfig> {
-    let preset = match args.preset {
-        PresetArg::Paper => DynamicsPreset::Paper,
-        PresetArg::Quick => DynamicsPreset::Quick,
-        PresetArg::Authors => DynamicsPreset::Authors,
-    };
-    let mut config = crate::config_file::with_overrides(
-        &DynamicsConfig::preset(preset),
-        args.config.as_deref(),
-    )?;
-    if let Some(s) = args.steps {
-        config.schedule.steps = s;
-    }
-    let sources = crate::run_args::SettingSources {
-        flags: args
-            .steps
-            .map(|n| ("schedule.steps", format!("--steps {n}")))
-            .into_iter()
-            .collect(),
-        config: args.config.as_deref(),
-    };
-    sources.check(config.validate())?;
-    Ok(config)
+    let overrides =
+        Overrides::none()
+            .file(args.config.as_deref())?
+            .set("schedule.steps", args.steps, |n| format!("--steps {n}"))?;
+    Ok(DynamicsConfig::resolve(args.preset, &overrides)?)
 }
 
 pub fn run(cmd: &DynamicsCommand) -> anyhow::Result<()> {
@@ -113,7 +85,7 @@ pub fn run(cmd: &DynamicsCommand) -> anyhow::Result<()> {
         s.steps,
         start.elapsed().as_secs_f64(),
         s.final_loss,
-        held_out(&s, config.eval_horizon),
+        held_out(&s, &config),
         args.out.display()
     );
     println!("{}", planning_actions(&s.model.spec));
@@ -138,11 +110,19 @@ pub fn planning_actions(spec: &DynamicsSpec) -> String {
     }
 }
 
-/// The held-out errors as a phrase ("no held-out trajectories" without a holdout).
-pub fn held_out(s: &mad::dynamics::DynamicsSummary, horizon: usize) -> String {
+/// The held-out errors as a phrase ("no held-out trajectories" without a holdout, saying
+/// why: a holdout fraction of 0, or one that holds out none of so few trajectories).
+pub fn held_out(s: &mad::dynamics::DynamicsSummary, config: &DynamicsConfig) -> String {
+    let horizon = config.eval_horizon;
     let fmt = |v: Option<f64>| v.map_or("n/a".to_string(), |v| format!("{v:.5}"));
     match s.one_step_mse {
-        None => "no held-out trajectories (holdout_fraction 0, as the paper)".into(),
+        None if config.holdout_fraction == 0.0 => {
+            "no held-out trajectories (holdout_fraction 0, as the paper)".into()
+        }
+        None => format!(
+            "no held-out trajectories (holdout_fraction {} of the dataset's trajectories rounds to none: collect more, or hold out none with holdout_fraction 0)",
+            config.holdout_fraction
+        ),
         Some(_) => format!(
             "held-out one-step MSE {}, {horizon}-step MSE {}",
             fmt(s.one_step_mse),

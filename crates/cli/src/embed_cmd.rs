@@ -1,14 +1,16 @@
 //! `mad embed ...`: train the MAD embedding, use it, and measure it against the true MAD.
 
+use crate::named_arg::named;
 use crate::progress;
 use anyhow::Context;
-use clap::{Args, Subcommand, ValueEnum};
+use clap::{Args, Subcommand};
 use mad::data::npy::{read_npy, write_npy, NpyData, NpyDataRef};
 use mad::data::npz::read_npz;
 use mad::embedding::eval::{evaluate_against, DistanceQuality, EvalReport, Reference};
 use mad::embedding::train::train;
 use mad::embedding::{Embedding, EmbeddingConfig, Preset};
 use mad::seed::{stream, Stream};
+use mad::settings::Overrides;
 use mad_envs::oracle::cells::{parse_cells, Discretization};
 use mad_envs::oracle::GroundTruth;
 use mad_envs::EnvId;
@@ -32,32 +34,6 @@ pub enum EmbedCommand {
     Ablate(crate::ablate_cmd::AblateArgs),
 }
 
-/// Named settings.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
-pub enum PresetArg {
-    /// The paper's recipe (100 000 steps of 512 pairs).
-    Paper,
-    /// 3 000 steps of 256 pairs, for the demo and tests.
-    Quick,
-    /// The best measured combination: QRL's objective on Fourier features, L1, the paper's
-    /// φ and 100 000 steps (see the README's ablation).
-    Best,
-    /// The authors' code: no biases, Kaiming-normal SELU init (linear gain on the output
-    /// layer), AdamW without weight decay with amsgrad, the loss summed over the batch.
-    Authors,
-}
-
-impl From<PresetArg> for Preset {
-    fn from(p: PresetArg) -> Preset {
-        match p {
-            PresetArg::Paper => Preset::Paper,
-            PresetArg::Quick => Preset::Quick,
-            PresetArg::Best => Preset::Best,
-            PresetArg::Authors => Preset::Authors,
-        }
-    }
-}
-
 #[derive(Debug, Args)]
 pub struct TrainArgs {
     /// The dataset (`mad collect` or `mad data import`).
@@ -67,8 +43,8 @@ pub struct TrainArgs {
     #[arg(long)]
     pub out: PathBuf,
     /// Starting settings.
-    #[arg(long, value_enum, default_value_t = PresetArg::Paper)]
-    pub preset: PresetArg,
+    #[arg(long, value_parser = named::<Preset>(), default_value = "paper")]
+    pub preset: Preset,
     /// A JSON file whose fields override the preset's (see `config.json` of any run).
     #[arg(long)]
     pub config: Option<PathBuf>,
@@ -191,34 +167,14 @@ impl TruthArgs {
 
 /// The preset, overridden by the config file's fields, then by flags.
 pub fn resolve_config(args: &TrainArgs) -> anyhow::Result<EmbeddingConfig> {
-    let mut config = crate::config_file::with_overrides(
-        &EmbeddingConfig::preset(args.preset.into()),
-        args.config.as_deref(),
-    )?;
-    if let Some(s) = args.steps {
-        config.schedule.steps = s;
-    }
-    if let Some(t) = args.threads {
-        config.schedule.threads = t;
-    }
-    if let Some(w) = args.window {
-        config.window = Some(w);
-    }
-    let sources = crate::run_args::SettingSources {
-        flags: [
-            args.steps
-                .map(|n| ("schedule.steps", format!("--steps {n}"))),
-            args.threads
-                .map(|n| ("schedule.threads", format!("--threads {n}"))),
-            args.window.map(|n| ("window", format!("--window {n}"))),
-        ]
-        .into_iter()
-        .flatten()
-        .collect(),
-        config: args.config.as_deref(),
-    };
-    sources.check(config.validate())?;
-    Ok(config)
+    let overrides = Overrides::none()
+        .file(args.config.as_deref())?
+        .set("schedule.steps", args.steps, |n| format!("--steps {n}"))?
+        .set("schedule.threads", args.threads, |n| {
+            format!("--threads {n}")
+        })?
+        .set("window", args.window, |n| format!("--window {n}"))?;
+    Ok(EmbeddingConfig::resolve(args.preset, &overrides)?)
 }
 
 pub fn train_cmd(args: &TrainArgs) -> anyhow::Result<()> {

@@ -1,13 +1,17 @@
 //! `mad envs`: every registered environment with its spaces and time limit.
 
 use anyhow::Context;
-use mad_envs::{Env, EnvId, RegisteredEnv, Space};
+use mad_envs::{Env, EnvId, EnvOptions, RegisteredEnv, Space};
 
 /// Build `id`, with `max_steps` (if given) replacing its registered time limit.
 pub fn make_env(id: &str, max_steps: Option<usize>) -> anyhow::Result<RegisteredEnv> {
     let id: EnvId = id.parse()?;
     anyhow::ensure!(max_steps != Some(0), "--max-steps must be at least 1");
-    mad::chain::make_env(&id, max_steps).with_context(|| format!("building environment {id}"))
+    id.make_with(&EnvOptions {
+        max_steps,
+        ..EnvOptions::default()
+    })
+    .with_context(|| format!("building environment {id} (--max-steps)"))
 }
 
 /// Refuse `values` as an observation of `space` unless it has the space's size and lies

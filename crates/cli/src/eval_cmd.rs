@@ -7,7 +7,7 @@ use anyhow::Context;
 use clap::Args;
 use mad::eval::{evaluate, Budget, GoalSummary, NamedPolicy, PolicyResult};
 use mad::policy::{PolicySpec, RandomPolicy};
-use mad_envs::{Env, EnvId, GoalEnv};
+use mad_envs::{Env, EnvId, EnvOptions, GoalEnv};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use serde::Serialize;
@@ -91,17 +91,15 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<()> {
         .as_deref()
         .map(|dir| crate::run_args::output_dir(dir, false, args.overwrite))
         .transpose()?;
-    let base = match args.sawyer_threshold {
-        None => crate::envs_cmd::make_env(&args.env, None)?,
-        Some(t) => {
-            anyhow::ensure!(
-                id == EnvId::SawyerReachXyzV0,
-                "--sawyer-threshold applies to SawyerReachXYZ-v0, not {id}"
-            );
-            let sawyer = mad_envs::sawyer::SawyerReachXyz::with_threshold(t)?;
-            mad_envs::TimeLimit::new(Box::new(sawyer) as Box<dyn GoalEnv + Send>)
-        }
-    };
+    let base = id
+        .make_with(&EnvOptions {
+            sawyer_threshold: args.sawyer_threshold,
+            ..EnvOptions::default()
+        })
+        .with_context(|| match args.sawyer_threshold {
+            Some(t) => format!("--sawyer-threshold {t}"),
+            None => format!("building environment {id}"),
+        })?;
     let specs = args
         .policies
         .iter()
@@ -307,15 +305,10 @@ impl DistanceCurves {
                 (r.label.clone(), pts)
             })
             .collect();
-        let unit = if env.starts_with("SawyerReach") {
-            "m"
-        } else if env
-            .parse::<EnvId>()
-            .is_ok_and(|id| mad_envs::oracle::GroundTruth::new(&id).is_ok())
-        {
-            "steps"
-        } else {
-            "observation units"
+        let unit = match env.parse::<EnvId>() {
+            Ok(EnvId::SawyerReachXyzV0) => "m",
+            Ok(id) if id.true_mad() == mad_envs::TrueMad::Exact => "steps",
+            _ => "observation units",
         };
         DistanceCurves {
             title: format!("{env}: final distance to the goal"),

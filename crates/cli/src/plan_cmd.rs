@@ -11,13 +11,15 @@
 //! clock, draws the curves and prints.
 
 use crate::figure::{render_figure, Figure};
+use crate::named_arg::named;
 use crate::progress;
 use clap::{Args, Subcommand};
 use mad::chain::{self, PlanEvalConfig, PlanOutcome, PlanReport, PlanThrough};
 use mad::dynamics::LatentDynamics;
 use mad::embedding::Embedding;
 use mad::eval::{Budget, EpisodeRecord, GoalSummary};
-use mad::planner::{PlannerConfig, PlannerPreset, Selection};
+use mad::planner::{self, PlannerConfig, PlannerPreset, Selection};
+use mad::settings::Overrides;
 use mad_envs::EnvId;
 use plotters::coord::Shift;
 use plotters::prelude::*;
@@ -30,36 +32,11 @@ pub enum PlanCommand {
     Eval(EvalArgs),
 }
 
-/// Which planner `mad plan eval` runs.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-pub enum PlannerKind {
-    /// The paper's Algorithm 1: the first action of the best of N sampled sequences.
-    Paper,
-    /// The authors' code: softmin over first actions, each scored by the best of N sampled
-    /// continuations, with the env's settings (`PlannerConfig::authors`).
-    Authors,
-    /// The authors' planner as their code computes it: one continuation through ρ's raw
-    /// output (`PlannerConfig::authors_code`).
-    AuthorsCode,
-}
-
-impl From<PlannerKind> for PlannerPreset {
-    fn from(k: PlannerKind) -> PlannerPreset {
-        match k {
-            PlannerKind::Paper => PlannerPreset::Paper,
-            PlannerKind::Authors => PlannerPreset::Authors,
-            PlannerKind::AuthorsCode => PlannerPreset::AuthorsCode,
-        }
-    }
-}
-
 #[derive(Debug, Args, Clone)]
 pub struct PlannerArgs {
-    /// `paper` (Algorithm 1), `authors` (their code's planner with the env's T, N and H,
-    /// each sequence scored on its own) or `authors-code` (as their code computes it); the
-    /// options below override the preset.
-    #[arg(long, value_enum, default_value_t = PlannerKind::Paper)]
-    pub planner: PlannerKind,
+    /// The planner; the options below override its settings.
+    #[arg(long, value_parser = named::<PlannerPreset>(), default_value = "paper")]
+    pub planner: PlannerPreset,
     /// Sampled action sequences per decision (N; with `--planner authors`, continuations
     /// per first action) [default: 20, or the authors' preset].
     #[arg(long)]
@@ -68,7 +45,7 @@ pub struct PlannerArgs {
     #[arg(long)]
     pub horizon: Option<usize>,
     /// Softmin temperature: with `paper`, choose a sequence by softmin instead of argmin;
-    /// with `authors`, replace the preset's temperature.
+    /// with a planner that draws by softmin, replace its temperature.
     #[arg(long)]
     pub softmin: Option<f64>,
     /// Sample distinct sequences (with `--planner authors`, distinct continuations).
@@ -77,21 +54,34 @@ pub struct PlannerArgs {
 }
 
 impl PlannerArgs {
-    /// The settings for `env` (an env id: the authors' preset depends on it).
-    pub fn config(&self, env: &str) -> PlannerConfig {
-        let base = PlannerPreset::from(self.planner).config(env);
-        let selection = match (self.planner, self.softmin) {
-            (_, None) => base.selection,
-            (PlannerKind::Paper, Some(t)) => Selection::Softmin { temperature: t },
-            (PlannerKind::Authors, Some(t)) => Selection::FirstActionSoftmin { temperature: t },
-            (PlannerKind::AuthorsCode, Some(t)) => Selection::AuthorsCode { temperature: t },
-        };
-        PlannerConfig {
-            n_sequences: self.n_sequences.unwrap_or(base.n_sequences),
-            horizon: self.horizon.unwrap_or(base.horizon),
-            selection,
-            without_replacement: self.without_replacement || base.without_replacement,
-        }
+    /// The typed flags as overrides of the planner's settings.
+    pub fn overrides(&self) -> mad::Result<Overrides> {
+        Overrides::none()
+            .set("planner.n_sequences", self.n_sequences, |n| {
+                format!("--n-sequences {n}")
+            })?
+            .set("planner.horizon", self.horizon, |h| {
+                format!("--horizon {h}")
+            })?
+            .set(planner::TEMPERATURE, self.softmin, |t| {
+                format!("--softmin {t}")
+            })?
+            .set(
+                "planner.without_replacement",
+                self.without_replacement.then_some(true),
+                |_| "--without-replacement".to_string(),
+            )
+    }
+
+    /// The settings for `env` (an env id: the authors' preset depends on it) and
+    /// `n_actions` planning actions.
+    pub fn config(&self, env: &str, n_actions: usize) -> anyhow::Result<PlannerConfig> {
+        Ok(PlannerConfig::resolve(
+            self.planner,
+            env,
+            n_actions,
+            &self.overrides()?,
+        )?)
     }
 }
 
@@ -442,7 +432,7 @@ pub fn run(cmd: &PlanCommand) -> anyhow::Result<()> {
     let embedding = Embedding::load(&args.embedding)?;
     let dynamics = LatentDynamics::load(&args.dynamics)?;
     let config = PlanEvalConfig {
-        planner: args.planner.config(&args.env),
+        planner: args.planner.config(&args.env, dynamics.spec.n_actions)?,
         through: if args.simulator {
             PlanThrough::Simulator
         } else {

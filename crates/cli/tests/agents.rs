@@ -182,7 +182,7 @@ fn learning_collectors_record_after_their_warmup() {
         "--out",
         s(&data),
     ]);
-    assert!(err.contains("apply to learning agents"), "{err}");
+    assert!(err.contains("applies to learning agents"), "{err}");
     let err = fails(&[
         "collect",
         "--env",

@@ -118,7 +118,10 @@ fn bad_dataset_files_fail_with_the_file_named() {
         "--out",
         s(&tmp("x.npz")),
     ]);
-    assert!(err.contains("--episodes must be at least 1"), "{err}");
+    assert!(
+        err.contains("--episodes 0") && err.contains("must be at least 1"),
+        "{err}"
+    );
 }
 
 fn authors_file(name: &str) -> PathBuf {

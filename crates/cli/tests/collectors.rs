@@ -211,5 +211,5 @@ fn the_authors_collectors_run_cap_acrobot_at_201_steps_and_say_so() {
         "--out",
         s(&d.join("random.npz")),
     ]);
-    assert!(err.contains("--policy ddqn or --policy ddpg"), "{err}");
+    assert!(err.contains("a ddqn or ddpg policy"), "{err}");
 }

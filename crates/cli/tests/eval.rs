@@ -157,7 +157,7 @@ fn eval_compares_policies_on_the_same_goals() {
         "--policy",
         &format!("gcsl:{},fast", s(&gcsl)),
     ]);
-    assert!(err.contains("not greedy or sample"), "{err}");
+    assert!(err.contains("not sample or greedy"), "{err}");
     // Extra arguments, and a directory of another kind than the spec names.
     let err = fails(&[
         "eval",

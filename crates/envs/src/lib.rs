@@ -47,7 +47,7 @@ pub use error::EnvError;
 pub use grid::{GridMap, GridWorld};
 pub use grid_v1::GridWorldV1;
 pub use key_door::KeyDoor;
-pub use registry::{make, EnvId, RegisteredEnv};
+pub use registry::{make, EnvId, EnvOptions, GridLayout, RegisteredEnv, TrueMad};
 pub use sawyer::SawyerReachXyz;
 pub use space::{Action, Space, SpaceSample};
 pub use time_limit::TimeLimit;

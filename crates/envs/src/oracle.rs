@@ -71,7 +71,7 @@ impl GroundTruth {
 
     /// Whether [`GroundTruth::discretized`] knows `env`.
     pub fn discretizes(env: &EnvId) -> bool {
-        matches!(env, EnvId::MountainCarV0)
+        env.true_mad() == crate::TrueMad::Discretized
     }
 
     /// The MAD of a continuous env approximated over cells (MountainCar-v0; see

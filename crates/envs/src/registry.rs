@@ -1,7 +1,9 @@
 //! The typed registry: Gymnasium-style ids to environments wrapped in their time limit.
 
 use crate::classic::{Acrobot, CartPole, MountainCar, Pendulum, PendulumVersion};
-use crate::{EnvError, GoalEnv, GridWorld, GridWorldV1, KeyDoor, SawyerReachXyz, TimeLimit};
+use crate::{
+    EnvError, GoalEnv, GridMap, GridWorld, GridWorldV1, KeyDoor, SawyerReachXyz, TimeLimit,
+};
 use std::fmt;
 use std::path::PathBuf;
 use std::str::FromStr;
@@ -86,6 +88,127 @@ impl EnvId {
         Ok(TimeLimit::new(env))
     }
 }
+
+/// How an env's MAD is known, for measuring a learned distance against it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum TrueMad {
+    /// Exactly, by BFS over its finite states ([`crate::oracle::GroundTruth::new`]).
+    Exact,
+    /// Approximately, over cells of a low-dimensional continuous state space
+    /// ([`crate::oracle::GroundTruth::discretized`]), between a dataset's states.
+    Discretized,
+    /// Not at all.
+    Unknown,
+}
+
+/// The cells of a grid env, for coverage figures and rendering.
+#[derive(Debug, Clone)]
+pub struct GridLayout {
+    /// The map: which cells are free.
+    pub map: GridMap,
+    /// Named cells drawn on it (KeyDoor's key and door).
+    pub markers: Vec<(&'static str, (usize, usize))>,
+}
+
+/// What may change about an env as it is built ([`EnvId::make_with`]).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct EnvOptions {
+    /// An episode limit replacing the registered one.
+    pub max_steps: Option<usize>,
+    /// `SawyerReachXYZ-v0`'s success radius in metres (the authors' 0.01; multiworld's
+    /// 0.06 otherwise).
+    pub sawyer_threshold: Option<f64>,
+}
+
+impl EnvId {
+    /// How the env's MAD is known. Every id is listed, so a new env must say.
+    pub fn true_mad(&self) -> TrueMad {
+        match self {
+            EnvId::GridWorldV0 | EnvId::GridWorldV1 | EnvId::KeyDoorV0 | EnvId::GridMap(_) => {
+                TrueMad::Exact
+            }
+            EnvId::MountainCarV0 => TrueMad::Discretized,
+            EnvId::CartPoleV0
+            | EnvId::CartPoleV1
+            | EnvId::AcrobotV1
+            | EnvId::PendulumV0
+            | EnvId::PendulumV1
+            | EnvId::SawyerReachXyzV0 => TrueMad::Unknown,
+        }
+    }
+
+    /// The grid of cells the env moves on (GridWorld-v0, maps, KeyDoor), or `None` for an
+    /// env that is not a map of cells (GridWorld-v1 is a lattice of coordinates).
+    pub fn grid_layout(&self) -> Result<Option<GridLayout>, EnvError> {
+        Ok(match self {
+            EnvId::GridWorldV0 => Some(GridLayout {
+                map: GridWorld::paper().map().clone(),
+                markers: Vec::new(),
+            }),
+            EnvId::GridMap(p) => Some(GridLayout {
+                map: GridWorld::from_file(p)?.map().clone(),
+                markers: Vec::new(),
+            }),
+            EnvId::KeyDoorV0 => {
+                let env = KeyDoor::new();
+                let (key, door) = env.key_and_door();
+                Some(GridLayout {
+                    map: env.map().clone(),
+                    markers: vec![("key", key), ("door", door)],
+                })
+            }
+            EnvId::MountainCarV0
+            | EnvId::CartPoleV0
+            | EnvId::CartPoleV1
+            | EnvId::AcrobotV1
+            | EnvId::PendulumV0
+            | EnvId::PendulumV1
+            | EnvId::GridWorldV1
+            | EnvId::SawyerReachXyzV0 => None,
+        })
+    }
+
+    /// Build the environment with `options`: its registered time limit or `max_steps`,
+    /// Sawyer's success radius.
+    ///
+    /// # Errors
+    /// A limit of 0 or past [`MAX_EPISODE_STEPS`], a Sawyer threshold for another env or
+    /// one out of range, a map file that does not load.
+    pub fn make_with(&self, options: &EnvOptions) -> Result<RegisteredEnv, EnvError> {
+        let made = match options.sawyer_threshold {
+            None => self.make()?,
+            Some(t) => {
+                if *self != EnvId::SawyerReachXyzV0 {
+                    return Err(EnvError::InvalidSetting(format!(
+                        "a Sawyer success threshold applies to SawyerReachXYZ-v0, not {self}"
+                    )));
+                }
+                TimeLimit::new(
+                    Box::new(SawyerReachXyz::with_threshold(t)?) as Box<dyn GoalEnv + Send>
+                )
+            }
+        };
+        Ok(match options.max_steps {
+            None => made,
+            Some(0) => {
+                return Err(EnvError::InvalidSetting(
+                    "an episode limit (max_steps) must be at least 1".into(),
+                ))
+            }
+            Some(m) if m > MAX_EPISODE_STEPS => {
+                return Err(EnvError::InvalidSetting(format!(
+                    "an episode limit (max_steps) of {m} is more than the {MAX_EPISODE_STEPS} steps allowed (`mad_envs::registry::MAX_EPISODE_STEPS`)"
+                )))
+            }
+            Some(m) => TimeLimit::with_limit(made.into_inner(), m),
+        })
+    }
+}
+
+/// The longest episode limit an env is built with (`max_steps`): an episode's rows are
+/// kept in memory by collection and evaluation, so a mistyped 10¹² must be refused
+/// rather than run until memory runs out. The registered limits are 50 to 500 steps.
+pub const MAX_EPISODE_STEPS: usize = 100_000_000;
 
 impl fmt::Display for EnvId {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {

@@ -97,10 +97,20 @@ impl SawyerReachXyz {
     /// # Errors
     /// [`EnvError::InvalidSetting`] unless `threshold` is finite and positive.
     pub fn with_threshold(threshold: f64) -> Result<Self, EnvError> {
-        if !(threshold.is_finite() && threshold > 0.0) {
+        // The box's diagonal: a radius that wide counts every goal as reached from every
+        // hand position, so every episode would end at its reset without a step.
+        let diagonal = HAND_LOW
+            .iter()
+            .zip(&HAND_HIGH)
+            .map(|(lo, hi)| (hi - lo) * (hi - lo))
+            .sum::<f64>()
+            .sqrt();
+        if !(threshold.is_finite() && threshold > 0.0 && threshold < diagonal) {
             return Err(EnvError::InvalidSetting(format!(
-                "the Sawyer success threshold must be a finite distance > 0 in metres, got {threshold} \
-                 (multiworld's is {SUCCESS_THRESHOLD}, the authors' {AUTHORS_SUCCESS_THRESHOLD})"
+                "the Sawyer success threshold must be a distance in metres > 0 and below the \
+                 {diagonal:.3} m diagonal of the hand's box (wider counts every goal as reached \
+                 at reset), got {threshold} (multiworld's is {SUCCESS_THRESHOLD}, the authors' \
+                 {AUTHORS_SUCCESS_THRESHOLD})"
             )));
         }
         Ok(SawyerReachXyz {

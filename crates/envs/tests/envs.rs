@@ -535,13 +535,16 @@ fn sawyer_success_threshold_is_multiworlds_or_the_authors() {
     check_env(&mut authors, 4, 500).unwrap();
     let registered = mad_envs::TimeLimit::new(authors);
     assert_eq!(registered.spec().max_episode_steps, Some(200));
-    for bad in [0.0, -0.01, f64::NAN, f64::INFINITY] {
+    // Regression: a radius as wide as the hand's box made every episode end at its reset
+    // (`mad eval --sawyer-threshold 10` then never spent its step budget).
+    for bad in [0.0, -0.01, f64::NAN, f64::INFINITY, 10.0, 0.52] {
         let err = SawyerReachXyz::with_threshold(bad)
             .err()
             .unwrap()
             .to_string();
-        assert!(err.contains("finite distance > 0"), "{bad}: {err}");
+        assert!(err.contains("a distance in metres > 0"), "{bad}: {err}");
     }
+    assert!(SawyerReachXyz::with_threshold(0.5).is_ok());
 }
 
 #[test]

@@ -19,7 +19,7 @@ use mad::embedding::{Embedding, EmbeddingConfig};
 use mad::error::{MadError, Result};
 use mad::eval::{evaluate, Budget, NamedPolicy, PolicyResult};
 use mad::policy::{Policy, RandomPolicy};
-use mad_envs::{Env, EnvId, GoalEnv, RegisteredEnv, TimeLimit};
+use mad_envs::{Env, EnvId, EnvOptions, GoalEnv};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
@@ -387,7 +387,7 @@ impl Job for Task {
 
 fn collect(t: &CollectTask, work: &Path) -> Result<serde_json::Value> {
     let config = CollectionConfig {
-        collector: t.collector,
+        collector: t.collector.config(),
         n_episodes: t.episodes,
         max_steps: t.max_steps,
         discretize: t.discretize,
@@ -400,7 +400,7 @@ fn collect(t: &CollectTask, work: &Path) -> Result<serde_json::Value> {
 }
 
 fn agent(t: &AgentTask, root: &Path, work: &Path, how: &Execution) -> Result<serde_json::Value> {
-    let mut env = chain::make_env(&t.env.parse()?, None)?;
+    let mut env = t.env.parse::<EnvId>()?.make()?;
     // The shaping potential's φ is a run of this sweep.
     let resolve = |s: &mut Option<mad::agents::shaping::ShapingConfig>| {
         if let Some(mad::agents::shaping::ShapingConfig::Mad { phi, .. }) = s {
@@ -431,19 +431,15 @@ fn agent(t: &AgentTask, root: &Path, work: &Path, how: &Execution) -> Result<ser
 
 fn eval(t: &EvalTask, root: &Path, work: &Path) -> Result<serde_json::Value> {
     let id: EnvId = t.env.parse()?;
-    let base: RegisteredEnv = match t.sawyer_threshold {
-        None => id.make()?,
-        Some(r) => {
-            if id != EnvId::SawyerReachXyzV0 {
-                return Err(MadError::setting(
-                    "sawyer_threshold",
-                    format!("applies to SawyerReachXYZ-v0, not {id}"),
-                ));
-            }
-            let sawyer = mad_envs::sawyer::SawyerReachXyz::with_threshold(r)?;
-            TimeLimit::new(Box::new(sawyer) as Box<dyn GoalEnv + Send>)
-        }
-    };
+    let base = id
+        .make_with(&EnvOptions {
+            sawyer_threshold: t.sawyer_threshold,
+            ..EnvOptions::default()
+        })
+        .map_err(|e| match t.sawyer_threshold {
+            Some(_) => MadError::setting("sawyer_threshold", e.to_string()),
+            None => e.into(),
+        })?;
     let mut loaded = Vec::new();
     let mut bins: Option<usize> = None;
     for p in &t.policies {

@@ -27,7 +27,7 @@
 //! draws from the master seed's named streams exactly as the library's trainers do
 //! ([`crate::seed`]), so a stage run alone gives the numbers it gives inside the chain.
 
-use crate::agents::{ddpg, ddqn, Behaviour, CollectorConfig};
+use crate::agents::{ddpg, ddqn, Behaviour, CollectorConfig, CollectorKind};
 use crate::data::collect::{collect_after_warmup, CollectConfig};
 use crate::data::Dataset;
 use crate::dynamics::{DynamicsConfig, DynamicsSummary, LatentDynamics};
@@ -41,7 +41,7 @@ use crate::planner::{PlanDistPolicy, PlannerConfig};
 use crate::policy::{Policy, RandomPolicy};
 use crate::run::RunDir;
 use crate::seed::{stream, Stream};
-use mad_envs::{Env, EnvId, GoalEnv, RegisteredEnv, Space, TimeLimit};
+use mad_envs::{Env, EnvId, EnvOptions, GoalEnv, Space};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -121,6 +121,12 @@ pub enum Collector {
     Ddpg,
 }
 
+crate::named!(Collector, "collecting policy", {
+    Random => "random": "uniform random actions",
+    Ddqn => "ddqn": "a DDQN recorded while it learns (Table 1's datasets)",
+    Ddpg => "ddpg": "a DDPG recorded while it learns (Table 1's Pendulum dataset)",
+});
+
 impl Collector {
     /// What the paper collected `env`'s data with: the learning agent of Table 1 on
     /// classic control (DDQN; DDPG on Pendulum, whose actions are continuous), because
@@ -152,16 +158,58 @@ impl Collector {
 }
 
 /// What [`collect`] records.
-#[derive(Debug, Clone, PartialEq, Eq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct CollectionConfig {
-    /// The behaviour policy.
-    pub collector: Collector,
+    /// The behaviour policy and its protocol (ours for a [`Collector`]:
+    /// [`Collector::config`]; the authors' reproduced, or any agent settings).
+    pub collector: CollectorConfig,
     /// Trajectories to record.
     pub n_episodes: usize,
     /// An episode limit replacing the env's registered one.
     pub max_steps: Option<usize>,
     /// Discretize a Box action space into this many values per dimension.
     pub discretize: Option<usize>,
+}
+
+impl CollectionConfig {
+    /// Check every setting against `env` before anything is collected: at least one
+    /// episode, an episode limit of at least 1, the collector's settings, and the rows
+    /// the episodes can make ([`CollectConfig::validate`]: episodes × (limit + 1) within
+    /// [`crate::limits::MAX_DATASET_ROWS`]), the limit being `max_steps`, else the
+    /// collector protocol's, else the env's.
+    pub fn validate(&self, env: &EnvId) -> Result<()> {
+        if self.n_episodes == 0 {
+            return Err(MadError::setting("n_episodes", "must be at least 1"));
+        }
+        self.collector.validate()?;
+        if let Some(m) = self.max_steps {
+            crate::limits::check_size("max_steps", m, mad_envs::registry::MAX_EPISODE_STEPS)?;
+        }
+        let made = env.make_with(&EnvOptions {
+            max_steps: self.max_steps,
+            ..EnvOptions::default()
+        })?;
+        CollectConfig {
+            n_episodes: self.n_episodes,
+            max_steps: None,
+            seed: 0,
+        }
+        .validate(self.episode_limit(made.spec().max_episode_steps))?;
+        // The collector must fit the env (an agent's shaping, its action space): build it
+        // once here, before anything is collected or written.
+        let made: Box<dyn GoalEnv> = match self.discretize {
+            Some(bins) => Box::new(mad_envs::Discretized::new(made, bins)?),
+            None => Box::new(made),
+        };
+        self.collector.make(&*made, &env.name(), 0).map(|_| ())
+    }
+
+    /// The episode limit episodes are collected under, given the env's registered one:
+    /// `max_steps` when set, else the collector protocol's.
+    fn episode_limit(&self, registered: Option<usize>) -> Option<usize> {
+        self.max_steps
+            .or_else(|| self.collector.episode_limit(registered))
+    }
 }
 
 impl CollectionConfig {
@@ -178,7 +226,7 @@ impl CollectionConfig {
     ) -> Result<CollectionConfig> {
         let boxed = matches!(env.make()?.spec().action_space, Space::Box { .. });
         Ok(CollectionConfig {
-            collector,
+            collector: collector.config(),
             n_episodes,
             max_steps,
             discretize: (collector == Collector::Random && boxed)
@@ -441,16 +489,6 @@ pub fn run(config: &ChainConfig, dir: &Path, hooks: &mut impl Hooks) -> Result<C
     })
 }
 
-/// `env` with `max_steps` as its episode limit in place of the registered one.
-pub fn make_env(env: &EnvId, max_steps: Option<usize>) -> Result<RegisteredEnv> {
-    let made = env.make()?;
-    Ok(match max_steps {
-        Some(0) => return Err(MadError::setting("max_steps", "must be at least 1")),
-        Some(m) => TimeLimit::with_limit(made.into_inner(), m),
-        None => made,
-    })
-}
-
 /// The collect stage: `config.n_episodes` trajectories of `config.collector` in `env` (a
 /// learning collector after its warm-up episodes), seeded by `seed`'s env and policy
 /// streams; `on_episode(k, steps)` after each recorded one.
@@ -460,17 +498,20 @@ pub fn collect(
     seed: u64,
     on_episode: impl FnMut(usize, usize),
 ) -> Result<Collected> {
-    if config.n_episodes == 0 {
-        return Err(MadError::setting("episodes", "must be at least 1"));
-    }
-    let base = make_env(env, config.max_steps)?;
+    config.validate(env)?;
+    let registered = env.make()?.spec().max_episode_steps;
+    // The protocol's episode limit (the authors': at most 201 steps), unless `max_steps`.
+    let base = env.make_with(&EnvOptions {
+        max_steps: config.episode_limit(registered),
+        ..EnvOptions::default()
+    })?;
     let mut env_box: Box<dyn GoalEnv> = match config.discretize {
         Some(bins) => Box::new(mad_envs::Discretized::new(base, bins)?),
         None => Box::new(base),
     };
     let name = env.name();
-    let (mut policy, warmup_episodes) = config.collector.config().make(&*env_box, &name, seed)?;
-    let dataset = collect_after_warmup(
+    let (mut policy, warmup_episodes) = config.collector.make(&*env_box, &name, seed)?;
+    let mut dataset = collect_after_warmup(
         &mut env_box,
         &name,
         policy.as_mut(),
@@ -482,6 +523,15 @@ pub fn collect(
         warmup_episodes,
         on_episode,
     )?;
+    let kind = config.collector.kind;
+    if kind == CollectorKind::Authors {
+        let provenance = &mut dataset.meta.provenance;
+        provenance.collector = kind.dataset_collector(&provenance.collector);
+        provenance.notes = format!(
+            "{}; the authors' collector (their Utils.py on machin 0.4.2's defaults)",
+            provenance.notes
+        );
+    }
     Ok(Collected {
         dataset,
         policy: policy.name(),

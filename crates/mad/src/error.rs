@@ -36,6 +36,18 @@ pub enum MadError {
         /// What is wrong and what is allowed.
         reason: String,
     },
+    /// A setting the caller gave (a file's field, a typed flag, a keyword argument) is out
+    /// of range or contradicts another, named by where it came from
+    /// ([`crate::settings::Overrides::attribute`]).
+    #[error("invalid {source_label}: {reason}")]
+    SettingFrom {
+        /// Where the setting came from, with its name: ``--steps 0 (setting `schedule.steps`)``.
+        source_label: String,
+        /// The setting's name, as it appears in the config (`schedule.steps`).
+        setting: String,
+        /// What is wrong and what is allowed.
+        reason: String,
+    },
     /// Data of the wrong shape.
     #[error("{what}: expected {expected}, found {found}")]
     Shape {

@@ -16,6 +16,7 @@
 //! * [`seed`]: one master seed split into named RNG streams.
 //! * [`order_stats`]: the median and quantiles of a sample.
 //! * [`run`]: what every trainer shares: schedule, run directory, checkpoints, metrics.
+//! * [`settings`]: named settings (presets, planners) and the one precedence of preset, file and flags.
 //! * [`io`]: atomic file writes.
 //!
 //! Collect reward-free trajectories, train φ on them, and measure a distance:
@@ -58,6 +59,7 @@ pub mod planner;
 pub mod policy;
 pub mod run;
 pub mod seed;
+pub mod settings;
 
 pub use error::{MadError, Result};
 pub use mad_envs as envs;

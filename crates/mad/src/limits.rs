@@ -50,6 +50,25 @@ pub const MAX_ARRAY_BYTES: usize = 1 << 33;
 /// up to 64.
 pub const MAX_VEC_ENVS: usize = 1 << 16;
 
+/// The most episodes of one run of episodes: an evaluation (`--episodes`), a rollout, a
+/// collector's warm-up. Episodes cost time, not memory, but a mistyped 10¹² would run for
+/// ever (and an evaluation keeps one record per episode): the paper evaluates 10⁵ steps,
+/// a few thousand episodes; 10⁷ episodes of the shortest env are hours.
+pub const MAX_EPISODES: usize = 10_000_000;
+
+/// The most env steps of one budget: a learning agent's `schedule.steps`, an evaluation's
+/// `--env-steps`, an episode limit (`max_steps`). The paper's longest run is 2·10⁵ steps;
+/// 10¹⁰ is days at the fastest env's speed.
+pub const MAX_ENV_STEPS: usize = 10_000_000_000;
+
+/// The most training steps of φ, ρ and GCSL (`schedule.steps`). The paper's longest is
+/// 10⁵, the OGBench runs 3·10⁵; 10⁹ is weeks.
+pub const MAX_TRAIN_STEPS: usize = 1_000_000_000;
+
+/// The most worker threads of a training step or a benchmark (`schedule.threads`,
+/// `--threads`): each is a replica of the network and its buffers.
+pub const MAX_THREADS: usize = 1024;
+
 /// An error naming `setting` unless `1 ≤ value ≤ max`.
 pub fn check_size(setting: &str, value: usize, max: usize) -> Result<()> {
     if value == 0 {

@@ -35,7 +35,7 @@ fn config() -> ChainConfig {
     ChainConfig {
         env: EnvId::KeyDoorV0,
         collection: CollectionConfig {
-            collector: Collector::Random,
+            collector: Collector::Random.config(),
             n_episodes: 8,
             max_steps: Some(30),
             discretize: None,

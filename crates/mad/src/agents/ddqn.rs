@@ -274,6 +274,13 @@ impl DdqnConfig {
         }
     }
 
+    /// The paper's settings for `env_steps` env steps with `overrides` over them,
+    /// checked; an invalid setting is named by the override that gave it
+    /// ([`crate::settings::resolve`]).
+    pub fn resolve(env_steps: usize, overrides: &crate::settings::Overrides) -> Result<Self> {
+        crate::settings::resolve(&Self::paper(env_steps), overrides, Self::validate)
+    }
+
     /// Check the settings, naming the one that is wrong.
     pub fn validate(&self) -> Result<()> {
         validate_common(

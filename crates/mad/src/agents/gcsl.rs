@@ -51,6 +51,11 @@ pub enum Variant {
     Tvp,
 }
 
+crate::named!(Variant, "GCSL variant", {
+    Gcsl => "gcsl": "π(a | s, g)",
+    Tvp => "tvp": "π(a | s, g, h), the time-varying policy",
+});
+
 /// How GCSL-TVP sees the horizon.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
@@ -99,6 +104,11 @@ pub enum Acting {
     Greedy,
 }
 
+crate::named!(Acting, "GCSL acting", {
+    Sample => "sample": "sample the softmax of the logits (the authors)",
+    Greedy => "greedy": "the most likely action",
+});
+
 /// Every setting of a GCSL run.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -137,6 +147,11 @@ pub enum Preset {
     Quick,
 }
 
+crate::named!(Preset, "GCSL preset", {
+    Paper => "paper": "Table 2: 100 000 steps",
+    Quick => "quick": "3 000 steps, for tests and demos",
+});
+
 impl GcslConfig {
     /// The preset's settings for `variant`.
     pub fn preset(preset: Preset, variant: Variant) -> Self {
@@ -169,6 +184,17 @@ impl GcslConfig {
             action_bins: 41,
             acting: Acting::Sample,
         }
+    }
+
+    /// The settings of `preset` (for GCSL unless the overrides set `variant`) with
+    /// `overrides` over them, checked; an invalid setting is named by the override that
+    /// gave it ([`crate::settings::resolve`]).
+    pub fn resolve(preset: Preset, overrides: &crate::settings::Overrides) -> Result<Self> {
+        crate::settings::resolve(
+            &Self::preset(preset, Variant::Gcsl),
+            overrides,
+            Self::validate,
+        )
     }
 
     /// Check the settings, naming the one that is wrong.

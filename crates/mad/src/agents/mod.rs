@@ -57,6 +57,11 @@ pub enum Bootstrap {
     Never,
 }
 
+crate::named!(Bootstrap, "bootstrap rule", {
+    Truncation => "truncation": "a time-limit truncation bootstraps, a termination does not (Gymnasium)",
+    Never => "never": "every episode end is terminal, truncations included (the authors' code)",
+});
+
 impl Bootstrap {
     /// Whether the target bootstraps from the next state of a transition with these flags.
     pub fn from_next(self, terminated: bool, truncated: bool) -> bool {
@@ -77,14 +82,10 @@ pub enum Algo {
     Ddpg,
 }
 
-impl std::fmt::Display for Algo {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(match self {
-            Algo::Ddqn => "ddqn",
-            Algo::Ddpg => "ddpg",
-        })
-    }
-}
+crate::named!(Algo, "learning algorithm", {
+    Ddqn => "ddqn": "Double DQN: discrete actions",
+    Ddpg => "ddpg": "DDPG: continuous actions",
+});
 
 /// `agent.json` of a trained agent's directory.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -241,6 +242,11 @@ pub enum CollectorKind {
     Authors,
 }
 
+crate::named!(CollectorKind, "collector", {
+    Paper => "paper": "ours: the paper's Table 2 agent, learning after its warm-up episodes",
+    Authors => "authors": "the authors' collectors reproduced (machin 0.4.2's settings)",
+});
+
 impl CollectorKind {
     /// The dataset's collector name for a collection by `policy`: the policy's name for
     /// ours (unchanged), `{policy}-authors` for the authors'.
@@ -254,7 +260,7 @@ impl CollectorKind {
 
 /// The behaviour policy that records a dataset: uniform random actions, or a learning
 /// agent with its settings (recorded while it learns, as Table 1's datasets were).
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, PartialEq)]
 pub enum Behaviour {
     /// Uniform random actions.
     Random,
@@ -266,7 +272,7 @@ pub enum Behaviour {
 
 /// A dataset collector: the behaviour and a collection protocol around a learning agent
 /// ([`CollectorKind`]), each part overridable.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct CollectorConfig {
     /// Who acts.
     pub behaviour: Behaviour,
@@ -299,6 +305,43 @@ impl CollectorConfig {
         CollectorConfig {
             kind: CollectorKind::Authors,
             ..CollectorConfig::paper(behaviour)
+        }
+    }
+
+    /// Check the collector's own settings: a random policy has no protocol to change, and
+    /// no warm-up or shaping to set.
+    pub fn validate(&self) -> Result<()> {
+        if self.behaviour == Behaviour::Random {
+            if self.kind == CollectorKind::Authors {
+                return Err(MadError::setting(
+                    "collector",
+                    "the authors' collectors are learning agents (DQN with prioritized \
+                     replay, DDPG); a random policy has no authors' settings: collect with a \
+                     ddqn or ddpg policy, or with ours",
+                ));
+            }
+            if self.warmup_episodes.is_some() || self.energy_shaping.is_some() {
+                return Err(MadError::setting(
+                    if self.warmup_episodes.is_some() { "warmup_episodes" } else { "energy_shaping" },
+                    "applies to learning agents (a ddqn or ddpg policy); a random policy records from its first episode and learns nothing",
+                ));
+            }
+        }
+        if let Some(w) = self.warmup_episodes {
+            crate::limits::check_size("warmup_episodes", w.max(1), crate::limits::MAX_EPISODES)?;
+        }
+        if let Some(scale) = self.energy_shaping {
+            if !scale.is_finite() || scale < 0.0 {
+                return Err(MadError::setting(
+                    "energy_shaping",
+                    format!("must be finite and ≥ 0 (0 turns it off), got {scale}"),
+                ));
+            }
+        }
+        match &self.behaviour {
+            Behaviour::Random => Ok(()),
+            Behaviour::Ddqn(c) => c.validate(),
+            Behaviour::Ddpg(c) => c.validate(),
         }
     }
 

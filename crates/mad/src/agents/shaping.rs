@@ -44,6 +44,11 @@ pub enum TerminalPotential {
     Keep,
 }
 
+crate::named!(TerminalPotential, "terminal potential", {
+    Zero => "zero": "Φ(s′) = 0 after a true termination (Ng et al.'s invariance)",
+    Keep => "keep": "Φ(s′) as computed, always (the authors' code)",
+});
+
 /// Which shaping an agent learns with.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]

@@ -2,18 +2,13 @@
 
 use super::Dataset;
 use crate::error::Result;
-use mad_envs::{EnvId, GridWorld, KeyDoor};
+use mad_envs::EnvId;
 use serde::Serialize;
 use std::collections::HashSet;
 
 /// The free cells of a grid env, for [`stats`]' coverage figure; `None` for other envs.
 pub fn grid_free_cells(id: &EnvId) -> Result<Option<Vec<(usize, usize)>>> {
-    Ok(match id {
-        EnvId::GridWorldV0 => Some(GridWorld::paper().map().free_cells()),
-        EnvId::GridMap(p) => Some(GridWorld::from_file(p)?.map().free_cells()),
-        EnvId::KeyDoorV0 => Some(KeyDoor::new().map().free_cells()),
-        _ => None,
-    })
+    Ok(id.grid_layout()?.map(|grid| grid.map.free_cells()))
 }
 
 /// The paper's Table 1 columns, plus lengths.

@@ -60,6 +60,12 @@ pub enum DynamicsPreset {
     Authors,
 }
 
+crate::named!(DynamicsPreset, "dynamics preset", {
+    Paper => "paper": "the paper: 10 000 steps of 512 transitions",
+    Quick => "quick": "1 000 steps of 256, for the demo and tests",
+    Authors => "authors": "the authors' code: their branch ends, head, init, loss and pair epochs",
+});
+
 /// Everything that defines a dynamics run.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -187,6 +193,12 @@ impl DynamicsConfig {
                 ..paper
             },
         }
+    }
+
+    /// The settings of `preset` with `overrides` over them, checked; an invalid setting is
+    /// named by the override that gave it ([`crate::settings::resolve`]).
+    pub fn resolve(preset: DynamicsPreset, overrides: &crate::settings::Overrides) -> Result<Self> {
+        crate::settings::resolve(&Self::preset(preset), overrides, Self::validate)
     }
 
     /// Check every setting, naming what is wrong.

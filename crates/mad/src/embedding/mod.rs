@@ -110,6 +110,13 @@ pub enum Preset {
     Authors,
 }
 
+crate::named!(Preset, "embedding preset", {
+    Paper => "paper": "the paper's recipe: 100 000 steps of 512 pairs",
+    Quick => "quick": "3 000 steps of 256 pairs, for the demo and tests",
+    Best => "best": "QRL's objective on Fourier features, the paper's φ, 100 000 steps (the README's ablation)",
+    Authors => "authors": "the authors' code: no biases, their init, AdamW with amsgrad, the loss summed",
+});
+
 impl EmbeddingConfig {
     /// The settings of `preset`.
     pub fn preset(preset: Preset) -> Self {
@@ -178,6 +185,12 @@ impl EmbeddingConfig {
                 ..paper
             },
         }
+    }
+
+    /// The settings of `preset` with `overrides` over them, checked; an invalid setting is
+    /// named by the override that gave it ([`crate::settings::resolve`]).
+    pub fn resolve(preset: Preset, overrides: &crate::settings::Overrides) -> Result<Self> {
+        crate::settings::resolve(&Self::preset(preset), overrides, Self::validate)
     }
 
     /// Check every setting, naming what is wrong.

@@ -90,13 +90,16 @@ pub enum Selection {
     },
 }
 
-/// The named planners: the paper's Algorithm 1, the authors' planner as they meant it,
-/// and as their code computes it, each with its settings for an env.
+/// The named planners: the paper's Algorithm 1 (with argmin, or softmin over sequences),
+/// the authors' planner as they meant it, and as their code computes it, each with its
+/// settings for an env ([`PlannerPreset::config`]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum PlannerPreset {
     /// Algorithm 1 as written: [`PlannerConfig::default`].
     Paper,
+    /// Algorithm 1 with the executed sequence drawn by softmin over the scores (T = 1).
+    Softmin,
     /// The authors' planner with each sequence scored on its own:
     /// [`PlannerConfig::authors`].
     Authors,
@@ -104,39 +107,29 @@ pub enum PlannerPreset {
     AuthorsCode,
 }
 
+crate::named!(PlannerPreset, "planner", {
+    Paper => "paper": "Algorithm 1: the first action of the best of N sampled sequences",
+    Softmin => "softmin": "Algorithm 1 drawing the executed sequence by softmin over the scores (T = 1)",
+    Authors => "authors": "the authors' planner: softmin over first actions, each sequence scored on its own, their settings for the env",
+    AuthorsCode => "authors-code": "the authors' planner as their code computes it (one continuation through ρ's raw output)",
+});
+
 impl PlannerPreset {
-    /// Every preset, by its command-line name.
-    pub const ALL: [(&'static str, PlannerPreset); 3] = [
-        ("paper", PlannerPreset::Paper),
-        ("authors", PlannerPreset::Authors),
-        ("authors-code", PlannerPreset::AuthorsCode),
-    ];
-
-    /// The preset named `name` (`paper`, `authors` or `authors-code`).
-    pub fn from_name(name: &str) -> Result<PlannerPreset> {
-        Self::ALL
-            .iter()
-            .find(|(n, _)| *n == name)
-            .map(|&(_, p)| p)
-            .ok_or_else(|| {
-                MadError::setting(
-                    "planner",
-                    format!(
-                        "unknown planner {name:?}; use paper (Algorithm 1), authors (their planner, each sequence scored on its own) or authors-code (their planner as their code computes it)"
-                    ),
-                )
-            })
-    }
-
     /// The settings for `env_id`.
     pub fn config(self, env_id: &str) -> PlannerConfig {
         match self {
             PlannerPreset::Paper => PlannerConfig::default(),
+            PlannerPreset::Softmin => PlannerConfig::default().with_temperature(1.0),
             PlannerPreset::Authors => PlannerConfig::authors(env_id),
             PlannerPreset::AuthorsCode => PlannerConfig::authors_code(env_id),
         }
     }
 }
+
+/// The setting a selection temperature is: a typed temperature sets it, and turns an
+/// argmin into a softmin ([`PlannerConfig::resolve`], whose overrides name the planner's
+/// settings under `planner`, as `planner.n_sequences`).
+pub const TEMPERATURE: &str = "planner.selection.temperature";
 
 /// Plan-Dist's settings (defaults: the paper's N = 20, H = 5, argmin, with replacement).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -207,6 +200,51 @@ impl PlannerConfig {
         }
     }
 
+    /// The settings with selection temperature `t`: Algorithm 1's argmin becomes its
+    /// softmin at `t`; a planner that draws by softmin already draws at `t` instead. This
+    /// is what a temperature means wherever one is given (`--softmin T`, Python's
+    /// `temperature=`).
+    pub fn with_temperature(self, t: f64) -> PlannerConfig {
+        let selection = match self.selection {
+            Selection::Argmin | Selection::Softmin { .. } => Selection::Softmin { temperature: t },
+            Selection::FirstActionSoftmin { .. } => {
+                Selection::FirstActionSoftmin { temperature: t }
+            }
+            Selection::AuthorsCode { .. } => Selection::AuthorsCode { temperature: t },
+        };
+        PlannerConfig { selection, ..self }
+    }
+
+    /// The settings of `preset` for `env_id` with `overrides` over them (each names a
+    /// setting under `planner`: `planner.horizon`; precedence as
+    /// [`crate::settings::resolve`]; a temperature, [`TEMPERATURE`], as
+    /// [`PlannerConfig::with_temperature`]), checked for `n_actions` actions, every error
+    /// naming the override that gave the setting.
+    pub fn resolve(
+        preset: PlannerPreset,
+        env_id: &str,
+        n_actions: usize,
+        overrides: &crate::settings::Overrides,
+    ) -> Result<PlannerConfig> {
+        /// The planner's settings where every front end names them: under `planner`.
+        #[derive(Serialize, Deserialize)]
+        #[serde(deny_unknown_fields)]
+        struct Section {
+            planner: PlannerConfig,
+        }
+        let mut planner = preset.config(env_id);
+        let temperature = overrides.layers().iter().any(
+            |l| matches!(l, crate::settings::Layer::Set { setting, .. } if setting == TEMPERATURE),
+        );
+        if temperature && planner.selection == Selection::Argmin {
+            planner = planner.with_temperature(1.0);
+        }
+        let section = crate::settings::resolve(&Section { planner }, overrides, |s| {
+            s.planner.validate(n_actions)
+        })?;
+        Ok(section.planner)
+    }
+
     /// Check the settings for `n_actions` actions.
     pub fn validate(&self, n_actions: usize) -> Result<()> {
         if self.n_sequences == 0 {
@@ -235,8 +273,16 @@ impl PlannerConfig {
             .and_then(|r| r.checked_mul(self.horizon.saturating_add(1).max(n_actions)))
             .is_none_or(|entries| entries > MAX_PLAN_ENTRIES)
         {
+            // Name the setting that makes it too many: the horizon when it is the wider
+            // factor (a huge `--horizon` alone is not the sequences' fault).
+            let setting =
+                if self.horizon.saturating_add(1) > n_actions && self.horizon > self.n_sequences {
+                    "planner.horizon"
+                } else {
+                    "planner.n_sequences"
+                };
             return Err(MadError::setting(
-                "planner.n_sequences",
+                setting,
                 format!(
                     "{} sequences of horizon {} over {} actions are too many to plan over: \
                      the sequences times the wider of H + 1 and the action count must be at \

@@ -49,10 +49,22 @@ impl SimulatorPlanDist {
         dynamics: &LatentDynamics,
         model: Box<dyn GoalEnv + Send>,
     ) -> Result<Self> {
-        if config.selection != super::Selection::Argmin || config.without_replacement {
+        if config.selection != super::Selection::Argmin {
             return Err(MadError::setting(
-                "planner",
-                "planning through the simulator is Algorithm 1 (argmin over sampled sequences, with replacement); use the paper planner",
+                "planner.selection",
+                format!(
+                    "planning through the simulator is Algorithm 1's argmin over sampled sequences, not {}; plan with the paper planner and no temperature",
+                    match config.selection {
+                        super::Selection::Softmin { .. } => "a softmin over them",
+                        _ => "the authors' softmin over first actions",
+                    }
+                ),
+            ));
+        }
+        if config.without_replacement {
+            return Err(MadError::setting(
+                "planner.without_replacement",
+                "planning through the simulator samples sequences with replacement, as Algorithm 1 does; leave it false",
             ));
         }
         config.validate(dynamics.spec.n_actions)?;

@@ -5,7 +5,7 @@
 //! | spelling | policy |
 //! | --- | --- |
 //! | `random` | uniform random actions |
-//! | `plan-dist:PHI_DIR,RHO_DIR[,PLANNER]` | Plan-Dist over φ and ρ; `PLANNER` is `paper` (Algorithm 1, the default), `authors` or `authors-code` ([`PlannerPreset`]) |
+//! | `plan-dist:PHI_DIR,RHO_DIR[,PLANNER]` | Plan-Dist over φ and ρ; `PLANNER` is a [`PlannerPreset`] by name (`paper`, Algorithm 1, the default) |
 //! | `gcsl:DIR[,greedy\|sample]` | GCSL or GCSL-TVP, acting as trained unless told |
 //! | `ddqn:DIR`, `ddpg:DIR` | a trained agent, greedy |
 //!
@@ -21,6 +21,7 @@ use crate::dynamics::{self, LatentDynamics};
 use crate::embedding::{self, Embedding};
 use crate::error::{MadError, Result};
 use crate::planner::{PlanDistPolicy, PlannerPreset};
+use crate::settings::Named as _;
 use mad_envs::Space;
 use serde::{Deserialize, Serialize};
 use std::fmt;
@@ -87,7 +88,8 @@ impl fmt::Debug for LoadedPolicy {
 }
 
 /// The spellings, for error messages.
-const GRAMMAR: &str = "random, plan-dist:PHI_DIR,RHO_DIR[,paper|authors|authors-code], gcsl:DIR[,greedy|sample], ddqn:DIR or ddpg:DIR";
+const GRAMMAR: &str =
+    "random, plan-dist:PHI_DIR,RHO_DIR[,PLANNER], gcsl:DIR[,greedy|sample], ddqn:DIR or ddpg:DIR";
 
 /// What a model directory can hold: its spec file, and the model in words.
 const MODELS: [(&str, &str); 4] = [
@@ -140,15 +142,12 @@ impl FromStr for PolicySpec {
             let a = take(2, max, usage)?;
             let planner = match a.get(2) {
                 None => planner,
-                Some(name) => PlannerPreset::ALL
-                    .iter()
-                    .find(|(n, _)| n == name)
-                    .map(|&(_, p)| p)
-                    .ok_or_else(|| {
-                        bad(format!(
-                            "names planner {name:?}, not paper, authors or authors-code"
-                        ))
-                    })?,
+                Some(name) => name.parse::<PlannerPreset>().map_err(|_| {
+                    bad(format!(
+                        "names planner {name:?}, not one of {}",
+                        PlannerPreset::names().join(", ")
+                    ))
+                })?,
             };
             Ok(PolicySpec::PlanDist {
                 embedding: dir(a[0]),
@@ -166,7 +165,7 @@ impl FromStr for PolicySpec {
             }
             "plan-dist" => plan_dist(
                 PlannerPreset::Paper,
-                "plan-dist:PHI_DIR,RHO_DIR[,paper|authors|authors-code]",
+                "plan-dist:PHI_DIR,RHO_DIR[,PLANNER]",
                 3,
             ),
             "plan-dist-authors" => plan_dist(
@@ -183,11 +182,12 @@ impl FromStr for PolicySpec {
                 let a = take(1, 2, "gcsl:DIR[,greedy|sample]")?;
                 let acting = match a.get(1) {
                     None => None,
-                    Some(&"greedy") => Some(Acting::Greedy),
-                    Some(&"sample") => Some(Acting::Sample),
-                    Some(other) => {
-                        return Err(bad(format!("acting {other:?} is not greedy or sample")))
-                    }
+                    Some(name) => Some(name.parse::<Acting>().map_err(|_| {
+                        bad(format!(
+                            "acting {name:?} is not {}",
+                            Acting::names().join(" or ")
+                        ))
+                    })?),
                 };
                 Ok(PolicySpec::Gcsl {
                     model: dir(a[0]),
@@ -219,10 +219,7 @@ impl fmt::Display for PolicySpec {
                 dynamics,
                 planner,
             } => {
-                let name = PlannerPreset::ALL
-                    .iter()
-                    .find(|(_, p)| p == planner)
-                    .map_or("paper", |(n, _)| n);
+                let name = planner.name();
                 write!(
                     f,
                     "plan-dist:{},{},{name}",
@@ -234,8 +231,7 @@ impl fmt::Display for PolicySpec {
                 write!(f, "gcsl:{}", model.display())?;
                 match acting {
                     None => Ok(()),
-                    Some(Acting::Greedy) => f.write_str(",greedy"),
-                    Some(Acting::Sample) => f.write_str(",sample"),
+                    Some(acting) => write!(f, ",{acting}"),
                 }
             }
             PolicySpec::Ddqn { model } => write!(f, "ddqn:{}", model.display()),
@@ -453,7 +449,7 @@ mod tests {
         refused("ddpg:a,b,c", "expected ddpg:DIR (extra: b,c)");
         refused("agent:a,b", "expected agent:DIR");
         refused("gcsl:m,greedy,x", "takes at most 2");
-        refused("gcsl:m,fast", "not greedy or sample");
+        refused("gcsl:m,fast", "not sample or greedy");
         refused("plan-dist:p,r,authors,x", "takes at most 3");
         refused("plan-dist-authors:p,r,paper", "takes at most 2");
         refused("plan-dist:p,r,best", "names planner \"best\"");
