@@ -11,7 +11,8 @@ use mad::envs::{Env, EnvId, Rng, Space, SpaceSample};
 use mad::eval::{evaluate, Budget, NamedPolicy};
 use mad::nn::Matrix;
 use mad::planner::{PlanDistPolicy, PlannerConfig, Selection};
-use mad::policy::{EpisodeStart, Policy, PolicySpec, TrainedFor};
+use mad::policy::{EpisodeStart, Policy, TrainedFor};
+use mad::policy_spec::PolicySpec;
 use mad::run::{Existing, RunDir};
 use mad::seed::{stream, Stream};
 use mad::{MadError, Result as MadResult};
@@ -585,7 +586,7 @@ impl Policy for Stoppable {
 
 /// Evaluate policies on the paper's goal-reaching protocol: every policy meets the same
 /// starts and goals. `policies` maps labels to a `RustPlanDist`, a policy spec in the
-/// library's one grammar (`mad::policy::PolicySpec`: `"random"`,
+/// library's one grammar (`mad::policy_spec::PolicySpec`: `"random"`,
 /// `"plan-dist:PHI,RHO[,PLANNER]"`, `"gcsl:DIR[,greedy|sample]"`, `"ddqn:DIR"`,
 /// `"ddpg:DIR"`, and `"agent:DIR"` for either agent) or a callable
 /// `policy(obs, goal) -> action`. Returns

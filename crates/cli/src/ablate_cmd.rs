@@ -54,7 +54,7 @@ pub struct AblateArgs {
     #[arg(long)]
     pub env: String,
     #[command(flatten)]
-    pub truth: crate::embed_cmd::TruthArgs,
+    pub truth: crate::run_args::TruthArgs,
     /// Directory for the models, the table and the figure.
     #[arg(long)]
     pub out: PathBuf,

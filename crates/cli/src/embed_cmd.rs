@@ -6,13 +6,11 @@ use anyhow::Context;
 use clap::{Args, Subcommand};
 use mad::data::npy::{read_npy, write_npy, NpyData, NpyDataRef};
 use mad::data::npz::read_npz;
-use mad::embedding::eval::{evaluate_against, DistanceQuality, EvalReport, Reference};
+use mad::embedding::eval::{evaluate_against, DistanceQuality, EvalReport};
 use mad::embedding::train::train;
 use mad::embedding::{Embedding, EmbeddingConfig, Preset};
 use mad::seed::{stream, Stream};
 use mad::settings::Overrides;
-use mad_envs::oracle::cells::{parse_cells, Discretization};
-use mad_envs::oracle::GroundTruth;
 use mad_envs::EnvId;
 use std::path::{Path, PathBuf};
 
@@ -110,59 +108,13 @@ pub struct EvalArgs {
     #[arg(long)]
     pub data: Option<PathBuf>,
     #[command(flatten)]
-    pub truth: TruthArgs,
+    pub truth: crate::run_args::TruthArgs,
     /// Print JSON.
     #[arg(long)]
     pub json: bool,
     /// Seed for sampling source states on large maps.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
-}
-
-/// The discretised ground truth of a continuous env (MountainCar-v0).
-#[derive(Debug, Args)]
-pub struct TruthArgs {
-    /// MountainCar-v0: cells of the discretised MAD, position × velocity (NxM or N).
-    #[arg(long, default_value = Discretization::DEFAULT_CELLS, value_parser = cells_arg)]
-    pub cells: [usize; 2],
-    /// MountainCar-v0: goal tolerance in cells (a pair is as far as the steps to any cell
-    /// within this many cells of the goal's, per dimension).
-    #[arg(long, default_value_t = Discretization::DEFAULT.tolerance)]
-    pub goal_tolerance: usize,
-}
-
-fn cells_arg(s: &str) -> Result<[usize; 2], String> {
-    parse_cells(s).map_err(|e| e.to_string())
-}
-
-impl TruthArgs {
-    pub fn discretization(&self) -> Discretization {
-        Discretization {
-            cells: self.cells,
-            tolerance: self.goal_tolerance,
-        }
-    }
-
-    /// The states to compare on `env`: all of a finite env, the dataset's on a discretised
-    /// one (which then needs `data`).
-    pub fn reference(
-        &self,
-        env: &EnvId,
-        data: Option<&mad::data::Dataset>,
-        seed: u64,
-    ) -> anyhow::Result<Reference> {
-        if GroundTruth::discretizes(env) && data.is_none() {
-            anyhow::bail!(
-                "{env} has a continuous state space: its MAD is discretised and measured between a dataset's states; pass --data FILE (e.g. from `mad collect --env {env}`)"
-            );
-        }
-        Ok(Reference::for_env(
-            env,
-            data,
-            self.discretization(),
-            &mut stream(seed, Stream::Eval),
-        )?)
-    }
 }
 
 /// The preset, overridden by the config file's fields, then by flags.

@@ -5,7 +5,7 @@ use crate::sweep_cmd;
 use clap::{Args, Subcommand};
 use mad_experiment::execute::{estimate_wall_secs, status, Calibration, RunState};
 use mad_experiment::paper::{Datasets, PaperSettings, SETTINGS_FILE};
-use mad_experiment::report::{Coverage, Verdict};
+use mad_experiment::report::Coverage;
 use mad_experiment::{Manifest, Task};
 use std::path::PathBuf;
 
@@ -136,7 +136,7 @@ fn paper(a: &PaperArgs) -> anyhow::Result<()> {
             "{} holds the manifest of another experiment",
             m.path().display()
         );
-        return write_report(&m, &settings, Coverage::FinishedSeeds);
+        return crate::paper_report::write_report(&m, &settings, Coverage::FinishedSeeds);
     }
     mad::io::create_dir(&a.out)?;
     mad::io::write_json(&file, &settings)?;
@@ -152,60 +152,10 @@ fn paper(a: &PaperArgs) -> anyhow::Result<()> {
         return Err(e);
     }
     if !a.no_run {
-        write_report(&m, &settings, Coverage::Full)?;
+        crate::paper_report::write_report(&m, &settings, Coverage::Full)?;
         println!(
             "the suite took {} on this machine (this invocation)",
-            sweep_cmd::hms(t0.elapsed().as_secs_f64())
-        );
-    }
-    Ok(())
-}
-
-/// The paper suite's report and figures, if `m` is one (its settings file is there).
-pub fn report_if_paper(m: &Manifest<Task>) -> anyhow::Result<()> {
-    let file = m.root.join(SETTINGS_FILE);
-    if file.exists() {
-        let settings: PaperSettings = mad::io::read_json(&file)?;
-        write_report(m, &settings, Coverage::Full)?;
-    }
-    Ok(())
-}
-
-fn write_report(
-    m: &Manifest<Task>,
-    settings: &PaperSettings,
-    coverage: Coverage,
-) -> anyhow::Result<()> {
-    for &p in settings.datasets.protocols() {
-        let report = mad_experiment::report::report(m, settings, p, coverage)?;
-        let figures = m.root.join("figures");
-        mad::io::create_dir(&figures)?;
-        for f in &report.figures {
-            for ext in ["png", "svg"] {
-                crate::figure::render_figure(
-                    &figures.join(format!("{}.{ext}", f.file)),
-                    (960, 540),
-                    &crate::figure::BandFigure(f),
-                )?;
-            }
-        }
-        let path = m.root.join(p.report_file());
-        let values = m.root.join(p.values_file());
-        mad::io::write_atomic(&values, report.values_csv.as_bytes())?;
-        mad::io::write_atomic(&path, report.markdown.as_bytes())?;
-        let count = |v: Verdict| report.claims.iter().filter(|c| c.verdict == v).count();
-        println!(
-            "wrote {} and its per-seed values {} ({} data; {} figures as PNG and SVG in {}): {} claims, {} reproduced, {} not reproduced, {} inconclusive, {} on too few seeds",
-            path.display(),
-            values.display(),
-            p.name(),
-            report.figures.len(),
-            figures.display(),
-            report.claims.len(),
-            count(Verdict::Reproduced),
-            count(Verdict::NotReproduced),
-            count(Verdict::Inconclusive),
-            count(Verdict::TooFewSeeds)
+            crate::progress::hms(t0.elapsed().as_secs_f64())
         );
     }
     Ok(())
@@ -239,7 +189,7 @@ pub fn start(m: &Manifest<Task>, jobs: usize, no_run: bool) -> anyhow::Result<()
         println!(
             "  stage {k}: runs {first}-{last} ({} runs, {done} finished), about {} of run time, e.g. {}",
             runs.len(),
-            sweep_cmd::hms(secs),
+            crate::progress::hms(secs),
             mad_experiment::Job::label(&runs[0].task)
         );
     }
@@ -253,7 +203,7 @@ pub fn start(m: &Manifest<Task>, jobs: usize, no_run: bool) -> anyhow::Result<()
     }
     println!(
         "estimated wall time left on {jobs} jobs: {}",
-        sweep_cmd::hms(estimate_wall_secs(m, &finished, jobs, &calibration))
+        crate::progress::hms(estimate_wall_secs(m, &finished, jobs, &calibration))
     );
     if no_run {
         println!(

@@ -18,6 +18,7 @@ mod figure;
 mod gcsl_cmd;
 mod interrupt;
 mod named_arg;
+mod paper_report;
 mod plan_cmd;
 mod plot;
 mod progress;

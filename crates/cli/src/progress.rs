@@ -127,3 +127,9 @@ impl Plain {
         );
     }
 }
+
+/// `h:mm:ss`.
+pub fn hms(secs: f64) -> String {
+    let s = secs.max(0.0).round() as u64;
+    format!("{}:{:02}:{:02}", s / 3600, s / 60 % 60, s % 60)
+}

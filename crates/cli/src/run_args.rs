@@ -2,8 +2,13 @@
 //! to the library's errors (the library's messages never name flags or commands).
 
 use clap::Args;
+use mad::embedding::eval::Reference;
 use mad::run::{Existing, RunDir};
+use mad::seed::{stream, Stream};
 use mad::MadError;
+use mad_envs::oracle::cells::{parse_cells, Discretization};
+use mad_envs::oracle::GroundTruth;
+use mad_envs::EnvId;
 use std::path::Path;
 
 /// What to do with an output directory that already holds a run.
@@ -183,4 +188,50 @@ pub fn hint(err: &anyhow::Error, takes: Takes) -> Option<String> {
         }
         _ => return None,
     })
+}
+
+/// The discretised ground truth of a continuous env (MountainCar-v0).
+#[derive(Debug, Args)]
+pub struct TruthArgs {
+    /// MountainCar-v0: cells of the discretised MAD, position × velocity (NxM or N).
+    #[arg(long, default_value = Discretization::DEFAULT_CELLS, value_parser = cells_arg)]
+    pub cells: [usize; 2],
+    /// MountainCar-v0: goal tolerance in cells (a pair is as far as the steps to any cell
+    /// within this many cells of the goal's, per dimension).
+    #[arg(long, default_value_t = Discretization::DEFAULT.tolerance)]
+    pub goal_tolerance: usize,
+}
+
+fn cells_arg(s: &str) -> Result<[usize; 2], String> {
+    parse_cells(s).map_err(|e| e.to_string())
+}
+
+impl TruthArgs {
+    pub fn discretization(&self) -> Discretization {
+        Discretization {
+            cells: self.cells,
+            tolerance: self.goal_tolerance,
+        }
+    }
+
+    /// The states to compare on `env`: all of a finite env, the dataset's on a discretised
+    /// one (which then needs `data`).
+    pub fn reference(
+        &self,
+        env: &EnvId,
+        data: Option<&mad::data::Dataset>,
+        seed: u64,
+    ) -> anyhow::Result<Reference> {
+        if GroundTruth::discretizes(env) && data.is_none() {
+            anyhow::bail!(
+                "{env} has a continuous state space: its MAD is discretised and measured between a dataset's states; pass --data FILE (e.g. from `mad collect --env {env}`)"
+            );
+        }
+        Ok(Reference::for_env(
+            env,
+            data,
+            self.discretization(),
+            &mut stream(seed, Stream::Eval),
+        )?)
+    }
 }

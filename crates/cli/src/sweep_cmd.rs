@@ -179,12 +179,6 @@ fn run_one(a: &RunOneArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// `h:mm:ss`.
-pub fn hms(secs: f64) -> String {
-    let s = secs.max(0.0).round() as u64;
-    format!("{}:{:02}:{:02}", s / 3600, s / 60 % 60, s % 60)
-}
-
 /// Every run of `m`, `jobs` child processes at a time; finished runs are skipped.
 pub fn local(m: &Manifest<Task>, manifest_arg: &Path, jobs: usize) -> anyhow::Result<()> {
     anyhow::ensure!(jobs >= 1, "--jobs must be at least 1");
@@ -200,7 +194,7 @@ pub fn local(m: &Manifest<Task>, manifest_arg: &Path, jobs: usize) -> anyhow::Re
     println!(
         "{n} runs in {} stages, {already} finished before; estimated {} on {jobs} jobs",
         m.stages().len(),
-        hms(estimate_wall_secs(m, &finished, jobs, &calibration))
+        crate::progress::hms(estimate_wall_secs(m, &finished, jobs, &calibration))
     );
     let exe = std::env::current_exe().context("finding the mad binary to run runs with")?;
     let logs = m.root.join("logs");
@@ -275,7 +269,7 @@ pub fn local(m: &Manifest<Task>, manifest_arg: &Path, jobs: usize) -> anyhow::Re
                 println!(
                     "[{done_count}/{n}] run {i} {label}: done in {secs:.1} s (estimated {:.0} s), elapsed {}",
                     calibration.secs(&m.runs[i].task),
-                    hms(start.elapsed().as_secs_f64())
+                    crate::progress::hms(start.elapsed().as_secs_f64())
                 );
             } else if status.code() == Some(i32::from(crate::interrupt::EXIT_INTERRUPTED))
                 || (stopping && status.signal() == Some(nix::sys::signal::Signal::SIGINT as i32))
@@ -309,7 +303,7 @@ pub fn local(m: &Manifest<Task>, manifest_arg: &Path, jobs: usize) -> anyhow::Re
         .count();
     println!(
         "{done_count}/{n} runs finished in {}",
-        hms(start.elapsed().as_secs_f64())
+        crate::progress::hms(start.elapsed().as_secs_f64())
     );
     if n_failed == 0 && (stopping || checkpointed > 0) {
         return Err(crate::interrupt::Stopped {
@@ -457,7 +451,7 @@ fn status_cmd(a: &StatusArgs) -> anyhow::Result<()> {
     let calibration = Calibration::from_states(&m, &states);
     println!(
         "left: estimated {} on 2 jobs",
-        hms(estimate_wall_secs(&m, &finished, 2, &calibration))
+        crate::progress::hms(estimate_wall_secs(&m, &finished, 2, &calibration))
     );
     Ok(())
 }
@@ -468,8 +462,8 @@ pub fn aggregate_cmd(m: &Manifest<Task>) -> anyhow::Result<()> {
     println!(
         "aggregated {} finished runs ({} of run time) -> {}",
         rows.len(),
-        hms(secs),
+        crate::progress::hms(secs),
         m.root.join(execute::AGGREGATE_FILE).display()
     );
-    crate::experiment_cmd::report_if_paper(m)
+    crate::paper_report::report_if_paper(m)
 }

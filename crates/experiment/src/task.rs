@@ -144,9 +144,9 @@ pub struct AgentTask {
 /// tasks have always used).
 pub use mad::planner::PlannerPreset as Planner;
 /// A policy to evaluate; directories are runs' outputs, relative to the sweep's directory.
-/// The one policy grammar of [`mad::policy::PolicySpec`], so a task names a policy as
+/// The one policy grammar of [`mad::policy_spec::PolicySpec`], so a task names a policy as
 /// `mad eval` does.
-pub use mad::policy::PolicySpec;
+pub use mad::policy_spec::PolicySpec;
 
 /// One labelled policy of an evaluation.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

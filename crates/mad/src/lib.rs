@@ -9,6 +9,7 @@
 //! * [`embedding`]: the MAD embedding φ — pairs, prioritized replay, training, ground-truth evaluation.
 //! * [`dynamics`]: the latent transition model ρ(φ(s), a) ≈ φ(s′).
 //! * [`policy`]: the one goal-conditioned policy interface and episode loop.
+//! * [`policy_spec`]: the one policy grammar (`random`, `plan-dist:PHI,RHO`, `gcsl:DIR`, ...), naming and loading trained policies.
 //! * [`eval`]: the paper's goal-reaching protocol over named policies (success, final distance).
 //! * [`nn`]: the dense-network engine, the `mad-nn` crate (MLPs, losses, Adam/AdamW, safetensors).
 //! * [`agents`]: learning agents and their TD machinery.
@@ -57,6 +58,7 @@ pub mod limits;
 pub mod order_stats;
 pub mod planner;
 pub mod policy;
+pub mod policy_spec;
 pub mod run;
 pub mod seed;
 pub mod settings;

@@ -508,7 +508,7 @@ fn bootstrapping_follows_gymnasium_unless_told_otherwise() {
 /// what the directory holds; another env's agent is refused naming both envs.
 #[test]
 fn a_policy_spec_refuses_a_directory_of_another_kind_naming_what_it_holds() {
-    use mad::policy::PolicySpec;
+    use mad::policy_spec::PolicySpec;
     let out = tmp("spec-ddpg");
     let mut config = DdpgConfig::paper(300);
     config.schedule.log_every = 100;

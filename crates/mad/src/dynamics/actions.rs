@@ -1,8 +1,9 @@
 //! What ρ's action branch reads ([`ActionInput`]) and Plan-Dist's candidate actions
-//! for a Box action space ([`candidate_grid`]).
+//! for a Box action space ([`candidate_grid`]), and the action inputs of dataset rows.
 
 use super::model::one_hot;
 use super::MAX_CANDIDATES;
+use crate::data::Actions;
 use crate::error::{MadError, Result};
 use crate::nn::Matrix;
 use mad_envs::{ActionGrid, EnvError, Space};
@@ -116,4 +117,27 @@ pub fn action_grid(space: &Space, bins: usize, setting: &str) -> Result<ActionGr
         }
         other => other.into(),
     })
+}
+
+/// Write the action branch's input for dataset row `row` into `out`: the one-hot row of a
+/// discrete action, or the raw action vector.
+pub(super) fn write_action_input(actions: &Actions, row: usize, out: &mut [f32]) {
+    match actions {
+        Actions::Discrete(a) => {
+            out.fill(0.0);
+            out[a[row] as usize] = 1.0;
+        }
+        Actions::Continuous { dim, values } => {
+            out.copy_from_slice(&values[row * dim..(row + 1) * dim]);
+        }
+    }
+}
+
+/// The action branch's input for dataset rows `rows`, one row each, `width` wide.
+pub(super) fn action_inputs(actions: &Actions, rows: &[usize], width: usize) -> Matrix<f32> {
+    let mut m = Matrix::zeros(rows.len(), width);
+    for (j, &r) in rows.iter().enumerate() {
+        write_action_input(actions, r, m.row_mut(j));
+    }
+    m
 }

@@ -1,8 +1,8 @@
 //! ρ's held-out prediction errors: one step, and an open-loop rollout of
 //! [`DynamicsConfig::eval_horizon`](super::DynamicsConfig::eval_horizon) steps.
 
+use super::actions::action_inputs;
 use super::model::add_residual;
-use super::train::action_inputs;
 use crate::data::Dataset;
 use crate::nn::{BranchNet, Matrix};
 

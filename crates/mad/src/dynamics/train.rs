@@ -1,5 +1,6 @@
 //! Training ρ with φ frozen: the transitions it draws, the loop, and what it logs.
 
+use super::actions::write_action_input;
 use super::eval::held_out_errors;
 use super::model::add_residual;
 use super::{
@@ -109,29 +110,6 @@ fn action_input_for(dataset: &Dataset, planning_bins: usize) -> Result<(ActionIn
             "has actions of {dim} values, but its action space is {space}"
         ))),
     }
-}
-
-/// Write the action branch's input for dataset row `row` into `out`: the one-hot row of a
-/// discrete action, or the raw action vector.
-fn write_action_input(actions: &Actions, row: usize, out: &mut [f32]) {
-    match actions {
-        Actions::Discrete(a) => {
-            out.fill(0.0);
-            out[a[row] as usize] = 1.0;
-        }
-        Actions::Continuous { dim, values } => {
-            out.copy_from_slice(&values[row * dim..(row + 1) * dim]);
-        }
-    }
-}
-
-/// The action branch's input for dataset rows `rows`, one row each, `width` wide.
-pub(super) fn action_inputs(actions: &Actions, rows: &[usize], width: usize) -> Matrix<f32> {
-    let mut m = Matrix::zeros(rows.len(), width);
-    for (j, &r) in rows.iter().enumerate() {
-        write_action_input(actions, r, m.row_mut(j));
-    }
-    m
 }
 
 /// Transitions (row t → t + 1) of the given trajectories.

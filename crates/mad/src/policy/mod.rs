@@ -6,12 +6,9 @@
 //! returns actions as [`SpaceSample`]s (discrete or continuous), and sees every transition
 //! its actions made, so a learning agent can train while it acts.
 //!
-//! [`PolicySpec`] (`spec`) is the one way to name a trained policy: `random`,
-//! `plan-dist:PHI,RHO[,PLANNER]`, `gcsl:DIR[,greedy|sample]`, `ddqn:DIR`, `ddpg:DIR`.
-
-mod spec;
-
-pub use spec::{LoadedPolicy, PolicySpec};
+//! Naming and loading a trained policy (`random`, `plan-dist:PHI,RHO[,PLANNER]`, ...) is
+//! [`crate::policy_spec`]'s, above the agents and planners it loads: this module is below
+//! them and imports none.
 
 use crate::error::{MadError, Result};
 use mad_envs::{GoalEnv, Rng, Space, SpaceSample, Step};

@@ -14,13 +14,13 @@
 //! directory holds). Extra arguments are refused, and [`PolicySpec::load`] checks that
 //! each directory holds the kind of model the spec names before loading it.
 
-use super::{Policy, RandomPolicy};
 use crate::agents::gcsl::{self, Acting, GcslPolicy};
 use crate::agents::{self, Algo};
 use crate::dynamics::{self, LatentDynamics};
 use crate::embedding::{self, Embedding};
 use crate::error::{MadError, Result};
 use crate::planner::{PlanDistPolicy, PlannerPreset};
+use crate::policy::{Policy, RandomPolicy};
 use crate::settings::Named as _;
 use mad_envs::Space;
 use serde::{Deserialize, Serialize};
