@@ -6,7 +6,8 @@ Reinforcement Learning* (ECML-PKDD 2022, arXiv 2205.01965). Every computation ru
 * Envs: :func:`make`, :func:`make_vec`, :func:`env_ids` (also ``gymnasium.make("mad/<id>")``).
 * Data: :class:`Dataset` (load, save, collect, import OGBench / Minari, ``info()``).
 * Models: :class:`Embedding` (φ), :class:`LatentDynamics` (ρ), :class:`PlanDist`,
-  :func:`train_embedding`, :func:`train_dynamics`, :func:`evaluate`.
+  :func:`train_embedding`, :func:`train_dynamics`, :func:`evaluate`; the names of presets
+  and planners, as the CLI takes them: :func:`setting_names`.
 * Baselines: :class:`GCSL`, :func:`train_gcsl` (GCSL, GCSL-TVP, GCBC).
 * OGBench: :mod:`mad.ogbench` (PointMaze end to end; ``python -m mad.ogbench``).
 * Shaping: :class:`mad.wrappers.MADShaping`, a Gymnasium wrapper for any agent.
@@ -26,6 +27,7 @@ from .models import (
     dynamics_config,
     embedding_config,
     evaluate,
+    setting_names,
     train_dynamics,
     train_embedding,
 )
@@ -51,6 +53,7 @@ __all__ = [
     "make",
     "make_vec",
     "register_envs",
+    "setting_names",
     "train_dynamics",
     "train_embedding",
     "train_gcsl",

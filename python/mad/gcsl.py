@@ -13,13 +13,18 @@ import json
 from . import _mad
 from ._arrays import as_f32
 from .data import Dataset
-from .models import _merge
+from .models import _layers
 
 
-def gcsl_config(preset: str = "paper", variant: str = "gcsl", **overrides) -> dict:
-    """The settings of a GCSL preset (``"paper"``: Table 2, 100 000 steps; ``"quick"``) for
-    ``variant`` (``"gcsl"`` or ``"tvp"``) with nested overrides."""
-    return _merge(json.loads(_mad.gcsl_preset(preset, variant)), overrides)
+def gcsl_config(preset: str = "paper", variant: str | None = None, *layers, **overrides) -> dict:
+    """The settings of a GCSL preset (``"paper"``: Table 2, 100 000 steps; ``"quick"``) with
+    overrides as :func:`mad.embedding_config` takes them; ``variant`` (``"gcsl"`` or
+    ``"tvp"``), when given, wins over any override's, as ``mad gcsl train --variant`` does
+    (default: GCSL, unless an override says otherwise)."""
+    all_layers = _layers(layers, overrides)
+    if variant is not None:
+        all_layers.append((json.dumps({"variant": variant}), "variant"))
+    return json.loads(_mad.resolve_settings("gcsl", preset, all_layers))
 
 
 class GCSL:
@@ -54,7 +59,7 @@ class GCSL:
         return f"GCSL({self.env_id!r})"
 
 
-def train_gcsl(dataset: Dataset, out, preset: str = "paper", variant: str = "gcsl", seed: int = 0,
+def train_gcsl(dataset: Dataset, out, preset: str = "paper", variant: str | None = None, seed: int = 0,
                resume: bool = False, overwrite: bool = False, progress: bool = False,
                **overrides) -> GCSL:
     """Train GCSL on ``dataset`` into the run directory ``out`` (as ``mad gcsl train``)."""

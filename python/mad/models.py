@@ -12,7 +12,6 @@ at the next step (``resume=True`` continues from its latest checkpoint).
 
 from __future__ import annotations
 
-import copy
 import json
 from typing import Any, Callable, Mapping
 
@@ -142,34 +141,42 @@ class PlanDist:
         return self.act(obs, goal)
 
 
-def _merge(base: dict, overrides: Mapping[str, Any], path: str = "") -> dict:
-    out = copy.deepcopy(base)
-    for key, value in overrides.items():
-        if key not in out:
-            raise ValueError(f"unknown setting `{path}{key}`; the settings are {sorted(out)}")
-        if (isinstance(value, Mapping) and isinstance(out[key], dict)
-                and "kind" in value and value["kind"] != out[key].get("kind")):
-            # Another variant of a tagged setting (`{"kind": "fourier", ...}`): its own fields.
-            out[key] = copy.deepcopy(dict(value))
-        elif isinstance(value, Mapping) and isinstance(out[key], dict):
-            out[key] = _merge(out[key], value, f"{path}{key}.")
-        else:
-            out[key] = value
+def _layers(layers, overrides: Mapping[str, Any]) -> list:
+    """``layers`` (each a dict, or a ``(dict, origin)`` pair) then the keyword
+    ``overrides``, as the extension's ``[(JSON, origin)]``, lowest precedence first."""
+    out = []
+    for k, layer in enumerate(layers):
+        value, origin = layer if isinstance(layer, tuple) else (layer, f"layer {k + 1}")
+        if not isinstance(value, Mapping):
+            raise ValueError(f"{origin}: settings must be a dict, got {type(value).__name__}")
+        out.append((json.dumps(value), str(origin)))
+    if overrides:
+        out.append((json.dumps(overrides), "the keyword arguments"))
     return out
 
 
-def embedding_config(preset: str = "paper", **overrides) -> dict:
-    """The settings of an embedding preset (``"paper"``, ``"quick"``, ``"best"``: QRL's
-    objective on random Fourier features, see the README, or ``"authors"``: the authors'
-    code's bias-free network and optimizer) with nested
-    overrides, e.g. ``embedding_config("quick", schedule={"steps": 500})``."""
-    return _merge(json.loads(_mad.embedding_preset(preset)), overrides)
+def setting_names(kind: str) -> list[str]:
+    """The names of a named setting, as the CLI takes them: ``"embedding"``,
+    ``"dynamics"`` and ``"gcsl"`` presets, ``"planner"``, ``"gcsl-variant"``,
+    ``"gcsl-acting"``, ``"algo"``, ``"bootstrap"``, ``"collector"``."""
+    return [name for name, _ in _mad.setting_names(kind)]
 
 
-def dynamics_config(preset: str = "paper", **overrides) -> dict:
+def embedding_config(preset: str = "paper", *layers, **overrides) -> dict:
+    """The settings of an embedding preset (``setting_names("embedding")``: ``"paper"``,
+    ``"quick"``, ``"best"``: QRL's objective on random Fourier features, see the README,
+    ``"authors"``: the authors' code's bias-free network and optimizer, ...) with
+    overrides merged as nested settings, e.g. ``embedding_config("quick", schedule={"steps":
+    500})``, and checked. Positional ``layers`` (dicts, or ``(dict, origin)`` pairs) apply
+    before the keyword arguments, each over the last, as ``mad embed train``'s preset,
+    ``--config`` and flags do; an invalid setting is named by the layer that gave it."""
+    return json.loads(_mad.resolve_settings("embedding", preset, _layers(layers, overrides)))
+
+
+def dynamics_config(preset: str = "paper", *layers, **overrides) -> dict:
     """The settings of a dynamics preset (``"paper"``, ``"quick"`` or ``"authors"``: the
-    authors' code's network, loss and sampling) with nested overrides."""
-    return _merge(json.loads(_mad.dynamics_preset(preset)), overrides)
+    authors' code's network, loss and sampling) with overrides, as :func:`embedding_config`."""
+    return json.loads(_mad.resolve_settings("dynamics", preset, _layers(layers, overrides)))
 
 
 def train_embedding(dataset: Dataset, out, preset: str = "paper", seed: int = 0,

@@ -5,7 +5,7 @@ use crate::arrays::{finite, vector};
 use crate::data::{build, PyDatasetArrays};
 use crate::errors::{guard, value_err, IntoPy};
 use crate::interrupt;
-use mad::agents::gcsl::{self, Acting, GcslConfig, GcslPolicy, Preset, Variant};
+use mad::agents::gcsl::{self, Acting, GcslConfig, GcslPolicy};
 use mad::envs::{Rng, SpaceSample};
 use mad::policy::{EpisodeStart, Policy};
 use mad::run::RunDir;
@@ -16,38 +16,8 @@ use std::path::PathBuf;
 
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyGcsl>()?;
-    m.add_function(wrap_pyfunction!(gcsl_preset, m)?)?;
     m.add_function(wrap_pyfunction!(train_gcsl, m)?)?;
     Ok(())
-}
-
-/// The settings of a GCSL preset (`"paper"`, `"quick"`) for a variant (`"gcsl"`, `"tvp"`),
-/// as JSON.
-#[pyfunction]
-#[pyo3(signature = (preset="paper", variant="gcsl"))]
-fn gcsl_preset(preset: &str, variant: &str) -> PyResult<String> {
-    guard(|| {
-        let preset = match preset {
-            "paper" => Preset::Paper,
-            "quick" => Preset::Quick,
-            other => {
-                return Err(value_err(format!(
-                    "unknown GCSL preset {other:?}; use \"paper\" or \"quick\""
-                )))
-            }
-        };
-        let variant = match variant {
-            "gcsl" => Variant::Gcsl,
-            "tvp" => Variant::Tvp,
-            other => {
-                return Err(value_err(format!(
-                    "unknown GCSL variant {other:?}; use \"gcsl\" or \"tvp\""
-                )))
-            }
-        };
-        serde_json::to_string(&GcslConfig::preset(preset, variant))
-            .map_err(|e| value_err(e.to_string()))
-    })
 }
 
 /// Train GCSL on a dataset into `out` (the CLI's run directory), with the GIL released;
@@ -94,15 +64,8 @@ pub struct PyGcsl {
 impl PyGcsl {
     fn open(py: Python<'_>, dir: PathBuf, acting: Option<&str>, seed: u64) -> PyResult<Self> {
         let mut policy = py.detach(|| GcslPolicy::load(&dir)).py()?;
-        match acting {
-            None => {}
-            Some("greedy") => policy.set_acting(Acting::Greedy),
-            Some("sample") => policy.set_acting(Acting::Sample),
-            Some(other) => {
-                return Err(value_err(format!(
-                    "acting {other:?}: use \"greedy\" or \"sample\""
-                )))
-            }
+        if let Some(name) = acting {
+            policy.set_acting(name.parse::<Acting>().py()?);
         }
         let obs_dim = policy.spec().obs_dim;
         Ok(PyGcsl {

@@ -8,7 +8,8 @@
 //! * [`envs`]: one env and a vector of envs, stepped in Rust;
 //! * [`data`]: datasets as numpy arrays, collection, statistics;
 //! * [`models`]: φ, ρ, Plan-Dist, training and evaluation;
-//! * [`gcsl`]: the GCSL baselines (and GCBC), training and acting.
+//! * [`gcsl`]: the GCSL baselines (and GCBC), training and acting;
+//! * [`settings`]: the library's named settings and its one precedence of preset and overrides.
 //!
 //! Nothing here may panic on bad input: every check that the library would make with an
 //! assertion is made first and raised as an exception. pyo3 turns any panic that slips
@@ -22,6 +23,7 @@ mod gcsl;
 mod interrupt;
 mod models;
 mod progress;
+mod settings;
 
 use pyo3::prelude::*;
 
@@ -34,5 +36,6 @@ fn _mad(m: &Bound<'_, PyModule>) -> PyResult<()> {
     data::register(m)?;
     models::register(m)?;
     gcsl::register(m)?;
+    settings::register(m)?;
     Ok(())
 }

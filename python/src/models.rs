@@ -5,16 +5,17 @@ use crate::arrays::{finite, matrix, rows, vector};
 use crate::data::{build, PyDatasetArrays};
 use crate::errors::{guard, value_err, IntoPy};
 use crate::interrupt;
-use mad::dynamics::{self, DynamicsConfig, DynamicsPreset, LatentDynamics};
-use mad::embedding::{train::train, Embedding, EmbeddingConfig, Preset};
+use mad::dynamics::{self, DynamicsConfig, LatentDynamics};
+use mad::embedding::{train::train, Embedding, EmbeddingConfig};
 use mad::envs::{Env, EnvId, Rng, Space, SpaceSample};
 use mad::eval::{evaluate, Budget, NamedPolicy};
 use mad::nn::Matrix;
-use mad::planner::{PlanDistPolicy, PlannerConfig, Selection};
+use mad::planner::{PlanDistPolicy, PlannerConfig, PlannerPreset};
 use mad::policy::{EpisodeStart, Policy, TrainedFor};
 use mad::policy_spec::PolicySpec;
 use mad::run::{Existing, RunDir};
 use mad::seed::{stream, Stream};
+use mad::settings::Overrides;
 use mad::{MadError, Result as MadResult};
 use numpy::{PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArrayDyn};
 use pyo3::prelude::*;
@@ -26,8 +27,6 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyEmbedding>()?;
     m.add_class::<PyLatentDynamics>()?;
     m.add_class::<PyPlanDist>()?;
-    m.add_function(wrap_pyfunction!(embedding_preset, m)?)?;
-    m.add_function(wrap_pyfunction!(dynamics_preset, m)?)?;
     m.add_function(wrap_pyfunction!(train_embedding, m)?)?;
     m.add_function(wrap_pyfunction!(train_dynamics, m)?)?;
     m.add_function(wrap_pyfunction!(evaluate_policies, m)?)?;
@@ -253,46 +252,27 @@ impl PyLatentDynamics {
 
 fn planner_config(
     env_id: &str,
+    n_actions: usize,
     planner: &str,
     n_sequences: Option<usize>,
     horizon: Option<usize>,
     temperature: Option<f64>,
 ) -> PyResult<PlannerConfig> {
-    let mut config = match planner {
-        "paper" => PlannerConfig::default(),
-        "authors" => PlannerConfig::authors(env_id),
-        "authors-code" => PlannerConfig::authors_code(env_id),
-        "softmin" => PlannerConfig {
-            selection: Selection::Softmin {
-                temperature: temperature.unwrap_or(1.0),
-            },
-            ..PlannerConfig::default()
-        },
-        other => {
-            return Err(value_err(format!(
-                "unknown planner {other:?}; use \"paper\" (Algorithm 1), \"authors\" (their planner's softmin over first actions), \"authors-code\" (that planner as their code computes it) or \"softmin\""
-            )))
-        }
-    };
-    if let Some(n) = n_sequences {
-        config.n_sequences = n;
-    }
-    if let Some(h) = horizon {
-        config.horizon = h;
-    }
-    if let Some(t) = temperature {
-        match &mut config.selection {
-            Selection::Softmin { temperature }
-            | Selection::FirstActionSoftmin { temperature }
-            | Selection::AuthorsCode { temperature } => *temperature = t,
-            Selection::Argmin => {
-                return Err(value_err(
-                    "temperature needs planner=\"softmin\", \"authors\" or \"authors-code\"",
-                ))
-            }
-        }
-    }
-    Ok(config)
+    // The CLI's `--planner` names and flags, through the library's one resolve: a
+    // temperature turns Algorithm 1's argmin into its softmin, as `--softmin` does.
+    let preset = planner.parse::<PlannerPreset>().py()?;
+    let overrides = Overrides::none()
+        .set("planner.n_sequences", n_sequences, |n| {
+            format!("n_sequences={n}")
+        })
+        .py()?
+        .set("planner.horizon", horizon, |h| format!("horizon={h}"))
+        .py()?
+        .set(mad::planner::TEMPERATURE, temperature, |t| {
+            format!("temperature={t}")
+        })
+        .py()?;
+    PlannerConfig::resolve(preset, env_id, n_actions, &overrides).py()
 }
 
 /// Plan-Dist (the paper's Algorithm 1, or the authors' planner): model-predictive control
@@ -307,7 +287,8 @@ pub struct PyPlanDist {
 #[pymethods]
 impl PyPlanDist {
     /// Plan with `embedding` and `dynamics`; `planner` is "paper", "authors",
-    /// "authors-code" or "softmin"; the rest override its settings.
+    /// "authors-code" or "softmin" (`mad plan eval --planner`'s names); the rest override
+    /// its settings.
     #[new]
     #[pyo3(signature = (embedding, dynamics, planner="paper", n_sequences=None, horizon=None, temperature=None, seed=0))]
     fn new(
@@ -322,6 +303,7 @@ impl PyPlanDist {
         guard(|| {
             let config = planner_config(
                 &embedding.inner.spec.env_id,
+                dynamics.inner.spec.n_actions,
                 planner,
                 n_sequences,
                 horizon,
@@ -384,44 +366,6 @@ impl PyPlanDist {
             })
         })
     }
-}
-
-/// The settings of the embedding preset `name` ("paper", "quick", "best" or "authors"),
-/// as JSON.
-#[pyfunction]
-fn embedding_preset(name: &str) -> PyResult<String> {
-    guard(|| {
-        let preset = match name {
-            "paper" => Preset::Paper,
-            "quick" => Preset::Quick,
-            "best" => Preset::Best,
-            "authors" => Preset::Authors,
-            other => {
-                return Err(value_err(format!(
-                    "unknown preset {other:?}; use \"paper\", \"quick\", \"best\" or \"authors\""
-                )))
-            }
-        };
-        to_json(&EmbeddingConfig::preset(preset))
-    })
-}
-
-/// The settings of the dynamics preset `name` ("paper", "quick" or "authors"), as JSON.
-#[pyfunction]
-fn dynamics_preset(name: &str) -> PyResult<String> {
-    guard(|| {
-        let preset = match name {
-            "paper" => DynamicsPreset::Paper,
-            "quick" => DynamicsPreset::Quick,
-            "authors" => DynamicsPreset::Authors,
-            other => {
-                return Err(value_err(format!(
-                    "unknown preset {other:?}; use \"paper\", \"quick\" or \"authors\""
-                )))
-            }
-        };
-        to_json(&DynamicsConfig::preset(preset))
-    })
 }
 
 /// Settings from JSON, an error naming the setting's path (`schedule.steps`).

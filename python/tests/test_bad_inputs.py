@@ -76,7 +76,7 @@ PUBLIC = [
     mad.Dataset.from_ogbench, mad.Dataset.from_minari, mad.Trajectory,
     mad.Embedding.load, mad.LatentDynamics.load, mad.PlanDist,
     mad.embedding_config, mad.dynamics_config, mad.train_embedding, mad.train_dynamics,
-    mad.evaluate, mad.wrappers.MADShaping,
+    mad.evaluate, mad.wrappers.MADShaping, mad.setting_names, mad.gcsl_config, mad.train_gcsl,
 ]
 
 

@@ -88,7 +88,7 @@ def test_training_errors(grid_data, workdir, tmp_path):
         mad.train_embedding(grid_data, workdir / "phi", preset="quick")
     with pytest.raises(FileNotFoundError):
         mad.train_embedding(grid_data, tmp_path / "none", preset="quick", resume=True)
-    with pytest.raises(ValueError, match="unknown setting"):
+    with pytest.raises(ValueError, match="unknown field `no_such_setting`"):
         mad.train_embedding(grid_data, tmp_path / "x", preset="quick", no_such_setting=1)
     with pytest.raises(ValueError, match="schedule.steps"):
         mad.train_embedding(grid_data, tmp_path / "y", preset="quick", schedule={"steps": 0})

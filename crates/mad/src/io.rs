@@ -90,13 +90,20 @@ pub fn settings_from_value<T: serde::Serialize + serde::de::DeserializeOwned>(
     what: &str,
 ) -> Result<T> {
     let settings: T = serde_path_to_error::deserialize(value.clone()).map_err(|e| {
-        let setting = e.path().to_string();
-        let setting = if setting == "." {
-            what.to_string()
-        } else {
-            setting
+        let path = e.path().to_string();
+        let reason = e.into_inner().to_string();
+        // Inside a tagged choice serde's path stops at the choice: name the field itself
+        // (`input_encoding.width`, not `input_encoding`).
+        let field = reason
+            .strip_prefix("unknown field `")
+            .and_then(|rest| rest.split('`').next());
+        let setting = match (path.as_str(), field) {
+            (".", Some(f)) => f.to_string(),
+            (".", None) => what.to_string(),
+            (p, Some(f)) if !p.ends_with(&format!(".{f}")) && p != f => format!("{p}.{f}"),
+            (p, _) => p.to_string(),
         };
-        MadError::setting(setting, e.into_inner().to_string())
+        MadError::setting(setting, reason)
     })?;
     // serde lets a field beside the `kind` of a variant without fields through
     // (`{"kind": "paper", "window": 5}`): what the settings do not write back is refused.

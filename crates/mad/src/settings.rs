@@ -299,14 +299,15 @@ impl Overrides {
     }
 }
 
-/// Whether the object `value` names the dotted `setting` or a part of it.
+/// Whether the object `value` names the dotted `setting`: the setting itself, or a tagged
+/// choice above it given whole (`{"objective": {"kind": "qrl"}}` names
+/// `objective.push_offset`: its default came with the kind).
 fn names(value: &Value, setting: &str) -> bool {
     let mut at = value;
     for key in setting.split('.') {
         match at.get(key) {
             Some(v) => at = v,
-            // The object names a prefix of the setting whole (a tagged choice).
-            None => return !std::ptr::eq(at, value),
+            None => return at.get("kind").is_some(),
         }
     }
     true

@@ -18,7 +18,7 @@ import json
 from pathlib import Path
 
 from .. import models
-from ..gcsl import train_gcsl
+from ..gcsl import gcsl_config, train_gcsl
 from .datasets import dataset_name, load
 from .files import write_json
 from .mazes import DatasetName
@@ -101,18 +101,25 @@ def train(data, out, seed: int = 0, method: str = "plan-dist", preset: str = "po
     overrides = json.loads(Path(config).read_text()) if config else {}
     if not isinstance(overrides, dict):
         raise ValueError(f"--config {config}: expected a JSON object of settings")
+    # The settings, checked before anything is written: the recipe's, then --config's,
+    # then --steps, each merged as nested settings over the last (a --config `objective`
+    # changes the fields it names and keeps the recipe's others).
+    config_layer = (overrides, f"--config {config}")
+    steps_layer = ({"schedule": {"steps": steps}} if steps is not None else {}, "--steps")
     if method == "plan-dist":
-        # φ's settings, checked before anything is written: the recipe's, then --config's,
-        # each merged as nested settings (a --config `objective` changes the fields it
-        # names and keeps the recipe's others).
         base, recipe_overrides = RECIPES.get(preset, (preset, {}))
-        try:
-            preset_config = models.embedding_config(base)
-        except ValueError as e:
-            raise ValueError(f"{e}, or a PointMaze recipe: {', '.join(RECIPES)}") from None
-        phi_config = models._merge(models._merge(preset_config, recipe_overrides), overrides)
-        if steps is not None:
-            phi_config["schedule"]["steps"] = steps
+        if base not in models.setting_names("embedding"):
+            raise ValueError(f"unknown preset {preset!r}; use one of mad's presets "
+                             f"({', '.join(models.setting_names('embedding'))}) or a PointMaze "
+                             f"recipe ({', '.join(RECIPES)})")
+        phi_config = models.embedding_config(base, (recipe_overrides, f"the {preset} recipe"),
+                                             config_layer, steps_layer)
+    else:
+        if overrides.get("variant", "gcsl") != "gcsl":
+            raise ValueError(f"--config {config}: GCBC is GCSL without a horizon input; its "
+                             f"variant is gcsl, not {overrides['variant']!r}")
+        gcbc_config = gcsl_config("paper", "gcsl", ({"action_bins": GCBC_ACTION_BINS}, "GCBC's action grid"),
+                                  config_layer, steps_layer)
     out.mkdir(parents=True, exist_ok=True)
     record = {
         "dataset": name,
@@ -123,12 +130,9 @@ def train(data, out, seed: int = 0, method: str = "plan-dist", preset: str = "po
         "method": method,
     }
     if method == "gcbc":
-        gcsl_overrides = {"action_bins": GCBC_ACTION_BINS, **overrides}
-        if steps is not None:
-            gcsl_overrides["schedule"] = {**gcsl_overrides.get("schedule", {}), "steps": steps}
         if not (resume and (out / "gcbc" / "gcsl.json").exists()):
-            train_gcsl(ds, out / "gcbc", "paper", "gcsl", seed=seed, progress=progress,
-                       **_stage(out / "gcbc", resume, overwrite), **gcsl_overrides)
+            train_gcsl(ds, out / "gcbc", "paper", seed=seed, progress=progress,
+                       **_stage(out / "gcbc", resume, overwrite), **gcbc_config)
         record["gcbc"] = {"dir": "gcbc"}
     else:
         # A resumed run keeps the stages that finished (their model file exists) and
