@@ -10,7 +10,6 @@ use mad::agents::episodes::{best_moving_average, recent_return, EpisodeRow};
 use mad::agents::shaping::{ShapingConfig, TerminalPotential};
 use mad::agents::{ddpg, ddqn, Algo, Bootstrap, Progress, TrainSummary};
 use mad::data::replay::PrioritizedReplayConfig;
-use mad::run::MetricsLog;
 use mad::settings::Overrides;
 use plotters::coord::Shift;
 use plotters::prelude::*;
@@ -84,6 +83,9 @@ pub struct PlotArgs {
     /// Output `.png` or `.svg`.
     #[arg(long)]
     pub out: PathBuf,
+    /// Replace `--out` if it exists.
+    #[arg(long)]
+    pub overwrite: bool,
     /// Title.
     #[arg(long)]
     pub title: Option<String>,
@@ -287,12 +289,14 @@ pub fn train_cmd(args: &TrainArgs) -> anyhow::Result<()> {
 
 /// Read a finished run's `episodes.csv`.
 pub fn read_episodes(dir: &Path) -> anyhow::Result<Vec<EpisodeRow>> {
-    let log = MetricsLog::<EpisodeRow>::resume(&dir.join("episodes.csv"), usize::MAX)?;
-    Ok(log.rows().to_vec())
+    Ok(mad::agents::episodes::read_episodes(
+        &dir.join("episodes.csv"),
+    )?)
 }
 
 fn plot_cmd(args: &PlotArgs) -> anyhow::Result<()> {
     anyhow::ensure!(args.window >= 1, "--window must be at least 1");
+    crate::run_args::refuse_existing_out(&args.out, args.overwrite)?;
     let mut curves = Vec::new();
     let mut summaries = Vec::new();
     for spec in &args.runs {
@@ -412,6 +416,16 @@ impl Curve {
                     .collect()
             })
             .collect();
+        // A run that finished no episode (a budget shorter than one) has no curve.
+        let smoothed: Vec<Vec<(usize, f64)>> =
+            smoothed.into_iter().filter(|s| !s.is_empty()).collect();
+        if smoothed.is_empty() {
+            return Curve {
+                label: label.into(),
+                points: Vec::new(),
+                runs: runs.len(),
+            };
+        }
         let end = smoothed
             .iter()
             .filter_map(|s| s.last().map(|p| p.0))

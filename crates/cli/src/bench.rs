@@ -195,7 +195,7 @@ pub struct DataBenchArgs {
     /// Transitions to collect (at least; whole episodes).
     #[arg(long, default_value_t = 1_000_000)]
     transitions: usize,
-    /// Where to write the dataset (deleted afterwards).
+    /// Where to write the dataset (a file that must not exist yet; deleted afterwards).
     #[arg(long, default_value = "target/bench-data.npz")]
     out: PathBuf,
 }
@@ -315,6 +315,14 @@ fn data(args: &DataBenchArgs) -> anyhow::Result<()> {
     use mad::data::collect::{collect, CollectConfig};
     use mad::policy::RandomPolicy;
     let id: EnvId = args.env.parse()?;
+    mad::limits::check_size(
+        "transitions",
+        args.transitions,
+        mad::limits::MAX_DATASET_ROWS,
+    )
+    .map_err(|e| anyhow::anyhow!("invalid --transitions {}: {e}", args.transitions))?;
+    // The file is the benchmark's own and is deleted afterwards: never one that was there.
+    crate::run_args::refuse_existing_out(&args.out, false)?;
     let mut env = id.make()?;
     let limit = env.spec().max_episode_steps.unwrap_or(1000);
     let episodes = args.transitions.div_ceil(limit);
@@ -385,6 +393,11 @@ fn plan(args: &PlanBenchArgs) -> anyhow::Result<()> {
     use mad::planner::PlanDistPolicy;
     use mad::policy::{EpisodeStart, Policy};
     let id: EnvId = args.env.parse()?;
+    mad::limits::check_size("decisions", args.decisions, mad::limits::MAX_EPISODES)
+        .map_err(|e| anyhow::anyhow!("invalid --decisions {}: {e}", args.decisions))?;
+    Budget::EnvSteps(args.env_steps)
+        .validate()
+        .map_err(|e| anyhow::anyhow!("invalid --env-steps {}: {e}", args.env_steps))?;
     let mut env = id.make()?;
     let n_actions = match env.spec().action_space {
         mad_envs::Space::Discrete { n } => n,

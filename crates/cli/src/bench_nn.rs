@@ -393,6 +393,19 @@ pub fn run(args: &NnBenchArgs) -> anyhow::Result<()> {
     if args.steps == 0 || args.threads.contains(&0) {
         anyhow::bail!("--steps and every --threads value must be at least 1");
     }
+    // Each thread is a replica of the networks working on a share of the B-row batch.
+    if let Some(t) = args.threads.iter().find(|&&t| t > B) {
+        anyhow::bail!(
+            "--threads {t}: the batch of {B} rows is split across the threads, so at most {B}"
+        );
+    }
+    mad::limits::check_size("k", args.k, mad::limits::MAX_WIDTH)
+        .map_err(|e| anyhow::anyhow!("invalid --k {}: {e}", args.k))?;
+    // Each timed step keeps its time for the median.
+    for (flag, n) in [("--steps", args.steps), ("--warmup", args.warmup.max(1))] {
+        mad::limits::check_size(flag, n, mad::limits::MAX_EPISODES)
+            .map_err(|e| anyhow::anyhow!("invalid {flag} {n}: {e}"))?;
+    }
     let flops = [
         3.0 * linear_flops(&[args.k, HIDDEN, HIDDEN, Z], 2 * B),
         3.0 * dynamics_forward_flops(B),

@@ -90,13 +90,6 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
             args.seed
         ))
     });
-    let run = crate::run_args::output_dir(&out, false, args.overwrite)?;
-    let work = run.path().to_path_buf();
-    println!(
-        "mad demo on {id} (seed {}), artifacts in {}",
-        args.seed,
-        out.display()
-    );
     anyhow::ensure!(args.max_steps > 0, "--max-steps must be at least 1");
     // Envs with an exact MAD: φ is measured against it, episodes take --max-steps, and
     // the heatmaps of d̂ are drawn.
@@ -136,6 +129,42 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
         },
         seed: args.seed,
     };
+    // Every stage's settings, checked before anything is written or trained, each named
+    // by the flag that set it.
+    let flags = crate::run_args::SettingSources {
+        flags: [
+            Some((
+                "collection.n_episodes",
+                format!("--episodes {}", args.episodes),
+            )),
+            Some((
+                "collection.max_steps",
+                format!("--max-steps {}", args.max_steps),
+            )),
+            args.embed_steps
+                .map(|n| ("embedding.schedule.steps", format!("--embed-steps {n}"))),
+            args.dynamics_steps
+                .map(|n| ("dynamics.schedule.steps", format!("--dynamics-steps {n}"))),
+            Some((
+                "evaluation.episodes",
+                format!("--eval-episodes {}", args.eval_episodes),
+            )),
+        ]
+        .into_iter()
+        .flatten()
+        .collect(),
+        config: None,
+    };
+    flags.check(config.validate())?;
+    let fresh = !out.exists();
+    let run = crate::run_args::output_dir(&out, false, args.overwrite)?;
+    let work = run.path().to_path_buf();
+    println!(
+        "mad demo on {} (seed {}), artifacts in {}",
+        config.env,
+        args.seed,
+        out.display()
+    );
     let mut hooks = Printer {
         config: &config,
         work: &work,
@@ -147,15 +176,18 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
         plan_seconds: 0.0,
         heat_goal: Vec::new(),
     };
-    // The chain's settings that the demo's flags set, named by their flags.
-    let flags = crate::run_args::SettingSources {
-        flags: vec![
-            ("n_episodes", format!("--episodes {}", args.episodes)),
-            ("max_steps", format!("--max-steps {}", args.max_steps)),
-        ],
-        config: None,
+    let outputs = match chain::run(&config, &work, &mut hooks) {
+        Ok(outputs) => outputs,
+        Err(e) => {
+            // A demo that made its directory and failed leaves nothing half-filled behind
+            // (an overwriting one keeps the old contents: its work is in a staging
+            // directory).
+            if fresh && !args.overwrite {
+                let _ = std::fs::remove_dir_all(&work);
+            }
+            return Err(flags.name(e));
+        }
     };
-    let outputs = chain::run(&config, &work, &mut hooks).map_err(|e| flags.name(e))?;
 
     // Report.
     println!();
@@ -299,6 +331,7 @@ impl Hooks for Printer<'_> {
                             kind: crate::plot::PlotKind::Heatmap,
                             goal: self.heat_goal.clone(),
                             out: model.join(format!("heatmap.{ext}")),
+                            overwrite: false,
                         })?;
                     }
                 }

@@ -4,7 +4,7 @@ use crate::named_arg::named;
 use crate::progress;
 use anyhow::Context;
 use clap::{Args, Subcommand};
-use mad::data::npy::{read_npy, write_npy, NpyData, NpyDataRef};
+use mad::data::npy::{write_f32s, write_header, Dtype, NpyRows};
 use mad::data::npz::read_npz;
 use mad::embedding::eval::{evaluate_against, DistanceQuality, EvalReport};
 use mad::embedding::train::train;
@@ -157,32 +157,40 @@ pub fn train_cmd(args: &TrainArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
-fn read_npy_file(path: &Path) -> anyhow::Result<(Vec<usize>, Vec<f32>)> {
-    let mut f = std::fs::File::open(path).with_context(|| format!("opening {}", path.display()))?;
+/// The float array at `path`, read a block of rows at a time.
+fn open_rows(path: &Path) -> anyhow::Result<NpyRows<std::io::BufReader<std::fs::File>>> {
+    let f = std::fs::File::open(path).with_context(|| format!("opening {}", path.display()))?;
     let len = f.metadata()?.len();
-    let a = read_npy(&mut f, len).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
-    match a.data {
-        NpyData::F32(v) => Ok((a.shape, v)),
-        NpyData::F64(v) => Ok((a.shape, v.into_iter().map(|x| x as f32).collect())),
-        _ => anyhow::bail!(
-            "{}: expected a float32 array, got {}",
-            path.display(),
-            a.dtype().name()
-        ),
-    }
+    NpyRows::open(std::io::BufReader::new(f), len)
+        .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))
 }
 
-fn write_npy_file(path: &Path, shape: &[usize], data: &[f32]) -> anyhow::Result<()> {
-    let mut bytes = Vec::new();
-    write_npy(&mut bytes, shape, NpyDataRef::F32(data))?;
+/// Rows of an input handled at once by `encode` and `distance`: memory stays a block's
+/// size (input, φ's activations, output) however large the file.
+const BLOCK_ROWS: usize = 1 << 16;
+
+/// Write the float32 `.npy` array of `shape` at `path` atomically, its values produced a
+/// block at a time by `fill` (called until it returns false).
+fn write_npy_blocks(
+    path: &Path,
+    shape: &[usize],
+    mut fill: impl FnMut(&mut Vec<f32>) -> anyhow::Result<bool>,
+) -> anyhow::Result<()> {
     crate::run_args::out_file_parent(path)?;
-    mad::io::write_atomic(path, &bytes)?;
+    let mut out = mad::io::AtomicFile::create(path)?;
+    write_header(out.writer(), shape, Dtype::F32).map_err(|e| out.io_error(e))?;
+    let mut block = Vec::new();
+    while fill(&mut block)? {
+        write_f32s(out.writer(), &block).map_err(|e| out.io_error(e))?;
+    }
+    out.commit()?;
     Ok(())
 }
 
 pub fn encode_cmd(args: &EncodeArgs) -> anyhow::Result<()> {
     let mut emb = Embedding::load(&args.model)?;
-    let (shape, obs) = read_npy_file(&args.obs)?;
+    let mut rows = open_rows(&args.obs)?;
+    let shape = rows.shape().to_vec();
     let w = emb.spec.obs_dim;
     if shape.len() != 2 || shape[1] != w {
         anyhow::bail!(
@@ -191,24 +199,36 @@ pub fn encode_cmd(args: &EncodeArgs) -> anyhow::Result<()> {
             emb.spec.env_id
         );
     }
-    let z = emb
-        .encode(&obs)
-        .with_context(|| args.obs.display().to_string())?;
     crate::run_args::refuse_existing_out(&args.out, args.overwrite)?;
-    write_npy_file(&args.out, &[z.rows(), z.cols()], z.as_slice())?;
+    let dim = emb.spec.network.sizes.last().copied().unwrap_or(0);
+    let (n, mut done) = (shape[0], 0);
+    let mut obs = Vec::new();
+    write_npy_blocks(&args.out, &[n, dim], |block| {
+        let read = rows
+            .next_block(BLOCK_ROWS, &mut obs)
+            .map_err(|e| anyhow::anyhow!("{}: {e}", args.obs.display()))?;
+        if read == 0 {
+            return Ok(false);
+        }
+        let z = emb
+            .encode(&obs)
+            .with_context(|| format!("{} (rows from {done})", args.obs.display()))?;
+        done += read;
+        block.clear();
+        block.extend_from_slice(z.as_slice());
+        Ok(true)
+    })?;
     println!(
-        "encoded {} observations -> {} ({} x {})",
-        z.rows(),
-        args.out.display(),
-        z.rows(),
-        z.cols()
+        "encoded {n} observations -> {} ({n} x {dim})",
+        args.out.display()
     );
     Ok(())
 }
 
 pub fn distance_cmd(args: &DistanceArgs) -> anyhow::Result<()> {
     let mut emb = Embedding::load(&args.model)?;
-    let (shape, pairs) = read_npy_file(&args.pairs)?;
+    let mut rows = open_rows(&args.pairs)?;
+    let shape = rows.shape().to_vec();
     let w = emb.spec.obs_dim;
     if shape.len() != 3 || shape[1] != 2 || shape[2] != w {
         anyhow::bail!(
@@ -217,15 +237,37 @@ pub fn distance_cmd(args: &DistanceArgs) -> anyhow::Result<()> {
             emb.spec.env_id
         );
     }
-    let z = emb
-        .encode(&pairs)
-        .with_context(|| args.pairs.display().to_string())?;
-    let d: Vec<f32> = (0..shape[0])
-        .map(|i| emb.distance(z.row(2 * i), z.row(2 * i + 1)))
-        .collect();
     crate::run_args::refuse_existing_out(&args.out, args.overwrite)?;
-    write_npy_file(&args.out, &[d.len()], &d)?;
-    println!("{} distances -> {}", d.len(), args.out.display());
+    let (n, mut done) = (shape[0], 0);
+    let mut pairs = Vec::new();
+    write_npy_blocks(&args.out, &[n], |block| {
+        let read = rows
+            .next_block(BLOCK_ROWS, &mut pairs)
+            .map_err(|e| anyhow::anyhow!("{}: {e}", args.pairs.display()))?;
+        if read == 0 {
+            return Ok(false);
+        }
+        let z = emb.encode(&pairs).with_context(|| {
+            format!(
+                "{} (pairs from {done}; rows count both states)",
+                args.pairs.display()
+            )
+        })?;
+        block.clear();
+        for i in 0..read {
+            let d = emb.distance(z.row(2 * i), z.row(2 * i + 1));
+            anyhow::ensure!(
+                d.is_finite(),
+                "{}: pair {} has a non-finite distance ({d})",
+                args.pairs.display(),
+                done + i
+            );
+            block.push(d);
+        }
+        done += read;
+        Ok(true)
+    })?;
+    println!("{n} distances -> {}", args.out.display());
     Ok(())
 }
 

@@ -41,23 +41,30 @@ pub fn render_figure(out: &Path, size: (u32, u32), fig: &impl Figure) -> anyhow:
         .to_string_lossy()
         .to_string();
     let tmp = dir.join(format!(".{name}.{}.tmp.{ext}", std::process::id()));
-    match ext {
-        "png" => {
-            let area = BitMapBackend::new(&tmp, size).into_drawing_area();
-            area.fill(&WHITE)?;
-            fig.draw(&area)?;
-            area.present().context("writing the PNG")?;
+    let drawn = (|| -> anyhow::Result<()> {
+        match ext {
+            "png" => {
+                let area = BitMapBackend::new(&tmp, size).into_drawing_area();
+                area.fill(&WHITE)?;
+                fig.draw(&area)?;
+                area.present().context("writing the PNG")?;
+            }
+            "svg" => {
+                let area = SVGBackend::new(&tmp, size).into_drawing_area();
+                area.fill(&WHITE)?;
+                fig.draw(&area)?;
+                area.present().context("writing the SVG")?;
+            }
+            other => anyhow::bail!("--out must end in .png or .svg, not {other:?}"),
         }
-        "svg" => {
-            let area = SVGBackend::new(&tmp, size).into_drawing_area();
-            area.fill(&WHITE)?;
-            fig.draw(&area)?;
-            area.present().context("writing the SVG")?;
-        }
-        other => anyhow::bail!("--out must end in .png or .svg, not {other:?}"),
+        std::fs::rename(&tmp, out).with_context(|| format!("writing {}", out.display()))
+    })();
+    if drawn.is_err() {
+        // A full disk or a drawing error: leave neither a partial figure nor the
+        // temporary file behind (the old `out`, if any, is untouched).
+        let _ = std::fs::remove_file(&tmp);
     }
-    std::fs::rename(&tmp, out).with_context(|| format!("writing {}", out.display()))?;
-    Ok(())
+    drawn
 }
 
 /// The one style of the suite's figures: the Okabe–Ito colour-blind-safe palette (Okabe &

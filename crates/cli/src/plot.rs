@@ -38,6 +38,9 @@ pub struct PlotArgs {
     /// Output file: `.png` or `.svg`.
     #[arg(long)]
     pub out: PathBuf,
+    /// Replace `--out` if it exists.
+    #[arg(long)]
+    pub overwrite: bool,
 }
 
 struct KeyDoorScatter {
@@ -211,6 +214,7 @@ impl Figure for Heatmap {
 }
 
 pub fn run(args: &PlotArgs) -> anyhow::Result<()> {
+    crate::run_args::refuse_existing_out(&args.out, args.overwrite)?;
     let mut emb = Embedding::load(&args.model)?;
     let env: EnvId = emb.spec.env_id.parse()?;
     let truth = GroundTruth::new(&env)?;

@@ -1,6 +1,5 @@
 //! `mad rollout`: run a policy and report per-episode figures.
 
-use crate::progress;
 use clap::{Args, ValueEnum};
 use mad::policy::{play_episode, EpisodeRules, Policy, RandomPolicy};
 use mad::seed::{stream, Stream};
@@ -46,14 +45,26 @@ pub struct EpisodeResult {
     pub terminated: bool,
 }
 
+/// Running sums of the episodes' figures: what the summary line needs, without keeping
+/// one record per episode.
+#[derive(Debug, Default)]
+struct Totals {
+    n: usize,
+    returns: f64,
+    squared_returns: f64,
+    lengths: f64,
+}
+
 /// Run `n_episodes` episodes of `policy` (resets from the seed's env stream, actions
-/// from its policy stream) through the library's episode loop.
+/// from its policy stream) through the library's episode loop, handing each to
+/// `on_episode` as it ends (nothing is kept per episode).
 pub fn rollouts(
     env: &mut RegisteredEnv,
     policy: &mut dyn Policy,
     n_episodes: usize,
     seed: u64,
-) -> anyhow::Result<Vec<EpisodeResult>> {
+    mut on_episode: impl FnMut(usize, &EpisodeResult),
+) -> anyhow::Result<()> {
     let mut env_rng = stream(seed, Stream::Env);
     let mut policy_rng = stream(seed, Stream::Policy);
     let rules = EpisodeRules {
@@ -61,57 +72,24 @@ pub fn rollouts(
         stop_at_goal: false,
         max_steps: None,
     };
-    let pb = progress::bar(n_episodes as u64, "episodes");
-    let mut results = Vec::with_capacity(n_episodes);
-    for _ in 0..n_episodes {
+    for i in 0..n_episodes {
         let obs = env.reset(&mut env_rng);
         let end = play_episode(env, obs, policy, rules, &mut policy_rng, |_, _, _| Ok(()))?;
-        results.push(EpisodeResult {
-            episode_return: end.env_return,
-            length: end.length,
-            terminated: end.terminated,
-        });
-        pb.inc(1);
-    }
-    pb.finish_and_clear();
-    Ok(results)
-}
-
-fn report(id: &str, results: &[EpisodeResult]) {
-    println!(
-        "{:>8} {:>12} {:>8} {:>10}",
-        "episode", "return", "length", "end"
-    );
-    for (i, r) in results.iter().enumerate() {
-        let end = if r.terminated {
-            "terminated"
-        } else {
-            "truncated"
-        };
-        println!(
-            "{i:>8} {:>12.3} {:>8} {end:>10}",
-            r.episode_return, r.length
+        on_episode(
+            i,
+            &EpisodeResult {
+                episode_return: end.env_return,
+                length: end.length,
+                terminated: end.terminated,
+            },
         );
     }
-    let n = results.len() as f64;
-    let mean = results.iter().map(|r| r.episode_return).sum::<f64>() / n;
-    let var = results
-        .iter()
-        .map(|r| (r.episode_return - mean).powi(2))
-        .sum::<f64>()
-        / n;
-    let mean_len = results.iter().map(|r| r.length as f64).sum::<f64>() / n;
-    println!(
-        "{id}: {} episodes, return {mean:.3} ± {:.3} (mean ± std), length {mean_len:.1}",
-        results.len(),
-        var.sqrt()
-    );
+    Ok(())
 }
 
 pub fn run(args: &RolloutArgs) -> anyhow::Result<()> {
-    if args.episodes == 0 {
-        anyhow::bail!("--episodes must be at least 1");
-    }
+    mad::limits::check_size("episodes", args.episodes, mad::limits::MAX_EPISODES)
+        .map_err(|e| anyhow::anyhow!("invalid --episodes {}: {e}", args.episodes))?;
     let mut env = crate::envs_cmd::make_env(&args.env, args.max_steps)?;
     let mut policy: Box<dyn Policy> = match (&args.agent, args.policy) {
         (Some(dir), _) => {
@@ -127,7 +105,41 @@ pub fn run(args: &RolloutArgs) -> anyhow::Result<()> {
         }
         (None, PolicyKind::Random) => Box::new(RandomPolicy::new(env.spec().action_space.clone())),
     };
-    let results = rollouts(&mut env, policy.as_mut(), args.episodes, args.seed)?;
-    report(&env.spec().id, &results);
+    println!(
+        "{:>8} {:>12} {:>8} {:>10}",
+        "episode", "return", "length", "end"
+    );
+    let mut t = Totals::default();
+    rollouts(
+        &mut env,
+        policy.as_mut(),
+        args.episodes,
+        args.seed,
+        |i, r| {
+            let end = if r.terminated {
+                "terminated"
+            } else {
+                "truncated"
+            };
+            println!(
+                "{i:>8} {:>12.3} {:>8} {end:>10}",
+                r.episode_return, r.length
+            );
+            t.n += 1;
+            t.returns += r.episode_return;
+            t.squared_returns += r.episode_return * r.episode_return;
+            t.lengths += r.length as f64;
+        },
+    )?;
+    let n = t.n as f64;
+    let mean = t.returns / n;
+    let var = (t.squared_returns / n - mean * mean).max(0.0);
+    println!(
+        "{}: {} episodes, return {mean:.3} ± {:.3} (mean ± std), length {:.1}",
+        env.spec().id,
+        t.n,
+        var.sqrt(),
+        t.lengths / n
+    );
     Ok(())
 }

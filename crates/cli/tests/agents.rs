@@ -89,8 +89,27 @@ fn a_run_writes_its_model_logs_and_curves_and_plot_prints_the_table() {
         table.contains("DDQN") && table.contains("last 100"),
         "{table}"
     );
-    let err = fails(&["agent", "plot", "--run", s(&run), "--out", s(&png)]);
+    let err = fails(&[
+        "agent",
+        "plot",
+        "--run",
+        s(&run),
+        "--out",
+        s(&d.join("other.png")),
+    ]);
     assert!(err.contains("LABEL=DIR"), "{err}");
+    // Issue 30: an existing --out is kept unless --overwrite.
+    let before = std::fs::read(&png).unwrap();
+    let err = fails(&[
+        "agent",
+        "plot",
+        "--run",
+        &format!("DDQN={}", s(&run)),
+        "--out",
+        s(&png),
+    ]);
+    assert!(err.contains("--overwrite"), "{err}");
+    assert_eq!(std::fs::read(&png).unwrap(), before);
 }
 
 #[test]

@@ -217,9 +217,10 @@ fn train_encode_distance_eval_end_to_end() {
         "--obs",
         s(&nan),
         "--out",
-        s(&z_path),
+        s(&d.join("z-nan.npy")),
     ]);
     assert!(err.contains("observation 0 component 1 is NaN"), "{err}");
+    assert!(!d.join("z-nan.npy").exists());
     // Issue 24: an existing --out is kept unless --overwrite.
     let encode = |extra: &[&str]| {
         let mut a = vec![

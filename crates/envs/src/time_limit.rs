@@ -12,6 +12,9 @@ use crate::{Action, Env, EnvError, EnvSpec, GoalEnv, Rng, Step};
 #[derive(Debug, Clone)]
 pub struct TimeLimit<E> {
     env: E,
+    /// The inner env's spec with this wrapper's limit in `max_episode_steps`: what every
+    /// reader of the spec (a dataset's row bound, an evaluation's horizon) must see.
+    spec: EnvSpec,
     max_episode_steps: usize,
     elapsed_steps: usize,
     episode_open: bool,
@@ -32,8 +35,11 @@ impl<E: Env> TimeLimit<E> {
 
     /// Wrap `env` with an explicit limit (e.g. a shorter goal-reaching horizon).
     pub fn with_limit(env: E, max_episode_steps: usize) -> Self {
+        let mut spec = env.spec().clone();
+        spec.max_episode_steps = Some(max_episode_steps);
         TimeLimit {
             env,
+            spec,
             max_episode_steps,
             elapsed_steps: 0,
             episode_open: false,
@@ -72,8 +78,9 @@ impl<E: Env> TimeLimit<E> {
 }
 
 impl<E: Env> Env for TimeLimit<E> {
+    /// The inner env's spec, with this wrapper's limit as `max_episode_steps`.
     fn spec(&self) -> &EnvSpec {
-        self.env.spec()
+        &self.spec
     }
 
     fn reset(&mut self, rng: &mut Rng) -> Vec<f32> {

@@ -254,6 +254,48 @@ pub struct ChainConfig {
     pub seed: u64,
 }
 
+impl ChainConfig {
+    /// Check every stage's settings before anything runs, each error naming its stage's
+    /// section (`collection.n_episodes`, `embedding.schedule.steps`,
+    /// `dynamics.schedule.steps`, `evaluation.episodes`, `evaluation.planner.horizon`), so a
+    /// bad budget is refused before φ and ρ train rather than after.
+    pub fn validate(&self) -> Result<()> {
+        let within = |section: &'static str| {
+            move |e: MadError| match e {
+                MadError::InvalidSetting { setting, reason } => {
+                    MadError::setting(format!("{section}.{setting}"), reason)
+                }
+                other => other,
+            }
+        };
+        self.collection
+            .validate(&self.env)
+            .map_err(within("collection"))?;
+        self.embedding.validate().map_err(within("embedding"))?;
+        self.dynamics.validate().map_err(within("dynamics"))?;
+        self.evaluation
+            .budget
+            .validate()
+            .map_err(within("evaluation"))?;
+        // The actions Plan-Dist will choose among: the env's, its discretization's, or ρ's
+        // grid of candidates over a Box.
+        let space = self.env.make()?.spec().action_space.clone();
+        let n_actions = match (&space, self.collection.discretize) {
+            (Space::Discrete { n }, _) => *n,
+            (Space::Box { .. }, bins) => {
+                let bins = bins.unwrap_or(self.dynamics.planning_bins);
+                let dim = u32::try_from(space.flat_dim()).unwrap_or(u32::MAX);
+                bins.saturating_pow(dim)
+            }
+        };
+        // Algorithm 1's settings are named under `planner` (`planner.horizon`).
+        self.evaluation
+            .planner
+            .validate(n_actions)
+            .map_err(within("evaluation"))
+    }
+}
+
 /// What the collect stage produced.
 #[derive(Debug, Clone)]
 pub struct Collected {
@@ -427,6 +469,7 @@ fn finished(hooks: &mut impl Hooks, output: StageOutput<'_>) -> Result<()> {
 /// output written to its place ([`DATA_FILE`], [`EMBEDDING_DIR`], [`DYNAMICS_DIR`],
 /// [`PLAN_DIR`]), `hooks` told of each.
 pub fn run(config: &ChainConfig, dir: &Path, hooks: &mut impl Hooks) -> Result<ChainOutputs> {
+    config.validate()?;
     let seed = config.seed;
 
     // Collect reward-free trajectories.

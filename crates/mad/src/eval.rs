@@ -23,6 +23,10 @@ use mad_envs::oracle::GroundTruth;
 use mad_envs::{EnvId, GoalEnv, Rng};
 use serde::Serialize;
 
+/// Episodes in a row that end at their start before a budget of env steps, which they
+/// never spend, is refused.
+const MAX_EMPTY_EPISODES: usize = 100;
+
 /// How much to run.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Budget {
@@ -33,12 +37,15 @@ pub enum Budget {
 }
 
 impl Budget {
-    /// Check that the budget runs at least one episode.
+    /// Check that the budget runs at least one episode, and at most
+    /// [`MAX_EPISODES`](crate::limits::MAX_EPISODES) episodes or
+    /// [`MAX_ENV_STEPS`](crate::limits::MAX_ENV_STEPS) steps (an evaluation keeps a record
+    /// per episode).
     pub fn validate(self) -> Result<()> {
+        use crate::limits::{check_size, MAX_ENV_STEPS, MAX_EPISODES};
         match self {
-            Budget::Episodes(0) => Err(MadError::setting("episodes", "must be at least 1")),
-            Budget::EnvSteps(0) => Err(MadError::setting("env_steps", "must be at least 1")),
-            _ => Ok(()),
+            Budget::Episodes(n) => check_size("episodes", n, MAX_EPISODES),
+            Budget::EnvSteps(t) => check_size("env_steps", t, MAX_ENV_STEPS),
         }
     }
 
@@ -134,6 +141,7 @@ fn run<E: GoalEnv + ?Sized>(
     let fixed = env.fixed_goal();
     let mut records = Vec::new();
     let mut env_steps = 0;
+    let mut empty_streak = 0;
     while !budget.spent(records.len(), env_steps) {
         let obs = env.reset(rngs.episodes);
         let goal = fixed
@@ -152,6 +160,26 @@ fn run<E: GoalEnv + ?Sized>(
         };
         let end = play_episode(env, obs, policy, rules, rng, |_, _, _| Ok(()))?;
         env_steps += end.length;
+        // A budget of steps must run down: episodes that end at their start (every goal
+        // reached at reset) would repeat for ever, and each keeps a record.
+        empty_streak = if end.length == 0 { empty_streak + 1 } else { 0 };
+        if matches!(budget, Budget::EnvSteps(_)) && empty_streak >= MAX_EMPTY_EPISODES {
+            return Err(MadError::input(
+                format!("the evaluation in {env_id}"),
+                format!(
+                    "ended {MAX_EMPTY_EPISODES} episodes in a row at their start (the goal reached at reset, so no step is taken and a budget of env steps never runs down); check the env's success test, or give a number of episodes"
+                ),
+            ));
+        }
+        if records.len() >= crate::limits::MAX_EPISODES {
+            return Err(MadError::input(
+                format!("the evaluation in {env_id}"),
+                format!(
+                    "ran {} episodes without spending its budget of env steps (`mad::limits::MAX_EPISODES`); give a number of episodes instead",
+                    records.len()
+                ),
+            ));
+        }
         let achieved = env.achieved_goal(&end.final_obs);
         let final_distance = match &oracle {
             Some(o) => o.distance(&end.final_obs, &goal).map(f64::from),

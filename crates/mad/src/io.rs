@@ -12,18 +12,7 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
         path: path.to_path_buf(),
         source,
     };
-    let dir = match path.parent() {
-        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
-        _ => PathBuf::from("."),
-    };
-    let name = path
-        .file_name()
-        .ok_or_else(|| MadError::input(format!("`{}`", path.display()), "names no file"))?;
-    let tmp = dir.join(format!(
-        ".{}.{}.tmp",
-        name.to_string_lossy(),
-        std::process::id()
-    ));
+    let tmp = temporary_beside(path)?;
     let result = (|| {
         let mut f = std::fs::File::create(&tmp)?;
         f.write_all(bytes)?;
@@ -35,6 +24,83 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
         return Err(io_err("writing", e));
     }
     Ok(())
+}
+
+/// A file written a piece at a time and put in place atomically: its bytes go into a
+/// temporary file beside `path`, which [`AtomicFile::commit`] flushes, syncs and renames
+/// over `path`. Dropped without a commit (an error on the way, a panic), the temporary
+/// file is removed and `path` is untouched.
+pub struct AtomicFile {
+    path: PathBuf,
+    tmp: PathBuf,
+    file: Option<std::io::BufWriter<std::fs::File>>,
+}
+
+impl AtomicFile {
+    /// Start writing `path`.
+    pub fn create(path: &Path) -> Result<Self> {
+        let tmp = temporary_beside(path)?;
+        let file = std::fs::File::create(&tmp).map_err(|source| MadError::Io {
+            action: "creating",
+            path: tmp.clone(),
+            source,
+        })?;
+        Ok(AtomicFile {
+            path: path.to_path_buf(),
+            tmp,
+            file: Some(std::io::BufWriter::with_capacity(1 << 20, file)),
+        })
+    }
+
+    /// The writer (an error on it names no file: map it with [`AtomicFile::io_error`]).
+    pub fn writer(&mut self) -> &mut impl Write {
+        self.file.as_mut().expect("not committed")
+    }
+
+    /// A write error, naming the file.
+    pub fn io_error(&self, source: std::io::Error) -> MadError {
+        MadError::Io {
+            action: "writing",
+            path: self.path.clone(),
+            source,
+        }
+    }
+
+    /// Flush, sync and rename the file into place.
+    pub fn commit(mut self) -> Result<()> {
+        let w = self.file.take().expect("committed once");
+        let result = (|| {
+            let f = w.into_inner().map_err(|e| e.into_error())?;
+            f.sync_all()?;
+            std::fs::rename(&self.tmp, &self.path)
+        })();
+        result.map_err(|e| self.io_error(e))
+    }
+}
+
+impl Drop for AtomicFile {
+    fn drop(&mut self) {
+        if self.file.take().is_some() {
+            let _ = std::fs::remove_file(&self.tmp);
+        }
+    }
+}
+
+/// The temporary file an atomic write of `path` goes through: hidden, beside it, named by
+/// this process.
+fn temporary_beside(path: &Path) -> Result<PathBuf> {
+    let dir = match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+        _ => PathBuf::from("."),
+    };
+    let name = path
+        .file_name()
+        .ok_or_else(|| MadError::input(format!("`{}`", path.display()), "names no file"))?;
+    Ok(dir.join(format!(
+        ".{}.{}.tmp",
+        name.to_string_lossy(),
+        std::process::id()
+    )))
 }
 
 /// Read a whole file, naming it in the error.

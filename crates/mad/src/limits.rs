@@ -61,8 +61,8 @@ pub const MAX_EPISODES: usize = 10_000_000;
 /// 10¹⁰ is days at the fastest env's speed.
 pub const MAX_ENV_STEPS: usize = 10_000_000_000;
 
-/// The most training steps of φ, ρ and GCSL (`schedule.steps`). The paper's longest is
-/// 10⁵, the OGBench runs 3·10⁵; 10⁹ is weeks.
+/// The most training steps of φ, ρ and GCSL (`schedule.steps`: gradient steps). The
+/// paper's longest is 10⁵, the OGBench runs 3·10⁵; 10⁹ is weeks.
 pub const MAX_TRAIN_STEPS: usize = 1_000_000_000;
 
 /// The most worker threads of a training step or a benchmark (`schedule.threads`,

@@ -21,6 +21,36 @@ pub struct EpisodeRow {
     pub shaped_return: Option<f64>,
 }
 
+/// The episodes of a finished or stopped run's `episodes.csv`, read without touching the
+/// run (a resumed run's log rewrites its files; a reader must not). Every return must be
+/// finite: a row that is not is an error naming the file and the row.
+pub fn read_episodes(path: &std::path::Path) -> crate::error::Result<Vec<EpisodeRow>> {
+    use crate::error::MadError;
+    let bytes = crate::io::read(path)?;
+    let mut reader = csv::Reader::from_reader(bytes.as_slice());
+    let mut rows = Vec::new();
+    for (i, row) in reader.deserialize::<EpisodeRow>().enumerate() {
+        let row: EpisodeRow = row.map_err(|e| {
+            MadError::bad_file(path, format!("row {} is not an episode row: {e}", i + 1))
+        })?;
+        let shaped = row.shaped_return.unwrap_or(0.0);
+        if !row.env_return.is_finite() || !shaped.is_finite() {
+            return Err(MadError::bad_file(
+                path,
+                format!(
+                    "row {} (episode {}) has a return of {} (shaped {:?}): returns must be finite",
+                    i + 1,
+                    row.episode,
+                    row.env_return,
+                    row.shaped_return
+                ),
+            ));
+        }
+        rows.push(row);
+    }
+    Ok(rows)
+}
+
 impl MetricsRow for EpisodeRow {
     fn step(&self) -> usize {
         self.env_steps

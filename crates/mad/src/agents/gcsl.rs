@@ -200,11 +200,13 @@ impl GcslConfig {
     /// Check the settings, naming the one that is wrong.
     pub fn validate(&self) -> Result<()> {
         super::validate_run(&self.schedule, self.batch_size, &self.hidden)?;
+        self.schedule.validate_training()?;
         self.optimizer
             .validate()
             .map_err(|e| MadError::from_nn("optimizer", e))?;
-        if let HorizonEncoding::Thermometer { bins: 0 } = self.horizon {
-            return Err(MadError::setting("horizon.bins", "must be at least 1"));
+        if let HorizonEncoding::Thermometer { bins } = self.horizon {
+            // The bins are network inputs: bounded as a layer's width, before any is built.
+            crate::limits::check_size("horizon.bins", bins, crate::limits::MAX_WIDTH)?;
         }
         if self.horizon_scale == Some(0) {
             return Err(MadError::setting(
@@ -299,8 +301,13 @@ impl GcslSpec {
         if self.horizon_scale == 0 {
             return Err("horizon_scale must be at least 1".into());
         }
-        if let HorizonEncoding::Thermometer { bins: 0 } = self.horizon {
-            return Err("horizon.bins must be at least 1".into());
+        if let HorizonEncoding::Thermometer { bins } = self.horizon {
+            if bins == 0 || bins > crate::limits::MAX_WIDTH {
+                return Err(format!(
+                    "horizon.bins must be 1 to {} (`mad::limits::MAX_WIDTH`), got {bins}",
+                    crate::limits::MAX_WIDTH
+                ));
+            }
         }
         let outputs = *sizes.last().expect("validated");
         if let Some(grid) = &self.actions {

@@ -522,6 +522,27 @@ pub(crate) fn validate_schedule(
             "counts an episode's steps from 1; 0 names none (use null for the env's flags)",
         ));
     }
+    // The buffer never holds more than its capacity: learning would never start.
+    if learning_starts > replay.capacity {
+        return Err(MadError::setting(
+            "replay.capacity",
+            format!(
+                "{} transitions can never reach learning_starts {learning_starts}: the agent \
+                 would never update; raise replay.capacity or lower learning_starts",
+                replay.capacity
+            ),
+        ));
+    }
+    if replay.draw.unique && batch_size > replay.capacity {
+        return Err(MadError::setting(
+            "replay.capacity",
+            format!(
+                "batches drawn without replacement (replay.draw.unique) need batch_size \
+                 {batch_size} distinct transitions, more than the {} the buffer holds",
+                replay.capacity
+            ),
+        ));
+    }
     if replay.draw.unique && learning_starts < batch_size {
         return Err(MadError::setting(
             "learning_starts",

@@ -218,8 +218,13 @@ fn parse_header(h: &str) -> Result<(Dtype, bool, Vec<usize>), String> {
     Ok((dtype, fortran_order, shape))
 }
 
-/// Read one `.npy` array of `total_len` bytes from `r`.
-pub fn read_npy(r: &mut impl Read, total_len: u64) -> Result<NpyArray, String> {
+/// Read the header of a `.npy` array of `total_len` bytes from `r`, leaving `r` at its
+/// first value: the dtype, the shape and the number of values, checked against the bounds
+/// and against the bytes the file holds.
+pub fn read_header(
+    r: &mut impl Read,
+    total_len: u64,
+) -> Result<(Dtype, Vec<usize>, usize), String> {
     let mut pre = [0u8; 8];
     r.read_exact(&mut pre)
         .map_err(|e| format!("truncated before the header ({e})"))?;
@@ -279,6 +284,12 @@ pub fn read_npy(r: &mut impl Read, total_len: u64) -> Result<NpyArray, String> {
             dtype.name()
         ));
     }
+    Ok((dtype, shape, count))
+}
+
+/// Read one `.npy` array of `total_len` bytes from `r`.
+pub fn read_npy(r: &mut impl Read, total_len: u64) -> Result<NpyArray, String> {
+    let (dtype, shape, count) = read_header(r, total_len)?;
     let data = read_values(r, dtype, count)?;
     Ok(NpyArray { shape, data })
 }
@@ -342,26 +353,63 @@ fn read_values(r: &mut impl Read, dtype: Dtype, count: usize) -> Result<NpyData,
     })
 }
 
-/// Write an array of `shape` in `.npy` format version 1.0 (2.0 if the header needs it).
-///
-/// # Panics
-/// If the data's length differs from the shape's product (a bug in the caller).
-pub fn write_npy(w: &mut impl Write, shape: &[usize], data: NpyDataRef<'_>) -> std::io::Result<()> {
-    let dtype = data.dtype();
-    let len = match data {
-        NpyDataRef::F32(v) => v.len(),
-        NpyDataRef::F64(v) => v.len(),
-        NpyDataRef::I64(v) => v.len(),
-        NpyDataRef::I32(v) => v.len(),
-        NpyDataRef::U8(v) => v.len(),
-        NpyDataRef::Bool(v) => v.len(),
-        NpyDataRef::Unicode(v) => v.len(),
-    };
-    assert_eq!(
-        len,
-        shape.iter().product::<usize>(),
-        "write_npy: data length vs shape"
-    );
+/// A float `.npy` array (float32 or float64) read a block of rows at a time, so that a
+/// large input is never held whole: [`NpyRows::next_block`] hands out the next rows as
+/// float32, in order.
+pub struct NpyRows<R> {
+    r: R,
+    dtype: Dtype,
+    shape: Vec<usize>,
+    row_len: usize,
+    rows_left: usize,
+}
+
+impl<R: Read> NpyRows<R> {
+    /// Read the header of the array of `total_len` bytes in `r`.
+    ///
+    /// # Errors
+    /// A header that is not a `.npy` float array's, or whose size the bytes do not hold.
+    pub fn open(mut r: R, total_len: u64) -> Result<Self, String> {
+        let (dtype, shape, _) = read_header(&mut r, total_len)?;
+        if !matches!(dtype, Dtype::F32 | Dtype::F64) {
+            return Err(format!("expected a float32 array, got {}", dtype.name()));
+        }
+        let rows = shape.first().copied().unwrap_or(1);
+        let row_len = shape.iter().skip(1).product::<usize>();
+        Ok(NpyRows {
+            r,
+            dtype,
+            shape,
+            row_len,
+            rows_left: rows,
+        })
+    }
+
+    /// The array's shape.
+    pub fn shape(&self) -> &[usize] {
+        &self.shape
+    }
+
+    /// The next `max_rows` rows at most, as float32 into `out` (cleared first); the number
+    /// of rows read, 0 at the end.
+    pub fn next_block(&mut self, max_rows: usize, out: &mut Vec<f32>) -> Result<usize, String> {
+        let rows = max_rows.min(self.rows_left);
+        let count = rows * self.row_len;
+        out.clear();
+        match read_values(&mut self.r, self.dtype, count)? {
+            NpyData::F32(v) => out.extend_from_slice(&v),
+            NpyData::F64(v) => out.extend(v.into_iter().map(|x| x as f32)),
+            _ => unreachable!("open checked the dtype"),
+        }
+        self.rows_left -= rows;
+        Ok(rows)
+    }
+}
+
+/// Write the header of a `.npy` array of `shape` and `dtype` (format 1.0, 2.0 if the
+/// header needs it), after which exactly the shape's values follow, little-endian, in
+/// C order: how a large array is written a block at a time.
+pub fn write_header(w: &mut impl Write, shape: &[usize], dtype: Dtype) -> std::io::Result<()> {
     let shape = match shape.len() {
         0 => "()".to_string(),
         1 => format!("({},)", shape[0]),
@@ -394,7 +442,35 @@ pub fn write_npy(w: &mut impl Write, shape: &[usize], data: NpyDataRef<'_>) -> s
     } else {
         w.write_all(&(header.len() as u32).to_le_bytes())?;
     }
-    w.write_all(header.as_bytes())?;
+    w.write_all(header.as_bytes())
+}
+
+/// Write float32 values little-endian (the body of a float32 `.npy` array).
+pub fn write_f32s(w: &mut impl Write, values: &[f32]) -> std::io::Result<()> {
+    write_le(w, values.iter().map(|x| x.to_le_bytes()))
+}
+
+/// Write an array of `shape` in `.npy` format version 1.0 (2.0 if the header needs it).
+///
+/// # Panics
+/// If the data's length differs from the shape's product (a bug in the caller).
+pub fn write_npy(w: &mut impl Write, shape: &[usize], data: NpyDataRef<'_>) -> std::io::Result<()> {
+    let dtype = data.dtype();
+    let len = match data {
+        NpyDataRef::F32(v) => v.len(),
+        NpyDataRef::F64(v) => v.len(),
+        NpyDataRef::I64(v) => v.len(),
+        NpyDataRef::I32(v) => v.len(),
+        NpyDataRef::U8(v) => v.len(),
+        NpyDataRef::Bool(v) => v.len(),
+        NpyDataRef::Unicode(v) => v.len(),
+    };
+    assert_eq!(
+        len,
+        shape.iter().product::<usize>(),
+        "write_npy: data length vs shape"
+    );
+    write_header(w, shape, dtype)?;
     match data {
         NpyDataRef::F32(v) => write_le(w, v.iter().map(|x| x.to_le_bytes())),
         NpyDataRef::F64(v) => write_le(w, v.iter().map(|x| x.to_le_bytes())),

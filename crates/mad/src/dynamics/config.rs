@@ -228,7 +228,7 @@ impl DynamicsConfig {
                 ),
             ));
         }
-        self.schedule.validate()?;
+        self.schedule.validate_training()?;
         self.schedule
             .validate_batch("batch_size", self.batch_size)?;
         self.optimizer

@@ -225,7 +225,7 @@ impl EmbeddingConfig {
                 "must be at least 1 (pairs with d = 0 carry no signal)",
             ));
         }
-        self.schedule.validate()?;
+        self.schedule.validate_training()?;
         self.schedule
             .validate_batch("batch_size", self.batch_size)?;
         self.sampler.validate()?;
@@ -408,15 +408,36 @@ impl Embedding {
             ));
         }
         let n = observations.len() / w;
-        self.scratch.reshape(n, w);
-        self.scratch.as_mut_slice().copy_from_slice(observations);
-        normalize(&self.spec, self.scratch.as_mut_slice());
-        if let Some(ff) = &self.spec.input_encoding {
-            ff.encode(self.scratch.as_slice(), w, &mut self.features);
-            self.scratch.reshape(n, ff.width());
-            self.scratch.as_mut_slice().copy_from_slice(&self.features);
+        let dim = self.spec.network.sizes.last().copied().unwrap_or(0);
+        let mut out = Matrix::zeros(n, dim);
+        // A block of rows at a time, so the network's activations stay one block's size
+        // however many observations there are.
+        for (k, block) in observations.chunks(ENCODE_BLOCK * w).enumerate() {
+            let rows = block.len() / w;
+            self.scratch.reshape(rows, w);
+            self.scratch.as_mut_slice().copy_from_slice(block);
+            normalize(&self.spec, self.scratch.as_mut_slice());
+            if let Some(ff) = &self.spec.input_encoding {
+                ff.encode(self.scratch.as_slice(), w, &mut self.features);
+                self.scratch.reshape(rows, ff.width());
+                self.scratch.as_mut_slice().copy_from_slice(&self.features);
+            }
+            let z = self.net.forward(&self.scratch);
+            if let Some(i) = z.as_slice().iter().position(|v| !v.is_finite()) {
+                let row = k * ENCODE_BLOCK + i / dim.max(1);
+                return Err(MadError::input(
+                    format!("observation {row}"),
+                    format!(
+                        "makes φ's output non-finite ({}): its values lie far outside the data φ was trained on ({:?}…)",
+                        z.as_slice()[i],
+                        &observations[row * w..(row * w + w).min(row * w + 4)]
+                    ),
+                ));
+            }
+            let start = k * ENCODE_BLOCK * dim;
+            out.as_mut_slice()[start..start + z.as_slice().len()].copy_from_slice(z.as_slice());
         }
-        Ok(self.net.forward(&self.scratch).clone())
+        Ok(out)
     }
 
     /// d̂ from the code `from` to the code `to` (the head's order of travel).
@@ -424,6 +445,10 @@ impl Embedding {
         self.spec.distance.forward(from, to)
     }
 }
+
+/// The rows [`Embedding::encode`] runs through φ at once: its activations (a few hundred
+/// floats a row) stay this size whatever the input's.
+pub const ENCODE_BLOCK: usize = 1 << 14;
 
 /// φ's inputs for row-major observations: normalized, then encoded as the spec says.
 pub fn network_inputs(spec: &EmbeddingSpec, observations: &[f32]) -> Vec<f32> {

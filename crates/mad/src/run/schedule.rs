@@ -35,6 +35,10 @@ impl Schedule {
                 ));
             }
         }
+        // Steps cost time, threads a replica of the network each: a mistyped 10¹² is
+        // refused rather than run for ever.
+        crate::limits::check_size("schedule.steps", self.steps, crate::limits::MAX_ENV_STEPS)?;
+        crate::limits::check_size("schedule.threads", self.threads, crate::limits::MAX_THREADS)?;
         if let Some(c) = self.checkpoint_every {
             if c == 0 || c % self.log_every != 0 {
                 return Err(MadError::setting(
@@ -58,6 +62,13 @@ impl Schedule {
     /// model is saved instead).
     pub fn checkpoint_due(&self, done: usize) -> bool {
         self.checkpoint_every.is_some_and(|c| done % c == 0) && done < self.steps
+    }
+
+    /// [`Schedule::validate`], with `steps` bounded as gradient steps
+    /// ([`crate::limits::MAX_TRAIN_STEPS`]: φ, ρ and GCSL count updates, not env steps).
+    pub fn validate_training(&self) -> Result<()> {
+        self.validate()?;
+        crate::limits::check_size("schedule.steps", self.steps, crate::limits::MAX_TRAIN_STEPS)
     }
 
     /// Check that a batch of `batch_size` can be split over the threads.
