@@ -53,6 +53,25 @@ impl EnvId {
         EnvId::SawyerReachXyzV0,
     ];
 
+    /// Where the id stands in [`EnvId::BUILTIN`] (`None`: maps, which need a path). Every
+    /// id is matched, so a new env does not compile until it is placed here, and a test
+    /// checks that `BUILTIN` holds it at that place.
+    pub fn builtin_slot(&self) -> Option<usize> {
+        Some(match self {
+            EnvId::MountainCarV0 => 0,
+            EnvId::CartPoleV0 => 1,
+            EnvId::CartPoleV1 => 2,
+            EnvId::AcrobotV1 => 3,
+            EnvId::PendulumV0 => 4,
+            EnvId::PendulumV1 => 5,
+            EnvId::GridWorldV0 => 6,
+            EnvId::GridWorldV1 => 7,
+            EnvId::KeyDoorV0 => 8,
+            EnvId::SawyerReachXyzV0 => 9,
+            EnvId::GridMap(_) => return None,
+        })
+    }
+
     /// The id string (`grid:PATH` for maps).
     pub fn name(&self) -> String {
         match self {
@@ -247,4 +266,19 @@ impl FromStr for EnvId {
 /// Build an env from its id string.
 pub fn make(id: &str) -> Result<RegisteredEnv, EnvError> {
     id.parse::<EnvId>()?.make()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_builtin_id_is_at_its_slot_and_parses_back() {
+        for (i, id) in EnvId::BUILTIN.iter().enumerate() {
+            assert_eq!(id.builtin_slot(), Some(i), "{id}");
+            assert_eq!(id.name().parse::<EnvId>().unwrap(), *id);
+        }
+        let slots = EnvId::BUILTIN.iter().filter_map(EnvId::builtin_slot).max();
+        assert_eq!(slots, Some(EnvId::BUILTIN.len() - 1));
+    }
 }
