@@ -8,7 +8,11 @@ cd "$(dirname "$0")/.."
 venv="$(mktemp -d)/venv"
 trap 'rm -rf "$(dirname "$venv")"' EXIT
 "${PYTHON:-python3}" -m venv "$venv"
-"$venv/bin/pip" install --quiet --disable-pip-version-check ./python pytest hypothesis
+# The package builds into python/target/ of its own (pyproject.toml), so that a `pip
+# install ./python` never collides with a cargo build of the checkout; here, right after
+# the Rust tests built the workspace, it reuses target/ instead of building everything again.
+MATURIN_PEP517_ARGS="--target-dir $PWD/target" \
+  "$venv/bin/pip" install --quiet --disable-pip-version-check ./python pytest hypothesis
 # OGBench's envs for mad.ogbench's tests: ogbench without its dm_control dependency (not
 # needed for PointMaze), and what its locomaze envs import.
 "$venv/bin/pip" install --quiet --disable-pip-version-check --no-deps ogbench==1.2.2
