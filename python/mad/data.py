@@ -15,6 +15,7 @@ from dataclasses import dataclass
 from typing import Any, Callable
 
 import numpy as np
+import gymnasium as gym
 from gymnasium import spaces
 
 from . import _mad
@@ -154,36 +155,48 @@ class Dataset:
         cls,
         env,
         n_episodes: int,
-        policy: Callable[[np.ndarray], Any] | None = None,
+        policy: Callable[[Any], Any] | None = None,
         max_steps: int | None = None,
         seed: int = 0,
+        layout=None,
     ) -> "Dataset":
-        """Record ``n_episodes`` episodes of ``policy`` (a callable ``obs -> action``;
-        ``None``: uniform random actions) in ``env``, a ``mad`` env id or any Gymnasium env
-        with Discrete or Box spaces. Episodes end at termination, truncation or
-        ``max_steps``. An id with the random policy is collected entirely in Rust."""
-        if n_episodes < 1:
-            raise ValueError(f"n_episodes must be at least 1, got {n_episodes}")
-        if max_steps is not None and max_steps < 1:
-            raise ValueError(f"max_steps must be at least 1 (or None), got {max_steps}")
-        if isinstance(env, str) and policy is None:
+        """Record ``n_episodes`` episodes of ``policy`` (a callable ``obs -> action``, given
+        the observation as the env returns it; ``None``: uniform random actions) in
+        ``env``: a ``mad`` env id, or any Gymnasium env (or a callable that makes one) with
+        Discrete or Box actions and Box observations, or dict observations of a goal env,
+        whose ``observation`` entry is recorded (``layout``, a :class:`mad.ObservationLayout`,
+        picks another key). Episode ``k`` starts from ``env.reset(seed=seed + k)`` and ends
+        at termination, truncation or ``max_steps``. An id with the random policy is
+        collected entirely in Rust."""
+        from .goals import ObservationLayout
+
+        for name, n in (("n_episodes", n_episodes), ("max_steps", max_steps)):
+            if n is None and name == "max_steps":
+                continue
+            if not isinstance(n, (int, np.integer)) or isinstance(n, bool) or n < 1:
+                raise ValueError(f"{name} must be a whole number ≥ 1, got {n!r}")
+        if isinstance(env, str) and policy is None and layout is None:
             return cls(_mad.collect_random(env, n_episodes, max_steps, seed))
         if isinstance(env, str):
             from .envs import make
 
             env = make(env)
+        elif callable(env) and not isinstance(env, gym.Env):
+            env = env()
+        layout = ObservationLayout.for_space(env.observation_space, layout)
+        flat = (lambda o: layout.observation(o)) if layout else (lambda o: np.asarray(o))  # noqa: E731
         if policy is None:
             env.action_space.seed(seed)
             policy = lambda _obs: env.action_space.sample()  # noqa: E731
         trajectories = []
         for k in range(n_episodes):
             obs, _ = env.reset(seed=seed + k)
-            observations, actions, rewards = [np.asarray(obs)], [], []
+            observations, actions, rewards = [flat(obs)], [], []
             terminated = truncated = False
             while not (terminated or truncated):
                 action = policy(obs)
                 obs, reward, terminated, truncated, _ = env.step(action)
-                observations.append(np.asarray(obs))
+                observations.append(flat(obs))
                 actions.append(action)
                 rewards.append(reward)
                 if max_steps is not None and len(rewards) >= max_steps:
@@ -191,10 +204,11 @@ class Dataset:
                     break
             trajectories.append((observations, actions, rewards, bool(terminated), bool(truncated)))
         name = getattr(getattr(env, "spec", None), "id", None) or getattr(env.unwrapped, "env_id", None)
+        obs_space = layout.observation_space(env.observation_space) if layout else env.observation_space
         return cls.from_trajectories(
             trajectories,
             env_id=getattr(env.unwrapped, "env_id", None) or name or type(env.unwrapped).__name__,
-            observation_space=env.observation_space,
+            observation_space=obs_space,
             action_space=env.action_space,
             collector=getattr(policy, "__name__", "python-callable"),
             seed=seed,

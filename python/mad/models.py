@@ -121,9 +121,10 @@ class PlanDist:
 
     def __init__(self, embedding: Embedding, dynamics: LatentDynamics, planner: str = "paper",
                  n_sequences: int | None = None, horizon: int | None = None,
-                 temperature: float | None = None, seed: int = 0):
+                 temperature: float | None = None, seed: int = 0, layout=None):
         self.embedding = embedding
         self.dynamics = dynamics
+        self.layout = layout
         self._inner = _mad.RustPlanDist(embedding._inner, dynamics._inner, planner,
                                         n_sequences, horizon, temperature, seed)
 
@@ -132,12 +133,30 @@ class PlanDist:
         """The planner's settings."""
         return json.loads(self._inner.config_json())
 
-    def act(self, obs, goal):
-        """The action toward ``goal`` from ``obs``: an int (discrete), or a float32 array
-        (the chosen torque candidate on a Box space)."""
+    def act(self, obs, goal=None):
+        """The action toward ``goal`` from ``obs``: an int (discrete actions), or a float32
+        array (the chosen candidate action on a Box space: one of ρ's ``planning_bins``
+        values per dimension). ``obs`` may be a goal env's dict observation (read through
+        ``layout``, or the default :class:`mad.ObservationLayout`); ``goal`` is then
+        optional (the observation's ``desired_goal``), and may be given as a goal-space point
+        (it fills the layout's ``goal_dims``)."""
+        if isinstance(obs, Mapping):
+            from .goals import ObservationLayout
+
+            layout = self.layout or ObservationLayout()
+            flat = layout.observation(obs)
+            if goal is None:
+                goal = layout.goal(obs)
+            else:
+                g = as_f32(goal, "goal").reshape(-1)
+                if len(g) != len(flat):
+                    goal = layout.goal({**obs, layout.goal_key: g})
+            obs = flat
+        elif goal is None:
+            raise ValueError("goal is needed with a flat observation (only a goal env's dict observation carries its own)")
         return self._inner.act(as_f32(obs, "obs").reshape(-1), as_f32(goal, "goal").reshape(-1))
 
-    def __call__(self, obs, goal):
+    def __call__(self, obs, goal=None):
         return self.act(obs, goal)
 
 
@@ -204,17 +223,51 @@ def train_dynamics(dataset: Dataset, embedding: Embedding, out, preset: str = "p
                                               json.dumps(config), seed, resume, overwrite, progress))
 
 
-def evaluate(env_id: str, policies: Mapping[str, PlanDist | str | Callable], episodes: int | None = None,
-             env_steps: int | None = None, seed: int = 0) -> dict:
+def evaluate(env, policies: Mapping[str, "PlanDist | str | Callable"], episodes: int | None = None,
+             env_steps: int | None = None, seed: int = 0, goal=None, layout=None,
+             success_tolerance: float | None = None, max_steps: int | None = None) -> dict:
     """The paper's goal-reaching protocol, as ``mad eval``: every policy meets the same
-    starts and goals. ``policies`` maps labels to a :class:`PlanDist`, a policy spec as
-    ``mad eval --policy`` reads it (``"random"``, ``"plan-dist:PHI_DIR,RHO_DIR[,PLANNER]"``,
-    ``"gcsl:DIR[,greedy|sample]"`` from ``mad gcsl train``, ``"ddqn:DIR"`` or ``"ddpg:DIR"``
-    from ``mad agent train``, ``"agent:DIR"`` for either) or a callable
-    ``policy(obs, goal) -> action``. Give ``episodes`` or ``env_steps``.
+    starts and goals; give ``episodes`` or ``env_steps``.
+
+    ``env`` is a mad env id (run in Rust, with mad's goals and distances), a
+    :class:`mad.MadEnv`, or **any** ``gymnasium.Env`` or a callable that makes one (run in
+    Python, :func:`mad.evaluation.evaluate_env`): episode ``k`` starts from
+    ``env.reset(seed=seed + k)``; its goal is a goal env's ``desired_goal`` (read through
+    ``layout``, a :class:`mad.ObservationLayout`, by default the one for its dict
+    observations) or ``goal`` (an observation, or a callable ``goal(k, rng)``); success is
+    ``info["success"]`` where the env reports it, else the achieved goal within
+    ``success_tolerance``.
+
+    ``policies`` maps labels to a :class:`PlanDist`, a :class:`mad.GCSL`, ``"random"``, a
+    callable ``policy(obs, goal) -> action`` (the observation and goal as the env gives them),
+    or, on mad's own envs, a policy spec as ``mad eval --policy`` reads it
+    (``"plan-dist:PHI_DIR,RHO_DIR[,PLANNER]"``, ``"gcsl:DIR[,greedy|sample]"``,
+    ``"ddqn:DIR"``, ``"ddpg:DIR"``, ``"agent:DIR"``).
 
     Returns ``{label: {"summary": ..., "episodes": [...]}}`` with success rate, final
     distance, length and return as ``mad eval`` reports them."""
-    items = [(label, p._inner if isinstance(p, PlanDist) else p) for label, p in policies.items()]
-    results = json.loads(_mad.evaluate_policies(env_id, items, episodes, env_steps, seed))
+    from .envs import MadEnv
+    from .evaluation import evaluate_env
+
+    if isinstance(env, MadEnv):
+        env = env.env_id
+    if not isinstance(env, str):
+        return evaluate_env(env, policies, episodes=episodes, env_steps=env_steps, seed=seed,
+                            goal=goal, layout=layout, success_tolerance=success_tolerance,
+                            max_steps=max_steps)
+    if any(x is not None for x in (goal, layout, success_tolerance, max_steps)):
+        raise ValueError("goal, layout, success_tolerance and max_steps are for an env mad does not "
+                         f"know; {env!r} brings its own goals, success test and time limit")
+    from .gcsl import GCSL
+
+    def inner(p):
+        if isinstance(p, PlanDist):
+            return p._inner
+        if isinstance(p, GCSL):
+            raise ValueError("a loaded GCSL policy is evaluated on mad's envs by its directory: "
+                             "\"gcsl:DIR\" (or on your own env, passing the env itself)")
+        return p
+
+    items = [(label, inner(p)) for label, p in policies.items()]
+    results = json.loads(_mad.evaluate_policies(env, items, episodes, env_steps, seed))
     return {r["label"]: {"summary": r["summary"], "episodes": r["episodes"]} for r in results}

@@ -283,7 +283,12 @@ fn dataset_meta(
                 None,
             ),
             (None, None) => {
-                let env = env_id.parse::<EnvId>().py()?.make().py()?;
+                let id = env_id.parse::<EnvId>().map_err(|_| {
+                    value_err(format!(
+                        "{env_id:?} is not an env mad knows, so its spaces cannot be looked up: pass observation_space and action_space (gymnasium spaces, e.g. env.observation_space and env.action_space) for your own env"
+                    ))
+                })?;
+                let env = id.make().py()?;
                 let spec = env.spec();
                 (
                     spec.observation_space.clone(),

@@ -251,8 +251,7 @@ impl PyLatentDynamics {
 }
 
 fn planner_config(
-    env_id: &str,
-    n_actions: usize,
+    rho: &mad::dynamics::DynamicsSpec,
     planner: &str,
     n_sequences: Option<usize>,
     horizon: Option<usize>,
@@ -272,7 +271,7 @@ fn planner_config(
             format!("temperature={t}")
         })
         .py()?;
-    PlannerConfig::resolve(preset, env_id, n_actions, &overrides).py()
+    PlannerConfig::resolve(preset, rho, &overrides).py()
 }
 
 /// Plan-Dist (the paper's Algorithm 1, or the authors' planner): model-predictive control
@@ -302,8 +301,7 @@ impl PyPlanDist {
     ) -> PyResult<Self> {
         guard(|| {
             let config = planner_config(
-                &embedding.inner.spec.env_id,
-                dynamics.inner.spec.n_actions,
+                &dynamics.inner.spec,
                 planner,
                 n_sequences,
                 horizon,

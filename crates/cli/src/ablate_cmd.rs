@@ -193,6 +193,11 @@ pub fn run(args: &AblateArgs) -> anyhow::Result<()> {
         }
     };
     anyhow::ensure!(!variants.is_empty(), "no variants to train");
+    if args.plan_episodes > 0 {
+        Budget::Episodes(args.plan_episodes)
+            .validate()
+            .with_context(|| format!("--plan-episodes {}", args.plan_episodes))?;
+    }
     for v in &variants {
         let ok = !v.name.is_empty()
             && v.name
@@ -231,6 +236,16 @@ pub fn run(args: &AblateArgs) -> anyhow::Result<()> {
     let env: EnvId = args.env.parse()?;
     let data = read_npz(&args.data)?;
     let reference = args.truth.reference(&env, Some(&data), args.seed)?;
+    // An ablation's directory is a run's: one that holds anything is continued or replaced
+    // only when told.
+    let holds_something = std::fs::read_dir(&args.out)
+        .map(|mut d| d.next().is_some())
+        .unwrap_or(false);
+    anyhow::ensure!(
+        !holds_something || args.resume || args.overwrite,
+        "--out {} already holds something; pass --resume to continue an ablation there or --overwrite to replace its variants, or choose another --out",
+        args.out.display()
+    );
     mad::io::create_dir(&args.out)?;
     // Training times of the variants a resumed ablation keeps, from its last table.
     let previous_seconds = if args.resume {

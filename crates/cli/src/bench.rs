@@ -426,9 +426,11 @@ fn plan(args: &PlanBenchArgs) -> anyhow::Result<()> {
         action_input: mad::dynamics::ActionInput::OneHot,
         network: dcfg.network(ecfg.embedding_dim, n_actions),
         output: dcfg.output,
+        // A fresh ρ has no data: the preset's horizon is timed.
+        steps_across: None,
     };
     let rho = BranchNet::<f32>::new(&dspec.network, &mut rng);
-    let config = args.planner.config(&id.name(), n_actions)?;
+    let config = args.planner.config(&dspec)?;
     let mut policy = PlanDistPolicy::new(
         config,
         Embedding::new(espec, &phi),

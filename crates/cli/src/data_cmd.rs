@@ -159,7 +159,7 @@ impl CollectArgs {
         let behaviour = match (self.policy, self.collector) {
             (Collector::Random, _) => Behaviour::Random,
             (Collector::Ddqn, CollectorKind::Paper) => Behaviour::Ddqn(settings::resolve(
-                &DdqnConfig::paper(usize::MAX),
+                &DdqnConfig::paper(mad::limits::MAX_ENV_STEPS),
                 &overrides,
                 |c| c.validate(),
             )?),
@@ -169,7 +169,7 @@ impl CollectArgs {
                 |c| c.validate(),
             )?),
             (Collector::Ddpg, CollectorKind::Paper) => Behaviour::Ddpg(settings::resolve(
-                &DdpgConfig::paper(usize::MAX),
+                &DdpgConfig::paper(mad::limits::MAX_ENV_STEPS),
                 &overrides,
                 |c| c.validate(),
             )?),

@@ -41,7 +41,9 @@ pub struct PlannerArgs {
     /// per first action) [default: 20, or the authors' preset].
     #[arg(long)]
     pub n_sequences: Option<usize>,
-    /// Planning horizon (H) [default: 5, or the authors' preset].
+    /// Planning horizon (H) [default: the paper's 5, longer for data many steps across
+    /// (one eighth of the steps between two of ρ's data states: see the README), or the
+    /// authors' preset's].
     #[arg(long)]
     pub horizon: Option<usize>,
     /// Softmin temperature: with `paper`, choose a sequence by softmin instead of argmin;
@@ -73,13 +75,12 @@ impl PlannerArgs {
             )
     }
 
-    /// The settings for `env` (an env id: the authors' preset depends on it) and
-    /// `n_actions` planning actions.
-    pub fn config(&self, env: &str, n_actions: usize) -> anyhow::Result<PlannerConfig> {
+    /// The settings for planning with the ρ of `rho` (its env, actions and data scale:
+    /// the horizon when none is typed, `PlannerConfig::resolve`).
+    pub fn config(&self, rho: &mad::dynamics::DynamicsSpec) -> anyhow::Result<PlannerConfig> {
         Ok(PlannerConfig::resolve(
             self.planner,
-            env,
-            n_actions,
+            rho,
             &self.overrides()?,
         )?)
     }
@@ -432,7 +433,7 @@ pub fn run(cmd: &PlanCommand) -> anyhow::Result<()> {
     let embedding = Embedding::load(&args.embedding)?;
     let dynamics = LatentDynamics::load(&args.dynamics)?;
     let config = PlanEvalConfig {
-        planner: args.planner.config(&args.env, dynamics.spec.n_actions)?,
+        planner: args.planner.config(&dynamics.spec)?,
         through: if args.simulator {
             PlanThrough::Simulator
         } else {

@@ -425,9 +425,13 @@ fn ablate_trains_every_variant_on_the_same_data_and_writes_one_table() {
         assert!(out.join(f).is_file(), "{f} missing");
     }
     assert!(out.join("qrl+mrn/embedding.json").is_file());
-    // The models exist: a second run without --overwrite refuses, naming the directory.
+    // The models exist: a second run without --resume or --overwrite refuses, naming the
+    // directory.
     let err = fails(&args);
-    assert!(err.contains("paper"), "{err}");
+    assert!(
+        err.contains("already holds") && err.contains("abl"),
+        "{err}"
+    );
     // --resume keeps both finished variants (their weights are not rewritten) and trains
     // only a variant added to the config; the kept rows are the same figures as before.
     let weights = |name: &str| std::fs::read(out.join(name).join("weights.safetensors")).unwrap();

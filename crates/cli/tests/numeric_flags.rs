@@ -108,7 +108,11 @@ fn fixtures() -> &'static Fixtures {
             "--out",
             s(&f.agent),
         ]);
-        std::fs::write(&f.variants, r#"[{"name": "paper", "config": {}}]"#).unwrap();
+        std::fs::write(
+            &f.variants,
+            r#"{"variants": [{"name": "paper", "config": {}}]}"#,
+        )
+        .unwrap();
         f
     })
 }
@@ -572,6 +576,18 @@ fn run_family(name: &str) {
         k += 1;
         scratch.join(format!("out{k}"))
     };
+    // The family's own arguments run: a refusal of every case would prove nothing.
+    let base: Vec<String> = family
+        .args
+        .iter()
+        .map(|a| a.replace("{OUT}", s(&fresh())))
+        .collect();
+    let (code, stderr) = run_bounded(&base);
+    assert_eq!(
+        code,
+        Some(0),
+        "mad {base:?} (the family's own arguments) failed:\n{stderr}"
+    );
     // Each flag alone, every value.
     for (flag, values) in &family.flags {
         for v in *values {

@@ -151,8 +151,12 @@ impl Collector {
     pub fn config(self) -> CollectorConfig {
         CollectorConfig::paper(match self {
             Collector::Random => Behaviour::Random,
-            Collector::Ddqn => Behaviour::Ddqn(ddqn::DdqnConfig::paper(usize::MAX)),
-            Collector::Ddpg => Behaviour::Ddpg(ddpg::DdpgConfig::paper(usize::MAX)),
+            Collector::Ddqn => {
+                Behaviour::Ddqn(ddqn::DdqnConfig::paper(crate::limits::MAX_ENV_STEPS))
+            }
+            Collector::Ddpg => {
+                Behaviour::Ddpg(ddpg::DdpgConfig::paper(crate::limits::MAX_ENV_STEPS))
+            }
         })
     }
 }

@@ -57,8 +57,8 @@ pub const MAX_VEC_ENVS: usize = 1 << 16;
 pub const MAX_EPISODES: usize = 10_000_000;
 
 /// The most env steps of one budget: a learning agent's `schedule.steps`, an evaluation's
-/// `--env-steps`, an episode limit (`max_steps`). The paper's longest run is 2·10⁵ steps;
-/// 10¹⁰ is days at the fastest env's speed.
+/// `--env-steps`. The paper's longest run is 2·10⁵ steps; 10¹⁰ is days at the fastest env's
+/// speed. A collecting agent, which learns for as long as it collects, has this budget.
 pub const MAX_ENV_STEPS: usize = 10_000_000_000;
 
 /// The most training steps of φ, ρ and GCSL (`schedule.steps`: gradient steps). The

@@ -371,7 +371,7 @@ fn a_shaped_agent_logs_the_unshaped_return_beside_the_shaped_one() {
 #[test]
 fn collection_records_a_learning_agent_after_its_warmup() {
     let mut env = make("CartPole-v0").unwrap();
-    let mut config = DdqnConfig::paper(usize::MAX);
+    let mut config = DdqnConfig::paper(mad::limits::MAX_ENV_STEPS);
     config.warmup_episodes = 5;
     let mut agent = Ddqn::new(&config, &env, 0).unwrap();
     let collect_config = CollectConfig {

@@ -204,7 +204,7 @@ fn the_ddpg_stores_and_records_its_noisy_action_unclipped() {
     assert!(above > 200, "{above} of 400 actions above the bound 2");
 
     // The paper's Gaussian noise is clipped to the bounds.
-    let mut config = DdpgConfig::paper(usize::MAX);
+    let mut config = DdpgConfig::paper(mad::limits::MAX_ENV_STEPS);
     config.noise_std = 10.0;
     let mut agent = Ddpg::new(&config, &env, 4).unwrap();
     let mut rng = stream(4, Stream::Policy);
@@ -282,7 +282,9 @@ fn acrobot_runs_the_mountain_car_collector_in_episodes_of_at_most_201_steps() {
     assert_eq!(authors.episode_limit(Some(500)), Some(201));
     assert_eq!(authors.episode_limit(Some(200)), Some(200));
     assert_eq!(authors.episode_limit(None), Some(201));
-    let paper = CollectorConfig::paper(Behaviour::Ddqn(DdqnConfig::paper(usize::MAX)));
+    let paper = CollectorConfig::paper(Behaviour::Ddqn(DdqnConfig::paper(
+        mad::limits::MAX_ENV_STEPS,
+    )));
     assert_eq!(paper.episode_limit(Some(500)), Some(500));
 
     let registered = make("Acrobot-v1").unwrap();

@@ -1151,6 +1151,7 @@ fn bad_raw_action_specs_name_the_field() {
         },
         network: config.network(8, 1),
         output: DynamicsOutput::Residual,
+        steps_across: None,
     };
     good.validate().unwrap();
     let with = |f: &dyn Fn(&mut DynamicsSpec)| {

@@ -208,7 +208,7 @@ impl DdpgConfig {
         DdpgConfig {
             // Collection keeps no checkpoints.
             schedule: Schedule {
-                steps: usize::MAX,
+                steps: crate::limits::MAX_ENV_STEPS,
                 log_every: 1000,
                 checkpoint_every: None,
                 threads: 1,

@@ -198,7 +198,7 @@ impl DdqnConfig {
         DdqnConfig {
             // Collection keeps no checkpoints.
             schedule: Schedule {
-                steps: usize::MAX,
+                steps: crate::limits::MAX_ENV_STEPS,
                 log_every: 1000,
                 checkpoint_every: None,
                 threads: 1,

@@ -30,6 +30,12 @@ pub struct DynamicsSpec {
     pub network: BranchNetConfig,
     /// Direct or residual.
     pub output: DynamicsOutput,
+    /// How many steps of its data separate two of its states, as the φ it was trained
+    /// with measures them ([`crate::embedding::eval::steps_across`]): what the planner's
+    /// horizon is chosen from when none is given. Absent in models written before it was
+    /// recorded (the planner then keeps its preset's horizon).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub steps_across: Option<f64>,
 }
 
 impl DynamicsSpec {
@@ -48,6 +54,11 @@ impl DynamicsSpec {
         }
         if self.n_actions == 0 {
             return Err("n_actions must be at least 1".into());
+        }
+        if let Some(s) = self.steps_across {
+            if !(s.is_finite() && s > 0.0) {
+                return Err(format!("steps_across must be a finite number > 0, got {s}"));
+            }
         }
         self.action_input.validate(self.n_actions)?;
         match &self.action_input {

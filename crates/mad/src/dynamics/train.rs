@@ -379,6 +379,12 @@ pub fn train(
         action_input,
         network: config.network(d, action_width),
         output: config.output,
+        // From its own stream: the training's draws, and so ρ's weights, are unchanged.
+        steps_across: crate::embedding::eval::steps_across(
+            embedding,
+            dataset,
+            &mut stream(seed, Stream::Eval),
+        )?,
     };
     let mut rng = stream(seed, Stream::Buffer);
     let net = BranchNet::<f32>::new(&spec.network, &mut stream(seed, Stream::Init));

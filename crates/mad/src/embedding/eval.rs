@@ -392,6 +392,56 @@ pub fn evaluate_against(
     })
 }
 
+/// Pairs [`steps_across`] draws of each kind.
+const SCALE_PAIRS: usize = 2000;
+
+/// How many steps of the data, as φ measures them, separate two of its states: the median
+/// d̂ between random pairs of dataset states over the median d̂ of one recorded step (each
+/// on [`SCALE_PAIRS`] pairs drawn by `rng`). A ratio, so it does not depend on d̂'s units:
+/// about the MAD's median over the data where φ is calibrated in steps, and whatever φ's
+/// scale, the typical distance in steps. It is what the planner's horizon is chosen from
+/// when none is given (`planner::auto_horizon`): an env with a fine time step (a ball
+/// moving 0.03 units a step) has many steps across its data, a grid few. `None` for data
+/// with no recorded step whose d̂ is positive.
+pub fn steps_across(
+    embedding: &mut Embedding,
+    data: &Dataset,
+    rng: &mut Rng,
+) -> Result<Option<f64>> {
+    use rand::Rng as _;
+    let n = data.n_rows();
+    // Rows with a successor in their trajectory: every row but each trajectory's last.
+    let last: std::collections::HashSet<usize> = data.ends().iter().map(|&e| e - 1).collect();
+    if n < 2 || last.len() == n {
+        return Ok(None);
+    }
+    let mut pair_obs = Vec::with_capacity(4 * SCALE_PAIRS * data.obs_dim());
+    for _ in 0..SCALE_PAIRS {
+        let (i, j) = (rng.random_range(0..n), rng.random_range(0..n));
+        pair_obs.extend_from_slice(data.observation(i));
+        pair_obs.extend_from_slice(data.observation(j));
+    }
+    let mut drawn = 0;
+    while drawn < SCALE_PAIRS {
+        let k = rng.random_range(0..n);
+        if last.contains(&k) {
+            continue;
+        }
+        pair_obs.extend_from_slice(data.observation(k));
+        pair_obs.extend_from_slice(data.observation(k + 1));
+        drawn += 1;
+    }
+    let z = embedding.encode(&pair_obs)?;
+    let d = |p: usize| f64::from(embedding.distance(z.row(2 * p), z.row(2 * p + 1)));
+    let random: Vec<f64> = (0..SCALE_PAIRS).map(d).collect();
+    let steps: Vec<f64> = (SCALE_PAIRS..2 * SCALE_PAIRS).map(d).collect();
+    let (across, step) = (
+        crate::order_stats::median(&random),
+        crate::order_stats::median(&steps),
+    );
+    Ok((step > 0.0 && across.is_finite()).then(|| across / step))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -126,6 +126,32 @@ impl PlannerPreset {
     }
 }
 
+/// The setting the horizon is: a typed horizon wins over [`auto_horizon`].
+pub const HORIZON: &str = "planner.horizon";
+
+/// The fraction of the data's typical distance Algorithm 1 looks ahead when no horizon
+/// is given: one eighth. The paper's envs are 4 to 33 steps across (`steps_across` of
+/// quick φs on the data `mad demo` collects: KeyDoor 4, four rooms 7, GridWorld-v0 25,
+/// MountainCar 32, Pendulum 18), so they keep the paper's H = 5; a ball moving 0.03 units
+/// a step through a maze of cells some 30 steps wide is 100 to 300 steps across, and looks
+/// 13 to 38 steps ahead, as a fifth of a cell's look-ahead would not reach past a wall.
+pub const LOOK_AHEAD_FRACTION: f64 = 1.0 / 8.0;
+
+/// The longest horizon chosen from the data: each step more costs a step of ρ per sampled
+/// sequence, and Algorithm 1's random sequences grow noisier with their length.
+pub const MAX_AUTO_HORIZON: usize = 50;
+
+/// The horizon for data `steps_across` steps across ([`crate::embedding::eval::steps_across`]):
+/// [`LOOK_AHEAD_FRACTION`] of it, never below `least` (the preset's: the paper's 5) nor
+/// above [`MAX_AUTO_HORIZON`].
+pub fn auto_horizon(least: usize, steps_across: f64) -> usize {
+    let h = (steps_across * LOOK_AHEAD_FRACTION).round();
+    if !h.is_finite() || h < 1.0 {
+        return least;
+    }
+    (h as usize).clamp(least, MAX_AUTO_HORIZON.max(least))
+}
+
 /// The setting a selection temperature is: a typed temperature sets it, and turns an
 /// argmin into a softmin ([`PlannerConfig::resolve`], whose overrides name the planner's
 /// settings under `planner`, as `planner.n_sequences`).
@@ -215,15 +241,19 @@ impl PlannerConfig {
         PlannerConfig { selection, ..self }
     }
 
-    /// The settings of `preset` for `env_id` with `overrides` over them (each names a
-    /// setting under `planner`: `planner.horizon`; precedence as
-    /// [`crate::settings::resolve`]; a temperature, [`TEMPERATURE`], as
-    /// [`PlannerConfig::with_temperature`]), checked for `n_actions` actions, every error
-    /// naming the override that gave the setting.
+    /// The settings of `preset` for planning with ρ (its env, its actions, and the scale of
+    /// its data) with `overrides` over them (each names a setting under `planner`:
+    /// `planner.horizon`; precedence as [`crate::settings::resolve`]; a temperature,
+    /// [`TEMPERATURE`], as [`PlannerConfig::with_temperature`]), checked for ρ's actions,
+    /// every error naming the override that gave the setting.
+    ///
+    /// **The horizon, when none is given**: Algorithm 1's presets (`paper`, `softmin`) look
+    /// ahead [`auto_horizon`] steps, from how many steps separate two states of ρ's data;
+    /// the paper's H = 5 on every env of the paper (their data are 4 to 33 steps across),
+    /// longer where the time step is fine. The authors' presets keep their own.
     pub fn resolve(
         preset: PlannerPreset,
-        env_id: &str,
-        n_actions: usize,
+        rho: &crate::dynamics::DynamicsSpec,
         overrides: &crate::settings::Overrides,
     ) -> Result<PlannerConfig> {
         /// The planner's settings where every front end names them: under `planner`.
@@ -232,15 +262,22 @@ impl PlannerConfig {
         struct Section {
             planner: PlannerConfig,
         }
-        let mut planner = preset.config(env_id);
-        let temperature = overrides.layers().iter().any(
-            |l| matches!(l, crate::settings::Layer::Set { setting, .. } if setting == TEMPERATURE),
-        );
-        if temperature && planner.selection == Selection::Argmin {
+        let mut planner = preset.config(&rho.env_id);
+        let sets = |name: &str| {
+            overrides.layers().iter().any(
+                |l| matches!(l, crate::settings::Layer::Set { setting, .. } if setting == name),
+            )
+        };
+        if sets(TEMPERATURE) && planner.selection == Selection::Argmin {
             planner = planner.with_temperature(1.0);
         }
+        if matches!(preset, PlannerPreset::Paper | PlannerPreset::Softmin) && !sets(HORIZON) {
+            if let Some(across) = rho.steps_across {
+                planner.horizon = auto_horizon(planner.horizon, across);
+            }
+        }
         let section = crate::settings::resolve(&Section { planner }, overrides, |s| {
-            s.planner.validate(n_actions)
+            s.planner.validate(rho.n_actions)
         })?;
         Ok(section.planner)
     }
@@ -901,5 +938,21 @@ impl Policy for PlanDistPolicy {
             .planner
             .decide(&mut self.embedding, &mut self.dynamics, obs, rng)?;
         Ok(self.dynamics.action(action))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn the_horizon_from_the_data_keeps_the_papers_on_its_envs_and_grows_with_the_scale() {
+        use super::auto_horizon;
+        // The paper's envs are 4 to 33 steps across: H = 5, as Algorithm 1 is written.
+        for across in [3.8, 6.9, 24.8, 32.4, 42.3] {
+            assert_eq!(auto_horizon(5, across), 5, "{across}");
+        }
+        assert_eq!(auto_horizon(5, 240.0), 30);
+        assert_eq!(auto_horizon(5, 1e9), super::MAX_AUTO_HORIZON);
+        assert_eq!(auto_horizon(5, f64::NAN), 5);
+        assert_eq!(auto_horizon(80, 240.0), 80, "never below the preset's");
     }
 }
