@@ -459,6 +459,7 @@ fn offline_chain(
                 embedding: run("phi"),
                 dynamics: run("rho"),
                 planner: Planner::Paper,
+                data: None,
             },
             "Plan-Dist",
         ),

@@ -93,6 +93,7 @@ pub fn smoke(root: &Path, seeds: usize) -> Result<Manifest<Task>> {
                             embedding: dir("phi"),
                             dynamics: dir("rho"),
                             planner: Planner::Paper,
+                            data: None,
                         },
                     },
                     EvalPolicy {

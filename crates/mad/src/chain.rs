@@ -36,6 +36,7 @@ use crate::embedding::train::{Progress as EmbeddingProgress, TrainSummary};
 use crate::embedding::{Embedding, EmbeddingConfig};
 use crate::error::{MadError, Result};
 use crate::eval::{Budget, EpisodeRecord, GoalSummary, NamedPolicy};
+use crate::planner::graph::GraphStats;
 use crate::planner::simulator::SimulatorPlanDist;
 use crate::planner::{PlanDistPolicy, PlannerConfig};
 use crate::policy::{Policy, RandomPolicy};
@@ -288,7 +289,8 @@ pub enum PlanThrough {
 /// What [`evaluate`] runs.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PlanEvalConfig {
-    /// Plan-Dist's settings.
+    /// Plan-Dist's settings. A graph planner (`planner.graph`) needs [`evaluate`]'s
+    /// dataset, the data φ and ρ were trained on, to draw its waypoints from.
     pub planner: PlannerConfig,
     /// Through ρ or the true env.
     pub through: PlanThrough,
@@ -311,6 +313,10 @@ pub struct PlanReport {
     pub random: GoalSummary,
     /// Whether Plan-Dist planned through the true simulator instead of ρ.
     pub simulator: bool,
+    /// The graph planner's figures: its build, and its decisions over the evaluation
+    /// (absent without a graph).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub graph: Option<GraphStats>,
 }
 
 /// What the evaluation stage produced: the report and every episode.
@@ -474,6 +480,7 @@ pub fn run(config: &ChainConfig, dir: &Path, hooks: &mut impl Hooks) -> Result<C
         embedded.summary.embedding.clone(),
         rho.model.clone(),
         &config.evaluation,
+        Some(&collected.dataset),
         seed,
         Some(plan_dir.path()),
         |policy, episode| hooks.progress(Progress::Evaluate { policy, episode }),
@@ -579,13 +586,17 @@ pub fn dynamics(
 /// The evaluation stage: Plan-Dist with `embedding` and `dynamics` and a random policy on
 /// the same starts and goals of `env` ([`crate::eval::evaluate`], seeded by `seed`), in
 /// the actions ρ was trained on (discrete, discretized by ρ's `action_bins`, or raw Box
-/// actions planned over ρ's candidates). With `out`, writes [`EPISODES_FILE`] and
-/// [`SUMMARY_FILE`] there. `on_episode(label, record)` after each episode.
+/// actions planned over ρ's candidates). A graph planner draws its waypoints from `data`
+/// (required then; unread otherwise) with `seed`'s graph stream. With `out`, writes
+/// [`EPISODES_FILE`] and [`SUMMARY_FILE`] there. `on_episode(label, record)` after each
+/// episode.
+#[allow(clippy::too_many_arguments)]
 pub fn evaluate(
     env: &EnvId,
     embedding: Embedding,
     dynamics: LatentDynamics,
     config: &PlanEvalConfig,
+    data: Option<&Dataset>,
     seed: u64,
     out: Option<&Path>,
     on_episode: impl FnMut(&str, &EpisodeRecord),
@@ -609,13 +620,26 @@ pub fn evaluate(
     // ρ's actions must be the env's.
     dynamics.check_action_space(&world.spec().action_space)?;
     let n_actions = dynamics.spec.n_actions;
-    let mut plan_dist: Box<dyn Policy> = match config.through {
+    // Plan-Dist through ρ is kept as itself, so that its graph's figures can be read after
+    // the episodes.
+    let (mut through_rho, mut through_env) = (None, None);
+    let plan_dist: &mut dyn Policy = match config.through {
         PlanThrough::Dynamics => {
-            Box::new(PlanDistPolicy::new(config.planner, embedding, dynamics)?)
+            let policy = match data {
+                Some(data) => PlanDistPolicy::with_dataset(
+                    config.planner,
+                    embedding,
+                    dynamics,
+                    data,
+                    &mut stream(seed, Stream::Graph),
+                )?,
+                None => PlanDistPolicy::new(config.planner, embedding, dynamics)?,
+            };
+            through_rho.insert(policy)
         }
         PlanThrough::Simulator => {
             let model = discretized(env.make()?.into_inner())?;
-            Box::new(SimulatorPlanDist::new(
+            through_env.insert(SimulatorPlanDist::new(
                 &config.planner,
                 embedding,
                 &dynamics,
@@ -627,7 +651,7 @@ pub fn evaluate(
     let mut policies = [
         NamedPolicy {
             label: PLAN_DIST.into(),
-            policy: plan_dist.as_mut(),
+            policy: plan_dist,
         },
         NamedPolicy {
             label: RANDOM.into(),
@@ -651,6 +675,7 @@ pub fn evaluate(
             plan_dist: plan.summary,
             random: random.summary,
             simulator: config.through == PlanThrough::Simulator,
+            graph: through_rho.as_ref().and_then(PlanDistPolicy::graph_stats),
         },
         plan_dist: plan.episodes,
         random: random.episodes,

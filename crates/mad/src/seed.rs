@@ -20,6 +20,8 @@ pub enum Stream {
     Init,
     /// Evaluation goals and episodes.
     Eval,
+    /// The graph planner's waypoints (its candidate subsample and first waypoint).
+    Graph,
 }
 
 impl Stream {
@@ -30,6 +32,7 @@ impl Stream {
             Stream::Buffer => 3,
             Stream::Init => 4,
             Stream::Eval => 5,
+            Stream::Graph => 6,
         }
     }
 }

@@ -171,6 +171,7 @@ fn prefix_sharing_gives_the_scores_of_a_plain_unroll() {
             horizon: 3,
             selection: Selection::Argmin,
             without_replacement: true,
+            graph: None,
         },
         PlannerConfig {
             selection: Selection::Softmin { temperature: 0.01 },
@@ -326,6 +327,7 @@ fn first_action(n_sequences: usize, horizon: usize, t: f64) -> PlannerConfig {
         horizon,
         selection: Selection::FirstActionSoftmin { temperature: t },
         without_replacement: false,
+        graph: None,
     }
 }
 
@@ -436,6 +438,7 @@ fn the_authors_presets_follow_their_code_per_env() {
             horizon: 5,
             selection: Selection::Argmin,
             without_replacement: false,
+            graph: None,
         }
     );
     // Every preset builds a planner over its env's actions (Sawyer: the authors' 5³).

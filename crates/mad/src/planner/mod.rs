@@ -47,15 +47,24 @@
 //! continuations across first actions, so a step's distinct prefixes are every first
 //! action times the continuations' distinct prefixes (at most 4 + 16 + 40 + 40 + 40 head
 //! rows with 4 actions, N = 10, H = 5, instead of 200). The scores are the same.
+//!
+//! **The graph planner** ([`PlannerPreset::Graph`], [`graph`]): Algorithm 1 for the local
+//! moves toward a subgoal, chosen each step by shortest paths over a graph of dataset
+//! states joined where d̂ is short enough to trust (after SoRB, Eysenbach et al. 2019), so
+//! that a local minimum of d̂ between start and goal is walked around. It needs the
+//! dataset: [`PlanDistPolicy::with_dataset`].
 
+pub mod graph;
 pub mod simulator;
 
+use crate::data::Dataset;
 use crate::dynamics::LatentDynamics;
 use crate::embedding::Embedding;
 use crate::error::{MadError, Result};
 use crate::limits::MAX_PLAN_ENTRIES;
 use crate::nn::Matrix;
 use crate::policy::{EpisodeStart, Policy, TrainedActions, TrainedFor};
+use graph::{GraphConfig, GraphPlanner, GraphStats, Target};
 use mad_envs::{EnvId, Rng, SpaceSample};
 use rand::Rng as _;
 use serde::{Deserialize, Serialize};
@@ -91,8 +100,9 @@ pub enum Selection {
 }
 
 /// The named planners: the paper's Algorithm 1 (with argmin, or softmin over sequences),
-/// the authors' planner as they meant it, and as their code computes it, each with its
-/// settings for an env ([`PlannerPreset::config`]).
+/// the authors' planner as they meant it, and as their code computes it, and Algorithm 1
+/// between the subgoals of a graph over the data, each with its settings for an env
+/// ([`PlannerPreset::config`]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum PlannerPreset {
@@ -105,6 +115,9 @@ pub enum PlannerPreset {
     Authors,
     /// The authors' planner as their code computes it: [`PlannerConfig::authors_code`].
     AuthorsCode,
+    /// Algorithm 1 as written toward subgoals on shortest paths over a graph of dataset
+    /// states ([`graph`]), with the default graph ([`GraphConfig::default`]).
+    Graph,
 }
 
 crate::named!(PlannerPreset, "planner", {
@@ -112,9 +125,15 @@ crate::named!(PlannerPreset, "planner", {
     Softmin => "softmin": "Algorithm 1 drawing the executed sequence by softmin over the scores (T = 1)",
     Authors => "authors": "the authors' planner: softmin over first actions, each sequence scored on its own, their settings for the env",
     AuthorsCode => "authors-code": "the authors' planner as their code computes it (one continuation through ρ's raw output)",
+    Graph => "graph": "Algorithm 1 toward subgoals on shortest paths over a graph of dataset states (needs the dataset)",
 });
 
 impl PlannerPreset {
+    /// Whether its planner draws waypoints from a dataset (the graph planner's).
+    pub fn needs_dataset(self) -> bool {
+        self == PlannerPreset::Graph
+    }
+
     /// The settings for `env_id`.
     pub fn config(self, env_id: &str) -> PlannerConfig {
         match self {
@@ -122,6 +141,10 @@ impl PlannerPreset {
             PlannerPreset::Softmin => PlannerConfig::default().with_temperature(1.0),
             PlannerPreset::Authors => PlannerConfig::authors(env_id),
             PlannerPreset::AuthorsCode => PlannerConfig::authors_code(env_id),
+            PlannerPreset::Graph => PlannerConfig {
+                graph: Some(GraphConfig::default()),
+                ..PlannerConfig::default()
+            },
         }
     }
 }
@@ -131,7 +154,8 @@ impl PlannerPreset {
 /// settings under `planner`, as `planner.n_sequences`).
 pub const TEMPERATURE: &str = "planner.selection.temperature";
 
-/// Plan-Dist's settings (defaults: the paper's N = 20, H = 5, argmin, with replacement).
+/// Plan-Dist's settings (defaults: the paper's N = 20, H = 5, argmin, with replacement, no
+/// graph).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct PlannerConfig {
@@ -145,6 +169,12 @@ pub struct PlannerConfig {
     /// Sample distinct sequences (only when n_actions^H ≥ N); with `first_action_softmin`,
     /// distinct continuations (only when n_actions^(H−1) ≥ N).
     pub without_replacement: bool,
+    /// Plan toward subgoals on a graph of dataset states ([`graph`]), with the settings
+    /// above for the local moves; absent: Algorithm 1 (or the selection's planner) straight
+    /// to the goal. Absent from the JSON when absent, so configs without one read and
+    /// write as before.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub graph: Option<GraphConfig>,
 }
 
 impl Default for PlannerConfig {
@@ -154,6 +184,7 @@ impl Default for PlannerConfig {
             horizon: 5,
             selection: Selection::Argmin,
             without_replacement: false,
+            graph: None,
         }
     }
 }
@@ -183,6 +214,7 @@ impl PlannerConfig {
             horizon,
             selection: Selection::FirstActionSoftmin { temperature },
             without_replacement: false,
+            graph: None,
         }
     }
 
@@ -245,8 +277,11 @@ impl PlannerConfig {
         Ok(section.planner)
     }
 
-    /// Check the settings for `n_actions` actions.
+    /// Check the settings for `n_actions` actions (and the graph's, if any).
     pub fn validate(&self, n_actions: usize) -> Result<()> {
+        if let Some(graph) = &self.graph {
+            graph.validate()?;
+        }
         if self.n_sequences == 0 {
             return Err(MadError::setting(
                 "planner.n_sequences",
@@ -437,6 +472,22 @@ impl PlanDist {
         Ok(())
     }
 
+    /// The goal set's codes.
+    fn goal_codes(&self) -> &Matrix<f32> {
+        &self.goal_codes
+    }
+
+    /// Plan toward `target`'s codes (the graph planner's subgoal) in the next decisions.
+    fn set_target(&mut self, target: Target<'_>) {
+        match target {
+            Target::Goal(codes) => self.goal_codes.copy_from(codes),
+            Target::Waypoint(code) => {
+                self.goal_codes.reshape(1, code.len());
+                self.goal_codes.as_mut_slice().copy_from_slice(code);
+            }
+        }
+    }
+
     /// Distance from latent `z` to the nearest goal.
     fn goal_distance(&self, embedding: &Embedding, z: &[f32]) -> f32 {
         (0..self.goal_codes.rows())
@@ -470,35 +521,47 @@ impl PlanDist {
         rng: &mut Rng,
     ) -> Result<(usize, f32)> {
         let z0 = embedding.encode(obs)?;
+        Ok(self.decide_from(embedding, dynamics, &z0, rng))
+    }
+
+    /// One decision from the state whose code is `z0` (one row), toward the goal codes
+    /// set: [`PlanDist::decide`] after encoding.
+    fn decide_from(
+        &mut self,
+        embedding: &Embedding,
+        dynamics: &mut LatentDynamics,
+        z0: &Matrix<f32>,
+        rng: &mut Rng,
+    ) -> (usize, f32) {
         let start_cost = self.goal_distance(embedding, z0.row(0));
         self.cost.fill(start_cost);
-        self.z.copy_from(&z0);
+        self.z.copy_from(z0);
         match self.config.selection {
             Selection::Argmin => {
                 self.unroll_sequences(embedding, dynamics, rng);
                 let chosen = argmin(&self.cost);
-                Ok((
+                (
                     self.sequences[chosen * self.config.horizon],
                     self.cost[chosen],
-                ))
+                )
             }
             Selection::Softmin { temperature } => {
                 self.unroll_sequences(embedding, dynamics, rng);
                 let chosen = softmin(&self.cost, temperature, &mut self.weights, rng);
-                Ok((
+                (
                     self.sequences[chosen * self.config.horizon],
                     self.cost[chosen],
-                ))
+                )
             }
             Selection::FirstActionSoftmin { temperature } => {
                 self.unroll_first_actions(embedding, dynamics, rng);
                 let action = softmin(&self.action_cost, temperature, &mut self.weights, rng);
-                Ok((action, self.action_cost[action]))
+                (action, self.action_cost[action])
             }
             Selection::AuthorsCode { temperature } => {
                 self.unroll_authors_code(embedding, dynamics, rng);
                 let action = softmin(&self.action_cost, temperature, &mut self.weights, rng);
-                Ok((action, self.action_cost[action]))
+                (action, self.action_cost[action])
             }
         }
     }
@@ -821,7 +884,8 @@ fn softmin(scores: &[f32], temperature: f64, weights: &mut Vec<f64>, rng: &mut R
     pick
 }
 
-/// Plan-Dist as a goal-reaching policy: the planner with its frozen φ and ρ.
+/// Plan-Dist as a goal-reaching policy: the planner with its frozen φ and ρ, and with a
+/// graph config, the graph its subgoals come from.
 #[derive(Debug)]
 pub struct PlanDistPolicy {
     /// The planner.
@@ -830,11 +894,64 @@ pub struct PlanDistPolicy {
     pub embedding: Embedding,
     /// ρ.
     pub dynamics: LatentDynamics,
+    /// The graph planner's waypoints, edges and cost-to-go, when the config has a graph.
+    graph: Option<GraphPlanner>,
 }
 
 impl PlanDistPolicy {
     /// Check that φ and ρ belong together and build the planner.
+    ///
+    /// # Errors
+    /// φ and ρ that do not belong together, invalid settings, or a graph config: the
+    /// graph planner's waypoints come from a dataset ([`PlanDistPolicy::with_dataset`]).
     pub fn new(
+        config: PlannerConfig,
+        embedding: Embedding,
+        dynamics: LatentDynamics,
+    ) -> Result<Self> {
+        if config.graph.is_some() {
+            return Err(MadError::setting(
+                "planner.graph",
+                "the graph planner draws its waypoints from a dataset, and none was given: \
+                 give the dataset φ and ρ were trained on, or plan without a graph",
+            ));
+        }
+        Self::checked(config, embedding, dynamics)
+    }
+
+    /// [`PlanDistPolicy::new`] for any config, a graph one included: its waypoints are
+    /// drawn from `dataset` (the data φ and ρ were trained on), the candidate subsample
+    /// and the first waypoint from `rng`. Without a graph the dataset is not read.
+    ///
+    /// # Errors
+    /// As [`PlanDistPolicy::new`] (a graph config aside), and a dataset of another env or
+    /// observation width than φ's.
+    pub fn with_dataset(
+        config: PlannerConfig,
+        embedding: Embedding,
+        dynamics: LatentDynamics,
+        dataset: &Dataset,
+        rng: &mut Rng,
+    ) -> Result<Self> {
+        let mut policy = Self::checked(config, embedding, dynamics)?;
+        if let Some(g) = &config.graph {
+            policy.graph = Some(GraphPlanner::build(g, &mut policy.embedding, dataset, rng)?);
+        }
+        Ok(policy)
+    }
+
+    /// The graph's figures (build and decisions so far), with a graph config.
+    pub fn graph_stats(&self) -> Option<GraphStats> {
+        self.graph.as_ref().map(GraphPlanner::stats)
+    }
+
+    /// The graph planner, with a graph config.
+    pub fn graph(&self) -> Option<&GraphPlanner> {
+        self.graph.as_ref()
+    }
+
+    /// φ and ρ checked against each other, and the planner (no graph yet).
+    fn checked(
         config: PlannerConfig,
         embedding: Embedding,
         dynamics: LatentDynamics,
@@ -863,6 +980,7 @@ impl PlanDistPolicy {
             planner,
             embedding,
             dynamics,
+            graph: None,
         })
     }
 }
@@ -892,14 +1010,31 @@ impl Policy for PlanDistPolicy {
         let goal = start
             .goal
             .ok_or_else(|| MadError::input("Plan-Dist", "needs a goal for every episode"))?;
-        self.planner.set_goals(&mut self.embedding, goal)
+        self.planner.set_goals(&mut self.embedding, goal)?;
+        if let Some(graph) = &mut self.graph {
+            graph.set_goal(&self.embedding, goal, self.planner.goal_codes());
+        }
+        Ok(())
     }
     /// The first action of the chosen sequence: `SpaceSample::Discrete` for a one-hot
-    /// model, the candidate vector (`SpaceSample::Continuous`) for a raw one.
+    /// model, the candidate vector (`SpaceSample::Continuous`) for a raw one. With a
+    /// graph, the sequences are planned toward this step's subgoal.
     fn act(&mut self, obs: &[f32], rng: &mut Rng) -> Result<SpaceSample> {
-        let (action, _) = self
-            .planner
-            .decide(&mut self.embedding, &mut self.dynamics, obs, rng)?;
+        let action = match &mut self.graph {
+            None => {
+                self.planner
+                    .decide(&mut self.embedding, &mut self.dynamics, obs, rng)?
+                    .0
+            }
+            Some(graph) => {
+                let z0 = self.embedding.encode(obs)?;
+                self.planner
+                    .set_target(graph.aim(&self.embedding, z0.row(0)));
+                self.planner
+                    .decide_from(&self.embedding, &mut self.dynamics, &z0, rng)
+                    .0
+            }
+        };
         Ok(self.dynamics.action(action))
     }
 }

@@ -61,6 +61,12 @@ impl SimulatorPlanDist {
                 ),
             ));
         }
+        if config.graph.is_some() {
+            return Err(MadError::setting(
+                "planner.graph",
+                "planning through the simulator is Algorithm 1 straight to the goal; plan with the paper planner, without a graph",
+            ));
+        }
         if config.without_replacement {
             return Err(MadError::setting(
                 "planner.without_replacement",

@@ -5,14 +5,16 @@
 //! | spelling | policy |
 //! | --- | --- |
 //! | `random` | uniform random actions |
-//! | `plan-dist:PHI_DIR,RHO_DIR[,PLANNER]` | Plan-Dist over φ and ρ; `PLANNER` is a [`PlannerPreset`] by name (`paper`, Algorithm 1, the default) |
+//! | `plan-dist:PHI_DIR,RHO_DIR[,PLANNER[,DATA]]` | Plan-Dist over φ and ρ; `PLANNER` is a [`PlannerPreset`] by name (`paper`, Algorithm 1, the default); `DATA` the dataset (`.npz`) the `graph` planner draws its waypoints from, required by it and by no other |
 //! | `gcsl:DIR[,greedy\|sample]` | GCSL or GCSL-TVP, acting as trained unless told |
 //! | `ddqn:DIR`, `ddpg:DIR` | a trained agent, greedy |
 //!
 //! Kept as aliases because they were accepted before: `plan-dist-authors:PHI,RHO`,
 //! `plan-dist-authors-code:PHI,RHO` and `agent:DIR` (DDQN or DDPG, whichever the
 //! directory holds). Extra arguments are refused, and [`PolicySpec::load`] checks that
-//! each directory holds the kind of model the spec names before loading it.
+//! each directory holds the kind of model the spec names before loading it. A graph
+//! planner loaded from a spec draws its waypoints with seed 0's graph stream, so one spec
+//! names one policy.
 
 use super::{Policy, RandomPolicy};
 use crate::agents::gcsl::{self, Acting, GcslPolicy};
@@ -21,6 +23,7 @@ use crate::dynamics::{self, LatentDynamics};
 use crate::embedding::{self, Embedding};
 use crate::error::{MadError, Result};
 use crate::planner::{PlanDistPolicy, PlannerPreset};
+use crate::seed::{stream, Stream};
 use crate::settings::Named as _;
 use mad_envs::Space;
 use serde::{Deserialize, Serialize};
@@ -43,6 +46,10 @@ pub enum PolicySpec {
         dynamics: PathBuf,
         /// Which planner.
         planner: PlannerPreset,
+        /// The dataset the graph planner draws its waypoints from (only with it); absent
+        /// from the JSON when absent, so the other planners' tasks read and write as before.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        data: Option<PathBuf>,
     },
     /// GCSL or GCSL-TVP.
     Gcsl {
@@ -88,8 +95,10 @@ impl fmt::Debug for LoadedPolicy {
 }
 
 /// The spellings, for error messages.
-const GRAMMAR: &str =
-    "random, plan-dist:PHI_DIR,RHO_DIR[,PLANNER], gcsl:DIR[,greedy|sample], ddqn:DIR or ddpg:DIR";
+const GRAMMAR: &str = "random, plan-dist:PHI_DIR,RHO_DIR[,PLANNER[,DATA]], gcsl:DIR[,greedy|sample], ddqn:DIR or ddpg:DIR";
+
+/// The spelling of a graph planner's spec.
+const GRAPH_USAGE: &str = "plan-dist:PHI_DIR,RHO_DIR,graph,DATA";
 
 /// What a model directory can hold: its spec file, and the model in words.
 const MODELS: [(&str, &str); 4] = [
@@ -149,10 +158,26 @@ impl FromStr for PolicySpec {
                     ))
                 })?,
             };
+            let data = a.get(3).map(|d| dir(d));
+            match (planner.needs_dataset(), &data) {
+                (true, None) => {
+                    return Err(bad(format!(
+                        "names the {planner} planner, which draws its waypoints from the dataset φ and ρ were trained on: expected {GRAPH_USAGE}"
+                    )))
+                }
+                (false, Some(d)) => {
+                    return Err(bad(format!(
+                        "gives a dataset ({}) to the {planner} planner, which reads none; only the graph planner does: expected {GRAPH_USAGE}",
+                        d.display()
+                    )))
+                }
+                _ => {}
+            }
             Ok(PolicySpec::PlanDist {
                 embedding: dir(a[0]),
                 dynamics: dir(a[1]),
                 planner,
+                data,
             })
         };
         match kind {
@@ -165,8 +190,8 @@ impl FromStr for PolicySpec {
             }
             "plan-dist" => plan_dist(
                 PlannerPreset::Paper,
-                "plan-dist:PHI_DIR,RHO_DIR[,PLANNER]",
-                3,
+                "plan-dist:PHI_DIR,RHO_DIR[,PLANNER[,DATA]]",
+                4,
             ),
             "plan-dist-authors" => plan_dist(
                 PlannerPreset::Authors,
@@ -218,6 +243,7 @@ impl fmt::Display for PolicySpec {
                 embedding,
                 dynamics,
                 planner,
+                data,
             } => {
                 let name = planner.name();
                 write!(
@@ -225,7 +251,11 @@ impl fmt::Display for PolicySpec {
                     "plan-dist:{},{},{name}",
                     embedding.display(),
                     dynamics.display()
-                )
+                )?;
+                match data {
+                    None => Ok(()),
+                    Some(data) => write!(f, ",{}", data.display()),
+                }
             }
             PolicySpec::Gcsl { model, acting } => {
                 write!(f, "gcsl:{}", model.display())?;
@@ -251,10 +281,14 @@ impl PolicySpec {
             PolicySpec::PlanDist {
                 embedding,
                 dynamics,
+                data,
                 ..
             } => {
                 *embedding = root.join(&*embedding);
                 *dynamics = root.join(&*dynamics);
+                if let Some(data) = data {
+                    *data = root.join(&*data);
+                }
             }
             PolicySpec::Gcsl { model, .. }
             | PolicySpec::Ddqn { model }
@@ -291,6 +325,7 @@ impl PolicySpec {
                 embedding,
                 dynamics,
                 planner,
+                data,
             } => {
                 expect_model(embedding, embedding::SPEC_FILE, "an embedding (φ)")?;
                 let phi = Embedding::load(embedding)?;
@@ -298,7 +333,17 @@ impl PolicySpec {
                 let rho = LatentDynamics::load(dynamics)?;
                 trained_on(&phi.spec.env_id, "the embedding")?;
                 let action_bins = rho.spec.action_bins;
-                let policy = PlanDistPolicy::new(planner.config(env_id), phi, rho)?;
+                let config = planner.config(env_id);
+                let policy = match data {
+                    Some(data) => PlanDistPolicy::with_dataset(
+                        config,
+                        phi,
+                        rho,
+                        &crate::data::npz::read_npz(data)?,
+                        &mut stream(0, Stream::Graph),
+                    )?,
+                    None => PlanDistPolicy::new(config, phi, rho)?,
+                };
                 LoadedPolicy {
                     policy: Box::new(policy),
                     action_bins,
@@ -393,6 +438,7 @@ mod tests {
                     embedding: "p".into(),
                     dynamics: "r".into(),
                     planner: PlannerPreset::Paper,
+                    data: None,
                 },
             ),
             (
@@ -401,6 +447,16 @@ mod tests {
                     embedding: "p".into(),
                     dynamics: "r".into(),
                     planner: PlannerPreset::AuthorsCode,
+                    data: None,
+                },
+            ),
+            (
+                "plan-dist:p,r,graph,d.npz",
+                PolicySpec::PlanDist {
+                    embedding: "p".into(),
+                    dynamics: "r".into(),
+                    planner: PlannerPreset::Graph,
+                    data: Some("d.npz".into()),
                 },
             ),
             (
@@ -409,6 +465,7 @@ mod tests {
                     embedding: "p".into(),
                     dynamics: "r".into(),
                     planner: PlannerPreset::Authors,
+                    data: None,
                 },
             ),
             (
@@ -450,7 +507,13 @@ mod tests {
         refused("agent:a,b", "expected agent:DIR");
         refused("gcsl:m,greedy,x", "takes at most 2");
         refused("gcsl:m,fast", "not sample or greedy");
-        refused("plan-dist:p,r,authors,x", "takes at most 3");
+        refused("plan-dist:p,r,authors,x,y", "takes at most 4");
+        refused(
+            "plan-dist:p,r,graph",
+            "expected plan-dist:PHI_DIR,RHO_DIR,graph,DATA",
+        );
+        refused("plan-dist:p,r,paper,d.npz", "gives a dataset (d.npz)");
+        refused("plan-dist:p,r,graph,", "argument 4 is empty");
         refused("plan-dist-authors:p,r,paper", "takes at most 2");
         refused("plan-dist:p,r,best", "names planner \"best\"");
         refused("plan-dist", "expected plan-dist:PHI_DIR,RHO_DIR");
@@ -475,6 +538,10 @@ mod tests {
             r#"{"kind":"gcsl","model":"m","acting":"greedy"}"#
         );
         assert_eq!(json("agent:a"), r#"{"kind":"agent","model":"a"}"#);
+        assert_eq!(
+            json("plan-dist:p,r,graph,d.npz"),
+            r#"{"kind":"plan_dist","embedding":"p","dynamics":"r","planner":"graph","data":"d.npz"}"#
+        );
         let old: PolicySpec =
             serde_json::from_str(r#"{"kind":"gcsl","model":"m","acting":"sample"}"#).unwrap();
         assert_eq!(old, parse("gcsl:m,sample").unwrap());
