@@ -289,8 +289,15 @@ pub fn run(args: &AblateArgs) -> anyhow::Result<()> {
                 through: PlanThrough::Dynamics,
                 budget: Budget::Episodes(args.plan_episodes),
             };
-            let (plan, _) =
-                crate::plan_cmd::evaluate(&env, embedding, model, &evaluation, args.seed, None)?;
+            let (plan, _) = crate::plan_cmd::evaluate(
+                &env,
+                embedding,
+                model,
+                &evaluation,
+                None,
+                args.seed,
+                None,
+            )?;
             plan.report.plan_dist.success_rate
         } else {
             None

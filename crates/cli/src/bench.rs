@@ -4,6 +4,10 @@
 //! runs `bench/gymnasium_envs.py` (needs `pip install gymnasium`) in the same invocation and
 //! prints the ratio, so both sides are measured on the same machine minutes apart.
 //!
+//! `mad bench plan` times one Plan-Dist decision and a goal-reaching evaluation; with
+//! `--planner graph --data FILE` it times the graph's build on that dataset and a graph
+//! decision beside Algorithm 1's on the same networks.
+//!
 //! `mad bench nn` times the paper's three network workloads (embedding step, dynamics
 //! step, one Plan-Dist decision); with `--pytorch` it runs
 //! `../shared/bench/pytorch_reference.py` (needs `pip install torch`) at each thread count
@@ -378,6 +382,9 @@ fn data(args: &DataBenchArgs) -> anyhow::Result<()> {
 /// Plan-Dist with the paper's networks (φ: obs → 128 → 128 → 64; ρ: 128-128 branches and a
 /// 128-128 head), freshly initialized: the cost of a decision does not depend on training.
 fn plan(args: &PlanBenchArgs) -> anyhow::Result<()> {
+    if args.planner.planner.needs_dataset() {
+        return plan_graph(args);
+    }
     use mad::dynamics::{DynamicsConfig, DynamicsPreset, DynamicsSpec, LatentDynamics};
     use mad::embedding::{Embedding, EmbeddingConfig, EmbeddingSpec, Preset};
     use mad::eval::{run_episodes, Budget};
@@ -465,6 +472,123 @@ fn plan(args: &PlanBenchArgs) -> anyhow::Result<()> {
         "goal-reaching evaluation: {steps} env steps ({} episodes) in {secs:.2} s ({:.0} steps/s)",
         records.len(),
         steps as f64 / secs
+    );
+    Ok(())
+}
+
+/// The graph planner (`--planner graph --data FILE`) with the paper's networks, freshly
+/// initialized as in [`plan`]: the graph's build on the dataset (encoding the candidates,
+/// farthest-point sampling, the edges), then the median decision (subgoal and Algorithm 1
+/// toward it) beside Algorithm 1's alone on the same networks and states, each decision
+/// from the dataset's next state toward one goal per 50 decisions (an episode's worth).
+fn plan_graph(args: &PlanBenchArgs) -> anyhow::Result<()> {
+    use mad::dynamics::{DynamicsConfig, DynamicsPreset, DynamicsSpec, LatentDynamics};
+    use mad::embedding::{Embedding, EmbeddingConfig, EmbeddingSpec, Preset};
+    use mad::nn::{BranchNet, Mlp};
+    use mad::planner::PlanDistPolicy;
+    use mad::policy::{EpisodeStart, Policy};
+    let id: EnvId = args.env.parse()?;
+    let env = id.make()?;
+    let n_actions = match env.spec().action_space {
+        mad_envs::Space::Discrete { n } => n,
+        _ => anyhow::bail!("mad bench plan needs a discrete-action env"),
+    };
+    let obs_dim = env.spec().observation_space.flat_dim();
+    let config = args.planner.config(&id.name(), n_actions)?;
+    let t = Instant::now();
+    let data = args
+        .planner
+        .dataset(&config)?
+        .context("the graph planner's dataset")?;
+    let read_seconds = t.elapsed().as_secs_f64();
+    let mut rng = stream(0, Stream::Init);
+    let ecfg = EmbeddingConfig::preset(Preset::Paper);
+    let espec = EmbeddingSpec {
+        env_id: id.name(),
+        obs_dim,
+        network: ecfg.network(obs_dim),
+        distance: ecfg.distance,
+        input_mean: Vec::new(),
+        input_std: Vec::new(),
+        input_encoding: None,
+        steps: 0,
+    };
+    let phi = Mlp::<f32>::new(&espec.network, &mut rng);
+    let dcfg = DynamicsConfig::preset(DynamicsPreset::Paper);
+    let dspec = DynamicsSpec {
+        env_id: id.name(),
+        latent_dim: ecfg.embedding_dim,
+        n_actions,
+        action_bins: None,
+        action_input: mad::dynamics::ActionInput::OneHot,
+        network: dcfg.network(ecfg.embedding_dim, n_actions),
+        output: dcfg.output,
+    };
+    let rho = BranchNet::<f32>::new(&dspec.network, &mut rng);
+    let (embedding, dynamics) = (
+        Embedding::new(espec, &phi),
+        LatentDynamics::new(dspec, &rho),
+    );
+    let t = Instant::now();
+    let mut graph = PlanDistPolicy::with_dataset(
+        config,
+        embedding.clone(),
+        dynamics.clone(),
+        &data,
+        &mut stream(0, Stream::Graph),
+    )?;
+    let build_seconds = t.elapsed().as_secs_f64();
+    let stats = graph.graph_stats().expect("a graph config");
+    println!(
+        "graph build on {} ({} rows; read in {read_seconds:.2} s): {build_seconds:.3} s for {} candidates, {} waypoints, {} edges ({})",
+        args.planner.data.as_deref().unwrap_or(std::path::Path::new("?")).display(),
+        data.n_rows(),
+        stats.build.candidates,
+        stats.build.waypoints,
+        stats.build.edges,
+        crate::plan_cmd::describe(&config, n_actions),
+    );
+    let mut paper = PlanDistPolicy::new(
+        mad::planner::PlannerConfig {
+            graph: None,
+            ..config
+        },
+        embedding,
+        dynamics,
+    )?;
+    // The same states and goals for both: dataset rows in a fixed stride.
+    let stride = (data.n_rows() / (args.decisions + 500).max(1)).max(1);
+    let state = |i: usize| data.observation((i * stride) % data.n_rows());
+    let goal = |i: usize| data.observation((i * 7919 + 13) % data.n_rows());
+    let time = |policy: &mut PlanDistPolicy| -> anyhow::Result<Vec<f64>> {
+        let mut rng = stream(0, Stream::Eval);
+        let mut times = Vec::with_capacity(args.decisions);
+        for i in 0..args.decisions + 500 {
+            if i % 50 == 0 {
+                policy.start_episode(&EpisodeStart {
+                    goal: Some(goal(i / 50)),
+                    max_steps: None,
+                })?;
+            }
+            let t = Instant::now();
+            std::hint::black_box(policy.act(state(i), &mut rng)?);
+            if i >= 500 {
+                times.push(t.elapsed().as_secs_f64());
+            }
+        }
+        times.sort_by(f64::total_cmp);
+        Ok(times)
+    };
+    let with_graph = time(&mut graph)?;
+    let alone = time(&mut paper)?;
+    let at = |t: &[f64], q: f64| t[((t.len() as f64 * q) as usize).min(t.len() - 1)] * 1e6;
+    println!(
+        "graph decision on {id} (one thread): median {:.1} µs, p90 {:.1} µs over {} decisions; Algorithm 1 alone on the same states: median {:.1} µs, p90 {:.1} µs",
+        at(&with_graph, 0.5),
+        at(&with_graph, 0.9),
+        with_graph.len(),
+        at(&alone, 0.5),
+        at(&alone, 0.9),
     );
     Ok(())
 }

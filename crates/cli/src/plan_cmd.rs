@@ -5,7 +5,11 @@
 //! `--planner paper` (the default) runs the paper's Algorithm 1; `--planner authors` the
 //! planner of the authors' code (softmin over first actions) with their settings for the
 //! env (`PlannerConfig::authors`), each sequence scored on its own; `--planner
-//! authors-code` that planner as their code computes it (`PlannerConfig::authors_code`).
+//! authors-code` that planner as their code computes it (`PlannerConfig::authors_code`);
+//! `--planner graph` Algorithm 1 toward subgoals on shortest paths over a graph of the
+//! dataset's states (`mad::planner::graph`), which needs `--data`, the dataset φ and ρ
+//! were trained on (`--waypoints`, `--candidates`, `--nearest` and `--radius` override
+//! its settings).
 //!
 //! The evaluation is the chain's ([`mad::chain::evaluate`]); this file parses, keeps the
 //! clock, draws the curves and prints.
@@ -13,8 +17,10 @@
 use crate::figure::{render_figure, Figure};
 use crate::named_arg::named;
 use crate::progress;
+use anyhow::Context as _;
 use clap::{Args, Subcommand};
 use mad::chain::{self, PlanEvalConfig, PlanOutcome, PlanReport, PlanThrough};
+use mad::data::Dataset;
 use mad::dynamics::LatentDynamics;
 use mad::embedding::Embedding;
 use mad::eval::{Budget, EpisodeRecord, GoalSummary};
@@ -51,6 +57,50 @@ pub struct PlannerArgs {
     /// Sample distinct sequences (with `--planner authors`, distinct continuations).
     #[arg(long)]
     pub without_replacement: bool,
+    /// The dataset (`.npz`) the graph planner draws its waypoints from: the data φ and ρ
+    /// were trained on. Required by `--planner graph`, read by no other.
+    #[arg(long, value_name = "FILE")]
+    pub data: Option<PathBuf>,
+    /// `--planner graph`: the most waypoints [default: 256].
+    #[arg(long, value_name = "N")]
+    pub waypoints: Option<usize>,
+    /// `--planner graph`: the dataset states the waypoints are chosen among [default: 4096].
+    #[arg(long, value_name = "N")]
+    pub candidates: Option<usize>,
+    /// `--planner graph`: join each waypoint to its K nearest (the default edge rule, K = 8).
+    #[arg(long, value_name = "K", conflicts_with = "radius")]
+    pub nearest: Option<usize>,
+    /// `--planner graph`: join waypoints whose d̂ is at most R (in d̂'s units) instead.
+    #[arg(long, value_name = "R", conflicts_with = "steps")]
+    pub radius: Option<f64>,
+    /// `--planner graph`: join waypoints within S steps instead, a step being the data's
+    /// median d̂ between consecutive states.
+    #[arg(long, value_name = "S", conflicts_with = "nearest")]
+    pub steps: Option<f64>,
+    /// `--planner graph`: head straight for the goal when the graph's route is at most
+    /// (1 + X)·d̂(s, g) [default: 0].
+    #[arg(long, value_name = "X")]
+    pub detour: Option<f64>,
+}
+
+/// The graph planner's edge rule as a setting (`planner.graph.edges`).
+#[derive(Serialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+enum EdgesFlag {
+    Nearest { k: usize },
+    Radius { max: f64 },
+    Steps { max: f64 },
+}
+
+impl EdgesFlag {
+    /// The flag that gave it.
+    fn label(&self) -> String {
+        match self {
+            EdgesFlag::Nearest { k } => format!("--nearest {k}"),
+            EdgesFlag::Radius { max } => format!("--radius {max}"),
+            EdgesFlag::Steps { max } => format!("--steps {max}"),
+        }
+    }
 }
 
 impl PlannerArgs {
@@ -70,18 +120,78 @@ impl PlannerArgs {
                 "planner.without_replacement",
                 self.without_replacement.then_some(true),
                 |_| "--without-replacement".to_string(),
-            )
+            )?
+            .set("planner.graph.n_waypoints", self.waypoints, |n| {
+                format!("--waypoints {n}")
+            })?
+            .set("planner.graph.candidates", self.candidates, |n| {
+                format!("--candidates {n}")
+            })?
+            .set(
+                "planner.graph.edges",
+                self.nearest.map(|k| EdgesFlag::Nearest { k }),
+                EdgesFlag::label,
+            )?
+            .set(
+                "planner.graph.edges",
+                self.radius.map(|max| EdgesFlag::Radius { max }),
+                EdgesFlag::label,
+            )?
+            .set(
+                "planner.graph.edges",
+                self.steps.map(|max| EdgesFlag::Steps { max }),
+                EdgesFlag::label,
+            )?
+            .set("planner.graph.detour", self.detour, |x| {
+                format!("--detour {x}")
+            })
     }
 
     /// The settings for `env` (an env id: the authors' preset depends on it) and
     /// `n_actions` planning actions.
     pub fn config(&self, env: &str, n_actions: usize) -> anyhow::Result<PlannerConfig> {
+        let graph_flag = [
+            self.waypoints.map(|_| "--waypoints"),
+            self.candidates.map(|_| "--candidates"),
+            self.nearest.map(|_| "--nearest"),
+            self.radius.map(|_| "--radius"),
+            self.steps.map(|_| "--steps"),
+            self.detour.map(|_| "--detour"),
+        ]
+        .into_iter()
+        .flatten()
+        .next();
+        if let Some(flag) = graph_flag.filter(|_| !self.planner.needs_dataset()) {
+            anyhow::bail!(
+                "{flag} sets the graph planner's settings: add --planner graph (the planner is {})",
+                self.planner
+            );
+        }
         Ok(PlannerConfig::resolve(
             self.planner,
             env,
             n_actions,
             &self.overrides()?,
         )?)
+    }
+
+    /// The dataset `--data` names when `config` has a graph (required then); refused when
+    /// it has none.
+    pub fn dataset(&self, config: &PlannerConfig) -> anyhow::Result<Option<Dataset>> {
+        match (&config.graph, &self.data) {
+            (Some(_), Some(path)) => Ok(Some(mad::data::npz::read_npz(path).with_context(
+                || format!("reading the graph planner's dataset (--data {})", path.display()),
+            )?)),
+            (Some(_), None) => anyhow::bail!(
+                "--planner {} draws its waypoints from a dataset: give --data FILE, the data φ and ρ were trained on",
+                self.planner
+            ),
+            (None, Some(path)) => anyhow::bail!(
+                "--data {} is read only by the graph planner: add --planner graph, or leave --data out",
+                path.display()
+            ),
+            (None, None) => Ok(None),
+        }
     }
 }
 
@@ -175,19 +285,28 @@ impl PlanProgress {
 }
 
 /// The library's evaluation ([`chain::evaluate`]) with a progress bar and Plan-Dist's
-/// wall-clock time; with `out`, its files and the curves are written there.
+/// wall-clock time (a graph planner's build included); with `out`, its files and the
+/// curves are written there. `data`: the graph planner's dataset.
 pub fn evaluate(
     env: &EnvId,
     embedding: Embedding,
     dynamics: LatentDynamics,
     config: &PlanEvalConfig,
+    data: Option<&Dataset>,
     seed: u64,
     out: Option<&Path>,
 ) -> anyhow::Result<(PlanOutcome, TimedPlanReport)> {
     let mut progress = PlanProgress::start(config.budget);
-    let outcome = chain::evaluate(env, embedding, dynamics, config, seed, out, |label, r| {
-        progress.episode(label, r)
-    })?;
+    let outcome = chain::evaluate(
+        env,
+        embedding,
+        dynamics,
+        config,
+        data,
+        seed,
+        out,
+        |label, r| progress.episode(label, r),
+    )?;
     let timed = TimedPlanReport {
         report: outcome.report.clone(),
         plan_seconds: progress.finish(),
@@ -347,6 +466,27 @@ fn figure(m: Option<mad::eval::MeanStd>, mean_width: usize, std_width: usize) ->
 
 /// The planner in words, for the report's header.
 pub fn describe(p: &PlannerConfig, n_actions: usize) -> String {
+    let local = describe_local(p, n_actions);
+    match &p.graph {
+        None => local,
+        Some(g) => {
+            let edges = match g.edges {
+                mad::planner::graph::EdgeRule::Nearest { k } => format!("its {k} nearest"),
+                mad::planner::graph::EdgeRule::Radius { max } => format!("those within d̂ {max}"),
+                mad::planner::graph::EdgeRule::Steps { max } => {
+                    format!("those within {max} steps of d̂")
+                }
+            };
+            format!(
+                "the graph planner: up to {} waypoints of {} dataset states, each joined to {edges}, straight to the goal within a detour of {}; local moves by {local}",
+                g.n_waypoints, g.candidates, g.detour
+            )
+        }
+    }
+}
+
+/// The planner that makes the moves, in words.
+fn describe_local(p: &PlannerConfig, n_actions: usize) -> String {
     let distinct = if p.without_replacement {
         ", distinct"
     } else {
@@ -417,6 +557,26 @@ pub fn print_report(timed: &TimedPlanReport) {
             len.mean, opt.mean
         );
     }
+    if let Some(g) = &r.graph {
+        let (b, d) = (&g.build, &g.decisions);
+        let share = |n: usize| 100.0 * n as f64 / d.decisions.max(1) as f64;
+        println!(
+            "graph: {} waypoints of {} candidates, {} edges (mean d̂ {:.2}), coverage d̂ {:.2}, a step d̂ {}; {} goals; {} decisions: {:.1}% toward a waypoint, {:.1}% to the goal within trust, {:.1}% to it without a detour, {:.1}% from the last waypoint, {:.1}% without a path (Algorithm 1 alone)",
+            b.waypoints,
+            b.candidates,
+            b.edges,
+            b.mean_edge,
+            b.coverage,
+            b.step.map_or("n/a".to_string(), |s| format!("{s:.3}")),
+            d.goals,
+            d.decisions,
+            share(d.to_waypoint),
+            share(d.near_goal),
+            share(d.no_detour),
+            share(d.last_waypoint),
+            share(d.no_path)
+        );
+    }
     println!("Plan-Dist evaluation took {:.1} s", timed.plan_seconds);
 }
 
@@ -431,8 +591,10 @@ pub fn run(cmd: &PlanCommand) -> anyhow::Result<()> {
         .transpose()?;
     let embedding = Embedding::load(&args.embedding)?;
     let dynamics = LatentDynamics::load(&args.dynamics)?;
+    let planner = args.planner.config(&args.env, dynamics.spec.n_actions)?;
+    let data = args.planner.dataset(&planner)?;
     let config = PlanEvalConfig {
-        planner: args.planner.config(&args.env, dynamics.spec.n_actions)?,
+        planner,
         through: if args.simulator {
             PlanThrough::Simulator
         } else {
@@ -445,6 +607,7 @@ pub fn run(cmd: &PlanCommand) -> anyhow::Result<()> {
         embedding,
         dynamics,
         &config,
+        data.as_ref(),
         args.seed,
         out.as_ref().map(|run| run.path()),
     )?;
