@@ -61,24 +61,24 @@ pub struct PlannerArgs {
     /// were trained on. Required by `--planner graph`, read by no other.
     #[arg(long, value_name = "FILE")]
     pub data: Option<PathBuf>,
-    /// `--planner graph`: the most waypoints [default: 256].
+    /// `--planner graph`: the most waypoints [default: 2048].
     #[arg(long, value_name = "N")]
     pub waypoints: Option<usize>,
-    /// `--planner graph`: the dataset states the waypoints are chosen among [default: 4096].
+    /// `--planner graph`: the dataset states the waypoints are chosen among [default: 16384].
     #[arg(long, value_name = "N")]
     pub candidates: Option<usize>,
-    /// `--planner graph`: join each waypoint to its K nearest (the default edge rule, K = 8).
+    /// `--planner graph`: join each waypoint to its K nearest instead.
     #[arg(long, value_name = "K", conflicts_with = "radius")]
     pub nearest: Option<usize>,
     /// `--planner graph`: join waypoints whose d̂ is at most R (in d̂'s units) instead.
     #[arg(long, value_name = "R", conflicts_with = "steps")]
     pub radius: Option<f64>,
-    /// `--planner graph`: join waypoints within S steps instead, a step being the data's
-    /// median d̂ between consecutive states.
+    /// `--planner graph`: join waypoints within S steps, a step being the data's median d̂
+    /// between consecutive distinct states [default: 1.75].
     #[arg(long, value_name = "S", conflicts_with = "nearest")]
     pub steps: Option<f64>,
     /// `--planner graph`: head straight for the goal when the graph's route is at most
-    /// (1 + X)·d̂(s, g) [default: 0].
+    /// (1 + X)·d̂(s, g) [default: 0.2].
     #[arg(long, value_name = "X")]
     pub detour: Option<f64>,
 }

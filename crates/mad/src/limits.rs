@@ -72,13 +72,14 @@ pub const MAX_THREADS: usize = 1024;
 /// The most waypoints of the graph planner (`planner.graph.n_waypoints`). Its edges are
 /// at most n² (the `radius` rule at a radius wider than the data), 8 bytes each: 4096
 /// waypoints are at most 134 MB of edges, and building them 2n² = 34M evaluations of d̂.
-/// The measured default is 256.
+/// The measured default is 2048 (every state of the 40 × 40 grid).
 pub const MAX_WAYPOINTS: usize = 1 << 12;
 
 /// The most dataset states the graph planner's waypoints are chosen among
 /// (`planner.graph.candidates`): each is encoded by φ and kept until the waypoints are
 /// chosen (2¹⁸ 64-wide codes are 64 MiB), and farthest-point sampling evaluates d̂
-/// waypoints × candidates times (at the bounds 2³⁰, about a minute). The default is 4096.
+/// waypoints × candidates times (at the bounds 2³⁰, about a minute). The default is
+/// 16 384.
 pub const MAX_GRAPH_CANDIDATES: usize = 1 << 18;
 
 /// The rows φ encodes at once when the graph planner encodes its candidates: the

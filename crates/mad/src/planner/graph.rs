@@ -12,48 +12,59 @@
 //!    symmetric max(d̂(a, b), d̂(b, a)) (so a quasimetric head covers both directions), up
 //!    to `n_waypoints` of them, fewer when the candidates are covered before (a grid with
 //!    94 states has at most 94 waypoints). Only the subsample is encoded, in batches of
-//!    [`GRAPH_ENCODE_BATCH`](crate::limits::GRAPH_ENCODE_BATCH) rows.
+//!    [`GRAPH_ENCODE_BATCH`](crate::limits::GRAPH_ENCODE_BATCH) rows; the waypoints are
+//!    encoded again one at a time, as a decision encodes its state, so that a state on a
+//!    waypoint is at d̂ 0 from it to the last bit.
 //! 2. **Edges** join waypoint u to v when d̂(u, v) is within the trust rule ([`EdgeRule`]),
 //!    weighted by d̂(u, v) in that order: a quasimetric head's graph is directed.
-//!    `radius` trusts d̂ ≤ `max`; `nearest` (the default, because it is scale-free: d̂'s
-//!    scale differs by env and objective) trusts u → v when v is among u's k nearest
-//!    successors (by d̂(u, ·)) or u among v's k nearest predecessors (by d̂(·, v)), so every
-//!    waypoint has at least k edges out and k in.
+//!    `steps` (the default) trusts d̂ ≤ `max` steps, a step being the median d̂ between
+//!    consecutive distinct states of the data, measured at the build: a radius in env
+//!    steps whatever d̂'s scale, which differs by env and objective (1.6 per step on the
+//!    grids with the paper's objective, about 1 with QRL's). `radius` trusts d̂ ≤ `max` in
+//!    d̂'s own units; `nearest` trusts u → v when v is among u's k nearest successors (by
+//!    d̂(u, ·)) or u among v's k nearest predecessors (by d̂(·, v)).
 //! 3. **Cost-to-go**: the goal is fixed for an episode, so once per goal (cached: the same
 //!    goal again reuses it), Dijkstra from the goal over the reversed edges gives every
 //!    waypoint's D(w), the cheapest route w → … → g, and its next hop. One single-source
 //!    run per goal costs O(E log V); all-pairs shortest paths (Floyd–Warshall, as SoRB)
-//!    would cost O(V³) time and O(V²) memory up front, for the one column of the table an
-//!    episode ever reads.
+//!    would cost O(V³) time and O(V²) memory up front (4 · 10⁹ steps and 16 MB at 2048
+//!    waypoints), for the one column of the table an episode ever reads.
 //! 4. **Attaching.** The goal attaches to the waypoints w whose d̂(w, g) is within trust
 //!    (under `nearest`: its k nearest predecessors), or, when none is, to its nearest by
 //!    d̂(w, g); D(w) starts at d̂(w, g) there. The current state s attaches likewise, to the
 //!    waypoints w with d̂(s, w) within trust (under `nearest`: its k nearest successors).
 //!    Each step the subgoal is chosen afresh (replanning every step, as the paper does):
 //!    * the goal itself, when d̂(s, g) is within trust;
-//!    * else the waypoint w* minimising d̂(s, w) + D(w) over s's attached waypoints, then
-//!      **advanced** along w*'s route to its next hop n while n is within trust of s, or no
-//!      farther from s than from the waypoint w it follows (d̂(s, n) ≤ d̂(w, n): s has
-//!      reached or passed w), so the subgoal moves ahead as the agent does and never
-//!      stalls on a waypoint it has reached (under `nearest`, the hop a waypoint's route
-//!      takes need not be among the k nearest of a state sitting on it). When the next
-//!      hop is the goal, the same test hands over to it: the subgoal is the goal once
-//!      d̂(s, g) ≤ d̂(w, g) for the route's last waypoint w;
+//!    * the goal itself, when the best route, min over s's attached waypoints of
+//!      d̂(s, w) + D(w), is at most (1 + `detour`)·d̂(s, g): the graph sees no obstacle
+//!      that the straight estimate cuts through, and Algorithm 1 heads for the goal
+//!      (on the open grid, 95% of decisions);
 //!    * the goal, planned for straight by Algorithm 1 and counted
-//!      ([`GraphDecisions::no_path`]), when no attached waypoint has a route (D infinite).
+//!      ([`GraphDecisions::no_path`]), when no attached waypoint has a route (D infinite);
+//!    * else the waypoint w* of that best route, **advanced** along its route to the next
+//!      hop n while n is within trust of s, or no farther from s than from the waypoint w
+//!      it follows (d̂(s, n) ≤ d̂(w, n): s has reached or passed w), so the subgoal moves
+//!      ahead as the agent does and never stalls on a waypoint it has reached (under
+//!      `nearest`, the hop a waypoint's route takes need not be among the k nearest of a
+//!      state sitting on it). When the next hop is the goal, the same test hands over to
+//!      it: the subgoal is the goal once d̂(s, g) ≤ d̂(w, g) for the route's last waypoint w.
 //! 5. **Local moves**: Algorithm 1 through ρ toward φ(subgoal), with the planner's own N, H
 //!    and selection.
 //!
 //! **Where we depart from SoRB.** SoRB heads straight for the goal whenever d(s, g) is no
 //! longer than the graph's route. Every distance head here (L1, L2, Lp, IQE, MRN) keeps the
 //! triangle inequality, so d̂(s, g) ≤ d̂(s, w) + D(w) always holds: that test would never
-//! take the graph's route, and the planner would be Algorithm 1. The straight estimate is
-//! used only where it is trusted; the decisions where SoRB's test would have gone
-//! straight are counted ([`GraphDecisions::straight_no_longer`]) to show it. SoRB's
-//! distances are Q-values of a goal-conditioned policy and its edges a fixed maximum
-//! distance; ours are φ's d̂ and, by default, the k-nearest rule. SoRB's waypoints are a
-//! uniform sample of the replay buffer; ours are farthest-point samples in φ's space, so
-//! rarely visited corners of the data get waypoints too. `docs/deviations.md`, "The graph
+//! take the graph's route, and the planner would be Algorithm 1 (the decisions where it
+//! would have gone straight are counted, [`GraphDecisions::straight_no_longer`], to show
+//! it). We go straight when the route is *no more than a detour* longer than the straight
+//! estimate instead. SoRB's distances are Q-values of a goal-conditioned policy and its
+//! edges a fixed maximum distance; ours are φ's d̂ and, by default, a radius in the data's
+//! steps. SoRB's waypoints are a uniform sample of the replay buffer; ours are
+//! farthest-point samples in φ's space, dense enough by default to hold every state of the
+//! grids, because a graph with holes in its coverage routes around them as if they were
+//! walls. Where the waypoints are too sparse for the radius (MountainCar-v0, whose d̂ per
+//! step varies along a swing), the graph falls apart into pieces and most decisions are
+//! Algorithm 1's alone, counted as without a path. `docs/deviations.md`, "The graph
 //! planner", has the measurements behind the defaults.
 
 use crate::data::Dataset;
@@ -77,9 +88,9 @@ pub enum EdgeRule {
         /// The longest trusted d̂ (> 0).
         max: f64,
     },
-    /// d̂(u, v) ≤ `max` steps, a step being the median d̂ between consecutive states of
-    /// the dataset's trajectories (measured when the graph is built): a radius in env
-    /// steps whatever d̂'s scale. Scale-free.
+    /// d̂(u, v) ≤ `max` steps, a step being the median d̂ between consecutive, distinct
+    /// states of the dataset's trajectories (measured when the graph is built): a radius
+    /// in env steps whatever d̂'s scale. Scale-free.
     Steps {
         /// The longest trusted d̂, in steps (> 0).
         max: f64,
@@ -115,14 +126,18 @@ pub struct GraphConfig {
 }
 
 impl Default for GraphConfig {
-    /// 256 waypoints of 4096 candidates, each trusting its 8 nearest: the measured choice
-    /// (`docs/deviations.md`, "The graph planner"; `/work/notes/graph-results.md`).
+    /// Up to 2048 waypoints of 16 384 candidates, edges within 1.75 steps, straight to the
+    /// goal within a detour of 20%: the measured choice over GridWorld-v0, four rooms,
+    /// the maze, KeyDoor-v0 and MountainCar-v0 (`docs/deviations.md`, "The graph
+    /// planner"). 2048 waypoints hold every state of the 40 × 40 grid, which 16 384 of its
+    /// demo dataset's 20 100 rows cover; 1.75 steps join a grid cell to its neighbours and
+    /// not to the cells two steps away, across a wall or a corner.
     fn default() -> Self {
         GraphConfig {
-            n_waypoints: 256,
-            candidates: 4096,
-            edges: EdgeRule::Nearest { k: 8 },
-            detour: 0.0,
+            n_waypoints: 2048,
+            candidates: 16_384,
+            edges: EdgeRule::Steps { max: 1.75 },
+            detour: 0.2,
         }
     }
 }
@@ -517,8 +532,9 @@ pub fn choose(
 /// How the graph was built.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct GraphBuild {
-    /// One step in d̂: the median d̂ between a sampled dataset state and its successor
-    /// (absent when no sampled state had one), the unit of [`EdgeRule::Steps`].
+    /// One step in d̂: the median d̂ between a sampled dataset state and its successor,
+    /// over the transitions that changed the observation (absent when no sampled state
+    /// had one), the unit of [`EdgeRule::Steps`].
     pub step: Option<f32>,
     /// Dataset states farthest-point sampling chose among (encoded by φ).
     pub candidates: usize,
@@ -675,12 +691,17 @@ impl GraphPlanner {
             next = far;
         };
         // One step in d̂: the median d̂ from a candidate to its successor in its
-        // trajectory (candidates on a trajectory's last row have none).
+        // trajectory, over the transitions that moved (a random walk in a maze stays put
+        // against a wall on half its steps, which would make the median 0); candidates on
+        // a trajectory's last row have no successor.
         let last_rows: Vec<usize> = (0..dataset.n_trajectories())
             .map(|k| dataset.rows(k).end - 1)
             .collect();
         let with_successor: Vec<usize> = (0..m)
-            .filter(|&j| last_rows.binary_search(&rows[j]).is_err())
+            .filter(|&j| {
+                last_rows.binary_search(&rows[j]).is_err()
+                    && dataset.observation(rows[j]) != dataset.observation(rows[j] + 1)
+            })
             .collect();
         let mut one_step = Vec::with_capacity(with_successor.len());
         for chunk in with_successor.chunks(GRAPH_ENCODE_BATCH) {
@@ -699,7 +720,7 @@ impl GraphPlanner {
                 return Err(MadError::input(
                     "the graph planner's dataset",
                     format!(
-                        "gives no step to measure planner.graph.edges in: the median d̂ between consecutive states of {} sampled transitions is {}; use the nearest or radius rule",
+                        "gives no step to measure planner.graph.edges in: the median d̂ between consecutive distinct states of {} sampled transitions is {}; use the nearest or radius rule",
                         one_step.len(),
                         s.map_or("undefined".to_string(), |s| s.to_string())
                     ),
@@ -1140,13 +1161,12 @@ mod tests {
             "`planner.graph.candidates`",
         );
         for max in [-1.0, 0.0, f64::NAN, f64::INFINITY] {
-            refused(
-                GraphConfig {
-                    edges: EdgeRule::Radius { max },
-                    ..ok
-                },
-                "`planner.graph.edges.max`",
-            );
+            for edges in [EdgeRule::Radius { max }, EdgeRule::Steps { max }] {
+                refused(GraphConfig { edges, ..ok }, "`planner.graph.edges.max`");
+            }
+            if !max.is_nan() && max != 0.0 && max.is_finite() {
+                refused(GraphConfig { detour: max, ..ok }, "`planner.graph.detour`");
+            }
         }
         for k in [0, ok.n_waypoints] {
             refused(
