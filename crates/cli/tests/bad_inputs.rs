@@ -138,6 +138,87 @@ fn regression_a_planner_of_8_tb_is_refused_naming_the_setting() {
 }
 
 #[test]
+fn the_graph_planner_needs_its_dataset_and_its_flags_need_it() {
+    let (data, phi, rho, _) = models();
+    let plan = |extra: &[&'static str]| -> Vec<&'static str> {
+        let mut args = vec![
+            "plan",
+            "eval",
+            "--env",
+            "KeyDoor-v0",
+            "--embedding",
+            s(phi),
+            "--dynamics",
+            s(rho),
+            "--episodes",
+            "2",
+        ];
+        args.extend_from_slice(extra);
+        args
+    };
+    let e = refused(&plan(&["--planner", "graph"]));
+    assert!(e.contains("--data FILE"), "{e}");
+    let e = refused(&plan(&["--waypoints", "10"]));
+    assert!(
+        e.contains("--waypoints") && e.contains("--planner graph"),
+        "{e}"
+    );
+    let e = refused(&plan(&["--data", s(data)]));
+    assert!(
+        e.contains("--data") && e.contains("only by the graph planner"),
+        "{e}"
+    );
+    let graph = plan(&["--planner", "graph", "--data", s(data)]);
+    let cases: [(&[&str], &str); 6] = [
+        (
+            &["--waypoints", "0"],
+            "--waypoints 0 (setting `planner.graph.n_waypoints`)",
+        ),
+        (&["--waypoints", "5000"], "mad::limits"),
+        (
+            &["--radius=-1"],
+            "--radius -1 (setting `planner.graph.edges.max`)",
+        ),
+        (
+            &["--steps", "0"],
+            "--steps 0 (setting `planner.graph.edges.max`)",
+        ),
+        (
+            &["--nearest", "0"],
+            "--nearest 0 (setting `planner.graph.edges.k`)",
+        ),
+        (
+            &["--detour=-1"],
+            "--detour -1 (setting `planner.graph.detour`)",
+        ),
+    ];
+    for (flags, named) in cases {
+        let mut args = graph.clone();
+        args.extend_from_slice(flags);
+        let e = refused(&args);
+        assert!(e.contains(named), "{flags:?}: {e}");
+    }
+    let missing = dir("bad-inputs-graph").join("none.npz");
+    let mut args = plan(&["--planner", "graph", "--data"]);
+    args.push(s(&missing));
+    let e = refused(&args);
+    assert!(e.contains("none.npz"), "{e}");
+    // With its dataset it runs, and reports its graph.
+    let mut args = graph.clone();
+    args.push("--json");
+    let out: serde_json::Value = serde_json::from_str(&ok(&args)).unwrap();
+    assert!(
+        out["graph"]["build"]["waypoints"].as_u64().unwrap() > 0,
+        "{out}"
+    );
+    assert_eq!(out["planner"]["graph"]["edges"]["kind"], "steps");
+    // The paper's planner reports none.
+    let out: serde_json::Value = serde_json::from_str(&ok(&plan(&["--json"]))).unwrap();
+
+    assert!(out.get("graph").is_none() && out["planner"].get("graph").is_none());
+}
+
+#[test]
 fn regression_a_collection_of_10e12_episodes_is_refused_before_it_reserves() {
     // It reserved 10¹² × 501 rows up front and aborted (exit 134).
     let out = dir("bad-inputs-collect").join("data.npz");
