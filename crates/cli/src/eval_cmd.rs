@@ -19,9 +19,11 @@ pub struct EvalArgs {
     /// Environment id.
     #[arg(long)]
     pub env: String,
-    /// A policy, `[NAME=]KIND[:ARGS]`: `random`, `plan-dist:PHI_DIR,RHO_DIR[,PLANNER]`
+    /// A policy, `[NAME=]KIND[:ARGS]`: `random`, `plan-dist:PHI_DIR,RHO_DIR[,PLANNER[,DATA]]`
     /// (PLANNER: `paper`, Algorithm 1, the default; `authors`, the authors' planner with the
-    /// env's preset; `authors-code`, that planner as their code computes it; also spelled
+    /// env's preset; `authors-code`, that planner as their code computes it; `graph`, the
+    /// graph planner, whose waypoints come from DATA, the dataset φ and ρ were trained on,
+    /// `plan-dist:PHI_DIR,RHO_DIR,graph,DATA`; also spelled
     /// `plan-dist-authors:PHI_DIR,RHO_DIR` and `plan-dist-authors-code:PHI_DIR,RHO_DIR`),
     /// `gcsl:DIR` (the variant is read from the model; `gcsl:DIR,greedy` or `,sample`
     /// overrides how it acts), `ddqn:DIR`, `ddpg:DIR`. Repeat for more.

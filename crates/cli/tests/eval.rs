@@ -70,6 +70,7 @@ fn eval_compares_policies_on_the_same_goals() {
     let report = d.join("report");
     let plan = format!("plan-dist:{},{}", s(&phi), s(&rho));
     let authors = format!("plan-dist-authors:{},{}", s(&phi), s(&rho));
+    let graph = format!("graph=plan-dist:{},{},graph,{}", s(&phi), s(&rho), s(&data));
     let tvp = format!("gcsl:{}", s(&gcsl));
     let greedy = format!("tvp_greedy=gcsl:{},greedy", s(&gcsl));
     let out = ok(&[
@@ -85,6 +86,8 @@ fn eval_compares_policies_on_the_same_goals() {
         "--policy",
         &authors,
         "--policy",
+        &graph,
+        "--policy",
         "random",
         "--episodes",
         "20",
@@ -94,7 +97,7 @@ fn eval_compares_policies_on_the_same_goals() {
         s(&report),
     ]);
     assert!(
-        out.contains("5 policies on the same starts and goals"),
+        out.contains("6 policies on the same starts and goals"),
         "{out}"
     );
     let summary: serde_json::Value =
@@ -103,6 +106,7 @@ fn eval_compares_policies_on_the_same_goals() {
     for label in [
         "plan_dist",
         "plan_dist_authors",
+        "graph",
         "gcsl",
         "tvp_greedy",
         "random",
@@ -135,6 +139,12 @@ fn eval_compares_policies_on_the_same_goals() {
     assert!(err.contains("unknown kind"), "{err}");
     let err = fails(&["eval", "--env", "GridWorld-v0", "--policy", "plan-dist"]);
     assert!(err.contains("expected plan-dist:PHI_DIR,RHO_DIR"), "{err}");
+    let no_data = format!("plan-dist:{},{},graph", s(&phi), s(&rho));
+    let err = fails(&["eval", "--env", "GridWorld-v0", "--policy", &no_data]);
+    assert!(
+        err.contains("expected plan-dist:PHI_DIR,RHO_DIR,graph,DATA"),
+        "{err}"
+    );
     let err = fails(&["eval", "--env", "KeyDoor-v0", "--policy", &tvp]);
     assert!(
         err.contains("trained on GridWorld-v0, not KeyDoor-v0"),

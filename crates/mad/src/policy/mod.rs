@@ -7,7 +7,7 @@
 //! its actions made, so a learning agent can train while it acts.
 //!
 //! [`PolicySpec`] (`spec`) is the one way to name a trained policy: `random`,
-//! `plan-dist:PHI,RHO[,PLANNER]`, `gcsl:DIR[,greedy|sample]`, `ddqn:DIR`, `ddpg:DIR`.
+//! `plan-dist:PHI,RHO[,PLANNER[,DATA]]`, `gcsl:DIR[,greedy|sample]`, `ddqn:DIR`, `ddpg:DIR`.
 
 mod spec;
 
