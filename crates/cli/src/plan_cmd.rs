@@ -77,6 +77,10 @@ pub struct PlannerArgs {
     /// between consecutive distinct states [default: 1.75].
     #[arg(long, value_name = "S", conflicts_with = "nearest")]
     pub steps: Option<f64>,
+    /// `--planner graph`: also join the waypoints that a dataset transition leads between,
+    /// whatever their d̂.
+    #[arg(long)]
+    pub transitions: bool,
     /// `--planner graph`: head straight for the goal when the graph's route is at most
     /// (1 + X)·d̂(s, g) [default: 0.2].
     #[arg(long, value_name = "X")]
@@ -144,7 +148,12 @@ impl PlannerArgs {
             )?
             .set("planner.graph.detour", self.detour, |x| {
                 format!("--detour {x}")
-            })
+            })?
+            .set(
+                "planner.graph.transitions",
+                self.transitions.then_some(true),
+                |_| "--transitions".to_string(),
+            )
     }
 
     /// The settings for `env` (an env id: the authors' preset depends on it) and
@@ -157,6 +166,7 @@ impl PlannerArgs {
             self.radius.map(|_| "--radius"),
             self.steps.map(|_| "--steps"),
             self.detour.map(|_| "--detour"),
+            self.transitions.then_some("--transitions"),
         ]
         .into_iter()
         .flatten()

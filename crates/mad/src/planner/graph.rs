@@ -22,7 +22,10 @@
 //!    steps whatever d̂'s scale, which differs by env and objective (1.6 per step on the
 //!    grids with the paper's objective, about 1 with QRL's). `radius` trusts d̂ ≤ `max` in
 //!    d̂'s own units; `nearest` trusts u → v when v is among u's k nearest successors (by
-//!    d̂(u, ·)) or u among v's k nearest predecessors (by d̂(·, v)).
+//!    d̂(u, ·)) or u among v's k nearest predecessors (by d̂(·, v)). With `transitions`, a
+//!    sampled dataset transition from a state nearest u to one nearest v also joins u → v
+//!    whatever d̂(u, v): the data witnessed the move (a doorway crossed, a key picked up,
+//!    which d̂ may put farther than the radius), in its direction.
 //! 3. **Cost-to-go**: the goal is fixed for an episode, so once per goal (cached: the same
 //!    goal again reuses it), Dijkstra from the goal over the reversed edges gives every
 //!    waypoint's D(w), the cheapest route w → … → g, and its next hop. One single-source
@@ -118,6 +121,10 @@ pub struct GraphConfig {
     pub candidates: usize,
     /// Which waypoint pairs are joined, and what is within trust of s and g.
     pub edges: EdgeRule,
+    /// Also join waypoint u to v wherever a sampled dataset transition leads from a state
+    /// nearest u to a state nearest v, whatever d̂(u, v): the data witnessed the move (a
+    /// doorway, a key picked up), in its direction.
+    pub transitions: bool,
     /// Head straight for the goal when the best route is no longer than (1 + `detour`)
     /// times d̂(s, g) (≥ 0): the graph then sees no obstacle that d̂ cuts through. At 0,
     /// only a route exactly as long as the straight estimate (the triangle inequality
@@ -137,6 +144,7 @@ impl Default for GraphConfig {
             n_waypoints: 2048,
             candidates: 16_384,
             edges: EdgeRule::Steps { max: 1.75 },
+            transitions: false,
             detour: 0.2,
         }
     }
@@ -275,11 +283,18 @@ pub struct Graph {
 
 impl Graph {
     /// The edges of `rule` between `n` waypoints whose d̂ from u to v is `d(u, v)`
-    /// (evaluated 2n² times under `nearest`, n² under `radius`, never stored as a table).
+    /// (evaluated 2n² times under `nearest`, n² under `radius`, never stored as a table),
+    /// and the edges u → v that `also(u, v)` names (the data's transitions), whatever
+    /// their d̂.
     ///
     /// # Panics
     /// If `n` exceeds [`MAX_WAYPOINTS`] (the settings were not validated: a bug).
-    pub fn build(n: usize, rule: Trust, d: impl Fn(usize, usize) -> f32) -> Graph {
+    pub fn build(
+        n: usize,
+        rule: Trust,
+        d: impl Fn(usize, usize) -> f32,
+        also: impl Fn(usize, usize) -> bool,
+    ) -> Graph {
         assert!(n <= MAX_WAYPOINTS, "{n} waypoints: validate the settings");
         let mut scratch = Vec::with_capacity(n);
         let mut line = vec![0.0f32; n];
@@ -307,7 +322,7 @@ impl Graph {
             }
             let in_limit = threshold(rule, &line, Some(v), &mut scratch);
             for (u, &w) in line.iter().enumerate() {
-                if u != v && (w <= out_limit[u] || w <= in_limit) {
+                if u != v && (w <= out_limit[u] || w <= in_limit || also(u, v)) {
                     graph.from.push(u as u32);
                     graph.weight.push(w);
                 }
@@ -536,6 +551,9 @@ pub struct GraphBuild {
     /// over the transitions that changed the observation (absent when no sampled state
     /// had one), the unit of [`EdgeRule::Steps`].
     pub step: Option<f32>,
+    /// Waypoint pairs (u, v) a sampled dataset transition leads between, with
+    /// `transitions` (each an edge, whatever its d̂).
+    pub witnessed: usize,
     /// Dataset states farthest-point sampling chose among (encoded by φ).
     pub candidates: usize,
     /// Waypoints chosen.
@@ -675,14 +693,20 @@ impl GraphPlanner {
                 head.forward(a, b).max(head.forward(b, a))
             }
         };
+        // Each candidate's d̂ to its nearest waypoint so far, and that waypoint.
         let mut nearest = vec![f32::INFINITY; m];
+        let mut owner = vec![0u32; m];
         let mut chosen = Vec::with_capacity(config.n_waypoints);
         let mut next = rng.random_range(0..m);
         let coverage = loop {
+            let w = chosen.len() as u32;
             chosen.push(next);
             let c = candidates.row(next);
-            for (j, slot) in nearest.iter_mut().enumerate() {
-                *slot = slot.min(symmetric(c, candidates.row(j)));
+            for (j, (slot, who)) in nearest.iter_mut().zip(&mut owner).enumerate() {
+                let d = symmetric(c, candidates.row(j));
+                if d < *slot {
+                    (*slot, *who) = (d, w);
+                }
             }
             let far = argmax(&nearest);
             if chosen.len() == config.n_waypoints || nearest[far] <= 0.0 {
@@ -703,7 +727,10 @@ impl GraphPlanner {
                     && dataset.observation(rows[j]) != dataset.observation(rows[j] + 1)
             })
             .collect();
+        // With `transitions`, each of these transitions also joins its candidate's
+        // waypoint to its successor's (the waypoint nearest the successor).
         let mut one_step = Vec::with_capacity(with_successor.len());
+        let mut witnessed = std::collections::HashSet::new();
         for chunk in with_successor.chunks(GRAPH_ENCODE_BATCH) {
             batch.clear();
             for &j in chunk {
@@ -712,6 +739,16 @@ impl GraphPlanner {
             let next = embedding.encode(&batch)?;
             for (i, &j) in chunk.iter().enumerate() {
                 one_step.push(f64::from(head.forward(candidates.row(j), next.row(i))));
+                if config.transitions {
+                    let to = (0..chosen.len())
+                        .map(|w| symmetric(candidates.row(chosen[w]), next.row(i)))
+                        .enumerate()
+                        .min_by(|a, b| a.1.total_cmp(&b.1))
+                        .map_or(0, |(w, _)| w as u32);
+                    if to != owner[j] {
+                        witnessed.insert((owner[j], to));
+                    }
+                }
             }
         }
         let step = (!one_step.is_empty()).then(|| crate::order_stats::median(&one_step) as f32);
@@ -740,7 +777,12 @@ impl GraphPlanner {
             codes.row_mut(i).copy_from_slice(code.row(0));
         }
 
-        let graph = Graph::build(n, trust, |u, v| head.forward(codes.row(u), codes.row(v)));
+        let graph = Graph::build(
+            n,
+            trust,
+            |u, v| head.forward(codes.row(u), codes.row(v)),
+            |u, v| witnessed.contains(&(u as u32, v as u32)),
+        );
         let mean_edge = if graph.n_edges() == 0 {
             0.0
         } else {
@@ -752,6 +794,7 @@ impl GraphPlanner {
             trust,
             build: GraphBuild {
                 step,
+                witnessed: witnessed.len(),
                 candidates: m,
                 waypoints: n,
                 edges: graph.n_edges(),
@@ -907,7 +950,7 @@ mod tests {
     fn radius_edges_join_close_pairs_only_and_dijkstra_finds_the_route() {
         let t = line();
         let table = rows(&t);
-        let g = Graph::build(5, Trust::Radius(1.0), from_table(&table));
+        let g = Graph::build(5, Trust::Radius(1.0), from_table(&table), |_, _| false);
         assert_eq!(g.n_edges(), 8, "four neighbouring pairs, both ways");
         assert_eq!(g.edge(0, 1), Some(1.0));
         assert_eq!(g.edge(0, 2), None);
@@ -933,7 +976,7 @@ mod tests {
             &[1.5, 2.0, 1.0, 0.0],
         ];
         let rule = Trust::Radius(1.0);
-        let g = Graph::build(4, rule, from_table(&table));
+        let g = Graph::build(4, rule, from_table(&table), |_, _| false);
         assert_eq!(g.edge(0, 3), None);
         let mut ctg = CostToGo::default();
         // The goal is waypoint 3's state.
@@ -960,7 +1003,7 @@ mod tests {
         let t = line();
         let table = rows(&t);
         let rule = Trust::Radius(1.0);
-        let g = Graph::build(5, rule, from_table(&table));
+        let g = Graph::build(5, rule, from_table(&table), |_, _| false);
         let mut ctg = CostToGo::default();
         g.cost_to_go(rule, table[4], &mut Vec::new(), &mut ctg);
         let c = choose(rule, 0.0, &ctg, table[0], 4.0, &mut Vec::new());
@@ -973,7 +1016,7 @@ mod tests {
         let t = line();
         let table = rows(&t);
         let rule = Trust::Radius(1.0);
-        let g = Graph::build(5, rule, from_table(&table));
+        let g = Graph::build(5, rule, from_table(&table), |_, _| false);
         let mut ctg = CostToGo::default();
         let to_goal = [4.5, 3.5, 2.5, 1.5, 0.5];
         g.cost_to_go(rule, &to_goal, &mut Vec::new(), &mut ctg);
@@ -999,7 +1042,7 @@ mod tests {
     fn the_last_waypoint_once_reached_hands_over_to_the_goal() {
         // One waypoint at x = 0; the goal at x = 1.5 (attached as its nearest, out of
         // trust); s on the line at x.
-        let g = Graph::build(1, Trust::Radius(1.0), |_, _| 0.0);
+        let g = Graph::build(1, Trust::Radius(1.0), |_, _| 0.0, |_, _| false);
         let mut ctg = CostToGo::default();
         let rule = Trust::Radius(1.0);
         g.cost_to_go(rule, &[1.5], &mut Vec::new(), &mut ctg);
@@ -1028,7 +1071,7 @@ mod tests {
         // its nearest waypoint (itself, d̂ 0), yet its route's next hop, 1, is no farther
         // from it than from waypoint 0: the subgoal is 1, not the state itself.
         let x = [0.0f32, 1.0, 2.0];
-        let g = Graph::build(3, NEAREST_1, |u, v| (x[u] - x[v]).abs());
+        let g = Graph::build(3, NEAREST_1, |u, v| (x[u] - x[v]).abs(), |_, _| false);
         let mut ctg = CostToGo::default();
         g.cost_to_go(NEAREST_1, &[2.0, 1.0, 0.0], &mut Vec::new(), &mut ctg);
         assert_eq!(ctg.next[0], Hop::Waypoint(1));
@@ -1044,6 +1087,28 @@ mod tests {
     }
 
     #[test]
+    fn a_witnessed_transition_joins_what_the_radius_does_not_in_its_direction() {
+        // Two islands {0, 1} and {2, 3}, 9 apart; the data went from 1 to 2.
+        let table: [&[f32]; 4] = [
+            &[0.0, 1.0, 9.0, 9.0],
+            &[1.0, 0.0, 9.0, 9.0],
+            &[9.0, 9.0, 0.0, 1.0],
+            &[9.0, 9.0, 1.0, 0.0],
+        ];
+        let rule = Trust::Radius(1.0);
+        let g = Graph::build(4, rule, from_table(&table), |u, v| (u, v) == (1, 2));
+        assert_eq!(g.edge(1, 2), Some(9.0));
+        assert_eq!(g.edge(2, 1), None);
+        let mut ctg = CostToGo::default();
+        g.cost_to_go(rule, &[9.0, 9.0, 9.0, 0.5], &mut Vec::new(), &mut ctg);
+        assert_eq!(ctg.cost[0], 1.0 + 9.0 + 1.0 + 0.5);
+        assert_eq!(ctg.next[1], Hop::Waypoint(2));
+        // Back from the goal's island there is still no route.
+        g.cost_to_go(rule, &[0.5, 1.5, 9.0, 9.0], &mut Vec::new(), &mut ctg);
+        assert_eq!(ctg.cost[3], INF);
+    }
+
+    #[test]
     fn without_a_path_the_subgoal_is_the_goal_and_says_so() {
         // Two islands {0, 1} and {2, 3}: the goal attaches to 3 only.
         let table: [&[f32]; 4] = [
@@ -1053,7 +1118,7 @@ mod tests {
             &[9.0, 9.0, 1.0, 0.0],
         ];
         let rule = Trust::Radius(1.0);
-        let g = Graph::build(4, rule, from_table(&table));
+        let g = Graph::build(4, rule, from_table(&table), |_, _| false);
         let mut ctg = CostToGo::default();
         g.cost_to_go(rule, &[9.0, 9.0, 9.0, 0.5], &mut Vec::new(), &mut ctg);
         assert_eq!(&ctg.cost[..2], &[INF, INF]);
@@ -1080,7 +1145,7 @@ mod tests {
             }
         };
         let rule = Trust::Radius(1.0);
-        let g = Graph::build(3, rule, d);
+        let g = Graph::build(3, rule, d, |_, _| false);
         assert_eq!(g.n_edges(), 3);
         assert_eq!(g.edge(0, 1), Some(1.0));
         assert_eq!(g.edge(1, 0), None);
@@ -1100,7 +1165,7 @@ mod tests {
         // Points on a line at uneven spacing; k = 1.
         let x = [0.0f32, 1.0, 1.5, 10.0, 10.2];
         let d = |u: usize, v: usize| (x[u] - x[v]).abs();
-        let g = Graph::build(5, NEAREST_1, d);
+        let g = Graph::build(5, NEAREST_1, d, |_, _| false);
         for v in 0..5 {
             let ins = (0..5).filter(|&u| g.edge(u, v).is_some()).count();
             let outs = (0..5).filter(|&w| g.edge(v, w).is_some()).count();
