@@ -46,12 +46,16 @@ pub fn read(path: &Path) -> Result<Vec<u8>> {
     })
 }
 
-/// Serialize `value` as pretty JSON and write it atomically.
+/// Serialize `value` as pretty JSON and write it atomically. A value JSON cannot hold is
+/// an error naming the file, and nothing is written: settings carry the caller's paths,
+/// and a path that is not UTF-8 (a shaping φ's directory, say) has no JSON form.
 pub fn write_json<T: serde::Serialize>(path: &Path, value: &T) -> Result<()> {
-    // Serializing our own config and report types cannot fail (string keys, no maps
-    // with other keys); a failure would be a bug.
-    let mut text = serde_json::to_string_pretty(value)
-        .unwrap_or_else(|e| panic!("serializing {}: {e}", path.display()));
+    let mut text = serde_json::to_string_pretty(value).map_err(|e| {
+        MadError::input(
+            format!("what is written to `{}`", path.display()),
+            format!("cannot be written as JSON: {e}"),
+        )
+    })?;
     text.push('\n');
     write_atomic(path, text.as_bytes())
 }
@@ -201,4 +205,34 @@ pub fn load_weights<T: mad_nn::Scalar>(
     let bytes = read(path)?;
     mad_nn::tensor_file::load_weights_from_bytes(&bytes, net)
         .map_err(|e| MadError::bad_file(path, e.to_string()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[cfg(unix)]
+    #[test]
+    fn write_json_of_a_non_utf8_path_is_an_error_not_a_panic() {
+        use std::os::unix::ffi::OsStrExt as _;
+        let dir = std::env::temp_dir().join(format!("mad-io-json-{}", std::process::id()));
+        create_dir(&dir).unwrap();
+        let file = dir.join("config.json");
+        let phi = PathBuf::from(std::ffi::OsStr::from_bytes(b"phi\xfe"));
+        let err = write_json(&file, &serde_json::json!({ "ok": 1 }))
+            .and_then(|()| write_json(&file, &phi))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.contains("config.json") && err.contains("UTF-8"),
+            "{err}"
+        );
+        // The earlier contents stay, and no temporary file is left.
+        assert_eq!(
+            std::fs::read_to_string(&file).unwrap(),
+            "{\n  \"ok\": 1\n}\n"
+        );
+        assert_eq!(std::fs::read_dir(&dir).unwrap().count(), 1);
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
 }
