@@ -69,6 +69,11 @@ pub const MAX_TRAIN_STEPS: usize = 1_000_000_000;
 /// `--threads`): each is a replica of the network and its buffers.
 pub const MAX_THREADS: usize = 1024;
 
+/// The largest memory budget of φ's prioritized pair sampler (`sampler.memory_budget_mib`):
+/// the sum tree it may build over every pair before it falls back to anchor priorities.
+/// The paper's budget is 1 GiB; 2¹⁴ MiB is 16 GiB, twice [`MAX_ARRAY_BYTES`].
+pub const MAX_SAMPLER_MEMORY_MIB: usize = 1 << 14;
+
 /// An error naming `setting` unless `1 ≤ value ≤ max`.
 pub fn check_size(setting: &str, value: usize, max: usize) -> Result<()> {
     if value == 0 {

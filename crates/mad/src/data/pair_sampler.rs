@@ -83,9 +83,18 @@ impl SamplerConfig {
             alpha,
             epsilon,
             beta,
-            ..
+            memory_budget_mib,
         } = *self
         {
+            use crate::limits::MAX_SAMPLER_MEMORY_MIB;
+            if memory_budget_mib > MAX_SAMPLER_MEMORY_MIB {
+                return Err(MadError::setting(
+                    "sampler.memory_budget_mib",
+                    format!(
+                        "{memory_budget_mib} MiB is more than the {MAX_SAMPLER_MEMORY_MIB} allowed (`mad::limits`); 0 always uses anchor priorities"
+                    ),
+                ));
+            }
             if !(alpha.is_finite() && alpha >= 0.0) {
                 return Err(MadError::setting(
                     "sampler.alpha",
@@ -165,7 +174,10 @@ impl PairSampler {
                 ..
             } => {
                 let initial = (1.0 + epsilon).powf(alpha) as f32;
-                if SumTree::bytes_for(index.len()) <= memory_budget_mib as u64 * (1 << 20) {
+                // Saturating: a budget of 2⁴⁴ MiB must not wrap to 0 bytes (validate bounds
+                // it, but the arithmetic stays right for any budget).
+                let budget = (memory_budget_mib as u64).saturating_mul(1 << 20);
+                if SumTree::bytes_for(index.len()) <= budget {
                     Mode::PerPair(SumTree::new(index.len() as usize, initial))
                 } else {
                     let mut rows = Vec::new();
@@ -327,6 +339,25 @@ mod tests {
     /// Pairs of trajectories of 10 and 20 transitions (55 + 210 pairs).
     fn index() -> PairIndex {
         PairIndex::new(&crate::data::pairs::tests::dataset(&[10, 20]), None)
+    }
+
+    #[test]
+    fn a_memory_budget_of_2_pow_44_mib_is_refused_not_wrapped_to_zero() {
+        let budget = |memory_budget_mib| SamplerConfig::Prioritized {
+            alpha: 0.6,
+            epsilon: 0.1,
+            beta: 1.0,
+            memory_budget_mib,
+        };
+        for huge in [1usize << 44, (1 << 44) - 1, usize::MAX] {
+            let e = budget(huge).validate().unwrap_err().to_string();
+            assert!(e.contains("`sampler.memory_budget_mib`"), "{e}");
+        }
+        // The largest allowed budget holds the tree over every pair, as 1 MiB does here.
+        let top = budget(crate::limits::MAX_SAMPLER_MEMORY_MIB);
+        top.validate().unwrap();
+        assert!(!PairSampler::new(index(), top).uses_anchor_priorities());
+        assert!(PairSampler::new(index(), budget(0)).uses_anchor_priorities());
     }
 
     #[test]
