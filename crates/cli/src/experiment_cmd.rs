@@ -1,6 +1,7 @@
 //! `mad experiment ...`: write an experiment's manifest, print its plan, and run it
 //! locally (`mad sweep local`'s executor), or leave it for another executor.
 
+use crate::run_args::SettingSources;
 use crate::sweep_cmd;
 use clap::{Args, Subcommand};
 use mad_experiment::execute::{estimate_wall_secs, status, Calibration, RunState};
@@ -89,10 +90,19 @@ pub fn run(cmd: &ExperimentCommand) -> anyhow::Result<()> {
     match cmd {
         ExperimentCommand::Smoke(a) => {
             anyhow::ensure!(a.seeds >= 1, "--seeds must be at least 1");
-            let m = mad_experiment::suite::smoke(&a.out, a.seeds)?;
+            let m = mad_experiment::suite::smoke(&a.out, a.seeds)
+                .map_err(|e| seeds_flag(a.seeds).name(e))?;
             start(&m, a.jobs, a.no_run)
         }
         ExperimentCommand::Paper(a) => paper(a),
+    }
+}
+
+/// The experiment layer names the seed count `seeds`; the user typed `--seeds N`.
+fn seeds_flag(seeds: usize) -> SettingSources<'static> {
+    SettingSources {
+        flags: vec![("seeds", format!("--seeds {seeds}"))],
+        config: None,
     }
 }
 
@@ -105,7 +115,8 @@ fn paper(a: &PaperArgs) -> anyhow::Result<()> {
     settings.datasets = a.datasets.into();
     settings.envs = a.envs.clone();
     anyhow::ensure!(settings.seeds >= 1, "--seeds must be at least 1");
-    let m = mad_experiment::paper::manifest(&a.out, &settings)?;
+    let m = mad_experiment::paper::manifest(&a.out, &settings)
+        .map_err(|e| seeds_flag(settings.seeds).name(e))?;
     let file = a.out.join(SETTINGS_FILE);
     if file.exists() {
         let old: PaperSettings = mad::io::read_json(&file)?;

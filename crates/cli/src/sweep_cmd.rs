@@ -9,6 +9,7 @@
 //!
 //! The library does the work (`mad_experiment`); this file parses, spawns and prints.
 
+use crate::run_args::SettingSources;
 use anyhow::Context;
 use clap::{Args, Subcommand};
 use mad_experiment::execute::{self, estimate_wall_secs, Calibration, RunState};
@@ -326,7 +327,10 @@ fn absolute(p: &Path) -> anyhow::Result<PathBuf> {
 }
 
 fn slurm_cmd(a: &SlurmArgs) -> anyhow::Result<()> {
-    let m = read(&a.manifest)?;
+    let mut m = read(&a.manifest)?;
+    // The job logs' `#SBATCH --output` is read from the slurm/ folder sbatch runs in: it
+    // must not be relative to the directory this command ran in.
+    m.root = absolute(&m.root)?;
     anyhow::ensure!(!m.is_empty(), "the manifest has no runs");
     if let Some(k) = a.max_parallel {
         anyhow::ensure!(k >= 1, "--max-parallel must be at least 1");
@@ -341,13 +345,19 @@ fn slurm_cmd(a: &SlurmArgs) -> anyhow::Result<()> {
         job_name: "mad".into(),
         time: a.time.clone(),
     };
-    if options.validate().is_err() {
-        anyhow::bail!(
-            "--time {}: not a SLURM time limit (minutes, or [D-]HH:MM:SS, e.g. 90, 1:30:00 or 1-00:00:00)",
-            a.time.as_deref().unwrap_or_default()
-        );
+    // Each value of an `#SBATCH` line is named by the flag that gave it.
+    let mut flags = Vec::new();
+    if let Some(t) = &a.time {
+        flags.push(("time", format!("--time {t:?}")));
     }
-    let plan = slurm::plan(&m, &options);
+    if let Some(p) = &a.partition {
+        flags.push(("partition", format!("--partition {p:?}")));
+    }
+    let sources = SettingSources {
+        flags,
+        config: None,
+    };
+    let plan = slurm::plan(&m, &options).map_err(|e| sources.name(e))?;
     let dir = slurm::slurm_dir(&absolute(&m.root)?);
     mad::io::create_dir(&dir)?;
     for s in &plan.scripts {

@@ -249,3 +249,69 @@ fn ctrl_c_stops_a_local_sweep_and_the_next_one_continues_the_stopped_run() {
         "{run_log}"
     );
 }
+
+#[test]
+fn run_one_on_an_empty_manifest_names_the_file_it_read() {
+    let d = dir("sweep-empty");
+    let m = d.join("m.jsonl");
+    std::fs::write(&m, "").unwrap();
+    let err = fails(&["sweep", "run-one", s(&m), "--index", "0"]);
+    assert!(
+        err.contains("m.jsonl") && err.contains("holds no runs"),
+        "{err}"
+    );
+    assert!(!err.contains("manifest.jsonl"), "{err}");
+}
+
+#[test]
+fn experiment_paper_with_1e12_seeds_is_refused_before_the_manifest_is_built() {
+    let d = dir("sweep-seeds");
+    let out = d.join("e");
+    for cmd in ["paper", "smoke"] {
+        let err = fails(&[
+            "experiment",
+            cmd,
+            "--out",
+            s(&out),
+            "--seeds",
+            "1000000000000",
+            "--no-run",
+        ]);
+        assert!(
+            err.contains("--seeds 1000000000000") && err.contains("100000 runs"),
+            "{cmd}: {err}"
+        );
+        assert!(!out.exists(), "{cmd} wrote nothing");
+    }
+}
+
+#[test]
+fn slurm_partition_with_a_newline_is_refused_and_writes_no_script() {
+    let d = dir("sweep-slurm-partition");
+    smoke(&d, "1");
+    let err = fails(&[
+        "sweep",
+        "slurm",
+        s(&d.join("manifest.jsonl")),
+        "--dry-run",
+        "--partition",
+        "cpu\n#SBATCH --wrap=touch /tmp/pwned",
+    ]);
+    assert!(
+        err.contains("--partition") && err.contains("no SLURM partition name"),
+        "{err}"
+    );
+    assert!(!d.join("slurm").exists(), "no script was written");
+    let err = fails(&[
+        "sweep",
+        "slurm",
+        s(&d.join("manifest.jsonl")),
+        "--dry-run",
+        "--time",
+        "1h",
+    ]);
+    assert!(
+        err.contains("--time") && err.contains("no SLURM time limit"),
+        "{err}"
+    );
+}

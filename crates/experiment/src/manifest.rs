@@ -38,10 +38,43 @@ pub struct RunEntry<T> {
 /// A list of runs and the directory their outputs are relative to.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Manifest<T> {
-    /// The sweep directory (holding `manifest.jsonl`).
+    /// The sweep directory (holding the manifest's file).
     pub root: PathBuf,
     /// The runs, in index order.
     pub runs: Vec<RunEntry<T>>,
+    /// The manifest's file: the one it was read from, or `root/manifest.jsonl`.
+    file: PathBuf,
+}
+
+/// The most runs of one manifest. The paper's full suite has a few hundred runs per seed;
+/// 10⁵ runs are a manifest of about 100 MB, read whole by every task of a job array.
+pub const MAX_MANIFEST_RUNS: usize = 100_000;
+
+/// Refuse a sweep over `seeds` seeds whose manifest would hold more than
+/// [`MAX_MANIFEST_RUNS`] runs, before anything is built: `runs(n)` counts the runs of a
+/// sweep over `n` seeds (it is asked for 1 and 2: the runs every seed adds, and those
+/// shared by all of them).
+pub fn check_seeds(seeds: usize, runs: impl Fn(usize) -> Result<usize>) -> Result<()> {
+    if seeds == 0 {
+        return Err(MadError::setting("seeds", "must be at least 1"));
+    }
+    let (one, two) = (runs(1)?, runs(2)?);
+    let per_seed = two.saturating_sub(one);
+    let shared = one.saturating_sub(per_seed);
+    let total = per_seed
+        .checked_mul(seeds)
+        .and_then(|n| n.checked_add(shared))
+        .filter(|&n| n <= MAX_MANIFEST_RUNS);
+    if total.is_none() {
+        return Err(MadError::setting(
+            "seeds",
+            format!(
+                "{seeds} seeds of {per_seed} runs each are more than the {MAX_MANIFEST_RUNS} runs a manifest holds (at most {} seeds)",
+                (MAX_MANIFEST_RUNS - shared) / per_seed.max(1)
+            ),
+        ));
+    }
+    Ok(())
 }
 
 /// Builds a manifest run by run; a run may name only runs added before it.
@@ -107,8 +140,10 @@ impl<T> ManifestBuilder<T> {
                 }
             })
             .collect();
+        let root = root.into();
         let manifest = Manifest {
-            root: root.into(),
+            file: root.join(MANIFEST_FILE),
+            root,
             runs,
         };
         manifest.validate()?;
@@ -211,9 +246,10 @@ impl<T> Manifest<T> {
         self.root.join(&self.runs[index].out)
     }
 
-    /// The manifest's file.
+    /// The manifest's file: the one it was read from (which need not be called
+    /// `manifest.jsonl`), or where [`Manifest::write`] puts it.
     pub fn path(&self) -> PathBuf {
-        self.root.join(MANIFEST_FILE)
+        self.file.clone()
     }
 }
 
@@ -229,7 +265,7 @@ impl<T: Serialize> Manifest<T> {
         s
     }
 
-    /// Write `root/manifest.jsonl` atomically, creating `root`.
+    /// Write the manifest's file ([`Manifest::path`]) atomically, creating `root`.
     pub fn write(&self) -> Result<()> {
         mad::io::create_dir(&self.root)?;
         mad::io::write_atomic(&self.path(), self.to_jsonl().as_bytes())
@@ -238,6 +274,7 @@ impl<T: Serialize> Manifest<T> {
 
 impl<T: DeserializeOwned> Manifest<T> {
     /// Read a manifest: `path` is the `manifest.jsonl` file or the directory holding it.
+    /// A file without runs is refused: a launcher would have nothing to hand out.
     pub fn read(path: &Path) -> Result<Manifest<T>> {
         let file = if path.is_dir() {
             path.join(MANIFEST_FILE)
@@ -261,7 +298,26 @@ impl<T: DeserializeOwned> Manifest<T> {
                 })
             })
             .collect::<Result<Vec<RunEntry<T>>>>()?;
-        let manifest = Manifest { root, runs };
+        if runs.is_empty() {
+            return Err(MadError::bad_file(
+                &file,
+                "holds no runs: a manifest has one run per line",
+            ));
+        }
+        if runs.len() > MAX_MANIFEST_RUNS {
+            return Err(MadError::bad_file(
+                &file,
+                format!(
+                    "holds {} runs, more than the {MAX_MANIFEST_RUNS} a manifest may hold",
+                    runs.len()
+                ),
+            ));
+        }
+        let manifest = Manifest {
+            root,
+            runs,
+            file: file.clone(),
+        };
         manifest
             .validate()
             .map_err(|e| MadError::bad_file(&file, e.to_string()))?;
@@ -292,6 +348,39 @@ mod tests {
         assert_eq!(m.runs[3].deps, [1]);
         assert_eq!(m.runs[4].deps, [0, 2]);
         assert_eq!(m.stages(), [(0, 1), (2, 3), (4, 4)]);
+    }
+
+    #[test]
+    fn an_empty_manifest_is_refused_naming_the_file_that_was_read() {
+        let dir = std::env::temp_dir().join(format!("mad-manifest-empty-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let file = dir.join("m.jsonl");
+        std::fs::write(&file, "\n").unwrap();
+        let err = Manifest::<String>::read(&file).unwrap_err().to_string();
+        assert!(
+            err.contains("m.jsonl") && err.contains("holds no runs"),
+            "{err}"
+        );
+        assert!(!err.contains("manifest.jsonl"), "{err}");
+        // A manifest read from another name keeps that name.
+        let m = chain();
+        std::fs::write(&file, m.to_jsonl()).unwrap();
+        let back = Manifest::<String>::read(&file).unwrap();
+        assert_eq!(back.path(), file);
+        assert_eq!(back.runs, m.runs);
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn seeds_past_the_manifest_bound_are_refused_before_anything_is_built() {
+        // 6 runs per seed and 2 shared: 16 666 seeds fit, 10¹² do not (nor overflow).
+        let runs = |n: usize| Ok(2 + 6 * n);
+        check_seeds(16_666, runs).unwrap();
+        for seeds in [16_667, 1_000_000_000_000, usize::MAX] {
+            let e = check_seeds(seeds, runs).unwrap_err().to_string();
+            assert!(e.contains("`seeds`") && e.contains("16666 seeds"), "{e}");
+        }
+        assert!(check_seeds(0, runs).is_err());
     }
 
     #[test]

@@ -22,7 +22,7 @@
 //! authors' scripts ran 100 000); GCSL and GCSL-TVP act by sampling their softmax, as the
 //! authors' code; Plan-Dist is Algorithm 1 as written (not the authors' planner).
 
-use super::manifest::{Manifest, ManifestBuilder};
+use super::manifest::{check_seeds, Manifest, ManifestBuilder};
 use super::suite::run_schedule;
 use super::task::{
     AgentAlgo, AgentTask, CollectTask, Collector, DynamicsTask, EmbeddingTask, EvalPolicy,
@@ -533,6 +533,15 @@ fn agent_task(s: &PaperSettings, t: &ClassicTask, seed: u64, phi: Option<PathBuf
 /// first, once per env.
 pub fn manifest(root: &Path, s: &PaperSettings) -> Result<Manifest<Task>> {
     s.validate()?;
+    check_seeds(s.seeds, |seeds| {
+        let few = PaperSettings { seeds, ..s.clone() };
+        Ok(build(root, &few)?.len())
+    })?;
+    build(root, s)
+}
+
+/// The suite's manifest for settings that were checked.
+fn build(root: &Path, s: &PaperSettings) -> Result<Manifest<Task>> {
     let protocols = s.datasets.protocols();
     let collects = protocols.contains(&Protocol::Collected);
     let mut b = ManifestBuilder::new();

@@ -67,9 +67,14 @@ exit "$rc"
 "#;
 
 impl SlurmOptions {
-    /// Refuse a time limit that is not one of SLURM's formats (digits, `:` and one `-`),
-    /// which would also end up in a script line.
+    /// Refuse any value that would reach an `#SBATCH` line and could end it or change its
+    /// meaning: a time limit that is not one of SLURM's formats (digits, `:` and one `-`),
+    /// a partition outside SLURM's names (`[A-Za-z0-9_.-]`, `,` between several), a job
+    /// name outside `[A-Za-z0-9_.-]`. A newline there would start a line of its own
+    /// (`#SBATCH --wrap=...`). Each error names its setting (`time`, `partition`,
+    /// `job_name`).
     pub fn validate(&self) -> mad::error::Result<()> {
+        use mad::error::MadError;
         if let Some(t) = &self.time {
             let ok = !t.is_empty()
                 && t.chars()
@@ -79,14 +84,69 @@ impl SlurmOptions {
                 && t.chars().next().is_some_and(|c| c.is_ascii_digit())
                 && t.chars().last().is_some_and(|c| c.is_ascii_digit());
             if !ok {
-                return Err(mad::error::MadError::setting(
+                return Err(MadError::setting(
                     "time",
-                    format!("`{t}` is no SLURM time limit (e.g. 90, 1:30:00 or 1-00:00:00)"),
+                    format!(
+                        "{} is no SLURM time limit (minutes, or [D-]HH:MM:SS, e.g. 90, 1:30:00 or 1-00:00:00)",
+                        shown(t)
+                    ),
                 ));
             }
         }
+        if let Some(p) = &self.partition {
+            let name = |n: &str| !n.is_empty() && n.chars().all(name_char);
+            if !p.split(',').all(name) {
+                return Err(MadError::setting(
+                    "partition",
+                    format!(
+                        "{} is no SLURM partition name (letters, digits, `_`, `.` and `-`; several separated by `,`)",
+                        shown(p)
+                    ),
+                ));
+            }
+        }
+        if self.job_name.is_empty() || !self.job_name.chars().all(name_char) {
+            return Err(MadError::setting(
+                "job_name",
+                format!(
+                    "{} is no job name for an `#SBATCH` line (letters, digits, `_`, `.` and `-`)",
+                    shown(&self.job_name)
+                ),
+            ));
+        }
         Ok(())
     }
+}
+
+/// A character of a partition or job name.
+fn name_char(c: char) -> bool {
+    c.is_ascii_alphanumeric() || matches!(c, '_' | '.' | '-')
+}
+
+/// A value as a message shows it: quoted, its control characters escaped.
+fn shown(v: &str) -> String {
+    format!("{v:?}")
+}
+
+/// Refuse a path that an `#SBATCH` line cannot hold as one word: sbatch reads its options
+/// word by word, so whitespace would split it, a newline would start a line of its own,
+/// and `%` is SLURM's pattern character (`%A`, `%a`, `%j`). Allowed: letters, digits and
+/// `/ . _ - + , = @ ~ :`.
+fn check_sbatch_path(what: &str, path: &Path) -> mad::error::Result<()> {
+    let ok = path.to_str().is_some_and(|s| {
+        !s.is_empty()
+            && s.chars().all(|c| {
+                c.is_ascii_alphanumeric()
+                    || matches!(c, '/' | '.' | '_' | '-' | '+' | ',' | '=' | '@' | '~' | ':')
+            })
+    });
+    if ok {
+        return Ok(());
+    }
+    Err(mad::error::MadError::input(
+        format!("{what} {}", shown(&path.to_string_lossy())),
+        "cannot be written into an `#SBATCH --output` line: it may hold only letters, digits and `/ . _ - + , = @ ~ :` (no whitespace, control characters or `%`); move the sweep to such a path",
+    ))
 }
 
 /// One sbatch script to submit.
@@ -140,9 +200,12 @@ fn header(o: &SlurmOptions, name: &str, log: &Path) -> String {
     s
 }
 
-/// The scripts for `manifest`.
-pub fn plan<T>(manifest: &Manifest<T>, o: &SlurmOptions) -> SlurmPlan {
+/// The scripts for `manifest`, once every value they write into an `#SBATCH` line is
+/// checked ([`SlurmOptions::validate`], and the sweep directory the job logs go to).
+pub fn plan<T>(manifest: &Manifest<T>, o: &SlurmOptions) -> mad::error::Result<SlurmPlan> {
+    o.validate()?;
     let dir = slurm_dir(&manifest.root);
+    check_sbatch_path("the sweep directory", &manifest.root)?;
     let mut scripts = Vec::new();
     for (k, (first, last)) in manifest.stages().into_iter().enumerate() {
         let mut text = header(o, &format!("stage{k}"), &dir.join("%A_%a.out"));
@@ -198,10 +261,10 @@ pub fn plan<T>(manifest: &Manifest<T>, o: &SlurmOptions) -> SlurmPlan {
         );
         let _ = writeln!(submit, "echo \"{}: job $job{k}\"", s.file);
     }
-    SlurmPlan {
+    Ok(SlurmPlan {
         scripts,
         submit_sh: submit,
-    }
+    })
 }
 
 #[cfg(test)]
@@ -228,7 +291,7 @@ mod tests {
             b.add(format!("r{i}"), &[], ());
         }
         let m = b.build("/scratch/sweep").unwrap();
-        let p = plan(&m, &options());
+        let p = plan(&m, &options()).unwrap();
         assert_eq!(p.scripts.len(), 2);
         let array = &p.scripts[0].text;
         assert!(array.contains("#SBATCH --array=0-9%4\n"), "{array}");
@@ -261,7 +324,7 @@ mod tests {
         let mut o = options();
         o.max_parallel = None;
         o.partition = None;
-        let p = plan(&m, &o);
+        let p = plan(&m, &o).unwrap();
         assert_eq!(p.scripts.len(), 3);
         assert!(p.scripts[0].text.contains("#SBATCH --array=0-1\n"));
         assert!(p.scripts[1].text.contains("#SBATCH --array=2-3\n"));
@@ -269,6 +332,55 @@ mod tests {
         assert!(p
             .submit_sh
             .contains("job1=$(sbatch --parsable --dependency=afterok:$job0 stage-1.sbatch"));
+    }
+
+    #[test]
+    fn a_partition_with_a_newline_is_refused_and_no_sbatch_line_takes_a_control_character() {
+        let mut b = ManifestBuilder::new();
+        b.add("a", &[], ());
+        let m = b.build("/scratch/sweep").unwrap();
+        let mut o = options();
+        for bad in [
+            "cpu\n#SBATCH --wrap=touch /tmp/pwned",
+            "cpu\r",
+            "cpu gpu",
+            "",
+            "cpu,",
+            "cpu;rm",
+            "cpu\u{7f}",
+        ] {
+            o.partition = Some(bad.into());
+            let e = plan(&m, &o).unwrap_err().to_string();
+            assert!(
+                e.contains("`partition`") && !e.contains('\n'),
+                "{bad:?}: {e}"
+            );
+        }
+        for good in ["cpu", "gpu-a100", "short,long", "p_1.x"] {
+            o.partition = Some(good.into());
+            let p = plan(&m, &o).unwrap();
+            assert!(p.scripts[0]
+                .text
+                .contains(&format!("#SBATCH --partition={good}\n")));
+        }
+        o.partition = None;
+        o.job_name = "mad\n#SBATCH --x".into();
+        let e = plan(&m, &o).unwrap_err().to_string();
+        assert!(e.contains("`job_name`"), "{e}");
+        // The log directory is written into `#SBATCH --output=` too.
+        o.job_name = "mad".into();
+        for root in ["/scratch/new\nline", "/scratch/with space", "/scratch/100%"] {
+            let mut b = ManifestBuilder::new();
+            b.add("a", &[], ());
+            let m = b.build(root).unwrap();
+            let e = plan(&m, &o).unwrap_err().to_string();
+            assert!(e.contains("the sweep directory"), "{root:?}: {e}");
+        }
+        // Every line of a valid plan is a line: no value brought a control character.
+        let p = plan(&m, &options()).unwrap();
+        for script in &p.scripts {
+            assert!(!script.text.chars().any(|c| c.is_control() && c != '\n'));
+        }
     }
 
     #[test]
@@ -280,7 +392,7 @@ mod tests {
         let mut o = options();
         o.time = Some("1:30:00".into());
         o.validate().unwrap();
-        let p = plan(&m, &o);
+        let p = plan(&m, &o).unwrap();
         let array = &p.scripts[0].text;
         assert!(array.contains("#SBATCH --time=1:30:00\n"), "{array}");
         assert!(array.contains("#SBATCH --signal=B:INT@120\n"), "{array}");
@@ -288,7 +400,9 @@ mod tests {
             array.contains("trap 'kill -INT \"$run\"") && array.contains("#SBATCH --requeue\n"),
             "the shell passes the signal on to mad and may requeue the task"
         );
-        assert!(!plan(&m, &options()).scripts[0].text.contains("--signal"));
+        assert!(!plan(&m, &options()).unwrap().scripts[0]
+            .text
+            .contains("--signal"));
         for bad in ["", "1h", "1:30:00\n#SBATCH --x", "-5", "1-2-3", "1:2:3:4"] {
             o.time = Some(bad.into());
             assert!(o.validate().is_err(), "{bad:?}");

@@ -4,7 +4,7 @@
 //! * [`smoke`]: the paper's offline chain on GridWorld-v1 in seconds (collect → φ → ρ and
 //!   GCSL → evaluation), for tests and for checking a cluster.
 
-use super::manifest::{Manifest, ManifestBuilder};
+use super::manifest::{check_seeds, Manifest, ManifestBuilder};
 use super::task::{
     CollectTask, Collector, DynamicsTask, EmbeddingTask, EvalPolicy, EvalTask, GcslTask, Planner,
     PolicySpec, Task,
@@ -31,6 +31,11 @@ pub fn run_schedule(steps: usize, log_every: usize) -> Schedule {
 /// 300 steps and ρ for 200 (quick preset), GCSL for 300, then Plan-Dist, GCSL and a
 /// random policy for 2 000 env steps each on the same goals. About a second per seed.
 pub fn smoke(root: &Path, seeds: usize) -> Result<Manifest<Task>> {
+    check_seeds(seeds, |n| Ok(build_smoke(root, n)?.len()))?;
+    build_smoke(root, seeds)
+}
+
+fn build_smoke(root: &Path, seeds: usize) -> Result<Manifest<Task>> {
     let mut b = ManifestBuilder::new();
     let env = "GridWorld-v1";
     for seed in 0..seeds as u64 {
@@ -119,6 +124,23 @@ pub fn smoke(root: &Path, seeds: usize) -> Result<Manifest<Task>> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn seeds_1e12_are_refused_before_the_manifest_is_built() {
+        let root = std::env::temp_dir().join("mad-suite-seeds");
+        for seeds in [1_000_000_000_000, usize::MAX] {
+            let e = smoke(&root, seeds).unwrap_err().to_string();
+            assert!(e.contains("`seeds`") && e.contains("100000 runs"), "{e}");
+            let mut paper = crate::paper::PaperSettings::quick(seeds);
+            paper.envs = vec!["GridWorld-v1".into()];
+            let e = crate::paper::manifest(&root, &paper)
+                .unwrap_err()
+                .to_string();
+            assert!(e.contains("`seeds`") && e.contains("100000 runs"), "{e}");
+        }
+        assert_eq!(smoke(&root, 2).unwrap().len(), 10);
+        assert!(!root.exists(), "nothing is written");
+    }
 
     #[test]
     fn a_manifest_is_the_same_bytes_every_time_and_reads_back_whole() {
