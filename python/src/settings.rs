@@ -85,9 +85,11 @@ fn resolve_settings(kind: &str, preset: &str, layers: Vec<(String, String)>) -> 
                 let preset = preset.parse::<gcsl::Preset>().py()?;
                 to_json(&GcslConfig::resolve(preset, &o).py()?)
             }
-            other => return Err(value_err(format!(
+            other => {
+                return Err(value_err(format!(
                 "settings of kind {other:?} are not resolved here; use embedding, dynamics or gcsl"
-            ))),
+            )))
+            }
         };
         json
     })
