@@ -19,6 +19,7 @@
 //! * [`run`]: what every trainer shares: schedule, run directory, checkpoints, metrics.
 //! * [`settings`]: named settings (presets, planners) and the one precedence of preset, file and flags.
 //! * [`io`]: atomic file writes.
+//! * [`fingerprint`]: stable content hashes of datasets and models, so that a model is never combined with, or resumed on, the wrong input.
 //!
 //! Collect reward-free trajectories, train φ on them, and measure a distance:
 //!
@@ -53,6 +54,7 @@ pub mod dynamics;
 pub mod embedding;
 pub mod error;
 pub mod eval;
+pub mod fingerprint;
 pub mod io;
 pub mod limits;
 pub mod order_stats;
