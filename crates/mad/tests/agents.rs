@@ -270,6 +270,27 @@ fn a_stopped_ddqn_or_ddpg_run_checkpoints_at_its_episode_end_and_resumes_identic
     );
 }
 
+/// A checkpoint taken before the first update holds an optimizer without moments, which
+/// `--resume` refused ("the optimizer's moments do not match the network's buffers"):
+/// Ctrl-C in a learning agent's first episodes left a run that could not continue.
+#[test]
+fn an_agent_stopped_before_its_first_update_resumes_identically() {
+    let mut dq = DdqnConfig::paper(600);
+    // Progress at every step: the stop is asked for at step 1 and taken at the first
+    // episode's end, some 20 steps in, before `learning_starts` (100).
+    dq.schedule.log_every = 1;
+    assert!(dq.learning_starts >= 100);
+    stops_at_an_episode_end_and_resumes_identically(
+        "ddqn-early",
+        1,
+        &["q.safetensors", "episodes.csv", "metrics.csv"],
+        |run, on_step| {
+            let mut env = make("CartPole-v0").unwrap();
+            ddqn::train(&mut env, &dq, 4, run, |p| on_step(p.step))
+        },
+    );
+}
+
 /// A small φ trained on random CartPole data.
 fn cartpole_phi(name: &str) -> PathBuf {
     let mut env = make("CartPole-v0").unwrap();

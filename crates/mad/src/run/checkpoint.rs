@@ -264,7 +264,14 @@ impl SavedCheckpoint {
         let sizes: Vec<usize> = net.param_buffers().iter().map(|b| b.len()).collect();
         let sized = |m: &[Vec<f32>]| m.iter().map(Vec::len).collect::<Vec<_>>() == sizes;
         let amsgrad_ok = state.max_exp_avg_sq.is_empty() || sized(&state.max_exp_avg_sq);
-        if !(sized(&state.exp_avg) && sized(&state.exp_avg_sq) && amsgrad_ok) {
+        // An optimizer that has taken no step yet has no moments (a learning agent stopped
+        // before its first update): it is restored as the fresh optimizer it was.
+        let never_stepped = state.step == 0
+            && state.exp_avg.is_empty()
+            && state.exp_avg_sq.is_empty()
+            && state.max_exp_avg_sq.is_empty();
+        let fits = sized(&state.exp_avg) && sized(&state.exp_avg_sq) && amsgrad_ok;
+        if !(never_stepped || fits) {
             return Err(MadError::bad_file(
                 &path,
                 format!("the optimizer's moments do not match the network's buffers {sizes:?}"),
