@@ -14,7 +14,7 @@ use std::io::ErrorKind;
 /// | error | exception |
 /// | --- | --- |
 /// | a missing file or model directory | `FileNotFoundError` |
-/// | an output directory that holds a run | `FileExistsError` |
+/// | an output directory that holds a run, or that another run holds now | `FileExistsError` |
 /// | another IO failure | `OSError` |
 /// | a bad file, setting, shape, value or pairing | `ValueError` |
 /// | a run stopped by Ctrl-C | `KeyboardInterrupt` |
@@ -29,8 +29,12 @@ pub fn to_py(e: MadError) -> PyErr {
         MadError::NoModel { .. } | MadError::NoCheckpoint { .. } => {
             PyFileNotFoundError::new_err(message)
         }
-        MadError::OutputExists { .. } => PyFileExistsError::new_err(message),
-        MadError::Interrupted { .. } => PyKeyboardInterrupt::new_err(message),
+        MadError::OutputExists { .. } | MadError::RunLocked { .. } => {
+            PyFileExistsError::new_err(message)
+        }
+        MadError::Interrupted { .. } | MadError::StoppedOverwrite { .. } => {
+            PyKeyboardInterrupt::new_err(message)
+        }
         MadError::Diverged { .. } => PyFloatingPointError::new_err(message),
         MadError::Env(env) => env_to_py(env, message),
         _ => PyValueError::new_err(message),

@@ -320,8 +320,8 @@ pub fn run(args: &AblateArgs) -> anyhow::Result<()> {
 /// of the same settings and seed; whatever else the directory holds is replaced once the
 /// new run finishes. A run that writes in place stops at Ctrl-C with a checkpoint where
 /// `--resume` finds it; one that replaces a directory writes into a staging directory
-/// that `--resume` never reads, so Ctrl-C ends it at once (as `mad embed train
-/// --overwrite`).
+/// that `--resume` never reads, so Ctrl-C stops it and removes that staging directory,
+/// the old contents whole (as `mad embed train --overwrite`).
 fn open_model_dir<C: PartialEq + serde::de::DeserializeOwned>(
     dir: &Path,
     args: &AblateArgs,
@@ -335,12 +335,7 @@ fn open_model_dir<C: PartialEq + serde::de::DeserializeOwned>(
     } else {
         Existing::Refuse
     };
-    let run = RunDir::open(dir, existing)?;
-    Ok(if run.path() == run.target() {
-        run.with_stop(crate::interrupt::flag())
-    } else {
-        run
-    })
+    Ok(RunDir::open(dir, existing)?.with_stop(crate::interrupt::flag()))
 }
 
 /// Whether `dir` holds a finished model (`spec_file`, written last) trained with `seed`

@@ -158,8 +158,12 @@ fn main() -> ExitCode {
                 eprintln!("hint: {hint}");
             }
             let interrupted = err.chain().any(|e| {
-                matches!(e.downcast_ref(), Some(mad::MadError::Interrupted { .. }))
-                    || e.downcast_ref::<interrupt::Stopped>().is_some()
+                matches!(
+                    e.downcast_ref(),
+                    Some(
+                        mad::MadError::Interrupted { .. } | mad::MadError::StoppedOverwrite { .. }
+                    )
+                ) || e.downcast_ref::<interrupt::Stopped>().is_some()
             });
             if interrupted {
                 ExitCode::from(interrupt::EXIT_INTERRUPTED)

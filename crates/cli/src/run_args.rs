@@ -23,17 +23,15 @@ pub struct ExistingArgs {
 }
 
 impl ExistingArgs {
-    /// Open `dir` for a training run under these flags. Ctrl-C stops it with a checkpoint
-    /// (`crate::interrupt`), except with `--overwrite`: that run writes into a staging
-    /// directory that no `--resume` finds, so Ctrl-C ends it at once and the old contents
-    /// stay whole.
+    /// Open `dir` for a training run under these flags. Ctrl-C stops it at its next stop
+    /// point (`crate::interrupt`): with a checkpoint that `--resume` continues, or, with
+    /// `--overwrite`, whose run writes into a staging directory that no `--resume` finds,
+    /// by removing that staging directory, so the old contents stay whole and nothing is
+    /// left beside them (`MadError::StoppedOverwrite`). (Without the flag, Ctrl-C killed an
+    /// overwriting run outright and left its staging directory behind.)
     pub fn open(&self, dir: &Path) -> anyhow::Result<RunDir> {
         let run = output_dir(dir, self.resume, self.overwrite)?;
-        Ok(if self.overwrite {
-            run
-        } else {
-            run.with_stop(crate::interrupt::flag())
-        })
+        Ok(run.with_stop(crate::interrupt::flag()))
     }
 }
 
@@ -163,6 +161,9 @@ pub fn hint(err: &anyhow::Error, takes: Takes) -> Option<String> {
             _ => "choose another --out".into(),
         },
         MadError::NoCheckpoint { .. } => "start the run without --resume".into(),
+        MadError::StoppedOverwrite { .. } => {
+            "run the same command again to replace it (--overwrite starts over)".into()
+        }
         MadError::Interrupted { .. } => {
             "a training command continues it with the same arguments and --resume; a sweep's run continues when the sweep runs again"
                 .into()

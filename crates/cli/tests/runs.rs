@@ -3,7 +3,7 @@
 //! error causes print once, and flags that used to panic are refused or handled.
 
 mod common;
-use common::{dir, fails, mad, ok, s};
+use common::{dir, fails, interrupt, mad, ok, s, wait_until};
 use std::path::Path;
 
 fn grid_data(d: &Path) -> std::path::PathBuf {
@@ -196,4 +196,152 @@ fn a_long_horizon_without_replacement_is_planned_not_a_panic() {
     );
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("planner.without_replacement"), "{err}");
+}
+
+/// Two `embed train --out SAME` started at once: before the run directory's lock, both
+/// could pass the occupancy check and both exit 0, the directory ending up with one of
+/// them and the other's result lost (issue 30, item 9).
+#[test]
+fn two_trainings_on_one_directory_at_once_one_runs_and_the_other_is_refused() {
+    let d = dir("two-at-once");
+    let data = grid_data(&d);
+    let train = |out: &Path, seed: &str| {
+        std::process::Command::new(env!("CARGO_BIN_EXE_mad"))
+            .args([
+                "embed",
+                "train",
+                "--data",
+                s(&data),
+                "--out",
+                s(out),
+                "--preset",
+                "quick",
+                "--steps",
+                "1500",
+                "--seed",
+                seed,
+            ])
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap()
+    };
+    for attempt in 0..3 {
+        let same = d.join(format!("same-{attempt}"));
+        let children = [train(&same, "0"), train(&same, "1")];
+        let outputs: Vec<_> = children
+            .into_iter()
+            .map(|c| c.wait_with_output().unwrap())
+            .collect();
+        let ran: Vec<usize> = (0..2).filter(|&i| outputs[i].status.success()).collect();
+        assert_eq!(ran.len(), 1, "exactly one of the two runs proceeds");
+        let (winner, loser) = (ran[0], 1 - ran[0]);
+        let err = String::from_utf8_lossy(&outputs[loser].stderr);
+        assert!(
+            err.contains("is in use by another run") || err.contains("already holds a run"),
+            "{err}"
+        );
+        // The directory holds the winner's run, whole: its seed, and the weights a run of
+        // that seed alone makes.
+        let config: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(same.join("config.json")).unwrap()).unwrap();
+        assert_eq!(config["seed"], winner);
+        let alone = d.join(format!("alone-{attempt}"));
+        assert!(train(&alone, &winner.to_string()).wait().unwrap().success());
+        for file in ["weights.safetensors", "embedding.json", "metrics.csv"] {
+            assert_eq!(
+                std::fs::read(same.join(file)).unwrap(),
+                std::fs::read(alone.join(file)).unwrap(),
+                "{file}"
+            );
+        }
+        let left: Vec<_> = std::fs::read_dir(&d)
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .filter(|n| n.ends_with(".lock"))
+            .collect();
+        assert!(left.is_empty(), "no lock is left behind: {left:?}");
+    }
+}
+
+/// Every file under `dir`, by path relative to it, with its bytes.
+fn snapshot(dir: &Path) -> Vec<(std::path::PathBuf, Vec<u8>)> {
+    let mut out = Vec::new();
+    let mut todo = vec![dir.to_path_buf()];
+    while let Some(d) = todo.pop() {
+        for e in std::fs::read_dir(&d).unwrap() {
+            let p = e.unwrap().path();
+            if p.is_dir() {
+                todo.push(p);
+            } else {
+                out.push((
+                    p.strip_prefix(dir).unwrap().to_path_buf(),
+                    std::fs::read(&p).unwrap(),
+                ));
+            }
+        }
+    }
+    out.sort();
+    out
+}
+
+/// Ctrl-C to `embed train --overwrite` killed it outright (no stop flag), leaving
+/// `.DIR.overwrite/` behind (issue 30, item 12): it now stops, removes its staging
+/// directory, and the old directory stays exactly as it was.
+#[test]
+fn ctrl_c_to_an_overwriting_run_leaves_the_old_directory_whole_and_nothing_beside_it() {
+    let d = dir("overwrite-ctrl-c");
+    let data = grid_data(&d);
+    let phi = d.join("phi");
+    assert!(train_phi(&data, &phi, &[]).status.success());
+    let before = snapshot(&phi);
+    let cfg = d.join("cfg.json");
+    std::fs::write(
+        &cfg,
+        r#"{"schedule": {"checkpoint_every": 200, "log_every": 50}}"#,
+    )
+    .unwrap();
+    let child = std::process::Command::new(env!("CARGO_BIN_EXE_mad"))
+        .args([
+            "embed",
+            "train",
+            "--data",
+            s(&data),
+            "--out",
+            s(&phi),
+            "--preset",
+            "quick",
+            "--config",
+            s(&cfg),
+            "--steps",
+            "200000",
+            "--seed",
+            "4",
+            "--overwrite",
+        ])
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let staging = d.join(".phi.overwrite");
+    wait_until("the staging directory's first checkpoint", || {
+        staging.join("checkpoints/latest").exists()
+    });
+    interrupt(&child);
+    let out = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(130), "{stderr}");
+    assert!(stderr.contains("keeps what it held"), "{stderr}");
+    assert!(!stderr.contains("--resume"), "nothing to resume: {stderr}");
+    assert_eq!(
+        snapshot(&phi),
+        before,
+        "the old directory is exactly as it was"
+    );
+    let beside: Vec<_> = std::fs::read_dir(&d)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| n.starts_with(".phi"))
+        .collect();
+    assert!(beside.is_empty(), "left beside it: {beside:?}");
 }

@@ -26,7 +26,8 @@
 use super::manifest::Manifest;
 use mad::error::{MadError, Result};
 use mad::order_stats::median;
-use mad::run::{Existing, RunDir, SavedCheckpoint};
+use mad::run::lock::{self, Acquired, Holder, LockFile};
+use mad::run::{output, Existing, RunDir, SavedCheckpoint};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -268,47 +269,59 @@ pub fn run_one_with<T: Job + Serialize>(
             ));
         }
     }
-    let lock = attempt_file(manifest, index);
-    // A live holder on this machine may be a stopped executor's child still saving its
-    // checkpoint (or finishing a run that cannot stop): give it time to end.
-    let deadline = std::time::Instant::now() + HOLDER_WAIT;
-    while let Some(pid) = live_holder(manifest, index) {
-        if std::time::Instant::now() >= deadline {
-            return Err(MadError::input(
-                format!("run {index} (`{}`)", entry.out.display()),
-                format!(
-                    "is being run by process {pid} on {}; wait for it to finish or stop it",
-                    this_host()
-                ),
-            ));
-        }
-        std::thread::sleep(std::time::Duration::from_millis(200));
-    }
-    if let Some(parent) = lock.parent() {
+    let path = attempt_file(manifest, index);
+    if let Some(parent) = path.parent() {
         mad::io::create_dir(parent)?;
     }
-    mad::io::write_json(
-        &lock,
-        &Attempt {
-            host: this_host(),
-            pid: std::process::id(),
-        },
+    // Taking the attempt file is the check: it is created exclusively (`create_new`), so of
+    // two executors that start one run at once exactly one runs it. A live holder on this
+    // machine may be a stopped executor's child still saving its checkpoint (or finishing
+    // a run that cannot stop): give it time to end.
+    let deadline = std::time::Instant::now() + HOLDER_WAIT;
+    let _attempt = loop {
+        match LockFile::try_acquire(&path, stale_attempt)? {
+            Acquired::Taken(lock) => break lock,
+            Acquired::Busy(holder) if std::time::Instant::now() >= deadline => {
+                let holder = holder.map_or_else(
+                    || {
+                        format!(
+                            "a process whose attempt file `{}` cannot be read",
+                            path.display()
+                        )
+                    },
+                    |h| h.to_string(),
+                );
+                return Err(MadError::input(
+                    format!("run {index} (`{}`)", entry.out.display()),
+                    format!(
+                        "is being run by {holder}; wait for it to finish or stop it (if none runs, remove `{}`)",
+                        path.display()
+                    ),
+                ));
+            }
+            Acquired::Busy(_) => std::thread::sleep(std::time::Duration::from_millis(200)),
+        }
+    };
+    // Another executor may have finished the run while this one waited for it.
+    if let Some(marker) = done_marker(manifest, index)? {
+        return Ok(Outcome::AlreadyDone(marker));
+    }
+    // This process alone runs the run now: a run-directory lock an earlier attempt left
+    // on its staging directory (killed, or on another node before a requeue) is stale.
+    lock::clear_stale(
+        &output::lock_path(&staging_dir(manifest, index))?,
+        stale_attempt,
     )?;
-    let outcome = attempt(manifest, index, stop);
-    // A stale attempt file would only be ignored, but leave none behind.
-    let _ = std::fs::remove_file(&lock);
-    outcome
+    // The attempt file is removed when `_attempt` is dropped, whatever the outcome.
+    attempt(manifest, index, stop)
 }
 
-/// Who runs a run now: `.NAME.attempt` beside its output, so that a second executor on
-/// the same machine (a restarted `sweep local` while the killed one's child still runs)
-/// does not remove a live attempt's staging directory. An attempt file of another host,
-/// or of a process that is gone, is stale (a requeued array task's previous attempt).
-#[derive(Debug, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-struct Attempt {
-    host: String,
-    pid: u32,
+/// Who runs a run now: `.NAME.attempt` beside its output, so that a second executor (a
+/// restarted `sweep local` while the killed one's child still runs) does not remove a live
+/// attempt's staging directory. An attempt file of another host, or of a process that is
+/// gone, is stale (a requeued array task's previous attempt) and is replaced.
+fn stale_attempt(holder: &Holder) -> bool {
+    holder.host != lock::this_host() || holder.gone()
 }
 
 /// How long [`run_one`] waits for another live process of this machine that holds the run
@@ -317,34 +330,15 @@ const HOLDER_WAIT: std::time::Duration = std::time::Duration::from_secs(45);
 
 /// The pid of another live process of this machine that is running run `index` now.
 fn live_holder<T>(manifest: &Manifest<T>, index: usize) -> Option<u32> {
-    let a = mad::io::read_json::<Attempt>(&attempt_file(manifest, index)).ok()?;
-    (a.host == this_host() && a.pid != std::process::id() && alive(a.pid)).then_some(a.pid)
+    let bytes = std::fs::read(attempt_file(manifest, index)).ok()?;
+    let h: Holder = serde_json::from_slice(&bytes).ok()?;
+    (h.host == lock::this_host() && h.pid != std::process::id() && lock::alive(h.pid))
+        .then_some(h.pid)
 }
 
 fn attempt_file<T>(manifest: &Manifest<T>, index: usize) -> PathBuf {
     let staging = staging_dir(manifest, index);
     staging.with_extension("attempt")
-}
-
-/// This machine's name (Linux), or empty where it cannot be read.
-fn this_host() -> String {
-    std::fs::read_to_string("/proc/sys/kernel/hostname")
-        .map(|s| s.trim().to_string())
-        .unwrap_or_default()
-}
-
-/// Whether a process of this machine is alive (Linux: it has a `/proc` entry and is no
-/// zombie — a killed executor's child that has exited stays one until its new parent
-/// reaps it, which a container's init may never do).
-fn alive(pid: u32) -> bool {
-    let Ok(stat) = std::fs::read_to_string(format!("/proc/{pid}/stat")) else {
-        return false;
-    };
-    // `PID (COMM) STATE ...`; COMM may hold spaces and parentheses.
-    let state = stat
-        .rsplit_once(')')
-        .and_then(|(_, rest)| rest.trim_start().chars().next());
-    !matches!(state, Some('Z' | 'X') | None)
 }
 
 /// One attempt at run `index`: continue a stopped attempt's checkpoint, or clean; execute
@@ -812,6 +806,67 @@ mod tests {
         std::fs::remove_dir_all(&root).unwrap();
     }
 
+    /// A job that takes a while, and counts its executions in a file of the sweep.
+    #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+    struct Slow;
+
+    impl Job for Slow {
+        fn label(&self) -> String {
+            "slow".into()
+        }
+        fn estimate_secs(&self) -> f64 {
+            0.3
+        }
+        fn execute(&self, root: &Path, work: &Path, _how: &Execution) -> Result<serde_json::Value> {
+            use std::io::Write as _;
+            let mut log = std::fs::OpenOptions::new()
+                .create(true)
+                .append(true)
+                .open(root.join("executions"))
+                .unwrap();
+            log.write_all(b"ran\n").unwrap();
+            std::thread::sleep(std::time::Duration::from_millis(300));
+            std::fs::write(work.join("out.txt"), "slow").unwrap();
+            Ok(serde_json::Value::Null)
+        }
+    }
+
+    /// The attempt file was checked, then written: two executors starting one run at once
+    /// could both pass and both run it (issue 30, item 9).
+    #[test]
+    fn two_executors_starting_one_run_at_once_run_it_once() {
+        let root = temp("race");
+        let mut b = ManifestBuilder::new();
+        b.add("a", &[], Slow);
+        let m = b.build(&root).unwrap();
+        mad::io::create_dir(&root).unwrap();
+        let barrier = std::sync::Barrier::new(2);
+        let outcomes: Vec<Outcome> = std::thread::scope(|s| {
+            let handles: Vec<_> = (0..2)
+                .map(|_| {
+                    s.spawn(|| {
+                        barrier.wait();
+                        run_one(&m, 0).unwrap()
+                    })
+                })
+                .collect();
+            handles.into_iter().map(|h| h.join().unwrap()).collect()
+        });
+        let runs = std::fs::read_to_string(root.join("executions")).unwrap();
+        assert_eq!(runs.lines().count(), 1, "the run was executed once");
+        let ran = outcomes
+            .iter()
+            .filter(|o| matches!(o, Outcome::Ran { .. }))
+            .count();
+        let done = outcomes
+            .iter()
+            .filter(|o| matches!(o, Outcome::AlreadyDone(_)))
+            .count();
+        assert_eq!((ran, done), (1, 1), "{outcomes:?}");
+        assert!(!attempt_file(&m, 0).exists());
+        std::fs::remove_dir_all(&root).unwrap();
+    }
+
     #[test]
     fn a_live_attempt_of_another_process_is_not_disturbed() {
         let root = temp("live");
@@ -820,7 +875,11 @@ mod tests {
         std::fs::create_dir_all(&staging).unwrap();
         // Process 1 (init) is alive on this machine: its attempt is left alone.
         let lock = attempt_file(&m, 0);
-        std::fs::write(&lock, format!(r#"{{"host": "{}", "pid": 1}}"#, this_host())).unwrap();
+        std::fs::write(
+            &lock,
+            format!(r#"{{"host": "{}", "pid": 1}}"#, lock::this_host()),
+        )
+        .unwrap();
         let err = run_one(&m, 0).unwrap_err();
         assert!(
             err.to_string().contains("is being run by process 1"),

@@ -90,6 +90,17 @@ pub enum MadError {
         /// The directory.
         path: PathBuf,
     },
+    /// Another run holds the output directory's lock: two runs writing one directory at
+    /// once would lose one of them.
+    #[error("`{}` is in use by another run ({holder}), which holds its lock `{}`; wait for it to end, or, if no run is live there, remove that lock file", path.display(), lock.display())]
+    RunLocked {
+        /// The run directory.
+        path: PathBuf,
+        /// Its lock file.
+        lock: PathBuf,
+        /// Who holds it (`process 123 on node7`), as its lock file says.
+        holder: String,
+    },
     /// Resuming was asked for but the directory holds no checkpoint.
     #[error("`{}` holds no checkpoint to resume from", path.display())]
     NoCheckpoint {
@@ -110,6 +121,16 @@ pub enum MadError {
         /// The run directory.
         path: PathBuf,
         /// The step it stopped after (its checkpoint's).
+        step: usize,
+    },
+    /// The caller stopped a run that was to replace a directory's contents before it
+    /// finished: the directory keeps what it held, and the stopped run's staging directory
+    /// is removed (nothing to resume).
+    #[error("the run replacing `{}` was stopped after step {step}; `{}` keeps what it held, and nothing of the stopped run is kept", path.display(), path.display())]
+    StoppedOverwrite {
+        /// The directory it was to replace.
+        path: PathBuf,
+        /// The step it stopped after.
         step: usize,
     },
     /// A training loss stopped being finite: the run fails instead of saving NaN weights

@@ -1,7 +1,8 @@
 //! The machinery every trainer shares, so that no trainer copies it:
 //!
 //! * [`schedule`]: how long a run is, how often it logs and checkpoints, how many threads;
-//! * [`output`]: the run directory, which a new run never silently reuses;
+//! * [`output`]: the run directory, which a new run never silently reuses, and which one
+//!   run at a time holds ([`lock`]);
 //! * [`checkpoint`]: checkpoints over *named* networks, optimizers and buffers, the loop
 //!   state with its named RNGs, and the one resume check;
 //! * [`metrics`]: typed metrics rows written as CSV, truncated on resume;
@@ -11,6 +12,7 @@
 //! the stable pieces it calls.
 
 pub mod checkpoint;
+pub mod lock;
 pub mod metrics;
 pub mod output;
 pub mod schedule;

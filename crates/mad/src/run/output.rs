@@ -3,12 +3,20 @@
 //! A new run refuses a directory that already holds anything, unless told to continue
 //! it ([`Existing::Resume`]) or to replace it ([`Existing::Overwrite`]). A replacing run
 //! writes into a staging directory beside the old one and swaps it in only when it
-//! finishes ([`RunDir::finish`]), so a run killed midway leaves the old contents whole
-//! (and a stale staging directory, which the next `Overwrite` removes).
+//! finishes ([`RunDir::finish`]), so a run stopped or failed midway leaves the old contents
+//! whole: its staging directory is removed when the unfinished [`RunDir`] is dropped (only
+//! a run killed outright leaves one, which the next `Overwrite` removes).
 //!
 //! The swap is two renames (old → `.NAME.replaced`, staging → `NAME`); a crash between
 //! them leaves both directories on disk and nothing lost.
+//!
+//! One run at a time: a run holds the lock `.NAME.lock` beside its directory from before it
+//! looks at what the directory holds until it ends ([`super::lock`]), so of two runs started
+//! on one directory at once exactly one proceeds and the other is refused with
+//! [`MadError::RunLocked`]. A lock left by a killed run of this machine is stale and
+//! replaced.
 
+use super::lock::{Acquired, Holder, LockFile};
 use crate::error::{MadError, Result};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -32,6 +40,11 @@ pub struct RunDir {
     work: PathBuf,
     resuming: bool,
     stop: Option<Arc<AtomicBool>>,
+    /// Whether [`RunDir::finish`] has put the results in place (an unfinished replacing
+    /// run's staging directory is removed on drop).
+    finished: bool,
+    /// Held for the run's lifetime; released when the run ends (dropped or finished).
+    _lock: LockFile,
 }
 
 fn io_err(action: &'static str, path: &Path, source: std::io::Error) -> MadError {
@@ -75,9 +88,38 @@ fn remove_dir(dir: &Path) -> Result<()> {
     Ok(())
 }
 
+/// The lock file of the run directory `dir`: `.NAME.lock` beside it.
+pub fn lock_path(dir: &Path) -> Result<PathBuf> {
+    sibling(dir, "lock")
+}
+
+/// Take the lock of the run directory `dir`.
+fn lock(dir: &Path) -> Result<LockFile> {
+    let path = lock_path(dir)?;
+    if let Some(parent) = path.parent().filter(|p| !p.as_os_str().is_empty()) {
+        crate::io::create_dir(parent)?;
+    }
+    match LockFile::try_acquire(&path, Holder::gone)? {
+        Acquired::Taken(lock) => Ok(lock),
+        Acquired::Busy(holder) => Err(MadError::RunLocked {
+            path: dir.to_path_buf(),
+            lock: path,
+            holder: holder.map_or_else(
+                || "a process that is still writing the lock, or left it damaged".into(),
+                |h| h.to_string(),
+            ),
+        }),
+    }
+}
+
 impl RunDir {
-    /// Open `dir` for a run, following `existing` if it already holds something.
+    /// Open `dir` for a run, following `existing` if it already holds something. The run
+    /// holds the directory's lock until it ends; a directory another live run holds is
+    /// refused with [`MadError::RunLocked`].
     pub fn open(dir: &Path, existing: Existing) -> Result<RunDir> {
+        // The lock comes first: two runs that both found the directory free would
+        // otherwise both write into it.
+        let lock = lock(dir)?;
         let occupied = holds_something(dir)?;
         let work = match (existing, occupied) {
             (Existing::Refuse, true) => {
@@ -103,6 +145,8 @@ impl RunDir {
             work,
             resuming: existing == Existing::Resume,
             stop: None,
+            finished: false,
+            _lock: lock,
         })
     }
 
@@ -150,27 +194,51 @@ impl RunDir {
                 .is_some_and(|flag| flag.load(Ordering::Relaxed))
     }
 
-    /// The error a stopped trainer returns after its checkpoint at step `done`.
+    /// The error a stopped trainer returns after its checkpoint at step `done`: a run to
+    /// continue ([`MadError::Interrupted`]), or, for a replacing run, whose staging
+    /// directory goes when it is dropped, [`MadError::StoppedOverwrite`].
     pub fn interrupted(&self, done: usize) -> MadError {
+        if self.work != self.target {
+            return MadError::StoppedOverwrite {
+                path: self.target.clone(),
+                step: done,
+            };
+        }
         MadError::Interrupted {
             path: self.target.clone(),
             step: done,
         }
     }
 
-    /// End the run: a replacing run's staging directory takes the old one's place.
-    /// Returns the final directory.
-    pub fn finish(self) -> Result<PathBuf> {
+    /// End the run: a replacing run's staging directory takes the old one's place, and
+    /// the directory's lock is released. Returns the final directory.
+    pub fn finish(mut self) -> Result<PathBuf> {
         if self.work != self.target {
             let replaced = sibling(&self.target, "replaced")?;
             remove_dir(&replaced)?;
+            // From the first rename on, the staging directory holds the only copy of the
+            // new results (and, if the second rename fails, the old ones are in
+            // `replaced`): nothing is removed on drop any more.
+            self.finished = true;
             std::fs::rename(&self.target, &replaced)
                 .map_err(|e| io_err("renaming", &self.target, e))?;
             std::fs::rename(&self.work, &self.target)
                 .map_err(|e| io_err("renaming", &self.work, e))?;
             remove_dir(&replaced)?;
         }
-        Ok(self.target)
+        self.finished = true;
+        Ok(self.target.clone())
+    }
+}
+
+impl Drop for RunDir {
+    /// A replacing run that ends unfinished (stopped, failed, or unwinding from a panic)
+    /// removes its staging directory, so the old directory stays exactly as it was and
+    /// nothing is left beside it. (The lock is released after this, by its own drop.)
+    fn drop(&mut self) {
+        if !self.finished && self.work != self.target {
+            let _ = std::fs::remove_dir_all(&self.work);
+        }
     }
 }
 
@@ -212,6 +280,7 @@ mod tests {
         let run = RunDir::open(&d, Existing::Refuse).unwrap();
         assert_eq!(run.path(), d);
         std::fs::write(d.join("config.json"), "{}").unwrap();
+        drop(run);
         let err = RunDir::open(&d, Existing::Refuse).unwrap_err();
         assert!(matches!(err, MadError::OutputExists { .. }), "{err}");
         std::fs::remove_dir_all(&d).unwrap();
@@ -233,6 +302,85 @@ mod tests {
         assert!(!sibling(&d, "overwrite").unwrap().exists());
         assert!(!sibling(&d, "replaced").unwrap().exists());
         std::fs::remove_dir_all(&d).unwrap();
+    }
+
+    #[test]
+    fn two_runs_on_one_directory_at_once_exactly_one_proceeds() {
+        let d = temp("two-runs");
+        let barrier = std::sync::Barrier::new(2);
+        let results: Vec<Result<RunDir>> = std::thread::scope(|s| {
+            let handles: Vec<_> = (0..2)
+                .map(|_| {
+                    s.spawn(|| {
+                        barrier.wait();
+                        let run = RunDir::open(&d, Existing::Refuse);
+                        // Both have tried before either ends.
+                        barrier.wait();
+                        run
+                    })
+                })
+                .collect();
+            handles.into_iter().map(|h| h.join().unwrap()).collect()
+        });
+        let (ran, refused): (Vec<_>, Vec<_>) = results.into_iter().partition(Result::is_ok);
+        assert_eq!((ran.len(), refused.len()), (1, 1));
+        let err = refused.into_iter().next().unwrap().unwrap_err().to_string();
+        let lock = sibling(&d, "lock").unwrap();
+        assert!(
+            err.contains(&format!("`{}` is in use by another run", d.display()))
+                && err.contains(&format!("process {}", std::process::id()))
+                && err.contains(&lock.display().to_string())
+                && err.contains("remove that lock file"),
+            "{err}"
+        );
+        assert!(lock.exists(), "held while the run lives");
+        drop(ran);
+        assert!(!lock.exists(), "released when the run ends");
+        // A finished run releases it too.
+        RunDir::open(&d, Existing::Refuse)
+            .unwrap()
+            .finish()
+            .unwrap();
+        assert!(!lock.exists());
+        std::fs::remove_dir_all(&d).unwrap();
+    }
+
+    /// An overwriting run stopped by Ctrl-C left `.NAME.overwrite` behind (issue 30, item
+    /// 12): a stopped or failed one now removes it, and the old directory stays whole.
+    #[test]
+    fn an_unfinished_overwrite_removes_its_staging_directory_and_keeps_the_old_one() {
+        let d = temp("overwrite-stopped");
+        std::fs::create_dir_all(&d).unwrap();
+        std::fs::write(d.join("old"), "old").unwrap();
+        let staging = sibling(&d, "overwrite").unwrap();
+        let flag = Arc::new(AtomicBool::new(true));
+        let run = RunDir::open(&d, Existing::Overwrite)
+            .unwrap()
+            .with_stop(Arc::clone(&flag));
+        std::fs::create_dir_all(run.path().join("checkpoints")).unwrap();
+        std::fs::write(run.path().join("new"), "new").unwrap();
+        assert!(run.stopping(5, 10));
+        match run.interrupted(5) {
+            MadError::StoppedOverwrite { path, step: 5 } => assert_eq!(path, d),
+            other => panic!("expected StoppedOverwrite, got {other:?}"),
+        }
+        drop(run);
+        assert!(!staging.exists(), "the staging directory is removed");
+        assert!(!lock_path(&d).unwrap().exists());
+        let names: Vec<_> = std::fs::read_dir(&d)
+            .unwrap()
+            .map(|e| e.unwrap().file_name())
+            .collect();
+        assert_eq!(names, ["old"]);
+        assert_eq!(std::fs::read_to_string(d.join("old")).unwrap(), "old");
+        // A fresh or resumed run keeps what it wrote when dropped unfinished.
+        let fresh = temp("fresh-dropped");
+        let run = RunDir::open(&fresh, Existing::Refuse).unwrap();
+        std::fs::write(run.path().join("config.json"), "{}").unwrap();
+        drop(run);
+        assert!(fresh.join("config.json").exists());
+        std::fs::remove_dir_all(&d).unwrap();
+        std::fs::remove_dir_all(&fresh).unwrap();
     }
 
     #[test]
