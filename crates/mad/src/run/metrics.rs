@@ -27,6 +27,9 @@ pub trait MetricsRow: Serialize + DeserializeOwned {
 pub struct MetricsLog<R> {
     path: PathBuf,
     rows: Vec<R>,
+    /// Whether the JSON-lines file is still an earlier run's (a fresh log's first row
+    /// replaces it; a resumed log rewrote it already).
+    stale_jsonl: std::cell::Cell<bool>,
 }
 
 /// The JSON-lines file beside a metrics CSV (`metrics.csv` → `metrics.jsonl`).
@@ -35,13 +38,14 @@ pub fn jsonl_path(csv: &Path) -> PathBuf {
 }
 
 impl<R: MetricsRow> MetricsLog<R> {
-    /// An empty log that will be written to `path` (a JSON-lines file left beside it by
-    /// an earlier run is removed: this run's rows are appended from nothing).
+    /// An empty log that will be written to `path`. Nothing on disk changes until its
+    /// first row: a JSON-lines file an earlier run left beside it is replaced then (a
+    /// trainer may build its log before a resume is refused, and must lose nothing).
     pub fn new(path: &Path) -> Self {
-        let _ = std::fs::remove_file(jsonl_path(path));
         MetricsLog {
             path: path.to_path_buf(),
             rows: Vec::new(),
+            stale_jsonl: std::cell::Cell::new(true),
         }
     }
 
@@ -62,6 +66,7 @@ impl<R: MetricsRow> MetricsLog<R> {
         Ok(MetricsLog {
             path: path.to_path_buf(),
             rows,
+            stale_jsonl: std::cell::Cell::new(false),
         })
     }
 
@@ -70,11 +75,14 @@ impl<R: MetricsRow> MetricsLog<R> {
     pub fn push(&mut self, row: R) {
         use std::io::Write as _;
         let line = to_jsonl(std::slice::from_ref(&row));
-        if let Ok(mut f) = std::fs::OpenOptions::new()
-            .create(true)
-            .append(true)
-            .open(jsonl_path(&self.path))
-        {
+        // The first row of a fresh log starts the file over; later ones append.
+        let mut open = std::fs::OpenOptions::new();
+        if self.stale_jsonl.replace(false) {
+            open.write(true).create(true).truncate(true);
+        } else {
+            open.create(true).append(true);
+        }
+        if let Ok(mut f) = open.open(jsonl_path(&self.path)) {
             let _ = f.write_all(&line);
         }
         self.rows.push(row);
@@ -87,6 +95,7 @@ impl<R: MetricsRow> MetricsLog<R> {
 
     /// Write every row (with the header) to the file, and to its JSON lines, atomically.
     pub fn save(&self) -> Result<()> {
+        self.stale_jsonl.set(false);
         crate::io::write_atomic(&self.path, &to_csv(&self.rows))?;
         crate::io::write_atomic(&jsonl_path(&self.path), &to_jsonl(&self.rows))
     }
@@ -138,7 +147,13 @@ mod tests {
         let dir = std::env::temp_dir().join(format!("mad-metrics-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         let path = dir.join("metrics.csv");
+        // A fresh log changes nothing on disk before its first row.
+        std::fs::write(jsonl_path(&path), "an earlier run's rows\n").unwrap();
         let mut log = MetricsLog::new(&path);
+        assert_eq!(
+            std::fs::read_to_string(jsonl_path(&path)).unwrap(),
+            "an earlier run's rows\n"
+        );
         for step in [10, 20, 30] {
             log.push(Row {
                 step,
