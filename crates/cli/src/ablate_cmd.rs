@@ -33,8 +33,8 @@ use mad::embedding::eval::DistanceQuality;
 use mad::embedding::{Embedding, EmbeddingConfig, Preset};
 use mad::eval::Budget;
 use mad::planner::PlannerConfig;
-use mad::run::checkpoint::resumable;
-use mad::run::{Existing, RunDir};
+use mad::run::checkpoint::{resumable, ResolvedConfig};
+use mad::run::{Existing, Inputs, ResumeAs, RunDir};
 use mad::settings::{self, Overrides};
 use mad_envs::EnvId;
 use serde::{Deserialize, Serialize};
@@ -240,15 +240,25 @@ pub fn run(args: &AblateArgs) -> anyhow::Result<()> {
     };
 
     let mut rows = Vec::new();
+    let phi_inputs = Inputs {
+        data: Some(data.fingerprint()),
+        embedding: None,
+    };
     for (v, config) in variants.iter().zip(configs) {
         let dir = args.out.join(&v.name);
-        let keep = args.resume && finished(&dir, mad::embedding::SPEC_FILE, args.seed, &config);
+        let phi_run = ResumeAs {
+            seed: args.seed,
+            config: &config,
+            inputs: &phi_inputs,
+            model_file: mad::embedding::SPEC_FILE,
+        };
+        let keep = args.resume && finished(&dir, phi_run);
         let (mut embedding, train_seconds) = if keep {
             let seconds = previous_seconds.get(&v.name).copied().unwrap_or(f64::NAN);
             (Embedding::load(&dir)?, seconds)
         } else {
             let t = std::time::Instant::now();
-            let run = open_model_dir(&dir, args, true, &config)?;
+            let run = open_model_dir(&dir, args, true, phi_run)?;
             let embedded = chain::embed(&data, &config, args.seed, run, None, |_| {})
                 .with_context(|| format!("training variant {:?}", v.name))?;
             let resumed = embedded.summary.resumed_from;
@@ -266,13 +276,22 @@ pub fn run(args: &AblateArgs) -> anyhow::Result<()> {
             let mut dconfig = DynamicsConfig::preset(DynamicsPreset::Quick);
             dconfig.schedule.steps = args.dynamics_steps;
             let rho_dir = dir.join(chain::DYNAMICS_DIR);
-            let model = if keep && finished(&rho_dir, mad::dynamics::SPEC_FILE, args.seed, &dconfig)
-            {
+            let rho_inputs = Inputs {
+                embedding: Some(embedding.fingerprint()),
+                ..phi_inputs.clone()
+            };
+            let rho_run = ResumeAs {
+                seed: args.seed,
+                config: &dconfig,
+                inputs: &rho_inputs,
+                model_file: mad::dynamics::SPEC_FILE,
+            };
+            let model = if keep && finished(&rho_dir, rho_run) {
                 LatentDynamics::load(&rho_dir)?
             } else {
                 // Only a ρ of a φ kept from before continues: a φ trained now makes an
                 // earlier ρ stale.
-                let run = open_model_dir(&rho_dir, args, keep, &dconfig)?;
+                let run = open_model_dir(&rho_dir, args, keep, rho_run)?;
                 let summary =
                     chain::dynamics(&data, &mut embedding, &dconfig, args.seed, run, |_, _| {})
                         .with_context(|| format!("training ρ of variant {:?}", v.name))?;
@@ -326,9 +345,9 @@ fn open_model_dir<C: PartialEq + serde::de::DeserializeOwned>(
     dir: &Path,
     args: &AblateArgs,
     continuable: bool,
-    config: &C,
+    run: ResumeAs<'_, C>,
 ) -> anyhow::Result<RunDir> {
-    let existing = if args.resume && continuable && resumable(dir, args.seed, config) {
+    let existing = if args.resume && continuable && resumable(dir, run) {
         Existing::Resume
     } else if args.resume || args.overwrite {
         Existing::Overwrite
@@ -338,17 +357,22 @@ fn open_model_dir<C: PartialEq + serde::de::DeserializeOwned>(
     Ok(RunDir::open(dir, existing)?.with_stop(crate::interrupt::flag()))
 }
 
-/// Whether `dir` holds a finished model (`spec_file`, written last) trained with `seed`
-/// and exactly `config`.
-fn finished(dir: &Path, spec_file: &str, seed: u64, config: &impl Serialize) -> bool {
+/// Whether `dir` holds a finished model (its model file, written last) trained with the
+/// run's seed, exactly its settings, and on its inputs.
+fn finished<C: Serialize>(dir: &Path, run: ResumeAs<'_, C>) -> bool {
     let saved = std::fs::read_to_string(dir.join(mad::run::checkpoint::CONFIG_FILE))
         .ok()
         .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok());
     // Both sides go through the same text parser, so floats compare exactly.
-    let wanted = serde_json::to_string(&serde_json::json!({ "seed": seed, "config": config }))
+    let wanted = ResolvedConfig {
+        seed: run.seed,
+        config: run.config,
+        inputs: run.inputs.clone(),
+    };
+    let wanted = serde_json::to_string(&wanted)
         .ok()
         .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok());
-    dir.join(spec_file).is_file() && saved.is_some() && saved == wanted
+    dir.join(run.model_file).is_file() && saved.is_some() && saved == wanted
 }
 
 /// Each variant's training seconds in an earlier `ablation.json` (none if it is absent).

@@ -413,6 +413,8 @@ fn plan(args: &PlanBenchArgs) -> anyhow::Result<()> {
         action_input: mad::dynamics::ActionInput::OneHot,
         network: dcfg.network(ecfg.embedding_dim, n_actions),
         output: dcfg.output,
+        // Untrained networks: nothing recorded to compare.
+        embedding: None,
     };
     let rho = BranchNet::<f32>::new(&dspec.network, &mut rng);
     let config = args.planner.config(&id.name(), n_actions)?;

@@ -169,8 +169,15 @@ pub fn hint(err: &anyhow::Error, takes: Takes) -> Option<String> {
                 .into()
         }
         MadError::CheckpointMismatch { .. } if takes.overwrite => {
-            "resume with the seed and settings of the run's config.json, or start over with --overwrite"
+            "resume with the seed, settings and inputs (data, embedding) of the run's config.json, or start over with --overwrite"
                 .into()
+        }
+        MadError::AlreadyFinished { .. } => {
+            if takes.overwrite {
+                "start over with --overwrite, or choose another --out".into()
+            } else {
+                "choose another --out".into()
+            }
         }
         MadError::NoModel { kind, .. } => match *kind {
             "embedding" => "train one with `mad embed train --data FILE --out DIR`".into(),

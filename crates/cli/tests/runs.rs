@@ -345,3 +345,47 @@ fn ctrl_c_to_an_overwriting_run_leaves_the_old_directory_whole_and_nothing_besid
         .collect();
     assert!(beside.is_empty(), "left beside it: {beside:?}");
 }
+
+/// A refused `--resume` deleted `metrics.jsonl` before it was refused, and a finished run
+/// was refused only for want of a checkpoint, or trained again from its last one (issue
+/// 30, item 10): a finished run is now refused as such, and nothing in it changes.
+#[test]
+fn resume_of_a_finished_run_is_refused_and_changes_nothing() {
+    let d = dir("resume-finished");
+    let data = grid_data(&d);
+    let cfg = d.join("cfg.json");
+    std::fs::write(&cfg, r#"{"schedule": {"checkpoint_every": 50}}"#).unwrap();
+    let no_checkpoints = d.join("cfg-none.json");
+    std::fs::write(
+        &no_checkpoints,
+        r#"{"schedule": {"checkpoint_every": null}}"#,
+    )
+    .unwrap();
+    for (name, config) in [("with", &cfg), ("without", &no_checkpoints)] {
+        let phi = d.join(name);
+        assert!(train_phi(&data, &phi, &["--config", s(config)])
+            .status
+            .success());
+        assert!(phi.join("metrics.jsonl").exists());
+        let before = snapshot(&phi);
+        for seed in ["0", "7"] {
+            let out = train_phi(
+                &data,
+                &phi,
+                &["--config", s(config), "--resume", "--seed", seed],
+            );
+            let err = String::from_utf8_lossy(&out.stderr);
+            assert!(!out.status.success(), "{name}: {err}");
+            assert!(
+                err.contains("already finished; nothing to resume"),
+                "{name}: {err}"
+            );
+            assert!(err.contains("--overwrite"), "{err}");
+            assert_eq!(
+                snapshot(&phi),
+                before,
+                "{name}: the refused resume changed files"
+            );
+        }
+    }
+}

@@ -606,7 +606,8 @@ pub fn evaluate(
         })
     };
     let mut world = discretized(Box::new(env.make()?))?;
-    // ρ's actions must be the env's.
+    // ρ must be φ's, and its actions the env's.
+    dynamics.check_embedding(&embedding)?;
     dynamics.check_action_space(&world.spec().action_space)?;
     let n_actions = dynamics.spec.n_actions;
     let mut plan_dist: Box<dyn Policy> = match config.through {

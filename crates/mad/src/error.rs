@@ -107,7 +107,17 @@ pub enum MadError {
         /// The run directory.
         path: PathBuf,
     },
-    /// The checkpoint was made by a run with other settings or another seed.
+    /// Resuming was asked for but the run in the directory has finished: its model is
+    /// there, and there is nothing to resume.
+    #[error("`{}` holds a finished run (its model `{model}` is there): it is already finished; nothing to resume", path.display())]
+    AlreadyFinished {
+        /// The run directory.
+        path: PathBuf,
+        /// The model file that marks it finished.
+        model: String,
+    },
+    /// The checkpoint was made by a run with other settings, another seed, or on other
+    /// inputs (data, φ).
     #[error("the checkpoint `{}` does not match this run: {reason}", path.display())]
     CheckpointMismatch {
         /// The checkpoint directory.

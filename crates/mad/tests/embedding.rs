@@ -142,6 +142,29 @@ fn a_resumed_run_ends_with_identical_weights() {
         ckpt.dir().display()
     );
     let resume = || RunDir::open(&resumed, Existing::Resume).unwrap();
+    // Resuming with other settings or another seed is refused, and changes nothing.
+    let before = common::snapshot(&resumed);
+    let other = EmbeddingConfig {
+        penalty_weight: 2.0,
+        ..config.clone()
+    };
+    let err = train(&data, &other, 5, resume(), |_| {}).unwrap_err();
+    assert!(
+        matches!(err, MadError::CheckpointMismatch { .. })
+            && err.to_string().contains("other settings"),
+        "{err}"
+    );
+    let err = train(&data, &config, 6, resume(), |_| {}).unwrap_err();
+    assert!(
+        matches!(err, MadError::CheckpointMismatch { .. }) && err.to_string().contains("seed 5"),
+        "{err}"
+    );
+    assert_eq!(
+        common::snapshot(&resumed),
+        before,
+        "a refused resume changed files"
+    );
+
     let summary = train(&data, &config, 5, resume(), |_| {}).unwrap();
     assert_eq!(summary.resumed_from, 200);
     let a = std::fs::read(straight.join("weights.safetensors")).unwrap();
@@ -163,22 +186,6 @@ fn a_resumed_run_ends_with_identical_weights() {
     assert_eq!(
         lines,
         std::fs::read_to_string(resumed.join("metrics.jsonl")).unwrap()
-    );
-    // Resuming with other settings or another seed is refused.
-    let other = EmbeddingConfig {
-        penalty_weight: 2.0,
-        ..config.clone()
-    };
-    let err = train(&data, &other, 5, resume(), |_| {}).unwrap_err();
-    assert!(
-        matches!(err, MadError::CheckpointMismatch { .. })
-            && err.to_string().contains("other settings"),
-        "{err}"
-    );
-    let err = train(&data, &config, 6, resume(), |_| {}).unwrap_err();
-    assert!(
-        matches!(err, MadError::CheckpointMismatch { .. }) && err.to_string().contains("seed 5"),
-        "{err}"
     );
     // So is resuming where there is no checkpoint: an empty directory, or one with files
     // but no checkpoint.

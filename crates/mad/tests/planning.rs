@@ -1151,6 +1151,7 @@ fn bad_raw_action_specs_name_the_field() {
         },
         network: config.network(8, 1),
         output: DynamicsOutput::Residual,
+        embedding: None,
     };
     good.validate().unwrap();
     let with = |f: &dyn Fn(&mut DynamicsSpec)| {
@@ -1236,4 +1237,82 @@ fn planning_through_the_true_simulator_reaches_goals_and_is_algorithm_1_only() {
     let mut fresh = SimulatorPlanDist::new(&PlannerConfig::default(), emb, &rho, model()).unwrap();
     let obs = env.reset(&mut Rng::seed_from_u64(0));
     assert!(fresh.act(&obs, &mut Rng::seed_from_u64(0)).is_err());
+}
+
+/// `plan eval` with a ρ trained on another φ of the same width planned with no warning
+/// (5% success; issue 30, item 15): ρ now records φ's fingerprint, and every place that
+/// combines them refuses another φ, naming both.
+#[test]
+fn a_rho_trained_on_another_phi_is_refused_wherever_they_are_combined() {
+    use mad::chain::{evaluate, PlanEvalConfig, PlanThrough};
+    use mad::planner::simulator::SimulatorPlanDist;
+    let (id, data, emb, rho) = trained("pairing", DynamicsOutput::Residual);
+    // The φ in memory and the same φ loaded from its directory are one φ.
+    let dir = std::env::temp_dir()
+        .join(format!("mad-plan-test-{}", std::process::id()))
+        .join("pairing");
+    let loaded = Embedding::load(&dir.join("phi")).unwrap();
+    assert_eq!(loaded.fingerprint(), emb.fingerprint());
+    assert_eq!(rho.spec.embedding, Some(emb.fingerprint()));
+    PlanDistPolicy::new(PlannerConfig::default(), loaded, rho.clone()).unwrap();
+
+    // Another φ of the same shape: another seed.
+    let quick = EmbeddingConfig::preset(Preset::Quick);
+    let econfig = EmbeddingConfig {
+        schedule: Schedule {
+            steps: 100,
+            ..quick.schedule
+        },
+        ..quick
+    };
+    let other = train_embedding(
+        &data,
+        &econfig,
+        1,
+        RunDir::fresh(&dir.join("phi-b")).unwrap(),
+        |_| {},
+    )
+    .unwrap()
+    .embedding;
+    assert_eq!(other.dim(), emb.dim());
+    let names_both = |err: MadError| {
+        let text = err.to_string();
+        assert!(matches!(err, MadError::Mismatch { .. }), "{text}");
+        assert!(
+            text.contains(&emb.fingerprint().to_string())
+                && text.contains(&other.fingerprint().to_string()),
+            "{text}"
+        );
+    };
+    names_both(
+        PlanDistPolicy::new(PlannerConfig::default(), other.clone(), rho.clone()).unwrap_err(),
+    );
+    let model = id.make().unwrap().into_inner();
+    names_both(
+        SimulatorPlanDist::new(&PlannerConfig::default(), other.clone(), &rho, model)
+            .err()
+            .unwrap(),
+    );
+    let evaluation = PlanEvalConfig {
+        planner: PlannerConfig::default(),
+        through: PlanThrough::Dynamics,
+        budget: Budget::Episodes(2),
+    };
+    names_both(
+        evaluate(
+            &id,
+            other.clone(),
+            rho.clone(),
+            &evaluation,
+            0,
+            None,
+            |_, _| {},
+        )
+        .err()
+        .unwrap(),
+    );
+    // A ρ written before φ's fingerprint was recorded is combined as before.
+    let mut old = rho;
+    old.spec.embedding = None;
+    PlanDistPolicy::new(PlannerConfig::default(), other, old).unwrap();
 }

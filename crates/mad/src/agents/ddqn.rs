@@ -42,7 +42,7 @@ use crate::nn::{
 };
 use crate::policy::{Policy, TrainedActions, TrainedFor};
 use crate::run::checkpoint::{write_config, Checkpoint};
-use crate::run::{MetricsRow, RunDir, SavedCheckpoint, Schedule};
+use crate::run::{Inputs, MetricsRow, RunDir, SavedCheckpoint, Schedule};
 use crate::seed::{stream, Stream};
 use mad_envs::{Action, GoalEnv, Rng, Space, SpaceSample, Step};
 use rand::Rng as _;
@@ -596,6 +596,17 @@ impl Ddqn {
         })
     }
 
+    /// What the agent trains on: the φ of its shaping, if any.
+    fn inputs(&self) -> Inputs {
+        Inputs {
+            data: None,
+            embedding: self
+                .shaping
+                .as_ref()
+                .and_then(Shaping::embedding_fingerprint),
+        }
+    }
+
     /// The scalars a checkpoint keeps beside the networks: ε, updates, episodes seen.
     fn scalars(&self) -> [f64; 3] {
         [
@@ -691,11 +702,12 @@ pub fn train(
     let env_id = env.spec().id.clone();
     let schedule = config.schedule;
     let out = run.path();
-    let (mut lp, saved) = AgentLoop::<DdqnMetrics>::open(&run, seed, config)?;
+    let inputs = agent.inputs();
+    let (mut lp, saved) = AgentLoop::<DdqnMetrics>::open(&run, seed, config, inputs.clone())?;
     if let Some((mut saved, agent_rng)) = saved {
         agent.restore(&mut saved, agent_rng)?;
     }
-    write_config(out, seed, config)?;
+    write_config(out, seed, config, &inputs)?;
 
     let shaped = config.shaping.is_some();
     let mut obs = env.reset(&mut lp.env_rng);

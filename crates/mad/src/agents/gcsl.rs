@@ -28,7 +28,7 @@ use crate::nn::{Activation, Adam, AdamConfig, AdamKind, FrozenMlp, Init, InputGr
 use crate::nn::{MlpConfig, Parameters};
 use crate::policy::{EpisodeStart, Policy, TrainedActions, TrainedFor};
 use crate::run::checkpoint::{self, take_rng, write_config, Checkpoint, LoopState};
-use crate::run::{MetricsLog, MetricsRow, RunDir, Schedule};
+use crate::run::{Inputs, MetricsLog, MetricsRow, ResumeAs, RunDir, Schedule};
 use crate::seed::{stream, Stream};
 use mad_envs::{Rng, Space, SpaceSample};
 use rand::Rng as _;
@@ -456,19 +456,31 @@ pub fn train(
     let mut net = Mlp::<f32>::new(&spec.network, &mut stream(seed, Stream::Init));
     let mut optimizer = Adam::<f32>::new(config.optimizer);
     let mut rng = stream(seed, Stream::Buffer);
+    let inputs = Inputs {
+        data: Some(dataset.fingerprint()),
+        embedding: None,
+    };
+    // Nothing in the directory changes before a resume is accepted (or there is none).
     let out = run.path();
     let metrics_path = out.join("metrics.csv");
-    let mut metrics = MetricsLog::<GcslMetrics>::new(&metrics_path);
     let mut start = 0;
-    if run.resuming() {
-        let (saved, mut state) = checkpoint::resume(out, seed, config)?;
+    let mut metrics = if run.resuming() {
+        let resume_as = ResumeAs {
+            seed,
+            config,
+            inputs: &inputs,
+            model_file: SPEC_FILE,
+        };
+        let (saved, mut state) = checkpoint::resume(out, resume_as)?;
         saved.load_module("policy", &mut net)?;
         saved.load_optimizer("policy", &mut optimizer, &net)?;
         rng = take_rng(&mut state, saved.dir(), "buffer")?;
         start = state.step;
-        metrics = MetricsLog::resume(&metrics_path, start)?;
-    }
-    write_config(out, seed, config)?;
+        MetricsLog::resume(&metrics_path, start)?
+    } else {
+        MetricsLog::<GcslMetrics>::new(&metrics_path)
+    };
+    write_config(out, seed, config, &inputs)?;
 
     let b = config.batch_size;
     let mut batch_targets = vec![0usize; b];
@@ -533,6 +545,7 @@ pub fn train(
                 seed,
                 config: config.clone(),
                 rngs: BTreeMap::from([("buffer".to_string(), rng.clone())]),
+                inputs: inputs.clone(),
             };
             Checkpoint::new()
                 .module("policy", &net)

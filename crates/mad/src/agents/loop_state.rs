@@ -7,7 +7,7 @@ use super::episodes::EpisodeRow;
 use crate::error::Result;
 use crate::nn::tensor_file::TensorRef;
 use crate::run::checkpoint::{self, take_rng, Checkpoint, LoopState};
-use crate::run::{MetricsLog, MetricsRow, RunDir, SavedCheckpoint};
+use crate::run::{Inputs, MetricsLog, MetricsRow, ResumeAs, RunDir, SavedCheckpoint};
 use crate::seed::{stream, Stream};
 use mad_envs::Rng;
 use serde::de::DeserializeOwned;
@@ -58,16 +58,21 @@ pub(crate) struct AgentLoop<R> {
     pub interval: Interval,
     /// The env step the loop starts from.
     pub start: usize,
+    /// What the agent trains on (φ, for a shaped agent), recorded in each checkpoint.
+    pub inputs: Inputs,
 }
 
 impl<R: MetricsRow> AgentLoop<R> {
     /// Fresh streams and logs; for a resuming run, those of the latest checkpoint in it
-    /// (which must match `seed` and `config`), returned with the checkpoint and the
-    /// agent's batch RNG for the agent to restore itself from.
+    /// (the run unfinished, its checkpoint of `seed`, `config` and `inputs`: see
+    /// [`checkpoint::resume`]), returned with the checkpoint and the agent's batch RNG for
+    /// the agent to restore itself from. Nothing on disk changes before a resume is
+    /// accepted.
     pub fn open<C: PartialEq + DeserializeOwned>(
         run: &RunDir,
         seed: u64,
         config: &C,
+        inputs: Inputs,
     ) -> Result<(Self, Option<(SavedCheckpoint, Rng)>)> {
         let out = run.path();
         let (metrics_path, episodes_path) = (out.join("metrics.csv"), out.join("episodes.csv"));
@@ -79,10 +84,17 @@ impl<R: MetricsRow> AgentLoop<R> {
                 episodes: MetricsLog::new(&episodes_path),
                 interval: Interval::default(),
                 start: 0,
+                inputs,
             };
             return Ok((fresh, None));
         }
-        let (mut saved, mut state) = checkpoint::resume(out, seed, config)?;
+        let resume_as = ResumeAs {
+            seed,
+            config,
+            inputs: &inputs,
+            model_file: super::SPEC_FILE,
+        };
+        let (mut saved, mut state) = checkpoint::resume(out, resume_as)?;
         let agent_rng = take_rng(&mut state, saved.dir(), "buffer")?;
         let s = saved.take_f64("interval", 3)?;
         let resumed = AgentLoop {
@@ -96,6 +108,7 @@ impl<R: MetricsRow> AgentLoop<R> {
                 updates: s[2],
             },
             start: state.step,
+            inputs,
         };
         Ok((resumed, Some((saved, agent_rng))))
     }
@@ -121,6 +134,7 @@ impl<R: MetricsRow> AgentLoop<R> {
                 ("env".to_string(), self.env_rng.clone()),
                 ("policy".to_string(), self.act_rng.clone()),
             ]),
+            inputs: self.inputs.clone(),
         };
         let i = self.interval;
         let sums = [i.loss, i.q, i.updates];

@@ -218,6 +218,15 @@ impl Shaping {
         Ok(Shaping { kind, last: None })
     }
 
+    /// The fingerprint of the φ this shaping uses (none for energy shaping): what a
+    /// shaped agent records it was trained with.
+    pub fn embedding_fingerprint(&self) -> Option<crate::fingerprint::Fingerprint> {
+        match &self.kind {
+            Kind::Mad { phi, .. } => Some(phi.fingerprint()),
+            Kind::Energy { .. } => None,
+        }
+    }
+
     /// Φ(obs): `−min_g d̂(φ(obs), φ(g))`, or `scale·E(obs)` for energy shaping.
     ///
     /// # Errors

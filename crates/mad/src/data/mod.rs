@@ -469,6 +469,40 @@ impl Dataset {
         &self.ends
     }
 
+    /// The dataset's content fingerprint: its metadata (as JSON) and every array, so that
+    /// the same file, read again, gives the same fingerprint and any other data another.
+    /// A run records it ([`crate::run::checkpoint::Inputs`]) and is resumed on no other.
+    pub fn fingerprint(&self) -> crate::fingerprint::Fingerprint {
+        let mut h = crate::fingerprint::Hasher::new();
+        // Metadata of spaces, strings and numbers always serializes.
+        let meta = serde_json::to_vec(&self.meta).expect("dataset metadata serializes");
+        h.part("meta", &meta).count(self.obs_dim);
+        h.f32s("observations", &self.observations);
+        match &self.actions {
+            Actions::Discrete(v) => {
+                h.count(v.len());
+                for a in v {
+                    h.bytes(&a.to_le_bytes());
+                }
+            }
+            Actions::Continuous { dim, values } => {
+                h.count(*dim).f32s("actions", values);
+            }
+        }
+        h.f32s("rewards", &self.rewards).count(self.ends.len());
+        for &e in &self.ends {
+            h.count(e);
+        }
+        let flags: Vec<u8> = self
+            .terminated
+            .iter()
+            .chain(&self.truncated)
+            .map(|&b| u8::from(b))
+            .collect();
+        h.part("flags", &flags);
+        h.finish()
+    }
+
     /// Bytes held by the arrays.
     pub fn array_bytes(&self) -> usize {
         let actions = match &self.actions {

@@ -2,7 +2,9 @@
 //! planning.
 
 use super::{ActionInput, DynamicsOutput};
+use crate::embedding::Embedding;
 use crate::error::{MadError, Result};
+use crate::fingerprint::Fingerprint;
 use crate::nn::{BranchNet, BranchNetConfig, FrozenBranchNet, Matrix};
 use mad_envs::{Rng, Space, SpaceSample};
 use rand::SeedableRng;
@@ -30,6 +32,11 @@ pub struct DynamicsSpec {
     pub network: BranchNetConfig,
     /// Direct or residual.
     pub output: DynamicsOutput,
+    /// The fingerprint of the φ it was trained on ([`crate::embedding::Embedding::fingerprint`]):
+    /// ρ predicts that φ's codes and no other's. Absent in models written before it was
+    /// recorded, which are then combined with any φ of their env and width.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub embedding: Option<Fingerprint>,
 }
 
 impl DynamicsSpec {
@@ -110,6 +117,38 @@ impl LatentDynamics {
             spec,
             net: frozen,
             out: Matrix::default(),
+        }
+    }
+
+    /// Check that ρ was trained on `embedding`: the same env, the same width, and (where
+    /// ρ recorded it) the same φ by fingerprint. Every place that plans with φ and ρ
+    /// together asks this first.
+    ///
+    /// # Errors
+    /// [`MadError::Mismatch`], naming both.
+    pub fn check_embedding(&self, embedding: &Embedding) -> Result<()> {
+        let mismatch = |reason: String| {
+            MadError::mismatch("the embedding (φ) and the dynamics model (ρ)", reason)
+        };
+        if embedding.spec.env_id != self.spec.env_id {
+            return Err(mismatch(format!(
+                "φ is for {} but ρ for {}",
+                embedding.spec.env_id, self.spec.env_id
+            )));
+        }
+        if embedding.dim() != self.spec.latent_dim {
+            return Err(mismatch(format!(
+                "φ has {} dimensions but ρ was trained on {}; train ρ on this φ",
+                embedding.dim(),
+                self.spec.latent_dim
+            )));
+        }
+        match self.spec.embedding {
+            Some(trained_on) if trained_on != embedding.fingerprint() => Err(mismatch(format!(
+                "ρ was trained on φ {trained_on}, not on this φ ({}); use the φ ρ was trained on, or train ρ on this one",
+                embedding.fingerprint()
+            ))),
+            _ => Ok(()),
         }
     }
 

@@ -14,7 +14,7 @@ use crate::error::{MadError, Result};
 use crate::nn::loss::mse;
 use crate::nn::{split_even, Adam, BranchNet, DataParallel, InputGrad, Matrix};
 use crate::run::checkpoint::{self, take_rng, write_config, Checkpoint, LoopState};
-use crate::run::{MetricsLog, MetricsRow, RunDir};
+use crate::run::{Inputs, MetricsLog, MetricsRow, ResumeAs, RunDir};
 use crate::seed::{epoch_stream, stream, Stream};
 use mad_envs::{Rng, Space};
 use rand::seq::SliceRandom;
@@ -379,24 +379,37 @@ pub fn train(
         action_input,
         network: config.network(d, action_width),
         output: config.output,
+        embedding: Some(embedding.fingerprint()),
+    };
+    let inputs = Inputs {
+        data: Some(dataset.fingerprint()),
+        embedding: spec.embedding,
     };
     let mut rng = stream(seed, Stream::Buffer);
     let net = BranchNet::<f32>::new(&spec.network, &mut stream(seed, Stream::Init));
     let mut rho = DataParallel::new(net, schedule.threads);
     let mut optimizer = Adam::<f32>::new(config.optimizer);
+    // Nothing in the directory changes before a resume is accepted (or there is none).
     let out_dir = run.path();
     let metrics_path = out_dir.join("metrics.csv");
-    let mut metrics = MetricsLog::<DynamicsMetrics>::new(&metrics_path);
     let mut start = 0;
-    if run.resuming() {
-        let (saved, mut state) = checkpoint::resume(out_dir, seed, config)?;
+    let mut metrics = if run.resuming() {
+        let resume_as = ResumeAs {
+            seed,
+            config,
+            inputs: &inputs,
+            model_file: super::SPEC_FILE,
+        };
+        let (saved, mut state) = checkpoint::resume(out_dir, resume_as)?;
         saved.load_module("rho", &mut rho.master)?;
         saved.load_optimizer("rho", &mut optimizer, &rho.master)?;
         rng = take_rng(&mut state, saved.dir(), "buffer")?;
         start = state.step;
-        metrics = MetricsLog::resume(&metrics_path, start)?;
-    }
-    write_config(out_dir, seed, config)?;
+        MetricsLog::resume(&metrics_path, start)?
+    } else {
+        MetricsLog::<DynamicsMetrics>::new(&metrics_path)
+    };
+    write_config(out_dir, seed, config, &inputs)?;
 
     let blocks = split_even(config.batch_size, schedule.threads);
     let mut workers: Vec<Worker> = blocks
@@ -508,6 +521,7 @@ pub fn train(
                 seed,
                 config: config.clone(),
                 rngs: BTreeMap::from([("buffer".to_string(), rng.clone())]),
+                inputs: inputs.clone(),
             };
             Checkpoint::new()
                 .module("rho", &rho.master)

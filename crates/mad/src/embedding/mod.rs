@@ -29,6 +29,7 @@ pub mod train;
 
 use crate::data::pair_sampler::SamplerConfig;
 use crate::error::{MadError, Result};
+use crate::fingerprint::{Fingerprint, Hasher};
 use crate::nn::{Activation, AdamConfig, AdamKind, FrozenMlp, Init, Matrix, Mlp, MlpConfig};
 use crate::run::Schedule;
 pub use distance::Distance;
@@ -339,6 +340,7 @@ pub const WEIGHTS_FILE: &str = "weights.safetensors";
 pub struct Embedding {
     /// How it was built.
     pub spec: EmbeddingSpec,
+    fingerprint: Fingerprint,
     net: FrozenMlp<f32>,
     scratch: Matrix<f32>,
     features: Vec<f32>,
@@ -348,6 +350,7 @@ impl Embedding {
     /// Wrap a trained network.
     pub fn new(spec: EmbeddingSpec, net: &Mlp<f32>) -> Self {
         Embedding {
+            fingerprint: fingerprint(&spec, net),
             spec,
             net: net.freeze(),
             scratch: Matrix::default(),
@@ -381,6 +384,13 @@ impl Embedding {
         crate::io::create_dir(dir)?;
         crate::io::save_weights(&dir.join(WEIGHTS_FILE), net)?;
         crate::io::write_json(&dir.join(SPEC_FILE), spec)
+    }
+
+    /// φ's content fingerprint: its spec and its weights, the same for the φ a training
+    /// run returns and for that φ loaded from its directory. ρ records the φ it was
+    /// trained on by it ([`crate::dynamics::DynamicsSpec::embedding`]).
+    pub fn fingerprint(&self) -> Fingerprint {
+        self.fingerprint
     }
 
     /// Embedding dimension.
@@ -423,6 +433,20 @@ impl Embedding {
     pub fn distance(&self, from: &[f32], to: &[f32]) -> f32 {
         self.spec.distance.forward(from, to)
     }
+}
+
+/// The fingerprint of φ: its spec as JSON, then each weight buffer's `f32`s in the
+/// network's order (PyTorch's names and layout, as saved).
+fn fingerprint(spec: &EmbeddingSpec, net: &Mlp<f32>) -> Fingerprint {
+    use mad_nn::Parameters as _;
+    // A spec of numbers, strings and tagged choices always serializes.
+    let text = serde_json::to_vec(spec).expect("an embedding spec serializes");
+    let mut h = Hasher::new();
+    h.part("embedding.json", &text);
+    for buffer in net.param_buffers() {
+        h.f32s("weights", buffer);
+    }
+    h.finish()
 }
 
 /// φ's inputs for row-major observations: normalized, then encoded as the spec says.

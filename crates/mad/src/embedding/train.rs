@@ -24,7 +24,7 @@ use crate::data::Dataset;
 use crate::error::Result;
 use crate::nn::{soft_update, split_even, Adam, DataParallel, InputGrad, Matrix, Mlp};
 use crate::run::checkpoint::{self, take_rng, write_config, Checkpoint, LoopState};
-use crate::run::{MetricsLog, MetricsRow, RunDir};
+use crate::run::{Inputs, MetricsLog, MetricsRow, ResumeAs, RunDir};
 use crate::seed::{stream, Stream};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -149,11 +149,22 @@ pub fn train(
     let mut target = target_rate.map(|_| phi.master.clone());
     let mut start_step = 0;
 
+    let inputs = Inputs {
+        data: Some(dataset.fingerprint()),
+        embedding: None,
+    };
+
+    // Nothing in the directory changes before a resume is accepted (or there is none).
     let out_dir = run.path();
     let metrics_path = out_dir.join("metrics.csv");
-    let mut metrics = MetricsLog::<EmbeddingMetrics>::new(&metrics_path);
-    if run.resuming() {
-        let (mut saved, mut state) = checkpoint::resume(out_dir, seed, config)?;
+    let mut metrics = if run.resuming() {
+        let resume_as = ResumeAs {
+            seed,
+            config,
+            inputs: &inputs,
+            model_file: super::SPEC_FILE,
+        };
+        let (mut saved, mut state) = checkpoint::resume(out_dir, resume_as)?;
         saved.load_module("phi", &mut phi.master)?;
         saved.load_optimizer("phi", &mut optimizer, &phi.master)?;
         if let Some(target) = &mut target {
@@ -162,9 +173,11 @@ pub fn train(
         objective.restore(&mut saved)?;
         rng = take_rng(&mut state, saved.dir(), "buffer")?;
         start_step = state.step;
-        metrics = MetricsLog::resume(&metrics_path, start_step)?;
-    }
-    write_config(out_dir, seed, config)?;
+        MetricsLog::resume(&metrics_path, start_step)?
+    } else {
+        MetricsLog::<EmbeddingMetrics>::new(&metrics_path)
+    };
+    write_config(out_dir, seed, config, &inputs)?;
 
     let batch_size = config.batch_size;
     let blocks = split_even(batch_size, schedule.threads);
@@ -302,6 +315,7 @@ pub fn train(
                 seed,
                 config: config.clone(),
                 rngs: BTreeMap::from([("buffer".to_string(), rng.clone())]),
+                inputs: inputs.clone(),
             };
             let mut ckpt = Checkpoint::new()
                 .module("phi", &phi.master)

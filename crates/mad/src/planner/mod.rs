@@ -858,6 +858,7 @@ impl PlanDistPolicy {
                 ),
             ));
         }
+        dynamics.check_embedding(&embedding)?;
         let planner = PlanDist::new(config, dynamics.spec.n_actions)?;
         Ok(PlanDistPolicy {
             planner,

@@ -92,6 +92,7 @@ impl SimulatorPlanDist {
                 ),
             ));
         }
+        dynamics.check_embedding(&embedding)?;
         dynamics.check_action_space(&model.spec().action_space)?;
         let probe = vec![0.0f32; model.spec().observation_space.flat_dim()];
         if model.state_from_observation(&probe).is_none() {

@@ -13,9 +13,11 @@
 //! A checkpoint is written under a temporary name and renamed into place, then
 //! `DIR/checkpoints/latest` is replaced atomically, so a kill at any moment leaves the
 //! previous checkpoint usable. [`resume`] is the one check every trainer makes before it
-//! continues: the checkpoint must exist and come from the same settings and seed.
+//! continues: the run must be unfinished, and its checkpoint must exist and come from the
+//! same settings, seed and inputs ([`Inputs`]: the dataset, φ).
 
 use crate::error::{MadError, Result};
+use crate::fingerprint::Fingerprint;
 use mad_envs::Rng;
 use mad_nn::optim::AdamState;
 use mad_nn::tensor_file::{tensors_from_bytes, tensors_to_bytes, Tensor, TensorRef};
@@ -50,6 +52,44 @@ fn check_name(name: &str) {
     );
 }
 
+/// What a run was trained on, by content ([`Fingerprint`]): a run resumed on other inputs
+/// would mix two trainings into one model. Absent fields were not recorded (a trainer
+/// without that input, or a checkpoint written before inputs were recorded), and are not
+/// compared.
+#[derive(Debug, Clone, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Inputs {
+    /// The dataset's (φ, ρ, GCSL: [`crate::data::Dataset::fingerprint`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub data: Option<Fingerprint>,
+    /// φ's (ρ, and agents shaped by φ: [`crate::embedding::Embedding::fingerprint`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub embedding: Option<Fingerprint>,
+}
+
+impl Inputs {
+    /// Whether nothing is recorded.
+    pub fn is_empty(&self) -> bool {
+        *self == Inputs::default()
+    }
+
+    /// How `self` (a checkpoint's) differs from `now` (this run's), in words: the first
+    /// input recorded in both that differs.
+    pub fn difference(&self, now: &Inputs) -> Option<String> {
+        let differs = |other: &str,
+                       name: &str,
+                       then: Option<Fingerprint>,
+                       now: Option<Fingerprint>| match (then, now) {
+            (Some(a), Some(b)) if a != b => Some(format!(
+                "it was trained on {other} (its {name} {a}, this run's {b})"
+            )),
+            _ => None,
+        };
+        differs("other data", "dataset", self.data, now.data)
+            .or_else(|| differs("another φ", "φ", self.embedding, now.embedding))
+    }
+}
+
 /// The loop's own state, saved as `state.json` beside a checkpoint's tensors.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -62,9 +102,13 @@ pub struct LoopState<C> {
     pub config: C,
     /// Every RNG the loop draws from, by name, at that step.
     pub rngs: BTreeMap<String, Rng>,
+    /// What the run trains on (absent in checkpoints written before inputs were recorded).
+    #[serde(default, skip_serializing_if = "Inputs::is_empty")]
+    pub inputs: Inputs,
 }
 
-/// `config.json` beside every result: the seed and the fully resolved settings of the run.
+/// `config.json` beside every result: the seed, the fully resolved settings of the run,
+/// and what it was trained on.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ResolvedConfig<C> {
@@ -72,14 +116,27 @@ pub struct ResolvedConfig<C> {
     pub seed: u64,
     /// Settings.
     pub config: C,
+    /// The inputs' fingerprints (absent: none, or a run from before they were recorded).
+    #[serde(default, skip_serializing_if = "Inputs::is_empty")]
+    pub inputs: Inputs,
 }
 
 /// The file every trainer writes its [`ResolvedConfig`] to.
 pub const CONFIG_FILE: &str = "config.json";
 
 /// Write `DIR/config.json`.
-pub fn write_config<C: Serialize>(out_dir: &Path, seed: u64, config: &C) -> Result<()> {
-    crate::io::write_json(&out_dir.join(CONFIG_FILE), &ResolvedConfig { seed, config })
+pub fn write_config<C: Serialize>(
+    out_dir: &Path,
+    seed: u64,
+    config: &C,
+    inputs: &Inputs,
+) -> Result<()> {
+    let resolved = ResolvedConfig {
+        seed,
+        config,
+        inputs: inputs.clone(),
+    };
+    crate::io::write_json(&out_dir.join(CONFIG_FILE), &resolved)
 }
 
 /// What one checkpoint holds: named networks, optimizers and buffers.
@@ -321,13 +378,51 @@ impl SavedCheckpoint {
     }
 }
 
-/// The one resume check: the latest checkpoint in `out_dir` must exist and come from the
-/// same `seed` and `config`. Returns it with its loop state.
+/// What a run is resumed as: its seed, settings and inputs, and the file its finished
+/// model is saved as (written last: a directory that holds it holds a finished run).
+#[derive(Debug)]
+pub struct ResumeAs<'a, C> {
+    /// The run's master seed.
+    pub seed: u64,
+    /// The run's settings.
+    pub config: &'a C,
+    /// What the run trains on.
+    pub inputs: &'a Inputs,
+    /// The model's spec file (`embedding.json`, `dynamics.json`, `gcsl.json`,
+    /// `agent.json`).
+    pub model_file: &'a str,
+}
+
+// By hand: a derive would ask `C: Copy`, and only references to `C` are copied.
+impl<C> Clone for ResumeAs<'_, C> {
+    fn clone(&self) -> Self {
+        *self
+    }
+}
+
+impl<C> Copy for ResumeAs<'_, C> {}
+
+/// The one resume check, made before anything in `out_dir` is changed: the run there must
+/// not have finished ([`MadError::AlreadyFinished`]: its model file is there), and its
+/// latest checkpoint must exist and come from the same seed, settings and inputs
+/// ([`MadError::CheckpointMismatch`] names which differs). Returns the checkpoint with its
+/// loop state.
 pub fn resume<C: PartialEq + DeserializeOwned>(
     out_dir: &Path,
-    seed: u64,
-    config: &C,
+    run: ResumeAs<'_, C>,
 ) -> Result<(SavedCheckpoint, LoopState<C>)> {
+    let ResumeAs {
+        seed,
+        config,
+        inputs,
+        model_file,
+    } = run;
+    if out_dir.join(model_file).exists() {
+        return Err(MadError::AlreadyFinished {
+            path: out_dir.to_path_buf(),
+            model: model_file.to_string(),
+        });
+    }
     let saved = SavedCheckpoint::latest(out_dir)?.ok_or_else(|| MadError::NoCheckpoint {
         path: out_dir.to_path_buf(),
     })?;
@@ -347,18 +442,30 @@ pub fn resume<C: PartialEq + DeserializeOwned>(
             reason: "it was made with other settings (see the run's config.json)".into(),
         });
     }
+    if let Some(reason) = state.inputs.difference(inputs) {
+        return Err(MadError::CheckpointMismatch {
+            path: saved.dir.clone(),
+            reason,
+        });
+    }
     Ok((saved, state))
 }
 
-/// Whether [`resume`] would accept the latest checkpoint in `out_dir` for `seed` and
-/// `config` (reading its loop state only): what a caller that continues every run it can
-/// and starts the others over asks before it opens the directory.
-pub fn resumable<C: PartialEq + DeserializeOwned>(out_dir: &Path, seed: u64, config: &C) -> bool {
+/// Whether [`resume`] would accept the run in `out_dir` (reading its loop state only):
+/// what a caller that continues every run it can and starts the others over asks before
+/// it opens the directory.
+pub fn resumable<C: PartialEq + DeserializeOwned>(out_dir: &Path, run: ResumeAs<'_, C>) -> bool {
+    if out_dir.join(run.model_file).exists() {
+        return false;
+    }
     let Ok(Some(dir)) = latest_dir(out_dir) else {
         return false;
     };
-    crate::io::read_json::<LoopState<C>>(&dir.join(STATE_FILE))
-        .is_ok_and(|state| state.seed == seed && state.config == *config)
+    crate::io::read_json::<LoopState<C>>(&dir.join(STATE_FILE)).is_ok_and(|state| {
+        state.seed == run.seed
+            && state.config == *run.config
+            && state.inputs.difference(run.inputs).is_none()
+    })
 }
 
 /// Take the RNG named `name` from a loop state.
@@ -374,26 +481,75 @@ mod tests {
     use super::*;
 
     #[test]
-    fn resumable_only_with_a_checkpoint_of_the_same_seed_and_settings() {
+    fn resumable_only_with_a_checkpoint_of_the_same_seed_settings_and_inputs() {
         let dir = std::env::temp_dir().join(format!("mad-resumable-{}", std::process::id()));
         let _ = std::fs::remove_dir_all(&dir);
-        assert!(!resumable(&dir, 1, &7_u32), "no directory");
+        let data = |b: &[u8]| Some(crate::fingerprint::Hasher::new().bytes(b).finish());
+        let inputs = Inputs {
+            data: data(b"grid"),
+            embedding: None,
+        };
+        let run = |seed, config| ResumeAs {
+            seed,
+            config,
+            inputs: &inputs,
+            model_file: "model.json",
+        };
+        assert!(!resumable(&dir, run(1, &7_u32)), "no directory");
         crate::io::create_dir(&dir).unwrap();
-        assert!(!resumable(&dir, 1, &7_u32), "no checkpoint");
+        assert!(!resumable(&dir, run(1, &7_u32)), "no checkpoint");
         let state = LoopState {
             step: 20,
             seed: 1,
             config: 7_u32,
             rngs: BTreeMap::new(),
+            inputs: inputs.clone(),
         };
         Checkpoint::new().save(&dir, 20, &state).unwrap();
-        assert!(resumable(&dir, 1, &7_u32));
-        assert!(!resumable(&dir, 2, &7_u32), "another seed");
-        assert!(!resumable(&dir, 1, &8_u32), "other settings");
+        assert!(resumable(&dir, run(1, &7_u32)));
+        assert!(!resumable(&dir, run(2, &7_u32)), "another seed");
+        assert!(!resumable(&dir, run(1, &8_u32)), "other settings");
         assert!(
-            !resumable(&dir, 1, &"seven".to_string()),
+            !resumable(
+                &dir,
+                ResumeAs {
+                    seed: 1,
+                    config: &"seven".to_string(),
+                    inputs: &inputs,
+                    model_file: "model.json"
+                }
+            ),
             "settings of another kind"
         );
+        let other = Inputs {
+            data: data(b"grid5"),
+            embedding: None,
+        };
+        let with_other = ResumeAs {
+            inputs: &other,
+            ..run(1, &7_u32)
+        };
+        assert!(!resumable(&dir, with_other), "other data");
+        match resume(&dir, with_other) {
+            Err(MadError::CheckpointMismatch { reason, .. }) => {
+                assert!(reason.contains("other data"), "{reason}")
+            }
+            other => panic!("expected a mismatch, got {other:?}"),
+        }
+        // A checkpoint from before inputs were recorded: nothing to compare.
+        let old = LoopState {
+            inputs: Inputs::default(),
+            ..state
+        };
+        Checkpoint::new().save(&dir, 30, &old).unwrap();
+        assert!(resumable(&dir, with_other));
+        // A finished run is not resumed.
+        std::fs::write(dir.join("model.json"), "{}").unwrap();
+        assert!(!resumable(&dir, run(1, &7_u32)));
+        assert!(matches!(
+            resume(&dir, run(1, &7_u32)),
+            Err(MadError::AlreadyFinished { .. })
+        ));
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }

@@ -17,7 +17,7 @@ pub mod metrics;
 pub mod output;
 pub mod schedule;
 
-pub use checkpoint::{Checkpoint, LoopState, SavedCheckpoint};
+pub use checkpoint::{Checkpoint, Inputs, LoopState, ResumeAs, SavedCheckpoint};
 pub use metrics::{MetricsLog, MetricsRow};
 pub use output::{Existing, RunDir};
 pub use schedule::Schedule;
