@@ -143,16 +143,19 @@ pub enum MadError {
         /// The step it stopped after.
         step: usize,
     },
-    /// A training loss stopped being finite: the run fails instead of saving NaN weights
-    /// (see `run::ensure_finite`).
-    #[error("{what} is {value} at step {step}: the run diverged and stops; nothing from this step is saved (an earlier checkpoint, if any, is kept). {hint}")]
+    /// A training loss stopped being finite, or exploded past its bound: the run fails
+    /// instead of saving NaN or useless weights (see `run::LossWatch`).
+    #[error("{what} is {value:e} at step {step}{}: the run diverged and stops; nothing from this step is saved (an earlier checkpoint, if any, is kept). {hint}", exploded(*.bound))]
     Diverged {
         /// The quantity that diverged, e.g. "φ's loss".
         what: String,
-        /// The step (or update) at which it was first non-finite.
+        /// The step (or update) at which it first diverged.
         step: usize,
-        /// Its value (NaN or ±∞).
+        /// Its value (NaN, ±∞, or a finite value past `bound`).
         value: f64,
+        /// The magnitude a finite value passed (`run::LossWatch::bound`); `None` for a
+        /// value that is not finite.
+        bound: Option<f64>,
         /// What to change, naming the setting.
         hint: String,
     },
@@ -211,6 +214,17 @@ impl MadError {
             }
             other => MadError::setting(prefix, other.to_string()),
         }
+    }
+}
+
+/// The words a [`MadError::Diverged`] of a finite value adds: the bound it passed.
+fn exploded(bound: Option<f64>) -> String {
+    match bound {
+        Some(b) => format!(
+            ", past {b:e} ({} times its first value or 1, whichever is larger)",
+            crate::run::DIVERGENCE_FACTOR
+        ),
+        None => String::new(),
     }
 }
 

@@ -143,3 +143,28 @@ fn ddqn_with_prioritized_replay_and_ddpg_with_absurd_learning_rates_fail_without
     let r = ddpg::train(&mut env, &config, 0, RunDir::fresh(&out).unwrap(), |_| {});
     assert_diverged(r, "DDPG", "_optimizer.lr`", &out, "actor.safetensors");
 }
+
+/// GCSL at lr 1e8 kept a finite loss (8.7e10 by step 100, from ln 4) and exited 0 with a
+/// useless model (issue 30, item 21): a finite loss past `run::DIVERGENCE_FACTOR` times
+/// its first value is divergence too.
+#[test]
+fn gcsl_at_lr_1e8_whose_loss_explodes_but_stays_finite_fails() {
+    let (_, data) = grid_data("gcsl-explodes-data");
+    let mut config = GcslConfig::preset(gcsl::Preset::Quick, Variant::Gcsl);
+    config.schedule = schedule(3000);
+    config.optimizer.lr = ABSURD_LR;
+    let out = tmp("gcsl-explodes");
+    let r = gcsl::train(&data, &config, 0, RunDir::fresh(&out).unwrap(), |_, _| {});
+    if let Err(MadError::Diverged { value, bound, .. }) = &r {
+        let bound = bound.expect("a finite loss past its bound");
+        assert!(value.is_finite() && value.abs() > bound, "{value} {bound}");
+        assert!(bound >= mad::run::DIVERGENCE_FACTOR, "{bound}");
+    }
+    assert_diverged(
+        r,
+        "GCSL's loss",
+        "`optimizer.lr` (now 1e8)",
+        &out,
+        "gcsl.json",
+    );
+}

@@ -39,7 +39,7 @@ use crate::nn::{
 };
 use crate::policy::{Policy, TrainedActions, TrainedFor};
 use crate::run::checkpoint::{write_config, Checkpoint};
-use crate::run::{Inputs, MetricsRow, RunDir, SavedCheckpoint, Schedule};
+use crate::run::{Inputs, LossWatch, MetricsRow, RunDir, SavedCheckpoint, Schedule};
 use crate::seed::{stream, Stream};
 use mad_envs::{Action, GoalEnv, Rng, Space, SpaceSample, Step};
 use rand::Rng as _;
@@ -396,6 +396,9 @@ pub struct UpdateStats {
     pub mean_q: f64,
 }
 
+/// The losses an update checks for divergence: the critic's TD loss, the actor's mean Q.
+const WATCHED: usize = 2;
+
 /// A learning DDPG agent.
 #[derive(Debug)]
 pub struct Ddpg {
@@ -415,6 +418,8 @@ pub struct Ddpg {
     /// Draws the replay batches (the `buffer` stream).
     rng: Rng,
     shaping: Option<Shaping>,
+    /// The divergence check of each update's loss (DDPG: the critic's and the actor's).
+    watch: [LossWatch; WATCHED],
     updates: u64,
     // Scratch reused by every step.
     batch: TransitionBatch,
@@ -467,6 +472,7 @@ impl Ddpg {
                 .as_ref()
                 .map(|s| Shaping::new(s, env))
                 .transpose()?,
+            watch: [LossWatch::default(); WATCHED],
             updates: 0,
             batch: TransitionBatch::default(),
             x1: Matrix::zeros(1, obs_dim),
@@ -604,7 +610,7 @@ impl Ddpg {
             self.grad_q.row_mut(k)[0] = 2.0 * w * delta;
             self.td_error[k] = delta;
         }
-        crate::run::ensure_finite(
+        self.watch[0].check(
             "the DDPG critic's TD loss",
             self.updates as usize + 1,
             critic_loss,
@@ -627,7 +633,7 @@ impl Ddpg {
             }
         });
         let mean_q = q_mu.as_slice().iter().map(|&v| f64::from(v)).sum::<f64>() / b as f64;
-        crate::run::ensure_finite(
+        self.watch[1].check(
             "the DDPG actor's objective (mean Q(s, μ(s)))",
             self.updates as usize + 1,
             mean_q,
@@ -687,7 +693,12 @@ impl Ddpg {
     }
 
     /// Add the agent's networks, optimizers, replay and `scalars` to `checkpoint`.
-    fn add_to<'a>(&'a self, checkpoint: Checkpoint<'a>, scalars: &'a [f64]) -> Checkpoint<'a> {
+    fn add_to<'a>(
+        &'a self,
+        checkpoint: Checkpoint<'a>,
+        scalars: &'a [f64],
+        watched: &'a [f64],
+    ) -> Checkpoint<'a> {
         let mut checkpoint = checkpoint
             .module("actor", &self.actor)
             .module("actor_target", &self.actor_target)
@@ -695,7 +706,8 @@ impl Ddpg {
             .module("critic_target", &self.critic_target)
             .optimizer("actor", &self.actor_optimizer)
             .optimizer("critic", &self.critic_optimizer)
-            .buffer("agent_scalars", TensorRef::F64(scalars));
+            .buffer("agent_scalars", TensorRef::F64(scalars))
+            .buffer(LossWatch::BUFFER, TensorRef::F64(watched));
         for (name, part) in self.store.replay.checkpoint_parts("replay") {
             checkpoint = checkpoint.buffer(&name, part);
         }
@@ -711,6 +723,7 @@ impl Ddpg {
         saved.load_optimizer("actor", &mut self.actor_optimizer, &self.actor)?;
         saved.load_optimizer("critic", &mut self.critic_optimizer, &self.critic)?;
         let s = saved.take_f64("agent_scalars", 2)?;
+        LossWatch::restore(saved, &mut self.watch)?;
         (self.updates, self.store.episodes_seen) = (s[0] as u64, s[1] as usize);
         self.store.replay = Replay::restore(
             &self.config.replay,
@@ -836,7 +849,8 @@ pub fn train(
         lp.episodes.push(row);
         if checkpoint_pending && done < schedule.steps {
             let scalars = agent.scalars();
-            let parts = agent.add_to(Checkpoint::new(), &scalars);
+            let watched = LossWatch::to_buffer(&agent.watch);
+            let parts = agent.add_to(Checkpoint::new(), &scalars, &watched);
             lp.save_checkpoint(out, done, seed, config, &agent.rng, parts)?;
             checkpoint_pending = false;
             if stopping {

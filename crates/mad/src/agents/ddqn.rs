@@ -42,7 +42,7 @@ use crate::nn::{
 };
 use crate::policy::{Policy, TrainedActions, TrainedFor};
 use crate::run::checkpoint::{write_config, Checkpoint};
-use crate::run::{Inputs, MetricsRow, RunDir, SavedCheckpoint, Schedule};
+use crate::run::{Inputs, LossWatch, MetricsRow, RunDir, SavedCheckpoint, Schedule};
 use crate::seed::{stream, Stream};
 use mad_envs::{Action, GoalEnv, Rng, Space, SpaceSample, Step};
 use rand::Rng as _;
@@ -367,6 +367,9 @@ pub struct UpdateStats {
     pub mean_q: f64,
 }
 
+/// The losses an update checks for divergence: the TD loss.
+const WATCHED: usize = 1;
+
 /// A learning DDQN agent: networks, optimizer, replay and exploration state.
 #[derive(Debug)]
 pub struct Ddqn {
@@ -382,6 +385,8 @@ pub struct Ddqn {
     /// Draws the replay batches (the `buffer` stream).
     rng: Rng,
     shaping: Option<Shaping>,
+    /// The divergence check of each update's loss (DDPG: the critic's and the actor's).
+    watch: [LossWatch; WATCHED],
     epsilon: f64,
     updates: u64,
     // Scratch reused by every step.
@@ -435,6 +440,7 @@ impl Ddqn {
                 .as_ref()
                 .map(|s| Shaping::new(s, env))
                 .transpose()?,
+            watch: [LossWatch::default(); WATCHED],
             epsilon: config.epsilon.start,
             updates: 0,
             batch: TransitionBatch::default(),
@@ -569,7 +575,7 @@ impl Ddqn {
             .map(|k| f64::from(q.row(k)[self.actions[k]]))
             .sum::<f64>()
             / b as f64;
-        crate::run::ensure_finite(
+        self.watch[0].check(
             "the DDQN's TD loss",
             self.updates as usize + 1,
             f64::from(loss),
@@ -617,12 +623,18 @@ impl Ddqn {
     }
 
     /// Add the agent's networks, optimizer, replay and `scalars` to `checkpoint`.
-    fn add_to<'a>(&'a self, checkpoint: Checkpoint<'a>, scalars: &'a [f64]) -> Checkpoint<'a> {
+    fn add_to<'a>(
+        &'a self,
+        checkpoint: Checkpoint<'a>,
+        scalars: &'a [f64],
+        watched: &'a [f64],
+    ) -> Checkpoint<'a> {
         let mut checkpoint = checkpoint
             .module("q", &self.q)
             .module("q_target", &self.q_target)
             .optimizer("q", &self.optimizer)
-            .buffer("agent_scalars", TensorRef::F64(scalars));
+            .buffer("agent_scalars", TensorRef::F64(scalars))
+            .buffer(LossWatch::BUFFER, TensorRef::F64(watched));
         for (name, part) in self.store.replay.checkpoint_parts("replay") {
             checkpoint = checkpoint.buffer(&name, part);
         }
@@ -635,6 +647,7 @@ impl Ddqn {
         saved.load_module("q_target", &mut self.q_target)?;
         saved.load_optimizer("q", &mut self.optimizer, &self.q)?;
         let s = saved.take_f64("agent_scalars", 3)?;
+        LossWatch::restore(saved, &mut self.watch)?;
         (self.epsilon, self.updates, self.store.episodes_seen) = (s[0], s[1] as u64, s[2] as usize);
         self.store.replay = Replay::restore(
             &self.config.replay,
@@ -764,7 +777,8 @@ pub fn train(
         lp.episodes.push(row);
         if checkpoint_pending && done < schedule.steps {
             let scalars = agent.scalars();
-            let parts = agent.add_to(Checkpoint::new(), &scalars);
+            let watched = LossWatch::to_buffer(&agent.watch);
+            let parts = agent.add_to(Checkpoint::new(), &scalars, &watched);
             lp.save_checkpoint(out, done, seed, config, &agent.rng, parts)?;
             checkpoint_pending = false;
             if stopping {

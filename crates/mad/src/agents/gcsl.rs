@@ -24,11 +24,12 @@ use super::argmax;
 use crate::data::{Actions, Dataset};
 use crate::error::{MadError, Result};
 use crate::nn::loss::{cross_entropy, softmax};
+use crate::nn::tensor_file::TensorRef;
 use crate::nn::{Activation, Adam, AdamConfig, AdamKind, FrozenMlp, Init, InputGrad, Matrix, Mlp};
 use crate::nn::{MlpConfig, Parameters};
 use crate::policy::{EpisodeStart, Policy, TrainedActions, TrainedFor};
 use crate::run::checkpoint::{self, take_rng, write_config, Checkpoint, LoopState};
-use crate::run::{Inputs, MetricsLog, MetricsRow, ResumeAs, RunDir, Schedule};
+use crate::run::{Inputs, LossWatch, MetricsLog, MetricsRow, ResumeAs, RunDir, Schedule};
 use crate::seed::{stream, Stream};
 use mad_envs::{Rng, Space, SpaceSample};
 use rand::Rng as _;
@@ -456,6 +457,7 @@ pub fn train(
     let mut net = Mlp::<f32>::new(&spec.network, &mut stream(seed, Stream::Init));
     let mut optimizer = Adam::<f32>::new(config.optimizer);
     let mut rng = stream(seed, Stream::Buffer);
+    let mut watch = LossWatch::default();
     let inputs = Inputs {
         data: Some(dataset.fingerprint()),
         embedding: None,
@@ -471,9 +473,10 @@ pub fn train(
             inputs: &inputs,
             model_file: SPEC_FILE,
         };
-        let (saved, mut state) = checkpoint::resume(out, resume_as)?;
+        let (mut saved, mut state) = checkpoint::resume(out, resume_as)?;
         saved.load_module("policy", &mut net)?;
         saved.load_optimizer("policy", &mut optimizer, &net)?;
+        LossWatch::restore(&mut saved, std::slice::from_mut(&mut watch))?;
         rng = take_rng(&mut state, saved.dir(), "buffer")?;
         start = state.step;
         MetricsLog::resume(&metrics_path, start)?
@@ -514,7 +517,7 @@ pub fn train(
 
         // Learn: cross-entropy, one Adam step.
         let loss = cross_entropy(logits, &batch_targets, &mut grad);
-        crate::run::ensure_finite("GCSL's loss", step + 1, f64::from(loss), || {
+        watch.check("GCSL's loss", step + 1, f64::from(loss), || {
             crate::run::lower_lr_hint("optimizer.lr", config.optimizer.lr)
         })?;
         net.zero_grad();
@@ -547,9 +550,11 @@ pub fn train(
                 rngs: BTreeMap::from([("buffer".to_string(), rng.clone())]),
                 inputs: inputs.clone(),
             };
+            let watched = LossWatch::to_buffer(&[watch]);
             Checkpoint::new()
                 .module("policy", &net)
                 .optimizer("policy", &optimizer)
+                .buffer(LossWatch::BUFFER, TensorRef::F64(&watched))
                 .save(out, done, &state)?;
         }
         if stopping {

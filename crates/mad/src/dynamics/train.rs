@@ -12,9 +12,10 @@ use crate::embedding::loss::Reduction;
 use crate::embedding::Embedding;
 use crate::error::{MadError, Result};
 use crate::nn::loss::mse;
+use crate::nn::tensor_file::TensorRef;
 use crate::nn::{split_even, Adam, BranchNet, DataParallel, InputGrad, Matrix};
 use crate::run::checkpoint::{self, take_rng, write_config, Checkpoint, LoopState};
-use crate::run::{Inputs, MetricsLog, MetricsRow, ResumeAs, RunDir};
+use crate::run::{Inputs, LossWatch, MetricsLog, MetricsRow, ResumeAs, RunDir};
 use crate::seed::{epoch_stream, stream, Stream};
 use mad_envs::{Rng, Space};
 use rand::seq::SliceRandom;
@@ -389,6 +390,7 @@ pub fn train(
     let net = BranchNet::<f32>::new(&spec.network, &mut stream(seed, Stream::Init));
     let mut rho = DataParallel::new(net, schedule.threads);
     let mut optimizer = Adam::<f32>::new(config.optimizer);
+    let mut watch = LossWatch::default();
     // Nothing in the directory changes before a resume is accepted (or there is none).
     let out_dir = run.path();
     let metrics_path = out_dir.join("metrics.csv");
@@ -400,9 +402,10 @@ pub fn train(
             inputs: &inputs,
             model_file: super::SPEC_FILE,
         };
-        let (saved, mut state) = checkpoint::resume(out_dir, resume_as)?;
+        let (mut saved, mut state) = checkpoint::resume(out_dir, resume_as)?;
         saved.load_module("rho", &mut rho.master)?;
         saved.load_optimizer("rho", &mut optimizer, &rho.master)?;
+        LossWatch::restore(&mut saved, std::slice::from_mut(&mut watch))?;
         rng = take_rng(&mut state, saved.dir(), "buffer")?;
         start = state.step;
         MetricsLog::resume(&metrics_path, start)?
@@ -483,7 +486,7 @@ pub fn train(
             squares / (valid * d) as f64
         });
         let step_loss = losses.iter().sum::<f64>();
-        crate::run::ensure_finite("ρ's loss", step + 1, step_loss, || {
+        watch.check("ρ's loss", step + 1, step_loss, || {
             crate::run::lower_lr_hint("optimizer.lr", config.optimizer.lr)
         })?;
         optimizer.step(&mut rho.master);
@@ -523,9 +526,11 @@ pub fn train(
                 rngs: BTreeMap::from([("buffer".to_string(), rng.clone())]),
                 inputs: inputs.clone(),
             };
+            let watched = LossWatch::to_buffer(&[watch]);
             Checkpoint::new()
                 .module("rho", &rho.master)
                 .optimizer("rho", &optimizer)
+                .buffer(LossWatch::BUFFER, TensorRef::F64(&watched))
                 .save(out_dir, done, &state)?;
         }
         if stopping {

@@ -22,9 +22,10 @@ use super::objective::{Batch, Sums};
 use super::{network_inputs, Embedding, EmbeddingConfig, EmbeddingSpec, InputNormalization};
 use crate::data::Dataset;
 use crate::error::Result;
+use crate::nn::tensor_file::TensorRef;
 use crate::nn::{soft_update, split_even, Adam, DataParallel, InputGrad, Matrix, Mlp};
 use crate::run::checkpoint::{self, take_rng, write_config, Checkpoint, LoopState};
-use crate::run::{Inputs, MetricsLog, MetricsRow, ResumeAs, RunDir};
+use crate::run::{Inputs, LossWatch, MetricsLog, MetricsRow, ResumeAs, RunDir};
 use crate::seed::{stream, Stream};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -149,6 +150,7 @@ pub fn train(
     let mut target = target_rate.map(|_| phi.master.clone());
     let mut start_step = 0;
 
+    let mut watch = LossWatch::default();
     let inputs = Inputs {
         data: Some(dataset.fingerprint()),
         embedding: None,
@@ -171,6 +173,7 @@ pub fn train(
             saved.load_module("phi_target", target)?;
         }
         objective.restore(&mut saved)?;
+        LossWatch::restore(&mut saved, std::slice::from_mut(&mut watch))?;
         rng = take_rng(&mut state, saved.dir(), "buffer")?;
         start_step = state.step;
         MetricsLog::resume(&metrics_path, start_step)?
@@ -256,7 +259,7 @@ pub fn train(
         }
         // A loss that is no longer finite fails the run before it touches φ or the
         // priorities (NaN priorities would poison the sampler).
-        crate::run::ensure_finite(
+        watch.check(
             "φ's loss",
             step + 1,
             step_sums.objective + step_sums.penalty,
@@ -317,9 +320,11 @@ pub fn train(
                 rngs: BTreeMap::from([("buffer".to_string(), rng.clone())]),
                 inputs: inputs.clone(),
             };
+            let watched = LossWatch::to_buffer(&[watch]);
             let mut ckpt = Checkpoint::new()
                 .module("phi", &phi.master)
-                .optimizer("phi", &optimizer);
+                .optimizer("phi", &optimizer)
+                .buffer(LossWatch::BUFFER, TensorRef::F64(&watched));
             if let Some(target) = &target {
                 ckpt = ckpt.module("phi_target", target);
             }

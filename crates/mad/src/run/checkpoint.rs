@@ -338,6 +338,12 @@ impl SavedCheckpoint {
         Ok(())
     }
 
+    /// Whether a buffer is saved under `name` (one added after older checkpoints were
+    /// written may be missing).
+    pub fn has_buffer(&self, name: &str) -> bool {
+        self.buffers.contains_key(name)
+    }
+
     /// Take the buffer saved under `name`.
     pub fn take_buffer(&mut self, name: &str) -> Result<Tensor> {
         self.buffers.remove(name).ok_or_else(|| {
