@@ -435,6 +435,8 @@ fn plan(args: &PlanBenchArgs) -> anyhow::Result<()> {
         output: dcfg.output,
         // A fresh ρ has no data: the preset's horizon is timed.
         steps_across: None,
+        // Untrained networks: nothing recorded to compare.
+        embedding: None,
     };
     let rho = BranchNet::<f32>::new(&dspec.network, &mut rng);
     let config = args.planner.config(&dspec)?;
@@ -533,6 +535,8 @@ fn plan_graph(args: &PlanBenchArgs) -> anyhow::Result<()> {
         output: dcfg.output,
         // A fresh ρ has no data: the preset's horizon is timed.
         steps_across: None,
+        // Untrained networks: nothing recorded to compare.
+        embedding: None,
     };
     let config = args.planner.config(&dspec)?;
     let t = Instant::now();

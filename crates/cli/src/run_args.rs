@@ -23,17 +23,15 @@ pub struct ExistingArgs {
 }
 
 impl ExistingArgs {
-    /// Open `dir` for a training run under these flags. Ctrl-C stops it with a checkpoint
-    /// (`crate::interrupt`), except with `--overwrite`: that run writes into a staging
-    /// directory that no `--resume` finds, so Ctrl-C ends it at once and the old contents
-    /// stay whole.
+    /// Open `dir` for a training run under these flags. Ctrl-C stops it at its next stop
+    /// point (`crate::interrupt`): with a checkpoint that `--resume` continues, or, with
+    /// `--overwrite`, whose run writes into a staging directory that no `--resume` finds,
+    /// by removing that staging directory, so the old contents stay whole and nothing is
+    /// left beside them (`MadError::StoppedOverwrite`). (Without the flag, Ctrl-C killed an
+    /// overwriting run outright and left its staging directory behind.)
     pub fn open(&self, dir: &Path) -> anyhow::Result<RunDir> {
         let run = output_dir(dir, self.resume, self.overwrite)?;
-        Ok(if self.overwrite {
-            run
-        } else {
-            run.with_stop(crate::interrupt::flag())
-        })
+        Ok(run.with_stop(crate::interrupt::flag()))
     }
 }
 
@@ -163,13 +161,23 @@ pub fn hint(err: &anyhow::Error, takes: Takes) -> Option<String> {
             _ => "choose another --out".into(),
         },
         MadError::NoCheckpoint { .. } => "start the run without --resume".into(),
+        MadError::StoppedOverwrite { .. } => {
+            "run the same command again to replace it (--overwrite starts over)".into()
+        }
         MadError::Interrupted { .. } => {
             "a training command continues it with the same arguments and --resume; a sweep's run continues when the sweep runs again"
                 .into()
         }
         MadError::CheckpointMismatch { .. } if takes.overwrite => {
-            "resume with the seed and settings of the run's config.json, or start over with --overwrite"
+            "resume with the seed, settings and inputs (data, embedding) of the run's config.json, or start over with --overwrite"
                 .into()
+        }
+        MadError::AlreadyFinished { .. } => {
+            if takes.overwrite {
+                "start over with --overwrite, or choose another --out".into()
+            } else {
+                "choose another --out".into()
+            }
         }
         MadError::NoModel { kind, .. } => match *kind {
             "embedding" => "train one with `mad embed train --data FILE --out DIR`".into(),

@@ -90,13 +90,34 @@ pub enum MadError {
         /// The directory.
         path: PathBuf,
     },
+    /// Another run holds the output directory's lock: two runs writing one directory at
+    /// once would lose one of them.
+    #[error("`{}` is in use by another run ({holder}), which holds its lock `{}`; wait for it to end, or, if no run is live there, remove that lock file", path.display(), lock.display())]
+    RunLocked {
+        /// The run directory.
+        path: PathBuf,
+        /// Its lock file.
+        lock: PathBuf,
+        /// Who holds it (`process 123 on node7`), as its lock file says.
+        holder: String,
+    },
     /// Resuming was asked for but the directory holds no checkpoint.
     #[error("`{}` holds no checkpoint to resume from", path.display())]
     NoCheckpoint {
         /// The run directory.
         path: PathBuf,
     },
-    /// The checkpoint was made by a run with other settings or another seed.
+    /// Resuming was asked for but the run in the directory has finished: its model is
+    /// there, and there is nothing to resume.
+    #[error("`{}` holds a finished run (its model `{model}` is there): it is already finished; nothing to resume", path.display())]
+    AlreadyFinished {
+        /// The run directory.
+        path: PathBuf,
+        /// The model file that marks it finished.
+        model: String,
+    },
+    /// The checkpoint was made by a run with other settings, another seed, or on other
+    /// inputs (data, φ).
     #[error("the checkpoint `{}` does not match this run: {reason}", path.display())]
     CheckpointMismatch {
         /// The checkpoint directory.
@@ -112,16 +133,29 @@ pub enum MadError {
         /// The step it stopped after (its checkpoint's).
         step: usize,
     },
-    /// A training loss stopped being finite: the run fails instead of saving NaN weights
-    /// (see `run::ensure_finite`).
-    #[error("{what} is {value} at step {step}: the run diverged and stops; nothing from this step is saved (an earlier checkpoint, if any, is kept). {hint}")]
+    /// The caller stopped a run that was to replace a directory's contents before it
+    /// finished: the directory keeps what it held, and the stopped run's staging directory
+    /// is removed (nothing to resume).
+    #[error("the run replacing `{}` was stopped after step {step}; `{}` keeps what it held, and nothing of the stopped run is kept", path.display(), path.display())]
+    StoppedOverwrite {
+        /// The directory it was to replace.
+        path: PathBuf,
+        /// The step it stopped after.
+        step: usize,
+    },
+    /// A training loss stopped being finite, or exploded past its bound: the run fails
+    /// instead of saving NaN or useless weights (see `run::LossWatch`).
+    #[error("{what} is {value:e} at step {step}{}: the run diverged and stops; nothing from this step is saved (an earlier checkpoint, if any, is kept). {hint}", exploded(*.bound))]
     Diverged {
         /// The quantity that diverged, e.g. "φ's loss".
         what: String,
-        /// The step (or update) at which it was first non-finite.
+        /// The step (or update) at which it first diverged.
         step: usize,
-        /// Its value (NaN or ±∞).
+        /// Its value (NaN, ±∞, or a finite value past `bound`).
         value: f64,
+        /// The magnitude a finite value passed (`run::LossWatch::bound`); `None` for a
+        /// value that is not finite.
+        bound: Option<f64>,
         /// What to change, naming the setting.
         hint: String,
     },
@@ -180,6 +214,17 @@ impl MadError {
             }
             other => MadError::setting(prefix, other.to_string()),
         }
+    }
+}
+
+/// The words a [`MadError::Diverged`] of a finite value adds: the bound it passed.
+fn exploded(bound: Option<f64>) -> String {
+    match bound {
+        Some(b) => format!(
+            ", past {b:e} ({} times its first value or 1, whichever is larger)",
+            crate::run::DIVERGENCE_FACTOR
+        ),
+        None => String::new(),
     }
 }
 

@@ -12,9 +12,10 @@ use crate::embedding::loss::Reduction;
 use crate::embedding::Embedding;
 use crate::error::{MadError, Result};
 use crate::nn::loss::mse;
+use crate::nn::tensor_file::TensorRef;
 use crate::nn::{split_even, Adam, BranchNet, DataParallel, InputGrad, Matrix};
 use crate::run::checkpoint::{self, take_rng, write_config, Checkpoint, LoopState};
-use crate::run::{MetricsLog, MetricsRow, RunDir};
+use crate::run::{Inputs, LossWatch, MetricsLog, MetricsRow, ResumeAs, RunDir};
 use crate::seed::{epoch_stream, stream, Stream};
 use mad_envs::{Rng, Space};
 use rand::seq::SliceRandom;
@@ -385,24 +386,39 @@ pub fn train(
             dataset,
             &mut stream(seed, Stream::Eval),
         )?,
+        embedding: Some(embedding.fingerprint()),
+    };
+    let inputs = Inputs {
+        data: Some(dataset.fingerprint()),
+        embedding: spec.embedding,
     };
     let mut rng = stream(seed, Stream::Buffer);
     let net = BranchNet::<f32>::new(&spec.network, &mut stream(seed, Stream::Init));
     let mut rho = DataParallel::new(net, schedule.threads);
     let mut optimizer = Adam::<f32>::new(config.optimizer);
+    let mut watch = LossWatch::default();
+    // Nothing in the directory changes before a resume is accepted (or there is none).
     let out_dir = run.path();
     let metrics_path = out_dir.join("metrics.csv");
-    let mut metrics = MetricsLog::<DynamicsMetrics>::new(&metrics_path);
     let mut start = 0;
-    if run.resuming() {
-        let (saved, mut state) = checkpoint::resume(out_dir, seed, config)?;
+    let mut metrics = if run.resuming() {
+        let resume_as = ResumeAs {
+            seed,
+            config,
+            inputs: &inputs,
+            model_file: super::SPEC_FILE,
+        };
+        let (mut saved, mut state) = checkpoint::resume(out_dir, resume_as)?;
         saved.load_module("rho", &mut rho.master)?;
         saved.load_optimizer("rho", &mut optimizer, &rho.master)?;
+        LossWatch::restore(&mut saved, std::slice::from_mut(&mut watch))?;
         rng = take_rng(&mut state, saved.dir(), "buffer")?;
         start = state.step;
-        metrics = MetricsLog::resume(&metrics_path, start)?;
-    }
-    write_config(out_dir, seed, config)?;
+        MetricsLog::resume(&metrics_path, start)?
+    } else {
+        MetricsLog::<DynamicsMetrics>::new(&metrics_path)
+    };
+    write_config(out_dir, seed, config, &inputs)?;
 
     let blocks = split_even(config.batch_size, schedule.threads);
     let mut workers: Vec<Worker> = blocks
@@ -476,7 +492,7 @@ pub fn train(
             squares / (valid * d) as f64
         });
         let step_loss = losses.iter().sum::<f64>();
-        crate::run::ensure_finite("ρ's loss", step + 1, step_loss, || {
+        watch.check("ρ's loss", step + 1, step_loss, || {
             crate::run::lower_lr_hint("optimizer.lr", config.optimizer.lr)
         })?;
         optimizer.step(&mut rho.master);
@@ -514,10 +530,13 @@ pub fn train(
                 seed,
                 config: config.clone(),
                 rngs: BTreeMap::from([("buffer".to_string(), rng.clone())]),
+                inputs: inputs.clone(),
             };
+            let watched = LossWatch::to_buffer(&[watch]);
             Checkpoint::new()
                 .module("rho", &rho.master)
                 .optimizer("rho", &optimizer)
+                .buffer(LossWatch::BUFFER, TensorRef::F64(&watched))
                 .save(out_dir, done, &state)?;
         }
         if stopping {
