@@ -14,7 +14,7 @@ z = phi.encode(data.observations[:3])                 # float32 [3, 64]
 print(phi.distance(data.observations[:3], env.fixed_goal))  # d̂ to the flag, in steps
 
 rho = mad.train_dynamics(data, phi, "runs/py/rho", preset="quick", schedule={"steps": 3000}, overwrite=True)
-plan = mad.PlanDist(phi, rho)                         # Algorithm 1: N = 20, H = 5
+plan = mad.PlanDist(phi, rho)                         # Algorithm 1: N = 20, H from the data (5 here)
 obs, _ = env.reset(seed=0)
 print("first action:", plan.act(obs, env.fixed_goal))
 results = mad.evaluate("MountainCar-v0", {"plan-dist": plan, "random": "random"}, episodes=20)

@@ -11,15 +11,19 @@ Reinforcement Learning* (ECML-PKDD 2022, arXiv 2205.01965). Every computation ru
 * Baselines: :class:`GCSL`, :func:`train_gcsl` (GCSL, GCSL-TVP, GCBC).
 * OGBench: :mod:`mad.ogbench` (PointMaze end to end; ``python -m mad.ogbench``).
 * Shaping: :class:`mad.wrappers.MADShaping`, a Gymnasium wrapper for any agent.
+* Your own env: any ``gymnasium.Env`` in :meth:`Dataset.collect` and :func:`evaluate`;
+  goal envs' dict observations through :class:`ObservationLayout`; a small goal env and
+  its controllers to try it on: :mod:`mad.examples`.
 
 Library errors arrive as ``ValueError``, ``FileNotFoundError``, ``FileExistsError`` or
 ``OSError`` with the library's message; a run stopped by Ctrl-C raises ``KeyboardInterrupt``.
 """
 
-from . import _mad, wrappers
+from . import _mad, examples, wrappers
 from .data import Dataset, Trajectory
 from .gcsl import GCSL, gcsl_config, train_gcsl
 from .envs import MadEnv, MadVectorEnv, env_ids, make, make_vec, register_envs
+from .goals import ObservationLayout
 from .models import (
     Embedding,
     LatentDynamics,
@@ -43,12 +47,14 @@ __all__ = [
     "LatentDynamics",
     "MadEnv",
     "MadVectorEnv",
+    "ObservationLayout",
     "PlanDist",
     "Trajectory",
     "dynamics_config",
     "embedding_config",
     "env_ids",
     "evaluate",
+    "examples",
     "gcsl_config",
     "make",
     "make_vec",

@@ -13,6 +13,7 @@ at the next step (``resume=True`` continues from its latest checkpoint).
 from __future__ import annotations
 
 import json
+import warnings
 from typing import Any, Callable, Mapping
 
 import numpy as np
@@ -102,8 +103,17 @@ class LatentDynamics:
         return json.loads(self._inner.spec_json())
 
     def predict(self, z, actions) -> np.ndarray:
-        """ρ(z, a) for codes ``[n, dim]`` under planning actions ``[n]`` (int)."""
-        return self._inner.predict(as_f32(z, "z"), as_i64(actions, "actions").reshape(-1))
+        """ρ(z, a) for codes ``[n, dim]``.
+
+        ``actions`` are either planning-action indices ``[n]`` (integers in
+        ``0..n_actions - 1``: a discrete space's actions, or a Box space's planning
+        candidates), or, for a ρ trained on a Box space, raw actions ``[n, action_dim]``
+        (floats: any action, as ρ was trained on them).
+        """
+        a = np.asarray(actions)
+        if a.dtype.kind == "f":
+            return self._inner.predict_raw(as_f32(z, "z"), as_f32(a, "actions"))
+        return self._inner.predict(as_f32(z, "z"), as_i64(a, "actions").reshape(-1))
 
     def __repr__(self) -> str:
         return f"LatentDynamics({self.env_id!r}, n_actions={self.n_actions})"
@@ -115,18 +125,32 @@ class PlanDist:
     ``planner="paper"`` is Algorithm 1 (N = 20 sequences of H = 5, the argmin's first
     action); ``"authors"`` is their code's softmin over first actions with their per-env
     settings; ``"authors-code"`` is that planner as their code computes it (one
-    continuation through ρ's raw output); ``"softmin"`` draws a sequence by softmin. ``n_sequences``, ``horizon`` and
+    continuation through ρ's raw output); ``"softmin"`` draws a sequence by softmin;
+    ``"graph"`` is Algorithm 1 toward waypoints on a graph of learned distances over
+    ``data`` (the dataset φ and ρ were trained on; ``mad plan eval --planner graph``), for
+    goals beyond H steps and around walls. ``n_sequences``, ``horizon`` and
     ``temperature`` override the chosen planner's.
+
+    Choosing them (README, "Your own env"): ``horizon`` left out is chosen from the data,
+    an eighth of the steps that separate two of ρ's states as φ measures them
+    (``dynamics.spec["steps_across"]``), never below the paper's 5 nor above 50; give it
+    when decisions need to look further than that. ``n_sequences`` costs N·H evaluations
+    of ρ a decision; raise it with the horizon or the number of candidate actions. On a
+    Box action space the candidates are ρ's ``planning_bins`` values a dimension
+    (:func:`train_dynamics`); for an env whose step is much finer than a decision, collect,
+    train and act through :class:`mad.wrappers.ActionRepeat`.
     """
 
     def __init__(self, embedding: Embedding, dynamics: LatentDynamics, planner: str = "paper",
                  n_sequences: int | None = None, horizon: int | None = None,
-                 temperature: float | None = None, seed: int = 0, layout=None):
+                 temperature: float | None = None, seed: int = 0, layout=None,
+                 data: "Dataset | None" = None):
         self.embedding = embedding
         self.dynamics = dynamics
         self.layout = layout
         self._inner = _mad.RustPlanDist(embedding._inner, dynamics._inner, planner,
-                                        n_sequences, horizon, temperature, seed)
+                                        n_sequences, horizon, temperature, seed,
+                                        None if data is None else data.to_dict())
 
     @property
     def config(self) -> dict:
@@ -209,15 +233,57 @@ def train_embedding(dataset: Dataset, out, preset: str = "paper", seed: int = 0,
     ``resume`` (continue its checkpoint) or ``overwrite``. ``progress`` prints a line on
     stderr at each tenth of the run."""
     config = embedding_config(preset, **overrides)
+    _warn_fourier_scale(config, dataset)
     return Embedding(_mad.train_embedding(dataset.to_dict(), str(out), json.dumps(config),
                                           seed, resume, overwrite, progress))
+
+
+def _warn_fourier_scale(config: dict, dataset: Dataset) -> None:
+    """Warn when one Fourier scale cannot fit the data. Frequencies are drawn N(0, σ²) in
+    cycles per unit of φ's input, so over a dimension spanning ``s`` a typical feature
+    turns σ·s times: above 2 neighbouring states get unrelated features (noise), and where
+    the dimensions' spans differ tenfold while the widest turns more than half a cycle,
+    the narrow ones look flat beside it. Standardized inputs span a few units, so σ is
+    then in standard deviations and nothing is checked."""
+    encoding = config.get("input_encoding") or {}
+    if encoding.get("kind") != "fourier" or config.get("input_normalization") == "standardize":
+        return
+    obs = dataset.observations
+    if len(obs) < 2:
+        return
+    sigma = float(encoding.get("scale", 0.1))
+    spans = obs.max(axis=0) - obs.min(axis=0)
+    turns = sigma * spans
+    moving = np.flatnonzero(spans > 0)
+    noisy = [int(i) for i in np.flatnonzero(turns > 2.0)]
+    uneven = (len(moving) > 1 and spans[moving].max() >= 10 * spans[moving].min()
+              and turns.max() > 0.5)
+    if not noisy and not uneven:
+        return
+    show = lambda dims: ", ".join(f"{i} (spans {spans[i]:.3g})" for i in dims[:5]) + (" ..." if len(dims) > 5 else "")  # noqa: E731
+    if noisy:
+        what = f"turn more than twice across observation dimensions {show(noisy)}: φ sees them as noise"
+    else:
+        narrow = int(moving[np.argmin(spans[moving])])
+        what = (f"fit dimension {show([int(np.argmax(spans))])} but leave dimension {show([narrow])} "
+                "flat beside it")
+    warnings.warn(
+        f"Fourier features at σ = {sigma} cycles per unit of raw input {what}. Pass "
+        f"input_normalization=\"standardize\" (σ is then in standard deviations), or a scale that "
+        f"suits your data's ranges", stacklevel=3)
 
 
 def train_dynamics(dataset: Dataset, embedding: Embedding, out, preset: str = "paper", seed: int = 0,
                    resume: bool = False, overwrite: bool = False, progress: bool = False,
                    **overrides) -> LatentDynamics:
     """Train ρ on ``dataset`` with the frozen ``embedding`` into ``out`` (as
-    ``mad dynamics train``); presets and overrides as :func:`train_embedding`."""
+    ``mad dynamics train``); presets and overrides as :func:`train_embedding`.
+
+    On a Box action space ρ reads the raw actions, and ``planning_bins=`` (default 11)
+    sets the evenly spaced values per action dimension that Plan-Dist chooses among:
+    ``planning_bins ** action_dim`` candidates (at most 4096). ρ records how many steps
+    apart its data's states are (``spec["steps_across"]``), which sets the planner's
+    default horizon."""
     config = dynamics_config(preset, **overrides)
     return LatentDynamics(_mad.train_dynamics(dataset.to_dict(), embedding._inner, str(out),
                                               json.dumps(config), seed, resume, overwrite, progress))

@@ -240,11 +240,38 @@ impl PyLatentDynamics {
                 .iter()
                 .map(|&x| match usize::try_from(x) {
                     Ok(x) if x < k => Ok(x),
-                    _ => Err(value_err(format!("action {x} is outside 0..{k}"))),
+                    _ => Err(value_err(format!(
+                        "action {x} is not one of ρ's {k} planning actions: give an index in 0..={} (or, for a Box space, the raw actions as floats [n, dim])",
+                        k.saturating_sub(1)
+                    ))),
                 })
                 .collect::<PyResult<Vec<_>>>()?;
             let zm = Matrix::from_vec(r.n, d, r.values.to_vec());
             let next = self.inner.step(&zm, &actions);
+            matrix(py, next.as_slice().to_vec(), r.n, d)
+        })
+    }
+
+    /// ρ(z, a) under raw Box actions `actions` (`[n, dim]` float32), the inputs it was
+    /// trained on: any action, not only the planning candidates.
+    fn predict_raw<'py>(
+        &mut self,
+        py: Python<'py>,
+        z: PyReadonlyArrayDyn<'py, f32>,
+        actions: PyReadonlyArrayDyn<'py, f32>,
+    ) -> PyResult<Bound<'py, PyArray2<f32>>> {
+        guard(|| {
+            let d = self.inner.spec.latent_dim;
+            let r = rows(&z, d, "z")?;
+            let width = self
+                .inner
+                .spec
+                .action_input
+                .width(self.inner.spec.n_actions);
+            let a = rows(&actions, width, "actions")?;
+            let zm = Matrix::from_vec(r.n, d, r.values.to_vec());
+            let am = Matrix::from_vec(a.n, width, a.values.to_vec());
+            let next = self.inner.step_actions(&zm, &am).py()?;
             matrix(py, next.as_slice().to_vec(), r.n, d)
         })
     }
@@ -286,11 +313,14 @@ pub struct PyPlanDist {
 #[pymethods]
 impl PyPlanDist {
     /// Plan with `embedding` and `dynamics`; `planner` is "paper", "authors",
-    /// "authors-code" or "softmin" (`mad plan eval --planner`'s names); the rest override
-    /// its settings.
+    /// "authors-code", "softmin" or "graph" (`mad plan eval --planner`'s names); the rest
+    /// override its settings. The graph planner draws its waypoints from `data` (the
+    /// dataset φ and ρ were trained on) with `seed`'s graph stream.
     #[new]
-    #[pyo3(signature = (embedding, dynamics, planner="paper", n_sequences=None, horizon=None, temperature=None, seed=0))]
+    #[pyo3(signature = (embedding, dynamics, planner="paper", n_sequences=None, horizon=None, temperature=None, seed=0, data=None))]
+    #[allow(clippy::too_many_arguments)]
     fn new(
+        py: Python<'_>,
         embedding: &PyEmbedding,
         dynamics: &PyLatentDynamics,
         planner: &str,
@@ -298,6 +328,7 @@ impl PyPlanDist {
         horizon: Option<usize>,
         temperature: Option<f64>,
         seed: u64,
+        data: Option<PyDatasetArrays<'_>>,
     ) -> PyResult<Self> {
         guard(|| {
             let config = planner_config(
@@ -307,9 +338,28 @@ impl PyPlanDist {
                 horizon,
                 temperature,
             )?;
-            let policy =
-                PlanDistPolicy::new(config, embedding.inner.clone(), dynamics.inner.clone())
-                    .py()?;
+            let (phi, rho) = (embedding.inner.clone(), dynamics.inner.clone());
+            let policy = match data {
+                Some(arrays) if config.graph.is_some() => {
+                    let data = build(&arrays)?;
+                    py.detach(|| {
+                        PlanDistPolicy::with_dataset(
+                            config,
+                            phi,
+                            rho,
+                            &data,
+                            &mut stream(seed, Stream::Graph),
+                        )
+                    })
+                    .py()?
+                }
+                Some(_) => {
+                    return Err(value_err(format!(
+                        "data= is the graph planner's (planner=\"graph\"); planner={planner:?} reads no dataset"
+                    )))
+                }
+                None => PlanDistPolicy::new(config, phi, rho).py()?,
+            };
             Ok(PyPlanDist {
                 policy,
                 rng: stream(seed, Stream::Policy),

@@ -79,7 +79,7 @@ def test_dynamics_predict(grid_phi, grid_rho, grid_data):
     z = grid_phi.encode(grid_data.observations[:8])
     nxt = grid_rho.predict(z, np.zeros(8, dtype=np.int64))
     assert nxt.shape == z.shape
-    with pytest.raises(ValueError, match="outside"):
+    with pytest.raises(ValueError, match=r"not one of ρ's 4 planning actions: give an index in 0\.\.=3"):
         grid_rho.predict(z, np.full(8, 9))
 
 
@@ -187,3 +187,19 @@ def test_a_tagged_setting_of_another_kind_replaces_the_presets():
     assert config["input_encoding"] == {"kind": "fourier", "features": 64, "scale": 0.05}
     with pytest.raises(ValueError, match="input_encoding.width"):
         mad.embedding_config("best", input_encoding={"width": 3})
+
+
+def test_the_graph_planner_plans_over_the_dataset_it_is_given(grid_data, grid_phi, grid_rho):
+    env = mad.make("GridWorld-v0")
+    obs, _ = env.reset(seed=0)
+    goal = np.array([30.0, 30.0], np.float32)
+    plan = mad.PlanDist(grid_phi, grid_rho, planner="graph", data=grid_data, seed=1)
+    assert plan.config["graph"] is not None
+    actions = [plan.act(obs, goal) for _ in range(3)]
+    assert all(0 <= a < 4 for a in actions)
+    again = mad.PlanDist(grid_phi, grid_rho, planner="graph", data=grid_data, seed=1)
+    assert [again.act(obs, goal) for _ in range(3)] == actions
+    with pytest.raises(ValueError, match="dataset"):
+        mad.PlanDist(grid_phi, grid_rho, planner="graph")
+    with pytest.raises(ValueError, match="data= is the graph planner's"):
+        mad.PlanDist(grid_phi, grid_rho, data=grid_data)

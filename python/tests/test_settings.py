@@ -38,9 +38,11 @@ def test_the_cli_and_python_take_the_same_names(mad_bin, kind, command, flag):
     assert cli_names(mad_bin, command, flag) == mad.setting_names(kind)
 
 
-def test_every_planner_name_builds_a_planner_and_an_unknown_one_lists_them(grid_phi, grid_rho):
+def test_every_planner_name_builds_a_planner_and_an_unknown_one_lists_them(grid_data, grid_phi, grid_rho):
     for name in mad.setting_names("planner"):
-        plan = mad.PlanDist(grid_phi, grid_rho, planner=name)
+        # The graph planner's waypoints come from the dataset φ and ρ were trained on.
+        data = grid_data if name == "graph" else None
+        plan = mad.PlanDist(grid_phi, grid_rho, planner=name, data=data)
         assert plan.config["horizon"] >= 1
     with pytest.raises(ValueError, match="softmin"):
         mad.PlanDist(grid_phi, grid_rho, planner="best")

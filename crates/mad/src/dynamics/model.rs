@@ -107,6 +107,9 @@ pub struct LatentDynamics {
     /// How it was built.
     pub spec: DynamicsSpec,
     net: FrozenBranchNet<f32>,
+    /// The trained network as it was saved: what [`LatentDynamics::step_actions`] runs
+    /// for actions other than the planning candidates the frozen copy precomputed.
+    trained: BranchNet<f32>,
     out: Matrix<f32>,
 }
 
@@ -128,6 +131,7 @@ impl LatentDynamics {
         LatentDynamics {
             spec,
             net: frozen,
+            trained: net.clone(),
             out: Matrix::default(),
         }
     }
@@ -254,6 +258,61 @@ impl LatentDynamics {
             add_residual(&mut self.out, z);
         }
         &self.out
+    }
+}
+
+impl LatentDynamics {
+    /// Next embeddings for rows `z` under raw Box actions `actions` (`[n, dim]`, one row
+    /// per code), the inputs ρ was trained on: any action, not only the planner's
+    /// candidates.
+    ///
+    /// # Errors
+    /// [`MadError::Setting`] for a one-hot ρ (a discrete space's actions are indices:
+    /// [`LatentDynamics::step`]); [`MadError::Input`] for a row count or width that does
+    /// not match, or a non-finite value.
+    pub fn step_actions(&mut self, z: &Matrix<f32>, actions: &Matrix<f32>) -> Result<&Matrix<f32>> {
+        let ActionInput::Raw { dim, .. } = &self.spec.action_input else {
+            return Err(MadError::setting(
+                "actions",
+                format!(
+                    "this ρ was trained on the one-hot actions of a discrete space: give action indices 0..={}",
+                    self.spec.n_actions.saturating_sub(1)
+                ),
+            ));
+        };
+        if z.cols() != self.spec.latent_dim {
+            return Err(MadError::input(
+                "the codes",
+                format!(
+                    "are {} wide; ρ predicts codes of {}",
+                    z.cols(),
+                    self.spec.latent_dim
+                ),
+            ));
+        }
+        if actions.rows() != z.rows() || actions.cols() != *dim {
+            return Err(MadError::input(
+                "the actions",
+                format!(
+                    "have shape [{}, {}]; ρ takes one action of {dim} values per code ([{}, {dim}])",
+                    actions.rows(),
+                    actions.cols(),
+                    z.rows()
+                ),
+            ));
+        }
+        if let Some(bad) = actions.as_slice().iter().find(|v| !v.is_finite()) {
+            return Err(MadError::input(
+                "the actions",
+                format!("hold {bad}; every action value must be finite"),
+            ));
+        }
+        let f = self.trained.forward(z, actions);
+        self.out.copy_from(f);
+        if self.spec.output == DynamicsOutput::Residual {
+            add_residual(&mut self.out, z);
+        }
+        Ok(&self.out)
     }
 }
 
