@@ -1,6 +1,7 @@
 //! Finite-difference checks (f64, central differences) of the MAD loss's gradient over a
 //! pair batch, for every distance head, with and without importance weights, under both
-//! reductions; and the exact zero it must leave in the embedding's last bias.
+//! reductions; the MAD authors' d_simple head alone, coordinate by coordinate; and the
+//! exact zero it must leave in the embedding's last bias.
 
 use mad::embedding::loss::{mad_loss, Reduction};
 use mad::embedding::Distance;
@@ -23,6 +24,7 @@ fn mad_loss_gradients() {
             alpha: 0.3,
         },
         Distance::Mrn { asymmetric_dim: 1 },
+        Distance::Simple { alpha: 0.7 },
     ] {
         for weights in [None, Some(&w[..])] {
             for reduction in [Reduction::Mean, Reduction::Sum] {
@@ -111,6 +113,7 @@ fn qrl_loss_gradients() {
                 alpha: 0.3,
             },
             Distance::Mrn { asymmetric_dim: 1 },
+            Distance::Simple { alpha: 0.9 },
         ] {
             let mut dist = vec![0.0; b];
             let mut g = Matrix::zeros(0, 0);
@@ -122,6 +125,41 @@ fn qrl_loss_gradients() {
             check_loss(&format!("qrl {distance:?} batch {b}"), &phi, |x, g| {
                 let mut dist = vec![0.0; b];
                 qrl_loss(x, distance, 0.8, &config, &mut dist, g).loss
+            });
+        }
+    }
+}
+
+#[test]
+fn simple_head_gradients_match_finite_differences() {
+    // d̂(x → y) = α max_j relu(x_j − y_j) + (1 − α) mean_j relu(x_j − y_j), summed over
+    // pairs with weights, so that every coordinate of both codes is checked.
+    let mut rng = Rng::seed_from_u64(13);
+    for (n, k) in [(1usize, 1usize), (3, 4), (6, 16)] {
+        let phi = random_matrix(2 * n, k, &mut rng);
+        let weights: Vec<f64> = (0..n).map(|i| 0.5 + i as f64).collect();
+        for alpha in [0.0, 0.9, 1.0] {
+            let distance = Distance::Simple { alpha };
+            assert!(!distance.is_symmetric());
+            check_loss(&format!("simple α {alpha} n {n} k {k}"), &phi, |x, g| {
+                g.reshape(x.rows(), x.cols());
+                g.as_mut_slice().fill(0.0);
+                let mut total = 0.0;
+                for (i, &w) in weights.iter().enumerate() {
+                    let (from, to) = (x.row(i).to_vec(), x.row(n + i).to_vec());
+                    let d = distance.forward(&from, &to);
+                    total += w * d;
+                    let (top, bottom) = g.as_mut_slice().split_at_mut(n * k);
+                    distance.backward(
+                        &from,
+                        &to,
+                        d,
+                        w,
+                        &mut top[i * k..(i + 1) * k],
+                        &mut bottom[i * k..(i + 1) * k],
+                    );
+                }
+                total
             });
         }
     }

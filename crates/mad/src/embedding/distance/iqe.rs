@@ -8,9 +8,10 @@
 //! coordinate-wise, so moving "down" is free and moving "up" costs. The components are
 //! combined by IQE's max-mean reduction `d̂ = α max_i d_i + (1 − α) mean_i d_i`.
 //!
-//! Departures (also in `docs/deviations.md`): the reference (`torchqmet.IQE`) learns α
-//! through a sigmoid starting at 0.5; here α is a setting (default 0.5), since distance
-//! heads hold no parameters. Gradients: the union's length moves with each merged
+//! Departures (also in `docs/deviations.md`): the reference (`torchqmet.IQE` with
+//! `reduction="maxmean"`) learns α = sigmoid(ρ) with ρ initialised to −1, so α starts at
+//! sigmoid(−1) ≈ 0.269 and moves; here α is a fixed setting (default 0.5, our choice, not
+//! the reference's start), since distance heads hold no parameters. Gradients: the union's length moves with each merged
 //! segment's lowest start (−1) and highest end (+1); at ties (measure zero) the earlier
 //! coordinate takes the gradient, as a sort that keeps order would.
 

@@ -2,8 +2,9 @@
 //!
 //! The paper measures the MAD by the L1 norm of the difference of embeddings (Sec.
 //! "Learning a State Embedding": ‖φ(s) − φ(s′)‖₁); L2 and other p-norms are options
-//! ([`norm`]). Two quasimetric heads allow d̂(s, g) ≠ d̂(g, s): IQE ([`iqe`], Wang &
-//! Isola 2022) and MRN ([`mrn`], Liu et al. 2022). Every head is read as a distance *from* its first argument *to* its
+//! ([`norm`]). Three quasimetric heads allow d̂(s, g) ≠ d̂(g, s): IQE ([`iqe`], Wang &
+//! Isola 2022), MRN ([`mrn`], Liu et al. 2022) and the MAD authors' own d_simple
+//! ([`simple`], Steccanella et al. 2025). Every head is read as a distance *from* its first argument *to* its
 //! second, so a quasimetric head (d(s, g) ≠ d(g, s)) fits the same interface: training,
 //! planning and evaluation all pass `(from, to)` in the order of travel.
 //!
@@ -12,6 +13,7 @@
 pub mod iqe;
 pub mod mrn;
 pub mod norm;
+pub mod simple;
 
 use crate::error::{MadError, Result};
 use mad_nn::Scalar;
@@ -36,7 +38,8 @@ pub enum Distance {
         /// Coordinates per component (torchqmet's default: 16); divides the code width.
         #[serde(default = "iqe_component")]
         component: usize,
-        /// Weight of the max in the max-mean reduction (reference: learned, from 0.5).
+        /// Weight of the max in the max-mean reduction, fixed (ours: 0.5; `torchqmet.IQE`
+        /// learns it as sigmoid(ρ) from ρ = −1, i.e. from α ≈ 0.269).
         #[serde(default = "iqe_alpha")]
         alpha: f64,
     },
@@ -47,15 +50,26 @@ pub enum Distance {
         #[serde(default = "mrn_asymmetric_dim")]
         asymmetric_dim: usize,
     },
+    /// The MAD authors' head d_simple (Steccanella et al. 2025):
+    /// `α max_j relu(φ(s)_j − φ(g)_j) + (1 − α) mean_j relu(φ(s)_j − φ(g)_j)`.
+    Simple {
+        /// Weight of the max (theirs: 0.9, hard-coded in `MadDistEncoder.dist`).
+        #[serde(default = "simple_alpha")]
+        alpha: f64,
+    },
 }
 
 /// torchqmet's IQE default: 16 coordinates per component.
 fn iqe_component() -> usize {
     16
 }
-/// The reference IQE's initial max weight.
+/// Our fixed IQE max weight (the reference learns it, from sigmoid(−1) ≈ 0.269).
 fn iqe_alpha() -> f64 {
     0.5
+}
+/// The MAD authors' d_simple max weight.
+fn simple_alpha() -> f64 {
+    simple::DEFAULT_ALPHA
 }
 /// MRN's projection width.
 fn mrn_asymmetric_dim() -> usize {
@@ -71,6 +85,7 @@ impl Distance {
             Distance::Lp { p } => norm::lp(from, to, p),
             Distance::Iqe { component, alpha } => iqe::iqe(from, to, component, alpha),
             Distance::Mrn { asymmetric_dim } => mrn::mrn(from, to, asymmetric_dim),
+            Distance::Simple { alpha } => simple::simple(from, to, alpha),
         }
     }
 
@@ -95,6 +110,9 @@ impl Distance {
             Distance::Mrn { asymmetric_dim } => {
                 mrn::mrn_backward(from, to, asymmetric_dim, scale, g_from, g_to)
             }
+            Distance::Simple { alpha } => {
+                simple::simple_backward(from, to, alpha, scale, g_from, g_to)
+            }
         }
     }
 
@@ -102,7 +120,7 @@ impl Distance {
     pub fn is_symmetric(self) -> bool {
         match self {
             Distance::L1 | Distance::L2 | Distance::Lp { .. } => true,
-            Distance::Iqe { .. } | Distance::Mrn { .. } => false,
+            Distance::Iqe { .. } | Distance::Mrn { .. } | Distance::Simple { .. } => false,
         }
     }
 
@@ -140,6 +158,14 @@ impl Distance {
                     ));
                 }
             }
+            Distance::Simple { alpha } => {
+                if !(0.0..=1.0).contains(&alpha) {
+                    return Err(MadError::setting(
+                        "distance.alpha",
+                        format!("must be in [0, 1], got {alpha}"),
+                    ));
+                }
+            }
             Distance::Mrn { asymmetric_dim } => {
                 if asymmetric_dim == 0 || asymmetric_dim >= embedding_dim {
                     return Err(MadError::setting(
@@ -154,11 +180,19 @@ impl Distance {
         Ok(())
     }
 
-    /// IQE with its published default component size (16) and α = 0.5.
+    /// IQE with its published default component size (16) and our fixed α = 0.5 (the
+    /// reference learns α, starting from sigmoid(−1) ≈ 0.269).
     pub fn iqe_default() -> Self {
         Distance::Iqe {
             component: iqe::DEFAULT_COMPONENT,
             alpha: 0.5,
+        }
+    }
+
+    /// The MAD authors' d_simple with their α = 0.9.
+    pub fn simple_default() -> Self {
+        Distance::Simple {
+            alpha: simple::DEFAULT_ALPHA,
         }
     }
 
