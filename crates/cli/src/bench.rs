@@ -401,6 +401,7 @@ fn plan(args: &PlanBenchArgs) -> anyhow::Result<()> {
         input_mean: Vec::new(),
         input_std: Vec::new(),
         input_encoding: None,
+        output_scale: None,
         steps: 0,
     };
     let phi = Mlp::<f32>::new(&espec.network, &mut rng);

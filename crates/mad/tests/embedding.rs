@@ -338,3 +338,122 @@ fn a_stopped_run_ends_with_interrupted_and_resumes_from_its_checkpoint() {
     assert_eq!(summary.resumed_from, stopped);
     assert!(Embedding::load(&dir).is_ok());
 }
+
+#[test]
+fn gradient_clipping_and_a_learned_output_scale_train_resume_and_load() {
+    let (_, data) = small_grid(6, 10, 40);
+    let base = small_config(400);
+    let weights = |config: &EmbeddingConfig, name: &str| -> Vec<u8> {
+        let out = tmp(name);
+        train(&data, config, 4, RunDir::fresh(&out).unwrap(), |_| {}).unwrap();
+        std::fs::read(out.join("weights.safetensors")).unwrap()
+    };
+    let plain = weights(&base, "plain");
+    // A norm no step reaches leaves the gradients exactly as they were (the coefficient
+    // is 1); a small one changes the steps.
+    let loose = EmbeddingConfig {
+        max_grad_norm: Some(1e30),
+        ..base.clone()
+    };
+    assert_eq!(plain, weights(&loose, "loose"));
+    let tight = EmbeddingConfig {
+        max_grad_norm: Some(1e-3),
+        ..base.clone()
+    };
+    assert_ne!(plain, weights(&tight, "tight"));
+
+    // The learned scale moves from 1, is saved in the spec, and the loaded model encodes
+    // exactly as the trained one; a run killed mid-way resumes to the same weights and scale.
+    let scaled = EmbeddingConfig {
+        learned_output_scale: true,
+        max_grad_norm: Some(5.0),
+        ..base.clone()
+    };
+    let straight = tmp("scaled-straight");
+    let mut trained = train(&data, &scaled, 4, RunDir::fresh(&straight).unwrap(), |_| {})
+        .unwrap()
+        .embedding;
+    let s = trained.spec.output_scale.expect("the scale is saved");
+    assert!(s.is_finite() && s != 1.0, "{s}");
+    let mut loaded = Embedding::load(&straight).unwrap();
+    assert_eq!(loaded.spec, trained.spec);
+    let obs = data.observations();
+    let codes = loaded.encode(obs).unwrap();
+    assert_eq!(trained.encode(obs).unwrap().as_slice(), codes.as_slice());
+    // The scale multiplies the network's output: without it the codes are 1/s of them.
+    let mut unscaled = loaded.clone();
+    unscaled.spec.output_scale = None;
+    let raw = unscaled.encode(obs).unwrap();
+    assert!(raw
+        .as_slice()
+        .iter()
+        .zip(codes.as_slice())
+        .all(|(&r, &c)| (r * s - c).abs() <= 1e-6 * c.abs().max(1.0)));
+
+    let resumed = tmp("scaled-resumed");
+    let killed = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        train(&data, &scaled, 4, RunDir::fresh(&resumed).unwrap(), |p| {
+            if p.step == 250 {
+                panic!("killed");
+            }
+        })
+    }));
+    assert!(killed.is_err());
+    let ckpt = resumed.join("checkpoints/step-00000200");
+    for part in [
+        "phi_output_scale.safetensors",
+        "phi_output_scale.adam.safetensors",
+    ] {
+        assert!(ckpt.join(part).exists(), "the checkpoint holds no {part}");
+    }
+    let run = RunDir::open(&resumed, Existing::Resume).unwrap();
+    train(&data, &scaled, 4, run, |_| {}).unwrap();
+    assert_eq!(
+        std::fs::read(straight.join("weights.safetensors")).unwrap(),
+        std::fs::read(resumed.join("weights.safetensors")).unwrap()
+    );
+    assert_eq!(
+        Embedding::load(&resumed).unwrap().spec.output_scale,
+        Some(s)
+    );
+
+    // Without the options, the run's files are those of before they existed: neither key
+    // in config.json nor in embedding.json, and a file without them reads as off.
+    let out = tmp("plain-files");
+    train(&data, &base, 4, RunDir::fresh(&out).unwrap(), |_| {}).unwrap();
+    let config = std::fs::read_to_string(out.join("config.json")).unwrap();
+    let spec = std::fs::read_to_string(out.join("embedding.json")).unwrap();
+    for key in ["max_grad_norm", "learned_output_scale"] {
+        assert!(!config.contains(key), "{config}");
+    }
+    assert!(!spec.contains("output_scale"), "{spec}");
+    assert_eq!(Embedding::load(&out).unwrap().spec.output_scale, None);
+    let written: serde_json::Value = serde_json::from_str(&config).unwrap();
+    let read: EmbeddingConfig = serde_json::from_value(written["config"].clone()).unwrap();
+    assert_eq!(read, base);
+    // A resolved config with the options writes them and reads them back.
+    let text = serde_json::to_string(&scaled).unwrap();
+    assert!(
+        text.contains("\"max_grad_norm\":5.0") && text.contains("\"learned_output_scale\":true")
+    );
+    assert_eq!(
+        serde_json::from_str::<EmbeddingConfig>(&text).unwrap(),
+        scaled
+    );
+}
+
+#[test]
+fn a_non_positive_gradient_norm_is_refused() {
+    let (_, data) = small_grid(5, 3, 20);
+    for bad in [0.0, -1.0, f64::NAN, f64::INFINITY] {
+        let config = EmbeddingConfig {
+            max_grad_norm: Some(bad),
+            ..small_config(10)
+        };
+        let err = train(&data, &config, 0, fresh("bad-clip"), |_| {}).unwrap_err();
+        assert!(
+            matches!(&err, MadError::InvalidSetting { setting, .. } if setting == "max_grad_norm"),
+            "{err}"
+        );
+    }
+}

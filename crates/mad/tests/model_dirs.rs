@@ -269,6 +269,16 @@ fn named_defects_are_clear_errors() {
         phi,
     );
     assert!(e.contains("distance"), "{e}");
+    // A learned output scale beyond f32 is refused by the reader, not made infinite.
+    let e = spec_err(
+        &|v| v["output_scale"] = Value::from(1e39),
+        "embedding.json",
+        phi,
+    );
+    assert!(
+        e.contains("embedding.json") && e.contains("out of range"),
+        "{e}"
+    );
     let e = spec_err(&|v| v["latent_dim"] = Value::from(3), "dynamics.json", rho);
     assert!(e.contains("latent_dim is 3"), "{e}");
     let e = spec_err(&|v| v["n_actions"] = Value::from(7), "dynamics.json", rho);

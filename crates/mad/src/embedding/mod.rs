@@ -8,10 +8,11 @@
 //! prioritized replay ([`crate::data::pair_sampler`]), `d̂ = ‖φ(s) − φ(s′)‖₁`.
 //!
 //! * [`distance`]: the distance head D(φ(s), φ(g)) (L1, the paper's; L2; p-norms; the
-//!   quasimetrics IQE and MRN);
+//!   quasimetrics IQE, MRN and the MAD authors' 2025 d_simple);
 //! * [`encoding`]: the input layer before φ (raw, or random Fourier features);
 //! * [`loss`]: the paper's objective and the violation that prioritizes pairs;
-//! * [`objective`]: what φ is trained to minimise, one module each (the paper's, QRL's);
+//! * [`objective`]: what φ is trained to minimise, one module each (the paper's, QRL's,
+//!   TD, contrastive);
 //! * [`train`]: the training loop with checkpoints and exact resume;
 //! * [`eval`]: distance-quality figures against the exact MAD of [`mad_envs::oracle`].
 //!
@@ -80,12 +81,27 @@ pub struct EmbeddingConfig {
     pub sampler: SamplerConfig,
     /// Optimizer (paper: AdamW, lr 5e-4).
     pub optimizer: AdamConfig,
+    /// Clip the global gradient norm to this before each optimizer step, as PyTorch's
+    /// `clip_grad_norm_` (paper: none; the MAD authors' 2025 code: 5). Files without it
+    /// read as none, and none is not written, so older runs' files stay as they were.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_grad_norm: Option<f64>,
+    /// Multiply φ's output by one learned scalar, from 1, trained with φ and saved with
+    /// the model (the MAD authors' 2025 encoder's `out_alpha`; paper: none). Files without
+    /// it read as off, and off is not written.
+    #[serde(default, skip_serializing_if = "is_false")]
+    pub learned_output_scale: bool,
     /// Mean (ours) or sum (the authors' code) over the batch.
     pub reduction: Reduction,
     /// Pairs per step (paper: 512).
     pub batch_size: usize,
     /// Steps (paper: 100 000), logging, checkpoints, threads.
     pub schedule: Schedule,
+}
+
+/// `skip_serializing_if` for a setting that is off by default.
+fn is_false(b: &bool) -> bool {
+    !*b
 }
 
 /// Named settings.
@@ -142,6 +158,8 @@ impl EmbeddingConfig {
                 weight_decay: 0.01,
                 amsgrad: false,
             },
+            max_grad_norm: None,
+            learned_output_scale: false,
             reduction: Reduction::Mean,
             batch_size: 512,
             schedule: Schedule {
@@ -225,6 +243,14 @@ impl EmbeddingConfig {
                 "must be at least 1 (pairs with d = 0 carry no signal)",
             ));
         }
+        if let Some(v) = self.max_grad_norm {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(MadError::setting(
+                    "max_grad_norm",
+                    format!("must be > 0 (or left out: no clipping), got {v}"),
+                ));
+            }
+        }
         self.schedule.validate()?;
         self.schedule
             .validate_batch("batch_size", self.batch_size)?;
@@ -273,6 +299,10 @@ pub struct EmbeddingSpec {
     /// The drawn Fourier features applied after normalization, if any (absent: raw inputs).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub input_encoding: Option<FourierFeatures>,
+    /// The learned scalar multiplying the network's output (`learned_output_scale`);
+    /// absent: none (model directories from before it existed read as that).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub output_scale: Option<f32>,
     /// Steps trained.
     pub steps: usize,
 }
@@ -324,6 +354,11 @@ impl EmbeddingSpec {
         }
         if let Some(i) = self.input_std.iter().position(|&x| x <= 0.0) {
             return Err(format!("input_std[{i}] must be positive"));
+        }
+        if let Some(s) = self.output_scale {
+            if !s.is_finite() {
+                return Err(format!("output_scale is {s} (must be finite)"));
+            }
         }
         Ok(())
     }
@@ -416,7 +451,11 @@ impl Embedding {
             self.scratch.reshape(n, ff.width());
             self.scratch.as_mut_slice().copy_from_slice(&self.features);
         }
-        Ok(self.net.forward(&self.scratch).clone())
+        let mut codes = self.net.forward(&self.scratch).clone();
+        if let Some(s) = self.spec.output_scale {
+            codes.as_mut_slice().iter_mut().for_each(|v| *v *= s);
+        }
+        Ok(codes)
     }
 
     /// d̂ from the code `from` to the code `to` (the head's order of travel).

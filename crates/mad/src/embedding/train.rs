@@ -8,21 +8,36 @@
 //! `L = Σ w (d̂ − d)²/d² + c Σ max(0, d̂ − d)²/d²` (eq. relaxed_pf, IS weights on the first
 //! term), and priorities refreshed from the pairs' upper-bound violations.
 //!
-//! An objective that bootstraps (TD) also gets a target network: a copy φ̄ of φ at the
-//! start, moved toward φ by a Polyak step after every optimizer step, that encodes the
-//! batch's bootstrap rows (no gradient flows through it).
+//! An objective that bootstraps (TD, TDMadDist) also gets a target network: a copy φ̄ of
+//! φ at the start, moved toward φ by a Polyak step after every optimizer step (or, for
+//! TDMadDist, just before it), that encodes the batch's bootstrap rows (no gradient flows
+//! through it).
+//!
+//! Two options of the MAD authors' 2025 encoder (`Models/DistModels.py`): with
+//! `max_grad_norm` the global gradient norm is clipped before the step (PyTorch's
+//! `clip_grad_norm_`), and with `learned_output_scale` φ's output is multiplied by one
+//! learned scalar s (their `out_alpha`, from 1): the objective sees s·z, ∂loss/∂s =
+//! Σ ∂loss/∂(s z) ⊙ z, and s takes the same AdamW steps as φ's weights (its own optimizer
+//! state, the same settings: Adam is elementwise, so that is one optimizer over both).
+//! The target network has its own copy of s, Polyak-averaged with the weights.
 //!
 //! Checkpoints ([`crate::run::checkpoint`]) hold φ (`phi`), its optimizer, the target
-//! network (`phi_target`, where there is one), the objective's state (replay priorities,
-//! a Lagrange multiplier), the sampling RNG and the step, so a resumed run ends with
-//! bit-identical weights to an uninterrupted one of the same seed and thread count.
+//! network (`phi_target`, where there is one), the output scale and its optimizer
+//! (`phi_output_scale`, `phi_target_output_scale`, where there is one), the objective's
+//! state (replay priorities, a Lagrange multiplier), the sampling RNG and the step, so a
+//! resumed run ends with bit-identical weights to an uninterrupted one of the same seed
+//! and thread count.
 
 use super::loss::Reduction;
-use super::objective::{Batch, Sums};
+use super::objective::{Batch, PairEntries, PairKind, Sums, TargetUpdate};
 use super::{network_inputs, Embedding, EmbeddingConfig, EmbeddingSpec, InputNormalization};
 use crate::data::Dataset;
 use crate::error::Result;
-use crate::nn::{soft_update, split_even, Adam, DataParallel, InputGrad, Matrix, Mlp};
+use crate::nn::param::{Buffers, Groups};
+use crate::nn::{
+    clip_grad_norm, soft_update, split_even, Adam, DataParallel, InputGrad, Matrix, Mlp,
+    ParamGroup, Parameters, Scalar, TensorLayout,
+};
 use crate::run::checkpoint::{self, take_rng, write_config, Checkpoint, LoopState};
 use crate::run::{MetricsLog, MetricsRow, RunDir};
 use crate::seed::{stream, Stream};
@@ -87,17 +102,80 @@ pub struct TrainSummary {
     pub anchor_priorities: bool,
 }
 
+/// The learned scalar multiplying φ's output (the MAD authors' `out_alpha`), as a
+/// one-parameter network so that the optimizer, clipping, Polyak averaging and
+/// checkpoints take it as they take φ.
+#[derive(Debug, Clone)]
+struct OutputScale {
+    value: [f32; 1],
+    grad: [f32; 1],
+}
+
+impl OutputScale {
+    /// The scale at the start of training: 1, φ's output unchanged.
+    fn new() -> Self {
+        OutputScale {
+            value: [1.0],
+            grad: [0.0],
+        }
+    }
+
+    fn value(&self) -> f32 {
+        self.value[0]
+    }
+}
+
+impl Parameters<f32> for OutputScale {
+    fn groups_mut(&mut self) -> Groups<'_, f32> {
+        std::iter::once(ParamGroup {
+            params: &mut self.value[..],
+            grads: &mut self.grad[..],
+        })
+        .collect()
+    }
+    fn param_buffers(&self) -> Buffers<'_, f32> {
+        std::iter::once(&self.value[..]).collect()
+    }
+    fn layouts(&self) -> Vec<Vec<TensorLayout>> {
+        vec![vec![TensorLayout {
+            name: "out_alpha".into(),
+            shape: vec![1],
+            offset: 0,
+        }]]
+    }
+}
+
+/// `out = s · z`, elementwise.
+fn scale_codes<T: Scalar>(z: &Matrix<T>, s: T, out: &mut Matrix<T>) {
+    out.copy_from(z);
+    out.as_mut_slice().iter_mut().for_each(|v| *v = *v * s);
+}
+
+/// ∂loss/∂s of `s · z` from ∂loss/∂(s z): `Σ grad ⊙ z`.
+fn scale_gradient<T: Scalar>(grad: &Matrix<T>, z: &Matrix<T>) -> f64 {
+    grad.as_slice()
+        .iter()
+        .zip(z.as_slice())
+        .map(|(&g, &x)| g.f64() * x.f64())
+        .sum()
+}
+
 /// One worker's share of a batch: pairs laid out as `[from_i; to_i]` rows of its block,
 /// and (for a bootstrapping objective) the target network's inputs and codes of
-/// `[bootstrap_from_i; bootstrap_to_i]`.
+/// `[bootstrap_from_i; bootstrap_to_i]` for the block's pairs that have them.
 struct Worker {
     x: Matrix<f32>,
     bootstrap_x: Matrix<f32>,
     bootstrap: Matrix<f32>,
     d: Vec<f32>,
     w: Vec<f32>,
+    kind: Vec<PairKind>,
     dist: Vec<f32>,
     grad: Matrix<f32>,
+    /// φ's output times the learned output scale, where there is one.
+    scaled: Matrix<f32>,
+    /// This worker's share of ∂loss/∂s (already reduced as the batch is).
+    scale_grad: f64,
 }
 
 /// Train an embedding of `dataset` into `run`. A resuming run continues from the latest
@@ -131,6 +209,7 @@ pub fn train(
         input_mean,
         input_std,
         input_encoding: config.input_encoding.draw(obs_dim, &mut init_rng),
+        output_scale: None,
         steps: schedule.steps,
     };
     // φ's inputs for every dataset row, computed once.
@@ -143,10 +222,14 @@ pub fn train(
         schedule.threads,
     );
     let mut optimizer = Adam::<f32>::new(config.optimizer);
+    // The learned output scale s (from 1) and its optimizer state, with the same settings.
+    let mut output_scale = config.learned_output_scale.then(OutputScale::new);
+    let mut scale_optimizer = Adam::<f32>::new(config.optimizer);
     // The target network starts as a copy of φ (drawing nothing, so φ's initialization
-    // and every stream are those of a run without one).
-    let target_rate = objective.target_network();
-    let mut target = target_rate.map(|_| phi.master.clone());
+    // and every stream are those of a run without one), with its copy of s.
+    let target_network = objective.target_network();
+    let mut target = target_network.map(|_| phi.master.clone());
+    let mut target_scale = target.as_ref().and(output_scale.clone());
     let mut start_step = 0;
 
     let out_dir = run.path();
@@ -158,6 +241,13 @@ pub fn train(
         saved.load_optimizer("phi", &mut optimizer, &phi.master)?;
         if let Some(target) = &mut target {
             saved.load_module("phi_target", target)?;
+        }
+        if let Some(scale) = &mut output_scale {
+            saved.load_module("phi_output_scale", scale)?;
+            saved.load_optimizer("phi_output_scale", &mut scale_optimizer, scale)?;
+        }
+        if let Some(scale) = &mut target_scale {
+            saved.load_module("phi_target_output_scale", scale)?;
         }
         objective.restore(&mut saved)?;
         rng = take_rng(&mut state, saved.dir(), "buffer")?;
@@ -176,8 +266,11 @@ pub fn train(
             bootstrap: Matrix::zeros(0, 0),
             d: vec![0.0; b.len()],
             w: vec![0.0; b.len()],
+            kind: Vec::with_capacity(b.len()),
             dist: vec![0.0; b.len()],
             grad: Matrix::zeros(0, 0),
+            scaled: Matrix::zeros(0, 0),
+            scale_grad: 0.0,
         })
         .collect();
     let mut batch = Batch::default();
@@ -204,35 +297,77 @@ pub fn train(
                 wk.d[j] = batch.target[b];
                 wk.w[j] = batch.weight[b];
             }
+            wk.kind.clear();
+            if !batch.kind.is_empty() {
+                wk.kind.extend_from_slice(&batch.kind[block.clone()]);
+            }
         }
         // Encode the bootstrap rows through the target network, block by block on this
-        // thread (a forward pass only; φ̄ is not replicated per worker).
+        // thread (a forward pass only; φ̄ is not replicated per worker). The batch gives
+        // them for its first `bootstrap_from.len()` pairs (TD: all of them).
         if let Some(target) = &mut target {
+            let n_bootstrap = batch.bootstrap_from.len();
             for (wk, block) in workers.iter_mut().zip(&blocks) {
-                let n = block.len();
-                for (j, b) in block.clone().enumerate() {
+                let rows = block.start..block.end.min(n_bootstrap).max(block.start);
+                let m = rows.len();
+                wk.bootstrap_x.reshape(2 * m, in_dim);
+                for (j, b) in rows.enumerate() {
                     let (from, to) = (batch.bootstrap_from[b], batch.bootstrap_to[b]);
                     wk.bootstrap_x
                         .row_mut(j)
                         .copy_from_slice(&observations[from * in_dim..(from + 1) * in_dim]);
                     wk.bootstrap_x
-                        .row_mut(n + j)
+                        .row_mut(m + j)
                         .copy_from_slice(&observations[to * in_dim..(to + 1) * in_dim]);
                 }
-                wk.bootstrap.copy_from(target.forward(&wk.bootstrap_x));
+                if m == 0 {
+                    wk.bootstrap.reshape(0, config.embedding_dim);
+                    continue;
+                }
+                let codes = target.forward(&wk.bootstrap_x);
+                match &target_scale {
+                    Some(s) => scale_codes(codes, s.value(), &mut wk.bootstrap),
+                    None => wk.bootstrap.copy_from(codes),
+                }
             }
         }
 
-        // Learn: the objective's loss on each block, gradients summed, one AdamW step.
+        // Learn: the objective's loss on each block (on s·φ where s is learned),
+        // gradients summed, clipped if asked, one AdamW step.
         let run_objective = &*objective;
         let bootstraps = target.is_some();
+        let scale = output_scale.as_ref().map(OutputScale::value);
         let sums = phi.gradients(&mut workers, |net, wk| {
             let z = net.forward(&wk.x);
             let bootstrap = bootstraps.then_some(&wk.bootstrap);
-            let v = run_objective.loss(z, bootstrap, &wk.d, &wk.w, &mut wk.dist, &mut wk.grad);
+            let pairs = PairEntries {
+                target: &wk.d,
+                weight: &wk.w,
+                kind: &wk.kind,
+            };
+            // ∂loss/∂z = s · ∂loss/∂(s z), so φ's backward pass is scaled by s too.
+            let backward_scale = match scale {
+                Some(s) => {
+                    scale_codes(z, s, &mut wk.scaled);
+                    let v = run_objective.loss(
+                        &wk.scaled,
+                        bootstrap,
+                        pairs,
+                        &mut wk.dist,
+                        &mut wk.grad,
+                    );
+                    wk.scale_grad = scale_gradient(&wk.grad, z) * f64::from(grad_scale);
+                    (v, grad_scale * s)
+                }
+                None => {
+                    let v = run_objective.loss(z, bootstrap, pairs, &mut wk.dist, &mut wk.grad);
+                    (v, grad_scale)
+                }
+            };
+            let (v, factor) = backward_scale;
             net.backward_with(InputGrad::Skip, |g| {
                 for (o, &x) in g.as_mut_slice().iter_mut().zip(wk.grad.as_slice()) {
-                    *o = x * grad_scale;
+                    *o = x * factor;
                 }
             });
             v
@@ -240,6 +375,10 @@ pub fn train(
         let mut step_sums = Sums::default();
         for s in &sums {
             step_sums += *s;
+        }
+        if let Some(scale) = &mut output_scale {
+            // Worker by worker, in a fixed order, as φ's gradients are summed.
+            scale.grad[0] = workers.iter().map(|wk| wk.scale_grad).sum::<f64>() as f32;
         }
         // A loss that is no longer finite fails the run before it touches φ or the
         // priorities (NaN priorities would poison the sampler).
@@ -249,11 +388,35 @@ pub fn train(
             step_sums.objective + step_sums.penalty,
             || crate::run::lower_lr_hint("optimizer.lr", config.optimizer.lr),
         )?;
+        // Update target (TDMadDist: from the weights the gradients were taken at).
+        if let (Some(target), Some(t)) = (&mut target, target_network) {
+            if t.update == TargetUpdate::BeforeStep {
+                soft_update(target, &phi.master, t.tau);
+                if let (Some(ts), Some(s)) = (&mut target_scale, &output_scale) {
+                    soft_update(ts, s, t.tau);
+                }
+            }
+        }
+        if let Some(max_norm) = config.max_grad_norm {
+            let mut groups = phi.master.groups_mut();
+            if let Some(scale) = &mut output_scale {
+                groups.extend(scale.groups_mut());
+            }
+            clip_grad_norm(&mut groups, max_norm);
+        }
         optimizer.step(&mut phi.master);
+        if let Some(scale) = &mut output_scale {
+            scale_optimizer.step(scale);
+        }
 
-        // Update target: φ̄ ← τ φ + (1 − τ) φ̄.
-        if let (Some(target), Some(tau)) = (&mut target, target_rate) {
-            soft_update(target, &phi.master, tau);
+        // Update target: φ̄ ← τ φ + (1 − τ) φ̄ (TD: from φ's new weights).
+        if let (Some(target), Some(t)) = (&mut target, target_network) {
+            if t.update == TargetUpdate::AfterStep {
+                soft_update(target, &phi.master, t.tau);
+                if let (Some(ts), Some(s)) = (&mut target_scale, &output_scale) {
+                    soft_update(ts, s, t.tau);
+                }
+            }
         }
 
         // Update the objective's state (priorities, multiplier) from the batch.
@@ -309,6 +472,14 @@ pub fn train(
             if let Some(target) = &target {
                 ckpt = ckpt.module("phi_target", target);
             }
+            if let Some(scale) = &output_scale {
+                ckpt = ckpt
+                    .module("phi_output_scale", scale)
+                    .optimizer("phi_output_scale", &scale_optimizer);
+            }
+            if let Some(scale) = &target_scale {
+                ckpt = ckpt.module("phi_target_output_scale", scale);
+            }
             for (name, data) in objective.buffers() {
                 ckpt = ckpt.buffer(name, data);
             }
@@ -322,6 +493,7 @@ pub fn train(
     // Save the model.
     metrics.save()?;
     spec.steps = schedule.steps;
+    spec.output_scale = output_scale.as_ref().map(OutputScale::value);
     Embedding::save(out_dir, &spec, &phi.master)?;
     run.finish()?;
     Ok(TrainSummary {
@@ -360,4 +532,52 @@ fn standardization(dataset: &Dataset) -> (Vec<f32>, Vec<f32>) {
         })
         .collect();
     (mean.into_iter().map(|m| m as f32).collect(), std)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::embedding::distance::Distance;
+    use crate::embedding::loss::{mad_loss, Reduction};
+    use mad_testkit::gradcheck::{assert_close, check_loss, random_matrix, EPS};
+    use rand::SeedableRng;
+
+    /// The paper's loss on the scaled codes `s · z`, and its gradient with respect to z
+    /// as the loop forms it (s times the gradient with respect to s · z) and to s.
+    fn scaled_loss(z: &Matrix<f64>, s: f64, grad_z: &mut Matrix<f64>) -> (f64, f64) {
+        let d = [1.0, 3.0, 2.0];
+        let (mut scaled, mut grad, mut dist) = (Matrix::zeros(0, 0), Matrix::zeros(0, 0), [0.0; 3]);
+        scale_codes(z, s, &mut scaled);
+        let simple = Distance::Simple { alpha: 0.9 };
+        let v = mad_loss(
+            &scaled,
+            &d,
+            None,
+            1.0,
+            simple,
+            Reduction::Sum,
+            &mut dist,
+            &mut grad,
+        );
+        let grad_s = scale_gradient(&grad, z);
+        scale_codes(&grad, s, grad_z);
+        (v.loss, grad_s)
+    }
+
+    #[test]
+    fn the_output_scales_gradients_match_finite_differences() {
+        let mut rng = mad_envs::Rng::seed_from_u64(3);
+        let z = random_matrix(6, 4, &mut rng);
+        for s in [1.0, 0.4, 2.5] {
+            let mut g = Matrix::zeros(0, 0);
+            let (_, grad_s) = scaled_loss(&z, s, &mut g);
+            let numeric = (scaled_loss(&z, s + EPS, &mut g).0 - scaled_loss(&z, s - EPS, &mut g).0)
+                / (2.0 * EPS);
+            assert!(grad_s != 0.0);
+            assert_close(&format!("∂L/∂s at s = {s}"), grad_s, numeric);
+            check_loss(&format!("∂L/∂z at s = {s}"), &z, |x, g| {
+                scaled_loss(x, s, g).0
+            });
+        }
+    }
 }

@@ -81,7 +81,13 @@ mod tests {
         let pts: Vec<[f64; 5]> = (0..7)
             .map(|i| {
                 let t = i as f64;
-                [t.sin(), (1.7 * t).cos(), (0.3 * t).sin(), t.cos() * 0.4, (2.9 * t).sin()]
+                [
+                    t.sin(),
+                    (1.7 * t).cos(),
+                    (0.3 * t).sin(),
+                    t.cos() * 0.4,
+                    (2.9 * t).sin(),
+                ]
             })
             .collect();
         for p in &pts {

@@ -45,7 +45,7 @@
 //!   the trajectory pairs.
 
 use super::td::is_random_slot;
-use super::{sigmoid, softplus, Batch, ObjectiveRun, Sums};
+use super::{sigmoid, softplus, Batch, ObjectiveRun, PairEntries, Sums};
 use crate::data::Dataset;
 use crate::embedding::distance::Distance;
 use crate::error::{MadError, Result};
@@ -265,11 +265,11 @@ impl ObjectiveRun for ContrastiveRun {
         &self,
         phi: &Matrix<f32>,
         _bootstrap: Option<&Matrix<f32>>,
-        target: &[f32],
-        _weight: &[f32],
+        pairs: PairEntries<'_>,
         dist: &mut [f32],
         grad: &mut Matrix<f32>,
     ) -> Sums {
+        let target = pairs.target;
         let v = contrastive_loss(phi, target, self.distance, &self.config, dist, grad);
         Sums {
             objective: f64::from(v.fit + v.push),

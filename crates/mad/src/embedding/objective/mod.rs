@@ -20,15 +20,20 @@
 //! Every objective sees a step the same way: it draws a batch of `(from, to)` dataset rows
 //! ([`ObjectiveRun::sample`]), the loop encodes them as `[φ(from); φ(to)]` per worker, the
 //! objective turns each worker's codes into a loss and ∂loss/∂φ ([`ObjectiveRun::loss`],
-//! summed over the worker's pairs, the loop scales by 1/batch), and after the optimizer's
+//! summed over the worker's pairs, the loop scales by 1/batch under `reduction: mean`;
+//! objectives whose terms carry their own normalisation run under `sum`).
+//! Where pairs of one batch are treated differently the batch says so per pair
+//! ([`Batch::kind`], a [`PairKind`]). After the optimizer's
 //! step it updates its own state from what the batch showed ([`ObjectiveRun::update`]:
 //! replay priorities, a Lagrange multiplier). Its state goes into the run's checkpoints.
 //!
 //! An objective that bootstraps ([`td`]) asks for a target network
 //! ([`ObjectiveRun::target_network`]): the loop then keeps a slow Polyak copy φ̄ of φ
-//! (saved in checkpoints as `phi_target`), encodes the batch's bootstrap rows as
-//! `[φ̄(bootstrap_from); φ̄(bootstrap_to)]` and hands those codes to
-//! [`ObjectiveRun::loss`] beside φ's. The others get `None` and their steps are unchanged.
+//! (saved in checkpoints as `phi_target`), moved toward φ after the optimizer's step
+//! (mad's TD) or before it ([`TargetUpdate`]), encodes the
+//! batch's bootstrap rows as `[φ̄(bootstrap_from); φ̄(bootstrap_to)]` and hands those
+//! codes to [`ObjectiveRun::loss`] beside φ's. The others get `None` and their steps are
+//! unchanged.
 //!
 //! A new objective is one file here, one variant of [`Objective`] and one arm of
 //! [`Objective::start`].
@@ -108,6 +113,17 @@ impl Objective {
     }
 }
 
+/// What a pair of a batch is for, where an objective treats its pairs differently.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PairKind {
+    /// Two states of one trajectory, fitted toward their target.
+    Trajectory,
+    /// Two states drawn independently of each other (no bound from the data).
+    Random,
+    /// Two states of one trajectory a few steps apart, bounded from above only.
+    Constraint,
+}
+
 /// One step's pairs: dataset rows, and what each objective attaches to them.
 #[derive(Debug, Clone, Default)]
 pub struct Batch {
@@ -120,10 +136,14 @@ pub struct Batch {
     pub target: Vec<f32>,
     /// A per-pair importance weight (1 where the objective has none).
     pub weight: Vec<f32>,
-    /// Per pair, the first row the target network encodes (TD: the successor s′ of
-    /// `from`); empty for objectives without a target network.
+    /// Each pair's kind; empty where the objective treats all its pairs alike (the paper,
+    /// QRL, TD and contrastive: the target tells them apart).
+    pub kind: Vec<PairKind>,
+    /// The first row the target network encodes for each of the batch's first
+    /// `bootstrap_from.len()` pairs (TD: the successor s′ of `from`, for every pair); empty for
+    /// objectives without a target network.
     pub bootstrap_from: Vec<usize>,
-    /// Per pair, the second row the target network encodes (TD: the goal, `to`).
+    /// The second row the target network encodes for the same pairs (the goal, `to`).
     pub bootstrap_to: Vec<usize>,
 }
 
@@ -134,6 +154,7 @@ impl Batch {
         self.to.clear();
         self.target.clear();
         self.weight.clear();
+        self.kind.clear();
         self.bootstrap_from.clear();
         self.bootstrap_to.clear();
     }
@@ -147,6 +168,37 @@ impl Batch {
     pub fn is_empty(&self) -> bool {
         self.from.is_empty()
     }
+}
+
+/// One worker's share of a batch's per-pair entries, in the order of its codes.
+#[derive(Debug, Clone, Copy)]
+pub struct PairEntries<'a> {
+    /// Each pair's target ([`Batch::target`]).
+    pub target: &'a [f32],
+    /// Each pair's weight ([`Batch::weight`]).
+    pub weight: &'a [f32],
+    /// Each pair's kind, or empty where the objective draws none ([`Batch::kind`]).
+    pub kind: &'a [PairKind],
+}
+
+/// When the loop moves the target network φ̄ toward φ in a step.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum TargetUpdate {
+    /// After the optimizer's step, from φ's new weights (mad's TD).
+    AfterStep,
+    /// Before the optimizer's step (after the loss, whose targets used the old φ̄), from
+    /// the weights the step's gradients were taken at, as a PyTorch objective that updates
+    /// its target inside the loss, before `optimizer.step()`, does.
+    BeforeStep,
+}
+
+/// The target network an objective bootstraps through.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TargetNetwork {
+    /// The Polyak rate τ of φ̄ ← τ φ + (1 − τ) φ̄.
+    pub tau: f64,
+    /// When in the step the update happens.
+    pub update: TargetUpdate,
 }
 
 /// Sums over one worker's pairs (the loop divides by the number of pairs to log means).
@@ -177,16 +229,16 @@ pub trait ObjectiveRun: Send + Sync {
     fn sample(&mut self, rng: &mut Rng, batch_size: usize, batch: &mut Batch);
 
     /// The loss of one worker's pairs, summed over them: `phi` holds `[φ(from); φ(to)]`
-    /// (`2n` rows) for the worker's `n` pairs, `target` and `weight` their batch entries;
-    /// `bootstrap` holds `[φ̄(bootstrap_from); φ̄(bootstrap_to)]` (`2n` rows, no gradient)
+    /// (`2n` rows) for the worker's `n` pairs, `pairs` their batch entries; `bootstrap`
+    /// holds `[φ̄(bootstrap_from); φ̄(bootstrap_to)]` (`2m` rows, no gradient) for the
+    /// first `m` of them that the batch gives bootstrap rows for ([`Batch::bootstrap_from`])
     /// where the objective asked for a target network, `None` otherwise.
     /// Writes each pair's d̂(from, to) into `dist` and ∂loss/∂phi into `grad`.
     fn loss(
         &self,
         phi: &Matrix<f32>,
         bootstrap: Option<&Matrix<f32>>,
-        target: &[f32],
-        weight: &[f32],
+        pairs: PairEntries<'_>,
         dist: &mut [f32],
         grad: &mut Matrix<f32>,
     ) -> Sums;
@@ -196,9 +248,9 @@ pub trait ObjectiveRun: Send + Sync {
     /// nothing: an objective without state of its own.
     fn update(&mut self, _batch: &Batch, _dist: &[f32], _sums: &Sums) {}
 
-    /// The Polyak rate τ of the target network φ̄ ← τ φ + (1 − τ) φ̄, where the objective
-    /// bootstraps through one (the loop owns, updates and checkpoints it).
-    fn target_network(&self) -> Option<f64> {
+    /// The target network φ̄ ← τ φ + (1 − τ) φ̄, where the objective bootstraps through
+    /// one (the loop owns, updates and checkpoints it).
+    fn target_network(&self) -> Option<TargetNetwork> {
         None
     }
 

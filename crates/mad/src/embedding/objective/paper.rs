@@ -9,7 +9,7 @@
 //! This is the loop φ was trained by before objectives were selectable, step for step: the
 //! same draws from the same RNG, the same loss, the same priority updates.
 
-use super::{Batch, ObjectiveRun, Sums};
+use super::{Batch, ObjectiveRun, PairEntries, Sums};
 use crate::data::pair_sampler::{PairBatch, PairSampler};
 use crate::data::pairs::PairIndex;
 use crate::data::Dataset;
@@ -70,11 +70,12 @@ impl ObjectiveRun for PaperRun {
         &self,
         phi: &Matrix<f32>,
         _bootstrap: Option<&Matrix<f32>>,
-        target: &[f32],
-        weight: &[f32],
+        pairs: PairEntries<'_>,
         dist: &mut [f32],
         grad: &mut Matrix<f32>,
     ) -> Sums {
+        let target = pairs.target;
+        let weight = pairs.weight;
         let v = mad_loss(
             phi,
             target,

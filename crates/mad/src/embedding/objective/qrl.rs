@@ -35,7 +35,7 @@
 //! * The distance head is whatever the config names ([`Distance`]); with a symmetric head
 //!   (the paper's L1) the recovered distance is the symmetrized MAD.
 
-use super::{sigmoid, softplus, Batch, ObjectiveRun, Sums};
+use super::{sigmoid, softplus, Batch, ObjectiveRun, PairEntries, Sums};
 use crate::data::Dataset;
 use crate::embedding::distance::Distance;
 use crate::error::{MadError, Result};
@@ -299,8 +299,7 @@ impl ObjectiveRun for QrlRun {
         &self,
         phi: &Matrix<f32>,
         _bootstrap: Option<&Matrix<f32>>,
-        _target: &[f32],
-        _weight: &[f32],
+        _pairs: PairEntries<'_>,
         dist: &mut [f32],
         grad: &mut Matrix<f32>,
     ) -> Sums {

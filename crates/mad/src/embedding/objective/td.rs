@@ -52,7 +52,9 @@
 //!   still (raw inputs: 0.39 against 0.52 with τ = 0.02); w_bound = 50 instead of 10 gave
 //!   0.817 / 0.46 (the stiffer bound holds the rise back).
 
-use super::{sigmoid, softplus, Batch, ObjectiveRun, Sums};
+use super::{
+    sigmoid, softplus, Batch, ObjectiveRun, PairEntries, Sums, TargetNetwork, TargetUpdate,
+};
 use crate::data::pair_sampler::{PairBatch, PairSampler, SamplerConfig};
 use crate::data::pairs::PairIndex;
 use crate::data::Dataset;
@@ -347,11 +349,11 @@ impl ObjectiveRun for TdRun {
         &self,
         phi: &Matrix<f32>,
         bootstrap: Option<&Matrix<f32>>,
-        target: &[f32],
-        _weight: &[f32],
+        pairs: PairEntries<'_>,
         dist: &mut [f32],
         grad: &mut Matrix<f32>,
     ) -> Sums {
+        let target = pairs.target;
         let v = td_loss(
             phi,
             bootstrap,
@@ -369,8 +371,11 @@ impl ObjectiveRun for TdRun {
         }
     }
 
-    fn target_network(&self) -> Option<f64> {
-        self.config.bootstrap.then_some(self.config.tau)
+    fn target_network(&self) -> Option<TargetNetwork> {
+        self.config.bootstrap.then_some(TargetNetwork {
+            tau: self.config.tau,
+            update: TargetUpdate::AfterStep,
+        })
     }
 
     fn n_pairs(&self) -> u64 {
