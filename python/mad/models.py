@@ -160,8 +160,9 @@ def _merge(base: dict, overrides: Mapping[str, Any], path: str = "") -> dict:
 
 def embedding_config(preset: str = "paper", **overrides) -> dict:
     """The settings of an embedding preset (``"paper"``, ``"quick"``, ``"best"``: QRL's
-    objective on random Fourier features, see the README, or ``"authors"``: the authors'
-    code's bias-free network and optimizer) with nested
+    objective on random Fourier features, see the README, ``"authors"``: the authors'
+    code's bias-free network and optimizer, or ``"maddist"`` / ``"td-maddist"``: the
+    authors' 2025 MadDist and TDMadDist) with nested
     overrides, e.g. ``embedding_config("quick", schedule={"steps": 500})``."""
     return _merge(json.loads(_mad.embedding_preset(preset)), overrides)
 
@@ -177,8 +178,8 @@ def train_embedding(dataset: Dataset, out, preset: str = "paper", seed: int = 0,
                     **overrides) -> Embedding:
     """Train φ on ``dataset`` into the run directory ``out`` (as ``mad embed train``).
 
-    ``preset`` is ``"paper"`` (the paper's 100 000 steps), ``"quick"``, ``"best"`` or
-    ``"authors"``; keyword
+    ``preset`` is ``"paper"`` (the paper's 100 000 steps), ``"quick"``, ``"best"``,
+    ``"authors"``, ``"maddist"`` or ``"td-maddist"``; keyword
     arguments override settings (``schedule={"steps": 2000}``). ``out`` must be new unless
     ``resume`` (continue its checkpoint) or ``overwrite``. ``progress`` prints a line on
     stderr at each tenth of the run."""

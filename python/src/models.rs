@@ -385,22 +385,12 @@ impl PyPlanDist {
     }
 }
 
-/// The settings of the embedding preset `name` ("paper", "quick", "best" or "authors"),
-/// as JSON.
+/// The settings of the embedding preset `name` (any name `mad embed train --preset` takes:
+/// "paper", "quick", "best", "authors", "maddist", "td-maddist"), as JSON.
 #[pyfunction]
 fn embedding_preset(name: &str) -> PyResult<String> {
     guard(|| {
-        let preset = match name {
-            "paper" => Preset::Paper,
-            "quick" => Preset::Quick,
-            "best" => Preset::Best,
-            "authors" => Preset::Authors,
-            other => {
-                return Err(value_err(format!(
-                    "unknown preset {other:?}; use \"paper\", \"quick\", \"best\" or \"authors\""
-                )))
-            }
-        };
+        let preset: Preset = mad::settings::parse(name).py()?;
         to_json(&EmbeddingConfig::preset(preset))
     })
 }

@@ -99,6 +99,10 @@ pub enum BenchObjective {
     Contrastive,
     /// `--preset best`: QRL on 64 Fourier features, 256 transitions per step.
     Best,
+    /// `--preset maddist`: the MAD authors' 2025 MadDist, their 512-wide network.
+    Maddist,
+    /// `--preset td-maddist`: their TDMadDist, the same network and its target copy.
+    TdMaddist,
 }
 
 impl BenchObjective {
@@ -143,6 +147,8 @@ impl BenchObjective {
                 ..paper
             },
             BenchObjective::Best => EmbeddingConfig::preset(Preset::Best),
+            BenchObjective::Maddist => EmbeddingConfig::preset(Preset::MadDist),
+            BenchObjective::TdMaddist => EmbeddingConfig::preset(Preset::TdMadDist),
         }
     }
 
@@ -166,6 +172,12 @@ impl BenchObjective {
             }
             BenchObjective::Best => {
                 "--preset best: QRL, 256 transitions + 256 random pairs, 64 Fourier features (128 → 128 → 128 → 64), L1"
+            }
+            BenchObjective::Maddist => {
+                "--preset maddist: 256 fit + 256 push + 1024 bound pairs, 2 → 512 → 512 → 256 → 128 → 512, d_simple, clip 5"
+            }
+            BenchObjective::TdMaddist => {
+                "--preset td-maddist: 256 triplets + 256 random goals + 1024 bound pairs, the 512-wide φ and its target copy, d_simple"
             }
         }
     }

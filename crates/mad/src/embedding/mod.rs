@@ -12,7 +12,7 @@
 //! * [`encoding`]: the input layer before φ (raw, or random Fourier features);
 //! * [`loss`]: the paper's objective and the violation that prioritizes pairs;
 //! * [`objective`]: what φ is trained to minimise, one module each (the paper's, QRL's,
-//!   TD, contrastive);
+//!   TD, contrastive, and the authors' 2025 MadDist and TDMadDist);
 //! * [`train`]: the training loop with checkpoints and exact resume;
 //! * [`eval`]: distance-quality figures against the exact MAD of [`mad_envs::oracle`].
 //!
@@ -35,6 +35,8 @@ use crate::run::Schedule;
 pub use distance::Distance;
 pub use encoding::{FourierFeatures, InputEncoding};
 use loss::Reduction;
+use objective::maddist::MadDistConfig;
+use objective::td_maddist::TdMadDistConfig;
 pub use objective::Objective;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -124,6 +126,19 @@ pub enum Preset {
     /// Kaiming-normal SELU weights and a linear gain on the output layer, raw input,
     /// AdamW without weight decay and with amsgrad, and the loss summed over the batch.
     Authors,
+    /// The MAD authors' 2025 MadDist (Steccanella et al., arXiv 2506.09276;
+    /// `Runs/configs/dist_mad.py`, `Models/DistModels.py`): 512-512-256-128 SELU → 512 with
+    /// LeCun-normal weights, zero biases and a learned output scale, standardised inputs,
+    /// their d_simple head, the MadDist objective (256 fit + 256 push + 1024 bound pairs
+    /// a step, summed), AdamW lr 1e-4, ε 1e-10, no weight decay, gradients clipped to norm
+    /// 5, 200 000 steps.
+    #[serde(rename = "maddist")]
+    MadDist,
+    /// The same network, head and optimizer trained by their TDMadDist
+    /// (`Runs/configs/dist_tdmad.py`): target network τ 0.05, 256 triplets + 256 random
+    /// goals + 1024 bound pairs a step, 20 000 steps.
+    #[serde(rename = "td_maddist")]
+    TdMadDist,
 }
 
 crate::named!(Preset, "embedding preset", {
@@ -131,6 +146,8 @@ crate::named!(Preset, "embedding preset", {
     Quick => "quick": "3 000 steps of 256 pairs, for the demo and tests",
     Best => "best": "QRL's objective on Fourier features, the paper's φ, 100 000 steps (the README's ablation)",
     Authors => "authors": "the authors' code: no biases, their init, AdamW with amsgrad, the loss summed",
+    MadDist => "maddist": "the MAD authors' 2025 MadDist: their 512-wide φ, d_simple head and loss, 200 000 steps",
+    TdMadDist => "td-maddist": "the MAD authors' 2025 TDMadDist: their 512-wide φ, d_simple head and TD loss, 20 000 steps",
 });
 
 impl EmbeddingConfig {
@@ -169,6 +186,41 @@ impl EmbeddingConfig {
                 threads: 2,
             },
         };
+        // The MAD authors' 2025 encoder and optimizer (`Models/DistModels.py` `Encoder`,
+        // `Runs/configs/dist_mad.py`): their running input statistics become the
+        // dataset's (`standardize`), their uniform output-layer init of variance 1/fan_in
+        // LeCun's normal one of the same variance.
+        let maddist = MadDistConfig::default();
+        let authors_2025 = EmbeddingConfig {
+            hidden: vec![512, 512, 256, 128],
+            embedding_dim: 512,
+            activation: Activation::Selu,
+            bias: true,
+            init: Init::LecunNormal,
+            input_normalization: InputNormalization::Standardize,
+            input_encoding: InputEncoding::Raw,
+            distance: Distance::simple_default(),
+            objective: Objective::MadDist(maddist),
+            optimizer: AdamConfig {
+                kind: AdamKind::AdamW,
+                lr: 1e-4,
+                betas: (0.9, 0.999),
+                eps: 1e-10,
+                weight_decay: 0.0,
+                amsgrad: false,
+            },
+            max_grad_norm: Some(5.0),
+            learned_output_scale: true,
+            reduction: Reduction::Sum,
+            batch_size: maddist.pairs_per_step(),
+            schedule: Schedule {
+                steps: 200_000,
+                log_every: 100,
+                checkpoint_every: Some(10_000),
+                threads: 2,
+            },
+            ..paper.clone()
+        };
         match preset {
             Preset::Paper => paper,
             Preset::Authors => EmbeddingConfig {
@@ -192,6 +244,19 @@ impl EmbeddingConfig {
                 },
                 ..paper
             },
+            Preset::MadDist => authors_2025,
+            Preset::TdMadDist => {
+                let td = TdMadDistConfig::default();
+                EmbeddingConfig {
+                    objective: Objective::TdMadDist(td),
+                    batch_size: td.pairs_per_step(),
+                    schedule: Schedule {
+                        steps: 20_000,
+                        ..authors_2025.schedule
+                    },
+                    ..authors_2025
+                }
+            }
             Preset::Quick => EmbeddingConfig {
                 batch_size: 256,
                 schedule: Schedule {
@@ -242,6 +307,26 @@ impl EmbeddingConfig {
                 "window",
                 "must be at least 1 (pairs with d = 0 carry no signal)",
             ));
+        }
+        if let Some(pairs) = self.objective.pairs_per_step() {
+            let name = self.objective.name();
+            if self.reduction != Reduction::Sum {
+                return Err(MadError::setting(
+                    "reduction",
+                    format!(
+                        "the {name} objective weights and averages its terms itself; it runs under `sum`"
+                    ),
+                ));
+            }
+            if self.batch_size != pairs {
+                return Err(MadError::setting(
+                    "batch_size",
+                    format!(
+                        "the {name} objective draws {pairs} pairs a step (the sum of its sub-batches); set batch_size to {pairs}, got {}",
+                        self.batch_size
+                    ),
+                ));
+            }
         }
         if let Some(v) = self.max_grad_norm {
             if !(v.is_finite() && v > 0.0) {

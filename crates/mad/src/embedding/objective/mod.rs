@@ -13,24 +13,30 @@
 //!   largest distance within the bounds (the shortest path) is learned. With `bootstrap`
 //!   off it is the paper's trajectory bounds plus QRL's push (`bounds+push`).
 //! * [`contrastive`]: a scale-invariant trajectory-pair objective on log distances
-//!   (a strong one-sided upper bound, a weak fit) with a push on random pairs, in the
-//!   spirit of Steccanella, Evans, Şimşek & Jonsson 2025 ("Learning the Minimum Action
-//!   Distance").
+//!   (a strong one-sided upper bound, a weak fit) with a push on random pairs, our design
+//!   from before we could read Steccanella, Evans, Şimşek & Jonsson 2025 ("Learning the
+//!   Minimum Action Distance");
+//! * [`maddist`]: that paper's MadDist as their code computes it: a relative fit on
+//!   trajectory pairs, a hinge pushing random pairs up to a scale, and a summed hinge
+//!   upper bound on pairs a few steps apart, each on its own sub-batch;
+//! * [`td_maddist`]: their TDMadDist: two-sided relative regressions toward one-step
+//!   bootstrapped targets through a Polyak copy of φ, on trajectory and random goals that
+//!   share their start states, with MadDist's summed upper bound.
 //!
 //! Every objective sees a step the same way: it draws a batch of `(from, to)` dataset rows
 //! ([`ObjectiveRun::sample`]), the loop encodes them as `[φ(from); φ(to)]` per worker, the
 //! objective turns each worker's codes into a loss and ∂loss/∂φ ([`ObjectiveRun::loss`],
 //! summed over the worker's pairs, the loop scales by 1/batch under `reduction: mean`;
-//! objectives whose terms carry their own normalisation run under `sum`).
+//! objectives whose terms carry their own normalisation, MadDist's, run under `sum`).
 //! Where pairs of one batch are treated differently the batch says so per pair
 //! ([`Batch::kind`], a [`PairKind`]). After the optimizer's
 //! step it updates its own state from what the batch showed ([`ObjectiveRun::update`]:
 //! replay priorities, a Lagrange multiplier). Its state goes into the run's checkpoints.
 //!
-//! An objective that bootstraps ([`td`]) asks for a target network
+//! An objective that bootstraps ([`td`], [`td_maddist`]) asks for a target network
 //! ([`ObjectiveRun::target_network`]): the loop then keeps a slow Polyak copy φ̄ of φ
 //! (saved in checkpoints as `phi_target`), moved toward φ after the optimizer's step
-//! (mad's TD) or before it ([`TargetUpdate`]), encodes the
+//! (mad's TD) or before it (the authors' TDMadDist, [`TargetUpdate`]), encodes the
 //! batch's bootstrap rows as `[φ̄(bootstrap_from); φ̄(bootstrap_to)]` and hands those
 //! codes to [`ObjectiveRun::loss`] beside φ's. The others get `None` and their steps are
 //! unchanged.
@@ -39,9 +45,11 @@
 //! [`Objective::start`].
 
 pub mod contrastive;
+pub mod maddist;
 pub mod paper;
 pub mod qrl;
 pub mod td;
+pub mod td_maddist;
 
 use super::EmbeddingConfig;
 use crate::data::Dataset;
@@ -70,6 +78,16 @@ pub enum Objective {
     /// Scale-invariant trajectory bounds on log distances and a push
     /// ([`contrastive::ContrastiveConfig`]); the paper-only settings are unused.
     Contrastive(contrastive::ContrastiveConfig),
+    /// Steccanella et al. 2025's MadDist: a fit, a push and a summed upper bound, each on
+    /// its own sub-batch ([`maddist::MadDistConfig`]); runs under `reduction: sum`, with
+    /// `batch_size` the sub-batches' total.
+    #[serde(rename = "maddist")]
+    MadDist(maddist::MadDistConfig),
+    /// Steccanella et al. 2025's TDMadDist: bootstrapped relative regressions through a
+    /// target network and MadDist's upper bound ([`td_maddist::TdMadDistConfig`]); runs
+    /// under `reduction: sum`, with `batch_size` the sub-batches' total.
+    #[serde(rename = "td_maddist")]
+    TdMadDist(td_maddist::TdMadDistConfig),
 }
 
 impl Objective {
@@ -80,6 +98,20 @@ impl Objective {
             Objective::Qrl(q) => q.validate(),
             Objective::Td(t) => t.validate(),
             Objective::Contrastive(c) => c.validate(),
+            Objective::MadDist(m) => m.validate(),
+            Objective::TdMadDist(t) => t.validate(),
+        }
+    }
+
+    /// The pairs a step draws, where the objective fixes them (MadDist and TDMadDist:
+    /// the sum of their sub-batches); `None` where `batch_size` decides.
+    pub fn pairs_per_step(&self) -> Option<usize> {
+        match self {
+            Objective::MadDist(m) => Some(m.pairs_per_step()),
+            Objective::TdMadDist(t) => Some(t.pairs_per_step()),
+            Objective::Paper | Objective::Qrl(_) | Objective::Td(_) | Objective::Contrastive(_) => {
+                None
+            }
         }
     }
 
@@ -98,6 +130,12 @@ impl Objective {
                 config.distance,
                 *c,
             )?),
+            Objective::MadDist(m) => {
+                Box::new(maddist::MadDistRun::new(dataset, config.distance, *m)?)
+            }
+            Objective::TdMadDist(t) => {
+                Box::new(td_maddist::TdMadDistRun::new(dataset, config.distance, *t)?)
+            }
         })
     }
 
@@ -109,6 +147,8 @@ impl Objective {
             Objective::Td(t) if !t.bootstrap => "bounds+push",
             Objective::Td(_) => "td",
             Objective::Contrastive(_) => "contrastive",
+            Objective::MadDist(_) => "maddist",
+            Objective::TdMadDist(_) => "td-maddist",
         }
     }
 }
@@ -140,7 +180,8 @@ pub struct Batch {
     /// QRL, TD and contrastive: the target tells them apart).
     pub kind: Vec<PairKind>,
     /// The first row the target network encodes for each of the batch's first
-    /// `bootstrap_from.len()` pairs (TD: the successor s′ of `from`, for every pair); empty for
+    /// `bootstrap_from.len()` pairs (TD: the successor s′ of `from`, for every pair;
+    /// TDMadDist: for its trajectory and random pairs, which come first); empty for
     /// objectives without a target network.
     pub bootstrap_from: Vec<usize>,
     /// The second row the target network encodes for the same pairs (the goal, `to`).
@@ -187,8 +228,8 @@ pub enum TargetUpdate {
     /// After the optimizer's step, from φ's new weights (mad's TD).
     AfterStep,
     /// Before the optimizer's step (after the loss, whose targets used the old φ̄), from
-    /// the weights the step's gradients were taken at, as a PyTorch objective that updates
-    /// its target inside the loss, before `optimizer.step()`, does.
+    /// the weights the step's gradients were taken at: the MAD authors' TDMadDist, whose
+    /// `training_step` updates the target inside its objective, before `optimizer.step()`.
     BeforeStep,
 }
 
