@@ -5,8 +5,10 @@
 //! bounds — for a quasimetric head, the shortest path (the triangle inequality chains the
 //! bounds of short pairs, as in QRL).
 //!
-//! We could not read that paper's loss (only its abstract and summaries were at hand), so
-//! this is our design, not their equation. On the log scale
+//! It was designed before that paper's code could be read, so it is ours, not their
+//! equation; their MadDist, as their code computes it, is [`super::maddist`] (a linear-scale
+//! relative fit, a hinge push toward 500 and a summed one-sided bound on pairs ≤ 6 apart,
+//! each on its own sub-batch). On the log scale
 //! `r = ln(1 + d̂) − ln(1 + d)` of a trajectory pair `(s_i, s_j)`, `d = j − i`:
 //!
 //! `L = w_upper Σ_traj relu(r)² + w_fit Σ_traj r² + w_push Σ_random softplus(ln(1 + offset) − ln(1 + d̂))`
@@ -30,7 +32,8 @@
 //! w_upper = 100, w_push = 1 gave 1.2.
 //!
 //! Departures and choices (also in `docs/deviations.md`):
-//! * the loss above is ours (see the second paragraph);
+//! * the loss above is ours, not the authors' (see the second paragraph and
+//!   [`super::maddist`]);
 //! * `ln(1 + ·)` rather than `ln(·)`, so that d̂ = 0 (the start of training, or identical
 //!   codes) has a finite loss and gradient;
 //! * trajectory pairs are drawn scale-invariantly, not by the paper's prioritized replay:

@@ -33,8 +33,12 @@
 //!
 //! Departures and choices (also in `docs/deviations.md`):
 //! * TD-style bootstrapping of the MAD is what Steccanella et al. 2025 ("Learning the
-//!   Minimum Action Distance", arXiv 2506.09276) call TDMadDist; we could not read their
-//!   loss, so this is our design from the Bellman inequality above, not their equation.
+//!   Minimum Action Distance", arXiv 2506.09276) call TDMadDist; this objective was
+//!   designed from the Bellman inequality above before their code could be read, and it
+//!   is not theirs. Theirs ([`super::td_maddist`]) regresses two-sided toward the
+//!   bootstrapped value of the observed successor on random goals too (the equality this
+//!   module avoids), has no push, windows its trajectory goals (k ≤ 50), adds a summed
+//!   bound on pairs ≤ 6 apart, and moves its target (τ 0.05) before the optimizer step.
 //! * The bound is an absolute squared hinge (not the paper's 1/d² weighting): the push's
 //!   slope is at most `w_push`, so at equilibrium a bound is exceeded by about
 //!   `w_push σ / (2 w_bound)` per transition, the same at every distance, and the learned
