@@ -208,7 +208,8 @@ def setting_names(kind: str) -> list[str]:
 def embedding_config(preset: str = "paper", *layers, **overrides) -> dict:
     """The settings of an embedding preset (``setting_names("embedding")``: ``"paper"``,
     ``"quick"``, ``"best"``: QRL's objective on random Fourier features, see the README,
-    ``"authors"``: the authors' code's bias-free network and optimizer, ...) with
+    ``"authors"``: the authors' code's bias-free network and optimizer, ``"maddist"`` and
+    ``"td-maddist"``: the authors' 2025 MadDist and TDMadDist) with
     overrides merged as nested settings, e.g. ``embedding_config("quick", schedule={"steps":
     500})``, and checked. Positional ``layers`` (dicts, or ``(dict, origin)`` pairs) apply
     before the keyword arguments, each over the last, as ``mad embed train``'s preset,
@@ -227,8 +228,8 @@ def train_embedding(dataset: Dataset, out, preset: str = "paper", seed: int = 0,
                     **overrides) -> Embedding:
     """Train φ on ``dataset`` into the run directory ``out`` (as ``mad embed train``).
 
-    ``preset`` is ``"paper"`` (the paper's 100 000 steps), ``"quick"``, ``"best"`` or
-    ``"authors"``; keyword
+    ``preset`` is ``"paper"`` (the paper's 100 000 steps), ``"quick"``, ``"best"``,
+    ``"authors"``, ``"maddist"`` or ``"td-maddist"``; keyword
     arguments override settings (``schedule={"steps": 2000}``). ``out`` must be new unless
     ``resume`` (continue its checkpoint) or ``overwrite``. ``progress`` prints a line on
     stderr at each tenth of the run."""

@@ -188,6 +188,17 @@ def test_train_and_eval_end_to_end(tiny, tmp_path):
     sim = cli("eval", "--model", run, "--dataset", MEDIUM, "--tasks", 3, "--episodes-per-task", 1,
               "--max-steps", 20, "--policy", "simulator", "--json", "--out", tmp_path / "sim")
     assert sim.returncode == 0, sim.stderr
+    # The graph planner over the run's own training data (train.json's path), or another.
+    graph = cli("eval", "--model", run, "--dataset", MEDIUM, "--tasks", 3, "--episodes-per-task", 1,
+                "--max-steps", 20, "--planner", "graph", "--json", "--out", tmp_path / "graph")
+    assert graph.returncode == 0, graph.stderr
+    assert json.loads((tmp_path / "graph" / "eval.json").read_text())["planner"] == "graph"
+    missing = cli("eval", "--model", run, "--dataset", MEDIUM, "--tasks", 3, "--episodes-per-task", 1,
+                  "--planner", "graph", "--data", tmp_path / "absent.npz", "--out", tmp_path / "graph2")
+    assert missing.returncode != 0 and "--data" in missing.stderr
+    stray = cli("eval", "--model", run, "--dataset", MEDIUM, "--tasks", 3, "--episodes-per-task", 1,
+                "--data", tiny, "--out", tmp_path / "graph3")
+    assert stray.returncode == 2 and "--planner graph" in stray.stderr
     # φ's quality: five tasks' walks down d̂, the evaluated task's success beside its walk.
     q = cli("quality", "--model", run, "--eval", ev, "--json")
     assert q.returncode == 0, q.stderr

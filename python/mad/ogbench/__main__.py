@@ -59,7 +59,9 @@ def _parser() -> argparse.ArgumentParser:
     e.add_argument("--policy", choices=("plan-dist", "simulator", "gcbc"), default=None,
                    help="plan-dist: Plan-Dist through ρ; simulator: Plan-Dist through copies of the "
                         "true simulator (φ alone); gcbc (default: the run's method)")
-    e.add_argument("--planner", default="paper", help="paper (Algorithm 1), authors, authors-code, softmin")
+    e.add_argument("--planner", default="paper",
+                   help="paper (Algorithm 1), authors, authors-code, softmin, graph (over the training data)")
+    e.add_argument("--data", help="the graph planner's dataset (default: the file the run was trained on)")
     e.add_argument("--n-sequences", type=int, help="sequences per decision (default: the planner's)")
     e.add_argument("--horizon", type=int, help="look-ahead steps (default: the planner's)")
     e.add_argument("--action-repeat", type=int, default=1, help="env steps per planned action")
@@ -107,7 +109,7 @@ def main(argv: list[str] | None = None) -> int:
                               episodes_per_task=args.episodes_per_task, tasks=tasks, policy=args.policy,
                               planner=args.planner, n_sequences=args.n_sequences, horizon=args.horizon,
                               action_repeat=args.action_repeat, max_steps=args.max_steps,
-                              resume=args.resume, overwrite=args.overwrite)
+                              resume=args.resume, overwrite=args.overwrite, data=args.data)
             if args.json:
                 print(json.dumps(result["summary"], indent=2))
             else:

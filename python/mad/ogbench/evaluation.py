@@ -36,7 +36,7 @@ def _episode_seed(seed: int, task: int, episode: int) -> int:
 
 
 def _actor(kind: str, run: Path, record: dict, env, seed: int, planner: str,
-           n_sequences: int | None, horizon: int | None):
+           n_sequences: int | None, horizon: int | None, graph_data=None):
     """A function ``(obs, goal) -> action`` for one episode and a label for the table."""
     if kind == "gcbc":
         policy = GCSL.load(run / record["gcbc"]["dir"], acting="greedy", seed=seed)
@@ -55,7 +55,7 @@ def _actor(kind: str, run: Path, record: dict, env, seed: int, planner: str,
         # The simulator plans over ρ's own candidate actions.
         candidates = np.array(rho.spec["action_input"]["candidates"], dtype=np.float32)
         return SimulatorPlanDist(phi, env, candidates, n_sequences or 20, horizon or 5, seed)
-    return PlanDist(phi, rho, planner, n_sequences, horizon, seed=seed)
+    return PlanDist(phi, rho, planner, n_sequences, horizon, seed=seed, data=graph_data)
 
 
 def _train_steps(run: Path, record: dict, kind: str) -> int | None:
@@ -91,9 +91,11 @@ def evaluate(model, dataset: str, out, seed: int = 0, episodes_per_task: int = 5
              tasks: list[int] | None = None, policy: str | None = None, planner: str = "paper",
              n_sequences: int | None = None, horizon: int | None = None, action_repeat: int = 1,
              max_steps: int | None = None, resume: bool = False, overwrite: bool = False,
-             progress: bool = True) -> dict:
+             progress: bool = True, data=None) -> dict:
     """Evaluate the run ``model`` on ``dataset``'s maze; returns ``{"summary", "episodes"}``
-    and writes ``eval.json`` and ``episodes.jsonl`` into ``out``."""
+    and writes ``eval.json`` and ``episodes.jsonl`` into ``out``. ``planner="graph"``
+    draws its waypoints from ``data`` (default: the dataset file the run was trained on,
+    as its ``train.json`` records it)."""
     run = Path(model)
     record = read_run(run)
     name = DatasetName.parse(dataset)
@@ -117,6 +119,17 @@ def evaluate(model, dataset: str, out, seed: int = 0, episodes_per_task: int = 5
         raise ValueError(f"--max-steps must be at least 1, got {max_steps}")
     if resume and overwrite:
         raise ValueError("--resume and --overwrite exclude each other; choose one")
+    graph_data = None
+    if planner == "graph" and kind == "plan-dist":
+        from .datasets import load
+
+        source = Path(data if data is not None else record["data"])
+        if not source.exists():
+            raise FileNotFoundError(f"the graph planner plans over the dataset {run} was trained on, and "
+                                    f"{source} is not there; give its path with --data")
+        graph_data = load(source, record["dataset"])
+    elif data is not None:
+        raise ValueError("--data is the graph planner's dataset; it needs --planner graph (and --policy plan-dist)")
     out = Path(out)
     log_path, summary_path = out / "episodes.jsonl", out / "eval.json"
     if (log_path.exists() or summary_path.exists()) and not (resume or overwrite):
@@ -159,7 +172,7 @@ def evaluate(model, dataset: str, out, seed: int = 0, episodes_per_task: int = 5
                 np.random.seed(episode_seed % 2**32)  # the env's start noise (global draws)
                 ob, info = env.reset(seed=episode_seed, options=dict(task_id=k))
                 goal = np.asarray(info["goal"], dtype=np.float32)
-                act = _actor(kind, run, record, env, episode_seed, planner, n_sequences, horizon)
+                act = _actor(kind, run, record, env, episode_seed, planner, n_sequences, horizon, graph_data)
                 start, steps, success, ended = time.perf_counter(), 0, False, False
                 while not ended and steps < limit:
                     action = np.asarray(act(np.asarray(ob, dtype=np.float32), goal), dtype=np.float32)

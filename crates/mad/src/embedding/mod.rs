@@ -8,10 +8,11 @@
 //! prioritized replay ([`crate::data::pair_sampler`]), `d̂ = ‖φ(s) − φ(s′)‖₁`.
 //!
 //! * [`distance`]: the distance head D(φ(s), φ(g)) (L1, the paper's; L2; p-norms; the
-//!   quasimetrics IQE and MRN);
+//!   quasimetrics IQE, MRN and the MAD authors' 2025 d_simple);
 //! * [`encoding`]: the input layer before φ (raw, or random Fourier features);
 //! * [`loss`]: the paper's objective and the violation that prioritizes pairs;
-//! * [`objective`]: what φ is trained to minimise, one module each (the paper's, QRL's);
+//! * [`objective`]: what φ is trained to minimise, one module each (the paper's, QRL's,
+//!   TD, contrastive, and the authors' 2025 MadDist and TDMadDist);
 //! * [`train`]: the training loop with checkpoints and exact resume;
 //! * [`eval`]: distance-quality figures against the exact MAD of [`mad_envs::oracle`].
 //!
@@ -35,6 +36,8 @@ use crate::run::Schedule;
 pub use distance::Distance;
 pub use encoding::{FourierFeatures, InputEncoding};
 use loss::Reduction;
+use objective::maddist::MadDistConfig;
+use objective::td_maddist::TdMadDistConfig;
 pub use objective::Objective;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -81,12 +84,27 @@ pub struct EmbeddingConfig {
     pub sampler: SamplerConfig,
     /// Optimizer (paper: AdamW, lr 5e-4).
     pub optimizer: AdamConfig,
+    /// Clip the global gradient norm to this before each optimizer step, as PyTorch's
+    /// `clip_grad_norm_` (paper: none; the MAD authors' 2025 code: 5). Files without it
+    /// read as none, and none is not written, so older runs' files stay as they were.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_grad_norm: Option<f64>,
+    /// Multiply φ's output by one learned scalar, from 1, trained with φ and saved with
+    /// the model (the MAD authors' 2025 encoder's `out_alpha`; paper: none). Files without
+    /// it read as off, and off is not written.
+    #[serde(default, skip_serializing_if = "is_false")]
+    pub learned_output_scale: bool,
     /// Mean (ours) or sum (the authors' code) over the batch.
     pub reduction: Reduction,
     /// Pairs per step (paper: 512).
     pub batch_size: usize,
     /// Steps (paper: 100 000), logging, checkpoints, threads.
     pub schedule: Schedule,
+}
+
+/// `skip_serializing_if` for a setting that is off by default.
+fn is_false(b: &bool) -> bool {
+    !*b
 }
 
 /// Named settings.
@@ -109,6 +127,19 @@ pub enum Preset {
     /// Kaiming-normal SELU weights and a linear gain on the output layer, raw input,
     /// AdamW without weight decay and with amsgrad, and the loss summed over the batch.
     Authors,
+    /// The MAD authors' 2025 MadDist (Steccanella et al., arXiv 2506.09276;
+    /// `Runs/configs/dist_mad.py`, `Models/DistModels.py`): 512-512-256-128 SELU → 512 with
+    /// LeCun-normal weights, zero biases and a learned output scale, standardised inputs,
+    /// their d_simple head, the MadDist objective (256 fit + 256 push + 1024 bound pairs
+    /// a step, summed), AdamW lr 1e-4, ε 1e-10, no weight decay, gradients clipped to norm
+    /// 5, 200 000 steps.
+    #[serde(rename = "maddist")]
+    MadDist,
+    /// The same network, head and optimizer trained by their TDMadDist
+    /// (`Runs/configs/dist_tdmad.py`): target network τ 0.05, 256 triplets + 256 random
+    /// goals + 1024 bound pairs a step, 20 000 steps.
+    #[serde(rename = "td_maddist")]
+    TdMadDist,
 }
 
 crate::named!(Preset, "embedding preset", {
@@ -116,6 +147,8 @@ crate::named!(Preset, "embedding preset", {
     Quick => "quick": "3 000 steps of 256 pairs, for the demo and tests",
     Best => "best": "QRL's objective on Fourier features, the paper's φ, 100 000 steps (the README's ablation)",
     Authors => "authors": "the authors' code: no biases, their init, AdamW with amsgrad, the loss summed",
+    MadDist => "maddist": "the MAD authors' 2025 MadDist: their 512-wide φ, d_simple head and loss, 200 000 steps",
+    TdMadDist => "td-maddist": "the MAD authors' 2025 TDMadDist: their 512-wide φ, d_simple head and TD loss, 20 000 steps",
 });
 
 impl EmbeddingConfig {
@@ -143,6 +176,8 @@ impl EmbeddingConfig {
                 weight_decay: 0.01,
                 amsgrad: false,
             },
+            max_grad_norm: None,
+            learned_output_scale: false,
             reduction: Reduction::Mean,
             batch_size: 512,
             schedule: Schedule {
@@ -151,6 +186,41 @@ impl EmbeddingConfig {
                 checkpoint_every: Some(10_000),
                 threads: 2,
             },
+        };
+        // The MAD authors' 2025 encoder and optimizer (`Models/DistModels.py` `Encoder`,
+        // `Runs/configs/dist_mad.py`): their running input statistics become the
+        // dataset's (`standardize`), their uniform output-layer init of variance 1/fan_in
+        // LeCun's normal one of the same variance.
+        let maddist = MadDistConfig::default();
+        let authors_2025 = EmbeddingConfig {
+            hidden: vec![512, 512, 256, 128],
+            embedding_dim: 512,
+            activation: Activation::Selu,
+            bias: true,
+            init: Init::LecunNormal,
+            input_normalization: InputNormalization::Standardize,
+            input_encoding: InputEncoding::Raw,
+            distance: Distance::simple_default(),
+            objective: Objective::MadDist(maddist),
+            optimizer: AdamConfig {
+                kind: AdamKind::AdamW,
+                lr: 1e-4,
+                betas: (0.9, 0.999),
+                eps: 1e-10,
+                weight_decay: 0.0,
+                amsgrad: false,
+            },
+            max_grad_norm: Some(5.0),
+            learned_output_scale: true,
+            reduction: Reduction::Sum,
+            batch_size: maddist.pairs_per_step(),
+            schedule: Schedule {
+                steps: 200_000,
+                log_every: 100,
+                checkpoint_every: Some(10_000),
+                threads: 2,
+            },
+            ..paper.clone()
         };
         match preset {
             Preset::Paper => paper,
@@ -175,6 +245,19 @@ impl EmbeddingConfig {
                 },
                 ..paper
             },
+            Preset::MadDist => authors_2025,
+            Preset::TdMadDist => {
+                let td = TdMadDistConfig::default();
+                EmbeddingConfig {
+                    objective: Objective::TdMadDist(td),
+                    batch_size: td.pairs_per_step(),
+                    schedule: Schedule {
+                        steps: 20_000,
+                        ..authors_2025.schedule
+                    },
+                    ..authors_2025
+                }
+            }
             Preset::Quick => EmbeddingConfig {
                 batch_size: 256,
                 schedule: Schedule {
@@ -226,6 +309,34 @@ impl EmbeddingConfig {
                 "must be at least 1 (pairs with d = 0 carry no signal)",
             ));
         }
+        if let Some(pairs) = self.objective.pairs_per_step() {
+            let name = self.objective.name();
+            if self.reduction != Reduction::Sum {
+                return Err(MadError::setting(
+                    "reduction",
+                    format!(
+                        "the {name} objective weights and averages its terms itself; it runs under `sum`"
+                    ),
+                ));
+            }
+            if self.batch_size != pairs {
+                return Err(MadError::setting(
+                    "batch_size",
+                    format!(
+                        "the {name} objective draws {pairs} pairs a step (the sum of its sub-batches); set batch_size to {pairs}, got {}",
+                        self.batch_size
+                    ),
+                ));
+            }
+        }
+        if let Some(v) = self.max_grad_norm {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(MadError::setting(
+                    "max_grad_norm",
+                    format!("must be > 0 (or left out: no clipping), got {v}"),
+                ));
+            }
+        }
         self.schedule.validate_training()?;
         self.schedule
             .validate_batch("batch_size", self.batch_size)?;
@@ -274,6 +385,10 @@ pub struct EmbeddingSpec {
     /// The drawn Fourier features applied after normalization, if any (absent: raw inputs).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub input_encoding: Option<FourierFeatures>,
+    /// The learned scalar multiplying the network's output (`learned_output_scale`);
+    /// absent: none (model directories from before it existed read as that).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub output_scale: Option<f32>,
     /// Steps trained.
     pub steps: usize,
 }
@@ -325,6 +440,11 @@ impl EmbeddingSpec {
         }
         if let Some(i) = self.input_std.iter().position(|&x| x <= 0.0) {
             return Err(format!("input_std[{i}] must be positive"));
+        }
+        if let Some(s) = self.output_scale {
+            if !s.is_finite() {
+                return Err(format!("output_scale is {s} (must be finite)"));
+            }
         }
         Ok(())
     }
@@ -433,19 +553,23 @@ impl Embedding {
                 self.scratch.as_mut_slice().copy_from_slice(&self.features);
             }
             let z = self.net.forward(&self.scratch);
-            if let Some(i) = z.as_slice().iter().position(|v| !v.is_finite()) {
+            let start = k * ENCODE_BLOCK * dim;
+            let codes = &mut out.as_mut_slice()[start..start + z.as_slice().len()];
+            codes.copy_from_slice(z.as_slice());
+            if let Some(s) = self.spec.output_scale {
+                codes.iter_mut().for_each(|v| *v *= s);
+            }
+            if let Some(i) = codes.iter().position(|v| !v.is_finite()) {
                 let row = k * ENCODE_BLOCK + i / dim.max(1);
                 return Err(MadError::input(
                     format!("observation {row}"),
                     format!(
                         "makes φ's output non-finite ({}): its values lie far outside the data φ was trained on ({:?}…)",
-                        z.as_slice()[i],
+                        codes[i],
                         &observations[row * w..(row * w + w).min(row * w + 4)]
                     ),
                 ));
             }
-            let start = k * ENCODE_BLOCK * dim;
-            out.as_mut_slice()[start..start + z.as_slice().len()].copy_from_slice(z.as_slice());
         }
         Ok(out)
     }

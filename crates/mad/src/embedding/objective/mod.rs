@@ -13,30 +13,43 @@
 //!   largest distance within the bounds (the shortest path) is learned. With `bootstrap`
 //!   off it is the paper's trajectory bounds plus QRL's push (`bounds+push`).
 //! * [`contrastive`]: a scale-invariant trajectory-pair objective on log distances
-//!   (a strong one-sided upper bound, a weak fit) with a push on random pairs, in the
-//!   spirit of Steccanella, Evans, Şimşek & Jonsson 2025 ("Learning the Minimum Action
-//!   Distance").
+//!   (a strong one-sided upper bound, a weak fit) with a push on random pairs, our design
+//!   from before we could read Steccanella, Evans, Şimşek & Jonsson 2025 ("Learning the
+//!   Minimum Action Distance");
+//! * [`maddist`]: that paper's MadDist as their code computes it: a relative fit on
+//!   trajectory pairs, a hinge pushing random pairs up to a scale, and a summed hinge
+//!   upper bound on pairs a few steps apart, each on its own sub-batch;
+//! * [`td_maddist`]: their TDMadDist: two-sided relative regressions toward one-step
+//!   bootstrapped targets through a Polyak copy of φ, on trajectory and random goals that
+//!   share their start states, with MadDist's summed upper bound.
 //!
 //! Every objective sees a step the same way: it draws a batch of `(from, to)` dataset rows
 //! ([`ObjectiveRun::sample`]), the loop encodes them as `[φ(from); φ(to)]` per worker, the
 //! objective turns each worker's codes into a loss and ∂loss/∂φ ([`ObjectiveRun::loss`],
-//! summed over the worker's pairs, the loop scales by 1/batch), and after the optimizer's
+//! summed over the worker's pairs, the loop scales by 1/batch under `reduction: mean`;
+//! objectives whose terms carry their own normalisation, MadDist's, run under `sum`).
+//! Where pairs of one batch are treated differently the batch says so per pair
+//! ([`Batch::kind`], a [`PairKind`]). After the optimizer's
 //! step it updates its own state from what the batch showed ([`ObjectiveRun::update`]:
 //! replay priorities, a Lagrange multiplier). Its state goes into the run's checkpoints.
 //!
-//! An objective that bootstraps ([`td`]) asks for a target network
+//! An objective that bootstraps ([`td`], [`td_maddist`]) asks for a target network
 //! ([`ObjectiveRun::target_network`]): the loop then keeps a slow Polyak copy φ̄ of φ
-//! (saved in checkpoints as `phi_target`), encodes the batch's bootstrap rows as
-//! `[φ̄(bootstrap_from); φ̄(bootstrap_to)]` and hands those codes to
-//! [`ObjectiveRun::loss`] beside φ's. The others get `None` and their steps are unchanged.
+//! (saved in checkpoints as `phi_target`), moved toward φ after the optimizer's step
+//! (mad's TD) or before it (the authors' TDMadDist, [`TargetUpdate`]), encodes the
+//! batch's bootstrap rows as `[φ̄(bootstrap_from); φ̄(bootstrap_to)]` and hands those
+//! codes to [`ObjectiveRun::loss`] beside φ's. The others get `None` and their steps are
+//! unchanged.
 //!
 //! A new objective is one file here, one variant of [`Objective`] and one arm of
 //! [`Objective::start`].
 
 pub mod contrastive;
+pub mod maddist;
 pub mod paper;
 pub mod qrl;
 pub mod td;
+pub mod td_maddist;
 
 use super::EmbeddingConfig;
 use crate::data::Dataset;
@@ -65,6 +78,16 @@ pub enum Objective {
     /// Scale-invariant trajectory bounds on log distances and a push
     /// ([`contrastive::ContrastiveConfig`]); the paper-only settings are unused.
     Contrastive(contrastive::ContrastiveConfig),
+    /// Steccanella et al. 2025's MadDist: a fit, a push and a summed upper bound, each on
+    /// its own sub-batch ([`maddist::MadDistConfig`]); runs under `reduction: sum`, with
+    /// `batch_size` the sub-batches' total.
+    #[serde(rename = "maddist")]
+    MadDist(maddist::MadDistConfig),
+    /// Steccanella et al. 2025's TDMadDist: bootstrapped relative regressions through a
+    /// target network and MadDist's upper bound ([`td_maddist::TdMadDistConfig`]); runs
+    /// under `reduction: sum`, with `batch_size` the sub-batches' total.
+    #[serde(rename = "td_maddist")]
+    TdMadDist(td_maddist::TdMadDistConfig),
 }
 
 impl Objective {
@@ -75,6 +98,20 @@ impl Objective {
             Objective::Qrl(q) => q.validate(),
             Objective::Td(t) => t.validate(),
             Objective::Contrastive(c) => c.validate(),
+            Objective::MadDist(m) => m.validate(),
+            Objective::TdMadDist(t) => t.validate(),
+        }
+    }
+
+    /// The pairs a step draws, where the objective fixes them (MadDist and TDMadDist:
+    /// the sum of their sub-batches); `None` where `batch_size` decides.
+    pub fn pairs_per_step(&self) -> Option<usize> {
+        match self {
+            Objective::MadDist(m) => Some(m.pairs_per_step()),
+            Objective::TdMadDist(t) => Some(t.pairs_per_step()),
+            Objective::Paper | Objective::Qrl(_) | Objective::Td(_) | Objective::Contrastive(_) => {
+                None
+            }
         }
     }
 
@@ -93,6 +130,12 @@ impl Objective {
                 config.distance,
                 *c,
             )?),
+            Objective::MadDist(m) => {
+                Box::new(maddist::MadDistRun::new(dataset, config.distance, *m)?)
+            }
+            Objective::TdMadDist(t) => {
+                Box::new(td_maddist::TdMadDistRun::new(dataset, config.distance, *t)?)
+            }
         })
     }
 
@@ -104,8 +147,21 @@ impl Objective {
             Objective::Td(t) if !t.bootstrap => "bounds+push",
             Objective::Td(_) => "td",
             Objective::Contrastive(_) => "contrastive",
+            Objective::MadDist(_) => "maddist",
+            Objective::TdMadDist(_) => "td-maddist",
         }
     }
+}
+
+/// What a pair of a batch is for, where an objective treats its pairs differently.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PairKind {
+    /// Two states of one trajectory, fitted toward their target.
+    Trajectory,
+    /// Two states drawn independently of each other (no bound from the data).
+    Random,
+    /// Two states of one trajectory a few steps apart, bounded from above only.
+    Constraint,
 }
 
 /// One step's pairs: dataset rows, and what each objective attaches to them.
@@ -120,10 +176,15 @@ pub struct Batch {
     pub target: Vec<f32>,
     /// A per-pair importance weight (1 where the objective has none).
     pub weight: Vec<f32>,
-    /// Per pair, the first row the target network encodes (TD: the successor s′ of
-    /// `from`); empty for objectives without a target network.
+    /// Each pair's kind; empty where the objective treats all its pairs alike (the paper,
+    /// QRL, TD and contrastive: the target tells them apart).
+    pub kind: Vec<PairKind>,
+    /// The first row the target network encodes for each of the batch's first
+    /// `bootstrap_from.len()` pairs (TD: the successor s′ of `from`, for every pair;
+    /// TDMadDist: for its trajectory and random pairs, which come first); empty for
+    /// objectives without a target network.
     pub bootstrap_from: Vec<usize>,
-    /// Per pair, the second row the target network encodes (TD: the goal, `to`).
+    /// The second row the target network encodes for the same pairs (the goal, `to`).
     pub bootstrap_to: Vec<usize>,
 }
 
@@ -134,6 +195,7 @@ impl Batch {
         self.to.clear();
         self.target.clear();
         self.weight.clear();
+        self.kind.clear();
         self.bootstrap_from.clear();
         self.bootstrap_to.clear();
     }
@@ -147,6 +209,37 @@ impl Batch {
     pub fn is_empty(&self) -> bool {
         self.from.is_empty()
     }
+}
+
+/// One worker's share of a batch's per-pair entries, in the order of its codes.
+#[derive(Debug, Clone, Copy)]
+pub struct PairEntries<'a> {
+    /// Each pair's target ([`Batch::target`]).
+    pub target: &'a [f32],
+    /// Each pair's weight ([`Batch::weight`]).
+    pub weight: &'a [f32],
+    /// Each pair's kind, or empty where the objective draws none ([`Batch::kind`]).
+    pub kind: &'a [PairKind],
+}
+
+/// When the loop moves the target network φ̄ toward φ in a step.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum TargetUpdate {
+    /// After the optimizer's step, from φ's new weights (mad's TD).
+    AfterStep,
+    /// Before the optimizer's step (after the loss, whose targets used the old φ̄), from
+    /// the weights the step's gradients were taken at: the MAD authors' TDMadDist, whose
+    /// `training_step` updates the target inside its objective, before `optimizer.step()`.
+    BeforeStep,
+}
+
+/// The target network an objective bootstraps through.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TargetNetwork {
+    /// The Polyak rate τ of φ̄ ← τ φ + (1 − τ) φ̄.
+    pub tau: f64,
+    /// When in the step the update happens.
+    pub update: TargetUpdate,
 }
 
 /// Sums over one worker's pairs (the loop divides by the number of pairs to log means).
@@ -177,16 +270,16 @@ pub trait ObjectiveRun: Send + Sync {
     fn sample(&mut self, rng: &mut Rng, batch_size: usize, batch: &mut Batch);
 
     /// The loss of one worker's pairs, summed over them: `phi` holds `[φ(from); φ(to)]`
-    /// (`2n` rows) for the worker's `n` pairs, `target` and `weight` their batch entries;
-    /// `bootstrap` holds `[φ̄(bootstrap_from); φ̄(bootstrap_to)]` (`2n` rows, no gradient)
+    /// (`2n` rows) for the worker's `n` pairs, `pairs` their batch entries; `bootstrap`
+    /// holds `[φ̄(bootstrap_from); φ̄(bootstrap_to)]` (`2m` rows, no gradient) for the
+    /// first `m` of them that the batch gives bootstrap rows for ([`Batch::bootstrap_from`])
     /// where the objective asked for a target network, `None` otherwise.
     /// Writes each pair's d̂(from, to) into `dist` and ∂loss/∂phi into `grad`.
     fn loss(
         &self,
         phi: &Matrix<f32>,
         bootstrap: Option<&Matrix<f32>>,
-        target: &[f32],
-        weight: &[f32],
+        pairs: PairEntries<'_>,
         dist: &mut [f32],
         grad: &mut Matrix<f32>,
     ) -> Sums;
@@ -196,9 +289,9 @@ pub trait ObjectiveRun: Send + Sync {
     /// nothing: an objective without state of its own.
     fn update(&mut self, _batch: &Batch, _dist: &[f32], _sums: &Sums) {}
 
-    /// The Polyak rate τ of the target network φ̄ ← τ φ + (1 − τ) φ̄, where the objective
-    /// bootstraps through one (the loop owns, updates and checkpoints it).
-    fn target_network(&self) -> Option<f64> {
+    /// The target network φ̄ ← τ φ + (1 − τ) φ̄, where the objective bootstraps through
+    /// one (the loop owns, updates and checkpoints it).
+    fn target_network(&self) -> Option<TargetNetwork> {
         None
     }
 

@@ -33,8 +33,12 @@
 //!
 //! Departures and choices (also in `docs/deviations.md`):
 //! * TD-style bootstrapping of the MAD is what Steccanella et al. 2025 ("Learning the
-//!   Minimum Action Distance", arXiv 2506.09276) call TDMadDist; we could not read their
-//!   loss, so this is our design from the Bellman inequality above, not their equation.
+//!   Minimum Action Distance", arXiv 2506.09276) call TDMadDist; this objective was
+//!   designed from the Bellman inequality above before their code could be read, and it
+//!   is not theirs. Theirs ([`super::td_maddist`]) regresses two-sided toward the
+//!   bootstrapped value of the observed successor on random goals too (the equality this
+//!   module avoids), has no push, windows its trajectory goals (k ≤ 50), adds a summed
+//!   bound on pairs ≤ 6 apart, and moves its target (τ 0.05) before the optimizer step.
 //! * The bound is an absolute squared hinge (not the paper's 1/d² weighting): the push's
 //!   slope is at most `w_push`, so at equilibrium a bound is exceeded by about
 //!   `w_push σ / (2 w_bound)` per transition, the same at every distance, and the learned
@@ -52,7 +56,9 @@
 //!   still (raw inputs: 0.39 against 0.52 with τ = 0.02); w_bound = 50 instead of 10 gave
 //!   0.817 / 0.46 (the stiffer bound holds the rise back).
 
-use super::{sigmoid, softplus, Batch, ObjectiveRun, Sums};
+use super::{
+    sigmoid, softplus, Batch, ObjectiveRun, PairEntries, Sums, TargetNetwork, TargetUpdate,
+};
 use crate::data::pair_sampler::{PairBatch, PairSampler, SamplerConfig};
 use crate::data::pairs::PairIndex;
 use crate::data::Dataset;
@@ -347,11 +353,11 @@ impl ObjectiveRun for TdRun {
         &self,
         phi: &Matrix<f32>,
         bootstrap: Option<&Matrix<f32>>,
-        target: &[f32],
-        _weight: &[f32],
+        pairs: PairEntries<'_>,
         dist: &mut [f32],
         grad: &mut Matrix<f32>,
     ) -> Sums {
+        let target = pairs.target;
         let v = td_loss(
             phi,
             bootstrap,
@@ -369,8 +375,11 @@ impl ObjectiveRun for TdRun {
         }
     }
 
-    fn target_network(&self) -> Option<f64> {
-        self.config.bootstrap.then_some(self.config.tau)
+    fn target_network(&self) -> Option<TargetNetwork> {
+        self.config.bootstrap.then_some(TargetNetwork {
+            tau: self.config.tau,
+            update: TargetUpdate::AfterStep,
+        })
     }
 
     fn n_pairs(&self) -> u64 {
