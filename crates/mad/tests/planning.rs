@@ -1321,3 +1321,75 @@ fn a_rho_trained_on_another_phi_is_refused_wherever_they_are_combined() {
     old.spec.embedding = None;
     PlanDistPolicy::new(PlannerConfig::default(), other, old).unwrap();
 }
+
+/// The planner's horizon when none is given (`planner::auto_horizon`, issue 33): an eighth
+/// of the steps across ρ's data, never below the preset's nor above the cap.
+#[test]
+fn the_horizon_left_out_is_an_eighth_of_the_steps_across_the_data() {
+    use mad::planner::{auto_horizon, PlannerPreset, MAX_AUTO_HORIZON};
+    use mad::settings::Overrides;
+    // The paper's envs, as measured (GridWorld-v0 24.8 … MountainCar 32.4): H = 5.
+    for across in [3.8, 5.8, 6.9, 8.8, 13.2, 18.1, 24.8, 32.4] {
+        assert_eq!(auto_horizon(5, across), 5, "{across}");
+    }
+    assert_eq!(auto_horizon(5, 44.6), 6);
+    assert_eq!(auto_horizon(5, 300.0), 38);
+    assert_eq!(auto_horizon(5, 1e9), MAX_AUTO_HORIZON);
+    for bad in [f64::NAN, f64::INFINITY, -3.0, 0.0] {
+        assert_eq!(auto_horizon(5, bad), 5, "{bad}");
+    }
+
+    let (_, data, _, rho) = trained("auto-horizon", DynamicsOutput::Residual);
+    // ρ recorded its data's steps across, close to the true median distance between its
+    // states (on the open grid, Manhattan): φ's scale cancels in the ratio.
+    let across = rho
+        .spec
+        .steps_across
+        .expect("a trained ρ records steps_across");
+    let mut manhattan = Vec::new();
+    let mut rng = Rng::seed_from_u64(3);
+    for _ in 0..4000 {
+        let (i, j) = (
+            rng.random_range(0..data.n_rows()),
+            rng.random_range(0..data.n_rows()),
+        );
+        let (a, b) = (data.observation(i), data.observation(j));
+        manhattan.push(f64::from((a[0] - b[0]).abs() + (a[1] - b[1]).abs()));
+    }
+    manhattan.sort_by(f64::total_cmp);
+    let truth = manhattan[manhattan.len() / 2];
+    assert!(
+        (0.5 * truth..=2.0 * truth).contains(&across),
+        "steps_across {across}, the data's median Manhattan distance {truth}"
+    );
+    // The paper's preset takes it; a typed horizon, or another preset, is kept.
+    let mut far = rho.clone();
+    far.spec.steps_across = Some(160.0);
+    let none = Overrides::none();
+    let paper = PlannerConfig::resolve(PlannerPreset::Paper, &far.spec, &none).unwrap();
+    assert_eq!(paper.horizon, 20);
+    let typed = Overrides::none()
+        .set("planner.horizon", Some(3usize), |h| {
+            format!("--horizon {h}")
+        })
+        .unwrap();
+    assert_eq!(
+        PlannerConfig::resolve(PlannerPreset::Paper, &far.spec, &typed)
+            .unwrap()
+            .horizon,
+        3
+    );
+    let authors = PlannerConfig::resolve(PlannerPreset::Authors, &far.spec, &none).unwrap();
+    assert_eq!(
+        authors.horizon,
+        PlannerPreset::Authors.config(&far.spec.env_id).horizon
+    );
+    // A ρ written before steps_across existed keeps the paper's 5.
+    far.spec.steps_across = None;
+    assert_eq!(
+        PlannerConfig::resolve(PlannerPreset::Paper, &far.spec, &none)
+            .unwrap()
+            .horizon,
+        5
+    );
+}
