@@ -131,3 +131,14 @@ def test_fourier_features_that_fit_the_data_do_not_warn(example, tmp_path):
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         mad.train_embedding(example["data"], tmp_path / "phi", preset="best", schedule={"steps": 10})
+
+
+def test_the_cross_entropy_planner_acts_in_the_box(example):
+    phi, rho = example["phi"], example["rho"]
+    plan = mad.PlanDist(phi, rho, planner="cem", seed=3)
+    assert plan.config["cem"]["population"] == 64
+    obs, _ = PointMassGoalEnv().reset(seed=7)
+    actions = [plan.act(obs) for _ in range(3)]
+    assert all(a.shape == (2,) and a.dtype == np.float32 and np.all(np.abs(a) <= 1.0) for a in actions)
+    again = mad.PlanDist(phi, rho, planner="cem", seed=3)
+    np.testing.assert_array_equal(np.stack([again.act(obs) for _ in range(3)]), np.stack(actions))

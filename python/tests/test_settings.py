@@ -42,6 +42,10 @@ def test_every_planner_name_builds_a_planner_and_an_unknown_one_lists_them(grid_
     for name in mad.setting_names("planner"):
         # The graph planner's waypoints come from the dataset φ and ρ were trained on.
         data = grid_data if name == "graph" else None
+        if name == "cem":  # continuous actions only: the grid's ρ is discrete
+            with pytest.raises(ValueError, match="continuous actions"):
+                mad.PlanDist(grid_phi, grid_rho, planner=name)
+            continue
         plan = mad.PlanDist(grid_phi, grid_rho, planner=name, data=data)
         assert plan.config["horizon"] >= 1
     with pytest.raises(ValueError, match="softmin"):

@@ -586,6 +586,7 @@ fn plan_graph(args: &PlanBenchArgs) -> anyhow::Result<()> {
     let mut paper = PlanDistPolicy::new(
         mad::planner::PlannerConfig {
             graph: None,
+            cem: None,
             ..config
         },
         embedding,

@@ -87,6 +87,15 @@ pub struct PlannerArgs {
     /// (1 + X)·d̂(s, g) [default: 0.2].
     #[arg(long, value_name = "X")]
     pub detour: Option<f64>,
+    /// `--planner cem`: action sequences drawn per iteration [default: 64].
+    #[arg(long)]
+    pub population: Option<usize>,
+    /// `--planner cem`: the best sequences the Gaussian is refitted to [default: 8].
+    #[arg(long)]
+    pub elites: Option<usize>,
+    /// `--planner cem`: refits per decision [default: 4].
+    #[arg(long)]
+    pub iterations: Option<usize>,
 }
 
 /// The graph planner's edge rule as a setting (`planner.graph.edges`).
@@ -155,7 +164,16 @@ impl PlannerArgs {
                 "planner.graph.transitions",
                 self.transitions.then_some(true),
                 |_| "--transitions".to_string(),
-            )
+            )?
+            .set("planner.cem.population", self.population, |n| {
+                format!("--population {n}")
+            })?
+            .set("planner.cem.elites", self.elites, |n| {
+                format!("--elites {n}")
+            })?
+            .set("planner.cem.iterations", self.iterations, |n| {
+                format!("--iterations {n}")
+            })
     }
 
     /// The settings for planning with the ρ of `rho` (its env, actions and data scale:
@@ -176,6 +194,20 @@ impl PlannerArgs {
         if let Some(flag) = graph_flag.filter(|_| !self.planner.needs_dataset()) {
             anyhow::bail!(
                 "{flag} sets the graph planner's settings: add --planner graph (the planner is {})",
+                self.planner
+            );
+        }
+        let cem_flag = [
+            self.population.map(|_| "--population"),
+            self.elites.map(|_| "--elites"),
+            self.iterations.map(|_| "--iterations"),
+        ]
+        .into_iter()
+        .flatten()
+        .next();
+        if let Some(flag) = cem_flag.filter(|_| self.planner != PlannerPreset::Cem) {
+            anyhow::bail!(
+                "{flag} sets the cross-entropy planner's settings: add --planner cem (the planner is {})",
                 self.planner
             );
         }
@@ -498,6 +530,18 @@ pub fn describe(p: &PlannerConfig, n_actions: usize) -> String {
 
 /// The planner that makes the moves, in words.
 fn describe_local(p: &PlannerConfig, n_actions: usize) -> String {
+    if let Some(c) = &p.cem {
+        return format!(
+            "the cross-entropy method: {} sequences of H = {} raw actions, refitted {} times to the best {} (σ from {} to {} of the half range){}",
+            c.population,
+            p.horizon,
+            c.iterations,
+            c.elites,
+            c.init_std,
+            c.min_std,
+            if c.warm_start { ", warm-started" } else { "" }
+        );
+    }
     let distinct = if p.without_replacement {
         ", distinct"
     } else {

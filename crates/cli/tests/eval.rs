@@ -209,3 +209,74 @@ fn eval_compares_policies_on_the_same_goals() {
     ]);
     assert!(err.contains("none.npz"), "{err}");
 }
+
+/// `mad plan eval --planner cem` on Sawyer's raw actions, its flags named, and refused
+/// where it cannot plan (a discrete ρ) or was not asked for.
+#[test]
+fn the_cross_entropy_planner_plans_box_actions_and_its_flags_need_it() {
+    let d = dir("cem");
+    let data = d.join("saw.npz");
+    ok(&[
+        "collect",
+        "--env",
+        "SawyerReachXYZ-v0",
+        "--episodes",
+        "20",
+        "--out",
+        s(&data),
+    ]);
+    let (phi, rho) = (d.join("phi"), d.join("rho"));
+    ok(&[
+        "embed",
+        "train",
+        "--data",
+        s(&data),
+        "--out",
+        s(&phi),
+        "--preset",
+        "quick",
+        "--steps",
+        "300",
+    ]);
+    ok(&[
+        "dynamics",
+        "train",
+        "--data",
+        s(&data),
+        "--embedding",
+        s(&phi),
+        "--out",
+        s(&rho),
+        "--preset",
+        "quick",
+        "--steps",
+        "200",
+    ]);
+    let base = [
+        "plan",
+        "eval",
+        "--env",
+        "SawyerReachXYZ-v0",
+        "--embedding",
+        s(&phi),
+        "--dynamics",
+        s(&rho),
+        "--episodes",
+        "2",
+    ];
+    let out = ok(&[
+        &base[..],
+        &["--planner", "cem", "--population", "16", "--json"],
+    ]
+    .concat());
+    let report: serde_json::Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(report["planner"]["cem"]["population"], 16, "{report}");
+    assert_eq!(report["plan_dist"]["episodes"], 2);
+    let e = fails(&[&base[..], &["--population", "16"]].concat());
+    assert!(e.contains("add --planner cem"), "{e}");
+    let e = fails(&[&base[..], &["--planner", "cem", "--elites", "100"]].concat());
+    assert!(
+        e.contains("--elites 100") && e.contains("planner.cem.elites"),
+        "{e}"
+    );
+}

@@ -340,6 +340,7 @@ fn configs_without_a_graph_serialize_as_before() {
     assert_eq!(
         PlannerConfig {
             graph: None,
+            cem: None,
             ..graph
         },
         PlannerConfig::default(),

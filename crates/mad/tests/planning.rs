@@ -172,6 +172,7 @@ fn prefix_sharing_gives_the_scores_of_a_plain_unroll() {
             selection: Selection::Argmin,
             without_replacement: true,
             graph: None,
+            cem: None,
         },
         PlannerConfig {
             selection: Selection::Softmin { temperature: 0.01 },
@@ -328,6 +329,7 @@ fn first_action(n_sequences: usize, horizon: usize, t: f64) -> PlannerConfig {
         selection: Selection::FirstActionSoftmin { temperature: t },
         without_replacement: false,
         graph: None,
+        cem: None,
     }
 }
 
@@ -439,6 +441,7 @@ fn the_authors_presets_follow_their_code_per_env() {
             selection: Selection::Argmin,
             without_replacement: false,
             graph: None,
+            cem: None,
         }
     );
     // Every preset builds a planner over its env's actions (Sawyer: the authors' 5³).

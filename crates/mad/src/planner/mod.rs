@@ -54,6 +54,7 @@
 //! that a local minimum of d̂ between start and goal is walked around. It needs the
 //! dataset: [`PlanDistPolicy::with_dataset`].
 
+pub mod cem;
 pub mod graph;
 pub mod simulator;
 
@@ -64,6 +65,7 @@ use crate::error::{MadError, Result};
 use crate::limits::MAX_PLAN_ENTRIES;
 use crate::nn::Matrix;
 use crate::policy::{EpisodeStart, Policy, TrainedActions, TrainedFor};
+use cem::{Cem, CemConfig};
 use graph::{GraphConfig, GraphPlanner, GraphStats, Target};
 use mad_envs::{EnvId, Rng, SpaceSample};
 use rand::Rng as _;
@@ -118,6 +120,9 @@ pub enum PlannerPreset {
     /// Algorithm 1 as written toward subgoals on shortest paths over a graph of dataset
     /// states ([`graph`]), with the default graph ([`GraphConfig::default`]).
     Graph,
+    /// The cross-entropy method over sequences of raw Box actions through ρ ([`cem`]),
+    /// with [`CemConfig::default`].
+    Cem,
 }
 
 crate::named!(PlannerPreset, "planner", {
@@ -126,6 +131,7 @@ crate::named!(PlannerPreset, "planner", {
     Authors => "authors": "the authors' planner: softmin over first actions, each sequence scored on its own, their settings for the env",
     AuthorsCode => "authors-code": "the authors' planner as their code computes it (one continuation through ρ's raw output)",
     Graph => "graph": "Algorithm 1 toward subgoals on shortest paths over a graph of dataset states (needs the dataset)",
+    Cem => "cem": "the cross-entropy method over sequences of continuous actions through ρ (Box actions only)",
 });
 
 impl PlannerPreset {
@@ -143,6 +149,10 @@ impl PlannerPreset {
             PlannerPreset::AuthorsCode => PlannerConfig::authors_code(env_id),
             PlannerPreset::Graph => PlannerConfig {
                 graph: Some(GraphConfig::default()),
+                ..PlannerConfig::default()
+            },
+            PlannerPreset::Cem => PlannerConfig {
+                cem: Some(CemConfig::default()),
                 ..PlannerConfig::default()
             },
         }
@@ -201,6 +211,12 @@ pub struct PlannerConfig {
     /// write as before.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub graph: Option<GraphConfig>,
+    /// Search continuous actions by the cross-entropy method ([`cem`]) over sequences of
+    /// `horizon` raw actions through ρ, in place of sampling from ρ's candidate grid
+    /// (`n_sequences`, `selection` and `without_replacement` then go unused). Absent: the
+    /// selection's planner. Absent from the JSON when absent.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub cem: Option<CemConfig>,
 }
 
 impl Default for PlannerConfig {
@@ -211,6 +227,7 @@ impl Default for PlannerConfig {
             selection: Selection::Argmin,
             without_replacement: false,
             graph: None,
+            cem: None,
         }
     }
 }
@@ -241,6 +258,7 @@ impl PlannerConfig {
             selection: Selection::FirstActionSoftmin { temperature },
             without_replacement: false,
             graph: None,
+            cem: None,
         }
     }
 
@@ -303,7 +321,11 @@ impl PlannerConfig {
         if sets(TEMPERATURE) && planner.selection == Selection::Argmin {
             planner = planner.with_temperature(1.0);
         }
-        if matches!(preset, PlannerPreset::Paper | PlannerPreset::Softmin) && !sets(HORIZON) {
+        if matches!(
+            preset,
+            PlannerPreset::Paper | PlannerPreset::Softmin | PlannerPreset::Cem
+        ) && !sets(HORIZON)
+        {
             if let Some(across) = rho.steps_across {
                 planner.horizon = auto_horizon(planner.horizon, across);
             }
@@ -318,6 +340,9 @@ impl PlannerConfig {
     pub fn validate(&self, n_actions: usize) -> Result<()> {
         if let Some(graph) = &self.graph {
             graph.validate()?;
+        }
+        if let Some(cem) = &self.cem {
+            cem.validate()?;
         }
         if self.n_sequences == 0 {
             return Err(MadError::setting(
@@ -933,6 +958,8 @@ pub struct PlanDistPolicy {
     pub dynamics: LatentDynamics,
     /// The graph planner's waypoints, edges and cost-to-go, when the config has a graph.
     graph: Option<GraphPlanner>,
+    /// The cross-entropy method's state, when the config has one.
+    cem: Option<Cem>,
 }
 
 impl PlanDistPolicy {
@@ -1014,11 +1041,16 @@ impl PlanDistPolicy {
         }
         dynamics.check_embedding(&embedding)?;
         let planner = PlanDist::new(config, dynamics.spec.n_actions)?;
+        let cem = match config.cem {
+            Some(c) => Some(Cem::new(c, config.horizon, &dynamics)?),
+            None => None,
+        };
         Ok(PlanDistPolicy {
             planner,
             embedding,
             dynamics,
             graph: None,
+            cem,
         })
     }
 }
@@ -1052,12 +1084,24 @@ impl Policy for PlanDistPolicy {
         if let Some(graph) = &mut self.graph {
             graph.set_goal(&self.embedding, goal, self.planner.goal_codes());
         }
+        if let Some(cem) = &mut self.cem {
+            cem.reset();
+        }
         Ok(())
     }
     /// The first action of the chosen sequence: `SpaceSample::Discrete` for a one-hot
     /// model, the candidate vector (`SpaceSample::Continuous`) for a raw one. With a
     /// graph, the sequences are planned toward this step's subgoal.
     fn act(&mut self, obs: &[f32], rng: &mut Rng) -> Result<SpaceSample> {
+        if let Some(cem) = &mut self.cem {
+            let z0 = self.embedding.encode(obs)?;
+            let target = match &mut self.graph {
+                Some(graph) => graph.aim(&self.embedding, z0.row(0)),
+                None => Target::Goal(self.planner.goal_codes()),
+            };
+            let action = cem.decide(&self.embedding, &mut self.dynamics, &z0, target, rng)?;
+            return Ok(SpaceSample::Continuous(action));
+        }
         let action = match &mut self.graph {
             None => {
                 self.planner

@@ -1,0 +1,307 @@
+//! A planner for continuous actions: the cross-entropy method over action sequences
+//! through ρ, scored as Algorithm 1 scores a sequence.
+//!
+//! Algorithm 1 samples N sequences from a finite action set; on a Box action space that
+//! set is ρ's grid of `planning_bins` values a dimension, which a few random sequences
+//! cannot search once the space has more than two or three dimensions (3⁵ = 243 candidate
+//! actions, 243⁵ sequences). The cross-entropy method (Rubinstein 1999; as a model-predictive
+//! controller through a learned model, PETS: Chua et al. 2018) keeps a diagonal Gaussian
+//! over the H × dim action sequence and refits it to its best samples:
+//!
+//! 1. draw `population` sequences a = clip(μ + σ ⊙ ε, low, high), ε ~ N(0, I), the mean
+//!    itself as the first;
+//! 2. roll each out through ρ from z₀ = φ(s), z_{t+1} = ρ(z_t, a_t), on its raw actions
+//!    ([`LatentDynamics::step_actions`]), and score it as Algorithm 1 does: the sum over
+//!    the sequence of d̂(z_t, g) to the nearest goal, the start included;
+//! 3. refit μ and σ to the `elites` lowest scores (σ never below `min_std` of the half
+//!    range), `iterations` times;
+//! 4. act on μ's first action; the next decision starts from μ shifted by one step (its
+//!    last action repeated), warm, with σ reset to `init_std`.
+//!
+//! The bounds are the Box's (the extremes of ρ's candidate grid, which spans it). With a
+//! graph config the sequences are scored toward the graph's subgoal, as Algorithm 1's are.
+//!
+//! Not in the paper (whose actions are discrete or discretized); `docs/deviations.md`.
+
+use super::graph::Target;
+use crate::dynamics::{ActionInput, LatentDynamics};
+use crate::embedding::Embedding;
+use crate::error::{MadError, Result};
+use crate::nn::Matrix;
+use mad_envs::Rng;
+use rand_distr::{Distribution, StandardNormal};
+use serde::{Deserialize, Serialize};
+
+/// The most sequences one CEM iteration rolls out: with the longest horizon
+/// ([`super::MAX_AUTO_HORIZON`]) and the widest Box this bounds a decision's buffers.
+pub const MAX_POPULATION: usize = 1 << 14;
+
+/// The most refits a decision makes.
+pub const MAX_ITERATIONS: usize = 64;
+
+/// The cross-entropy method's settings (the module docs). The horizon is the planner's.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CemConfig {
+    /// Sequences drawn per iteration.
+    pub population: usize,
+    /// The best sequences the Gaussian is refitted to.
+    pub elites: usize,
+    /// Refits per decision.
+    pub iterations: usize,
+    /// σ at the start of each decision, as a fraction of each dimension's half range.
+    pub init_std: f64,
+    /// The least σ a refit leaves, as a fraction of the half range.
+    pub min_std: f64,
+    /// Start each decision from the last one's mean, shifted by one step.
+    pub warm_start: bool,
+}
+
+impl Default for CemConfig {
+    /// 64 sequences, 8 elites, 4 iterations: 256 rollouts a decision, where Algorithm 1
+    /// takes 20; σ from half the half range down to 5 % of it.
+    fn default() -> Self {
+        CemConfig {
+            population: 64,
+            elites: 8,
+            iterations: 4,
+            init_std: 0.5,
+            min_std: 0.05,
+            warm_start: true,
+        }
+    }
+}
+
+impl CemConfig {
+    /// Check the settings, naming the one that is wrong.
+    pub fn validate(&self) -> Result<()> {
+        let bad = |name: &str, reason: String| {
+            Err(MadError::setting(format!("planner.cem.{name}"), reason))
+        };
+        if !(1..=MAX_POPULATION).contains(&self.population) {
+            return bad(
+                "population",
+                format!("must be 1..={MAX_POPULATION}, got {}", self.population),
+            );
+        }
+        if !(1..=self.population).contains(&self.elites) {
+            return bad(
+                "elites",
+                format!(
+                    "must be 1..=population ({}), got {}",
+                    self.population, self.elites
+                ),
+            );
+        }
+        if !(1..=MAX_ITERATIONS).contains(&self.iterations) {
+            return bad(
+                "iterations",
+                format!("must be 1..={MAX_ITERATIONS}, got {}", self.iterations),
+            );
+        }
+        for (name, v) in [("init_std", self.init_std), ("min_std", self.min_std)] {
+            if !(v.is_finite() && (0.0..=10.0).contains(&v)) {
+                return bad(
+                    name,
+                    format!("must be a fraction of the half range in 0..=10, got {v}"),
+                );
+            }
+        }
+        if self.min_std > self.init_std {
+            return bad(
+                "min_std",
+                format!(
+                    "is above init_std ({} > {}): σ would start below its floor",
+                    self.min_std, self.init_std
+                ),
+            );
+        }
+        Ok(())
+    }
+}
+
+/// The CEM planner's state: its Gaussian, kept between decisions for the warm start, and
+/// the buffers of one decision.
+#[derive(Debug, Clone)]
+pub struct Cem {
+    config: CemConfig,
+    horizon: usize,
+    dim: usize,
+    low: Vec<f32>,
+    high: Vec<f32>,
+    mean: Vec<f32>,
+    std: Vec<f32>,
+    warm: bool,
+    /// `samples[n * H * dim + t * dim + k]`.
+    samples: Vec<f32>,
+    actions: Matrix<f32>,
+    z: Matrix<f32>,
+    cost: Vec<f32>,
+    order: Vec<usize>,
+}
+
+impl Cem {
+    /// A planner for ρ's raw actions with horizon `horizon`.
+    ///
+    /// # Errors
+    /// Invalid settings, or a ρ trained on one-hot actions (a discrete space: Algorithm 1
+    /// is its planner).
+    pub fn new(config: CemConfig, horizon: usize, dynamics: &LatentDynamics) -> Result<Self> {
+        config.validate()?;
+        let ActionInput::Raw { dim, candidates } = &dynamics.spec.action_input else {
+            return Err(MadError::setting(
+                "planner.cem",
+                "the cross-entropy method searches continuous actions, and this ρ was trained on the \
+                 one-hot actions of a discrete space: plan with Algorithm 1 (--planner paper)",
+            ));
+        };
+        let dim = *dim;
+        let mut low = vec![f32::INFINITY; dim];
+        let mut high = vec![f32::NEG_INFINITY; dim];
+        for c in candidates {
+            for k in 0..dim {
+                low[k] = low[k].min(c[k]);
+                high[k] = high[k].max(c[k]);
+            }
+        }
+        if low
+            .iter()
+            .zip(&high)
+            .any(|(l, h)| !(l.is_finite() && h.is_finite()))
+        {
+            return Err(MadError::setting(
+                "planner.cem",
+                "ρ's candidate actions give no finite bounds to search within",
+            ));
+        }
+        let len = horizon * dim;
+        Ok(Cem {
+            config,
+            horizon,
+            dim,
+            low,
+            high,
+            mean: vec![0.0; len],
+            std: vec![0.0; len],
+            warm: false,
+            samples: vec![0.0; config.population * len],
+            actions: Matrix::zeros(config.population, dim),
+            z: Matrix::default(),
+            cost: vec![0.0; config.population],
+            order: (0..config.population).collect(),
+        })
+    }
+
+    /// Forget the last plan: the next decision starts cold (a new episode).
+    pub fn reset(&mut self) {
+        self.warm = false;
+    }
+
+    /// The mean sequence after the last decision, `horizon × dim`.
+    pub fn mean(&self) -> &[f32] {
+        &self.mean
+    }
+
+    /// The last decision's scores, one per sequence of the final iteration.
+    pub fn scores(&self) -> &[f32] {
+        &self.cost
+    }
+
+    fn half_range(&self, k: usize) -> f32 {
+        0.5 * (self.high[k] - self.low[k])
+    }
+
+    /// One decision from the code `z0` (`[1, latent]`) toward `target`'s codes: the first
+    /// action of the refitted mean.
+    ///
+    /// # Errors
+    /// From ρ (it cannot fail on the actions drawn here, which are finite and of ρ's width).
+    pub fn decide(
+        &mut self,
+        embedding: &Embedding,
+        dynamics: &mut LatentDynamics,
+        z0: &Matrix<f32>,
+        target: Target<'_>,
+        rng: &mut Rng,
+    ) -> Result<Vec<f32>> {
+        let (h, dim, p) = (self.horizon, self.dim, self.config.population);
+        let len = h * dim;
+        // Start: the last plan shifted by one step (its last action repeated), or the
+        // middle of the box.
+        if self.warm && self.config.warm_start {
+            // Steps 1.. move to 0..; the last step keeps its action, now repeated.
+            self.mean.copy_within(dim.., 0);
+        } else {
+            for t in 0..h {
+                for k in 0..dim {
+                    self.mean[t * dim + k] = 0.5 * (self.low[k] + self.high[k]);
+                }
+            }
+        }
+        for t in 0..h {
+            for k in 0..dim {
+                self.std[t * dim + k] = self.config.init_std as f32 * self.half_range(k);
+            }
+        }
+        let goal_distance = |z: &[f32]| -> f32 {
+            match target {
+                Target::Waypoint(code) => embedding.distance(z, code),
+                Target::Goal(codes) => (0..codes.rows())
+                    .map(|g| embedding.distance(z, codes.row(g)))
+                    .fold(f32::INFINITY, f32::min),
+            }
+        };
+        // Scores sum H + 1 distances, the start's included (Algorithm 1's score).
+        let start = goal_distance(z0.row(0));
+        let k_elite = self.config.elites;
+        for _ in 0..self.config.iterations {
+            // Draw (the mean itself first), clipped to the box.
+            for n in 0..p {
+                for i in 0..len {
+                    let eps: f32 = if n == 0 {
+                        0.0
+                    } else {
+                        StandardNormal.sample(rng)
+                    };
+                    let k = i % dim;
+                    self.samples[n * len + i] =
+                        (self.mean[i] + self.std[i] * eps).clamp(self.low[k], self.high[k]);
+                }
+            }
+            // Roll every sequence out through ρ and score it.
+            self.z.reshape(p, z0.cols());
+            for n in 0..p {
+                self.z.row_mut(n).copy_from_slice(z0.row(0));
+            }
+            self.cost.fill(start);
+            for t in 0..h {
+                for n in 0..p {
+                    let a = &self.samples[n * len + t * dim..n * len + (t + 1) * dim];
+                    self.actions.row_mut(n).copy_from_slice(a);
+                }
+                let next = dynamics.step_actions(&self.z, &self.actions)?;
+                self.z.copy_from(next);
+                for n in 0..p {
+                    self.cost[n] += goal_distance(self.z.row(n));
+                }
+            }
+            // Refit to the elites.
+            let cost = &self.cost;
+            self.order.sort_by(|&a, &b| cost[a].total_cmp(&cost[b]));
+            for i in 0..len {
+                let k = i % dim;
+                let elites = self.order[..k_elite]
+                    .iter()
+                    .map(|&n| self.samples[n * len + i]);
+                let mean = elites.clone().sum::<f32>() / k_elite as f32;
+                let var = elites.map(|v| (v - mean) * (v - mean)).sum::<f32>() / k_elite as f32;
+                self.mean[i] = mean;
+                self.std[i] = var
+                    .sqrt()
+                    .max(self.config.min_std as f32 * self.half_range(k));
+            }
+        }
+        self.warm = true;
+        Ok(self.mean[..dim].to_vec())
+    }
+}

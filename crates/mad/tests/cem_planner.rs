@@ -1,0 +1,232 @@
+//! The cross-entropy planner over raw Box actions (`planner::cem`, issue 32): its settings
+//! are checked by name, a discrete ρ is refused, its actions stay in the box and repeat
+//! under a seed, and on Sawyer's 3-D actions it reaches goals in fewer steps than
+//! Algorithm 1 over the 11³ candidate grid.
+
+use mad::chain::{evaluate, PlanEvalConfig, PlanThrough};
+use mad::data::collect::{collect, CollectConfig};
+use mad::dynamics::{train as train_dynamics, DynamicsConfig, DynamicsPreset, LatentDynamics};
+use mad::embedding::train::train as train_embedding;
+use mad::embedding::{Embedding, EmbeddingConfig, Preset};
+use mad::envs::{Env, EnvId, GoalEnv, Rng, SpaceSample};
+use mad::eval::Budget;
+use mad::planner::cem::CemConfig;
+use mad::planner::{PlanDistPolicy, PlannerConfig, PlannerPreset};
+use mad::policy::{EpisodeStart, Policy, RandomPolicy};
+use mad::run::{RunDir, Schedule};
+use mad::settings::Overrides;
+use mad::MadError;
+use rand::SeedableRng;
+use std::path::PathBuf;
+
+fn tmp(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir()
+        .join(format!("mad-cem-test-{}", std::process::id()))
+        .join(name);
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+/// φ and ρ on 100 random episodes of Sawyer's raw 3-D actions, trained once for every
+/// test here.
+fn sawyer() -> (EnvId, Embedding, LatentDynamics) {
+    static TRAINED: std::sync::OnceLock<(EnvId, Embedding, LatentDynamics)> =
+        std::sync::OnceLock::new();
+    TRAINED.get_or_init(train_sawyer).clone()
+}
+
+fn train_sawyer() -> (EnvId, Embedding, LatentDynamics) {
+    let dir = tmp("sawyer");
+    let id = EnvId::SawyerReachXyzV0;
+    let mut env = id.make().unwrap();
+    let mut policy = RandomPolicy::new(env.spec().action_space.clone());
+    let config = CollectConfig {
+        n_episodes: 100,
+        max_steps: None,
+        seed: 0,
+    };
+    let data = collect(&mut env, &id.name(), &mut policy, config, |_, _| {}).unwrap();
+    let paper = EmbeddingConfig::preset(Preset::Paper);
+    let econfig = EmbeddingConfig {
+        schedule: Schedule {
+            steps: 4000,
+            ..paper.schedule
+        },
+        ..paper
+    };
+    let mut phi = train_embedding(
+        &data,
+        &econfig,
+        0,
+        RunDir::fresh(&dir.join("phi")).unwrap(),
+        |_| {},
+    )
+    .unwrap()
+    .embedding;
+    let paper = DynamicsConfig::preset(DynamicsPreset::Paper);
+    let dconfig = DynamicsConfig {
+        schedule: Schedule {
+            steps: 3000,
+            ..paper.schedule
+        },
+        ..paper
+    };
+    train_dynamics(
+        &data,
+        &mut phi,
+        &dconfig,
+        0,
+        RunDir::fresh(&dir.join("rho")).unwrap(),
+        |_, _| {},
+    )
+    .unwrap();
+    (id, phi, LatentDynamics::load(&dir.join("rho")).unwrap())
+}
+
+fn setting(e: MadError) -> String {
+    match e {
+        MadError::InvalidSetting { setting, .. } => setting,
+        other => panic!("expected a setting error, got {other}"),
+    }
+}
+
+#[test]
+fn cem_settings_are_checked_by_name() {
+    let ok = CemConfig::default();
+    ok.validate().unwrap();
+    for (bad, name) in [
+        (
+            CemConfig {
+                population: 0,
+                ..ok
+            },
+            "planner.cem.population",
+        ),
+        (
+            CemConfig {
+                population: 1 << 20,
+                ..ok
+            },
+            "planner.cem.population",
+        ),
+        (CemConfig { elites: 0, ..ok }, "planner.cem.elites"),
+        (CemConfig { elites: 65, ..ok }, "planner.cem.elites"),
+        (
+            CemConfig {
+                iterations: 0,
+                ..ok
+            },
+            "planner.cem.iterations",
+        ),
+        (
+            CemConfig {
+                init_std: f64::NAN,
+                ..ok
+            },
+            "planner.cem.init_std",
+        ),
+        (
+            CemConfig {
+                min_std: -0.1,
+                ..ok
+            },
+            "planner.cem.min_std",
+        ),
+        (CemConfig { min_std: 0.9, ..ok }, "planner.cem.min_std"),
+    ] {
+        assert_eq!(setting(bad.validate().unwrap_err()), name, "{bad:?}");
+    }
+    // Through the one resolve, an override is named by its flag.
+    let (_, _, rho) = sawyer();
+    let typed = Overrides::none()
+        .set("planner.cem.population", Some(0usize), |n| {
+            format!("--population {n}")
+        })
+        .unwrap();
+    let e = PlannerConfig::resolve(PlannerPreset::Cem, &rho.spec, &typed).unwrap_err();
+    assert!(e.to_string().contains("--population 0"), "{e}");
+}
+
+#[test]
+fn cem_refuses_a_discrete_rho_and_plans_in_the_box_under_a_seed() {
+    let (id, phi, rho) = sawyer();
+    let config = PlannerConfig::resolve(PlannerPreset::Cem, &rho.spec, &Overrides::none()).unwrap();
+    assert_eq!(config.cem, Some(CemConfig::default()));
+    let mut env = id.make().unwrap();
+    let mut rng = Rng::seed_from_u64(5);
+    let obs = env.reset(&mut rng);
+    let goal = env.sample_goal(&mut rng);
+    let decide = |seed: u64| {
+        let mut policy = PlanDistPolicy::new(config, phi.clone(), rho.clone()).unwrap();
+        policy
+            .start_episode(&EpisodeStart {
+                goal: Some(&goal),
+                max_steps: None,
+            })
+            .unwrap();
+        let mut rng = Rng::seed_from_u64(seed);
+        (0..3)
+            .map(|_| match policy.act(&obs, &mut rng).unwrap() {
+                SpaceSample::Continuous(a) => a,
+                other => panic!("a Box action, not {other:?}"),
+            })
+            .collect::<Vec<_>>()
+    };
+    let (a, b, c) = (decide(1), decide(1), decide(2));
+    assert_eq!(a, b, "the same seed plans the same actions");
+    assert_ne!(a, c, "another seed draws other sequences");
+    for action in &a {
+        assert_eq!(action.len(), 3);
+        assert!(
+            action.iter().all(|v| (-1.0..=1.0).contains(v)),
+            "{action:?}"
+        );
+    }
+
+    // A ρ over one-hot actions is Algorithm 1's: the CEM planner says so.
+    let mut discrete = rho.clone();
+    discrete.spec.action_input = mad::dynamics::ActionInput::OneHot;
+    let e = PlanDistPolicy::new(config, phi, discrete).unwrap_err();
+    assert!(e.to_string().contains("--planner paper"), "{e}");
+}
+
+#[test]
+fn cem_reaches_sawyers_goals_in_fewer_steps_than_the_candidate_grid() {
+    let (id, phi, rho) = sawyer();
+    let run = |preset: PlannerPreset| {
+        let planner = PlannerConfig::resolve(preset, &rho.spec, &Overrides::none()).unwrap();
+        let config = PlanEvalConfig {
+            planner,
+            through: PlanThrough::Dynamics,
+            budget: Budget::Episodes(40),
+        };
+        evaluate(
+            &id,
+            phi.clone(),
+            rho.clone(),
+            &config,
+            None,
+            3,
+            None,
+            |_, _| {},
+        )
+        .unwrap()
+        .report
+    };
+    let (grid, cem) = (run(PlannerPreset::Paper), run(PlannerPreset::Cem));
+    let rate = |r: &mad::chain::PlanReport| r.plan_dist.success_rate.unwrap();
+    let length = |r: &mad::chain::PlanReport| r.plan_dist.success_length.unwrap().mean;
+    assert!(
+        rate(&cem) >= 0.9 && rate(&cem) >= rate(&grid) - 0.05,
+        "{} {}",
+        rate(&cem),
+        rate(&grid)
+    );
+    assert!(
+        length(&cem) < 0.8 * length(&grid),
+        "{} {}",
+        length(&cem),
+        length(&grid)
+    );
+}
