@@ -284,6 +284,10 @@ fn families(f: &Fixtures) -> Vec<Family> {
             ("--horizon", &INTEGERS[..]),
             ("--softmin", &REALS[..]),
             ("--seed", &INTEGERS[..]),
+            // The cross-entropy planner's: refused on the grid's discrete ρ, never a panic.
+            ("--population", &INTEGERS[..]),
+            ("--elites", &INTEGERS[..]),
+            ("--iterations", &INTEGERS[..]),
         ],
         true,
     );
