@@ -138,7 +138,7 @@ fn cem_settings_are_checked_by_name() {
         assert_eq!(setting(bad.validate().unwrap_err()), name, "{bad:?}");
     }
     // Through the one resolve, an override is named by its flag.
-    let (_, _, rho) = sawyer();
+    let (_, phi, rho) = sawyer();
     let typed = Overrides::none()
         .set("planner.cem.population", Some(0usize), |n| {
             format!("--population {n}")
@@ -146,6 +146,23 @@ fn cem_settings_are_checked_by_name() {
         .unwrap();
     let e = PlannerConfig::resolve(PlannerPreset::Cem, &rho.spec, &typed).unwrap_err();
     assert!(e.to_string().contains("--population 0"), "{e}");
+    // Population × horizon × action width is bounded before anything is reserved.
+    let long = Overrides::none()
+        .set("planner.horizon", Some(1usize << 11), |h| {
+            format!("--horizon {h}")
+        })
+        .unwrap()
+        .set("planner.n_sequences", Some(1usize), |n| {
+            format!("--n-sequences {n}")
+        })
+        .unwrap()
+        .set("planner.cem.population", Some(1usize << 14), |n| {
+            format!("--population {n}")
+        })
+        .unwrap();
+    let config = PlannerConfig::resolve(PlannerPreset::Cem, &rho.spec, &long).unwrap();
+    let e = PlanDistPolicy::new(config, phi, rho).unwrap_err();
+    assert!(e.to_string().contains("MAX_PLAN_ENTRIES"), "{e}");
 }
 
 #[test]

@@ -27,6 +27,7 @@ use super::graph::Target;
 use crate::dynamics::{ActionInput, LatentDynamics};
 use crate::embedding::Embedding;
 use crate::error::{MadError, Result};
+use crate::limits::MAX_PLAN_ENTRIES;
 use crate::nn::Matrix;
 use mad_envs::Rng;
 use rand_distr::{Distribution, StandardNormal};
@@ -172,6 +173,21 @@ impl Cem {
             return Err(MadError::setting(
                 "planner.cem",
                 "ρ's candidate actions give no finite bounds to search within",
+            ));
+        }
+        // The draws of one iteration are population × H × dim values: bounded as
+        // Algorithm 1's plan is, before anything is reserved.
+        let entries = config
+            .population
+            .checked_mul(horizon)
+            .and_then(|n| n.checked_mul(dim.max(1)));
+        if entries.is_none_or(|n| n > MAX_PLAN_ENTRIES) {
+            return Err(MadError::setting(
+                "planner.cem.population",
+                format!(
+                    "{} sequences of {horizon} actions of {dim} values are more than the {MAX_PLAN_ENTRIES} values a plan may hold (mad::limits::MAX_PLAN_ENTRIES): lower the population or the horizon",
+                    config.population
+                ),
             ));
         }
         let len = horizon * dim;
