@@ -77,6 +77,7 @@ PUBLIC = [
     mad.Embedding.load, mad.LatentDynamics.load, mad.PlanDist,
     mad.embedding_config, mad.dynamics_config, mad.train_embedding, mad.train_dynamics,
     mad.evaluate, mad.wrappers.MADShaping, mad.setting_names, mad.gcsl_config, mad.train_gcsl,
+    mad.ObservationLayout, mad.wrappers.ActionRepeat, mad.examples.PointMassGoalEnv,
 ]
 
 
