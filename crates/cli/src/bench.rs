@@ -399,16 +399,13 @@ fn data(args: &DataBenchArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// Plan-Dist with the paper's networks (φ: obs → 128 → 128 → 64; ρ: 128-128 branches and a
-/// 128-128 head), freshly initialized: the cost of a decision does not depend on training.
+/// Plan-Dist with the paper's networks, freshly initialized ([`fresh_paper_models`]): the
+/// cost of a decision does not depend on training.
 fn plan(args: &PlanBenchArgs) -> anyhow::Result<()> {
     if args.planner.planner.needs_dataset() {
         return plan_graph(args);
     }
-    use mad::dynamics::{DynamicsConfig, DynamicsPreset, DynamicsSpec, LatentDynamics};
-    use mad::embedding::{Embedding, EmbeddingConfig, EmbeddingSpec, Preset};
     use mad::eval::{run_episodes, Budget};
-    use mad::nn::{BranchNet, Mlp};
     use mad::planner::PlanDistPolicy;
     use mad::policy::{EpisodeStart, Policy};
     let id: EnvId = args.env.parse()?;
@@ -418,46 +415,9 @@ fn plan(args: &PlanBenchArgs) -> anyhow::Result<()> {
         .validate()
         .map_err(|e| anyhow::anyhow!("invalid --env-steps {}: {e}", args.env_steps))?;
     let mut env = id.make()?;
-    let n_actions = match env.spec().action_space {
-        mad_envs::Space::Discrete { n } => n,
-        _ => anyhow::bail!("mad bench plan needs a discrete-action env"),
-    };
-    let obs_dim = env.spec().observation_space.flat_dim();
-    let mut rng = stream(0, Stream::Init);
-    let ecfg = EmbeddingConfig::preset(Preset::Paper);
-    let espec = EmbeddingSpec {
-        env_id: id.name(),
-        obs_dim,
-        network: ecfg.network(obs_dim),
-        distance: ecfg.distance,
-        input_mean: Vec::new(),
-        input_std: Vec::new(),
-        input_encoding: None,
-        output_scale: None,
-        steps: 0,
-    };
-    let phi = Mlp::<f32>::new(&espec.network, &mut rng);
-    let dcfg = DynamicsConfig::preset(DynamicsPreset::Paper);
-    let dspec = DynamicsSpec {
-        env_id: id.name(),
-        latent_dim: ecfg.embedding_dim,
-        n_actions,
-        action_bins: None,
-        action_input: mad::dynamics::ActionInput::OneHot,
-        network: dcfg.network(ecfg.embedding_dim, n_actions),
-        output: dcfg.output,
-        // A fresh ρ has no data: the preset's horizon is timed.
-        steps_across: None,
-        // Untrained networks: nothing recorded to compare.
-        embedding: None,
-    };
-    let rho = BranchNet::<f32>::new(&dspec.network, &mut rng);
-    let config = args.planner.config(&dspec)?;
-    let mut policy = PlanDistPolicy::new(
-        config,
-        Embedding::new(espec, &phi),
-        LatentDynamics::new(dspec, &rho),
-    )?;
+    let (n_actions, embedding, dynamics) = fresh_paper_models(&id, env.spec())?;
+    let config = args.planner.config(&dynamics.spec)?;
+    let mut policy = PlanDistPolicy::new(config, embedding, dynamics)?;
     let mut env_rng = stream(0, Stream::Eval);
     let obs = env.reset(&mut env_rng);
     let goal = env.sample_goal(&mut env_rng);
@@ -512,58 +472,17 @@ fn plan(args: &PlanBenchArgs) -> anyhow::Result<()> {
 /// toward it) beside Algorithm 1's alone on the same networks and states, each decision
 /// from the dataset's next state toward one goal per 50 decisions (an episode's worth).
 fn plan_graph(args: &PlanBenchArgs) -> anyhow::Result<()> {
-    use mad::dynamics::{DynamicsConfig, DynamicsPreset, DynamicsSpec, LatentDynamics};
-    use mad::embedding::{Embedding, EmbeddingConfig, EmbeddingSpec, Preset};
-    use mad::nn::{BranchNet, Mlp};
     use mad::planner::PlanDistPolicy;
     use mad::policy::{EpisodeStart, Policy};
     let id: EnvId = args.env.parse()?;
-    let env = id.make()?;
-    let n_actions = match env.spec().action_space {
-        mad_envs::Space::Discrete { n } => n,
-        _ => anyhow::bail!("mad bench plan needs a discrete-action env"),
-    };
-    let obs_dim = env.spec().observation_space.flat_dim();
-    let mut rng = stream(0, Stream::Init);
-    let ecfg = EmbeddingConfig::preset(Preset::Paper);
-    let espec = EmbeddingSpec {
-        env_id: id.name(),
-        obs_dim,
-        network: ecfg.network(obs_dim),
-        distance: ecfg.distance,
-        input_mean: Vec::new(),
-        input_std: Vec::new(),
-        input_encoding: None,
-        output_scale: None,
-        steps: 0,
-    };
-    let phi = Mlp::<f32>::new(&espec.network, &mut rng);
-    let dcfg = DynamicsConfig::preset(DynamicsPreset::Paper);
-    let dspec = DynamicsSpec {
-        env_id: id.name(),
-        latent_dim: ecfg.embedding_dim,
-        n_actions,
-        action_bins: None,
-        action_input: mad::dynamics::ActionInput::OneHot,
-        network: dcfg.network(ecfg.embedding_dim, n_actions),
-        output: dcfg.output,
-        // A fresh ρ has no data: the preset's horizon is timed.
-        steps_across: None,
-        // Untrained networks: nothing recorded to compare.
-        embedding: None,
-    };
-    let config = args.planner.config(&dspec)?;
+    let (n_actions, embedding, dynamics) = fresh_paper_models(&id, id.make()?.spec())?;
+    let config = args.planner.config(&dynamics.spec)?;
     let t = Instant::now();
     let data = args
         .planner
         .dataset(&config)?
         .context("the graph planner's dataset")?;
     let read_seconds = t.elapsed().as_secs_f64();
-    let rho = BranchNet::<f32>::new(&dspec.network, &mut rng);
-    let (embedding, dynamics) = (
-        Embedding::new(espec, &phi),
-        LatentDynamics::new(dspec, &rho),
-    );
     let t = Instant::now();
     let mut graph = PlanDistPolicy::with_dataset(
         config,
@@ -627,6 +546,62 @@ fn plan_graph(args: &PlanBenchArgs) -> anyhow::Result<()> {
         at(&alone, 0.9),
     );
     Ok(())
+}
+
+/// φ and ρ with the paper's networks (φ: obs → 128 → 128 → 64; ρ: 128-128 branches and a
+/// 128-128 head) for the discrete actions of `spec`, freshly initialized from seed 0's init
+/// stream, φ's weights first: a decision's cost does not depend on training. With the
+/// number of actions.
+fn fresh_paper_models(
+    id: &EnvId,
+    spec: &mad_envs::EnvSpec,
+) -> anyhow::Result<(
+    usize,
+    mad::embedding::Embedding,
+    mad::dynamics::LatentDynamics,
+)> {
+    use mad::dynamics::{DynamicsConfig, DynamicsPreset, DynamicsSpec, LatentDynamics};
+    use mad::embedding::{Embedding, EmbeddingConfig, EmbeddingSpec, Preset};
+    use mad::nn::{BranchNet, Mlp};
+    let n_actions = match spec.action_space {
+        mad_envs::Space::Discrete { n } => n,
+        _ => anyhow::bail!("mad bench plan needs a discrete-action env"),
+    };
+    let obs_dim = spec.observation_space.flat_dim();
+    let mut rng = stream(0, Stream::Init);
+    let ecfg = EmbeddingConfig::preset(Preset::Paper);
+    let espec = EmbeddingSpec {
+        env_id: id.name(),
+        obs_dim,
+        network: ecfg.network(obs_dim),
+        distance: ecfg.distance,
+        input_mean: Vec::new(),
+        input_std: Vec::new(),
+        input_encoding: None,
+        output_scale: None,
+        steps: 0,
+    };
+    let phi = Mlp::<f32>::new(&espec.network, &mut rng);
+    let dcfg = DynamicsConfig::preset(DynamicsPreset::Paper);
+    let dspec = DynamicsSpec {
+        env_id: id.name(),
+        latent_dim: ecfg.embedding_dim,
+        n_actions,
+        action_bins: None,
+        action_input: mad::dynamics::ActionInput::OneHot,
+        network: dcfg.network(ecfg.embedding_dim, n_actions),
+        output: dcfg.output,
+        // A fresh ρ has no data: the preset's horizon is timed.
+        steps_across: None,
+        // Untrained networks: nothing recorded to compare.
+        embedding: None,
+    };
+    let rho = BranchNet::<f32>::new(&dspec.network, &mut rng);
+    Ok((
+        n_actions,
+        Embedding::new(espec, &phi),
+        LatentDynamics::new(dspec, &rho),
+    ))
 }
 
 /// Embedding training (the paper preset, and other objectives on request) on 100
