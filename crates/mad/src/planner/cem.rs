@@ -259,16 +259,8 @@ impl Cem {
                 self.std[t * dim + k] = self.config.init_std as f32 * self.half_range(k);
             }
         }
-        let goal_distance = |z: &[f32]| -> f32 {
-            match target {
-                Target::Waypoint(code) => embedding.distance(z, code),
-                Target::Goal(codes) => (0..codes.rows())
-                    .map(|g| embedding.distance(z, codes.row(g)))
-                    .fold(f32::INFINITY, f32::min),
-            }
-        };
         // Scores sum H + 1 distances, the start's included (Algorithm 1's score).
-        let start = goal_distance(z0.row(0));
+        let start = target.distance(embedding, z0.row(0));
         let k_elite = self.config.elites;
         for _ in 0..self.config.iterations {
             // Draw (the mean itself first), clipped to the box.
@@ -298,7 +290,7 @@ impl Cem {
                 let next = dynamics.step_actions(&self.z, &self.actions)?;
                 self.z.copy_from(next);
                 for n in 0..p {
-                    self.cost[n] += goal_distance(self.z.row(n));
+                    self.cost[n] += target.distance(embedding, self.z.row(n));
                 }
             }
             // Refit to the elites.

@@ -70,6 +70,7 @@
 //! Algorithm 1's alone, counted as without a path. `docs/deviations.md`, "The graph
 //! planner", has the measurements behind the defaults.
 
+use super::nearest_goal;
 use crate::data::Dataset;
 use crate::embedding::Embedding;
 use crate::error::{MadError, Result};
@@ -906,11 +907,14 @@ pub enum Target<'a> {
     Waypoint(&'a [f32]),
 }
 
-/// d̂ from the code `z` to the nearest of `goals`' codes.
-fn nearest_goal(embedding: &Embedding, z: &[f32], goals: &Matrix<f32>) -> f32 {
-    (0..goals.rows())
-        .map(|g| embedding.distance(z, goals.row(g)))
-        .fold(f32::INFINITY, f32::min)
+impl Target<'_> {
+    /// d̂ from the code `z` to the target: to the nearest goal, or to the waypoint.
+    pub fn distance(&self, embedding: &Embedding, z: &[f32]) -> f32 {
+        match *self {
+            Target::Goal(codes) => nearest_goal(embedding, z, codes),
+            Target::Waypoint(code) => embedding.distance(z, code),
+        }
+    }
 }
 
 /// The index of the largest value (the first of ties).

@@ -552,9 +552,7 @@ impl PlanDist {
 
     /// Distance from latent `z` to the nearest goal.
     fn goal_distance(&self, embedding: &Embedding, z: &[f32]) -> f32 {
-        (0..self.goal_codes.rows())
-            .map(|g| embedding.distance(z, self.goal_codes.row(g)))
-            .fold(f32::INFINITY, f32::min)
+        nearest_goal(embedding, z, &self.goal_codes)
     }
 
     /// Run ρ on the batch `parents` / `parent_actions` from the rows of `z`, and score
@@ -921,6 +919,14 @@ fn extend_tree(
 /// The index of the lowest score (the first of ties).
 fn argmin(scores: &[f32]) -> usize {
     (1..scores.len()).fold(0, |best, i| if scores[i] < scores[best] { i } else { best })
+}
+
+/// d̂ from the code `z` to the nearest of `goals`' codes: what every planner scores a state
+/// by.
+fn nearest_goal(embedding: &Embedding, z: &[f32], goals: &Matrix<f32>) -> f32 {
+    (0..goals.rows())
+        .map(|g| embedding.distance(z, goals.row(g)))
+        .fold(f32::INFINITY, f32::min)
 }
 
 /// Draw an index with probability ∝ exp(−score / temperature), from one uniform draw of
