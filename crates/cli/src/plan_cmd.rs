@@ -179,37 +179,39 @@ impl PlannerArgs {
     /// The settings for planning with the ρ of `rho` (its env, actions and data scale:
     /// the horizon when none is typed, `PlannerConfig::resolve`).
     pub fn config(&self, rho: &mad::dynamics::DynamicsSpec) -> anyhow::Result<PlannerConfig> {
-        let graph_flag = [
-            self.waypoints.map(|_| "--waypoints"),
-            self.candidates.map(|_| "--candidates"),
-            self.nearest.map(|_| "--nearest"),
-            self.radius.map(|_| "--radius"),
-            self.steps.map(|_| "--steps"),
-            self.detour.map(|_| "--detour"),
-            self.transitions.then_some("--transitions"),
-        ]
-        .into_iter()
-        .flatten()
-        .next();
-        if let Some(flag) = graph_flag.filter(|_| !self.planner.needs_dataset()) {
-            anyhow::bail!(
-                "{flag} sets the graph planner's settings: add --planner graph (the planner is {})",
-                self.planner
-            );
-        }
-        let cem_flag = [
-            self.population.map(|_| "--population"),
-            self.elites.map(|_| "--elites"),
-            self.iterations.map(|_| "--iterations"),
-        ]
-        .into_iter()
-        .flatten()
-        .next();
-        if let Some(flag) = cem_flag.filter(|_| self.planner != PlannerPreset::Cem) {
-            anyhow::bail!(
-                "{flag} sets the cross-entropy planner's settings: add --planner cem (the planner is {})",
-                self.planner
-            );
+        // Each planner's own flags need that planner.
+        let families = [
+            (
+                PlannerPreset::Graph,
+                "the graph planner's",
+                vec![
+                    self.waypoints.map(|_| "--waypoints"),
+                    self.candidates.map(|_| "--candidates"),
+                    self.nearest.map(|_| "--nearest"),
+                    self.radius.map(|_| "--radius"),
+                    self.steps.map(|_| "--steps"),
+                    self.detour.map(|_| "--detour"),
+                    self.transitions.then_some("--transitions"),
+                ],
+            ),
+            (
+                PlannerPreset::Cem,
+                "the cross-entropy planner's",
+                vec![
+                    self.population.map(|_| "--population"),
+                    self.elites.map(|_| "--elites"),
+                    self.iterations.map(|_| "--iterations"),
+                ],
+            ),
+        ];
+        for (needs, whose, flags) in families {
+            if let Some(flag) = flags.into_iter().flatten().next() {
+                anyhow::ensure!(
+                    self.planner == needs,
+                    "{flag} sets {whose} settings: add --planner {needs} (the planner is {})",
+                    self.planner
+                );
+            }
         }
         Ok(PlannerConfig::resolve(
             self.planner,
