@@ -238,11 +238,8 @@ pub fn run(args: &AblateArgs) -> anyhow::Result<()> {
     let reference = args.truth.reference(&env, Some(&data), args.seed)?;
     // An ablation's directory is a run's: one that holds anything is continued or replaced
     // only when told.
-    let holds_something = std::fs::read_dir(&args.out)
-        .map(|mut d| d.next().is_some())
-        .unwrap_or(false);
     anyhow::ensure!(
-        !holds_something || args.resume || args.overwrite,
+        !mad::run::output::holds_something(&args.out)? || args.resume || args.overwrite,
         "--out {} already holds something; pass --resume to continue an ablation there or --overwrite to replace its variants, or choose another --out",
         args.out.display()
     );

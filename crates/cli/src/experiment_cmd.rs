@@ -119,10 +119,8 @@ fn paper(a: &PaperArgs) -> anyhow::Result<()> {
         .map_err(|e| seeds_flag(settings.seeds).name(e))?;
     let file = a.out.join(SETTINGS_FILE);
     // A suite continues in its own directory; anything else there is someone's work.
-    let foreign = !file.exists()
-        && std::fs::read_dir(&a.out).is_ok_and(|mut entries| entries.next().is_some());
     anyhow::ensure!(
-        !foreign,
+        file.exists() || !mad::run::output::holds_something(&a.out)?,
         "{} holds files but no paper suite (no {SETTINGS_FILE}); give an --out that is new or empty, or the directory of a suite to continue",
         a.out.display()
     );

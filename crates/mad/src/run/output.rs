@@ -55,8 +55,9 @@ fn io_err(action: &'static str, path: &Path, source: std::io::Error) -> MadError
     }
 }
 
-/// Whether `dir` exists and holds at least one entry.
-fn holds_something(dir: &Path) -> Result<bool> {
+/// Whether `dir` exists and holds at least one entry (an error for a file, or a directory
+/// that cannot be read): what decides whether an output directory is someone's work.
+pub fn holds_something(dir: &Path) -> Result<bool> {
     if !dir.exists() {
         return Ok(false);
     }
