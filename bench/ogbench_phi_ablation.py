@@ -19,18 +19,20 @@ from pathlib import Path
 import mad
 from mad.ogbench.datasets import load
 from mad.ogbench.quality import phi_quality
+from mad.ogbench.recipes import recipe
 
+#: The variants, by the names the committed results use, each a recipe of mad.ogbench's one
+#: table (``mad.ogbench.recipes.RECIPES``): the chosen recipes under their ablation names.
 VARIANTS = {
-    "best": ("best", {}),
-    "paper": ("paper", {}),
-    "best-push100": ("best", {"objective": {"push_offset": 100.0}}),
-    "best-scale0.05": ("best", {"input_encoding": {"scale": 0.05}}),
-    "best-scale0.25": ("best", {"input_encoding": {"scale": 0.25}}),
-    "best-push100-scale0.05": ("best", {"objective": {"push_offset": 100.0}, "input_encoding": {"scale": 0.05}}),
-    "paper-fourier0.05": ("paper", {"input_encoding": {"kind": "fourier", "features": 64, "scale": 0.05}}),
-    # OGBench's QRL push (100 · softplus(5 − d/100): offset 500 at β = 0.01), `pointmaze-qrl-ogbench`.
-    "best-push500-beta0.01-scale0.05": ("best", {"objective": {"push_offset": 500.0, "push_beta": 0.01},
-                                                 "input_encoding": {"scale": 0.05}}),
+    "best": "best",
+    "paper": "paper",
+    "best-push100": "best-push100",
+    "best-scale0.05": "best-scale0.05",
+    "best-scale0.25": "best-scale0.25",
+    "best-push100-scale0.05": "pointmaze-qrl",
+    "paper-fourier0.05": "pointmaze",
+    # OGBench's QRL push (100 · softplus(5 − d/100): offset 500 at β = 0.01).
+    "best-push500-beta0.01-scale0.05": "pointmaze-qrl-ogbench",
 }
 
 
@@ -46,7 +48,8 @@ def main() -> None:
     args = p.parse_args()
     ds = load(args.data)
     for name in args.variants.split(","):
-        preset, overrides = VARIANTS[name]
+        chosen = recipe(VARIANTS[name])
+        preset, overrides = chosen.preset, chosen.overrides
         schedule = {"steps": args.steps}
         start = time.perf_counter()
         phi = mad.train_embedding(ds, Path(args.work) / f"{Path(args.data).stem}-{name}-s{args.seed}", preset,

@@ -13,9 +13,9 @@ trap 'rm -rf "$(dirname "$venv")"' EXIT
 # the Rust tests built the workspace, it reuses target/ instead of building everything again.
 MATURIN_PEP517_ARGS="--target-dir $PWD/target" \
   "$venv/bin/pip" install --quiet --disable-pip-version-check ./python pytest hypothesis
-# OGBench's envs for mad.ogbench's tests: ogbench without its dm_control dependency (not
-# needed for PointMaze), and what its locomaze envs import.
+# OGBench's envs for mad.ogbench's tests: ogbench itself without its pinned extras, what
+# its locomaze envs import, and dm_control, which its manipulation envs build scenes with.
 "$venv/bin/pip" install --quiet --disable-pip-version-check --no-deps ogbench==1.2.2
-"$venv/bin/pip" install --quiet --disable-pip-version-check mujoco gymnasium tqdm imageio packaging
+"$venv/bin/pip" install --quiet --disable-pip-version-check mujoco gymnasium tqdm imageio packaging dm_control
 export MAD_BIN="${MAD_BIN:-$PWD/target/release/mad}"
 "$venv/bin/python" -m pytest -q -p no:cacheprovider python/tests "$@"

@@ -128,7 +128,9 @@ class PlanDist:
     continuation through ρ's raw output); ``"softmin"`` draws a sequence by softmin;
     ``"graph"`` is Algorithm 1 toward waypoints on a graph of learned distances over
     ``data`` (the dataset φ and ρ were trained on; ``mad plan eval --planner graph``), for
-    goals beyond H steps and around walls. ``n_sequences``, ``horizon`` and
+    goals beyond H steps and around walls; ``"cem"`` searches raw Box actions by the
+    cross-entropy method through ρ (continuous actions: Pendulum, Sawyer, manipulation);
+    ``"graph-cem"`` reaches the graph's subgoals by CEM. ``n_sequences``, ``horizon`` and
     ``temperature`` override the chosen planner's.
 
     Choosing them (README, "Your own env"): ``horizon`` left out is chosen from the data,

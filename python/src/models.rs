@@ -313,7 +313,8 @@ pub struct PyPlanDist {
 #[pymethods]
 impl PyPlanDist {
     /// Plan with `embedding` and `dynamics`; `planner` is "paper", "authors",
-    /// "authors-code", "softmin" or "graph" (`mad plan eval --planner`'s names); the rest
+    /// "authors-code", "softmin", "graph", "cem" or "graph-cem" (`mad plan eval
+    /// --planner`'s names); the rest
     /// override its settings. The graph planner draws its waypoints from `data` (the
     /// dataset φ and ρ were trained on) with `seed`'s graph stream.
     #[new]
@@ -355,7 +356,7 @@ impl PyPlanDist {
                 }
                 Some(_) => {
                     return Err(value_err(format!(
-                        "data= is the graph planner's (planner=\"graph\"); planner={planner:?} reads no dataset"
+                        "data= is the graph planners' (planner=\"graph\" or \"graph-cem\"); planner={planner:?} reads no dataset"
                     )))
                 }
                 None => PlanDistPolicy::new(config, phi, rho).py()?,

@@ -41,10 +41,10 @@ def test_the_cli_and_python_take_the_same_names(mad_bin, kind, command, flag):
 def test_every_planner_name_builds_a_planner_and_an_unknown_one_lists_them(grid_data, grid_phi, grid_rho):
     for name in mad.setting_names("planner"):
         # The graph planner's waypoints come from the dataset φ and ρ were trained on.
-        data = grid_data if name == "graph" else None
-        if name == "cem":  # continuous actions only: the grid's ρ is discrete
+        data = grid_data if name in ("graph", "graph-cem") else None
+        if name in ("cem", "graph-cem"):  # continuous actions only: the grid's ρ is discrete
             with pytest.raises(ValueError, match="continuous actions"):
-                mad.PlanDist(grid_phi, grid_rho, planner=name)
+                mad.PlanDist(grid_phi, grid_rho, planner=name, data=data)
             continue
         plan = mad.PlanDist(grid_phi, grid_rho, planner=name, data=data)
         assert plan.config["horizon"] >= 1

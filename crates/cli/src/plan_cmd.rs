@@ -182,6 +182,7 @@ impl PlannerArgs {
         // Each planner's own flags need that planner.
         let families = [
             (
+                self.planner.uses_graph(),
                 PlannerPreset::Graph,
                 "the graph planner's",
                 vec![
@@ -195,6 +196,7 @@ impl PlannerArgs {
                 ],
             ),
             (
+                self.planner.uses_cem(),
                 PlannerPreset::Cem,
                 "the cross-entropy planner's",
                 vec![
@@ -204,11 +206,11 @@ impl PlannerArgs {
                 ],
             ),
         ];
-        for (needs, whose, flags) in families {
+        for (uses, needs, whose, flags) in families {
             if let Some(flag) = flags.into_iter().flatten().next() {
                 anyhow::ensure!(
-                    self.planner == needs,
-                    "{flag} sets {whose} settings: add --planner {needs} (the planner is {})",
+                    uses,
+                    "{flag} sets {whose} settings: add --planner {needs} or graph-cem (the planner is {})",
                     self.planner
                 );
             }

@@ -1,6 +1,7 @@
-"""``python -m mad.ogbench``: OGBench's PointMaze with mad, one command per step.
+"""``python -m mad.ogbench``: OGBench's PointMaze and manipulation datasets with mad, one command per step.
 
     python -m mad.ogbench generate --dataset pointmaze-medium-navigate-v0 --seed 0 --out data/pm-med-nav.npz
+    python -m mad.ogbench generate --dataset cube-single-play-v0 --seed 0 --out data/cube-single.npz
     python -m mad.ogbench train    --data data/pm-med-nav.npz --out runs/pm-med-nav-s0 --seed 0
     python -m mad.ogbench eval     --model runs/pm-med-nav-s0 --dataset pointmaze-medium-navigate-v0 --seed 0 --out runs/pm-med-nav-s0/eval
     python -m mad.ogbench quality  --model runs/pm-med-nav-s0 --eval runs/pm-med-nav-s0/eval
@@ -17,13 +18,13 @@ import sys
 
 
 def _parser() -> argparse.ArgumentParser:
-    from .mazes import DATASETS
+    from .families import all_datasets
 
     p = argparse.ArgumentParser(prog="python -m mad.ogbench", description=__doc__.split("\n\n")[0])
     sub = p.add_subparsers(dest="command", required=True)
 
-    g = sub.add_parser("generate", help="regenerate a PointMaze dataset with OGBench's protocol")
-    g.add_argument("--dataset", required=True, help=f"one of {', '.join(sorted(DATASETS))}")
+    g = sub.add_parser("generate", help="regenerate an OGBench dataset with OGBench's protocol")
+    g.add_argument("--dataset", required=True, help=f"one of {', '.join(all_datasets())}")
     g.add_argument("--seed", type=int, default=0)
     g.add_argument("--out", required=True, help="the dataset file; its validation set goes beside it as *-val.npz")
     g.add_argument("--episodes", type=int, help="episodes (default: OGBench's)")
@@ -39,10 +40,12 @@ def _parser() -> argparse.ArgumentParser:
     t.add_argument("--seed", type=int, default=0)
     t.add_argument("--method", choices=("plan-dist", "gcbc"), default="plan-dist",
                    help="plan-dist: φ then ρ; gcbc: GCSL without horizon (the calibration baseline)")
-    t.add_argument("--preset", default="pointmaze",
-                   help="φ's recipe: pointmaze (the paper's objective on Fourier features, chosen on "
-                        "large-navigate; the default), pointmaze-qrl-ogbench (QRL with OGBench's push, offset "
-                        "500 at β = 0.01: the stitch datasets' recipe), pointmaze-qrl (QRL, offset 100), paper, best (QRL on Fourier features), quick, authors")
+    t.add_argument("--preset", default=None,
+                   help="φ's recipe (default: the dataset family's): pointmaze (PointMaze's: the paper's "
+                        "objective on Fourier features, chosen on large-navigate), pointmaze-qrl-ogbench (QRL "
+                        "with OGBench's push, offset 500 at β = 0.01: the stitch datasets' recipe), "
+                        "pointmaze-qrl (QRL, offset 100), manipspace (manipulation's: QRL with OGBench's push "
+                        "on standardized states), or any of mad's presets (paper, best, quick, authors, maddist, ...)")
     t.add_argument("--dynamics-preset", default="paper", help="ρ's recipe: paper, quick, authors")
     t.add_argument("--steps", type=int, help="φ's (or GCBC's) training steps (default: the preset's)")
     t.add_argument("--dynamics-steps", type=int, help="ρ's training steps (default: the preset's)")
@@ -52,20 +55,23 @@ def _parser() -> argparse.ArgumentParser:
 
     e = sub.add_parser("eval", help="OGBench's evaluation: 5 tasks, N episodes each, in OGBench's env")
     e.add_argument("--model", required=True, help="a run directory from `train`")
-    e.add_argument("--dataset", required=True, help="the dataset name (picks the maze)")
+    e.add_argument("--dataset", required=True, help="the dataset name (picks the env and its tasks)")
     e.add_argument("--seed", type=int, default=0)
     e.add_argument("--episodes-per-task", type=int, default=50)
     e.add_argument("--tasks", default="1,2,3,4,5", help="task ids, comma-separated (default: all five)")
     e.add_argument("--policy", choices=("plan-dist", "simulator", "gcbc"), default=None,
                    help="plan-dist: Plan-Dist through ρ; simulator: Plan-Dist through copies of the "
                         "true simulator (φ alone); gcbc (default: the run's method)")
-    e.add_argument("--planner", default="paper",
-                   help="paper (Algorithm 1), authors, authors-code, softmin, graph (over the training data)")
-    e.add_argument("--data", help="the graph planner's dataset (default: the file the run was trained on)")
+    e.add_argument("--planner", default=None,
+                   help="paper (Algorithm 1), authors, authors-code, softmin, graph (over the training data), "
+                        "cem (the cross-entropy method on raw actions), graph-cem (graph subgoals reached by "
+                        "CEM); default: the family's (PointMaze paper, manipulation cem)")
+    e.add_argument("--data", help="the graph planners' dataset (default: the file the run was trained on)")
     e.add_argument("--n-sequences", type=int, help="sequences per decision (default: the planner's)")
     e.add_argument("--horizon", type=int, help="look-ahead steps (default: the planner's)")
     e.add_argument("--action-repeat", type=int, default=1, help="env steps per planned action")
-    e.add_argument("--max-steps", type=int, help="episode step limit (default: the env's, 1000)")
+    e.add_argument("--max-steps", type=int, help="episode step limit (default: the env's: PointMaze 1000, "
+                                                 "cube-single 200, cube-double 500, scene 750, puzzle-3x3 500)")
     e.add_argument("--json", action="store_true", help="print the summary as JSON")
     e.add_argument("--out", required=True, help="the folder for eval.json and episodes.jsonl")
     e.add_argument("--resume", action="store_true", help="continue an unfinished evaluation")

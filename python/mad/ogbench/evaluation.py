@@ -1,10 +1,12 @@
 """``eval``: OGBench's evaluation protocol in OGBench's own env.
 
-Each of the maze's 5 fixed tasks (``reset(options=dict(task_id=k))``, the goal observation
-in ``info["goal"]``) is run for ``episodes_per_task`` episodes; an episode ends at success
-(within the env's goal tolerance, 1.0 for the point) or at the env's step limit (1000);
-the score is the mean over tasks of each task's success rate, in percent, as OGBench
-reports. The policy acts at every step (``action_repeat`` > 1 holds each action for that
+The same loop for every family. Each of the env's 5 fixed tasks
+(``reset(options=dict(task_id=k))``, the goal observation in ``info["goal"]``) is run for
+``episodes_per_task`` episodes; an episode ends at success (``info["success"]``: within the
+goal tolerance for the point, the objects at their goal for manipulation) or at the env's
+registered step limit (PointMaze 1000; cube-single 200, cube-double 500, scene 750,
+puzzle-3x3 500); the score is the mean over tasks of each task's success rate, in percent,
+as OGBench reports. The policy acts at every step (``action_repeat`` > 1 holds each action for that
 many steps).
 
 Every episode is seeded from (seed, task, episode) alone, and written to
@@ -22,9 +24,8 @@ import numpy as np
 
 from ..gcsl import GCSL
 from ..models import Embedding, LatentDynamics, PlanDist
+from .families import family_of
 from .files import write_json
-from .mazes import DatasetName, make_env
-from .planning import SimulatorPlanDist
 from .progress import Progress
 from .train import read_run
 
@@ -52,6 +53,8 @@ def _actor(kind: str, run: Path, record: dict, env, seed: int, planner: str,
     phi = Embedding.load(run / record["phi"]["dir"])
     rho = LatentDynamics.load(run / record["rho"]["dir"])
     if kind == "simulator":
+        from .planning import SimulatorPlanDist
+
         # The simulator plans over ρ's own candidate actions.
         candidates = np.array(rho.spec["action_input"]["candidates"], dtype=np.float32)
         return SimulatorPlanDist(phi, env, candidates, n_sequences or 20, horizon or 5, seed)
@@ -88,20 +91,23 @@ def summarize(episodes: list[dict], tasks: list[int]) -> dict:
 
 
 def evaluate(model, dataset: str, out, seed: int = 0, episodes_per_task: int = 50,
-             tasks: list[int] | None = None, policy: str | None = None, planner: str = "paper",
+             tasks: list[int] | None = None, policy: str | None = None, planner: str | None = None,
              n_sequences: int | None = None, horizon: int | None = None, action_repeat: int = 1,
              max_steps: int | None = None, resume: bool = False, overwrite: bool = False,
              progress: bool = True, data=None) -> dict:
-    """Evaluate the run ``model`` on ``dataset``'s maze; returns ``{"summary", "episodes"}``
-    and writes ``eval.json`` and ``episodes.jsonl`` into ``out``. ``planner="graph"``
+    """Evaluate the run ``model`` in ``dataset``'s env; returns ``{"summary", "episodes"}``
+    and writes ``eval.json`` and ``episodes.jsonl`` into ``out``. ``planner`` defaults to
+    the family's (PointMaze: Algorithm 1, ``paper``; manipulation: ``cem``). ``planner="graph"``
     draws its waypoints from ``data`` (default: the dataset file the run was trained on,
     as its ``train.json`` records it)."""
     run = Path(model)
     record = read_run(run)
-    name = DatasetName.parse(dataset)
-    if record["env_id"] != name.env_name:
+    family = family_of(dataset)
+    env_name = family.env_name(dataset)
+    if record["env_id"] != env_name:
         raise ValueError(f"{run} was trained on {record['dataset']} ({record['env_id']}); "
-                         f"{dataset} is evaluated in {name.env_name}")
+                         f"{dataset} is evaluated in {env_name}")
+    planner = family.planner if planner is None else planner
     kind = policy or record["method"]
     if kind not in POLICIES:
         raise ValueError(f"unknown policy {kind!r}; use one of {', '.join(POLICIES)}")
@@ -109,6 +115,9 @@ def evaluate(model, dataset: str, out, seed: int = 0, episodes_per_task: int = 5
         raise ValueError(f"{run} holds Plan-Dist's φ and ρ, not a GCBC policy; use --policy plan-dist or simulator")
     if kind != "gcbc" and record["method"] != "plan-dist":
         raise ValueError(f"{run} holds a GCBC policy, not φ and ρ; use --policy gcbc")
+    if kind == "simulator" and family.name != "pointmaze":
+        raise ValueError(f"the true-simulator planner steps PointMaze's point; {dataset} is "
+                         f"{family.name}: use --policy plan-dist")
     tasks = list(range(1, 6)) if tasks is None else tasks
     if not tasks or any(not 1 <= k <= 5 for k in tasks) or len(set(tasks)) != len(tasks):
         raise ValueError(f"--tasks must name distinct task ids from 1 to 5, got {tasks}")
@@ -120,7 +129,7 @@ def evaluate(model, dataset: str, out, seed: int = 0, episodes_per_task: int = 5
     if resume and overwrite:
         raise ValueError("--resume and --overwrite exclude each other; choose one")
     graph_data = None
-    if planner == "graph" and kind == "plan-dist":
+    if planner in ("graph", "graph-cem") and kind == "plan-dist":
         from .datasets import load
 
         source = Path(data if data is not None else record["data"])
@@ -129,7 +138,8 @@ def evaluate(model, dataset: str, out, seed: int = 0, episodes_per_task: int = 5
                                     f"{source} is not there; give its path with --data")
         graph_data = load(source, record["dataset"])
     elif data is not None:
-        raise ValueError("--data is the graph planner's dataset; it needs --planner graph (and --policy plan-dist)")
+        raise ValueError("--data is the graph planners' dataset; it needs --planner graph or graph-cem "
+                         "(and --policy plan-dist)")
     out = Path(out)
     log_path, summary_path = out / "episodes.jsonl", out / "eval.json"
     if (log_path.exists() or summary_path.exists()) and not (resume or overwrite):
@@ -160,7 +170,7 @@ def evaluate(model, dataset: str, out, seed: int = 0, episodes_per_task: int = 5
     write_json(settings_path, settings)
     finished = {(e["task"], e["episode"]) for e in done}
 
-    env = make_env(name.env_name)
+    env = family.make_env(env_name)
     limit = max_steps or env.spec.max_episode_steps
     todo = [(k, i) for k in tasks for i in range(episodes_per_task) if (k, i) not in finished]
     bar = Progress(len(tasks) * episodes_per_task, f"eval {kind} on {dataset}", "episodes",

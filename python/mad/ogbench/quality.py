@@ -6,6 +6,12 @@ figures are the Spearman rank correlation of d̂(c, g) with BFS(c, g) over every
 free cells (c ≠ g), and the fraction of cells from which some neighbour on a shortest
 path has a lower d̂ to the goal (1: no cell is a local minimum of d̂ on the way).
 
+Where there is no maze to search (manipulation), :func:`temporal_quality` scores φ on
+held-out trajectories instead: the Spearman correlation of d̂(s_i, s_j) with the steps
+j − i between two states of one validation trajectory (an upper bound on their MAD, and
+the only distance the data knows), and the median of d̂ / (j − i) per range of offsets (a
+MAD-faithful φ keeps it at or below 1 and flat).
+
 Per evaluation task, :func:`task_descent` follows d̂ greedily over the cells, from the
 task's start cell to the neighbour of lowest d̂ to the goal while d̂ falls, and says
 whether that walk reaches the goal cell or where it stops. A global Spearman of 0.95 can
@@ -20,6 +26,8 @@ from pathlib import Path
 import numpy as np
 
 from ..models import Embedding
+from .datasets import load, val_path
+from .families import family_of_env
 from .mazes import Maze, make_env
 from .train import read_run
 
@@ -109,6 +117,44 @@ def phi_quality(embedding, env_name: str) -> dict:
     return {"spearman": spearman, "descent": good / total, "cells": n}
 
 
+#: Offsets between the two states of a pair: ranges [low, high) of j − i.
+OFFSET_BINS = ((1, 10), (10, 50), (50, 200), (200, 1001))
+
+
+def temporal_quality(embedding, dataset, pairs: int = 4000, seed: int = 0) -> dict:
+    """``{"temporal_spearman", "ratio", "pairs"}``: φ against the steps between two
+    states of one trajectory of ``dataset`` (a :class:`mad.Dataset`, its validation set),
+    ``pairs`` pairs with offsets spread evenly over :data:`OFFSET_BINS` (each bin's
+    offsets uniform inside it), ``ratio`` the median d̂ / (j − i) per bin."""
+    if pairs < 1:
+        raise ValueError(f"pairs must be at least 1, got {pairs}")
+    rng = np.random.default_rng(seed)
+    obs = np.asarray(dataset.observations)
+    ends = np.asarray(dataset.ends)
+    starts = np.concatenate([[0], ends[:-1]])
+    lengths = ends - starts
+    i_rows, j_rows = [], []
+    per_bin = max(1, pairs // len(OFFSET_BINS))
+    for low, high in OFFSET_BINS:
+        fits = np.flatnonzero(lengths > low)
+        if len(fits) == 0:
+            continue
+        traj = rng.choice(fits, per_bin)
+        offset = np.minimum(rng.integers(low, high, per_bin), lengths[traj] - 1)
+        first = starts[traj] + (rng.random(per_bin) * (lengths[traj] - offset)).astype(np.int64)
+        i_rows.append(first)
+        j_rows.append(first + offset)
+    if not i_rows:
+        raise ValueError("the validation trajectories are too short to hold a pair of states")
+    i, j = np.concatenate(i_rows), np.concatenate(j_rows)
+    d = np.asarray(embedding.code_distance(embedding.encode(obs[i]), embedding.encode(obs[j])), dtype=float)
+    steps = (j - i).astype(float)
+    spearman = float(np.corrcoef(_ranks(d), _ranks(steps))[0, 1])
+    ratio = {f"{low}-{high - 1}": float(np.median(d[(steps >= low) & (steps < high)] / steps[(steps >= low) & (steps < high)]))
+             for low, high in OFFSET_BINS if ((steps >= low) & (steps < high)).any()}
+    return {"temporal_spearman": spearman, "ratio": ratio, "pairs": int(len(i))}
+
+
 def run_quality(run, eval_dir=None) -> dict:
     """:func:`phi_quality` and :func:`task_descent` for a ``train`` run's φ, in the maze it
     was trained on; with ``eval_dir`` (an ``eval`` folder of that run), each task's success
@@ -118,6 +164,13 @@ def run_quality(run, eval_dir=None) -> dict:
         raise ValueError(f"{run} holds no φ (it was trained with --method {record.get('method')})")
     phi = Embedding.load(Path(run) / record["phi"]["dir"])
     env_name = record["env_id"]
+    if family_of_env(env_name).name != "pointmaze":
+        source = val_path(Path(record["data"]))
+        if not source.exists():
+            raise FileNotFoundError(f"{env_name} has no maze to search, so φ is scored on the validation "
+                                    f"file beside its training data, and {source} is not there")
+        return {"model": str(run), "env_id": env_name,
+                **temporal_quality(phi, load(source, record["dataset"]))}
     tasks = task_descent(phi, env_name)
     if eval_dir is not None:
         path = Path(eval_dir) / "eval.json"
@@ -134,6 +187,10 @@ def run_quality(run, eval_dir=None) -> dict:
 
 def format_quality(q: dict) -> str:
     """``run_quality``'s figures as lines of text."""
+    if "temporal_spearman" in q:
+        ratios = ", ".join(f"{k} steps {v:.2f}" for k, v in q["ratio"].items())
+        return (f"{q['model']} ({q['env_id']}): Spearman of d̂ with the steps between held-out states "
+                f"{q['temporal_spearman']:.3f} over {q['pairs']} pairs; median d̂/steps: {ratios}")
     lines = [f"{q['model']} ({q['env_id']}): Spearman {q['spearman']:.3f}, descent {q['descent']:.3f} "
              f"over {q['cells']} cells"]
     for t in q["tasks"]:

@@ -1,9 +1,12 @@
-"""``table``: our evaluations beside OGBench's published PointMaze agents.
+"""``table``: our evaluations beside OGBench's published agents, one block per family.
 
-Published figures: OGBench (Park et al., ICLR 2025), state-based PointMaze, success in
-percent over 5 tasks × 50 episodes, mean ± std over 8 seeds (as quoted in the issue and
-the 2025 SAW paper). Ours: the mean ± std over seeds of each evaluation's success (the
-mean over tasks of each task's success rate), with the seeds and episodes it rests on.
+Published figures: OGBench (Park et al., ICLR 2025), state-based, success in percent over
+5 tasks × 50 episodes, mean ± std over 8 seeds (PointMaze as quoted in the long-horizon
+issue and the 2025 SAW paper; manipulation from OGBench's Table 2, as quoted in the
+manipulation issue), held by each family (:mod:`.pointmaze`, :mod:`.manipspace`). Ours:
+the mean ± std over seeds of each evaluation's success (the mean over tasks of each
+task's success rate), with the seeds and episodes it rests on, beside the family's
+reference agent (PointMaze: QRL; manipulation: GCIQL, the best of OGBench's agents there).
 """
 
 from __future__ import annotations
@@ -14,25 +17,9 @@ from pathlib import Path
 
 import numpy as np
 
+from .families import AGENTS, families, family_of
 from .files import write_atomic
-
-AGENTS = ("GCBC", "GCIVL", "GCIQL", "QRL", "CRL", "HIQL")
-#: (mean, std) per agent, in AGENTS' order.
-PUBLISHED = {
-    "pointmaze-medium-navigate-v0": ((9, 6), (63, 6), (53, 8), (82, 5), (29, 7), (79, 5)),
-    "pointmaze-large-navigate-v0": ((29, 6), (45, 5), (34, 3), (86, 9), (39, 7), (58, 5)),
-    "pointmaze-giant-navigate-v0": ((1, 2), (0, 0), (0, 0), (68, 7), (27, 10), (46, 9)),
-    "pointmaze-medium-stitch-v0": ((23, 18), (70, 14), (21, 9), (80, 12), (0, 1), (74, 6)),
-    "pointmaze-large-stitch-v0": ((7, 5), (12, 6), (31, 2), (84, 15), (0, 0), (13, 6)),
-    "pointmaze-giant-stitch-v0": ((0, 0), (0, 0), (0, 0), (50, 8), (0, 0), (0, 0)),
-}
-RECIPES = {
-    "pointmaze": "chosen recipe: φ by eq. relaxed_pf with PER on Fourier features",
-    "pointmaze-qrl": "φ by QRL's objective (push offset 100) on Fourier features",
-    "pointmaze-qrl-ogbench": "stitch recipe: φ by QRL's objective with OGBench's push (offset 500, β = 0.01) on Fourier features",
-    "best": "φ by QRL's objective on Fourier features (mad's best preset)",
-    "paper": "paper recipe: φ by eq. relaxed_pf with PER",
-}
+from .recipes import label as recipe_label
 
 
 def train_steps(summary: dict) -> int | None:
@@ -53,7 +40,7 @@ def label(summary: dict) -> str:
     if policy == "gcbc":
         base = "GCBC (ours: GCSL without horizon)"
     else:
-        recipe = RECIPES.get(summary.get("recipe"), f"φ preset {summary.get('recipe')}")
+        recipe = recipe_label(summary.get("recipe"))
         base = ("Plan-Dist (learned ρ)" if policy == "plan-dist" else "true-simulator planner") + f", {recipe}"
     extras = []
     if summary.get("recipe_overrides"):
@@ -97,15 +84,24 @@ def render(summaries: list[dict]) -> str:
     groups: dict[tuple[str, str], list[dict]] = defaultdict(list)
     for s in summaries:
         groups[(s["dataset"], label(s))].append(s)
+    present = {family_of(name).name for name, _ in groups}
+    blocks = [_render_family(f, {k: v for k, v in groups.items() if family_of(k[0]) is f})
+              for f in families() if f.name in present]
+    return "\n".join(blocks)
+
+
+def _render_family(family, groups: dict[tuple[str, str], list[dict]]) -> str:
+    reference = family.reference_agent
+    column = AGENTS.index(reference)
     lines = [
         "| dataset | " + " | ".join(AGENTS) + " |",
         "| --- | " + " | ".join("---" for _ in AGENTS) + " |",
     ]
-    for name, row in PUBLISHED.items():
+    for name, row in family.published.items():
         lines.append(f"| {name.removesuffix('-v0')} | " + " | ".join(f"{m} ± {s}" for m, s in row) + " |")
     lines += [
         "",
-        "| dataset | ours | success (%) | seeds | episodes per task | mean length | QRL (published) |",
+        f"| dataset | ours | success (%) | seeds | episodes per task | mean length | {reference} (published) |",
         "| --- | --- | --- | --- | --- | --- | --- |",
     ]
     for (name, row), evals in sorted(groups.items()):
@@ -115,11 +111,12 @@ def render(summaries: list[dict]) -> str:
         rates = [e["success"] for e in evals]
         episodes = sorted({e["episodes_per_task"] for e in evals})
         length = np.mean([e["mean_length"] for e in evals])
-        qrl = PUBLISHED.get(name, (None,) * 4)[3]
+        published = family.published.get(name)
+        ref = published[column] if published else None
         lines.append(
             f"| {name.removesuffix('-v0')} | {row} | {_fmt(rates)} | "
             f"{', '.join(str(s[0]) for s in seeds)} | {', '.join(map(str, episodes))} | {length:.0f} | "
-            + (f"{qrl[0]} ± {qrl[1]}" if qrl else "—") + " |"
+            + (f"{ref[0]} ± {ref[1]}" if ref else "—") + " |"
         )
     return "\n".join(lines) + "\n"
 

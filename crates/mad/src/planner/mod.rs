@@ -123,6 +123,9 @@ pub enum PlannerPreset {
     /// The cross-entropy method over sequences of raw Box actions through ρ ([`cem`]),
     /// with [`CemConfig::default`].
     Cem,
+    /// The graph planner's subgoals with CEM for the local moves toward each: long
+    /// horizons and continuous actions together.
+    GraphCem,
 }
 
 crate::named!(PlannerPreset, "planner", {
@@ -132,12 +135,23 @@ crate::named!(PlannerPreset, "planner", {
     AuthorsCode => "authors-code": "the authors' planner as their code computes it (one continuation through ρ's raw output)",
     Graph => "graph": "Algorithm 1 toward subgoals on shortest paths over a graph of dataset states (needs the dataset)",
     Cem => "cem": "the cross-entropy method over sequences of continuous actions through ρ (Box actions only)",
+    GraphCem => "graph-cem": "the graph planner's subgoals, each reached by the cross-entropy method (Box actions only; needs the dataset)",
 });
 
 impl PlannerPreset {
     /// Whether its planner draws waypoints from a dataset (the graph planner's).
     pub fn needs_dataset(self) -> bool {
-        self == PlannerPreset::Graph
+        self.uses_graph()
+    }
+
+    /// Whether it plans over a graph of dataset states (its subgoals).
+    pub fn uses_graph(self) -> bool {
+        matches!(self, PlannerPreset::Graph | PlannerPreset::GraphCem)
+    }
+
+    /// Whether it searches continuous actions by the cross-entropy method.
+    pub fn uses_cem(self) -> bool {
+        matches!(self, PlannerPreset::Cem | PlannerPreset::GraphCem)
     }
 
     /// The settings for `env_id`.
@@ -152,6 +166,11 @@ impl PlannerPreset {
                 ..PlannerConfig::default()
             },
             PlannerPreset::Cem => PlannerConfig {
+                cem: Some(CemConfig::default()),
+                ..PlannerConfig::default()
+            },
+            PlannerPreset::GraphCem => PlannerConfig {
+                graph: Some(GraphConfig::default()),
                 cem: Some(CemConfig::default()),
                 ..PlannerConfig::default()
             },

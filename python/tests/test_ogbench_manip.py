@@ -1,0 +1,143 @@
+"""mad.ogbench's manipulation family: cube, scene and puzzle regenerated with OGBench's plan
+oracles, trained and evaluated through the same harness as PointMaze.
+
+Needs OGBench's envs with dm_control (python/test.sh installs them); outside CI the module
+is skipped when they are missing.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+try:
+    import dm_control  # noqa: F401
+    import ogbench  # noqa: F401
+except ImportError:
+    if os.environ.get("CI"):
+        raise
+    pytest.skip("OGBench's manipulation envs are not installed (pip install --no-deps ogbench "
+                "mujoco dm_control ...)", allow_module_level=True)
+
+import mad
+from mad.ogbench import datasets
+from mad.ogbench.families import family_of
+from mad.ogbench.table import render
+
+CUBE = "cube-single-play-v0"
+
+
+def cli(*args) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "mad.ogbench", *map(str, args)],
+                          capture_output=True, text=True)
+
+
+@pytest.fixture(scope="module")
+def cube(tmp_path_factory):
+    """Ten cube-single episodes of 60 rows, in mad's format, with the validation file."""
+    out = tmp_path_factory.mktemp("manip") / "cube.npz"
+    r = cli("generate", "--dataset", CUBE, "--seed", 0, "--out", out, "--episodes", 10, "--episode-rows", 60)
+    assert r.returncode == 0, r.stderr
+    return out
+
+
+def test_cube_generation_has_ogbench_shapes_and_is_seeded(cube):
+    ds = mad.Dataset.load(cube)
+    assert ds.env_id == "cube-single-v0"
+    assert ds.observations.shape == (600, 28) and ds.actions.shape == (600, 5)
+    assert list(ds.ends) == list(range(60, 601, 60))
+    assert datasets.dataset_name(ds) == CUBE
+    assert "plan oracles" in ds.meta["provenance"]["notes"]
+    assert np.abs(ds.actions).max() <= 1.0
+    val = mad.Dataset.load(datasets.val_path(cube))
+    assert len(val) == 1 and val.observations.shape == (60, 28)
+    # The oracle moves the arm: the effector position (obs 12:15, metres × 10) changes.
+    assert np.ptp(ds.observations[:60, 12:15], axis=0).max() > 0.1
+    a = datasets.collect(CUBE, 5, episodes=1, episode_rows=20, validation=False, progress=False)
+    b = datasets.collect(CUBE, 5, episodes=1, episode_rows=20, validation=False, progress=False)
+    c = datasets.collect(CUBE, 6, episodes=1, episode_rows=20, validation=False, progress=False)
+    np.testing.assert_array_equal(a["train"]["observations"], b["train"]["observations"])
+    assert not np.array_equal(a["train"]["observations"], c["train"]["observations"])
+    # OGBench's own layout keeps the simulator state: 21 qpos (arm, gripper, one free cube).
+    assert a["train"]["qpos"].shape == (20, 21) and a["train"]["terminals"][-1]
+
+
+@pytest.mark.parametrize("name, width, buttons", [("scene-play-v0", 40, 2), ("puzzle-3x3-play-v0", 55, 9)])
+def test_scene_and_puzzle_record_their_button_states(name, width, buttons):
+    arrays = datasets.collect(name, 0, episodes=1, episode_rows=15, validation=False, progress=False)["train"]
+    assert arrays["observations"].shape == (15, width)
+    assert arrays["actions"].shape == (15, 5)
+    assert arrays["button_states"].shape == (15, buttons)
+    assert family_of(name).name == "manipspace"
+
+
+def test_train_eval_and_table_through_the_shared_harness(cube, tmp_path):
+    run = tmp_path / "run"
+    r = cli("train", "--data", cube, "--out", run, "--seed", 0, "--steps", 200, "--dynamics-steps", 50)
+    assert r.returncode == 0, r.stderr
+    record = json.loads((run / "train.json").read_text())
+    # The family's recipe, read from the one recipe table.
+    assert record["phi"]["preset"] == "manipspace" and record["env_id"] == "cube-single-v0"
+    config = json.loads((run / "phi" / "config.json").read_text())["config"]
+    assert config["input_normalization"] == "standardize" and config["objective"]["kind"] == "qrl"
+    # φ's quality on the held-out trajectories (no maze to search here).
+    q = cli("quality", "--model", run, "--json")
+    assert q.returncode == 0, q.stderr
+    quality = json.loads(q.stdout)
+    assert -1.0 <= quality["temporal_spearman"] <= 1.0 and quality["pairs"] > 0
+    assert set(quality["ratio"]) == {"1-9", "10-49", "50-199"}
+    ev = tmp_path / "eval"
+    r = cli("eval", "--model", run, "--dataset", CUBE, "--tasks", 2, "--episodes-per-task", 2,
+            "--max-steps", 8, "--out", ev, "--json")
+    assert r.returncode == 0, r.stderr
+    summary = json.loads(r.stdout)
+    # The family's planner: CEM on raw actions; two episodes of task 2, each cut at 8 steps.
+    assert summary["planner"] == "cem" and summary["tasks"]["2"]["episodes"] == 2
+    assert summary["mean_length"] <= 8
+    table = render([json.loads((ev / "eval.json").read_text())])
+    # Manipulation's own published block, with GCIQL as the reference column; no PointMaze rows.
+    assert "| cube-single-play | 6 ± 2 | 53 ± 4 | 68 ± 6 |" in table
+    assert "GCIQL (published)" in table and "pointmaze" not in table
+    assert "manipulation recipe" in table and "planner cem" in table
+    # The graph planners read the training file; graph-cem combines them.
+    g = cli("eval", "--model", run, "--dataset", CUBE, "--tasks", 1, "--episodes-per-task", 1,
+            "--max-steps", 4, "--planner", "graph-cem", "--out", tmp_path / "graph", "--json")
+    assert g.returncode == 0, g.stderr
+    assert json.loads(g.stdout)["planner"] == "graph-cem"
+
+
+def test_gcbc_calibration_runs_on_manipulation(cube, tmp_path):
+    run = tmp_path / "gcbc"
+    r = cli("train", "--data", cube, "--out", run, "--method", "gcbc", "--steps", 50)
+    assert r.returncode == 0, r.stderr
+    r = cli("eval", "--model", run, "--dataset", CUBE, "--tasks", 1, "--episodes-per-task", 1,
+            "--max-steps", 5, "--out", tmp_path / "ev", "--json")
+    assert r.returncode == 0, r.stderr
+    assert json.loads(r.stdout)["policy"] == "gcbc"
+
+
+def test_bad_manipulation_input_is_refused_clearly(cube, tmp_path):
+    r = cli("generate", "--dataset", "cube-triple-play-v0", "--out", tmp_path / "x.npz")
+    assert r.returncode == 2 and "cube-single-play-v0" in r.stderr and "pointmaze-medium-navigate-v0" in r.stderr
+    # A cube file called a scene dataset.
+    r = cli("train", "--data", cube, "--dataset", "scene-play-v0", "--out", tmp_path / "r")
+    assert r.returncode == 2 and "generated as cube-single-play-v0" in r.stderr
+    # OGBench's layout with the wrong width for the dataset it is said to be.
+    bad = tmp_path / "bad.npz"
+    np.savez(bad, observations=np.zeros((10, 2), np.float32), actions=np.zeros((10, 2), np.float32),
+             terminals=np.eye(10, dtype=bool)[9])
+    r = cli("train", "--data", bad, "--dataset", CUBE, "--out", tmp_path / "r2")
+    assert r.returncode == 2 and "[rows, 28]" in r.stderr and not (tmp_path / "r2").exists()
+    # The true-simulator probe steps PointMaze's point only.
+    run = tmp_path / "run"
+    assert cli("train", "--data", cube, "--out", run, "--steps", 20, "--dynamics-steps", 10).returncode == 0
+    r = cli("eval", "--model", run, "--dataset", CUBE, "--policy", "simulator", "--out", tmp_path / "e")
+    assert r.returncode == 2 and "--policy plan-dist" in r.stderr
+    # A cube run evaluated on another env's tasks.
+    r = cli("eval", "--model", run, "--dataset", "scene-play-v0", "--out", tmp_path / "e2")
+    assert r.returncode == 2 and "cube-single-v0" in r.stderr
