@@ -111,6 +111,32 @@ def test_train_eval_and_table_through_the_shared_harness(cube, tmp_path):
     assert json.loads(g.stdout)["planner"] == "graph-cem"
 
 
+def test_the_simulator_probe_rolls_out_the_envs_own_step_and_puts_the_state_back(cube, tmp_path):
+    from mad.ogbench.manipspace import make_env
+    from mad.ogbench.planning import EnvSnapshot
+
+    env = make_env("cube-single-v0")
+    ob, _ = env.reset(seed=3, options=dict(task_id=2))
+    for _ in range(3):  # some velocity, so the state is more than positions
+        ob, *_ = env.step(np.array([0.5, -0.3, -0.4, 0.2, 1.0], np.float32))
+    actions = np.random.default_rng(0).uniform(-1, 1, (6, 5)).astype(np.float32)
+    snapshot = EnvSnapshot(env)
+    rolled = snapshot(actions)
+    again = snapshot(actions)
+    np.testing.assert_array_equal(rolled, again)  # the first rollout left no trace
+    # ... and it is what stepping the env itself gives.
+    stepped = np.array([env.step(a)[0] for a in actions])
+    np.testing.assert_allclose(rolled, stepped, atol=1e-6)
+    # Through eval: the probe runs an episode in the manipulation env.
+    run = tmp_path / "run"
+    assert cli("train", "--data", cube, "--out", run, "--steps", 20, "--dynamics-steps", 10).returncode == 0
+    r = cli("eval", "--model", run, "--dataset", CUBE, "--policy", "simulator", "--tasks", 1,
+            "--episodes-per-task", 1, "--max-steps", 3, "--n-sequences", 4, "--horizon", 2,
+            "--out", tmp_path / "e", "--json")
+    assert r.returncode == 0, r.stderr
+    assert json.loads(r.stdout)["policy"] == "simulator"
+
+
 def test_gcbc_calibration_runs_on_manipulation(cube, tmp_path):
     run = tmp_path / "gcbc"
     r = cli("train", "--data", cube, "--out", run, "--method", "gcbc", "--steps", 50)
@@ -133,11 +159,8 @@ def test_bad_manipulation_input_is_refused_clearly(cube, tmp_path):
              terminals=np.eye(10, dtype=bool)[9])
     r = cli("train", "--data", bad, "--dataset", CUBE, "--out", tmp_path / "r2")
     assert r.returncode == 2 and "[rows, 28]" in r.stderr and not (tmp_path / "r2").exists()
-    # The true-simulator probe steps PointMaze's point only.
     run = tmp_path / "run"
     assert cli("train", "--data", cube, "--out", run, "--steps", 20, "--dynamics-steps", 10).returncode == 0
-    r = cli("eval", "--model", run, "--dataset", CUBE, "--policy", "simulator", "--out", tmp_path / "e")
-    assert r.returncode == 2 and "--policy plan-dist" in r.stderr
     # A cube run evaluated on another env's tasks.
     r = cli("eval", "--model", run, "--dataset", "scene-play-v0", "--out", tmp_path / "e2")
     assert r.returncode == 2 and "cube-single-v0" in r.stderr

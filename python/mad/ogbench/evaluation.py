@@ -53,11 +53,12 @@ def _actor(kind: str, run: Path, record: dict, env, seed: int, planner: str,
     phi = Embedding.load(run / record["phi"]["dir"])
     rho = LatentDynamics.load(run / record["rho"]["dir"])
     if kind == "simulator":
-        from .planning import SimulatorPlanDist
+        from .planning import EnvSnapshot, SimulatorPlanDist
 
         # The simulator plans over ρ's own candidate actions.
         candidates = np.array(rho.spec["action_input"]["candidates"], dtype=np.float32)
-        return SimulatorPlanDist(phi, env, candidates, n_sequences or 20, horizon or 5, seed)
+        rollout = None if record["env_id"].startswith("pointmaze") else EnvSnapshot(env)
+        return SimulatorPlanDist(phi, env, candidates, n_sequences or 20, horizon or 5, seed, rollout)
     return PlanDist(phi, rho, planner, n_sequences, horizon, seed=seed, data=graph_data)
 
 
@@ -115,9 +116,6 @@ def evaluate(model, dataset: str, out, seed: int = 0, episodes_per_task: int = 5
         raise ValueError(f"{run} holds Plan-Dist's φ and ρ, not a GCBC policy; use --policy plan-dist or simulator")
     if kind != "gcbc" and record["method"] != "plan-dist":
         raise ValueError(f"{run} holds a GCBC policy, not φ and ρ; use --policy gcbc")
-    if kind == "simulator" and family.name != "pointmaze":
-        raise ValueError(f"the true-simulator planner steps PointMaze's point; {dataset} is "
-                         f"{family.name}: use --policy plan-dist")
     tasks = list(range(1, 6)) if tasks is None else tasks
     if not tasks or any(not 1 <= k <= 5 for k in tasks) or len(set(tasks)) != len(tasks):
         raise ValueError(f"--tasks must name distinct task ids from 1 to 5, got {tasks}")
