@@ -32,6 +32,7 @@ from .models import (
     embedding_config,
     evaluate,
     setting_names,
+    teleport_check,
     train_dynamics,
     train_embedding,
 )
@@ -60,6 +61,7 @@ __all__ = [
     "make_vec",
     "register_envs",
     "setting_names",
+    "teleport_check",
     "train_dynamics",
     "train_embedding",
     "train_gcsl",

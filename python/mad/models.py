@@ -200,6 +200,16 @@ def _layers(layers, overrides: Mapping[str, Any]) -> list:
     return out
 
 
+def teleport_check(data_episodes: int = 1000, episodes: int = 2000, seed: int = 0) -> dict:
+    """Expected against optimistic (MAD) distances where the truth is known, as ``mad plan
+    expected`` prints them: random-walk data on a slippery grid with a teleporter (one exit
+    by the goal, one into a dead-end corridor, one back in the start's room), the
+    stochastic-shortest-path estimate of the expected steps and MAD's from the data's
+    transitions beside exact value iteration, and the mean steps each one's greedy policy
+    takes to the goal (``mad::planner::ssp``)."""
+    return json.loads(_mad.teleport_check(data_episodes, episodes, seed))
+
+
 def setting_names(kind: str) -> list[str]:
     """The names of a named setting, as the CLI takes them: ``"embedding"``,
     ``"dynamics"`` and ``"gcsl"`` presets, ``"planner"``, ``"gcsl-variant"``,

@@ -29,6 +29,7 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyPlanDist>()?;
     m.add_function(wrap_pyfunction!(train_embedding, m)?)?;
     m.add_function(wrap_pyfunction!(train_dynamics, m)?)?;
+    m.add_function(wrap_pyfunction!(teleport_check, m)?)?;
     m.add_function(wrap_pyfunction!(evaluate_policies, m)?)?;
     Ok(())
 }
@@ -665,5 +666,28 @@ fn evaluate_policies(
             evaluate(&mut env, &id, &mut named, budget, seed, |_, _| {}).py()
         })?;
         to_json(&results)
+    })
+}
+
+/// Expected against optimistic (MAD) distances on the teleporting, slippery grid whose
+/// truth is known (`mad plan expected`): the figures as a JSON string.
+#[pyfunction]
+#[pyo3(signature = (data_episodes=1000, episodes=2000, seed=0))]
+fn teleport_check(
+    py: Python<'_>,
+    data_episodes: usize,
+    episodes: usize,
+    seed: u64,
+) -> PyResult<String> {
+    guard(|| {
+        let config = mad::planner::ssp::TeleportCheckConfig {
+            data_episodes,
+            episodes,
+            seed,
+        };
+        let check = py
+            .detach(|| mad::planner::ssp::teleport_check(config))
+            .py()?;
+        to_json(&check)
     })
 }

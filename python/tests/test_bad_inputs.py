@@ -78,6 +78,7 @@ PUBLIC = [
     mad.embedding_config, mad.dynamics_config, mad.train_embedding, mad.train_dynamics,
     mad.evaluate, mad.wrappers.MADShaping, mad.setting_names, mad.gcsl_config, mad.train_gcsl,
     mad.ObservationLayout, mad.wrappers.ActionRepeat, mad.examples.PointMassGoalEnv,
+    mad.teleport_check,
 ]
 
 

@@ -203,3 +203,18 @@ def test_the_graph_planner_plans_over_the_dataset_it_is_given(grid_data, grid_ph
         mad.PlanDist(grid_phi, grid_rho, planner="graph")
     with pytest.raises(ValueError, match="data= is the graph planners'"):
         mad.PlanDist(grid_phi, grid_rho, data=grid_data)
+
+
+def test_teleport_check_puts_expected_distances_beside_mad_and_the_truth():
+    # `mad plan expected` from Python: the data's stochastic-shortest-path estimate of the
+    # expected steps is near exact value iteration, MAD (4 steps through the teleporter) is
+    # far below it, and acting on the expected distance takes fewer steps than acting on MAD.
+    check = mad.teleport_check(data_episodes=300, episodes=300, seed=1)
+    assert check["true_mad"] == check["estimated_mad"] == 4.0
+    assert abs(check["estimated_expected"] - check["true_expected"]) < 0.1 * check["true_expected"]
+    assert check["true_expected"] > check["true_mad"] + 5
+    assert check["expected_policy_steps"] < check["mad_policy_steps"]
+    with pytest.raises(ValueError, match="at least one episode"):
+        mad.teleport_check(data_episodes=0)
+    with pytest.raises(ValueError, match="100000 allowed"):
+        mad.teleport_check(episodes=10**6)

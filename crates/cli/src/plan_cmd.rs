@@ -11,6 +11,10 @@
 //! were trained on (`--waypoints`, `--candidates`, `--nearest` and `--radius` override
 //! its settings).
 //!
+//! `mad plan expected` is the stochastic check: expected (stochastic-shortest-path)
+//! against optimistic (MAD) distances on `mad_envs::StochasticGrid::teleport_example`,
+//! from the data's transitions (`mad::planner::ssp`).
+//!
 //! The evaluation is the chain's ([`mad::chain::evaluate`]); this file parses, keeps the
 //! clock, draws the curves and prints.
 
@@ -35,7 +39,64 @@ use std::path::{Path, PathBuf};
 #[derive(Debug, Subcommand)]
 pub enum PlanCommand {
     /// Goal-reaching evaluation of Plan-Dist (and a random policy on the same budget).
-    Eval(EvalArgs),
+    Eval(Box<EvalArgs>),
+    /// Expected against optimistic (MAD) distances on a teleporting, slippery grid whose
+    /// truth is known: the data's estimates beside exact value iteration, and the steps each
+    /// objective's greedy policy takes.
+    Expected(ExpectedArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct ExpectedArgs {
+    /// Random-walk episodes of 200 steps in the data.
+    #[arg(long, default_value_t = 1000)]
+    pub data_episodes: usize,
+    /// Episodes each policy is scored on.
+    #[arg(long, default_value_t = 2000)]
+    pub episodes: usize,
+    /// Master seed.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Print the figures as JSON.
+    #[arg(long)]
+    pub json: bool,
+}
+
+fn expected(args: &ExpectedArgs) -> anyhow::Result<()> {
+    use mad::planner::ssp::{teleport_check, TeleportCheckConfig, TELEPORT_GOAL, TELEPORT_START};
+    let c = teleport_check(TeleportCheckConfig {
+        data_episodes: args.data_episodes,
+        episodes: args.episodes,
+        seed: args.seed,
+    })?;
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&c)?);
+        return Ok(());
+    }
+    println!(
+        "StochasticGrid-teleport (slip 0.1; a teleporter 3 steps from the start, exits: the goal's room, \
+         a dead-end corridor, the start's room), {TELEPORT_START:?} to {TELEPORT_GOAL:?}, {} transitions \
+         of random-walk data (seed {}):",
+        c.transitions, args.seed
+    );
+    println!("  distance                 true     from the data");
+    println!(
+        "  expected (SSP)       {:>8.2}  {:>8.2}",
+        c.true_expected, c.estimated_expected
+    );
+    println!(
+        "  optimistic (MAD)     {:>8.2}  {:>8.2}",
+        c.true_mad, c.estimated_mad
+    );
+    println!(
+        "  worst relative error of the expected estimate over every cell: {:.3}",
+        c.worst_relative_error
+    );
+    println!(
+        "  mean steps to the goal over {} episodes: greedy on the expected distance {:.2}, greedy on MAD {:.2}",
+        args.episodes, c.expected_policy_steps, c.mad_policy_steps
+    );
+    Ok(())
 }
 
 #[derive(Debug, Args, Clone)]
@@ -640,7 +701,10 @@ pub fn print_report(timed: &TimedPlanReport) {
 }
 
 pub fn run(cmd: &PlanCommand) -> anyhow::Result<()> {
-    let PlanCommand::Eval(args) = cmd;
+    let args = match cmd {
+        PlanCommand::Eval(args) => args,
+        PlanCommand::Expected(args) => return expected(args),
+    };
     let budget = args.budget.budget()?;
     let env: EnvId = args.env.parse()?;
     let out = args

@@ -280,3 +280,42 @@ fn the_cross_entropy_planner_plans_box_actions_and_its_flags_need_it() {
         "{e}"
     );
 }
+
+#[test]
+fn plan_expected_prints_the_stochastic_check_and_refuses_an_empty_run() {
+    let out = ok(&[
+        "plan",
+        "expected",
+        "--data-episodes",
+        "300",
+        "--episodes",
+        "300",
+        "--json",
+    ]);
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    // MAD is 4 steps through the teleporter; the expected distance is about 10.
+    assert_eq!(v["true_mad"], 4.0);
+    let (truth, estimate) = (
+        v["true_expected"].as_f64().unwrap(),
+        v["estimated_expected"].as_f64().unwrap(),
+    );
+    assert!((estimate - truth).abs() < 0.1 * truth, "{v}");
+    assert!(
+        v["expected_policy_steps"].as_f64().unwrap() < v["mad_policy_steps"].as_f64().unwrap(),
+        "{v}"
+    );
+    let text = ok(&[
+        "plan",
+        "expected",
+        "--data-episodes",
+        "300",
+        "--episodes",
+        "50",
+    ]);
+    assert!(
+        text.contains("expected (SSP)") && text.contains("optimistic (MAD)"),
+        "{text}"
+    );
+    let e = fails(&["plan", "expected", "--episodes", "0"]);
+    assert!(e.contains("at least one episode"), "{e}");
+}

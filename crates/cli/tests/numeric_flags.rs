@@ -404,6 +404,23 @@ fn families(f: &Fixtures) -> Vec<Family> {
         false,
     );
     fam(
+        "plan-expected",
+        words(&[
+            "plan",
+            "expected",
+            "--data-episodes",
+            "50",
+            "--episodes",
+            "20",
+        ]),
+        vec![
+            ("--data-episodes", &INTEGERS[..]),
+            ("--episodes", &INTEGERS[..]),
+            ("--seed", &INTEGERS[..]),
+        ],
+        false,
+    );
+    fam(
         "bench-plan",
         words(&["bench", "plan", "--decisions", "5", "--env-steps", "100"]),
         vec![

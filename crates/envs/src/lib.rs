@@ -37,6 +37,7 @@ pub mod oracle;
 pub mod registry;
 pub mod sawyer;
 mod space;
+pub mod stochastic_grid;
 pub mod time_limit;
 
 pub use action_grid::ActionGrid;
@@ -50,6 +51,7 @@ pub use key_door::KeyDoor;
 pub use registry::{make, EnvId, EnvOptions, GridLayout, RegisteredEnv, TrueMad};
 pub use sawyer::SawyerReachXyz;
 pub use space::{Action, Space, SpaceSample};
+pub use stochastic_grid::{StochasticGrid, Teleporter};
 pub use time_limit::TimeLimit;
 
 /// The one RNG type of the project: ChaCha8, portable across versions and platforms.

@@ -59,9 +59,10 @@ def _parser() -> argparse.ArgumentParser:
     e.add_argument("--seed", type=int, default=0)
     e.add_argument("--episodes-per-task", type=int, default=50)
     e.add_argument("--tasks", default="1,2,3,4,5", help="task ids, comma-separated (default: all five)")
-    e.add_argument("--policy", choices=("plan-dist", "simulator", "gcbc"), default=None,
+    e.add_argument("--policy", choices=("plan-dist", "simulator", "exact", "gcbc"), default=None,
                    help="plan-dist: Plan-Dist through ρ; simulator: Plan-Dist through copies of the "
-                        "true simulator (φ alone); gcbc (default: the run's method)")
+                        "true simulator (φ alone); exact: the true simulator with the maze's exact "
+                        "shortest-path distance in place of φ (PointMaze); gcbc (default: the run's method)")
     e.add_argument("--planner", default=None,
                    help="paper (Algorithm 1), authors, authors-code, softmin, graph (over the training data), "
                         "cem (the cross-entropy method on raw actions), graph-cem (graph subgoals reached by "

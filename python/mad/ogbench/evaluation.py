@@ -29,7 +29,7 @@ from .files import write_json
 from .progress import Progress
 from .train import read_run
 
-POLICIES = ("plan-dist", "simulator", "gcbc")
+POLICIES = ("plan-dist", "simulator", "exact", "gcbc")
 
 
 def _episode_seed(seed: int, task: int, episode: int) -> int:
@@ -37,7 +37,7 @@ def _episode_seed(seed: int, task: int, episode: int) -> int:
 
 
 def _actor(kind: str, run: Path, record: dict, env, seed: int, planner: str,
-           n_sequences: int | None, horizon: int | None, graph_data=None):
+           n_sequences: int | None, horizon: int | None, graph_data=None, geodesic=None):
     """A function ``(obs, goal) -> action`` for one episode and a label for the table."""
     if kind == "gcbc":
         policy = GCSL.load(run / record["gcbc"]["dir"], acting="greedy", seed=seed)
@@ -52,13 +52,14 @@ def _actor(kind: str, run: Path, record: dict, env, seed: int, planner: str,
         return act
     phi = Embedding.load(run / record["phi"]["dir"])
     rho = LatentDynamics.load(run / record["rho"]["dir"])
-    if kind == "simulator":
+    if kind in ("simulator", "exact"):
         from .planning import EnvSnapshot, SimulatorPlanDist
 
         # The simulator plans over ρ's own candidate actions.
         candidates = np.array(rho.spec["action_input"]["candidates"], dtype=np.float32)
         rollout = None if record["env_id"].startswith("pointmaze") else EnvSnapshot(env)
-        return SimulatorPlanDist(phi, env, candidates, n_sequences or 20, horizon or 5, seed, rollout)
+        return SimulatorPlanDist(phi, env, candidates, n_sequences or 20, horizon or 5, seed, rollout,
+                                 distance=geodesic)
     return PlanDist(phi, rho, planner, n_sequences, horizon, seed=seed, data=graph_data)
 
 
@@ -116,6 +117,9 @@ def evaluate(model, dataset: str, out, seed: int = 0, episodes_per_task: int = 5
         raise ValueError(f"{run} holds Plan-Dist's φ and ρ, not a GCBC policy; use --policy plan-dist or simulator")
     if kind != "gcbc" and record["method"] != "plan-dist":
         raise ValueError(f"{run} holds a GCBC policy, not φ and ρ; use --policy gcbc")
+    if kind == "exact" and family.name != "pointmaze":
+        raise ValueError(f"the exact-distance probe measures a maze's shortest paths; {dataset} has no maze: "
+                         "use --policy simulator or plan-dist")
     tasks = list(range(1, 6)) if tasks is None else tasks
     if not tasks or any(not 1 <= k <= 5 for k in tasks) or len(set(tasks)) != len(tasks):
         raise ValueError(f"--tasks must name distinct task ids from 1 to 5, got {tasks}")
@@ -144,9 +148,9 @@ def evaluate(model, dataset: str, out, seed: int = 0, episodes_per_task: int = 5
         raise FileExistsError(f"{out} holds an evaluation; pass --resume to continue it or --overwrite to replace it")
     settings = {
         "model": str(run), "dataset": dataset, "seed": seed, "policy": kind,
-        "recipe": record.get("phi", {}).get("preset") if kind != "gcbc" else None,
-        "recipe_overrides": record.get("phi", {}).get("overrides") if kind != "gcbc" else None,
-        "planner": planner if kind == "plan-dist" else ("argmin" if kind == "simulator" else None),
+        "recipe": record.get("phi", {}).get("preset") if kind not in ("gcbc", "exact") else None,
+        "recipe_overrides": record.get("phi", {}).get("overrides") if kind not in ("gcbc", "exact") else None,
+        "planner": planner if kind == "plan-dist" else ("argmin" if kind in ("simulator", "exact") else None),
         "n_sequences": n_sequences, "horizon": horizon, "action_repeat": action_repeat,
         "episodes_per_task": episodes_per_task, "tasks": tasks, "max_steps": max_steps,
         "train_seed": record["seed"],
@@ -169,6 +173,12 @@ def evaluate(model, dataset: str, out, seed: int = 0, episodes_per_task: int = 5
     finished = {(e["task"], e["episode"]) for e in done}
 
     env = family.make_env(env_name)
+    geodesic = None
+    if kind == "exact":
+        from .mazes import Geodesic, Maze
+
+        env.reset(seed=seed)
+        geodesic = Geodesic(Maze(env.unwrapped))
     limit = max_steps or env.spec.max_episode_steps
     todo = [(k, i) for k in tasks for i in range(episodes_per_task) if (k, i) not in finished]
     bar = Progress(len(tasks) * episodes_per_task, f"eval {kind} on {dataset}", "episodes",
@@ -180,7 +190,8 @@ def evaluate(model, dataset: str, out, seed: int = 0, episodes_per_task: int = 5
                 np.random.seed(episode_seed % 2**32)  # the env's start noise (global draws)
                 ob, info = env.reset(seed=episode_seed, options=dict(task_id=k))
                 goal = np.asarray(info["goal"], dtype=np.float32)
-                act = _actor(kind, run, record, env, episode_seed, planner, n_sequences, horizon, graph_data)
+                act = _actor(kind, run, record, env, episode_seed, planner, n_sequences, horizon, graph_data,
+                             geodesic)
                 start, steps, success, ended = time.perf_counter(), 0, False, False
                 while not ended and steps < limit:
                     action = np.asarray(act(np.asarray(ob, dtype=np.float32), goal), dtype=np.float32)

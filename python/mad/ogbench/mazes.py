@@ -9,6 +9,7 @@ against the package's function.
 
 from __future__ import annotations
 
+import heapq
 import re
 from collections import deque
 from dataclasses import dataclass
@@ -147,3 +148,94 @@ class Maze:
         """The oracle's action before noise: the unit vector toward the subgoal."""
         d = self.subgoal(xy, goal_xy) - xy
         return d / (np.linalg.norm(d) + 1e-6)
+
+
+#: The point's radius (``pointbody``'s geom): how close its centre comes to a wall.
+POINT_RADIUS = 0.7
+
+
+class Geodesic:
+    """The exact shortest-path distance through a maze's free space, in units: Dijkstra
+    over a fine grid (``spacing`` units; 0.2 is one full-speed step of the point) of the
+    positions whose distance to every wall block is at least the point's radius, joined
+    to their 8 neighbours when the midpoint is free too. A position off the grid takes its
+    nearest free grid point plus the straight line to it. The exact-distance probe plans
+    with this in place of φ, which separates the planner from φ completely."""
+
+    def __init__(self, maze: "Maze", spacing: float = 0.2, radius: float = POINT_RADIUS):
+        u = maze.env
+        unit = float(u._maze_unit)
+        h, w = maze.map.shape
+        self.spacing = spacing
+        # The grid's origin: the maze's lower-left corner (cell (0, 0)'s outer corner).
+        self.x0, self.y0 = -u._offset_x - unit / 2, -u._offset_y - unit / 2
+        self.nx, self.ny = int(round(w * unit / spacing)) + 1, int(round(h * unit / spacing)) + 1
+        xs = self.x0 + spacing * np.arange(self.nx)
+        ys = self.y0 + spacing * np.arange(self.ny)
+        walls = np.array([u.ij_to_xy((i, j)) for i in range(h) for j in range(w) if maze.map[i, j] != 0])
+        self._walls, self._half, self._radius = walls, unit / 2, radius
+        gx, gy = np.meshgrid(xs, ys, indexing="xy")  # [ny, nx]
+        self.free = self._clear(gx.ravel(), gy.ravel()).reshape(self.ny, self.nx)
+        self._cache: dict[tuple[int, int], np.ndarray] = {}
+
+    def _clear(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        ok = np.ones(len(x), bool)
+        for cx, cy in self._walls:
+            dx = np.maximum(np.abs(x - cx) - self._half, 0.0)
+            dy = np.maximum(np.abs(y - cy) - self._half, 0.0)
+            ok &= dx * dx + dy * dy >= self._radius ** 2
+        return ok
+
+    def _node(self, xy) -> tuple[int, int]:
+        """The free grid point nearest ``xy`` (row, column)."""
+        c = int(round((xy[0] - self.x0) / self.spacing))
+        r = int(round((xy[1] - self.y0) / self.spacing))
+        best, best_d = None, np.inf
+        for k in range(0, 8):
+            for dr in range(-k, k + 1):
+                for dc in range(-k, k + 1):
+                    rr, cc = r + dr, c + dc
+                    if 0 <= rr < self.ny and 0 <= cc < self.nx and self.free[rr, cc]:
+                        d = np.hypot(self.x0 + cc * self.spacing - xy[0], self.y0 + rr * self.spacing - xy[1])
+                        if d < best_d:
+                            best, best_d = (rr, cc), d
+            if best is not None:
+                return best
+        raise ValueError(f"no free position within {8 * self.spacing:.1f} units of {tuple(xy)}")
+
+    def from_goal(self, goal_xy) -> np.ndarray:
+        """Distances [ny, nx] from every free grid point to ``goal_xy`` (inf: unreachable)."""
+        source = self._node(goal_xy)
+        cached = self._cache.get(source)
+        if cached is not None:
+            return cached
+        dist = np.full((self.ny, self.nx), np.inf)
+        dist[source] = 0.0
+        heap = [(0.0, source)]
+        steps = [(dr, dc, self.spacing * np.hypot(dr, dc)) for dr in (-1, 0, 1) for dc in (-1, 0, 1) if dr or dc]
+        while heap:
+            d, (r, c) = heapq.heappop(heap)
+            if d > dist[r, c]:
+                continue
+            for dr, dc, cost in steps:
+                rr, cc = r + dr, c + dc
+                if not (0 <= rr < self.ny and 0 <= cc < self.nx) or not self.free[rr, cc]:
+                    continue
+                # A diagonal move needs both sides free (no corner cutting).
+                if dr and dc and not (self.free[r + dr, c] and self.free[r, c + dc]):
+                    continue
+                nd = d + cost
+                if nd < dist[rr, cc]:
+                    dist[rr, cc] = nd
+                    heapq.heappush(heap, (nd, (rr, cc)))
+        self._cache[source] = dist
+        return dist
+
+    def __call__(self, xy: np.ndarray, goal_xy) -> np.ndarray:
+        """The distance from each position of ``xy`` [n, 2] to ``goal_xy``."""
+        field = self.from_goal(goal_xy)
+        out = np.empty(len(xy))
+        for k, p in enumerate(np.asarray(xy, float)):
+            r, c = self._node(p)
+            out[k] = field[r, c] + np.hypot(self.x0 + c * self.spacing - p[0], self.y0 + r * self.spacing - p[1])
+        return out

@@ -22,13 +22,14 @@ import numpy as np
 
 class SimulatorPlanDist:
     """Algorithm 1 with the true simulator as the model and φ (an :class:`mad.Embedding`)
-    as the distance. ``env`` is the OGBench env the agent acts in (its state is read, never
+    as the distance, or ``distance(states, goal)`` in its place (the exact-distance probe:
+    :class:`~.mazes.Geodesic`). ``env`` is the OGBench env the agent acts in (its state is read, never
     written; an :class:`EnvSnapshot` ``rollout`` puts back what it changes). ``rollout``
     maps an action sequence [H, action_dim] to the observations after each action;
     by default PointMaze's point stepped in a private copy of its data."""
 
     def __init__(self, embedding, env, candidates: np.ndarray, n_sequences: int = 20,
-                 horizon: int = 5, seed: int = 0, rollout=None):
+                 horizon: int = 5, seed: int = 0, rollout=None, distance=None):
         import mujoco
 
         if n_sequences < 1 or horizon < 1:
@@ -47,6 +48,8 @@ class SimulatorPlanDist:
         self._goal = None
         self._z_goal = None
         self._rollout = rollout or self.rollout
+        # ``distance(states, goal)`` in place of φ's d̂ (the exact-distance probe).
+        self._distance = distance
 
     def rollout(self, actions: np.ndarray) -> np.ndarray:
         """The positions after each action of ``actions`` [H, 2] from the env's state."""
@@ -62,12 +65,15 @@ class SimulatorPlanDist:
 
     def act(self, obs, goal) -> np.ndarray:
         goal = np.asarray(goal, dtype=np.float32).reshape(1, -1)
-        if self._goal is None or not np.array_equal(goal, self._goal):
-            self._goal, self._z_goal = goal, self.embedding.encode(goal)
         seqs = self.rng.integers(len(self.candidates), size=(self.n_sequences, self.horizon))
         states = np.concatenate([self._rollout(self.candidates[s]) for s in seqs])
-        z = self.embedding.encode(states.astype(np.float32))
-        d = self.embedding.code_distance(z, np.repeat(self._z_goal, len(z), axis=0))
+        if self._distance is not None:
+            d = self._distance(states, goal[0])
+        else:
+            if self._goal is None or not np.array_equal(goal, self._goal):
+                self._goal, self._z_goal = goal, self.embedding.encode(goal)
+            z = self.embedding.encode(states.astype(np.float32))
+            d = self.embedding.code_distance(z, np.repeat(self._z_goal, len(z), axis=0))
         # The start's distance is the same for every sequence; Σ over the rollout decides.
         scores = np.asarray(d).reshape(self.n_sequences, self.horizon).sum(axis=1)
         return self.candidates[seqs[int(np.argmin(scores)), 0]].astype(np.float32)

@@ -39,13 +39,15 @@ def label(summary: dict) -> str:
     policy = summary["policy"]
     if policy == "gcbc":
         base = "GCBC (ours: GCSL without horizon)"
+    elif policy == "exact":
+        base = "exact-distance probe: true simulator, the maze's shortest-path distance in place of φ"
     else:
         recipe = recipe_label(summary.get("recipe"))
         base = ("Plan-Dist (learned ρ)" if policy == "plan-dist" else "true-simulator planner") + f", {recipe}"
     extras = []
     if summary.get("recipe_overrides"):
         extras.append("overrides " + json.dumps(summary["recipe_overrides"], sort_keys=True))
-    steps = train_steps(summary)
+    steps = None if policy == "exact" else train_steps(summary)
     if steps is not None:
         extras.append(f"{'GCBC' if policy == 'gcbc' else 'φ'} {steps:,} steps".replace(",", " "))
     if policy == "plan-dist" and summary.get("planner") not in (None, "paper"):

@@ -57,6 +57,7 @@
 pub mod cem;
 pub mod graph;
 pub mod simulator;
+pub mod ssp;
 
 use crate::data::Dataset;
 use crate::dynamics::LatentDynamics;

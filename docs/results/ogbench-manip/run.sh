@@ -1,0 +1,26 @@
+#!/usr/bin/env bash
+# OGBench manipulation with mad (issue 32): cube-single-play regenerated with OGBench's
+# protocol, Plan-Dist with the family's defaults (φ recipe `manipspace`, ρ `paper`, planner
+# `cem`) over 3 seeds, GCBC beside it as the calibration, the true-simulator probe (φ alone)
+# on a subset, φ's held-out quality, and the table. Every default is the family's; nothing
+# was chosen on the five evaluation tasks.
+#   bash docs/results/ogbench-manip/run.sh [DATA_DIR] [RUNS_DIR]
+set -euo pipefail
+data="${1:-data}"; runs="${2:-runs/manip}"
+ds=cube-single-play-v0
+mkdir -p "$data" "$runs"
+[ -f "$data/cube-single-play-s0.npz" ] || \
+  python -m mad.ogbench generate --dataset "$ds" --seed 0 --out "$data/cube-single-play-s0.npz"
+for seed in 0 1 2; do
+  python -m mad.ogbench train --data "$data/cube-single-play-s0.npz" --out "$runs/cs-s$seed" --seed "$seed" --resume
+  python -m mad.ogbench quality --model "$runs/cs-s$seed" --json > "$runs/cs-s$seed/quality.json"
+  python -m mad.ogbench eval --model "$runs/cs-s$seed" --dataset "$ds" --seed "$seed" --out "$runs/cs-s$seed/eval" --resume
+done
+# GCBC, the calibration against OGBench's GCBC (6 ± 2).
+python -m mad.ogbench train --data "$data/cube-single-play-s0.npz" --out "$runs/cs-gcbc-s0" --method gcbc --seed 0 --resume
+python -m mad.ogbench eval --model "$runs/cs-gcbc-s0" --dataset "$ds" --seed 0 --out "$runs/cs-gcbc-s0/eval" --resume
+# The true-simulator probe: Algorithm 1 through the env's own step, φ of seed 0 as the distance.
+python -m mad.ogbench eval --model "$runs/cs-s0" --dataset "$ds" --policy simulator --seed 0 \
+  --episodes-per-task 4 --out "$runs/cs-s0/eval-simulator" --resume
+python -m mad.ogbench table "$runs"/cs-s*/eval "$runs"/cs-gcbc-s0/eval "$runs"/cs-s0/eval-simulator \
+  --out docs/results/ogbench-manip/README.md
