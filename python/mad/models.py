@@ -130,8 +130,10 @@ class PlanDist:
     ``data`` (the dataset φ and ρ were trained on; ``mad plan eval --planner graph``), for
     goals beyond H steps and around walls; ``"cem"`` searches raw Box actions by the
     cross-entropy method through ρ (continuous actions: Pendulum, Sawyer, manipulation);
-    ``"graph-cem"`` reaches the graph's subgoals by CEM. ``n_sequences``, ``horizon`` and
-    ``temperature`` override the chosen planner's.
+    ``"graph-cem"`` reaches the graph's subgoals by CEM; ``guide`` > 0 seeds CEM's first
+    draws of each decision with ``data``'s action sequences after the states nearest the
+    current one. ``n_sequences``, ``horizon`` and ``temperature`` override the chosen
+    planner's.
 
     Choosing them (README, "Your own env"): ``horizon`` left out is chosen from the data,
     an eighth of the steps that separate two of ρ's states as φ measures them
@@ -146,13 +148,13 @@ class PlanDist:
     def __init__(self, embedding: Embedding, dynamics: LatentDynamics, planner: str = "paper",
                  n_sequences: int | None = None, horizon: int | None = None,
                  temperature: float | None = None, seed: int = 0, layout=None,
-                 data: "Dataset | None" = None):
+                 data: "Dataset | None" = None, guide: int | None = None):
         self.embedding = embedding
         self.dynamics = dynamics
         self.layout = layout
         self._inner = _mad.RustPlanDist(embedding._inner, dynamics._inner, planner,
                                         n_sequences, horizon, temperature, seed,
-                                        None if data is None else data.to_dict())
+                                        None if data is None else data.to_dict(), guide)
 
     @property
     def config(self) -> dict:

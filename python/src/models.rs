@@ -284,6 +284,7 @@ fn planner_config(
     n_sequences: Option<usize>,
     horizon: Option<usize>,
     temperature: Option<f64>,
+    guide: Option<usize>,
 ) -> PyResult<PlannerConfig> {
     // The CLI's `--planner` names and flags, through the library's one resolve: a
     // temperature turns Algorithm 1's argmin into its softmin, as `--softmin` does.
@@ -298,6 +299,8 @@ fn planner_config(
         .set(mad::planner::TEMPERATURE, temperature, |t| {
             format!("temperature={t}")
         })
+        .py()?
+        .set("planner.cem.guide", guide, |g| format!("guide={g}"))
         .py()?;
     PlannerConfig::resolve(preset, rho, &overrides).py()
 }
@@ -317,9 +320,10 @@ impl PyPlanDist {
     /// "authors-code", "softmin", "graph", "cem" or "graph-cem" (`mad plan eval
     /// --planner`'s names); the rest
     /// override its settings. The graph planner draws its waypoints from `data` (the
-    /// dataset φ and ρ were trained on) with `seed`'s graph stream.
+    /// dataset φ and ρ were trained on) with `seed`'s graph stream; CEM with `guide` > 0
+    /// seeds its search with `data`'s action sequences.
     #[new]
-    #[pyo3(signature = (embedding, dynamics, planner="paper", n_sequences=None, horizon=None, temperature=None, seed=0, data=None))]
+    #[pyo3(signature = (embedding, dynamics, planner="paper", n_sequences=None, horizon=None, temperature=None, seed=0, data=None, guide=None))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         py: Python<'_>,
@@ -331,6 +335,7 @@ impl PyPlanDist {
         temperature: Option<f64>,
         seed: u64,
         data: Option<PyDatasetArrays<'_>>,
+        guide: Option<usize>,
     ) -> PyResult<Self> {
         guard(|| {
             let config = planner_config(
@@ -339,10 +344,11 @@ impl PyPlanDist {
                 n_sequences,
                 horizon,
                 temperature,
+                guide,
             )?;
             let (phi, rho) = (embedding.inner.clone(), dynamics.inner.clone());
             let policy = match data {
-                Some(arrays) if config.graph.is_some() => {
+                Some(arrays) if config.reads_dataset() => {
                     let data = build(&arrays)?;
                     py.detach(|| {
                         PlanDistPolicy::with_dataset(
@@ -357,7 +363,7 @@ impl PyPlanDist {
                 }
                 Some(_) => {
                     return Err(value_err(format!(
-                        "data= is the graph planners' (planner=\"graph\" or \"graph-cem\"); planner={planner:?} reads no dataset"
+                        "data= is read by the graph planners (planner=\"graph\" or \"graph-cem\") and a guided CEM (guide > 0); planner={planner:?} reads no dataset"
                     )))
                 }
                 None => PlanDistPolicy::new(config, phi, rho).py()?,

@@ -201,7 +201,7 @@ def test_the_graph_planner_plans_over_the_dataset_it_is_given(grid_data, grid_ph
     assert [again.act(obs, goal) for _ in range(3)] == actions
     with pytest.raises(ValueError, match="dataset"):
         mad.PlanDist(grid_phi, grid_rho, planner="graph")
-    with pytest.raises(ValueError, match="data= is the graph planners'"):
+    with pytest.raises(ValueError, match="data= is read by the graph planners"):
         mad.PlanDist(grid_phi, grid_rho, data=grid_data)
 
 

@@ -109,6 +109,15 @@ def test_train_eval_and_table_through_the_shared_harness(cube, tmp_path):
             "--max-steps", 4, "--planner", "graph-cem", "--out", tmp_path / "graph", "--json")
     assert g.returncode == 0, g.stderr
     assert json.loads(g.stdout)["planner"] == "graph-cem"
+    # CEM seeded with the training data's action sequences near the current state.
+    guided = cli("eval", "--model", run, "--dataset", CUBE, "--tasks", 1, "--episodes-per-task", 1,
+                 "--max-steps", 4, "--guide", 4, "--out", tmp_path / "guided", "--json")
+    assert guided.returncode == 0, guided.stderr
+    assert json.loads(guided.stdout)["guide"] == 4
+    assert "CEM guided by 4 data sequences" in render([json.loads((tmp_path / "guided" / "eval.json").read_text())])
+    stray = cli("eval", "--model", run, "--dataset", CUBE, "--planner", "paper", "--guide", 4,
+                "--out", tmp_path / "stray")
+    assert stray.returncode == 2 and "--planner cem" in stray.stderr
 
 
 def test_the_simulator_probe_rolls_out_the_envs_own_step_and_puts_the_state_back(cube, tmp_path):

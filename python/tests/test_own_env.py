@@ -142,3 +142,16 @@ def test_the_cross_entropy_planner_acts_in_the_box(example):
     assert all(a.shape == (2,) and a.dtype == np.float32 and np.all(np.abs(a) <= 1.0) for a in actions)
     again = mad.PlanDist(phi, rho, planner="cem", seed=3)
     np.testing.assert_array_equal(np.stack([again.act(obs) for _ in range(3)]), np.stack(actions))
+
+
+def test_a_guided_cross_entropy_planner_reads_the_data(example):
+    phi, rho, data = example["phi"], example["rho"], example["data"]
+    plan = mad.PlanDist(phi, rho, planner="cem", seed=3, data=data, guide=8)
+    assert plan.config["cem"]["guide"] == 8
+    obs, _ = PointMassGoalEnv().reset(seed=7)
+    a = plan.act(obs)
+    assert a.shape == (2,) and np.all(np.abs(a) <= 1.0)
+    with pytest.raises(ValueError, match="planner.cem.guide"):
+        mad.PlanDist(phi, rho, planner="cem", guide=8)  # guidance without the data
+    with pytest.raises(ValueError, match="below population"):
+        mad.PlanDist(phi, rho, planner="cem", data=data, guide=64)

@@ -157,6 +157,11 @@ pub struct PlannerArgs {
     /// `--planner cem`: refits per decision [default: 4].
     #[arg(long)]
     pub iterations: Option<usize>,
+    /// CEM: replace this many draws of each decision's first iteration by the action
+    /// sequences the dataset (--data) recorded after the states nearest the current one
+    /// [default: 0, no guidance].
+    #[arg(long)]
+    pub guide: Option<usize>,
 }
 
 /// The graph planner's edge rule as a setting (`planner.graph.edges`).
@@ -234,7 +239,8 @@ impl PlannerArgs {
             })?
             .set("planner.cem.iterations", self.iterations, |n| {
                 format!("--iterations {n}")
-            })
+            })?
+            .set("planner.cem.guide", self.guide, |n| format!("--guide {n}"))
     }
 
     /// The settings for planning with the ρ of `rho` (its env, actions and data scale:
@@ -264,6 +270,7 @@ impl PlannerArgs {
                     self.population.map(|_| "--population"),
                     self.elites.map(|_| "--elites"),
                     self.iterations.map(|_| "--iterations"),
+                    self.guide.map(|_| "--guide"),
                 ],
             ),
         ];
@@ -286,19 +293,19 @@ impl PlannerArgs {
     /// The dataset `--data` names when `config` has a graph (required then); refused when
     /// it has none.
     pub fn dataset(&self, config: &PlannerConfig) -> anyhow::Result<Option<Dataset>> {
-        match (&config.graph, &self.data) {
-            (Some(_), Some(path)) => Ok(Some(mad::data::npz::read_npz(path).with_context(
-                || format!("reading the graph planner's dataset (--data {})", path.display()),
+        match (config.reads_dataset(), &self.data) {
+            (true, Some(path)) => Ok(Some(mad::data::npz::read_npz(path).with_context(
+                || format!("reading the planner's dataset (--data {})", path.display()),
             )?)),
-            (Some(_), None) => anyhow::bail!(
-                "--planner {} draws its waypoints from a dataset: give --data FILE, the data φ and ρ were trained on",
+            (true, None) => anyhow::bail!(
+                "--planner {} reads the dataset (the graph's waypoints, or --guide's action sequences): give --data FILE, the data φ and ρ were trained on",
                 self.planner
             ),
-            (None, Some(path)) => anyhow::bail!(
-                "--data {} is read only by the graph planner: add --planner graph, or leave --data out",
+            (false, Some(path)) => anyhow::bail!(
+                "--data {} is read only by the graph planner or a guided CEM: add --planner graph (or --guide N), or leave --data out",
                 path.display()
             ),
-            (None, None) => Ok(None),
+            (false, None) => Ok(None),
         }
     }
 }

@@ -247,3 +247,81 @@ fn cem_reaches_sawyers_goals_in_fewer_steps_than_the_candidate_grid() {
         length(&grid)
     );
 }
+
+#[test]
+fn dataset_guidance_seeds_cem_with_the_datas_own_sequences() {
+    let (id, phi, rho) = sawyer();
+    // The data φ and ρ were trained on (the same collection, seed 0).
+    let mut env = id.make().unwrap();
+    let mut random = RandomPolicy::new(env.spec().action_space.clone());
+    let config = CollectConfig {
+        n_episodes: 100,
+        max_steps: None,
+        seed: 0,
+    };
+    let data = collect(&mut env, &id.name(), &mut random, config, |_, _| {}).unwrap();
+    let cem = |guide: usize, population: usize, iterations: usize| {
+        let overrides = Overrides::none()
+            .set("planner.cem.guide", Some(guide), |g| format!("--guide {g}"))
+            .unwrap()
+            .set("planner.cem.population", Some(population), |p| {
+                format!("--population {p}")
+            })
+            .unwrap()
+            .set("planner.cem.iterations", Some(iterations), |n| {
+                format!("--iterations {n}")
+            })
+            .unwrap()
+            .set("planner.cem.elites", Some(1usize), |n| {
+                format!("--elites {n}")
+            })
+            .unwrap();
+        PlannerConfig::resolve(PlannerPreset::Cem, &rho.spec, &overrides)
+    };
+    // Guidance needs the dataset, and leaves the mean its draw.
+    let guided = cem(8, 9, 1).unwrap();
+    let e = PlanDistPolicy::new(guided, phi.clone(), rho.clone()).unwrap_err();
+    assert_eq!(setting(e), "planner.cem.guide");
+    let e = cem(9, 9, 1).unwrap_err().to_string();
+    assert!(
+        e.contains("planner.cem.guide") && e.contains("below population"),
+        "{e}"
+    );
+
+    let mut rng = Rng::seed_from_u64(3);
+    let obs = env.reset(&mut rng);
+    let goal = env.sample_goal(&mut rng);
+    let first_action = |config: PlannerConfig, seed: u64| {
+        let mut policy = PlanDistPolicy::with_dataset(
+            config,
+            phi.clone(),
+            rho.clone(),
+            &data,
+            &mut Rng::seed_from_u64(1),
+        )
+        .unwrap();
+        policy
+            .start_episode(&EpisodeStart {
+                goal: Some(&goal),
+                max_steps: None,
+            })
+            .unwrap();
+        match policy.act(&obs, &mut Rng::seed_from_u64(seed)).unwrap() {
+            SpaceSample::Continuous(a) => a,
+            other => panic!("a Box action, not {other:?}"),
+        }
+    };
+    // One iteration, one elite, and only the mean and eight guided draws: the action taken
+    // is the box's centre or the first action of a sequence the data recorded.
+    let a = first_action(guided, 0);
+    assert_eq!(
+        a,
+        first_action(guided, 0),
+        "guidance is deterministic under its seeds"
+    );
+    let mad::data::Actions::Continuous { values, .. } = data.actions() else {
+        panic!("Sawyer's actions are continuous")
+    };
+    let recorded = values.chunks(3).any(|row| row == a.as_slice());
+    assert!(recorded, "{a:?} is not an action the data recorded");
+}

@@ -68,6 +68,9 @@ def _parser() -> argparse.ArgumentParser:
                         "cem (the cross-entropy method on raw actions), graph-cem (graph subgoals reached by "
                         "CEM); default: the family's (PointMaze paper, manipulation cem)")
     e.add_argument("--data", help="the graph planners' dataset (default: the file the run was trained on)")
+    e.add_argument("--guide", type=int, help="CEM: seed each decision's first draws with this many of the "
+                                             "training data's action sequences after the states nearest the "
+                                             "current one (the MAD authors' 2025 dataset-guided planner)")
     e.add_argument("--n-sequences", type=int, help="sequences per decision (default: the planner's)")
     e.add_argument("--horizon", type=int, help="look-ahead steps (default: the planner's)")
     e.add_argument("--action-repeat", type=int, default=1, help="env steps per planned action")
@@ -116,7 +119,8 @@ def main(argv: list[str] | None = None) -> int:
                               episodes_per_task=args.episodes_per_task, tasks=tasks, policy=args.policy,
                               planner=args.planner, n_sequences=args.n_sequences, horizon=args.horizon,
                               action_repeat=args.action_repeat, max_steps=args.max_steps,
-                              resume=args.resume, overwrite=args.overwrite, data=args.data)
+                              resume=args.resume, overwrite=args.overwrite, data=args.data,
+                              guide=args.guide)
             if args.json:
                 print(json.dumps(result["summary"], indent=2))
             else:

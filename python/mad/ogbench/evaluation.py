@@ -37,7 +37,8 @@ def _episode_seed(seed: int, task: int, episode: int) -> int:
 
 
 def _actor(kind: str, run: Path, record: dict, env, seed: int, planner: str,
-           n_sequences: int | None, horizon: int | None, graph_data=None, geodesic=None):
+           n_sequences: int | None, horizon: int | None, graph_data=None, geodesic=None,
+           guide: int | None = None):
     """A function ``(obs, goal) -> action`` for one episode and a label for the table."""
     if kind == "gcbc":
         policy = GCSL.load(run / record["gcbc"]["dir"], acting="greedy", seed=seed)
@@ -60,7 +61,7 @@ def _actor(kind: str, run: Path, record: dict, env, seed: int, planner: str,
         rollout = None if record["env_id"].startswith("pointmaze") else EnvSnapshot(env)
         return SimulatorPlanDist(phi, env, candidates, n_sequences or 20, horizon or 5, seed, rollout,
                                  distance=geodesic)
-    return PlanDist(phi, rho, planner, n_sequences, horizon, seed=seed, data=graph_data)
+    return PlanDist(phi, rho, planner, n_sequences, horizon, seed=seed, data=graph_data, guide=guide)
 
 
 def _train_steps(run: Path, record: dict, kind: str) -> int | None:
@@ -96,12 +97,12 @@ def evaluate(model, dataset: str, out, seed: int = 0, episodes_per_task: int = 5
              tasks: list[int] | None = None, policy: str | None = None, planner: str | None = None,
              n_sequences: int | None = None, horizon: int | None = None, action_repeat: int = 1,
              max_steps: int | None = None, resume: bool = False, overwrite: bool = False,
-             progress: bool = True, data=None) -> dict:
+             progress: bool = True, data=None, guide: int | None = None) -> dict:
     """Evaluate the run ``model`` in ``dataset``'s env; returns ``{"summary", "episodes"}``
     and writes ``eval.json`` and ``episodes.jsonl`` into ``out``. ``planner`` defaults to
     the family's (PointMaze: Algorithm 1, ``paper``; manipulation: ``cem``). ``planner="graph"``
     draws its waypoints from ``data`` (default: the dataset file the run was trained on,
-    as its ``train.json`` records it)."""
+    as its ``train.json`` records it); so does CEM's dataset guidance (``guide`` > 0)."""
     run = Path(model)
     record = read_run(run)
     family = family_of(dataset)
@@ -131,7 +132,10 @@ def evaluate(model, dataset: str, out, seed: int = 0, episodes_per_task: int = 5
     if resume and overwrite:
         raise ValueError("--resume and --overwrite exclude each other; choose one")
     graph_data = None
-    if planner in ("graph", "graph-cem") and kind == "plan-dist":
+    if guide is not None and (kind != "plan-dist" or planner not in ("cem", "graph-cem")):
+        raise ValueError("--guide seeds the cross-entropy planner: it needs --planner cem or graph-cem "
+                         "(and --policy plan-dist)")
+    if (planner in ("graph", "graph-cem") or guide) and kind == "plan-dist":
         from .datasets import load
 
         source = Path(data if data is not None else record["data"])
@@ -140,8 +144,8 @@ def evaluate(model, dataset: str, out, seed: int = 0, episodes_per_task: int = 5
                                     f"{source} is not there; give its path with --data")
         graph_data = load(source, record["dataset"])
     elif data is not None:
-        raise ValueError("--data is the graph planners' dataset; it needs --planner graph or graph-cem "
-                         "(and --policy plan-dist)")
+        raise ValueError("--data is the dataset of the graph planners and of CEM's guidance; it needs "
+                         "--planner graph or graph-cem, or --guide (and --policy plan-dist)")
     out = Path(out)
     log_path, summary_path = out / "episodes.jsonl", out / "eval.json"
     if (log_path.exists() or summary_path.exists()) and not (resume or overwrite):
@@ -152,6 +156,7 @@ def evaluate(model, dataset: str, out, seed: int = 0, episodes_per_task: int = 5
         "recipe_overrides": record.get("phi", {}).get("overrides") if kind not in ("gcbc", "exact") else None,
         "planner": planner if kind == "plan-dist" else ("argmin" if kind in ("simulator", "exact") else None),
         "n_sequences": n_sequences, "horizon": horizon, "action_repeat": action_repeat,
+        **({"guide": guide} if guide is not None else {}),
         "episodes_per_task": episodes_per_task, "tasks": tasks, "max_steps": max_steps,
         "train_seed": record["seed"],
         "train_steps": _train_steps(run, record, kind),
@@ -191,7 +196,7 @@ def evaluate(model, dataset: str, out, seed: int = 0, episodes_per_task: int = 5
                 ob, info = env.reset(seed=episode_seed, options=dict(task_id=k))
                 goal = np.asarray(info["goal"], dtype=np.float32)
                 act = _actor(kind, run, record, env, episode_seed, planner, n_sequences, horizon, graph_data,
-                             geodesic)
+                             geodesic, guide)
                 start, steps, success, ended = time.perf_counter(), 0, False, False
                 while not ended and steps < limit:
                     action = np.asarray(act(np.asarray(ob, dtype=np.float32), goal), dtype=np.float32)

@@ -55,6 +55,8 @@ def label(summary: dict) -> str:
     for key, name in (("horizon", "H"), ("n_sequences", "N")):
         if summary.get(key) is not None:
             extras.append(f"{name} = {summary[key]}")
+    if summary.get("guide"):
+        extras.append(f"CEM guided by {summary['guide']} data sequences")
     if summary.get("action_repeat", 1) != 1:
         extras.append(f"action repeat {summary['action_repeat']}")
     if summary.get("max_steps") is not None:

@@ -21,15 +21,25 @@
 //! The bounds are the Box's (the extremes of ρ's candidate grid, which spans it). With a
 //! graph config the sequences are scored toward the graph's subgoal, as Algorithm 1's are.
 //!
+//! **Dataset guidance** (`guide` > 0, as the MAD authors' 2025 `DatasetGuidedPlanningAgent`
+//! seeds its search): the first iteration of each decision replaces `guide` of its draws
+//! with the action sequences the dataset recorded after the `guide` states nearest the
+//! current one in φ's space (d̂ from the current state), among a uniform subsample of
+//! [`GUIDE_CANDIDATES`] dataset rows encoded once ([`Cem::guide_with`]); a sequence that
+//! runs past its trajectory's end repeats its last recorded action. They are sequences ρ
+//! was trained on, where random draws may lie far from its data.
+//!
 //! Not in the paper (whose actions are discrete or discretized); `docs/deviations.md`.
 
 use super::graph::Target;
+use crate::data::{Actions, Dataset};
 use crate::dynamics::{ActionInput, LatentDynamics};
 use crate::embedding::Embedding;
 use crate::error::{MadError, Result};
 use crate::limits::MAX_PLAN_ENTRIES;
 use crate::nn::Matrix;
 use mad_envs::Rng;
+use rand::Rng as _;
 use rand_distr::{Distribution, StandardNormal};
 use serde::{Deserialize, Serialize};
 
@@ -39,6 +49,9 @@ pub const MAX_POPULATION: usize = 1 << 14;
 
 /// The most refits a decision makes.
 pub const MAX_ITERATIONS: usize = 64;
+
+/// The dataset rows a guided CEM encodes once and searches for the nearest states.
+pub const GUIDE_CANDIDATES: usize = 1 << 14;
 
 /// The cross-entropy method's settings (the module docs). The horizon is the planner's.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -56,6 +69,10 @@ pub struct CemConfig {
     pub min_std: f64,
     /// Start each decision from the last one's mean, shifted by one step.
     pub warm_start: bool,
+    /// Draws of each decision's first iteration replaced by the dataset's action
+    /// sequences after the states nearest the current one (0: none; needs the dataset).
+    #[serde(default)]
+    pub guide: usize,
 }
 
 impl Default for CemConfig {
@@ -69,6 +86,7 @@ impl Default for CemConfig {
             init_std: 0.5,
             min_std: 0.05,
             warm_start: true,
+            guide: 0,
         }
     }
 }
@@ -108,6 +126,15 @@ impl CemConfig {
                 );
             }
         }
+        if self.guide >= self.population {
+            return bad(
+                "guide",
+                format!(
+                    "must be below population ({}): the mean keeps the first draw, got {}",
+                    self.population, self.guide
+                ),
+            );
+        }
         if self.min_std > self.init_std {
             return bad(
                 "min_std",
@@ -139,6 +166,18 @@ pub struct Cem {
     z: Matrix<f32>,
     cost: Vec<f32>,
     order: Vec<usize>,
+    guide: Option<Guide>,
+}
+
+/// The dataset states a guided CEM searches and the action sequences recorded after them.
+#[derive(Debug, Clone)]
+struct Guide {
+    /// φ of each candidate state, `[M, latent]`.
+    codes: Matrix<f32>,
+    /// `sequences[m * H * dim ..]`: the H actions after candidate m.
+    sequences: Vec<f32>,
+    /// Scratch: (distance, candidate) of one decision.
+    nearest: Vec<(f32, usize)>,
 }
 
 impl Cem {
@@ -205,7 +244,91 @@ impl Cem {
             z: Matrix::default(),
             cost: vec![0.0; config.population],
             order: (0..config.population).collect(),
+            guide: None,
         })
+    }
+
+    /// Encode the states and record the action sequences that dataset guidance draws on:
+    /// a uniform subsample (from `rng`) of at most [`GUIDE_CANDIDATES`] rows of `dataset`
+    /// that have a recorded action (every row but each trajectory's last).
+    ///
+    /// # Errors
+    /// A dataset with discrete actions or actions of another width than ρ's, or one
+    /// without a transition; φ failing on its observations.
+    pub fn guide_with(
+        &mut self,
+        embedding: &mut Embedding,
+        dataset: &Dataset,
+        rng: &mut Rng,
+    ) -> Result<()> {
+        let Actions::Continuous { dim, values } = dataset.actions() else {
+            return Err(MadError::input(
+                "the guiding dataset",
+                "has discrete actions; CEM's guidance replays continuous action sequences",
+            ));
+        };
+        if *dim != self.dim {
+            return Err(MadError::mismatch(
+                "the guiding dataset and ρ",
+                format!("the dataset's actions have {dim} values, ρ's {}", self.dim),
+            ));
+        }
+        let mut rows: Vec<(usize, usize)> = Vec::new(); // (row, its trajectory's last acted row)
+        for k in 0..dataset.n_trajectories() {
+            let r = dataset.rows(k);
+            if r.end > r.start + 1 {
+                rows.extend((r.start..r.end - 1).map(|row| (row, r.end - 2)));
+            }
+        }
+        if rows.is_empty() {
+            return Err(MadError::input(
+                "the guiding dataset",
+                "holds no transition",
+            ));
+        }
+        if rows.len() > GUIDE_CANDIDATES {
+            // A uniform subsample without replacement (partial Fisher–Yates).
+            for i in 0..GUIDE_CANDIDATES {
+                let j = rng.random_range(i..rows.len());
+                rows.swap(i, j);
+            }
+            rows.truncate(GUIDE_CANDIDATES);
+        }
+        let (h, d) = (self.horizon, self.dim);
+        let obs_dim = dataset.obs_dim();
+        let mut codes = Matrix::zeros(rows.len(), embedding.dim());
+        for (b, chunk) in rows.chunks(crate::limits::GRAPH_ENCODE_BATCH).enumerate() {
+            let obs: Vec<f32> = chunk
+                .iter()
+                .flat_map(|&(row, _)| dataset.observation(row).iter().copied())
+                .collect();
+            debug_assert_eq!(obs.len(), chunk.len() * obs_dim);
+            let z = embedding.encode(&obs)?;
+            for i in 0..chunk.len() {
+                codes
+                    .row_mut(b * crate::limits::GRAPH_ENCODE_BATCH + i)
+                    .copy_from_slice(z.row(i));
+            }
+        }
+        let mut sequences = Vec::with_capacity(rows.len() * h * d);
+        for &(row, last) in &rows {
+            for t in 0..h {
+                let r = (row + t).min(last);
+                sequences.extend_from_slice(&values[r * d..(r + 1) * d]);
+            }
+        }
+        self.guide = Some(Guide {
+            codes,
+            sequences,
+            nearest: Vec::with_capacity(rows.len()),
+        });
+        Ok(())
+    }
+
+    /// Whether dataset guidance is ready (its config asks for it and
+    /// [`Cem::guide_with`] has run).
+    pub fn is_guided(&self) -> bool {
+        self.config.guide == 0 || self.guide.is_some()
     }
 
     /// Forget the last plan: the next decision starts cold (a new episode).
@@ -262,7 +385,24 @@ impl Cem {
         // Scores sum H + 1 distances, the start's included (Algorithm 1's score).
         let start = target.distance(embedding, z0.row(0));
         let k_elite = self.config.elites;
-        for _ in 0..self.config.iterations {
+        // The guided draws: the sequences after the dataset states nearest z0.
+        let guided = match (&mut self.guide, self.config.guide) {
+            (Some(g), k) if k > 0 => {
+                g.nearest.clear();
+                g.nearest.extend(
+                    (0..g.codes.rows()).map(|m| (embedding.distance(z0.row(0), g.codes.row(m)), m)),
+                );
+                let k = k.min(g.nearest.len());
+                g.nearest
+                    .select_nth_unstable_by(k - 1, |a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+                g.nearest.truncate(k);
+                g.nearest
+                    .sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+                k
+            }
+            _ => 0,
+        };
+        for iteration in 0..self.config.iterations {
             // Draw (the mean itself first), clipped to the box.
             for n in 0..p {
                 for i in 0..len {
@@ -274,6 +414,17 @@ impl Cem {
                     let k = i % dim;
                     self.samples[n * len + i] =
                         (self.mean[i] + self.std[i] * eps).clamp(self.low[k], self.high[k]);
+                }
+            }
+            if iteration == 0 && guided > 0 {
+                let g = self.guide.as_ref().expect("guided draws come from a guide");
+                for (j, &(_, m)) in g.nearest.iter().enumerate() {
+                    let n = j + 1; // the mean keeps draw 0
+                    for i in 0..len {
+                        let k = i % dim;
+                        self.samples[n * len + i] =
+                            g.sequences[m * len + i].clamp(self.low[k], self.high[k]);
+                    }
                 }
             }
             // Roll every sequence out through ρ and score it.

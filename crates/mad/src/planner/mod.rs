@@ -253,6 +253,12 @@ impl Default for PlannerConfig {
 }
 
 impl PlannerConfig {
+    /// Whether planning reads the dataset φ and ρ were trained on: the graph's waypoints,
+    /// or CEM's dataset guidance.
+    pub fn reads_dataset(&self) -> bool {
+        self.graph.is_some() || self.cem.is_some_and(|c| c.guide > 0)
+    }
+
     /// The planner of the authors' code for `env_id` (an id as `EnvId` spells it), not
     /// the paper's Algorithm 1: [`Selection::FirstActionSoftmin`] with their settings:
     ///
@@ -1006,6 +1012,13 @@ impl PlanDistPolicy {
                  give the dataset φ and ρ were trained on, or plan without a graph",
             ));
         }
+        if config.cem.is_some_and(|c| c.guide > 0) {
+            return Err(MadError::setting(
+                "planner.cem.guide",
+                "dataset guidance replays the dataset's action sequences, and none was given: \
+                 give the dataset φ and ρ were trained on, or set guide to 0",
+            ));
+        }
         Self::checked(config, embedding, dynamics)
     }
 
@@ -1026,6 +1039,11 @@ impl PlanDistPolicy {
         let mut policy = Self::checked(config, embedding, dynamics)?;
         if let Some(g) = &config.graph {
             policy.graph = Some(GraphPlanner::build(g, &mut policy.embedding, dataset, rng)?);
+        }
+        if let Some(cem) = &mut policy.cem {
+            if config.cem.is_some_and(|c| c.guide > 0) {
+                cem.guide_with(&mut policy.embedding, dataset, rng)?;
+            }
         }
         Ok(policy)
     }
