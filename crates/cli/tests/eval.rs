@@ -279,6 +279,26 @@ fn the_cross_entropy_planner_plans_box_actions_and_its_flags_need_it() {
         e.contains("--elites 100") && e.contains("planner.cem.elites"),
         "{e}"
     );
+    // Dataset guidance reads the data φ and ρ were trained on, and only with it.
+    let out = ok(&[
+        &base[..],
+        &[
+            "--planner",
+            "cem",
+            "--guide",
+            "8",
+            "--data",
+            s(&data),
+            "--json",
+        ],
+    ]
+    .concat());
+    let report: serde_json::Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(report["planner"]["cem"]["guide"], 8, "{report}");
+    let e = fails(&[&base[..], &["--planner", "cem", "--guide", "8"]].concat());
+    assert!(e.contains("give --data FILE"), "{e}");
+    let e = fails(&[&base[..], &["--guide", "8"]].concat());
+    assert!(e.contains("add --planner cem"), "{e}");
 }
 
 #[test]

@@ -288,6 +288,7 @@ fn families(f: &Fixtures) -> Vec<Family> {
             ("--population", &INTEGERS[..]),
             ("--elites", &INTEGERS[..]),
             ("--iterations", &INTEGERS[..]),
+            ("--guide", &INTEGERS[..]),
         ],
         true,
     );
