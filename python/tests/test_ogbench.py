@@ -310,3 +310,33 @@ def test_bad_input_gives_clear_errors(tmp_path, tiny):
     r = cli("train", "--data", tiny, "--out", tmp_path / "r4", "--preset", "pointmaze-qrl-ogbench",
             "--config", config)
     assert r.returncode == 2 and "objective.push_ofset" in r.stderr and not (tmp_path / "r4").exists()
+
+
+def test_the_exact_distance_probe_follows_the_mazes_shortest_paths(tiny, tmp_path):
+    env = mazes.make_env("pointmaze-medium-v0")
+    env.reset(seed=0)
+    u = env.unwrapped
+    maze = mazes.Maze(u)
+    geodesic = mazes.Geodesic(maze)
+    a, b = np.array(u.ij_to_xy((1, 1))), np.array(u.ij_to_xy((1, 2)))
+    # Neighbouring free cells: the straight line, to the grid's spacing.
+    assert abs(geodesic(a[None], b)[0] - np.linalg.norm(a - b)) < 0.25
+    assert geodesic(b[None], b)[0] < 1e-9
+    # Around walls the exact distance is at least the straight line and grows with BFS.
+    goal = np.array(u.ij_to_xy((6, 6)))
+    cells = [c for c in maze.free if c != (6, 6)]
+    d = geodesic(np.array([u.ij_to_xy(c) for c in cells]), goal)
+    bfs = maze.bfs((6, 6))
+    straight = np.linalg.norm(np.array([u.ij_to_xy(c) for c in cells]) - goal, axis=1)
+    assert np.all(d >= straight - 1e-6)
+    assert np.corrcoef(d, [bfs[c] for c in cells])[0, 1] > 0.95
+    # Through eval: Algorithm 1 on the exact distance solves task 3 every time.
+    run = tmp_path / "run"
+    assert main(["train", "--data", str(tiny), "--out", str(run), "--steps", "10", "--dynamics-steps", "10"]) == 0
+    ev = tmp_path / "exact"
+    r = cli("eval", "--model", run, "--dataset", MEDIUM, "--policy", "exact", "--tasks", 3,
+            "--episodes-per-task", 2, "--out", ev, "--json")
+    assert r.returncode == 0, r.stderr
+    summary = json.loads(r.stdout)
+    assert summary["success"] == 100.0 and summary["recipe"] is None
+    assert "exact-distance probe" in render([json.loads((ev / "eval.json").read_text())])
