@@ -22,5 +22,8 @@ python -m mad.ogbench eval --model "$runs/cs-gcbc-s0" --dataset "$ds" --seed 0 -
 # The true-simulator probe: Algorithm 1 through the env's own step, φ of seed 0 as the distance.
 python -m mad.ogbench eval --model "$runs/cs-s0" --dataset "$ds" --policy simulator --seed 0 \
   --episodes-per-task 4 --out "$runs/cs-s0/eval-simulator" --resume
+# CEM seeded with 16 of the data's action sequences near the state (10 episodes per task).
+python -m mad.ogbench eval --model "$runs/cs-s0" --dataset "$ds" --seed 0 --guide 16 \
+  --episodes-per-task 10 --out "$runs/cs-s0/eval-guided16" --resume
 python -m mad.ogbench table "$runs"/cs-s*/eval "$runs"/cs-gcbc-s0/eval "$runs"/cs-s0/eval-simulator \
-  --out docs/results/ogbench-manip/README.md
+  "$runs"/cs-s0/eval-guided16 --out docs/results/ogbench-manip/README.md
