@@ -25,5 +25,8 @@ python -m mad.ogbench eval --model "$runs/cs-s0" --dataset "$ds" --policy simula
 # CEM seeded with 16 of the data's action sequences near the state (10 episodes per task).
 python -m mad.ogbench eval --model "$runs/cs-s0" --dataset "$ds" --seed 0 --guide 16 \
   --episodes-per-task 10 --out "$runs/cs-s0/eval-guided16" --resume
+# Graph subgoals from the training data, reached by CEM (10 episodes per task).
+python -m mad.ogbench eval --model "$runs/cs-s0" --dataset "$ds" --seed 0 --planner graph-cem \
+  --episodes-per-task 10 --out "$runs/cs-s0/eval-graph-cem" --resume
 python -m mad.ogbench table "$runs"/cs-s*/eval "$runs"/cs-gcbc-s0/eval "$runs"/cs-s0/eval-simulator \
-  "$runs"/cs-s0/eval-guided16 --out docs/results/ogbench-manip/README.md
+  "$runs"/cs-s0/eval-guided16 "$runs"/cs-s0/eval-graph-cem --out docs/results/ogbench-manip/README.md
