@@ -212,46 +212,9 @@ impl StochasticGrid {
         self.free_cells.iter().position(|&c| c == cell)
     }
 
-    /// The MAD to `goal` from every cell of [`Self::cells`]: the fewest steps when every
-    /// outcome of positive probability may be chosen (BFS over the outcomes' support);
-    /// `f64::INFINITY` where the goal cannot be reached.
-    pub fn optimistic_steps(&self, goal: (usize, usize)) -> Vec<f64> {
-        let n = self.free_cells.len();
-        let mut d = vec![f64::INFINITY; n];
-        let Some(g) = self.index(goal) else {
-            return d;
-        };
-        d[g] = 0.0;
-        // Bellman–Ford style sweeps (the grid is small): d(s) = 1 + min over outcomes.
-        loop {
-            let mut changed = false;
-            for (i, &c) in self.free_cells.iter().enumerate() {
-                if i == g {
-                    continue;
-                }
-                let best = (0..MOVES.len())
-                    .flat_map(|a| self.outcomes(c, a))
-                    .filter_map(|(o, _)| self.index(o).map(|j| d[j]))
-                    .fold(f64::INFINITY, f64::min);
-                if best + 1.0 < d[i] {
-                    d[i] = best + 1.0;
-                    changed = true;
-                }
-            }
-            if !changed {
-                return d;
-            }
-        }
-    }
-
-    /// The expected steps to `goal` of the best policy from every cell of [`Self::cells`]
-    /// (value iteration on V(s) = 1 + min_a Σ p(s' | s, a) V(s'), V(goal) = 0, to
-    /// [`VALUE_ITERATION_TOLERANCE`]); `f64::INFINITY` where the goal cannot be reached.
-    pub fn expected_steps(&self, goal: (usize, usize)) -> Vec<f64> {
-        let optimistic = self.optimistic_steps(goal);
-        let n = self.free_cells.len();
-        let model: Vec<Vec<Vec<(usize, f64)>>> = self
-            .free_cells
+    /// The exact model over [`Self::cells`]: `model[s][a]` lists `(s', p)`.
+    fn model(&self) -> Vec<Vec<Vec<(usize, f64)>>> {
+        self.free_cells
             .iter()
             .map(|&c| {
                 (0..MOVES.len())
@@ -263,22 +226,63 @@ impl StochasticGrid {
                     })
                     .collect()
             })
-            .collect();
-        expected_cost_to_go(&model, self.index(goal), &optimistic)
-            .unwrap_or_else(|| vec![f64::INFINITY; n])
+            .collect()
+    }
+
+    /// The MAD to `goal` from every cell of [`Self::cells`]: the fewest steps when every
+    /// outcome of positive probability may be chosen ([`optimistic_cost_to_go`]);
+    /// `f64::INFINITY` where the goal cannot be reached.
+    pub fn optimistic_steps(&self, goal: (usize, usize)) -> Vec<f64> {
+        match self.index(goal) {
+            Some(g) => optimistic_cost_to_go(&self.model(), g),
+            None => vec![f64::INFINITY; self.free_cells.len()],
+        }
+    }
+
+    /// The expected steps to `goal` of the best policy from every cell of [`Self::cells`]
+    /// ([`expected_cost_to_go`]); `f64::INFINITY` where the goal cannot be reached.
+    pub fn expected_steps(&self, goal: (usize, usize)) -> Vec<f64> {
+        match self.index(goal) {
+            Some(g) => expected_cost_to_go(&self.model(), g),
+            None => vec![f64::INFINITY; self.free_cells.len()],
+        }
     }
 }
 
+/// MAD with unit costs over a model's support: `model[s][a]` lists `(s', p)`, and every
+/// listed outcome counts as one step whatever its probability (BFS backwards from
+/// `goal`); `f64::INFINITY` where no outcome chain reaches the goal.
+pub fn optimistic_cost_to_go(model: &[Vec<Vec<(usize, f64)>>], goal: usize) -> Vec<f64> {
+    let n = model.len();
+    let mut preds: Vec<Vec<usize>> = vec![Vec::new(); n];
+    for (s, per_action) in model.iter().enumerate() {
+        for outs in per_action {
+            for &(t, _) in outs {
+                preds[t].push(s);
+            }
+        }
+    }
+    let mut d = vec![f64::INFINITY; n];
+    d[goal] = 0.0;
+    let mut queue = std::collections::VecDeque::from([goal]);
+    while let Some(t) = queue.pop_front() {
+        for &s in &preds[t] {
+            if d[s].is_infinite() {
+                d[s] = d[t] + 1.0;
+                queue.push_back(s);
+            }
+        }
+    }
+    d
+}
+
 /// Value iteration for a stochastic shortest path with unit costs: `model[s][a]` lists
-/// `(s', p)`; `reachable[s]` finite where the goal can be reached at all (others stay
-/// infinite and no action leading to them with positive probability is taken). `None`
-/// when there is no goal.
-pub fn expected_cost_to_go(
-    model: &[Vec<Vec<(usize, f64)>>],
-    goal: Option<usize>,
-    reachable: &[f64],
-) -> Option<Vec<f64>> {
-    let g = goal?;
+/// `(s', p)`; V(goal) = 0 and V(s) = 1 + min_a Σ p(s' | s, a) V(s'), to
+/// [`VALUE_ITERATION_TOLERANCE`]. States from which no outcome chain reaches the goal
+/// ([`optimistic_cost_to_go`] infinite) stay infinite, and no action that may lead to them
+/// is taken.
+pub fn expected_cost_to_go(model: &[Vec<Vec<(usize, f64)>>], goal: usize) -> Vec<f64> {
+    let reachable = optimistic_cost_to_go(model, goal);
     let n = model.len();
     let mut v: Vec<f64> = (0..n)
         .map(|i| {
@@ -292,7 +296,7 @@ pub fn expected_cost_to_go(
     for _ in 0..1_000_000 {
         let mut delta = 0.0f64;
         for s in 0..n {
-            if s == g || !reachable[s].is_finite() {
+            if s == goal || !reachable[s].is_finite() {
                 continue;
             }
             let best = model[s]
@@ -307,7 +311,7 @@ pub fn expected_cost_to_go(
             break;
         }
     }
-    Some(v)
+    v
 }
 
 impl Env for StochasticGrid {

@@ -30,7 +30,7 @@
 use crate::data::{Actions, Dataset};
 use crate::error::{MadError, Result};
 use crate::policy::{EpisodeStart, Policy};
-use mad_envs::stochastic_grid::expected_cost_to_go;
+use mad_envs::stochastic_grid::{expected_cost_to_go, optimistic_cost_to_go};
 use mad_envs::{Rng, SpaceSample};
 use rand::Rng as _;
 use std::collections::HashMap;
@@ -175,38 +175,10 @@ impl TransitionModel {
         let g = self.node(goal).ok_or_else(|| {
             MadError::input("the goal", "is not an observation the dataset visited")
         })?;
-        let optimistic = self.optimistic(g);
         Ok(match objective {
-            Objective::Optimistic => optimistic,
-            Objective::Expected => expected_cost_to_go(&self.outcomes, Some(g), &optimistic)
-                .expect("the goal is a node"),
+            Objective::Optimistic => optimistic_cost_to_go(&self.outcomes, g),
+            Objective::Expected => expected_cost_to_go(&self.outcomes, g),
         })
-    }
-
-    /// MAD over the witnessed transitions: sweeps of V(s) = 1 + min over witnessed s'.
-    fn optimistic(&self, g: usize) -> Vec<f64> {
-        let n = self.n_nodes();
-        // Predecessors, for a BFS backwards from the goal.
-        let mut preds: Vec<Vec<usize>> = vec![Vec::new(); n];
-        for (s, per_action) in self.outcomes.iter().enumerate() {
-            for outs in per_action {
-                for &(t, _) in outs {
-                    preds[t].push(s);
-                }
-            }
-        }
-        let mut d = vec![f64::INFINITY; n];
-        d[g] = 0.0;
-        let mut queue = std::collections::VecDeque::from([g]);
-        while let Some(t) = queue.pop_front() {
-            for &s in &preds[t] {
-                if d[s].is_infinite() {
-                    d[s] = d[t] + 1.0;
-                    queue.push_back(s);
-                }
-            }
-        }
-        d
     }
 
     /// The action of the minimum at node `s` under `values` and `objective`; `None` where
