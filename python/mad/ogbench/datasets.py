@@ -69,12 +69,12 @@ def collect(name: str, seed: int, episodes: int | None = None, episode_rows: int
 
 
 def to_dataset(arrays: dict, name: str, seed: int | None, noise: float | None = None) -> Dataset:
-    """OGBench-layout arrays as a ``mad`` dataset of the env ``name`` was recorded in."""
+    """OGBench-layout arrays as a ``mad`` dataset of the env ``name`` was recorded in;
+    ``noise`` is the oracle's noise they were recorded with (default: the family's)."""
     from gymnasium import spaces
 
     family = family_of(name)
-    protocol = family.protocol if noise is None or noise == family.noise else \
-        family.protocol.replace(f"noise {family.noise}", f"noise {noise}")
+    protocol = family.protocol.format(noise=family.noise if noise is None else noise)
     notes = json.dumps({"ogbench_dataset": name, "protocol": protocol})
     return Dataset.from_ogbench(
         arrays,

@@ -29,7 +29,8 @@ class Family:
     collect: Callable[..., dict]
     #: The oracle's default noise (what ``generate`` records with).
     noise: float
-    #: One line on how the data is recorded, stored in each dataset's provenance.
+    #: One line on how the data is recorded, stored in each dataset's provenance; its
+    #: ``{noise}`` is filled with the noise the data was recorded with.
     protocol: str
     #: ``make_env(env_id)``: the evaluation env (OGBench's 5 tasks, its step limit).
     make_env: Callable
@@ -44,8 +45,6 @@ class Family:
     published: dict[str, tuple] = field(default_factory=dict)
     #: The published agent our rows stand beside (the strongest of OGBench's there).
     reference_agent: str = "QRL"
-    #: How to install the family's envs (said when they are missing).
-    install_hint: str = ""
 
     def env_name(self, dataset: str) -> str:
         return self.datasets[dataset][0]

@@ -188,9 +188,9 @@ FAMILY = Family(
     action_dim=ACTION_DIM,
     collect=collect,
     noise=NOISE,
-    protocol=(f"regenerated with OGBench's protocol (plan oracles, noise {NOISE}, smoothing "
+    protocol=("regenerated with OGBench's protocol (plan oracles, noise {noise}, smoothing "
               f"{NOISE_SMOOTHING}); not the official dataset"),
-    make_env=lambda env_id: make_env(env_id),
+    make_env=make_env,
     recipe="manipspace",
     planner="cem",
     # ρ's candidate grid ({−1, 0, 1}⁵, 243 actions) is what Algorithm 1 would search; the
@@ -201,5 +201,4 @@ FAMILY = Family(
     gcbc_action_bins=5,
     published=PUBLISHED,
     reference_agent="GCIQL",
-    install_hint=INSTALL_HINT,
 )

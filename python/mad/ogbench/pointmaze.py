@@ -23,7 +23,7 @@ from __future__ import annotations
 import numpy as np
 
 from .families import Family
-from .mazes import DATASETS, INSTALL_HINT, NOISE, DatasetName, Maze, make_env
+from .mazes import DATASETS, NOISE, DatasetName, Maze, make_env
 
 
 def _episode_task(maze: Maze, kind: str, rng: np.random.Generator) -> tuple[tuple, tuple]:
@@ -89,8 +89,8 @@ FAMILY = Family(
     action_dim=2,
     collect=collect,
     noise=NOISE,
-    protocol=f"regenerated with OGBench's protocol (noisy BFS oracle, noise {NOISE}); not the official dataset",
-    make_env=lambda env_id: make_env(env_id),
+    protocol="regenerated with OGBench's protocol (noisy BFS oracle, noise {noise}); not the official dataset",
+    make_env=make_env,
     recipe="pointmaze",
     planner="paper",
     # ρ's planning grid: {−1, 0, 1}², the eight compass moves at full speed and standing
@@ -102,5 +102,4 @@ FAMILY = Family(
     # dimension on Pendulum's one).
     gcbc_action_bins=11,
     published=PUBLISHED,
-    install_hint=INSTALL_HINT,
 )
