@@ -37,9 +37,10 @@ def _episode_seed(seed: int, task: int, episode: int) -> int:
 
 
 def _actor(kind: str, run: Path, record: dict, env, seed: int, planner: str,
-           n_sequences: int | None, horizon: int | None, graph_data=None, geodesic=None,
+           n_sequences: int | None, horizon: int | None, models=None, graph_data=None, geodesic=None,
            guide: int | None = None):
-    """A function ``(obs, goal) -> action`` for one episode and a label for the table."""
+    """A function ``(obs, goal) -> action`` for one episode, seeded with ``seed``; ``models``
+    is the run's φ and ρ, loaded once per evaluation (GCBC loads its own policy)."""
     if kind == "gcbc":
         policy = GCSL.load(run / record["gcbc"]["dir"], acting="greedy", seed=seed)
         started = {"goal": None}
@@ -51,8 +52,7 @@ def _actor(kind: str, run: Path, record: dict, env, seed: int, planner: str,
             return policy.act(obs)
 
         return act
-    phi = Embedding.load(run / record["phi"]["dir"])
-    rho = LatentDynamics.load(run / record["rho"]["dir"])
+    phi, rho = models
     if kind in ("simulator", "exact"):
         from .planning import EnvSnapshot, SimulatorPlanDist
 
@@ -178,6 +178,8 @@ def evaluate(model, dataset: str, out, seed: int = 0, episodes_per_task: int = 5
     finished = {(e["task"], e["episode"]) for e in done}
 
     env = family.make_env(env_name)
+    models = None if kind == "gcbc" else (Embedding.load(run / record["phi"]["dir"]),
+                                          LatentDynamics.load(run / record["rho"]["dir"]))
     geodesic = None
     if kind == "exact":
         from .mazes import Geodesic, Maze
@@ -195,8 +197,8 @@ def evaluate(model, dataset: str, out, seed: int = 0, episodes_per_task: int = 5
                 np.random.seed(episode_seed % 2**32)  # the env's start noise (global draws)
                 ob, info = env.reset(seed=episode_seed, options=dict(task_id=k))
                 goal = np.asarray(info["goal"], dtype=np.float32)
-                act = _actor(kind, run, record, env, episode_seed, planner, n_sequences, horizon, graph_data,
-                             geodesic, guide)
+                act = _actor(kind, run, record, env, episode_seed, planner, n_sequences, horizon, models,
+                             graph_data, geodesic, guide)
                 start, steps, success, ended = time.perf_counter(), 0, False, False
                 while not ended and steps < limit:
                     action = np.asarray(act(np.asarray(ob, dtype=np.float32), goal), dtype=np.float32)
