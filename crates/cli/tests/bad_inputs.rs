@@ -4,7 +4,7 @@
 //! the sizes were bounded and model directories checked against their weights.
 
 mod common;
-use common::{dir, mad, ok, s};
+use common::{dir, mad, ok, s, train_quick_phi_rho};
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
@@ -44,32 +44,7 @@ fn models() -> &'static (PathBuf, PathBuf, PathBuf, PathBuf) {
             "--out",
             s(&data),
         ]);
-        ok(&[
-            "embed",
-            "train",
-            "--data",
-            s(&data),
-            "--out",
-            s(&phi),
-            "--preset",
-            "quick",
-            "--steps",
-            "20",
-        ]);
-        ok(&[
-            "dynamics",
-            "train",
-            "--data",
-            s(&data),
-            "--embedding",
-            s(&phi),
-            "--out",
-            s(&rho),
-            "--preset",
-            "quick",
-            "--steps",
-            "20",
-        ]);
+        train_quick_phi_rho(&data, &phi, &rho, "20", "20");
         ok(&[
             "gcsl",
             "train",

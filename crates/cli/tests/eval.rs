@@ -3,7 +3,7 @@
 
 mod common;
 
-use common::{dir, fails, ok, s};
+use common::{dir, fails, ok, s, train_quick_phi_rho};
 
 #[test]
 fn eval_compares_policies_on_the_same_goals() {
@@ -21,32 +21,7 @@ fn eval_compares_policies_on_the_same_goals() {
         s(&data),
     ]);
     let (phi, rho, gcsl) = (d.join("phi"), d.join("rho"), d.join("gcsl"));
-    ok(&[
-        "embed",
-        "train",
-        "--data",
-        s(&data),
-        "--out",
-        s(&phi),
-        "--preset",
-        "quick",
-        "--steps",
-        "300",
-    ]);
-    ok(&[
-        "dynamics",
-        "train",
-        "--data",
-        s(&data),
-        "--embedding",
-        s(&phi),
-        "--out",
-        s(&rho),
-        "--preset",
-        "quick",
-        "--steps",
-        "200",
-    ]);
+    train_quick_phi_rho(&data, &phi, &rho, "300", "200");
     let out = ok(&[
         "gcsl",
         "train",
@@ -226,32 +201,7 @@ fn the_cross_entropy_planner_plans_box_actions_and_its_flags_need_it() {
         s(&data),
     ]);
     let (phi, rho) = (d.join("phi"), d.join("rho"));
-    ok(&[
-        "embed",
-        "train",
-        "--data",
-        s(&data),
-        "--out",
-        s(&phi),
-        "--preset",
-        "quick",
-        "--steps",
-        "300",
-    ]);
-    ok(&[
-        "dynamics",
-        "train",
-        "--data",
-        s(&data),
-        "--embedding",
-        s(&phi),
-        "--out",
-        s(&rho),
-        "--preset",
-        "quick",
-        "--steps",
-        "200",
-    ]);
+    train_quick_phi_rho(&data, &phi, &rho, "300", "200");
     let base = [
         "plan",
         "eval",

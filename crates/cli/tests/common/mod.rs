@@ -66,3 +66,34 @@ pub fn interrupt(child: &Child) {
         .expect("kill runs");
     assert!(sent.success(), "kill -INT {} failed", child.id());
 }
+
+/// `mad embed train` then `mad dynamics train`, both with the `quick` preset, on `data`:
+/// φ into `phi` for `phi_steps` steps, ρ into `rho` for `rho_steps`.
+pub fn train_quick_phi_rho(data: &Path, phi: &Path, rho: &Path, phi_steps: &str, rho_steps: &str) {
+    ok(&[
+        "embed",
+        "train",
+        "--data",
+        s(data),
+        "--out",
+        s(phi),
+        "--preset",
+        "quick",
+        "--steps",
+        phi_steps,
+    ]);
+    ok(&[
+        "dynamics",
+        "train",
+        "--data",
+        s(data),
+        "--embedding",
+        s(phi),
+        "--out",
+        s(rho),
+        "--preset",
+        "quick",
+        "--steps",
+        rho_steps,
+    ]);
+}
