@@ -253,14 +253,16 @@ impl Cem {
     /// that have a recorded action (every row but each trajectory's last).
     ///
     /// # Errors
-    /// A dataset with discrete actions or actions of another width than ρ's, or one
-    /// without a transition; φ failing on its observations.
+    /// A dataset of another env or observation width than φ's, with discrete actions or
+    /// actions of another width than ρ's, or without a transition; φ failing on its
+    /// observations.
     pub fn guide_with(
         &mut self,
         embedding: &mut Embedding,
         dataset: &Dataset,
         rng: &mut Rng,
     ) -> Result<()> {
+        super::check_dataset(embedding, dataset, "the guiding dataset")?;
         let Actions::Continuous { dim, values } = dataset.actions() else {
             return Err(MadError::input(
                 "the guiding dataset",
@@ -295,21 +297,8 @@ impl Cem {
             rows.truncate(GUIDE_CANDIDATES);
         }
         let (h, d) = (self.horizon, self.dim);
-        let obs_dim = dataset.obs_dim();
-        let mut codes = Matrix::zeros(rows.len(), embedding.dim());
-        for (b, chunk) in rows.chunks(crate::limits::GRAPH_ENCODE_BATCH).enumerate() {
-            let obs: Vec<f32> = chunk
-                .iter()
-                .flat_map(|&(row, _)| dataset.observation(row).iter().copied())
-                .collect();
-            debug_assert_eq!(obs.len(), chunk.len() * obs_dim);
-            let z = embedding.encode(&obs)?;
-            for i in 0..chunk.len() {
-                codes
-                    .row_mut(b * crate::limits::GRAPH_ENCODE_BATCH + i)
-                    .copy_from_slice(z.row(i));
-            }
-        }
+        let picked: Vec<usize> = rows.iter().map(|&(row, _)| row).collect();
+        let codes = super::encode_rows(embedding, dataset, &picked)?;
         let mut sequences = Vec::with_capacity(rows.len() * h * d);
         for &(row, last) in &rows {
             for t in 0..h {
@@ -323,12 +312,6 @@ impl Cem {
             nearest: Vec::with_capacity(rows.len()),
         });
         Ok(())
-    }
-
-    /// Whether dataset guidance is ready (its config asks for it and
-    /// [`Cem::guide_with`] has run).
-    pub fn is_guided(&self) -> bool {
-        self.config.guide == 0 || self.guide.is_some()
     }
 
     /// Forget the last plan: the next decision starts cold (a new episode).

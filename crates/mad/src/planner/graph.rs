@@ -636,25 +636,7 @@ impl GraphPlanner {
         rng: &mut Rng,
     ) -> Result<Self> {
         config.validate()?;
-        if dataset.meta.env_id != embedding.spec.env_id {
-            return Err(MadError::mismatch(
-                "the graph planner's dataset and the embedding",
-                format!(
-                    "the dataset is of {} but the embedding was trained on {}",
-                    dataset.meta.env_id, embedding.spec.env_id
-                ),
-            ));
-        }
-        if dataset.obs_dim() != embedding.spec.obs_dim {
-            return Err(MadError::mismatch(
-                "the graph planner's dataset and the embedding",
-                format!(
-                    "the dataset's observations have {} values, the embedding takes {}",
-                    dataset.obs_dim(),
-                    embedding.spec.obs_dim
-                ),
-            ));
-        }
+        super::check_dataset(embedding, dataset, "the graph planner's dataset")?;
         let n_rows = dataset.n_rows();
         if n_rows == 0 {
             return Err(MadError::input(
@@ -671,19 +653,7 @@ impl GraphPlanner {
             rand::seq::index::sample(rng, n_rows, m).into_vec()
         };
         rows.sort_unstable();
-        let dim = embedding.dim();
-        let mut candidates = Matrix::<f32>::zeros(m, dim);
-        let obs_dim = dataset.obs_dim();
-        let mut batch = Vec::with_capacity(GRAPH_ENCODE_BATCH.min(m) * obs_dim);
-        for (b, chunk) in rows.chunks(GRAPH_ENCODE_BATCH).enumerate() {
-            batch.clear();
-            for &r in chunk {
-                batch.extend_from_slice(dataset.observation(r));
-            }
-            let codes = embedding.encode(&batch)?;
-            let at = b * GRAPH_ENCODE_BATCH * dim;
-            candidates.as_mut_slice()[at..at + chunk.len() * dim].copy_from_slice(codes.as_slice());
-        }
+        let candidates = super::encode_rows(embedding, dataset, &rows)?;
 
         // Farthest-point sampling under the symmetric d̂.
         let head = embedding.spec.distance;
@@ -732,6 +702,7 @@ impl GraphPlanner {
         // waypoint to its successor's (the waypoint nearest the successor).
         let mut one_step = Vec::with_capacity(with_successor.len());
         let mut witnessed = std::collections::HashSet::new();
+        let mut batch = Vec::with_capacity(GRAPH_ENCODE_BATCH.min(m) * dataset.obs_dim());
         for chunk in with_successor.chunks(GRAPH_ENCODE_BATCH) {
             batch.clear();
             for &j in chunk {
@@ -772,7 +743,7 @@ impl GraphPlanner {
         // waypoint must be at d̂ 0 from it, and at exactly the waypoint's d̂ from the next
         // hop, for the subgoal to move on from it.
         let n = chosen.len();
-        let mut codes = Matrix::<f32>::zeros(n, dim);
+        let mut codes = Matrix::<f32>::zeros(n, embedding.dim());
         for (i, &c) in chosen.iter().enumerate() {
             let code = embedding.encode(dataset.observation(rows[c]))?;
             codes.row_mut(i).copy_from_slice(code.row(0));

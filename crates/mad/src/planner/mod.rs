@@ -947,6 +947,56 @@ fn argmin(scores: &[f32]) -> usize {
     (1..scores.len()).fold(0, |best, i| if scores[i] < scores[best] { i } else { best })
 }
 
+/// An error unless `dataset` (named `what`) is of φ's env and observation width: the
+/// planners that read the data (the graph's waypoints, CEM's guidance) encode its rows.
+fn check_dataset(embedding: &Embedding, dataset: &Dataset, what: &str) -> Result<()> {
+    let pair = format!("{what} and the embedding");
+    if dataset.meta.env_id != embedding.spec.env_id {
+        return Err(MadError::mismatch(
+            pair,
+            format!(
+                "the dataset is of {} but the embedding was trained on {}",
+                dataset.meta.env_id, embedding.spec.env_id
+            ),
+        ));
+    }
+    if dataset.obs_dim() != embedding.spec.obs_dim {
+        return Err(MadError::mismatch(
+            pair,
+            format!(
+                "the dataset's observations have {} values, the embedding takes {}",
+                dataset.obs_dim(),
+                embedding.spec.obs_dim
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// φ of `dataset`'s `rows`, `[rows.len(), latent]`, encoded
+/// [`GRAPH_ENCODE_BATCH`](crate::limits::GRAPH_ENCODE_BATCH) rows at a time so that the
+/// batch's buffers stay bounded whatever the dataset.
+fn encode_rows(
+    embedding: &mut Embedding,
+    dataset: &Dataset,
+    rows: &[usize],
+) -> Result<Matrix<f32>> {
+    use crate::limits::GRAPH_ENCODE_BATCH;
+    let dim = embedding.dim();
+    let mut codes = Matrix::<f32>::zeros(rows.len(), dim);
+    let mut batch = Vec::with_capacity(GRAPH_ENCODE_BATCH.min(rows.len()) * dataset.obs_dim());
+    for (b, chunk) in rows.chunks(GRAPH_ENCODE_BATCH).enumerate() {
+        batch.clear();
+        for &r in chunk {
+            batch.extend_from_slice(dataset.observation(r));
+        }
+        let z = embedding.encode(&batch)?;
+        let at = b * GRAPH_ENCODE_BATCH * dim;
+        codes.as_mut_slice()[at..at + chunk.len() * dim].copy_from_slice(z.as_slice());
+    }
+    Ok(codes)
+}
+
 /// d̂ from the code `z` to the nearest of `goals`' codes: what every planner scores a state
 /// by.
 fn nearest_goal(embedding: &Embedding, z: &[f32], goals: &Matrix<f32>) -> f32 {
