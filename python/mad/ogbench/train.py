@@ -68,9 +68,8 @@ def train(data, out, seed: int = 0, method: str = "plan-dist", preset: str | Non
     if out.exists() and any(out.iterdir()) and not (resume or overwrite):
         raise FileExistsError(f"{out} exists; pass --resume to continue it or --overwrite to replace it")
     ds = load(data, dataset)
+    # `load` refuses a file whose dataset is neither recorded nor given.
     name = dataset_name(ds) or dataset
-    if name is None:
-        raise ValueError(f"{data} does not record its OGBench dataset; say which it is with --dataset")
     family = family_of(name)
     preset = family.recipe if preset is None else preset
     overrides = json.loads(Path(config).read_text()) if config else {}
