@@ -118,6 +118,10 @@ def test_train_eval_and_table_through_the_shared_harness(cube, tmp_path):
     stray = cli("eval", "--model", run, "--dataset", CUBE, "--planner", "paper", "--guide", 4,
                 "--out", tmp_path / "stray")
     assert stray.returncode == 2 and "--planner cem" in stray.stderr
+    for flag, value in (("--guide", -1), ("--n-sequences", -1), ("--horizon", 0)):
+        bad = cli("eval", "--model", run, "--dataset", CUBE, flag, value, "--out", tmp_path / "bad")
+        assert bad.returncode == 2 and f"{flag} must be at least" in bad.stderr, bad.stderr
+        assert not (tmp_path / "bad").exists()
 
 
 def test_the_simulator_probe_rolls_out_the_envs_own_step_and_puts_the_state_back(cube, tmp_path):

@@ -124,8 +124,9 @@ def evaluate(model, dataset: str, out, seed: int = 0, episodes_per_task: int = 5
     tasks = list(range(1, 6)) if tasks is None else tasks
     if not tasks or any(not 1 <= k <= 5 for k in tasks) or len(set(tasks)) != len(tasks):
         raise ValueError(f"--tasks must name distinct task ids from 1 to 5, got {tasks}")
-    for flag, value, low in (("--episodes-per-task", episodes_per_task, 1), ("--action-repeat", action_repeat, 1)):
-        if value < low:
+    for flag, value, low in (("--episodes-per-task", episodes_per_task, 1), ("--action-repeat", action_repeat, 1),
+                             ("--n-sequences", n_sequences, 1), ("--horizon", horizon, 1), ("--guide", guide, 0)):
+        if value is not None and value < low:
             raise ValueError(f"{flag} must be at least {low}, got {value}")
     if max_steps is not None and max_steps < 1:
         raise ValueError(f"--max-steps must be at least 1, got {max_steps}")
