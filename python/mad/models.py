@@ -133,7 +133,9 @@ class PlanDist:
     ``"graph-cem"`` reaches the graph's subgoals by CEM; ``guide`` > 0 seeds CEM's first
     draws of each decision with ``data``'s action sequences after the states nearest the
     current one. ``n_sequences``, ``horizon`` and ``temperature`` override the chosen
-    planner's.
+    planner's; ``settings`` is a dict of any of its other settings, the fields ``mad plan
+    eval``'s flags set (``{"graph": {"edges": {"kind": "steps", "max": 8}, "n_waypoints":
+    4096}}``; :attr:`config` shows them all), refused by name when unknown.
 
     Choosing them (README, "Your own env"): ``horizon`` left out is chosen from the data,
     an eighth of the steps that separate two of ρ's states as φ measures them
@@ -148,18 +150,35 @@ class PlanDist:
     def __init__(self, embedding: Embedding, dynamics: LatentDynamics, planner: str = "paper",
                  n_sequences: int | None = None, horizon: int | None = None,
                  temperature: float | None = None, seed: int = 0, layout=None,
-                 data: "Dataset | None" = None, guide: int | None = None):
+                 data: "Dataset | None" = None, guide: int | None = None,
+                 settings: Mapping[str, Any] | None = None):
         self.embedding = embedding
         self.dynamics = dynamics
         self.layout = layout
+        if settings is not None and not isinstance(settings, Mapping):
+            raise ValueError(f"settings must be a dict of the planner's settings, got {type(settings).__name__}")
         self._inner = _mad.RustPlanDist(embedding._inner, dynamics._inner, planner,
                                         n_sequences, horizon, temperature, seed,
-                                        None if data is None else data.to_dict(), guide)
+                                        None if data is None else data.to_dict(), guide,
+                                        None if settings is None else json.dumps(settings))
 
     @property
     def config(self) -> dict:
         """The planner's settings."""
         return json.loads(self._inner.config_json())
+
+    @property
+    def graph_stats(self) -> dict | None:
+        """The graph planner's build (waypoints, edges, coverage, the step d̂ it measured)
+        and its decisions so far (toward a waypoint, straight to the goal, without a
+        route, ...), as ``mad plan eval --json`` reports them; None without a graph."""
+        return json.loads(self._inner.graph_stats_json())
+
+    def reseed(self, seed: int) -> None:
+        """Start a new episode as a ``PlanDist`` built with ``seed`` would (its random
+        draws from ``seed``, the goal taken afresh at the next :meth:`act`), keeping what
+        was built from ``data``: an evaluation builds the graph once, not per episode."""
+        self._inner.reseed(int(seed))
 
     def act(self, obs, goal=None):
         """The action toward ``goal`` from ``obs``: an int (discrete actions), or a float32

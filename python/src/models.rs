@@ -285,11 +285,23 @@ fn planner_config(
     horizon: Option<usize>,
     temperature: Option<f64>,
     guide: Option<usize>,
+    settings: Option<&str>,
 ) -> PyResult<PlannerConfig> {
     // The CLI's `--planner` names and flags, through the library's one resolve: a
     // temperature turns Algorithm 1's argmin into its softmin, as `--softmin` does.
+    // `settings` (a JSON object of the planner's settings, the fields `mad plan eval`'s
+    // flags set: {"graph": {"edges": {"kind": "steps", "max": 8}}}) sits under the typed
+    // arguments.
     let preset = planner.parse::<PlannerPreset>().py()?;
-    let overrides = Overrides::none()
+    let mut overrides = Overrides::none();
+    if let Some(json) = settings {
+        let value: serde_json::Value = serde_json::from_str(json)
+            .map_err(|e| value_err(format!("settings= is not valid JSON: {e}")))?;
+        overrides = overrides
+            .object(serde_json::json!({ "planner": value }), "settings=")
+            .py()?;
+    }
+    let overrides = overrides
         .set("planner.n_sequences", n_sequences, |n| {
             format!("n_sequences={n}")
         })
@@ -323,7 +335,7 @@ impl PyPlanDist {
     /// dataset φ and ρ were trained on) with `seed`'s graph stream; CEM with `guide` > 0
     /// seeds its search with `data`'s action sequences.
     #[new]
-    #[pyo3(signature = (embedding, dynamics, planner="paper", n_sequences=None, horizon=None, temperature=None, seed=0, data=None, guide=None))]
+    #[pyo3(signature = (embedding, dynamics, planner="paper", n_sequences=None, horizon=None, temperature=None, seed=0, data=None, guide=None, settings=None))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         py: Python<'_>,
@@ -336,6 +348,7 @@ impl PyPlanDist {
         seed: u64,
         data: Option<PyDatasetArrays<'_>>,
         guide: Option<usize>,
+        settings: Option<&str>,
     ) -> PyResult<Self> {
         guard(|| {
             let config = planner_config(
@@ -345,6 +358,7 @@ impl PyPlanDist {
                 horizon,
                 temperature,
                 guide,
+                settings,
             )?;
             let (phi, rho) = (embedding.inner.clone(), dynamics.inner.clone());
             let policy = match data {
@@ -379,6 +393,21 @@ impl PyPlanDist {
     /// The planner's settings as a JSON string.
     fn config_json(&self) -> PyResult<String> {
         guard(|| to_json(self.policy.planner.config()))
+    }
+
+    /// The graph planner's build figures and decision counts so far, as a JSON string
+    /// (`null` without a graph).
+    fn graph_stats_json(&self) -> PyResult<String> {
+        guard(|| to_json(&self.policy.graph_stats()))
+    }
+
+    /// Start afresh for a new episode, as a planner built with `seed` would: the policy's
+    /// random stream drawn again from `seed`, and the next act starts an episode even
+    /// toward the same goal. What was built from the data (the graph's waypoints, edges
+    /// and cached routes, CEM's guiding candidates) is kept.
+    fn reseed(&mut self, seed: u64) {
+        self.rng = stream(seed, Stream::Policy);
+        self.goal = None;
     }
 
     /// The action toward `goal` from `obs`: an int for a discrete model, the chosen

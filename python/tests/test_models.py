@@ -203,6 +203,44 @@ def test_the_graph_planner_plans_over_the_dataset_it_is_given(grid_data, grid_ph
         mad.PlanDist(grid_phi, grid_rho, planner="graph")
     with pytest.raises(ValueError, match="data= is read by the graph planners"):
         mad.PlanDist(grid_phi, grid_rho, data=grid_data)
+    # settings= reaches the planner's other settings, and unknown ones are refused by name.
+    wide = mad.PlanDist(grid_phi, grid_rho, planner="graph", data=grid_data, seed=1,
+                        settings={"graph": {"edges": {"kind": "steps", "max": 4.0}, "n_waypoints": 64}})
+    assert wide.config["graph"]["edges"] == {"kind": "steps", "max": 4.0}
+    assert wide.config["graph"]["n_waypoints"] == 64
+    assert wide.graph_stats["build"]["waypoints"] <= 64 and wide.graph_stats["decisions"]["decisions"] == 0
+    wide.act(obs, goal)
+    assert wide.graph_stats["decisions"]["decisions"] == 1
+    assert mad.PlanDist(grid_phi, grid_rho).graph_stats is None
+    with pytest.raises(ValueError, match="waypoints_n"):
+        mad.PlanDist(grid_phi, grid_rho, planner="graph", data=grid_data, settings={"graph": {"waypoints_n": 3}})
+    with pytest.raises(ValueError, match="settings must be a dict"):
+        mad.PlanDist(grid_phi, grid_rho, settings='{"horizon": 3}')
+
+
+def test_a_reseeded_planner_acts_as_a_new_one_with_that_seed(grid_phi, grid_rho, grid_data):
+    env = mad.make("GridWorld-v0")
+    goal = np.array([30.0, 30.0], np.float32)
+
+    def episode(plan):
+        obs, _ = env.reset(seed=3)
+        actions = []
+        for _ in range(15):
+            a = plan.act(obs, goal)
+            actions.append(int(a))
+            obs, *_ = env.step(a)
+        return actions
+
+    for name, data in (("paper", None), ("graph", grid_data)):
+        kept = mad.PlanDist(grid_phi, grid_rho, planner=name, data=data, seed=7)
+        first = episode(kept)
+        kept.reseed(8)
+        second = episode(kept)
+        kept.reseed(7)
+        assert episode(kept) == first
+        if name == "paper":  # no data: a new planner with the episode's seed draws the same
+            assert second == episode(mad.PlanDist(grid_phi, grid_rho, seed=8))
+            assert first != second
 
 
 def test_teleport_check_puts_expected_distances_beside_mad_and_the_truth():
