@@ -144,6 +144,10 @@ pub struct PlannerArgs {
     /// whatever their d̂.
     #[arg(long)]
     pub transitions: bool,
+    /// `--planner graph`: plan for expected, not optimistic, costs where the data's
+    /// transitions jump (a teleporter): outcomes from the data, value iteration.
+    #[arg(long)]
+    pub jumps: bool,
     /// `--planner graph`: head straight for the goal when the graph's route is at most
     /// (1 + X)·d̂(s, g) [default: 0.2].
     #[arg(long, value_name = "X")]
@@ -231,6 +235,9 @@ impl PlannerArgs {
                 self.transitions.then_some(true),
                 |_| "--transitions".to_string(),
             )?
+            .set("planner.graph.jumps", self.jumps.then_some(true), |_| {
+                "--jumps".to_string()
+            })?
             .set("planner.cem.population", self.population, |n| {
                 format!("--population {n}")
             })?

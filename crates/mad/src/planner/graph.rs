@@ -70,6 +70,7 @@
 //! Algorithm 1's alone, counted as without a path. `docs/deviations.md`, "The graph
 //! planner", has the measurements behind the defaults.
 
+use super::jumps::{self, JumpModel};
 use super::nearest_goal;
 use crate::data::Dataset;
 use crate::embedding::Embedding;
@@ -131,6 +132,12 @@ pub struct GraphConfig {
     /// only a route exactly as long as the straight estimate (the triangle inequality
     /// allows none shorter).
     pub detour: f64,
+    /// Plan for expected, not optimistic, costs where the data's transitions jump (a
+    /// teleporter): the jumps' outcomes estimated from the data, the edges and
+    /// attachments a jump would explain dropped, and the cost-to-go by value iteration
+    /// ([`super::jumps`]). Off by default.
+    #[serde(default)]
+    pub jumps: bool,
 }
 
 impl Default for GraphConfig {
@@ -147,6 +154,7 @@ impl Default for GraphConfig {
             edges: EdgeRule::Steps { max: 1.75 },
             transitions: false,
             detour: 0.2,
+            jumps: false,
         }
     }
 }
@@ -559,6 +567,13 @@ pub struct GraphBuild {
     pub candidates: usize,
     /// Waypoints chosen.
     pub waypoints: usize,
+    /// With `jumps`: the dataset's transitions that jumped, the waypoints jumps start
+    /// from, and the d̂ edges dropped as unwalkable.
+    pub jumps_found: usize,
+    /// See `jumps_found`.
+    pub jump_waypoints: usize,
+    /// See `jumps_found`.
+    pub dropped_edges: usize,
     /// Directed edges.
     pub edges: usize,
     /// The largest symmetric d̂ from a candidate to its nearest waypoint when sampling
@@ -620,6 +635,10 @@ pub struct GraphPlanner {
     scratch: Vec<f32>,
     build: GraphBuild,
     decisions: GraphDecisions,
+    /// With `jumps`: the jump model and each waypoint's out-edges (value iteration reads
+    /// them forward).
+    jumps: Option<JumpModel>,
+    out_edges: Vec<Vec<(u32, f32)>>,
 }
 
 impl GraphPlanner {
@@ -749,12 +768,85 @@ impl GraphPlanner {
             codes.row_mut(i).copy_from_slice(code.row(0));
         }
 
+        // With `jumps`: the data's jumps, where they start and land, and the waypoints'
+        // raw observations for the walkability test.
+        let mut n_jumps = 0usize;
+        let jump_model = if config.jumps {
+            let mut observations = Matrix::<f32>::zeros(n, dataset.obs_dim());
+            for (i, &c) in chosen.iter().enumerate() {
+                observations
+                    .row_mut(i)
+                    .copy_from_slice(dataset.observation(rows[c]));
+            }
+            let mut transitions = vec![0.0f64; n];
+            for &j in &with_successor {
+                transitions[owner[j] as usize] += 1.0;
+            }
+            let scale = if with_successor.is_empty() {
+                0.0
+            } else {
+                dataset.n_transitions() as f64 / with_successor.len() as f64
+            };
+            transitions.iter_mut().for_each(|t| *t *= scale);
+            Some(match jumps::find(dataset, rng) {
+                Some(found) if !found.rows.is_empty() => {
+                    n_jumps = found.found;
+                    let (from, to) = jumps::encode_jumps(embedding, dataset, &found.rows)?;
+                    let from = jumps::nearest_waypoints(&from, &codes, symmetric);
+                    let to = jumps::nearest_waypoints(&to, &codes, symmetric);
+                    let pairs: Vec<(u32, u32)> = from.into_iter().zip(to).collect();
+                    JumpModel::new(
+                        &pairs,
+                        found.found,
+                        &transitions,
+                        observations,
+                        found.threshold,
+                    )
+                }
+                found => JumpModel::new(
+                    &[],
+                    0,
+                    &transitions,
+                    observations,
+                    found.map_or(f32::INFINITY, |f| f.threshold),
+                ),
+            })
+        } else {
+            None
+        };
+        let unit = step.filter(|s| s.is_finite() && *s > 0.0).unwrap_or(1.0);
+        let walkable = |u: usize, v: usize, d: f32| {
+            jump_model
+                .as_ref()
+                .is_none_or(|m| m.walkable(m.observations.row(u), m.observations.row(v), d / unit))
+        };
+        let dropped = std::cell::Cell::new(0usize);
         let graph = Graph::build(
             n,
             trust,
-            |u, v| head.forward(codes.row(u), codes.row(v)),
-            |u, v| witnessed.contains(&(u as u32, v as u32)),
+            |u, v| {
+                let d = head.forward(codes.row(u), codes.row(v));
+                if walkable(u, v, d) {
+                    d
+                } else {
+                    dropped.set(dropped.get() + 1);
+                    f32::INFINITY
+                }
+            },
+            |u, v| {
+                witnessed.contains(&(u as u32, v as u32))
+                    && walkable(u, v, head.forward(codes.row(u), codes.row(v)))
+            },
         );
+        let mut out_edges = Vec::new();
+        if jump_model.is_some() {
+            out_edges = vec![Vec::new(); n];
+            for v in 0..n {
+                for e in graph.start[v]..graph.start[v + 1] {
+                    out_edges[graph.from[e] as usize].push((v as u32, graph.weight[e]));
+                }
+            }
+        }
         let mean_edge = if graph.n_edges() == 0 {
             0.0
         } else {
@@ -769,6 +861,13 @@ impl GraphPlanner {
                 witnessed: witnessed.len(),
                 candidates: m,
                 waypoints: n,
+                jumps_found: n_jumps,
+                jump_waypoints: jump_model.as_ref().map_or(0, JumpModel::n_jump_waypoints),
+                // Under `nearest` the d̂ table is read twice per pair; count a pair once.
+                dropped_edges: match trust {
+                    Trust::Nearest(_) => dropped.get() / 2,
+                    Trust::Radius(_) => dropped.get(),
+                },
                 edges: graph.n_edges(),
                 coverage,
                 mean_edge,
@@ -782,7 +881,17 @@ impl GraphPlanner {
             to_waypoints: vec![0.0; n],
             scratch: Vec::with_capacity(n),
             decisions: GraphDecisions::default(),
+            jumps: jump_model,
+            out_edges,
         })
+    }
+
+    /// One step in d̂ (1 when the build measured none).
+    fn unit_step(&self) -> f32 {
+        self.build
+            .step
+            .filter(|s| s.is_finite() && *s > 0.0)
+            .unwrap_or(1.0)
     }
 
     /// The waypoints' rows in the dataset.
@@ -815,12 +924,39 @@ impl GraphPlanner {
         for (w, slot) in self.to_waypoints.iter_mut().enumerate() {
             *slot = nearest_goal(embedding, self.codes.row(w), &self.goal_codes);
         }
+        if let Some(model) = &self.jumps {
+            // The goal attaches only where it could be walked to (item 3 of `jumps`).
+            let width = model.observations.cols();
+            let unit = self.unit_step();
+            for (w, slot) in self.to_waypoints.iter_mut().enumerate() {
+                let near = goal
+                    .chunks(width)
+                    .any(|g| model.walkable(model.observations.row(w), g, *slot / unit));
+                if !near {
+                    *slot = f32::INFINITY;
+                }
+            }
+        }
         self.graph.cost_to_go(
             self.trust,
             &self.to_waypoints,
             &mut self.scratch,
             &mut self.ctg,
         );
+        if let Some(model) = &self.jumps {
+            let limit = threshold(self.trust, &self.to_waypoints, None, &mut self.scratch);
+            let mut attached_to = vec![false; self.to_waypoints.len()];
+            for w in attached(&self.to_waypoints, limit) {
+                attached_to[w] = true;
+            }
+            model.expected_cost_to_go(
+                &self.graph,
+                &self.out_edges,
+                &attached_to,
+                &self.to_waypoints,
+                &mut self.ctg,
+            );
+        }
         self.decisions.goals += 1;
     }
 
@@ -829,13 +965,22 @@ impl GraphPlanner {
     ///
     /// # Panics
     /// Before [`GraphPlanner::set_goal`] (a bug: a policy sets the goal at every start).
-    pub fn aim(&mut self, embedding: &Embedding, z: &[f32]) -> Target<'_> {
+    pub fn aim(&mut self, embedding: &Embedding, obs: &[f32], z: &[f32]) -> Target<'_> {
         assert!(
             !self.ctg.cost.is_empty(),
             "the graph planner decides before its goal is set"
         );
         for (w, slot) in self.to_waypoints.iter_mut().enumerate() {
             *slot = embedding.distance(z, self.codes.row(w));
+        }
+        if let Some(model) = &self.jumps {
+            // s attaches only to waypoints it could walk to (item 3 of `jumps`).
+            let unit = self.unit_step();
+            for (w, slot) in self.to_waypoints.iter_mut().enumerate() {
+                if !model.walkable(obs, model.observations.row(w), *slot / unit) {
+                    *slot = f32::INFINITY;
+                }
+            }
         }
         let to_goal = nearest_goal(embedding, z, &self.goal_codes);
         let choice = choose(

@@ -56,6 +56,7 @@
 
 pub mod cem;
 pub mod graph;
+pub mod jumps;
 pub mod simulator;
 pub mod ssp;
 
@@ -1190,7 +1191,7 @@ impl Policy for PlanDistPolicy {
         if let Some(cem) = &mut self.cem {
             let z0 = self.embedding.encode(obs)?;
             let target = match &mut self.graph {
-                Some(graph) => graph.aim(&self.embedding, z0.row(0)),
+                Some(graph) => graph.aim(&self.embedding, obs, z0.row(0)),
                 None => Target::Goal(self.planner.goal_codes()),
             };
             let action = cem.decide(&self.embedding, &mut self.dynamics, &z0, target, rng)?;
@@ -1205,7 +1206,7 @@ impl Policy for PlanDistPolicy {
             Some(graph) => {
                 let z0 = self.embedding.encode(obs)?;
                 self.planner
-                    .set_target(graph.aim(&self.embedding, z0.row(0)));
+                    .set_target(graph.aim(&self.embedding, obs, z0.row(0)));
                 self.planner
                     .decide_from(&self.embedding, &mut self.dynamics, &z0, rng)
                     .0
