@@ -49,8 +49,8 @@ def main() -> None:
     ds = load(args.data)
     for name in args.variants.split(","):
         chosen = recipe(VARIANTS[name])
-        preset, overrides = chosen.preset, chosen.overrides
-        schedule = {"steps": args.steps}
+        preset, overrides = chosen.preset, dict(chosen.overrides)
+        schedule = {**overrides.pop("schedule", {}), "steps": args.steps}
         start = time.perf_counter()
         phi = mad.train_embedding(ds, Path(args.work) / f"{Path(args.data).stem}-{name}-s{args.seed}", preset,
                                   seed=args.seed, resume=False, overwrite=True, progress=True,

@@ -175,6 +175,8 @@ def test_train_and_eval_end_to_end(tiny, tmp_path):
     assert r.returncode == 0, r.stderr
     summary = json.loads(r.stdout)
     assert summary["episodes"] == 2 and summary["tasks"]["3"]["episodes"] == 2
+    # Algorithm 1 with the paper's H = 5 (the family's), not the planner's data-derived default.
+    assert summary["planner_config"]["horizon"] == 5 and summary["planner_config"]["n_sequences"] == 20
     assert 0.0 <= summary["success"] <= 100.0
     lines = (ev / "episodes.jsonl").read_text().splitlines()
     assert len(lines) == 2 and all(1 <= json.loads(x)["length"] <= 150 for x in lines)
@@ -193,11 +195,26 @@ def test_train_and_eval_end_to_end(tiny, tmp_path):
                 "--max-steps", 20, "--planner", "graph", "--json", "--out", tmp_path / "graph")
     assert graph.returncode == 0, graph.stderr
     assert json.loads((tmp_path / "graph" / "eval.json").read_text())["planner"] == "graph"
+    # Its other settings through --planner-settings, recorded, in the graph's figures and the label.
+    tuned = cli("eval", "--model", run, "--dataset", MEDIUM, "--tasks", 3, "--episodes-per-task", 1,
+                "--max-steps", 20, "--planner", "graph", "--out", tmp_path / "tuned", "--planner-settings",
+                '{"graph": {"edges": {"kind": "steps", "max": 4}, "detour": 0}}')
+    assert tuned.returncode == 0, tuned.stderr
+    tuned = json.loads((tmp_path / "tuned" / "eval.json").read_text())
+    assert tuned["planner_config"]["graph"]["edges"] == {"kind": "steps", "max": 4.0}
+    assert tuned["planner_config"]["graph"]["detour"] == 0.0
+    assert tuned["graph_stats"]["decisions"]["decisions"] == 5  # 20 steps, each action held for 4
+    assert 'planner settings {"graph"' in render([tuned])
+    for bad, says in (('{"graph": {"detuor": 0}}', "detuor"), ("[4]", "JSON object"), ("{4", "not valid JSON")):
+        r = cli("eval", "--model", run, "--dataset", MEDIUM, "--tasks", 3, "--episodes-per-task", 1,
+                "--planner", "graph", "--out", tmp_path / "bad-settings", "--planner-settings", bad)
+        assert r.returncode == 2 and says in r.stderr, r.stderr
+        assert not (tmp_path / "bad-settings").exists()
     missing = cli("eval", "--model", run, "--dataset", MEDIUM, "--tasks", 3, "--episodes-per-task", 1,
                   "--planner", "graph", "--data", tmp_path / "absent.npz", "--out", tmp_path / "graph2")
     assert missing.returncode != 0 and "--data" in missing.stderr
     stray = cli("eval", "--model", run, "--dataset", MEDIUM, "--tasks", 3, "--episodes-per-task", 1,
-                "--data", tiny, "--out", tmp_path / "graph3")
+                "--planner", "paper", "--data", tiny, "--out", tmp_path / "graph3")
     assert stray.returncode == 2 and "--planner graph" in stray.stderr
     # φ's quality: five tasks' walks down d̂, the evaluated task's success beside its walk.
     q = cli("quality", "--model", run, "--eval", ev, "--json")
@@ -209,7 +226,16 @@ def test_train_and_eval_end_to_end(tiny, tmp_path):
     assert all(t["reached"] == (t["stuck_at"] is None) for t in quality["tasks"])
     # The table holds the row.
     table = render([json.loads((ev / "eval.json").read_text())])
-    assert "Plan-Dist (learned ρ), chosen recipe" in table and "82 ± 5" in table
+    assert "Plan-Dist (learned ρ), navigate recipe" in table and "82 ± 5" in table
+    # With no planner flags, eval runs the family's one setting (the graph planner, its
+    # settings, action repeat 4); trained 300 steps, it is not the one setting's row.
+    first = json.loads((ev / "eval.json").read_text())
+    assert first["planner"] == "graph" and first["action_repeat"] == 4
+    assert first["planner_settings"] == {"graph": {"edges": {"kind": "steps", "max": 4.0}, "detour": 0.0,
+                                                   "jumps": True}}
+    assert first["planner_config"]["graph"]["jumps"] is True
+    assert "one setting" not in table and "planner graph" in table
+    assert "one setting, chosen on validation tasks" in render([{**first, "train_steps": 20000, "max_steps": None}])
     # A model trained on another maze is refused.
     wrong = cli("eval", "--model", run, "--dataset", "pointmaze-large-navigate-v0", "--tasks", 1,
                 "--episodes-per-task", 1, "--out", tmp_path / "wrong")
@@ -340,3 +366,50 @@ def test_the_exact_distance_probe_follows_the_mazes_shortest_paths(tiny, tmp_pat
     summary = json.loads(r.stdout)
     assert summary["success"] == 100.0 and summary["recipe"] is None
     assert "exact-distance probe" in render([json.loads((ev / "eval.json").read_text())])
+
+
+def test_validation_tasks_are_fixed_long_and_never_a_test_task(tiny, tmp_path):
+    from mad.ogbench.pointmaze import VALIDATION_TASKS, validation_tasks
+
+    for maze_name in ("medium", "large", "giant", "teleport"):
+        u = mazes.make_env(f"pointmaze-{maze_name}-v0").unwrapped
+        maze = mazes.Maze(u)
+        tasks = validation_tasks(u)
+        assert tasks == validation_tasks(u) and len(tasks) == VALIDATION_TASKS
+        pairs = [(t["init_ij"], t["goal_ij"]) for t in tasks]
+        assert len(set(pairs)) == len(pairs)
+        test = {(tuple(t["init_ij"]), tuple(t["goal_ij"])) for t in u.task_infos}
+        assert not test & set(pairs)
+        diameter = max(int(maze.bfs(c).max()) for c in maze.free)
+        assert all(2 * maze.bfs(a)[b] >= diameter for a, b in pairs)
+    # Through eval: the exact distance solves a validation task; the table refuses it.
+    run = tmp_path / "run"
+    assert main(["train", "--data", str(tiny), "--out", str(run), "--steps", "10", "--dynamics-steps", "10"]) == 0
+    ev = tmp_path / "val"
+    r = cli("eval", "--model", run, "--dataset", MEDIUM, "--policy", "exact", "--task-set", "validation",
+            "--tasks", 2, "--episodes-per-task", 1, "--out", ev, "--json")
+    assert r.returncode == 0, r.stderr
+    summary = json.loads(r.stdout)
+    assert summary["task_set"] == "validation" and summary["success"] == 100.0
+    assert json.loads((ev / "episodes.jsonl").read_text().splitlines()[0])["task"] == 2
+    u = mazes.make_env("pointmaze-medium-v0").unwrapped
+    with pytest.raises(ValueError, match="test tasks only"):
+        render_paths([ev])
+    q = cli("quality", "--model", run, "--eval", ev, "--json")
+    assert q.returncode == 0, q.stderr
+    walks = json.loads(q.stdout)["tasks"]
+    start, goal = validation_tasks(u)[1]["init_ij"], validation_tasks(u)[1]["goal_ij"]
+    assert len(walks) == VALIDATION_TASKS and walks[1]["bfs"] == mazes.Maze(u).bfs(goal)[start]
+    assert walks[1]["success"] == 100.0 and walks[0]["success"] is None
+    # Ids beyond the validation set, and a family without one, are refused by name.
+    r = cli("eval", "--model", run, "--dataset", MEDIUM, "--task-set", "validation", "--tasks", 11,
+            "--out", tmp_path / "v2")
+    assert r.returncode == 2 and "from 1 to 10 (validation tasks)" in r.stderr
+    r = cli("eval", "--model", run, "--dataset", MEDIUM, "--tasks", 6, "--out", tmp_path / "v3")
+    assert r.returncode == 2 and "from 1 to 5 (ogbench tasks)" in r.stderr
+
+
+def render_paths(paths):
+    from mad.ogbench.table import read_evals
+
+    return render(read_evals(paths))

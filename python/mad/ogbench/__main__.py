@@ -17,6 +17,16 @@ import json
 import sys
 
 
+def _json_object(text: str) -> dict:
+    try:
+        value = json.loads(text)
+    except ValueError as e:
+        raise argparse.ArgumentTypeError(f"not valid JSON ({e}): {text!r}") from e
+    if not isinstance(value, dict):
+        raise argparse.ArgumentTypeError(f"must be a JSON object of settings, got {text!r}")
+    return value
+
+
 def _parser() -> argparse.ArgumentParser:
     from .families import all_datasets
 
@@ -58,7 +68,11 @@ def _parser() -> argparse.ArgumentParser:
     e.add_argument("--dataset", required=True, help="the dataset name (picks the env and its tasks)")
     e.add_argument("--seed", type=int, default=0)
     e.add_argument("--episodes-per-task", type=int, default=50)
-    e.add_argument("--tasks", default="1,2,3,4,5", help="task ids, comma-separated (default: all five)")
+    e.add_argument("--tasks", default=None, help="task ids, comma-separated (default: all of the task set's)")
+    e.add_argument("--task-set", choices=("ogbench", "validation"), default="ogbench",
+                   help="ogbench: OGBench's 5 test tasks (default); validation: the family's validation "
+                        "tasks (PointMaze: 10 start/goal pairs per maze, none a test task), to choose "
+                        "settings on")
     e.add_argument("--policy", choices=("plan-dist", "simulator", "exact", "gcbc"), default=None,
                    help="plan-dist: Plan-Dist through ρ; simulator: Plan-Dist through copies of the "
                         "true simulator (φ alone); exact: the true simulator with the maze's exact "
@@ -71,9 +85,13 @@ def _parser() -> argparse.ArgumentParser:
     e.add_argument("--guide", type=int, help="CEM: seed each decision's first draws with this many of the "
                                              "training data's action sequences after the states nearest the "
                                              "current one (the MAD authors' 2025 dataset-guided planner)")
+    e.add_argument("--planner-settings", type=_json_object, metavar="JSON",
+                   help="any other planner settings, a JSON object as PlanDist(settings=) takes: "
+                        "'{\"graph\": {\"edges\": {\"kind\": \"steps\", \"max\": 8}}}'")
     e.add_argument("--n-sequences", type=int, help="sequences per decision (default: the planner's)")
     e.add_argument("--horizon", type=int, help="look-ahead steps (default: the planner's)")
-    e.add_argument("--action-repeat", type=int, default=1, help="env steps per planned action")
+    e.add_argument("--action-repeat", type=int, default=None,
+                   help="env steps per planned action (default: the family's for Plan-Dist, 1 for the probes)")
     e.add_argument("--max-steps", type=int, help="episode step limit (default: the env's: PointMaze 1000, "
                                                  "cube-single 200, cube-double 500, scene 750, puzzle-3x3 500)")
     e.add_argument("--json", action="store_true", help="print the summary as JSON")
@@ -114,13 +132,14 @@ def main(argv: list[str] | None = None) -> int:
         elif args.command == "eval":
             from .evaluation import evaluate
 
-            tasks = [int(t) for t in args.tasks.split(",") if t.strip()]
+            tasks = None if args.tasks is None else [int(t) for t in args.tasks.split(",") if t.strip()]
             result = evaluate(args.model, args.dataset, args.out, seed=args.seed,
                               episodes_per_task=args.episodes_per_task, tasks=tasks, policy=args.policy,
                               planner=args.planner, n_sequences=args.n_sequences, horizon=args.horizon,
                               action_repeat=args.action_repeat, max_steps=args.max_steps,
                               resume=args.resume, overwrite=args.overwrite, data=args.data,
-                              guide=args.guide)
+                              guide=args.guide, task_set=args.task_set,
+                              planner_settings=args.planner_settings)
             if args.json:
                 print(json.dumps(result["summary"], indent=2))
             else:

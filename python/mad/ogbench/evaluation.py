@@ -9,6 +9,12 @@ puzzle-3x3 500); the score is the mean over tasks of each task's success rate, i
 as OGBench reports. The policy acts at every step (``action_repeat`` > 1 holds each action for that
 many steps).
 
+``task_set="validation"`` runs the family's validation tasks instead (PointMaze: 10
+start/goal cell pairs per maze, fixed, at least half the maze across, none of them a test
+task; :func:`mad.ogbench.pointmaze.validation_tasks`): what a setting is chosen on, so
+that the five test tasks only ever measure the chosen one (issue 31). Their evaluations
+say so in ``eval.json`` (``task_set``) and the table refuses them.
+
 Every episode is seeded from (seed, task, episode) alone, and written to
 ``episodes.jsonl`` as it ends, so an interrupted evaluation resumes (``resume=True``) to
 the same figures; ``eval.json`` (the summary) is written last.
@@ -30,17 +36,18 @@ from .progress import Progress
 from .train import read_run
 
 POLICIES = ("plan-dist", "simulator", "exact", "gcbc")
+TASK_SETS = ("ogbench", "validation")
 
 
 def _episode_seed(seed: int, task: int, episode: int) -> int:
     return int(np.random.SeedSequence([seed, task, episode]).generate_state(1)[0])
 
 
-def _actor(kind: str, run: Path, record: dict, env, seed: int, planner: str,
-           n_sequences: int | None, horizon: int | None, models=None, graph_data=None, geodesic=None,
-           guide: int | None = None):
+def _actor(kind: str, run: Path, record: dict, env, seed: int, planner,
+           n_sequences: int | None, horizon: int | None, models=None, geodesic=None):
     """A function ``(obs, goal) -> action`` for one episode, seeded with ``seed``; ``models``
-    is the run's φ and ρ, loaded once per evaluation (GCBC loads its own policy)."""
+    is the run's φ and ρ, loaded once per evaluation (GCBC loads its own policy), and
+    ``planner`` Plan-Dist's planner, built once per evaluation and reseeded here."""
     if kind == "gcbc":
         policy = GCSL.load(run / record["gcbc"]["dir"], acting="greedy", seed=seed)
         started = {"goal": None}
@@ -61,7 +68,8 @@ def _actor(kind: str, run: Path, record: dict, env, seed: int, planner: str,
         rollout = None if record["env_id"].startswith("pointmaze") else EnvSnapshot(env)
         return SimulatorPlanDist(phi, env, candidates, n_sequences or 20, horizon or 5, seed, rollout,
                                  distance=geodesic)
-    return PlanDist(phi, rho, planner, n_sequences, horizon, seed=seed, data=graph_data, guide=guide)
+    planner.reseed(seed)
+    return planner.act
 
 
 def _train_steps(run: Path, record: dict, kind: str) -> int | None:
@@ -95,14 +103,21 @@ def summarize(episodes: list[dict], tasks: list[int]) -> dict:
 
 def evaluate(model, dataset: str, out, seed: int = 0, episodes_per_task: int = 50,
              tasks: list[int] | None = None, policy: str | None = None, planner: str | None = None,
-             n_sequences: int | None = None, horizon: int | None = None, action_repeat: int = 1,
+             n_sequences: int | None = None, horizon: int | None = None, action_repeat: int | None = None,
              max_steps: int | None = None, resume: bool = False, overwrite: bool = False,
-             progress: bool = True, data=None, guide: int | None = None) -> dict:
+             progress: bool = True, data=None, guide: int | None = None, task_set: str = "ogbench",
+             planner_settings: dict | None = None) -> dict:
     """Evaluate the run ``model`` in ``dataset``'s env; returns ``{"summary", "episodes"}``
     and writes ``eval.json`` and ``episodes.jsonl`` into ``out``. ``planner`` defaults to
     the family's (PointMaze: Algorithm 1, ``paper``; manipulation: ``cem``). ``planner="graph"``
     draws its waypoints from ``data`` (default: the dataset file the run was trained on,
-    as its ``train.json`` records it); so does CEM's dataset guidance (``guide`` > 0)."""
+    as its ``train.json`` records it); so does CEM's dataset guidance (``guide`` > 0).
+    ``planner_settings`` is a dict of the planner's other settings (``PlanDist(settings=)``).
+
+    Plan-Dist's planner is built once per evaluation, with ``seed`` (the graph's
+    waypoints and CEM's guiding candidates are drawn once), and reseeded for each episode
+    with the episode's seed: Algorithm 1's episodes are those of a planner built per
+    episode, draw for draw."""
     run = Path(model)
     record = read_run(run)
     family = family_of(dataset)
@@ -110,8 +125,15 @@ def evaluate(model, dataset: str, out, seed: int = 0, episodes_per_task: int = 5
     if record["env_id"] != env_name:
         raise ValueError(f"{run} was trained on {record['dataset']} ({record['env_id']}); "
                          f"{dataset} is evaluated in {env_name}")
-    planner = family.planner if planner is None else planner
     kind = policy or record["method"]
+    # The family's one setting, for what is not given: its planner, with its planner
+    # settings unless another planner or other settings are named, and its action repeat
+    # for Plan-Dist (the probes act every step unless told).
+    if planner is None and planner_settings is None and kind == "plan-dist":
+        planner_settings = family.planner_settings
+    planner = family.planner if planner is None else planner
+    if action_repeat is None:
+        action_repeat = family.action_repeat if kind == "plan-dist" else 1
     if kind not in POLICIES:
         raise ValueError(f"unknown policy {kind!r}; use one of {', '.join(POLICIES)}")
     if kind == "gcbc" and record["method"] != "gcbc":
@@ -121,9 +143,16 @@ def evaluate(model, dataset: str, out, seed: int = 0, episodes_per_task: int = 5
     if kind == "exact" and family.name != "pointmaze":
         raise ValueError(f"the exact-distance probe measures a maze's shortest paths; {dataset} has no maze: "
                          "use --policy simulator or plan-dist")
-    tasks = list(range(1, 6)) if tasks is None else tasks
-    if not tasks or any(not 1 <= k <= 5 for k in tasks) or len(set(tasks)) != len(tasks):
-        raise ValueError(f"--tasks must name distinct task ids from 1 to 5, got {tasks}")
+    if task_set not in TASK_SETS:
+        raise ValueError(f"unknown task set {task_set!r}; use one of {', '.join(TASK_SETS)}")
+    if task_set == "validation" and family.validation_tasks is None:
+        raise ValueError(f"{dataset} has no validation tasks ({family.name}'s are not defined); "
+                         "use --task-set ogbench")
+    n_tasks = family.n_validation_tasks if task_set == "validation" else 5
+    tasks = list(range(1, n_tasks + 1)) if tasks is None else tasks
+    if not tasks or any(not 1 <= k <= n_tasks for k in tasks) or len(set(tasks)) != len(tasks):
+        raise ValueError(f"--tasks must name distinct task ids from 1 to {n_tasks} "
+                         f"({task_set} tasks), got {tasks}")
     for flag, value, low in (("--episodes-per-task", episodes_per_task, 1), ("--action-repeat", action_repeat, 1),
                              ("--n-sequences", n_sequences, 1), ("--horizon", horizon, 1), ("--guide", guide, 0)):
         if value is not None and value < low:
@@ -136,6 +165,8 @@ def evaluate(model, dataset: str, out, seed: int = 0, episodes_per_task: int = 5
     if guide is not None and (kind != "plan-dist" or planner not in ("cem", "graph-cem")):
         raise ValueError("--guide seeds the cross-entropy planner: it needs --planner cem or graph-cem "
                          "(and --policy plan-dist)")
+    if planner_settings is not None and (kind != "plan-dist" or not isinstance(planner_settings, dict)):
+        raise ValueError("--planner-settings sets Plan-Dist's planner (a JSON object, with --policy plan-dist)")
     if (planner in ("graph", "graph-cem") or guide) and kind == "plan-dist":
         from .datasets import load
 
@@ -147,6 +178,13 @@ def evaluate(model, dataset: str, out, seed: int = 0, episodes_per_task: int = 5
     elif data is not None:
         raise ValueError("--data is the dataset of the graph planners and of CEM's guidance; it needs "
                          "--planner graph or graph-cem, or --guide (and --policy plan-dist)")
+    # φ, ρ and the planner first: a setting they refuse leaves no evaluation folder behind.
+    models = None if kind == "gcbc" else (Embedding.load(run / record["phi"]["dir"]),
+                                          LatentDynamics.load(run / record["rho"]["dir"]))
+    plan_dist = None
+    if kind == "plan-dist":
+        plan_dist = PlanDist(*models, planner, n_sequences, family.horizon if horizon is None else horizon,
+                             seed=seed, data=graph_data, guide=guide, settings=planner_settings)
     out = Path(out)
     log_path, summary_path = out / "episodes.jsonl", out / "eval.json"
     if (log_path.exists() or summary_path.exists()) and not (resume or overwrite):
@@ -158,9 +196,11 @@ def evaluate(model, dataset: str, out, seed: int = 0, episodes_per_task: int = 5
         "planner": planner if kind == "plan-dist" else ("argmin" if kind in ("simulator", "exact") else None),
         "n_sequences": n_sequences, "horizon": horizon, "action_repeat": action_repeat,
         **({"guide": guide} if guide is not None else {}),
+        **({"planner_settings": planner_settings} if planner_settings is not None else {}),
         "episodes_per_task": episodes_per_task, "tasks": tasks, "max_steps": max_steps,
         "train_seed": record["seed"],
         "train_steps": _train_steps(run, record, kind),
+        **({"task_set": task_set} if task_set != "ogbench" else {}),
     }
     out.mkdir(parents=True, exist_ok=True)
     settings_path = out / "settings.json"
@@ -179,14 +219,13 @@ def evaluate(model, dataset: str, out, seed: int = 0, episodes_per_task: int = 5
     finished = {(e["task"], e["episode"]) for e in done}
 
     env = family.make_env(env_name)
-    models = None if kind == "gcbc" else (Embedding.load(run / record["phi"]["dir"]),
-                                          LatentDynamics.load(run / record["rho"]["dir"]))
     geodesic = None
     if kind == "exact":
         from .mazes import Geodesic, Maze
 
         env.reset(seed=seed)
         geodesic = Geodesic(Maze(env.unwrapped))
+    infos = family.validation_tasks(env.unwrapped) if task_set == "validation" else None
     limit = max_steps or env.spec.max_episode_steps
     todo = [(k, i) for k in tasks for i in range(episodes_per_task) if (k, i) not in finished]
     bar = Progress(len(tasks) * episodes_per_task, f"eval {kind} on {dataset}", "episodes",
@@ -196,10 +235,11 @@ def evaluate(model, dataset: str, out, seed: int = 0, episodes_per_task: int = 5
             for k, i in todo:
                 episode_seed = _episode_seed(seed, k, i)
                 np.random.seed(episode_seed % 2**32)  # the env's start noise (global draws)
-                ob, info = env.reset(seed=episode_seed, options=dict(task_id=k))
+                options = dict(task_id=k) if infos is None else dict(task_info=infos[k - 1])
+                ob, info = env.reset(seed=episode_seed, options=options)
                 goal = np.asarray(info["goal"], dtype=np.float32)
-                act = _actor(kind, run, record, env, episode_seed, planner, n_sequences, horizon, models,
-                             graph_data, geodesic, guide)
+                act = _actor(kind, run, record, env, episode_seed, plan_dist, n_sequences, horizon, models,
+                             geodesic)
                 start, steps, success, ended = time.perf_counter(), 0, False, False
                 while not ended and steps < limit:
                     action = np.asarray(act(np.asarray(ob, dtype=np.float32), goal), dtype=np.float32)
@@ -222,13 +262,19 @@ def evaluate(model, dataset: str, out, seed: int = 0, episodes_per_task: int = 5
         if bar is not None:
             bar.close()
     done.sort(key=lambda e: (e["task"], e["episode"]))
-    summary = {**settings, **summarize(done, tasks)}
+    resolved = {}
+    if plan_dist is not None:
+        resolved["planner_config"] = plan_dist.config
+        if plan_dist.graph_stats is not None:  # this session's decisions (all of them on a fresh run)
+            resolved["graph_stats"] = plan_dist.graph_stats
+    summary = {**settings, **resolved, **summarize(done, tasks)}
     write_json(summary_path, summary)
     return {"summary": summary, "episodes": done}
 
 
 def format_summary(summary: dict) -> str:
-    lines = [f"{summary['policy']} on {summary['dataset']} (seed {summary['seed']}): "
+    where = " (validation tasks)" if summary.get("task_set") == "validation" else ""
+    lines = [f"{summary['policy']} on {summary['dataset']}{where} (seed {summary['seed']}): "
              f"success {summary['success']:.1f}% over {summary['episodes']} episodes, "
              f"{summary['wall_s']:.0f} s"]
     for k, t in summary["tasks"].items():

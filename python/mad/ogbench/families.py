@@ -39,12 +39,26 @@ class Family:
     #: The planner ``eval`` uses by default, and ρ's planning grid per action axis.
     planner: str
     planning_bins: int
+    #: The planner's look-ahead ``eval`` uses when given none (None: the planner's own
+    #: default, an eighth of ρ's ``steps_across``, never below 5 nor above 50).
+    horizon: int | None
+    #: The planner's other settings (``PlanDist(settings=)``) ``eval`` uses with the
+    #: family's planner when given no ``--planner`` nor ``--planner-settings``.
+    planner_settings: dict | None
+    #: Env steps each of Plan-Dist's actions is held for when ``eval`` is given no
+    #: ``--action-repeat`` (the simulator and exact probes act every step unless told).
+    action_repeat: int
     #: GCBC's action grid per axis (the calibration baseline).
     gcbc_action_bins: int
     #: OGBench's published success per dataset: (mean, std) for each of :data:`AGENTS`.
     published: dict[str, tuple] = field(default_factory=dict)
     #: The published agent our rows stand beside (the strongest of OGBench's there).
     reference_agent: str = "QRL"
+    #: ``validation_tasks(env.unwrapped)`` → the family's validation tasks, ``task_info``
+    #: dicts for ``reset(options=...)``, never one of OGBench's five test tasks: what
+    #: settings are chosen on (``eval --task-set validation``). None: the family has none.
+    validation_tasks: Callable | None = None
+    n_validation_tasks: int = 0
 
     def env_name(self, dataset: str) -> str:
         return self.datasets[dataset][0]

@@ -193,6 +193,10 @@ FAMILY = Family(
     make_env=make_env,
     recipe="manipspace",
     planner="cem",
+    # CEM's look-ahead from the data (H = 33 on cube-single-play: steps_across 263 / 8).
+    horizon=None,
+    planner_settings=None,
+    action_repeat=1,
     # ρ's candidate grid ({−1, 0, 1}⁵, 243 actions) is what Algorithm 1 would search; the
     # family's planner, CEM, searches ρ's raw actions instead.
     planning_bins=3,

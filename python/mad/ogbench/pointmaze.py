@@ -72,6 +72,32 @@ def collect(name: str, seed: int, episodes: int, rows: int, noise: float, n_val:
     return {"observations": obs, "actions": act, "terminals": terminals, "qpos": qpos, "qvel": qvel}
 
 
+#: How many validation tasks each maze has, and the fixed seed they are drawn with (the
+#: same tasks for every run, seed and setting, so that settings compare on one set).
+VALIDATION_TASKS = 10
+VALIDATION_SEED = 220501965
+
+
+def validation_tasks(unwrapped) -> list[dict]:
+    """The maze's validation tasks: start/goal cell pairs for choosing settings without
+    OGBench's five test tasks (issue 31). Pairs of free cells whose BFS distance is at
+    least half the maze's diameter (its longest shortest path between free cells), as
+    long as the test tasks are meant to be, and none of them a test task's pair; drawn
+    without replacement, uniformly, with :data:`VALIDATION_SEED`. Each is a ``task_info``
+    for ``env.reset(options=dict(task_info=...))``. On the teleport maze the BFS ignores
+    the teleporters, as the maze's own cell map does."""
+    maze = Maze(unwrapped)
+    test = {(tuple(int(v) for v in t["init_ij"]), tuple(int(v) for v in t["goal_ij"])) for t in unwrapped.task_infos}
+    dist = {c: maze.bfs(c) for c in maze.free}
+    diameter = max(int(d.max()) for d in dist.values())
+    pairs = [(a, b) for a in maze.free for b in maze.free
+             if dist[a][b] >= (diameter + 1) // 2 and (a, b) not in test]
+    rng = np.random.default_rng(VALIDATION_SEED)
+    picked = rng.choice(len(pairs), size=VALIDATION_TASKS, replace=False)
+    return [dict(task_name=f"validation{k + 1}", init_ij=pairs[i][0], goal_ij=pairs[i][1])
+            for k, i in enumerate(sorted(int(i) for i in picked))]
+
+
 #: OGBench's published PointMaze figures (state-based, success in percent over 5 tasks ×
 #: 50 episodes, mean ± std over 8 seeds, as quoted in the issue and the 2025 SAW paper).
 PUBLISHED = {
@@ -92,7 +118,19 @@ FAMILY = Family(
     protocol="regenerated with OGBench's protocol (noisy BFS oracle, noise {noise}); not the official dataset",
     make_env=make_env,
     recipe="pointmaze",
-    planner="paper",
+    # PointMaze's one setting (issue 31), chosen on the eight datasets' validation tasks
+    # only (bench/ogbench_select.py; docs/results/ogbench-one-recipe/): the `pointmaze`
+    # recipe, the graph planner with edges within 4 of the data's steps, no detour
+    # allowance and expected costs over the data's jumps (the teleporters), Algorithm 1
+    # with N = 20, H = 5 for the local moves, each action held for 4 env steps.
+    planner="graph",
+    # Algorithm 1's H = 5, as the paper has it and the committed table was measured. The
+    # planner's own default (an eighth of ρ's steps_across, which came later) looks 26
+    # steps ahead on giant-navigate, and N = 20 random sequences that long plan worse:
+    # seed 0, action repeat 4, 24.4 % against 62.8 % at H = 5 (the table's figure).
+    horizon=5,
+    planner_settings={"graph": {"edges": {"kind": "steps", "max": 4.0}, "detour": 0.0, "jumps": True}},
+    action_repeat=4,
     # ρ's planning grid: {−1, 0, 1}², the eight compass moves at full speed and standing
     # still. The point moves 0.2·a per step, so the fastest moves are on the box's
     # boundary, and with Algorithm 1's N = 20 sampled sequences a finer grid only adds
@@ -102,4 +140,6 @@ FAMILY = Family(
     # dimension on Pendulum's one).
     gcbc_action_bins=11,
     published=PUBLISHED,
+    validation_tasks=validation_tasks,
+    n_validation_tasks=VALIDATION_TASKS,
 )

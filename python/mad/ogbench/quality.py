@@ -80,15 +80,21 @@ def greedy_descent(maze: Maze, d_to_goal, start: tuple[int, int], goal: tuple[in
     return cell
 
 
-def task_descent(embedding, env_name: str) -> list[dict]:
-    """Per evaluation task (1…5): ``{"task", "bfs", "reached", "stuck_at"}``: the start
-    cell's BFS distance to the goal cell, whether the greedy walk down d̂ (see
-    :func:`greedy_descent`) reaches the goal cell, and else the BFS distance where it stops."""
+def task_descent(embedding, env_name: str, task_set: str = "ogbench") -> list[dict]:
+    """Per evaluation task (OGBench's 1…5, or the validation tasks):
+    ``{"task", "bfs", "reached", "stuck_at"}``: the start cell's BFS distance to the goal
+    cell, whether the greedy walk down d̂ (see :func:`greedy_descent`) reaches the goal
+    cell, and else the BFS distance where it stops."""
     u, maze, d_hat = _cell_distances(embedding, env_name)
     index = {c: i for i, c in enumerate(maze.free)}
+    if task_set == "validation":
+        from .pointmaze import validation_tasks
+
+        cells = [(tuple(t["init_ij"]), tuple(t["goal_ij"])) for t in validation_tasks(u)]
+    else:
+        cells = [(tuple(u.xy_to_ij(t["init_xy"])), tuple(u.xy_to_ij(t["goal_xy"]))) for t in u.task_infos]
     rows = []
-    for k, task in enumerate(u.task_infos, start=1):
-        start, goal = tuple(u.xy_to_ij(task["init_xy"])), tuple(u.xy_to_ij(task["goal_xy"]))
+    for k, (start, goal) in enumerate(cells, start=1):
         end = greedy_descent(maze, d_hat[:, index[goal]], start, goal)
         bfs = maze.bfs(goal)
         rows.append({"task": k, "bfs": int(bfs[start]), "reached": end == goal,
@@ -171,12 +177,14 @@ def run_quality(run, eval_dir=None) -> dict:
                                     f"file beside its training data, and {source} is not there")
         return {"model": str(run), "env_id": env_name,
                 **temporal_quality(phi, load(source, record["dataset"]))}
-    tasks = task_descent(phi, env_name)
+    summary = None
     if eval_dir is not None:
         path = Path(eval_dir) / "eval.json"
         if not path.is_file():
             raise FileNotFoundError(f"{eval_dir} holds no eval.json; run `python -m mad.ogbench eval` first")
         summary = json.loads(path.read_text())
+    tasks = task_descent(phi, env_name, (summary or {}).get("task_set", "ogbench"))
+    if summary is not None:
         if summary.get("model") is not None and Path(summary["model"]).name != Path(run).resolve().name:
             raise ValueError(f"{eval_dir} evaluated {summary['model']}, not {run}")
         for row in tasks:

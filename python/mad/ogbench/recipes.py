@@ -3,10 +3,14 @@ recipe name trains), ``table`` (how a row is labelled) and ``bench/ogbench_phi_a
 (the variants it compares). A recipe is one of mad's embedding presets plus nested
 overrides (as :func:`mad.models.embedding_config` merges them).
 
-* ``pointmaze``, PointMaze's default: chosen by ``bench/ogbench_phi_ablation.py`` on
-  pointmaze-large-navigate: the paper's objective (eq. relaxed_pf, PER over trajectory
-  pairs) on 64 random Fourier features of (x, y) at σ = 0.05 cycles per unit
-  (wavelengths of about a maze cell and up).
+* ``pointmaze``, PointMaze's default: the paper's objective (eq. relaxed_pf, PER over
+  trajectory pairs) on 64 random Fourier features of (x, y) at σ = 0.05 cycles per unit
+  (wavelengths of about a maze cell and up), 20 000 steps. First chosen by
+  ``bench/ogbench_phi_ablation.py`` on pointmaze-large-navigate (against the maze's BFS
+  distances); then, with the graph planner, as part of PointMaze's one setting on the
+  eight datasets' validation tasks (``bench/ogbench_select.py``), where it beat
+  ``pointmaze-qrl-ogbench`` on the stitch datasets too: the graph stitches the
+  trajectories, so φ needs only be right over short distances.
 * ``pointmaze-qrl``: QRL's objective (mad's ``best``) with its push offset raised to 100
   steps and the same Fourier scale: the paper's objective bounds distances only within a
   trajectory, so on the stitch datasets' 200-step trajectories nothing keeps far states
@@ -46,12 +50,12 @@ _FOURIER = {"input_encoding": {"kind": "fourier", "features": 64, "scale": 0.05}
 _OGBENCH_PUSH = {"push_offset": 500.0, "push_beta": 0.01}
 
 RECIPES = {
-    "pointmaze": Recipe("paper", _FOURIER,
-                        "chosen recipe: φ by eq. relaxed_pf with PER on Fourier features"),
+    "pointmaze": Recipe("paper", {**_FOURIER, "schedule": {"steps": 20_000}},
+                        "navigate recipe: φ by eq. relaxed_pf with PER on Fourier features"),
     "pointmaze-qrl": Recipe("best", {"objective": {"push_offset": 100.0}, "input_encoding": {"scale": 0.05}},
                             "φ by QRL's objective (push offset 100) on Fourier features"),
     "pointmaze-qrl-ogbench": Recipe(
-        "best", {"objective": _OGBENCH_PUSH, "input_encoding": {"scale": 0.05}},
+        "best", {"objective": _OGBENCH_PUSH, "input_encoding": {"scale": 0.05}, "schedule": {"steps": 100_000}},
         "stitch recipe: φ by QRL's objective with OGBench's push (offset 500, β = 0.01) on Fourier features"),
     "manipspace": Recipe(
         "best", {"objective": _OGBENCH_PUSH, "input_encoding": {"kind": "raw"},

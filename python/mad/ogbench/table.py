@@ -20,6 +20,7 @@ import numpy as np
 from .families import AGENTS, families, family_of
 from .files import write_atomic
 from .recipes import label as recipe_label
+from .recipes import recipe as find_recipe
 
 
 def train_steps(summary: dict) -> int | None:
@@ -34,8 +35,30 @@ def train_steps(summary: dict) -> int | None:
         return None
 
 
+def is_one_setting(summary: dict) -> bool:
+    """Whether an evaluation ran its family's one setting: the family's recipe at the
+    recipe's own steps, planner, planner settings, horizon and action repeat, and the
+    planner's N, on OGBench's tasks."""
+    family = family_of(summary["dataset"])
+    recipe_steps = (find_recipe(family.recipe).overrides.get("schedule") or {}).get("steps")
+    return (summary["policy"] == "plan-dist" and summary.get("recipe") == family.recipe
+            and not summary.get("recipe_overrides") and train_steps(summary) == recipe_steps
+            and summary.get("planner") == family.planner
+            and summary.get("planner_settings") == family.planner_settings
+            and summary.get("horizon") in (None, family.horizon) and summary.get("n_sequences") is None
+            and summary.get("action_repeat", 1) == family.action_repeat and not summary.get("guide")
+            and summary.get("max_steps") is None)
+
+
 def label(summary: dict) -> str:
     """The table row an evaluation belongs to."""
+    if is_one_setting(summary):
+        return (f"**Plan-Dist (learned ρ), {family_of(summary['dataset']).name}'s one setting, chosen on "
+                f"validation tasks**: {recipe_label(summary.get('recipe'))}, φ "
+                + f"{train_steps(summary):,} steps".replace(",", " ")
+                + f", planner {summary['planner']}" + (
+                    f" {json.dumps(summary['planner_settings'], sort_keys=True)}" if summary.get("planner_settings") else "")
+                + (f", action repeat {summary['action_repeat']}" if summary.get("action_repeat", 1) != 1 else ""))
     policy = summary["policy"]
     if policy == "gcbc":
         base = "GCBC (ours: GCSL without horizon)"
@@ -55,6 +78,8 @@ def label(summary: dict) -> str:
     for key, name in (("horizon", "H"), ("n_sequences", "N")):
         if summary.get(key) is not None:
             extras.append(f"{name} = {summary[key]}")
+    if summary.get("planner_settings"):
+        extras.append("planner settings " + json.dumps(summary["planner_settings"], sort_keys=True))
     if summary.get("guide"):
         extras.append(f"CEM guided by {summary['guide']} data sequences")
     if summary.get("action_repeat", 1) != 1:
@@ -74,6 +99,9 @@ def read_evals(paths) -> list[dict]:
         s = json.loads(f.read_text())
         if s.get("success") is None:
             raise ValueError(f"{f} is an unfinished evaluation (a task has no episodes)")
+        if s.get("task_set", "ogbench") != "ogbench":
+            raise ValueError(f"{f} ran the {s['task_set']} tasks, which choose settings; the table holds "
+                             "OGBench's test tasks only (evaluate with --task-set ogbench)")
         out.append(s)
     return out
 
