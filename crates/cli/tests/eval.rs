@@ -109,6 +109,34 @@ fn eval_compares_policies_on_the_same_goals() {
     assert_eq!(goals("gcsl"), goals("tvp_greedy"));
     assert!(report.join("curves.png").is_file() && report.join("curves.svg").is_file());
 
+    // The graph planner's expected costs over jumps, from `mad plan eval --jumps`: the
+    // setting reaches the planner, and the grid's random walk has no jump to model.
+    let out = ok(&[
+        "plan",
+        "eval",
+        "--env",
+        "GridWorld-v0",
+        "--embedding",
+        s(&phi),
+        "--dynamics",
+        s(&rho),
+        "--planner",
+        "graph",
+        "--jumps",
+        "--data",
+        s(&data),
+        "--episodes",
+        "5",
+        "--seed",
+        "0",
+        "--json",
+    ]);
+    assert!(
+        out.contains("\"jumps\": true") && out.contains("\"jumps_found\": 0"),
+        "{out}"
+    );
+    assert!(out.contains("\"jump_waypoints\": 0"), "{out}");
+
     // Bad specs name what is wrong.
     let err = fails(&["eval", "--env", "GridWorld-v0", "--policy", "oracle"]);
     assert!(err.contains("unknown kind"), "{err}");
