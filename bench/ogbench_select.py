@@ -30,12 +30,19 @@ SHORT = {"medium-navigate": "med-nav", "large-navigate": "large-nav", "giant-nav
          "teleport-navigate": "tele-nav", "teleport-stitch": "tele-sti"}
 #: The candidate recipes (φ's training steps: the navigate recipe's 20 000 as it was chosen,
 #: the stitch recipe's 100 000).
-RECIPES = {"pointmaze": 20_000, "pointmaze-qrl-ogbench": 100_000}
+RECIPES = {"pointmaze": 20_000, "pointmaze-qrl-ogbench": 100_000,
+           # The MAD authors' 2025 objectives (their 512-wide φ and d_simple head), at
+           # TDMadDist's own 20 000 steps, trained on the datasets the time allowed.
+           "maddist": 20_000, "td-maddist": 20_000}
 
 
-def _graph(steps: float, detour: float, jumps: bool = False) -> dict:
+def _graph(steps: float, detour: float, jumps: bool = False, patience: int | None = None) -> dict:
     graph = {"edges": {"kind": "steps", "max": steps}, "detour": detour}
-    return {"graph": {**graph, "jumps": True} if jumps else graph}
+    if jumps:
+        graph["jumps"] = True
+    if patience is not None:
+        graph["patience"] = patience
+    return {"graph": graph}
 
 
 #: The candidate planner settings: name → (eval flags, planner settings). Every one plans
@@ -51,6 +58,9 @@ SETTINGS = {
     # Added after the first six had run, once the graph's expected costs over jumps
     # (planner::jumps) existed; evaluated on the same runs and validation tasks.
     "graph-s4-jumps": (["--planner", "graph"], _graph(4, 0.0, jumps=True)),
+    # Added after those, once the graph could drop a waypoint the agent stops nearing.
+    "graph-s4-jumps-p5": (["--planner", "graph"], _graph(4, 0.0, jumps=True, patience=5)),
+    "graph-s4-jumps-p10": (["--planner", "graph"], _graph(4, 0.0, jumps=True, patience=10)),
 }
 EPISODES_PER_TASK = 10
 
@@ -63,8 +73,8 @@ def evaluate(runs: Path, datasets: list[str], seed: int, settings: list[str]) ->
     for dataset in datasets:
         for recipe in RECIPES:
             run = run_dir(runs, dataset, recipe, seed)
-            if not (run / "train.json").is_file():
-                print(f"skip {run}: not trained", file=sys.stderr)
+            if not (run / "rho" / "weights.safetensors").is_file():
+                print(f"skip {run}: not trained (or still training)", file=sys.stderr)
                 continue
             for name in settings:
                 flags, planner_settings = SETTINGS[name]

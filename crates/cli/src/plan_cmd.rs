@@ -148,6 +148,10 @@ pub struct PlannerArgs {
     /// transitions jump (a teleporter): outcomes from the data, value iteration.
     #[arg(long)]
     pub jumps: bool,
+    /// `--planner graph`: drop a waypoint for the episode after N decisions in a row aim
+    /// at it without getting nearer, and route around it.
+    #[arg(long, value_name = "N")]
+    pub patience: Option<usize>,
     /// `--planner graph`: head straight for the goal when the graph's route is at most
     /// (1 + X)·d̂(s, g) [default: 0.2].
     #[arg(long, value_name = "X")]
@@ -237,6 +241,9 @@ impl PlannerArgs {
             )?
             .set("planner.graph.jumps", self.jumps.then_some(true), |_| {
                 "--jumps".to_string()
+            })?
+            .set("planner.graph.patience", self.patience, |n| {
+                format!("--patience {n}")
             })?
             .set("planner.cem.population", self.population, |n| {
                 format!("--population {n}")

@@ -350,3 +350,36 @@ fn configs_without_a_graph_serialize_as_before() {
     assert_eq!(serde_json::from_str::<PlannerConfig>(&json).unwrap(), graph);
     assert_eq!(graph.graph, Some(GraphConfig::default()));
 }
+
+#[test]
+fn patience_drops_a_waypoint_the_agent_stops_nearing_and_never_acts_when_unreached() {
+    let with = |patience: Option<usize>| {
+        let mut config = PlannerPreset::Graph.config("grid:x");
+        config.graph.as_mut().unwrap().patience = patience;
+        evaluate(config, 100)
+    };
+    let (plain, lenient, strict) = (with(None), with(Some(1_000_000)), with(Some(1)));
+    // A patience never reached changes nothing, to the action.
+    assert_eq!(
+        plain
+            .plan_dist
+            .iter()
+            .map(|r| (&r.goal, r.length, r.success))
+            .collect::<Vec<_>>(),
+        lenient
+            .plan_dist
+            .iter()
+            .map(|r| (&r.goal, r.length, r.success))
+            .collect::<Vec<_>>()
+    );
+    assert_eq!(lenient.report.graph.unwrap().decisions.dropped, 0);
+    // At one decision, waypoints are dropped (a step along a wall or a doorway's corner
+    // that does not bring s nearer), and the decisions still add up to the env steps.
+    let d = strict.report.graph.unwrap().decisions;
+    assert!(d.dropped > 0, "{d:?}");
+    assert_eq!(
+        d.decisions,
+        d.to_waypoint + d.near_goal + d.no_detour + d.last_waypoint + d.no_path
+    );
+    assert_eq!(d.decisions, strict.report.plan_dist.env_steps);
+}

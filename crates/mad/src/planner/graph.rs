@@ -138,6 +138,13 @@ pub struct GraphConfig {
     /// ([`super::jumps`]). Off by default.
     #[serde(default)]
     pub jumps: bool,
+    /// Drop a waypoint for the rest of the episode, and route around it, after this many
+    /// decisions in a row aim at it without s getting any nearer (by d̂): an edge d̂ puts
+    /// short that the agent cannot walk (a wall, a corner), as Sparse Graphical Memory's
+    /// cleanup drops edges that fail in execution (Emmons et al. 2020). Off (None) by
+    /// default.
+    #[serde(default)]
+    pub patience: Option<usize>,
 }
 
 impl Default for GraphConfig {
@@ -155,6 +162,7 @@ impl Default for GraphConfig {
             transitions: false,
             detour: 0.2,
             jumps: false,
+            patience: None,
         }
     }
 }
@@ -170,6 +178,12 @@ impl GraphConfig {
             self.candidates,
             MAX_GRAPH_CANDIDATES,
         )?;
+        if self.patience == Some(0) {
+            return Err(MadError::setting(
+                "planner.graph.patience",
+                "must be at least 1 decision (or absent: never drop a waypoint)",
+            ));
+        }
         if !(self.detour.is_finite() && self.detour >= 0.0) {
             return Err(MadError::setting(
                 "planner.graph.detour",
@@ -370,6 +384,20 @@ impl Graph {
         scratch: &mut Vec<f32>,
         out: &mut CostToGo,
     ) {
+        self.cost_to_go_avoiding(rule, to_goal, &[], scratch, out);
+    }
+
+    /// [`Graph::cost_to_go`] over the waypoints not `banned` (one flag per waypoint, or
+    /// none): a banned waypoint has no route and no route passes through it.
+    pub fn cost_to_go_avoiding(
+        &self,
+        rule: Trust,
+        to_goal: &[f32],
+        banned: &[bool],
+        scratch: &mut Vec<f32>,
+        out: &mut CostToGo,
+    ) {
+        let banned = |w: usize| banned.get(w).copied().unwrap_or(false);
         let n = self.n_nodes();
         assert_eq!(to_goal.len(), n, "one distance to the goal per waypoint");
         out.cost.clear();
@@ -381,7 +409,7 @@ impl Graph {
         let mut queue = BinaryHeap::new();
         let limit = threshold(rule, to_goal, None, scratch);
         for w in attached(to_goal, limit) {
-            if to_goal[w].is_finite() {
+            if to_goal[w].is_finite() && !banned(w) {
                 out.cost[w] = to_goal[w];
                 out.next[w] = Hop::Goal;
                 out.hop[w] = to_goal[w];
@@ -397,6 +425,9 @@ impl Graph {
             }
             for e in self.start[v]..self.start[v + 1] {
                 let u = self.from[e] as usize;
+                if banned(u) {
+                    continue;
+                }
                 let through = cost + self.weight[e];
                 if through < out.cost[u] {
                     out.cost[u] = through;
@@ -604,6 +635,9 @@ pub struct GraphDecisions {
     pub straight_no_longer: usize,
     /// Goals whose cost-to-go was computed (Dijkstra runs; a repeated goal reuses its).
     pub goals: usize,
+    /// Waypoints dropped for an episode after `patience` decisions at them without
+    /// getting nearer.
+    pub dropped: usize,
 }
 
 /// The graph's figures for a report.
@@ -639,6 +673,10 @@ pub struct GraphPlanner {
     /// them forward).
     jumps: Option<JumpModel>,
     out_edges: Vec<Vec<(u32, f32)>>,
+    /// With `patience`: the waypoints dropped this episode, and the subgoal being
+    /// watched (waypoint, nearest d̂ from s so far, decisions without getting nearer).
+    banned: Vec<bool>,
+    watch: Option<(usize, f32, usize)>,
 }
 
 impl GraphPlanner {
@@ -883,6 +921,8 @@ impl GraphPlanner {
             decisions: GraphDecisions::default(),
             jumps: jump_model,
             out_edges,
+            banned: vec![false; n],
+            watch: None,
         })
     }
 
@@ -921,6 +961,23 @@ impl GraphPlanner {
         self.goal.clear();
         self.goal.extend_from_slice(goal);
         self.goal_codes.copy_from(goal_codes);
+        self.route(embedding);
+        self.decisions.goals += 1;
+    }
+
+    /// A new episode: the waypoints dropped in the last one are back (the routes are
+    /// computed again at the next goal if any was dropped).
+    pub fn start_episode(&mut self) {
+        self.watch = None;
+        if self.banned.iter().any(|&b| b) {
+            self.banned.iter_mut().for_each(|b| *b = false);
+            self.ctg.cost.clear();
+        }
+    }
+
+    /// The cost-to-go of the current goal over the waypoints not dropped.
+    fn route(&mut self, embedding: &Embedding) {
+        let goal = &self.goal;
         for (w, slot) in self.to_waypoints.iter_mut().enumerate() {
             *slot = nearest_goal(embedding, self.codes.row(w), &self.goal_codes);
         }
@@ -937,9 +994,18 @@ impl GraphPlanner {
                 }
             }
         }
-        self.graph.cost_to_go(
+        for (slot, _) in self
+            .to_waypoints
+            .iter_mut()
+            .zip(&self.banned)
+            .filter(|(_, &b)| b)
+        {
+            *slot = f32::INFINITY;
+        }
+        self.graph.cost_to_go_avoiding(
             self.trust,
             &self.to_waypoints,
+            &self.banned,
             &mut self.scratch,
             &mut self.ctg,
         );
@@ -954,10 +1020,10 @@ impl GraphPlanner {
                 &self.out_edges,
                 &attached_to,
                 &self.to_waypoints,
+                &self.banned,
                 &mut self.ctg,
             );
         }
-        self.decisions.goals += 1;
     }
 
     /// The subgoal from the state whose code is `z`, counted in the figures; returns the
@@ -981,6 +1047,14 @@ impl GraphPlanner {
                     *slot = f32::INFINITY;
                 }
             }
+        }
+        for (slot, _) in self
+            .to_waypoints
+            .iter_mut()
+            .zip(&self.banned)
+            .filter(|(_, &b)| b)
+        {
+            *slot = f32::INFINITY;
         }
         let to_goal = nearest_goal(embedding, z, &self.goal_codes);
         let choice = choose(
@@ -1008,6 +1082,26 @@ impl GraphPlanner {
             }
             Subgoal::Waypoint(w) => {
                 d.to_waypoint += 1;
+                if let Some(patience) = self.config.patience {
+                    // Nearer means by at least a twentieth of a step.
+                    let (near, margin) = (self.to_waypoints[w], 0.05 * self.unit_step());
+                    self.watch = match self.watch {
+                        Some((v, best, count)) if v == w && near > best - margin => {
+                            Some((w, best, count + 1))
+                        }
+                        _ => Some((w, near, 0)),
+                    };
+                    if self.watch.is_some_and(|(_, _, count)| count >= patience) {
+                        // Stuck at w: drop it for the episode, route again, and aim anew.
+                        self.banned[w] = true;
+                        self.watch = None;
+                        self.decisions.dropped += 1;
+                        self.decisions.decisions -= 1;
+                        self.decisions.to_waypoint -= 1;
+                        self.route(embedding);
+                        return self.aim(embedding, obs, z);
+                    }
+                }
                 Target::Waypoint(self.codes.row(w))
             }
         }

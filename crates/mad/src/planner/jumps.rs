@@ -200,6 +200,7 @@ impl JumpModel {
         out_edges: &[Vec<(u32, f32)>],
         attached: &[bool],
         to_goal: &[f32],
+        banned: &[bool],
         ctg: &mut CostToGo,
     ) -> usize {
         let n = graph.n_nodes();
@@ -231,6 +232,10 @@ impl JumpModel {
         for sweep in 1..=MAX_SWEEPS {
             let mut change = 0.0f32;
             for u in 0..n {
+                if banned.get(u).copied().unwrap_or(false) {
+                    (ctg.cost[u], ctg.next[u], ctg.hop[u]) = (far, Hop::None, f32::INFINITY);
+                    continue;
+                }
                 let (mut best, mut next, mut hop) = (f32::INFINITY, Hop::None, f32::INFINITY);
                 if attached[u] && to_goal[u].is_finite() {
                     (best, next, hop) = (to_goal[u], Hop::Goal, to_goal[u]);
@@ -367,7 +372,7 @@ mod tests {
         let mut ctg = CostToGo::default();
         let mut scratch = Vec::new();
         graph.cost_to_go(Trust::Radius(0.5), &to_goal, &mut scratch, &mut ctg);
-        let sweeps = model.expected_cost_to_go(&graph, &out, &attached, &to_goal, &mut ctg);
+        let sweeps = model.expected_cost_to_go(&graph, &out, &attached, &to_goal, &[], &mut ctg);
         assert!(sweeps < MAX_SWEEPS);
         ctg
     }
@@ -437,7 +442,7 @@ mod tests {
         let mut ctg = CostToGo::default();
         graph.cost_to_go(Trust::Radius(0.5), &to_goal, &mut Vec::new(), &mut ctg);
         assert!(ctg.cost[0].is_infinite());
-        model.expected_cost_to_go(&graph, &out, &attached, &to_goal, &mut ctg);
+        model.expected_cost_to_go(&graph, &out, &attached, &to_goal, &[], &mut ctg);
         assert!((ctg.cost[0] - 5.0).abs() < 1e-3, "{}", ctg.cost[0]);
         assert_eq!(ctg.next[0], Hop::Waypoint(7));
         // With no way back from the pocket, the pocket has no route, and the teleporter,
@@ -448,7 +453,7 @@ mod tests {
         out[5].retain(|e| e.0 != 6);
         let mut ctg = CostToGo::default();
         graph.cost_to_go(Trust::Radius(0.5), &to_goal, &mut Vec::new(), &mut ctg);
-        model.expected_cost_to_go(&graph, &out, &attached, &to_goal, &mut ctg);
+        model.expected_cost_to_go(&graph, &out, &attached, &to_goal, &[], &mut ctg);
         assert!(ctg.cost[8].is_infinite() && ctg.next[8] == Hop::None);
         assert!(ctg.cost[0].is_finite() && ctg.cost[0] > 6.0 && ctg.next[0] == Hop::Waypoint(7));
         // And where a sure route exists, the gamble is not taken.
@@ -456,7 +461,7 @@ mod tests {
         out[8].clear();
         let mut ctg = CostToGo::default();
         full_graph.cost_to_go(Trust::Radius(0.5), &to_goal, &mut Vec::new(), &mut ctg);
-        model.expected_cost_to_go(&full_graph, &out, &attached, &to_goal, &mut ctg);
+        model.expected_cost_to_go(&full_graph, &out, &attached, &to_goal, &[], &mut ctg);
         assert!((ctg.cost[0] - 6.0).abs() < 1e-3 && ctg.next[0] == Hop::Waypoint(1));
     }
 

@@ -1177,6 +1177,7 @@ impl Policy for PlanDistPolicy {
             .ok_or_else(|| MadError::input("Plan-Dist", "needs a goal for every episode"))?;
         self.planner.set_goals(&mut self.embedding, goal)?;
         if let Some(graph) = &mut self.graph {
+            graph.start_episode();
             graph.set_goal(&self.embedding, goal, self.planner.goal_codes());
         }
         if let Some(cem) = &mut self.cem {
