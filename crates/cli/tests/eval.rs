@@ -131,11 +131,13 @@ fn eval_compares_policies_on_the_same_goals() {
         "0",
         "--json",
     ]);
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(v["planner"]["graph"]["jumps"], true, "{v}");
+    let build = &v["graph"]["build"];
     assert!(
-        out.contains("\"jumps\": true") && out.contains("\"jumps_found\": 0"),
-        "{out}"
+        build["jumps_found"] == 0 && build["jump_waypoints"] == 0 && build["dropped_edges"] == 0,
+        "{v}"
     );
-    assert!(out.contains("\"jump_waypoints\": 0"), "{out}");
 
     // Bad specs name what is wrong.
     let err = fails(&["eval", "--env", "GridWorld-v0", "--policy", "oracle"]);

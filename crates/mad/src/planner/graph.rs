@@ -283,6 +283,36 @@ fn attached(dists: &[f32], limit: f32) -> impl Iterator<Item = usize> + '_ {
         .map(|(i, _)| i)
 }
 
+/// The waypoint of `0..n` whose d̂ `d(w)` is smallest (the first of ties; 0 when `n` is
+/// 0): where a state attaches when it is given to the nearest waypoint alone.
+pub(super) fn nearest_waypoint(n: usize, d: impl Fn(usize) -> f32) -> u32 {
+    (0..n)
+        .map(d)
+        .enumerate()
+        .min_by(|a, b| a.1.total_cmp(&b.1))
+        .map_or(0, |(w, _)| w as u32)
+}
+
+/// One step in d̂ from the build's measured `step` (1 when it measured none).
+fn unit(step: Option<f32>) -> f32 {
+    step.filter(|s| s.is_finite() && *s > 0.0).unwrap_or(1.0)
+}
+
+/// Take the waypoints `from` (one observation row, or a goal set's rows) cannot attach to
+/// out of `slots` (d̂ to each waypoint, set to ∞): those dropped this episode, and with
+/// `jumps` those no row of `from` could walk to (item 3 of [`super::jumps`]).
+fn detach(jumps: Option<&JumpModel>, banned: &[bool], unit: f32, from: &[f32], slots: &mut [f32]) {
+    for (w, slot) in slots.iter_mut().enumerate() {
+        let walkable = jumps.is_none_or(|m| {
+            from.chunks(m.observations.cols())
+                .any(|x| m.walkable(m.observations.row(w), x, *slot / unit))
+        });
+        if banned[w] || !walkable {
+            *slot = f32::INFINITY;
+        }
+    }
+}
+
 /// The index of the smallest finite-or-not value (the first of ties); `None` when empty.
 fn argmin(values: &[f32]) -> Option<usize> {
     (0..values.len()).reduce(|best, i| {
@@ -363,6 +393,18 @@ impl Graph {
     /// Directed edges.
     pub fn n_edges(&self) -> usize {
         self.from.len()
+    }
+
+    /// Each waypoint's out-edges, (v, weight) for every edge u → v: the forward view of
+    /// the in-edge rows, which value iteration reads.
+    pub fn out_edges(&self) -> Vec<Vec<(u32, f32)>> {
+        let mut out = vec![Vec::new(); self.n_nodes()];
+        for v in 0..self.n_nodes() {
+            for e in self.start[v]..self.start[v + 1] {
+                out[self.from[e] as usize].push((v as u32, self.weight[e]));
+            }
+        }
+        out
     }
 
     /// Whether u → v is an edge, and its weight.
@@ -769,11 +811,9 @@ impl GraphPlanner {
             for (i, &j) in chunk.iter().enumerate() {
                 one_step.push(f64::from(head.forward(candidates.row(j), next.row(i))));
                 if config.transitions {
-                    let to = (0..chosen.len())
-                        .map(|w| symmetric(candidates.row(chosen[w]), next.row(i)))
-                        .enumerate()
-                        .min_by(|a, b| a.1.total_cmp(&b.1))
-                        .map_or(0, |(w, _)| w as u32);
+                    let to = nearest_waypoint(chosen.len(), |w| {
+                        symmetric(candidates.row(chosen[w]), next.row(i))
+                    });
                     if to != owner[j] {
                         witnessed.insert((owner[j], to));
                     }
@@ -852,7 +892,7 @@ impl GraphPlanner {
         } else {
             None
         };
-        let unit = step.filter(|s| s.is_finite() && *s > 0.0).unwrap_or(1.0);
+        let unit = unit(step);
         let walkable = |u: usize, v: usize, d: f32| {
             jump_model
                 .as_ref()
@@ -876,15 +916,11 @@ impl GraphPlanner {
                     && walkable(u, v, head.forward(codes.row(u), codes.row(v)))
             },
         );
-        let mut out_edges = Vec::new();
-        if jump_model.is_some() {
-            out_edges = vec![Vec::new(); n];
-            for v in 0..n {
-                for e in graph.start[v]..graph.start[v + 1] {
-                    out_edges[graph.from[e] as usize].push((v as u32, graph.weight[e]));
-                }
-            }
-        }
+        let out_edges = if jump_model.is_some() {
+            graph.out_edges()
+        } else {
+            Vec::new()
+        };
         let mean_edge = if graph.n_edges() == 0 {
             0.0
         } else {
@@ -928,10 +964,7 @@ impl GraphPlanner {
 
     /// One step in d̂ (1 when the build measured none).
     fn unit_step(&self) -> f32 {
-        self.build
-            .step
-            .filter(|s| s.is_finite() && *s > 0.0)
-            .unwrap_or(1.0)
+        unit(self.build.step)
     }
 
     /// The waypoints' rows in the dataset.
@@ -977,31 +1010,17 @@ impl GraphPlanner {
 
     /// The cost-to-go of the current goal over the waypoints not dropped.
     fn route(&mut self, embedding: &Embedding) {
-        let goal = &self.goal;
         for (w, slot) in self.to_waypoints.iter_mut().enumerate() {
             *slot = nearest_goal(embedding, self.codes.row(w), &self.goal_codes);
         }
-        if let Some(model) = &self.jumps {
-            // The goal attaches only where it could be walked to (item 3 of `jumps`).
-            let width = model.observations.cols();
-            let unit = self.unit_step();
-            for (w, slot) in self.to_waypoints.iter_mut().enumerate() {
-                let near = goal
-                    .chunks(width)
-                    .any(|g| model.walkable(model.observations.row(w), g, *slot / unit));
-                if !near {
-                    *slot = f32::INFINITY;
-                }
-            }
-        }
-        for (slot, _) in self
-            .to_waypoints
-            .iter_mut()
-            .zip(&self.banned)
-            .filter(|(_, &b)| b)
-        {
-            *slot = f32::INFINITY;
-        }
+        let unit = self.unit_step();
+        detach(
+            self.jumps.as_ref(),
+            &self.banned,
+            unit,
+            &self.goal,
+            &mut self.to_waypoints,
+        );
         self.graph.cost_to_go_avoiding(
             self.trust,
             &self.to_waypoints,
@@ -1026,6 +1045,22 @@ impl GraphPlanner {
         }
     }
 
+    /// Whether the decision aiming at waypoint `w` is the `patience`-th in a row at it
+    /// without d̂ to it falling by a twentieth of a step (the watch is updated; it is
+    /// cleared when the answer is yes).
+    fn stuck_at(&mut self, w: usize, patience: usize) -> bool {
+        let (near, margin) = (self.to_waypoints[w], 0.05 * self.unit_step());
+        self.watch = match self.watch {
+            Some((v, best, count)) if v == w && near > best - margin => Some((w, best, count + 1)),
+            _ => Some((w, near, 0)),
+        };
+        let stuck = self.watch.is_some_and(|(_, _, count)| count >= patience);
+        if stuck {
+            self.watch = None;
+        }
+        stuck
+    }
+
     /// The subgoal from the state whose code is `z`, counted in the figures; returns the
     /// codes Algorithm 1 plans toward (the goal set, or one waypoint's row).
     ///
@@ -1039,23 +1074,14 @@ impl GraphPlanner {
         for (w, slot) in self.to_waypoints.iter_mut().enumerate() {
             *slot = embedding.distance(z, self.codes.row(w));
         }
-        if let Some(model) = &self.jumps {
-            // s attaches only to waypoints it could walk to (item 3 of `jumps`).
-            let unit = self.unit_step();
-            for (w, slot) in self.to_waypoints.iter_mut().enumerate() {
-                if !model.walkable(obs, model.observations.row(w), *slot / unit) {
-                    *slot = f32::INFINITY;
-                }
-            }
-        }
-        for (slot, _) in self
-            .to_waypoints
-            .iter_mut()
-            .zip(&self.banned)
-            .filter(|(_, &b)| b)
-        {
-            *slot = f32::INFINITY;
-        }
+        let unit = self.unit_step();
+        detach(
+            self.jumps.as_ref(),
+            &self.banned,
+            unit,
+            obs,
+            &mut self.to_waypoints,
+        );
         let to_goal = nearest_goal(embedding, z, &self.goal_codes);
         let choice = choose(
             self.trust,
@@ -1065,6 +1091,16 @@ impl GraphPlanner {
             to_goal,
             &mut self.scratch,
         );
+        if let (Subgoal::Waypoint(w), Some(patience)) = (choice.subgoal, self.config.patience) {
+            if self.stuck_at(w, patience) {
+                // Drop w for the episode, route again, and aim anew (this decision is
+                // counted there, once).
+                self.banned[w] = true;
+                self.decisions.dropped += 1;
+                self.route(embedding);
+                return self.aim(embedding, obs, z);
+            }
+        }
         let d = &mut self.decisions;
         d.decisions += 1;
         if choice.route.is_finite() && to_goal <= choice.route {
@@ -1082,26 +1118,6 @@ impl GraphPlanner {
             }
             Subgoal::Waypoint(w) => {
                 d.to_waypoint += 1;
-                if let Some(patience) = self.config.patience {
-                    // Nearer means by at least a twentieth of a step.
-                    let (near, margin) = (self.to_waypoints[w], 0.05 * self.unit_step());
-                    self.watch = match self.watch {
-                        Some((v, best, count)) if v == w && near > best - margin => {
-                            Some((w, best, count + 1))
-                        }
-                        _ => Some((w, near, 0)),
-                    };
-                    if self.watch.is_some_and(|(_, _, count)| count >= patience) {
-                        // Stuck at w: drop it for the episode, route again, and aim anew.
-                        self.banned[w] = true;
-                        self.watch = None;
-                        self.decisions.dropped += 1;
-                        self.decisions.decisions -= 1;
-                        self.decisions.to_waypoint -= 1;
-                        self.route(embedding);
-                        return self.aim(embedding, obs, z);
-                    }
-                }
                 Target::Waypoint(self.codes.row(w))
             }
         }

@@ -64,13 +64,18 @@ pub struct Jumps {
     pub rows: Vec<usize>,
 }
 
-fn moved(dataset: &Dataset, row: usize) -> f32 {
-    let (a, b) = (dataset.observation(row), dataset.observation(row + 1));
+/// The L2 distance between two raw observations.
+fn l2(a: &[f32], b: &[f32]) -> f32 {
     a.iter()
         .zip(b)
         .map(|(x, y)| (x - y) * (x - y))
         .sum::<f32>()
         .sqrt()
+}
+
+/// How far the transition from `row` moved the observation.
+fn moved(dataset: &Dataset, row: usize) -> f32 {
+    l2(dataset.observation(row), dataset.observation(row + 1))
 }
 
 /// Scan every transition of `dataset` for jumps; `None` when no transition moved.
@@ -182,13 +187,7 @@ impl JumpModel {
     /// Whether observations `a` and `b`, d̂ `steps` steps apart, could be joined by a
     /// walk: no farther apart than a jump's threshold per step (at least one step).
     pub fn walkable(&self, a: &[f32], b: &[f32], steps: f32) -> bool {
-        let d = a
-            .iter()
-            .zip(b)
-            .map(|(x, y)| (x - y) * (x - y))
-            .sum::<f32>()
-            .sqrt();
-        d <= self.threshold * steps.max(1.0)
+        l2(a, b) <= self.threshold * steps.max(1.0)
     }
 
     /// Item 4: the expected cost-to-go over `graph` into `ctg`, starting from the
@@ -299,11 +298,9 @@ pub fn nearest_waypoints(
 ) -> Vec<u32> {
     (0..codes.rows())
         .map(|i| {
-            (0..waypoint_codes.rows())
-                .map(|w| d(codes.row(i), waypoint_codes.row(w)))
-                .enumerate()
-                .min_by(|a, b| a.1.total_cmp(&b.1))
-                .map_or(0, |(w, _)| w as u32)
+            super::graph::nearest_waypoint(waypoint_codes.rows(), |w| {
+                d(codes.row(i), waypoint_codes.row(w))
+            })
         })
         .collect()
 }
@@ -343,14 +340,7 @@ mod tests {
             |u, v| edge(u, v).unwrap_or(f32::INFINITY),
             |_, _| false,
         );
-        let mut out = vec![Vec::new(); 9];
-        for (u, row) in out.iter_mut().enumerate() {
-            for v in 0..9 {
-                if let Some(w) = graph.edge(u, v) {
-                    row.push((v as u32, w));
-                }
-            }
-        }
+        let out = graph.out_edges();
         let mut transitions = vec![10.0; 9];
         transitions[7] = 4.0;
         let model = JumpModel::new(
@@ -427,14 +417,7 @@ mod tests {
             },
             |_, _| false,
         );
-        let mut out = vec![Vec::new(); 9];
-        for (u, row) in out.iter_mut().enumerate() {
-            for v in 0..9 {
-                if let Some(w) = graph.edge(u, v) {
-                    row.push((v as u32, w));
-                }
-            }
-        }
+        let out = graph.out_edges();
         let mut to_goal = vec![f32::INFINITY; 9];
         to_goal[6] = 0.0;
         let mut attached = vec![false; 9];
