@@ -265,8 +265,9 @@ def evaluate(model, dataset: str, out, seed: int = 0, episodes_per_task: int = 5
     resolved = {}
     if plan_dist is not None:
         resolved["planner_config"] = plan_dist.config
-        if plan_dist.graph_stats is not None:  # this session's decisions (all of them on a fresh run)
-            resolved["graph_stats"] = plan_dist.graph_stats
+        stats = plan_dist.graph_stats
+        if stats is not None:  # this session's decisions (all of them on a fresh run)
+            resolved["graph_stats"] = stats
     summary = {**settings, **resolved, **summarize(done, tasks)}
     write_json(summary_path, summary)
     return {"summary": summary, "episodes": done}

@@ -52,13 +52,6 @@ def is_one_setting(summary: dict) -> bool:
 
 def label(summary: dict) -> str:
     """The table row an evaluation belongs to."""
-    if is_one_setting(summary):
-        return (f"**Plan-Dist (learned ρ), {family_of(summary['dataset']).name}'s one setting, chosen on "
-                f"validation tasks**: {recipe_label(summary.get('recipe'))}, φ "
-                + f"{train_steps(summary):,} steps".replace(",", " ")
-                + f", planner {summary['planner']}" + (
-                    f" {json.dumps(summary['planner_settings'], sort_keys=True)}" if summary.get("planner_settings") else "")
-                + (f", action repeat {summary['action_repeat']}" if summary.get("action_repeat", 1) != 1 else ""))
     policy = summary["policy"]
     if policy == "gcbc":
         base = "GCBC (ours: GCSL without horizon)"
@@ -67,6 +60,9 @@ def label(summary: dict) -> str:
     else:
         recipe = recipe_label(summary.get("recipe"))
         base = ("Plan-Dist (learned ρ)" if policy == "plan-dist" else "true-simulator planner") + f", {recipe}"
+        if is_one_setting(summary):
+            base = (f"**{family_of(summary['dataset']).name}'s one setting, chosen on validation tasks**: "
+                    + base)
     extras = []
     if summary.get("recipe_overrides"):
         extras.append("overrides " + json.dumps(summary["recipe_overrides"], sort_keys=True))
