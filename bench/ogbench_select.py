@@ -151,7 +151,10 @@ def main() -> None:
         rows = collect(a.runs, a.seed)
         print(table(rows))
         if a.out is not None:
-            a.out.write_text("".join(json.dumps(r) + "\n" for r in rows))
+            from mad.ogbench.files import write_atomic
+
+            text = "".join(json.dumps(r) + "\n" for r in rows)
+            write_atomic(a.out, lambda tmp: Path(tmp).write_text(text))
 
 
 if __name__ == "__main__":
