@@ -407,6 +407,8 @@ def test_validation_tasks_are_fixed_long_and_never_a_test_task(tiny, tmp_path):
     assert r.returncode == 2 and "from 1 to 10 (validation tasks)" in r.stderr
     r = cli("eval", "--model", run, "--dataset", MEDIUM, "--tasks", 6, "--out", tmp_path / "v3")
     assert r.returncode == 2 and "from 1 to 5 (ogbench tasks)" in r.stderr
+    r = cli("eval", "--model", run, "--dataset", MEDIUM, "--tasks", "1,x", "--out", tmp_path / "v4")
+    assert r.returncode == 2 and "--tasks takes task ids" in r.stderr and not (tmp_path / "v4").exists()
 
 
 def render_paths(paths):

@@ -132,7 +132,10 @@ def main(argv: list[str] | None = None) -> int:
         elif args.command == "eval":
             from .evaluation import evaluate
 
-            tasks = None if args.tasks is None else [int(t) for t in args.tasks.split(",") if t.strip()]
+            try:
+                tasks = None if args.tasks is None else [int(t) for t in args.tasks.split(",") if t.strip()]
+            except ValueError:
+                raise ValueError(f"--tasks takes task ids separated by commas (1,3,5), got {args.tasks!r}") from None
             result = evaluate(args.model, args.dataset, args.out, seed=args.seed,
                               episodes_per_task=args.episodes_per_task, tasks=tasks, policy=args.policy,
                               planner=args.planner, n_sequences=args.n_sequences, horizon=args.horizon,
