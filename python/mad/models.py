@@ -174,6 +174,27 @@ class PlanDist:
         route, ...), as ``mad plan eval --json`` reports them; None without a graph."""
         return json.loads(self._inner.graph_stats_json())
 
+    @property
+    def subgoal(self) -> int | None:
+        """The dataset row of the waypoint the graph planner's last :meth:`act` aimed at
+        (``data.observations[row]`` is where it was heading); None when that act went
+        straight to the goal, before the first act, and without a graph."""
+        return self._inner.subgoal()
+
+    def graph_routes(self) -> dict | None:
+        """The graph planner's routes toward the current goal, as its decisions read them:
+        ``rows`` (each waypoint's dataset row), ``cost`` (its cost-to-go in d̂, expected
+        with ``jumps``; inf without a route), ``next`` (the next hop's dataset row; -1
+        the goal itself, -2 no route), ``hop`` (d̂ to that hop) and ``jump_p`` (each
+        waypoint's jump probability with ``jumps``, else None). None without a graph or
+        before the first :meth:`act`."""
+        routes = self._inner.graph_routes()
+        if routes is None:
+            return None
+        rows, cost, nxt, hop, jump_p = routes
+        return {"rows": np.asarray(rows, np.int64), "cost": cost, "next": np.asarray(nxt, np.int64),
+                "hop": hop, "jump_p": jump_p}
+
     def reseed(self, seed: int) -> None:
         """Start a new episode as a ``PlanDist`` built with ``seed`` would (its random
         draws from ``seed``, the goal taken afresh at the next :meth:`act`), keeping what

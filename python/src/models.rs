@@ -401,6 +401,54 @@ impl PyPlanDist {
         guard(|| to_json(&self.policy.graph_stats()))
     }
 
+    /// The dataset row of the waypoint the graph planner's last decision aimed at; None
+    /// when it went straight to the goal, before the first decision, or without a graph.
+    fn subgoal(&self) -> Option<usize> {
+        self.policy.graph().and_then(|g| g.subgoal())
+    }
+
+    /// The graph planner's routes toward the current goal: the waypoints' dataset rows,
+    /// their cost-to-go D(w) (∞ without a route), each next hop's dataset row (-1: the
+    /// goal; -2: no route) and its d̂, and the jump probabilities with `jumps`. None
+    /// without a graph or before the first act.
+    #[allow(clippy::type_complexity)]
+    fn graph_routes<'py>(
+        &self,
+        py: Python<'py>,
+    ) -> Option<(
+        Vec<usize>,
+        Bound<'py, PyArray1<f32>>,
+        Vec<i64>,
+        Bound<'py, PyArray1<f32>>,
+        Option<Bound<'py, PyArray1<f32>>>,
+    )> {
+        use mad::planner::graph::Hop;
+        let graph = self.policy.graph()?;
+        let routes = graph.routes();
+        if routes.cost.is_empty() {
+            return None;
+        }
+        let rows = graph.waypoint_rows();
+        let next = routes
+            .next
+            .iter()
+            .map(|h| match *h {
+                Hop::Goal => -1,
+                Hop::None => -2,
+                Hop::Waypoint(w) => rows[w] as i64,
+            })
+            .collect();
+        Some((
+            rows.to_vec(),
+            PyArray1::from_slice(py, &routes.cost),
+            next,
+            PyArray1::from_slice(py, &routes.hop),
+            graph
+                .jump_probabilities()
+                .map(|p| PyArray1::from_slice(py, p)),
+        ))
+    }
+
     /// Start afresh for a new episode, as a planner built with `seed` would: the policy's
     /// random stream drawn again from `seed`, and the next act starts an episode even
     /// toward the same goal. What was built from the data (the graph's waypoints, edges

@@ -209,9 +209,40 @@ def test_the_graph_planner_plans_over_the_dataset_it_is_given(grid_data, grid_ph
     assert wide.config["graph"]["edges"] == {"kind": "steps", "max": 4.0}
     assert wide.config["graph"]["n_waypoints"] == 64
     assert wide.graph_stats["build"]["waypoints"] <= 64 and wide.graph_stats["decisions"]["decisions"] == 0
+    assert wide.subgoal is None  # no decision yet
     wide.act(obs, goal)
     assert wide.graph_stats["decisions"]["decisions"] == 1
+    # The subgoal is a dataset row exactly when the decision went to a waypoint (on the
+    # open grid most decisions go straight; a few from the data's states do not).
+    fresh, subgoals = mad.PlanDist(grid_phi, grid_rho, planner="graph", data=grid_data, seed=1), []
+    for row in range(0, len(grid_data.observations), 50):
+        fresh.act(grid_data.observations[row], goal)
+        subgoals.append(fresh.subgoal)
+    aimed = [s for s in subgoals if s is not None]
+    assert len(aimed) == fresh.graph_stats["decisions"]["to_waypoint"] >= 1
+    assert all(0 <= s < len(grid_data.observations) for s in aimed)
+    fresh.act(goal, goal)
+    assert fresh.subgoal is None
+    # The routes the decisions read: one entry per waypoint, a next hop exactly where the
+    # cost is finite, and the cost of a waypoint whose next hop is a waypoint is that
+    # hop's d̂ plus the next waypoint's cost (Dijkstra's recurrence, without jumps).
+    routes = fresh.graph_routes()
+    n = fresh.graph_stats["build"]["waypoints"]
+    assert all(len(routes[k]) == n for k in ("rows", "cost", "next", "hop")) and routes["jump_p"] is None
+    assert set(aimed) <= set(routes["rows"].tolist())
+    assert ((routes["next"] != -2) == np.isfinite(routes["cost"])).all()
+    row_of = {int(r): i for i, r in enumerate(routes["rows"])}
+    via = [(i, row_of[int(r)]) for i, r in enumerate(routes["next"]) if r >= 0]
+    assert via and all(abs(routes["cost"][i] - routes["hop"][i] - routes["cost"][j]) < 1e-3 for i, j in via)
+    assert mad.PlanDist(grid_phi, grid_rho, planner="graph", data=grid_data).graph_routes() is None  # no goal yet
+    # With jumps, each waypoint's jump probability: none on a grid whose moves are all one cell.
+    jumping = mad.PlanDist(grid_phi, grid_rho, planner="graph", data=grid_data, settings={"graph": {"jumps": True}})
+    jumping.act(obs, goal)
+    jump_p = jumping.graph_routes()["jump_p"]
+    assert len(jump_p) == jumping.graph_stats["build"]["waypoints"] and not jump_p.any()
+    assert mad.PlanDist(grid_phi, grid_rho).graph_routes() is None
     assert mad.PlanDist(grid_phi, grid_rho).graph_stats is None
+    assert mad.PlanDist(grid_phi, grid_rho).subgoal is None
     with pytest.raises(ValueError, match="waypoints_n"):
         mad.PlanDist(grid_phi, grid_rho, planner="graph", data=grid_data, settings={"graph": {"waypoints_n": 3}})
     with pytest.raises(ValueError, match="settings must be a dict"):

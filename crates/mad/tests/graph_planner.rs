@@ -203,6 +203,57 @@ fn the_same_seed_gives_the_same_graph_and_the_same_actions() {
 }
 
 #[test]
+fn the_subgoal_is_the_waypoint_row_each_decision_aimed_at() {
+    let (env, data, phi, rho) = trained();
+    let config = PlannerPreset::Graph.config(&env.name());
+    let mut policy = PlanDistPolicy::with_dataset(
+        config,
+        phi.clone(),
+        rho.clone(),
+        data,
+        &mut stream(3, Stream::Graph),
+    )
+    .unwrap();
+    let rows = policy.graph().unwrap().waypoint_rows().to_vec();
+    let world = env.make().unwrap();
+    let (mut rng, mut goals) = (stream(5, Stream::Policy), stream(7, Stream::Eval));
+    let (mut aimed, mut straight) = (0, 0);
+    for _ in 0..10 {
+        let goal = world.sample_goal(&mut goals);
+        let start = EpisodeStart {
+            goal: Some(&goal),
+            max_steps: None,
+        };
+        policy.start_episode(&start).unwrap();
+        assert_eq!(
+            policy.graph().unwrap().subgoal(),
+            None,
+            "a new episode has no subgoal yet"
+        );
+        for row in (0..data.n_rows()).step_by(997) {
+            let before = policy.graph_stats().unwrap().decisions.to_waypoint;
+            policy.act(data.observation(row), &mut rng).unwrap();
+            let after = policy.graph_stats().unwrap().decisions.to_waypoint;
+            match policy.graph().unwrap().subgoal() {
+                Some(w) => {
+                    assert_eq!(after, before + 1, "a subgoal without a waypoint decision");
+                    assert!(rows.contains(&w), "subgoal row {w} is not a waypoint's");
+                    aimed += 1;
+                }
+                None => {
+                    assert_eq!(after, before, "a waypoint decision without its subgoal");
+                    straight += 1;
+                }
+            }
+        }
+    }
+    assert!(
+        aimed > 0 && straight > 0,
+        "aimed {aimed}, straight {straight}"
+    );
+}
+
+#[test]
 fn a_graph_config_without_data_or_with_settings_out_of_range_is_refused() {
     let (env, data, phi, rho) = trained();
     let graph = PlannerPreset::Graph.config(&env.name());

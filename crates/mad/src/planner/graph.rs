@@ -719,6 +719,8 @@ pub struct GraphPlanner {
     /// watched (waypoint, nearest d̂ from s so far, decisions without getting nearer).
     banned: Vec<bool>,
     watch: Option<(usize, f32, usize)>,
+    /// The waypoint the last decision aimed at (None: the goal, or no decision yet).
+    last: Option<usize>,
 }
 
 impl GraphPlanner {
@@ -870,23 +872,33 @@ impl GraphPlanner {
                 Some(found) if !found.rows.is_empty() => {
                     n_jumps = found.found;
                     let (from, to) = jumps::encode_jumps(embedding, dataset, &found.rows)?;
-                    let from = jumps::nearest_waypoints(&from, &codes, symmetric);
-                    let to = jumps::nearest_waypoints(&to, &codes, symmetric);
+                    let attach = |codes_of: &Matrix<f32>, offset: usize| {
+                        let raw: Vec<&[f32]> = found
+                            .rows
+                            .iter()
+                            .map(|&r| dataset.observation(r + offset))
+                            .collect();
+                        let unit = unit(step);
+                        jumps::nearest_walkable(
+                            codes_of,
+                            &raw,
+                            &codes,
+                            &observations,
+                            found.reach,
+                            unit,
+                            &symmetric,
+                        )
+                    };
+                    let (from, to) = (attach(&from, 0), attach(&to, 1));
                     let pairs: Vec<(u32, u32)> = from.into_iter().zip(to).collect();
-                    JumpModel::new(
-                        &pairs,
-                        found.found,
-                        &transitions,
-                        observations,
-                        found.threshold,
-                    )
+                    JumpModel::new(&pairs, found.found, &transitions, observations, found.reach)
                 }
                 found => JumpModel::new(
                     &[],
                     0,
                     &transitions,
                     observations,
-                    found.map_or(f32::INFINITY, |f| f.threshold),
+                    found.map_or(f32::INFINITY, |f| f.reach),
                 ),
             })
         } else {
@@ -959,6 +971,7 @@ impl GraphPlanner {
             out_edges,
             banned: vec![false; n],
             watch: None,
+            last: None,
         })
     }
 
@@ -975,6 +988,24 @@ impl GraphPlanner {
     /// The graph.
     pub fn graph(&self) -> &Graph {
         &self.graph
+    }
+
+    /// The current goal's cost-to-go over the waypoints (empty before the first goal):
+    /// each waypoint's D(w), its next hop and that hop's d̂, as the decisions read them
+    /// (the expected costs with `jumps`; a dropped waypoint has none).
+    pub fn routes(&self) -> &CostToGo {
+        &self.ctg
+    }
+
+    /// Each waypoint's jump probability p(u) (item 2 of [`super::jumps`]), with `jumps`.
+    pub fn jump_probabilities(&self) -> Option<&[f32]> {
+        self.jumps.as_ref().map(|m| m.p.as_slice())
+    }
+
+    /// The dataset row of the waypoint the last decision aimed at; None when it went
+    /// straight to the goal (or before the first decision).
+    pub fn subgoal(&self) -> Option<usize> {
+        self.last.map(|w| self.rows[w])
     }
 
     /// The figures so far.
@@ -1002,6 +1033,7 @@ impl GraphPlanner {
     /// computed again at the next goal if any was dropped).
     pub fn start_episode(&mut self) {
         self.watch = None;
+        self.last = None;
         if self.banned.iter().any(|&b| b) {
             self.banned.iter_mut().for_each(|b| *b = false);
             self.ctg.cost.clear();
@@ -1101,6 +1133,10 @@ impl GraphPlanner {
                 return self.aim(embedding, obs, z);
             }
         }
+        self.last = match choice.subgoal {
+            Subgoal::Waypoint(w) => Some(w),
+            Subgoal::Goal(_) => None,
+        };
         let d = &mut self.decisions;
         d.decisions += 1;
         if choice.route.is_finite() && to_goal <= choice.route {

@@ -16,13 +16,22 @@
 //!    env moved the agent (a teleporter, a reset inside a trajectory). Every transition of
 //!    the dataset is scanned, up to [`MAX_JUMPS`] jumps are kept (a uniform sample).
 //! 2. **Where jumps happen, and where they land.** Each jump's start and landing attach to
-//!    their nearest waypoints by d̂ (symmetrised). A waypoint u where jumps start jumps with
+//!    their nearest waypoints by d̂ (symmetrised) among those the walkability test of item 3
+//!    admits (the nearest in raw space when none does): d̂ puts a teleporter's entrance one
+//!    step from its exits, so the d̂-nearest waypoint of an entrance may sit at an exit,
+//!    and a jump attached there would have the agent wait at the exit for a teleport that
+//!    never comes (measured on teleport-navigate). A waypoint u where jumps start jumps with
 //!    probability p(u) = (jumps from u) / (transitions from u), the denominator estimated
 //!    from the graph's candidate sample (the candidates nearest u with a successor, scaled
 //!    to the whole dataset), at most 1; its landings are distributed as the data's were.
 //! 3. **Edges a jump would explain.** A d̂ edge u → v whose observations lie farther apart
-//!    than a jump's threshold times its length in steps (at least one) cannot be walked;
-//!    d̂ is short there because the data jumped. Those edges are dropped, and so are the
+//!    than a walk's reach times its length in steps (at least one) cannot be walked; d̂
+//!    is short there because the data jumped. A walk's reach per step is [`WALK_SLACK`]
+//!    times the 99th percentile of the moves that are not jumps: the test rejects an edge
+//!    whose d̂ is less than half the fewest steps the data's moves could cover it in (d̂
+//!    chains teleporter entrances, exits and what lies beside them, so a dead-end pocket
+//!    sits a few d̂ steps from cells across a wall). It was first the jump threshold per
+//!    step, which let those edges through (measured on teleport-navigate). Those edges are dropped, and so are the
 //!    goal's and the current state's attachments that fail the same test: the jump model
 //!    stands in for them.
 //! 4. **Expected cost-to-go.** Value iteration on V(u) = (1 − p(u))·min(d̂(u, g) if the goal
@@ -44,6 +53,9 @@ use mad_envs::Rng;
 /// A transition jumps when its observation moves farther than this many times the median
 /// move of the data's transitions that moved.
 pub const JUMP_FACTOR: f32 = 10.0;
+/// A walk reaches this many times the 99th percentile of the data's moves (those that
+/// are not jumps) per step: the slack left for d̂ underestimating a short distance.
+pub const WALK_SLACK: f32 = 2.0;
 /// At most this many jumps are kept (a uniform sample beyond).
 pub const MAX_JUMPS: usize = 8_192;
 /// Value iteration stops when no value moves by more than this, relative.
@@ -58,6 +70,9 @@ pub struct Jumps {
     pub median_move: f32,
     /// A move longer than this is a jump.
     pub threshold: f32,
+    /// The farthest a walk moves per step (item 3): [`WALK_SLACK`] times the 99th
+    /// percentile of the moves that are not jumps.
+    pub reach: f32,
     /// Jumps found in the whole dataset (before sampling).
     pub found: usize,
     /// The rows a kept jump starts from (its landing is the next row).
@@ -71,6 +86,12 @@ fn l2(a: &[f32], b: &[f32]) -> f32 {
         .map(|(x, y)| (x - y) * (x - y))
         .sum::<f32>()
         .sqrt()
+}
+
+/// Whether observations `a` and `b`, `steps` steps apart, could be joined by a walk that
+/// moves at most `reach` per step: no farther apart than `reach` per step (at least one).
+fn walkable(reach: f32, a: &[f32], b: &[f32], steps: f32) -> bool {
+    l2(a, b) <= reach * steps.max(1.0)
 }
 
 /// How far the transition from `row` moved the observation.
@@ -95,6 +116,11 @@ pub fn find(dataset: &Dataset, rng: &mut Rng) -> Option<Jumps> {
     }
     let median_move = crate::order_stats::median(&moves) as f32;
     let threshold = JUMP_FACTOR * median_move;
+    let walks: Vec<f64> = moves
+        .into_iter()
+        .filter(|&m| m <= f64::from(threshold))
+        .collect();
+    let reach = WALK_SLACK * crate::order_stats::quantile(&walks, 0.99) as f32;
     let mut rows = Vec::new();
     for k in 0..dataset.n_trajectories() {
         let range = dataset.rows(k);
@@ -114,6 +140,7 @@ pub fn find(dataset: &Dataset, rng: &mut Rng) -> Option<Jumps> {
     Some(Jumps {
         median_move,
         threshold,
+        reach,
         found,
         rows,
     })
@@ -128,8 +155,8 @@ pub struct JumpModel {
     pub landing: Vec<Vec<(u32, f32)>>,
     /// Each waypoint's raw observation (the edge and attachment test of item 3).
     pub observations: Matrix<f32>,
-    /// A move longer than this (raw, L2) is a jump.
-    pub threshold: f32,
+    /// The farthest a walk moves per step (raw, L2; [`Jumps::reach`]).
+    pub reach: f32,
 }
 
 impl JumpModel {
@@ -142,7 +169,7 @@ impl JumpModel {
         found: usize,
         transitions: &[f64],
         observations: Matrix<f32>,
-        threshold: f32,
+        reach: f32,
     ) -> JumpModel {
         let n = transitions.len();
         let scale = if from_to.is_empty() {
@@ -175,7 +202,7 @@ impl JumpModel {
             p,
             landing,
             observations,
-            threshold,
+            reach,
         }
     }
 
@@ -185,9 +212,9 @@ impl JumpModel {
     }
 
     /// Whether observations `a` and `b`, d̂ `steps` steps apart, could be joined by a
-    /// walk: no farther apart than a jump's threshold per step (at least one step).
+    /// walk: no farther apart than a walk's reach per step (at least one step).
     pub fn walkable(&self, a: &[f32], b: &[f32], steps: f32) -> bool {
-        l2(a, b) <= self.threshold * steps.max(1.0)
+        walkable(self.reach, a, b, steps)
     }
 
     /// Item 4: the expected cost-to-go over `graph` into `ctg`, starting from the
@@ -289,18 +316,33 @@ impl JumpModel {
     }
 }
 
-/// The waypoints nearest each of `codes`' rows under the symmetric `d`, over the
-/// waypoints' `waypoint_codes`.
-pub fn nearest_waypoints(
+/// The waypoint each of `codes`' rows attaches to (item 2): the nearest under the
+/// symmetric `d`, in steps of `unit`, among the waypoints (raw observations
+/// `waypoint_obs`) a walk moving at most `reach` per step could reach from the row's raw
+/// observation `raw[i]` (item 3); the nearest in raw space when none could.
+pub fn nearest_walkable(
     codes: &Matrix<f32>,
+    raw: &[&[f32]],
     waypoint_codes: &Matrix<f32>,
+    waypoint_obs: &Matrix<f32>,
+    reach: f32,
+    unit: f32,
     d: impl Fn(&[f32], &[f32]) -> f32,
 ) -> Vec<u32> {
+    debug_assert_eq!(codes.rows(), raw.len());
+    let n = waypoint_codes.rows();
     (0..codes.rows())
         .map(|i| {
-            super::graph::nearest_waypoint(waypoint_codes.rows(), |w| {
-                d(codes.row(i), waypoint_codes.row(w))
-            })
+            (0..n)
+                .filter_map(|w| {
+                    let steps = d(codes.row(i), waypoint_codes.row(w));
+                    walkable(reach, waypoint_obs.row(w), raw[i], steps / unit).then_some((w, steps))
+                })
+                .min_by(|a, b| a.1.total_cmp(&b.1))
+                .map_or_else(
+                    || super::graph::nearest_waypoint(n, |w| l2(waypoint_obs.row(w), raw[i])),
+                    |(w, _)| w as u32,
+                )
         })
         .collect()
 }
@@ -368,6 +410,36 @@ mod tests {
     }
 
     #[test]
+    fn a_jump_attaches_to_the_nearest_waypoint_it_could_walk_to_not_the_exit_dhat_confuses_it_with()
+    {
+        // Waypoints at raw 0, 1 and 10 (a teleporter's exit). d̂ (here the code's absolute
+        // difference) puts the entrance at raw 0.1 nearer the exit (0.5) than the waypoint
+        // beside it (1.0), as a symmetric MAD does across a teleporter.
+        let waypoint_obs = Matrix::from_vec(3, 1, vec![0.0, 1.0, 10.0]);
+        let waypoint_codes = Matrix::from_vec(3, 1, vec![0.0, 3.0, 1.5]);
+        let d = |a: &[f32], b: &[f32]| (a[0] - b[0]).abs();
+        let codes = Matrix::from_vec(3, 1, vec![1.0, 2.9, 1.4]);
+        let raw: [&[f32]; 3] = [&[0.1], &[0.9], &[50.0]];
+        let attached = nearest_walkable(&codes, &raw, &waypoint_codes, &waypoint_obs, 2.0, 1.0, d);
+        // The entrance goes to raw 0 (the exit is 9.9 away, more than 2 per step); the
+        // state at 0.9 to its d̂-nearest walkable waypoint, raw 1; a state no waypoint
+        // could be walked to from (raw 50) to the nearest in raw space, the exit.
+        assert_eq!(attached, vec![0, 1, 2]);
+        // Without the test (an infinite reach) d̂ alone decides: the entrance goes to
+        // the exit.
+        let by_dhat = nearest_walkable(
+            &codes,
+            &raw,
+            &waypoint_codes,
+            &waypoint_obs,
+            f32::INFINITY,
+            1.0,
+            d,
+        );
+        assert_eq!(by_dhat, vec![2, 1, 2]);
+    }
+
+    #[test]
     fn the_model_reads_jump_probabilities_and_landings_from_the_counts() {
         let (_, _, model) = teleport_corridor(20.0);
         assert_eq!(model.p[7], 1.0);
@@ -384,7 +456,7 @@ mod tests {
             1.0,
         );
         assert!((m.p[0] - 0.25).abs() < 1e-6 && m.p[1] == 0.0);
-        // Walkable: within the threshold per step, at least one step.
+        // Walkable: within the reach per step, at least one step.
         assert!(m.walkable(&[0.0], &[0.9], 0.2) && !m.walkable(&[0.0], &[1.1], 0.2));
         assert!(m.walkable(&[0.0], &[2.9], 3.0) && !m.walkable(&[0.0], &[3.1], 3.0));
     }
