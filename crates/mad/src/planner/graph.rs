@@ -375,7 +375,9 @@ impl Graph {
             }
             let in_limit = threshold(rule, &line, Some(v), &mut scratch);
             for (u, &w) in line.iter().enumerate() {
-                if u != v && (w <= out_limit[u] || w <= in_limit || also(u, v)) {
+                // An infinite d̂ (an edge dropped as unwalkable) is no edge, even where a
+                // waypoint has fewer than k finite neighbours and its k-th is infinite.
+                if u != v && w.is_finite() && (w <= out_limit[u] || w <= in_limit || also(u, v)) {
                     graph.from.push(u as u32);
                     graph.weight.push(w);
                 }
@@ -886,7 +888,7 @@ impl GraphPlanner {
                             &observations,
                             found.reach,
                             unit,
-                            &symmetric,
+                            symmetric,
                         )
                     };
                     let (from, to) = (attach(&from, 0), attach(&to, 1));
@@ -1424,6 +1426,27 @@ mod tests {
         assert_eq!(ctg.next[1], Hop::Waypoint(2));
         // The reverse direction (the symmetric reading) would give 1 a route of 5.
         assert_ne!(ctg.cost[1], 5.0);
+    }
+
+    #[test]
+    fn an_infinite_dhat_is_no_edge_even_where_fewer_than_k_neighbours_are_finite() {
+        // Waypoint 2 is cut off (every d̂ to or from it infinite, as unwalkable edges are):
+        // under k = 2 its 2nd nearest is infinite, and no edge of weight ∞ may join it.
+        let d = |u: usize, v: usize| {
+            if u == v {
+                0.0
+            } else if u == 2 || v == 2 {
+                f32::INFINITY
+            } else {
+                1.0
+            }
+        };
+        let g = Graph::build(4, Trust::Nearest(2), d, |_, _| false);
+        for w in [0, 1, 3] {
+            assert_eq!(g.edge(2, w), None);
+            assert_eq!(g.edge(w, 2), None);
+        }
+        assert_eq!(g.n_edges(), 6, "0, 1 and 3 join each other both ways");
     }
 
     #[test]
