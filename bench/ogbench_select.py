@@ -36,12 +36,12 @@ RECIPES = {"pointmaze": 20_000, "pointmaze-qrl-ogbench": 100_000,
            "maddist": 20_000, "td-maddist": 20_000}
 
 
-def _graph(steps: float, detour: float, jumps: bool = False, patience: int | None = None) -> dict:
-    graph = {"edges": {"kind": "steps", "max": steps}, "detour": detour}
+def _graph(steps: float | None, detour: float, jumps: bool = False, nearest: int | None = None) -> dict:
+    """Graph settings: edges within `steps` data steps, or to each waypoint's `nearest` k."""
+    edges = {"kind": "steps", "max": steps} if nearest is None else {"kind": "nearest", "k": nearest}
+    graph = {"edges": edges, "detour": detour}
     if jumps:
         graph["jumps"] = True
-    if patience is not None:
-        graph["patience"] = patience
     return {"graph": graph}
 
 
@@ -58,9 +58,16 @@ SETTINGS = {
     # Added after the first six had run, once the graph's expected costs over jumps
     # (planner::jumps) existed; evaluated on the same runs and validation tasks.
     "graph-s4-jumps": (["--planner", "graph"], _graph(4, 0.0, jumps=True)),
-    # Added after those, once the graph could drop a waypoint the agent stops nearing.
-    "graph-s4-jumps-p5": (["--planner", "graph"], _graph(4, 0.0, jumps=True, patience=5)),
-    "graph-s4-jumps-p10": (["--planner", "graph"], _graph(4, 0.0, jumps=True, patience=10)),
+    # The patience rows (5 and 10 decisions, added after that) were measured with the first
+    # jump model only; docs/results/ogbench-one-recipe/README.md keeps their figures.
+    # Added once the jump model attached jumps to walkable waypoints and a walk's reach
+    # was the data's moves, not the jump threshold (graph-s4-jumps was evaluated again
+    # then; the patience rows were not, and are not in the grid since): edges to each
+    # waypoint's 8 nearest, which join the corridors where φ stretches d̂ beyond 4 steps
+    # between the nearest waypoints (teleport-navigate). k = 8 was set by a probe on
+    # teleport-navigate's validation tasks with the pointmaze recipe (k 4, 8, 16: 70, 75,
+    # 48 % success).
+    "graph-k8-jumps": (["--planner", "graph"], _graph(None, 0.0, jumps=True, nearest=8)),
 }
 EPISODES_PER_TASK = 10
 

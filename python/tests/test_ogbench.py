@@ -231,7 +231,7 @@ def test_train_and_eval_end_to_end(tiny, tmp_path):
     # settings, action repeat 4); trained 300 steps, it is not the one setting's row.
     first = json.loads((ev / "eval.json").read_text())
     assert first["planner"] == "graph" and first["action_repeat"] == 4
-    assert first["planner_settings"] == {"graph": {"edges": {"kind": "steps", "max": 4.0}, "detour": 0.0,
+    assert first["planner_settings"] == {"graph": {"edges": {"kind": "nearest", "k": 8}, "detour": 0.0,
                                                    "jumps": True}}
     assert first["planner_config"]["graph"]["jumps"] is True
     assert "one setting" not in table and "planner graph" in table

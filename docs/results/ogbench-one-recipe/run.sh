@@ -27,10 +27,12 @@ for d in $ALL; do for r in pointmaze pointmaze-qrl-ogbench; do train $d $r 0; do
 # 3. Every (recipe, planner setting) on each maze's 10 validation tasks, 10 episodes each;
 #    the highest mean over the eight datasets is the one setting.
 python "$REPO/bench/ogbench_select.py" eval --runs runs --seed 0
-# 3b. MadDist (the MAD authors' 2025 objective) where the time allowed (not in the mean).
-for d in giant-navigate large-stitch giant-stitch teleport-stitch teleport-navigate medium-stitch; do
+# 3b. MadDist (the MAD authors' 2025 objective) on every dataset, and TDMadDist on
+#     giant-navigate (what the time allowed: not in the mean); their validation rows.
+for d in $ALL; do
   $OG train --data pm-$d.npz --out runs/$(short $d)-maddist-s0 --seed 0 --preset maddist --steps 20000 --resume > /dev/null
 done
+$OG train --data pm-giant-navigate.npz --out runs/giant-nav-td-maddist-s0 --seed 0 --preset td-maddist --steps 20000 --resume > /dev/null
 python "$REPO/bench/ogbench_select.py" eval --runs runs --seed 0
 python "$REPO/bench/ogbench_select.py" table --runs runs --seed 0 --out "$REPO/docs/results/ogbench-one-recipe/selection.jsonl"
 

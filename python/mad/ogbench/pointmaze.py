@@ -120,7 +120,7 @@ FAMILY = Family(
     recipe="pointmaze",
     # PointMaze's one setting (issue 31), chosen on the eight datasets' validation tasks
     # only (bench/ogbench_select.py; docs/results/ogbench-one-recipe/): the `pointmaze`
-    # recipe, the graph planner with edges within 4 of the data's steps, no detour
+    # recipe, the graph planner with edges to each waypoint's 8 nearest, no detour
     # allowance and expected costs over the data's jumps (the teleporters), Algorithm 1
     # with N = 20, H = 5 for the local moves, each action held for 4 env steps.
     planner="graph",
@@ -129,7 +129,7 @@ FAMILY = Family(
     # steps ahead on giant-navigate, and N = 20 random sequences that long plan worse:
     # seed 0, action repeat 4, 24.4 % against 62.8 % at H = 5 (the table's figure).
     horizon=5,
-    planner_settings={"graph": {"edges": {"kind": "steps", "max": 4.0}, "detour": 0.0, "jumps": True}},
+    planner_settings={"graph": {"edges": {"kind": "nearest", "k": 8}, "detour": 0.0, "jumps": True}},
     action_repeat=4,
     # ρ's planning grid: {−1, 0, 1}², the eight compass moves at full speed and standing
     # still. The point moves 0.2·a per step, so the fastest moves are on the box's
