@@ -28,5 +28,19 @@ python -m mad.ogbench eval --model "$runs/cs-s0" --dataset "$ds" --seed 0 --guid
 # Graph subgoals from the training data, reached by CEM (10 episodes per task).
 python -m mad.ogbench eval --model "$runs/cs-s0" --dataset "$ds" --seed 0 --planner graph-cem \
   --episodes-per-task 10 --out "$runs/cs-s0/eval-graph-cem" --resume
+# Scene-play, a first probe at seed 0 (10 episodes per task): the family's defaults (CEM),
+# graph subgoals reached by CEM, and GCBC.
+[ -f "$data/scene-play-s0.npz" ] || \
+  python -m mad.ogbench generate --dataset scene-play-v0 --seed 0 --out "$data/scene-play-s0.npz"
+python -m mad.ogbench train --data "$data/scene-play-s0.npz" --out "$runs/scene-s0" --seed 0 --resume
+python -m mad.ogbench eval --model "$runs/scene-s0" --dataset scene-play-v0 --seed 0 \
+  --episodes-per-task 10 --out "$runs/scene-s0/eval10" --resume
+python -m mad.ogbench eval --model "$runs/scene-s0" --dataset scene-play-v0 --seed 0 --planner graph-cem \
+  --episodes-per-task 10 --out "$runs/scene-s0/eval10-graph-cem" --resume
+python -m mad.ogbench train --data "$data/scene-play-s0.npz" --out "$runs/scene-gcbc-s0" --method gcbc --seed 0 --resume
+python -m mad.ogbench eval --model "$runs/scene-gcbc-s0" --dataset scene-play-v0 --seed 0 \
+  --episodes-per-task 10 --out "$runs/scene-gcbc-s0/eval10" --resume
 python -m mad.ogbench table "$runs"/cs-s*/eval "$runs"/cs-gcbc-s0/eval "$runs"/cs-s0/eval-simulator \
-  "$runs"/cs-s0/eval-guided16 "$runs"/cs-s0/eval-graph-cem --out docs/results/ogbench-manip/README.md
+  "$runs"/cs-s0/eval-guided16 "$runs"/cs-s0/eval-graph-cem \
+  "$runs"/scene-s0/eval10 "$runs"/scene-s0/eval10-graph-cem "$runs"/scene-gcbc-s0/eval10 \
+  --out docs/results/ogbench-manip/README.md
