@@ -293,6 +293,11 @@ pub(super) fn nearest_waypoint(n: usize, d: impl Fn(usize) -> f32) -> u32 {
         .map_or(0, |(w, _)| w as u32)
 }
 
+/// Whether waypoint `w` is dropped under `banned` (one flag per waypoint, or none).
+pub(super) fn is_banned(banned: &[bool], w: usize) -> bool {
+    banned.get(w).copied().unwrap_or(false)
+}
+
 /// One step in d̂ from the build's measured `step` (1 when it measured none).
 fn unit(step: Option<f32>) -> f32 {
     step.filter(|s| s.is_finite() && *s > 0.0).unwrap_or(1.0)
@@ -441,7 +446,7 @@ impl Graph {
         scratch: &mut Vec<f32>,
         out: &mut CostToGo,
     ) {
-        let banned = |w: usize| banned.get(w).copied().unwrap_or(false);
+        let banned = |w: usize| is_banned(banned, w);
         let n = self.n_nodes();
         assert_eq!(to_goal.len(), n, "one distance to the goal per waypoint");
         out.cost.clear();
@@ -852,6 +857,7 @@ impl GraphPlanner {
 
         // With `jumps`: the data's jumps, where they start and land, and the waypoints'
         // raw observations for the walkability test.
+        let unit = unit(step);
         let mut n_jumps = 0usize;
         let jump_model = if config.jumps {
             let mut observations = Matrix::<f32>::zeros(n, dataset.obs_dim());
@@ -880,7 +886,6 @@ impl GraphPlanner {
                             .iter()
                             .map(|&r| dataset.observation(r + offset))
                             .collect();
-                        let unit = unit(step);
                         jumps::nearest_walkable(
                             codes_of,
                             &raw,
@@ -906,7 +911,6 @@ impl GraphPlanner {
         } else {
             None
         };
-        let unit = unit(step);
         let walkable = |u: usize, v: usize, d: f32| {
             jump_model
                 .as_ref()

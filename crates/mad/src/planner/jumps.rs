@@ -31,9 +31,9 @@
 //!    whose d̂ is less than half the fewest steps the data's moves could cover it in (d̂
 //!    chains teleporter entrances, exits and what lies beside them, so a dead-end pocket
 //!    sits a few d̂ steps from cells across a wall). It was first the jump threshold per
-//!    step, which let those edges through (measured on teleport-navigate). Those edges are dropped, and so are the
-//!    goal's and the current state's attachments that fail the same test: the jump model
-//!    stands in for them.
+//!    step, which let those edges through (measured on teleport-navigate). Those edges
+//!    are dropped, and so are the goal's and the current state's attachments that fail the
+//!    same test: the jump model stands in for them.
 //! 4. **Expected cost-to-go.** Value iteration on V(u) = (1 − p(u))·min(d̂(u, g) if the goal
 //!    attached to u, min over edges u → v of d̂(u, v) + V(v)) + p(u)·(1 + Σ_l q_u(l) V(l)),
 //!    from the Dijkstra values over the walkable edges (a waypoint only a jump reaches
@@ -258,7 +258,7 @@ impl JumpModel {
         for sweep in 1..=MAX_SWEEPS {
             let mut change = 0.0f32;
             for u in 0..n {
-                if banned.get(u).copied().unwrap_or(false) {
+                if super::graph::is_banned(banned, u) {
                     (ctg.cost[u], ctg.next[u], ctg.hop[u]) = (far, Hop::None, f32::INFINITY);
                     continue;
                 }
@@ -335,8 +335,8 @@ pub fn nearest_walkable(
         .map(|i| {
             (0..n)
                 .filter_map(|w| {
-                    let steps = d(codes.row(i), waypoint_codes.row(w));
-                    walkable(reach, waypoint_obs.row(w), raw[i], steps / unit).then_some((w, steps))
+                    let dhat = d(codes.row(i), waypoint_codes.row(w));
+                    walkable(reach, waypoint_obs.row(w), raw[i], dhat / unit).then_some((w, dhat))
                 })
                 .min_by(|a, b| a.1.total_cmp(&b.1))
                 .map_or_else(
