@@ -76,9 +76,10 @@ def run_dir(runs: Path, dataset: str, recipe: str, seed: int) -> Path:
     return runs / f"{SHORT[dataset]}-{recipe}-s{seed}"
 
 
-def evaluate(runs: Path, datasets: list[str], seed: int, settings: list[str]) -> None:
+def evaluate(runs: Path, datasets: list[str], seed: int, settings: list[str],
+             recipes: list[str] | None = None) -> None:
     for dataset in datasets:
-        for recipe in RECIPES:
+        for recipe in recipes or RECIPES:
             run = run_dir(runs, dataset, recipe, seed)
             if not (run / "rho" / "weights.safetensors").is_file():
                 print(f"skip {run}: not trained (or still training)", file=sys.stderr)
@@ -146,14 +147,18 @@ def main() -> None:
     p.add_argument("--datasets", default=",".join(DATASETS))
     p.add_argument("--settings", default=",".join(SETTINGS))
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--recipes", help=f"eval: the recipes to evaluate (default: all of {', '.join(RECIPES)})")
     p.add_argument("--out", type=Path, help="table: the JSON rows, one per evaluation")
     a = p.parse_args()
     if a.command == "eval":
+        recipes = a.recipes.split(",") if a.recipes else None
         unknown = [d for d in a.datasets.split(",") if d not in DATASETS] + \
-                  [s for s in a.settings.split(",") if s not in SETTINGS]
+                  [s for s in a.settings.split(",") if s not in SETTINGS] + \
+                  [r for r in recipes or () if r not in RECIPES]
         if unknown:
-            raise SystemExit(f"unknown dataset or setting {unknown}; datasets {DATASETS}, settings {list(SETTINGS)}")
-        evaluate(a.runs, a.datasets.split(","), a.seed, a.settings.split(","))
+            raise SystemExit(f"unknown dataset, setting or recipe {unknown}; datasets {DATASETS}, "
+                             f"settings {list(SETTINGS)}, recipes {list(RECIPES)}")
+        evaluate(a.runs, a.datasets.split(","), a.seed, a.settings.split(","), recipes)
     else:
         rows = collect(a.runs, a.seed)
         print(table(rows))

@@ -17,7 +17,8 @@ from .models import _layers
 
 
 def gcsl_config(preset: str = "paper", variant: str | None = None, *layers, **overrides) -> dict:
-    """The settings of a GCSL preset (``"paper"``: Table 2, 100 000 steps; ``"quick"``) with
+    """The settings of a GCSL preset (``"paper"``: Table 2, 100 000 steps; ``"quick"``;
+    ``"ogbench"``: OGBench's GCBC, a Gaussian head on raw actions, 10⁶ steps) with
     overrides as :func:`mad.embedding_config` takes them; ``variant`` (``"gcsl"`` or
     ``"tvp"``), when given, wins over any override's, as ``mad gcsl train --variant`` does
     (default: GCSL, unless an override says otherwise)."""

@@ -154,10 +154,24 @@ def test_gcbc_calibration_runs_on_manipulation(cube, tmp_path):
     run = tmp_path / "gcbc"
     r = cli("train", "--data", cube, "--out", run, "--method", "gcbc", "--steps", 50)
     assert r.returncode == 0, r.stderr
+    # OGBench's GCBC: a Gaussian head on raw actions, 512-512-512, raw inputs.
+    policy = mad.GCSL.load(run / "gcbc")
+    spec = policy.spec
+    assert spec["head"] == "gaussian" and spec["actions"] is None
+    assert spec["network"]["sizes"] == [56, 512, 512, 512, 5]
+    assert spec["action_box"] == [[-1.0] * 5, [1.0] * 5]
+    assert spec["input_low"] == [0.0] * 28 and spec["input_range"] == [1.0] * 28
+    policy.start(np.ones(28, np.float32))
+    a = policy.act(np.zeros(28, np.float32))
+    assert a.shape == (5,) and np.all(np.abs(a) <= 1.0)
     r = cli("eval", "--model", run, "--dataset", CUBE, "--tasks", 1, "--episodes-per-task", 1,
             "--max-steps", 5, "--out", tmp_path / "ev", "--json")
     assert r.returncode == 0, r.stderr
-    assert json.loads(r.stdout)["policy"] == "gcbc"
+    summary = json.loads(r.stdout)
+    assert summary["policy"] == "gcbc"
+    from mad.ogbench.table import label
+
+    assert label(summary).startswith("GCBC (ours, OGBench's settings: a Gaussian head")
 
 
 def test_bad_manipulation_input_is_refused_clearly(cube, tmp_path):

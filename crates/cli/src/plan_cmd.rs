@@ -274,6 +274,8 @@ impl PlannerArgs {
                     self.steps.map(|_| "--steps"),
                     self.detour.map(|_| "--detour"),
                     self.transitions.then_some("--transitions"),
+                    self.jumps.then_some("--jumps"),
+                    self.patience.map(|_| "--patience"),
                 ],
             ),
             (

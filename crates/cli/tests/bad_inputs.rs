@@ -138,6 +138,11 @@ fn the_graph_planner_needs_its_dataset_and_its_flags_need_it() {
         e.contains("--waypoints") && e.contains("--planner graph"),
         "{e}"
     );
+    // Regression: --jumps and --patience were accepted, and ignored, without the graph.
+    for flag in [&["--jumps"][..], &["--patience", "5"]] {
+        let e = refused(&plan(flag));
+        assert!(e.contains(flag[0]) && e.contains("--planner graph"), "{e}");
+    }
     let e = refused(&plan(&["--data", s(data)]));
     assert!(
         e.contains("--data") && e.contains("only by the graph planner"),

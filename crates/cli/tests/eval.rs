@@ -319,3 +319,69 @@ fn plan_expected_prints_the_stochastic_check_and_refuses_an_empty_run() {
     let e = fails(&["plan", "expected", "--episodes", "0"]);
     assert!(e.contains("at least one episode"), "{e}");
 }
+
+/// `mad gcsl train --preset ogbench` (OGBench's GCBC: a Gaussian head on raw actions)
+/// trains on Pendulum's Box actions and is evaluated by `mad eval`; on a discrete space it
+/// is refused naming the head.
+#[test]
+fn ogbench_s_gcbc_trains_a_gaussian_head_and_is_refused_on_discrete_actions() {
+    let d = dir("gcbc");
+    let (pendulum, grid) = (d.join("pendulum.npz"), d.join("grid.npz"));
+    for (env, out) in [("Pendulum-v0", &pendulum), ("GridWorld-v0", &grid)] {
+        ok(&[
+            "collect",
+            "--env",
+            env,
+            "--episodes",
+            "4",
+            "--max-steps",
+            "50",
+            "--out",
+            s(out),
+        ]);
+    }
+    let small = d.join("small.json");
+    std::fs::write(&small, r#"{"hidden": [32, 32], "batch_size": 64}"#).unwrap();
+    let model = d.join("gcbc");
+    let train = |data: &std::path::Path, out: &std::path::Path| {
+        [
+            "gcsl",
+            "train",
+            "--data",
+            s(data),
+            "--out",
+            s(out),
+            "--preset",
+            "ogbench",
+            "--config",
+            s(&small),
+            "--steps",
+            "50",
+        ]
+        .map(str::to_string)
+    };
+    let args = train(&pendulum, &model);
+    ok(&args.iter().map(String::as_str).collect::<Vec<_>>());
+    let spec: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(model.join("gcsl.json")).unwrap()).unwrap();
+    assert_eq!(spec["head"], "gaussian", "{spec}");
+    assert_eq!(
+        spec["action_box"],
+        serde_json::json!([[-2.0], [2.0]]),
+        "{spec}"
+    );
+    let out = ok(&[
+        "eval",
+        "--env",
+        "Pendulum-v0",
+        "--policy",
+        &format!("gcsl:{}", s(&model)),
+        "--episodes",
+        "2",
+        "--json",
+    ]);
+    assert!(out.contains("\"episodes\""), "{out}");
+    let args = train(&grid, &d.join("grid-gcbc"));
+    let err = fails(&args.iter().map(String::as_str).collect::<Vec<_>>());
+    assert!(err.contains("head") && err.contains("discrete"), "{err}");
+}

@@ -2,7 +2,10 @@
 //! a killed run resumes bit-identically, continuous actions are relabelled to their grid,
 //! and bad settings or data are refused.
 
-use mad::agents::gcsl::{train, Acting, GcslConfig, GcslPolicy, HorizonEncoding, Preset, Variant};
+use mad::agents::gcsl::{
+    train, Acting, ActionHead, GcslConfig, GcslPolicy, GoalSampling, HorizonEncoding, InputScaling,
+    Preset, Variant,
+};
 use mad::data::collect::{collect, CollectConfig};
 use mad::data::Dataset;
 use mad::envs::{make, Env, EnvId, GridMap, GridWorld, SpaceSample, TimeLimit};
@@ -309,4 +312,139 @@ fn sizes_above_their_bounds_are_refused_naming_the_setting() {
     c.hidden = vec![100_000_000_000];
     let e = c.validate().unwrap_err().to_string();
     assert!(e.contains("`hidden`"), "{e}");
+}
+
+/// Pendulum driven by a fixed feedback law, a = clip(θ̇ / 4, −2, 2), for the Gaussian head.
+struct Feedback;
+
+impl Policy for Feedback {
+    fn name(&self) -> String {
+        "feedback".into()
+    }
+    fn act(&mut self, obs: &[f32], _rng: &mut mad::envs::Rng) -> mad::Result<SpaceSample> {
+        Ok(SpaceSample::Continuous(vec![
+            (obs[2] / 4.0).clamp(-2.0, 2.0)
+        ]))
+    }
+}
+
+/// OGBench's GCBC settings (a Gaussian head on raw actions and inputs, future goals) learn
+/// a deterministic law far below the actions' own spread, act with its mean inside the
+/// box (or a draw around it), reload to the same actions, and refuse a discrete space.
+#[test]
+fn a_gaussian_head_regresses_raw_actions_and_acts_in_the_box() {
+    let mut env = make("Pendulum-v0").unwrap();
+    let cc = CollectConfig {
+        n_episodes: 6,
+        max_steps: Some(50),
+        seed: 1,
+    };
+    let data = collect(&mut env, "Pendulum-v0", &mut Feedback, cc, |_, _| {}).unwrap();
+    let mut c = GcslConfig::preset(Preset::Ogbench, Variant::Gcsl);
+    assert_eq!(
+        (c.head, c.goals, c.inputs, c.batch_size, c.hidden.clone()),
+        (
+            ActionHead::Gaussian,
+            GoalSampling::Future,
+            InputScaling::None,
+            1024,
+            vec![512, 512, 512]
+        )
+    );
+    c.hidden = vec![64, 64];
+    c.batch_size = 128;
+    c.schedule.steps = 1500;
+    c.schedule.log_every = 100;
+    c.schedule.checkpoint_every = None;
+    let out = tmp("gaussian");
+    let summary = train(&data, &c, 0, RunDir::fresh(&out).unwrap(), |_, _| {}).unwrap();
+    // The actions' spread: ½ Var(a), the loss of the best constant.
+    let actions: Vec<f32> = match data.actions() {
+        mad::data::Actions::Continuous { values, .. } => data
+            .trajectories()
+            .flat_map(|t| (0..t.len()).map(move |i| values[t.first_row + i]))
+            .collect(),
+        _ => unreachable!(),
+    };
+    let mean = actions.iter().sum::<f32>() / actions.len() as f32;
+    let spread =
+        0.5 * actions.iter().map(|a| (a - mean).powi(2)).sum::<f32>() / actions.len() as f32;
+    assert!(spread > 0.05, "the law must vary: {spread}");
+    assert!(
+        summary.final_loss < 0.1 * f64::from(spread),
+        "loss {} against the best constant's {spread}",
+        summary.final_loss
+    );
+    let spec = summary.policy.spec();
+    assert_eq!(spec.head, ActionHead::Gaussian);
+    assert_eq!(spec.action_box, Some([vec![-2.0], vec![2.0]]));
+    assert!(spec.actions.is_none());
+    assert_eq!(
+        (spec.input_low.clone(), spec.input_range.clone()),
+        (vec![0.0; 3], vec![1.0; 3])
+    );
+    let metrics = std::fs::read_to_string(out.join("metrics.csv")).unwrap();
+    assert!(
+        metrics.lines().nth(1).unwrap().ends_with(','),
+        "no accuracy for a Gaussian head: {metrics}"
+    );
+
+    // Greedy: the mean, near the law on a state of the data, identical after a reload.
+    let mut policy = summary.policy.clone();
+    let mut loaded = GcslPolicy::load(&out).unwrap();
+    let traj = data.trajectory(0);
+    let goal = traj.observation(traj.len()).to_vec();
+    let start = EpisodeStart {
+        goal: Some(&goal),
+        max_steps: Some(200),
+    };
+    policy.start_episode(&start).unwrap();
+    loaded.start_episode(&start).unwrap();
+    let mut rng = stream(0, Stream::Policy);
+    let mut errors = Vec::new();
+    for t in 0..traj.len() {
+        let obs = traj.observation(t);
+        let (SpaceSample::Continuous(a), SpaceSample::Continuous(b)) = (
+            policy.act(obs, &mut rng).unwrap(),
+            loaded.act(obs, &mut rng).unwrap(),
+        ) else {
+            panic!("continuous actions")
+        };
+        assert_eq!(a, b);
+        assert!((-2.0..=2.0).contains(&a[0]), "{a:?}");
+        errors.push((a[0] - (obs[2] / 4.0).clamp(-2.0, 2.0)).abs());
+    }
+    let mean_error = errors.iter().sum::<f32>() / errors.len() as f32;
+    assert!(mean_error < 0.15, "mean |μ − a| = {mean_error}");
+    // Sampling draws around the mean, still inside the box.
+    policy.set_acting(Acting::Sample);
+    let obs = traj.observation(0);
+    let draws: Vec<f32> = (0..200)
+        .map(|_| match policy.act(obs, &mut rng).unwrap() {
+            SpaceSample::Continuous(a) => a[0],
+            SpaceSample::Discrete(_) => unreachable!(),
+        })
+        .collect();
+    assert!(draws.iter().all(|a| (-2.0..=2.0).contains(a)));
+    assert!(
+        draws.windows(2).any(|w| w[0] != w[1]),
+        "a draw, not the mean"
+    );
+
+    // A discrete space has no Gaussian head.
+    let (_, grid_data) = grid();
+    let mut g = config(Variant::Gcsl, 10);
+    g.head = ActionHead::Gaussian;
+    let e = train(
+        &grid_data,
+        &g,
+        0,
+        RunDir::fresh(&tmp("gaussian-grid")).unwrap(),
+        |_, _| {},
+    )
+    .unwrap_err();
+    assert!(
+        matches!(&e, mad::MadError::InvalidSetting { setting, .. } if setting == "head"),
+        "{e}"
+    );
 }

@@ -49,7 +49,8 @@ def _parser() -> argparse.ArgumentParser:
     t.add_argument("--out", required=True, help="the run directory")
     t.add_argument("--seed", type=int, default=0)
     t.add_argument("--method", choices=("plan-dist", "gcbc"), default="plan-dist",
-                   help="plan-dist: φ then ρ; gcbc: GCSL without horizon (the calibration baseline)")
+                   help="plan-dist: φ then ρ; gcbc: GCSL without horizon with the family's settings "
+                        "(manipulation: OGBench's GCBC, a Gaussian head) -- the calibration baseline")
     t.add_argument("--preset", default=None,
                    help="φ's recipe (default: the dataset family's): pointmaze (PointMaze's: the paper's "
                         "objective on Fourier features, chosen on large-navigate), pointmaze-qrl-ogbench (QRL "

@@ -48,8 +48,8 @@ class Family:
     #: Env steps each of Plan-Dist's actions is held for when ``eval`` is given no
     #: ``--action-repeat`` (the simulator and exact probes act every step unless told).
     action_repeat: int
-    #: GCBC's action grid per axis (the calibration baseline).
-    gcbc_action_bins: int
+    #: GCBC's settings (the calibration baseline): a GCSL preset and overrides over it.
+    gcbc: tuple[str, dict]
     #: OGBench's published success per dataset: (mean, std) for each of :data:`AGENTS`.
     published: dict[str, tuple] = field(default_factory=dict)
     #: The published agent our rows stand beside (the strongest of OGBench's there).

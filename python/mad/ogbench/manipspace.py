@@ -200,9 +200,11 @@ FAMILY = Family(
     # ρ's candidate grid ({−1, 0, 1}⁵, 243 actions) is what Algorithm 1 would search; the
     # family's planner, CEM, searches ρ's raw actions instead.
     planning_bins=3,
-    # GCBC relabels actions to 5 per axis (3125 classes): OGBench's GCBC is a Gaussian
-    # policy on raw actions, ours a classifier over a grid (docs/deviations.md).
-    gcbc_action_bins=5,
+    # GCBC with OGBench's own settings (agents/gcbc.py): a unit-variance Gaussian on raw
+    # actions, goals uniform over each state's future, raw inputs, 512-512-512 at batch
+    # 1024 for 10⁶ steps; ReLU for its GELU (docs/deviations.md). Until stop 38 it was a
+    # classifier over 5 values per axis, which scored 0 where OGBench's scores 6 ± 2.
+    gcbc=("ogbench", {}),
     published=PUBLISHED,
     reference_agent="GCIQL",
 )

@@ -138,7 +138,7 @@ FAMILY = Family(
     planning_bins=3,
     # GCBC relabels actions to 11 per axis (121 classes; the paper's GCSL uses 41 per
     # dimension on Pendulum's one).
-    gcbc_action_bins=11,
+    gcbc=("paper", {"action_bins": 11}),
     published=PUBLISHED,
     validation_tasks=validation_tasks,
     n_validation_tasks=VALIDATION_TASKS,

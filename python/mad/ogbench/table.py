@@ -35,6 +35,15 @@ def train_steps(summary: dict) -> int | None:
         return None
 
 
+def gcbc_head(summary: dict) -> str | None:
+    """A GCBC evaluation's action head (``grid`` or ``gaussian``), from its run's model."""
+    try:
+        spec = json.loads((Path(summary["model"]) / "gcbc" / "gcsl.json").read_text())
+    except (OSError, KeyError, ValueError):
+        return None
+    return spec.get("head", "grid")
+
+
 def is_one_setting(summary: dict) -> bool:
     """Whether an evaluation ran its family's one setting: the family's recipe at the
     recipe's own steps, planner, planner settings, horizon and action repeat, and the
@@ -55,6 +64,8 @@ def label(summary: dict) -> str:
     policy = summary["policy"]
     if policy == "gcbc":
         base = "GCBC (ours: GCSL without horizon)"
+        if gcbc_head(summary) == "gaussian":
+            base = "GCBC (ours, OGBench's settings: a Gaussian head on raw actions, future goals)"
     elif policy == "exact":
         base = "exact-distance probe: true simulator, the maze's shortest-path distance in place of φ"
     else:

@@ -3,13 +3,14 @@
 A run directory holds ``phi/`` and ``rho/`` (or ``gcbc/``), each a ``mad`` run directory
 with its config, checkpoints and metrics, and ``train.json``: the dataset it came from,
 its env, the recipe and the seed, which ``eval`` checks against the dataset it is asked
-for. What differs between families (φ's default recipe, ρ's planning grid, GCBC's action
-grid) is read from the dataset's :class:`~.families.Family`; φ's recipes are the one table
+for. What differs between families (φ's default recipe, ρ's planning grid, GCBC's
+settings) is read from the dataset's :class:`~.families.Family`; φ's recipes are the one table
 in :mod:`.recipes`.
 
 Actions: ρ reads the raw action; Algorithm 1 chooses among a grid of candidates
-(``planning_bins`` values per axis), CEM searches the raw actions. GCBC relabels actions
-to a grid of ``gcbc_action_bins`` per axis.
+(``planning_bins`` values per axis), CEM searches the raw actions. GCBC is GCSL without a
+horizon with the family's settings (``Family.gcbc``): on PointMaze a classifier over a grid
+of 11 values per axis, on manipulation OGBench's own GCBC (a Gaussian head on raw actions).
 """
 
 from __future__ import annotations
@@ -89,7 +90,8 @@ def train(data, out, seed: int = 0, method: str = "plan-dist", preset: str | Non
         if overrides.get("variant", "gcsl") != "gcsl":
             raise ValueError(f"--config {config}: GCBC is GCSL without a horizon input; its "
                              f"variant is gcsl, not {overrides['variant']!r}")
-        gcbc_config = gcsl_config("paper", "gcsl", ({"action_bins": family.gcbc_action_bins}, "GCBC's action grid"),
+        gcbc_preset, gcbc_overrides = family.gcbc
+        gcbc_config = gcsl_config(gcbc_preset, "gcsl", (gcbc_overrides, f"{family.name}'s GCBC settings"),
                                   config_layer, steps_layer)
     out.mkdir(parents=True, exist_ok=True)
     record = {
@@ -102,7 +104,7 @@ def train(data, out, seed: int = 0, method: str = "plan-dist", preset: str | Non
     }
     if method == "gcbc":
         if not (resume and (out / "gcbc" / "gcsl.json").exists()):
-            train_gcsl(ds, out / "gcbc", "paper", seed=seed, progress=progress,
+            train_gcsl(ds, out / "gcbc", gcbc_preset, seed=seed, progress=progress,
                        **_stage(out / "gcbc", resume, overwrite), **gcbc_config)
         record["gcbc"] = {"dir": "gcbc"}
     else:

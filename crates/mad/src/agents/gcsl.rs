@@ -19,6 +19,17 @@
 //!
 //! Inputs are the observations and goals min-max scaled to [0, 1] with the dataset's
 //! range per dimension (the authors scaled GridWorld's coordinates the same way).
+//!
+//! **OGBench's GCBC** (Park et al. 2025, *OGBench: Benchmarking Offline Goal-Conditioned
+//! RL*, ICLR; its `agents/gcbc.py`) is the same relabelling with three settings of its own,
+//! the [`Preset::Ogbench`] preset: a Gaussian head of unit variance on raw continuous actions
+//! ([`ActionHead::Gaussian`], loss `½‖μ(s, g) − a‖²` averaged over the batch, i.e. its
+//! −log π up to a constant; acting with `μ` clipped to the action box, or a unit-variance
+//! draw around it), goals drawn as its `actor_p_trajgoal = 1` does ([`GoalSampling::Future`]:
+//! a transition uniformly, then its goal uniformly among the states after it in its
+//! trajectory), and raw inputs ([`InputScaling::None`]). Its 512-512-512 GELU network is
+//! 512-512-512 ReLU here: the engine's activations backpropagate from their outputs, which
+//! GELU's cannot (`docs/deviations.md`).
 
 use super::argmax;
 use crate::data::{Actions, Dataset};
@@ -33,6 +44,7 @@ use crate::run::{Inputs, LossWatch, MetricsLog, MetricsRow, ResumeAs, RunDir, Sc
 use crate::seed::{stream, Stream};
 use mad_envs::{Rng, Space, SpaceSample};
 use rand::Rng as _;
+use rand_distr::{Distribution, StandardNormal};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -106,9 +118,64 @@ pub enum Acting {
 }
 
 crate::named!(Acting, "GCSL acting", {
-    Sample => "sample": "sample the softmax of the logits (the authors)",
-    Greedy => "greedy": "the most likely action",
+    Sample => "sample": "sample the policy: the softmax of the logits (the authors), or a unit-variance Gaussian around the mean",
+    Greedy => "greedy": "the most likely action (a Gaussian head: its mean)",
 });
+
+/// What the policy outputs for a continuous action space.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ActionHead {
+    /// Logits over a grid of `action_bins` values per dimension (the authors); a discrete
+    /// space's actions themselves.
+    #[default]
+    Grid,
+    /// The mean of a unit-variance Gaussian over the raw action (OGBench's GCBC); continuous
+    /// action spaces only.
+    Gaussian,
+}
+
+crate::named!(ActionHead, "GCSL action head", {
+    Grid => "grid": "logits over a grid of action_bins values per dimension (the authors)",
+    Gaussian => "gaussian": "the mean of a unit-variance Gaussian over the raw action (OGBench's GCBC)",
+});
+
+/// How a relabelled pair `(t1, t2)` is drawn.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum GoalSampling {
+    /// A trajectory uniformly, then `t1 < t2` uniformly among its pairs (Ghosh et al.).
+    #[default]
+    Pairs,
+    /// A transition uniformly over the dataset, then `t2` uniformly in `t1 + 1 ..= T`
+    /// (OGBench's `actor_p_trajgoal = 1`, without geometric sampling).
+    Future,
+}
+
+crate::named!(GoalSampling, "GCSL goal sampling", {
+    Pairs => "pairs": "a trajectory, then t1 < t2 uniformly among its pairs (Ghosh et al.)",
+    Future => "future": "a transition uniformly, then its goal uniformly after it (OGBench's GCBC)",
+});
+
+/// How observations and goals enter the network.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum InputScaling {
+    /// Min-max scaled to [0, 1] with the dataset's range per dimension (the authors).
+    #[default]
+    MinMax,
+    /// As they are (OGBench's GCBC).
+    None,
+}
+
+crate::named!(InputScaling, "GCSL input scaling", {
+    MinMax => "min-max": "scaled to [0, 1] with the dataset's range per dimension (the authors)",
+    None => "none": "raw observations and goals (OGBench's GCBC)",
+});
+
+fn is_default<T: Default + PartialEq>(value: &T) -> bool {
+    *value == T::default()
+}
 
 /// Every setting of a GCSL run.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -137,6 +204,15 @@ pub struct GcslConfig {
     pub action_bins: usize,
     /// How the trained policy acts (saved with the model; `mad eval` can override it).
     pub acting: Acting,
+    /// The output for continuous actions: the grid's logits, or a Gaussian's mean.
+    #[serde(default, skip_serializing_if = "is_default")]
+    pub head: ActionHead,
+    /// How the relabelled pairs are drawn.
+    #[serde(default, skip_serializing_if = "is_default")]
+    pub goals: GoalSampling,
+    /// How the inputs are scaled.
+    #[serde(default, skip_serializing_if = "is_default")]
+    pub inputs: InputScaling,
 }
 
 /// Named settings.
@@ -146,11 +222,15 @@ pub enum Preset {
     Paper,
     /// 3 000 steps, for tests and demos.
     Quick,
+    /// OGBench's GCBC: a Gaussian head on raw actions and inputs, future goals, 512-512-512
+    /// (ReLU for its GELU), Adam lr 3e-4, batch 1024, 1 000 000 steps.
+    Ogbench,
 }
 
 crate::named!(Preset, "GCSL preset", {
     Paper => "paper": "Table 2: 100 000 steps",
     Quick => "quick": "3 000 steps, for tests and demos",
+    Ogbench => "ogbench": "OGBench's GCBC: Gaussian head, future goals, raw inputs, 512x3, batch 1024, 1M steps",
 });
 
 impl GcslConfig {
@@ -159,8 +239,9 @@ impl GcslConfig {
         let (steps, log_every, checkpoint_every) = match preset {
             Preset::Paper => (100_000, 1000, 10_000),
             Preset::Quick => (3000, 100, 1000),
+            Preset::Ogbench => (1_000_000, 1000, 10_000),
         };
-        GcslConfig {
+        let paper = GcslConfig {
             schedule: Schedule {
                 steps,
                 log_every,
@@ -184,6 +265,28 @@ impl GcslConfig {
             horizon_scale: None,
             action_bins: 41,
             acting: Acting::Sample,
+            head: ActionHead::Grid,
+            goals: GoalSampling::Pairs,
+            inputs: InputScaling::MinMax,
+        };
+        match preset {
+            Preset::Paper | Preset::Quick => paper,
+            // impls/agents/gcbc.py's get_config(), evaluated at temperature 0 (main.py).
+            Preset::Ogbench => GcslConfig {
+                hidden: vec![512, 512, 512],
+                activation: Activation::Relu,
+                init: Init::KaimingNormal,
+                optimizer: AdamConfig {
+                    lr: 3e-4,
+                    ..paper.optimizer
+                },
+                batch_size: 1024,
+                acting: Acting::Greedy,
+                head: ActionHead::Gaussian,
+                goals: GoalSampling::Future,
+                inputs: InputScaling::None,
+                ..paper
+            },
         }
     }
 
@@ -258,6 +361,12 @@ pub struct GcslSpec {
     pub network: MlpConfig,
     /// Steps trained.
     pub steps: usize,
+    /// A Gaussian head's output is the action's mean ([`ActionHead`]).
+    #[serde(default, skip_serializing_if = "is_default")]
+    pub head: ActionHead,
+    /// A Gaussian head's action box, `[low, high]` per dimension: its means are clipped to it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub action_box: Option<[Vec<f32>; 2]>,
 }
 
 impl GcslSpec {
@@ -311,6 +420,33 @@ impl GcslSpec {
             }
         }
         let outputs = *sizes.last().expect("validated");
+        match (self.head, &self.action_box) {
+            (ActionHead::Grid, None) => {}
+            (ActionHead::Gaussian, Some([low, high])) => {
+                if self.actions.is_some() {
+                    return Err(
+                        "a Gaussian head has no action grid (`actions` must be null)".into(),
+                    );
+                }
+                if low.len() != outputs
+                    || high.len() != outputs
+                    || low
+                        .iter()
+                        .zip(high)
+                        .any(|(l, h)| !(l.is_finite() && h.is_finite() && l <= h))
+                {
+                    return Err(format!(
+                        "action_box must hold {outputs} finite [low, high] pairs with low <= high"
+                    ));
+                }
+            }
+            (ActionHead::Grid, Some(_)) => {
+                return Err("action_box belongs to a Gaussian head; this one is a grid".into())
+            }
+            (ActionHead::Gaussian, None) => {
+                return Err("a Gaussian head needs its action_box".into())
+            }
+        }
         if let Some(grid) = &self.actions {
             if grid.len() != outputs
                 || grid
@@ -345,12 +481,13 @@ impl GcslSpec {
 pub struct GcslMetrics {
     /// Steps done.
     pub step: usize,
-    /// Mean cross-entropy over the interval.
+    /// Mean loss over the interval: the cross-entropy, or a Gaussian head's `½‖μ − a‖²`.
     #[serde(rename = "train/loss")]
     pub loss: f64,
-    /// Fraction of relabelled samples whose target is the policy's most likely action.
+    /// Fraction of relabelled samples whose target is the policy's most likely action
+    /// (empty for a Gaussian head, whose loss is its error).
     #[serde(rename = "train/accuracy")]
-    pub accuracy: f64,
+    pub accuracy: Option<f64>,
 }
 
 impl MetricsRow for GcslMetrics {
@@ -370,38 +507,93 @@ pub struct GcslSummary {
     pub resumed_from: usize,
 }
 
-/// Every dataset row's output index, the continuous action grid (if any), and the number
-/// of outputs.
-type Relabelled = (Vec<usize>, Option<Vec<Vec<f32>>>, usize);
+/// What each dataset row's action becomes: a class index (a discrete action, or the
+/// nearest point of the continuous action grid), or the raw action for a Gaussian head.
+enum Targets {
+    /// Output index per row, and the grid of continuous actions (if any).
+    Classes(Vec<usize>, Option<Vec<Vec<f32>>>),
+    /// The raw actions, row-major, and the action box.
+    Raw(Vec<f32>, [Vec<f32>; 2]),
+}
 
-/// The output index of every dataset row's action: the action itself when discrete, the
-/// nearest grid point's index when continuous (the grid is returned).
-fn relabelled_actions(dataset: &Dataset, bins: usize) -> Result<Relabelled> {
-    match (dataset.actions(), &dataset.meta.action_space) {
-        (Actions::Discrete(a), Space::Discrete { n }) => {
+/// The targets of every dataset row, and the number of outputs.
+fn relabelled_actions(
+    dataset: &Dataset,
+    bins: usize,
+    head: ActionHead,
+) -> Result<(Targets, usize)> {
+    match (dataset.actions(), &dataset.meta.action_space, head) {
+        (Actions::Discrete(a), Space::Discrete { n }, ActionHead::Grid) => {
             if let Some(i) = a.iter().position(|&x| x < 0 || x as usize >= *n) {
                 return Err(MadError::input(
                     format!("action {i} of the dataset"),
                     format!("is {}, outside Discrete({n})", a[i]),
                 ));
             }
-            Ok((a.iter().map(|&x| x as usize).collect(), None, *n))
+            Ok((Targets::Classes(a.iter().map(|&x| x as usize).collect(), None), *n))
         }
-        (Actions::Continuous { dim, values }, space @ Space::Box { .. }) => {
-            let grid = crate::dynamics::action_grid(space, bins, "action_bins")?;
+        (Actions::Discrete(_), Space::Discrete { .. }, ActionHead::Gaussian) => Err(MadError::setting(
+            "head",
+            "gaussian needs a continuous (Box) action space; this dataset's actions are discrete: use grid",
+        )),
+        (Actions::Continuous { dim, values }, space @ Space::Box { low, high, .. }, head) => {
             if let Some(i) = values.iter().position(|v| !v.is_finite()) {
                 return Err(MadError::input(
                     format!("action {} of the dataset", i / dim),
                     "is not finite",
                 ));
             }
+            if head == ActionHead::Gaussian {
+                if low.iter().chain(high).any(|v| !v.is_finite()) {
+                    return Err(MadError::input(
+                        "the dataset's action space",
+                        format!("{space} is unbounded; a Gaussian head clips its mean to a finite box"),
+                    ));
+                }
+                let bounds = [low.to_vec(), high.to_vec()];
+                return Ok((Targets::Raw(values.to_vec(), bounds), *dim));
+            }
+            let grid = crate::dynamics::action_grid(space, bins, "action_bins")?;
             let targets = values.chunks(*dim).map(|a| grid.nearest(a)).collect();
-            Ok((targets, Some(grid.actions()), grid.len()))
+            Ok((Targets::Classes(targets, Some(grid.actions())), grid.len()))
         }
-        (_, space) => Err(MadError::input(
+        (_, space, _) => Err(MadError::input(
             "the dataset's actions",
             format!("do not match its action space {space}"),
         )),
+    }
+}
+
+/// Draw one relabelled pair `(trajectory, t1, t2)` with `t1 < t2` as `goals` says.
+/// `usable` lists the trajectories with a transition, `ends` their cumulative
+/// transition counts (for [`GoalSampling::Future`]).
+fn draw_pair(
+    dataset: &Dataset,
+    usable: &[usize],
+    ends: &[usize],
+    goals: GoalSampling,
+    rng: &mut Rng,
+) -> (usize, usize, usize) {
+    match goals {
+        GoalSampling::Pairs => {
+            let k = usable[rng.random_range(0..usable.len())];
+            let t_len = dataset.trajectory(k).len();
+            let i = rng.random_range(0..=t_len);
+            let mut j = rng.random_range(0..t_len);
+            if j >= i {
+                j += 1;
+            }
+            (k, i.min(j), i.max(j))
+        }
+        GoalSampling::Future => {
+            let total = *ends.last().expect("a usable trajectory");
+            let u = rng.random_range(0..total);
+            let slot = ends.partition_point(|&end| end <= u);
+            let t1 = u - if slot == 0 { 0 } else { ends[slot - 1] };
+            let k = usable[slot];
+            let t_len = dataset.trajectory(k).len();
+            (k, t1, rng.random_range(t1 + 1..=t_len))
+        }
     }
 }
 
@@ -430,9 +622,23 @@ pub fn train(
             "has no transitions to relabel (every trajectory needs at least one)",
         ));
     }
-    let (targets, grid, n_outputs) = relabelled_actions(dataset, config.action_bins)?;
+    let (targets, n_outputs) = relabelled_actions(dataset, config.action_bins, config.head)?;
+    let ends: Vec<usize> = usable
+        .iter()
+        .scan(0, |total, &k| {
+            *total += dataset.trajectory(k).len();
+            Some(*total)
+        })
+        .collect();
     let obs_dim = dataset.obs_dim();
-    let (input_low, input_range) = min_max(dataset);
+    let (input_low, input_range) = match config.inputs {
+        InputScaling::MinMax => min_max(dataset),
+        InputScaling::None => (vec![0.0; obs_dim], vec![1.0; obs_dim]),
+    };
+    let (grid, action_box) = match &targets {
+        Targets::Classes(_, grid) => (grid.clone(), None),
+        Targets::Raw(_, bounds) => (None, Some(bounds.clone())),
+    };
     let longest = usable
         .iter()
         .map(|&k| dataset.trajectory(k).len())
@@ -458,6 +664,8 @@ pub fn train(
             name_prefix: String::new(),
         },
         steps: schedule.steps,
+        head: config.head,
+        action_box,
     };
     spec.network.sizes = super::sizes(spec.input_dim(), &config.hidden, n_outputs);
 
@@ -493,37 +701,39 @@ pub fn train(
     write_config(out, seed, config, &inputs)?;
 
     let b = config.batch_size;
-    let mut batch_targets = vec![0usize; b];
+    let (mut batch_rows, mut batch_targets) = (vec![0usize; b], vec![0usize; b]);
     let mut grad = Matrix::zeros(b, n_outputs);
     let (mut interval_loss, mut interval_hits, mut interval_steps) = (0.0f64, 0usize, 0usize);
     let mut last_loss = f64::NAN;
     for step in start..schedule.steps {
-        // Relabel in hindsight: a trajectory, then t1 < t2 in it; goal s_t2, horizon t2 − t1.
-        let logits = net.forward_with(b, |x| {
-            for (r, target) in batch_targets.iter_mut().enumerate() {
-                let traj = dataset.trajectory(usable[rng.random_range(0..usable.len())]);
-                let t_len = traj.len();
-                let i = rng.random_range(0..=t_len);
-                let mut j = rng.random_range(0..t_len);
-                if j >= i {
-                    j += 1;
-                }
-                let (t1, t2) = (i.min(j), i.max(j));
+        // Relabel in hindsight: a pair t1 < t2 of a trajectory; goal s_t2, horizon t2 − t1.
+        let out_rows = net.forward_with(b, |x| {
+            for (r, row) in batch_rows.iter_mut().enumerate() {
+                let (k, t1, t2) = draw_pair(dataset, &usable, &ends, config.goals, &mut rng);
+                let traj = dataset.trajectory(k);
                 spec.write_input(
                     traj.observation(t1),
                     traj.observation(t2),
                     t2 - t1,
                     x.row_mut(r),
                 );
-                *target = targets[traj.first_row + t1];
+                *row = traj.first_row + t1;
             }
         });
-        interval_hits += (0..b)
-            .filter(|&r| argmax(logits.row(r)) == batch_targets[r])
-            .count();
 
-        // Learn: cross-entropy, one Adam step.
-        let loss = cross_entropy(logits, &batch_targets, &mut grad);
+        // Learn: the cross-entropy, or the Gaussian's −log π up to a constant; one Adam step.
+        let loss = match &targets {
+            Targets::Classes(classes, _) => {
+                for (t, &i) in batch_targets.iter_mut().zip(&batch_rows) {
+                    *t = classes[i];
+                }
+                interval_hits += (0..b)
+                    .filter(|&r| argmax(out_rows.row(r)) == batch_targets[r])
+                    .count();
+                cross_entropy(out_rows, &batch_targets, &mut grad)
+            }
+            Targets::Raw(actions, _) => gaussian_nll(out_rows, actions, &batch_rows, &mut grad),
+        };
         watch.check("GCSL's loss", step + 1, f64::from(loss), || {
             crate::run::lower_lr_hint("optimizer.lr", config.optimizer.lr)
         })?;
@@ -540,7 +750,8 @@ pub fn train(
             metrics.push(GcslMetrics {
                 step: done,
                 loss: last_loss,
-                accuracy: interval_hits as f64 / (interval_steps * b) as f64,
+                accuracy: matches!(targets, Targets::Classes(..))
+                    .then(|| interval_hits as f64 / (interval_steps * b) as f64),
             });
             (interval_loss, interval_hits, interval_steps) = (0.0, 0, 0);
             on_progress(done, last_loss);
@@ -580,6 +791,27 @@ pub fn train(
         final_loss: last_loss,
         resumed_from: start,
     })
+}
+
+/// A unit-variance Gaussian's `−log π(a | s, g)` without its constant, `½‖μ − a‖²`, averaged
+/// over the batch (OGBench's GCBC loss); its gradient with respect to the means into `grad`.
+fn gaussian_nll(
+    means: &Matrix<f32>,
+    actions: &[f32],
+    rows: &[usize],
+    grad: &mut Matrix<f32>,
+) -> f32 {
+    let (b, d) = (means.rows(), means.cols());
+    let mut total = 0.0f64;
+    for (r, &row) in rows.iter().enumerate() {
+        let target = &actions[row * d..(row + 1) * d];
+        for ((g, &mu), &a) in grad.row_mut(r).iter_mut().zip(means.row(r)).zip(target) {
+            let e = mu - a;
+            total += 0.5 * f64::from(e) * f64::from(e);
+            *g = e / b as f32;
+        }
+    }
+    (total / b as f64) as f32
 }
 
 /// Per-dimension minimum and range of the dataset's observations (range 1 where constant).
@@ -672,9 +904,14 @@ impl Policy for GcslPolicy {
         Some(TrainedFor {
             env_id: self.spec.env_id.clone(),
             obs_dim: self.spec.obs_dim,
-            actions: match &self.spec.actions {
-                None => TrainedActions::Space(Space::Discrete { n: n_outputs }),
-                Some(grid) => TrainedActions::Candidates(grid.clone()),
+            actions: match (&self.spec.actions, &self.spec.action_box) {
+                (Some(grid), _) => TrainedActions::Candidates(grid.clone()),
+                (None, Some([low, high])) => TrainedActions::Space(Space::Box {
+                    low: low.clone(),
+                    high: high.clone(),
+                    shape: vec![low.len()],
+                }),
+                (None, None) => TrainedActions::Space(Space::Discrete { n: n_outputs }),
             },
         })
     }
@@ -718,6 +955,25 @@ impl Policy for GcslPolicy {
         self.t += 1;
         self.spec.write_input(obs, goal, horizon, self.x.row_mut(0));
         let logits = self.net.forward(&self.x);
+        if let Some([low, high]) = &self.spec.action_box {
+            // A Gaussian head: its mean, or a unit-variance draw around it, in the box.
+            let action = logits
+                .row(0)
+                .iter()
+                .zip(low.iter().zip(high))
+                .map(|(&mu, (&l, &h))| {
+                    let a = match self.spec.acting {
+                        Acting::Greedy => mu,
+                        Acting::Sample => {
+                            let z: f64 = StandardNormal.sample(rng);
+                            mu + z as f32
+                        }
+                    };
+                    a.clamp(l, h)
+                })
+                .collect();
+            return Ok(SpaceSample::Continuous(action));
+        }
         let k = match self.spec.acting {
             Acting::Greedy => argmax(logits.row(0)),
             Acting::Sample => {
@@ -737,5 +993,82 @@ impl Policy for GcslPolicy {
             None => SpaceSample::Discrete(k),
             Some(grid) => SpaceSample::Continuous(grid[k].clone()),
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::data::pairs::tests::dataset;
+    use crate::seed::{stream, Stream};
+
+    /// `Future` draws a transition uniformly over the dataset, then its goal uniformly
+    /// after it; `Pairs` draws a trajectory first, then one of its pairs uniformly.
+    #[test]
+    fn goal_sampling_draws_the_documented_distributions() {
+        let d = dataset(&[1, 3]);
+        let usable = [0, 1];
+        let ends = [1, 4];
+        let mut rng = stream(7, Stream::Buffer);
+        let n = 120_000;
+        let mut future = BTreeMap::new();
+        let mut pairs = BTreeMap::new();
+        for _ in 0..n {
+            let f = draw_pair(&d, &usable, &ends, GoalSampling::Future, &mut rng);
+            assert!(f.1 < f.2 && f.2 <= d.trajectory(f.0).len(), "{f:?}");
+            *future.entry(f).or_insert(0usize) += 1;
+            let p = draw_pair(&d, &usable, &ends, GoalSampling::Pairs, &mut rng);
+            assert!(p.1 < p.2 && p.2 <= d.trajectory(p.0).len(), "{p:?}");
+            *pairs.entry(p).or_insert(0usize) += 1;
+        }
+        let share = |m: &BTreeMap<(usize, usize, usize), usize>, key| {
+            m.get(&key).copied().unwrap_or(0) as f64 / n as f64
+        };
+        // Future: each of the 4 transitions 1/4, then uniform over the states after it.
+        let want_future = [
+            ((0, 0, 1), 0.25),
+            ((1, 0, 1), 0.25 / 3.0),
+            ((1, 0, 3), 0.25 / 3.0),
+            ((1, 1, 2), 0.25 / 2.0),
+            ((1, 2, 3), 0.25),
+        ];
+        // Pairs: each trajectory 1/2, then its pairs uniformly (1 and 6 of them).
+        let want_pairs = [
+            ((0, 0, 1), 0.5),
+            ((1, 0, 1), 0.5 / 6.0),
+            ((1, 2, 3), 0.5 / 6.0),
+        ];
+        for (key, want) in want_future {
+            let got = share(&future, key);
+            assert!(
+                (got - want).abs() < 0.006,
+                "future {key:?}: {got} against {want}"
+            );
+        }
+        for (key, want) in want_pairs {
+            let got = share(&pairs, key);
+            assert!(
+                (got - want).abs() < 0.006,
+                "pairs {key:?}: {got} against {want}"
+            );
+        }
+        assert_eq!(future.len(), 1 + 6);
+    }
+
+    /// The Gaussian loss is ½‖μ − a‖² averaged over the batch, with its exact gradient.
+    #[test]
+    fn gaussian_nll_is_half_the_squared_error_with_its_gradient() {
+        let means = Matrix::from_vec(2, 2, vec![1.0f32, -1.0, 0.5, 2.0]);
+        let actions = [9.0f32, 9.0, 0.0, 0.0, 1.0, 1.0];
+        let mut grad = Matrix::zeros(2, 2);
+        let loss = gaussian_nll(&means, &actions, &[1, 2], &mut grad);
+        // Rows 1 and 2: errors (1, −1) and (−0.5, 1).
+        let want = (0.5 * (1.0 + 1.0) + 0.5 * (0.25 + 1.0)) / 2.0;
+        assert!(
+            (f64::from(loss) - want).abs() < 1e-6,
+            "{loss} against {want}"
+        );
+        assert_eq!(grad.row(0), &[0.5, -0.5]);
+        assert_eq!(grad.row(1), &[-0.25, 0.5]);
     }
 }
