@@ -652,6 +652,9 @@ pub struct GraphBuild {
     pub jumps_found: usize,
     /// See `jumps_found`.
     pub jump_waypoints: usize,
+    /// With `jumps`: the landing waypoints that are traps (jumps land there and the data
+    /// never leave; `super::jumps`, item 4).
+    pub jump_traps: usize,
     /// See `jumps_found`.
     pub dropped_edges: usize,
     /// Directed edges.
@@ -897,8 +900,10 @@ impl GraphPlanner {
                         )
                     };
                     let (from, to) = (attach(&from, 0), attach(&to, 1));
-                    let pairs: Vec<(u32, u32)> = from.into_iter().zip(to).collect();
+                    let pairs: Vec<(u32, u32)> = from.into_iter().zip(to.iter().copied()).collect();
                     JumpModel::new(&pairs, found.found, &transitions, observations, found.reach)
+                        .with_pads(jumps::pads(dataset, &found))
+                        .with_traps(&to, &found)
                 }
                 found => JumpModel::new(
                     &[],
@@ -955,6 +960,7 @@ impl GraphPlanner {
                 waypoints: n,
                 jumps_found: n_jumps,
                 jump_waypoints: jump_model.as_ref().map_or(0, JumpModel::n_jump_waypoints),
+                jump_traps: jump_model.as_ref().map_or(0, JumpModel::n_traps),
                 // Under `nearest` the d̂ table is read twice per pair; count a pair once.
                 dropped_edges: match trust {
                     Trust::Nearest(_) => dropped.get() / 2,

@@ -31,9 +31,16 @@
 //!    whose d̂ is less than half the fewest steps the data's moves could cover it in (d̂
 //!    chains teleporter entrances, exits and what lies beside them, so a dead-end pocket
 //!    sits a few d̂ steps from cells across a wall). It was first the jump threshold per
-//!    step, which let those edges through (measured on teleport-navigate). Those edges
-//!    are dropped, and so are the goal's and the current state's attachments that fail the
-//!    same test: the jump model stands in for them.
+//!    step, which let those edges through (measured on teleport-navigate). An edge whose
+//!    straight line passes within a walk's reach of a *jump pad* is not walkable either,
+//!    unless the pad lies within that reach of one of its ends: the pads are the places
+//!    the data's jumps started from (a greedy cover of the jump starts at spacing `reach`,
+//!    at most [`MAX_PADS`]), and a walk through one is teleported before it arrives (on
+//!    teleport-navigate, an edge from the cell below the teleporter (5, 1) to the cell
+//!    beyond it held the agent beside the teleporter for the whole episode; an edge that
+//!    ends at the pad, into the teleporter, stays). Those edges are dropped, and so are
+//!    the goal's and the current state's attachments that fail the same tests: the jump
+//!    model stands in for them.
 //! 4. **Expected cost-to-go.** Value iteration on V(u) = (1 − p(u))·min(d̂(u, g) if the goal
 //!    attached to u, min over edges u → v of d̂(u, v) + V(v)) + p(u)·(1 + Σ_l q_u(l) V(l)),
 //!    from the Dijkstra values over the walkable edges (a waypoint only a jump reaches
@@ -41,6 +48,12 @@
 //!    [`VALUE_TOLERANCE`] (relative) or after [`MAX_SWEEPS`] sweeps; a value still that
 //!    high is no route. Being stuck costs that value too, so a jump that may land where no
 //!    route leads is avoided where a surer route exists, and taken where none does.
+//!    A landing in a **trap** costs it too, whatever edges lead out: a waypoint where at
+//!    least [`TRAP_LANDINGS`] jumps landed with [`ESCAPE_EVIDENCE_STEPS`] steps of their
+//!    trajectory left, and no such trajectory ever got farther from its landing than
+//!    [`ESCAPE_STEPS`] walk steps' reach (on teleport-navigate all 375 trajectories that
+//!    land in the dead-end pocket (1, 7) stay there, and d̂ still joins the pocket to cells
+//!    across its walls, at seeds 1 and 2 by edges the raw tests pass).
 //!    The next hop is the minimising edge. `mad::planner::ssp` checks the same Bellman
 //!    equation against the exact expected distance of a teleporting grid.
 
@@ -58,6 +71,17 @@ pub const JUMP_FACTOR: f32 = 10.0;
 pub const WALK_SLACK: f32 = 2.0;
 /// At most this many jumps are kept (a uniform sample beyond).
 pub const MAX_JUMPS: usize = 8_192;
+/// At most this many jump pads (item 3).
+pub const MAX_PADS: usize = 256;
+/// A landing escapes when the rest of its trajectory gets farther from it than this many
+/// walk steps' reach (item 4).
+pub const ESCAPE_STEPS: f32 = 20.0;
+/// A landing is evidence about escaping only with at least this many steps left in its
+/// trajectory (item 4).
+pub const ESCAPE_EVIDENCE_STEPS: usize = 100;
+/// A waypoint is a trap when at least this many landings there are evidence, and none
+/// escaped (item 4).
+pub const TRAP_LANDINGS: usize = 3;
 /// Value iteration stops when no value moves by more than this, relative.
 pub const VALUE_TOLERANCE: f32 = 1e-4;
 /// Value iteration stops after this many sweeps whatever the tolerance.
@@ -77,6 +101,9 @@ pub struct Jumps {
     pub found: usize,
     /// The rows a kept jump starts from (its landing is the next row).
     pub rows: Vec<usize>,
+    /// For each kept jump, whether the rest of its trajectory escaped its landing (item 4):
+    /// `None` with fewer than [`ESCAPE_EVIDENCE_STEPS`] steps left.
+    pub escaped: Vec<Option<bool>>,
 }
 
 /// The L2 distance between two raw observations.
@@ -137,12 +164,27 @@ pub fn find(dataset: &Dataset, rng: &mut Rng) -> Option<Jumps> {
         kept.sort_unstable();
         rows = kept;
     }
+    let escape = ESCAPE_STEPS * reach;
+    let escaped = rows
+        .iter()
+        .map(|&row| {
+            let landing = row + 1;
+            let end = dataset
+                .rows(dataset.ends().partition_point(|&e| e <= landing))
+                .end;
+            (end - landing > ESCAPE_EVIDENCE_STEPS).then(|| {
+                let at = dataset.observation(landing);
+                (landing + 1..end).any(|r| l2(dataset.observation(r), at) > escape)
+            })
+        })
+        .collect();
     Some(Jumps {
         median_move,
         threshold,
         reach,
         found,
         rows,
+        escaped,
     })
 }
 
@@ -157,6 +199,51 @@ pub struct JumpModel {
     pub observations: Matrix<f32>,
     /// The farthest a walk moves per step (raw, L2; [`Jumps::reach`]).
     pub reach: f32,
+    /// The jump pads' raw observations (item 3; none unless [`JumpModel::with_pads`]).
+    pub pads: Matrix<f32>,
+    /// The waypoints jumps land in and never leave (item 4; none unless
+    /// [`JumpModel::with_traps`]).
+    pub traps: Vec<bool>,
+}
+
+/// Item 3's jump pads: a greedy cover of the raw observations the kept jumps of `jumps`
+/// start from, each pad farther than `jumps.reach` from the others, at most [`MAX_PADS`].
+pub fn pads(dataset: &Dataset, jumps: &Jumps) -> Matrix<f32> {
+    let mut kept: Vec<&[f32]> = Vec::new();
+    for &row in &jumps.rows {
+        let start = dataset.observation(row);
+        if kept.len() < MAX_PADS && kept.iter().all(|p| l2(p, start) > jumps.reach) {
+            kept.push(start);
+        }
+    }
+    let mut pads = Matrix::zeros(kept.len(), dataset.obs_dim());
+    for (i, p) in kept.iter().enumerate() {
+        pads.row_mut(i).copy_from_slice(p);
+    }
+    pads
+}
+
+/// The L2 distance from `p` to the segment from `a` to `b`.
+fn to_segment(p: &[f32], a: &[f32], b: &[f32]) -> f32 {
+    let (mut along, mut length) = (0.0f32, 0.0f32);
+    for ((&pi, &ai), &bi) in p.iter().zip(a).zip(b) {
+        along += (pi - ai) * (bi - ai);
+        length += (bi - ai) * (bi - ai);
+    }
+    let t = if length > 0.0 {
+        (along / length).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    p.iter()
+        .zip(a)
+        .zip(b)
+        .map(|((&pi, &ai), &bi)| {
+            let q = ai + t * (bi - ai) - pi;
+            q * q
+        })
+        .sum::<f32>()
+        .sqrt()
 }
 
 impl JumpModel {
@@ -203,7 +290,48 @@ impl JumpModel {
             landing,
             observations,
             reach,
+            pads: Matrix::default(),
+            traps: vec![false; n],
         }
+    }
+
+    /// The model with the traps among the landing waypoints `to` (one per kept jump, as
+    /// [`JumpModel::new`] took them) by the escapes of `jumps` (item 4): a waypoint where at
+    /// least [`TRAP_LANDINGS`] landings had [`ESCAPE_EVIDENCE_STEPS`] steps left, and none
+    /// of them escaped.
+    pub fn with_traps(mut self, to: &[u32], jumps: &Jumps) -> JumpModel {
+        let n = self.traps.len();
+        let (mut evidence, mut escapes) = (vec![0usize; n], vec![0usize; n]);
+        for (&l, escaped) in to.iter().zip(&jumps.escaped) {
+            if let Some(e) = *escaped {
+                evidence[l as usize] += 1;
+                escapes[l as usize] += usize::from(e);
+            }
+        }
+        self.traps = (0..n)
+            .map(|l| evidence[l] >= TRAP_LANDINGS && escapes[l] == 0)
+            .collect();
+        self
+    }
+
+    /// Landing waypoints that are traps.
+    pub fn n_traps(&self) -> usize {
+        self.traps.iter().filter(|&&t| t).count()
+    }
+
+    /// The model with jump `pads` ([`pads`]): walks through them are not walkable.
+    pub fn with_pads(mut self, pads: Matrix<f32>) -> JumpModel {
+        self.pads = pads;
+        self
+    }
+
+    /// Whether the straight walk from `a` to `b` passes within a walk's reach of a jump
+    /// pad that neither end is within that reach of (item 3).
+    fn crosses_pad(&self, a: &[f32], b: &[f32]) -> bool {
+        (0..self.pads.rows()).any(|i| {
+            let p = self.pads.row(i);
+            l2(p, a) > self.reach && l2(p, b) > self.reach && to_segment(p, a, b) < self.reach
+        })
     }
 
     /// Waypoints where jumps start.
@@ -214,7 +342,7 @@ impl JumpModel {
     /// Whether observations `a` and `b`, d̂ `steps` steps apart, could be joined by a
     /// walk: no farther apart than a walk's reach per step (at least one step).
     pub fn walkable(&self, a: &[f32], b: &[f32], steps: f32) -> bool {
-        walkable(self.reach, a, b, steps)
+        walkable(self.reach, a, b, steps) && !self.crosses_pad(a, b)
     }
 
     /// Item 4: the expected cost-to-go over `graph` into `ctg`, starting from the
@@ -274,9 +402,16 @@ impl JumpModel {
                 }
                 let p = self.p[u];
                 let value = if p > 0.0 {
+                    // A landing in a trap is stuck, whatever d̂ edges lead out of it.
                     let landed: f32 = self.landing[u]
                         .iter()
-                        .map(|&(l, q)| q * ctg.cost[l as usize])
+                        .map(|&(l, q)| {
+                            q * if self.traps[l as usize] {
+                                far
+                            } else {
+                                ctg.cost[l as usize]
+                            }
+                        })
                         .sum();
                     if p >= 1.0 {
                         1.0 + landed
@@ -396,7 +531,10 @@ mod tests {
     }
 
     fn solve(back: f32) -> CostToGo {
-        let (graph, out, model) = teleport_corridor(back);
+        solve_with(teleport_corridor(back))
+    }
+
+    fn solve_with((graph, out, model): (Graph, Vec<Vec<(u32, f32)>>, JumpModel)) -> CostToGo {
         let mut to_goal = vec![f32::INFINITY; 9];
         to_goal[6] = 0.0;
         let mut attached = vec![false; 9];
@@ -459,6 +597,35 @@ mod tests {
         // Walkable: within the reach per step, at least one step.
         assert!(m.walkable(&[0.0], &[0.9], 0.2) && !m.walkable(&[0.0], &[1.1], 0.2));
         assert!(m.walkable(&[0.0], &[2.9], 3.0) && !m.walkable(&[0.0], &[3.1], 3.0));
+    }
+
+    /// A walk through a jump pad is teleported before it arrives: not walkable; a walk
+    /// into the pad, or past it farther than a step, is.
+    #[test]
+    fn a_walk_through_a_jump_pad_is_not_walkable_and_one_into_it_is() {
+        let pads = Matrix::from_vec(1, 2, vec![0.0f32, 0.0]);
+        let m = JumpModel::new(&[], 0, &[1.0, 1.0], Matrix::zeros(2, 2), 0.5).with_pads(pads);
+        let far = 100.0;
+        assert!(
+            !m.walkable(&[-2.0, 0.1], &[2.0, 0.1], far),
+            "through the pad"
+        );
+        assert!(
+            m.walkable(&[-2.0, 0.6], &[2.0, 0.6], far),
+            "past it, beyond a step"
+        );
+        assert!(
+            m.walkable(&[-2.0, 0.0], &[-0.4, 0.0], far),
+            "into it: the pad is at b"
+        );
+        assert!(
+            m.walkable(&[0.3, 0.0], &[3.0, 0.0], far),
+            "out of it: the pad is at a"
+        );
+        // The segment's nearest point is its end: a pad beyond b is not crossed.
+        assert!(m.walkable(&[-3.0, 0.0], &[-1.0, 0.0], far));
+        assert_eq!(to_segment(&[0.0, 1.0], &[-1.0, 0.0], &[1.0, 0.0]), 1.0);
+        assert_eq!(to_segment(&[3.0, 0.0], &[-1.0, 0.0], &[1.0, 0.0]), 2.0);
     }
 
     #[test]
@@ -528,5 +695,85 @@ mod tests {
         assert!((ctg.cost[0] - 5.0).abs() < 1e-3, "{}", ctg.cost[0]);
         assert_eq!(ctg.next[0], Hop::Waypoint(7));
         assert!((ctg.cost[8] - 6.0).abs() < 1e-3);
+    }
+
+    /// The same cheap way back from the pocket, but the pocket a trap: landing there is
+    /// stuck, and the corridor is walked.
+    #[test]
+    fn a_teleporter_into_a_trap_is_walked_around_whatever_edges_leave_the_trap() {
+        let (graph, out, mut model) = teleport_corridor(1.0);
+        model.traps[8] = true;
+        assert_eq!(model.n_traps(), 1);
+        let ctg = solve_with((graph, out, model));
+        assert!((ctg.cost[0] - 6.0).abs() < 1e-3, "{}", ctg.cost[0]);
+        assert_eq!(ctg.next[0], Hop::Waypoint(1));
+    }
+
+    /// A trajectory that lands and stays near its landing is a trap's evidence; one that
+    /// walks away escapes; one that ends soon after is no evidence. Traps need
+    /// TRAP_LANDINGS landings of evidence, none escaping.
+    #[test]
+    fn escapes_are_read_from_the_rest_of_each_landing_s_trajectory() {
+        use crate::data::{Actions, DatasetMeta, Provenance, Trajectory};
+        let meta = DatasetMeta::new(
+            "GridWorld-v0",
+            mad_envs::Space::box1(vec![-1e6], vec![1e6]),
+            mad_envs::Space::Discrete { n: 2 },
+            Provenance {
+                collector: "test".into(),
+                seed: None,
+                mad_version: "0".into(),
+                notes: String::new(),
+            },
+        );
+        let mut d = Dataset::new(meta);
+        // Steps of 0.1; a jump of 50 after 10 steps; then: wander within 0.5 of the
+        // landing (a pocket), walk away at 0.1 a step, or end after 20 steps.
+        let after = |kind: usize| -> Vec<f32> {
+            match kind {
+                0 => (0..300)
+                    .map(|i| 50.0 + 0.5 * ((i as f32) * 0.3).sin())
+                    .collect(),
+                1 => (0..300).map(|i| 50.0 + 0.1 * i as f32).collect(),
+                _ => (0..20).map(|_| 50.0).collect(),
+            }
+        };
+        for kind in [0, 0, 0, 1, 2] {
+            let mut obs: Vec<f32> = (0..=10).map(|i| 0.1 * i as f32).collect();
+            obs.extend(after(kind));
+            let t = obs.len() - 1;
+            d.push(&Trajectory {
+                obs_dim: 1,
+                observations: obs,
+                actions: Actions::Discrete(vec![0; t]),
+                rewards: vec![0.0; t],
+                terminated: false,
+                truncated: true,
+            })
+            .unwrap();
+        }
+        let jumps = find(&d, &mut crate::seed::stream(0, crate::seed::Stream::Graph)).unwrap();
+        assert_eq!(jumps.rows.len(), 5);
+        assert_eq!(
+            jumps.escaped,
+            vec![Some(false), Some(false), Some(false), Some(true), None]
+        );
+        let model = |to: &[u32]| {
+            let pairs: Vec<(u32, u32)> = to.iter().map(|&l| (0, l)).collect();
+            JumpModel::new(
+                &pairs,
+                5,
+                &[10.0, 1.0, 1.0],
+                Matrix::zeros(3, 1),
+                jumps.reach,
+            )
+            .with_traps(to, &jumps)
+        };
+        // All five land at 1: one escaped, so 1 is no trap.
+        assert_eq!(model(&[1, 1, 1, 1, 1]).n_traps(), 0);
+        // The three that stayed land at 1, the others at 2: 1 is a trap, 2 is not.
+        assert_eq!(model(&[1, 1, 1, 2, 2]).traps, vec![false, true, false]);
+        // Two that stayed are too few.
+        assert_eq!(model(&[1, 1, 2, 2, 2]).n_traps(), 0);
     }
 }
