@@ -431,6 +431,24 @@ fn a_gaussian_head_regresses_raw_actions_and_acts_in_the_box() {
         "a draw, not the mean"
     );
 
+    // Regression: the three settings were skipped when at their defaults, so an override
+    // naming one over a preset at its default was refused as an unknown field, and one
+    // setting the default back was refused on reading back.
+    for (preset, head) in [(Preset::Paper, "gaussian"), (Preset::Ogbench, "grid")] {
+        let o = mad::settings::Overrides::none()
+            .object(
+                serde_json::json!({"head": head, "goals": "pairs", "inputs": "min_max"}),
+                "a test",
+            )
+            .unwrap();
+        let c = GcslConfig::resolve(preset, &o).unwrap();
+        assert_eq!(c.head.to_string(), head);
+        assert_eq!(
+            (c.goals, c.inputs),
+            (GoalSampling::Pairs, InputScaling::MinMax)
+        );
+    }
+
     // A discrete space has no Gaussian head.
     let (_, grid_data) = grid();
     let mut g = config(Variant::Gcsl, 10);

@@ -16,9 +16,19 @@ for seed in 0 1 2; do
   python -m mad.ogbench quality --model "$runs/cs-s$seed" --json > "$runs/cs-s$seed/quality.json"
   python -m mad.ogbench eval --model "$runs/cs-s$seed" --dataset "$ds" --seed "$seed" --out "$runs/cs-s$seed/eval" --resume
 done
-# GCBC, the calibration against OGBench's GCBC (6 ± 2).
-python -m mad.ogbench train --data "$data/cube-single-play-s0.npz" --out "$runs/cs-gcbc-s0" --method gcbc --seed 0 --resume
+# GCBC, the calibration against OGBench's GCBC (6 ± 2). First as it was until stop 38:
+# GCSL's classifier over 5 values per action axis (gcbc-grid.json holds those settings).
+python -m mad.ogbench train --data "$data/cube-single-play-s0.npz" --out "$runs/cs-gcbc-s0" --method gcbc --seed 0 \
+  --config docs/results/ogbench-manip/gcbc-grid.json --resume
 python -m mad.ogbench eval --model "$runs/cs-gcbc-s0" --dataset "$ds" --seed 0 --out "$runs/cs-gcbc-s0/eval" --resume
+# Then the family's GCBC, OGBench's settings (a Gaussian head on raw actions), at a tenth of
+# OGBench's 10^6 steps.
+python -m mad.ogbench train --data "$data/cube-single-play-s0.npz" --out "$runs/cs-gcbcg-s0" --method gcbc --seed 0 \
+  --steps 100000 --resume
+python -m mad.ogbench eval --model "$runs/cs-gcbcg-s0" --dataset "$ds" --seed 0 --out "$runs/cs-gcbcg-s0/eval" --resume
+# OGBench's own GCBC on the same file (needs OGBench's repository for impls/, and JAX):
+#   python bench/ogbench_gcbc_reference.py --impls OGBENCH/impls --dataset "$ds" \
+#     --data "$data/cube-single-play-s0.npz" --steps 100000 --eval-every 25000 --out "$runs/gcbc-reference.jsonl"
 # The true-simulator probe: Algorithm 1 through the env's own step, φ of seed 0 as the distance.
 python -m mad.ogbench eval --model "$runs/cs-s0" --dataset "$ds" --policy simulator --seed 0 \
   --episodes-per-task 4 --out "$runs/cs-s0/eval-simulator" --resume
@@ -37,10 +47,19 @@ python -m mad.ogbench eval --model "$runs/scene-s0" --dataset scene-play-v0 --se
   --episodes-per-task 10 --out "$runs/scene-s0/eval10" --resume
 python -m mad.ogbench eval --model "$runs/scene-s0" --dataset scene-play-v0 --seed 0 --planner graph-cem \
   --episodes-per-task 10 --out "$runs/scene-s0/eval10-graph-cem" --resume
-python -m mad.ogbench train --data "$data/scene-play-s0.npz" --out "$runs/scene-gcbc-s0" --method gcbc --seed 0 --resume
+python -m mad.ogbench train --data "$data/scene-play-s0.npz" --out "$runs/scene-gcbc-s0" --method gcbc --seed 0 \
+  --config docs/results/ogbench-manip/gcbc-grid.json --resume
 python -m mad.ogbench eval --model "$runs/scene-gcbc-s0" --dataset scene-play-v0 --seed 0 \
   --episodes-per-task 10 --out "$runs/scene-gcbc-s0/eval10" --resume
-python -m mad.ogbench table "$runs"/cs-s*/eval "$runs"/cs-gcbc-s0/eval "$runs"/cs-s0/eval-simulator \
+# Puzzle-3x3-play and cube-double-play: the data, and for puzzle a first probe (seed 0, 10
+# episodes per task, the family's defaults).
+for d in puzzle-3x3-play cube-double-play; do
+  [ -f "$data/$d-s0.npz" ] || python -m mad.ogbench generate --dataset $d-v0 --seed 0 --out "$data/$d-s0.npz"
+done
+python -m mad.ogbench train --data "$data/puzzle-3x3-play-s0.npz" --out "$runs/puzzle-s0" --seed 0 --resume
+python -m mad.ogbench eval --model "$runs/puzzle-s0" --dataset puzzle-3x3-play-v0 --seed 0 \
+  --episodes-per-task 10 --out "$runs/puzzle-s0/eval10" --resume
+python -m mad.ogbench table "$runs"/cs-s*/eval "$runs"/cs-gcbc-s0/eval "$runs"/cs-gcbcg-s0/eval "$runs"/cs-s0/eval-simulator \
   "$runs"/cs-s0/eval-guided16 "$runs"/cs-s0/eval-graph-cem \
-  "$runs"/scene-s0/eval10 "$runs"/scene-s0/eval10-graph-cem "$runs"/scene-gcbc-s0/eval10 \
+  "$runs"/scene-s0/eval10 "$runs"/scene-s0/eval10-graph-cem "$runs"/scene-gcbc-s0/eval10 "$runs"/puzzle-s0/eval10 \
   --out docs/results/ogbench-manip/README.md

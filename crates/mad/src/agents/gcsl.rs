@@ -205,13 +205,13 @@ pub struct GcslConfig {
     /// How the trained policy acts (saved with the model; `mad eval` can override it).
     pub acting: Acting,
     /// The output for continuous actions: the grid's logits, or a Gaussian's mean.
-    #[serde(default, skip_serializing_if = "is_default")]
+    #[serde(default)]
     pub head: ActionHead,
     /// How the relabelled pairs are drawn.
-    #[serde(default, skip_serializing_if = "is_default")]
+    #[serde(default)]
     pub goals: GoalSampling,
     /// How the inputs are scaled.
-    #[serde(default, skip_serializing_if = "is_default")]
+    #[serde(default)]
     pub inputs: InputScaling,
 }
 
