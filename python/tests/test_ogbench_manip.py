@@ -171,6 +171,7 @@ def test_gcbc_calibration_runs_on_manipulation(cube, tmp_path):
     assert summary["policy"] == "gcbc"
     from mad.ogbench.table import label
 
+    assert summary["gcbc_head"] == "gaussian"
     assert label(summary).startswith("GCBC (ours, OGBench's settings: a Gaussian head")
 
 

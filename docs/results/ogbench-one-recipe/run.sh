@@ -28,11 +28,18 @@ for d in $ALL; do for r in pointmaze pointmaze-qrl-ogbench; do train $d $r 0; do
 #    the highest mean over the eight datasets is the one setting.
 python "$REPO/bench/ogbench_select.py" eval --runs runs --seed 0
 # 3b. MadDist (the MAD authors' 2025 objective) on every dataset, and TDMadDist on
-#     giant-navigate (what the time allowed: not in the mean); their validation rows.
+#     giant- and teleport-navigate (what the time allowed: not in the mean); their
+#     validation rows.
+# 3c. Round 4 (jump pads and traps in the jump model) changed what `jumps` does on the two
+#     teleport mazes only: their `val-graph-*-jumps` evaluations were removed and run again
+#     by the `eval` above (`--datasets teleport-navigate,teleport-stitch
+#     --settings graph-k8-jumps,graph-s4-jumps`).
 for d in $ALL; do
   $OG train --data pm-$d.npz --out runs/$(short $d)-maddist-s0 --seed 0 --preset maddist --steps 20000 --resume > /dev/null
 done
-$OG train --data pm-giant-navigate.npz --out runs/giant-nav-td-maddist-s0 --seed 0 --preset td-maddist --steps 20000 --resume > /dev/null
+for d in giant-navigate teleport-navigate; do
+  $OG train --data pm-$d.npz --out runs/$(short $d)-td-maddist-s0 --seed 0 --preset td-maddist --steps 20000 --resume > /dev/null
+done
 python "$REPO/bench/ogbench_select.py" eval --runs runs --seed 0
 python "$REPO/bench/ogbench_select.py" table --runs runs --seed 0 --out "$REPO/docs/results/ogbench-one-recipe/selection.jsonl"
 
@@ -43,4 +50,6 @@ for s in 0 1 2; do for d in $ALL; do
   $OG train --data pm-$d.npz --out $r --seed $s --resume > /dev/null
   $OG eval --model $r --dataset pointmaze-$d-v0 --seed $s --out $r/test-final --resume
 done; done
+# (After round 4 the teleport mazes' test-final evaluations were run again the same way;
+#  the six others are unchanged, their data having no jumps.)
 $OG table runs/*-pointmaze-s[012]/test-final --out "$REPO/docs/results/ogbench-one-recipe/README.md"

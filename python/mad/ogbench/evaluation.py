@@ -200,6 +200,7 @@ def evaluate(model, dataset: str, out, seed: int = 0, episodes_per_task: int = 5
         "episodes_per_task": episodes_per_task, "tasks": tasks, "max_steps": max_steps,
         "train_seed": record["seed"],
         "train_steps": _train_steps(run, record, kind),
+        **({"gcbc_head": GCSL.load(run / record["gcbc"]["dir"]).spec.get("head", "grid")} if kind == "gcbc" else {}),
         **({"task_set": task_set} if task_set != "ogbench" else {}),
     }
     out.mkdir(parents=True, exist_ok=True)

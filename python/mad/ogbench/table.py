@@ -36,7 +36,10 @@ def train_steps(summary: dict) -> int | None:
 
 
 def gcbc_head(summary: dict) -> str | None:
-    """A GCBC evaluation's action head (``grid`` or ``gaussian``), from its run's model."""
+    """A GCBC evaluation's action head (``grid`` or ``gaussian``), as its evaluation recorded
+    it, or (an evaluation older than the record) from its run's model."""
+    if summary.get("gcbc_head") is not None:
+        return summary["gcbc_head"]
     try:
         spec = json.loads((Path(summary["model"]) / "gcbc" / "gcsl.json").read_text())
     except (OSError, KeyError, ValueError):
