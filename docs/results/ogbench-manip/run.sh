@@ -51,7 +51,7 @@ python -m mad.ogbench train --data "$data/scene-play-s0.npz" --out "$runs/scene-
   --config docs/results/ogbench-manip/gcbc-grid.json --resume
 python -m mad.ogbench eval --model "$runs/scene-gcbc-s0" --dataset scene-play-v0 --seed 0 \
   --episodes-per-task 10 --out "$runs/scene-gcbc-s0/eval10" --resume
-# Puzzle-3x3-play and cube-double-play: the data, and for puzzle a first probe (seed 0, 10
+# Puzzle-3x3-play and cube-double-play: the data, and a first probe of each (seed 0, 10
 # episodes per task, the family's defaults).
 for d in puzzle-3x3-play cube-double-play; do
   [ -f "$data/$d-s0.npz" ] || python -m mad.ogbench generate --dataset $d-v0 --seed 0 --out "$data/$d-s0.npz"
@@ -59,7 +59,10 @@ done
 python -m mad.ogbench train --data "$data/puzzle-3x3-play-s0.npz" --out "$runs/puzzle-s0" --seed 0 --resume
 python -m mad.ogbench eval --model "$runs/puzzle-s0" --dataset puzzle-3x3-play-v0 --seed 0 \
   --episodes-per-task 10 --out "$runs/puzzle-s0/eval10" --resume
+python -m mad.ogbench train --data "$data/cube-double-play-s0.npz" --out "$runs/cd-s0" --seed 0 --resume
+python -m mad.ogbench eval --model "$runs/cd-s0" --dataset cube-double-play-v0 --seed 0 \
+  --episodes-per-task 10 --out "$runs/cd-s0/eval10" --resume
 python -m mad.ogbench table "$runs"/cs-s*/eval "$runs"/cs-gcbc-s0/eval "$runs"/cs-gcbcg-s0/eval "$runs"/cs-s0/eval-simulator \
   "$runs"/cs-s0/eval-guided16 "$runs"/cs-s0/eval-graph-cem \
-  "$runs"/scene-s0/eval10 "$runs"/scene-s0/eval10-graph-cem "$runs"/scene-gcbc-s0/eval10 "$runs"/puzzle-s0/eval10 \
+  "$runs"/scene-s0/eval10 "$runs"/scene-s0/eval10-graph-cem "$runs"/scene-gcbc-s0/eval10 "$runs"/puzzle-s0/eval10 "$runs"/cd-s0/eval10 \
   --out docs/results/ogbench-manip/README.md
