@@ -33,7 +33,7 @@ from ..models import Embedding, LatentDynamics, PlanDist
 from .families import family_of
 from .files import write_json
 from .progress import Progress
-from .train import read_run
+from .train import gcbc_head, read_run
 
 POLICIES = ("plan-dist", "simulator", "exact", "gcbc")
 TASK_SETS = ("ogbench", "validation")
@@ -200,7 +200,7 @@ def evaluate(model, dataset: str, out, seed: int = 0, episodes_per_task: int = 5
         "episodes_per_task": episodes_per_task, "tasks": tasks, "max_steps": max_steps,
         "train_seed": record["seed"],
         "train_steps": _train_steps(run, record, kind),
-        **({"gcbc_head": GCSL.load(run / record["gcbc"]["dir"]).spec.get("head", "grid")} if kind == "gcbc" else {}),
+        **({"gcbc_head": gcbc_head(run)} if kind == "gcbc" else {}),
         **({"task_set": task_set} if task_set != "ogbench" else {}),
     }
     out.mkdir(parents=True, exist_ok=True)

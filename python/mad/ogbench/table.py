@@ -21,6 +21,7 @@ from .families import AGENTS, families, family_of
 from .files import write_atomic
 from .recipes import label as recipe_label
 from .recipes import recipe as find_recipe
+from .train import gcbc_head as run_gcbc_head
 
 
 def train_steps(summary: dict) -> int | None:
@@ -41,10 +42,9 @@ def gcbc_head(summary: dict) -> str | None:
     if summary.get("gcbc_head") is not None:
         return summary["gcbc_head"]
     try:
-        spec = json.loads((Path(summary["model"]) / "gcbc" / "gcsl.json").read_text())
+        return run_gcbc_head(summary["model"])
     except (OSError, KeyError, ValueError):
         return None
-    return spec.get("head", "grid")
 
 
 def is_one_setting(summary: dict) -> bool:

@@ -35,6 +35,12 @@ def read_run(run) -> dict:
     return json.loads(path.read_text())
 
 
+def gcbc_head(run) -> str:
+    """A GCBC run's action head (``grid`` or ``gaussian``), from its model's spec."""
+    spec = Path(run) / read_run(run)["gcbc"]["dir"] / "gcsl.json"
+    return json.loads(spec.read_text()).get("head", "grid")
+
+
 def _stage(path: Path, resume: bool, overwrite: bool, stale: bool = False) -> dict:
     """How to open one stage's directory: continue it from its checkpoint when resuming and
     it has one; start it again (replacing what is there) when resuming and it has none

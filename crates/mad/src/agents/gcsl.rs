@@ -509,11 +509,11 @@ pub struct GcslSummary {
 
 /// What each dataset row's action becomes: a class index (a discrete action, or the
 /// nearest point of the continuous action grid), or the raw action for a Gaussian head.
-enum Targets {
+enum Targets<'a> {
     /// Output index per row, and the grid of continuous actions (if any).
     Classes(Vec<usize>, Option<Vec<Vec<f32>>>),
-    /// The raw actions, row-major, and the action box.
-    Raw(Vec<f32>, [Vec<f32>; 2]),
+    /// The dataset's raw actions, row-major, and the action box.
+    Raw(&'a [f32], [Vec<f32>; 2]),
 }
 
 /// The targets of every dataset row, and the number of outputs.
@@ -521,7 +521,7 @@ fn relabelled_actions(
     dataset: &Dataset,
     bins: usize,
     head: ActionHead,
-) -> Result<(Targets, usize)> {
+) -> Result<(Targets<'_>, usize)> {
     match (dataset.actions(), &dataset.meta.action_space, head) {
         (Actions::Discrete(a), Space::Discrete { n }, ActionHead::Grid) => {
             if let Some(i) = a.iter().position(|&x| x < 0 || x as usize >= *n) {
@@ -551,7 +551,7 @@ fn relabelled_actions(
                     ));
                 }
                 let bounds = [low.to_vec(), high.to_vec()];
-                return Ok((Targets::Raw(values.to_vec(), bounds), *dim));
+                return Ok((Targets::Raw(values, bounds), *dim));
             }
             let grid = crate::dynamics::action_grid(space, bins, "action_bins")?;
             let targets = values.chunks(*dim).map(|a| grid.nearest(a)).collect();

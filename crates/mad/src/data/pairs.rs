@@ -139,6 +139,15 @@ pub(crate) mod tests {
 
     /// Trajectories of the given lengths over a 1-D observation (its step index), for tests.
     pub(crate) fn dataset(lengths: &[usize]) -> Dataset {
+        let trajectories: Vec<Vec<f32>> = lengths
+            .iter()
+            .map(|&l| (0..=l).map(|i| i as f32).collect())
+            .collect();
+        dataset_of(&trajectories)
+    }
+
+    /// Trajectories of these 1-D observations (each at least two), for tests.
+    pub(crate) fn dataset_of(trajectories: &[Vec<f32>]) -> Dataset {
         let meta = DatasetMeta::new(
             "GridWorld-v0",
             Space::box1(vec![0.0], vec![1e6]),
@@ -151,10 +160,11 @@ pub(crate) mod tests {
             },
         );
         let mut d = Dataset::new(meta);
-        for &l in lengths {
+        for observations in trajectories {
+            let l = observations.len() - 1;
             d.push(&Trajectory {
                 obs_dim: 1,
-                observations: (0..=l).map(|i| i as f32).collect(),
+                observations: observations.clone(),
                 actions: Actions::Discrete(vec![0; l]),
                 rewards: vec![0.0; l],
                 terminated: false,

@@ -169,9 +169,8 @@ pub fn find(dataset: &Dataset, rng: &mut Rng) -> Option<Jumps> {
         .iter()
         .map(|&row| {
             let landing = row + 1;
-            let end = dataset
-                .rows(dataset.ends().partition_point(|&e| e <= landing))
-                .end;
+            let ends = dataset.ends();
+            let end = ends[ends.partition_point(|&e| e <= landing)];
             (end - landing > ESCAPE_EVIDENCE_STEPS).then(|| {
                 let at = dataset.observation(landing);
                 (landing + 1..end).any(|r| l2(dataset.observation(r), at) > escape)
@@ -714,19 +713,6 @@ mod tests {
     /// TRAP_LANDINGS landings of evidence, none escaping.
     #[test]
     fn escapes_are_read_from_the_rest_of_each_landing_s_trajectory() {
-        use crate::data::{Actions, DatasetMeta, Provenance, Trajectory};
-        let meta = DatasetMeta::new(
-            "GridWorld-v0",
-            mad_envs::Space::box1(vec![-1e6], vec![1e6]),
-            mad_envs::Space::Discrete { n: 2 },
-            Provenance {
-                collector: "test".into(),
-                seed: None,
-                mad_version: "0".into(),
-                notes: String::new(),
-            },
-        );
-        let mut d = Dataset::new(meta);
         // Steps of 0.1; a jump of 50 after 10 steps; then: wander within 0.5 of the
         // landing (a pocket), walk away at 0.1 a step, or end after 20 steps.
         let after = |kind: usize| -> Vec<f32> {
@@ -738,20 +724,15 @@ mod tests {
                 _ => (0..20).map(|_| 50.0).collect(),
             }
         };
-        for kind in [0, 0, 0, 1, 2] {
-            let mut obs: Vec<f32> = (0..=10).map(|i| 0.1 * i as f32).collect();
-            obs.extend(after(kind));
-            let t = obs.len() - 1;
-            d.push(&Trajectory {
-                obs_dim: 1,
-                observations: obs,
-                actions: Actions::Discrete(vec![0; t]),
-                rewards: vec![0.0; t],
-                terminated: false,
-                truncated: true,
+        let trajectories: Vec<Vec<f32>> = [0, 0, 0, 1, 2]
+            .into_iter()
+            .map(|kind| {
+                let mut obs: Vec<f32> = (0..=10).map(|i| 0.1 * i as f32).collect();
+                obs.extend(after(kind));
+                obs
             })
-            .unwrap();
-        }
+            .collect();
+        let d = crate::data::pairs::tests::dataset_of(&trajectories);
         let jumps = find(&d, &mut crate::seed::stream(0, crate::seed::Stream::Graph)).unwrap();
         assert_eq!(jumps.rows.len(), 5);
         assert_eq!(
