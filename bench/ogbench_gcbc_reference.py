@@ -14,8 +14,9 @@ ogbench==1.2.2 mujoco dm_control gymnasium``. Not part of mad's build or tests.
     python bench/ogbench_gcbc_reference.py --impls OGBENCH/impls --dataset cube-single-play-v0 \\
         --data data/cube-single-play-s0.npz --steps 100000 --eval-every 25000 --out gcbc-ref.jsonl
 
-Prints and appends one JSON row per evaluation (success per task and their mean, in %),
-and one per 1000 steps with the loss.
+Prints one JSON row per 1000 steps with the loss, and one per evaluation (success per task
+and their mean, in %), which it also writes to ``--out``, a file that must not exist yet:
+two runs never share one.
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ import argparse
 import json
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -38,8 +40,12 @@ def main() -> None:
     p.add_argument("--episodes", type=int, default=50, help="episodes per task")
     p.add_argument("--eval-every", type=int, default=0, help="also evaluate every this many steps")
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--out", required=True, help="JSON lines, appended")
+    p.add_argument("--out", required=True, help="JSON lines of the evaluations (a new file)")
     a = p.parse_args()
+    if Path(a.out).exists():
+        raise SystemExit(f"{a.out} exists (another run's rows); give a new --out or remove it")
+    if a.steps < 1 or a.episodes < 1 or a.eval_every < 0:
+        raise SystemExit("--steps and --episodes must be at least 1, --eval-every at least 0")
     sys.path.insert(0, a.impls)
     import ogbench
     from agents.gcbc import GCBCAgent, get_config
