@@ -205,11 +205,16 @@ def test_the_graph_planner_plans_over_the_dataset_it_is_given(grid_data, grid_ph
         mad.PlanDist(grid_phi, grid_rho, data=grid_data)
     # settings= reaches the planner's other settings, and unknown ones are refused by name.
     wide = mad.PlanDist(grid_phi, grid_rho, planner="graph", data=grid_data, seed=1,
-                        settings={"graph": {"edges": {"kind": "steps", "max": 4.0}, "n_waypoints": 64}})
-    assert wide.config["graph"]["edges"] == {"kind": "steps", "max": 4.0}
+                        settings={"graph": {"edges": {"kind": "steps", "max": 8.0}, "n_waypoints": 64}})
+    assert wide.config["graph"]["edges"] == {"kind": "steps", "max": 8.0}
     assert wide.config["graph"]["n_waypoints"] == 64
     assert wide.graph_stats["build"]["waypoints"] <= 64 and wide.graph_stats["decisions"]["decisions"] == 0
     assert wide.subgoal is None  # no decision yet
+    assert wide.graph_stats["build"]["edges"] > 0
+    # A rule that joins no two waypoints leaves no route: refused, naming the fix.
+    with pytest.raises(ValueError, match=r"planner\.graph\.edges.*joins none.*nearest"):
+        mad.PlanDist(grid_phi, grid_rho, planner="graph", data=grid_data, seed=1,
+                     settings={"graph": {"edges": {"kind": "radius", "max": 1e-6}}})
     wide.act(obs, goal)
     assert wide.graph_stats["decisions"]["decisions"] == 1
     # The subgoal is a dataset row exactly when the decision went to a waypoint (on the

@@ -373,6 +373,27 @@ fn a_graph_config_without_data_or_with_settings_out_of_range_is_refused() {
     .unwrap_err()
     .to_string();
     assert!(e.contains("KeyDoor-v0"), "{e}");
+
+    // A rule that joins no two waypoints: refused, where it used to plan straight to the
+    // goal under the graph's name (cube-single's 28-D states under the 1.75-step radius).
+    let mut edgeless = graph;
+    edgeless.graph = Some(GraphConfig {
+        edges: EdgeRule::Radius { max: 1e-6 },
+        ..graph.graph.unwrap()
+    });
+    let e = PlanDistPolicy::with_dataset(
+        edgeless,
+        phi.clone(),
+        rho.clone(),
+        data,
+        &mut stream(0, Stream::Graph),
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(
+        e.contains("`planner.graph.edges`") && e.contains("joins none") && e.contains("nearest"),
+        "{e}"
+    );
 }
 
 #[test]

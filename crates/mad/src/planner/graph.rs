@@ -939,6 +939,23 @@ impl GraphPlanner {
                     && walkable(u, v, head.forward(codes.row(u), codes.row(v)))
             },
         );
+        // A graph whose rule joins no two waypoints has no route: every decision would
+        // go straight to the goal, the planner without its graph, under the graph's name.
+        if n > 1 && graph.n_edges() == 0 {
+            return Err(MadError::setting(
+                "planner.graph.edges",
+                format!(
+                    "joins none of the {n} waypoints: {} while the farthest candidate lies {coverage} in d̂ from its nearest waypoint{} (a high-dimensional state spreads them apart); use the nearest rule ({{\"kind\": \"nearest\", \"k\": 8}}), which joins every waypoint to its neighbours at any scale",
+                    match trust {
+                        Trust::Radius(r) => format!("it trusts d̂ up to {r}"),
+                        Trust::Nearest(k) => {
+                            format!("the edges to each waypoint's {k} nearest were all unwalkable")
+                        }
+                    },
+                    step.map_or(String::new(), |s| format!(", one step of the data being {s}")),
+                ),
+            ));
+        }
         let out_edges = if jump_model.is_some() {
             graph.out_edges()
         } else {
