@@ -207,7 +207,10 @@ class PlanDist:
         values per dimension). ``obs`` may be a goal env's dict observation (read through
         ``layout``, or the default :class:`mad.ObservationLayout`); ``goal`` is then
         optional (the observation's ``desired_goal``), and may be given as a goal-space point
-        (it fills the layout's ``goal_dims``)."""
+        (it fills the layout's ``goal_dims``). With a flat ``obs``, ``goal`` may also be a
+        goal *set*, ``[k, obs_dim]`` (1 ≤ k ≤ 4096): every sequence is then scored by d̂ to
+        its nearest row, as when a task is reached at any of several states (an object's
+        place, whatever the arm's pose)."""
         if isinstance(obs, Mapping):
             from .goals import ObservationLayout
 

@@ -9,6 +9,7 @@ use mad::dynamics::{self, DynamicsConfig, LatentDynamics};
 use mad::embedding::{train::train, Embedding, EmbeddingConfig};
 use mad::envs::{Env, EnvId, Rng, Space, SpaceSample};
 use mad::eval::{evaluate, Budget, NamedPolicy};
+use mad::limits::MAX_GOALS;
 use mad::nn::Matrix;
 use mad::planner::{PlanDistPolicy, PlannerConfig, PlannerPreset};
 use mad::policy::{EpisodeStart, Policy, TrainedFor};
@@ -474,15 +475,21 @@ impl PyPlanDist {
                 goal.as_slice()
                     .map_err(|_| value_err("goal must be contiguous"))?,
             );
-            for (x, what) in [(o, "obs"), (g, "goal")] {
-                if x.len() != d {
-                    return Err(value_err(format!(
-                        "{what} has {} values; the embedding takes observations of {d}",
-                        x.len()
-                    )));
-                }
-                finite(x, d, what)?;
+            if o.len() != d {
+                return Err(value_err(format!(
+                    "obs has {} values; the embedding takes observations of {d}",
+                    o.len()
+                )));
             }
+            finite(o, d, "obs")?;
+            // One goal, or a goal set of k rows (d̂ to the nearest of them).
+            if g.is_empty() || g.len() % d != 0 || g.len() / d > MAX_GOALS {
+                return Err(value_err(format!(
+                    "goal has {} values; give one observation of {d}, or a set of 1 to {MAX_GOALS} of them (k × {d} values, mad.limits MAX_GOALS)",
+                    g.len()
+                )));
+            }
+            finite(g, d, "goal")?;
             if self.goal.as_deref() != Some(g) {
                 self.policy
                     .start_episode(&EpisodeStart {

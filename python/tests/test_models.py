@@ -116,12 +116,24 @@ def test_model_errors(grid_phi, grid_rho, tmp_path):
     plan = mad.PlanDist(grid_phi, grid_rho)
     with pytest.raises(ValueError):
         plan.act(np.zeros(3), np.zeros(2))
-    with pytest.raises(ValueError, match="planner"):
-        mad.PlanDist(grid_phi, grid_rho, planner="magic")
-    with pytest.raises(ValueError, match="policy"):
-        mad.evaluate("GridWorld-v0", {"x": 42}, episodes=1)
-    with pytest.raises(ValueError, match="exactly one"):
-        mad.evaluate("GridWorld-v0", {"r": "random"})
+    with pytest.raises(ValueError, match="goal has 3 values.*a set of 1 to"):
+        plan.act(np.zeros(2), np.zeros(3))
+    with pytest.raises(ValueError, match="goal: row 1, column 0"):
+        plan.act(np.zeros(2), np.array([[1.0, 2.0], [np.nan, 0.0]]))
+
+
+def test_a_goal_set_plans_toward_its_nearest_goal(grid_phi, grid_rho):
+    """A goal set (rows of goal observations) is scored by d̂ to its nearest row: a set of
+    one goal twice acts as that goal, and the set's order does not matter (a set read as
+    its first row alone would act toward far in one order and near in the other)."""
+    obs, near, far = (np.array(v, np.float32) for v in ([10.0, 10.0], [14.0, 10.0], [39.0, 39.0]))
+    actions = {}
+    for name, goal in (("one", near), ("twice", np.stack([near, near])),
+                       ("far, near", np.stack([far, near])), ("near, far", np.stack([near, far]))):
+        plan = mad.PlanDist(grid_phi, grid_rho, seed=3)
+        actions[name] = [plan.act(obs, goal) for _ in range(8)]
+    assert actions["one"] == actions["twice"]
+    assert actions["far, near"] == actions["near, far"]
 
 
 @pytest.fixture

@@ -75,6 +75,12 @@ pub const MAX_THREADS: usize = 1024;
 /// The measured default is 2048 (every state of the 40 × 40 grid).
 pub const MAX_WAYPOINTS: usize = 1 << 12;
 
+/// The most goal observations of one goal set handed to Plan-Dist from Python
+/// (`PlanDist.act(obs, goals)`, d̂ to the nearest): every scored state of every sampled
+/// sequence is compared with each of them, so a decision costs this many times a single
+/// goal's distances.
+pub const MAX_GOALS: usize = 1 << 12;
+
 /// The most dataset states the graph planner's waypoints are chosen among
 /// (`planner.graph.candidates`): each is encoded by φ and kept until the waypoints are
 /// chosen (2¹⁸ 64-wide codes are 64 MiB), and farthest-point sampling evaluates d̂

@@ -67,8 +67,11 @@
 //! grids, because a graph with holes in its coverage routes around them as if they were
 //! walls. Where the waypoints are too sparse for the radius (MountainCar-v0, whose d̂ per
 //! step varies along a swing), the graph falls apart into pieces and most decisions are
-//! Algorithm 1's alone, counted as without a path. `docs/deviations.md`, "The graph
-//! planner", has the measurements behind the defaults.
+//! Algorithm 1's alone, counted as without a path. A rule that joins no two waypoints at
+//! all (cube-single's 28-dimensional states spread 2048 waypoints 4.2 d̂ apart, where 1.75
+//! steps is 0.98) is refused when the graph is built, naming the `nearest` rule: every
+//! decision would otherwise be the local planner's alone, reported under the graph's name.
+//! `docs/deviations.md`, "The graph planner", has the measurements behind the defaults.
 
 use super::jumps::{self, JumpModel};
 use super::nearest_goal;
