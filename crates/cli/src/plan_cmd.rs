@@ -152,6 +152,11 @@ pub struct PlannerArgs {
     /// at it without getting nearer, and route around it.
     #[arg(long, value_name = "N")]
     pub patience: Option<usize>,
+    /// `--planner graph`: trust an edge, or s's or g's attachment, only where the data's
+    /// per-step change in every observation dimension, times SLACK (≥ 1), covers it in the
+    /// steps d̂ puts between them.
+    #[arg(long, value_name = "SLACK")]
+    pub speed_limit: Option<f64>,
     /// `--planner graph`: head straight for the goal when the graph's route is at most
     /// (1 + X)·d̂(s, g) [default: 0.2].
     #[arg(long, value_name = "X")]
@@ -245,6 +250,9 @@ impl PlannerArgs {
             .set("planner.graph.patience", self.patience, |n| {
                 format!("--patience {n}")
             })?
+            .set("planner.graph.speed_limit", self.speed_limit, |x| {
+                format!("--speed-limit {x}")
+            })?
             .set("planner.cem.population", self.population, |n| {
                 format!("--population {n}")
             })?
@@ -276,6 +284,7 @@ impl PlannerArgs {
                     self.transitions.then_some("--transitions"),
                     self.jumps.then_some("--jumps"),
                     self.patience.map(|_| "--patience"),
+                    self.speed_limit.map(|_| "--speed-limit"),
                 ],
             ),
             (

@@ -139,7 +139,11 @@ fn the_graph_planner_needs_its_dataset_and_its_flags_need_it() {
         "{e}"
     );
     // Regression: --jumps and --patience were accepted, and ignored, without the graph.
-    for flag in [&["--jumps"][..], &["--patience", "5"]] {
+    for flag in [
+        &["--jumps"][..],
+        &["--patience", "5"],
+        &["--speed-limit", "2"],
+    ] {
         let e = refused(&plan(flag));
         assert!(e.contains(flag[0]) && e.contains("--planner graph"), "{e}");
     }
@@ -149,7 +153,7 @@ fn the_graph_planner_needs_its_dataset_and_its_flags_need_it() {
         "{e}"
     );
     let graph = plan(&["--planner", "graph", "--data", s(data)]);
-    let cases: [(&[&str], &str); 6] = [
+    let cases: [(&[&str], &str); 7] = [
         (
             &["--waypoints", "0"],
             "--waypoints 0 (setting `planner.graph.n_waypoints`)",
@@ -170,6 +174,10 @@ fn the_graph_planner_needs_its_dataset_and_its_flags_need_it() {
         (
             &["--detour=-1"],
             "--detour -1 (setting `planner.graph.detour`)",
+        ),
+        (
+            &["--speed-limit", "0.5"],
+            "--speed-limit 0.5 (setting `planner.graph.speed_limit`)",
         ),
     ];
     for (flags, named) in cases {

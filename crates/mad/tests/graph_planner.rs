@@ -455,3 +455,66 @@ fn patience_drops_a_waypoint_the_agent_stops_nearing_and_never_acts_when_unreach
     );
     assert_eq!(d.decisions, strict.report.plan_dist.env_steps);
 }
+
+#[test]
+fn a_speed_limit_keeps_only_the_edges_the_datas_own_pace_covers() {
+    use mad::planner::speed::SpeedLimit;
+    let (_, data, phi, rho) = trained();
+    // A radius of 4 steps: d̂ puts some pairs nearer than the steps between them.
+    let build = |speed_limit: Option<f64>| {
+        let config = PlannerConfig {
+            graph: Some(GraphConfig {
+                edges: EdgeRule::Steps { max: 4.0 },
+                speed_limit,
+                ..GraphConfig::default()
+            }),
+            ..PlannerConfig::default()
+        };
+        PlanDistPolicy::with_dataset(
+            config,
+            phi.clone(),
+            rho.clone(),
+            data,
+            &mut stream(0, Stream::Graph),
+        )
+        .unwrap()
+    };
+    // The data's pace per dimension, measured as the planner does (every transition).
+    let rows: Vec<usize> = (0..data.n_trajectories())
+        .flat_map(|k| {
+            let r = data.rows(k);
+            r.start..r.end - 1
+        })
+        .collect();
+    let pace = SpeedLimit::measure(data, &rows, &[], 1.0);
+    let too_fast = |policy: &PlanDistPolicy| {
+        let graph = policy.graph().unwrap();
+        let step = graph.stats().build.step.unwrap();
+        let at = graph.waypoint_rows();
+        let mut n = 0;
+        for (u, out) in graph.graph().out_edges().iter().enumerate() {
+            for &(v, w) in out {
+                let (a, b) = (data.observation(at[u]), data.observation(at[v as usize]));
+                n += usize::from(!pace.within(a, b, w / step));
+            }
+        }
+        n
+    };
+    let free = build(None);
+    let limited = build(Some(1.0));
+    assert!(
+        too_fast(&free) > 0,
+        "without a limit some edges outpace the data (else this test shows nothing)"
+    );
+    assert_eq!(
+        too_fast(&limited),
+        0,
+        "every edge kept is within the data's pace"
+    );
+    let stats = limited.graph().unwrap().stats().build;
+    assert!(stats.dropped_edges > 0 && stats.edges > 0, "{stats:?}");
+    assert_eq!(
+        limited.graph().unwrap().stats().build.waypoints,
+        free.graph().unwrap().stats().build.waypoints
+    );
+}

@@ -35,9 +35,28 @@ python -m mad.ogbench eval --model "$runs/cs-s0" --dataset "$ds" --policy simula
 # CEM seeded with 16 of the data's action sequences near the state (10 episodes per task).
 python -m mad.ogbench eval --model "$runs/cs-s0" --dataset "$ds" --seed 0 --guide 16 \
   --episodes-per-task 10 --out "$runs/cs-s0/eval-guided16" --resume
-# Graph subgoals from the training data, reached by CEM (10 episodes per task).
+# Graph subgoals from the training data, reached by CEM (10 episodes per task). The graph
+# planner's default edge rule (1.75 steps) joins none of cube-single's or scene's waypoints,
+# and is refused since stop 39 (until then these rows planned straight to the goal): edges
+# to each waypoint's 8 nearest and no detour allowance, PointMaze's one setting.
+graph='{"graph": {"edges": {"kind": "nearest", "k": 8}, "n_waypoints": 4096, "detour": 0.0}}'
 python -m mad.ogbench eval --model "$runs/cs-s0" --dataset "$ds" --seed 0 --planner graph-cem \
-  --episodes-per-task 10 --out "$runs/cs-s0/eval-graph-cem" --resume
+  --planner-settings "$graph" --episodes-per-task 10 --out "$runs/cs-s0/eval-graph-cem-k8d0" --resume
+# φ beside the recipe's (seed 0, 100 000 steps each, the same ρ preset), measured on held-out
+# order and with graph-cem: mad's TD objective (the Bellman bound and the push), and QRL's
+# objective through an IQE quasimetric head in place of L1.
+for v in td iqe; do
+  python -m mad.ogbench train --data "$data/cube-single-play-s0.npz" --out "$runs/cs-$v-s0" --seed 0 \
+    --config docs/results/ogbench-manip/phi-$v.json --resume
+  python -m mad.ogbench quality --model "$runs/cs-$v-s0" --json > "$runs/cs-$v-s0/quality.json"
+  python -m mad.ogbench eval --model "$runs/cs-$v-s0" --dataset "$ds" --seed 0 --planner graph-cem \
+    --planner-settings "$graph" --episodes-per-task 10 --out "$runs/cs-$v-s0/eval-graph-cem-k8d0" --resume
+done
+# The goal-set and graph-subgoal probes (bench/ogbench_manip_goalset.py): Plan-Dist, and
+# Algorithm 1 through the true simulator, toward every dataset state whose cube is at the
+# goal's; GCBC toward the graph's subgoals.
+python bench/ogbench_manip_goalset.py --model "$runs/cs-s0" --data "$data/cube-single-play-s0.npz" \
+  --gcbc "$runs/cs-gcbcg-s0" --out "$runs/cs-s0/goalset"
 # Scene-play, a first probe at seed 0 (10 episodes per task): the family's defaults (CEM),
 # graph subgoals reached by CEM, and GCBC.
 [ -f "$data/scene-play-s0.npz" ] || \
@@ -46,7 +65,7 @@ python -m mad.ogbench train --data "$data/scene-play-s0.npz" --out "$runs/scene-
 python -m mad.ogbench eval --model "$runs/scene-s0" --dataset scene-play-v0 --seed 0 \
   --episodes-per-task 10 --out "$runs/scene-s0/eval10" --resume
 python -m mad.ogbench eval --model "$runs/scene-s0" --dataset scene-play-v0 --seed 0 --planner graph-cem \
-  --episodes-per-task 10 --out "$runs/scene-s0/eval10-graph-cem" --resume
+  --planner-settings "$graph" --episodes-per-task 10 --out "$runs/scene-s0/eval10-graph-cem-k8d0" --resume
 python -m mad.ogbench train --data "$data/scene-play-s0.npz" --out "$runs/scene-gcbc-s0" --method gcbc --seed 0 \
   --config docs/results/ogbench-manip/gcbc-grid.json --resume
 python -m mad.ogbench eval --model "$runs/scene-gcbc-s0" --dataset scene-play-v0 --seed 0 \
@@ -63,6 +82,6 @@ python -m mad.ogbench train --data "$data/cube-double-play-s0.npz" --out "$runs/
 python -m mad.ogbench eval --model "$runs/cd-s0" --dataset cube-double-play-v0 --seed 0 \
   --episodes-per-task 10 --out "$runs/cd-s0/eval10" --resume
 python -m mad.ogbench table "$runs"/cs-s*/eval "$runs"/cs-gcbc-s0/eval "$runs"/cs-gcbcg-s0/eval "$runs"/cs-s0/eval-simulator \
-  "$runs"/cs-s0/eval-guided16 "$runs"/cs-s0/eval-graph-cem \
-  "$runs"/scene-s0/eval10 "$runs"/scene-s0/eval10-graph-cem "$runs"/scene-gcbc-s0/eval10 "$runs"/puzzle-s0/eval10 "$runs"/cd-s0/eval10 \
+  "$runs"/cs-s0/eval-guided16 "$runs"/cs-s0/eval-graph-cem-k8d0 "$runs"/cs-{td,iqe}-s0/eval-graph-cem-k8d0 \
+  "$runs"/scene-s0/eval10 "$runs"/scene-s0/eval10-graph-cem-k8d0 "$runs"/scene-gcbc-s0/eval10 "$runs"/puzzle-s0/eval10 "$runs"/cd-s0/eval10 \
   --out docs/results/ogbench-manip/README.md

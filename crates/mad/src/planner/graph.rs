@@ -75,6 +75,7 @@
 
 use super::jumps::{self, JumpModel};
 use super::nearest_goal;
+use super::speed::SpeedLimit;
 use crate::data::Dataset;
 use crate::embedding::Embedding;
 use crate::error::{MadError, Result};
@@ -148,6 +149,12 @@ pub struct GraphConfig {
     /// default.
     #[serde(default)]
     pub patience: Option<usize>,
+    /// Trust an edge, or an attachment of s or g, only where the data's per-step motion
+    /// in every observation dimension, times this slack (≥ 1), covers it in the steps d̂
+    /// puts between them ([`super::speed`]): the pairs φ maps too near are no shortcut.
+    /// Off (None) by default.
+    #[serde(default)]
+    pub speed_limit: Option<f64>,
 }
 
 impl Default for GraphConfig {
@@ -166,6 +173,7 @@ impl Default for GraphConfig {
             detour: 0.2,
             jumps: false,
             patience: None,
+            speed_limit: None,
         }
     }
 }
@@ -186,6 +194,9 @@ impl GraphConfig {
                 "planner.graph.patience",
                 "must be at least 1 decision (or absent: never drop a waypoint)",
             ));
+        }
+        if let Some(slack) = self.speed_limit {
+            super::speed::SpeedLimit::validate(slack)?;
         }
         if !(self.detour.is_finite() && self.detour >= 0.0) {
             return Err(MadError::setting(
@@ -309,13 +320,24 @@ fn unit(step: Option<f32>) -> f32 {
 /// Take the waypoints `from` (one observation row, or a goal set's rows) cannot attach to
 /// out of `slots` (d̂ to each waypoint, set to ∞): those dropped this episode, and with
 /// `jumps` those no row of `from` could walk to (item 3 of [`super::jumps`]).
-fn detach(jumps: Option<&JumpModel>, banned: &[bool], unit: f32, from: &[f32], slots: &mut [f32]) {
+fn detach(
+    jumps: Option<&JumpModel>,
+    speed: Option<&SpeedLimit>,
+    banned: &[bool],
+    unit: f32,
+    from: &[f32],
+    slots: &mut [f32],
+) {
     for (w, slot) in slots.iter_mut().enumerate() {
         let walkable = jumps.is_none_or(|m| {
             from.chunks(m.observations.cols())
                 .any(|x| m.walkable(m.observations.row(w), x, *slot / unit))
         });
-        if banned[w] || !walkable {
+        let within = speed.is_none_or(|l| {
+            from.chunks(l.observations.cols())
+                .any(|x| l.within(l.observations.row(w), x, *slot / unit))
+        });
+        if banned[w] || !walkable || !within {
             *slot = f32::INFINITY;
         }
     }
@@ -728,6 +750,8 @@ pub struct GraphPlanner {
     /// them forward).
     jumps: Option<JumpModel>,
     out_edges: Vec<Vec<(u32, f32)>>,
+    /// With `speed_limit`: the data's per-step speeds and the waypoints' observations.
+    speed: Option<SpeedLimit>,
     /// With `patience`: the waypoints dropped this episode, and the subgoal being
     /// watched (waypoint, nearest d̂ from s so far, decisions without getting nearer).
     banned: Vec<bool>,
@@ -919,10 +943,18 @@ impl GraphPlanner {
         } else {
             None
         };
+        let speed = config.speed_limit.map(|slack| {
+            let transitions: Vec<usize> = with_successor.iter().map(|&j| rows[j]).collect();
+            let waypoint_rows: Vec<usize> = chosen.iter().map(|&c| rows[c]).collect();
+            SpeedLimit::measure(dataset, &transitions, &waypoint_rows, slack)
+        });
         let walkable = |u: usize, v: usize, d: f32| {
             jump_model
                 .as_ref()
                 .is_none_or(|m| m.walkable(m.observations.row(u), m.observations.row(v), d / unit))
+                && speed.as_ref().is_none_or(|l| {
+                    l.within(l.observations.row(u), l.observations.row(v), d / unit)
+                })
         };
         let dropped = std::cell::Cell::new(0usize);
         let graph = Graph::build(
@@ -1001,6 +1033,7 @@ impl GraphPlanner {
             decisions: GraphDecisions::default(),
             jumps: jump_model,
             out_edges,
+            speed,
             banned: vec![false; n],
             watch: None,
             last: None,
@@ -1080,6 +1113,7 @@ impl GraphPlanner {
         let unit = self.unit_step();
         detach(
             self.jumps.as_ref(),
+            self.speed.as_ref(),
             &self.banned,
             unit,
             &self.goal,
@@ -1141,6 +1175,7 @@ impl GraphPlanner {
         let unit = self.unit_step();
         detach(
             self.jumps.as_ref(),
+            self.speed.as_ref(),
             &self.banned,
             unit,
             obs,

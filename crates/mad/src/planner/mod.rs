@@ -58,6 +58,7 @@ pub mod cem;
 pub mod graph;
 pub mod jumps;
 pub mod simulator;
+pub mod speed;
 pub mod ssp;
 
 use crate::data::Dataset;
