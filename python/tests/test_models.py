@@ -223,6 +223,14 @@ def test_the_graph_planner_plans_over_the_dataset_it_is_given(grid_data, grid_ph
     assert wide.graph_stats["build"]["waypoints"] <= 64 and wide.graph_stats["decisions"]["decisions"] == 0
     assert wide.subgoal is None  # no decision yet
     assert wide.graph_stats["build"]["edges"] > 0
+    # The speed limit (planner.graph.speed_limit) drops edges the data's pace cannot cover.
+    paced = mad.PlanDist(grid_phi, grid_rho, planner="graph", data=grid_data, seed=1,
+                         settings={"graph": {"edges": {"kind": "steps", "max": 8.0}, "n_waypoints": 64,
+                                             "speed_limit": 1.0}})
+    assert paced.config["graph"]["speed_limit"] == 1.0
+    assert paced.graph_stats["build"]["dropped_edges"] > wide.graph_stats["build"]["dropped_edges"]
+    with pytest.raises(ValueError, match="planner.graph.speed_limit"):
+        mad.PlanDist(grid_phi, grid_rho, planner="graph", data=grid_data, settings={"graph": {"speed_limit": 0.5}})
     # A rule that joins no two waypoints leaves no route: refused, naming the fix.
     with pytest.raises(ValueError, match=r"planner\.graph\.edges.*joins none.*nearest"):
         mad.PlanDist(grid_phi, grid_rho, planner="graph", data=grid_data, seed=1,
