@@ -78,7 +78,7 @@ def main() -> None:
     from mad.gcsl import GCSL
     from mad.models import Embedding, LatentDynamics, PlanDist
     from mad.ogbench.datasets import load
-    from mad.ogbench.evaluation import _episode_seed
+    from mad.ogbench.evaluation import _episode_seed, reset_episode
     from mad.ogbench.families import family_of
     from mad.ogbench.planning import EnvSnapshot, SimulatorPlanDist
     from mad.ogbench.train import read_run
@@ -135,8 +135,7 @@ def main() -> None:
             for task in range(1, 6):
                 for i in range(episodes):
                     s = _episode_seed(args.seed, task, i)
-                    np.random.seed(s % 2**32)
-                    ob, info = env.reset(seed=s, options=dict(task_id=task))
+                    ob, info = reset_episode(env, s, dict(task_id=task))
                     goal = np.asarray(info["goal"], np.float32)
                     act = make_actor(goal, s)
                     target = cube_positions(goal, n_cubes)

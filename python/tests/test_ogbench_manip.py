@@ -67,6 +67,28 @@ def test_cube_generation_has_ogbench_shapes_and_is_seeded(cube):
     assert a["train"]["qpos"].shape == (20, 21) and a["train"]["terminals"][-1]
 
 
+@pytest.mark.parametrize("name", ["cube-single-v0", "scene-v0"])
+def test_an_episodes_start_and_goal_come_from_its_seed_alone(name):
+    # The goal scene settles under two steps of action_space.sample(), a generator
+    # reset(seed=) leaves alone: the evaluation seeds it, so whatever drew from it before
+    # (another episode, another process) changes no goal.
+    from mad.ogbench.evaluation import reset_episode
+
+    env = family_of("cube-single-play-v0").make_env(name)
+    firsts = reset_episode(env, 1234, dict(task_id=2))
+    for _ in range(7):
+        env.action_space.sample()
+    again = reset_episode(env, 1234, dict(task_id=2))
+    np.testing.assert_array_equal(firsts[0], again[0])
+    np.testing.assert_array_equal(firsts[1]["goal"], again[1]["goal"])
+    # The draws are what moved it: unseeded, the same reset settles another goal.
+    env.action_space.seed(1)
+    a = env.reset(seed=1234, options=dict(task_id=2))[1]["goal"]
+    env.action_space.seed(2)
+    b = env.reset(seed=1234, options=dict(task_id=2))[1]["goal"]
+    assert not np.array_equal(a, b)
+
+
 @pytest.mark.parametrize("name, width, buttons", [("scene-play-v0", 40, 2), ("puzzle-3x3-play-v0", 55, 9)])
 def test_scene_and_puzzle_record_their_button_states(name, width, buttons):
     arrays = datasets.collect(name, 0, episodes=1, episode_rows=15, validation=False, progress=False)["train"]

@@ -15,7 +15,7 @@ task; :func:`mad.ogbench.pointmaze.validation_tasks`): what a setting is chosen 
 that the five test tasks only ever measure the chosen one (issue 31). Their evaluations
 say so in ``eval.json`` (``task_set``) and the table refuses them.
 
-Every episode is seeded from (seed, task, episode) alone, and written to
+Every episode is seeded from (seed, task, episode) alone (:func:`reset_episode`), and written to
 ``episodes.jsonl`` as it ends, so an interrupted evaluation resumes (``resume=True``) to
 the same figures; ``eval.json`` (the summary) is written last.
 """
@@ -70,6 +70,18 @@ def _actor(kind: str, run: Path, record: dict, env, seed: int, planner,
                                  distance=geodesic)
     planner.reseed(seed)
     return planner.act
+
+
+def reset_episode(env, episode_seed: int, options: dict):
+    """Reset ``env`` for the episode seeded ``episode_seed``: its start, and its goal, from
+    that seed alone. OGBench's manipulation envs settle the goal scene with two steps of
+    ``action_space.sample()`` (``cube_env.py``, ``scene_env.py``, ``puzzle_env.py``), whose
+    generator ``reset(seed=)`` does not seed: unseeded, the goal's arm pose and velocities
+    differed from one process to the next (until stop 39), so an episode was not repeatable.
+    Seeding it changes no distribution; PointMaze's reset draws nothing from it."""
+    np.random.seed(episode_seed % 2**32)  # the env's start noise (global draws)
+    env.action_space.seed(episode_seed % 2**32)
+    return env.reset(seed=episode_seed, options=options)
 
 
 def _train_steps(run: Path, record: dict, kind: str) -> int | None:
@@ -235,9 +247,8 @@ def evaluate(model, dataset: str, out, seed: int = 0, episodes_per_task: int = 5
         with open(log_path, "a") as log:
             for k, i in todo:
                 episode_seed = _episode_seed(seed, k, i)
-                np.random.seed(episode_seed % 2**32)  # the env's start noise (global draws)
                 options = dict(task_id=k) if infos is None else dict(task_info=infos[k - 1])
-                ob, info = env.reset(seed=episode_seed, options=options)
+                ob, info = reset_episode(env, episode_seed, options)
                 goal = np.asarray(info["goal"], dtype=np.float32)
                 act = _actor(kind, run, record, env, episode_seed, plan_dist, n_sequences, horizon, models,
                              geodesic)

@@ -72,7 +72,29 @@ def make_env(env_name: str, max_episode_steps: int | None = None, data_collectio
         kwargs.update(terminate_at_goal=False, mode="data_collection")
     if max_episode_steps is not None:
         kwargs["max_episode_steps"] = max_episode_steps
-    return gymnasium.make(env_name, **kwargs)
+    env = gymnasium.make(env_name, **kwargs)
+    _keep_action_space(env.unwrapped)
+    return env
+
+
+def _keep_action_space(u) -> None:
+    """Make ``u.action_space`` one space, kept, where OGBench's manipulation envs build a new
+    ``Box`` at every access (``manipspace_env.py``): each of those draws from fresh OS
+    entropy, and the two ``action_space.sample()`` steps that settle a task's goal scene
+    made the goal observation (the arm's pose and velocities) differ from one reset of the
+    same seed to the next. Kept, it is seeded with the episode
+    (:func:`mad.ogbench.evaluation.reset_episode`). The same bounds, the same draws' law."""
+    cls = type(u)
+    if getattr(cls, "_mad_keeps_action_space", False):
+        return
+    fresh = cls.action_space
+    if not isinstance(fresh, property):
+        return  # an env that already keeps its space
+    kept = type(cls.__name__, (cls,), {
+        "_mad_keeps_action_space": True,
+        "action_space": property(lambda self: self.__dict__.setdefault("_mad_action_space", fresh.fget(self))),
+    })
+    u.__class__ = kept
 
 
 def _oracles(env, env_name: str, noise: float) -> dict:
