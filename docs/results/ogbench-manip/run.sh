@@ -55,8 +55,24 @@ done
 # The goal-set and graph-subgoal probes (bench/ogbench_manip_goalset.py): Plan-Dist, and
 # Algorithm 1 through the true simulator, toward every dataset state whose cube is at the
 # goal's; GCBC toward the graph's subgoals.
-python bench/ogbench_manip_goalset.py --model "$runs/cs-s0" --data "$data/cube-single-play-s0.npz" \
-  --gcbc "$runs/cs-gcbcg-s0" --out "$runs/cs-s0/goalset"
+probe="python bench/ogbench_manip_goalset.py --model $runs/cs-s0 --data $data/cube-single-play-s0.npz --gcbc $runs/cs-gcbcg-s0"
+[ -d "$runs/cs-s0/goalset" ] || $probe --probes plan-dist-goalset,simulator-goalset --out "$runs/cs-s0/goalset"
+[ -d "$runs/cs-s0/goalset-sl1" ] || $probe --probes simulator-subgoals --speed-limit 1.0 --out "$runs/cs-s0/goalset-sl1"
+# GCBC toward the goal and toward the graph's subgoals, 20 episodes per task.
+[ -d "$runs/cs-s0/goalset-gcbc20" ] || $probe --probes gcbc-goal,gcbc-subgoals --episodes 20 --out "$runs/cs-s0/goalset-gcbc20"
+for sl in 1.0 2.0; do
+  [ -d "$runs/cs-s0/goalset-gcbc20-sl$sl" ] || \
+    $probe --probes gcbc-subgoals --speed-limit $sl --episodes 20 --out "$runs/cs-s0/goalset-gcbc20-sl$sl"
+done
+# Plan-Dist through the speed-limited graph (slack 1 and 2; and 2 with 16 guided draws).
+for sl in 1.0 2.0; do
+  python -m mad.ogbench eval --model "$runs/cs-s0" --dataset "$ds" --seed 0 --planner graph-cem --episodes-per-task 10 \
+    --planner-settings "{\"graph\": {\"edges\": {\"kind\": \"nearest\", \"k\": 8}, \"n_waypoints\": 4096, \"detour\": 0.0, \"speed_limit\": $sl}}" \
+    --out "$runs/cs-s0/eval-graph-cem-k8d0-sl$sl" --resume
+done
+python -m mad.ogbench eval --model "$runs/cs-s0" --dataset "$ds" --seed 0 --planner graph-cem --guide 16 --episodes-per-task 10 \
+  --planner-settings '{"graph": {"edges": {"kind": "nearest", "k": 8}, "n_waypoints": 4096, "detour": 0.0, "speed_limit": 2.0}}' \
+  --out "$runs/cs-s0/eval-graph-cem-k8d0-sl2-guide16" --resume
 # Scene-play, a first probe at seed 0 (10 episodes per task): the family's defaults (CEM),
 # graph subgoals reached by CEM, and GCBC.
 [ -f "$data/scene-play-s0.npz" ] || \
@@ -82,6 +98,6 @@ python -m mad.ogbench train --data "$data/cube-double-play-s0.npz" --out "$runs/
 python -m mad.ogbench eval --model "$runs/cd-s0" --dataset cube-double-play-v0 --seed 0 \
   --episodes-per-task 10 --out "$runs/cd-s0/eval10" --resume
 python -m mad.ogbench table "$runs"/cs-s*/eval "$runs"/cs-gcbc-s0/eval "$runs"/cs-gcbcg-s0/eval "$runs"/cs-s0/eval-simulator \
-  "$runs"/cs-s0/eval-guided16 "$runs"/cs-s0/eval-graph-cem-k8d0 "$runs"/cs-{td,iqe}-s0/eval-graph-cem-k8d0 \
+  "$runs"/cs-s0/eval-guided16 "$runs"/cs-s0/eval-graph-cem-k8d0* "$runs"/cs-{td,iqe}-s0/eval-graph-cem-k8d0 \
   "$runs"/scene-s0/eval10 "$runs"/scene-s0/eval10-graph-cem-k8d0 "$runs"/scene-gcbc-s0/eval10 "$runs"/puzzle-s0/eval10 "$runs"/cd-s0/eval10 \
   --out docs/results/ogbench-manip/README.md
