@@ -18,6 +18,10 @@ its episodes:
   the same policy toward the goal.
 * ``simulator-subgoals``: Algorithm 1 through the env's own step toward the same graph's
   subgoals: whether the graph's route can be walked with a perfect model.
+* ``phi-pairs`` (no env): on the validation file, the median d̂, in steps of d̂ (the median
+  over consecutive states), between states whose effectors lie within 3 cm with both
+  grippers open and whose first cube lies ≥ 10 cm apart (and, beside it, states whose
+  cube lies within 5 mm and effectors ≥ 10 cm apart), among 400 000 random pairs.
 
 Each probe writes ``OUT/PROBE.jsonl`` (one row per episode: success, length, the cubes'
 distance to their targets at the start and the least reached) and ``OUT/summary.json``.
@@ -77,14 +81,15 @@ def main() -> None:
 
     from mad.gcsl import GCSL
     from mad.models import Embedding, LatentDynamics, PlanDist
-    from mad.ogbench.datasets import load
+    from mad.ogbench.datasets import load, val_path
     from mad.ogbench.evaluation import _episode_seed, reset_episode
     from mad.ogbench.families import family_of
     from mad.ogbench.planning import EnvSnapshot, SimulatorPlanDist
     from mad.ogbench.train import read_run
 
     probes = args.probes.split(",")
-    known = {"plan-dist-goalset", "simulator-goalset", "gcbc-subgoals", "gcbc-goal", "simulator-subgoals"}
+    known = {"plan-dist-goalset", "simulator-goalset", "gcbc-subgoals", "gcbc-goal", "simulator-subgoals",
+             "phi-pairs"}
     if not probes or not set(probes) <= known:
         raise SystemExit(f"--probes must name some of {', '.join(sorted(known))}, got {args.probes!r}")
     if any(pr.startswith("gcbc") for pr in probes) and args.gcbc is None:
@@ -162,6 +167,24 @@ def main() -> None:
         print(f"{name}: {np.mean(per_task):.1f}% (tasks {per_task}); cube moved ≥ 1 cm in {100 * moved:.0f}% of episodes",
               flush=True)
 
+    if "phi-pairs" in probes:
+        val = np.asarray(load(val_path(Path(args.data)), dataset).observations, np.float32)
+        rng = np.random.default_rng(args.seed)
+        i, j = rng.integers(len(val), size=(2, 400_000))
+        eff = np.linalg.norm(val[i, 12:15] - val[j, 12:15], axis=1)  # effector position (scaled)
+        cube = np.linalg.norm(val[i, 19:22] - val[j, 19:22], axis=1)  # the first cube's
+        open_ = (val[i, 17] < 0.5) & (val[j, 17] < 0.5)  # gripper opening (scaled by 3)
+        n = min(20_000, len(val) - 1)
+        step = float(np.median(phi.distance(val[:n], val[1:n + 1])))
+        pairs = {"cube moved, arm alike": np.flatnonzero((eff < 0.3) & open_ & (cube > 1.0)),
+                 "arm moved, cube alike": np.flatnonzero((cube < 0.05) & (eff > 1.0))}
+        figures = {"step": step}
+        for name, idx in pairs.items():
+            d = phi.distance(val[i[idx]], val[j[idx]]) if len(idx) else np.array([np.nan])
+            figures[name] = {"pairs": int(len(idx)), "median_d": float(np.median(d)),
+                             "median_steps": float(np.median(d) / step)}
+        summary["probes"]["phi-pairs"] = figures
+        print("phi-pairs:", json.dumps(figures), flush=True)
     if "plan-dist-goalset" in probes:
         planner = PlanDist(phi, rho, family.planner, None, family.horizon, seed=args.seed)
 

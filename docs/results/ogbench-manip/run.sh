@@ -58,6 +58,11 @@ done
 probe="python bench/ogbench_manip_goalset.py --model $runs/cs-s0 --data $data/cube-single-play-s0.npz --gcbc $runs/cs-gcbcg-s0"
 [ -d "$runs/cs-s0/goalset" ] || $probe --probes plan-dist-goalset,simulator-goalset --out "$runs/cs-s0/goalset"
 [ -d "$runs/cs-s0/goalset-sl1" ] || $probe --probes simulator-subgoals --speed-limit 1.0 --out "$runs/cs-s0/goalset-sl1"
+# φ's pairs: d̂ where only the cube moved, for the recipe's φ and the two beside it.
+for m in cs-s0 cs-td-s0 cs-iqe-s0; do
+  [ -d "$runs/$m/phi-pairs" ] || python bench/ogbench_manip_goalset.py --model "$runs/$m" \
+    --data "$data/cube-single-play-s0.npz" --probes phi-pairs --out "$runs/$m/phi-pairs"
+done
 # GCBC toward the goal and toward the graph's subgoals, 20 episodes per task.
 [ -d "$runs/cs-s0/goalset-gcbc20" ] || $probe --probes gcbc-goal,gcbc-subgoals --episodes 20 --out "$runs/cs-s0/goalset-gcbc20"
 for sl in 1.0 2.0; do
