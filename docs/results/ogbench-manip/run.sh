@@ -82,9 +82,11 @@ python -m mad.ogbench eval --model "$runs/cs-s0" --dataset "$ds" --seed 0 --plan
 # graph subgoals reached by CEM, and GCBC.
 [ -f "$data/scene-play-s0.npz" ] || \
   python -m mad.ogbench generate --dataset scene-play-v0 --seed 0 --out "$data/scene-play-s0.npz"
-python -m mad.ogbench train --data "$data/scene-play-s0.npz" --out "$runs/scene-s0" --seed 0 --resume
-python -m mad.ogbench eval --model "$runs/scene-s0" --dataset scene-play-v0 --seed 0 \
-  --episodes-per-task 10 --out "$runs/scene-s0/eval10" --resume
+for seed in 0 1 2; do
+  python -m mad.ogbench train --data "$data/scene-play-s0.npz" --out "$runs/scene-s$seed" --seed $seed --resume
+  python -m mad.ogbench eval --model "$runs/scene-s$seed" --dataset scene-play-v0 --seed $seed \
+    --episodes-per-task 10 --out "$runs/scene-s$seed/eval10" --resume
+done
 python -m mad.ogbench eval --model "$runs/scene-s0" --dataset scene-play-v0 --seed 0 --planner graph-cem \
   --planner-settings "$graph" --episodes-per-task 10 --out "$runs/scene-s0/eval10-graph-cem-k8d0" --resume
 python -m mad.ogbench train --data "$data/scene-play-s0.npz" --out "$runs/scene-gcbc-s0" --method gcbc --seed 0 \
@@ -96,13 +98,15 @@ python -m mad.ogbench eval --model "$runs/scene-gcbc-s0" --dataset scene-play-v0
 for d in puzzle-3x3-play cube-double-play; do
   [ -f "$data/$d-s0.npz" ] || python -m mad.ogbench generate --dataset $d-v0 --seed 0 --out "$data/$d-s0.npz"
 done
-python -m mad.ogbench train --data "$data/puzzle-3x3-play-s0.npz" --out "$runs/puzzle-s0" --seed 0 --resume
-python -m mad.ogbench eval --model "$runs/puzzle-s0" --dataset puzzle-3x3-play-v0 --seed 0 \
-  --episodes-per-task 10 --out "$runs/puzzle-s0/eval10" --resume
+for seed in 0 1 2; do
+  python -m mad.ogbench train --data "$data/puzzle-3x3-play-s0.npz" --out "$runs/puzzle-s$seed" --seed $seed --resume
+  python -m mad.ogbench eval --model "$runs/puzzle-s$seed" --dataset puzzle-3x3-play-v0 --seed $seed \
+    --episodes-per-task 10 --out "$runs/puzzle-s$seed/eval10" --resume
+done
 python -m mad.ogbench train --data "$data/cube-double-play-s0.npz" --out "$runs/cd-s0" --seed 0 --resume
 python -m mad.ogbench eval --model "$runs/cd-s0" --dataset cube-double-play-v0 --seed 0 \
   --episodes-per-task 10 --out "$runs/cd-s0/eval10" --resume
 python -m mad.ogbench table "$runs"/cs-s*/eval "$runs"/cs-gcbc-s0/eval "$runs"/cs-gcbcg-s0/eval "$runs"/cs-s0/eval-simulator \
   "$runs"/cs-s0/eval-guided16 "$runs"/cs-s0/eval-graph-cem-k8d0* "$runs"/cs-{td,iqe}-s0/eval-graph-cem-k8d0 \
-  "$runs"/scene-s0/eval10 "$runs"/scene-s0/eval10-graph-cem-k8d0 "$runs"/scene-gcbc-s0/eval10 "$runs"/puzzle-s0/eval10 "$runs"/cd-s0/eval10 \
+  "$runs"/scene-s*/eval10 "$runs"/scene-s0/eval10-graph-cem-k8d0 "$runs"/scene-gcbc-s0/eval10 "$runs"/puzzle-s*/eval10 "$runs"/cd-s0/eval10 \
   --out docs/results/ogbench-manip/README.md

@@ -87,7 +87,7 @@ def _keep_action_space(u) -> None:
     cls = type(u)
     if getattr(cls, "_mad_keeps_action_space", False):
         return
-    fresh = cls.action_space
+    fresh = getattr(cls, "action_space", None)
     if not isinstance(fresh, property):
         return  # an env that already keeps its space
     kept = type(cls.__name__, (cls,), {
