@@ -148,9 +148,15 @@ pub(crate) mod tests {
 
     /// Trajectories of these 1-D observations (each at least two), for tests.
     pub(crate) fn dataset_of(trajectories: &[Vec<f32>]) -> Dataset {
+        dataset_of_width(1, trajectories)
+    }
+
+    /// Trajectories of `obs_dim`-wide observations, row-major (each at least two states),
+    /// for tests.
+    pub(crate) fn dataset_of_width(obs_dim: usize, trajectories: &[Vec<f32>]) -> Dataset {
         let meta = DatasetMeta::new(
             "GridWorld-v0",
-            Space::box1(vec![0.0], vec![1e6]),
+            Space::box1(vec![0.0; obs_dim], vec![1e6; obs_dim]),
             Space::Discrete { n: 4 },
             Provenance {
                 collector: "test".into(),
@@ -161,9 +167,9 @@ pub(crate) mod tests {
         );
         let mut d = Dataset::new(meta);
         for observations in trajectories {
-            let l = observations.len() - 1;
+            let l = observations.len() / obs_dim - 1;
             d.push(&Trajectory {
-                obs_dim: 1,
+                obs_dim,
                 observations: observations.clone(),
                 actions: Actions::Discrete(vec![0; l]),
                 rewards: vec![0.0; l],

@@ -109,37 +109,15 @@ fn quantile(values: &mut [f64], q: f64) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::data::{Actions, DatasetMeta, Provenance, Trajectory};
-    use mad_envs::Space;
+    use crate::data::pairs::tests::dataset_of_width;
 
     /// One trajectory: dimension 0 walks 0.1 a step, dimension 1 sits at 0 and jumps to 1
     /// once (a button), dimension 2 never changes.
     fn walk() -> Dataset {
-        let meta = DatasetMeta::new(
-            "GridWorld-v0",
-            Space::box1(vec![0.0; 3], vec![1e6; 3]),
-            Space::Discrete { n: 4 },
-            Provenance {
-                collector: "test".into(),
-                seed: None,
-                mad_version: "0".into(),
-                notes: String::new(),
-            },
-        );
         let observations: Vec<f32> = (0..101)
             .flat_map(|t| [0.1 * t as f32, if t >= 50 { 1.0 } else { 0.0 }, 3.0])
             .collect();
-        let mut d = Dataset::new(meta);
-        d.push(&Trajectory {
-            obs_dim: 3,
-            observations,
-            actions: Actions::Discrete(vec![0; 100]),
-            rewards: vec![0.0; 100],
-            terminated: false,
-            truncated: true,
-        })
-        .unwrap();
-        d
+        dataset_of_width(3, &[observations])
     }
 
     #[test]
