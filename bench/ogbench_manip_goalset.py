@@ -172,7 +172,8 @@ def main() -> None:
         rng = np.random.default_rng(args.seed)
         i, j = rng.integers(len(val), size=(2, 400_000))
         eff = np.linalg.norm(val[i, 12:15] - val[j, 12:15], axis=1)  # effector position (scaled)
-        cube = np.linalg.norm(val[i, 19:22] - val[j, 19:22], axis=1)  # the first cube's
+        first_cube = cube_positions(val, n_cubes)[:, 0]
+        cube = np.linalg.norm(first_cube[i] - first_cube[j], axis=1)
         open_ = (val[i, 17] < 0.5) & (val[j, 17] < 0.5)  # gripper opening (scaled by 3)
         n = min(20_000, len(val) - 1)
         step = float(np.median(phi.distance(val[:n], val[1:n + 1])))
@@ -197,18 +198,8 @@ def main() -> None:
     if "simulator-goalset" in probes:
         def simulator(goal, s):
             goals = goal_set(goal, observations, cubes, n_cubes, args.goals, args.tolerance)
-            z_goals = phi.encode(goals)
             sim = SimulatorPlanDist(phi, env, candidates, 20, 5, s, EnvSnapshot(env))
-
-            def act(o):
-                seqs = sim.rng.integers(len(candidates), size=(sim.n_sequences, sim.horizon))
-                states = np.concatenate([sim._rollout(candidates[q]) for q in seqs]).astype(np.float32)
-                z = phi.encode(states)
-                d = np.min([phi.code_distance(z, np.repeat(z_goals[j:j + 1], len(z), 0)) for j in range(len(z_goals))],
-                           axis=0)
-                return candidates[seqs[int(np.argmin(d.reshape(sim.n_sequences, sim.horizon).sum(1))), 0]]
-
-            return act
+            return lambda o: sim.act(o, goals)
 
         run_probe("simulator-goalset", args.simulator_episodes, simulator)
     if "simulator-subgoals" in probes:

@@ -170,6 +170,21 @@ def test_the_simulator_probe_rolls_out_the_envs_own_step_and_puts_the_state_back
             "--out", tmp_path / "e", "--json")
     assert r.returncode == 0, r.stderr
     assert json.loads(r.stdout)["policy"] == "simulator"
+    # A goal set is scored by its nearest row: the same goal twice acts as that goal, and a
+    # set's order does not matter.
+    from mad.ogbench.planning import SimulatorPlanDist
+
+    phi = mad.Embedding.load(run / "phi")
+    candidates = np.eye(5, dtype=np.float32)
+    far = np.asarray(ob, np.float32) + 5.0
+
+    def first_actions(goal):
+        sim = SimulatorPlanDist(phi, env, candidates, 4, 2, 7, snapshot)
+        return [sim.act(np.asarray(ob, np.float32), goal).tolist() for _ in range(3)]
+
+    goal = np.asarray(ob, np.float32)
+    assert first_actions(goal) == first_actions(np.stack([goal, goal]))
+    assert first_actions(np.stack([far, goal])) == first_actions(np.stack([goal, far]))
 
 
 def test_gcbc_calibration_runs_on_manipulation(cube, tmp_path):

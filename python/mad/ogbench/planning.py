@@ -64,7 +64,12 @@ class SimulatorPlanDist:
         return out
 
     def act(self, obs, goal) -> np.ndarray:
-        goal = np.asarray(goal, dtype=np.float32).reshape(1, -1)
+        """The first action of the best sequence toward ``goal``: one goal observation, or a
+        goal set ``[k, obs_dim]`` scored by d̂ to its nearest row (as ``PlanDist.act``)."""
+        goal = np.asarray(goal, dtype=np.float32)
+        goal = goal.reshape(-1, goal.shape[-1]) if goal.ndim == 2 else goal.reshape(1, -1)
+        if self._distance is not None and len(goal) != 1:
+            raise ValueError("the exact-distance probe measures one goal; give one goal observation")
         seqs = self.rng.integers(len(self.candidates), size=(self.n_sequences, self.horizon))
         states = np.concatenate([self._rollout(self.candidates[s]) for s in seqs])
         if self._distance is not None:
@@ -73,7 +78,8 @@ class SimulatorPlanDist:
             if self._goal is None or not np.array_equal(goal, self._goal):
                 self._goal, self._z_goal = goal, self.embedding.encode(goal)
             z = self.embedding.encode(states.astype(np.float32))
-            d = self.embedding.code_distance(z, np.repeat(self._z_goal, len(z), axis=0))
+            d = np.min([self.embedding.code_distance(z, np.repeat(zg[None], len(z), axis=0))
+                        for zg in self._z_goal], axis=0)
         # The start's distance is the same for every sequence; Σ over the rollout decides.
         scores = np.asarray(d).reshape(self.n_sequences, self.horizon).sum(axis=1)
         return self.candidates[seqs[int(np.argmin(scores)), 0]].astype(np.float32)
