@@ -486,7 +486,7 @@ fn a_speed_limit_keeps_only_the_edges_the_datas_own_pace_covers() {
             r.start..r.end - 1
         })
         .collect();
-    let pace = SpeedLimit::measure(data, &rows, &[], 1.0);
+    let pace = SpeedLimit::measure(data, &rows, 1.0);
     let too_fast = |policy: &PlanDistPolicy| {
         let graph = policy.graph().unwrap();
         let step = graph.stats().build.step.unwrap();

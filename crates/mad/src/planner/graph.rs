@@ -317,27 +317,40 @@ fn unit(step: Option<f32>) -> f32 {
     step.filter(|s| s.is_finite() && *s > 0.0).unwrap_or(1.0)
 }
 
+/// Whether the raw observations `a` and `b`, `steps` steps apart by d̂, pass every raw
+/// test the graph has on: with `jumps` a walk could join them (item 3 of
+/// [`super::jumps`]), with `speed` the data's pace could cover them ([`super::speed`]).
+/// The one test that edges, and the attachments of s and g, are held to.
+fn raw_pair_ok(
+    jumps: Option<&JumpModel>,
+    speed: Option<&SpeedLimit>,
+    a: &[f32],
+    b: &[f32],
+    steps: f32,
+) -> bool {
+    jumps.is_none_or(|m| m.walkable(a, b, steps)) && speed.is_none_or(|l| l.within(a, b, steps))
+}
+
 /// Take the waypoints `from` (one observation row, or a goal set's rows) cannot attach to
-/// out of `slots` (d̂ to each waypoint, set to ∞): those dropped this episode, and with
-/// `jumps` those no row of `from` could walk to (item 3 of [`super::jumps`]).
+/// out of `slots` (d̂ to each waypoint, set to ∞): those dropped this episode, and those
+/// no row of `from` passes [`raw_pair_ok`] with (`observations` the waypoints' raw
+/// observations, empty when no raw test is on).
 fn detach(
     jumps: Option<&JumpModel>,
     speed: Option<&SpeedLimit>,
+    observations: &Matrix<f32>,
     banned: &[bool],
     unit: f32,
     from: &[f32],
     slots: &mut [f32],
 ) {
+    let raw = jumps.is_some() || speed.is_some();
     for (w, slot) in slots.iter_mut().enumerate() {
-        let walkable = jumps.is_none_or(|m| {
-            from.chunks(m.observations.cols())
-                .any(|x| m.walkable(m.observations.row(w), x, *slot / unit))
-        });
-        let within = speed.is_none_or(|l| {
-            from.chunks(l.observations.cols())
-                .any(|x| l.within(l.observations.row(w), x, *slot / unit))
-        });
-        if banned[w] || !walkable || !within {
+        let attachable = !raw
+            || from
+                .chunks(observations.cols())
+                .any(|x| raw_pair_ok(jumps, speed, observations.row(w), x, *slot / unit));
+        if banned[w] || !attachable {
             *slot = f32::INFINITY;
         }
     }
@@ -750,8 +763,11 @@ pub struct GraphPlanner {
     /// them forward).
     jumps: Option<JumpModel>,
     out_edges: Vec<Vec<(u32, f32)>>,
-    /// With `speed_limit`: the data's per-step speeds and the waypoints' observations.
+    /// With `speed_limit`: the data's per-step speeds.
     speed: Option<SpeedLimit>,
+    /// The waypoints' raw observations, one row each, which the raw tests of `jumps` and
+    /// `speed` read ([`raw_pair_ok`]); empty when neither is on.
+    observations: Matrix<f32>,
     /// With `patience`: the waypoints dropped this episode, and the subgoal being
     /// watched (waypoint, nearest d̂ from s so far, decisions without getting nearer).
     banned: Vec<bool>,
@@ -885,17 +901,22 @@ impl GraphPlanner {
             codes.row_mut(i).copy_from_slice(code.row(0));
         }
 
-        // With `jumps`: the data's jumps, where they start and land, and the waypoints'
-        // raw observations for the walkability test.
+        // The waypoints' raw observations, for the raw tests (`jumps`, `speed_limit`).
         let unit = unit(step);
-        let mut n_jumps = 0usize;
-        let jump_model = if config.jumps {
+        let observations = if config.jumps || config.speed_limit.is_some() {
             let mut observations = Matrix::<f32>::zeros(n, dataset.obs_dim());
             for (i, &c) in chosen.iter().enumerate() {
                 observations
                     .row_mut(i)
                     .copy_from_slice(dataset.observation(rows[c]));
             }
+            observations
+        } else {
+            Matrix::default()
+        };
+        // With `jumps`: the data's jumps, where they start and land.
+        let mut n_jumps = 0usize;
+        let jump_model = if config.jumps {
             let mut transitions = vec![0.0f64; n];
             for &j in &with_successor {
                 transitions[owner[j] as usize] += 1.0;
@@ -928,7 +949,7 @@ impl GraphPlanner {
                     };
                     let (from, to) = (attach(&from, 0), attach(&to, 1));
                     let pairs: Vec<(u32, u32)> = from.into_iter().zip(to.iter().copied()).collect();
-                    JumpModel::new(&pairs, found.found, &transitions, observations, found.reach)
+                    JumpModel::new(&pairs, found.found, &transitions, found.reach)
                         .with_pads(jumps::pads(dataset, &found))
                         .with_traps(&to, &found)
                 }
@@ -936,7 +957,6 @@ impl GraphPlanner {
                     &[],
                     0,
                     &transitions,
-                    observations,
                     found.map_or(f32::INFINITY, |f| f.reach),
                 ),
             })
@@ -945,16 +965,17 @@ impl GraphPlanner {
         };
         let speed = config.speed_limit.map(|slack| {
             let transitions: Vec<usize> = with_successor.iter().map(|&j| rows[j]).collect();
-            let waypoint_rows: Vec<usize> = chosen.iter().map(|&c| rows[c]).collect();
-            SpeedLimit::measure(dataset, &transitions, &waypoint_rows, slack)
+            SpeedLimit::measure(dataset, &transitions, slack)
         });
+        let raw = jump_model.is_some() || speed.is_some();
         let walkable = |u: usize, v: usize, d: f32| {
-            jump_model
-                .as_ref()
-                .is_none_or(|m| m.walkable(m.observations.row(u), m.observations.row(v), d / unit))
-                && speed.as_ref().is_none_or(|l| {
-                    l.within(l.observations.row(u), l.observations.row(v), d / unit)
-                })
+            !raw || raw_pair_ok(
+                jump_model.as_ref(),
+                speed.as_ref(),
+                observations.row(u),
+                observations.row(v),
+                d / unit,
+            )
         };
         let dropped = std::cell::Cell::new(0usize);
         let graph = Graph::build(
@@ -1034,6 +1055,7 @@ impl GraphPlanner {
             jumps: jump_model,
             out_edges,
             speed,
+            observations,
             banned: vec![false; n],
             watch: None,
             last: None,
@@ -1114,6 +1136,7 @@ impl GraphPlanner {
         detach(
             self.jumps.as_ref(),
             self.speed.as_ref(),
+            &self.observations,
             &self.banned,
             unit,
             &self.goal,
@@ -1176,6 +1199,7 @@ impl GraphPlanner {
         detach(
             self.jumps.as_ref(),
             self.speed.as_ref(),
+            &self.observations,
             &self.banned,
             unit,
             obs,
@@ -1277,6 +1301,69 @@ mod tests {
 
     fn rows(t: &[Vec<f32>]) -> Vec<&[f32]> {
         t.iter().map(|r| r.as_slice()).collect()
+    }
+
+    /// The raw tests compose: a pair is kept only where every test that is on passes it,
+    /// and `detach` attaches a goal set to a waypoint when any one of its rows passes.
+    #[test]
+    fn a_pair_is_kept_only_where_every_raw_test_on_passes() {
+        // One dimension walked 0.1 a step: the speed limit at slack 1 allows 0.1 a step;
+        // the jump model's reach allows 1 a step.
+        let walk: Vec<f32> = (0..11).map(|t| 0.1 * t as f32).collect();
+        let data = crate::data::pairs::tests::dataset_of_width(1, &[walk]);
+        let rows: Vec<usize> = (0..10).collect();
+        let speed = SpeedLimit::measure(&data, &rows, 1.0);
+        let jumps = JumpModel::new(&[], 0, &[1.0, 1.0], 1.0);
+        let (a, b) = ([0.0f32], [0.5f32]);
+        assert!(raw_pair_ok(None, None, &a, &[100.0], 1.0), "no test on");
+        assert!(raw_pair_ok(Some(&jumps), Some(&speed), &a, &b, 6.0));
+        // In 2 steps a walk could cover 0.5, the data's pace could not.
+        assert!(raw_pair_ok(Some(&jumps), None, &a, &b, 2.0));
+        assert!(!raw_pair_ok(None, Some(&speed), &a, &b, 2.0));
+        assert!(!raw_pair_ok(Some(&jumps), Some(&speed), &a, &b, 2.0));
+        // Through a jump pad at 0.25 no walk goes, at any pace (a reach of 0.1 a step
+        // covers 0.5 in 6 steps, and leaves both ends off the pad).
+        let padded = JumpModel::new(&[], 0, &[1.0, 1.0], 0.1).with_pads(Matrix::from_vec(
+            1,
+            1,
+            vec![0.25f32],
+        ));
+        assert!(raw_pair_ok(Some(&padded), Some(&speed), &a, &[-0.5], 6.0));
+        assert!(!raw_pair_ok(Some(&padded), Some(&speed), &a, &b, 6.0));
+
+        // Two waypoints, at 0 and 3; d̂ from the state to them 6 and 1 steps.
+        let observations = Matrix::from_vec(2, 1, vec![0.0f32, 3.0]);
+        let detached = |from: &[f32], banned: &[bool]| {
+            let mut slots = [6.0f32, 1.0];
+            detach(
+                None,
+                Some(&speed),
+                &observations,
+                banned,
+                1.0,
+                from,
+                &mut slots,
+            );
+            slots
+        };
+        // One row 0.5 from waypoint 0 in 6 steps: attached; 2.5 from waypoint 1 in 1: not.
+        assert_eq!(detached(&[0.5], &[false, false]), [6.0, INF]);
+        // A goal set whose second row sits by waypoint 1 attaches to both.
+        assert_eq!(detached(&[0.5, 2.95], &[false, false]), [6.0, 1.0]);
+        // A dropped waypoint is detached whatever the rows.
+        assert_eq!(detached(&[0.5, 2.95], &[true, false]), [INF, 1.0]);
+        // Without raw tests only the dropped one is.
+        let mut slots = [6.0f32, 1.0];
+        detach(
+            None,
+            None,
+            &Matrix::default(),
+            &[false, true],
+            1.0,
+            &[9.0],
+            &mut slots,
+        );
+        assert_eq!(slots, [6.0, INF]);
     }
 
     #[test]

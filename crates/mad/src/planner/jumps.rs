@@ -194,8 +194,6 @@ pub struct JumpModel {
     pub p: Vec<f32>,
     /// The landing distribution q_u per waypoint: (waypoint, probability).
     pub landing: Vec<Vec<(u32, f32)>>,
-    /// Each waypoint's raw observation (the edge and attachment test of item 3).
-    pub observations: Matrix<f32>,
     /// The farthest a walk moves per step (raw, L2; [`Jumps::reach`]).
     pub reach: f32,
     /// The jump pads' raw observations (item 3; none unless [`JumpModel::with_pads`]).
@@ -250,13 +248,7 @@ impl JumpModel {
     /// kept jump), the number of jumps in the whole data (`found`, of which these are a
     /// sample), and each waypoint's estimated transitions in the whole data
     /// (`transitions`).
-    pub fn new(
-        from_to: &[(u32, u32)],
-        found: usize,
-        transitions: &[f64],
-        observations: Matrix<f32>,
-        reach: f32,
-    ) -> JumpModel {
+    pub fn new(from_to: &[(u32, u32)], found: usize, transitions: &[f64], reach: f32) -> JumpModel {
         let n = transitions.len();
         let scale = if from_to.is_empty() {
             0.0
@@ -287,7 +279,6 @@ impl JumpModel {
         JumpModel {
             p,
             landing,
-            observations,
             reach,
             pads: Matrix::default(),
             traps: vec![false; n],
@@ -519,13 +510,7 @@ mod tests {
         let out = graph.out_edges();
         let mut transitions = vec![10.0; 9];
         transitions[7] = 4.0;
-        let model = JumpModel::new(
-            &[(7, 6), (7, 8), (7, 6), (7, 8)],
-            4,
-            &transitions,
-            Matrix::zeros(9, 1),
-            1.0,
-        );
+        let model = JumpModel::new(&[(7, 6), (7, 8), (7, 6), (7, 8)], 4, &transitions, 1.0);
         (graph, out, model)
     }
 
@@ -585,13 +570,7 @@ mod tests {
         assert_eq!(model.n_jump_waypoints(), 1);
         // A sample of the jumps scales up to the jumps found: 2 kept of 10 found, from a
         // waypoint with 40 transitions.
-        let m = JumpModel::new(
-            &[(0, 1), (0, 1)],
-            10,
-            &[40.0, 10.0],
-            Matrix::zeros(2, 1),
-            1.0,
-        );
+        let m = JumpModel::new(&[(0, 1), (0, 1)], 10, &[40.0, 10.0], 1.0);
         assert!((m.p[0] - 0.25).abs() < 1e-6 && m.p[1] == 0.0);
         // Walkable: within the reach per step, at least one step.
         assert!(m.walkable(&[0.0], &[0.9], 0.2) && !m.walkable(&[0.0], &[1.1], 0.2));
@@ -603,7 +582,7 @@ mod tests {
     #[test]
     fn a_walk_through_a_jump_pad_is_not_walkable_and_one_into_it_is() {
         let pads = Matrix::from_vec(1, 2, vec![0.0f32, 0.0]);
-        let m = JumpModel::new(&[], 0, &[1.0, 1.0], Matrix::zeros(2, 2), 0.5).with_pads(pads);
+        let m = JumpModel::new(&[], 0, &[1.0, 1.0], 0.5).with_pads(pads);
         let far = 100.0;
         assert!(
             !m.walkable(&[-2.0, 0.1], &[2.0, 0.1], far),
@@ -741,14 +720,7 @@ mod tests {
         );
         let model = |to: &[u32]| {
             let pairs: Vec<(u32, u32)> = to.iter().map(|&l| (0, l)).collect();
-            JumpModel::new(
-                &pairs,
-                5,
-                &[10.0, 1.0, 1.0],
-                Matrix::zeros(3, 1),
-                jumps.reach,
-            )
-            .with_traps(to, &jumps)
+            JumpModel::new(&pairs, 5, &[10.0, 1.0, 1.0], jumps.reach).with_traps(to, &jumps)
         };
         // All five land at 1: one escaped, so 1 is no trap.
         assert_eq!(model(&[1, 1, 1, 1, 1]).n_traps(), 0);

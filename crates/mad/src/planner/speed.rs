@@ -24,20 +24,17 @@
 
 use crate::data::Dataset;
 use crate::error::{MadError, Result};
-use crate::nn::Matrix;
 
 /// The fraction of each dimension's moving transitions whose change a limit allows.
 pub const SPEED_QUANTILE: f64 = 0.99;
 
-/// The data's per-step speed per dimension, with the waypoints' observations it is
-/// checked against.
+/// The data's per-step speed per dimension (the graph holds the waypoints' observations it
+/// is checked against).
 #[derive(Debug, Clone)]
 pub struct SpeedLimit {
     /// v_k: each dimension's per-step change (the module docs).
     per_step: Vec<f32>,
     slack: f32,
-    /// The waypoints' raw observations, one row each.
-    pub observations: Matrix<f32>,
 }
 
 impl SpeedLimit {
@@ -55,8 +52,8 @@ impl SpeedLimit {
     }
 
     /// Measure v_k over the transitions from `rows` (each with a successor in its
-    /// trajectory) of `dataset`, for the waypoints at dataset rows `waypoints`.
-    pub fn measure(dataset: &Dataset, rows: &[usize], waypoints: &[usize], slack: f64) -> Self {
+    /// trajectory) of `dataset`.
+    pub fn measure(dataset: &Dataset, rows: &[usize], slack: f64) -> Self {
         let d = dataset.obs_dim();
         let mut per_step = Vec::with_capacity(d);
         let mut changes = Vec::with_capacity(rows.len());
@@ -68,16 +65,9 @@ impl SpeedLimit {
             }));
             per_step.push(quantile(&mut changes, SPEED_QUANTILE) as f32);
         }
-        let mut observations = Matrix::<f32>::zeros(waypoints.len(), d);
-        for (i, &r) in waypoints.iter().enumerate() {
-            observations
-                .row_mut(i)
-                .copy_from_slice(dataset.observation(r));
-        }
         SpeedLimit {
             per_step,
             slack: slack as f32,
-            observations,
         }
     }
 
@@ -124,7 +114,7 @@ mod tests {
     fn each_dimension_moves_at_the_datas_pace_and_no_faster() {
         let data = walk();
         let rows: Vec<usize> = (0..100).collect();
-        let limit = SpeedLimit::measure(&data, &rows, &[0, 100], 2.0);
+        let limit = SpeedLimit::measure(&data, &rows, 2.0);
         let v = limit.per_step();
         assert!((v[0] - 0.1).abs() < 1e-5, "{v:?}");
         assert_eq!(v[1], 1.0, "the one flip is the button's pace");
@@ -136,8 +126,6 @@ mod tests {
         // The button may flip in a step; the constant dimension may not change at all.
         assert!(limit.within(&a, &[0.0, 1.0, 3.0], 0.5));
         assert!(!limit.within(&a, &[0.0, 0.0, 3.5], 100.0));
-        // The waypoints' own observations.
-        assert_eq!(limit.observations.row(1), &[10.0, 1.0, 3.0][..]);
     }
 
     #[test]
