@@ -186,6 +186,55 @@ def test_the_simulator_probe_rolls_out_the_envs_own_step_and_puts_the_state_back
     assert first_actions(goal) == first_actions(np.stack([goal, goal]))
     assert first_actions(np.stack([far, goal])) == first_actions(np.stack([goal, far]))
 
+    # The cross-entropy method through the same snapshot: within the Box, its seed alone
+    # decides, the env is left as it was, a goal set's order does not matter, and its mean
+    # moves on one step each decision.
+    from mad.ogbench.planning import SimulatorCEM
+
+    low, high = env.action_space.low, env.action_space.high
+
+    def cem_actions(goal, seed=7):
+        cem = SimulatorCEM(phi, low, high, snapshot, horizon=3, seed=seed, population=6, elites=2, iterations=2)
+        return [cem.act(np.asarray(ob, np.float32), goal) for _ in range(3)], cem
+
+    before = snapshot(actions[:1])
+    acts, cem = cem_actions(np.stack([goal, far]))
+    np.testing.assert_array_equal(snapshot(actions[:1]), before)
+    assert all(np.all(a >= low) and np.all(a <= high) for a in acts)
+    assert cem._mean.shape == (3, 5)
+    np.testing.assert_array_equal(acts, cem_actions(np.stack([goal, far]))[0])
+    np.testing.assert_array_equal(acts, cem_actions(np.stack([far, goal]))[0])
+    assert not np.array_equal(acts, cem_actions(np.stack([goal, far]), seed=8)[0])
+    # The search itself: scored by the effector's distance to a point 6 cm along x (the
+    # observation's positions are ×10), five decisions carry the effector most of the way.
+    here = np.asarray(env.unwrapped.compute_observation(), np.float32)  # where the env is now
+    target = here.copy()
+    target[12] += 0.6
+
+    def effector_gap(states, goal):
+        return np.linalg.norm(np.asarray(states)[:, 12:15] - goal[12:15], axis=1)
+
+    cem = SimulatorCEM(None, low, high, snapshot, horizon=3, seed=1, population=16, elites=4, iterations=3,
+                       distance=effector_gap)
+    o = here
+    for _ in range(5):
+        o, *_ = env.step(cem.act(o, target))
+    start_gap, end_gap = effector_gap(here[None], target)[0], effector_gap(np.asarray(o)[None], target)[0]
+    assert end_gap < 0.5 * start_gap, (start_gap, end_gap)
+    with pytest.raises(ValueError, match="low < high"):
+        SimulatorCEM(phi, high, low, snapshot)
+    with pytest.raises(ValueError, match="elites"):
+        SimulatorCEM(phi, low, high, snapshot, population=4, elites=5)
+    # Through eval, `--planner cem` picks it, and a planner it has not is refused.
+    r = cli("eval", "--model", run, "--dataset", CUBE, "--policy", "simulator", "--planner", "cem", "--tasks", 1,
+            "--episodes-per-task", 1, "--max-steps", 2, "--n-sequences", 4, "--horizon", 2,
+            "--out", tmp_path / "e-cem", "--json")
+    assert r.returncode == 0, r.stderr
+    assert json.loads(r.stdout)["planner"] == "cem"
+    r = cli("eval", "--model", run, "--dataset", CUBE, "--policy", "simulator", "--planner", "graph",
+            "--out", tmp_path / "e-graph")
+    assert r.returncode != 0 and "--planner cem" in r.stderr and not (tmp_path / "e-graph").exists()
+
 
 def test_gcbc_calibration_runs_on_manipulation(cube, tmp_path):
     run = tmp_path / "gcbc"

@@ -76,7 +76,8 @@ def _parser() -> argparse.ArgumentParser:
                         "settings on")
     e.add_argument("--policy", choices=("plan-dist", "simulator", "exact", "gcbc"), default=None,
                    help="plan-dist: Plan-Dist through ρ; simulator: Plan-Dist through copies of the "
-                        "true simulator (φ alone); exact: the true simulator with the maze's exact "
+                        "true simulator (φ alone; Algorithm 1 over ρ's candidates, or with --planner cem the "
+                        "cross-entropy method over the Box); exact: the true simulator with the maze's exact "
                         "shortest-path distance in place of φ (PointMaze); gcbc (default: the run's method)")
     e.add_argument("--planner", default=None,
                    help="paper (Algorithm 1), authors, authors-code, softmin, graph (over the training data), "

@@ -44,10 +44,12 @@ def _episode_seed(seed: int, task: int, episode: int) -> int:
 
 
 def _actor(kind: str, run: Path, record: dict, env, seed: int, planner,
-           n_sequences: int | None, horizon: int | None, models=None, geodesic=None):
+           n_sequences: int | None, horizon: int | None, models=None, geodesic=None, search: str = "argmin"):
     """A function ``(obs, goal) -> action`` for one episode, seeded with ``seed``; ``models``
     is the run's φ and ρ, loaded once per evaluation (GCBC loads its own policy), and
-    ``planner`` Plan-Dist's planner, built once per evaluation and reseeded here."""
+    ``planner`` Plan-Dist's planner, built once per evaluation and reseeded here. The
+    simulator probe searches with Algorithm 1 over ρ's candidates (``search="argmin"``) or
+    with the cross-entropy method over the Box (``"cem"``)."""
     if kind == "gcbc":
         policy = GCSL.load(run / record["gcbc"]["dir"], acting="greedy", seed=seed)
         started = {"goal": None}
@@ -61,11 +63,16 @@ def _actor(kind: str, run: Path, record: dict, env, seed: int, planner,
         return act
     phi, rho = models
     if kind in ("simulator", "exact"):
-        from .planning import EnvSnapshot, SimulatorPlanDist
+        from .planning import EnvSnapshot, SimulatorCEM, SimulatorPlanDist
 
         # The simulator plans over ρ's own candidate actions.
         candidates = np.array(rho.spec["action_input"]["candidates"], dtype=np.float32)
         rollout = None if record["env_id"].startswith("pointmaze") else EnvSnapshot(env)
+        if search == "cem":
+            if rollout is None:  # PointMaze: the point stepped in a private copy of its data
+                rollout = SimulatorPlanDist(phi, env, candidates, 1, 1, seed).rollout
+            return SimulatorCEM(phi, env.action_space.low, env.action_space.high, rollout, horizon or 5, seed,
+                                population=n_sequences or 64, elites=min(8, n_sequences or 64))
         return SimulatorPlanDist(phi, env, candidates, n_sequences or 20, horizon or 5, seed, rollout,
                                  distance=geodesic)
     planner.reseed(seed)
@@ -138,6 +145,10 @@ def evaluate(model, dataset: str, out, seed: int = 0, episodes_per_task: int = 5
         raise ValueError(f"{run} was trained on {record['dataset']} ({record['env_id']}); "
                          f"{dataset} is evaluated in {env_name}")
     kind = policy or record["method"]
+    if kind == "simulator" and planner not in (None, "paper", "cem"):
+        raise ValueError("the simulator probe searches with Algorithm 1 over ρ's candidate actions (--planner "
+                         f"paper, the default) or with the cross-entropy method (--planner cem); got {planner!r}")
+    search = "cem" if kind == "simulator" and planner == "cem" else "argmin"
     # The family's one setting, for what is not given: its planner, with its planner
     # settings unless another planner or other settings are named, and its action repeat
     # for Plan-Dist (the probes act every step unless told).
@@ -205,7 +216,7 @@ def evaluate(model, dataset: str, out, seed: int = 0, episodes_per_task: int = 5
         "model": str(run), "dataset": dataset, "seed": seed, "policy": kind,
         "recipe": record.get("phi", {}).get("preset") if kind not in ("gcbc", "exact") else None,
         "recipe_overrides": record.get("phi", {}).get("overrides") if kind not in ("gcbc", "exact") else None,
-        "planner": planner if kind == "plan-dist" else ("argmin" if kind in ("simulator", "exact") else None),
+        "planner": planner if kind == "plan-dist" else (search if kind in ("simulator", "exact") else None),
         "n_sequences": n_sequences, "horizon": horizon, "action_repeat": action_repeat,
         **({"guide": guide} if guide is not None else {}),
         **({"planner_settings": planner_settings} if planner_settings is not None else {}),
@@ -251,7 +262,7 @@ def evaluate(model, dataset: str, out, seed: int = 0, episodes_per_task: int = 5
                 ob, info = reset_episode(env, episode_seed, options)
                 goal = np.asarray(info["goal"], dtype=np.float32)
                 act = _actor(kind, run, record, env, episode_seed, plan_dist, n_sequences, horizon, models,
-                             geodesic)
+                             geodesic, search)
                 start, steps, success, ended = time.perf_counter(), 0, False, False
                 while not ended and steps < limit:
                     action = np.asarray(act(np.asarray(ob, dtype=np.float32), goal), dtype=np.float32)

@@ -45,8 +45,7 @@ class SimulatorPlanDist:
         self.rng = np.random.default_rng(seed)
         # PointMaze's own stepping needs a private copy of the point's MuJoCo data.
         self._data = mujoco.MjData(self.u.model) if rollout is None else None
-        self._goal = None
-        self._z_goal = None
+        self._to_goal = _ToGoal(embedding)
         self._rollout = rollout or self.rollout
         # ``distance(states, goal)`` in place of φ's d̂ (the exact-distance probe).
         self._distance = distance
@@ -66,8 +65,7 @@ class SimulatorPlanDist:
     def act(self, obs, goal) -> np.ndarray:
         """The first action of the best sequence toward ``goal``: one goal observation, or a
         goal set ``[k, obs_dim]`` scored by d̂ to its nearest row (as ``PlanDist.act``)."""
-        goal = np.asarray(goal, dtype=np.float32)
-        goal = goal.reshape(-1, goal.shape[-1]) if goal.ndim == 2 else goal.reshape(1, -1)
+        goal = _goal_rows(goal)
         if self._distance is not None and len(goal) != 1:
             raise ValueError("the exact-distance probe measures one goal; give one goal observation")
         seqs = self.rng.integers(len(self.candidates), size=(self.n_sequences, self.horizon))
@@ -75,14 +73,91 @@ class SimulatorPlanDist:
         if self._distance is not None:
             d = self._distance(states, goal[0])
         else:
-            if self._goal is None or not np.array_equal(goal, self._goal):
-                self._goal, self._z_goal = goal, self.embedding.encode(goal)
-            z = self.embedding.encode(states.astype(np.float32))
-            d = np.min([self.embedding.code_distance(z, np.repeat(zg[None], len(z), axis=0))
-                        for zg in self._z_goal], axis=0)
+            d = self._to_goal(states, goal)
         # The start's distance is the same for every sequence; Σ over the rollout decides.
         scores = np.asarray(d).reshape(self.n_sequences, self.horizon).sum(axis=1)
         return self.candidates[seqs[int(np.argmin(scores)), 0]].astype(np.float32)
+
+    __call__ = act
+
+
+def _goal_rows(goal) -> np.ndarray:
+    """A goal observation or a goal set as ``[k, obs_dim]`` float32 rows."""
+    goal = np.asarray(goal, dtype=np.float32)
+    return goal.reshape(-1, goal.shape[-1]) if goal.ndim == 2 else goal.reshape(1, -1)
+
+
+class _ToGoal:
+    """d̂ from states to the nearest row of a goal set, the goal's codes encoded once per goal."""
+
+    def __init__(self, embedding):
+        self.embedding = embedding
+        self._goal = None
+        self._z_goal = None
+
+    def __call__(self, states: np.ndarray, goal: np.ndarray) -> np.ndarray:
+        if self._goal is None or not np.array_equal(goal, self._goal):
+            self._goal, self._z_goal = goal, self.embedding.encode(goal)
+        z = self.embedding.encode(np.asarray(states, np.float32))
+        return np.min([self.embedding.code_distance(z, np.repeat(zg[None], len(z), axis=0))
+                       for zg in self._z_goal], axis=0)
+
+
+class SimulatorCEM:
+    """The cross-entropy method of mad's ``cem`` planner (``planner::cem``: a diagonal
+    Gaussian over the H × dim action sequence, the mean as the first draw, refitted to the
+    elites, σ a fraction of the Box's half range and never below ``min_std``, acting on the
+    mean's first action, the next decision warm from the mean shifted by one step) through
+    the env's own step (``rollout``, an :class:`EnvSnapshot`) in place of ρ, each sequence
+    scored as Algorithm 1 scores it: Σ over the rollout of d̂ to the nearest goal row.
+
+    The probe that measures φ alone *with the search Plan-Dist uses on a Box*:
+    :class:`SimulatorPlanDist` searches ρ's candidate grid (on manipulation the 3⁵ corners
+    and mid-points of the Box), whose every move is a full-scale one. Not in the paper
+    (its actions are discrete); ``docs/deviations.md``. ``distance(states, goal)`` (one goal
+    row) scores in place of φ's d̂ when given, as :class:`SimulatorPlanDist`'s does: a
+    control distance for the same search."""
+
+    def __init__(self, embedding, low, high, rollout, horizon: int = 5, seed: int = 0, population: int = 64,
+                 elites: int = 8, iterations: int = 4, init_std: float = 0.5, min_std: float = 0.05,
+                 distance=None):
+        low, high = np.asarray(low, np.float64), np.asarray(high, np.float64)
+        if low.shape != high.shape or low.ndim != 1 or not np.all(np.isfinite(low) & np.isfinite(high) & (low < high)):
+            raise ValueError(f"the action bounds must be finite with low < high in every dimension, got {low} and {high}")
+        if horizon < 1 or not 1 <= elites <= population or iterations < 1:
+            raise ValueError(f"need horizon ≥ 1, 1 ≤ elites ≤ population and iterations ≥ 1; got {horizon}, "
+                             f"{elites}, {population} and {iterations}")
+        if population * horizon * iterations > 1_000_000:
+            raise ValueError(f"population × horizon × iterations = {population * horizon * iterations} simulator "
+                             "steps per decision; the most is 1 000 000")
+        if not (0 < min_std <= init_std):
+            raise ValueError(f"need 0 < min_std ≤ init_std, got {min_std} and {init_std}")
+        self.low, self.high = low, high
+        self.mid, self.half = (low + high) / 2, (high - low) / 2
+        self.horizon, self.population, self.elites, self.iterations = horizon, population, elites, iterations
+        self.init_std, self.min_std = init_std, min_std
+        self.rng = np.random.default_rng(seed)
+        self._rollout = rollout
+        self._to_goal = _ToGoal(embedding) if distance is None else (
+            lambda states, goal: np.min([distance(states, g) for g in goal], axis=0))
+        self._mean = np.tile(self.mid, (horizon, 1))
+
+    def act(self, obs, goal) -> np.ndarray:
+        """The mean's first action after the refits toward ``goal`` (one observation, or a
+        goal set ``[k, obs_dim]``)."""
+        goal = _goal_rows(goal)
+        mean, std = self._mean, np.full_like(self._mean, self.init_std)
+        for _ in range(self.iterations):
+            eps = self.rng.standard_normal((self.population, *mean.shape))
+            eps[0] = 0.0
+            seqs = np.clip(mean + std * self.half * eps, self.low, self.high)
+            states = np.concatenate([self._rollout(a) for a in seqs])
+            scores = self._to_goal(states, goal).reshape(self.population, self.horizon).sum(axis=1)
+            elite = seqs[np.argsort(scores, kind="stable")[:self.elites]]
+            mean = elite.mean(axis=0)
+            std = np.maximum(elite.std(axis=0) / self.half, self.min_std)
+        self._mean = np.concatenate([mean[1:], mean[-1:]])
+        return mean[0].astype(np.float32)
 
     __call__ = act
 
