@@ -111,7 +111,14 @@ fn exercise(phi: Option<Embedding>, rho: Option<LatentDynamics>) {
     if let Some(mut phi) = phi {
         let w = phi.spec.obs_dim;
         let obs = vec![1.0f32; w * 3];
-        let z = phi.encode(&obs).expect("valid observations encode");
+        // Damaged weights may make φ's output non-finite: encode refuses that with an
+        // error (a case the proptest below found), and an error is no panic. Any other
+        // failure to encode is still one.
+        let z = match phi.encode(&obs) {
+            Ok(z) => z,
+            Err(e) if e.to_string().contains("non-finite") => return,
+            Err(e) => panic!("valid observations encode: {e}"),
+        };
         let _ = phi.distance(z.row(0), z.row(1));
         if let Some(mut rho) = rho {
             let config = PlannerConfig::default();
