@@ -18,6 +18,10 @@ its episodes:
   the same policy toward the goal.
 * ``simulator-subgoals``: Algorithm 1 through the env's own step toward the same graph's
   subgoals: whether the graph's route can be walked with a perfect model.
+* ``plan-dist-subgoals`` (with ``--local``): Plan-Dist (the family's CEM planner) of a
+  second run, ``--local``, toward the same graph's subgoals: the graph over this run's φ
+  routes, and another φ with its own ρ makes the local moves (a φ trained for local order,
+  as ``bench/ogbench_manip_track.py`` measures it, need not separate far states).
 * ``phi-pairs`` (no env): on the validation file, the median d̂, in steps of d̂ (the median
   over consecutive states), between states whose effectors lie within 3 cm with both
   grippers open and whose first cube lies ≥ 10 cm apart (and, beside it, states whose
@@ -69,6 +73,7 @@ def main() -> None:
     p.add_argument("--model", required=True, help="a Plan-Dist run of `python -m mad.ogbench train`")
     p.add_argument("--data", required=True, help="the dataset file the run was trained on")
     p.add_argument("--gcbc", help="a GCBC run (`train --method gcbc`) for the subgoal probe")
+    p.add_argument("--local", help="a second Plan-Dist run whose φ and ρ reach the subgoals (plan-dist-subgoals)")
     p.add_argument("--out", required=True, help="a new folder for the probes' rows")
     p.add_argument("--probes", default="plan-dist-goalset,simulator-goalset,gcbc-subgoals,gcbc-goal")
     p.add_argument("--speed-limit", type=float, help="the graph's planner.graph.speed_limit (slack ≥ 1)")
@@ -89,9 +94,11 @@ def main() -> None:
 
     probes = args.probes.split(",")
     known = {"plan-dist-goalset", "simulator-goalset", "gcbc-subgoals", "gcbc-goal", "simulator-subgoals",
-             "phi-pairs"}
+             "plan-dist-subgoals", "phi-pairs"}
     if not probes or not set(probes) <= known:
         raise SystemExit(f"--probes must name some of {', '.join(sorted(known))}, got {args.probes!r}")
+    if "plan-dist-subgoals" in probes and args.local is None:
+        raise SystemExit("plan-dist-subgoals needs --local, the Plan-Dist run that reaches the subgoals")
     if any(pr.startswith("gcbc") for pr in probes) and args.gcbc is None:
         raise SystemExit("the gcbc probes need --gcbc, a GCBC run; or leave them out of --probes")
     for flag, v in (("--episodes", args.episodes), ("--simulator-episodes", args.simulator_episodes),
@@ -122,10 +129,10 @@ def main() -> None:
     rho = LatentDynamics.load(run / record["rho"]["dir"])
     candidates = np.array(rho.spec["action_input"]["candidates"], dtype=np.float32)
     out.mkdir(parents=True)
-    summary = {"model": str(run), "dataset": dataset, "goals": args.goals, "tolerance": args.tolerance,
+    summary = {"model": str(run), "local": args.local, "dataset": dataset, "goals": args.goals, "tolerance": args.tolerance,
                "seed": args.seed, "graph": graph_settings["graph"], "probes": {}}
     graph = None
-    if {"gcbc-subgoals", "simulator-subgoals"} & set(probes):
+    if {"gcbc-subgoals", "simulator-subgoals", "plan-dist-subgoals"} & set(probes):
         graph = PlanDist(phi, rho, "graph-cem", None, 5, seed=args.seed, data=data, settings=graph_settings)
 
     def subgoal(o, goal):
@@ -209,6 +216,21 @@ def main() -> None:
             return lambda o: sim.act(o, subgoal(o, goal))
 
         run_probe("simulator-subgoals", args.simulator_episodes, simulator_to_subgoals)
+    if "plan-dist-subgoals" in probes:
+        local_run = Path(args.local)
+        local_record = read_run(local_run)
+        if local_record["env_id"] != record["env_id"]:
+            raise SystemExit(f"--local {local_run} was trained on {local_record['dataset']}, not {dataset}")
+        local = PlanDist(Embedding.load(local_run / local_record["phi"]["dir"]),
+                         LatentDynamics.load(local_run / local_record["rho"]["dir"]),
+                         family.planner, None, family.horizon, seed=args.seed)
+
+        def plan_dist_to_subgoals(goal, s):
+            graph.reseed(s)
+            local.reseed(s)
+            return lambda o: local.act(o, subgoal(o, goal))
+
+        run_probe("plan-dist-subgoals", args.episodes, plan_dist_to_subgoals)
     if args.gcbc is not None and ({"gcbc-subgoals", "gcbc-goal"} & set(probes)):
         gcbc_run = Path(args.gcbc)
         policy = GCSL.load(gcbc_run / read_run(gcbc_run)["gcbc"]["dir"], acting="greedy", seed=args.seed)

@@ -102,11 +102,58 @@ for seed in 0 1 2; do
   python -m mad.ogbench train --data "$data/puzzle-3x3-play-s0.npz" --out "$runs/puzzle-s$seed" --seed $seed --resume
   python -m mad.ogbench eval --model "$runs/puzzle-s$seed" --dataset puzzle-3x3-play-v0 --seed $seed \
     --episodes-per-task 10 --out "$runs/puzzle-s$seed/eval10" --resume
+  # OGBench's protocol in full: 50 episodes per task (stop 40).
+  python -m mad.ogbench eval --model "$runs/puzzle-s$seed" --dataset puzzle-3x3-play-v0 --seed $seed \
+    --out "$runs/puzzle-s$seed/eval" --resume
+  python -m mad.ogbench train --data "$data/cube-double-play-s0.npz" --out "$runs/cd-s$seed" --seed $seed --resume
+  python -m mad.ogbench eval --model "$runs/cd-s$seed" --dataset cube-double-play-v0 --seed $seed \
+    --episodes-per-task 10 --out "$runs/cd-s$seed/eval10" --resume
 done
-python -m mad.ogbench train --data "$data/cube-double-play-s0.npz" --out "$runs/cd-s0" --seed 0 --resume
-python -m mad.ogbench eval --model "$runs/cd-s0" --dataset cube-double-play-v0 --seed 0 \
-  --episodes-per-task 10 --out "$runs/cd-s0/eval10" --resume
+# Stop 40: can a local planner over φ follow the data's own grasps? Segments of fresh play
+# (seed 1000) in which the arm reaches, grasps and carries the cube; each policy follows
+# the segment's state 5 steps ahead (bench/ogbench_manip_track.py). First Algorithm 1 over
+# ρ's grid, Plan-Dist and GCBC at four leads; then the cross-entropy method through the
+# true simulator, scored by φ and by a raw control distance.
+track="python bench/ogbench_manip_track.py --model $runs/cs-s0"
+[ -d "$runs/cs-s0/track" ] || $track --gcbc "$runs/cs-gcbcg-s0" --policies data,simulator,plan-dist,gcbc \
+  --out "$runs/cs-s0/track"
+[ -d "$runs/cs-s0/track-cem" ] || $track --segments 10 --policies data,simulator-cem,simulator-cem-raw --leads 5 \
+  --out "$runs/cs-s0/track-cem"
+# φ's local order (no policy: the rank of the data's action among uniform ones) for the
+# recipe's φ, the two of stop 39 and three more objectives (100 000 steps each).
+for v in paper contrastive paper-w16; do
+  python -m mad.ogbench train --data "$data/cube-single-play-s0.npz" --out "$runs/cs-$v-s0" --seed 0 --preset paper \
+    --config docs/results/ogbench-manip/phi-$v.json --resume
+done
+python -m mad.ogbench train --data "$data/cube-single-play-s0.npz" --out "$runs/cs-maddist-w16-s0" --seed 0 --preset paper \
+  --config docs/results/ogbench-manip/phi-maddist-w16.json --resume
+for m in cs-s0 cs-s1 cs-td-s0 cs-iqe-s0 cs-paper-s0 cs-contrastive-s0 cs-paper-w16-s0; do
+  [ -d "$runs/$m/local-order" ] || python bench/ogbench_manip_track.py --model "$runs/$m" --policies "" \
+    --out "$runs/$m/local-order"
+done
+# Plan-Dist through each φ's ρ following the segments (10 of them), and CEM through the
+# true simulator over the windowed φ.
+for m in cs-paper-s0 cs-contrastive-s0 cs-maddist-w16-s0 cs-paper-w16-s0; do
+  [ -d "$runs/$m/track-pd" ] || python bench/ogbench_manip_track.py --model "$runs/$m" --segments 10 \
+    --policies plan-dist --leads 1,5,20,end --out "$runs/$m/track-pd"
+done
+[ -d "$runs/cs-paper-w16-s0/track-cem" ] || python bench/ogbench_manip_track.py --model "$runs/cs-paper-w16-s0" \
+  --segments 10 --policies simulator-cem --leads 5 --out "$runs/cs-paper-w16-s0/track-cem"
+# The windowed φ on the tasks: CEM toward the goal, and graph-cem with and without the
+# speed limit (10 episodes per task); then the recipe's speed-limited graph routing with
+# the windowed φ's Plan-Dist making the local moves.
+w16="$runs/cs-paper-w16-s0"
+python -m mad.ogbench eval --model "$w16" --dataset "$ds" --seed 0 --episodes-per-task 10 --out "$w16/eval10" --resume
+python -m mad.ogbench eval --model "$w16" --dataset "$ds" --seed 0 --planner graph-cem --planner-settings "$graph" \
+  --episodes-per-task 10 --out "$w16/eval-graph-cem-k8d0" --resume
+python -m mad.ogbench eval --model "$w16" --dataset "$ds" --seed 0 --planner graph-cem --episodes-per-task 10 \
+  --planner-settings '{"graph": {"edges": {"kind": "nearest", "k": 8}, "n_waypoints": 4096, "detour": 0.0, "speed_limit": 1.0}}' \
+  --out "$w16/eval-graph-cem-k8d0-sl1.0" --resume
+[ -d "$runs/cs-s0/goalset-pdlocal-sl1" ] || python bench/ogbench_manip_goalset.py --model "$runs/cs-s0" \
+  --data "$data/cube-single-play-s0.npz" --local "$w16" --probes plan-dist-subgoals --speed-limit 1.0 \
+  --out "$runs/cs-s0/goalset-pdlocal-sl1"
 python -m mad.ogbench table "$runs"/cs-s*/eval "$runs"/cs-gcbc-s0/eval "$runs"/cs-gcbcg-s0/eval "$runs"/cs-s0/eval-simulator \
   "$runs"/cs-s0/eval-guided16 "$runs"/cs-s0/eval-graph-cem-k8d0* "$runs"/cs-{td,iqe}-s0/eval-graph-cem-k8d0 \
-  "$runs"/scene-s*/eval10 "$runs"/scene-s0/eval10-graph-cem-k8d0 "$runs"/scene-gcbc-s0/eval10 "$runs"/puzzle-s*/eval10 "$runs"/cd-s0/eval10 \
+  "$runs"/scene-s*/eval10 "$runs"/scene-s0/eval10-graph-cem-k8d0 "$runs"/scene-gcbc-s0/eval10 "$runs"/puzzle-s*/eval10 "$runs"/puzzle-s*/eval "$runs"/cd-s*/eval10 \
+  "$runs"/cs-paper-w16-s0/eval10 "$runs"/cs-paper-w16-s0/eval-graph-cem-k8d0* \
   --out docs/results/ogbench-manip/README.md
