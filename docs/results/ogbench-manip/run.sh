@@ -121,10 +121,12 @@ track="python bench/ogbench_manip_track.py --model $runs/cs-s0"
   --out "$runs/cs-s0/track-cem"
 # φ's local order (no policy: the rank of the data's action among uniform ones) for the
 # recipe's φ, the two of stop 39 and three more objectives (100 000 steps each).
-for v in paper contrastive paper-w16; do
+for v in paper contrastive paper-w16 paper-w32 paper-w64; do
   python -m mad.ogbench train --data "$data/cube-single-play-s0.npz" --out "$runs/cs-$v-s0" --seed 0 --preset paper \
     --config docs/results/ogbench-manip/phi-$v.json --resume
 done
+python -m mad.ogbench train --data "$data/cube-single-play-s0.npz" --out "$runs/cs-paper-w16-s1" --seed 1 --preset paper \
+  --config docs/results/ogbench-manip/phi-paper-w16.json --resume
 python -m mad.ogbench train --data "$data/cube-single-play-s0.npz" --out "$runs/cs-maddist-w16-s0" --seed 0 --preset paper \
   --config docs/results/ogbench-manip/phi-maddist-w16.json --resume
 for m in cs-s0 cs-s1 cs-td-s0 cs-iqe-s0 cs-paper-s0 cs-contrastive-s0 cs-paper-w16-s0; do
@@ -133,7 +135,7 @@ for m in cs-s0 cs-s1 cs-td-s0 cs-iqe-s0 cs-paper-s0 cs-contrastive-s0 cs-paper-w
 done
 # Plan-Dist through each φ's ρ following the segments (10 of them), and CEM through the
 # true simulator over the windowed φ.
-for m in cs-paper-s0 cs-contrastive-s0 cs-maddist-w16-s0 cs-paper-w16-s0; do
+for m in cs-paper-s0 cs-contrastive-s0 cs-maddist-w16-s0 cs-paper-w16-s0 cs-paper-w16-s1 cs-paper-w32-s0 cs-paper-w64-s0; do
   [ -d "$runs/$m/track-pd" ] || python bench/ogbench_manip_track.py --model "$runs/$m" --segments 10 \
     --policies plan-dist --leads 1,5,20,end --out "$runs/$m/track-pd"
 done
@@ -149,11 +151,15 @@ python -m mad.ogbench eval --model "$w16" --dataset "$ds" --seed 0 --planner gra
 python -m mad.ogbench eval --model "$w16" --dataset "$ds" --seed 0 --planner graph-cem --episodes-per-task 10 \
   --planner-settings '{"graph": {"edges": {"kind": "nearest", "k": 8}, "n_waypoints": 4096, "detour": 0.0, "speed_limit": 1.0}}' \
   --out "$w16/eval-graph-cem-k8d0-sl1.0" --resume
+w64="$runs/cs-paper-w64-s0"
+python -m mad.ogbench eval --model "$w64" --dataset "$ds" --seed 0 --episodes-per-task 10 --out "$w64/eval10" --resume
+python -m mad.ogbench eval --model "$w64" --dataset "$ds" --seed 0 --planner graph-cem --planner-settings "$graph" \
+  --episodes-per-task 10 --out "$w64/eval-graph-cem-k8d0" --resume
 [ -d "$runs/cs-s0/goalset-pdlocal-sl1" ] || python bench/ogbench_manip_goalset.py --model "$runs/cs-s0" \
   --data "$data/cube-single-play-s0.npz" --local "$w16" --probes plan-dist-subgoals --speed-limit 1.0 \
   --out "$runs/cs-s0/goalset-pdlocal-sl1"
 python -m mad.ogbench table "$runs"/cs-s*/eval "$runs"/cs-gcbc-s0/eval "$runs"/cs-gcbcg-s0/eval "$runs"/cs-s0/eval-simulator \
   "$runs"/cs-s0/eval-guided16 "$runs"/cs-s0/eval-graph-cem-k8d0* "$runs"/cs-{td,iqe}-s0/eval-graph-cem-k8d0 \
-  "$runs"/scene-s*/eval10 "$runs"/scene-s0/eval10-graph-cem-k8d0 "$runs"/scene-gcbc-s0/eval10 "$runs"/puzzle-s*/eval10 "$runs"/puzzle-s*/eval "$runs"/cd-s*/eval10 \
-  "$runs"/cs-paper-w16-s0/eval10 "$runs"/cs-paper-w16-s0/eval-graph-cem-k8d0* \
+  "$runs"/scene-s*/eval10 "$runs"/scene-s0/eval10-graph-cem-k8d0 "$runs"/scene-gcbc-s0/eval10 "$runs"/puzzle-s*/eval "$runs"/cd-s*/eval10 \
+  "$runs"/cs-paper-w{16,64}-s0/eval10 "$runs"/cs-paper-w{16,64}-s0/eval-graph-cem-k8d0* \
   --out docs/results/ogbench-manip/README.md
