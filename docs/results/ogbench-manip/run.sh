@@ -29,6 +29,8 @@ python -m mad.ogbench eval --model "$runs/cs-gcbcg-s0" --dataset "$ds" --seed 0 
 # OGBench's own GCBC on the same file (needs OGBench's repository for impls/, and JAX):
 #   python bench/ogbench_gcbc_reference.py --impls OGBENCH/impls --dataset "$ds" \
 #     --data "$data/cube-single-play-s0.npz" --steps 100000 --eval-every 25000 --out "$runs/gcbc-reference.jsonl"
+#   and on puzzle-3x3 (stop 40): --dataset puzzle-3x3-play-v0 --data "$data/puzzle-3x3-play-s0.npz" --steps 25000 \
+#     --eval-every 25000 --out "$runs/gcbc-reference-puzzle.jsonl"
 # The true-simulator probe: Algorithm 1 through the env's own step, φ of seed 0 as the distance.
 python -m mad.ogbench eval --model "$runs/cs-s0" --dataset "$ds" --policy simulator --seed 0 \
   --episodes-per-task 4 --out "$runs/cs-s0/eval-simulator" --resume
