@@ -68,6 +68,31 @@ def goal_set(goal: np.ndarray, observations: np.ndarray, cubes: np.ndarray, n_cu
     return np.concatenate([goal[None], observations[near]]).astype(np.float32)
 
 
+def open_cube_run(model: str, out: str) -> tuple[Path, Path, dict]:
+    """The new output folder ``out``, the run ``model`` and its ``train.json`` record, for
+    a probe of the cube datasets: an existing ``out`` is refused, and so is a run trained on
+    another family's data."""
+    from mad.ogbench.train import read_run
+
+    out = Path(out)
+    if out.exists():
+        raise SystemExit(f"{out} exists; give a new folder")
+    run = Path(model)
+    record = read_run(run)
+    if not record["dataset"].startswith("cube-"):
+        raise SystemExit(f"{run} was trained on {record['dataset']}; the cube probes read the cube datasets' layout")
+    return out, run, record
+
+
+def load_models(run: Path, record: dict):
+    """The run's φ and ρ, and ρ's candidate actions (the simulator probe's grid)."""
+    from mad.models import Embedding, LatentDynamics
+
+    phi = Embedding.load(run / record["phi"]["dir"])
+    rho = LatentDynamics.load(run / record["rho"]["dir"])
+    return phi, rho, np.array(rho.spec["action_input"]["candidates"], dtype=np.float32)
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--model", required=True, help="a Plan-Dist run of `python -m mad.ogbench train`")
@@ -85,7 +110,7 @@ def main() -> None:
     args = p.parse_args()
 
     from mad.gcsl import GCSL
-    from mad.models import Embedding, LatentDynamics, PlanDist
+    from mad.models import PlanDist
     from mad.ogbench.datasets import load, val_path
     from mad.ogbench.evaluation import _episode_seed, reset_episode
     from mad.ogbench.families import family_of
@@ -109,15 +134,17 @@ def main() -> None:
         raise SystemExit(f"--tolerance must be a positive distance, got {args.tolerance}")
     graph_settings = {"graph": {**GRAPH["graph"], **({"speed_limit": args.speed_limit}
                                                      if args.speed_limit is not None else {})}}
-    out = Path(args.out)
-    if out.exists():
-        raise SystemExit(f"{out} exists; give a new folder")
-    run = Path(args.model)
-    record = read_run(run)
+    out, run, record = open_cube_run(args.model, args.out)
     dataset = record["dataset"]
-    if not dataset.startswith("cube-"):
-        raise SystemExit(f"{run} was trained on {dataset}; these probes read the cube datasets' layout")
     family = family_of(dataset)
+    local = None
+    if "plan-dist-subgoals" in probes:
+        local_run = Path(args.local)
+        local_record = read_run(local_run)
+        if local_record["env_id"] != record["env_id"]:
+            raise SystemExit(f"--local {local_run} was trained on {local_record['dataset']}, not {dataset}")
+        local = PlanDist(*load_models(local_run, local_record)[:2], family.planner, None, family.horizon,
+                         seed=args.seed)
     env = family.make_env(family.env_name(dataset))
     data = load(Path(args.data), dataset)
     observations = np.asarray(data.observations, np.float32)
@@ -125,9 +152,7 @@ def main() -> None:
     if n_cubes < 1 or PROPRIO + PER_CUBE * n_cubes != observations.shape[1]:
         raise SystemExit(f"{args.data}: {observations.shape[1]}-wide states are not a cube env's")
     cubes = cube_positions(observations, n_cubes)
-    phi = Embedding.load(run / record["phi"]["dir"])
-    rho = LatentDynamics.load(run / record["rho"]["dir"])
-    candidates = np.array(rho.spec["action_input"]["candidates"], dtype=np.float32)
+    phi, rho, candidates = load_models(run, record)
     out.mkdir(parents=True)
     summary = {"model": str(run), "local": args.local, "dataset": dataset, "goals": args.goals, "tolerance": args.tolerance,
                "seed": args.seed, "graph": graph_settings["graph"], "probes": {}}
@@ -216,15 +241,7 @@ def main() -> None:
             return lambda o: sim.act(o, subgoal(o, goal))
 
         run_probe("simulator-subgoals", args.simulator_episodes, simulator_to_subgoals)
-    if "plan-dist-subgoals" in probes:
-        local_run = Path(args.local)
-        local_record = read_run(local_run)
-        if local_record["env_id"] != record["env_id"]:
-            raise SystemExit(f"--local {local_run} was trained on {local_record['dataset']}, not {dataset}")
-        local = PlanDist(Embedding.load(local_run / local_record["phi"]["dir"]),
-                         LatentDynamics.load(local_run / local_record["rho"]["dir"]),
-                         family.planner, None, family.horizon, seed=args.seed)
-
+    if local is not None:
         def plan_dist_to_subgoals(goal, s):
             graph.reseed(s)
             local.reseed(s)

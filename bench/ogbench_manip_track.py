@@ -59,7 +59,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ogbench_manip_goalset import PER_CUBE, PROPRIO, cube_positions
+from ogbench_manip_goalset import cube_positions, load_models, open_cube_run
 
 #: OGBench's success radius for a cube (4 cm), in the observation's units (positions ×10).
 SUCCESS_RADIUS = 0.4
@@ -148,20 +148,14 @@ def main() -> None:
             raise SystemExit(f"--leads must be steps of at least 1 or `end`, got {x!r}")
 
     from mad.gcsl import GCSL
-    from mad.models import Embedding, LatentDynamics, PlanDist
+    from mad.models import PlanDist
     from mad.ogbench.families import family_of
     from mad.ogbench.manipspace import DATASETS, NOISE, collect
     from mad.ogbench.planning import EnvSnapshot, SimulatorCEM, SimulatorPlanDist
     from mad.ogbench.train import read_run
 
-    out = Path(args.out)
-    if out.exists():
-        raise SystemExit(f"{out} exists; give a new folder")
-    run = Path(args.model)
-    record = read_run(run)
+    out, run, record = open_cube_run(args.model, args.out)
     dataset = record["dataset"]
-    if not dataset.startswith("cube-"):
-        raise SystemExit(f"{run} was trained on {dataset}; this probe reads the cube datasets' layout")
     if args.episodes > 1000:
         raise SystemExit(f"--episodes is at most 1000 (a million rows), got {args.episodes}")
     t0 = time.perf_counter()
@@ -169,14 +163,10 @@ def main() -> None:
     print(f"recorded {args.episodes} episodes in {time.perf_counter() - t0:.0f} s", flush=True)
     obs, actions, terminals = play["observations"], play["actions"], play["terminals"]
     qpos, qvel = np.asarray(play["qpos"], np.float64), np.asarray(play["qvel"], np.float64)
-    if (obs.shape[1] - PROPRIO) % PER_CUBE or obs.shape[1] <= PROPRIO:
-        raise SystemExit(f"{dataset}: {obs.shape[1]}-wide states are not a cube env's")
     family = family_of(dataset)
     env = family.make_env(family.env_name(dataset))
     u = env.unwrapped
-    phi = Embedding.load(run / record["phi"]["dir"])
-    rho = LatentDynamics.load(run / record["rho"]["dir"])
-    candidates = np.array(rho.spec["action_input"]["candidates"], dtype=np.float32)
+    phi, rho, candidates = load_models(run, record)
     rng = np.random.default_rng(args.seed)
     starts = segments(obs, terminals.astype(bool), args.length, args.reach, args.carry, args.segments, rng)
     if len(starts) == 0:
@@ -199,8 +189,9 @@ def main() -> None:
     # φ's local order (the module docs): where the data's action ranks among uniform draws.
     snapshot, worse, worse_raw = EnvSnapshot(env), [], []
     low, high = env.action_space.low, env.action_space.high
+    segment_seeds = [int(args.seed * 1000 + k) for k in range(len(starts))]
     for k, r in enumerate(starts):
-        env.reset(seed=int(args.seed * 1000 + k))
+        env.reset(seed=segment_seeds[k])
         draw = np.random.default_rng([args.seed, k])
         for t in range(args.rank_states):
             u.set_state(qpos[r + t], qvel[r + t])
@@ -227,11 +218,11 @@ def main() -> None:
             target = cube_positions(obs[end], 1)[0]
             for policy in policies:
                 for lead in (leads if policy != "data" else [0]):
-                    env.reset(seed=int(args.seed * 1000 + k))
+                    seed = segment_seeds[k]
+                    env.reset(seed=seed)
                     u.set_state(qpos[r], qvel[r])
                     o = np.asarray(u.compute_observation(), np.float32)
                     mismatch = float(np.abs(o - obs[r]).max())
-                    seed = int(args.seed * 1000 + k)
                     if policy == "simulator":
                         sim = SimulatorPlanDist(phi, env, candidates, 20, 5, seed, EnvSnapshot(env))
                     elif policy == "simulator-cem":

@@ -63,14 +63,12 @@ def _actor(kind: str, run: Path, record: dict, env, seed: int, planner,
         return act
     phi, rho = models
     if kind in ("simulator", "exact"):
-        from .planning import EnvSnapshot, SimulatorCEM, SimulatorPlanDist
+        from .planning import EnvSnapshot, PointRollout, SimulatorCEM, SimulatorPlanDist
 
         # The simulator plans over ρ's own candidate actions.
         candidates = np.array(rho.spec["action_input"]["candidates"], dtype=np.float32)
-        rollout = None if record["env_id"].startswith("pointmaze") else EnvSnapshot(env)
+        rollout = PointRollout(env) if record["env_id"].startswith("pointmaze") else EnvSnapshot(env)
         if search == "cem":
-            if rollout is None:  # PointMaze: the point stepped in a private copy of its data
-                rollout = SimulatorPlanDist(phi, env, candidates, 1, 1, seed).rollout
             return SimulatorCEM(phi, env.action_space.low, env.action_space.high, rollout, horizon or 5, seed,
                                 population=n_sequences or 64, elites=min(8, n_sequences or 64))
         return SimulatorPlanDist(phi, env, candidates, n_sequences or 20, horizon or 5, seed, rollout,

@@ -1,7 +1,7 @@
 """Plan-Dist through copies of the true simulator in place of ρ: the probe that measures
 φ alone, as the planner of the 2025 MAD paper did.
 
-PointMaze's point is stepped in a private copy of its MuJoCo data (below). The
+PointMaze's point is stepped in a private copy of its MuJoCo data (:class:`PointRollout`). The
 manipulation envs' step (inverse kinematics, PD control, 25 physics steps, button and
 success bookkeeping) is too much to copy, so :class:`EnvSnapshot` runs the env's own
 ``step`` and puts everything back afterwards: all of MuJoCo's data (``mj_copyData``) and
@@ -26,41 +26,24 @@ class SimulatorPlanDist:
     :class:`~.mazes.Geodesic`). ``env`` is the OGBench env the agent acts in (its state is read, never
     written; an :class:`EnvSnapshot` ``rollout`` puts back what it changes). ``rollout``
     maps an action sequence [H, action_dim] to the observations after each action;
-    by default PointMaze's point stepped in a private copy of its data."""
+    by default PointMaze's point stepped in a private copy of its data (:class:`PointRollout`)."""
 
     def __init__(self, embedding, env, candidates: np.ndarray, n_sequences: int = 20,
                  horizon: int = 5, seed: int = 0, rollout=None, distance=None):
-        import mujoco
-
         if n_sequences < 1 or horizon < 1:
             raise ValueError(f"n_sequences and horizon must be at least 1, got {n_sequences} and {horizon}")
         if n_sequences * horizon > 1_000_000:
             raise ValueError(f"n_sequences × horizon = {n_sequences * horizon} simulator steps per decision; "
                              "the most is 1 000 000")
-        self._mujoco = mujoco
         self.embedding = embedding
-        self.u = env.unwrapped
         self.candidates = np.asarray(candidates, dtype=np.float64)
         self.n_sequences, self.horizon = n_sequences, horizon
         self.rng = np.random.default_rng(seed)
-        # PointMaze's own stepping needs a private copy of the point's MuJoCo data.
-        self._data = mujoco.MjData(self.u.model) if rollout is None else None
         self._to_goal = _ToGoal(embedding)
-        self._rollout = rollout or self.rollout
+        #: The rollout the sequences go through (by default PointMaze's :class:`PointRollout`).
+        self.rollout = rollout or PointRollout(env)
         # ``distance(states, goal)`` in place of φ's d̂ (the exact-distance probe).
         self._distance = distance
-
-    def rollout(self, actions: np.ndarray) -> np.ndarray:
-        """The positions after each action of ``actions`` [H, 2] from the env's state."""
-        m, d, mj = self.u.model, self._data, self._mujoco
-        mj.mj_copyData(d, m, self.u.data)
-        out = np.empty((len(actions), 2))
-        for h, a in enumerate(actions):
-            d.qpos[:] = d.qpos + 0.2 * a
-            d.qvel[:] = 0.0
-            mj.mj_step(m, d, nstep=self.u.frame_skip)
-            out[h] = d.qpos[:2]
-        return out
 
     def act(self, obs, goal) -> np.ndarray:
         """The first action of the best sequence toward ``goal``: one goal observation, or a
@@ -69,7 +52,7 @@ class SimulatorPlanDist:
         if self._distance is not None and len(goal) != 1:
             raise ValueError("the exact-distance probe measures one goal; give one goal observation")
         seqs = self.rng.integers(len(self.candidates), size=(self.n_sequences, self.horizon))
-        states = np.concatenate([self._rollout(self.candidates[s]) for s in seqs])
+        states = np.concatenate([self.rollout(self.candidates[s]) for s in seqs])
         if self._distance is not None:
             d = self._distance(states, goal[0])
         else:
@@ -108,7 +91,8 @@ class SimulatorCEM:
     Gaussian over the H × dim action sequence, the mean as the first draw, refitted to the
     elites, σ a fraction of the Box's half range and never below ``min_std``, acting on the
     mean's first action, the next decision warm from the mean shifted by one step) through
-    the env's own step (``rollout``, an :class:`EnvSnapshot`) in place of ρ, each sequence
+    the env's own step (``rollout``: an :class:`EnvSnapshot`, or PointMaze's
+    :class:`PointRollout`) in place of ρ, each sequence
     scored as Algorithm 1 scores it: Σ over the rollout of d̂ to the nearest goal row.
 
     The probe that measures φ alone *with the search Plan-Dist uses on a Box*:
@@ -160,6 +144,32 @@ class SimulatorCEM:
         return mean[0].astype(np.float32)
 
     __call__ = act
+
+
+class PointRollout:
+    """PointMaze's point stepped in a private copy of its MuJoCo data from the env's current
+    state, exactly as its own ``step`` moves it (the position by 0.2·a, the velocity zeroed,
+    then ``frame_skip`` physics steps): the positions after each action of a sequence. The
+    env's own data is read, never written."""
+
+    def __init__(self, env):
+        import mujoco
+
+        self._mujoco = mujoco
+        self.u = env.unwrapped
+        self._data = mujoco.MjData(self.u.model)
+
+    def __call__(self, actions: np.ndarray) -> np.ndarray:
+        """The positions after each action of ``actions`` [H, 2] from the env's state."""
+        m, d, mj = self.u.model, self._data, self._mujoco
+        mj.mj_copyData(d, m, self.u.data)
+        out = np.empty((len(actions), 2))
+        for h, a in enumerate(actions):
+            d.qpos[:] = d.qpos + 0.2 * a
+            d.qvel[:] = 0.0
+            mj.mj_step(m, d, nstep=self.u.frame_skip)
+            out[h] = d.qpos[:2]
+        return out
 
 
 class EnvSnapshot:
