@@ -129,6 +129,8 @@ def main() -> None:
                     ("--cem-horizon", args.cem_horizon), ("--rank-draws", args.rank_draws)):
         if v < 1:
             raise SystemExit(f"{flag} must be at least 1, got {v}")
+    if args.rank_draws > 4096:
+        raise SystemExit(f"--rank-draws is at most 4096 (each is an env step per ranked state), got {args.rank_draws}")
     if not policies and args.rank_states == 0:
         raise SystemExit("nothing to measure: give --policies, or --rank-states above 0")
     if not 0 <= args.rank_states <= args.length - 5:
