@@ -31,6 +31,14 @@
 //! `bounds+push` in tables (for a quasimetric head the triangle inequality then does the
 //! chaining, as in QRL).
 //!
+//! `fit_window` W draws the trajectory pairs among those at most W steps apart (as the
+//! paper objective's `window`), so the fit spends the whole trajectory half of every batch
+//! on the short range and only the push reaches far pairs: a local isometry stretched as
+//! far as the local bounds let it go, the principle of maximum variance unfolding
+//! (Weinberger & Saul 2006). On cube-single-play the paper objective at W = 16 orders the
+//! arm's next step as no φ over all pairs does but keeps no far states apart
+//! (`docs/results/ogbench-manip/README.md`); this is its fit with a push beside it.
+//!
 //! Departures and choices (also in `docs/deviations.md`):
 //! * TD-style bootstrapping of the MAD is what Steccanella et al. 2025 ("Learning the
 //!   Minimum Action Distance", arXiv 2506.09276) call TDMadDist; this objective was
@@ -93,6 +101,13 @@ pub struct TdConfig {
     pub push_beta: f64,
     /// Fraction of each batch that is random pairs (ours: 0.5).
     pub random_fraction: f64,
+    /// Draw trajectory pairs only up to this many steps apart (`None`, the default: every
+    /// pair of a trajectory). The fit and its bound then shape the short range alone and
+    /// the push on random pairs the far one; with an L1 head the triangle inequality
+    /// still bounds far pairs by the chained short ones. Files without it read as none,
+    /// and none is not written, so older runs' files stay as they were.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub fit_window: Option<usize>,
 }
 
 impl Default for TdConfig {
@@ -106,6 +121,7 @@ impl Default for TdConfig {
             push_offset: 100.0,
             push_beta: 0.1,
             random_fraction: 0.5,
+            fit_window: None,
         }
     }
 }
@@ -148,6 +164,12 @@ impl TdConfig {
             return Err(MadError::setting(
                 "objective.random_fraction",
                 format!("must be in [0, 1], got {}", self.random_fraction),
+            ));
+        }
+        if self.fit_window == Some(0) {
+            return Err(MadError::setting(
+                "objective.fit_window",
+                "must be at least 1 step (pairs with d = 0 carry no signal), or left out for every pair",
             ));
         }
         Ok(())
@@ -253,7 +275,7 @@ pub fn td_loss<T: Scalar>(
     }
 }
 
-/// The TD objective's state: the trajectory pairs and the transitions. It keeps nothing
+/// The TD objective's state: the trajectory pairs (within `fit_window`) and the transitions. It keeps nothing
 /// that changes; the target network is the loop's.
 pub struct TdRun {
     sampler: PairSampler,
@@ -269,7 +291,7 @@ impl TdRun {
     /// Index the trajectory pairs and transitions of `dataset`.
     pub fn new(dataset: &Dataset, distance: Distance, config: TdConfig) -> Result<Self> {
         config.validate()?;
-        let index = PairIndex::new(dataset, None);
+        let index = PairIndex::new(dataset, config.fit_window);
         if index.is_empty() {
             return Err(MadError::input(
                 "the dataset",
@@ -390,6 +412,48 @@ impl ObjectiveRun for TdRun {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_fit_window_draws_trajectory_pairs_within_it_and_random_pairs_anywhere() {
+        let line: Vec<f32> = (0..40).map(|i| i as f32).collect();
+        let data = crate::data::pairs::tests::dataset_of(&[line.clone(), line]);
+        let draw = |window: Option<usize>| {
+            let config = TdConfig {
+                bootstrap: false,
+                fit_window: window,
+                ..TdConfig::default()
+            };
+            let mut run = TdRun::new(&data, Distance::L1, config).unwrap();
+            let mut rng = <Rng as rand::SeedableRng>::seed_from_u64(3);
+            let mut batch = Batch::default();
+            run.sample(&mut rng, 2000, &mut batch);
+            let finite: Vec<f32> = batch
+                .target
+                .iter()
+                .copied()
+                .filter(|d| d.is_finite())
+                .collect();
+            (run.n_pairs(), finite, batch.target.len())
+        };
+        let (n, finite, len) = draw(Some(3));
+        // 39 + 38 + 37 pairs at d = 1, 2, 3 in each of the two trajectories.
+        assert_eq!(n, 2 * (39 + 38 + 37));
+        assert_eq!((finite.len(), len), (1000, 2000));
+        assert!(
+            finite.iter().all(|&d| (1.0..=3.0).contains(&d)),
+            "{finite:?}"
+        );
+        assert!(finite.contains(&3.0));
+        let (n_all, all, _) = draw(None);
+        assert_eq!(n_all, 2 * 39 * 40 / 2);
+        assert!(all.iter().any(|&d| d > 3.0));
+        let zero = TdConfig {
+            fit_window: Some(0),
+            ..TdConfig::default()
+        };
+        let e = zero.validate().unwrap_err().to_string();
+        assert!(e.contains("objective.fit_window"), "{e}");
+    }
 
     #[test]
     fn random_slots_are_spread_at_the_asked_fraction() {
