@@ -68,6 +68,22 @@ def goal_set(goal: np.ndarray, observations: np.ndarray, cubes: np.ndarray, n_cu
     return np.concatenate([goal[None], observations[near]]).astype(np.float32)
 
 
+def step_episode(env, act, gap, ob) -> tuple[bool, int, float]:
+    """Step ``env`` from its observation ``ob`` by ``act(obs) -> action`` until OGBench's
+    success or the episode's end: whether it succeeded, the steps taken, and the least
+    ``gap(obs)`` (the cubes' distance to their goal) on the way."""
+    least, success = gap(ob), False
+    for steps in range(1, env.spec.max_episode_steps + 1):
+        ob, _, terminated, truncated, info = env.step(np.asarray(act(np.asarray(ob, np.float32)), np.float32))
+        least = min(least, gap(ob))
+        if info["success"]:
+            success = True
+            break
+        if terminated or truncated:
+            break
+    return success, steps, least
+
+
 def open_cube_run(model: str, out: str) -> tuple[Path, Path, dict]:
     """The new output folder ``out``, the run ``model`` and its ``train.json`` record, for
     a probe of the cube datasets: an existing ``out`` is refused, and so is a run trained on
@@ -177,15 +193,8 @@ def main() -> None:
                     act = make_actor(goal, s)
                     target = cube_positions(goal, n_cubes)
                     gap = lambda o: float(np.linalg.norm(cube_positions(np.asarray(o), n_cubes) - target, axis=-1).max())
-                    start, least, success, t0 = gap(ob), gap(ob), False, time.perf_counter()
-                    for steps in range(1, env.spec.max_episode_steps + 1):
-                        ob, _, terminated, truncated, info = env.step(np.asarray(act(np.asarray(ob, np.float32)), np.float32))
-                        least = min(least, gap(ob))
-                        if info["success"]:
-                            success = True
-                            break
-                        if terminated or truncated:
-                            break
+                    start, t0 = gap(ob), time.perf_counter()
+                    success, steps, least = step_episode(env, act, gap, ob)
                     row = {"task": task, "episode": i, "success": success, "length": steps,
                            "cube_gap_start": round(start, 4), "cube_gap_least": round(least, 4),
                            "wall_s": round(time.perf_counter() - t0, 2)}

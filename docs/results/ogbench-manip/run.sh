@@ -160,6 +160,41 @@ python -m mad.ogbench eval --model "$w64" --dataset "$ds" --seed 0 --planner gra
 [ -d "$runs/cs-s0/goalset-pdlocal-sl1" ] || python bench/ogbench_manip_goalset.py --model "$runs/cs-s0" \
   --data "$data/cube-single-play-s0.npz" --local "$w16" --probes plan-dist-subgoals --speed-limit 1.0 \
   --out "$runs/cs-s0/goalset-pdlocal-sl1"
+# Stop 41. φ's held-out temporal order; the windowed fit with a push beside it (bounds+push,
+# fit window 16, push weights 1, 0.05, 0.01); the stitched-trajectory graph probe over the
+# windowed φ at 3 seeds (seed 0 also at 50 episodes per task with the episodes seeded 1, and
+# with CEM through the true simulator for the local moves).
+for w in 1 0.05 0.01; do
+  cfg="$runs/phi-bounds-push-w16-p$w.json"
+  python - "$w" > "$cfg" <<'PY'
+import json, sys
+c = json.load(open("docs/results/ogbench-manip/phi-bounds-push-w16.json"))
+c["objective"]["push_weight"] = float(sys.argv[1])
+print(json.dumps(c))
+PY
+  python -m mad.ogbench train --data "$data/cube-single-play-s0.npz" --out "$runs/cs-bpw16-p$w-s0" --seed 0 --preset paper \
+    --config "$cfg" --resume
+  [ -d "$runs/cs-bpw16-p$w-s0/track-pd" ] || python bench/ogbench_manip_track.py --model "$runs/cs-bpw16-p$w-s0" \
+    --segments 10 --policies plan-dist --leads 1,5,20,end --out "$runs/cs-bpw16-p$w-s0/track-pd"
+done
+for m in cs-s0 cs-paper-w16-s0 cs-bpw16-p1-s0 cs-bpw16-p0.05-s0 cs-bpw16-p0.01-s0; do
+  python bench/ogbench_manip_order.py --model "$runs/$m" --val "$data/cube-single-play-s0-val.npz" > "$runs/$m/order.json"
+done
+for seed in 1 2; do
+  python -m mad.ogbench train --data "$data/cube-single-play-s0.npz" --out "$runs/cs-paper-w16-s$seed" --seed "$seed" \
+    --preset paper --config docs/results/ogbench-manip/phi-paper-w16.json --resume
+done
+stitch="python bench/ogbench_manip_stitch.py --data $data/cube-single-play-s0.npz"
+for seed in 0 1 2; do
+  [ -d "$runs/cs-paper-w16-s$seed/stitch" ] || $stitch --model "$runs/cs-paper-w16-s$seed" --seed "$seed" \
+    --out "$runs/cs-paper-w16-s$seed/stitch"
+done
+[ -d "$w16/stitch-50-s1" ] || $stitch --model "$w16" --seed 1 --episodes 50 --out "$w16/stitch-50-s1"
+for ap in 10 5; do
+  [ -d "$w16/stitch-arm$ap" ] || $stitch --model "$w16" --arm-pace "$ap" --out "$w16/stitch-arm$ap"
+done
+[ -d "$w16/stitch-simulator-cem" ] || $stitch --model "$w16" --local simulator-cem --episodes 2 \
+  --out "$w16/stitch-simulator-cem"
 python -m mad.ogbench table "$runs"/cs-s*/eval "$runs"/cs-gcbc-s0/eval "$runs"/cs-gcbcg-s0/eval "$runs"/cs-s0/eval-simulator \
   "$runs"/cs-s0/eval-guided16 "$runs"/cs-s0/eval-graph-cem-k8d0* "$runs"/cs-{td,iqe}-s0/eval-graph-cem-k8d0 \
   "$runs"/scene-s*/eval10 "$runs"/scene-s0/eval10-graph-cem-k8d0 "$runs"/scene-gcbc-s0/eval10 "$runs"/puzzle-s*/eval "$runs"/cd-s*/eval10 \

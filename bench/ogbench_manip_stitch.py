@@ -1,0 +1,233 @@
+"""Plan-Dist over the dataset's own trajectories, stitched where the cubes lie alike: a
+probe of the long horizon on OGBench's cube datasets.
+
+The graph planner of ``planner::graph`` joins farthest-point waypoints by φ's d̂, which
+needs a φ that keeps far states apart; the φ that moves the arm through a grasp (the
+paper's objective on pairs ≤ 16 steps apart, stop 40) does not, so its nearest waypoints
+differ by centimetres of cube. This probe asks only what φ is good at:
+
+* **Nodes** are every ``--every``-th row of each training trajectory; consecutive nodes of
+  one trajectory are joined by a *temporal* edge of that many steps (the data walked it).
+* **Cross-links** join a node to up to ``--k`` nodes of other trajectories whose cubes lie
+  within ``--cube-radius`` of its own (positions ×10 m, all cubes together), those whose
+  arm is nearest at the data's pace: the most steps any arm dimension needs at the 99th
+  percentile of its per-step change, at most ``--arm-pace``. A link costs
+  max(1, d̂ in steps, arm pace). The data never moves a cube without the arm, so the arm
+  is free to move while the cube rests; the cube's own position is what must match.
+* **The goal** attaches to up to 64 nodes whose cubes lie within the radius of its cubes
+  (by arm pace), at the same cost; Dijkstra from it over the reversed edges gives every
+  node's steps to go.
+* **Each decision** attaches the state to up to 64 nodes in the same way (the 16 nearest
+  by cube position when none lies within the radius), takes the cheapest route, and hands
+  Plan-Dist (the run's φ, ρ and planner; or, with ``--local simulator-cem``, CEM over φ
+  through the env's own step, which separates φ from ρ) a subgoal: the data's own row ``--lead`` steps on
+  when the route's next hop is temporal, the linked node's row when it is a cross-link,
+  the goal when the next hop is the goal, when the cubes already lie within the radius of
+  the goal's, or when no route exists.
+
+This reads the cube datasets' layout (cube positions, the arm's dimensions), so it is a
+probe beside the library's env-agnostic graph planner, not a planner of its own. Settings
+and what they measured: ``docs/results/ogbench-manip/README.md`` (stop 41).
+
+    python bench/ogbench_manip_stitch.py --model RUNS/cs-paper-w16-s0 --data DATA/cube-single-play-s0.npz \\
+        --out OUT [--episodes 10 --seed 0]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+from ogbench_manip_goalset import PER_CUBE, PROPRIO, cube_positions, load_models, open_cube_run, step_episode
+
+#: The joint velocities of a cube observation, left out of the arm's pace (they jump with
+#: every action; stop 40's control distance leaves them out too).
+JOINT_VELOCITIES = slice(6, 12)
+#: Transitions sampled for the data's per-step pace and φ's one step.
+PACE_SAMPLE = 20_000
+#: The nodes a state or the goal attaches to at most, and the fallback's count.
+ATTACH, FALLBACK = 64, 16
+#: Bounds on the settings that size allocations.
+MAX_K, MAX_EVERY, MAX_LEAD = 256, 1000, 1000
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--model", required=True, help="a Plan-Dist run of `python -m mad.ogbench train` on a cube dataset")
+    p.add_argument("--data", required=True, help="the dataset file the run was trained on")
+    p.add_argument("--out", required=True, help="a new folder for the rows and the summary")
+    p.add_argument("--every", type=int, default=10, help="rows between nodes of a trajectory")
+    p.add_argument("--k", type=int, default=8, help="cross-links per node")
+    p.add_argument("--cube-radius", type=float, default=0.1, help="cube positions that count as alike (×10 m)")
+    p.add_argument("--arm-pace", type=float, default=30.0, help="a cross-link's most steps of arm motion")
+    p.add_argument("--lead", type=int, default=5, help="steps ahead on a temporal edge")
+    p.add_argument("--episodes", type=int, default=10, help="episodes per task")
+    p.add_argument("--tasks", default="1,2,3,4,5")
+    p.add_argument("--seed", type=int, default=0, help="the episodes' and the planner's seed")
+    p.add_argument("--local", choices=("plan-dist", "simulator-cem"), default="plan-dist",
+                   help="what reaches the subgoals: Plan-Dist through ρ, or CEM over φ through the env's own step "
+                        "(SimulatorCEM, H 5: φ alone, with a perfect model)")
+    args = p.parse_args()
+    from scipy.sparse import csr_matrix
+    from scipy.sparse.csgraph import dijkstra
+    from scipy.spatial import cKDTree
+
+    from mad.models import PlanDist
+    from mad.ogbench.datasets import load
+    from mad.ogbench.evaluation import _episode_seed, reset_episode
+    from mad.ogbench.families import family_of
+    from mad.ogbench.planning import EnvSnapshot, SimulatorCEM
+
+    for flag, value, top in (("--every", args.every, MAX_EVERY), ("--k", args.k, MAX_K),
+                             ("--lead", args.lead, MAX_LEAD), ("--episodes", args.episodes, 10_000)):
+        if not 1 <= value <= top:
+            raise SystemExit(f"{flag} must be in 1..{top}, got {value}")
+    for flag, value in (("--cube-radius", args.cube_radius), ("--arm-pace", args.arm_pace)):
+        if not (np.isfinite(value) and value > 0):
+            raise SystemExit(f"{flag} must be a positive number, got {value}")
+    try:
+        tasks = [int(t) for t in args.tasks.split(",")]
+    except ValueError:
+        raise SystemExit(f"--tasks must list task numbers 1..5, got {args.tasks!r}") from None
+    if not tasks or not set(tasks) <= {1, 2, 3, 4, 5}:
+        raise SystemExit(f"--tasks must list task numbers 1..5, got {args.tasks!r}")
+    out, run, record = open_cube_run(args.model, args.out)
+    family = family_of(record["dataset"])
+    data = load(Path(args.data), record["dataset"])
+    obs = np.asarray(data.observations, np.float32)
+    n_cubes = (obs.shape[1] - PROPRIO) // PER_CUBE
+    if n_cubes < 1 or PROPRIO + PER_CUBE * n_cubes != obs.shape[1]:
+        raise SystemExit(f"{args.data}: {obs.shape[1]}-wide states are not a cube env's")
+    phi, rho, _ = load_models(run, record)
+    env = family.make_env(family.env_name(record["dataset"]))
+    t0 = time.perf_counter()
+
+    ends = np.asarray(data.ends, np.int64) - 1  # each trajectory's last row
+    starts = np.r_[0, ends[:-1] + 1]
+    arm = np.r_[0:JOINT_VELOCITIES.start, JOINT_VELOCITIES.stop:PROPRIO]
+    mean, std = obs[:, arm].mean(0), obs[:, arm].std(0) + 1e-6
+    scaled = lambda x: (np.atleast_2d(x)[:, arm] - mean) / std
+    rng = np.random.default_rng(args.seed)
+    i = rng.integers(0, len(obs) - 1, PACE_SAMPLE)
+    i = i[np.searchsorted(ends, i) == np.searchsorted(ends, i + 1)]  # transitions inside a trajectory
+    change = np.abs(scaled(obs[i + 1]) - scaled(obs[i]))
+    pace = np.array([np.percentile(c[c > 1e-6], 99) if (c > 1e-6).any() else 1e-6 for c in change.T])
+    step = float(np.median(phi.distance(obs[i], obs[i + 1])))
+    arm_steps = lambda a, b: (np.abs(np.atleast_2d(a) - np.atleast_2d(b)) / pace).max(-1)
+
+    per_trajectory = [np.arange(s, e + 1, args.every) for s, e in zip(starts, ends)]
+    nodes = np.concatenate(per_trajectory)
+    trajectory = np.repeat(np.arange(len(per_trajectory)), [len(r) for r in per_trajectory])
+    n = len(nodes)
+    arms = scaled(obs[nodes])
+    codes = phi.encode(obs[nodes])
+    cube_of = lambda x: cube_positions(np.atleast_2d(x), n_cubes).reshape(len(np.atleast_2d(x)), -1)
+    cubes = cube_of(obs[nodes])
+    tree = cKDTree(cubes)
+    cost = lambda code, arm_row, to: np.maximum(np.maximum(1.0, np.abs(codes[to] - code).sum(-1) / step),
+                                                arm_steps(arm_row, arms[to]))
+    rows, cols = [], []
+    for u, near in enumerate(tree.query_ball_point(cubes, args.cube_radius)):
+        near = np.asarray(near, np.int64)
+        near = near[trajectory[near] != trajectory[u]]
+        if len(near):
+            s = arm_steps(arms[u], arms[near])
+            order = np.argsort(s, kind="stable")[:args.k]
+            keep = near[order][s[order] <= args.arm_pace]
+            rows.extend([u] * len(keep))
+            cols.extend(keep.tolist())
+    rows, cols = np.asarray(rows, np.int64), np.asarray(cols, np.int64)
+    link_cost = (np.maximum(np.maximum(1.0, np.abs(codes[rows] - codes[cols]).sum(-1) / step),
+                            arm_steps(arms[rows], arms[cols])) if len(rows) else np.zeros(0))
+    temporal = np.flatnonzero(trajectory[:-1] == trajectory[1:])
+    edge_from = np.r_[rows, temporal]
+    edge_to = np.r_[cols, temporal + 1]
+    edge_cost = np.r_[link_cost, np.full(len(temporal), float(args.every))]
+    build_s = time.perf_counter() - t0
+    print(f"graph: {n} nodes, {len(rows)} cross-links, {len(temporal)} temporal edges, φ step {step:.3f}, "
+          f"built in {build_s:.0f} s", flush=True)
+
+    planner = PlanDist(phi, rho, family.planner, None, family.horizon, seed=args.seed)
+    out.mkdir(parents=True)
+    results = []
+    with open(out / "rows.jsonl", "w") as log:
+        for task in tasks:
+            for episode in range(args.episodes):
+                seed = _episode_seed(args.seed, task, episode)
+                ob, info = reset_episode(env, seed, dict(task_id=task))
+                goal = np.asarray(info["goal"], np.float32)
+                goal_code, goal_arm, goal_cubes = phi.encode(goal[None])[0], scaled(goal)[0], cube_of(goal)[0]
+                attached = np.asarray(tree.query_ball_point(goal_cubes, args.cube_radius), np.int64)
+                attached = attached[np.argsort(arm_steps(goal_arm, arms[attached]), kind="stable")[:ATTACH]]
+                to_goal = cost(goal_code, goal_arm, attached) if len(attached) else np.zeros(0)
+                # Reversed edges, the goal as node n: Dijkstra from it gives each node's steps to go.
+                graph = csr_matrix((np.r_[edge_cost, to_goal], (np.r_[edge_to, np.full(len(attached), n)],
+                                                                 np.r_[edge_from, attached])), shape=(n + 1, n + 1))
+                to_go, hop = dijkstra(graph, directed=True, indices=n, return_predecessors=True)
+                to_go, hop = to_go[:n], hop[:n]
+                if args.local == "simulator-cem":
+                    sim = SimulatorCEM(phi, env.action_space.low, env.action_space.high, EnvSnapshot(env), 5, seed)
+                    act = sim.act
+                else:
+                    planner.reseed(seed)
+                    act = planner.act
+                gap = lambda o: float(np.linalg.norm((cube_of(o)[0] - goal_cubes).reshape(-1, 3), axis=-1).max())
+                counts = {"goal": 0, "temporal": 0, "link": 0, "no_route": 0}
+
+                def policy(o):
+                    """One decision: the route's subgoal from o, then the local planner's action."""
+                    here_cubes, here_arm = cube_of(o)[0], scaled(o)[0]
+                    subgoal = goal
+                    if np.linalg.norm(here_cubes - goal_cubes) <= args.cube_radius:
+                        counts["goal"] += 1
+                        return act(o, subgoal)
+                    near = np.asarray(tree.query_ball_point(here_cubes, args.cube_radius), np.int64)
+                    if len(near) == 0:
+                        near = np.asarray(tree.query(here_cubes, k=FALLBACK)[1], np.int64)
+                    near = near[np.argsort(arm_steps(here_arm, arms[near]), kind="stable")[:ATTACH]]
+                    through = cost(phi.encode(o[None])[0], here_arm, near) + to_go[near]
+                    if not np.isfinite(through).any():
+                        counts["no_route"] += 1
+                        return act(o, subgoal)
+                    w = near[int(np.argmin(through))]
+                    nxt = hop[w]
+                    if nxt == n:
+                        counts["goal"] += 1
+                    elif nxt == w + 1 and trajectory[nxt] == trajectory[w]:
+                        subgoal = obs[min(nodes[w] + args.lead, ends[trajectory[w]])]
+                        counts["temporal"] += 1
+                    else:
+                        subgoal = obs[nodes[nxt]]
+                        counts["link"] += 1
+                    return act(o, subgoal)
+
+                start_gap, t1 = gap(ob), time.perf_counter()
+                success, t, least = step_episode(env, policy, gap, ob)
+                row = {"task": task, "episode": episode, "success": success, "length": t,
+                       "cube_gap_start": round(start_gap, 3), "cube_gap_least": round(least, 3),
+                       "goal_nodes": int(len(attached)), "wall_s": round(time.perf_counter() - t1, 2), **counts}
+                results.append(row)
+                log.write(json.dumps(row) + "\n")
+                log.flush()
+    per_task = [100.0 * float(np.mean([r["success"] for r in results if r["task"] == k])) for k in tasks]
+    decisions = sum(r["length"] for r in results)
+    summary = {"model": str(run), "data": args.data, "settings": {k: v for k, v in vars(args).items()
+                                                                   if k not in ("model", "data", "out")},
+               "graph": {"nodes": n, "cross_links": int(len(rows)), "temporal_edges": int(len(temporal)),
+                         "build_s": round(build_s, 1)},
+               "success": float(np.mean(per_task)), "tasks": dict(zip(tasks, per_task)),
+               "cube_moved_fraction": float(np.mean([r["cube_gap_least"] < r["cube_gap_start"] - 0.1 for r in results])),
+               "decisions": {k: sum(r[k] for r in results) / decisions for k in ("goal", "temporal", "link", "no_route")}}
+    tmp = out / "summary.json.tmp"
+    tmp.write_text(json.dumps(summary, indent=2) + "\n")
+    tmp.replace(out / "summary.json")
+    print(f"success {summary['success']:.1f}% (tasks {per_task}); cube moved ≥ 1 cm in "
+          f"{100 * summary['cube_moved_fraction']:.0f}% of episodes; decisions {json.dumps(summary['decisions'])}")
+
+
+if __name__ == "__main__":
+    main()
