@@ -113,6 +113,10 @@ def test_train_eval_and_table_through_the_shared_harness(cube, tmp_path):
     quality = json.loads(q.stdout)
     assert -1.0 <= quality["temporal_spearman"] <= 1.0 and quality["pairs"] > 0
     assert set(quality["ratio"]) == {"1-9", "10-49", "50-199"}
+    # Within each range of offsets too (60-row episodes hold no pair 100 apart to count).
+    assert set(quality["spearman_by_offset"]) == {"1-9", "10-49", "50-199"}
+    assert all(-1.0 <= v <= 1.0 for v in quality["spearman_by_offset"].values())
+    assert quality["far_put_near"] is None
     ev = tmp_path / "eval"
     r = cli("eval", "--model", run, "--dataset", CUBE, "--tasks", 2, "--episodes-per-task", 2,
             "--max-steps", 8, "--out", ev, "--json")

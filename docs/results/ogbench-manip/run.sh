@@ -160,7 +160,7 @@ python -m mad.ogbench eval --model "$w64" --dataset "$ds" --seed 0 --planner gra
 [ -d "$runs/cs-s0/goalset-pdlocal-sl1" ] || python bench/ogbench_manip_goalset.py --model "$runs/cs-s0" \
   --data "$data/cube-single-play-s0.npz" --local "$w16" --probes plan-dist-subgoals --speed-limit 1.0 \
   --out "$runs/cs-s0/goalset-pdlocal-sl1"
-# Stop 41. φ's held-out temporal order; the windowed fit with a push beside it (bounds+push,
+# Stop 41. φ's held-out temporal order (quality); the windowed fit with a push beside it (bounds+push,
 # fit window 16, push weights 1, 0.05, 0.01); the stitched-trajectory graph probe over the
 # windowed φ at 3 seeds (seed 0 also at 50 episodes per task with the episodes seeded 1, and
 # with CEM through the true simulator for the local moves).
@@ -178,7 +178,7 @@ PY
     --segments 10 --policies plan-dist --leads 1,5,20,end --out "$runs/cs-bpw16-p$w-s0/track-pd"
 done
 for m in cs-s0 cs-paper-w16-s0 cs-bpw16-p1-s0 cs-bpw16-p0.05-s0 cs-bpw16-p0.01-s0; do
-  python bench/ogbench_manip_order.py --model "$runs/$m" --val "$data/cube-single-play-s0-val.npz" > "$runs/$m/order.json"
+  python -m mad.ogbench quality --model "$runs/$m" --json > "$runs/$m/quality.json"
 done
 for seed in 1 2; do
   python -m mad.ogbench train --data "$data/cube-single-play-s0.npz" --out "$runs/cs-paper-w16-s$seed" --seed "$seed" \

@@ -125,13 +125,19 @@ def phi_quality(embedding, env_name: str) -> dict:
 
 #: Offsets between the two states of a pair: ranges [low, high) of j − i.
 OFFSET_BINS = ((1, 10), (10, 50), (50, 200), (200, 1001))
+#: The pairs ``far_put_near`` counts: at least this many steps apart.
+FAR_OFFSET = 100
 
 
 def temporal_quality(embedding, dataset, pairs: int = 4000, seed: int = 0) -> dict:
-    """``{"temporal_spearman", "ratio", "pairs"}``: φ against the steps between two
-    states of one trajectory of ``dataset`` (a :class:`mad.Dataset`, its validation set),
-    ``pairs`` pairs with offsets spread evenly over :data:`OFFSET_BINS` (each bin's
-    offsets uniform inside it), ``ratio`` the median d̂ / (j − i) per bin."""
+    """``{"temporal_spearman", "ratio", "spearman_by_offset", "far_put_near", "pairs"}``:
+    φ against the steps between two states of one trajectory of ``dataset`` (a
+    :class:`mad.Dataset`, its validation set), ``pairs`` pairs with offsets spread evenly
+    over :data:`OFFSET_BINS` (each bin's offsets uniform inside it). ``ratio`` is the median
+    d̂ / (j − i) per bin and ``spearman_by_offset`` the Spearman correlation inside each
+    bin: a φ trained on short pairs alone can order its first bin and no other.
+    ``far_put_near`` reads separation: the share of the pairs at least
+    :data:`FAR_OFFSET` apart that d̂ puts nearer than the median pair of the first bin."""
     if pairs < 1:
         raise ValueError(f"pairs must be at least 1, got {pairs}")
     rng = np.random.default_rng(seed)
@@ -158,7 +164,16 @@ def temporal_quality(embedding, dataset, pairs: int = 4000, seed: int = 0) -> di
     spearman = float(np.corrcoef(_ranks(d), _ranks(steps))[0, 1])
     ratio = {f"{low}-{high - 1}": float(np.median(d[(steps >= low) & (steps < high)] / steps[(steps >= low) & (steps < high)]))
              for low, high in OFFSET_BINS if ((steps >= low) & (steps < high)).any()}
-    return {"temporal_spearman": spearman, "ratio": ratio, "pairs": int(len(i))}
+    by_offset = {}
+    for low, high in OFFSET_BINS:
+        inside = (steps >= low) & (steps < high)
+        if len(np.unique(steps[inside])) > 1:
+            by_offset[f"{low}-{high - 1}"] = float(np.corrcoef(_ranks(d[inside]), _ranks(steps[inside]))[0, 1])
+    first = (steps >= OFFSET_BINS[0][0]) & (steps < OFFSET_BINS[0][1])
+    far = steps >= FAR_OFFSET
+    far_put_near = float(np.mean(d[far] < np.median(d[first]))) if far.any() and first.any() else None
+    return {"temporal_spearman": spearman, "ratio": ratio, "spearman_by_offset": by_offset,
+            "far_put_near": far_put_near, "pairs": int(len(i))}
 
 
 def run_quality(run, eval_dir=None) -> dict:
@@ -197,8 +212,13 @@ def format_quality(q: dict) -> str:
     """``run_quality``'s figures as lines of text."""
     if "temporal_spearman" in q:
         ratios = ", ".join(f"{k} steps {v:.2f}" for k, v in q["ratio"].items())
+        by_offset = ", ".join(f"{k} steps {v:.3f}" for k, v in q["spearman_by_offset"].items())
+        near = "" if q["far_put_near"] is None else (
+            f"; {100 * q['far_put_near']:.1f}% of pairs ≥ {FAR_OFFSET} steps apart put nearer than the median "
+            f"pair {OFFSET_BINS[0][0]}-{OFFSET_BINS[0][1] - 1} apart")
         return (f"{q['model']} ({q['env_id']}): Spearman of d̂ with the steps between held-out states "
-                f"{q['temporal_spearman']:.3f} over {q['pairs']} pairs; median d̂/steps: {ratios}")
+                f"{q['temporal_spearman']:.3f} over {q['pairs']} pairs; median d̂/steps: {ratios}; "
+                f"Spearman within each range: {by_offset}{near}")
     lines = [f"{q['model']} ({q['env_id']}): Spearman {q['spearman']:.3f}, descent {q['descent']:.3f} "
              f"over {q['cells']} cells"]
     for t in q["tasks"]:
