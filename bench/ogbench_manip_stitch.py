@@ -24,6 +24,14 @@ differ by centimetres of cube. This probe asks only what φ is good at:
   when the route's next hop is temporal, the linked node's row when it is a cross-link,
   the goal when the next hop is the goal, when the cubes already lie within the radius of
   the goal's, or when no route exists.
+* **``--route commit``** holds to the route it chose instead of re-attaching every step:
+  it walks to the attached (or linked) node's row until the arm lies within ``--reach``
+  steps of it (or ``--wait`` decisions have passed), then tracks
+  the data's trajectory row by row, one row per decision with its goal ``--lead`` rows on
+  (as stop 40's track probe follows a grasp), up to the row where the route leaves by a
+  link or reaches the goal. It plans again only when the route is lost: the cubes more than
+  ``--lost-radius`` from the walked-to or tracked row's, or the arm, tracking, more than
+  ``--arm-pace`` steps from it.
 
 This reads the cube datasets' layout (cube positions, the arm's dimensions), so it is a
 probe beside the library's env-agnostic graph planner, not a planner of its own. Settings
@@ -68,6 +76,13 @@ def main() -> None:
     p.add_argument("--episodes", type=int, default=10, help="episodes per task")
     p.add_argument("--tasks", default="1,2,3,4,5")
     p.add_argument("--seed", type=int, default=0, help="the episodes' and the planner's seed")
+    p.add_argument("--route", choices=("replan", "commit"), default="replan",
+                   help="re-attach and take the cheapest route every step, or hold to the route chosen "
+                        "until it is lost (see the module's notes)")
+    p.add_argument("--reach", type=float, default=3.0, help="commit: arm steps that count as at a node")
+    p.add_argument("--wait", type=int, default=30, help="commit: the most decisions spent walking to a node")
+    p.add_argument("--lost-radius", type=float, default=0.4,
+                   help="commit: the cubes' distance from the tracked row's that counts as lost (×10 m)")
     p.add_argument("--local", choices=("plan-dist", "simulator-cem"), default="plan-dist",
                    help="what reaches the subgoals: Plan-Dist through ρ, or CEM over φ through the env's own step "
                         "(SimulatorCEM, H 5: φ alone, with a perfect model)")
@@ -83,10 +98,12 @@ def main() -> None:
     from mad.ogbench.planning import EnvSnapshot, SimulatorCEM
 
     for flag, value, top in (("--every", args.every, MAX_EVERY), ("--k", args.k, MAX_K),
-                             ("--lead", args.lead, MAX_LEAD), ("--episodes", args.episodes, 10_000)):
+                             ("--lead", args.lead, MAX_LEAD), ("--episodes", args.episodes, 10_000),
+                             ("--wait", args.wait, MAX_LEAD)):
         if not 1 <= value <= top:
             raise SystemExit(f"{flag} must be in 1..{top}, got {value}")
-    for flag, value in (("--cube-radius", args.cube_radius), ("--arm-pace", args.arm_pace)):
+    for flag, value in (("--cube-radius", args.cube_radius), ("--arm-pace", args.arm_pace),
+                        ("--reach", args.reach), ("--lost-radius", args.lost_radius)):
         if not (np.isfinite(value) and value > 0):
             raise SystemExit(f"{flag} must be a positive number, got {value}")
     try:
@@ -127,6 +144,7 @@ def main() -> None:
     codes = phi.encode(obs[nodes])
     cube_of = lambda x: cube_positions(np.atleast_2d(x), n_cubes).reshape(len(np.atleast_2d(x)), -1)
     cubes = cube_of(obs[nodes])
+    cubes_at = lambda row: cube_of(obs[row])[0]
     tree = cKDTree(cubes)
     cost = lambda code, arm_row, to: np.maximum(np.maximum(1.0, np.abs(codes[to] - code).sum(-1) / step),
                                                 arm_steps(arm_row, arms[to]))
@@ -176,27 +194,37 @@ def main() -> None:
                     planner.reseed(seed)
                     act = planner.act
                 gap = lambda o: float(np.linalg.norm((cube_of(o)[0] - goal_cubes).reshape(-1, 3), axis=-1).max())
-                counts = {"goal": 0, "temporal": 0, "link": 0, "no_route": 0}
+                counts = {"goal": 0, "temporal": 0, "link": 0, "no_route": 0, "walk": 0, "track": 0,
+                          "attached": 0, "off_data": 0, "reached": 0, "timed_out": 0, "lost_walking": 0, "lost_cubes": 0, "lost_arm": 0}
 
-                def policy(o):
-                    """One decision: the route's subgoal from o, then the local planner's action."""
+                def route_from(o):
+                    """The node o attaches to on its cheapest route, or None where the cubes already
+                    lie at the goal's or no route exists (then the goal is the subgoal)."""
                     here_cubes, here_arm = cube_of(o)[0], scaled(o)[0]
-                    subgoal = goal
                     if np.linalg.norm(here_cubes - goal_cubes) <= args.cube_radius:
                         counts["goal"] += 1
-                        return act(o, subgoal)
+                        return None
                     near = np.asarray(tree.query_ball_point(here_cubes, args.cube_radius), np.int64)
-                    if len(near) == 0:
+                    counts["attached"] += 1
+                    if len(near) == 0:  # the cubes lie where no trajectory took them
+                        counts["off_data"] += 1
                         near = np.asarray(tree.query(here_cubes, k=FALLBACK)[1], np.int64)
                     near = near[np.argsort(arm_steps(here_arm, arms[near]), kind="stable")[:ATTACH]]
                     through = cost(phi.encode(o[None])[0], here_arm, near) + to_go[near]
                     if not np.isfinite(through).any():
                         counts["no_route"] += 1
-                        return act(o, subgoal)
-                    w = near[int(np.argmin(through))]
+                        return None
+                    return near[int(np.argmin(through))]
+
+                def replan(o):
+                    """Re-attach every step: the route's next hop from o's node."""
+                    w = route_from(o)
+                    if w is None:
+                        return act(o, goal)
                     nxt = hop[w]
                     if nxt == n:
                         counts["goal"] += 1
+                        subgoal = goal
                     elif nxt == w + 1 and trajectory[nxt] == trajectory[w]:
                         subgoal = obs[min(nodes[w] + args.lead, ends[trajectory[w]])]
                         counts["temporal"] += 1
@@ -204,6 +232,62 @@ def main() -> None:
                         subgoal = obs[nodes[nxt]]
                         counts["link"] += 1
                     return act(o, subgoal)
+
+                held = {}  # the committed route: the node walked to, the row tracked, the exit
+
+                def hold_from(w):
+                    """Commit to the route from node w: walk to its row, then track its trajectory
+                    to the node where the route leaves it (by a link, or to the goal)."""
+                    x = w
+                    while hop[x] == x + 1 < n and trajectory[x + 1] == trajectory[x]:
+                        x += 1
+                    held.update(node=w, row=int(nodes[w]), exit=int(nodes[x]), next=int(hop[x]), walking=True,
+                                waited=0)
+
+                def commit(o):
+                    """Hold to the route chosen until it is lost or ends."""
+                    here_cubes, here_arm = cube_of(o)[0], scaled(o)[0]
+                    if held:
+                        row = held["row"]
+                        apart = float(np.linalg.norm(here_cubes - cubes_at(row)))
+                        lag = float(arm_steps(here_arm, scaled(obs[row])[0])[0])
+                        if apart > args.lost_radius:
+                            # The cubes left the route (the arm knocked them walking, or the
+                            # grasp the data made failed): plan again from where they lie.
+                            counts["lost_walking" if held["walking"] else "lost_cubes"] += 1
+                            held.clear()
+                        elif held["walking"]:
+                            # At the node, or out of patience: track the data from here on (a
+                            # tracked row the arm has not reached is lost below soon enough).
+                            if lag <= args.reach or held["waited"] >= args.wait:
+                                counts["reached" if lag <= args.reach else "timed_out"] += 1
+                                held["walking"] = False
+                        elif lag > args.arm_pace:
+                            counts["lost_arm"] += 1
+                            held.clear()
+                    if held and not held["walking"] and held["row"] >= held["exit"]:
+                        nxt = held["next"]
+                        held.clear()
+                        if 0 <= nxt < n:
+                            hold_from(nxt)
+                        elif nxt == n:
+                            counts["goal"] += 1
+                            return act(o, goal)
+                    if not held:
+                        w = route_from(o)
+                        if w is None:
+                            return act(o, goal)
+                        hold_from(w)
+                    if held["walking"]:
+                        held["waited"] += 1
+                        counts["walk"] += 1
+                        return act(o, obs[held["row"]])
+                    counts["track"] += 1
+                    subgoal = obs[min(held["row"] + args.lead, held["exit"])]
+                    held["row"] += 1
+                    return act(o, subgoal)
+
+                policy = commit if args.route == "commit" else replan
 
                 start_gap, t1 = gap(ob), time.perf_counter()
                 success, t, least = step_episode(env, policy, gap, ob)
@@ -221,7 +305,11 @@ def main() -> None:
                          "build_s": round(build_s, 1)},
                "success": float(np.mean(per_task)), "tasks": dict(zip(tasks, per_task)),
                "cube_moved_fraction": float(np.mean([r["cube_gap_least"] < r["cube_gap_start"] - 0.1 for r in results])),
-               "decisions": {k: sum(r[k] for r in results) / decisions for k in ("goal", "temporal", "link", "no_route")}}
+               "decisions": {k: sum(r[k] for r in results) / decisions for k in ("goal", "temporal", "link", "no_route",
+                                                                                "walk", "track")},
+               "attachments_off_data": sum(r["off_data"] for r in results) / max(1, sum(r["attached"] for r in results)),
+               "per_episode": {k: sum(r[k] for r in results) / len(results)
+                               for k in ("attached", "reached", "timed_out", "lost_walking", "lost_cubes", "lost_arm")}}
     tmp = out / "summary.json.tmp"
     tmp.write_text(json.dumps(summary, indent=2) + "\n")
     tmp.replace(out / "summary.json")

@@ -195,6 +195,12 @@ for ap in 10 5; do
 done
 [ -d "$w16/stitch-simulator-cem" ] || $stitch --model "$w16" --local simulator-cem --episodes 2 \
   --out "$w16/stitch-simulator-cem"
+# Stop 41, continued on a fresh machine (the data regenerated and the three windowed φ and
+# ρ retrained by the lines above, the replan rows rerun with them): holding to the route.
+for seed in 0 1 2; do
+  [ -d "$runs/cs-paper-w16-s$seed/stitch-commit" ] || $stitch --model "$runs/cs-paper-w16-s$seed" --seed "$seed" \
+    --route commit --out "$runs/cs-paper-w16-s$seed/stitch-commit"
+done
 python -m mad.ogbench table "$runs"/cs-s*/eval "$runs"/cs-gcbc-s0/eval "$runs"/cs-gcbcg-s0/eval "$runs"/cs-s0/eval-simulator \
   "$runs"/cs-s0/eval-guided16 "$runs"/cs-s0/eval-graph-cem-k8d0* "$runs"/cs-{td,iqe}-s0/eval-graph-cem-k8d0 \
   "$runs"/scene-s*/eval10 "$runs"/scene-s0/eval10-graph-cem-k8d0 "$runs"/scene-gcbc-s0/eval10 "$runs"/puzzle-s*/eval "$runs"/cd-s*/eval10 \
