@@ -201,6 +201,9 @@ for seed in 0 1 2; do
   [ -d "$runs/cs-paper-w16-s$seed/stitch-commit" ] || $stitch --model "$runs/cs-paper-w16-s$seed" --seed "$seed" \
     --route commit --out "$runs/cs-paper-w16-s$seed/stitch-commit"
 done
+# The commit route through the true simulator (stopped after tasks 1-3's first 2 episodes).
+[ -d "$w16/stitch-commit-simulator-cem" ] || $stitch --model "$w16" --route commit --local simulator-cem \
+  --episodes 2 --tasks 1,2,3 --out "$w16/stitch-commit-simulator-cem"
 python -m mad.ogbench table "$runs"/cs-s*/eval "$runs"/cs-gcbc-s0/eval "$runs"/cs-gcbcg-s0/eval "$runs"/cs-s0/eval-simulator \
   "$runs"/cs-s0/eval-guided16 "$runs"/cs-s0/eval-graph-cem-k8d0* "$runs"/cs-{td,iqe}-s0/eval-graph-cem-k8d0 \
   "$runs"/scene-s*/eval10 "$runs"/scene-s0/eval10-graph-cem-k8d0 "$runs"/scene-gcbc-s0/eval10 "$runs"/puzzle-s*/eval "$runs"/cd-s*/eval10 \
