@@ -159,8 +159,7 @@ def main() -> None:
             rows.extend([u] * len(keep))
             cols.extend(keep.tolist())
     rows, cols = np.asarray(rows, np.int64), np.asarray(cols, np.int64)
-    link_cost = (np.maximum(np.maximum(1.0, np.abs(codes[rows] - codes[cols]).sum(-1) / step),
-                            arm_steps(arms[rows], arms[cols])) if len(rows) else np.zeros(0))
+    link_cost = cost(codes[rows], arms[rows], cols) if len(rows) else np.zeros(0)
     temporal = np.flatnonzero(trajectory[:-1] == trajectory[1:])
     edge_from = np.r_[rows, temporal]
     edge_to = np.r_[cols, temporal + 1]
@@ -194,8 +193,9 @@ def main() -> None:
                     planner.reseed(seed)
                     act = planner.act
                 gap = lambda o: float(np.linalg.norm((cube_of(o)[0] - goal_cubes).reshape(-1, 3), axis=-1).max())
-                counts = {"goal": 0, "temporal": 0, "link": 0, "no_route": 0, "walk": 0, "track": 0,
-                          "attached": 0, "off_data": 0, "reached": 0, "timed_out": 0, "lost_walking": 0, "lost_cubes": 0, "lost_arm": 0}
+                counts = dict.fromkeys(("goal", "temporal", "link", "no_route", "walk", "track", "attached",
+                                        "off_data", "reached", "timed_out", "lost_walking", "lost_cubes",
+                                        "lost_arm"), 0)
 
                 def route_from(o):
                     """The node o attaches to on its cheapest route, or None where the cubes already

@@ -162,13 +162,13 @@ def temporal_quality(embedding, dataset, pairs: int = 4000, seed: int = 0) -> di
     d = np.asarray(embedding.code_distance(embedding.encode(obs[i]), embedding.encode(obs[j])), dtype=float)
     steps = (j - i).astype(float)
     spearman = float(np.corrcoef(_ranks(d), _ranks(steps))[0, 1])
-    ratio = {f"{low}-{high - 1}": float(np.median(d[(steps >= low) & (steps < high)] / steps[(steps >= low) & (steps < high)]))
-             for low, high in OFFSET_BINS if ((steps >= low) & (steps < high)).any()}
-    by_offset = {}
+    ratio, by_offset = {}, {}
     for low, high in OFFSET_BINS:
-        inside = (steps >= low) & (steps < high)
+        inside, key = (steps >= low) & (steps < high), f"{low}-{high - 1}"
+        if inside.any():
+            ratio[key] = float(np.median(d[inside] / steps[inside]))
         if len(np.unique(steps[inside])) > 1:
-            by_offset[f"{low}-{high - 1}"] = float(np.corrcoef(_ranks(d[inside]), _ranks(steps[inside]))[0, 1])
+            by_offset[key] = float(np.corrcoef(_ranks(d[inside]), _ranks(steps[inside]))[0, 1])
     first = (steps >= OFFSET_BINS[0][0]) & (steps < OFFSET_BINS[0][1])
     far = steps >= FAR_OFFSET
     far_put_near = float(np.mean(d[far] < np.median(d[first]))) if far.any() and first.any() else None
