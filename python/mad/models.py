@@ -201,7 +201,7 @@ class PlanDist:
         was built from ``data``: an evaluation builds the graph once, not per episode."""
         self._inner.reseed(int(seed))
 
-    def act(self, obs, goal=None):
+    def act(self, obs, goal=None, hints=None):
         """The action toward ``goal`` from ``obs``: an int (discrete actions), or a float32
         array (the chosen candidate action on a Box space: one of ρ's ``planning_bins``
         values per dimension). ``obs`` may be a goal env's dict observation (read through
@@ -210,7 +210,10 @@ class PlanDist:
         (it fills the layout's ``goal_dims``). With a flat ``obs``, ``goal`` may also be a
         goal *set*, ``[k, obs_dim]`` (1 ≤ k ≤ 4096): every sequence is then scored by d̂ to
         its nearest row, as when a task is reached at any of several states (an object's
-        place, whatever the arm's pose)."""
+        place, whatever the arm's pose). ``hints`` (CEM planners only), ``[k, H, dim]``
+        actions (H the planner's ``config["horizon"]``), are sequences this decision's first
+        CEM iteration draws beside its random ones, scored through ρ like them: the actions
+        a followed dataset trajectory recorded next, say."""
         if isinstance(obs, Mapping):
             from .goals import ObservationLayout
 
@@ -225,7 +228,8 @@ class PlanDist:
             obs = flat
         elif goal is None:
             raise ValueError("goal is needed with a flat observation (only a goal env's dict observation carries its own)")
-        return self._inner.act(as_f32(obs, "obs").reshape(-1), as_f32(goal, "goal").reshape(-1))
+        return self._inner.act(as_f32(obs, "obs").reshape(-1), as_f32(goal, "goal").reshape(-1),
+                               None if hints is None else as_f32(hints, "hints").reshape(-1))
 
     def __call__(self, obs, goal=None):
         return self.act(obs, goal)

@@ -460,12 +460,15 @@ impl PyPlanDist {
     }
 
     /// The action toward `goal` from `obs`: an int for a discrete model, the chosen
-    /// candidate as a float32 array for a raw (Box) one.
+    /// candidate as a float32 array for a raw (Box) one. `hints`, `k × H × dim` values,
+    /// are action sequences CEM's first iteration of this decision draws (`Cem::hint`).
+    #[pyo3(signature = (obs, goal, hints=None))]
     fn act(
         &mut self,
         py: Python<'_>,
         obs: PyReadonlyArray1<'_, f32>,
         goal: PyReadonlyArray1<'_, f32>,
+        hints: Option<PyReadonlyArray1<'_, f32>>,
     ) -> PyResult<Py<PyAny>> {
         guard(|| {
             let d = self.policy.embedding.spec.obs_dim;
@@ -498,6 +501,12 @@ impl PyPlanDist {
                     })
                     .py()?;
                 self.goal = Some(g.to_vec());
+            }
+            if let Some(hints) = &hints {
+                let h = hints
+                    .as_slice()
+                    .map_err(|_| value_err("hints must be contiguous"))?;
+                self.policy.hint(h).py()?;
             }
             let action = self.policy.act(o, &mut self.rng).py()?;
             Ok(match action {

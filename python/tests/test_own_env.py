@@ -155,3 +155,24 @@ def test_a_guided_cross_entropy_planner_reads_the_data(example):
         mad.PlanDist(phi, rho, planner="cem", guide=8)  # guidance without the data
     with pytest.raises(ValueError, match="below population"):
         mad.PlanDist(phi, rho, planner="cem", data=data, guide=64)
+
+
+def test_hinted_sequences_reach_the_cross_entropy_planner(example):
+    phi, rho = example["phi"], example["rho"]
+    obs, _ = PointMassGoalEnv().reset(seed=7)
+    settings = {"cem": {"population": 2, "elites": 1, "iterations": 1, "warm_start": False}}
+    plan = mad.PlanDist(phi, rho, planner="cem", seed=3, settings=settings)
+    h = plan.config["horizon"]
+    # The centre and one draw, the hint: the action is one of the two, and a hint of
+    # the box's corner moves it off the centre unless the centre scores better.
+    corner = np.ones((1, h, 2), np.float32)
+    a = plan.act(obs, hints=corner)
+    assert a.tolist() in ([0.0, 0.0], [1.0, 1.0])
+    with pytest.raises(ValueError, match="not whole sequences"):
+        plan.act(obs, hints=np.ones(3, np.float32))
+    with pytest.raises(ValueError, match="planner.cem.population"):
+        plan.act(obs, hints=np.ones((2, h, 2), np.float32))
+    with pytest.raises(ValueError, match="hint finite actions"):
+        plan.act(obs, hints=np.full((1, h, 2), np.nan, np.float32))
+    with pytest.raises(ValueError, match="plan with cem"):
+        mad.PlanDist(phi, rho, seed=3).act(obs, hints=corner)

@@ -325,3 +325,63 @@ fn dataset_guidance_seeds_cem_with_the_datas_own_sequences() {
     let recorded = values.chunks(3).any(|row| row == a.as_slice());
     assert!(recorded, "{a:?} is not an action the data recorded");
 }
+
+#[test]
+fn hinted_sequences_are_drawn_scored_and_forgotten() {
+    use mad::planner::cem::Cem;
+    use mad::planner::graph::Target;
+    let (id, mut phi, mut rho) = sawyer();
+    let mut env = id.make().unwrap();
+    let mut rng = Rng::seed_from_u64(5);
+    let obs = env.reset(&mut rng);
+    let goal = env.sample_goal(&mut rng);
+    let (z0, goal_codes) = (phi.encode(&obs).unwrap(), phi.encode(&goal).unwrap());
+    let horizon = 5;
+    let config = |population| CemConfig {
+        population,
+        elites: 1,
+        iterations: 1,
+        warm_start: false,
+        ..CemConfig::default()
+    };
+    // With one elite and one iteration the mean becomes the best draw: 63 random draws
+    // and the box's centre give a sequence to hint.
+    let mut wide = Cem::new(config(64), horizon, &rho).unwrap();
+    wide.decide(&phi, &mut rho, &z0, Target::Goal(&goal_codes), &mut rng)
+        .unwrap();
+    let best = wide.mean().to_vec();
+    assert!(
+        best.iter().any(|&v| v != 0.0),
+        "a random draw, not the centre, won"
+    );
+    // Two draws: the centre and the hint, which beat the centre among the 64 above.
+    let mut narrow = Cem::new(config(2), horizon, &rho).unwrap();
+    narrow.hint(&best).unwrap();
+    let a = narrow
+        .decide(&phi, &mut rho, &z0, Target::Goal(&goal_codes), &mut rng)
+        .unwrap();
+    assert_eq!(a, best[..3], "the hinted sequence is drawn and wins");
+    // Forgotten after that decision: the second draw is random again.
+    narrow.reset();
+    let again = narrow
+        .decide(&phi, &mut rho, &z0, Target::Goal(&goal_codes), &mut rng)
+        .unwrap();
+    assert_ne!(again, best[..3], "a hint lasts one decision");
+    // Bad hints are refused by what is wrong with them.
+    let e = narrow.hint(&best[..7]).unwrap_err().to_string();
+    assert!(e.contains("not whole sequences"), "{e}");
+    let two = [best.clone(), best.clone()].concat();
+    assert_eq!(
+        setting(narrow.hint(&two).unwrap_err()),
+        "planner.cem.population"
+    );
+    let mut nan = best.clone();
+    nan[4] = f32::NAN;
+    let e = narrow.hint(&nan).unwrap_err().to_string();
+    assert!(e.contains("value 4 is NaN"), "{e}");
+    // A planner without CEM has nothing to hint.
+    let paper =
+        PlannerConfig::resolve(PlannerPreset::Paper, &rho.spec, &Overrides::none()).unwrap();
+    let mut grid = PlanDistPolicy::new(paper, phi.clone(), rho.clone()).unwrap();
+    assert_eq!(setting(grid.hint(&best).unwrap_err()), "planner");
+}

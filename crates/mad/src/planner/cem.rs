@@ -29,6 +29,12 @@
 //! runs past its trajectory's end repeats its last recorded action. They are sequences ρ
 //! was trained on, where random draws may lie far from its data.
 //!
+//! **Hints** ([`Cem::hint`]): a caller that knows sequences worth trying (the actions a
+//! dataset trajectory it follows recorded next, a prior policy's plan) hands them to the
+//! next decision, whose first iteration draws them in place of random ones, after the mean
+//! and before the guided draws; they are scored through ρ like every other draw and kept
+//! only if they are among the elites. The decision after forgets them.
+//!
 //! Not in the paper (whose actions are discrete or discretized); `docs/deviations.md`.
 
 use super::graph::Target;
@@ -167,6 +173,8 @@ pub struct Cem {
     cost: Vec<f32>,
     order: Vec<usize>,
     guide: Option<Guide>,
+    /// The next decision's hinted sequences, `k × H × dim` ([`Cem::hint`]).
+    hints: Vec<f32>,
 }
 
 /// The dataset states a guided CEM searches and the action sequences recorded after them.
@@ -245,6 +253,7 @@ impl Cem {
             cost: vec![0.0; config.population],
             order: (0..config.population).collect(),
             guide: None,
+            hints: Vec::new(),
         })
     }
 
@@ -314,9 +323,54 @@ impl Cem {
         Ok(())
     }
 
-    /// Forget the last plan: the next decision starts cold (a new episode).
+    /// Forget the last plan and any hints: the next decision starts cold (a new episode).
     pub fn reset(&mut self) {
         self.warm = false;
+        self.hints.clear();
+    }
+
+    /// Hand the next decision `sequences`, `k × H × dim` actions (each sequence's H
+    /// actions in order): its first iteration draws them after the mean, clipped to the
+    /// box, in place of random draws. They replace any earlier hints and are forgotten
+    /// after that decision.
+    ///
+    /// # Errors
+    /// A length that is not a whole number of sequences, more sequences than the draws
+    /// the mean and the guided draws leave (`population − 1 − guide`), or a value that is
+    /// not finite.
+    pub fn hint(&mut self, sequences: &[f32]) -> Result<()> {
+        let len = self.horizon * self.dim;
+        let room = self.config.population - 1 - self.config.guide;
+        if sequences.is_empty() || sequences.len() % len != 0 {
+            return Err(MadError::mismatch(
+                "CEM's hinted sequences",
+                format!(
+                    "{} values are not whole sequences of H × dim = {} × {} = {len} actions' values",
+                    sequences.len(),
+                    self.horizon,
+                    self.dim
+                ),
+            ));
+        }
+        let k = sequences.len() / len;
+        if k > room {
+            return Err(MadError::setting(
+                "planner.cem.population",
+                format!(
+                    "{k} hinted sequences are more than the {room} draws a decision leaves after the mean and {} guided ones: hint fewer or raise the population",
+                    self.config.guide
+                ),
+            ));
+        }
+        if let Some(i) = sequences.iter().position(|v| !v.is_finite()) {
+            return Err(MadError::input(
+                "CEM's hinted sequences",
+                format!("value {i} is {}; hint finite actions", sequences[i]),
+            ));
+        }
+        self.hints.clear();
+        self.hints.extend_from_slice(sequences);
+        Ok(())
     }
 
     /// The mean sequence after the last decision, `horizon × dim`.
@@ -369,6 +423,7 @@ impl Cem {
         let start = target.distance(embedding, z0.row(0));
         let k_elite = self.config.elites;
         // The guided draws: the sequences after the dataset states nearest z0.
+        let hinted = self.hints.len() / len;
         let guided = match (&mut self.guide, self.config.guide) {
             (Some(g), k) if k > 0 => {
                 g.nearest.clear();
@@ -399,10 +454,18 @@ impl Cem {
                         (self.mean[i] + self.std[i] * eps).clamp(self.low[k], self.high[k]);
                 }
             }
+            if iteration == 0 {
+                // The hints after the mean (draw 0), bounded by `hint` to leave room for
+                // the guided draws after them.
+                for (i, &v) in self.hints.iter().enumerate() {
+                    let k = i % dim;
+                    self.samples[len + i] = v.clamp(self.low[k], self.high[k]);
+                }
+            }
             if iteration == 0 && guided > 0 {
                 let g = self.guide.as_ref().expect("guided draws come from a guide");
                 for (j, &(_, m)) in g.nearest.iter().enumerate() {
-                    let n = j + 1; // the mean keeps draw 0
+                    let n = j + 1 + hinted; // the mean keeps draw 0, the hints the next
                     for i in 0..len {
                         let k = i % dim;
                         self.samples[n * len + i] =
@@ -444,6 +507,7 @@ impl Cem {
             }
         }
         self.warm = true;
+        self.hints.clear();
         Ok(self.mean[..dim].to_vec())
     }
 }

@@ -1100,6 +1100,21 @@ impl PlanDistPolicy {
         Ok(policy)
     }
 
+    /// Hand the next decision's CEM `sequences` to try ([`Cem::hint`]), `k × H × dim`
+    /// actions; set after the episode's start, which forgets them.
+    ///
+    /// # Errors
+    /// A planner without CEM, and [`Cem::hint`]'s.
+    pub fn hint(&mut self, sequences: &[f32]) -> Result<()> {
+        match &mut self.cem {
+            Some(cem) => cem.hint(sequences),
+            None => Err(MadError::setting(
+                "planner",
+                "hinted action sequences are draws of the cross-entropy method: plan with cem or graph-cem",
+            )),
+        }
+    }
+
     /// The graph's figures (build and decisions so far), with a graph config.
     pub fn graph_stats(&self) -> Option<GraphStats> {
         self.graph.as_ref().map(GraphPlanner::stats)
