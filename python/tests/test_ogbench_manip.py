@@ -67,6 +67,35 @@ def test_cube_generation_has_ogbench_shapes_and_is_seeded(cube):
     assert a["train"]["qpos"].shape == (20, 21) and a["train"]["terminals"][-1]
 
 
+def test_chunked_generation_is_the_same_on_any_number_of_processes(tmp_path):
+    one = datasets.collect(CUBE, 5, episodes=3, episode_rows=20, validation=False, progress=False,
+                           workers=1, chunk=1)
+    two = datasets.collect(CUBE, 5, episodes=3, episode_rows=20, validation=False, progress=False,
+                           workers=2, chunk=1)
+    for k in ("observations", "actions", "terminals", "qpos"):
+        np.testing.assert_array_equal(one["train"][k], two["train"][k])
+    assert one["train"]["observations"].shape == (60, 28) and one["train"]["terminals"].sum() == 3
+    # Each chunk has its own seed: no two episodes repeat, and the chunked recording is
+    # not the one stream's.
+    starts = one["train"]["observations"][::20]
+    assert len({tuple(r) for r in starts.round(6)}) == 3
+    stream = datasets.collect(CUBE, 5, episodes=3, episode_rows=20, validation=False, progress=False)
+    assert not np.array_equal(stream["train"]["observations"], one["train"]["observations"])
+    for bad in (0, datasets.MAX_WORKERS + 1):
+        with pytest.raises(ValueError, match="--workers must be"):
+            datasets.collect(CUBE, 5, episodes=1, episode_rows=20, progress=False, workers=bad)
+    r = cli("generate", "--dataset", CUBE, "--out", tmp_path / "w.npz", "--episodes", 2, "--episode-rows", 20,
+            "--workers", 0)
+    assert r.returncode == 2 and "--workers must be 1..256" in r.stderr and not (tmp_path / "w.npz").exists()
+    r = cli("generate", "--dataset", CUBE, "--out", tmp_path / "w.npz", "--episodes", 2, "--episode-rows", 20,
+            "--workers", 2)
+    assert r.returncode == 0, r.stderr
+    notes = mad.Dataset.load(tmp_path / "w.npz").meta["provenance"]["notes"]
+    assert f"chunks of {datasets.CHUNK} episodes" in notes
+    # The help says what the code does.
+    assert f"chunks of {datasets.CHUNK} episodes" in " ".join(cli("generate", "--help").stdout.split())
+
+
 @pytest.mark.parametrize("name", ["cube-single-v0", "scene-v0"])
 def test_an_episodes_start_and_goal_come_from_its_seed_alone(name):
     # The goal scene settles under two steps of action_space.sample(), a generator

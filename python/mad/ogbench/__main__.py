@@ -42,6 +42,9 @@ def _parser() -> argparse.ArgumentParser:
     g.add_argument("--format", choices=("mad", "ogbench"), default="mad",
                    help="mad's dataset format (default) or OGBench's own npz layout")
     g.add_argument("--overwrite", action="store_true", help="replace existing files")
+    g.add_argument("--workers", type=int,
+                   help="record on this many processes, in chunks of 10 episodes each seeded from --seed "
+                        "(the same file for any number; without it, one stream as the committed figures' data)")
 
     t = sub.add_parser("train", help="train φ and ρ (or GCBC) on a dataset")
     t.add_argument("--data", required=True, help="a dataset from `generate`, or an OGBench npz with --dataset")
@@ -120,7 +123,7 @@ def main(argv: list[str] | None = None) -> int:
             from .datasets import generate
 
             paths = generate(args.dataset, args.out, args.seed, args.episodes, args.episode_rows,
-                             args.format, args.overwrite)
+                             args.format, args.overwrite, workers=args.workers)
             for path in paths:
                 print(f"wrote {path}")
         elif args.command == "train":

@@ -3,8 +3,8 @@
 Each family (:mod:`.pointmaze`, :mod:`.manipspace`) records its data with OGBench's
 oracle for it; this module is the part they share: sizes checked before anything is
 allocated, a validation set of a tenth as many episodes (OGBench's ``-val`` file), the
-files written atomically in ``mad``'s format or OGBench's own npz layout, and loading
-either back for training. A dataset is labelled "regenerated with OGBench's protocol",
+files written atomically in ``mad``'s format or OGBench's own npz layout, loading either
+back for training, and recording on several processes. A dataset is labelled "regenerated with OGBench's protocol",
 never "the official dataset".
 
 Rows follow OGBench's layout: row t holds the observation before action t; ``terminals``
@@ -29,17 +29,58 @@ COLLECTOR = "ogbench-protocol"
 
 #: The most rows one generate call records.
 MAX_ROWS = 50_000_000
+#: With ``workers``: episodes recorded per chunk, each chunk seeded on its own.
+CHUNK = 10
+#: The most worker processes one generate call starts.
+MAX_WORKERS = 256
+
+
+def chunk_seed(seed: int, chunk: int) -> int:
+    """The seed chunk ``chunk`` of a chunked recording under ``seed`` is recorded with."""
+    return int(np.random.SeedSequence([seed % 2**63, chunk]).generate_state(1, np.uint64)[0] % 2**63)
+
+
+def _collect_chunked(family: Family, name: str, seed: int, total: int, rows: int, noise: float,
+                     workers: int, chunk: int, bar) -> dict:
+    """``total`` episodes in chunks of ``chunk``, each recorded by ``family.collect`` under
+    its own :func:`chunk_seed` on one of ``workers`` processes, in chunk order: the same
+    arrays for any number of workers."""
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+    from multiprocessing import get_context
+
+    chunks = [(i, min(chunk, total - start)) for i, start in enumerate(range(0, total, chunk))]
+    parts: list[dict | None] = [None] * len(chunks)
+    # Spawned, not forked: each worker imports MuJoCo and the env afresh.
+    with ProcessPoolExecutor(min(workers, len(chunks)), mp_context=get_context("spawn")) as pool:
+        futures = {pool.submit(family.collect, name, chunk_seed(seed, i), n, rows, noise, 0, None): (i, n)
+                   for i, n in chunks}
+        try:
+            for future in as_completed(futures):
+                i, n = futures[future]
+                parts[i] = future.result()
+                if bar is not None:
+                    bar.update(n)
+        except BaseException:
+            pool.shutdown(wait=False, cancel_futures=True)
+            raise
+    return {k: np.concatenate([part[k] for part in parts]) for k in parts[0]}
 
 
 def collect(name: str, seed: int, episodes: int | None = None, episode_rows: int | None = None,
-            noise: float | None = None, validation: bool = True, progress: bool = True) -> dict[str, dict]:
+            noise: float | None = None, validation: bool = True, progress: bool = True,
+            workers: int | None = None, chunk: int = CHUNK) -> dict[str, dict]:
     """Record ``name`` (e.g. ``pointmaze-medium-navigate-v0``, ``cube-single-play-v0``)
     with OGBench's protocol for its family.
 
     Returns ``{"train": arrays, "val": arrays}`` in OGBench's layout (``observations``,
     ``actions``, ``terminals``, ``qpos``, ``qvel``, and what else the family stores);
     ``val`` holds a tenth as many episodes (absent when ``validation`` is false).
-    ``episodes``, ``episode_rows`` and ``noise`` default to OGBench's."""
+    ``episodes``, ``episode_rows`` and ``noise`` default to OGBench's.
+
+    Without ``workers`` the episodes are one stream under ``seed`` (as every committed
+    figure's data was recorded). With ``workers`` (1 to 256) they are recorded in chunks of
+    ``chunk`` episodes, each under its own seed from ``seed`` (:func:`chunk_seed`), on that
+    many processes: the same arrays for any number of workers, though not the one stream's."""
     family = family_of(name)
     default_episodes, default_rows = family.sizes(name)
     episodes = default_episodes if episodes is None else int(episodes)
@@ -54,10 +95,17 @@ def collect(name: str, seed: int, episodes: int | None = None, episode_rows: int
                          f"the most this generator writes is {MAX_ROWS:_}".replace("_", " "))
     if not (np.isfinite(noise) and noise >= 0):
         raise ValueError(f"noise must be a finite number ≥ 0, got {noise}")
+    if workers is not None and not (isinstance(workers, int) and 1 <= workers <= MAX_WORKERS):
+        raise ValueError(f"--workers must be 1..{MAX_WORKERS}, got {workers}")
+    if not (isinstance(chunk, int) and chunk >= 1):
+        raise ValueError(f"chunk must be a whole number of episodes ≥ 1, got {chunk}")
     n_val = episodes // 10 if validation else 0
     bar = Progress(episodes + n_val, f"generate {name}", "episodes") if progress else None
     try:
-        arrays = family.collect(name, seed, episodes, rows, noise, n_val, bar)
+        if workers is None:
+            arrays = family.collect(name, seed, episodes, rows, noise, n_val, bar)
+        else:
+            arrays = _collect_chunked(family, name, seed, episodes + n_val, rows, noise, workers, chunk, bar)
     finally:
         if bar is not None:
             bar.close()
@@ -68,14 +116,19 @@ def collect(name: str, seed: int, episodes: int | None = None, episode_rows: int
     return out
 
 
-def to_dataset(arrays: dict, name: str, seed: int | None, noise: float | None = None) -> Dataset:
+def to_dataset(arrays: dict, name: str, seed: int | None, noise: float | None = None,
+               chunk: int | None = None) -> Dataset:
     """OGBench-layout arrays as a ``mad`` dataset of the env ``name`` was recorded in;
-    ``noise`` is the oracle's noise they were recorded with (default: the family's)."""
+    ``noise`` is the oracle's noise they were recorded with (default: the family's);
+    ``chunk``, the episodes per separately seeded chunk when they were recorded so."""
     from gymnasium import spaces
 
     family = family_of(name)
     protocol = family.protocol.format(noise=family.noise if noise is None else noise)
-    notes = json.dumps({"ogbench_dataset": name, "protocol": protocol})
+    notes = {"ogbench_dataset": name, "protocol": protocol}
+    if chunk is not None:
+        notes["seeding"] = f"chunks of {chunk} episodes, each under its own seed from the seed"
+    notes = json.dumps(notes)
     return Dataset.from_ogbench(
         arrays,
         family.env_name(name),
@@ -103,10 +156,12 @@ def val_path(path: Path) -> Path:
 
 def generate(name: str, out, seed: int = 0, episodes: int | None = None,
              episode_rows: int | None = None, fmt: str = "mad", overwrite: bool = False,
-             progress: bool = True) -> list[Path]:
+             progress: bool = True, workers: int | None = None) -> list[Path]:
     """Record ``name`` and write it to ``out`` (and its validation set beside it, OGBench's
     ``-val`` name): ``fmt="mad"`` is ``mad``'s dataset format, ``"ogbench"`` OGBench's own
-    npz layout. Refuses existing files unless ``overwrite``. Returns the paths written."""
+    npz layout. Refuses existing files unless ``overwrite``. ``workers``: record in
+    separately seeded chunks on that many processes (:func:`collect`). Returns the paths
+    written."""
     if fmt not in ("mad", "ogbench"):
         raise ValueError(f"unknown format {fmt!r}; use 'mad' or 'ogbench'")
     out = Path(out)
@@ -116,13 +171,13 @@ def generate(name: str, out, seed: int = 0, episodes: int | None = None,
         if p.exists() and not overwrite:
             raise FileExistsError(f"{p} exists; pass --overwrite to replace it")
     out.parent.mkdir(parents=True, exist_ok=True)
-    splits = collect(name, seed, episodes, episode_rows, progress=progress)
+    splits = collect(name, seed, episodes, episode_rows, progress=progress, workers=workers)
     written = []
     for split, path in zip(("train", "val"), paths):
         if split not in splits:
             continue
         if fmt == "mad":
-            to_dataset(splits[split], name, seed).save(path)
+            to_dataset(splits[split], name, seed, chunk=None if workers is None else CHUNK).save(path)
         else:
             write_atomic(path, lambda tmp, a=splits[split]: np.savez_compressed(tmp, **a), suffix=".tmp.npz")
         written.append(path)
