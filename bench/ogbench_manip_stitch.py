@@ -32,6 +32,16 @@ differ by centimetres of cube. This probe asks only what φ is good at:
   link or reaches the goal. It plans again only when the route is lost: the cubes more than
   ``--lost-radius`` from the walked-to or tracked row's, or the arm, tracking, more than
   ``--arm-pace`` steps from it.
+* **What moves along the committed route** (stop 42): ``--walk-to arm`` walks toward the
+  node's arm with the cubes where they lie now, so that d̂ does not pull the cubes toward
+  the node's a centimetre off; ``--track-with hinted`` hands CEM the H actions the data
+  recorded from the tracked row as a hint (``PlanDist.act(..., hints=)``: one draw of its
+  first iteration, scored through ρ like the others), and ``--track-with data`` replays the
+  data's recorded action itself, a diagnostic of the route with a controller that
+  repeats the data (not Plan-Dist). ``hints_taken`` counts the tracked decisions whose
+  action is the hint's first (the hint scored best of the draws with ``--planner-settings
+  '{"cem": {"iterations": 1, "elites": 1}}'``; with more refits or elites the final mean
+  seldom equals any one draw, and the count means little).
 
 This reads the cube datasets' layout (cube positions, the arm's dimensions), so it is a
 probe beside the library's env-agnostic graph planner, not a planner of its own. Settings
@@ -86,6 +96,17 @@ def main() -> None:
     p.add_argument("--local", choices=("plan-dist", "simulator-cem"), default="plan-dist",
                    help="what reaches the subgoals: Plan-Dist through ρ, or CEM over φ through the env's own step "
                         "(SimulatorCEM, H 5: φ alone, with a perfect model)")
+    p.add_argument("--planner-settings", default=None,
+                   help="a JSON dict of the family's planner's settings to override (PlanDist's settings=, "
+                        "e.g. '{\"cem\": {\"elites\": 1}}')")
+    p.add_argument("--walk-to", choices=("row", "arm"), default="row",
+                   help="commit: the walk's subgoal: the node's row, or its arm with the cubes where they lie now "
+                        "(no pull on the cubes toward the row's, a centimetre off)")
+    p.add_argument("--track-with", choices=("local", "hinted", "data"), default="local",
+                   help="commit: what moves along a tracked trajectory: the --local controller toward the row "
+                        "--lead on; the same Plan-Dist with the H actions the data recorded from the tracked "
+                        "row handed to CEM as a hint; or the data's own recorded action at the tracked row (a "
+                        "diagnostic of the route with a controller that repeats the data, not Plan-Dist)")
     args = p.parse_args()
     from scipy.sparse import csr_matrix
     from scipy.sparse.csgraph import dijkstra
@@ -106,6 +127,12 @@ def main() -> None:
                         ("--reach", args.reach), ("--lost-radius", args.lost_radius)):
         if not (np.isfinite(value) and value > 0):
             raise SystemExit(f"{flag} must be a positive number, got {value}")
+    if args.track_with != "local" and args.route != "commit":
+        raise SystemExit(f"--track-with {args.track_with} tracks a committed route; give --route commit")
+    if args.walk_to != "row" and args.route != "commit":
+        raise SystemExit("--walk-to arm walks a committed route; give --route commit")
+    if args.track_with == "hinted" and args.local != "plan-dist":
+        raise SystemExit("--track-with hinted hands CEM through ρ its hints; give --local plan-dist")
     try:
         tasks = [int(t) for t in args.tasks.split(",")]
     except ValueError:
@@ -116,6 +143,7 @@ def main() -> None:
     family = family_of(record["dataset"])
     data = load(Path(args.data), record["dataset"])
     obs = np.asarray(data.observations, np.float32)
+    recorded = np.asarray(data.actions, np.float32)
     n_cubes = (obs.shape[1] - PROPRIO) // PER_CUBE
     if n_cubes < 1 or PROPRIO + PER_CUBE * n_cubes != obs.shape[1]:
         raise SystemExit(f"{args.data}: {obs.shape[1]}-wide states are not a cube env's")
@@ -168,7 +196,16 @@ def main() -> None:
     print(f"graph: {n} nodes, {len(rows)} cross-links, {len(temporal)} temporal edges, φ step {step:.3f}, "
           f"built in {build_s:.0f} s", flush=True)
 
-    planner = PlanDist(phi, rho, family.planner, None, family.horizon, seed=args.seed)
+    try:
+        settings = None if args.planner_settings is None else json.loads(args.planner_settings)
+    except json.JSONDecodeError as e:
+        raise SystemExit(f"--planner-settings is not JSON: {e}") from None
+    try:
+        planner = PlanDist(phi, rho, family.planner, None, family.horizon, seed=args.seed, settings=settings)
+    except ValueError as e:
+        raise SystemExit(f"--planner-settings: {e}") from None
+    horizon = planner.config["horizon"]
+    low, high = np.asarray(env.action_space.low, np.float32), np.asarray(env.action_space.high, np.float32)
     out.mkdir(parents=True)
     results = []
     with open(out / "rows.jsonl", "w") as log:
@@ -195,7 +232,7 @@ def main() -> None:
                 gap = lambda o: float(np.linalg.norm((cube_of(o)[0] - goal_cubes).reshape(-1, 3), axis=-1).max())
                 counts = dict.fromkeys(("goal", "temporal", "link", "no_route", "walk", "track", "attached",
                                         "off_data", "reached", "timed_out", "lost_walking", "lost_cubes",
-                                        "lost_arm"), 0)
+                                        "lost_arm", "hint_taken"), 0)
 
                 def route_from(o):
                     """The node o attaches to on its cheapest route, or None where the cubes already
@@ -281,10 +318,24 @@ def main() -> None:
                     if held["walking"]:
                         held["waited"] += 1
                         counts["walk"] += 1
-                        return act(o, obs[held["row"]])
+                        target = obs[held["row"]]
+                        if args.walk_to == "arm":
+                            target = np.r_[target[:PROPRIO], o[PROPRIO:]].astype(np.float32)
+                        return act(o, target)
                     counts["track"] += 1
-                    subgoal = obs[min(held["row"] + args.lead, held["exit"])]
+                    row = held["row"]
                     held["row"] += 1
+                    last = ends[trajectory[held["node"]]] - 1  # the trajectory's last recorded action
+                    if args.track_with == "data":
+                        return recorded[min(row, last)]
+                    subgoal = obs[min(row + args.lead, held["exit"])]
+                    if args.track_with == "hinted":
+                        hint = recorded[np.minimum(np.arange(row, row + horizon), last)]
+                        a = act(o, subgoal, hints=hint[None])
+                        # The hint's first action taken (with one iteration and one elite: the
+                        # hint scored best of the draws).
+                        counts["hint_taken"] += int(np.array_equal(a, np.clip(hint[0], low, high)))
+                        return a
                     return act(o, subgoal)
 
                 policy = commit if args.route == "commit" else replan
@@ -309,7 +360,8 @@ def main() -> None:
                                                                                 "walk", "track")},
                "attachments_off_data": sum(r["off_data"] for r in results) / max(1, sum(r["attached"] for r in results)),
                "per_episode": {k: sum(r[k] for r in results) / len(results)
-                               for k in ("attached", "reached", "timed_out", "lost_walking", "lost_cubes", "lost_arm")}}
+                               for k in ("attached", "reached", "timed_out", "lost_walking", "lost_cubes", "lost_arm")},
+               "hints_taken": sum(r["hint_taken"] for r in results) / max(1, sum(r["track"] for r in results))}
     tmp = out / "summary.json.tmp"
     tmp.write_text(json.dumps(summary, indent=2) + "\n")
     tmp.replace(out / "summary.json")

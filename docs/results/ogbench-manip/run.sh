@@ -204,6 +204,17 @@ done
 # The commit route through the true simulator (stopped after tasks 1-3's first 2 episodes).
 [ -d "$w16/stitch-commit-simulator-cem" ] || $stitch --model "$w16" --route commit --local simulator-cem \
   --episodes 2 --tasks 1,2,3 --out "$w16/stitch-commit-simulator-cem"
+# Stop 42: what moves along the committed route: a hint of the data's next actions to CEM,
+# the data's own actions replayed (a diagnostic, not Plan-Dist), and a walk toward the
+# node's arm with the cubes where they lie.
+for seed in 0 1 2; do
+  for variant in "hinted --track-with hinted" "data --track-with data" "arm --walk-to arm"; do
+    set -- $variant
+    name=$1; shift
+    [ -d "$runs/cs-paper-w16-s$seed/stitch-commit-$name" ] || $stitch --model "$runs/cs-paper-w16-s$seed" \
+      --seed "$seed" --route commit "$@" --out "$runs/cs-paper-w16-s$seed/stitch-commit-$name"
+  done
+done
 python -m mad.ogbench table "$runs"/cs-s*/eval "$runs"/cs-gcbc-s0/eval "$runs"/cs-gcbcg-s0/eval "$runs"/cs-s0/eval-simulator \
   "$runs"/cs-s0/eval-guided16 "$runs"/cs-s0/eval-graph-cem-k8d0* "$runs"/cs-{td,iqe}-s0/eval-graph-cem-k8d0 \
   "$runs"/scene-s*/eval10 "$runs"/scene-s0/eval10-graph-cem-k8d0 "$runs"/scene-gcbc-s0/eval10 "$runs"/puzzle-s*/eval "$runs"/cd-s*/eval10 \
