@@ -379,6 +379,51 @@ fn hinted_sequences_are_drawn_scored_and_forgotten() {
     nan[4] = f32::NAN;
     let e = narrow.hint(&nan).unwrap_err().to_string();
     assert!(e.contains("value 4 is NaN"), "{e}");
+    // Acting on the best draw: with 4 elites out of 8 the refitted mean's first action is
+    // an average, while `act_on_best` takes the hint's own, the best-scored draw.
+    let averaged = CemConfig {
+        elites: 4,
+        ..config(8)
+    };
+    let mut mean = Cem::new(averaged, horizon, &rho).unwrap();
+    let mut best_of = Cem::new(
+        CemConfig {
+            act_on_best: true,
+            ..averaged
+        },
+        horizon,
+        &rho,
+    )
+    .unwrap();
+    let mut acts = Vec::new();
+    for cem in [&mut mean, &mut best_of] {
+        cem.hint(&best).unwrap();
+        let a = cem
+            .decide(
+                &phi,
+                &mut rho,
+                &z0,
+                Target::Goal(&goal_codes),
+                &mut Rng::seed_from_u64(9),
+            )
+            .unwrap();
+        let scores = cem.scores();
+        let least = scores.iter().copied().fold(f32::INFINITY, f32::min);
+        assert_eq!(scores[1], least, "the hint (draw 1) scores best of the 8");
+        acts.push(a);
+    }
+    assert_eq!(acts[1], best[..3], "act_on_best acts on the best draw");
+    assert_ne!(
+        acts[0],
+        best[..3],
+        "the mean of 4 elites is not the hint's action"
+    );
+    // Off by default, and left out of the settings' JSON then.
+    let json = serde_json::to_string(&CemConfig::default()).unwrap();
+    assert!(!json.contains("act_on_best"), "{json}");
+    let on: CemConfig =
+        serde_json::from_str(&json.replace('}', r#","act_on_best":true}"#)).unwrap();
+    assert!(on.act_on_best);
     // A planner without CEM has nothing to hint.
     let paper =
         PlannerConfig::resolve(PlannerPreset::Paper, &rho.spec, &Overrides::none()).unwrap();

@@ -18,6 +18,12 @@
 //! 4. act on μ's first action; the next decision starts from μ shifted by one step (its
 //!    last action repeated), warm, with σ reset to `init_std`.
 //!
+//! With `act_on_best` the decision acts on the first action of the best-scored sequence
+//! drawn in any of its iterations instead of the refitted mean's (as iCEM keeps its best
+//! sequence: Pinneri et al. 2020): the mean of the elites can lie between good sequences and
+//! score worse than each, and a sequence handed in from outside (a hint or a guided draw)
+//! is otherwise averaged away. The warm start still shifts the mean.
+//!
 //! The bounds are the Box's (the extremes of ρ's candidate grid, which spans it). With a
 //! graph config the sequences are scored toward the graph's subgoal, as Algorithm 1's are.
 //!
@@ -79,6 +85,10 @@ pub struct CemConfig {
     /// sequences after the states nearest the current one (0: none; needs the dataset).
     #[serde(default)]
     pub guide: usize,
+    /// Act on the best-scored sequence drawn this decision instead of the refitted mean
+    /// (the module docs; off by default, and then left out of the settings' JSON).
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub act_on_best: bool,
 }
 
 impl Default for CemConfig {
@@ -93,6 +103,7 @@ impl Default for CemConfig {
             min_std: 0.05,
             warm_start: true,
             guide: 0,
+            act_on_best: false,
         }
     }
 }
@@ -175,6 +186,8 @@ pub struct Cem {
     guide: Option<Guide>,
     /// The next decision's hinted sequences, `k × H × dim` ([`Cem::hint`]).
     hints: Vec<f32>,
+    /// The best-scored sequence of the decision so far and its score (`act_on_best`).
+    best: (f32, Vec<f32>),
 }
 
 /// The dataset states a guided CEM searches and the action sequences recorded after them.
@@ -254,6 +267,7 @@ impl Cem {
             order: (0..config.population).collect(),
             guide: None,
             hints: Vec::new(),
+            best: (f32::INFINITY, vec![0.0; len]),
         })
     }
 
@@ -424,6 +438,7 @@ impl Cem {
         let k_elite = self.config.elites;
         // The guided draws: the sequences after the dataset states nearest z0.
         let hinted = self.hints.len() / len;
+        self.best.0 = f32::INFINITY;
         let guided = match (&mut self.guide, self.config.guide) {
             (Some(g), k) if k > 0 => {
                 g.nearest.clear();
@@ -493,6 +508,13 @@ impl Cem {
             // Refit to the elites.
             let cost = &self.cost;
             self.order.sort_by(|&a, &b| cost[a].total_cmp(&cost[b]));
+            let top = self.order[0];
+            if self.cost[top] < self.best.0 {
+                self.best.0 = self.cost[top];
+                self.best
+                    .1
+                    .copy_from_slice(&self.samples[top * len..(top + 1) * len]);
+            }
             for i in 0..len {
                 let k = i % dim;
                 let elites = self.order[..k_elite]
@@ -508,6 +530,9 @@ impl Cem {
         }
         self.warm = true;
         self.hints.clear();
+        if self.config.act_on_best && self.best.0.is_finite() {
+            return Ok(self.best.1[..dim].to_vec());
+        }
         Ok(self.mean[..dim].to_vec())
     }
 }
