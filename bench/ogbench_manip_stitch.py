@@ -39,9 +39,9 @@ differ by centimetres of cube. This probe asks only what φ is good at:
   first iteration, scored through ρ like the others), and ``--track-with data`` replays the
   data's recorded action itself, a diagnostic of the route with a controller that
   repeats the data (not Plan-Dist). ``hints_taken`` counts the tracked decisions whose
-  action is the hint's first (the hint scored best of the draws with ``--planner-settings
-  '{"cem": {"iterations": 1, "elites": 1}}'``; with more refits or elites the final mean
-  seldom equals any one draw, and the count means little).
+  action is the hint's first: those where the hint scored best of the decision's draws with
+  ``--planner-settings '{"cem": {"act_on_best": true}}'`` (or one refit and one elite); CEM
+  acting on its refitted mean seldom equals any one draw, and the count then means little.
 
 This reads the cube datasets' layout (cube positions, the arm's dimensions), so it is a
 probe beside the library's env-agnostic graph planner, not a planner of its own. Settings
@@ -332,8 +332,8 @@ def main() -> None:
                     if args.track_with == "hinted":
                         hint = recorded[np.minimum(np.arange(row, row + horizon), last)]
                         a = act(o, subgoal, hints=hint[None])
-                        # The hint's first action taken (with one iteration and one elite: the
-                        # hint scored best of the draws).
+                        # The hint's first action taken (with act_on_best: the hint scored best
+                        # of the decision's draws).
                         counts["hint_taken"] += int(np.array_equal(a, np.clip(hint[0], low, high)))
                         return a
                     return act(o, subgoal)

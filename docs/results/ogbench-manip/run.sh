@@ -214,6 +214,14 @@ for seed in 0 1 2; do
     [ -d "$runs/cs-paper-w16-s$seed/stitch-commit-$name" ] || $stitch --model "$runs/cs-paper-w16-s$seed" \
       --seed "$seed" --route commit "$@" --out "$runs/cs-paper-w16-s$seed/stitch-commit-$name"
   done
+  # CEM acting on its best-scored draw, without and with the hint.
+  for variant in "best" "hinted-best --track-with hinted"; do
+    set -- $variant
+    name=$1; shift
+    [ -d "$runs/cs-paper-w16-s$seed/stitch-commit-$name" ] || $stitch --model "$runs/cs-paper-w16-s$seed" \
+      --seed "$seed" --route commit "$@" --planner-settings '{"cem": {"act_on_best": true}}' \
+      --out "$runs/cs-paper-w16-s$seed/stitch-commit-$name"
+  done
 done
 python -m mad.ogbench table "$runs"/cs-s*/eval "$runs"/cs-gcbc-s0/eval "$runs"/cs-gcbcg-s0/eval "$runs"/cs-s0/eval-simulator \
   "$runs"/cs-s0/eval-guided16 "$runs"/cs-s0/eval-graph-cem-k8d0* "$runs"/cs-{td,iqe}-s0/eval-graph-cem-k8d0 \
