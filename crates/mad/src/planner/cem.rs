@@ -436,9 +436,9 @@ impl Cem {
         // Scores sum H + 1 distances, the start's included (Algorithm 1's score).
         let start = target.distance(embedding, z0.row(0));
         let k_elite = self.config.elites;
-        // The guided draws: the sequences after the dataset states nearest z0.
         let hinted = self.hints.len() / len;
         self.best.0 = f32::INFINITY;
+        // The guided draws: the sequences after the dataset states nearest z0.
         let guided = match (&mut self.guide, self.config.guide) {
             (Some(g), k) if k > 0 => {
                 g.nearest.clear();
