@@ -34,7 +34,11 @@ differ by centimetres of cube. This probe asks only what φ is good at:
   ``--arm-pace`` steps from it.
 * **What moves along the committed route** (stop 42): ``--walk-to arm`` walks toward the
   node's arm with the cubes where they lie now, so that d̂ does not pull the cubes toward
-  the node's a centimetre off; ``--track-with hinted`` hands CEM the H actions the data
+  the node's a centimetre off; ``--walk-to stones`` walks by stepping stones within φ's
+  short range: each decision aims at the data row, among the 512 whose arms lie nearest
+  and within ``--stone`` steps of the current arm (at the data's pace), whose arm is
+  nearest the node's, with the cubes where
+  they lie now (the node's arm itself once it is that near); ``--track-with hinted`` hands CEM the H actions the data
   recorded from the tracked row as a hint (``PlanDist.act(..., hints=)``: one draw of its
   first iteration, scored through ρ like the others), and ``--track-with data`` replays the
   data's recorded action itself, a diagnostic of the route with a controller that
@@ -69,6 +73,8 @@ JOINT_VELOCITIES = slice(6, 12)
 PACE_SAMPLE = 20_000
 #: The nodes a state or the goal attaches to at most, and the fallback's count.
 ATTACH, FALLBACK = 64, 16
+#: ``--walk-to stones``: the rows with the nearest arms a stone is chosen among.
+STONES = 512
 #: Bounds on the settings that size allocations.
 MAX_K, MAX_EVERY, MAX_LEAD = 256, 1000, 1000
 
@@ -99,9 +105,11 @@ def main() -> None:
     p.add_argument("--planner-settings", default=None,
                    help="a JSON dict of the family's planner's settings to override (PlanDist's settings=, "
                         "e.g. '{\"cem\": {\"elites\": 1}}')")
-    p.add_argument("--walk-to", choices=("row", "arm"), default="row",
-                   help="commit: the walk's subgoal: the node's row, or its arm with the cubes where they lie now "
-                        "(no pull on the cubes toward the row's, a centimetre off)")
+    p.add_argument("--walk-to", choices=("row", "arm", "stones"), default="row",
+                   help="commit: the walk's subgoal: the node's row; its arm with the cubes where they lie now "
+                        "(no pull on the cubes toward the row's, a centimetre off); or stepping stones, the data's "
+                        "arm poses within --stone steps, each nearest the node's, with the cubes where they lie")
+    p.add_argument("--stone", type=float, default=8.0, help="--walk-to stones: arm steps to the next stone at most")
     p.add_argument("--track-with", choices=("local", "hinted", "data"), default="local",
                    help="commit: what moves along a tracked trajectory: the --local controller toward the row "
                         "--lead on; the same Plan-Dist with the H actions the data recorded from the tracked "
@@ -124,13 +132,13 @@ def main() -> None:
         if not 1 <= value <= top:
             raise SystemExit(f"{flag} must be in 1..{top}, got {value}")
     for flag, value in (("--cube-radius", args.cube_radius), ("--arm-pace", args.arm_pace),
-                        ("--reach", args.reach), ("--lost-radius", args.lost_radius)):
+                        ("--reach", args.reach), ("--lost-radius", args.lost_radius), ("--stone", args.stone)):
         if not (np.isfinite(value) and value > 0):
             raise SystemExit(f"{flag} must be a positive number, got {value}")
     if args.track_with != "local" and args.route != "commit":
         raise SystemExit(f"--track-with {args.track_with} tracks a committed route; give --route commit")
     if args.walk_to != "row" and args.route != "commit":
-        raise SystemExit("--walk-to arm walks a committed route; give --route commit")
+        raise SystemExit(f"--walk-to {args.walk_to} walks a committed route; give --route commit")
     if args.track_with == "hinted" and args.local != "plan-dist":
         raise SystemExit("--track-with hinted hands CEM through ρ its hints; give --local plan-dist")
     try:
@@ -174,6 +182,9 @@ def main() -> None:
     cubes = cube_of(obs[nodes])
     cubes_at = lambda row: cube_of(obs[row])[0]
     tree = cKDTree(cubes)
+    if args.walk_to == "stones":
+        # Every row's arm in steps of the data's pace: the max-norm is arm_steps.
+        arm_tree = cKDTree(scaled(obs) / pace)
     cost = lambda code, arm_row, to: np.maximum(np.maximum(1.0, np.abs(codes[to] - code).sum(-1) / step),
                                                 arm_steps(arm_row, arms[to]))
     rows, cols = [], []
@@ -232,7 +243,7 @@ def main() -> None:
                 gap = lambda o: float(np.linalg.norm((cube_of(o)[0] - goal_cubes).reshape(-1, 3), axis=-1).max())
                 counts = dict.fromkeys(("goal", "temporal", "link", "no_route", "walk", "track", "attached",
                                         "off_data", "reached", "timed_out", "lost_walking", "lost_cubes",
-                                        "lost_arm", "hint_taken"), 0)
+                                        "lost_arm", "hint_taken", "stones"), 0)
 
                 def route_from(o):
                     """The node o attaches to on its cheapest route, or None where the cubes already
@@ -319,7 +330,16 @@ def main() -> None:
                         held["waited"] += 1
                         counts["walk"] += 1
                         target = obs[held["row"]]
-                        if args.walk_to == "arm":
+                        if args.walk_to == "stones" and arm_steps(here_arm, scaled(target))[0] > args.stone:
+                            apart, near = arm_tree.query(here_arm / pace, k=STONES, p=np.inf,
+                                                         distance_upper_bound=args.stone)
+                            near = near[np.isfinite(apart)]
+                            if len(near):
+                                to_target = arm_steps(scaled(obs[near]), scaled(target)[0])
+                                if to_target.min() < arm_steps(here_arm, scaled(target))[0]:
+                                    counts["stones"] += 1
+                                    target = obs[near[int(np.argmin(to_target))]]
+                        if args.walk_to != "row":
                             target = np.r_[target[:PROPRIO], o[PROPRIO:]].astype(np.float32)
                         return act(o, target)
                     counts["track"] += 1
@@ -360,7 +380,8 @@ def main() -> None:
                                                                                 "walk", "track")},
                "attachments_off_data": sum(r["off_data"] for r in results) / max(1, sum(r["attached"] for r in results)),
                "per_episode": {k: sum(r[k] for r in results) / len(results)
-                               for k in ("attached", "reached", "timed_out", "lost_walking", "lost_cubes", "lost_arm")},
+                               for k in ("attached", "reached", "timed_out", "lost_walking", "lost_cubes", "lost_arm",
+                                         "stones")},
                "hints_taken": sum(r["hint_taken"] for r in results) / max(1, sum(r["track"] for r in results))}
     tmp = out / "summary.json.tmp"
     tmp.write_text(json.dumps(summary, indent=2) + "\n")

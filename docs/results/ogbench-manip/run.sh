@@ -208,7 +208,7 @@ done
 # the data's own actions replayed (a diagnostic, not Plan-Dist), and a walk toward the
 # node's arm with the cubes where they lie.
 for seed in 0 1 2; do
-  for variant in "hinted --track-with hinted" "data --track-with data" "arm --walk-to arm"; do
+  for variant in "hinted --track-with hinted" "data --track-with data" "arm --walk-to arm" "stones --walk-to stones"; do
     set -- $variant
     name=$1; shift
     [ -d "$runs/cs-paper-w16-s$seed/stitch-commit-$name" ] || $stitch --model "$runs/cs-paper-w16-s$seed" \
