@@ -37,9 +37,9 @@ differ by centimetres of cube. This probe asks only what φ is good at:
   the node's a centimetre off; ``--walk-to stones`` walks by stepping stones within φ's
   short range: each decision aims at the data row, among the 512 whose arms lie nearest
   and within ``--stone`` steps of the current arm (at the data's pace), whose arm is
-  nearest the node's, with the cubes where
-  they lie now (the node's arm itself once it is that near); ``--track-with hinted`` hands CEM the H actions the data
-  recorded from the tracked row as a hint (``PlanDist.act(..., hints=)``: one draw of its
+  nearest the node's, with the cubes where they lie now (the node's arm itself once it is
+  that near); ``--track-with hinted`` hands CEM the H actions the data recorded from the
+  tracked row as a hint (``PlanDist.act(..., hints=)``: one draw of its
   first iteration, scored through ρ like the others), and ``--track-with data`` replays the
   data's recorded action itself, a diagnostic of the route with a controller that
   repeats the data (not Plan-Dist). ``hints_taken`` counts the tracked decisions whose
@@ -330,13 +330,15 @@ def main() -> None:
                         held["waited"] += 1
                         counts["walk"] += 1
                         target = obs[held["row"]]
-                        if args.walk_to == "stones" and arm_steps(here_arm, scaled(target))[0] > args.stone:
+                        target_arm = scaled(target)[0]
+                        to_node = float(arm_steps(here_arm, target_arm)[0])
+                        if args.walk_to == "stones" and to_node > args.stone:
                             apart, near = arm_tree.query(here_arm / pace, k=STONES, p=np.inf,
                                                          distance_upper_bound=args.stone)
                             near = near[np.isfinite(apart)]
                             if len(near):
-                                to_target = arm_steps(scaled(obs[near]), scaled(target)[0])
-                                if to_target.min() < arm_steps(here_arm, scaled(target))[0]:
+                                to_target = arm_steps(scaled(obs[near]), target_arm)
+                                if to_target.min() < to_node:
                                     counts["stones"] += 1
                                     target = obs[near[int(np.argmin(to_target))]]
                         if args.walk_to != "row":

@@ -4,8 +4,8 @@ Each family (:mod:`.pointmaze`, :mod:`.manipspace`) records its data with OGBenc
 oracle for it; this module is the part they share: sizes checked before anything is
 allocated, a validation set of a tenth as many episodes (OGBench's ``-val`` file), the
 files written atomically in ``mad``'s format or OGBench's own npz layout, loading either
-back for training, and recording on several processes. A dataset is labelled "regenerated with OGBench's protocol",
-never "the official dataset".
+back for training, and recording on several processes. A dataset is labelled
+"regenerated with OGBench's protocol", never "the official dataset".
 
 Rows follow OGBench's layout: row t holds the observation before action t; ``terminals``
 marks each episode's last row, whose action has no recorded outcome (padding in ``mad``'s
