@@ -81,7 +81,7 @@ def test_chunked_generation_is_the_same_on_any_number_of_processes(tmp_path):
     assert len({tuple(r) for r in starts.round(6)}) == 3
     stream = datasets.collect(CUBE, 5, episodes=3, episode_rows=20, validation=False, progress=False)
     assert not np.array_equal(stream["train"]["observations"], one["train"]["observations"])
-    for bad in (0, datasets.MAX_WORKERS + 1):
+    for bad in (0, datasets.MAX_WORKERS + 1, True, 2.0):
         with pytest.raises(ValueError, match="--workers must be"):
             datasets.collect(CUBE, 5, episodes=1, episode_rows=20, progress=False, workers=bad)
     r = cli("generate", "--dataset", CUBE, "--out", tmp_path / "w.npz", "--episodes", 2, "--episode-rows", 20,

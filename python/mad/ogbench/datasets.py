@@ -95,9 +95,10 @@ def collect(name: str, seed: int, episodes: int | None = None, episode_rows: int
                          f"the most this generator writes is {MAX_ROWS:_}".replace("_", " "))
     if not (np.isfinite(noise) and noise >= 0):
         raise ValueError(f"noise must be a finite number ≥ 0, got {noise}")
-    if workers is not None and not (isinstance(workers, int) and 1 <= workers <= MAX_WORKERS):
-        raise ValueError(f"--workers must be 1..{MAX_WORKERS}, got {workers}")
-    if not (isinstance(chunk, int) and chunk >= 1):
+    if workers is not None and not (isinstance(workers, int) and not isinstance(workers, bool)
+                                    and 1 <= workers <= MAX_WORKERS):
+        raise ValueError(f"--workers must be 1..{MAX_WORKERS}, got {workers!r}")
+    if not (isinstance(chunk, int) and not isinstance(chunk, bool) and chunk >= 1):
         raise ValueError(f"chunk must be a whole number of episodes ≥ 1, got {chunk}")
     n_val = episodes // 10 if validation else 0
     bar = Progress(episodes + n_val, f"generate {name}", "episodes") if progress else None
