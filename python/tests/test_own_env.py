@@ -176,3 +176,23 @@ def test_hinted_sequences_reach_the_cross_entropy_planner(example):
         plan.act(obs, hints=np.full((1, h, 2), np.nan, np.float32))
     with pytest.raises(ValueError, match="plan with cem"):
         mad.PlanDist(phi, rho, seed=3).act(obs, hints=corner)
+
+
+def test_the_cross_entropy_planners_score_is_chosen_by_name(example):
+    phi, rho = example["phi"], example["rho"]
+    obs, _ = PointMassGoalEnv().reset(seed=7)
+    # Algorithm 1's sum by default, left out of the settings then.
+    assert "score" not in mad.PlanDist(phi, rho, planner="cem").config["cem"]
+    acts = {}
+    for score in ("sum", "least", "last"):
+        plan = mad.PlanDist(phi, rho, planner="cem", seed=3, settings={"cem": {"score": score}})
+        assert plan.config["cem"]["score"] == score
+        acts[score] = plan.act(obs)
+        assert acts[score].shape == (2,) and np.all(np.abs(acts[score]) <= 1.0)
+    # The same draws under one seed, ranked by three scores: not all three pick alike.
+    assert len({tuple(a.tolist()) for a in acts.values()}) > 1, acts
+    with pytest.raises(ValueError, match="unknown variant `mean`"):
+        mad.PlanDist(phi, rho, planner="cem", settings={"cem": {"score": "mean"}})
+    # A default given by name is kept as given, not refused as a field the settings ignore.
+    explicit = mad.PlanDist(phi, rho, planner="cem", settings={"cem": {"score": "sum", "act_on_best": False}})
+    assert explicit.config["cem"]["score"] == "sum" and explicit.config["cem"]["act_on_best"] is False

@@ -388,7 +388,7 @@ fn hinted_sequences_are_drawn_scored_and_forgotten() {
     let mut mean = Cem::new(averaged, horizon, &rho).unwrap();
     let mut best_of = Cem::new(
         CemConfig {
-            act_on_best: true,
+            act_on_best: Some(true),
             ..averaged
         },
         horizon,
@@ -423,10 +423,90 @@ fn hinted_sequences_are_drawn_scored_and_forgotten() {
     assert!(!json.contains("act_on_best"), "{json}");
     let on: CemConfig =
         serde_json::from_str(&json.replace('}', r#","act_on_best":true}"#)).unwrap();
-    assert!(on.act_on_best);
+    assert_eq!(on.act_on_best, Some(true));
     // A planner without CEM has nothing to hint.
     let paper =
         PlannerConfig::resolve(PlannerPreset::Paper, &rho.spec, &Overrides::none()).unwrap();
     let mut grid = PlanDistPolicy::new(paper, phi.clone(), rho.clone()).unwrap();
     assert_eq!(setting(grid.hint(&best).unwrap_err()), "planner");
+}
+
+#[test]
+fn each_score_folds_the_sequences_distances_as_documented() {
+    use mad::nn::Matrix;
+    use mad::planner::cem::{Cem, CemScore};
+    use mad::planner::graph::Target;
+    let (id, mut phi, mut rho) = sawyer();
+    let mut env = id.make().unwrap();
+    let mut rng = Rng::seed_from_u64(11);
+    let obs = env.reset(&mut rng);
+    let goal = env.sample_goal(&mut rng);
+    let (z0, goal_codes) = (phi.encode(&obs).unwrap(), phi.encode(&goal).unwrap());
+    let (horizon, dim) = (6, 3);
+    // The box's centre (the mean, draw 0, without a warm start) and three hinted sequences:
+    // every draw of the decision is known.
+    let hints: Vec<f32> = (0..3 * horizon * dim)
+        .map(|i| ((i * 7 % 11) as f32 / 5.0 - 1.0) * 0.9)
+        .collect();
+    let draws = [vec![0.0; horizon * dim], hints.clone()].concat();
+    // Each draw's d̂ to the goal at each of its H + 1 codes, rolled out one draw at a time.
+    let target = Target::Goal(&goal_codes);
+    let distances: Vec<Vec<f32>> = draws
+        .chunks(horizon * dim)
+        .map(|seq| {
+            let mut z = z0.clone();
+            let mut d = vec![target.distance(&phi, z.row(0))];
+            for a in seq.chunks(dim) {
+                let a = Matrix::from_vec(1, dim, a.to_vec());
+                z = rho.step_actions(&z, &a).unwrap().clone();
+                d.push(target.distance(&phi, z.row(0)));
+            }
+            d
+        })
+        .collect();
+    let mut by_kind = Vec::new();
+    for (score, fold) in [
+        (
+            CemScore::Sum,
+            (|d: &[f32]| d.iter().sum::<f32>()) as fn(&[f32]) -> f32,
+        ),
+        (CemScore::Least, |d: &[f32]| {
+            d.iter().copied().fold(f32::INFINITY, f32::min)
+        }),
+        (CemScore::Last, |d: &[f32]| *d.last().unwrap()),
+    ] {
+        let config = CemConfig {
+            population: 4,
+            elites: 1,
+            iterations: 1,
+            warm_start: false,
+            score: Some(score),
+            ..CemConfig::default()
+        };
+        let mut cem = Cem::new(config, horizon, &rho).unwrap();
+        cem.hint(&hints).unwrap();
+        cem.decide(&phi, &mut rho, &z0, target, &mut rng).unwrap();
+        for (n, d) in distances.iter().enumerate() {
+            let (got, want) = (cem.scores()[n], fold(d));
+            assert!(
+                (got - want).abs() <= 1e-4 * want.abs().max(1.0),
+                "{score:?}, draw {n}: scored {got}, its distances fold to {want}"
+            );
+        }
+        by_kind.push(cem.scores().to_vec());
+    }
+    assert!(
+        by_kind[0] != by_kind[1] && by_kind[1] != by_kind[2],
+        "the three scores differ: {by_kind:?}"
+    );
+    // Algorithm 1's sum by default, left out of the JSON then; the others by name.
+    let json = serde_json::to_string(&CemConfig::default()).unwrap();
+    assert!(!json.contains("score"), "{json}");
+    let least: CemConfig =
+        serde_json::from_str(&json.replace('}', r#","score":"least"}"#)).unwrap();
+    assert_eq!(least.score, Some(CemScore::Least));
+    let e = serde_json::from_str::<CemConfig>(&json.replace('}', r#","score":"mean"}"#))
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("unknown variant `mean`"), "{e}");
 }

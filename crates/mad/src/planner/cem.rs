@@ -24,6 +24,17 @@
 //! score worse than each, and a sequence handed in from outside (a hint or a guided draw)
 //! is otherwise averaged away. The warm start still shifts the mean.
 //!
+//! **The score** (`score`): Algorithm 1's sum of d̂ over the sequence by default. A sum
+//! toward a subgoal nearer than H steps prefers a sequence that stops short of it to one
+//! that passes through it and goes on, and one toward a subgoal further than H prefers an
+//! early approach to an ordered one; `least` scores a sequence by its least d̂ over the
+//! sequence, the start included (how near it comes: a subgoal reached at any step within
+//! H), and `last` by d̂ at its last step (a terminal cost, for a subgoal known to lie H
+//! steps on). Among 64 of the data's motions from alike arm poses on cube-single, the one the
+//! data took toward its own row 5, 16 or 33 steps on is ranked first through ρ at H = 33 in
+//! 1–13 % of validation states by the sum and in 35–62 % by the least (3 seeds;
+//! `bench/ogbench_manip_rank.py`, stop 43).
+//!
 //! The bounds are the Box's (the extremes of ρ's candidate grid, which spans it). With a
 //! graph config the sequences are scored toward the graph's subgoal, as Algorithm 1's are.
 //!
@@ -86,9 +97,40 @@ pub struct CemConfig {
     #[serde(default)]
     pub guide: usize,
     /// Act on the best-scored sequence drawn this decision instead of the refitted mean
-    /// (the module docs; off by default, and then left out of the settings' JSON).
-    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
-    pub act_on_best: bool,
+    /// (the module docs). Unset is off, and left out of the settings' JSON, so that the
+    /// settings written before it read and label alike; set, it is written as given.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub act_on_best: Option<bool>,
+    /// How a sequence's d̂ to the goal is scored (the module docs). Unset is Algorithm 1's
+    /// sum, left out of the settings' JSON as `act_on_best` is.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub score: Option<CemScore>,
+}
+
+/// How CEM scores a sequence from the d̂ of its H + 1 codes (the start's included) to the
+/// goal (the module docs).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum CemScore {
+    /// Their sum: Algorithm 1's score.
+    #[default]
+    Sum,
+    /// Their least: how near the sequence comes.
+    Least,
+    /// The last step's alone: a terminal cost.
+    Last,
+}
+
+impl CemScore {
+    /// The score so far after one more code at d̂ `d`, `last` when it is the sequence's end.
+    fn fold(self, so_far: f32, d: f32, last: bool) -> f32 {
+        match self {
+            CemScore::Sum => so_far + d,
+            CemScore::Least => so_far.min(d),
+            CemScore::Last if last => d,
+            CemScore::Last => so_far,
+        }
+    }
 }
 
 impl Default for CemConfig {
@@ -103,7 +145,8 @@ impl Default for CemConfig {
             min_std: 0.05,
             warm_start: true,
             guide: 0,
-            act_on_best: false,
+            act_on_best: None,
+            score: None,
         }
     }
 }
@@ -433,7 +476,7 @@ impl Cem {
                 self.std[t * dim + k] = self.config.init_std as f32 * self.half_range(k);
             }
         }
-        // Scores sum H + 1 distances, the start's included (Algorithm 1's score).
+        // Scores fold H + 1 distances, the start's included (Algorithm 1 sums them).
         let start = target.distance(embedding, z0.row(0));
         let k_elite = self.config.elites;
         let hinted = self.hints.len() / len;
@@ -502,7 +545,12 @@ impl Cem {
                 let next = dynamics.step_actions(&self.z, &self.actions)?;
                 self.z.copy_from(next);
                 for n in 0..p {
-                    self.cost[n] += target.distance(embedding, self.z.row(n));
+                    let d = target.distance(embedding, self.z.row(n));
+                    self.cost[n] =
+                        self.config
+                            .score
+                            .unwrap_or_default()
+                            .fold(self.cost[n], d, t + 1 == h);
                 }
             }
             // Refit to the elites.
@@ -530,7 +578,7 @@ impl Cem {
         }
         self.warm = true;
         self.hints.clear();
-        if self.config.act_on_best && self.best.0.is_finite() {
+        if self.config.act_on_best == Some(true) && self.best.0.is_finite() {
             return Ok(self.best.1[..dim].to_vec());
         }
         Ok(self.mean[..dim].to_vec())
