@@ -46,6 +46,15 @@ differ by centimetres of cube. This probe asks only what φ is good at:
   action is the hint's first: those where the hint scored best of the decision's draws with
   ``--planner-settings '{"cem": {"act_on_best": true}}'`` (or one refit and one elite); CEM
   acting on its refitted mean seldom equals any one draw, and the count then means little.
+* **What a decision chooses among** (stop 43): ``--draws data`` makes every Plan-Dist
+  decision Algorithm 1 over the data's own motions: its candidates are the H actions the
+  data recorded after the rows whose arms lie nearest the current arm (at the data's
+  pace, one row per trajectory, ``population − 1`` of them beside the warm-started plan;
+  while tracking, the tracked row's own continuation first), scored through ρ by d̂ to the
+  subgoal, and the best one's first action taken (CEM with one iteration, one elite and
+  ``act_on_best``, unless ``--planner-settings`` says otherwise). ρ predicts the data's
+  motions well and CEM's random draws badly (stop 39's probe), and no refit drifts from
+  them.
 
 This reads the cube datasets' layout (cube positions, the arm's dimensions), so it is a
 probe beside the library's env-agnostic graph planner, not a planner of its own. Settings
@@ -75,6 +84,11 @@ PACE_SAMPLE = 20_000
 ATTACH, FALLBACK = 64, 16
 #: ``--walk-to stones``: the rows with the nearest arms a stone is chosen among.
 STONES = 512
+#: ``--draws data``: the rows with the nearest arms the candidate motions are taken from.
+DRAW_POOL = 2048
+#: ``--draws data``: CEM's settings unless ``--planner-settings`` gives them (the best of
+#: one round of the data's sequences, as Algorithm 1 takes the best of its N).
+DATA_DRAWS = {"cem": {"iterations": 1, "elites": 1, "act_on_best": True}}
 #: Bounds on the settings that size allocations.
 MAX_K, MAX_EVERY, MAX_LEAD = 256, 1000, 1000
 
@@ -115,6 +129,10 @@ def main() -> None:
                         "--lead on; the same Plan-Dist with the H actions the data recorded from the tracked "
                         "row handed to CEM as a hint; or the data's own recorded action at the tracked row (a "
                         "diagnostic of the route with a controller that repeats the data, not Plan-Dist)")
+    p.add_argument("--draws", choices=("random", "data"), default="random",
+                   help="what a Plan-Dist decision chooses among: CEM's own draws; or the action sequences the "
+                        "data recorded after the rows whose arms lie nearest (one per trajectory), scored through "
+                        "ρ, the best taken (Algorithm 1 over the data's motions; see the module's notes)")
     args = p.parse_args()
     from scipy.sparse import csr_matrix
     from scipy.sparse.csgraph import dijkstra
@@ -141,6 +159,8 @@ def main() -> None:
         raise SystemExit(f"--walk-to {args.walk_to} walks a committed route; give --route commit")
     if args.track_with == "hinted" and args.local != "plan-dist":
         raise SystemExit("--track-with hinted hands CEM through ρ its hints; give --local plan-dist")
+    if args.draws == "data" and args.local != "plan-dist":
+        raise SystemExit("--draws data hands CEM through ρ the data's sequences; give --local plan-dist")
     try:
         tasks = [int(t) for t in args.tasks.split(",")]
     except ValueError:
@@ -171,6 +191,9 @@ def main() -> None:
     pace = np.array([np.percentile(c[c > 1e-6], 99) if (c > 1e-6).any() else 1e-6 for c in change.T])
     step = float(np.median(phi.distance(obs[i], obs[i + 1])))
     arm_steps = lambda a, b: (np.abs(np.atleast_2d(a) - np.atleast_2d(b)) / pace).max(-1)
+    # The arm steps one transition of the data moves at the median (the pace is its 99th
+    # percentile, so a walk of s arm steps takes the data about s / this transitions).
+    data_pace = float(np.median(arm_steps(scaled(obs[i]), scaled(obs[i + 1]))))
 
     per_trajectory = [np.arange(s, e + 1, args.every) for s, e in zip(starts, ends)]
     nodes = np.concatenate(per_trajectory)
@@ -182,7 +205,7 @@ def main() -> None:
     cubes = cube_of(obs[nodes])
     cubes_at = lambda row: cube_of(obs[row])[0]
     tree = cKDTree(cubes)
-    if args.walk_to == "stones":
+    if args.walk_to == "stones" or args.draws == "data":
         # Every row's arm in steps of the data's pace: the max-norm is arm_steps.
         arm_tree = cKDTree(scaled(obs) / pace)
     cost = lambda code, arm_row, to: np.maximum(np.maximum(1.0, np.abs(codes[to] - code).sum(-1) / step),
@@ -205,17 +228,35 @@ def main() -> None:
     edge_cost = np.r_[link_cost, np.full(len(temporal), float(args.every))]
     build_s = time.perf_counter() - t0
     print(f"graph: {n} nodes, {len(rows)} cross-links, {len(temporal)} temporal edges, φ step {step:.3f}, "
-          f"built in {build_s:.0f} s", flush=True)
+          f"arm steps per transition {data_pace:.2f} (median), built in {build_s:.0f} s", flush=True)
 
     try:
         settings = None if args.planner_settings is None else json.loads(args.planner_settings)
     except json.JSONDecodeError as e:
         raise SystemExit(f"--planner-settings is not JSON: {e}") from None
+    if args.draws == "data":
+        given = settings if isinstance(settings, dict) else {}
+        cem = given.get("cem", {})
+        settings = {**given, "cem": {**DATA_DRAWS["cem"], **(cem if isinstance(cem, dict) else {})}}
     try:
         planner = PlanDist(phi, rho, family.planner, None, family.horizon, seed=args.seed, settings=settings)
     except ValueError as e:
         raise SystemExit(f"--planner-settings: {e}") from None
     horizon = planner.config["horizon"]
+    room = planner.config["cem"]["population"] - 1 - planner.config["cem"]["guide"]
+    last_action = lambda r: ends[np.searchsorted(ends, r)] - 1  # a row's trajectory's last recorded action
+
+    def data_draws(o, first=None):
+        """``[k, H, dim]``: the actions the data recorded after the rows whose arms lie
+        nearest o's, one row per trajectory (``first``, a row's own continuation, ahead)."""
+        _, near = arm_tree.query(scaled(o)[0] / pace, k=DRAW_POOL, p=np.inf)
+        near = near[near < len(obs)]
+        _, once = np.unique(np.searchsorted(ends, near), return_index=True)
+        near = near[np.sort(once)]
+        if first is not None:
+            near = np.r_[first, near[np.searchsorted(ends, near) != np.searchsorted(ends, first)]]
+        near = near[:room]
+        return recorded[np.minimum(near[:, None] + np.arange(horizon), last_action(near)[:, None])]
     low, high = np.asarray(env.action_space.low, np.float32), np.asarray(env.action_space.high, np.float32)
     out.mkdir(parents=True)
     results = []
@@ -239,11 +280,14 @@ def main() -> None:
                     act = sim.act
                 else:
                     planner.reseed(seed)
-                    act = planner.act
+                    if args.draws == "data":
+                        act = lambda o, g, hints=None, first=None: planner.act(o, g, hints=data_draws(o, first))
+                    else:
+                        act = planner.act
                 gap = lambda o: float(np.linalg.norm((cube_of(o)[0] - goal_cubes).reshape(-1, 3), axis=-1).max())
                 counts = dict.fromkeys(("goal", "temporal", "link", "no_route", "walk", "track", "attached",
                                         "off_data", "reached", "timed_out", "lost_walking", "lost_cubes",
-                                        "lost_arm", "hint_taken", "stones"), 0)
+                                        "lost_arm", "hint_taken", "stones", "walk_arm_steps"), 0)
 
                 def route_from(o):
                     """The node o attaches to on its cheapest route, or None where the cubes already
@@ -326,6 +370,8 @@ def main() -> None:
                         if w is None:
                             return act(o, goal)
                         hold_from(w)
+                        # How far the walk to the attached node is, in arm steps at the data's pace.
+                        counts["walk_arm_steps"] += float(arm_steps(here_arm, arms[w])[0])
                     if held["walking"]:
                         held["waited"] += 1
                         counts["walk"] += 1
@@ -353,7 +399,7 @@ def main() -> None:
                     subgoal = obs[min(row + args.lead, held["exit"])]
                     if args.track_with == "hinted":
                         hint = recorded[np.minimum(np.arange(row, row + horizon), last)]
-                        a = act(o, subgoal, hints=hint[None])
+                        a = act(o, subgoal, first=row) if args.draws == "data" else act(o, subgoal, hints=hint[None])
                         # The hint's first action taken (with act_on_best: the hint scored best
                         # of the decision's draws).
                         counts["hint_taken"] += int(np.array_equal(a, np.clip(hint[0], low, high)))
@@ -375,7 +421,7 @@ def main() -> None:
     summary = {"model": str(run), "data": args.data, "settings": {k: v for k, v in vars(args).items()
                                                                    if k not in ("model", "data", "out")},
                "graph": {"nodes": n, "cross_links": int(len(rows)), "temporal_edges": int(len(temporal)),
-                         "build_s": round(build_s, 1)},
+                         "build_s": round(build_s, 1), "arm_steps_per_transition": data_pace},
                "success": float(np.mean(per_task)), "tasks": dict(zip(tasks, per_task)),
                "cube_moved_fraction": float(np.mean([r["cube_gap_least"] < r["cube_gap_start"] - 0.1 for r in results])),
                "decisions": {k: sum(r[k] for r in results) / decisions for k in ("goal", "temporal", "link", "no_route",
@@ -384,7 +430,8 @@ def main() -> None:
                "per_episode": {k: sum(r[k] for r in results) / len(results)
                                for k in ("attached", "reached", "timed_out", "lost_walking", "lost_cubes", "lost_arm",
                                          "stones")},
-               "hints_taken": sum(r["hint_taken"] for r in results) / max(1, sum(r["track"] for r in results))}
+               "hints_taken": sum(r["hint_taken"] for r in results) / max(1, sum(r["track"] for r in results)),
+               "walk_arm_steps": sum(r["walk_arm_steps"] for r in results) / max(1, sum(r["attached"] for r in results))}
     tmp = out / "summary.json.tmp"
     tmp.write_text(json.dumps(summary, indent=2) + "\n")
     tmp.replace(out / "summary.json")
