@@ -223,6 +223,36 @@ for seed in 0 1 2; do
       --out "$runs/cs-paper-w16-s$seed/stitch-commit-$name"
   done
 done
+# Stop 43: does ρ rank the data's own motion first among its neighbours', by each score
+# (bench/ogbench_manip_rank.py), and the route with CEM scored by the least d̂ (3 seeds) and
+# with the data's motions as every decision's candidates (--draws data, seed 0).
+for seed in 0 1 2; do
+  for lead in 5 16 33; do
+    [ -f "$runs/cs-paper-w16-s$seed/rank-lead$lead.json" ] || python bench/ogbench_manip_rank.py \
+      --model "$runs/cs-paper-w16-s$seed" --data "$data/cube-single-play-s0.npz" \
+      --validation "$data/cube-single-play-s0-val.npz" --states 300 --lead "$lead" --horizons 33 --seed "$seed" \
+      --out "$runs/cs-paper-w16-s$seed/rank-lead$lead.json"
+  done
+  for variant in "least" "hinted-least --track-with hinted"; do
+    set -- $variant
+    name=$1; shift
+    [ -d "$runs/cs-paper-w16-s$seed/stitch-commit-$name" ] || $stitch --model "$runs/cs-paper-w16-s$seed" \
+      --seed "$seed" --route commit "$@" --planner-settings '{"cem": {"score": "least"}}' \
+      --out "$runs/cs-paper-w16-s$seed/stitch-commit-$name"
+  done
+done
+for variant in "draws --draws data" "draws-hinted --draws data --track-with hinted" \
+    "draws-stones --draws data --walk-to stones" "draws-arm --draws data --walk-to arm"; do
+  set -- $variant
+  name=$1; shift
+  [ -d "$w16/stitch-commit-$name" ] || $stitch --model "$w16" --route commit "$@" --out "$w16/stitch-commit-$name"
+done
+[ -d "$w16/stitch-commit-draws-hinted-h8" ] || $stitch --model "$w16" --route commit --draws data --track-with hinted \
+  --planner-settings '{"horizon": 8}' --out "$w16/stitch-commit-draws-hinted-h8"
+[ -d "$w16/stitch-commit-draws-hinted-least" ] || $stitch --model "$w16" --route commit --draws data \
+  --track-with hinted --planner-settings '{"cem": {"score": "least"}}' --out "$w16/stitch-commit-draws-hinted-least"
+python -m mad.ogbench eval --model "$w16" --dataset "$ds" --seed 0 --episodes-per-task 10 \
+  --planner-settings '{"cem": {"score": "least"}}' --out "$w16/eval10-least" --resume
 python -m mad.ogbench table "$runs"/cs-s*/eval "$runs"/cs-gcbc-s0/eval "$runs"/cs-gcbcg-s0/eval "$runs"/cs-s0/eval-simulator \
   "$runs"/cs-s0/eval-guided16 "$runs"/cs-s0/eval-graph-cem-k8d0* "$runs"/cs-{td,iqe}-s0/eval-graph-cem-k8d0 \
   "$runs"/scene-s*/eval10 "$runs"/scene-s0/eval10-graph-cem-k8d0 "$runs"/scene-gcbc-s0/eval10 "$runs"/puzzle-s*/eval "$runs"/cd-s*/eval10 \
