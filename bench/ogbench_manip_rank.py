@@ -32,8 +32,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ogbench_manip_goalset import PROPRIO, load_models
-from ogbench_manip_stitch import JOINT_VELOCITIES
+from ogbench_manip_goalset import load_models
+from ogbench_manip_stitch import arm_pace
 
 #: Bounds on the settings that size allocations.
 MAX_STATES, MAX_RIVALS, MAX_HORIZON = 10_000, 1023, 100
@@ -74,15 +74,8 @@ def main() -> None:
     vobs, vacts = np.asarray(val.observations, np.float32), np.asarray(val.actions, np.float32)
     ends, vends = np.asarray(train.ends, np.int64) - 1, np.asarray(val.ends, np.int64) - 1
 
-    arm = np.r_[0:JOINT_VELOCITIES.start, JOINT_VELOCITIES.stop:PROPRIO]
-    mean, std = obs[:, arm].mean(0), obs[:, arm].std(0) + 1e-6
-    scaled = lambda x: (np.atleast_2d(x)[:, arm] - mean) / std
     rng = np.random.default_rng(args.seed)
-    i = rng.integers(0, len(obs) - 1, 20_000)
-    i = i[np.searchsorted(ends, i) == np.searchsorted(ends, i + 1)]
-    change = np.abs(scaled(obs[i + 1]) - scaled(obs[i]))
-    pace = np.array([np.percentile(c[c > 1e-6], 99) if (c > 1e-6).any() else 1e-6 for c in change.T])
-    step = float(np.median(phi.distance(obs[i], obs[i + 1])))
+    scaled, pace, _, step = arm_pace(obs, ends, phi, rng)
     tree = cKDTree(scaled(obs) / pace)
 
     reach = max(max(horizons), args.lead)

@@ -93,6 +93,22 @@ DATA_DRAWS = {"cem": {"iterations": 1, "elites": 1, "act_on_best": True}}
 MAX_K, MAX_EVERY, MAX_LEAD = 256, 1000, 1000
 
 
+def arm_pace(obs: np.ndarray, ends: np.ndarray, phi, rng: np.random.Generator):
+    """The arm at the data's pace: ``scaled(x)``, the arm's dimensions of states ``x`` (the
+    joint velocities left out) standardized over ``obs``; ``pace``, each one's 99th
+    percentile change over one transition; the transitions sampled for it (their first
+    rows, inside a trajectory; ``ends`` holds each trajectory's last row); and φ's median
+    d̂ over them, its one step."""
+    arm = np.r_[0:JOINT_VELOCITIES.start, JOINT_VELOCITIES.stop:PROPRIO]
+    mean, std = obs[:, arm].mean(0), obs[:, arm].std(0) + 1e-6
+    scaled = lambda x: (np.atleast_2d(x)[:, arm] - mean) / std
+    i = rng.integers(0, len(obs) - 1, PACE_SAMPLE)
+    i = i[np.searchsorted(ends, i) == np.searchsorted(ends, i + 1)]  # transitions inside a trajectory
+    change = np.abs(scaled(obs[i + 1]) - scaled(obs[i]))
+    pace = np.array([np.percentile(c[c > 1e-6], 99) if (c > 1e-6).any() else 1e-6 for c in change.T])
+    return scaled, pace, i, float(np.median(phi.distance(obs[i], obs[i + 1])))
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--model", required=True, help="a Plan-Dist run of `python -m mad.ogbench train` on a cube dataset")
@@ -181,15 +197,7 @@ def main() -> None:
 
     ends = np.asarray(data.ends, np.int64) - 1  # each trajectory's last row
     starts = np.r_[0, ends[:-1] + 1]
-    arm = np.r_[0:JOINT_VELOCITIES.start, JOINT_VELOCITIES.stop:PROPRIO]
-    mean, std = obs[:, arm].mean(0), obs[:, arm].std(0) + 1e-6
-    scaled = lambda x: (np.atleast_2d(x)[:, arm] - mean) / std
-    rng = np.random.default_rng(args.seed)
-    i = rng.integers(0, len(obs) - 1, PACE_SAMPLE)
-    i = i[np.searchsorted(ends, i) == np.searchsorted(ends, i + 1)]  # transitions inside a trajectory
-    change = np.abs(scaled(obs[i + 1]) - scaled(obs[i]))
-    pace = np.array([np.percentile(c[c > 1e-6], 99) if (c > 1e-6).any() else 1e-6 for c in change.T])
-    step = float(np.median(phi.distance(obs[i], obs[i + 1])))
+    scaled, pace, i, step = arm_pace(obs, ends, phi, np.random.default_rng(args.seed))
     arm_steps = lambda a, b: (np.abs(np.atleast_2d(a) - np.atleast_2d(b)) / pace).max(-1)
     # The arm steps one transition of the data moves at the median (the pace is its 99th
     # percentile, so a walk of s arm steps takes the data about s / this transitions).
