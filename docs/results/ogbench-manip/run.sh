@@ -253,6 +253,17 @@ done
   --track-with hinted --planner-settings '{"cem": {"score": "least"}}' --out "$w16/stitch-commit-draws-hinted-least"
 python -m mad.ogbench eval --model "$w16" --dataset "$ds" --seed 0 --episodes-per-task 10 \
   --planner-settings '{"cem": {"score": "least"}}' --out "$w16/eval10-least" --resume
+# Stop 43: what limits cube-double and puzzle-3x3: Plan-Dist, the true-simulator probe and ρ
+# against the true step, on seed 0's φ and ρ (2 episodes per task).
+for m in cd-s0:cube-double-play puzzle-s0:puzzle-3x3-play; do
+  run=${m%%:*}; d=${m#*:}
+  python -m mad.ogbench eval --model "$runs/$run" --dataset "$d-v0" --seed 0 --episodes-per-task 2 \
+    --out "$runs/$run/eval2" --resume
+  python -m mad.ogbench eval --model "$runs/$run" --dataset "$d-v0" --seed 0 --policy simulator \
+    --episodes-per-task 2 --out "$runs/$run/eval2-simulator" --resume
+  [ -f "$runs/$run/rho-probe.jsonl" ] || python bench/ogbench_manip_probe.py --model "$runs/$run" --tasks 1,2,3,4,5 \
+    --steps 0 > "$runs/$run/rho-probe.jsonl"
+done
 python -m mad.ogbench table "$runs"/cs-s*/eval "$runs"/cs-gcbc-s0/eval "$runs"/cs-gcbcg-s0/eval "$runs"/cs-s0/eval-simulator \
   "$runs"/cs-s0/eval-guided16 "$runs"/cs-s0/eval-graph-cem-k8d0* "$runs"/cs-{td,iqe}-s0/eval-graph-cem-k8d0 \
   "$runs"/scene-s*/eval10 "$runs"/scene-s0/eval10-graph-cem-k8d0 "$runs"/scene-gcbc-s0/eval10 "$runs"/puzzle-s*/eval "$runs"/cd-s*/eval10 \
