@@ -264,6 +264,13 @@ for m in cd-s0:cube-double-play puzzle-s0:puzzle-3x3-play; do
   [ -f "$runs/$run/rho-probe.jsonl" ] || python bench/ogbench_manip_probe.py --model "$runs/$run" --tasks 1,2,3,4,5 \
     --steps 0 > "$runs/$run/rho-probe.jsonl"
 done
+# The stitched route on cube-double, over a windowed φ trained as cube-single's.
+python -m mad.ogbench train --data "$data/cube-double-play-s0.npz" --out "$runs/cd-paper-w16-s0" --seed 0 --preset paper \
+  --config docs/results/ogbench-manip/phi-paper-w16.json --resume
+cdstitch="python bench/ogbench_manip_stitch.py --data $data/cube-double-play-s0.npz --model $runs/cd-paper-w16-s0 --route commit"
+[ -d "$runs/cd-paper-w16-s0/stitch-commit" ] || $cdstitch --out "$runs/cd-paper-w16-s0/stitch-commit"
+[ -d "$runs/cd-paper-w16-s0/stitch-commit-least" ] || $cdstitch --planner-settings '{"cem": {"score": "least"}}' \
+  --out "$runs/cd-paper-w16-s0/stitch-commit-least"
 python -m mad.ogbench table "$runs"/cs-s*/eval "$runs"/cs-gcbc-s0/eval "$runs"/cs-gcbcg-s0/eval "$runs"/cs-s0/eval-simulator \
   "$runs"/cs-s0/eval-guided16 "$runs"/cs-s0/eval-graph-cem-k8d0* "$runs"/cs-{td,iqe}-s0/eval-graph-cem-k8d0 \
   "$runs"/scene-s*/eval10 "$runs"/scene-s0/eval10-graph-cem-k8d0 "$runs"/scene-gcbc-s0/eval10 "$runs"/puzzle-s*/eval "$runs"/cd-s*/eval10 \
