@@ -176,10 +176,12 @@ pub fn settings_from_value<T: serde::Serialize + serde::de::DeserializeOwned>(
         MadError::setting(setting, reason)
     })?;
     // serde lets a field beside the `kind` of a variant without fields through
-    // (`{"kind": "paper", "window": 5}`): what the settings do not write back is refused.
+    // (`{"kind": "paper", "window": 5}`): what the settings do not write back is refused,
+    // unless `T` reads it (a setting left out of the JSON at its default, given by name).
     let read = serde_json::to_value(&settings)
         .map_err(|e| MadError::setting(what, format!("cannot be written back: {e}")))?;
-    let ignored = ignored_fields(&value, &read, "");
+    let mut ignored = ignored_fields(&value, &read, "");
+    ignored.retain(|path| !reads_field::<T>(&value, path));
     if let Some(first) = ignored.first() {
         let also = if ignored.len() > 1 {
             format!("; also {}", ignored[1..].join(", "))
@@ -214,6 +216,25 @@ fn ignored_fields(given: &serde_json::Value, read: &serde_json::Value, path: &st
         }
     }
     out
+}
+
+/// Whether `T` reads the field at the dotted `path` of `value`: with a value there that no
+/// setting takes (an object of one key no setting has), reading fails at that very path;
+/// a field serde ignores lets it through. Anything else counts as not read.
+fn reads_field<T: serde::de::DeserializeOwned>(value: &serde_json::Value, path: &str) -> bool {
+    let mut probe = value.clone();
+    let mut at = &mut probe;
+    for key in path.split('.') {
+        match at.get_mut(key) {
+            Some(v) => at = v,
+            None => return false,
+        }
+    }
+    *at = serde_json::json!({ "\u{0}not a setting": [] });
+    match serde_path_to_error::deserialize::<_, T>(probe) {
+        Ok(_) => false,
+        Err(e) => e.path().to_string() == path,
+    }
 }
 
 /// [`settings_from_value`] from JSON text; text that is not JSON at all is an error about

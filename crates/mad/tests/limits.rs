@@ -102,3 +102,39 @@ fn settings_errors_name_the_setting_not_a_json_column() {
         .to_string();
     assert!(e.contains("embedding settings"), "{e}");
 }
+
+#[test]
+fn a_setting_left_out_at_its_default_may_be_given_by_name_and_an_ignored_one_may_not() {
+    use mad::planner::cem::CemConfig;
+    // `learned_output_scale` is not written when off; given off by name it reads as off.
+    let paper = EmbeddingConfig::preset(Preset::Paper);
+    let mut v = serde_json::to_value(&paper).unwrap();
+    assert!(v.get("learned_output_scale").is_none(), "{v}");
+    v["learned_output_scale"] = serde_json::Value::Bool(false);
+    let read =
+        mad::io::settings_from_value::<EmbeddingConfig>(v.clone(), "embedding settings").unwrap();
+    assert_eq!(
+        serde_json::to_value(&read).unwrap(),
+        serde_json::to_value(&paper).unwrap()
+    );
+    // A field beside a variant without fields is still refused by its path.
+    v["input_encoding"] = serde_json::json!({"kind": "raw", "width": 5});
+    let e = mad::io::settings_from_value::<EmbeddingConfig>(v, "embedding settings")
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("`input_encoding.width`"), "{e}");
+    assert!(e.contains("no such field"), "{e}");
+    // So are a field no setting has and a wrong type for one that is left out at its default.
+    let mut v = serde_json::to_value(CemConfig::default()).unwrap();
+    v["bogus"] = serde_json::Value::Bool(false);
+    let e = mad::io::settings_from_value::<CemConfig>(v.clone(), "cem")
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("bogus"), "{e}");
+    v.as_object_mut().unwrap().remove("bogus");
+    v["act_on_best"] = serde_json::json!({"on": true});
+    let e = mad::io::settings_from_value::<CemConfig>(v, "cem")
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("act_on_best"), "{e}");
+}
