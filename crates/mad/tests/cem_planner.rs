@@ -10,6 +10,7 @@ use mad::embedding::train::train as train_embedding;
 use mad::embedding::{Embedding, EmbeddingConfig, Preset};
 use mad::envs::{Env, EnvId, GoalEnv, Rng, SpaceSample};
 use mad::eval::Budget;
+use mad::nn::Matrix;
 use mad::planner::cem::CemConfig;
 use mad::planner::{PlanDistPolicy, PlannerConfig, PlannerPreset};
 use mad::policy::{EpisodeStart, Policy, RandomPolicy};
@@ -82,6 +83,18 @@ fn train_sawyer() -> (EnvId, Embedding, LatentDynamics) {
     )
     .unwrap();
     (id, phi, LatentDynamics::load(&dir.join("rho")).unwrap())
+}
+
+/// Sawyer's φ and ρ, the codes of a reset state and of a goal drawn under `seed`, and the
+/// generator that drew them, for a test of single CEM decisions.
+fn sawyer_start(seed: u64) -> (Embedding, LatentDynamics, Matrix<f32>, Matrix<f32>, Rng) {
+    let (id, mut phi, rho) = sawyer();
+    let mut env = id.make().unwrap();
+    let mut rng = Rng::seed_from_u64(seed);
+    let obs = env.reset(&mut rng);
+    let goal = env.sample_goal(&mut rng);
+    let (z0, goal_codes) = (phi.encode(&obs).unwrap(), phi.encode(&goal).unwrap());
+    (phi, rho, z0, goal_codes, rng)
 }
 
 fn setting(e: MadError) -> String {
@@ -330,12 +343,7 @@ fn dataset_guidance_seeds_cem_with_the_datas_own_sequences() {
 fn hinted_sequences_are_drawn_scored_and_forgotten() {
     use mad::planner::cem::Cem;
     use mad::planner::graph::Target;
-    let (id, mut phi, mut rho) = sawyer();
-    let mut env = id.make().unwrap();
-    let mut rng = Rng::seed_from_u64(5);
-    let obs = env.reset(&mut rng);
-    let goal = env.sample_goal(&mut rng);
-    let (z0, goal_codes) = (phi.encode(&obs).unwrap(), phi.encode(&goal).unwrap());
+    let (phi, mut rho, z0, goal_codes, mut rng) = sawyer_start(5);
     let horizon = 5;
     let config = |population| CemConfig {
         population,
@@ -433,15 +441,9 @@ fn hinted_sequences_are_drawn_scored_and_forgotten() {
 
 #[test]
 fn each_score_folds_the_sequences_distances_as_documented() {
-    use mad::nn::Matrix;
     use mad::planner::cem::{Cem, CemScore};
     use mad::planner::graph::Target;
-    let (id, mut phi, mut rho) = sawyer();
-    let mut env = id.make().unwrap();
-    let mut rng = Rng::seed_from_u64(11);
-    let obs = env.reset(&mut rng);
-    let goal = env.sample_goal(&mut rng);
-    let (z0, goal_codes) = (phi.encode(&obs).unwrap(), phi.encode(&goal).unwrap());
+    let (phi, mut rho, z0, goal_codes, mut rng) = sawyer_start(11);
     let (horizon, dim) = (6, 3);
     // The box's centre (the mean, draw 0, without a warm start) and three hinted sequences:
     // every draw of the decision is known.

@@ -479,6 +479,7 @@ impl Cem {
         // Scores fold H + 1 distances, the start's included (Algorithm 1 sums them).
         let start = target.distance(embedding, z0.row(0));
         let k_elite = self.config.elites;
+        let score = self.config.score.unwrap_or_default();
         let hinted = self.hints.len() / len;
         self.best.0 = f32::INFINITY;
         // The guided draws: the sequences after the dataset states nearest z0.
@@ -546,11 +547,7 @@ impl Cem {
                 self.z.copy_from(next);
                 for n in 0..p {
                     let d = target.distance(embedding, self.z.row(n));
-                    self.cost[n] =
-                        self.config
-                            .score
-                            .unwrap_or_default()
-                            .fold(self.cost[n], d, t + 1 == h);
+                    self.cost[n] = score.fold(self.cost[n], d, t + 1 == h);
                 }
             }
             // Refit to the elites.
