@@ -33,7 +33,7 @@ from pathlib import Path
 import numpy as np
 
 from ogbench_manip_goalset import load_models
-from ogbench_manip_stitch import arm_pace
+from ogbench_manip_stitch import arm_pace, one_per_trajectory, recorded_after
 
 #: Bounds on the settings that size allocations.
 MAX_STATES, MAX_RIVALS, MAX_HORIZON = 10_000, 1023, 100
@@ -83,22 +83,21 @@ def main() -> None:
     rows = rng.permutation(np.flatnonzero(room > reach))[:args.states]
     if len(rows) == 0:
         raise SystemExit(f"{args.validation}: no trajectory is longer than {reach} steps")
+    # Each row's rivals (the training rows with the nearest arms, one per trajectory), its
+    # code and its subgoal's, the same at every horizon.
+    _, pools = tree.query(scaled(vobs[rows]) / pace, k=min(len(obs), 32 * (args.rivals + 1)), p=np.inf)
+    rivals = [one_per_trajectory(near[near < len(obs)], ends)[:args.rivals] for near in pools]
+    starts, goals = phi.encode(vobs[rows]), phi.encode(vobs[rows + args.lead])
     figures = {}
     for h in horizons:
         ranks, last_ranks, min_ranks, drift = [], [], [], []
-        for r in rows:
-            _, near = tree.query(scaled(vobs[r])[0] / pace, k=min(len(obs), 32 * (args.rivals + 1)), p=np.inf)
-            near = near[near < len(obs)]
-            _, once = np.unique(np.searchsorted(ends, near), return_index=True)
-            near = near[np.sort(once)][:args.rivals]
-            last = ends[np.searchsorted(ends, near)] - 1
-            own = vacts[r:r + h]
-            seqs = np.concatenate([own[None], acts[np.minimum(near[:, None] + np.arange(h), last[:, None])]])
-            k = len(seqs)
-            goal = phi.encode(vobs[r + args.lead][None])
-            z = np.repeat(phi.encode(vobs[r][None]), k, axis=0)
-            score = phi.code_distance(z, goal).astype(np.float64)
-            least = score.copy()
+        reached = phi.encode(vobs[rows + h])
+        for j, r in enumerate(rows):
+            seqs = np.concatenate([vacts[r:r + h][None], recorded_after(acts, ends, rivals[j], h)])
+            goal = goals[j:j + 1]
+            z = np.repeat(starts[j:j + 1], len(seqs), axis=0)
+            d = phi.code_distance(z, goal)
+            score, least = d.astype(np.float64), d.copy()
             for t in range(h):
                 z = rho.predict(z, np.ascontiguousarray(seqs[:, t]))
                 d = phi.code_distance(z, goal)
@@ -106,9 +105,8 @@ def main() -> None:
                 least = np.minimum(least, d)
             min_ranks.append(1 + int((least[1:] < least[0]).sum()))
             ranks.append(1 + int((score[1:] < score[0]).sum()))
-            end = phi.code_distance(z, goal)
-            last_ranks.append(1 + int((end[1:] < end[0]).sum()))
-            drift.append(float(np.abs(z[0] - phi.encode(vobs[r + h][None])[0]).sum()) / step)
+            last_ranks.append(1 + int((d[1:] < d[0]).sum()))  # d̂ at the last step
+            drift.append(float(np.abs(z[0] - reached[j]).sum()) / step)
         ranks, last_ranks, min_ranks = np.asarray(ranks), np.asarray(last_ranks), np.asarray(min_ranks)
         figures[h] = {"median_rank": float(np.median(ranks)), "first": float(np.mean(ranks == 1)),
                       "last_step": {"median_rank": float(np.median(last_ranks)), "first": float(np.mean(last_ranks == 1))},

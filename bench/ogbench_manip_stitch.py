@@ -109,6 +109,20 @@ def arm_pace(obs: np.ndarray, ends: np.ndarray, phi, rng: np.random.Generator):
     return scaled, pace, i, float(np.median(phi.distance(obs[i], obs[i + 1])))
 
 
+def one_per_trajectory(near: np.ndarray, ends: np.ndarray) -> np.ndarray:
+    """The rows ``near`` (nearest first) with only each trajectory's first kept."""
+    _, once = np.unique(np.searchsorted(ends, near), return_index=True)
+    return near[np.sort(once)]
+
+
+def recorded_after(actions: np.ndarray, ends: np.ndarray, rows, horizon: int) -> np.ndarray:
+    """``[len(rows), horizon, dim]``: the ``horizon`` actions recorded from each row on, the
+    trajectory's last recorded action (its last row's predecessor's) repeated past it."""
+    rows = np.atleast_1d(np.asarray(rows, np.int64))
+    last = ends[np.searchsorted(ends, rows)] - 1
+    return actions[np.minimum(rows[:, None] + np.arange(horizon), last[:, None])]
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--model", required=True, help="a Plan-Dist run of `python -m mad.ogbench train` on a cube dataset")
@@ -252,19 +266,15 @@ def main() -> None:
         raise SystemExit(f"--planner-settings: {e}") from None
     horizon = planner.config["horizon"]
     room = planner.config["cem"]["population"] - 1 - planner.config["cem"]["guide"]
-    last_action = lambda r: ends[np.searchsorted(ends, r)] - 1  # a row's trajectory's last recorded action
 
     def data_draws(o, first=None):
         """``[k, H, dim]``: the actions the data recorded after the rows whose arms lie
         nearest o's, one row per trajectory (``first``, a row's own continuation, ahead)."""
         _, near = arm_tree.query(scaled(o)[0] / pace, k=DRAW_POOL, p=np.inf)
-        near = near[near < len(obs)]
-        _, once = np.unique(np.searchsorted(ends, near), return_index=True)
-        near = near[np.sort(once)]
+        near = one_per_trajectory(near[near < len(obs)], ends)
         if first is not None:
             near = np.r_[first, near[np.searchsorted(ends, near) != np.searchsorted(ends, first)]]
-        near = near[:room]
-        return recorded[np.minimum(near[:, None] + np.arange(horizon), last_action(near)[:, None])]
+        return recorded_after(recorded, ends, near[:room], horizon)
     low, high = np.asarray(env.action_space.low, np.float32), np.asarray(env.action_space.high, np.float32)
     out.mkdir(parents=True)
     results = []
@@ -401,12 +411,11 @@ def main() -> None:
                     counts["track"] += 1
                     row = held["row"]
                     held["row"] += 1
-                    last = ends[trajectory[held["node"]]] - 1  # the trajectory's last recorded action
                     if args.track_with == "data":
-                        return recorded[min(row, last)]
+                        return recorded_after(recorded, ends, row, 1)[0, 0]
                     subgoal = obs[min(row + args.lead, held["exit"])]
                     if args.track_with == "hinted":
-                        hint = recorded[np.minimum(np.arange(row, row + horizon), last)]
+                        hint = recorded_after(recorded, ends, row, horizon)[0]
                         a = act(o, subgoal, first=row) if args.draws == "data" else act(o, subgoal, hints=hint[None])
                         # The hint's first action taken (with act_on_best: the hint scored best
                         # of the decision's draws).
