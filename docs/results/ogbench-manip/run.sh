@@ -204,28 +204,31 @@ done
 # The commit route through the true simulator (stopped after tasks 1-3's first 2 episodes).
 [ -d "$w16/stitch-commit-simulator-cem" ] || $stitch --model "$w16" --route commit --local simulator-cem \
   --episodes 2 --tasks 1,2,3 --out "$w16/stitch-commit-simulator-cem"
+# One variant of the committed route on seed $1's windowed φ, named $2 (its folder
+# stitch-commit-$2), with the stitch probe's flags after them.
+commit_variant() {
+  local seed=$1 name=$2
+  shift 2
+  [ -d "$runs/cs-paper-w16-s$seed/stitch-commit-$name" ] || $stitch --model "$runs/cs-paper-w16-s$seed" \
+    --seed "$seed" --route commit "$@" --out "$runs/cs-paper-w16-s$seed/stitch-commit-$name"
+}
 # Stop 42: what moves along the committed route: a hint of the data's next actions to CEM,
 # the data's own actions replayed (a diagnostic, not Plan-Dist), and a walk toward the
-# node's arm with the cubes where they lie.
+# node's arm with the cubes where they lie; then CEM acting on its best-scored draw,
+# without and with the hint.
+best='{"cem": {"act_on_best": true}}'
 for seed in 0 1 2; do
-  for variant in "hinted --track-with hinted" "data --track-with data" "arm --walk-to arm" "stones --walk-to stones"; do
-    set -- $variant
-    name=$1; shift
-    [ -d "$runs/cs-paper-w16-s$seed/stitch-commit-$name" ] || $stitch --model "$runs/cs-paper-w16-s$seed" \
-      --seed "$seed" --route commit "$@" --out "$runs/cs-paper-w16-s$seed/stitch-commit-$name"
-  done
-  # CEM acting on its best-scored draw, without and with the hint.
-  for variant in "best" "hinted-best --track-with hinted"; do
-    set -- $variant
-    name=$1; shift
-    [ -d "$runs/cs-paper-w16-s$seed/stitch-commit-$name" ] || $stitch --model "$runs/cs-paper-w16-s$seed" \
-      --seed "$seed" --route commit "$@" --planner-settings '{"cem": {"act_on_best": true}}' \
-      --out "$runs/cs-paper-w16-s$seed/stitch-commit-$name"
-  done
+  commit_variant "$seed" hinted --track-with hinted
+  commit_variant "$seed" data --track-with data
+  commit_variant "$seed" arm --walk-to arm
+  commit_variant "$seed" stones --walk-to stones
+  commit_variant "$seed" best --planner-settings "$best"
+  commit_variant "$seed" hinted-best --track-with hinted --planner-settings "$best"
 done
 # Stop 43: does ρ rank the data's own motion first among its neighbours', by each score
 # (bench/ogbench_manip_rank.py), and the route with CEM scored by the least d̂ (3 seeds) and
 # with the data's motions as every decision's candidates (--draws data, seed 0).
+least='{"cem": {"score": "least"}}'
 for seed in 0 1 2; do
   for lead in 5 16 33; do
     [ -f "$runs/cs-paper-w16-s$seed/rank-lead$lead.json" ] || python bench/ogbench_manip_rank.py \
@@ -233,26 +236,17 @@ for seed in 0 1 2; do
       --validation "$data/cube-single-play-s0-val.npz" --states 300 --lead "$lead" --horizons 33 --seed "$seed" \
       --out "$runs/cs-paper-w16-s$seed/rank-lead$lead.json"
   done
-  for variant in "least" "hinted-least --track-with hinted"; do
-    set -- $variant
-    name=$1; shift
-    [ -d "$runs/cs-paper-w16-s$seed/stitch-commit-$name" ] || $stitch --model "$runs/cs-paper-w16-s$seed" \
-      --seed "$seed" --route commit "$@" --planner-settings '{"cem": {"score": "least"}}' \
-      --out "$runs/cs-paper-w16-s$seed/stitch-commit-$name"
-  done
+  commit_variant "$seed" least --planner-settings "$least"
+  commit_variant "$seed" hinted-least --track-with hinted --planner-settings "$least"
 done
-for variant in "draws --draws data" "draws-hinted --draws data --track-with hinted" \
-    "draws-stones --draws data --walk-to stones" "draws-arm --draws data --walk-to arm"; do
-  set -- $variant
-  name=$1; shift
-  [ -d "$w16/stitch-commit-$name" ] || $stitch --model "$w16" --route commit "$@" --out "$w16/stitch-commit-$name"
-done
-[ -d "$w16/stitch-commit-draws-hinted-h8" ] || $stitch --model "$w16" --route commit --draws data --track-with hinted \
-  --planner-settings '{"horizon": 8}' --out "$w16/stitch-commit-draws-hinted-h8"
-[ -d "$w16/stitch-commit-draws-hinted-least" ] || $stitch --model "$w16" --route commit --draws data \
-  --track-with hinted --planner-settings '{"cem": {"score": "least"}}' --out "$w16/stitch-commit-draws-hinted-least"
+commit_variant 0 draws --draws data
+commit_variant 0 draws-hinted --draws data --track-with hinted
+commit_variant 0 draws-stones --draws data --walk-to stones
+commit_variant 0 draws-arm --draws data --walk-to arm
+commit_variant 0 draws-hinted-h8 --draws data --track-with hinted --planner-settings '{"horizon": 8}'
+commit_variant 0 draws-hinted-least --draws data --track-with hinted --planner-settings "$least"
 python -m mad.ogbench eval --model "$w16" --dataset "$ds" --seed 0 --episodes-per-task 10 \
-  --planner-settings '{"cem": {"score": "least"}}' --out "$w16/eval10-least" --resume
+  --planner-settings "$least" --out "$w16/eval10-least" --resume
 # Stop 43: what limits cube-double and puzzle-3x3: Plan-Dist, the true-simulator probe and ρ
 # against the true step, on seed 0's φ and ρ (2 episodes per task).
 for m in cd-s0:cube-double-play puzzle-s0:puzzle-3x3-play; do
@@ -269,7 +263,7 @@ python -m mad.ogbench train --data "$data/cube-double-play-s0.npz" --out "$runs/
   --config docs/results/ogbench-manip/phi-paper-w16.json --resume
 cdstitch="python bench/ogbench_manip_stitch.py --data $data/cube-double-play-s0.npz --model $runs/cd-paper-w16-s0 --route commit"
 [ -d "$runs/cd-paper-w16-s0/stitch-commit" ] || $cdstitch --out "$runs/cd-paper-w16-s0/stitch-commit"
-[ -d "$runs/cd-paper-w16-s0/stitch-commit-least" ] || $cdstitch --planner-settings '{"cem": {"score": "least"}}' \
+[ -d "$runs/cd-paper-w16-s0/stitch-commit-least" ] || $cdstitch --planner-settings "$least" \
   --out "$runs/cd-paper-w16-s0/stitch-commit-least"
 python -m mad.ogbench table "$runs"/cs-s*/eval "$runs"/cs-gcbc-s0/eval "$runs"/cs-gcbcg-s0/eval "$runs"/cs-s0/eval-simulator \
   "$runs"/cs-s0/eval-guided16 "$runs"/cs-s0/eval-graph-cem-k8d0* "$runs"/cs-{td,iqe}-s0/eval-graph-cem-k8d0 \
