@@ -257,9 +257,11 @@ def main() -> None:
     except json.JSONDecodeError as e:
         raise SystemExit(f"--planner-settings is not JSON: {e}") from None
     if args.draws == "data":
-        given = settings if isinstance(settings, dict) else {}
-        cem = given.get("cem", {})
-        settings = {**given, "cem": {**DATA_DRAWS["cem"], **(cem if isinstance(cem, dict) else {})}}
+        given = {} if settings is None else settings
+        # Settings that are not a dict (or a "cem" that is not) pass on as given, for
+        # PlanDist to refuse by name.
+        if isinstance(given, dict) and isinstance(given.get("cem", {}), dict):
+            settings = {**given, "cem": {**DATA_DRAWS["cem"], **given.get("cem", {})}}
     try:
         planner = PlanDist(phi, rho, family.planner, None, family.horizon, seed=args.seed, settings=settings)
     except ValueError as e:
